@@ -1,0 +1,149 @@
+"""Restricted arithmetic expressions for scenario files.
+
+Gains in a scenario may be written as expressions of design parameters and plant parameters,
+e.g. ``N = ["-J*r**2", "Fv - J*r"]`` (SPEC §7.4). Scenario files are data, never code: the text
+is tokenised by :func:`ast.parse` in ``eval`` *mode* (which only builds a syntax tree and runs
+nothing) and the tree is walked by hand, accepting numbers, declared names, ``+ - * / **``,
+unary signs, parentheses and a short whitelist of functions. Anything else (attribute access,
+subscripts, calls to other names, strings, lambdas, comprehensions, ...) is refused with a
+one-line error. ``eval``, ``sympify`` and ``parse_expr`` are never called on raw text.
+
+The result is a :class:`sympy.Expr` built node by node from the accepted tree, so expressions
+can be substituted symbolically (closed-loop assembly) or evaluated numerically.
+"""
+from __future__ import annotations
+
+import ast
+import math
+from collections.abc import Iterable, Mapping
+
+import sympy as sp
+
+__all__ = ["ExpressionError", "parse_expression", "evaluate", "ALLOWED_FUNCTIONS"]
+
+#: Functions a scenario expression may call (name → sympy function).
+ALLOWED_FUNCTIONS: dict[str, sp.Function] = {
+    "sqrt": sp.sqrt,
+    "exp": sp.exp,
+    "log": sp.log,
+    "sin": sp.sin,
+    "cos": sp.cos,
+    "tan": sp.tan,
+    "atan": sp.atan,
+    "abs": sp.Abs,
+}
+_CONSTANTS = {"pi": sp.pi}
+_MAX_LENGTH = 500
+_MAX_DEPTH = 40
+
+
+class ExpressionError(ValueError):
+    """An expression in a scenario file is malformed or not allowed."""
+
+
+def parse_expression(text: str | float | int, names: Iterable[str], *, field: str = "expression") -> sp.Expr:
+    """Parse ``text`` into a sympy expression over the declared ``names``.
+
+    Parameters
+    ----------
+    text
+        The expression text, or a plain number.
+    names
+        Declared names (design and plant parameters) that may appear.
+    field
+        The scenario key being parsed, used in error messages.
+
+    Raises
+    ------
+    ExpressionError
+        One line naming ``field`` and the offending text.
+    """
+    if isinstance(text, bool):
+        raise ExpressionError(f"{field}: expected a number or an expression, got {text!r}")
+    if isinstance(text, (int, float)):
+        if not math.isfinite(float(text)):
+            raise ExpressionError(f"{field}: non-finite number {text!r}")
+        return sp.Float(float(text)) if isinstance(text, float) else sp.Integer(int(text))
+    if not isinstance(text, str):
+        raise ExpressionError(f"{field}: expected a number or an expression string, got {type(text).__name__}")
+    if len(text) > _MAX_LENGTH:
+        raise ExpressionError(f"{field}: expression longer than {_MAX_LENGTH} characters")
+    if not text.strip():
+        raise ExpressionError(f"{field}: empty expression")
+    try:
+        tree = ast.parse(text.strip(), mode="eval")
+    except (SyntaxError, ValueError) as exc:
+        raise ExpressionError(f"{field}: cannot parse {text!r} ({exc.msg if hasattr(exc, 'msg') else exc})") from None
+    declared = {n: sp.Symbol(n, real=True) for n in names}
+    return _Walker(declared, field, text).visit(tree.body, 0)
+
+
+class _Walker:
+    def __init__(self, declared: Mapping[str, sp.Symbol], field: str, text: str) -> None:
+        self.declared = declared
+        self.field = field
+        self.text = text
+
+    def fail(self, why: str) -> ExpressionError:
+        return ExpressionError(f"{self.field}: {why} in {self.text!r}")
+
+    def visit(self, node: ast.AST, depth: int) -> sp.Expr:
+        if depth > _MAX_DEPTH:
+            raise self.fail("expression nested too deeply")
+        if isinstance(node, ast.Constant):
+            value = node.value
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise self.fail(f"constant {value!r} is not a number")
+            if not math.isfinite(float(value)):
+                raise self.fail("non-finite number")
+            return sp.Integer(value) if isinstance(value, int) else sp.Float(value)
+        if isinstance(node, ast.Name):
+            if node.id in self.declared:
+                return self.declared[node.id]
+            if node.id in _CONSTANTS:
+                return _CONSTANTS[node.id]
+            raise self.fail(f"undeclared name {node.id!r}")
+        if isinstance(node, ast.UnaryOp) and isinstance(node.op, (ast.UAdd, ast.USub)):
+            operand = self.visit(node.operand, depth + 1)
+            return -operand if isinstance(node.op, ast.USub) else operand
+        if isinstance(node, ast.BinOp):
+            left = self.visit(node.left, depth + 1)
+            right = self.visit(node.right, depth + 1)
+            if isinstance(node.op, ast.Add):
+                return left + right
+            if isinstance(node.op, ast.Sub):
+                return left - right
+            if isinstance(node.op, ast.Mult):
+                return left * right
+            if isinstance(node.op, ast.Div):
+                if right.is_zero:
+                    raise self.fail("division by zero")
+                return left / right
+            if isinstance(node.op, ast.Pow):
+                if right.is_number and abs(float(right)) > 64:
+                    raise self.fail("exponent larger than 64")
+                return left**right
+            raise self.fail(f"operator {type(node.op).__name__} is not allowed")
+        if isinstance(node, ast.Call):
+            if not isinstance(node.func, ast.Name) or node.func.id not in ALLOWED_FUNCTIONS:
+                name = node.func.id if isinstance(node.func, ast.Name) else type(node.func).__name__
+                raise self.fail(f"call to {name!r} is not allowed (allowed: {', '.join(sorted(ALLOWED_FUNCTIONS))})")
+            if node.keywords or len(node.args) != 1:
+                raise self.fail(f"{node.func.id} takes exactly one positional argument")
+            return ALLOWED_FUNCTIONS[node.func.id](self.visit(node.args[0], depth + 1))
+        raise self.fail(f"{type(node).__name__} is not allowed")
+
+
+def evaluate(expr: sp.Expr, values: Mapping[str, float], *, field: str = "expression") -> float:
+    """Evaluate a parsed expression numerically; one-line error if it is not a finite real."""
+    subs = {sym: values[sym.name] for sym in expr.free_symbols if sym.name in values}
+    missing = sorted(sym.name for sym in expr.free_symbols if sym.name not in values)
+    if missing:
+        raise ExpressionError(f"{field}: no value for {', '.join(missing)}")
+    try:
+        result = complex(expr.evalf(subs=subs))
+    except (TypeError, ValueError, ZeroDivisionError) as exc:
+        raise ExpressionError(f"{field}: cannot evaluate ({exc})") from None
+    if abs(result.imag) > 1e-12 * max(1.0, abs(result.real)) or not math.isfinite(result.real):
+        raise ExpressionError(f"{field}: evaluates to {result!r}, not a finite real number")
+    return float(result.real)

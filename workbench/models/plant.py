@@ -1,0 +1,339 @@
+"""Frictional plants ``ẋ = A x − B F(E x) + B u``, ``y = C x`` [6.9] (SPEC §2).
+
+A :class:`FrictionalPlant` keeps ``A, B, C, E`` as immutable sympy matrices of named
+parameters (so closed loops and SPR conditions can be derived symbolically) together with the
+parameter values, their units, and a :class:`FrictionSpec` that builds the friction law from the
+same parameters (so a sweep over ``Fs`` or ``vs`` changes the law as well as the matrices).
+:meth:`FrictionalPlant.numeric` gives the NumPy form used by synthesis and verification.
+
+The optional p-contact form ``ẋ = A x − B_f F(E_f x) + B u`` (SPEC §2, beyond the thesis) is
+given by ``Bf`` (n×p), ``Ef`` (p×n) and one friction spec per contact.
+"""
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Any
+
+import numpy as np
+import sympy as sp
+
+from workbench.models import friction as fr
+
+__all__ = ["FrictionSpec", "FrictionalPlant", "NumericPlant", "PlantError"]
+
+
+class PlantError(ValueError):
+    """A plant definition or parameter value is invalid (one-line message naming the field)."""
+
+
+def _frozen(mapping: Mapping[str, Any] | None) -> Mapping[str, Any]:
+    return MappingProxyType(dict(mapping or {}))
+
+
+@dataclass(frozen=True)
+class FrictionSpec:
+    """How to build a friction law from plant parameters.
+
+    Parameters
+    ----------
+    kind
+        A law kind accepted by :func:`workbench.models.friction.law_from_spec`
+        (``"viscous"``, ``"coulomb"``, ``"coulomb-static"``, ``"stribeck-exp"``,
+        ``"stribeck-rational"``, ``"stribeck-sqrt"``) or ``"asymmetric"``.
+    fields
+        Law field → parameter name (str) or number. Unused for ``"asymmetric"``.
+    positive, negative
+        Branch specs for ``kind="asymmetric"`` (v > 0 and v < 0) [5.2], [6.28]–[6.30].
+    """
+
+    kind: str
+    fields: Mapping[str, str | float] = field(default_factory=dict)
+    positive: "FrictionSpec | None" = None
+    negative: "FrictionSpec | None" = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "fields", _frozen(self.fields))
+        if self.kind == "asymmetric" and (self.positive is None or self.negative is None):
+            raise PlantError("friction: an asymmetric law needs both 'positive' and 'negative' branches")
+
+    def build(self, params: Mapping[str, float]) -> Any:
+        """Return the friction law with parameter names replaced by ``params`` values."""
+        if self.kind == "asymmetric":
+            assert self.positive is not None and self.negative is not None
+            return fr.Asymmetric(self.positive.build(params), self.negative.build(params))
+        values: dict[str, float] = {}
+        for name, ref in self.fields.items():
+            if isinstance(ref, str):
+                if ref not in params:
+                    raise PlantError(f"friction.{name}: unknown parameter {ref!r}")
+                values[name] = float(params[ref])
+            else:
+                values[name] = float(ref)
+        return fr.law_from_spec(self.kind, **values)
+
+    def parameter_names(self) -> set[str]:
+        """Names of plant parameters this spec reads."""
+        if self.kind == "asymmetric":
+            assert self.positive is not None and self.negative is not None
+            return self.positive.parameter_names() | self.negative.parameter_names()
+        return {v for v in self.fields.values() if isinstance(v, str)}
+
+
+@dataclass(frozen=True)
+class NumericPlant:
+    """NumPy form of a :class:`FrictionalPlant` at given parameter values.
+
+    Attributes
+    ----------
+    A : (n, n) ndarray
+    B : (n, 1) ndarray
+        Input and friction port.
+    C : (m, n) ndarray
+        Measured outputs.
+    E : (1, n) ndarray
+        Velocity at the frictional contact.
+    friction
+        The friction law (``F`` of [6.9]); for p contacts the first one.
+    params : mapping
+        Parameter values used.
+    Bf, Ef, frictions
+        p-contact form (``Bf`` n×p, ``Ef`` p×n, one law per contact); for one contact
+        ``Bf = B``, ``Ef = E``.
+    """
+
+    name: str
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    E: np.ndarray
+    friction: Any
+    params: Mapping[str, float]
+    Bf: np.ndarray
+    Ef: np.ndarray
+    frictions: tuple[Any, ...]
+    state_names: tuple[str, ...]
+    output_names: tuple[str, ...]
+
+    @property
+    def n(self) -> int:
+        """Number of states."""
+        return self.A.shape[0]
+
+    @property
+    def contacts(self) -> int:
+        """Number of frictional contacts p."""
+        return self.Bf.shape[1]
+
+    def is_controllable(self) -> bool:
+        """(A, B) controllable (rank test on the scaled controllability matrix)."""
+        return _rank_full(_ctrb(self.A, self.B))
+
+    def is_observable(self) -> bool:
+        """(C, A) observable (rank test on the scaled observability matrix)."""
+        return _rank_full(_ctrb(self.A.T, self.C.T))
+
+
+def _ctrb(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    blocks = [B]
+    for _ in range(A.shape[0] - 1):
+        blocks.append(A @ blocks[-1])
+    return np.hstack(blocks)
+
+
+def _rank_full(M: np.ndarray) -> bool:
+    n = M.shape[0]
+    # Scale columns so that badly scaled plants (J = 1e-6 ... 1e3) are judged fairly.
+    norms = np.linalg.norm(M, axis=0)
+    norms[norms == 0] = 1.0
+    s = np.linalg.svd(M / norms, compute_uv=False)
+    return bool(s.size >= n and s[n - 1] > 1e-10 * max(s[0], 1e-300))
+
+
+@dataclass(frozen=True)
+class FrictionalPlant:
+    """A plant of the class [6.9] with symbolic matrices of named parameters.
+
+    Parameters
+    ----------
+    name
+        Library name, e.g. ``"rotating-arm-6.1"``.
+    A, B, C, E
+        sympy matrices (n×n, n×1, m×n, 1×n) in the parameter symbols.
+    params
+        Parameter name → value (SI units, see ``units``).
+    friction
+        The friction law at the contact, as a :class:`FrictionSpec`.
+    units
+        Parameter name → unit string.
+    state_names, output_names
+        Names with units, e.g. ``"angle [rad]"``.
+    description
+        One line, with the thesis reference.
+    Bf, Ef, frictions
+        Optional p-contact form (SPEC §2).
+    positive
+        Parameters that must be strictly positive (inertias, masses, stiffnesses).
+    """
+
+    name: str
+    A: sp.ImmutableMatrix
+    B: sp.ImmutableMatrix
+    C: sp.ImmutableMatrix
+    E: sp.ImmutableMatrix
+    params: Mapping[str, float]
+    friction: FrictionSpec
+    units: Mapping[str, str] = field(default_factory=dict)
+    state_names: tuple[str, ...] = ()
+    output_names: tuple[str, ...] = ()
+    description: str = ""
+    Bf: sp.ImmutableMatrix | None = None
+    Ef: sp.ImmutableMatrix | None = None
+    frictions: tuple[FrictionSpec, ...] = ()
+    positive: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        for key in ("A", "B", "C", "E", "Bf", "Ef"):
+            value = getattr(self, key)
+            if value is not None:
+                object.__setattr__(self, key, sp.ImmutableMatrix(value))
+        object.__setattr__(self, "params", _frozen({k: float(v) for k, v in self.params.items()}))
+        object.__setattr__(self, "units", _frozen(self.units))
+        n = self.A.shape[0]
+        shapes = {"A": (n, n), "B": (n, 1), "E": (1, n)}
+        for key, shape in shapes.items():
+            if getattr(self, key).shape != shape:
+                raise PlantError(f"{self.name}.{key}: shape {getattr(self, key).shape}, expected {shape}")
+        if self.C.shape[1] != n:
+            raise PlantError(f"{self.name}.C: shape {self.C.shape}, expected (m, {n})")
+        if (self.Bf is None) != (self.Ef is None):
+            raise PlantError(f"{self.name}: Bf and Ef must be given together")
+        if self.Bf is not None:
+            p = self.Bf.shape[1]
+            if self.Bf.shape[0] != n or self.Ef.shape != (p, n) or len(self.frictions) != p:
+                raise PlantError(f"{self.name}: p-contact form needs Bf (n×p), Ef (p×n) and p friction laws")
+        if not self.state_names:
+            object.__setattr__(self, "state_names", tuple(f"x{i + 1}" for i in range(n)))
+        if not self.output_names:
+            object.__setattr__(self, "output_names", tuple(f"y{i + 1}" for i in range(self.C.shape[0])))
+        for name, value in self.params.items():
+            if not math.isfinite(value):
+                raise PlantError(f"{self.name}.params.{name}: non-finite value {value!r}")
+        free = set().union(*(m.free_symbols for m in self.matrices()))
+        unknown = sorted(s.name for s in free if s.name not in self.params)
+        if unknown:
+            raise PlantError(f"{self.name}: matrices use undeclared parameters {', '.join(unknown)}")
+
+    # ------------------------------------------------------------------ queries
+    @property
+    def n(self) -> int:
+        """Number of states."""
+        return self.A.shape[0]
+
+    @property
+    def m(self) -> int:
+        """Number of measured outputs."""
+        return self.C.shape[0]
+
+    def friction_parameters(self) -> set[str]:
+        """Names of the parameters the friction law(s) read."""
+        specs = self.frictions or (self.friction,)
+        return set().union(*(spec.parameter_names() for spec in specs))
+
+    def matrices(self) -> list[sp.ImmutableMatrix]:
+        """The symbolic matrices (A, B, C, E and, if present, Bf, Ef)."""
+        mats = [self.A, self.B, self.C, self.E]
+        if self.Bf is not None:
+            mats += [self.Bf, self.Ef]
+        return mats
+
+    def symbols(self) -> dict[str, sp.Symbol]:
+        """Parameter name → sympy symbol (real)."""
+        return {name: sp.Symbol(name, real=True) for name in self.params}
+
+    def values(self, **overrides: float) -> dict[str, float]:
+        """Parameter values with ``overrides`` applied and physically validated."""
+        unknown = sorted(set(overrides) - set(self.params))
+        if unknown:
+            raise PlantError(f"{self.name}: unknown parameter {unknown[0]!r}")
+        values = dict(self.params)
+        for k, v in overrides.items():
+            v = float(v)
+            if not math.isfinite(v):
+                raise PlantError(f"{self.name}.params.{k}: non-finite value {v!r}")
+            values[k] = v
+        for k in self.positive:
+            if values[k] <= 0:
+                raise PlantError(f"{self.name}.params.{k}: must be > 0, got {values[k]!r}")
+        return values
+
+    def numeric(self, **overrides: float) -> NumericPlant:
+        """NumPy matrices and the friction law at the (overridden) parameter values."""
+        values = self.values(**overrides)
+        subs = {sp.Symbol(k, real=True): v for k, v in values.items()}
+
+        def num(M: sp.ImmutableMatrix) -> np.ndarray:
+            out = np.array(M.subs(subs).evalf(), dtype=float)
+            if not np.all(np.isfinite(out)):
+                raise PlantError(f"{self.name}: matrix has non-finite entries at these parameter values")
+            return out
+
+        A, B, C, E = (num(M) for M in (self.A, self.B, self.C, self.E))
+        if self.Bf is not None:
+            Bf, Ef = num(self.Bf), num(self.Ef)
+            laws = tuple(spec.build(values) for spec in self.frictions)
+        else:
+            Bf, Ef = B.copy(), E.copy()
+            laws = (self.friction.build(values),)
+        return NumericPlant(
+            name=self.name, A=A, B=B, C=C, E=E, friction=laws[0], params=MappingProxyType(values),
+            Bf=Bf, Ef=Ef, frictions=laws, state_names=self.state_names, output_names=self.output_names,
+        )
+
+    def describe(self, **overrides: float) -> dict[str, Any]:
+        """JSON-ready description: matrices, friction law, λ, controllability/observability."""
+        num = self.numeric(**overrides)
+        law = num.friction
+        out: dict[str, Any] = {
+            "name": self.name,
+            "description": self.description,
+            "states": list(self.state_names),
+            "outputs": list(self.output_names),
+            "params": dict(num.params),
+            "units": dict(self.units),
+            "A_symbolic": [[str(e) for e in row] for row in self.A.tolist()],
+            "A": num.A.tolist(), "B": num.B.tolist(), "C": num.C.tolist(), "E": num.E.tolist(),
+            "friction": law.describe(),
+            "sector_bound": sector_bound_report(law),
+            "controllable": num.is_controllable(),
+            "observable": num.is_observable(),
+            "contacts": num.contacts,
+        }
+        if num.contacts > 1:
+            out["frictions"] = [l.describe() for l in num.frictions]
+            out["sector_bounds"] = [sector_bound_report(l) for l in num.frictions]
+        return out
+
+
+def sector_bound_report(law: Any) -> dict[str, Any]:
+    """λ of [6.5] per branch, of the Stribeck curve alone and with branch viscous terms.
+
+    ``lambda_plus``/``lambda_minus`` are the branch values of the Stribeck curve g (the SPEC §1
+    reference values, e.g. −2.572 and −1.625 for Table 6.1); ``lambda`` is the value synthesis
+    uses: the worse branch including any viscous term kept inside the law.
+    """
+    try:
+        report: dict[str, Any] = {"lambda": float(law.sector_bound(include_viscous=True)), "finite": True}
+        if isinstance(law, fr.Asymmetric):
+            report["lambda_plus"] = float(law.positive.sector_bound(include_viscous=False))
+            report["lambda_minus"] = float(law.negative.sector_bound(include_viscous=False))
+            report["lambda_plus_with_viscous"] = float(law.positive.sector_bound(include_viscous=True))
+            report["lambda_minus_with_viscous"] = float(law.negative.sector_bound(include_viscous=True))
+        else:
+            lam = float(law.sector_bound(include_viscous=False))
+            report["lambda_plus"] = report["lambda_minus"] = lam
+        return report
+    except fr.NoFiniteSectorBound as exc:
+        return {"lambda": None, "finite": False, "reason": str(exc)}
