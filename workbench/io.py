@@ -1,0 +1,44 @@
+"""Atomic output files: an interrupted run leaves either the old file or the new one."""
+from __future__ import annotations
+
+import json
+import os
+import pathlib
+import tempfile
+from typing import Any
+
+import numpy as np
+
+__all__ = ["write_json", "write_text", "json_default"]
+
+
+def json_default(obj: Any) -> Any:
+    """JSON encoder for NumPy scalars/arrays and complex numbers ([re, im])."""
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, (np.floating, np.integer, np.bool_)):
+        return obj.item()
+    if isinstance(obj, complex):
+        return [obj.real, obj.imag]
+    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
+
+
+def write_text(path: str | os.PathLike[str], text: str) -> pathlib.Path:
+    """Write ``text`` to ``path`` atomically (temp file in the same folder, then rename)."""
+    path = pathlib.Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path
+
+
+def write_json(path: str | os.PathLike[str], data: Any) -> pathlib.Path:
+    """Write ``data`` as indented JSON atomically."""
+    return write_text(path, json.dumps(data, indent=2, default=json_default) + "\n")
