@@ -196,6 +196,386 @@ def _fmt_matrix(m: Any) -> str:
     return "[" + "; ".join(", ".join(f"{x:.6g}" for x in (row if isinstance(row, list) else [row])) for row in m) + "]"
 
 
+def _gains_from_file(path: Optional[str], sc: Any) -> Optional[dict[str, Any]]:
+    """Load a gain set and keep the gains the scenario's structure takes (refuses a mismatch)."""
+    if path is None:
+        return None
+    from workbench.models.scenario import STRUCTURES
+    from workbench.synthesis.gainset import GainSet
+
+    num = sc.plant.numeric()
+    gs = GainSet.load(path, structure=sc.structure, n=num.n, m=num.C.shape[0])
+    keys = STRUCTURES[sc.structure]["gains"]
+    out = {k: getattr(gs, k) for k in ("N", "L", "k") if k in keys and getattr(gs, k) is not None}
+    if not out:
+        raise InputError(f"--gains: {path} holds no gains for structure {sc.structure}")
+    return out
+
+
+def _progress_enabled(json_out: bool, quiet: bool) -> bool:
+    return not (json_out or quiet) and sys.stderr.isatty()
+
+
+@app.command()
+@guarded
+def simulate(scenario: str = typer.Argument(..., help="Built-in scenario name or TOML file."),
+             gains: Optional[str] = typer.Option(None, "--gains", help="Gain-set JSON replacing the scenario's gains."),
+             param: Optional[list[str]] = ParamOpt,
+             t_end: Optional[float] = typer.Option(None, "--t-end", help="Horizon [s] (default: the scenario's)."),
+             x0: Optional[str] = typer.Option(None, "--x0", help="Plant initial state, comma-separated."),
+             xhat0: Optional[str] = typer.Option(None, "--xhat0", help="Observer initial state, comma-separated."),
+             method: str = typer.Option("exact", "--method", help="exact | switch | sampled | arctan"),
+             eta: float = typer.Option(1e-5, "--eta", help="Switch-model band [velocity units] (method=switch)."),
+             output: Optional[str] = typer.Option(None, "-o", "--output", help="Write the trajectory (.csv or .npz)."),
+             plot: Optional[str] = typer.Option(None, "--plot", help="Write a time-response PNG."),
+             json_out: bool = JsonOpt) -> None:
+    """Simulate the closed loop (exact Filippov events by default) from one initial condition."""
+    import numpy as np
+
+    from workbench.verify.assemble import closed_loop, initial_state
+    from workbench.verify.checks import detect_oscillation
+    from workbench.verify.equilibria import compute_equilibria
+
+    sc, overrides = _load(scenario, param)
+    res = sc.resolve(overrides, gains=_gains_from_file(gains, sc))
+    loop = closed_loop(res)
+    z0 = initial_state(res, 0)
+    n = res.plant.n
+    if x0 is not None:
+        z0[:n] = _vector("--x0", x0, n)
+    if xhat0 is not None:
+        m = len(z0) - n
+        if m == 0:
+            raise InputError(f"--xhat0: structure {sc.structure} has no observer")
+        z0[n:] = _vector("--xhat0", xhat0, m)
+    horizon = float(t_end if t_end is not None else sc.t_end)
+    if not (horizon > 0 and horizon <= 1e5):
+        raise InputError(f"--t-end: expected 0 < T <= 1e5 s, got {horizon!r}")
+    for path, exts in ((output, (".csv", ".npz")), (plot, (".png",))):
+        if path is not None and not path.lower().endswith(exts):
+            raise InputError(f"output file {path!r}: expected a name ending in {' or '.join(exts)}")
+    if method == "sampled":
+        from workbench.verify.sampled import simulate_sampled
+
+        tr = simulate_sampled(res, z0, horizon)
+    elif method in ("exact", "switch", "arctan"):
+        from workbench.verify.simulate import simulate as run
+
+        tr = run(loop, z0, horizon, method=method, eta=eta)
+    else:
+        raise InputError(f"--method: expected exact, switch, sampled or arctan, got {method!r}")
+    try:
+        eq = compute_equilibria(loop)
+        bound: Optional[float] = float(eq.bound)
+    except (NotImplementedError, ValueError, RuntimeError):
+        bound = None
+    osc = detect_oscillation(tr)
+    data = {
+        "scenario": sc.name, "params": dict(res.design), "x0": z0.tolist(), "t_end": horizon,
+        "final_state": [float(x) for x in tr.final_state],
+        "steady_state_error": float(tr.final_state[loop.position_index]),
+        "equilibrium_bound": bound, "events": tr.event_counts(), "oscillating": bool(osc.oscillating),
+        "oscillation_period": float(osc.period) if np.isfinite(osc.period) else None,
+        "status": tr.status, "method": tr.method, "regularisation": tr.regularisation,
+        "wall_time_s": float(tr.wall_time_s), "state_names": list(loop.state_names),
+    }
+    if output:
+        _write_trajectory(output, tr, loop.state_names)
+        data["output"] = output
+    if plot:
+        from workbench.plots import plot_time_response
+
+        plot_time_response(loop, [tr], plot, bound=bound, title=f"{sc.name} ({tr.method})")
+        data["plot"] = plot
+    if json_out:
+        _print_json(data)
+        return
+    from rich.console import Console
+
+    con = Console()
+    con.print(f"[bold]{sc.name}[/bold]  method {tr.method}  ({tr.regularisation.get('name', '')}); "
+              f"status {tr.status}; {horizon:g} s in {tr.wall_time_s * 1e3:.1f} ms")
+    con.print(f"  final state {np.array2string(tr.final_state, precision=6)}")
+    con.print(f"  steady-state error {data['steady_state_error']:.6g} (equilibrium-set bound "
+              f"{'n/a' if bound is None else f'{bound:.6g}'})")
+    con.print(f"  events {', '.join(f'{k}={v}' for k, v in data['events'].items() if v)}")
+    con.print(f"  oscillating: {data['oscillating']}" + (f" (period ≈ {osc.period:.4g} s)" if osc.oscillating else ""))
+
+
+def _vector(name: str, text: str, n: int) -> Any:
+    import numpy as np
+
+    try:
+        vals = [float(x) for x in text.replace(" ", "").split(",") if x]
+    except ValueError:
+        raise InputError(f"{name}: expected {n} comma-separated numbers, got {text!r}") from None
+    if len(vals) != n or not all(np.isfinite(vals)):
+        raise InputError(f"{name}: expected {n} finite comma-separated numbers, got {text!r}")
+    return np.array(vals)
+
+
+def _write_trajectory(path: str, tr: Any, names: Any) -> None:
+    import io
+
+    import numpy as np
+
+    from workbench.io import write_text
+
+    if path.lower().endswith(".npz"):
+        import os
+        import tempfile
+
+        fd, tmp = tempfile.mkstemp(suffix=".npz", dir=os.path.dirname(os.path.abspath(path)))
+        os.close(fd)
+        np.savez(tmp, t=tr.t, z=tr.z, modes=tr.modes, state_names=np.array(list(names)))
+        os.replace(tmp, path)
+        return
+    buf = io.StringIO()
+    buf.write("t," + ",".join(str(n).replace(",", ";") for n in names) + ",mode\n")
+    for t, z, m in zip(tr.t, tr.z, tr.modes):
+        buf.write(f"{t:.12g}," + ",".join(f"{x:.12g}" for x in z) + f",{int(m)}\n")
+    write_text(path, buf.getvalue())
+
+
+@app.command()
+@guarded
+def synthesize(scenario: str = typer.Argument(..., help="Built-in scenario name or TOML file (structure S5)."),
+               objective: str = typer.Option("feasible", "--objective", help="feasible | max-decay | min-gain"),
+               decay: Optional[float] = typer.Option(None, "--decay", help="Required observer decay rate ε [1/s]."),
+               robust: Optional[float] = typer.Option(None, "--robust", help="Impose the LMI on a ±PCT % parameter box."),
+               controller: str = typer.Option("scenario", "--controller", help="scenario | lqr | place | lmi"),
+               param: Optional[list[str]] = ParamOpt,
+               output: Optional[str] = typer.Option(None, "-o", "--output", help="Write the gain set (JSON)."),
+               json_out: bool = JsonOpt) -> None:
+    """Synthesise SPR observer gains L, k (KYP LMI) with an independently checked certificate."""
+    from workbench.pipeline import synthesize_gains
+
+    sc, overrides = _load(scenario, param)
+    if robust is not None and not (0 < robust < 100):
+        raise InputError(f"--robust: expected 0 < PCT < 100, got {robust!r}")
+    result = synthesize_gains(sc, overrides, objective=objective, decay=decay, robust_pct=robust,
+                              controller=controller)
+    gs = result.pop("gainset")
+    if output:
+        if not output.lower().endswith(".json"):
+            raise InputError(f"-o: expected a .json file name, got {output!r}")
+        gs.save(output)
+        result["output"] = output
+    if json_out:
+        _print_json(result)
+        return
+    _print_gainset(result)
+
+
+def _print_gainset(result: dict[str, Any]) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    con = Console()
+    con.print(f"[bold green]{result['status']}[/bold green] S5 gains for {result['scenario']} "
+              f"(solver {result['solver']}, {result['solve_time_s'] * 1e3:.1f} ms)")
+    con.print(f"  N = {_fmt_matrix(result['N'])}   L = {_fmt_matrix(result['L'])}   k = {_fmt_matrix(result['k'])}")
+    con.print(f"  λ = {result['lambda']}   certified decay rate {result['decay_rate']:.4g} 1/s")
+    cert = result.get("certificate", {})
+    table = Table(title="certificate checks (independent of the solver)")
+    for col in ("check", "passed", "value", "threshold", "detail"):
+        table.add_column(col)
+    for name, chk in cert.get("checks", {}).items():
+        table.add_row(name, str(chk.get("passed")), f"{chk.get('value', float('nan')):.4g}",
+                      f"{chk.get('sense', '')} {chk.get('threshold', '')}", str(chk.get("detail", ""))[:70])
+    con.print(table)
+    bounds = result.get("params", {}).get("bounds")
+    if bounds and bounds.get("active"):
+        con.print(f"  active bounds: {', '.join(bounds['active'])} "
+                  f"(k bound {bounds.get('k_bound')}: {bounds.get('k_bound_source')})")
+
+
+def _report_out(report: Any, out_dir: Optional[str], json_out: bool, quiet: bool) -> None:
+    """Write report.json, gains.json and plots; print the report; exit 0 pass / 1 fail."""
+    data = report.to_dict()
+    if out_dir:
+        import pathlib
+
+        from workbench.io import write_json
+        from workbench.plots import plot_phase_portrait, plot_time_response
+
+        d = pathlib.Path(out_dir)
+        if d.exists() and not d.is_dir():
+            raise InputError(f"-o: {out_dir!r} exists and is not a directory")
+        d.mkdir(parents=True, exist_ok=True)
+        e = report.extras
+        gs = (report.synthesis or {}).get("gainset_object") if report.synthesis else None
+        plots = {
+            "time_response": str(plot_time_response(e["loop"], e["trajectories"], d / "time_response.png",
+                                                    bound=report.steady_state_error_bound,
+                                                    title=f"{report.scenario}: {report.verdict}")),
+            "phase_portrait": str(plot_phase_portrait(e["loop"], e["trajectories"], d / "phase_portrait.png",
+                                                      bound=report.steady_state_error_bound,
+                                                      cycles=e.get("cycle_objects", ()),
+                                                      title=f"{report.scenario}: {report.verdict}")),
+        }
+        data["files"] = {"report": str(d / "report.json"), "gains": str(d / "gains.json"), "plots": plots}
+        write_json(d / "gains.json", _gainset_json(report))
+        write_json(d / "report.json", data)
+    if json_out:
+        _print_json(data)
+    elif not quiet:
+        _print_report(data)
+    raise typer.Exit(EXIT_PASS if report.passed else EXIT_FAIL)
+
+
+def _gainset_json(report: Any) -> dict[str, Any]:
+    """gains.json: the synthesised gain set, or a gain set of the scenario's fixed gains."""
+    import numpy as np
+
+    from workbench.synthesis.gainset import GainSet
+
+    e = report.extras
+    res = e["resolved"]
+    syn = report.synthesis or {}
+    g = {k: np.atleast_2d(np.asarray(v, dtype=float)) for k, v in res.gains.items() if k in ("N", "L", "k")}
+    gs = GainSet(structure=report.structure, n=res.plant.n, m=res.plant.C.shape[0], p=res.plant.contacts,
+                 N=g.get("N"), L=g.get("L"), k=g.get("k"),
+                 lam=tuple(np.ravel(syn.get("lambda", []))), decay_rate=syn.get("decay_rate"),
+                 params={"design": dict(res.design), "gains": res.gains_dict(), "scenario": report.scenario,
+                         "objective": syn.get("params", {}).get("objective") if isinstance(syn.get("params"), dict) else None},
+                 certificate=dict(report.certificate or {}), solver=str(syn.get("solver", "")),
+                 solver_status=str(syn.get("solver_status", "")), plant=res.plant.name,
+                 state_names=tuple(res.plant.state_names))
+    return gs.to_dict()
+
+
+def _print_report(data: dict[str, Any]) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    con = Console()
+    colour = "green" if data["verdict"] == "pass" else "red"
+    con.print(f"[bold]{data['scenario']}[/bold] ({data['structure']}): verdict [bold {colour}]{data['verdict']}[/]")
+    for r in data["reasons"]:
+        con.print(f"  - {r}")
+    t = Table(title="gains")
+    t.add_column("gain")
+    t.add_column("value")
+    for k, v in data["gains"].items():
+        t.add_row(k, _fmt_matrix(v))
+    con.print(t)
+    cert = data.get("certificate")
+    if cert:
+        ct = Table(title="certificate (checked independently of the solver)")
+        for col in ("check", "passed", "value", "threshold"):
+            ct.add_column(col)
+        for name, chk in cert.get("checks", {}).items():
+            ct.add_row(name, str(chk.get("passed")), f"{chk.get('value', float('nan')):.4g}",
+                       f"{chk.get('sense', '')} {chk.get('threshold', '')}")
+        con.print(ct)
+        if "reason" in cert:
+            con.print(f"  certificate: {cert['reason']}")
+    bound = data.get("steady_state_error_bound")
+    con.print(f"steady-state error bound (equilibrium set): {bound}")
+    tt = Table(title="simulations (exact Filippov events, no regularisation)")
+    for col in ("x0", "xhat0", "t_end", "final error", "at rest", "in bound", "oscillating", "events"):
+        tt.add_column(col)
+    for tr in data["trajectories"]:
+        tt.add_row(str(tr["x0"]), str(tr["xhat0"]), f"{tr['t_end']:g}", f"{tr['final_error']:.3g}",
+                   str(tr["at_rest"]), str(tr["within_bound"]), str(tr["oscillating"]),
+                   ", ".join(f"{k}={v}" for k, v in tr["events"].items() if v))
+    con.print(tt)
+    s = data["search"]
+    con.print(f"limit-cycle search: {s['n_initial']} {s['sampling']} initial states (+{s['extra_initial']} given) "
+              f"in the box ±{[round(h, 4) for h in s['box']['hi']]}, horizon {s['horizon']:g} s "
+              f"(transient {s['transient']:g} s), seed {s['seed']}; outcomes {s['outcomes']}")
+    con.print(f"  {len(data['cycles'])} limit cycle(s) found in this search" +
+              ("" if data["cycles"] else " — 'none found' means none in this search, not a proof"))
+    for c in data["cycles"]:
+        con.print(f"  cycle: period {c['period']:.4g} s, amplitude {c['amplitude']:.4g}, "
+                  f"{'stable' if c['stable'] else 'unstable'}, stick phases {c.get('stick_phases')}, "
+                  f"|multipliers| {[round(abs(complex(*m)), 4) for m in c.get('floquet', [])]}")
+    con.print(f"timings: " + ", ".join(f"{k} {v:.2f} s" for k, v in data["timings"].items()))
+    if "files" in data:
+        con.print(f"wrote {data['files']['report']}, {data['files']['gains']}, "
+                  f"{', '.join(data['files']['plots'].values())}")
+
+
+QuietOpt = typer.Option(False, "--quiet", "-q", help="No progress display or report (exit status only).")
+
+
+@app.command("synthesize-and-verify")
+@guarded
+def synthesize_and_verify(
+        scenario: str = typer.Argument("thesis-6.5-rotating-arm", help="Built-in scenario name or TOML file."),
+        param: Optional[list[str]] = ParamOpt,
+        objective: str = typer.Option("min-gain", "--objective",
+                                      help="feasible | max-decay | min-gain (default: smallest gains for a decay of "
+                                           "half the slowest controller rate)"),
+        decay: Optional[float] = typer.Option(None, "--decay", help="Required observer decay rate [1/s]."),
+        robust: Optional[float] = typer.Option(None, "--robust", help="Robust synthesis over a ±PCT % box."),
+        controller: str = typer.Option("scenario", "--controller", help="scenario | lqr | place | lmi"),
+        out_dir: Optional[str] = typer.Option(None, "-o", "--output-dir", help="Write gains.json, report.json, plots."),
+        seed: int = typer.Option(0, "--seed", help="Seed of the limit-cycle search."),
+        json_out: bool = JsonOpt, quiet: bool = QuietOpt) -> None:
+    """The main job: synthesise (S5) or take fixed gains, check the certificate, verify. Exit 0 pass, 1 fail, 2 bad input."""
+    from workbench.pipeline import synthesize_and_verify as run
+
+    sc, overrides = _load(scenario, param)
+    report = run(sc, overrides, objective=objective, decay=decay, robust_pct=robust, controller=controller,
+                 seed=seed, progress=_progress_enabled(json_out, quiet))
+    _report_out(report, out_dir, json_out, quiet)
+
+
+@app.command()
+@guarded
+def verify(scenario: str = typer.Argument(..., help="Built-in scenario name or TOML file."),
+           gains: Optional[str] = typer.Option(None, "--gains", help="Gain-set JSON (default: the scenario's gains)."),
+           param: Optional[list[str]] = ParamOpt,
+           out_dir: Optional[str] = typer.Option(None, "-o", "--output-dir", help="Write report.json, gains.json, plots."),
+           seed: int = typer.Option(0, "--seed", help="Seed of the limit-cycle search."),
+           json_out: bool = JsonOpt, quiet: bool = QuietOpt) -> None:
+    """Verify a stored gain set (the verification half of the main job). Exit 0 pass, 1 fail, 2 bad input."""
+    from workbench.pipeline import run_verification
+
+    sc, overrides = _load(scenario, param)
+    report = run_verification(sc, overrides, gains=_gains_from_file(gains, sc), seed=seed,
+                              progress=_progress_enabled(json_out, quiet),
+                              synthesis={"source": f"gain set {gains}" if gains else "scenario's gains"})
+    _report_out(report, out_dir, json_out, quiet)
+
+
+@app.command()
+@guarded
+def orbits(scenario: str = typer.Argument(..., help="Built-in scenario name or TOML file."),
+           gains: Optional[str] = typer.Option(None, "--gains", help="Gain-set JSON replacing the scenario's gains."),
+           param: Optional[list[str]] = ParamOpt,
+           n_initial: Optional[int] = typer.Option(None, "--n-initial", help="Space-filling initial states (default 32)."),
+           seed: int = typer.Option(0, "--seed"), json_out: bool = JsonOpt, quiet: bool = QuietOpt) -> None:
+    """Search and refine all limit cycles (shooting, Floquet multipliers); says what was searched."""
+    from workbench.pipeline import find_cycles
+
+    sc, overrides = _load(scenario, param)
+    if n_initial is not None and not 1 <= n_initial <= 10000:
+        raise InputError(f"--n-initial: expected 1 … 10000, got {n_initial}")
+    data = find_cycles(sc, overrides, seed=seed, n_search=n_initial, gains=_gains_from_file(gains, sc),
+                       progress=_progress_enabled(json_out, quiet))
+    if json_out:
+        _print_json(data)
+        return
+    from rich.console import Console
+
+    con = Console()
+    s = data["searched"]
+    con.print(f"[bold]{data['scenario']}[/bold]: {data['n_cycles']} limit cycle(s) found in this search "
+              f"({s['n_initial']} {s['sampling']} initial states + {s['extra_initial']} given, box ±"
+              f"{[round(h, 4) for h in s['box']['hi']]}, horizon {s['horizon']:g} s, seed {s['seed']}, "
+              f"shooting tol {s['tolerances'].get('shooting')})")
+    con.print(f"  outcomes {data['outcomes']}; steady-state bound {data['steady_state_error_bound']}")
+    for c in data["cycles"]:
+        con.print(f"  period {c['period']:.5g} s, amplitude {c['amplitude']:.5g}, "
+                  f"{'stable' if c['stable'] else 'unstable'}, stick phases {c['stick_phases']}, "
+                  f"symmetric {c['symmetric']}, multipliers "
+                  f"{[f'{complex(*m):.4g}' for m in c['floquet']]}")
+    con.print(f"  note: {data['note']}")
+
+
 def main() -> None:  # pragma: no cover - console entry point alias
     app()
 

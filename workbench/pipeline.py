@@ -1,0 +1,386 @@
+"""The main job: synthesise gains, check the certificate, verify on the exact Filippov loop.
+
+This module sits on top of the three layers (models → synthesis → verify) like the CLI, and is
+what ``workbench synthesize-and-verify``, ``workbench verify``, the sweeps and
+:func:`workbench.testing.assert_verified` call. A verdict is ``pass`` only if
+
+1. the certificate holds, where the structure has one (S5: the SPR/KYP certificate of
+   Theorem 6.4.1 checked independently, and A + BN Hurwitz, Theorem 6.4.2), and the linear part
+   of the closed loop is Hurwitz for every structure;
+2. no limit cycle was found by the search (space-filling initial states in a box scaled from
+   the simulated trajectories and the equilibrium set, recurrence detection, shooting) — "no
+   limit cycle" always means "none found in this search", and the report says what was searched;
+3. every trajectory from the scenario's initial conditions ends at rest inside the
+   steady-state error bound computed from the equilibrium set.
+
+Reasons are collected for every failed condition; the report records the horizon, initial
+conditions, tolerances and the (absence of) regularisation used.
+"""
+from __future__ import annotations
+
+import math
+import os
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from workbench.models.scenario import ResolvedScenario, Scenario, load_scenario
+
+__all__ = ["VerificationReport", "run_verification", "synthesize_and_verify", "synthesize_gains",
+           "find_cycles", "default_decay", "quick_mode", "search_box", "structure_checks"]
+
+SIM_RTOL, SIM_ATOL = 1e-10, 1e-12
+REST_TOL = 1e-6          # final-state tolerance against the equilibrium set [state units]
+
+
+def quick_mode() -> bool:
+    """True when ``WORKBENCH_QUICK`` is set (CI): coarser searches, same checks."""
+    return os.environ.get("WORKBENCH_QUICK", "") not in ("", "0", "false", "no")
+
+
+@dataclass(frozen=True)
+class VerificationReport:
+    """Everything a verdict rests on; ``to_dict()`` is ``report.json`` (docs/cli.md)."""
+
+    scenario: str
+    structure: str
+    params: Mapping[str, float]
+    verdict: str
+    reasons: tuple[str, ...]
+    gains: Mapping[str, Any]
+    certificate: Mapping[str, Any] | None
+    checks: Mapping[str, Any]
+    cycles: tuple[Mapping[str, Any], ...]
+    steady_state_error_bound: float | None
+    equilibrium_set: Mapping[str, Any] | None
+    trajectories: tuple[Mapping[str, Any], ...]
+    search: Mapping[str, Any]
+    timings: Mapping[str, float]
+    synthesis: Mapping[str, Any] | None = None
+    extras: Mapping[str, Any] = field(default_factory=dict)
+
+    @property
+    def passed(self) -> bool:
+        return self.verdict == "pass"
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "schema": "workbench.report/1",
+            "scenario": self.scenario, "structure": self.structure, "params": dict(self.params),
+            "verdict": self.verdict, "reasons": list(self.reasons), "gains": dict(self.gains),
+            "certificate": None if self.certificate is None else dict(self.certificate),
+            "checks": dict(self.checks), "cycles": [dict(c) for c in self.cycles],
+            "steady_state_error_bound": _finite_or_none(self.steady_state_error_bound),
+            "equilibrium_set": None if self.equilibrium_set is None else dict(self.equilibrium_set),
+            "trajectories": [dict(t) for t in self.trajectories], "search": dict(self.search),
+            "timings": dict(self.timings), "synthesis": None if self.synthesis is None else dict(self.synthesis),
+        }
+
+
+def _finite_or_none(x: float | None) -> float | str | None:
+    if x is None:
+        return None
+    if math.isinf(x):
+        return "inf"
+    if math.isnan(x):
+        return None
+    return float(x)
+
+
+def _as_scenario(scenario: str | Scenario) -> Scenario:
+    return scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+
+
+# ---------------------------------------------------------------------------------- checks
+def structure_checks(res: ResolvedScenario) -> tuple[dict[str, Any], dict[str, Any] | None, list[str]]:
+    """Linear checks and, for S5, the independent SPR/KYP certificate of given gains.
+
+    Returns ``(checks, certificate, reasons)``; ``reasons`` lists failed conditions.
+    """
+    from workbench.verify.assemble import closed_loop
+
+    reasons: list[str] = []
+    checks: dict[str, Any] = {}
+    loop = closed_loop(res)
+    eig = np.linalg.eigvals(loop.A)
+    checks["linear_part_max_real_eig"] = float(eig.real.max())
+    checks["linear_part_hurwitz"] = bool(eig.real.max() < 0)
+    if not checks["linear_part_hurwitz"]:
+        reasons.append(f"linear part of the closed loop is not Hurwitz (max Re λ = {eig.real.max():.4g})")
+    plant, g = res.plant, res.gains
+    certificate = None
+    if res.structure in ("S2", "S3", "S5"):
+        ctrl = np.linalg.eigvals(plant.A + plant.B @ g["N"])
+        checks["controller_max_real_eig"] = float(ctrl.real.max())
+        if ctrl.real.max() >= 0:
+            reasons.append(f"A + BN is not Hurwitz (max Re λ = {ctrl.real.max():.4g}) [Thm 6.4.2]")
+    if res.structure == "S5":
+        from workbench.synthesis.errors import SynthesisError
+        from workbench.synthesis.kyp import certify_observer
+
+        try:
+            lam = plant.friction.sector_bound()
+            cert = certify_observer(plant.A, plant.B, plant.C, plant.E, lam, g["L"], g["k"])
+            certificate = _certificate_dict(cert)
+        except SynthesisError as exc:
+            certificate = {"passed": False, "reason": str(exc)}
+            reasons.append(f"SPR certificate fails: {exc}")
+        except ValueError as exc:  # no finite sector bound
+            certificate = {"passed": False, "reason": str(exc)}
+            reasons.append(f"no certificate possible: {exc}")
+    if res.structure == "S4":
+        from workbench.synthesis.reduced import critical_observer_gain, uniqueness_condition
+
+        J = 1.0 / plant.B[1, 0]
+        law = plant.friction
+        lam = law.sector_bound(include_viscous=False)
+        Fv = g["Fv_obs"]
+        Lc = critical_observer_gain(J, Fv, lam)
+        checks["critical_observer_gain"] = Lc
+        checks["above_critical_gain"] = bool(g["L"] > Lc)
+        uc = uniqueness_condition(g["L"], g["n1"], g["r"], J, Fv, lam)
+        checks["uniqueness_condition_5_11"] = _check_dict(uc)
+    return checks, certificate, reasons
+
+
+def _check_dict(check: Any) -> dict[str, Any]:
+    if hasattr(check, "to_dict"):
+        return check.to_dict()
+    return {"passed": bool(getattr(check, "passed", False)), "detail": str(check)}
+
+
+def _certificate_dict(cert: Any) -> dict[str, Any]:
+    d = cert.summary() if hasattr(cert, "summary") else dict(cert)
+    d.setdefault("passed", bool(getattr(cert, "passed", True)))
+    return d
+
+
+# ---------------------------------------------------------------------------------- search box
+def search_box(trajectories: list[Any], bound: float | None, position_index: int = 0,
+               nz: int | None = None) -> tuple[list[float], list[float]]:
+    """Box for the limit-cycle search: 1.2 × the range each state reached in the simulations,
+    at least 2 × the steady-state bound in the position and a floor of 1e−3 of the largest range."""
+    zs = np.vstack([np.abs(tr.z).max(axis=0) for tr in trajectories])
+    half = 1.2 * zs.max(axis=0)
+    if bound is not None and math.isfinite(bound):
+        half[position_index] = max(half[position_index], 2.0 * bound)
+    half = np.maximum(half, 1e-3 * max(half.max(), 1e-12))
+    return ([-float(h) for h in half], [float(h) for h in half])
+
+
+# ---------------------------------------------------------------------------------- verification
+def run_verification(scenario: str | Scenario, overrides: Mapping[str, float] | None = None, *,
+                     gains: Mapping[str, Any] | None = None, quick: bool | None = None, seed: int = 0,
+                     progress: bool = False, t_end: float | None = None,
+                     n_search: int | None = None, synthesis: Mapping[str, Any] | None = None) -> VerificationReport:
+    """Verify a scenario's closed loop (its own gains, or ``gains`` replacing them).
+
+    Parameters
+    ----------
+    scenario
+        A :class:`Scenario` or a built-in name / TOML path.
+    overrides
+        Design or plant parameter values.
+    gains
+        Gains replacing the scenario's (e.g. ``GainSet.gains_for_scenario()``).
+    quick
+        Coarser limit-cycle search (8 instead of 32 initial states); default from
+        ``WORKBENCH_QUICK``.
+    seed
+        Seed of the space-filling search.
+    t_end
+        Simulation horizon [s] (default: the scenario's).
+    """
+    from workbench.verify.assemble import closed_loop, initial_state
+    from workbench.verify.checks import converged_to_rest, detect_oscillation
+    from workbench.verify.equilibria import compute_equilibria, steady_state_report
+    from workbench.verify.search import search_cycles
+    from workbench.verify.simulate import simulate
+
+    timings: dict[str, float] = {}
+    t_start = time.perf_counter()
+    sc = _as_scenario(scenario)
+    quick = quick_mode() if quick is None else quick
+    overrides = dict(overrides or {})
+    res = sc.resolve(overrides, gains=gains)
+    horizon = float(t_end or sc.t_end)
+    reasons: list[str] = []
+
+    t0 = time.perf_counter()
+    checks, certificate, why = structure_checks(res)
+    reasons += why
+    timings["checks_s"] = time.perf_counter() - t0
+
+    loop = closed_loop(res)
+    t0 = time.perf_counter()
+    eq_report: dict[str, Any] | None
+    try:
+        eq = compute_equilibria(loop)
+        eq_report = steady_state_report(loop, eq_set=eq)
+        bound = float(eq.bound)
+    except (NotImplementedError, ValueError, RuntimeError) as exc:
+        eq, eq_report, bound = None, {"error": str(exc)}, None
+        reasons.append(f"equilibrium set could not be computed: {exc}")
+    timings["equilibria_s"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    trajs, traj_reports = [], []
+    for i, ic in enumerate(sc.initial):
+        z0 = initial_state(res, i)
+        tr = simulate(loop, z0, horizon, rtol=SIM_RTOL, atol=SIM_ATOL)
+        trajs.append(tr)
+        rest = converged_to_rest(tr, eq, tol=REST_TOL) if eq is not None else None
+        osc = detect_oscillation(tr)
+        err = float(tr.final_state[loop.position_index])
+        entry = {
+            "x0": list(ic.x0), "xhat0": list(ic.xhat0), "t_end": horizon, "status": tr.status,
+            "final_state": [float(x) for x in tr.final_state], "final_error": err,
+            "at_rest": bool(rest.at_rest) if rest else None,
+            "within_bound": bool(rest.within_bound) if rest else None,
+            "converged": bool(rest.converged) if rest else None,
+            "oscillating": bool(osc.oscillating),
+            "oscillation_period": _finite_or_none(float(osc.period)),
+            "events": tr.event_counts(), "method": tr.method, "regularisation": tr.regularisation,
+            "wall_time_s": tr.wall_time_s,
+        }
+        traj_reports.append(entry)
+        if tr.status != "completed":
+            reasons.append(f"trajectory {i} from x0={list(ic.x0)} stopped early: {tr.status}")
+        if osc.oscillating:
+            reasons.append(f"trajectory {i} from x0={list(ic.x0)} keeps oscillating "
+                           f"(period ≈ {osc.period:.4g} s over the last half of {horizon:g} s)")
+        elif rest is not None and not rest.converged:
+            reasons.append(f"trajectory {i} from x0={list(ic.x0)} did not end at rest inside the "
+                           f"steady-state bound {bound:.4g} (final error {err:.4g}, at rest: {rest.at_rest})")
+    timings["simulation_s"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    n_init = n_search if n_search is not None else (8 if quick else 32)
+    box = search_box(trajs, bound, loop.position_index)
+    extra = [initial_state(res, i) for i in range(len(sc.initial))]
+    search = search_cycles(loop, box, n_initial=n_init, horizon=horizon, seed=seed, extra_initial=extra,
+                           quiet=not progress, max_wall_s=120.0 if quick else 600.0)
+    sd = search.to_dict()
+    cycles = tuple(sd["cycles"])
+    if cycles:
+        for c in cycles:
+            reasons.append(f"limit cycle found: period {c['period']:.4g} s, amplitude {c['amplitude']:.4g}, "
+                           f"{'stable' if c['stable'] else 'unstable'}, {c.get('stick_phases', 0)} stick phase(s)")
+    timings["search_s"] = time.perf_counter() - t0
+    search_info = dict(sd["searched"]) | {"outcomes": sd["outcomes"], "note": sd["note"],
+                                           "integration": {"method": "exact Filippov events (no regularisation)",
+                                                           "rtol": SIM_RTOL, "atol": SIM_ATOL},
+                                           "failures": sd["failures"]}
+    timings["total_s"] = time.perf_counter() - t_start
+    verdict = "pass" if not reasons else "fail"
+    return VerificationReport(
+        scenario=sc.name, structure=sc.structure, params=dict(res.design), verdict=verdict,
+        reasons=tuple(reasons), gains=res.gains_dict(), certificate=certificate, checks=checks,
+        cycles=cycles, steady_state_error_bound=bound, equilibrium_set=eq_report,
+        trajectories=tuple(traj_reports), search=search_info, timings=timings, synthesis=synthesis,
+        extras={"trajectories": trajs, "loop": loop, "resolved": res, "equilibrium_set": eq})
+
+
+def find_cycles(scenario: str | Scenario, overrides: Mapping[str, float] | None = None, *,
+                quick: bool | None = None, seed: int = 0, n_search: int | None = None,
+                progress: bool = False, gains: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """Search and refine all limit cycles of a scenario (``workbench orbits``)."""
+    from workbench.verify.assemble import closed_loop, initial_state
+    from workbench.verify.equilibria import compute_equilibria
+    from workbench.verify.search import search_cycles
+    from workbench.verify.simulate import simulate
+
+    sc = _as_scenario(scenario)
+    quick = quick_mode() if quick is None else quick
+    res = sc.resolve(dict(overrides or {}), gains=gains)
+    loop = closed_loop(res)
+    try:
+        bound = float(compute_equilibria(loop).bound)
+    except (NotImplementedError, ValueError, RuntimeError):
+        bound = None
+    z0s = [initial_state(res, i) for i in range(len(sc.initial))]
+    trajs = [simulate(loop, z0, sc.t_end, rtol=SIM_RTOL, atol=SIM_ATOL) for z0 in z0s]
+    box = search_box(trajs, bound, loop.position_index)
+    n_init = n_search if n_search is not None else (8 if quick else 32)
+    result = search_cycles(loop, box, n_initial=n_init, horizon=sc.t_end, seed=seed, extra_initial=z0s,
+                           quiet=not progress)
+    out = result.to_dict()
+    out["scenario"] = sc.name
+    out["params"] = dict(res.design)
+    out["steady_state_error_bound"] = _finite_or_none(bound)
+    return out
+
+
+# ---------------------------------------------------------------------------------- synthesis
+def synthesize_gains(scenario: str | Scenario, overrides: Mapping[str, float] | None = None, *,
+                     objective: str = "feasible", decay: float | None = None, robust_pct: float | None = None,
+                     controller: str = "scenario") -> dict[str, Any]:
+    """Synthesise the S5 gains: (L, k) by the KYP LMI [6.18], N from the scenario or designed.
+
+    ``controller="scenario"`` keeps the scenario's N (certainty equivalence, Remark 6.4.1: any
+    Hurwitz A + BN combines with the observer design); ``"lqr"``, ``"place"`` or ``"lmi"`` design
+    it. Returns the gain set's JSON (``status``, ``N``, ``L``, ``k``, ``lambda``, ``decay_rate``,
+    ``certificate``, ``solver``, ``solve_time_s``, ...) with the :class:`GainSet` under
+    ``"gainset"`` (not JSON). Raises :class:`workbench.synthesis.errors.SynthesisError` naming
+    the failed condition when no certified design exists.
+    """
+    from workbench.synthesis.design import synthesize
+    from workbench.synthesis.errors import SynthesisError
+
+    sc = _as_scenario(scenario)
+    if sc.structure != "S5":
+        raise SynthesisError(f"structure: synthesis designs the S5 structure; scenario {sc.name} is "
+                             f"{sc.structure} (verify its fixed gains with `workbench verify`)", kind="input")
+    overrides = dict(overrides or {})
+    res = sc.resolve(overrides)
+    plant_over = {k: v for k, v in overrides.items() if k in sc.plant.params and k not in sc.design}
+    ctrl: Any = np.asarray(res.gains["N"], dtype=float) if controller == "scenario" else controller
+    gs = synthesize(sc.plant, objective=objective, decay=decay, robust_pct=robust_pct, params=plant_over,
+                    controller=ctrl, plant_name=sc.plant.name)
+    out = gs.to_json_dict()
+    out["controller"] = controller
+    out["scenario"] = sc.name
+    out["gainset"] = gs
+    return out
+
+
+def default_decay(scenario: str | Scenario, overrides: Mapping[str, float] | None = None) -> float:
+    """Default observer decay for the main job: half the slowest controller rate, 0.5·min|Re λ(A + BN)| [1/s].
+
+    The observer error then dies out at least about as fast as the controlled transient, and the
+    ``min-gain`` objective keeps the gains as small as that allows (SPEC §4: the attainable decay is
+    unbounded unless the gains are bounded, so a decay target plus gain minimisation is the
+    well-posed form of "a good observer").
+    """
+    sc = _as_scenario(scenario)
+    res = sc.resolve(dict(overrides or {}))
+    eig = np.linalg.eigvals(res.plant.A + res.plant.B @ np.asarray(res.gains["N"], dtype=float))
+    return float(0.5 * np.min(np.abs(eig.real)))
+
+
+def synthesize_and_verify(scenario: str | Scenario, overrides: Mapping[str, float] | None = None, *,
+                          objective: str = "min-gain", decay: float | None = None,
+                          robust_pct: float | None = None, controller: str = "scenario",
+                          quick: bool | None = None, seed: int = 0, progress: bool = False) -> VerificationReport:
+    """The main job: synthesise (S5) or take the scenario's fixed gains, then verify."""
+    sc = _as_scenario(scenario)
+    synthesis = None
+    gains = None
+    if sc.structure == "S5":
+        t0 = time.perf_counter()
+        if decay is None and objective == "min-gain":
+            decay = default_decay(sc, overrides)
+        syn = synthesize_gains(sc, overrides, objective=objective, decay=decay, robust_pct=robust_pct,
+                               controller=controller)
+        gains = {"N": syn["N"], "L": syn["L"], "k": syn["k"]}
+        synthesis = {k: v for k, v in syn.items() if k != "gainset"}
+        synthesis["wall_time_s"] = time.perf_counter() - t0
+        synthesis["source"] = "KYP LMI (Clarabel), certificate checked independently"
+    else:
+        synthesis = {"source": f"scenario's fixed gains (structure {sc.structure} has no synthesis)"}
+    report = run_verification(sc, overrides, gains=gains, quick=quick, seed=seed, progress=progress,
+                              synthesis=synthesis)
+    return report
