@@ -1,0 +1,1181 @@
+"""SPR/KYP observer synthesis for structure S5 as an LMI (SPEC §4, Thm 6.4.1, [6.18]).
+
+What is hand-written and what is library code
+---------------------------------------------
+* The LMI (below), the structural pre-checks, the objectives (regularised feasibility,
+  max decay by bisection = generalised eigenvalue problem, min gain), the default bounds,
+  the coordinate scaling, the robust vertex bookkeeping, the p-contact multiplier form, the
+  polishing of P and the cache of compiled problems are ours.
+* cvxpy (DPP ``Parameter``s) builds and canonicalises the conic problem once per structure
+  ``(n, m, p, vertex pattern, options, solver)``; Clarabel (default) or SCS solves it. Solves
+  use ``warm_start=False`` so that a design does not depend on what the cached solver object
+  saw before (results are reproducible regardless of the cache state).
+* The solver's answer is never trusted: :func:`workbench.synthesis.certificate.verify_certificate`
+  re-checks it with dense linear algebra and a frequency test (SPEC §4, last paragraph).
+
+The LMI (ours, SPEC §4)
+-----------------------
+With ``H = E − kC``, ``M = A − LC − λBH``, ``Y = PL`` and ``PB = Hᵀ``:
+``PM + MᵀP = PA + AᵀP − YC − CᵀYᵀ − 2λHᵀH``; for λ < 0 a Schur complement gives ::
+
+    P ⪰ τI,   BᵀP = E − kC,
+    [ PA + AᵀP − YC − CᵀYᵀ + 2εP    (E − kC)ᵀ   ]
+    [ E − kC                         −1/(2|λ|)   ]  ⪯ 0,
+
+so ``Q = −(PM + MᵀP) ⪰ 2εP`` (V = eᵀPe decays at rate 2ε, ‖e‖ at rate ε), then
+``L = P⁻¹Y``. The problem is solved in balanced, time-normalised coordinates (x = Tz,
+t → ωt, see :class:`_ObserverLMI`) and P is finally polished so that BᵀP = H holds to
+rounding (:func:`~workbench.synthesis.certificate.polish_P`). For λ ≥ 0 the
+design uses λ_d = min(λ, 0) = 0, i.e. drops the (non-positive) −2λHᵀH term: a sufficient
+condition, since the sector [λ, ∞) lies inside [0, ∞).
+
+p contacts (beyond the thesis, SPEC §2): ``ẋ = Ax − B_f F(E_f x) + Bu``, ``H = E_f − KC``
+(K is p×m), diagonal multiplier D ≻ 0 with ``B_fᵀP = DH``. Writing ``G = DK`` the equality
+``B_fᵀP = DE_f − GC`` is linear and the Schur block becomes ``[X + 2εP, (DH)ᵀ; DH,
+−diag(d_i/(2|λ_i|))] ⪯ 0``; D is normalised by ``Σd_i = p``. One contact is the special case
+D = 1 (no normalisation needed, the equality fixes the scale).
+
+Robust mode: the LMI is imposed at every vertex of a parameter box with common (P, Y, k).
+A common P can satisfy ``B_vᵀP = H`` at all vertices only through a vertex-dependent
+multiplier; when B_v = B·diag(s_v) (s_v > 0, e.g. an uncertain inertia) the multiplier
+``D_v = D·diag(s_v)`` makes the single equality ``BᵀP = DH`` exact at every vertex and the
+vertex block becomes ``−diag(d_i/(2 s_vi |λ_vi|))``. Vertices where B is not a positive
+rescaling of the nominal B, or where C or E change, are refused with that reason.
+
+Strictness and margins: P ⪰ τI with τ = 10·(solver tolerance)·‖E‖/‖B‖ (the natural scale of
+P, since PB = Hᵀ), and a relative decay margin ε ≥ ε₀ = 10⁻³·ω_ref in ``feasible`` mode, where
+``ω_ref = max(ρ(A), max_i |λ_i|·|E_i b_i|)`` [1/s] — keeping the solution off the
+feasibility boundary (Q ⪰ 2ε₀P ≻ 0).
+
+Documented default bounds for ``max-decay`` (the rate is unbounded without a gain bound,
+SPEC §4): ``|k| ≤ DEFAULT_K_BOUND_FACTOR × k_min`` where k_min is the smallest ‖k‖ for which
+the LMI is feasible at ε₀ (floored at 0.1·ω_ref·‖E‖/‖C‖); if some contact has C b_i ≠ 0 the
+injection L also enters the high-frequency gain and a default sufficient bound
+``‖L‖ ≤ DEFAULT_L_BOUND_FACTOR × ρ₀`` (ρ₀ = √(λmax(LᵀPL)/λmin(P)) of the ε₀ solution, the
+smallest ρ of the sufficient condition P ⪰ qI, [P, Y; Yᵀ, ρ²qI] ⪰ 0 it meets) is added; a
+cap ``ε ≤ DECAY_CAP_FACTOR·ω_ref`` is the last backstop. The design reports which bound
+was active.
+"""
+from __future__ import annotations
+
+import itertools
+import math
+import time
+import warnings
+from dataclasses import dataclass, field
+from typing import Any, Iterable, Iterator, Mapping, Sequence
+
+import numpy as np
+
+from .certificate import (DECAY_BACKOFF, TOLERANCES, Certificate, pbh_observability_margin,
+                          polish_P, verify_certificate)
+from .errors import Check, SynthesisError
+
+__all__ = [
+    "ObserverDesign",
+    "synthesize_observer",
+    "certify_observer",
+    "structural_checks",
+    "clear_cache",
+    "cache_info",
+    "OBJECTIVES",
+    "DEFAULT_K_BOUND_FACTOR",
+    "DEFAULT_L_BOUND_FACTOR",
+    "DECAY_MARGIN_REL",
+    "DECAY_CAP_FACTOR",
+]
+
+OBJECTIVES = ("feasible", "max-decay", "min-gain")
+
+#: max-decay default: |k| ≤ DEFAULT_K_BOUND_FACTOR × (smallest feasible ‖k‖ at ε₀).
+DEFAULT_K_BOUND_FACTOR = 2.0
+#: max-decay default when some C b_i ≠ 0: ‖L‖ ≤ DEFAULT_L_BOUND_FACTOR × ρ₀.
+DEFAULT_L_BOUND_FACTOR = 10.0
+#: relative decay margin of the feasible mode: ε₀ = DECAY_MARGIN_REL · ω_ref.
+DECAY_MARGIN_REL = 1e-3
+#: decay cap of the max-decay bisection: ε ≤ DECAY_CAP_FACTOR · ω_ref.
+DECAY_CAP_FACTOR = 1e3
+#: max-decay returns the design at these fractions of the bisection's supremum (first that verifies).
+MAX_DECAY_BACKOFFS = (0.99, 0.95, 0.8)
+#: relative stopping tolerance of the decay bisection and of the gain-bound bisection.
+DECAY_RTOL = 2e-3
+GAIN_RTOL = 1e-2
+#: feasible fall-back: P_s ⪰ FEASIBLE_TAU_REL·(‖E_s‖/‖B_s‖)·I in scaled coordinates.
+FEASIBLE_TAU_REL = 1e-3
+#: solver accuracy used to set τ of P ⪰ τI.
+SOLVER_TOL = {"CLARABEL": 1e-8, "SCS": 1e-4}
+#: relative tolerance under which C·B, C·A·B are treated as structurally zero.
+STRUCT_ZERO_RTOL = 1e-10
+
+
+# ---------------------------------------------------------------------------------------
+# input handling
+# ---------------------------------------------------------------------------------------
+def _arr(x: Any, name: str) -> np.ndarray:
+    try:
+        a = np.asarray(x, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise SynthesisError(f"{name}: not a numeric array ({exc})", kind="input") from None
+    if not np.all(np.isfinite(a)):
+        raise SynthesisError(f"{name}: contains non-finite values", kind="input")
+    return a
+
+
+@dataclass(frozen=True)
+class _Data:
+    A: np.ndarray
+    Bf: np.ndarray
+    C: np.ndarray
+    Ef: np.ndarray
+    lam: np.ndarray
+    lam_d: np.ndarray
+
+    @property
+    def n(self) -> int:
+        return self.A.shape[0]
+
+    @property
+    def m(self) -> int:
+        return self.C.shape[0]
+
+    @property
+    def p(self) -> int:
+        return self.Bf.shape[1]
+
+
+def _prepare(A: Any, B: Any, C: Any, E: Any, lam: Any) -> _Data:
+    A = _arr(A, "A")
+    if A.ndim != 2 or A.shape[0] != A.shape[1] or A.shape[0] == 0:
+        raise SynthesisError(f"A: expected a square (n, n) matrix, got shape {A.shape}", kind="input")
+    n = A.shape[0]
+    B = _arr(B, "B")
+    if B.ndim == 1:
+        B = B.reshape(n, 1) if B.size == n else B
+    if B.ndim != 2 or B.shape[0] != n:
+        raise SynthesisError(f"B: expected shape ({n}, p), got {B.shape}", kind="input")
+    p = B.shape[1]
+    E = _arr(E, "E")
+    if E.ndim == 1 and E.size == n * p:
+        E = E.reshape(p, n)
+    if E.ndim != 2 or E.shape != (p, n):
+        raise SynthesisError(f"E: expected shape ({p}, {n}), got {E.shape}", kind="input")
+    C = _arr(C, "C")
+    if C.ndim == 1 and C.size == n:
+        C = C.reshape(1, n)
+    if C.ndim != 2 or C.shape[1] != n or C.shape[0] == 0:
+        raise SynthesisError(f"C: expected shape (m, {n}), got {C.shape}", kind="input")
+    try:
+        lamv = np.asarray(lam, dtype=float).ravel()
+    except (TypeError, ValueError):
+        raise SynthesisError("lambda: not numeric", kind="input") from None
+    if lamv.size == 1 and p > 1:
+        lamv = np.full(p, lamv[0])
+    if lamv.size != p:
+        raise SynthesisError(f"lambda: expected {p} sector slopes (one per contact), got {lamv.size}",
+                             kind="input")
+    if not np.all(np.isfinite(lamv)):
+        raise SynthesisError("no finite sector bound λ: the incremental sector condition [6.5] "
+                             "fails, the design theory does not apply (SPEC §1)", kind="structural")
+    return _Data(A, B, C, E, lamv, np.minimum(lamv, 0.0))
+
+
+@dataclass(frozen=True)
+class _Vertex:
+    A: np.ndarray
+    Bf: np.ndarray
+    s: np.ndarray        # B_v = B_nom · diag(s)
+    lam_d: np.ndarray
+    label: str
+
+
+def _prepare_vertices(d: _Data, vertices: Sequence[Any] | None) -> list[_Vertex]:
+    out: list[_Vertex] = [_Vertex(d.A, d.Bf, np.ones(d.p), d.lam_d, "nominal")]
+    if not vertices:
+        return out
+    nb2 = np.sum(d.Bf ** 2, axis=0)
+    for i, v in enumerate(vertices):
+        if isinstance(v, Mapping):
+            Av, Bv, lv = v["A"], v["B"], v["lam"]
+            label = str(v.get("label", f"vertex {i}"))
+            Cv, Ev = v.get("C"), v.get("E")
+        else:
+            Av, Bv, lv = v[0], v[1], v[2]
+            label = f"vertex {i}"
+            Cv = Ev = None
+        dv = _prepare(Av, Bv, d.C if Cv is None else Cv, d.Ef if Ev is None else Ev, lv)
+        if dv.A.shape != d.A.shape or dv.Bf.shape != d.Bf.shape:
+            raise SynthesisError(f"robust mode: {label} has different dimensions", kind="input")
+        if not (np.allclose(dv.C, d.C, rtol=1e-12, atol=0) and np.allclose(dv.Ef, d.Ef, rtol=1e-12, atol=0)):
+            raise SynthesisError(f"robust mode: C or E changes at {label}; a common observer "
+                                 "needs fixed measurement and contact-velocity rows", kind="input")
+        s = np.sum(d.Bf * dv.Bf, axis=0) / nb2
+        resid = np.linalg.norm(dv.Bf - d.Bf * s, axis=0)
+        if np.any(s <= 0) or np.any(resid > 1e-9 * np.linalg.norm(dv.Bf, axis=0)):
+            raise SynthesisError(
+                f"robust mode: the friction input B at {label} is not a positive multiple of the "
+                "nominal B, so no common P can satisfy BᵀP = H at every vertex", kind="input")
+        out.append(_Vertex(dv.A, dv.Bf, s, dv.lam_d, label))
+    # de-duplicate identical (A, s): keep the worst (most negative) slope per contact
+    merged: dict[bytes, _Vertex] = {}
+    for v in out:
+        key = v.A.tobytes() + np.round(v.s, 14).tobytes()
+        if key in merged:
+            w = merged[key]
+            merged[key] = _Vertex(w.A, w.Bf, w.s, np.minimum(w.lam_d, v.lam_d),
+                                  w.label if v.lam_d.min() >= w.lam_d.min() else f"{w.label}+{v.label}")
+        else:
+            merged[key] = v
+    return list(merged.values())
+
+
+def _omega_ref(d: _Data) -> float:
+    rA = float(np.max(np.abs(np.linalg.eigvals(d.A))))
+    fr = float(np.max(np.abs(d.lam_d) * np.abs(np.einsum("ij,ji->i", d.Ef, d.Bf))))
+    w = max(rA, fr)
+    return w if w > 0 else 1.0
+
+
+# ---------------------------------------------------------------------------------------
+# structural pre-checks
+# ---------------------------------------------------------------------------------------
+def structural_checks(A: Any, B: Any, C: Any, E: Any, lam: Any) -> list[Check]:
+    """Necessary conditions checked before any solver call (SPEC §2, §4).
+
+    1. ``CA_observable``: (C, A) observable (PBH margin, scaled).
+    2. ``Bf_rank``: the p friction columns are independent.
+    3. per contact i with ``C bᵢ = 0`` (the measurement does not see the force at relative
+       degree one): ``collocation_i`` — ``HB = Eᵢbᵢ − kCbᵢ = Eᵢbᵢ`` must be > 0 (T needs
+       relative degree one with positive high-frequency gain, [6.18] gives BᵀPB = HB > 0).
+    4. per contact i with ``C bᵢ = 0`` **and** ``C A bᵢ = 0``: ``relative_degree_i`` — the
+       SPR limit ``lim ω² Re T(jω) = −HMB`` (M = A − LC − λBH) no longer depends on (k, L):
+       ``−HMB = −EᵢAbᵢ + Σⱼ λⱼ (Eᵢbⱼ)(Eⱼbᵢ)`` (one contact: ``−EAB + λ(EB)²``) must be > 0,
+       i.e. the damping seen at the contact must beat the friction's negative slope. This
+       is the SPEC §4 two-mass drive with only the load position measured: there
+       ``−EAB + λ(EB)² = (D_m + D_c + λ)/J_m² < 0`` and no gains exist.
+
+    Returns the list of checks (the caller raises on the first failure).
+    """
+    d = _prepare(A, B, C, E, lam)
+    Ad, Bf, Cd, Ef, lamd = d.A, d.Bf, d.C, d.Ef, d.lam_d
+    checks: list[Check] = []
+    om = pbh_observability_margin(Ad, Cd)
+    ev = np.linalg.eigvals(Ad)
+    worst = ""
+    if om <= TOLERANCES["HM_observable"]:
+        # identify the unobservable mode for the message
+        sA = max(float(np.linalg.norm(Ad, 2)), 1e-300)
+        sC = float(np.linalg.norm(Cd, 2)) or 1.0
+        vals = [np.linalg.svd(np.vstack([Ad / sA - mu / sA * np.eye(d.n), Cd / sC]), compute_uv=False)[-1]
+                for mu in ev]
+        mu = ev[int(np.argmin(vals))]
+        worst = f" (mode s = {mu.real:.4g}{mu.imag:+.4g}j is invisible in y)"
+    checks.append(Check("CA_observable", om > TOLERANCES["HM_observable"], om,
+                        TOLERANCES["HM_observable"], ">",
+                        f"PBH margin of (C, A){worst}"))
+    sv = np.linalg.svd(Bf, compute_uv=False)
+    rk = float(sv[-1] / sv[0]) if sv[0] > 0 else 0.0
+    checks.append(Check("Bf_rank", rk > 1e-12, rk, 1e-12, ">", "σmin/σmax of the friction columns"))
+    nC = float(np.linalg.norm(Cd, 2))
+    nA = float(np.linalg.norm(Ad, 2))
+    CB = Cd @ Bf
+    CAB = Cd @ Ad @ Bf
+    EB = Ef @ Bf
+    for i in range(d.p):
+        b = Bf[:, i]
+        nb, ne = float(np.linalg.norm(b)), float(np.linalg.norm(Ef[i]))
+        if np.linalg.norm(CB[:, i]) > STRUCT_ZERO_RTOL * nC * nb:
+            continue
+        hb = float(EB[i, i]) / (ne * nb)
+        checks.append(Check(f"collocation_{i}", hb > 1e-12, hb, 1e-12, ">",
+                            f"contact {i}: C·b = 0, so H·b = E·b (normalised) must be > 0"))
+        if np.linalg.norm(CAB[:, i]) > STRUCT_ZERO_RTOL * nC * max(nA, 1e-300) * nb:
+            continue
+        # gain-free only if every coupling term Eᵢbⱼ·Eⱼbᵢ with λⱼ ≠ 0 has C bⱼ = 0 or Eⱼbᵢ = 0
+        gain_free = all(
+            lamd[j] == 0 or abs(EB[j, i]) == 0 or
+            np.linalg.norm(CB[:, j]) <= STRUCT_ZERO_RTOL * nC * np.linalg.norm(Bf[:, j])
+            for j in range(d.p))
+        if not gain_free:
+            continue
+        hf = float(-Ef[i] @ Ad @ b + sum(lamd[j] * EB[i, j] * EB[j, i] for j in range(d.p)))
+        scale = ne * nb * (nA + sum(abs(lamd[j]) * abs(EB[j, i]) for j in range(d.p))) or 1.0
+        checks.append(Check(
+            f"relative_degree_{i}", hf / scale > 1e-12, hf / scale, 1e-12, ">",
+            f"contact {i}: C·B = 0 and C·A·B = 0 (relative degree ≥ 3 from friction to y), so "
+            f"lim ω²·Re T(jω) = −E·A·B + λ(E·B)² = {hf:.4g} is fixed for every (k, L)",
+            {"limit": hf}))
+    return checks
+
+
+def _precheck(d: _Data, label: str = "") -> list[Check]:
+    checks = structural_checks(d.A, d.Bf, d.C, d.Ef, d.lam_d)
+    for c in checks:
+        if c.passed:
+            continue
+        where = f" at {label}" if label and label != "nominal" else ""
+        if c.name == "CA_observable":
+            msg = f"refused{where}: (C, A) is not observable — {c.describe()}; no observer gain can act on that mode"
+        elif c.name.startswith("relative_degree"):
+            msg = (f"refused{where}: structurally impossible (relative degree / non-collocation, SPEC §4): "
+                   f"{c.detail} ≤ 0, so T(s) cannot be SPR for any gains — measure a signal "
+                   f"collocated with the friction (e.g. the motor position)")
+        elif c.name.startswith("collocation"):
+            msg = (f"refused{where}: non-collocated contact: {c.describe()}; T(s) = H(sI−M)⁻¹B needs "
+                   f"H·B > 0")
+        else:
+            msg = f"refused{where}: {c.describe()}"
+        raise SynthesisError(msg, kind="structural", check=c)
+    return checks
+
+
+# ---------------------------------------------------------------------------------------
+# the cached DPP problems
+# ---------------------------------------------------------------------------------------
+_CACHE: dict[tuple, Any] = {}
+
+
+def clear_cache() -> None:
+    """Forget all compiled problems."""
+    _CACHE.clear()
+
+
+def cache_info() -> dict[str, int]:
+    return {"structures": len(_CACHE)}
+
+
+def _cp():
+    import cvxpy as cp  # imported lazily: keeps `import workbench.synthesis` cheap
+    return cp
+
+
+def _solver_const(solver: str):
+    cp = _cp()
+    s = solver.upper()
+    if s == "CLARABEL":
+        return cp.CLARABEL
+    if s == "SCS":
+        return cp.SCS
+    raise SynthesisError(f"solver: unsupported {solver!r} (use CLARABEL or SCS)", kind="input")
+
+
+class _ObserverLMI:
+    """The observer LMI for one structure, in scaled coordinates; all data are cvxpy
+    Parameters (DPP), so a new plant of the same structure re-uses the compiled problem.
+
+    Scaled coordinates (see :class:`_Runner`): x = T z (T diagonal, from balancing A/ω),
+    time scaled by ω. Then ``P = T⁻ᵀP_sT⁻¹``, ``Y = ω T⁻ᵀ Y_s``, ``L = ω T L_s``, k unchanged,
+    ε = ω ε_s, and the LMI keeps its form with (A_s, B_s, C_s, E_s, λ_s) =
+    (T⁻¹AT/ω, T⁻¹B, CT, ET, λ/ω).
+    """
+
+    def __init__(self, n: int, m: int, p: int, masks: tuple[tuple[bool, ...], ...], objective: str,
+                 k_bound: bool, L_bound: bool) -> None:
+        cp = _cp()
+        self.n, self.m, self.p = n, m, p
+        self.P = cp.Variable((n, n), symmetric=True, name="P")
+        self.Y = cp.Variable((n, m), name="Y")
+        self.Bt = cp.Parameter((p, n), name="Bt")
+        self.E = cp.Parameter((p, n), name="E")
+        self.C = cp.Parameter((m, n), name="C")
+        self.eps = cp.Parameter(nonneg=True, name="eps")
+        self.Pmin = cp.Parameter((n, n), name="Pmin")       # P_s ⪰ Pmin
+        self.S2 = cp.Parameter((n, n), name="S2") if L_bound else None  # TᵀT
+        self.Tinv = cp.Parameter((n, n), name="Tinv") if objective == "min-Y" else None
+        self.kmax = cp.Parameter(nonneg=True, name="kmax") if k_bound else None
+        self.rho = cp.Parameter(nonneg=True, name="rho2") if L_bound else None  # holds ρ²/ω²
+        cons = [self.P >> self.Pmin]
+        if p == 1:
+            self.K = cp.Variable((1, m), name="k")
+            self.G = self.d = self.dmin = None
+            DH = self.E - self.K @ self.C
+        else:
+            self.K = None
+            self.G = cp.Variable((p, m), name="G")
+            self.d = cp.Variable(p, name="d")
+            self.dmin = cp.Parameter(nonneg=True, name="dmin")
+            DH = cp.diag(self.d) @ self.E - self.G @ self.C
+            cons += [cp.sum(self.d) == p, self.d >= self.dmin]
+        cons.append(self.Bt @ self.P == DH)
+        self.A: list[Any] = []
+        self.W: list[Any] = []
+        for mask in masks:
+            Av = cp.Parameter((n, n), name=f"A{len(self.A)}")
+            self.A.append(Av)
+            X = self.P @ Av + Av.T @ self.P - self.Y @ self.C - self.C.T @ self.Y.T + 2 * self.eps * self.P
+            idx = [i for i, a in enumerate(mask) if a]
+            if idx:
+                Wv = cp.Parameter(len(idx), nonneg=True, name=f"W{len(self.W)}")
+                self.W.append(Wv)
+                R = DH[idx, :] if p > 1 else DH
+                if p == 1:
+                    low = -cp.reshape(Wv, (1, 1), order="F")
+                else:
+                    low = -cp.diag(cp.multiply(Wv, self.d[idx]))
+                Mx = cp.bmat([[X, R.T], [R, low]])
+            else:
+                self.W.append(None)
+                Mx = X
+            cons.append(0.5 * (Mx + Mx.T) << 0)
+        self.qk = self.qL = None
+        if k_bound:
+            if p == 1:
+                cons.append(cp.norm(cp.vec(self.K, order="F"), 2) <= self.kmax)
+            else:
+                self.qk = cp.Variable(nonneg=True, name="qk")
+                cons += [self.d >= self.qk, cp.norm(cp.vec(self.G, order="F"), 2) <= self.kmax * self.qk]
+        if L_bound:
+            # sufficient: P ⪰ qI and [P, Y; Yᵀ, ρ²qI] ⪰ 0 ⇒ q LᵀL ⪯ LᵀPL ⪯ ρ²q I ⇒ ‖L‖₂ ≤ ρ;
+            # scaled: P_s ⪰ q TᵀT and [P_s, Y_s; Y_sᵀ, (ρ/ω)² q I] ⪰ 0
+            self.qL = cp.Variable(nonneg=True, name="qL")
+            cons.append(self.P >> self.qL * self.S2)
+            Z = cp.bmat([[self.P, self.Y], [self.Y.T, self.rho * self.qL * np.eye(m)]])
+            cons.append(0.5 * (Z + Z.T) >> 0)
+        if objective == "min-k":
+            obj = cp.Minimize(cp.norm(cp.vec(self.K if p == 1 else self.G, order="F"), 2))
+        elif objective == "min-Y":
+            obj = cp.Minimize(cp.norm(cp.vec(self.Tinv @ self.Y, order="F"), 2))  # ∝ ‖Y‖_F unscaled
+        else:
+            obj = cp.Minimize(0)
+        self.problem = cp.Problem(obj, cons)
+        self.solves = 0
+
+
+@dataclass
+class _Sol:
+    eps: float
+    P: np.ndarray
+    Y: np.ndarray
+    K: np.ndarray
+    d: np.ndarray
+    status: str
+    kmax: float | None = None
+    rho: float | None = None
+    qk: float | None = None
+    qL: float | None = None
+    rho_scaled: float | None = None
+
+    @property
+    def L(self) -> np.ndarray:
+        return np.linalg.solve(self.P, self.Y)
+
+
+def _balance(A: np.ndarray) -> np.ndarray:
+    """Diagonal scaling vector t (powers of 2) with diag(t)⁻¹ A diag(t) balanced."""
+    import scipy.linalg as sla
+    try:
+        _, (sc, _) = sla.matrix_balance(A, permute=False, separate=True)
+        sc = np.asarray(sc, float)
+        if np.all(np.isfinite(sc)) and np.all(sc > 0):
+            return sc
+    except Exception:  # pragma: no cover
+        pass
+    return np.ones(A.shape[0])
+
+
+class _Runner:
+    """Scales the data, sets the parameters, solves, unscales, accounts compile/solver time."""
+
+    def __init__(self, d: _Data, verts: list[_Vertex], solver: str) -> None:
+        self.d, self.verts, self.solver = d, verts, solver.upper()
+        self.solver_const = _solver_const(solver)
+        self.compile_time = 0.0
+        self.solver_time = 0.0
+        self.n_solves = 0
+        self.new_structures = 0
+        self.last_status = ""
+        nE = float(np.linalg.norm(d.Ef, 2))
+        nB = float(np.linalg.norm(d.Bf, 2))
+        self.sP = nE / nB
+        self.masks = tuple(tuple(bool(x < 0) for x in v.lam_d) for v in verts)
+        # scaling: time by ω, states by the balancing of A/ω
+        self.w = _omega_ref(d)
+        self.t = _balance(d.A / self.w)
+        t, w = self.t, self.w
+        self.As = [(v.A * t[None, :]) / t[:, None] / w for v in verts]
+        self.Bs = d.Bf / t[:, None]
+        self.Cs = d.C * t[None, :]
+        self.Es = d.Ef * t[None, :]
+        # W = 1/(2 s |λ_s|); capping W (tiny |λ|) only adds conservatism: 1/W_cap ≥ 2|λ_s|
+        wcap = 1e10 * float(np.linalg.norm(self.Es, 2) * np.linalg.norm(self.Bs, 2))
+        with np.errstate(divide="ignore", over="ignore"):
+            self.Ws = [None if not np.any(v.lam_d < 0) else
+                       np.minimum(w / (2.0 * v.s[v.lam_d < 0] * np.abs(v.lam_d[v.lam_d < 0])), wcap)
+                       for v in verts]
+        tol = SOLVER_TOL.get(self.solver, 1e-8)
+        self.sP_s = float(np.linalg.norm(self.Es, 2) / np.linalg.norm(self.Bs, 2))
+        self.tau_s = 10.0 * tol * self.sP_s
+
+    def structure(self, objective: str, k_bound: bool, L_bound: bool) -> _ObserverLMI:
+        key = ("obs", self.d.n, self.d.m, self.d.p, self.masks, objective, k_bound, L_bound, self.solver)
+        s = _CACHE.get(key)
+        if s is None:
+            s = _ObserverLMI(self.d.n, self.d.m, self.d.p, self.masks, objective, k_bound, L_bound)
+            _CACHE[key] = s
+            self.new_structures += 1
+        return s
+
+    def solve(self, eps: float, *, objective: str = "feasible", kmax: float | None = None,
+              rho: float | None = None, strict: bool = False, tau: float | None = None,
+              tau_scaled_rel: float | None = None, weight: str = "scaled",
+              rho_scaled: float | None = None) -> _Sol | None:
+        """Solve at decay ε [1/s]; ``None`` when infeasible (``strict`` re-raises solver crashes).
+
+        P margin: default P_s ⪰ τ_s I (10 × solver tolerance × ‖E_s‖/‖B_s‖); ``tau`` imposes
+        P ⪰ τI in original coordinates, ``tau_scaled_rel`` P_s ⪰ r·(‖E_s‖/‖B_s‖)·I. ``weight``
+        selects the min-Y objective ‖Y_s‖ (``scaled``) or ‖Y‖ in original units (``orig``).
+        ``rho`` bounds ‖L‖₂ (original units, sufficient condition); ``rho_scaled`` instead
+        bounds the scaled gain ‖L_s‖₂ = ‖T⁻¹L‖₂/ω (same condition in scaled coordinates).
+        """
+        if rho is not None and rho_scaled is not None:
+            raise SynthesisError("L_bound cannot be combined with the min-gain bound", kind="input")
+        cp = _cp()
+        s = self.structure(objective, kmax is not None, rho is not None or rho_scaled is not None)
+        d, t, w = self.d, self.t, self.w
+        s.Bt.value = self.Bs.T
+        s.E.value = self.Es
+        s.C.value = self.Cs
+        s.eps.value = float(eps) / w
+        if tau is not None:
+            s.Pmin.value = float(tau) * np.diag(t ** 2)
+        elif tau_scaled_rel is not None:
+            s.Pmin.value = float(tau_scaled_rel) * self.sP_s * np.eye(d.n)
+        else:
+            s.Pmin.value = self.tau_s * np.eye(d.n)
+        if s.S2 is not None:
+            s.S2.value = np.eye(d.n) if rho_scaled is not None else np.diag(t ** 2)
+        if s.Tinv is not None:
+            s.Tinv.value = np.diag(1.0 / t) if weight == "orig" else np.eye(d.n)
+        if s.dmin is not None:
+            s.dmin.value = 1e-6
+        if s.kmax is not None:
+            s.kmax.value = float(kmax)
+        if s.rho is not None:
+            s.rho.value = float(rho_scaled) ** 2 if rho_scaled is not None else (float(rho) / w) ** 2
+        for Av, Wv, Ap, Wp in zip(self.As, self.Ws, s.A, s.W):
+            Ap.value = Av
+            if Wp is not None:
+                Wp.value = Wv
+        try:
+            with warnings.catch_warnings():  # "inaccurate" statuses are handled below
+                warnings.simplefilter("ignore", UserWarning)
+                s.problem.solve(solver=self.solver_const, warm_start=False)
+        except cp.error.SolverError as exc:
+            self.last_status = f"solver error: {exc}"
+            if strict:
+                raise SynthesisError(
+                    f"solver {self.solver} failed to converge at decay ε = {eps:.4g} 1/s (numerical "
+                    f"difficulty: the observer LMI is probably infeasible or badly scaled; try solver=SCS "
+                    f"or a smaller decay)", kind="solver", details={"solver_message": str(exc)}) from None
+            return None
+        finally:
+            self.n_solves += 1
+            s.solves += 1
+            try:
+                self.compile_time += float(s.problem.compilation_time or 0.0)
+                st = s.problem.solver_stats
+                self.solver_time += float(st.solve_time or 0.0) if st is not None else 0.0
+            except Exception:  # pragma: no cover - stats are best effort
+                pass
+        status = str(s.problem.status)
+        self.last_status = status
+        if status != "optimal" or s.P.value is None:
+            return None
+        Ps = np.asarray(s.P.value, float)
+        Ys = np.asarray(s.Y.value, float)
+        P = Ps / t[:, None] / t[None, :]
+        Y = w * Ys / t[:, None]
+        if d.p == 1:
+            K = np.asarray(s.K.value, float).reshape(1, d.m)
+            dv = np.ones(1)
+        else:
+            dv = np.asarray(s.d.value, float).ravel()
+            K = np.asarray(s.G.value, float) / dv[:, None]
+        if not (np.all(np.isfinite(P)) and np.all(np.isfinite(Y)) and np.all(np.isfinite(K))):
+            return None
+        return _Sol(float(eps), P, Y, K, dv, status, kmax, rho,
+                    None if s.qk is None else float(s.qk.value),
+                    None if s.qL is None else float(s.qL.value), rho_scaled)
+
+    def lyapunov_rate(self, sol: _Sol) -> float:
+        """min over vertices of ½λmin(P⁻¹Q_v) for the raw solution (bisection bookkeeping)."""
+        import scipy.linalg as sla
+        P = 0.5 * (sol.P + sol.P.T)
+        try:
+            L = np.linalg.solve(P, sol.Y)
+        except np.linalg.LinAlgError:
+            return 0.0
+        H = self.d.Ef - sol.K @ self.d.C
+        rates = []
+        for v in self.verts:
+            M = v.A - L @ self.d.C - v.Bf @ np.diag(v.lam_d) @ H
+            Q = -(P @ M + M.T @ P)
+            try:
+                rates.append(0.5 * float(sla.eigh(0.5 * (Q + Q.T), P, eigvals_only=True)[0]))
+            except (np.linalg.LinAlgError, ValueError):
+                return 0.0
+        return min(rates)
+
+
+# ---------------------------------------------------------------------------------------
+# the design object
+# ---------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class ObserverDesign:
+    """A certified S5 observer design (Thm 6.4.1).
+
+    Attributes
+    ----------
+    L : (n, m) ndarray
+        Observer gain of x̂' = (A + BN)x̂ + L(y − Cx̂) [6.10].
+    k : (p, m) ndarray
+        Compensation gain: F̂ is evaluated at E x̂ + k(y − C x̂) [6.11].
+    P, Y : ndarray
+        KYP matrix (polished so that BᵀP = DH to rounding) and Y = P L (solver's).
+    D : (p,) ndarray
+        Diagonal multiplier (ones for one contact).
+    lam, lam_design : (p,) ndarray
+        Sector slopes of the law and the ones designed for (min(λ, 0)) [N·m·s/rad].
+    decay_rate : float
+        Certified decay rate of ‖e(t)‖ [1/s] (min over the robust vertices).
+    certificate : Certificate
+        Nominal certificate; ``vertex_certificates`` holds the other robust vertices.
+    bounds : dict
+        ``k_bound``, ``k_bound_source`` (``"user"`` or the documented default), ``L_bound``,
+        ``L_bound_source``, ``decay_cap``, ``active`` (bounds active at the max-decay
+        supremum, or at the returned solution otherwise: ``k_bound``, ``L_bound``,
+        ``decay_cap``), ``decay_sup`` (max-decay), ``L_bound_scaled``, ``L_norm``, ``k_norm``
+        (min-gain).
+    timings : dict
+        ``solve_time_s`` (wall, whole design incl. verification), ``compile_time_s`` (cvxpy),
+        ``solver_time_s`` (solver), ``n_solves``, ``new_structures`` (0 = cache hit).
+    """
+
+    L: np.ndarray
+    k: np.ndarray
+    P: np.ndarray
+    Y: np.ndarray
+    D: np.ndarray
+    lam: np.ndarray
+    lam_design: np.ndarray
+    decay_rate: float
+    objective: str
+    decay_requested: float | None
+    certificate: Certificate
+    vertex_certificates: tuple[Certificate, ...] = ()
+    bounds: dict[str, Any] = field(default_factory=dict)
+    solver: str = "CLARABEL"
+    solver_status: str = "optimal"
+    timings: dict[str, float] = field(default_factory=dict)
+    notes: tuple[str, ...] = ()
+
+    @property
+    def certificates(self) -> tuple[Certificate, ...]:
+        return (self.certificate,) + tuple(self.vertex_certificates)
+
+    def certificate_summary(self) -> dict[str, Any]:
+        """JSON-ready: nominal summary + ``vertices`` (robust) + overall ``passed``."""
+        d = self.certificate.summary()
+        d["P"] = self.P.tolist()
+        d["Q"] = self.certificate.Q.tolist()
+        if self.vertex_certificates:
+            d["vertices"] = [c.summary() for c in self.vertex_certificates]
+        d["passed"] = all(c.passed for c in self.certificates)
+        return d
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dict with ``status, L, k, lambda, lambda_design, decay_rate, objective,
+        bounds, certificate, solver, solver_status, solve_time_s, compile_time_s,
+        solver_time_s, n_solves, notes``."""
+        lam = [float(x) for x in self.lam]
+        lamd = [float(x) for x in self.lam_design]
+        return {
+            "status": "certified",
+            "L": self.L.tolist(),
+            "k": self.k.tolist(),
+            "D": self.D.tolist(),
+            "lambda": lam[0] if len(lam) == 1 else lam,
+            "lambda_design": lamd[0] if len(lamd) == 1 else lamd,
+            "decay_rate": float(self.decay_rate),
+            "decay_requested": self.decay_requested,
+            "objective": self.objective,
+            "bounds": dict(self.bounds),
+            "certificate": self.certificate_summary(),
+            "solver": self.solver,
+            "solver_status": self.solver_status,
+            **{k: float(v) if isinstance(v, float) else v for k, v in self.timings.items()},
+            "notes": list(self.notes),
+        }
+
+
+# ---------------------------------------------------------------------------------------
+# synthesis
+# ---------------------------------------------------------------------------------------
+def synthesize_observer(A: Any, B: Any, C: Any, E: Any, lam: Any, *, objective: str = "feasible",
+                        decay: float | None = None, k_bound: float | None = None,
+                        L_bound: float | None = None, vertices: Sequence[Any] | None = None,
+                        solver: str = "CLARABEL", precheck: bool = True,
+                        n_freq: int = 1500) -> ObserverDesign:
+    """Synthesise (L, k) of structure S5 with a verified SPR/KYP certificate [6.18].
+
+    Parameters
+    ----------
+    A : (n, n) array
+        Plant matrix of [6.9] (viscous friction kept here) [1/s].
+    B : (n, 1) or (n, p) array
+        Friction (= input, one contact) columns ``B`` / ``B_f``.
+    C : (m, n) array
+        Measurement matrix.
+    E : (1, n) or (p, n) array
+        Contact-velocity row(s) ``E`` / ``E_f``.
+    lam : float or (p,) array
+        Sector slope(s) λ of [6.5] (for asymmetric laws min(λ⁺, λ⁻)) [force·s/length].
+    objective : {"feasible", "max-decay", "min-gain"}
+        ``feasible``: a solution with decay ≥ ``decay`` (default the relative margin
+        ε₀ = 10⁻³ ω_ref, retried once at ε₀/1000): the interior-point solution of the
+        feasibility problem in balanced, time-normalised coordinates (gains not shaped).
+        ``max-decay``: the largest decay by bisection (generalised eigenvalue problem) under
+        ``k_bound``/``L_bound`` or the documented defaults; the design returned is the
+        interior-point solution at 99 % (else 95 %, 80 %) of the supremum found, which is
+        reported as ``bounds["decay_sup"]``. ``min-gain``: the smallest
+        certified bound ρ_s ≥ ‖T⁻¹L‖₂/ω on the observer gain in those coordinates, by
+        bisection on the sufficient condition P_s ⪰ qI, [P_s, Y_s; Y_sᵀ, ρ_s²qI] ⪰ 0 (‖L‖ is
+        not convex in (P, Y), SPEC §4); ‖L‖ and ‖k‖ are reported in ``bounds``.
+    decay : float, optional
+        Required decay rate ε of ‖e(t)‖ [1/s].
+    k_bound : float, optional
+        Bound on ‖k‖₂ (p contacts: sufficient bound on ‖K‖_F) [1/s for position outputs].
+    L_bound : float, optional
+        Bound on ‖L‖₂ via the sufficient (conservative) condition P ⪰ qI,
+        [P, Y; Yᵀ, ρ²qI] ⪰ 0 — it may be infeasible although some L with ‖L‖ ≤ ρ exists.
+    vertices : sequence, optional
+        Robust mode: extra plant instances ``(A_v, B_v, λ_v)`` or dicts with keys ``A, B,
+        lam, label`` (C, E common); the LMI is imposed at all of them with common (P, Y, k).
+    solver : {"CLARABEL", "SCS"}
+    precheck : bool
+        Run :func:`structural_checks` first (refuse with the structural reason).
+    n_freq : int
+        Frequency grid size of the verification.
+
+    Returns
+    -------
+    ObserverDesign
+        Only returned when every certificate check passes at every vertex.
+
+    Raises
+    ------
+    SynthesisError
+        ``structural`` (pre-check), ``infeasible``, ``certificate`` (independent check
+        failed, message names the check and the margin), ``input`` or ``solver``.
+    """
+    t0 = time.perf_counter()
+    if objective not in OBJECTIVES:
+        raise SynthesisError(f"objective: unknown {objective!r} (use one of {', '.join(OBJECTIVES)})",
+                             kind="input")
+    for name, val in (("decay", decay), ("k_bound", k_bound), ("L_bound", L_bound)):
+        if val is not None and not (math.isfinite(float(val)) and float(val) > 0):
+            raise SynthesisError(f"{name}: must be a positive finite number, got {val!r}", kind="input")
+    d = _prepare(A, B, C, E, lam)
+    verts = _prepare_vertices(d, vertices)
+    if precheck:
+        for v in verts:
+            _precheck(_Data(v.A, v.Bf, d.C, d.Ef, v.lam_d, v.lam_d), v.label)
+    run = _Runner(d, verts, solver)
+    wref = _omega_ref(d)
+    eps0 = DECAY_MARGIN_REL * wref
+    eps_req = None if decay is None else float(decay)
+    eps_lmi = eps0 if eps_req is None else eps_req * (1.0 + 2.0 * DECAY_BACKOFF)
+    notes: list[str] = []
+    if np.any(d.lam > 0):
+        notes.append("λ > 0 for some contact: the −2λHᵀH term is dropped (designed for λ = 0, sufficient)")
+    bounds: dict[str, Any] = {"k_bound": None if k_bound is None else float(k_bound),
+                              "k_bound_source": None if k_bound is None else "user",
+                              "L_bound": None if L_bound is None else float(L_bound),
+                              "L_bound_source": None if L_bound is None else "user",
+                              "decay_cap": None, "active": []}
+
+    def infeasible(msg: str) -> SynthesisError:
+        b = [f"{k}={v:.4g}" for k, v in (("|k|≤", bounds["k_bound"]), ("‖L‖≤", bounds["L_bound"]))
+             if v is not None]
+        extra = f" with {', '.join(b)}" if b else ""
+        return SynthesisError(
+            f"observer LMI infeasible ({msg}{extra}; solver status '{run.last_status}'): no (P, L, k) "
+            f"makes T(s) = H(sI−M)⁻¹B strictly positive real for λ = "
+            f"{', '.join(f'{x:.4g}' for x in d.lam_d)} [SPEC §4]",
+            kind="infeasible", details={"solver_status": run.last_status, "bounds": bounds})
+
+    kmax = None if k_bound is None else float(k_bound)
+    rho = None if L_bound is None else float(L_bound)
+    cands: Iterable[_Sol] = []
+
+    if objective == "feasible":
+        gen = _feasible(run, eps_lmi, kmax, rho)
+        first = next(gen, None)
+        if first is None and eps_req is None:
+            gen = _feasible(run, eps0 * 1e-3, kmax, rho)
+            first = next(gen, None)
+            if first is not None:
+                notes.append(f"decay margin ε₀ = {eps0:.3g} 1/s infeasible; used ε₀/1000")
+        if first is None:
+            raise infeasible(f"decay ε ≥ {eps_lmi:.4g} 1/s")
+        cands = itertools.chain([first], gen)
+    elif objective == "max-decay":
+        cands = _max_decay(run, d, eps0, wref, kmax, rho, bounds, infeasible, eps_req)
+    else:  # min-gain
+        if rho is not None:
+            raise SynthesisError("L_bound: not used with objective min-gain (it minimises its own gain bound)",
+                                 kind="input")
+        cands = _min_gain(run, eps_lmi, kmax, bounds, infeasible, eps_req is None, eps0)
+
+    # ---- independent verification of the best candidate(s) -----------------------------
+    first_err: SynthesisError | None = None
+    for sol in itertools.islice(cands, 3):
+        try:
+            design = _verify(d, verts, sol, run, objective, eps_req, bounds, notes, n_freq, t0)
+            return design
+        except SynthesisError as exc:
+            if first_err is None:
+                first_err = exc
+    assert first_err is not None
+    raise first_err
+
+
+def _verify(d: _Data, verts: list[_Vertex], sol: _Sol, run: _Runner, objective: str,
+            eps_req: float | None, bounds: dict[str, Any], notes: list[str], n_freq: int,
+            t0: float) -> ObserverDesign:
+    P = 0.5 * (sol.P + sol.P.T)
+    H = d.Ef - sol.K @ d.C
+    DH = sol.d[:, None] * H
+    raw_res = float(np.linalg.norm(d.Bf.T @ P - DH, 2) /
+                    (np.linalg.norm(d.Bf, 2) * np.linalg.norm(P, 2)))
+    Pp = polish_P(P, d.Bf, DH)
+    try:
+        L = np.linalg.solve(Pp, sol.Y)
+    except np.linalg.LinAlgError:
+        raise SynthesisError("certificate: P returned by the solver is singular", kind="certificate") from None
+    certs: list[Certificate] = []
+    for v in verts:
+        c = verify_certificate(v.A, v.Bf, d.C, d.Ef, v.lam_d, L, sol.K, Pp, sol.d * v.s,
+                               requested_decay=eps_req, n_freq=n_freq, label=v.label,
+                               raw_residual=raw_res)
+        c.raise_if_failed("certificate check failed")
+        certs.append(c)
+    decay_rate = min(c.decay_rate for c in certs)
+    if objective == "max-decay":
+        if not bounds.get("active"):
+            notes.append("no gain bound active at the supremum: the decay is limited by the plant "
+                         "(e.g. the zeros of T)")
+    else:
+        bounds["active"] = _active(d, sol, bounds)
+    bounds.pop("decay_cap_hit", None)
+    timings = {"solve_time_s": time.perf_counter() - t0, "compile_time_s": run.compile_time,
+               "solver_time_s": run.solver_time, "n_solves": run.n_solves,
+               "new_structures": run.new_structures}
+    return ObserverDesign(L=L, k=sol.K.copy(), P=Pp, Y=sol.Y.copy(), D=sol.d.copy(), lam=d.lam.copy(),
+                          lam_design=d.lam_d.copy(), decay_rate=float(decay_rate), objective=objective,
+                          decay_requested=eps_req, certificate=certs[0],
+                          vertex_certificates=tuple(certs[1:]), bounds=dict(bounds),
+                          solver=run.solver, solver_status=sol.status, timings=timings,
+                          notes=tuple(notes))
+
+
+def _active(d: _Data, sol: _Sol, bounds: dict[str, Any]) -> list[str]:
+    """Which gain bounds are (within 0.1 %) active at a solution."""
+    act = []
+    if sol.kmax is not None:
+        if d.p == 1:
+            if float(np.linalg.norm(sol.K)) >= (1 - 1e-3) * sol.kmax:
+                act.append("k_bound")
+        elif sol.qk is not None and float(np.linalg.norm(sol.K * sol.d[:, None])) >= (1 - 1e-3) * sol.kmax * sol.qk:
+            act.append("k_bound")
+    if sol.rho is not None and sol.qL is not None:
+        if _lpl(sol) >= (1 - 1e-3) * sol.rho ** 2 * sol.qL:
+            act.append("L_bound")
+    if bounds.get("decay_cap_hit"):
+        act.append("decay_cap")
+    return act
+
+
+def _max_decay(run: _Runner, d: _Data, eps0: float, wref: float, kmax: float | None,
+               rho: float | None, bounds: dict[str, Any], infeasible, eps_req: float | None) -> Iterator[_Sol]:
+    cap = DECAY_CAP_FACTOR * wref
+    bounds["decay_cap"] = cap
+    eps_base = eps0 if eps_req is None else eps_req * (1.0 + 2.0 * DECAY_BACKOFF)
+    if kmax is None:
+        s = run.solve(eps_base, objective="min-k", rho=rho, strict=True)
+        if s is None:
+            raise infeasible(f"decay ε ≥ {eps_base:.4g} 1/s")
+        kref = float(np.linalg.norm(s.K))
+        floor = 0.1 * wref * float(np.linalg.norm(d.Ef, 2)) / float(np.linalg.norm(d.C, 2))
+        kmax = DEFAULT_K_BOUND_FACTOR * max(kref, floor)
+        bounds.update(k_bound=kmax, k_bound_source=f"default: {DEFAULT_K_BOUND_FACTOR:g} × min feasible ‖k‖ "
+                                                   f"({kref:.4g})")
+    lo = run.solve(eps_base, kmax=kmax, rho=rho, strict=True)
+    if lo is None:
+        raise infeasible(f"decay ε ≥ {eps_base:.4g} 1/s")
+    nC = float(np.linalg.norm(d.C, 2))
+    CBnz = np.linalg.norm(d.C @ d.Bf, axis=0) > STRUCT_ZERO_RTOL * nC * np.linalg.norm(d.Bf, axis=0)
+    if rho is None and np.any(CBnz):
+        rho0 = _rho_of(lo)
+        rho = DEFAULT_L_BOUND_FACTOR * rho0
+        bounds.update(L_bound=rho, L_bound_source=f"default: {DEFAULT_L_BOUND_FACTOR:g} × ρ₀ = √(λmax(LᵀPL)/λmin(P)) "
+                                                  f"of the ε₀ design (C·B ≠ 0: L enters the decay bound)")
+        lo2 = run.solve(eps_base, kmax=kmax, rho=rho)
+        if lo2 is not None:
+            lo = lo2
+    feas: list[_Sol] = [lo]
+    e_lo = max(eps_base, min(run.lyapunov_rate(lo) * (1 - 1e-6), cap))
+    e_hi = None
+    e = e_lo
+    while e < cap:
+        e = min(4.0 * e, cap)
+        s = run.solve(e, kmax=kmax, rho=rho)
+        if s is None:
+            e_hi = e
+            break
+        feas.append(s)
+        e_lo = max(e, min(run.lyapunov_rate(s) * (1 - 1e-6), cap))
+    if e_hi is None:
+        bounds["decay_cap_hit"] = True
+        e_hi = e_lo
+    while e_hi / e_lo > 1.0 + DECAY_RTOL:
+        mid = math.sqrt(e_lo * e_hi)
+        s = run.solve(mid, kmax=kmax, rho=rho)
+        if s is None:
+            e_hi = mid
+        else:
+            feas.append(s)
+            e_lo = max(mid, min(run.lyapunov_rate(s) * (1 - 1e-6), e_hi))
+    feas.sort(key=lambda s: -s.eps)
+    best = feas[0]
+    bounds["decay_sup"] = float(e_lo)
+    bounds["active"] = _active(d, best, bounds)  # the bounds that limit the supremum
+
+    def gen() -> Iterator[_Sol]:
+        # Back off from the supremum: at ε → sup the solution approaches the boundary of the
+        # feasible set (P or Q nearly singular); the interior-point solution at a slightly
+        # smaller ε is well inside it. Candidates are solved lazily.
+        for f in MAX_DECAY_BACKOFFS:
+            s = run.solve(f * e_lo, kmax=kmax, rho=rho)
+            if s is not None:
+                yield s
+        yield best
+    return gen()
+
+
+def _lpl(sol: _Sol) -> float:
+    """λmax(LᵀPL) = λmax(YᵀP⁻¹Y)."""
+    P = 0.5 * (sol.P + sol.P.T)
+    return float(np.linalg.eigvalsh(sol.Y.T @ np.linalg.solve(P, sol.Y))[-1])
+
+
+def _rho_of(sol: _Sol) -> float:
+    """Smallest ρ of the sufficient L-bound condition met by this solution."""
+    P = 0.5 * (sol.P + sol.P.T)
+    pmin = max(float(np.linalg.eigvalsh(P)[0]), 1e-300)
+    return math.sqrt(max(_lpl(sol), 0.0) / pmin)
+
+
+def _feasible(run: _Runner, eps: float, kmax: float | None, rho: float | None) -> Iterator[_Sol]:
+    """Feasibility candidates, lazily (later attempts run only if an earlier candidate is
+    rejected by the verification): (1) the plain feasibility problem in balanced,
+    time-normalised coordinates — the interior-point solution, off the boundary of every
+    constraint; (2) min ‖Y_s‖_F with P_s ⪰ FEASIBLE_TAU_REL·(‖E_s‖/‖B_s‖)·I; (3) min ‖Y_s‖_F with
+    the solver-tolerance margin. An infeasible (1) ends the search (2, 3 only add
+    constraints); a solver crash in every attempt raises a ``solver`` SynthesisError."""
+    found = 0
+    crashed = None
+    for kw in ({"objective": "feasible"},
+               {"objective": "min-Y", "tau_scaled_rel": FEASIBLE_TAU_REL},
+               {"objective": "min-Y"}):
+        try:
+            sol = run.solve(eps, kmax=kmax, rho=rho, strict=True, **kw)
+        except SynthesisError as exc:
+            crashed = crashed or exc
+            continue
+        if sol is None:
+            if kw["objective"] == "feasible" and run.last_status.startswith("infeasible"):
+                return
+            continue
+        found += 1
+        yield sol
+        if found == 2:
+            return
+    if found == 0 and crashed is not None:
+        raise crashed
+
+
+def _scaled_rho(run: _Runner, sol: _Sol) -> float:
+    """Smallest ρ_s of the scaled sufficient bound met by a solution: √(λmax(L_sᵀP_sL_s)/λmin(P_s))."""
+    t, w = run.t, run.w
+    Ps = sol.P * t[:, None] * t[None, :]
+    Ps = 0.5 * (Ps + Ps.T)
+    Ys = sol.Y * t[:, None] / w
+    pmin = float(np.linalg.eigvalsh(Ps)[0])
+    if pmin <= 0:
+        return float("inf")
+    return math.sqrt(max(float(np.linalg.eigvalsh(Ys.T @ np.linalg.solve(Ps, Ys))[-1]), 0.0) / pmin)
+
+
+def _min_gain(run: _Runner, eps: float, kmax: float | None, bounds: dict[str, Any],
+              infeasible, allow_fallback: bool, eps0: float) -> Iterator[_Sol]:
+    """min-gain: minimise a certified bound ρ_s ≥ ‖L_s‖₂ on the observer gain in the
+    balanced, time-normalised coordinates (L_s = T⁻¹L/ω, so the bound weighs every state in
+    its natural scale), by bisection on ρ_s of the sufficient condition
+    ``P_s ⪰ qI, [P_s, Y_s; Y_sᵀ, ρ_s²qI] ⪰ 0`` (quasi-convex; ‖L‖ itself is not convex in
+    (P, Y), SPEC §4). The bracket starts from the ρ_s met by the plain feasible solution.
+    """
+    base = run.solve(eps, kmax=kmax, strict=True)
+    if base is None and allow_fallback:
+        eps = eps0 * 1e-3
+        base = run.solve(eps, kmax=kmax, strict=True)
+    if base is None:
+        raise infeasible(f"decay ε ≥ {eps:.4g} 1/s")
+    hi = _scaled_rho(run, base) * (1.0 + 1e-6)
+    hi_sol = None
+    if math.isfinite(hi):
+        for _ in range(3):
+            hi_sol = run.solve(eps, kmax=kmax, rho_scaled=hi)
+            if hi_sol is not None:
+                break
+            hi *= 2.0
+    if hi_sol is not None:
+        lo = hi * 1e-4
+        lo_sol = run.solve(eps, kmax=kmax, rho_scaled=lo)
+        if lo_sol is not None:
+            hi, hi_sol, lo = lo, lo_sol, 0.0
+        while lo > 0 and hi / lo > 1.0 + GAIN_RTOL:
+            mid = math.sqrt(lo * hi)
+            sol = run.solve(eps, kmax=kmax, rho_scaled=mid)
+            if sol is None:
+                lo = mid
+            else:
+                hi, hi_sol = mid, sol
+        bounds.update(L_bound_scaled=hi, L_bound_source="min-gain: minimised certified bound ρ_s ≥ ‖T⁻¹L‖₂/ω "
+                                                        "(balanced, time-normalised coordinates)")
+    else:
+        bounds["note"] = "min-gain bound bisection failed numerically; plain feasible design returned"
+
+    def gen() -> Iterator[_Sol]:
+        for sol in ([hi_sol] if hi_sol is not None else []) + [base]:
+            bounds["L_norm"] = float(np.linalg.norm(sol.L, 2))
+            bounds["k_norm"] = float(np.linalg.norm(sol.K))
+            yield sol
+    return gen()
+
+
+# ---------------------------------------------------------------------------------------
+# certification of given gains (e.g. the thesis's nominal design)
+# ---------------------------------------------------------------------------------------
+class _KypLMI:
+    """P-only KYP LMI for fixed gains: P ⪰ τI, B_fᵀP = DH, PM + MᵀP + 2εP ⪯ 0."""
+
+    def __init__(self, n: int, p: int) -> None:
+        cp = _cp()
+        self.P = cp.Variable((n, n), symmetric=True)
+        self.M = cp.Parameter((n, n))
+        self.Bt = cp.Parameter((p, n))
+        self.H = cp.Parameter((p, n))
+        self.eps = cp.Parameter(nonneg=True)
+        self.tau = cp.Parameter(nonneg=True)
+        cons = [self.P >> self.tau * np.eye(n)]
+        if p == 1:
+            self.d = None
+            cons.append(self.Bt @ self.P == self.H)
+        else:
+            self.d = cp.Variable(p)
+            cons += [self.Bt @ self.P == cp.diag(self.d) @ self.H, cp.sum(self.d) == p, self.d >= 1e-6]
+        X = self.P @ self.M + self.M.T @ self.P + 2 * self.eps * self.P
+        cons.append(0.5 * (X + X.T) << 0)
+        self.problem = cp.Problem(cp.Minimize(0), cons)
+
+
+def certify_observer(A: Any, B: Any, C: Any, E: Any, lam: Any, L: Any, k: Any, *,
+                     decay: float | None = None, solver: str = "CLARABEL",
+                     n_freq: int = 1500) -> Certificate:
+    """Certify given gains (L, k) (Thm 6.4.1): P-free checks first, then a KYP matrix P.
+
+    Parameters
+    ----------
+    A, B, C, E, lam
+        As in :func:`synthesize_observer` (no robust vertices).
+    L : (n, m) array
+        Observer gain, e.g. ``[[100], [80]]`` for the thesis's nominal design.
+    k : (p, m) array or float
+        Compensation gain, e.g. 98.
+    decay : float, optional
+        Decay the gains are claimed to achieve [1/s].
+
+    Returns
+    -------
+    Certificate
+        With P from the P-only KYP LMI at 90 % of the largest decay found by bisection
+        (balanced, time-normalised coordinates), verified independently.
+
+    Raises
+    ------
+    SynthesisError
+        ``certificate`` naming the first failed check (for k = 120, l1 = 100, l2 = 80 on the
+        Table 6.1 arm: ``spr_frequency`` at ω = 0, Re T(0) < 0, the SPEC §4 erratum).
+    """
+    cp = _cp()
+    d = _prepare(A, B, C, E, lam)
+    Lm = _arr(L, "L").reshape(d.n, d.m) if _arr(L, "L").size == d.n * d.m else None
+    Km = _arr(k, "k")
+    if Lm is None:
+        raise SynthesisError(f"L: expected {d.n * d.m} entries for shape ({d.n}, {d.m})", kind="input")
+    if Km.size != d.p * d.m:
+        raise SynthesisError(f"k: expected {d.p * d.m} entries for shape ({d.p}, {d.m})", kind="input")
+    Km = Km.reshape(d.p, d.m)
+    pre = verify_certificate(d.A, d.Bf, d.C, d.Ef, d.lam_d, Lm, Km, None, n_freq=n_freq)
+    pre.raise_if_failed("certificate check failed")
+    M, H = pre.M, pre.H
+    key = ("kyp", d.n, d.p, solver.upper())
+    s = _CACHE.get(key)
+    if s is None:
+        s = _CACHE[key] = _KypLMI(d.n, d.p)
+    # balanced, time-normalised coordinates (as in synthesis): M_s = T⁻¹MT/ω, B_s = T⁻¹B, H_s = HT
+    w = max(float(np.max(np.abs(np.linalg.eigvals(M)))), 1e-300)
+    t = _balance(M / w)
+    Ms, Bs, Hs = (M * t[None, :]) / t[:, None] / w, d.Bf / t[:, None], H * t[None, :]
+    s.M.value, s.Bt.value, s.H.value = Ms, Bs.T, Hs
+    s.tau.value = 10.0 * SOLVER_TOL.get(solver.upper(), 1e-8) * float(
+        np.linalg.norm(Hs, 2) / np.linalg.norm(Bs, 2))
+    const = _solver_const(solver)
+
+    def feasible(eps: float):
+        s.eps.value = eps / w
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", UserWarning)
+                s.problem.solve(solver=const, warm_start=False)
+        except cp.error.SolverError:
+            return None
+        if s.problem.status != "optimal" or s.P.value is None:
+            return None
+        dv = np.ones(1) if s.d is None else np.asarray(s.d.value, float).ravel()
+        return np.asarray(s.P.value, float) / t[:, None] / t[None, :], dv
+
+    abscissa = -float(np.max(np.linalg.eigvals(M).real))
+    lo, hi = 0.0, abscissa
+    best = feasible(max(1e-9 * abscissa, 0.0))
+    if best is None:
+        raise SynthesisError("certificate: the frequency test passed but no KYP matrix P was found "
+                             "(numerically borderline SPR)", kind="certificate")
+    lo = 1e-9 * abscissa
+    for _ in range(14):
+        mid = 0.5 * (lo + hi)
+        r = feasible(mid)
+        if r is None:
+            hi = mid
+        else:
+            lo, best = mid, r
+        if hi - lo < 1e-3 * hi:
+            break
+    inner = feasible(0.9 * lo)  # off the boundary: a better conditioned P
+    P, dv = inner if inner is not None else best
+    DH = dv[:, None] * H
+    Pp = polish_P(P, d.Bf, DH)
+    cert = verify_certificate(d.A, d.Bf, d.C, d.Ef, d.lam_d, Lm, Km, Pp, dv, requested_decay=decay,
+                              n_freq=n_freq)
+    cert.raise_if_failed("certificate check failed")
+    return cert
