@@ -576,6 +576,81 @@ def orbits(scenario: str = typer.Argument(..., help="Built-in scenario name or T
     con.print(f"  note: {data['note']}")
 
 
+@app.command()
+@guarded
+def bifurcate(scenario: str = typer.Argument(..., help="Built-in scenario name or TOML file."),
+              param_name: str = typer.Option(..., "--param-name", help="Design parameter to continue in."),
+              p_from: float = typer.Option(..., "--from", help="Start of the parameter range."),
+              p_to: float = typer.Option(..., "--to", help="End of the parameter range."),
+              param: Optional[list[str]] = ParamOpt,
+              gains: Optional[str] = typer.Option(None, "--gains", help="Gain-set JSON replacing the scenario's gains."),
+              seeds: Optional[int] = typer.Option(None, "--seeds", help="Parameter values seeded by a search (default 7)."),
+              output: Optional[str] = typer.Option(None, "-o", "--output", help="Write the diagram (JSON)."),
+              plot: Optional[str] = typer.Option(None, "--plot", help="Write the diagram (PNG)."),
+              seed: int = typer.Option(0, "--seed"), json_out: bool = JsonOpt, quiet: bool = QuietOpt) -> None:
+    """Continue limit cycles in a design parameter; detect, classify and locate bifurcations."""
+    from workbench.pipeline import bifurcate as run
+    from workbench.verify.bifurcation import plot_diagram
+
+    sc, overrides = _load(scenario, param)
+    for path, ext in ((output, ".json"), (plot, ".png")):
+        if path is not None and not path.lower().endswith(ext):
+            raise InputError(f"output file {path!r}: expected a name ending in {ext}")
+    diagram = run(sc, param_name, p_from, p_to, overrides, seed=seed, n_seeds=seeds,
+                  gains=_gains_from_file(gains, sc), progress=_progress_enabled(json_out, quiet))
+    data = diagram.to_dict()
+    data["scenario"] = sc.name
+    if output:
+        from workbench.io import write_json
+
+        write_json(output, data)
+    if plot:
+        plot_diagram(diagram, plot, title=f"{sc.name}: limit cycles against {param_name}")
+    if json_out:
+        _print_json(data)
+    elif not quiet:
+        typer.echo(diagram.summary())
+
+
+@app.command()
+@guarded
+def tune(scenario: str = typer.Argument(..., help="Built-in scenario name or TOML file."),
+         param_name: str = typer.Option(..., "--param-name", help="Design parameter to tune."),
+         p_from: float = typer.Option(..., "--from", help="Start of the parameter range."),
+         p_to: float = typer.Option(..., "--to", help="End of the parameter range."),
+         margin: float = typer.Option(0.05, "--margin", help="Distance from the cycle/stability boundary (fraction of the range)."),
+         param: Optional[list[str]] = ParamOpt, seed: int = typer.Option(0, "--seed"),
+         json_out: bool = JsonOpt, quiet: bool = QuietOpt) -> None:
+    """Find the range without limit cycles and propose the value that minimises the steady-state bound."""
+    from workbench.pipeline import tune_parameter
+
+    sc, overrides = _load(scenario, param)
+    if not 0 <= margin < 0.5:
+        raise InputError(f"--margin: expected 0 <= margin < 0.5, got {margin!r}")
+    result, diagram, linear = tune_parameter(sc, param_name, p_from, p_to, overrides, margin=margin, seed=seed,
+                                             progress=_progress_enabled(json_out, quiet))
+    data = result.to_dict()
+    data.pop("diagram", None)
+    data["linear_stability_intervals"] = [list(iv) for iv in linear]
+    data["scenario"] = sc.name
+    if json_out:
+        _print_json(data)
+        return
+    typer.echo(f"{sc.name}: tuning {param_name} in [{p_from:g}, {p_to:g}]")
+    typer.echo(f"  linearly stable for {param_name} in {', '.join(f'[{a:.6g}, {b:.6g}]' for a, b in linear)}")
+    typer.echo(f"  limit cycles for {param_name} in {data['cycle_intervals'] or 'none found'}")
+    typer.echo(f"  no limit cycle found in {data['no_cycle_intervals']}")
+    if data["proposed"] is None:
+        typer.echo(f"  no proposal: {data['reason']}")
+        raise typer.Exit(EXIT_FAIL)
+    typer.echo(f"  proposed {param_name} = {data['proposed']:.6g} (steady-state bound {data['bound_at_proposed']:.4g}); "
+               f"{data['reason']}")
+    ver = data.get("verified") or {}
+    if ver:
+        typer.echo(f"  check at the proposal: {ver.get('n_cycles')} cycle(s) found by a fresh search of "
+                   f"{ver.get('searched', {}).get('n_initial')} initial states")
+
+
 def main() -> None:  # pragma: no cover - console entry point alias
     app()
 

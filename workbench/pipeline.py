@@ -30,7 +30,8 @@ import numpy as np
 from workbench.models.scenario import ResolvedScenario, Scenario, load_scenario
 
 __all__ = ["VerificationReport", "run_verification", "synthesize_and_verify", "synthesize_gains",
-           "find_cycles", "default_decay", "quick_mode", "search_box", "structure_checks"]
+           "find_cycles", "default_decay", "quick_mode", "bifurcate", "tune_parameter",
+           "linear_stability_range", "search_box", "structure_checks"]
 
 SIM_RTOL, SIM_ATOL = 1e-10, 1e-12
 REST_TOL = 1e-6          # final-state tolerance against the equilibrium set [state units]
@@ -384,3 +385,141 @@ def synthesize_and_verify(scenario: str | Scenario, overrides: Mapping[str, floa
     report = run_verification(sc, overrides, gains=gains, quick=quick, seed=seed, progress=progress,
                               synthesis=synthesis)
     return report
+
+
+# ---------------------------------------------------------------------------------- bifurcation
+def linear_stability_range(scenario: str | Scenario, param_name: str, lo: float, hi: float,
+                           overrides: Mapping[str, float] | None = None, n_grid: int = 201) -> list[tuple[float, float]]:
+    """Sub-intervals of [lo, hi] where the linear part of the closed loop is Hurwitz (grid + bisection)."""
+    from workbench.verify.assemble import closed_loop
+
+    sc = _as_scenario(scenario)
+    base = dict(overrides or {})
+
+    def stable(p: float) -> bool:
+        loop = closed_loop(sc.resolve(base | {param_name: float(p)}))
+        return bool(np.linalg.eigvals(loop.A).real.max() < 0)
+
+    grid = np.linspace(lo, hi, n_grid)
+    flags = [stable(p) for p in grid]
+    out: list[tuple[float, float]] = []
+    start = grid[0] if flags[0] else None
+
+    def edge(a: float, b: float, fa: bool) -> float:
+        for _ in range(50):
+            m = 0.5 * (a + b)
+            if stable(m) == fa:
+                a = m
+            else:
+                b = m
+        return 0.5 * (a + b)
+
+    for i in range(1, len(grid)):
+        if flags[i] != flags[i - 1]:
+            x = edge(grid[i - 1], grid[i], flags[i - 1])
+            if flags[i]:
+                start = x
+            else:
+                out.append((float(start), float(x)))
+                start = None
+    if start is not None:
+        out.append((float(start), float(grid[-1])))
+    return out
+
+
+def bifurcate(scenario: str | Scenario, param_name: str, lo: float, hi: float,
+              overrides: Mapping[str, float] | None = None, *, quick: bool | None = None, seed: int = 0,
+              n_seeds: int | None = None, progress: bool = False, gains: Mapping[str, Any] | None = None,
+              equilibrium_points: int | None = None, extra_seeds: tuple[float, ...] = ()) -> Any:
+    """Bifurcation diagram of the scenario's limit cycles against a design parameter (SPEC §5).
+
+    Branches are seeded by limit-cycle searches at ``n_seeds`` parameter values (boxes scaled from
+    simulations at each value), continued by pseudo-arclength both ways with bifurcation detection,
+    location and branch switching (:func:`workbench.verify.continuation.bifurcation_diagram`).
+    The stability of the equilibrium set is checked by perturbation at ``equilibrium_points``
+    parameter values. Returns a :class:`~workbench.verify.bifurcation.BifurcationDiagram`.
+    """
+    from workbench.verify.assemble import closed_loop, initial_state, loop_factory
+    from workbench.verify.continuation import bifurcation_diagram
+    from workbench.verify.equilibria import compute_equilibria, perturbation_stability
+    from workbench.verify.simulate import simulate
+
+    sc = _as_scenario(scenario)
+    quick = quick_mode() if quick is None else quick
+    base = dict(overrides or {})
+    if param_name not in sc.names():
+        raise ValueError(f"param-name: {param_name!r} is not a design or plant parameter of {sc.name} "
+                         f"(design parameters: {', '.join(sorted(sc.design))})")
+    if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+        raise ValueError(f"--from/--to: expected a finite range with from < to, got [{lo}, {hi}]")
+    sc.resolve(base | {param_name: lo}, gains=gains)
+    sc.resolve(base | {param_name: hi}, gains=gains)
+    factory = loop_factory(sc, param_name, base, gains=gains)
+    n_seeds = n_seeds if n_seeds is not None else (3 if quick else 7)
+    seeds = list(np.linspace(lo, hi, n_seeds + 2)[1:-1]) if n_seeds > 0 else []
+    default = sc.design.get(param_name, sc.plant.params.get(param_name))
+    if default is not None and lo < default < hi and param_name not in base:
+        seeds.append(float(default))        # the scenario's own design point is always searched
+    seeds = sorted(set(seeds) | {float(p) for p in extra_seeds if lo <= p <= hi})
+
+    def box(p: float) -> tuple[list[float], list[float]]:
+        res = sc.resolve(base | {param_name: p}, gains=gains)
+        loop = closed_loop(res)
+        trajs = [simulate(loop, initial_state(res, i), sc.t_end) for i in range(len(sc.initial))]
+        try:
+            b = float(compute_equilibria(loop).bound)
+        except (NotImplementedError, ValueError, RuntimeError):
+            b = None
+        return search_box(trajs, b, loop.position_index)
+
+    n_eq = equilibrium_points if equilibrium_points is not None else (3 if quick else 7)
+
+    def eq_stability(p: float) -> Any:
+        return perturbation_stability(factory(p), n_points=4 if quick else 8, t_end=sc.t_end, seed=seed)
+
+    diagram = bifurcation_diagram(
+        factory, (lo, hi), param_name=param_name, seed_params=seeds, search_box=box,
+        search_kwargs={"n_initial": 8 if quick else 16, "horizon": sc.t_end, "seed": seed},
+        equilibrium_stability=eq_stability if n_eq > 0 else None, n_equilibrium=max(n_eq, 1),
+        quiet=not progress)
+    return diagram
+
+
+def tune_parameter(scenario: str | Scenario, param_name: str, lo: float, hi: float,
+                   overrides: Mapping[str, float] | None = None, *, margin: float = 0.05,
+                   quick: bool | None = None, seed: int = 0, progress: bool = False) -> Any:
+    """Automatic tuning (beyond the thesis): the cycle-free range inside the linear-stability range,
+    and the value with a ``margin`` (fraction of the range) that minimises the steady-state bound.
+    The proposal is checked by a fresh limit-cycle search. Returns a ``TuningResult``."""
+    from workbench.verify.assemble import loop_factory
+    from workbench.verify.continuation import tune
+    from workbench.verify.equilibria import steady_state_bound
+
+    sc = _as_scenario(scenario)
+    base = dict(overrides or {})
+    linear = linear_stability_range(sc, param_name, lo, hi, base)
+    if not linear:
+        raise ValueError(f"tune: the linear part is not Hurwitz anywhere in {param_name} ∈ [{lo}, {hi}]")
+    widest = max(linear, key=lambda iv: iv[1] - iv[0])
+    factory = loop_factory(sc, param_name, base)
+
+    def bound(p: float) -> float:
+        try:
+            return float(steady_state_bound(factory(p)))
+        except (NotImplementedError, ValueError, RuntimeError):
+            return math.inf
+
+    def check(p: float) -> dict[str, Any]:
+        return find_cycles(sc, base | {param_name: p}, quick=quick, seed=seed + 1)
+
+    # A fresh search at the proposal is the check; a cycle it finds seeds the next diagram, until
+    # the proposal survives its own check (at most 4 rounds).
+    extra: list[float] = []
+    for _ in range(4):
+        diagram = bifurcate(sc, param_name, lo, hi, base, quick=quick, seed=seed, progress=progress,
+                            equilibrium_points=0, extra_seeds=tuple(extra))
+        result = tune(diagram, linear_range=widest, bound_fn=bound, margin=margin, verify=check)
+        if result.proposed is None or not (result.verified or {}).get("n_cycles"):
+            break
+        extra.append(float(result.proposed))
+    return result, diagram, linear

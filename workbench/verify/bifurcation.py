@@ -1,0 +1,364 @@
+"""Bifurcation diagrams of periodic orbits: data types, JSON export and a thesis-style plot.
+
+A :class:`BifurcationDiagram` holds the branches of periodic orbits computed by
+:mod:`workbench.verify.continuation` against one design parameter, and the bifurcation points
+located on them (SPEC §5, "Bifurcations of periodic orbits"). JSON layout (``to_dict``)::
+
+    {"param_name": ..., "param_range": [a, b],
+     "branches": [{"id", "kind", "mirror_of", "stop_reasons", "points": [
+          {"param", "period", "amplitude", "max_abs", "min_state", "max_state",
+           "floquet": [[re, im], ...], "stable", "stick_phases", "symmetric"}, ...]}, ...],
+     "bifurcations": [{"type", "param", "branch", "period", "amplitude", "floquet",
+                       "tolerance", "details", "switched_to"}, ...],
+     "equilibrium_stability": [{"param", ...}, ...], "settings": {...}}
+
+The plot follows the thesis: the parameter on the abscissa, max of the first state on the
+ordinate, stable orbits solid, unstable dashed, bifurcation points marked by type.
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+__all__ = ["BranchPoint", "Branch", "BifurcationPoint", "BifurcationDiagram", "plot_diagram",
+           "BIFURCATION_TYPES"]
+
+#: the classification vocabulary (SPEC §5)
+BIFURCATION_TYPES = (
+    "fold",                # multiplier +1 with a turning point in the parameter
+    "period_doubling",     # multiplier −1
+    "neimark_sacker",      # complex pair crosses the unit circle
+    "symmetry_breaking",   # +1 on a symmetric orbit without a turning point (half map at −1)
+    "branch_point",        # +1 without a turning point on a non-symmetric branch
+    "discontinuous",       # event structure changes (stick/slide phase appears or vanishes)
+    "stability_change",    # stability changed but no smooth test function located it
+)
+
+
+def _pairs(w) -> list[list[float]]:
+    return [[float(np.real(z)), float(np.imag(z))] for z in np.asarray(w).ravel()]
+
+
+def _unpairs(p) -> np.ndarray:
+    return np.array([complex(a, b) for a, b in p], dtype=complex) if p else np.zeros(0, complex)
+
+
+@dataclass
+class BranchPoint:
+    param: float
+    period: float
+    point: np.ndarray
+    multipliers: np.ndarray
+    stable: bool
+    max_abs: np.ndarray
+    min_state: np.ndarray
+    max_state: np.ndarray
+    stick_phases: int
+    symmetric: bool
+    trivial_error: float = float("nan")
+    half_multipliers: np.ndarray | None = None
+    signature: tuple = ()
+    tangent_param: float = float("nan")
+
+    @property
+    def amplitude(self) -> float:
+        return float(self.max_abs[0])
+
+    def mirrored(self) -> "BranchPoint":
+        return BranchPoint(self.param, self.period, -self.point, self.multipliers, self.stable,
+                           self.max_abs, -self.max_state, -self.min_state, self.stick_phases,
+                           self.symmetric, self.trivial_error, self.half_multipliers,
+                           self.signature, self.tangent_param)
+
+    def to_dict(self) -> dict:
+        d = {
+            "param": float(self.param),
+            "period": float(self.period),
+            "amplitude": self.amplitude,
+            "max_x1": float(self.max_state[0]),
+            "max_abs": [float(v) for v in self.max_abs],
+            "min_state": [float(v) for v in self.min_state],
+            "max_state": [float(v) for v in self.max_state],
+            "point": [float(v) for v in self.point],
+            "floquet": _pairs(self.multipliers),
+            "stable": bool(self.stable),
+            "stick_phases": int(self.stick_phases),
+            "symmetric": bool(self.symmetric),
+            "trivial_error": float(self.trivial_error),
+        }
+        if self.half_multipliers is not None:
+            d["half_period_multipliers"] = _pairs(self.half_multipliers)
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "BranchPoint":
+        hm = d.get("half_period_multipliers")
+        return cls(float(d["param"]), float(d["period"]), np.asarray(d.get("point", []), float),
+                   _unpairs(d.get("floquet", [])), bool(d["stable"]),
+                   np.asarray(d["max_abs"], float), np.asarray(d.get("min_state", [-v for v in d["max_abs"]]), float),
+                   np.asarray(d.get("max_state", d["max_abs"]), float), int(d.get("stick_phases", 0)),
+                   bool(d.get("symmetric", False)), float(d.get("trivial_error", float("nan"))),
+                   None if hm is None else _unpairs(hm))
+
+
+@dataclass
+class Branch:
+    """One branch of periodic orbits, points ordered along the arclength."""
+
+    id: int
+    kind: str                      # 'symmetric' | 'asymmetric' | 'periodic'
+    points: list[BranchPoint] = field(default_factory=list)
+    stop_reasons: dict = field(default_factory=dict)
+    mirror_of: int | None = None
+    origin: str = ""               # e.g. 'start orbit at r=5' or 'switched at symmetry_breaking r=...'
+    meta: dict = field(default_factory=dict)
+
+    @property
+    def params(self) -> np.ndarray:
+        return np.array([p.param for p in self.points])
+
+    @property
+    def param_span(self) -> tuple[float, float]:
+        ps = self.params
+        return (float(ps.min()), float(ps.max())) if ps.size else (float("nan"), float("nan"))
+
+    def mirrored(self, new_id: int) -> "Branch":
+        return Branch(new_id, self.kind, [p.mirrored() for p in self.points], dict(self.stop_reasons),
+                      mirror_of=self.id, origin=f"mirror image (z → −z) of branch {self.id}",
+                      meta=dict(self.meta))
+
+    def to_dict(self) -> dict:
+        return {"id": self.id, "kind": self.kind, "mirror_of": self.mirror_of, "origin": self.origin,
+                "stop_reasons": dict(self.stop_reasons), "meta": _jsonable(self.meta),
+                "param_span": list(self.param_span),
+                "points": [p.to_dict() for p in self.points]}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "Branch":
+        return cls(int(d["id"]), str(d["kind"]), [BranchPoint.from_dict(p) for p in d["points"]],
+                   dict(d.get("stop_reasons", {})), d.get("mirror_of"), str(d.get("origin", "")),
+                   dict(d.get("meta", {})))
+
+
+@dataclass
+class BifurcationPoint:
+    type: str
+    param: float
+    branch: int
+    period: float = float("nan")
+    amplitude: float = float("nan")
+    point: np.ndarray | None = None
+    multipliers: np.ndarray | None = None
+    tolerance: float = float("nan")
+    details: dict = field(default_factory=dict)
+    switched_to: list[int] = field(default_factory=list)
+
+    def to_dict(self) -> dict:
+        return {"type": self.type, "param": float(self.param), "branch": int(self.branch),
+                "period": float(self.period), "amplitude": float(self.amplitude),
+                "point": None if self.point is None else [float(v) for v in self.point],
+                "floquet": None if self.multipliers is None else _pairs(self.multipliers),
+                "tolerance": float(self.tolerance), "details": _jsonable(self.details),
+                "switched_to": list(self.switched_to)}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "BifurcationPoint":
+        return cls(str(d["type"]), float(d["param"]), int(d["branch"]), float(d.get("period", np.nan)),
+                   float(d.get("amplitude", np.nan)),
+                   None if d.get("point") is None else np.asarray(d["point"], float),
+                   None if d.get("floquet") is None else _unpairs(d["floquet"]),
+                   float(d.get("tolerance", np.nan)), dict(d.get("details", {})),
+                   list(d.get("switched_to", [])))
+
+
+def _jsonable(x: Any) -> Any:
+    if isinstance(x, dict):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        if np.iscomplexobj(x):
+            return _pairs(x)
+        return x.tolist()
+    if isinstance(x, (np.floating,)):
+        return float(x)
+    if isinstance(x, (np.integer,)):
+        return int(x)
+    if isinstance(x, (np.bool_,)):
+        return bool(x)
+    if isinstance(x, complex):
+        return [x.real, x.imag]
+    return x
+
+
+@dataclass
+class BifurcationDiagram:
+    param_name: str
+    param_range: tuple[float, float]
+    branches: list[Branch] = field(default_factory=list)
+    bifurcations: list[BifurcationPoint] = field(default_factory=list)
+    equilibrium_stability: list[dict] = field(default_factory=list)
+    settings: dict = field(default_factory=dict)
+    wall_time_s: float = float("nan")
+    notes: list[str] = field(default_factory=list)
+
+    def branch(self, bid: int) -> Branch:
+        for b in self.branches:
+            if b.id == bid:
+                return b
+        raise KeyError(bid)
+
+    def of_type(self, kind: str) -> list[BifurcationPoint]:
+        return [b for b in self.bifurcations if b.type == kind]
+
+    def cycle_param_intervals(self) -> list[tuple[float, float]]:
+        """Union of the parameter spans of all branches (where some limit cycle was found)."""
+        spans = sorted(b.param_span for b in self.branches if b.points)
+        out: list[list[float]] = []
+        for a, b in spans:
+            if out and a <= out[-1][1]:
+                out[-1][1] = max(out[-1][1], b)
+            else:
+                out.append([a, b])
+        return [(a, b) for a, b in out]
+
+    def to_dict(self) -> dict:
+        return {"param_name": self.param_name, "param_range": [float(v) for v in self.param_range],
+                "branches": [b.to_dict() for b in self.branches],
+                "bifurcations": [b.to_dict() for b in self.bifurcations],
+                "cycle_param_intervals": [list(iv) for iv in self.cycle_param_intervals()],
+                "equilibrium_stability": _jsonable(self.equilibrium_stability),
+                "settings": _jsonable(self.settings), "wall_time_s": float(self.wall_time_s),
+                "notes": list(self.notes)}
+
+    def to_json(self, path: str | Path | None = None, **kw) -> str:
+        text = json.dumps(self.to_dict(), indent=kw.pop("indent", 2), **kw)
+        if path is not None:
+            Path(path).write_text(text)
+        return text
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "BifurcationDiagram":
+        return cls(str(d["param_name"]), tuple(d["param_range"]),
+                   [Branch.from_dict(b) for b in d.get("branches", [])],
+                   [BifurcationPoint.from_dict(b) for b in d.get("bifurcations", [])],
+                   list(d.get("equilibrium_stability", [])), dict(d.get("settings", {})),
+                   float(d.get("wall_time_s", np.nan)), list(d.get("notes", [])))
+
+    @classmethod
+    def from_json(cls, text_or_path: str | Path) -> "BifurcationDiagram":
+        p = Path(str(text_or_path))
+        text = p.read_text() if p.exists() else str(text_or_path)
+        return cls.from_dict(json.loads(text))
+
+    def plot(self, path: str | Path | None = None, **kw):
+        return plot_diagram(self, path, **kw)
+
+    def summary(self) -> str:
+        lines = [f"bifurcation diagram in {self.param_name} ∈ [{self.param_range[0]:g}, {self.param_range[1]:g}]"]
+        for b in self.branches:
+            lo, hi = b.param_span
+            ns = sum(p.stable for p in b.points)
+            lines.append(f"  branch {b.id} ({b.kind}{'' if b.mirror_of is None else f', mirror of {b.mirror_of}'}):"
+                         f" {len(b.points)} points, {self.param_name} ∈ [{lo:.6g}, {hi:.6g}], {ns} stable;"
+                         f" stops: {b.stop_reasons}")
+        for bp in self.bifurcations:
+            lines.append(f"  {bp.type} at {self.param_name} = {bp.param:.8g} (branch {bp.branch},"
+                         f" T = {bp.period:.6g}, amp = {bp.amplitude:.6g}, ±{bp.tolerance:.1e})")
+        return "\n".join(lines)
+
+
+_MARKERS = {"fold": ("o", "tab:red"), "period_doubling": ("s", "tab:purple"),
+            "neimark_sacker": ("D", "tab:brown"), "symmetry_breaking": ("^", "tab:green"),
+            "branch_point": ("v", "tab:olive"), "discontinuous": ("X", "black"),
+            "stability_change": ("*", "tab:gray")}
+_COLORS = {"symmetric": "tab:blue", "asymmetric": "tab:orange", "periodic": "tab:blue"}
+
+
+def plot_diagram(diagram: BifurcationDiagram, path: str | Path | None = None, *,
+                 y: str | int = "max_x1", ax=None, title: str | None = None,
+                 state_label: str | None = None, dpi: int = 150, figsize=(7.0, 4.5)):
+    """Thesis-style plot: stable solid, unstable dashed, bifurcations marked by type.
+
+    ``y``: 'max_x1' (max of the first state; the thesis's ordinate), 'amplitude' (max |x1|),
+    'period', or an int state index (max of that state). Uses the Agg canvas (no pyplot state),
+    so it works headless. Returns the matplotlib Figure; writes ``path`` when given.
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    from matplotlib.lines import Line2D
+
+    fig = None
+    if ax is None:
+        fig = Figure(figsize=figsize)
+        FigureCanvasAgg(fig)
+        ax = fig.add_subplot(111)
+    else:
+        fig = ax.figure
+
+    def yval(p: BranchPoint) -> float:
+        if y == "period":
+            return p.period
+        if y == "amplitude":
+            return p.amplitude
+        if y == "max_x1":
+            return float(p.max_state[0])
+        return float(p.max_state[int(y)])
+
+    for br in diagram.branches:
+        if not br.points:
+            continue
+        color = _COLORS.get(br.kind, "tab:blue")
+        if br.mirror_of is not None:
+            color = "tab:red" if br.kind == "asymmetric" else color
+        xs = np.array([p.param for p in br.points])
+        ys = np.array([yval(p) for p in br.points])
+        st = np.array([p.stable for p in br.points])
+        # draw runs of equal stability, joined at the switching index
+        start = 0
+        for k in range(1, len(xs) + 1):
+            if k == len(xs) or st[k] != st[start]:
+                seg = slice(start, min(k + 1, len(xs)))
+                ax.plot(xs[seg], ys[seg], color=color, lw=1.6,
+                        ls="-" if st[start] else "--")
+                start = k
+    for bp in diagram.bifurcations:
+        m, c = _MARKERS.get(bp.type, ("*", "k"))
+        try:
+            br = diagram.branch(bp.branch)
+            pts = br.points
+            # y at the bifurcation: interpolate on the branch by nearest point in param
+            if y == "period":
+                yy = bp.period
+            else:
+                k = int(np.argmin([abs(p.param - bp.param) for p in pts]))
+                yy = yval(pts[k]) if y != "amplitude" else bp.amplitude
+                if y == "max_x1" and bp.point is not None and "max_x1" in bp.details:
+                    yy = float(bp.details["max_x1"])
+        except KeyError:
+            yy = bp.amplitude
+        ax.plot([bp.param], [yy], marker=m, color=c, ms=7, ls="none", mec="k", mew=0.6)
+    handles = [Line2D([], [], color="k", ls="-", label="stable"),
+               Line2D([], [], color="k", ls="--", label="unstable")]
+    seen = sorted({bp.type for bp in diagram.bifurcations})
+    for t in seen:
+        m, c = _MARKERS.get(t, ("*", "k"))
+        handles.append(Line2D([], [], marker=m, color=c, ls="none", mec="k", label=t.replace("_", " ")))
+    ax.legend(handles=handles, fontsize=8, loc="best")
+    ax.set_xlabel(diagram.param_name)
+    if y == "period":
+        ax.set_ylabel("period T")
+    elif y == "amplitude":
+        ax.set_ylabel(f"max |{state_label or 'x1'}|")
+    else:
+        ax.set_ylabel(f"max {state_label or ('x1' if y == 'max_x1' else f'x{int(y) + 1}')}")
+    ax.grid(True, alpha=0.3)
+    if title:
+        ax.set_title(title)
+    if path is not None and fig is not None:
+        fig.savefig(str(path), dpi=dpi, bbox_inches="tight")
+    return fig

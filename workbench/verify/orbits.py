@@ -1,0 +1,1036 @@
+"""Periodic orbits of (nonsmooth) closed loops: shooting, monodromy matrices, Floquet multipliers.
+
+SPEC §5, thesis [2.14]–[2.22]. A periodic orbit of ż = f(z) solves H(x, T) = φ_T(x) − x = 0.
+Newton's step on the bordered system
+
+    [[Φ_T − I, f(φ_T(x))], [f(x)ᵀ, 0]] · [Δx; ΔT] = [x − φ_T(x); 0]            [2.20]–[2.22]
+
+with the phase condition f(x)ᵀΔx = 0 in the last row. Φ_T = ∂φ_T/∂x (the monodromy matrix) is,
+for nonsmooth flows, the product of the smooth-segment transition matrices and the saltation
+matrices of every switching event (Leine et al. 1998); a central finite difference of the flow is
+the fallback and a cross-check. The Floquet multipliers are the eigenvalues of Φ_T; one of them is
+1 for an autonomous system (reported as an accuracy measure, ``trivial_error``) and the orbit is
+stable iff all others lie inside the unit circle. The identity Φ_T·f(x) = f(φ_T(x)) is a second
+per-orbit check (``identity_error``).
+
+Symmetric orbits of odd systems (f(−z) = −f(z)) are refined with the half-period condition
+φ_τ(x) = −x, τ = T/2. Its Jacobian M = −Φ_τ has the trivial eigenvalue +1, and Φ_T = Φ_τ² = M², so
+the half-map eigenvalues separate a fold (a second eigenvalue of M at +1) from a symmetry-breaking
+bifurcation (an eigenvalue of M at −1, i.e. a full multiplier +1 without a turning point).
+
+Everything here is written against a small flow interface (:class:`Flow`): a callable
+``flow(z0, T, sensitivity) -> (zT, Phi or None, info)`` plus ``vector_field(z)``. Adapters:
+:class:`ODEFlow` (smooth ODE via SciPy with variational equations), :class:`SwitchedODEFlow`
+(two smooth fields separated by one switching surface, transversal crossings with saltation
+matrices; an independent reference for nonsmooth tests), :class:`CallableFlow` (any pair of
+callables) and :class:`ClosedLoopFlow` (a ``workbench.verify.closed_loop.ClosedLoop`` through
+``workbench.verify.simulate``).
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Any, Callable, Protocol, Sequence, runtime_checkable
+
+import numpy as np
+
+__all__ = [
+    "Flow",
+    "FlowError",
+    "ShootingError",
+    "SimpleTrajectory",
+    "FlowSystem",
+    "ODEFlow",
+    "SwitchedODEFlow",
+    "CallableFlow",
+    "ClosedLoopFlow",
+    "as_flow",
+    "fd_monodromy",
+    "monodromy",
+    "floquet",
+    "shoot",
+    "PeriodicOrbit",
+    "orbit_from_point",
+    "point_to_polyline_distance",
+    "same_orbit",
+    "is_odd_flow",
+    "pick_phase_point",
+]
+
+
+class FlowError(RuntimeError):
+    """The flow could not be evaluated (integration failure, Zeno, repulsive sliding, ...)."""
+
+
+class ShootingError(RuntimeError):
+    """Newton's method on the periodic-orbit equations did not converge."""
+
+    def __init__(self, msg: str, *, residual: float | None = None, iterations: int = 0,
+                 x: np.ndarray | None = None, T: float | None = None):
+        super().__init__(msg)
+        self.residual = residual
+        self.iterations = iterations
+        self.x = x
+        self.T = T
+
+
+# --------------------------------------------------------------------------------------------
+# The flow interface
+# --------------------------------------------------------------------------------------------
+
+@runtime_checkable
+class Flow(Protocol):
+    """What the shooting and continuation algorithms need from a dynamical system.
+
+    ``flow(z0, T, sensitivity)`` returns ``(zT, Phi, info)``: the state at time T, the state
+    transition matrix ∂zT/∂z0 (with saltation matrices for nonsmooth flows) or ``None`` when
+    ``sensitivity`` is False or the flow cannot provide it, and a dict ``info`` with optional keys
+    ``stick_phases`` (int: slip→stick events over [0, T]), ``event_counts`` (dict kind → count),
+    ``signature`` (tuple of event kinds, in order), ``trajectory`` (an object with arrays ``t``,
+    ``z`` and optionally ``at(t)``), ``status``.
+
+    Optional attributes used when present: ``n`` (state dimension), ``odd`` (True when
+    f(−z) = −f(z) and the events are mirror-symmetric), ``section_index`` (index of the contact
+    velocity, the Poincaré section v = 0 of the search), ``state_names``, and
+    ``trajectory(z0, t_end)`` (a long simulation for the limit-cycle search).
+    """
+
+    def __call__(self, z0: np.ndarray, T: float, sensitivity: bool = False
+                 ) -> tuple[np.ndarray, np.ndarray | None, dict]: ...
+
+    def vector_field(self, z: np.ndarray) -> np.ndarray: ...
+
+
+def is_odd_flow(flow: Any) -> bool:
+    return bool(getattr(flow, "odd", False))
+
+
+@dataclass
+class SimpleTrajectory:
+    """A trajectory in the form the orbit code uses: sample times ``t`` (k,), states ``z`` (k, n),
+    events as ``(t, kind, z)`` tuples, a status string and optional dense evaluation."""
+
+    t: np.ndarray
+    z: np.ndarray
+    events: list = field(default_factory=list)
+    status: str = "ok"
+    dense: Callable[[float], np.ndarray] | None = None
+
+    def at(self, t: float) -> np.ndarray:
+        if self.dense is not None:
+            return np.asarray(self.dense(t), dtype=float)
+        return np.array([np.interp(t, self.t, self.z[:, j]) for j in range(self.z.shape[1])])
+
+    def event_counts(self) -> dict[str, int]:
+        out: dict[str, int] = {}
+        for e in self.events:
+            kind = e[1] if isinstance(e, tuple) else getattr(e, "kind", str(e))
+            out[kind] = out.get(kind, 0) + 1
+        return out
+
+
+def _event_kind(e: Any) -> str:
+    if isinstance(e, tuple):
+        return str(e[1])
+    return str(getattr(e, "kind", e))
+
+
+def _event_time(e: Any) -> float:
+    if isinstance(e, tuple):
+        return float(e[0])
+    return float(getattr(e, "t"))
+
+
+def _event_state(e: Any) -> np.ndarray:
+    if isinstance(e, tuple):
+        return np.asarray(e[2], dtype=float)
+    return np.asarray(getattr(e, "z"), dtype=float)
+
+
+class FlowSystem:
+    """Base class of the concrete flows: subclasses implement ``_integrate``."""
+
+    n: int = 0
+    odd: bool = False
+    section_index: int = 1
+    state_names: tuple[str, ...] = ()
+
+    def __call__(self, z0, T, sensitivity: bool = False):
+        return self._integrate(np.asarray(z0, dtype=float), float(T), bool(sensitivity))
+
+    def vector_field(self, z):  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def trajectory(self, z0, t_end: float, **kw) -> SimpleTrajectory:
+        _, _, info = self._integrate(np.asarray(z0, dtype=float), float(t_end), False)
+        return info["trajectory"]
+
+    def _integrate(self, z0, T, sensitivity):  # pragma: no cover - abstract
+        raise NotImplementedError
+
+
+def _fd_jacobian(f: Callable[[np.ndarray], np.ndarray], x: np.ndarray, h: float = 1e-7) -> np.ndarray:
+    n = x.size
+    J = np.empty((n, n))
+    for j in range(n):
+        hj = h * max(1.0, abs(x[j]))
+        e = np.zeros(n)
+        e[j] = hj
+        J[:, j] = (np.asarray(f(x + e)) - np.asarray(f(x - e))) / (2 * hj)
+    return J
+
+
+class ODEFlow(FlowSystem):
+    """Smooth ODE ż = f(z) integrated by SciPy (DOP853) with the variational equation
+    Φ' = Df(z)·Φ for the sensitivity. ``jac`` is optional (central differences otherwise)."""
+
+    def __init__(self, f: Callable[[np.ndarray], np.ndarray], n: int, *, jac=None, odd: bool = False,
+                 rtol: float = 1e-11, atol: float = 1e-12, section_index: int = 1,
+                 state_names: Sequence[str] | None = None, n_samples: int = 400):
+        self.f = f
+        self.n = int(n)
+        self.jac = jac
+        self.odd = bool(odd)
+        self.rtol = rtol
+        self.atol = atol
+        self.section_index = section_index
+        self.state_names = tuple(state_names) if state_names else tuple(f"z{i+1}" for i in range(n))
+        self.n_samples = n_samples
+
+    def vector_field(self, z):
+        return np.asarray(self.f(np.asarray(z, dtype=float)), dtype=float)
+
+    def vf_jacobian(self, x):
+        return self._J(np.asarray(x, dtype=float))
+
+    def _J(self, x):
+        if self.jac is not None:
+            return np.asarray(self.jac(x), dtype=float)
+        return _fd_jacobian(self.f, x)
+
+    def _integrate(self, z0, T, sensitivity):
+        from scipy.integrate import solve_ivp
+
+        n = self.n
+        if T < 0:
+            raise FlowError("negative integration time")
+        if sensitivity:
+            def rhs(t, y):
+                x = y[:n]
+                P = y[n:].reshape(n, n)
+                return np.concatenate([self.f(x), (self._J(x) @ P).ravel()])
+            y0 = np.concatenate([z0, np.eye(n).ravel()])
+        else:
+            def rhs(t, y):
+                return self.f(y)
+            y0 = z0
+        if T == 0:
+            zT = z0.copy()
+            traj = SimpleTrajectory(np.array([0.0]), z0[None, :].copy())
+            return zT, (np.eye(n) if sensitivity else None), {
+                "stick_phases": 0, "event_counts": {}, "signature": (), "trajectory": traj, "status": "ok"}
+        sol = solve_ivp(rhs, (0.0, T), y0, method="DOP853", rtol=self.rtol, atol=self.atol,
+                        dense_output=True)
+        if not sol.success:
+            raise FlowError(f"integration failed: {sol.message}")
+        yT = sol.y[:, -1]
+        zT = yT[:n].copy()
+        Phi = yT[n:].reshape(n, n).copy() if sensitivity else None
+        dense = sol.sol
+        ts = np.linspace(0.0, T, self.n_samples)
+        zs = dense(ts)[:n].T
+
+        traj = SimpleTrajectory(ts, zs, [], "ok", lambda t, d=dense: d(t)[:n])
+        return zT, Phi, {"stick_phases": 0, "event_counts": {}, "signature": (),
+                         "trajectory": traj, "status": "ok"}
+
+
+class SwitchedODEFlow(FlowSystem):
+    """Two smooth fields separated by one switching surface h(z) = 0: ż = f⁺(z) where h > 0 and
+    ż = f⁻(z) where h < 0, with *transversal crossings only* (sliding raises :class:`FlowError`).
+
+    The sensitivity is the product of the variational solutions of the smooth segments and the
+    saltation matrices S = I + (f_new − f_old)·∇hᵀ / (∇h·f_old) at each crossing (Leine et al.
+    1998). An independent reference implementation (SciPy event location) used to test the
+    shooting code against closed forms and against the Filippov simulator.
+    """
+
+    def __init__(self, f_plus, f_minus, h, n: int, *, grad_h=None, jac_plus=None, jac_minus=None,
+                 odd: bool = False, rtol: float = 1e-11, atol: float = 1e-12, section_index: int = 1,
+                 state_names: Sequence[str] | None = None, max_events: int = 100000,
+                 n_samples_per_segment: int = 60):
+        self.fp, self.fm, self.h = f_plus, f_minus, h
+        self.n = int(n)
+        self.grad_h = grad_h
+        self.jp, self.jm = jac_plus, jac_minus
+        self.odd = bool(odd)
+        self.rtol, self.atol = rtol, atol
+        self.section_index = section_index
+        self.state_names = tuple(state_names) if state_names else tuple(f"z{i+1}" for i in range(n))
+        self.max_events = max_events
+        self.nseg = n_samples_per_segment
+
+    def vf_jacobian(self, x):
+        x = np.asarray(x, dtype=float)
+        side = self._side(x)
+        j = self.jp if side > 0 else self.jm
+        f = self.fp if side > 0 else self.fm
+        return np.asarray(j(x), dtype=float) if j is not None else _fd_jacobian(f, x)
+
+    def _grad(self, x):
+        if self.grad_h is not None:
+            return np.asarray(self.grad_h(x), dtype=float)
+        return _fd_jacobian(lambda y: np.atleast_1d(self.h(y)), x)[0]
+
+    def _side(self, x):
+        hv = float(self.h(x))
+        if hv > 0:
+            return 1
+        if hv < 0:
+            return -1
+        g = self._grad(x)
+        a, b = g @ self.fp(x), g @ self.fm(x)
+        if a > 0 and b > 0:
+            return 1
+        if a < 0 and b < 0:
+            return -1
+        raise FlowError("initial state on the switching surface with no transversal direction")
+
+    def vector_field(self, z):
+        z = np.asarray(z, dtype=float)
+        hv = float(self.h(z))
+        if hv > 0:
+            return np.asarray(self.fp(z), dtype=float)
+        if hv < 0:
+            return np.asarray(self.fm(z), dtype=float)
+        try:
+            return np.asarray(self.fp(z) if self._side(z) > 0 else self.fm(z), dtype=float)
+        except FlowError:
+            return 0.5 * (np.asarray(self.fp(z)) + np.asarray(self.fm(z)))
+
+    def _integrate(self, z0, T, sensitivity):
+        from scipy.integrate import solve_ivp
+
+        n = self.n
+        t = 0.0
+        x = z0.copy()
+        Phi = np.eye(n)
+        side = self._side(x)
+        events: list = []
+        segs: list = []
+        ts_all = [np.array([0.0])]
+        zs_all = [x[None, :].copy()]
+        while t < T:
+            f = self.fp if side > 0 else self.fm
+            jf = self.jp if side > 0 else self.jm
+
+            if sensitivity:
+                def rhs(tt, y, f=f, jf=jf):
+                    xx = y[:n]
+                    P = y[n:].reshape(n, n)
+                    J = np.asarray(jf(xx)) if jf is not None else _fd_jacobian(f, xx)
+                    return np.concatenate([f(xx), (J @ P).ravel()])
+                y0 = np.concatenate([x, Phi.ravel()])
+            else:
+                def rhs(tt, y, f=f):
+                    return f(y)
+                y0 = x
+
+            def ev(tt, y):
+                return float(self.h(y[:n]))
+            ev.terminal = True
+            ev.direction = -1.0 if side > 0 else 1.0
+            sol = solve_ivp(rhs, (t, T), y0, method="DOP853", rtol=self.rtol, atol=self.atol,
+                            events=ev, dense_output=True)
+            if not sol.success and sol.status != 1:
+                raise FlowError(f"integration failed: {sol.message}")
+            dense = sol.sol
+            if sol.status == 1 and len(sol.t_events[0]):
+                te = float(sol.t_events[0][0])
+                ye = sol.y_events[0][0]
+            else:
+                te = float(sol.t[-1])
+                ye = sol.y[:, -1]
+            segs.append((t, te, dense))
+            if te > t:
+                tt = np.linspace(t, te, self.nseg)[1:]
+                ts_all.append(tt)
+                zs_all.append(dense(tt)[:n].T)
+            x = ye[:n].copy()
+            if sensitivity:
+                Phi = ye[n:].reshape(n, n).copy()
+            t = te
+            if sol.status == 1 and t < T:
+                g = self._grad(x)
+                f_old = np.asarray(f(x))
+                f_new = np.asarray((self.fm if side > 0 else self.fp)(x))
+                a, b = g @ f_old, g @ f_new
+                if a * b <= 0:
+                    raise FlowError("sliding on the switching surface (not a transversal crossing)")
+                if sensitivity:
+                    S = np.eye(n) + np.outer(f_new - f_old, g) / a
+                    Phi = S @ Phi
+                events.append((t, "crossing", x.copy()))
+                side = -side
+                if len(events) > self.max_events:
+                    raise FlowError("too many events (Zeno?)")
+            elif sol.status != 1:
+                break
+        ts = np.concatenate(ts_all)
+        zs = np.vstack(zs_all)
+
+        def at(tq, segs=segs):
+            for (a, b, d) in segs:
+                if tq <= b:
+                    return d(min(max(tq, a), b))[:n]
+            return segs[-1][2](segs[-1][1])[:n]
+
+        traj = SimpleTrajectory(ts, zs, events, "ok", at)
+        return x, (Phi if sensitivity else None), {
+            "stick_phases": 0, "event_counts": traj.event_counts(),
+            "signature": tuple(e[1] for e in events), "trajectory": traj, "status": "ok"}
+
+
+class CallableFlow(FlowSystem):
+    """Wrap ``flow_fn(z0, T, sensitivity) -> (zT, Phi|None, info)`` and ``vector_field(z)``."""
+
+    def __init__(self, flow_fn, vector_field, n: int, *, odd: bool = False, section_index: int = 1,
+                 trajectory_fn=None, state_names: Sequence[str] | None = None):
+        self._flow = flow_fn
+        self._vf = vector_field
+        self.n = int(n)
+        self.odd = bool(odd)
+        self.section_index = section_index
+        self._traj = trajectory_fn
+        self.state_names = tuple(state_names) if state_names else tuple(f"z{i+1}" for i in range(n))
+
+    def __call__(self, z0, T, sensitivity: bool = False):
+        zT, Phi, info = self._flow(np.asarray(z0, dtype=float), float(T), bool(sensitivity))
+        return np.asarray(zT, dtype=float), (None if Phi is None else np.asarray(Phi, float)), dict(info or {})
+
+    def vector_field(self, z):
+        return np.asarray(self._vf(np.asarray(z, dtype=float)), dtype=float)
+
+    def trajectory(self, z0, t_end, **kw):
+        if self._traj is not None:
+            return self._traj(np.asarray(z0, float), float(t_end))
+        _, _, info = self(z0, t_end, False)
+        if "trajectory" not in info:
+            raise FlowError("this flow provides no trajectory")
+        return info["trajectory"]
+
+
+# --------------------------------------------------------------------------------------------
+# ClosedLoop adapter (workbench.verify.closed_loop / simulate)
+# --------------------------------------------------------------------------------------------
+
+def _kernel_g(row: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """Branch magnitude g(s), s ≥ 0, of a kernel-parameter row (ARCHITECTURE.md)."""
+    kind, FC, FS, VS, DELTA, FV = (float(c) for c in row[:6])
+    s = np.asarray(s, dtype=float)
+    if kind == 0:
+        return FC + FV * s
+    u = s / VS
+    if kind == 1:
+        return FC + (FS - FC) * np.exp(-u ** DELTA) + FV * s
+    if kind == 2:
+        return FC + (FS - FC) / (1.0 + u ** DELTA) + FV * s
+    if kind == 3:
+        return FS - FC * np.sqrt(s) + FV * s
+    raise ValueError(f"unknown friction kernel kind {kind}")
+
+
+def kernel_force(params: np.ndarray, v: float) -> float:
+    """Force of kernel params (2, 6) at v ≠ 0 (0 at exactly v = 0)."""
+    params = np.asarray(params, dtype=float)
+    if v > 0:
+        return float(_kernel_g(params[0], v))
+    if v < 0:
+        return -float(_kernel_g(params[1], -v))
+    return 0.0
+
+
+def kernel_rest_interval(params: np.ndarray) -> tuple[float, float]:
+    params = np.asarray(params, dtype=float)
+    return (-float(params[1, 2]), float(params[0, 2]))
+
+
+class ClosedLoopFlow(FlowSystem):
+    """A ``ClosedLoop`` (ż = A z − b F(c z) + d s F̂(g z), ARCHITECTURE.md) as a :class:`Flow`,
+    through ``workbench.verify.simulate.flow`` / ``simulate`` (exact Filippov simulation with
+    saltation matrices). ``odd`` is detected from the symmetry of the friction parameters."""
+
+    def __init__(self, loop: Any, *, method: str = "exact", rtol: float = 1e-10, atol: float = 1e-12,
+                 max_events: int | None = None, max_wall_s: float | None = 20.0, odd: bool | None = None):
+        self.loop = loop
+        self.method = method
+        self.rtol, self.atol = rtol, atol
+        self.max_events = max_events
+        self.max_wall_s = max_wall_s
+        A = np.asarray(loop.A, dtype=float)
+        self.n = A.shape[0]
+        self.c = np.asarray(loop.c, dtype=float)
+        nz = np.flatnonzero(np.abs(self.c) > 0)
+        self.section_index = int(nz[0]) if nz.size == 1 else int(np.argmax(np.abs(self.c)))
+        self.state_names = tuple(getattr(loop, "state_names", ()) or (f"z{i+1}" for i in range(self.n)))
+        if odd is None:
+            odd = self._detect_odd()
+        self.odd = bool(odd)
+
+    def _detect_odd(self) -> bool:
+        lp = self.loop
+        fr = np.asarray(lp.friction, dtype=float)
+        ok = np.allclose(fr[0], fr[1])
+        s = float(getattr(lp, "comp_scale", 0.0) or 0.0)
+        if s != 0.0:
+            cp = np.asarray(lp.compensation, dtype=float)
+            ok = ok and np.allclose(cp[0], cp[1])
+        return bool(ok)
+
+    # -- vector field (for the phase condition) ------------------------------------------
+    def vector_field(self, z):
+        lp = self.loop
+        z = np.asarray(z, dtype=float)
+        for name in ("vector_field", "rhs", "f"):
+            fn = getattr(lp, name, None)
+            if callable(fn):
+                try:
+                    return np.asarray(fn(z), dtype=float)
+                except TypeError:
+                    pass
+        A = np.asarray(lp.A, float)
+        b = np.asarray(lp.b, float)
+        c = self.c
+        s = float(getattr(lp, "comp_scale", 0.0) or 0.0)
+        v = float(c @ z)
+        merged = bool(getattr(lp, "merged", False))
+        comp = 0.0
+        if s != 0.0 and not merged:
+            gw = float(np.asarray(lp.g, float) @ z)
+            if gw != 0.0:
+                comp = kernel_force(lp.compensation, gw)
+            else:
+                lo, hi = kernel_rest_interval(lp.compensation)
+                comp = float(np.clip(np.asarray(lp.h, float) @ z, lo, hi))
+        d = np.asarray(getattr(lp, "d", np.zeros(self.n)), float)
+        base = A @ z + d * s * comp
+        if v != 0.0:
+            F = kernel_force(lp.friction, v)
+            if merged and s != 0.0:
+                F = F - s * kernel_force(lp.compensation, v)
+            return base - b * F
+        # sliding (stick) field: keep v̇ = 0
+        cb = float(c @ b)
+        return base - b * (c @ base) / cb
+
+    def vf_jacobian(self, z):
+        """Jacobian of the vector field in the mode at z (slip: A − b F'(v) c + ...)."""
+        jac = getattr(self.loop, "jacobian", None)
+        if callable(jac):
+            return np.asarray(jac(np.asarray(z, dtype=float)), dtype=float)
+        return _fd_jacobian(self.vector_field, np.asarray(z, dtype=float), 1e-8)
+
+    # -- flow -------------------------------------------------------------------------------
+    def _sim_kwargs(self):
+        kw: dict[str, Any] = {"rtol": self.rtol, "atol": self.atol}
+        if self.max_events is not None:
+            kw["max_events"] = self.max_events
+        if self.max_wall_s is not None:
+            kw["max_wall_s"] = self.max_wall_s
+        return kw
+
+    def _integrate(self, z0, T, sensitivity):
+        from workbench.verify import simulate as simmod
+
+        kw = self._sim_kwargs()
+        traj = simmod.simulate(self.loop, z0, T, method=self.method, sensitivity=bool(sensitivity), **kw)
+        status = str(getattr(traj, "status", "ok"))
+        if status not in ("ok", "completed", "success", "done", "rest", "t_end"):
+            raise FlowError(f"simulation status {status!r}")
+        zT = np.asarray(getattr(traj, "final_state", None) if getattr(traj, "final_state", None) is not None
+                        else np.asarray(traj.z)[-1], dtype=float)
+        Phi = None
+        if sensitivity:
+            Phi = getattr(traj, "monodromy", None)
+            if Phi is None:
+                raise FlowError("simulator returned no monodromy")
+            Phi = np.asarray(Phi, dtype=float)
+        counts = dict(traj.event_counts()) if hasattr(traj, "event_counts") else {}
+        events = list(getattr(traj, "events", []) or [])
+        kinds = tuple(_event_kind(e) for e in events)
+        info = {"stick_phases": int(counts.get("slip_to_stick", 0)), "event_counts": counts,
+                "signature": kinds, "trajectory": traj, "status": status}
+        for bad in ("zeno", "repulsive"):
+            if counts.get(bad, 0):
+                info["warning"] = f"{bad} event(s) in the flow"
+        return zT, Phi, info
+
+    def trajectory(self, z0, t_end, **kw):
+        from workbench.verify import simulate as simmod
+
+        skw = self._sim_kwargs()
+        skw.update(kw)
+        return simmod.simulate(self.loop, np.asarray(z0, float), float(t_end), method=self.method, **skw)
+
+
+def as_flow(obj: Any, **kw) -> Any:
+    """A :class:`Flow` from a flow, a ``ClosedLoop`` (anything with ``A, b, c, friction``)."""
+    if hasattr(obj, "vector_field") and callable(obj) and not hasattr(obj, "friction"):
+        return obj
+    if all(hasattr(obj, a) for a in ("A", "b", "c", "friction")):
+        return ClosedLoopFlow(obj, **kw)
+    if hasattr(obj, "vector_field") and callable(obj):
+        return obj
+    raise TypeError(f"cannot make a flow from {type(obj).__name__}")
+
+
+# --------------------------------------------------------------------------------------------
+# Monodromy and multipliers
+# --------------------------------------------------------------------------------------------
+
+def fd_monodromy(flow: Flow, x: np.ndarray, T: float, *, h: float | None = None,
+                 rel_h: float = 1e-6) -> np.ndarray:
+    """Central finite-difference ∂φ_T/∂x (2n flow evaluations). Unreliable where the flow map has
+    one-sided kinks (grazing, stick entry near the ends); prefer the saltation monodromy."""
+    x = np.asarray(x, dtype=float)
+    n = x.size
+    scale = max(1e-12, float(np.max(np.abs(x))))
+    Phi = np.empty((n, n))
+    for j in range(n):
+        hj = h if h is not None else rel_h * max(scale, abs(x[j]), 1e-3)
+        e = np.zeros(n)
+        e[j] = hj
+        zp, _, _ = flow(x + e, T, False)
+        zm, _, _ = flow(x - e, T, False)
+        Phi[:, j] = (np.asarray(zp) - np.asarray(zm)) / (2 * hj)
+    return Phi
+
+
+def monodromy(flow: Flow, x: np.ndarray, T: float, *, method: str = "auto"):
+    """(zT, Φ, info, method_used). ``method``: 'auto' (analytic if the flow gives it, else FD),
+    'analytic' or 'fd'."""
+    if method in ("auto", "analytic"):
+        zT, Phi, info = flow(x, T, True)
+        if Phi is not None:
+            return np.asarray(zT), np.asarray(Phi), info, "analytic"
+        if method == "analytic":
+            raise FlowError("the flow provides no analytic sensitivity")
+    zT, _, info = flow(x, T, False)
+    return np.asarray(zT), fd_monodromy(flow, x, T), info, "fd"
+
+
+def _trivial_index(eigvals: np.ndarray, eigvecs: np.ndarray, fx: np.ndarray) -> int:
+    """Index of the trivial multiplier: the eigenvector best aligned with f(x), among the
+    eigenvalues near 1 (within 0.1), else simply the closest to 1."""
+    dist = np.abs(eigvals - 1.0)
+    nf = float(np.linalg.norm(fx))
+    if nf > 0:
+        align = np.abs(eigvecs.conj().T @ fx) / (np.linalg.norm(eigvecs, axis=0) * nf + 1e-300)
+        cand = np.flatnonzero(dist < max(0.1, 2 * dist.min()))
+        if cand.size:
+            return int(cand[np.argmax(align[cand] - 0.1 * dist[cand])])
+    return int(np.argmin(dist))
+
+
+def floquet(Phi: np.ndarray, fx: np.ndarray | None = None):
+    """Multipliers of Φ sorted by decreasing modulus, the index of the trivial one, the
+    eigenvectors. The trivial multiplier is the one whose eigenvector is aligned with f(x)."""
+    w, V = np.linalg.eig(np.asarray(Phi, dtype=float))
+    order = np.argsort(-np.abs(w), kind="stable")
+    w, V = w[order], V[:, order]
+    ti = _trivial_index(w, V, fx) if fx is not None else int(np.argmin(np.abs(w - 1.0)))
+    return w, ti, V
+
+
+# --------------------------------------------------------------------------------------------
+# Orbit geometry helpers
+# --------------------------------------------------------------------------------------------
+
+def point_to_polyline_distance(p: np.ndarray, pts: np.ndarray, closed: bool = True,
+                               scale: np.ndarray | None = None) -> float:
+    """Euclidean distance of p to the polyline through pts (k, n), optionally scaled per state."""
+    P = np.asarray(pts, dtype=float)
+    q = np.asarray(p, dtype=float)
+    if scale is not None:
+        P = P / scale
+        q = q / scale
+    if closed:
+        P = np.vstack([P, P[:1]])
+    a = P[:-1]
+    b = P[1:]
+    ab = b - a
+    L2 = np.einsum("ij,ij->i", ab, ab)
+    tt = np.where(L2 > 0, np.einsum("ij,ij->i", q - a, ab) / np.where(L2 > 0, L2, 1), 0.0)
+    tt = np.clip(tt, 0.0, 1.0)
+    proj = a + tt[:, None] * ab
+    d = np.linalg.norm(proj - q, axis=1)
+    return float(d.min()) if d.size else float(np.linalg.norm(P[0] - q))
+
+
+# --------------------------------------------------------------------------------------------
+# PeriodicOrbit
+# --------------------------------------------------------------------------------------------
+
+def _cplx_pairs(w: np.ndarray) -> list[list[float]]:
+    return [[float(np.real(z)), float(np.imag(z))] for z in np.asarray(w)]
+
+
+@dataclass(frozen=True, eq=False)
+class PeriodicOrbit:
+    """A refined periodic orbit. ``point`` is on the orbit (chosen in a slip phase, away from
+    switching surfaces), ``multipliers`` are all eigenvalues of the monodromy matrix (sorted by
+    modulus, ``trivial_index`` marks the one that should be 1), ``samples`` are states along one
+    period (for distances, plots, max |z_i|)."""
+
+    point: np.ndarray
+    period: float
+    multipliers: np.ndarray
+    trivial_index: int
+    stable: bool
+    max_abs: np.ndarray
+    min_state: np.ndarray
+    max_state: np.ndarray
+    stick_phases: int
+    symmetric: bool
+    residual: float
+    identity_error: float
+    monodromy_method: str
+    iterations: int = 0
+    half_multipliers: np.ndarray | None = None
+    event_counts: dict = field(default_factory=dict)
+    signature: tuple = ()
+    samples: np.ndarray | None = None
+    param: float | None = None
+    state_names: tuple = ()
+    warnings: tuple = ()
+
+    @property
+    def n(self) -> int:
+        return int(self.point.size)
+
+    @property
+    def amplitude(self) -> float:
+        """max |z₀| over the orbit (the first state, e.g. the position)."""
+        return float(self.max_abs[0])
+
+    @property
+    def trivial_multiplier(self) -> complex:
+        return complex(self.multipliers[self.trivial_index])
+
+    @property
+    def trivial_error(self) -> float:
+        return float(abs(self.multipliers[self.trivial_index] - 1.0))
+
+    @property
+    def nontrivial(self) -> np.ndarray:
+        return np.delete(self.multipliers, self.trivial_index)
+
+    @property
+    def spectral_radius(self) -> float:
+        nt = self.nontrivial
+        return float(np.max(np.abs(nt))) if nt.size else 0.0
+
+    def mirror(self) -> "PeriodicOrbit":
+        """The orbit through −x (for odd systems, the mirror image; identical if symmetric)."""
+        return dataclasses.replace(
+            self, point=-self.point, min_state=-self.max_state, max_state=-self.min_state,
+            samples=None if self.samples is None else -self.samples)
+
+    def to_dict(self, *, include_samples: bool = False) -> dict:
+        d = {
+            "param": self.param,
+            "period": float(self.period),
+            "amplitude": self.amplitude,
+            "max_abs": [float(v) for v in self.max_abs],
+            "min_state": [float(v) for v in self.min_state],
+            "max_state": [float(v) for v in self.max_state],
+            "point": [float(v) for v in self.point],
+            "floquet": _cplx_pairs(self.multipliers),
+            "trivial_multiplier": [self.trivial_multiplier.real, self.trivial_multiplier.imag],
+            "trivial_error": self.trivial_error,
+            "identity_error": float(self.identity_error),
+            "stable": bool(self.stable),
+            "spectral_radius": self.spectral_radius,
+            "stick_phases": int(self.stick_phases),
+            "symmetric": bool(self.symmetric),
+            "residual": float(self.residual),
+            "monodromy": self.monodromy_method,
+            "iterations": int(self.iterations),
+            "event_counts": {str(k): int(v) for k, v in self.event_counts.items()},
+            "state_names": list(self.state_names),
+        }
+        if self.half_multipliers is not None:
+            d["half_period_multipliers"] = _cplx_pairs(self.half_multipliers)
+        if self.warnings:
+            d["warnings"] = list(self.warnings)
+        if include_samples and self.samples is not None:
+            d["samples"] = self.samples.tolist()
+        return d
+
+
+def same_orbit(a: PeriodicOrbit, b: PeriodicOrbit, tol: float = 1e-3) -> bool:
+    """Two orbits are the same iff their periods agree and a point of one is close to the other
+    (distance relative to the orbit's size per state)."""
+    if abs(a.period - b.period) > 10 * tol * max(a.period, b.period):
+        return False
+    scale = np.maximum(np.maximum(a.max_abs, b.max_abs), 1e-12)
+    if b.samples is not None:
+        d = point_to_polyline_distance(a.point, b.samples, scale=scale)
+    elif a.samples is not None:
+        d = point_to_polyline_distance(b.point, a.samples, scale=scale)
+    else:
+        d = float(np.linalg.norm((a.point - b.point) / scale))
+    return d < tol * math.sqrt(a.n)
+
+
+# --------------------------------------------------------------------------------------------
+# Shooting
+# --------------------------------------------------------------------------------------------
+
+def _traj_samples(info: dict, T: float, x0: np.ndarray, n_dense: int = 400) -> np.ndarray:
+    traj = info.get("trajectory")
+    if traj is None:
+        return x0[None, :]
+    z = np.asarray(traj.z, dtype=float)
+    t = np.asarray(traj.t, dtype=float)
+    pieces = [z]
+    if hasattr(traj, "at") and t.size < n_dense:
+        try:
+            ts = np.linspace(0.0, T, n_dense)
+            pieces.append(np.array([np.asarray(traj.at(tt), dtype=float) for tt in ts]))
+        except Exception:  # pragma: no cover - defensive
+            pass
+    if len(pieces) > 1:
+        # merge by time so the polyline stays ordered
+        tt = np.concatenate([t, np.linspace(0.0, T, pieces[1].shape[0])])
+        order = np.argsort(tt, kind="stable")
+        return np.vstack(pieces)[order]
+    return z
+
+
+def pick_phase_point(traj: Any, t_from: float, t_to: float, vi: int, margin: float = 0.03) -> np.ndarray | None:
+    """A state on the trajectory in [t_from, t_to] with large |v| (index vi) and at least
+    margin·(t_to − t_from) away from every event (switching surfaces: the flow map has kinks
+    there, and a velocity maximum often sits at a compensation switch). None if impossible."""
+    t = np.asarray(traj.t, dtype=float)
+    z = np.asarray(traj.z, dtype=float)
+    sel = (t >= t_from) & (t <= t_to)
+    if not np.any(sel):
+        return None
+    ts, zs = t[sel], z[sel]
+    ev_t = np.array([_event_time(e) for e in (getattr(traj, "events", None) or [])], dtype=float)
+    ev_t = ev_t[(ev_t >= t_from - 1.0 * (t_to - t_from)) & (ev_t <= t_to + 1.0 * (t_to - t_from))]
+    gap = margin * max(t_to - t_from, 1e-300)
+    ok = np.ones(ts.size, dtype=bool)
+    for te in ev_t:
+        ok &= np.abs(ts - te) > gap
+    if not np.any(ok):
+        return None
+    k = np.flatnonzero(ok)[int(np.argmax(np.abs(zs[ok, vi])))]
+    return zs[k].copy()
+
+
+def _best_phase_point(samples: np.ndarray, flow: Flow) -> np.ndarray:
+    """The sample with the largest |contact velocity| (away from the switching surfaces)."""
+    vi = int(getattr(flow, "section_index", 1))
+    vi = min(vi, samples.shape[1] - 1)
+    return samples[int(np.argmax(np.abs(samples[:, vi])))].copy()
+
+
+def orbit_from_point(flow: Flow, x: np.ndarray, T: float, *, monodromy_method: str = "auto",
+                     residual: float = 0.0, iterations: int = 0, half: bool = False,
+                     half_Phi: np.ndarray | None = None, sym_tol: float = 1e-5,
+                     stable_tol: float = 0.0, param: float | None = None) -> PeriodicOrbit:
+    """Evaluate everything about a (converged) periodic orbit through x with period T."""
+    x = np.asarray(x, dtype=float)
+    zT, Phi, info, used = monodromy(flow, x, T, method=monodromy_method)
+    fx = flow.vector_field(x)
+    fz = flow.vector_field(zT)
+    w, ti, _ = floquet(Phi, fx)
+    nf = float(np.linalg.norm(fx))
+    ident = float(np.linalg.norm(Phi @ fx - fz) / nf) if nf > 0 else float("nan")
+    nontriv = np.delete(w, ti)
+    stable = bool(np.all(np.abs(nontriv) < 1.0 - stable_tol)) if nontriv.size else True
+    samples = _traj_samples(info, T, x)
+    samples = np.vstack([x[None, :], samples])
+    mx = samples.max(axis=0)
+    mn = samples.min(axis=0)
+    max_abs = np.maximum(np.abs(mx), np.abs(mn))
+    scale = np.maximum(max_abs, 1e-12)
+    # symmetry: φ_{T/2}(x) = −x up to tolerance
+    traj = info.get("trajectory")
+    z_half = None
+    if traj is not None and hasattr(traj, "at"):
+        try:
+            z_half = np.asarray(traj.at(T / 2), dtype=float)
+        except Exception:
+            z_half = None
+    if z_half is None:
+        z_half = np.asarray(flow(x, T / 2, False)[0])
+    sym_gap = float(np.max(np.abs((z_half + x) / scale)))
+    symmetric = bool(sym_gap < max(sym_tol, 100.0 * residual / float(scale.min())))
+    half_w = None
+    if half_Phi is None and symmetric and is_odd_flow(flow):
+        try:
+            _, half_Phi, _, _ = monodromy(flow, x, T / 2, method=monodromy_method)
+        except FlowError:
+            half_Phi = None
+    if half_Phi is not None:
+        M = -np.asarray(half_Phi)
+        hw, hti, _ = floquet(M, fx)
+        half_w = hw
+    warnings = []
+    if "warning" in info:
+        warnings.append(str(info["warning"]))
+    return PeriodicOrbit(
+        point=x.copy(), period=float(T), multipliers=w, trivial_index=ti, stable=stable,
+        max_abs=max_abs, min_state=mn, max_state=mx,
+        stick_phases=int(info.get("stick_phases", 0)), symmetric=symmetric, residual=float(residual),
+        identity_error=ident, monodromy_method=used, iterations=iterations, half_multipliers=half_w,
+        event_counts=dict(info.get("event_counts", {})), signature=tuple(info.get("signature", ())),
+        samples=samples, param=param,
+        state_names=tuple(getattr(flow, "state_names", ()) or ()), warnings=tuple(warnings))
+
+
+def _newton_orbit(flow: Flow, x0, T0, *, half: bool, tol: float, max_iter: int, method: str,
+                  max_halvings: int = 8):
+    """Damped Newton on φ_τ(x) ∓ x = 0 with f(x_k)ᵀΔx = 0. Returns (x, τ, res, it, Phi_tau, used)."""
+    sgn = 1.0 if half else -1.0  # residual r = φ_τ(x) + sgn·x
+    x = np.asarray(x0, dtype=float).copy()
+    tau = float(T0)
+    n = x.size
+    I = np.eye(n)
+    zT, Phi, info, used = monodromy(flow, x, tau, method=method)
+    r = zT + sgn * x
+    res = float(np.max(np.abs(r)))
+    for it in range(1, max_iter + 1):
+        if res < tol:
+            return x, tau, res, it - 1, Phi, used
+        fx = flow.vector_field(x)
+        fz = flow.vector_field(zT)
+        J = np.zeros((n + 1, n + 1))
+        J[:n, :n] = Phi + sgn * I
+        J[:n, n] = fz
+        J[n, :n] = fx
+        rhs = -np.concatenate([r, [0.0]])
+        try:
+            d = np.linalg.solve(J, rhs)
+        except np.linalg.LinAlgError:
+            d = np.linalg.lstsq(J, rhs, rcond=None)[0]
+        if not np.all(np.isfinite(d)):
+            raise ShootingError("singular Newton system", residual=res, iterations=it, x=x, T=tau)
+        lam = 1.0
+        accepted = False
+        for _ in range(max_halvings + 1):
+            xt = x + lam * d[:n]
+            tt = tau + lam * d[n]
+            if tt <= 0:
+                lam *= 0.5
+                continue
+            try:
+                if used == "analytic":
+                    zt, Pt, _, _ = monodromy(flow, xt, tt, method="analytic")
+                else:
+                    zt, _, _ = flow(xt, tt, False)
+                    Pt = None
+            except FlowError:
+                lam *= 0.5
+                continue
+            rt = zt + sgn * xt
+            rest = float(np.max(np.abs(rt)))
+            if np.isfinite(rest) and (rest < (1 - 1e-4 * lam) * res or rest < tol):
+                accepted = True
+                break
+            lam *= 0.5
+        if not accepted:
+            raise ShootingError(f"line search failed (residual {res:.3e})", residual=res,
+                                iterations=it, x=x, T=tau)
+        x, tau, r, res = xt, tt, rt, rest
+        zT = zt
+        if Pt is not None:
+            Phi = Pt
+        else:
+            zT, Phi, _, used = monodromy(flow, x, tau, method=method)
+    if res < tol:
+        return x, tau, res, max_iter, Phi, used
+    raise ShootingError(f"no convergence in {max_iter} iterations (residual {res:.3e})",
+                        residual=res, iterations=max_iter, x=x, T=tau)
+
+
+def shoot(flow: Flow, x0: Sequence[float], T0: float, *, tol: float = 1e-8, max_iter: int = 30,
+          monodromy: str = "auto", symmetric: str | bool = "auto", sym_guess_tol: float = 0.1,
+          reanchor: bool = True, stable_tol: float = 0.0, param: float | None = None,
+          equilibrium_tol: float = 1e-4, trivial_tol: float = 1e-3) -> PeriodicOrbit:
+    """Refine a periodic orbit from a guess (x0, T0) by Newton's method [2.20]–[2.22].
+
+    Converges when ‖x − φ_T(x)‖∞ < tol (‖x + φ_{T/2}(x)‖∞ for the half-period condition).
+    ``symmetric``: 'auto' uses the half-period condition φ_{T/2}(x) = −x when the flow is odd and
+    the guess is roughly symmetric (‖φ_{T0/2}(x0) + x0‖ ≤ sym_guess_tol·‖x0‖), falling back to
+    the full condition; True forces it; False never. ``monodromy``: 'auto' | 'analytic' | 'fd'.
+    ``reanchor`` moves the guess to the point of largest contact velocity first (away from the
+    switching surfaces where the flow map has kinks). A solution whose size is below
+    ``equilibrium_tol`` times the guess's is an equilibrium (a trivial fixed point of φ_T), not an
+    orbit, and so is one without a Floquet multiplier within ``trivial_tol`` of 1 (e.g. a state
+    that rests for the whole period): both raise :class:`ShootingError`.
+    """
+    x0 = np.asarray(x0, dtype=float)
+    T0 = float(T0)
+    if not (T0 > 0):
+        raise ShootingError("period guess must be positive")
+    if reanchor:
+        try:
+            _, _, info = flow(x0, T0, False)
+            tr = info.get("trajectory")
+            if tr is not None:
+                vi = min(int(getattr(flow, "section_index", 1)), x0.size - 1)
+                xp = pick_phase_point(tr, 0.0, T0, vi)
+                if xp is not None:
+                    x0 = xp
+        except FlowError:
+            pass
+    guess_spread = None
+    try:
+        _, _, ginfo = flow(x0, T0, False)
+        gs = _traj_samples(ginfo, T0, x0)
+        guess_spread = float(np.max(gs.max(axis=0) - gs.min(axis=0)))
+    except FlowError:
+        pass
+    odd = is_odd_flow(flow)
+    tries: list[bool] = []
+    if symmetric is True:
+        tries = [True]
+    elif symmetric is False or not odd:
+        tries = [False]
+    else:
+        try:
+            zh, _, _ = flow(x0, T0 / 2, False)
+            gap = float(np.max(np.abs(zh + x0)))
+            tries = [True, False] if gap <= sym_guess_tol * max(1e-12, float(np.max(np.abs(x0)))) else [False]
+        except FlowError:
+            tries = [False]
+    last_err: Exception | None = None
+    for half in tries:
+        try:
+            tau0 = T0 / 2 if half else T0
+            x, tau, res, it, Phi, used = _newton_orbit(flow, x0, tau0, half=half, tol=tol,
+                                                       max_iter=max_iter, method=monodromy)
+            T = 2 * tau if half else tau
+            orb = orbit_from_point(flow, x, T, monodromy_method=monodromy, residual=res,
+                                   iterations=it, half=half, half_Phi=Phi if half else None,
+                                   stable_tol=stable_tol, param=param)
+            spread = float(np.max(orb.max_state - orb.min_state))
+            if guess_spread and spread < equilibrium_tol * guess_spread:
+                raise ShootingError(f"converged onto an equilibrium (orbit size {spread:.2e}, guess"
+                                    f" {guess_spread:.2e})", residual=res, iterations=it, x=x, T=T)
+            if not (orb.trivial_error < trivial_tol):
+                raise ShootingError(
+                    f"degenerate solution: no Floquet multiplier near 1 (closest at distance"
+                    f" {orb.trivial_error:.2e}); an equilibrium or a rest phase, not a periodic orbit",
+                    residual=res, iterations=it, x=x, T=T)
+            return orb
+        except (ShootingError, FlowError, np.linalg.LinAlgError) as exc:
+            last_err = exc
+    if isinstance(last_err, ShootingError):
+        raise last_err
+    raise ShootingError(f"shooting failed: {last_err}")
