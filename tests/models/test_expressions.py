@@ -63,3 +63,14 @@ def test_random_text_parses_or_fails_cleanly(text: str) -> None:
         parse_expression(text, NAMES)
     except ExpressionError as exc:
         assert "\n" not in str(exc)
+
+
+@settings(max_examples=200, deadline=None, derandomize=True)
+@given(st.floats(0.01, 10.0), st.floats(-5.0, 5.0))
+def test_compiled_evaluation_matches_sympy_evalf(J: float, r: float) -> None:
+    # The fast (lambdified) evaluator must agree with sympy's own evalf to rounding.
+    from workbench.models.expressions import _evaluate_symbolic
+
+    e = parse_expression("-J*r**2 + sqrt(J)*exp(-abs(r)) + atan(r)/J - log(J)", NAMES)
+    values = {"J": J, "r": r}
+    assert evaluate(e, values) == pytest.approx(_evaluate_symbolic(e, values), rel=1e-12, abs=1e-12)

@@ -16,7 +16,9 @@ from __future__ import annotations
 import ast
 import math
 from collections.abc import Iterable, Mapping
+from typing import Any
 
+import numpy as np
 import sympy as sp
 
 __all__ = ["ExpressionError", "parse_expression", "evaluate", "ALLOWED_FUNCTIONS"]
@@ -134,8 +136,44 @@ class _Walker:
         raise self.fail(f"{type(node).__name__} is not allowed")
 
 
+_COMPILED: dict[sp.Expr, tuple[Any, tuple[str, ...]]] = {}
+
+
 def evaluate(expr: sp.Expr, values: Mapping[str, float], *, field: str = "expression") -> float:
-    """Evaluate a parsed expression numerically; one-line error if it is not a finite real."""
+    """Evaluate a parsed expression numerically; one-line error if it is not a finite real.
+
+    The expression is lambdified once (cached by expression) and evaluated with complex
+    arithmetic (NumPy complex128), so ``sqrt`` of a negative number is reported instead of raising.
+    """
+    if expr.is_number:
+        return _finite_real(complex(expr), field)
+    entry = _COMPILED.get(expr)
+    if entry is None:
+        names = tuple(sorted(s.name for s in expr.free_symbols))
+        fn = sp.lambdify([sp.Symbol(n, real=True) for n in names], expr, modules="numpy")
+        entry = (fn, names)
+        if len(_COMPILED) < 10_000:
+            _COMPILED[expr] = entry
+    fn, names = entry
+    missing = [n for n in names if n not in values]
+    if missing:
+        raise ExpressionError(f"{field}: no value for {', '.join(missing)}")
+    try:
+        with np.errstate(all="ignore"):
+            result = complex(fn(*[np.complex128(values[n]) for n in names]))
+    except (ZeroDivisionError, OverflowError, ValueError) as exc:
+        raise ExpressionError(f"{field}: cannot evaluate ({exc})") from None
+    return _finite_real(result, field)
+
+
+def _finite_real(result: complex, field: str) -> float:
+    if abs(result.imag) > 1e-12 * max(1.0, abs(result.real)) or not math.isfinite(result.real):
+        raise ExpressionError(f"{field}: evaluates to {result!r}, not a finite real number")
+    return float(result.real)
+
+
+def _evaluate_symbolic(expr: sp.Expr, values: Mapping[str, float], *, field: str = "expression") -> float:
+    """Reference evaluation with sympy's evalf (used by tests to cross-check :func:`evaluate`)."""
     subs = {sym: values[sym.name] for sym in expr.free_symbols if sym.name in values}
     missing = sorted(sym.name for sym in expr.free_symbols if sym.name not in values)
     if missing:

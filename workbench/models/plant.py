@@ -272,17 +272,17 @@ class FrictionalPlant:
     def numeric(self, **overrides: float) -> NumericPlant:
         """NumPy matrices and the friction law at the (overridden) parameter values."""
         values = self.values(**overrides)
-        subs = {sp.Symbol(k, real=True): v for k, v in values.items()}
-
-        def num(M: sp.ImmutableMatrix) -> np.ndarray:
-            out = np.array(M.subs(subs).evalf(), dtype=float)
-            if not np.all(np.isfinite(out)):
+        with np.errstate(all="ignore"):
+            try:
+                mats = [np.array(M, dtype=float) for M in self._matrix_function()(*[values[k] for k in self.params])]
+            except ZeroDivisionError:
+                raise PlantError(f"{self.name}: matrix has non-finite entries at these parameter values") from None
+        for M in mats:
+            if not np.all(np.isfinite(M)):
                 raise PlantError(f"{self.name}: matrix has non-finite entries at these parameter values")
-            return out
-
-        A, B, C, E = (num(M) for M in (self.A, self.B, self.C, self.E))
+        A, B, C, E = mats[:4]
         if self.Bf is not None:
-            Bf, Ef = num(self.Bf), num(self.Ef)
+            Bf, Ef = mats[4], mats[5]
             laws = tuple(spec.build(values) for spec in self.frictions)
         else:
             Bf, Ef = B.copy(), E.copy()
@@ -291,6 +291,15 @@ class FrictionalPlant:
             name=self.name, A=A, B=B, C=C, E=E, friction=laws[0], params=MappingProxyType(values),
             Bf=Bf, Ef=Ef, frictions=laws, state_names=self.state_names, output_names=self.output_names,
         )
+
+    def _matrix_function(self) -> Any:
+        """The matrices as one lambdified NumPy function of the parameters (built once)."""
+        fn = self.__dict__.get("_numeric_fn")
+        if fn is None:
+            syms = [sp.Symbol(k, real=True) for k in self.params]
+            fn = sp.lambdify(syms, [sp.Matrix(M) for M in self.matrices()], modules="numpy")
+            object.__setattr__(self, "_numeric_fn", fn)
+        return fn
 
     def describe(self, **overrides: float) -> dict[str, Any]:
         """JSON-ready description: matrices, friction law, λ, controllability/observability."""
