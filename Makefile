@@ -15,7 +15,7 @@ $(STAMP): pyproject.toml
 install: $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/workbench describe thesis-6.5-rotating-arm
+	$(BIN)/workbench synthesize-and-verify -o out/demo
 
 test: $(STAMP)
 	$(BIN)/python -m pytest

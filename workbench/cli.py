@@ -491,6 +491,10 @@ def _print_report(data: dict[str, Any]) -> None:
         con.print(f"  cycle: period {c['period']:.4g} s, amplitude {c['amplitude']:.4g}, "
                   f"{'stable' if c['stable'] else 'unstable'}, stick phases {c.get('stick_phases')}, "
                   f"|multipliers| {[round(abs(complex(*m)), 4) for m in c.get('floquet', [])]}")
+    wc = data.get("without_compensation")
+    if wc:
+        con.print(f"without compensation ({wc['param']} = 0): final error {wc['final_error']:.4g}, "
+                  f"steady-state bound {wc['steady_state_error_bound']}")
     con.print(f"timings: " + ", ".join(f"{k} {v:.2f} s" for k, v in data["timings"].items()))
     if "files" in data:
         con.print(f"wrote {data['files']['report']}, {data['files']['gains']}, "

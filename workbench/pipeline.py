@@ -61,6 +61,7 @@ class VerificationReport:
     search: Mapping[str, Any]
     timings: Mapping[str, float]
     synthesis: Mapping[str, Any] | None = None
+    comparison: Mapping[str, Any] | None = None
     extras: Mapping[str, Any] = field(default_factory=dict)
 
     @property
@@ -78,6 +79,7 @@ class VerificationReport:
             "equilibrium_set": None if self.equilibrium_set is None else dict(self.equilibrium_set),
             "trajectories": [dict(t) for t in self.trajectories], "search": dict(self.search),
             "timings": dict(self.timings), "synthesis": None if self.synthesis is None else dict(self.synthesis),
+            "without_compensation": None if self.comparison is None else dict(self.comparison),
         }
 
 
@@ -258,6 +260,8 @@ def run_verification(scenario: str | Scenario, overrides: Mapping[str, float] | 
                            f"steady-state bound {bound:.4g} (final error {err:.4g}, at rest: {rest.at_rest})")
     timings["simulation_s"] = time.perf_counter() - t0
 
+    comparison = _without_compensation(sc, overrides, gains, horizon)
+
     t0 = time.perf_counter()
     n_init = n_search if n_search is not None else (8 if quick else 32)
     box = search_box(trajs, bound, loop.position_index)
@@ -282,7 +286,31 @@ def run_verification(scenario: str | Scenario, overrides: Mapping[str, float] | 
         reasons=tuple(reasons), gains=res.gains_dict(), certificate=certificate, checks=checks,
         cycles=cycles, steady_state_error_bound=bound, equilibrium_set=eq_report,
         trajectories=tuple(traj_reports), search=search_info, timings=timings, synthesis=synthesis,
-        extras={"trajectories": trajs, "loop": loop, "resolved": res, "equilibrium_set": eq})
+        comparison=comparison,
+        extras={"trajectories": trajs, "loop": loop, "resolved": res, "equilibrium_set": eq,
+                "cycle_objects": tuple(search.cycles)})
+
+
+def _without_compensation(sc: Scenario, overrides: Mapping[str, float], gains: Mapping[str, Any] | None,
+                          horizon: float) -> dict[str, Any] | None:
+    """The same loop at compensation scale 0 from the first initial condition (not part of the verdict)."""
+    from workbench.verify.assemble import closed_loop, initial_state
+    from workbench.verify.equilibria import compute_equilibria
+    from workbench.verify.simulate import simulate
+
+    name = sc.scale_name
+    if name is None or float(overrides.get(name, sc.design[name])) == 0.0:
+        return None
+    res0 = sc.resolve(dict(overrides) | {name: 0.0}, gains=gains)
+    loop0 = closed_loop(res0)
+    tr = simulate(loop0, initial_state(res0, 0), horizon, rtol=SIM_RTOL, atol=SIM_ATOL)
+    try:
+        b0 = float(compute_equilibria(loop0).bound)
+    except (NotImplementedError, ValueError, RuntimeError):
+        b0 = None
+    return {"param": name, "value": 0.0, "final_error": float(tr.final_state[loop0.position_index]),
+            "steady_state_error_bound": _finite_or_none(b0), "status": tr.status,
+            "note": "the same loop without friction compensation, first initial condition (not part of the verdict)"}
 
 
 def find_cycles(scenario: str | Scenario, overrides: Mapping[str, float] | None = None, *,
