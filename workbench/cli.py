@@ -224,7 +224,8 @@ def simulate(scenario: str = typer.Argument(..., help="Built-in scenario name or
              t_end: Optional[float] = typer.Option(None, "--t-end", help="Horizon [s] (default: the scenario's)."),
              x0: Optional[str] = typer.Option(None, "--x0", help="Plant initial state, comma-separated."),
              xhat0: Optional[str] = typer.Option(None, "--xhat0", help="Observer initial state, comma-separated."),
-             method: str = typer.Option("exact", "--method", help="exact | switch | sampled | arctan"),
+             method: str = typer.Option("exact", "--method", help="exact (Filippov events) | switch | arctan "
+                                        "(regularisations) | sampled (5 kHz ZOH + encoder) | lugre (dynamic friction plant)"),
              eta: float = typer.Option(1e-5, "--eta", help="Switch-model band [velocity units] (method=switch)."),
              output: Optional[str] = typer.Option(None, "-o", "--output", help="Write the trajectory (.csv or .npz)."),
              plot: Optional[str] = typer.Option(None, "--plot", help="Write a time-response PNG."),
@@ -258,12 +259,16 @@ def simulate(scenario: str = typer.Argument(..., help="Built-in scenario name or
         from workbench.verify.sampled import simulate_sampled
 
         tr = simulate_sampled(res, z0, horizon)
+    elif method == "lugre":
+        from workbench.verify.lugre import simulate_lugre
+
+        tr = simulate_lugre(res, z0, horizon)
     elif method in ("exact", "switch", "arctan"):
         from workbench.verify.simulate import simulate as run
 
         tr = run(loop, z0, horizon, method=method, eta=eta)
     else:
-        raise InputError(f"--method: expected exact, switch, sampled or arctan, got {method!r}")
+        raise InputError(f"--method: expected exact, switch, sampled, lugre or arctan, got {method!r}")
     try:
         eq = compute_equilibria(loop)
         bound: Optional[float] = float(eq.bound)
