@@ -1,0 +1,1500 @@
+"""Compiled (numba) kernels of the closed-loop simulator.
+
+Everything that runs per step is here and compiled with numba (``@njit(cache=True)``, numpy
+error model): the static friction branches (from the ``kernel_params`` rows of
+``docs/ARCHITECTURE.md``), the force/field/Jacobian of every Filippov mode, the Dormand–Prince
+5(4) integrator with its dense output, the switching (guard) functions, root finding on the dense
+output, and the event/transition logic.  The integration loop itself runs in numba; Python only
+calls :func:`run_chunk` repeatedly (every ``max_steps`` steps) to check the wall-clock budget and
+to collect the output buffers.
+
+All loop data travel in one packed float64 array ``P`` (see :func:`pack`): rows ``0..nz-1`` the
+matrix A, then the 7 vectors b, c, d, g, h, Aᵀc, Aᵀg, the two friction rows, the two compensation
+rows and the scalar table.  (Calls between compiled functions cost per array argument, and the
+hot path — the field, 6 times per step — is written flat with scalar helpers only.)
+
+The closed loop (ARCHITECTURE.md, SPEC §3) is
+
+    ż = A z − b·F(c·z) + d·s·F̂(g·z),
+
+with ``F`` the plant friction (set-valued at v = c·z = 0) and ``F̂`` the compensation law (its value
+at w = g·z = 0 is clip(h·z) to the comp law's rest interval).  For a merged loop (S6) ``F`` is the
+net law F − s·F̂ and the compensation terms are absent.
+
+Modes (``mode code = 10*fm + cm``):
+
+    fm  0 STICK           v ≡ 0, F = F_eq (attracting rest / sliding on v = 0)
+        1 SLIP_POS        v > 0, F = +g⁺(v)
+        2 SLIP_NEG        v < 0, F = −g⁻(|v|)
+        3 REST_REPULSIVE  v ≡ 0 on the repulsive part of the rest set (non-unique, flagged)
+    cm  0 COMP_NONE       no compensation term (s = 0, d = 0 or merged)
+        1 COMP_POS        w > 0, s·F̂ = +s·ĝ⁺(w)
+        2 COMP_NEG        w < 0, s·F̂ = −s·ĝ⁻(|w|)
+        3 COMP_ZERO       w ≡ 0: Filippov sliding on w = 0 (only possible when g·d ≠ 0, F̂ equivalent
+                          value), or, when g·d = 0, the value clip(h·z) while the state rests on w = 0
+
+Within a mode the field is smooth; the friction branch is continued beyond its surface
+analytically (δ = 1, 2) or by its tangent at 0, so RK stages that overshoot the surface see a
+smooth field, and the event is located on the dense output.
+
+Event kinds (``EV_*``): slip_to_stick, stick_to_slip, crossing, comp_crossing, repulsive, zeno,
+comp_slide, comp_release.
+
+Guards (``G_*``), all "mode valid while φ ≤ 0, event when φ becomes > 0":
+
+    G_V    slip modes: −v − vtol (slip⁺), v − vtol (slip⁻)
+    G_FHI  stick modes: F_eq − hi − tolF           (leave stick upwards)
+    G_FLO  stick modes: lo − F_eq − tolF           (leave stick downwards)
+    G_W    comp±: −w − vtol (comp⁺), w − vtol (comp⁻)
+    G_HHI  COMP_ZERO: F̂_eq − ĥi − tolF  (g·d ≠ 0), or w − wtol (g·d = 0)
+    G_HLO  COMP_ZERO: l̂o − F̂_eq − tolF  (g·d ≠ 0), or −w − wtol (g·d = 0)
+
+Hand-written on purpose (not generated): the Filippov transition rules of :func:`handle_event`
+(they are a decision table over signs of one-sided derivatives / the equivalent force, which no
+code generator produces), the tolerance logic that makes them robust to round-off, and the
+saltation-matrix update.  The vector field of each mode of the generic loop above is tiny (a matrix
+product, two friction branch evaluations and at most a 2×2 solve), so it is written directly here
+rather than generated per structure.
+"""
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+# --- kernel_params columns (docs/ARCHITECTURE.md) -------------------------------------------
+KIND, FC, FS, VS, DELTA, FV = 0, 1, 2, 3, 4, 5
+
+# --- friction modes / compensation modes ------------------------------------------------------
+STICK, SLIP_POS, SLIP_NEG, REST_REPULSIVE = 0, 1, 2, 3
+COMP_NONE, COMP_POS, COMP_NEG, COMP_ZERO = 0, 1, 2, 3
+
+# --- event kinds ------------------------------------------------------------------------------
+EV_SLIP_TO_STICK = 0
+EV_STICK_TO_SLIP = 1
+EV_CROSSING = 2
+EV_COMP_CROSSING = 3
+EV_REPULSIVE = 4
+EV_ZENO = 5
+EV_COMP_SLIDE = 6
+EV_COMP_RELEASE = 7
+EVENT_NAMES = ("slip_to_stick", "stick_to_slip", "crossing", "comp_crossing", "repulsive",
+               "zeno", "comp_slide", "comp_release")
+
+# --- guards -----------------------------------------------------------------------------------
+G_V, G_FHI, G_FLO, G_W, G_HHI, G_HLO = 0, 1, 2, 3, 4, 5
+NG = 6
+
+# --- packed parameter array P -----------------------------------------------------------------
+# rows: [0, nz) A | nz + VB..VGA vectors | nz + R_FR + (0, 1) friction | nz + R_CP + (0, 1)
+# compensation | last row: scalar table
+VB, VC, VD, VG, VH, VCA, VGA = 0, 1, 2, 3, 4, 5, 6
+NV = 7
+R_FR = 7
+R_CP = 9
+N_EXTRA = 12
+
+# --- scalar table (last row of P) -------------------------------------------------------------
+SC_S = 0        # compensation scale s
+SC_CB = 1       # c·b  (> 0)
+SC_CD = 2       # c·d
+SC_GB = 3       # g·b
+SC_GD = 4       # g·d  (set to exactly 0 when structurally zero)
+SC_LO = 5       # stick interval for F (net law), lower end
+SC_HI = 6       # upper end
+SC_CPLO = 7     # comp law rest interval (clip of h·z), lower end
+SC_CPHI = 8
+SC_CHLO = 9     # hull of the comp law's one-sided limits at w = 0 (COMP_ZERO sliding)
+SC_CHHI = 10
+SC_TOLF = 11    # force tolerance of the stick decisions
+SC_VTOL = 12    # offset of the v / w guards
+SC_WTOL = 13    # |w| threshold leaving COMP_ZERO when g·d = 0
+SC_ETA = 14     # switch-model band
+SC_EPS = 15     # arctan steepness
+SC_KAPPA = 16   # switch-model stuck decay rate
+SC_MERGED = 17
+SC_HASCOMP = 18
+SC_REPULSIVE = 19  # 1 when the stick interval is repulsive (one-sided fields point away)
+SC_METHOD = 20
+SC_TOLZ = 21    # force tolerance of the Zeno resolution
+NSC = 22
+
+METHOD_EXACT, METHOD_SWITCH, METHOD_ARCTAN = 0, 1, 2
+
+# --- run status -------------------------------------------------------------------------------
+ST_CONTINUE = 0
+ST_COMPLETED = 1
+ST_MAX_EVENTS = 2
+ST_WALL_TIME = 3
+ST_ZENO = 4
+ST_STEP_UNDERFLOW = 5
+ST_NONFINITE = 6
+STATUS_NAMES = ("running", "completed", "max_events", "wall_time", "zeno", "step_size_underflow",
+                "nonfinite")
+
+# integer state vector ist
+I_FM, I_CM, I_NEV, I_RING, I_ZATT, I_SINCE, I_NSTEP, I_NREJ, I_STARTED, I_LASTST = range(10)
+NIST = 10
+
+# Dormand–Prince 5(4) coefficients (Dormand & Prince 1980; dense output of Hairer's DOPRI5)
+_A21 = 1.0 / 5.0
+_A31, _A32 = 3.0 / 40.0, 9.0 / 40.0
+_A41, _A42, _A43 = 44.0 / 45.0, -56.0 / 15.0, 32.0 / 9.0
+_A51, _A52, _A53, _A54 = 19372.0 / 6561.0, -25360.0 / 2187.0, 64448.0 / 6561.0, -212.0 / 729.0
+_A61, _A62, _A63 = 9017.0 / 3168.0, -355.0 / 33.0, 46732.0 / 5247.0
+_A64, _A65 = 49.0 / 176.0, -5103.0 / 18656.0
+_A71, _A73, _A74 = 35.0 / 384.0, 500.0 / 1113.0, 125.0 / 192.0
+_A75, _A76 = -2187.0 / 6784.0, 11.0 / 84.0
+_E1, _E3, _E4 = 71.0 / 57600.0, -71.0 / 16695.0, 71.0 / 1920.0
+_E5, _E6, _E7 = -17253.0 / 339200.0, 22.0 / 525.0, -1.0 / 40.0
+_D1, _D3 = -12715105075.0 / 11282082432.0, 87487479700.0 / 32700410799.0
+_D4, _D5 = -10690763975.0 / 1880347072.0, 701980252875.0 / 199316789632.0
+_D6, _D7 = -1453857185.0 / 822651844.0, 69997945.0 / 29380423.0
+
+ZENO_RING = 64
+
+_FM = {"contract", "arcp", "nsz", "reassoc"}   # no nnan/ninf: finiteness checks stay valid
+_JIT = dict(cache=True, error_model="numpy", fastmath=_FM)
+_JIT_INLINE = dict(cache=True, error_model="numpy", inline="always", fastmath=_FM)
+
+
+@njit(**_JIT)
+def pack(A, V, fr, cp, sc):
+    """Pack (A, V, fr, cp, sc) — the arrays of ``ClosedLoop.kernel_data`` — into the array P
+    used by every kernel."""
+    nz = A.shape[0]
+    P = np.zeros((nz + N_EXTRA, max(nz, NSC)))
+    for i in range(nz):
+        for j in range(nz):
+            P[i, j] = A[i, j]
+    for k in range(NV):
+        for j in range(nz):
+            P[nz + k, j] = V[k, j]
+    for r in range(2):
+        for j in range(6):
+            P[nz + R_FR + r, j] = fr[r, j]
+            P[nz + R_CP + r, j] = cp[r, j]
+    for j in range(NSC):
+        P[nz + N_EXTRA - 1, j] = sc[j]
+    return P
+
+
+# =============================================================================================
+# friction branches (scalar helpers, inlined)
+# =============================================================================================
+@njit(**_JIT_INLINE)
+def _g0(kind, fc, fs, vs):
+    """g(0+) of a branch: the limit of the force as |v| → 0."""
+    if kind == 0.0:
+        return fc
+    if kind == 3.0:
+        return fs
+    if vs > 0.0:
+        return fs
+    return fc
+
+
+@njit(**_JIT_INLINE)
+def _sl0(kind, fc, fs, vs, dl, fv):
+    """g'(0+) when finite (δ = 1); else the viscous part only (δ > 1: the shape has slope 0;
+    δ < 1 and the square-root law: infinite slope, clamped)."""
+    if (kind == 1.0 or kind == 2.0) and vs > 0.0 and dl == 1.0:
+        return -(fs - fc) / vs + fv
+    return fv
+
+
+@njit(**_JIT_INLINE)
+def _upow(u, dl):
+    """u**dl with the common exponents 1 and 2 special-cased (a runtime pow is ~20 ns)."""
+    if dl == 2.0:
+        return u * u
+    if dl == 1.0:
+        return u
+    return u ** dl
+
+
+@njit(**_JIT_INLINE)
+def _analytic_cont(kind, vs, dl, s):
+    """True where the branch formula itself continues analytically to s < 0 (RK stages that
+    overshoot the surface): Stribeck shapes with δ = 1 or 2, not too far past the surface."""
+    return (kind == 1.0 or kind == 2.0) and vs > 0.0 and (dl == 1.0 or dl == 2.0) \
+        and s > -0.5 * vs
+
+
+@njit(**_JIT_INLINE)
+def _gs(kind, fc, fs, vs, dl, fv, s):
+    """g(s) of one branch for s = |v| ≥ 0.  For s < 0 (RK stages past the surface) the analytic
+    continuation of the formula where it exists (δ = 1, 2), else the tangent g(0) + g'(0)·s:
+    a smooth continuation keeps the step that contains an event accurate (no step-size
+    collapse at every event)."""
+    if s <= 0.0 and not _analytic_cont(kind, vs, dl, s):
+        return _g0(kind, fc, fs, vs) + _sl0(kind, fc, fs, vs, dl, fv) * s
+    if kind == 0.0:
+        return fc + fv * s
+    if kind == 3.0:
+        return fs - fc * np.sqrt(s) + fv * s
+    if vs <= 0.0:
+        return fc + fv * s
+    ud = _upow(s / vs, dl)
+    if kind == 1.0:
+        return fc + (fs - fc) * np.exp(-ud) + fv * s
+    return fc + (fs - fc) / (1.0 + ud) + fv * s
+
+
+@njit(**_JIT_INLINE)
+def _gsl(kind, fc, fs, vs, dl, fv, s):
+    """dg/ds of one branch (s > 0); the slope of the continuation for s ≤ 0."""
+    if s <= 0.0:
+        if not _analytic_cont(kind, vs, dl, s):
+            return _sl0(kind, fc, fs, vs, dl, fv)
+        u = s / vs
+        if dl == 1.0:
+            ud = u
+            du = 1.0 / vs
+        else:
+            ud = u * u
+            du = 2.0 * u / vs
+        if kind == 1.0:
+            return -(fs - fc) * du * np.exp(-ud) + fv
+        return -(fs - fc) * du / ((1.0 + ud) * (1.0 + ud)) + fv
+    if kind == 0.0:
+        return fv
+    if kind == 3.0:
+        return -0.5 * fc / np.sqrt(s) + fv
+    if vs <= 0.0:
+        return fv
+    ud = _upow(s / vs, dl)
+    if kind == 1.0:
+        return -(fs - fc) * dl * ud / s * np.exp(-ud) + fv
+    return -(fs - fc) * dl * ud / s / ((1.0 + ud) * (1.0 + ud)) + fv
+
+
+@njit(**_JIT)
+def branch_g0(L, r):
+    """g(0+) of row r of a (2, 6) law array."""
+    return _g0(L[r, KIND], L[r, FC], L[r, FS], L[r, VS])
+
+
+@njit(**_JIT)
+def branch_g(L, r, s):
+    """g(s) of row r of a (2, 6) law array (see ``_gs``)."""
+    return _gs(L[r, 0], L[r, 1], L[r, 2], L[r, 3], L[r, 4], L[r, 5], s)
+
+
+@njit(**_JIT)
+def branch_slope(L, r, s):
+    """dg/ds of row r of a (2, 6) law array (see ``_gsl``)."""
+    return _gsl(L[r, 0], L[r, 1], L[r, 2], L[r, 3], L[r, 4], L[r, 5], s)
+
+
+@njit(**_JIT)
+def law_force(L, v):
+    """Signed force of a (2, 6) law for v ≠ 0 (0 at v = 0)."""
+    if v > 0.0:
+        return branch_g(L, 0, v)
+    if v < 0.0:
+        return -branch_g(L, 1, -v)
+    return 0.0
+
+
+@njit(**_JIT)
+def _gP(P, row, s):
+    return _gs(P[row, 0], P[row, 1], P[row, 2], P[row, 3], P[row, 4], P[row, 5], s)
+
+
+@njit(**_JIT)
+def _gslP(P, row, s):
+    return _gsl(P[row, 0], P[row, 1], P[row, 2], P[row, 3], P[row, 4], P[row, 5], s)
+
+
+@njit(**_JIT)
+def net_branch(fm, v, P):
+    """Friction force F in slip mode fm (net law F − s·F̂ for merged loops)."""
+    nz = P.shape[0] - N_EXTRA
+    rs = P.shape[0] - 1
+    r = 0 if fm == SLIP_POS else 1
+    sg = 1.0 if fm == SLIP_POS else -1.0
+    a = sg * v
+    f = _gP(P, nz + R_FR + r, a)
+    if P[rs, SC_MERGED] != 0.0:
+        f -= P[rs, SC_S] * _gP(P, nz + R_CP + r, a)
+    return sg * f
+
+
+@njit(**_JIT)
+def net_branch_slope(fm, v, P):
+    """dF/dv in slip mode fm."""
+    nz = P.shape[0] - N_EXTRA
+    rs = P.shape[0] - 1
+    r = 0 if fm == SLIP_POS else 1
+    a = v if fm == SLIP_POS else -v
+    f = _gslP(P, nz + R_FR + r, a)
+    if P[rs, SC_MERGED] != 0.0:
+        f -= P[rs, SC_S] * _gslP(P, nz + R_CP + r, a)
+    return f
+
+
+# =============================================================================================
+# small linear algebra
+# =============================================================================================
+@njit(**_JIT)
+def _dot(a, z):
+    acc = 0.0
+    for i in range(a.shape[0]):
+        acc += a[i] * z[i]
+    return acc
+
+
+@njit(**_JIT)
+def _vd(P, k, z):
+    """(vector k)·z over the first nz entries of z."""
+    nz = P.shape[0] - N_EXTRA
+    acc = 0.0
+    for i in range(nz):
+        acc += P[nz + k, i] * z[i]
+    return acc
+
+
+# =============================================================================================
+# forces, fields, Jacobians per mode
+# =============================================================================================
+@njit(**_JIT)
+def projections(z, P):
+    """The five linear functionals every mode decision needs: v = c·z, w = g·z, h·z, c·A z and
+    g·A z."""
+    nz = P.shape[0] - N_EXTRA
+    v = 0.0
+    w = 0.0
+    hz = 0.0
+    cAz = 0.0
+    gAz = 0.0
+    for i in range(nz):
+        zi = z[i]
+        v += P[nz + VC, i] * zi
+        w += P[nz + VG, i] * zi
+        hz += P[nz + VH, i] * zi
+        cAz += P[nz + VCA, i] * zi
+        gAz += P[nz + VGA, i] * zi
+    return v, w, hz, cAz, gAz
+
+
+@njit(**_JIT)
+def forces_s(fm, cm, v, w, hz, cAz, gAz, P):
+    """(F, Fh) in mode (fm, cm) from the projections (see :func:`forces`)."""
+    nz = P.shape[0] - N_EXTRA
+    rs = P.shape[0] - 1
+    kF = fm == SLIP_POS or fm == SLIP_NEG
+    s = P[rs, SC_S]
+    F = 0.0
+    if kF:
+        r = 0 if fm == SLIP_POS else 1
+        sg = 1.0 if fm == SLIP_POS else -1.0
+        a = sg * v
+        q = nz + R_FR + r
+        F = _gs(P[q, 0], P[q, 1], P[q, 2], P[q, 3], P[q, 4], P[q, 5], a)
+        if P[rs, SC_MERGED] != 0.0:
+            q = nz + R_CP + r
+            F -= s * _gs(P[q, 0], P[q, 1], P[q, 2], P[q, 3], P[q, 4], P[q, 5], a)
+        F *= sg
+    kH = True
+    Fh = 0.0
+    if cm == COMP_POS or cm == COMP_NEG:
+        r = 0 if cm == COMP_POS else 1
+        sg = 1.0 if cm == COMP_POS else -1.0
+        q = nz + R_CP + r
+        Fh = sg * s * _gs(P[q, 0], P[q, 1], P[q, 2], P[q, 3], P[q, 4], P[q, 5], sg * w)
+    elif cm == COMP_ZERO:
+        if P[rs, SC_GD] != 0.0:
+            kH = False
+        else:
+            Fh = s * min(max(hz, P[rs, SC_CPLO]), P[rs, SC_CPHI])
+    if kF and kH:
+        return F, Fh
+    cb = P[rs, SC_CB]
+    cd = P[rs, SC_CD]
+    gb = P[rs, SC_GB]
+    gd = P[rs, SC_GD]
+    if kH:
+        return (cAz + cd * Fh) / cb, Fh
+    if kF:
+        return F, (gb * F - gAz) / gd
+    det = -cb * gd + cd * gb
+    return (-gd * cAz + cd * gAz) / det, (cb * gAz - gb * cAz) / det
+
+
+@njit(**_JIT)
+def forces(z, fm, cm, P):
+    """(F, Fh) in mode (fm, cm): F the friction force, Fh = s·F̂ the compensation term.
+
+    Unknown values (stick: F; sliding on w = 0 with g·d ≠ 0: Fh) follow from the constraints
+    c·ż = 0 and g·ż = 0 (Filippov's equivalent values; F in stick is the thesis's Fex)."""
+    v, w, hz, cAz, gAz = projections(z, P)
+    return forces_s(fm, cm, v, w, hz, cAz, gAz, P)
+
+
+@njit(**_JIT)
+def field_from(z, F, Fh, P, out):
+    """out = A z − b F + d Fh."""
+    nz = P.shape[0] - N_EXTRA
+    for i in range(nz):
+        acc = 0.0
+        for j in range(nz):
+            acc += P[i, j] * z[j]
+        out[i] = acc - P[nz + VB, i] * F + P[nz + VD, i] * Fh
+
+
+@njit(**_JIT)
+def field(z, fm, cm, P, out):
+    F, Fh = forces(z, fm, cm, P)
+    field_from(z, F, Fh, P, out)
+
+
+@njit(**_JIT)
+def grad_rows(z, fm, cm, P, W):
+    """Gradients of F (W[0]) and Fh (W[1]) with respect to z in mode (fm, cm)."""
+    nz = P.shape[0] - N_EXTRA
+    rs = P.shape[0] - 1
+    for i in range(nz):
+        W[0, i] = 0.0
+        W[1, i] = 0.0
+    kF = fm == SLIP_POS or fm == SLIP_NEG
+    if kF:
+        sl = net_branch_slope(fm, _vd(P, VC, z), P)
+        for i in range(nz):
+            W[0, i] = sl * P[nz + VC, i]
+    s = P[rs, SC_S]
+    kH = True
+    if cm == COMP_POS:
+        sl = s * _gslP(P, nz + R_CP, _vd(P, VG, z))
+        for i in range(nz):
+            W[1, i] = sl * P[nz + VG, i]
+    elif cm == COMP_NEG:
+        sl = s * _gslP(P, nz + R_CP + 1, -_vd(P, VG, z))
+        for i in range(nz):
+            W[1, i] = sl * P[nz + VG, i]
+    elif cm == COMP_ZERO:
+        if P[rs, SC_GD] != 0.0:
+            kH = False
+        else:
+            hz = _vd(P, VH, z)
+            if P[rs, SC_CPLO] < hz < P[rs, SC_CPHI]:
+                for i in range(nz):
+                    W[1, i] = s * P[nz + VH, i]
+    if kF and kH:
+        return
+    cb = P[rs, SC_CB]
+    cd = P[rs, SC_CD]
+    gb = P[rs, SC_GB]
+    gd = P[rs, SC_GD]
+    if kH:
+        for i in range(nz):
+            W[0, i] = (P[nz + VCA, i] + cd * W[1, i]) / cb
+        return
+    if kF:
+        for i in range(nz):
+            W[1, i] = (gb * W[0, i] - P[nz + VGA, i]) / gd
+        return
+    det = -cb * gd + cd * gb
+    for i in range(nz):
+        W[0, i] = (-gd * P[nz + VCA, i] + cd * P[nz + VGA, i]) / det
+        W[1, i] = (cb * P[nz + VGA, i] - gb * P[nz + VCA, i]) / det
+
+
+@njit(**_JIT)
+def jacobian(z, fm, cm, P, W):
+    """W[2:] = ∂ż/∂z = A − b·∇F + d·∇Fh in mode (fm, cm) (stick: the projected field);
+    W[0], W[1] = ∇F, ∇Fh.  W has shape (nz + 2, nz)."""
+    grad_rows(z, fm, cm, P, W)
+    nz = P.shape[0] - N_EXTRA
+    for i in range(nz):
+        for j in range(nz):
+            W[2 + i, j] = P[i, j] - P[nz + VB, i] * W[0, j] + P[nz + VD, i] * W[1, j]
+
+
+# --- regularisations --------------------------------------------------------------------------
+@njit(**_JIT)
+def comp_label(z, P):
+    rs = P.shape[0] - 1
+    if P[rs, SC_HASCOMP] == 0.0:
+        return COMP_NONE
+    w = _vd(P, VG, z)
+    if w > 0.0:
+        return COMP_POS
+    if w < 0.0:
+        return COMP_NEG
+    return COMP_ZERO
+
+
+@njit(**_JIT_INLINE)
+def _netg(P, nz, rs, r, a):
+    """Net branch g of row r at a (friction minus s·compensation when merged)."""
+    q = nz + R_FR + r
+    f = _gs(P[q, 0], P[q, 1], P[q, 2], P[q, 3], P[q, 4], P[q, 5], a)
+    if P[rs, SC_MERGED] != 0.0:
+        q = nz + R_CP + r
+        f -= P[rs, SC_S] * _gs(P[q, 0], P[q, 1], P[q, 2], P[q, 3], P[q, 4], P[q, 5], a)
+    return f
+
+
+@njit(**_JIT)
+def reg_core(v, w, hz, cAz, P):
+    """(F, Fh, fm label, cm label) of the switch model [4.3] or the arctan law [2.11] from the
+    projections v, w, h·z, c·A z.
+
+    The compensation term is the discontinuous law itself (sign of w, clip(h·z) at w = 0),
+    integrated through its jump as the thesis does; only the plant friction is regularised."""
+    nz = P.shape[0] - N_EXTRA
+    rs = P.shape[0] - 1
+    s = P[rs, SC_S]
+    cm = COMP_NONE
+    Fh = 0.0
+    if P[rs, SC_HASCOMP] != 0.0:
+        if w > 0.0:
+            cm = COMP_POS
+            q = nz + R_CP
+            Fh = s * _gs(P[q, 0], P[q, 1], P[q, 2], P[q, 3], P[q, 4], P[q, 5], w)
+        elif w < 0.0:
+            cm = COMP_NEG
+            q = nz + R_CP + 1
+            Fh = -s * _gs(P[q, 0], P[q, 1], P[q, 2], P[q, 3], P[q, 4], P[q, 5], -w)
+        else:
+            cm = COMP_ZERO
+            Fh = s * min(max(hz, P[rs, SC_CPLO]), P[rs, SC_CPHI])
+    if P[rs, SC_METHOD] == METHOD_ARCTAN:
+        if v >= 0.0:
+            G = _netg(P, nz, rs, 0, v)
+        else:
+            G = _netg(P, nz, rs, 1, -v)
+        F = G * (2.0 / np.pi) * np.arctan(P[rs, SC_EPS] * v)
+        fm = SLIP_POS if v > 0.0 else (SLIP_NEG if v < 0.0 else STICK)
+        return F, Fh, fm, cm
+    # switch model
+    eta = P[rs, SC_ETA]
+    if v > eta:
+        return _netg(P, nz, rs, 0, v), Fh, SLIP_POS, cm
+    if v < -eta:
+        return -_netg(P, nz, rs, 1, -v), Fh, SLIP_NEG, cm
+    cb = P[rs, SC_CB]
+    Feq = (cAz + P[rs, SC_CD] * Fh) / cb
+    lo = P[rs, SC_LO]
+    hi = P[rs, SC_HI]
+    if P[rs, SC_REPULSIVE] != 0.0:
+        # repulsive rest set (S6, s > 1): no stuck phase; the band interpolates linearly between
+        # the branch values at ±η (negative damping), so the model cannot rest on it.
+        fp = _netg(P, nz, rs, 0, eta)
+        fmn = -_netg(P, nz, rs, 1, eta)
+        F = fmn + (fp - fmn) * (v + eta) / (2.0 * eta)
+        fm = SLIP_POS if v > 0.0 else (SLIP_NEG if v < 0.0 else STICK)
+        return F, Fh, fm, cm
+    if lo <= Feq <= hi:
+        return Feq + P[rs, SC_KAPPA] * v / cb, Fh, STICK, cm
+    if Feq > hi:
+        return hi, Fh, SLIP_POS, cm
+    return lo, Fh, SLIP_NEG, cm
+
+
+@njit(**_JIT)
+def reg_forces(z, P):
+    """(F, Fh, fm label, cm label) of the regularised laws at the state z (see reg_core)."""
+    v, w, hz, cAz, _ = projections(z, P)
+    return reg_core(v, w, hz, cAz, P)
+
+
+@njit(**_JIT)
+def rhs_reg(y, P, out):
+    """The field of the switch / arctan model (flat, for the DP stages)."""
+    nz = P.shape[0] - N_EXTRA
+    v = 0.0
+    w = 0.0
+    hz = 0.0
+    cAz = 0.0
+    for i in range(nz):
+        yi = y[i]
+        v += P[nz + VC, i] * yi
+        w += P[nz + VG, i] * yi
+        hz += P[nz + VH, i] * yi
+        cAz += P[nz + VCA, i] * yi
+    F, Fh, _, _ = reg_core(v, w, hz, cAz, P)
+    for i in range(nz):
+        acc = 0.0
+        for j in range(nz):
+            acc += P[i, j] * y[j]
+        out[i] = acc - P[nz + VB, i] * F + P[nz + VD, i] * Fh
+
+
+# =============================================================================================
+# right-hand side of the (augmented) ODE
+# =============================================================================================
+@njit(**_JIT)
+def _variational(y, fm, cm, P, out, W):
+    """out[nz:] = Df(z)·Φ (Φ row-major in y[nz:])."""
+    nz = P.shape[0] - N_EXTRA
+    jacobian(y, fm, cm, P, W)
+    for i in range(nz):
+        for j in range(nz):
+            acc = 0.0
+            for k in range(nz):
+                acc += W[2 + i, k] * y[nz + k * nz + j]
+            out[nz + i * nz + j] = acc
+
+
+@njit(**_JIT)
+def rhs_slip(y, fm, cm, P, out):
+    """Fast path of :func:`rhs` for the common modes (slip±, comp none/±, no sensitivity):
+    the same field as ``forces_s`` + ``field_from`` with only the two projections it needs, kept
+    small so that the compiler inlines it into the DP stages (≈ 2× faster per evaluation)."""
+    nz = P.shape[0] - N_EXTRA
+    rs = P.shape[0] - 1
+    v = 0.0
+    w = 0.0
+    for i in range(nz):
+        v += P[nz + VC, i] * y[i]
+        w += P[nz + VG, i] * y[i]
+    s = P[rs, SC_S]
+    r = 0 if fm == SLIP_POS else 1
+    sg = 1.0 if fm == SLIP_POS else -1.0
+    a = sg * v
+    q = nz + R_FR + r
+    F = _gs(P[q, 0], P[q, 1], P[q, 2], P[q, 3], P[q, 4], P[q, 5], a)
+    if P[rs, SC_MERGED] != 0.0:
+        q = nz + R_CP + r
+        F -= s * _gs(P[q, 0], P[q, 1], P[q, 2], P[q, 3], P[q, 4], P[q, 5], a)
+    F *= sg
+    Fh = 0.0
+    if cm == COMP_POS or cm == COMP_NEG:
+        r = 0 if cm == COMP_POS else 1
+        sg = 1.0 if cm == COMP_POS else -1.0
+        q = nz + R_CP + r
+        Fh = sg * s * _gs(P[q, 0], P[q, 1], P[q, 2], P[q, 3], P[q, 4], P[q, 5], sg * w)
+    for i in range(nz):
+        acc = 0.0
+        for j in range(nz):
+            acc += P[i, j] * y[j]
+        out[i] = acc - P[nz + VB, i] * F + P[nz + VD, i] * Fh
+
+
+@njit(**_JIT_INLINE)
+def _rhs_any(y, fm, cm, sens, lean, P, out, W):
+    if lean == 1:
+        rhs_slip(y, fm, cm, P, out)
+    elif lean == 2:
+        rhs_reg(y, P, out)
+    else:
+        rhs(y, fm, cm, sens, P, out, W)
+
+
+@njit(**_JIT)
+def rhs(y, fm, cm, sens, P, out, W):
+    """out = f(y): the state field in mode (fm, cm) and, with sens, Φ' = Df·Φ (row-major)."""
+    nz = P.shape[0] - N_EXTRA
+    if P[P.shape[0] - 1, SC_METHOD] == METHOD_EXACT:
+        v, w, hz, cAz, gAz = projections(y, P)
+        F, Fh = forces_s(fm, cm, v, w, hz, cAz, gAz, P)
+    else:
+        F, Fh, _, _ = reg_forces(y, P)
+    for i in range(nz):
+        acc = 0.0
+        for j in range(nz):
+            acc += P[i, j] * y[j]
+        out[i] = acc - P[nz + VB, i] * F + P[nz + VD, i] * Fh
+    if sens:
+        _variational(y, fm, cm, P, out, W)
+
+
+# =============================================================================================
+# guards
+# =============================================================================================
+@njit(**_JIT)
+def guards_s(fm, cm, v, w, hz, cAz, gAz, P, out):
+    """Switching functions of mode (fm, cm) from the projections; inactive ones are −1."""
+    rs = P.shape[0] - 1
+    for i in range(NG):
+        out[i] = -1.0
+    vtol = P[rs, SC_VTOL]
+    if fm == SLIP_POS:
+        out[G_V] = -v - vtol
+    elif fm == SLIP_NEG:
+        out[G_V] = v - vtol
+    if cm == COMP_POS:
+        out[G_W] = -w - vtol
+    elif cm == COMP_NEG:
+        out[G_W] = w - vtol
+    if fm == STICK or fm == REST_REPULSIVE or cm == COMP_ZERO:
+        F, Fh = forces_s(fm, cm, v, w, hz, cAz, gAz, P)
+        tol = P[rs, SC_TOLF]
+        if fm == STICK or fm == REST_REPULSIVE:
+            out[G_FHI] = F - P[rs, SC_HI] - tol
+            out[G_FLO] = P[rs, SC_LO] - F - tol
+        if cm == COMP_ZERO:
+            if P[rs, SC_GD] != 0.0:
+                fh = Fh / P[rs, SC_S]
+                out[G_HHI] = fh - P[rs, SC_CHHI] - tol
+                out[G_HLO] = P[rs, SC_CHLO] - fh - tol
+            else:
+                out[G_HHI] = w - P[rs, SC_WTOL]
+                out[G_HLO] = -w - P[rs, SC_WTOL]
+
+
+@njit(**_JIT)
+def guards(z, fm, cm, P, out):
+    """Switching functions of mode (fm, cm) at the state z; inactive ones are −1."""
+    v, w, hz, cAz, gAz = projections(z, P)
+    guards_s(fm, cm, v, w, hz, cAz, gAz, P, out)
+
+
+@njit(**_JIT)
+def dense_proj(rc, P, pc):
+    """pc[f, k] = (functional f)·rc[k] for the five functionals of :func:`projections`: the
+    dense output of v, w, h·z, c·A z, g·A z as scalar quartics in θ."""
+    nz = P.shape[0] - N_EXTRA
+    for k in range(5):
+        a0 = 0.0
+        a1 = 0.0
+        a2 = 0.0
+        a3 = 0.0
+        a4 = 0.0
+        for i in range(nz):
+            x = rc[k, i]
+            a0 += P[nz + VC, i] * x
+            a1 += P[nz + VG, i] * x
+            a2 += P[nz + VH, i] * x
+            a3 += P[nz + VCA, i] * x
+            a4 += P[nz + VGA, i] * x
+        pc[0, k] = a0
+        pc[1, k] = a1
+        pc[2, k] = a2
+        pc[3, k] = a3
+        pc[4, k] = a4
+
+
+@njit(**_JIT)
+def _q(pc, f, th, t1):
+    return pc[f, 0] + th * (pc[f, 1] + t1 * (pc[f, 2] + th * (pc[f, 3] + t1 * pc[f, 4])))
+
+
+@njit(**_JIT)
+def guards_at(pc, th, fm, cm, P, out):
+    """Guards of mode (fm, cm) on the dense output at θ (from the projected quartics)."""
+    t1 = 1.0 - th
+    guards_s(fm, cm, _q(pc, 0, th, t1), _q(pc, 1, th, t1), _q(pc, 2, th, t1),
+             _q(pc, 3, th, t1), _q(pc, 4, th, t1), P, out)
+
+
+@njit(**_JIT)
+def _guard1(j, pc, th, fm, cm, P, gbuf):
+    guards_at(pc, th, fm, cm, P, gbuf)
+    return gbuf[j]
+
+
+# =============================================================================================
+# classification at a point (initial state, Zeno resolution)
+# =============================================================================================
+@njit(**_JIT)
+def classify_friction(z, cm, P):
+    """Friction mode of a state: by the sign of v off the surface; on it by F_eq against the
+    stick interval (REST_REPULSIVE inside a repulsive interval)."""
+    rs = P.shape[0] - 1
+    v = _vd(P, VC, z)
+    if v > 0.0:
+        return SLIP_POS
+    if v < 0.0:
+        return SLIP_NEG
+    F, _ = forces(z, STICK, cm, P)
+    if F > P[rs, SC_HI]:
+        return SLIP_POS
+    if F < P[rs, SC_LO]:
+        return SLIP_NEG
+    if P[rs, SC_REPULSIVE] != 0.0:
+        return REST_REPULSIVE
+    return STICK
+
+
+@njit(**_JIT)
+def _wdot_pair(z, fm, P, tmp):
+    """(ẇ with the comp⁺ value at w = 0, ẇ with the comp⁻ value)."""
+    field(z, fm, COMP_POS, P, tmp)
+    wp = _vd(P, VG, tmp)
+    field(z, fm, COMP_NEG, P, tmp)
+    wm = _vd(P, VG, tmp)
+    return wp, wm
+
+
+@njit(**_JIT)
+def classify_comp(z, fm, P):
+    """Compensation mode of a state; returns (cm, repulsive flag)."""
+    rs = P.shape[0] - 1
+    nz = P.shape[0] - N_EXTRA
+    if P[rs, SC_HASCOMP] == 0.0:
+        return COMP_NONE, False
+    w = _vd(P, VG, z)
+    if w > 0.0:
+        return COMP_POS, False
+    if w < 0.0:
+        return COMP_NEG, False
+    tmp = np.empty(nz)
+    wp, wm = _wdot_pair(z, fm, P, tmp)
+    if P[rs, SC_GD] == 0.0:
+        wd = 0.5 * (wp + wm)
+        if wd > 0.0:
+            return COMP_POS, False
+        if wd < 0.0:
+            return COMP_NEG, False
+        return COMP_ZERO, False
+    if wp > 0.0 and wm > 0.0:
+        return COMP_POS, False
+    if wp < 0.0 and wm < 0.0:
+        return COMP_NEG, False
+    if wp <= 0.0 and wm >= 0.0:
+        return COMP_ZERO, False
+    return COMP_ZERO, True   # repulsive on w = 0: stay (a valid Filippov solution), flagged
+
+
+@njit(**_JIT)
+def initial_modes_p(z, P):
+    """(fm, cm, friction repulsive flag, comp repulsive flag) of an initial state (exact method)."""
+    v = _vd(P, VC, z)
+    fm = SLIP_POS if v > 0.0 else (SLIP_NEG if v < 0.0 else STICK)
+    cm, crep = classify_comp(z, fm, P)
+    fm = classify_friction(z, cm, P)
+    cm, crep = classify_comp(z, fm, P)
+    fm = classify_friction(z, cm, P)
+    return fm, cm, fm == REST_REPULSIVE, crep
+
+
+# =============================================================================================
+# event handling (the Filippov rules)
+# =============================================================================================
+@njit(**_JIT)
+def _record(t, kind, z, code_from, code_to, E_t, E_kind, E_z, E_from, E_to, n_ev):
+    E_t[n_ev] = t
+    E_kind[n_ev] = kind
+    for i in range(E_z.shape[1]):
+        E_z[n_ev, i] = z[i]
+    E_from[n_ev] = code_from
+    E_to[n_ev] = code_to
+    return n_ev + 1
+
+
+@njit(**_JIT)
+def _project(z, P, ivec, irow, denom):
+    """z ← z − (vector ivec)·((vector irow)·z)/denom: back onto the surface (vector irow)·z = 0."""
+    nz = P.shape[0] - N_EXTRA
+    r = _vd(P, irow, z) / denom
+    for i in range(nz):
+        z[i] -= P[nz + ivec, i] * r
+
+
+@njit(**_JIT)
+def handle_event(gid, t, y, fm, cm, sens, P, E_t, E_kind, E_z, E_from, E_to, n_ev):
+    """Apply the Filippov transition rule for guard ``gid`` at the state y (on the surface).
+
+    Returns (fm, cm, n_ev).  Rules (lo, hi: stick interval, tol: force tolerance):
+
+    * v = 0 reached in slip±: project v = 0; with the equivalent force F_eq (force keeping v̇ = 0)
+      F_eq > hi + tol → slip⁺, F_eq < lo − tol → slip⁻ (a transversal crossing, or a graze if
+      it is the current side); otherwise attracting stick (slip_to_stick).  For a repulsive
+      interval (both one-sided fields point away) a state inside cannot be reached
+      transversally: it is a touch of the repulsive surface, reported as ``repulsive`` and
+      continued on the arrival side, except at the end of the interval the trajectory comes
+      from (|F_eq − bound| ≤ tol: the one-sided field of the arrival side vanishes there) where
+      it comes to rest — the extremal equilibria of S6 [7.12].
+    * F_eq leaves the stick interval: slip in the direction of the violated bound.
+    * w = 0 reached in comp±: when g·d = 0 (S3, S5: F̂ does not enter ẇ) the field is continuous
+      across w = 0 and the arrival is a crossing (comp_crossing).  Otherwise, with ẇ± (the
+      one-sided derivatives with the comp⁺/comp⁻ values): both of one sign → that side
+      (comp_crossing, or a graze); ẇ⁺ ≤ 0 ≤ ẇ⁻ → sliding on w = 0 (comp_slide);
+      ẇ⁺ > 0 > ẇ⁻ → repulsive, continued on the arrival side.  When F̂ jumps while stuck,
+      F_eq jumps too: stick is re-checked at once (stick_to_slip).
+    * F̂_eq of the w = 0 sliding leaves the hull of the comp law's limits: comp_release.
+
+    With sens the saltation matrix S = I + (f⁺ − f⁻)∇φᵀ/(∇φᵀf⁻) of the triggering guard φ
+    (f⁻ old mode, f⁺ final mode, both at the event point) multiplies Φ.
+    """
+    nz = P.shape[0] - N_EXTRA
+    rs = P.shape[0] - 1
+    z = y
+    fm0 = fm
+    cm0 = cm
+    code0 = 10 * fm0 + cm0
+    lo = P[rs, SC_LO]
+    hi = P[rs, SC_HI]
+    tol = P[rs, SC_TOLF]
+    gd = P[rs, SC_GD]
+    nrm = np.zeros(nz)
+    W = np.empty((nz + 2, nz))
+    if gid == G_V:
+        _project(z, P, VB, VC, P[rs, SC_CB])
+        for i in range(nz):
+            nrm[i] = P[nz + VC, i]
+        F, _ = forces(z, STICK, cm0, P)
+        new = -1
+        if F > hi + tol:
+            new = SLIP_POS
+        elif F < lo - tol:
+            new = SLIP_NEG
+        elif P[rs, SC_REPULSIVE] == 0.0:
+            new = STICK
+        else:
+            if fm0 == SLIP_NEG and F >= hi - tol:
+                new = STICK
+            elif fm0 == SLIP_POS and F <= lo + tol:
+                new = STICK
+        if new == -1:
+            n_ev = _record(t, EV_REPULSIVE, z, code0, code0, E_t, E_kind, E_z, E_from, E_to, n_ev)
+        elif new == STICK:
+            fm = STICK
+            n_ev = _record(t, EV_SLIP_TO_STICK, z, code0, 10 * fm + cm, E_t, E_kind, E_z,
+                           E_from, E_to, n_ev)
+        elif new != fm0:
+            fm = new
+            n_ev = _record(t, EV_CROSSING, z, code0, 10 * fm + cm, E_t, E_kind, E_z,
+                           E_from, E_to, n_ev)
+    elif gid == G_FHI or gid == G_FLO:
+        grad_rows(z, fm0, cm0, P, W)
+        for i in range(nz):
+            nrm[i] = W[0, i]
+        fm = SLIP_POS if gid == G_FHI else SLIP_NEG
+        n_ev = _record(t, EV_STICK_TO_SLIP, z, code0, 10 * fm + cm, E_t, E_kind, E_z,
+                       E_from, E_to, n_ev)
+    else:
+        if gid == G_W:
+            if gd != 0.0:
+                _project(z, P, VD, VG, gd)
+            for i in range(nz):
+                nrm[i] = P[nz + VG, i]
+            new = -1
+            if gd == 0.0:
+                # F̂ does not enter ẇ: the field is continuous across w = 0, every arrival is a
+                # transversal crossing.  The located state lies just past the surface (by the
+                # guard offset), so the mode follows the side the state is on.
+                new = COMP_NEG if cm0 == COMP_POS else COMP_POS
+            else:
+                tmp = np.empty(nz)
+                wp, wm = _wdot_pair(z, fm0, P, tmp)
+                if wp < 0.0 and wm < 0.0:
+                    new = COMP_NEG
+                elif wp > 0.0 and wm > 0.0:
+                    new = COMP_POS
+                elif wp <= 0.0 and wm >= 0.0:
+                    new = COMP_ZERO
+            if new == -1:
+                n_ev = _record(t, EV_REPULSIVE, z, code0, code0, E_t, E_kind, E_z, E_from, E_to,
+                               n_ev)
+            elif new == COMP_ZERO:
+                cm = COMP_ZERO
+                n_ev = _record(t, EV_COMP_SLIDE, z, code0, 10 * fm + cm, E_t, E_kind, E_z,
+                               E_from, E_to, n_ev)
+            elif new != cm0:
+                cm = new
+                n_ev = _record(t, EV_COMP_CROSSING, z, code0, 10 * fm + cm, E_t, E_kind, E_z,
+                               E_from, E_to, n_ev)
+        else:  # G_HHI / G_HLO: leave w = 0
+            if gd != 0.0:
+                grad_rows(z, fm0, cm0, P, W)
+                for i in range(nz):
+                    nrm[i] = W[1, i]
+            else:
+                for i in range(nz):
+                    nrm[i] = P[nz + VG, i]
+            cm = COMP_POS if gid == G_HHI else COMP_NEG
+            n_ev = _record(t, EV_COMP_RELEASE, z, code0, 10 * fm + cm, E_t, E_kind, E_z,
+                           E_from, E_to, n_ev)
+        if cm != cm0 and (fm0 == STICK or fm0 == REST_REPULSIVE):
+            F, _ = forces(z, fm0, cm, P)
+            if F > hi + tol or F < lo - tol:
+                code1 = 10 * fm0 + cm
+                fm = SLIP_POS if F > hi + tol else SLIP_NEG
+                n_ev = _record(t, EV_STICK_TO_SLIP, z, code1, 10 * fm + cm, E_t, E_kind, E_z,
+                               E_from, E_to, n_ev)
+    if sens and (fm != fm0 or cm != cm0):
+        apply_saltation(y, nrm, fm0, cm0, fm, cm, P)
+    return fm, cm, n_ev
+
+
+@njit(**_JIT)
+def apply_saltation(y, nrm, fm0, cm0, fm1, cm1, P):
+    """Φ ← (I + (f⁺ − f⁻)nᵀ/(nᵀf⁻))·Φ at the current state (Leine et al. 1998; SPEC §5)."""
+    nz = P.shape[0] - N_EXTRA
+    fa = np.empty(nz)
+    fb = np.empty(nz)
+    field(y, fm0, cm0, P, fa)
+    field(y, fm1, cm1, P, fb)
+    den = _dot(nrm, fa)
+    if den == 0.0 or not np.isfinite(den):
+        return
+    r = np.zeros(nz)
+    for j in range(nz):
+        acc = 0.0
+        for k in range(nz):
+            acc += nrm[k] * y[nz + k * nz + j]
+        r[j] = acc / den
+    for i in range(nz):
+        df = fb[i] - fa[i]
+        for j in range(nz):
+            y[nz + i * nz + j] += df * r[j]
+
+
+# =============================================================================================
+# Dormand–Prince 5(4)
+# =============================================================================================
+@njit(**_JIT)
+def _err_norm(y0, y1, e, h, rtol, atol):
+    n = y0.shape[0]
+    acc = 0.0
+    for i in range(n):
+        sk = atol + rtol * max(abs(y0[i]), abs(y1[i]))
+        q = h * e[i] / sk
+        acc += q * q
+    return np.sqrt(acc / n)
+
+
+@njit(**_JIT)
+def dp_step(y, k1, h, fm, cm, sens, P, W, k2, k3, k4, k5, k6, k7, yt, yn, ev):
+    """One DP45 step from y (k1 = f(y)); yn the 5th-order solution, k7 = f(yn), ev the error
+    combination (error = h·ev)."""
+    n = y.shape[0]
+    lean = 0
+    if P[P.shape[0] - 1, SC_METHOD] != METHOD_EXACT:
+        lean = 2
+    elif (not sens) and (fm == SLIP_POS or fm == SLIP_NEG) and cm != COMP_ZERO:
+        lean = 1
+    for i in range(n):
+        yt[i] = y[i] + h * _A21 * k1[i]
+    _rhs_any(yt, fm, cm, sens, lean, P, k2, W)
+    for i in range(n):
+        yt[i] = y[i] + h * (_A31 * k1[i] + _A32 * k2[i])
+    _rhs_any(yt, fm, cm, sens, lean, P, k3, W)
+    for i in range(n):
+        yt[i] = y[i] + h * (_A41 * k1[i] + _A42 * k2[i] + _A43 * k3[i])
+    _rhs_any(yt, fm, cm, sens, lean, P, k4, W)
+    for i in range(n):
+        yt[i] = y[i] + h * (_A51 * k1[i] + _A52 * k2[i] + _A53 * k3[i] + _A54 * k4[i])
+    _rhs_any(yt, fm, cm, sens, lean, P, k5, W)
+    for i in range(n):
+        yt[i] = y[i] + h * (_A61 * k1[i] + _A62 * k2[i] + _A63 * k3[i] + _A64 * k4[i]
+                            + _A65 * k5[i])
+    _rhs_any(yt, fm, cm, sens, lean, P, k6, W)
+    for i in range(n):
+        yn[i] = y[i] + h * (_A71 * k1[i] + _A73 * k3[i] + _A74 * k4[i] + _A75 * k5[i]
+                            + _A76 * k6[i])
+    _rhs_any(yn, fm, cm, sens, lean, P, k7, W)
+    for i in range(n):
+        ev[i] = (_E1 * k1[i] + _E3 * k3[i] + _E4 * k4[i] + _E5 * k5[i] + _E6 * k6[i]
+                 + _E7 * k7[i])
+
+
+@njit(**_JIT)
+def dense_coeffs(y, yn, k1, k3, k4, k5, k6, k7, h, rc, m):
+    """Coefficients of the 4th-order continuous extension for the first m components."""
+    for i in range(m):
+        ydiff = yn[i] - y[i]
+        bspl = h * k1[i] - ydiff
+        rc[0, i] = y[i]
+        rc[1, i] = ydiff
+        rc[2, i] = bspl
+        rc[3, i] = ydiff - h * k7[i] - bspl
+        rc[4, i] = h * (_D1 * k1[i] + _D3 * k3[i] + _D4 * k4[i] + _D5 * k5[i] + _D6 * k6[i]
+                        + _D7 * k7[i])
+
+
+@njit(**_JIT)
+def dense_eval(rc, theta, m, out):
+    t1 = 1.0 - theta
+    for i in range(m):
+        out[i] = rc[0, i] + theta * (rc[1, i] + t1 * (rc[2, i] + theta * (rc[3, i]
+                                                                          + t1 * rc[4, i])))
+
+
+@njit(**_JIT)
+def initial_step(y, k1, fm, cm, sens, P, W, rtol, atol, hmax, work, k2):
+    """Hairer's starting step size heuristic (order 5)."""
+    n = y.shape[0]
+    d0 = 0.0
+    d1 = 0.0
+    for i in range(n):
+        sk = atol + rtol * abs(y[i])
+        d0 += (y[i] / sk) ** 2
+        d1 += (k1[i] / sk) ** 2
+    d0 = np.sqrt(d0 / n)
+    d1 = np.sqrt(d1 / n)
+    if d0 < 1e-5 or d1 < 1e-5:
+        h0 = 1e-6
+    else:
+        h0 = 0.01 * d0 / d1
+    h0 = min(h0, hmax)
+    for i in range(n):
+        work[i] = y[i] + h0 * k1[i]
+    rhs(work, fm, cm, sens, P, k2, W)
+    d2 = 0.0
+    for i in range(n):
+        sk = atol + rtol * abs(y[i])
+        d2 += ((k2[i] - k1[i]) / sk) ** 2
+    d2 = np.sqrt(d2 / n) / h0
+    if max(d1, d2) <= 1e-15:
+        h1 = max(1e-6, h0 * 1e-3)
+    else:
+        h1 = (0.01 / max(d1, d2)) ** 0.2
+    return min(100.0 * h0, h1, hmax)
+
+
+@njit(**_JIT)
+def _locate(j, ta, tb, pc, fm, cm, P, gbuf):
+    """Root of guard j on the dense output in (ta, tb] (φ(ta) ≤ 0 < φ(tb)); Illinois method.
+    Returns θ at the root's right side (φ > 0, within ~1e-15 in θ)."""
+    fa = _guard1(j, pc, ta, fm, cm, P, gbuf)
+    fb = _guard1(j, pc, tb, fm, cm, P, gbuf)
+    side = 0
+    for _ in range(200):
+        if tb - ta <= 8.9e-16 * max(1.0, abs(tb)):
+            break
+        if fb != fa:
+            tm = tb - fb * (tb - ta) / (fb - fa)
+        else:
+            tm = 0.5 * (ta + tb)
+        if not (ta < tm < tb):
+            tm = 0.5 * (ta + tb)
+        # keep the bracket shrinking on both sides
+        w = tb - ta
+        if tm - ta < 1e-3 * w:
+            tm = ta + 1e-3 * w
+        elif tb - tm < 1e-3 * w:
+            tm = tb - 1e-3 * w
+        fmv = _guard1(j, pc, tm, fm, cm, P, gbuf)
+        if fmv > 0.0:
+            tb = tm
+            fb = fmv
+            if side == 1:
+                fa *= 0.5
+            side = 1
+        else:
+            ta = tm
+            fa = fmv
+            if side == -1:
+                fb *= 0.5
+            side = -1
+    return tb
+
+
+@njit(**_JIT_INLINE)
+def _quart(c0, c1, c2, c3, c4, th):
+    t1 = 1.0 - th
+    return c0 + th * (c1 + t1 * (c2 + th * (c3 + t1 * c4)))
+
+
+@njit(**_JIT_INLINE)
+def _locate_lin(c0, c1, c2, c3, c4, sg, off, ta, tb):
+    """Root of the linear guard φ(θ) = sg·q(θ) − off (q the quartic c0..c4) in (ta, tb] with
+    φ(ta) ≤ 0 < φ(tb); Illinois iteration, returns θ on the φ > 0 side.  Scalar-only fast path
+    of :func:`_locate` for the guards G_V and G_W."""
+    fa = sg * _quart(c0, c1, c2, c3, c4, ta) - off
+    fb = sg * _quart(c0, c1, c2, c3, c4, tb) - off
+    side = 0
+    for _ in range(200):
+        if tb - ta <= 8.9e-16 * max(1.0, abs(tb)):
+            break
+        if fb != fa:
+            tm = tb - fb * (tb - ta) / (fb - fa)
+        else:
+            tm = 0.5 * (ta + tb)
+        w = tb - ta
+        if not (ta < tm < tb):
+            tm = 0.5 * (ta + tb)
+        if tm - ta < 1e-3 * w:
+            tm = ta + 1e-3 * w
+        elif tb - tm < 1e-3 * w:
+            tm = tb - 1e-3 * w
+        fmv = sg * _quart(c0, c1, c2, c3, c4, tm) - off
+        if fmv > 0.0:
+            tb = tm
+            fb = fmv
+            if side == 1:
+                fa *= 0.5
+            side = 1
+        else:
+            ta = tm
+            fa = fmv
+            if side == -1:
+                fb *= 0.5
+            side = -1
+    return tb
+
+
+# =============================================================================================
+# the integration loop
+# =============================================================================================
+@njit(**_JIT)
+def _store(t, z, f, code, T_out, Z_out, F_out, M_out, n):
+    T_out[n] = t
+    for i in range(Z_out.shape[1]):
+        Z_out[n, i] = z[i]
+        F_out[n, i] = f[i]
+    M_out[n] = code
+    return n + 1
+
+
+@njit(**_JIT)
+def _label(y, fm, cm, P):
+    if P[P.shape[0] - 1, SC_METHOD] == METHOD_EXACT:
+        return 10 * fm + cm
+    _, _, a, b = reg_forces(y, P)
+    return 10 * a + b
+
+
+@njit(**_JIT)
+def run_chunk_p(P, y, st, ist, ring, t_end, rtol, atol, sens, store_every, max_steps,
+                max_events, zeno_dt, hmax, T_out, Z_out, F_out, M_out, E_t, E_kind, E_z, E_from,
+                E_to):
+    """Integrate from (st[0], y) in mode (ist[I_FM], ist[I_CM]) towards t_end for at most
+    max_steps steps or until an output buffer is nearly full.
+
+    State carried between calls: st = [t, h, time of the last Zeno resolution], ist (modes,
+    counters), ring (times of the last ZENO_RING handled events).  Returns (status, n_points,
+    n_events) of this chunk."""
+    nz = P.shape[0] - N_EXTRA
+    rs = P.shape[0] - 1
+    ny = y.shape[0]
+    exact = P[rs, SC_METHOD] == METHOD_EXACT
+    vtol = P[rs, SC_VTOL]
+    cap_p = T_out.shape[0]
+    cap_e = E_t.shape[0]
+    k1 = np.empty(ny)
+    k2 = np.empty(ny)
+    k3 = np.empty(ny)
+    k4 = np.empty(ny)
+    k5 = np.empty(ny)
+    k6 = np.empty(ny)
+    k7 = np.empty(ny)
+    yt = np.empty(ny)
+    yn = np.empty(ny)
+    ev = np.empty(ny)
+    rc = np.empty((5, ny))
+    pc = np.empty((5, 5))
+    gbuf = np.empty(NG)
+    gv = np.empty(NG)
+    W = np.empty((nz + 2, nz))
+
+    t = st[0]
+    h = st[1]
+    fm = ist[I_FM]
+    cm = ist[I_CM]
+    n_p = 0
+    n_e = 0
+    rhs(y, fm, cm, sens, P, k1, W)
+    if ist[I_STARTED] == 0:
+        ist[I_STARTED] = 1
+        n_p = _store(t, y, k1, _label(y, fm, cm, P), T_out, Z_out, F_out, M_out, n_p)
+        ist[I_LASTST] = 1
+        if h <= 0.0:
+            h = initial_step(y, k1, fm, cm, sens, P, W, rtol, atol, min(hmax, t_end - t), yt, k2)
+    status = ST_CONTINUE
+    steps = 0
+    check_start = True
+    while True:
+        if t >= t_end:
+            status = ST_COMPLETED
+            break
+        if steps >= max_steps or n_p + 8 > cap_p or n_e + 8 > cap_e:
+            status = ST_CONTINUE
+            break
+        if ist[I_NEV] >= max_events:
+            status = ST_MAX_EVENTS
+            break
+        gid = -1
+        theta_e = 0.0
+        if exact and check_start:
+            # a guard already violated at the start of the step (after an event, or at the
+            # start of a chunk): a zero-length event.  After an ordinary step the guards were
+            # checked at its end (θ = 1).
+            guards(y, fm, cm, P, gv)
+            for j in range(NG):
+                if gv[j] > 0.0:
+                    gid = j
+                    break
+            check_start = False
+        if gid < 0:
+            hmin = 32.0 * 2.2e-16 * max(1.0, abs(t))
+            last = False
+            if h >= t_end - t:
+                h = t_end - t
+                last = True
+            if h < hmin and not last:
+                status = ST_STEP_UNDERFLOW
+                break
+            dp_step(y, k1, h, fm, cm, sens, P, W, k2, k3, k4, k5, k6, k7, yt, yn, ev)
+            steps += 1
+            ist[I_NSTEP] += 1
+            err = _err_norm(y, yn, ev, h, rtol, atol)
+            if not np.isfinite(err):
+                ist[I_NREJ] += 1
+                h *= 0.25
+                if h < hmin:
+                    status = ST_NONFINITE
+                    break
+                continue
+            if err > 1.0:
+                ist[I_NREJ] += 1
+                h *= max(0.2, 0.9 * err ** -0.2)
+                continue
+            if err == 0.0:
+                fac = 10.0
+            else:
+                fac = min(10.0, max(0.2, 0.9 * err ** -0.2))
+            hnew = min(h * fac, hmax)
+            if exact:
+                # event detection on the dense output (samples at θ = 1/4, 1/2, 3/4, 1 of the
+                # guards, evaluated from the scalar quartics of the projections)
+                dense_coeffs(y, yn, k1, k3, k4, k5, k6, k7, h, rc, nz)
+                dense_proj(rc, P, pc)
+                th_prev = 0.0
+                if (fm == SLIP_POS or fm == SLIP_NEG) and cm != COMP_ZERO:
+                    # fast path: only the linear guards −v, v (G_V) and −w, w (G_W)
+                    sv = -1.0 if fm == SLIP_POS else 1.0
+                    sw = -1.0 if cm == COMP_POS else 1.0
+                    cw = cm == COMP_POS or cm == COMP_NEG
+                    for q in range(1, 5):
+                        th = 0.25 * q
+                        hv = sv * _quart(pc[0, 0], pc[0, 1], pc[0, 2], pc[0, 3], pc[0, 4], th) \
+                            - vtol > 0.0
+                        hw = cw and (sw * _quart(pc[1, 0], pc[1, 1], pc[1, 2], pc[1, 3],
+                                                 pc[1, 4], th) - vtol > 0.0)
+                        if hv or hw:
+                            best = 2.0
+                            if hv:
+                                best = _locate_lin(pc[0, 0], pc[0, 1], pc[0, 2], pc[0, 3],
+                                                   pc[0, 4], sv, vtol, th_prev, th)
+                                gid = G_V
+                            if hw:
+                                thw = _locate_lin(pc[1, 0], pc[1, 1], pc[1, 2], pc[1, 3],
+                                                  pc[1, 4], sw, vtol, th_prev, th)
+                                if thw < best:
+                                    best = thw
+                                    gid = G_W
+                            theta_e = best
+                            break
+                        th_prev = th
+                else:
+                    for q in range(1, 5):
+                        th = 0.25 * q
+                        guards_at(pc, th, fm, cm, P, gv)
+                        hit = False
+                        for j in range(NG):
+                            if gv[j] > 0.0:
+                                hit = True
+                        if hit:
+                            best = 2.0
+                            for j in range(NG):
+                                if gv[j] > 0.0:
+                                    thj = _locate(j, th_prev, th, pc, fm, cm, P, gbuf)
+                                    if thj < best:
+                                        best = thj
+                                        gid = j
+                            theta_e = best
+                            break
+                        th_prev = th
+            if gid < 0:
+                t = t_end if last else t + h
+                for i in range(ny):
+                    y[i] = yn[i]
+                    k1[i] = k7[i]
+                if exact and (fm == STICK or fm == REST_REPULSIVE):
+                    _project(y, P, VB, VC, P[rs, SC_CB])
+                if exact and cm == COMP_ZERO and P[rs, SC_GD] != 0.0:
+                    _project(y, P, VD, VG, P[rs, SC_GD])
+                h = hnew
+                ist[I_SINCE] += 1
+                ist[I_LASTST] = 0
+                if ist[I_SINCE] >= store_every or t >= t_end:
+                    ist[I_SINCE] = 0
+                    n_p = _store(t, y, k1, _label(y, fm, cm, P), T_out, Z_out, F_out, M_out, n_p)
+                    ist[I_LASTST] = 1
+                continue
+            # an event inside the step: move to it on the dense output
+            dense_coeffs(y, yn, k1, k3, k4, k5, k6, k7, h, rc, ny)
+            dense_eval(rc, theta_e, ny, yt)
+            for i in range(ny):
+                y[i] = yt[i]
+            t = t + theta_e * h
+            if t > t_end:
+                t = t_end
+            h = max(hnew, 1e-3 * h)
+            rhs(y, fm, cm, sens, P, k1, W)
+        # ---- handle the event gid at (t, y) -------------------------------------------
+        code_old = 10 * fm + cm
+        n_p = _store(t, y, k1, code_old, T_out, Z_out, F_out, M_out, n_p)
+        n_before = n_e
+        fm, cm, n_e = handle_event(gid, t, y, fm, cm, sens, P, E_t, E_kind, E_z, E_from, E_to,
+                                   n_e)
+        ist[I_NEV] += n_e - n_before
+        # Zeno / chattering guard: too many handled events within zeno_dt
+        pos = ist[I_RING]
+        ring[pos % ZENO_RING] = t
+        ist[I_RING] = pos + 1
+        if pos + 1 >= ZENO_RING and t - ring[(pos + 1) % ZENO_RING] <= zeno_dt:
+            resolved = False
+            # one resolution per accumulation: a new accumulation right after a resolution
+            # (within 1000 zeno windows) stops the run
+            if ist[I_ZATT] == 0 or t - st[2] > 1e3 * zeno_dt:
+                ist[I_ZATT] = 1
+                st[2] = t
+                if gid == G_V or gid == G_FHI or gid == G_FLO:
+                    _project(y, P, VB, VC, P[rs, SC_CB])
+                    F, _ = forces(y, STICK, cm, P)
+                    if P[rs, SC_LO] - P[rs, SC_TOLZ] <= F <= P[rs, SC_HI] + P[rs, SC_TOLZ]:
+                        fm_new = STICK
+                        if P[rs, SC_REPULSIVE] != 0.0 and P[rs, SC_LO] + P[rs, SC_TOLF] < F \
+                                < P[rs, SC_HI] - P[rs, SC_TOLF]:
+                            fm_new = REST_REPULSIVE
+                        n_e = _record(t, EV_ZENO, y, 10 * fm + cm, 10 * fm_new + cm, E_t,
+                                      E_kind, E_z, E_from, E_to, n_e)
+                        fm = fm_new
+                        resolved = True
+                elif P[rs, SC_GD] != 0.0 or abs(_vd(P, VG, y)) <= P[rs, SC_WTOL]:
+                    # chattering on w = 0: slide on it (g·d ≠ 0), or rest on it with the
+                    # value clip(h·z) while |w| stays below atol (g·d = 0)
+                    if P[rs, SC_GD] != 0.0:
+                        _project(y, P, VD, VG, P[rs, SC_GD])
+                    n_e = _record(t, EV_ZENO, y, 10 * fm + cm, 10 * fm + COMP_ZERO, E_t,
+                                  E_kind, E_z, E_from, E_to, n_e)
+                    cm = COMP_ZERO
+                    resolved = True
+            if not resolved:
+                n_e = _record(t, EV_ZENO, y, 10 * fm + cm, 10 * fm + cm, E_t, E_kind, E_z,
+                              E_from, E_to, n_e)
+                ist[I_NEV] += 1
+                rhs(y, fm, cm, sens, P, k1, W)
+                n_p = _store(t, y, k1, 10 * fm + cm, T_out, Z_out, F_out, M_out, n_p)
+                ist[I_LASTST] = 1
+                status = ST_ZENO
+                break
+            ist[I_NEV] += 1
+            ist[I_RING] = 0
+        rhs(y, fm, cm, sens, P, k1, W)
+        n_p = _store(t, y, k1, 10 * fm + cm, T_out, Z_out, F_out, M_out, n_p)
+        ist[I_LASTST] = 1
+        check_start = True
+    if status != ST_CONTINUE and ist[I_LASTST] == 0:
+        n_p = _store(t, y, k1, _label(y, fm, cm, P), T_out, Z_out, F_out, M_out, n_p)
+        ist[I_LASTST] = 1
+    st[0] = t
+    st[1] = h
+    ist[I_FM] = fm
+    ist[I_CM] = cm
+    return status, n_p, n_e
+
+
+# =============================================================================================
+# entry points with the separate arrays of ClosedLoop.kernel_data (A, V, fr, cp, sc)
+# =============================================================================================
+@njit(**_JIT)
+def initial_modes(z, A, V, fr, cp, sc):
+    """:func:`initial_modes_p` for the unpacked arrays."""
+    return initial_modes_p(z, pack(A, V, fr, cp, sc))
+
+
+@njit(**_JIT)
+def run_chunk(A, V, fr, cp, sc, y, st, ist, ring, t_end, rtol, atol, sens, store_every,
+              max_steps, max_events, zeno_dt, hmax, T_out, Z_out, F_out, M_out, E_t, E_kind,
+              E_z, E_from, E_to):
+    """:func:`run_chunk_p` for the unpacked arrays (packs them on every call)."""
+    return run_chunk_p(pack(A, V, fr, cp, sc), y, st, ist, ring, t_end, rtol, atol, sens,
+                       store_every, max_steps, max_events, zeno_dt, hmax, T_out, Z_out, F_out,
+                       M_out, E_t, E_kind, E_z, E_from, E_to)

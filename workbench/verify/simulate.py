@@ -1,0 +1,198 @@
+"""Simulation of a :class:`~workbench.verify.closed_loop.ClosedLoop`.
+
+``method="exact"`` integrates the differential inclusion in the sense of Filippov (SPEC §2)
+event-driven in modes (friction slip⁺ / slip⁻ / stick, compensation w > 0 / w < 0 / w ≡ 0) with a
+compiled Dormand–Prince 5(4); switching times are roots of the switching functions on the
+dense output (Illinois iteration on the interpolant, not step halving), and the Filippov rules
+decide the next mode (see :func:`workbench.verify._kernels.handle_event`).  No regularisation is
+involved, so the trajectory reports ``{"name": "none (exact Filippov events)", ...}``.
+
+``method="switch"`` is the thesis's switch model [2.13], [4.3] (band |v| ≤ η; stuck when
+F_eq ∈ rest interval, then F = F_eq + κ·v/(c·b) so that c·ż = −κ·v, κ = −c·A·b/(c·b) by default
+= Fv/J for the arm [4.4]–[4.5]; otherwise F = the violated bound) and ``method="arctan"`` the
+smooth law g(v)·(2/π)·arctan(εv) [2.11]; both are integrated as plain ODEs with the same
+compiled DP45 and report themselves as regularisations.
+
+What is hand-written and why: the event logic (mode classification at a surface from the
+equivalent force / the one-sided derivatives, grazing, repulsive sliding, the rest at the ends of
+a repulsive set, the Zeno guard) is a decision table that must be readable and auditable; the
+saltation matrices S = I + (f⁺ − f⁻)∇φᵀ/(∇φᵀf⁻) (Leine et al. 1998, SPEC §5) follow from the
+same table.  Both are in ``_kernels.py`` and compiled with numba, so the whole integration loop
+— steps, event detection, location and transitions — runs without Python in the loop; Python
+only resumes the kernel in chunks to enforce the wall-clock budget.
+"""
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+
+from . import _kernels as K
+from .closed_loop import ClosedLoop
+from .trajectory import Event, Trajectory
+
+__all__ = ["simulate", "flow", "METHODS"]
+
+METHODS = {"exact": K.METHOD_EXACT, "switch": K.METHOD_SWITCH, "arctan": K.METHOD_ARCTAN}
+
+_CHUNK_STEPS = 20_000
+_CHUNK_EVENTS = 2_048
+
+
+def _regularisation(method: str, loop: ClosedLoop, sc: np.ndarray, rtol: float, atol: float,
+                    eta: float, eps: float, kappa: float) -> dict[str, Any]:
+    if method == "exact":
+        return {"name": "none (exact Filippov events)", "rtol": rtol, "atol": atol,
+                "stick_force_tolerance": float(sc[K.SC_TOLF]),
+                "surface_offset": float(sc[K.SC_VTOL])}
+    if method == "switch":
+        return {"name": "switch model [2.13], [4.3] (Leine et al. 1998)", "eta": eta,
+                "kappa": kappa, "rtol": rtol, "atol": atol,
+                "note": "numerical device, not the model: band |v| <= eta; stuck when F_eq is in "
+                        "the rest interval with c·dz/dt = -kappa·v"
+                        + ("; repulsive rest set: linear interpolation in the band (no stuck "
+                           "phase)" if sc[K.SC_REPULSIVE] else "")}
+    return {"name": "arctan [2.11]", "eps": eps, "rtol": rtol, "atol": atol,
+            "note": "numerical device, not the model: F = g(v)·(2/pi)·arctan(eps·v)"}
+
+
+def simulate(loop: ClosedLoop, z0, t_end: float, *, method: str = "exact",
+             rtol: float = 1e-10, atol: float = 1e-12, eta: float = 1e-5, eps: float = 1e4,
+             max_events: int = 100_000, max_wall_s: float = 60.0, sensitivity: bool = False,
+             t0: float = 0.0, store_every: int = 1, kappa: float | None = None,
+             zeno_window: float | None = None, h_max: float | None = None) -> Trajectory:
+    """Simulate ``loop`` from ``z0`` at ``t0`` to ``t_end``.
+
+    method        "exact" (event-driven Filippov), "switch" (switch model, band ``eta``, stuck
+                  decay ``kappa``) or "arctan" (steepness ``eps``).
+    rtol, atol    DP45 tolerances (with ``sensitivity`` they also control Φ).
+    max_events    stop with status "max_events" after this many recorded events.
+    max_wall_s    stop with status "wall_time" after this much wall-clock time.
+    sensitivity   integrate Φ' = Df·Φ with saltation matrices at every event (exact only);
+                  ``Trajectory.monodromy`` = Φ(t_end).
+    store_every   store every n-th accepted step (events, the start and the end always).
+    zeno_window   accumulation test: ZENO_RING (64) handled events within this time span are an
+                  accumulation (default 1e-9·max(1, t_end − t0)); it is resolved once by
+                  switching to stick (or sliding on w = 0) when the equivalent force allows it,
+                  otherwise the run stops with status "zeno".
+    h_max         largest step (default t_end − t0).
+    """
+    if not isinstance(loop, ClosedLoop):
+        raise TypeError("simulate needs a ClosedLoop")
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {sorted(METHODS)}, got {method!r}")
+    if sensitivity and method != "exact":
+        raise ValueError("sensitivity=True needs method='exact' (the regularised fields have "
+                         "unresolved jumps, so their variational equation is not meaningful)")
+    z0 = np.array(z0, dtype=float).reshape(-1)
+    nz = loop.nz
+    if z0.shape != (nz,):
+        raise ValueError(f"z0 must have shape ({nz},), got {z0.shape}")
+    if not np.all(np.isfinite(z0)):
+        raise ValueError("z0 has non-finite entries")
+    t0 = float(t0)
+    t_end = float(t_end)
+    if not t_end >= t0:
+        raise ValueError(f"t_end ({t_end}) must be ≥ t0 ({t0})")
+    if not (rtol > 0 and atol > 0):
+        raise ValueError("rtol and atol must be positive")
+    if method == "switch" and not eta > 0:
+        raise ValueError("eta must be positive")
+    if method == "arctan" and not eps > 0:
+        raise ValueError("eps must be positive")
+    store_every = max(1, int(store_every))
+    if kappa is None:
+        kappa = loop.default_kappa()
+    mcode = METHODS[method]
+    P = loop.packed(method=mcode, rtol=rtol, atol=atol, eta=eta, eps=eps, kappa=kappa,
+                         z_scale=float(np.max(np.abs(z0))))
+    sc = P[-1]
+    wall0 = time.perf_counter()
+
+    pre_events: list[Event] = []
+    if method == "exact":
+        fm, cm, frep, crep = K.initial_modes_p(z0, P)
+        fm, cm = int(fm), int(cm)
+        if frep or crep:
+            code = 10 * fm + cm
+            pre_events.append(Event(t0, "repulsive", z0.copy(), code, code))
+    else:
+        fm, cm = 0, 0
+    ny = nz + nz * nz if sensitivity else nz
+    y = np.zeros(ny)
+    y[:nz] = z0
+    if sensitivity:
+        y[nz:] = np.eye(nz).reshape(-1)
+    st = np.array([t0, 0.0, -np.inf])
+    ist = np.zeros(K.NIST, dtype=np.int64)
+    ist[K.I_FM], ist[K.I_CM] = fm, cm
+    ist[K.I_NEV] = len(pre_events)
+    ring = np.zeros(K.ZENO_RING)
+    zdt = float(zeno_window) if zeno_window is not None else 1e-9 * max(1.0, t_end - t0)
+    hmax = float(h_max) if h_max is not None else max(t_end - t0, 1e-300)
+
+    cap_p = _CHUNK_STEPS // store_every + 4 * _CHUNK_EVENTS + 16
+    Ts, Zs, Fs, Ms = [], [], [], []
+    Et, Ek, Ez, Ef, Eto = [], [], [], [], []
+    status = K.ST_CONTINUE
+    while True:
+        T_out = np.empty(cap_p)
+        Z_out = np.empty((cap_p, nz))
+        F_out = np.empty((cap_p, nz))
+        M_out = np.empty(cap_p, dtype=np.int64)
+        E_t = np.empty(_CHUNK_EVENTS)
+        E_kind = np.empty(_CHUNK_EVENTS, dtype=np.int64)
+        E_z = np.empty((_CHUNK_EVENTS, nz))
+        E_from = np.empty(_CHUNK_EVENTS, dtype=np.int64)
+        E_to = np.empty(_CHUNK_EVENTS, dtype=np.int64)
+        status, n_p, n_e = K.run_chunk_p(P, y, st, ist, ring, t_end, rtol, atol,
+                                       sensitivity, store_every, _CHUNK_STEPS, int(max_events),
+                                       zdt, hmax, T_out, Z_out, F_out, M_out,
+                                       E_t, E_kind, E_z, E_from, E_to)
+        Ts.append(T_out[:n_p]); Zs.append(Z_out[:n_p]); Fs.append(F_out[:n_p])
+        Ms.append(M_out[:n_p])
+        Et.append(E_t[:n_e]); Ek.append(E_kind[:n_e]); Ez.append(E_z[:n_e])
+        Ef.append(E_from[:n_e]); Eto.append(E_to[:n_e])
+        if status != K.ST_CONTINUE:
+            break
+        if time.perf_counter() - wall0 > max_wall_s:
+            status = K.ST_WALL_TIME
+            break
+    t_arr = np.concatenate(Ts)
+    z_arr = np.concatenate(Zs)
+    f_arr = np.concatenate(Fs)
+    m_arr = np.concatenate(Ms)
+    if status == K.ST_WALL_TIME and (len(t_arr) == 0 or t_arr[-1] != st[0]):
+        # close the record at the state reached
+        t_arr = np.append(t_arr, st[0])
+        z_arr = np.vstack([z_arr, y[:nz]])
+        f_arr = np.vstack([f_arr, f_arr[-1:] if len(f_arr) else np.zeros((1, nz))])
+        m_arr = np.append(m_arr, 10 * int(ist[K.I_FM]) + int(ist[K.I_CM]))
+    events = list(pre_events)
+    for et, ek, ez, ef, eto in zip(np.concatenate(Et), np.concatenate(Ek),
+                                   np.concatenate(Ez), np.concatenate(Ef), np.concatenate(Eto)):
+        events.append(Event(float(et), K.EVENT_NAMES[int(ek)], ez.copy(), int(ef), int(eto)))
+    wall = time.perf_counter() - wall0
+    final = y[:nz].copy()
+    final_mode = int(m_arr[-1]) if len(m_arr) else 10 * fm + cm
+    mono = y[nz:].reshape(nz, nz).copy() if sensitivity else None
+    for a in (t_arr, z_arr, m_arr, f_arr, final):
+        a.setflags(write=False)
+    return Trajectory(
+        t=t_arr, z=z_arr, modes=m_arr, events=events, final_state=final,
+        final_mode=final_mode, status=K.STATUS_NAMES[status], method=method,
+        regularisation=_regularisation(method, loop, sc, rtol, atol, eta, eps, kappa),
+        monodromy=mono, wall_time_s=wall, zdot=f_arr,
+        stats={"steps": int(ist[K.I_NSTEP]), "rejected": int(ist[K.I_NREJ]),
+               "t_reached": float(st[0])})
+
+
+def flow(loop: ClosedLoop, z0, T: float, *, sensitivity: bool = True, **kwargs):
+    """The flow map φ_T(z0) of the exact Filippov loop: returns ``(zT, Phi, traj)`` with
+    Phi = ∂φ_T/∂z0 (saltation matrices included; ``None`` when ``sensitivity=False``).
+    Keyword arguments go to :func:`simulate` (``method`` must stay "exact" for Phi)."""
+    kwargs.setdefault("t0", 0.0)
+    t0 = kwargs.pop("t0")
+    traj = simulate(loop, z0, t0 + T, sensitivity=sensitivity, t0=t0, **kwargs)
+    return traj.final_state.copy(), (None if traj.monodromy is None else traj.monodromy.copy()), traj

@@ -1,0 +1,115 @@
+"""Simulation results: :class:`Trajectory` and :class:`Event` (frozen value types).
+
+Times ``t`` are non-decreasing; at every event the state is stored twice at the same time,
+before (old mode, old vector field) and after the transition (new mode).  ``at(t)`` evaluates a
+piecewise cubic Hermite interpolant on the stored points and derivatives (exact at the stored
+points; between accepted steps its error is far below plotting accuracy, for highest accuracy
+integrate to the time you need with ``simulate``/``flow``).  At an event time it returns the
+state after the event.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ._kernels import EVENT_NAMES
+
+__all__ = ["Event", "Trajectory", "EVENT_KINDS"]
+
+EVENT_KINDS = EVENT_NAMES
+
+
+@dataclass(frozen=True)
+class Event:
+    """One mode transition: time, kind (see ``EVENT_KINDS``), state at the event (after the
+    projection onto the switching surface) and the mode codes before and after."""
+
+    t: float
+    kind: str
+    z: np.ndarray
+    from_mode: int
+    to_mode: int
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"t": float(self.t), "kind": self.kind, "z": [float(x) for x in self.z],
+                "from_mode": int(self.from_mode), "to_mode": int(self.to_mode)}
+
+
+@dataclass(frozen=True, eq=False)
+class Trajectory:
+    t: np.ndarray                 # (K,)
+    z: np.ndarray                 # (K, nz)
+    modes: np.ndarray             # (K,) int mode codes (10*friction mode + comp mode)
+    events: list[Event]
+    final_state: np.ndarray       # (nz,)
+    final_mode: int
+    status: str                   # completed | max_events | wall_time | zeno | step_size_underflow | nonfinite
+    method: str                   # exact | switch | arctan
+    regularisation: dict[str, Any]
+    monodromy: np.ndarray | None  # Φ(t_end) (nz, nz) with sensitivity=True
+    wall_time_s: float
+    zdot: np.ndarray = field(repr=False, default=None)   # (K, nz) vector field at the points
+    stats: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def t_final(self) -> float:
+        return float(self.t[-1])
+
+    @property
+    def completed(self) -> bool:
+        return self.status == "completed"
+
+    def event_counts(self) -> dict[str, int]:
+        """Number of events of every kind (all kinds listed, zeros included)."""
+        out = {k: 0 for k in EVENT_KINDS}
+        for e in self.events:
+            out[e.kind] = out.get(e.kind, 0) + 1
+        return out
+
+    def events_of(self, *kinds: str) -> list[Event]:
+        return [e for e in self.events if e.kind in kinds]
+
+    def event_times(self, *kinds: str) -> np.ndarray:
+        return np.array([e.t for e in self.events if not kinds or e.kind in kinds])
+
+    def at(self, t) -> np.ndarray:
+        """State at time(s) t (cubic Hermite on the stored points); shape (nz,) or (len(t), nz)."""
+        tq = np.asarray(t, dtype=float)
+        scalar = tq.ndim == 0
+        tq = np.atleast_1d(tq)
+        T, Z = self.t, self.z
+        if np.any(tq < T[0] - 1e-12 * max(1.0, abs(T[0]))) or np.any(
+                tq > T[-1] + 1e-12 * max(1.0, abs(T[-1]))):
+            raise ValueError(f"time outside the trajectory [{T[0]}, {T[-1]}]")
+        K = len(T)
+        idx = np.clip(np.searchsorted(T, tq, side="right") - 1, 0, K - 1)
+        Fd = self.zdot if self.zdot is not None else np.gradient(Z, T, axis=0)
+        j = np.minimum(idx + 1, K - 1)
+        h = T[j] - T[idx]
+        seg = (j > idx) & (h > 0)
+        hs = np.where(seg, h, 1.0)
+        s = np.where(seg, (tq - T[idx]) / hs, 0.0)[:, None]
+        hh = hs[:, None]
+        out = ((1 + 2 * s) * (1 - s) ** 2 * Z[idx] + s * (1 - s) ** 2 * hh * Fd[idx]
+               + s * s * (3 - 2 * s) * Z[j] + s * s * (s - 1) * hh * Fd[j])
+        out[~seg] = Z[idx[~seg]]
+        return out[0] if scalar else out
+
+    def mode_at(self, t: float) -> int:
+        i = int(np.searchsorted(self.t, t, side="right") - 1)
+        return int(self.modes[max(0, min(i, len(self.modes) - 1))])
+
+    def summary(self) -> dict[str, Any]:
+        return {
+            "status": self.status, "method": self.method,
+            "t_final": self.t_final,
+            "final_state": [float(x) for x in self.final_state],
+            "final_mode": int(self.final_mode),
+            "events": self.event_counts(),
+            "regularisation": self.regularisation,
+            "wall_time_s": self.wall_time_s,
+            "n_points": int(len(self.t)),
+            **({"stats": self.stats} if self.stats else {}),
+        }
