@@ -22,16 +22,6 @@ ARM = "thesis-6.5-rotating-arm"
 FS_P, FS_N = 0.57, 0.51          # Table 6.1 breakaway torques [N·m]
 
 
-@pytest.fixture(scope="module")
-def arm():
-    r = get_scenario(ARM).resolve()
-    return r, initial_state(r)
-
-
-@pytest.fixture(scope="module")
-def arm_exact(arm):
-    r, z0 = arm
-    return simulate(closed_loop(r), z0, 10.0)
 
 
 def test_model_uses_the_plant_stribeck_curve(arm):

@@ -24,16 +24,6 @@ ARM = "thesis-6.5-rotating-arm"
 Q = ENCODER_RESOLUTION
 
 
-@pytest.fixture(scope="module")
-def arm():
-    r = get_scenario(ARM).resolve()
-    return r, initial_state(r)
-
-
-@pytest.fixture(scope="module")
-def arm_exact(arm):
-    r, z0 = arm
-    return simulate(closed_loop(r), z0, 10.0)
 
 
 # ------------------------------------------------------------------------------- equations

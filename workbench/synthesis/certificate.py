@@ -83,6 +83,18 @@ def _norm(X: np.ndarray) -> float:
     return v if v > 0.0 else 1.0
 
 
+def balance_scaling(A: np.ndarray) -> np.ndarray:
+    """Diagonal scaling vector t (powers of 2) with diag(t)⁻¹ A diag(t) balanced."""
+    try:
+        _, (sc, _) = sla.matrix_balance(A, permute=False, separate=True)
+        sc = np.asarray(sc, float)
+        if np.all(np.isfinite(sc)) and np.all(sc > 0):
+            return sc
+    except Exception:  # pragma: no cover
+        pass
+    return np.ones(A.shape[0])
+
+
 def hurwitz_margin(M: np.ndarray) -> tuple[float, np.ndarray]:
     """Relative stability margin ``−max Re λ(M) / max |λ(M)|`` and the eigenvalues."""
     ev = np.linalg.eigvals(M)

@@ -28,6 +28,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from .certificate import balance_scaling as _balance
 from .errors import Check, SynthesisError
 
 __all__ = ["ControllerDesign", "place_controller", "lqr_controller", "lmi_controller",
@@ -288,16 +289,6 @@ def lmi_controller(A: Any, B: Any, *, decay: float = 0.0, min_damping: float | N
                                      "solver_status": status})
 
 
-def _balance(A: np.ndarray) -> np.ndarray:
-    import scipy.linalg as sla
-    try:
-        _, (sc, _) = sla.matrix_balance(A, permute=False, separate=True)
-        sc = np.asarray(sc, float)
-        if np.all(np.isfinite(sc)) and np.all(sc > 0):
-            return sc
-    except Exception:  # pragma: no cover
-        pass
-    return np.ones(A.shape[0])
 
 
 def design_controller(A: Any, B: Any, method: str | Any = "lqr", **options: Any) -> ControllerDesign:

@@ -67,6 +67,7 @@ from typing import Any, Iterable, Iterator, Mapping, Sequence
 
 import numpy as np
 
+from .certificate import balance_scaling as _balance
 from .certificate import (DECAY_BACKOFF, TOLERANCES, Certificate, pbh_observability_margin,
                           polish_P, verify_certificate)
 from .errors import Check, SynthesisError
@@ -459,17 +460,6 @@ class _Sol:
         return np.linalg.solve(self.P, self.Y)
 
 
-def _balance(A: np.ndarray) -> np.ndarray:
-    """Diagonal scaling vector t (powers of 2) with diag(t)⁻¹ A diag(t) balanced."""
-    import scipy.linalg as sla
-    try:
-        _, (sc, _) = sla.matrix_balance(A, permute=False, separate=True)
-        sc = np.asarray(sc, float)
-        if np.all(np.isfinite(sc)) and np.all(sc > 0):
-            return sc
-    except Exception:  # pragma: no cover
-        pass
-    return np.ones(A.shape[0])
 
 
 class _Runner:
