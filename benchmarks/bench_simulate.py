@@ -15,7 +15,9 @@ eta=1e-5, rtol=atol=1e-9)``.  Numba compile time is excluded (one warm-up call f
 are the best of five runs, the baseline's the best of two.
 
 Accuracy: both results are compared with a reference (our exact method at rtol = 1e−13,
-atol = 1e−15): max |Δ| of the final state and max |Δt| of the matched event times.
+atol = 1e−15): max |Δ| of the final state and max |Δt| of the matched event times.  A further
+entry runs ours at *matched accuracy*: the loosest tolerance (1e−5 … 1e−8) at which our errors
+are still at most a tenth of the baseline's, with the same event sequence.
 """
 from __future__ import annotations
 
@@ -144,8 +146,26 @@ def run() -> list[dict]:
                 f"state {np.max(np.abs(traj.final_state - zb)):.1e} (the switch model's own "
                 f"error); numba compile excluded, best of 5 (scipy best of 2)")
 
+    # matched accuracy: the loosest tolerance whose errors (final state and both kinds of event
+    # times, against the reference) are still ten times smaller than the baseline's
+    matched = None
+    for tol in (1e-5, 1e-6, 1e-7, 1e-8):
+        tr = simulate(loop, Z0, T_END, rtol=tol, atol=tol)
+        e, dx, dw = _accuracy(tr, ref)
+        if tr.status == "completed" and len(tr.events) == n_x + n_w and \
+                e <= 0.1 * err_base and dx <= 0.1 * dt_base_x and dw <= 0.1 * dt_base_w:
+            matched = tol
+            break
+    entries = []
+    if matched is not None:
+        t_m, ours_m = _best_of(lambda: simulate(loop, Z0, T_END, rtol=matched, atol=matched))
+        entries.append(
+            {"name": f"simulate exact Filippov S3 arm 100 s (matched accuracy, rtol=atol={matched:g})",
+             "baseline": "solve_ivp RK45 switch eta=1e-5 rtol=atol=1e-9", "time_s": t_m,
+             "baseline_time_s": t_base, "ratio": t_base / t_m,
+             "accuracy": exact_acc(ours_m, "loosest tolerance with errors <= 1/10 of scipy's;")})
     e_sw = float(np.max(np.abs(ours_sw.final_state - zb)))
-    return [
+    return entries + [
         {"name": "simulate exact Filippov S3 arm 100 s (rtol=atol=1e-9)",
          "baseline": "solve_ivp RK45 switch eta=1e-5 rtol=atol=1e-9", "time_s": t_same,
          "baseline_time_s": t_base, "ratio": t_base / t_same,

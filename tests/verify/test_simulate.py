@@ -163,6 +163,40 @@ def test_body_pushed_above_static_friction_accelerates_like_the_smooth_ode():
     assert tr.final_state[1] > 1.0
 
 
+def test_coulomb_static_law_sticks_by_the_static_interval():
+    """Coulomb + static (KIND 0, FS > FC): at rest the body holds up to FS; once moving with
+    FC < u it keeps accelerating; arriving at v = 0 with F_eq inside (−FS, FS) it sticks."""
+    law = np.array([[0, 0.3, 0.5, 0, 1, 0], [0, 0.3, 0.5, 0, 1, 0]], float)
+    loop, z0 = pushed_body(0.4, law)
+    assert simulate(loop, z0, 5.0).events == []
+    moving = simulate(loop, z0 + [0, 0.01, 0], 2.0)
+    assert moving.events == [] and moving.final_mode == 10 and moving.final_state[1] > 1.0
+    back = simulate(loop, z0 + [0, -0.01, 0], 2.0)
+    assert [e.kind for e in back.events] == ["slip_to_stick"] and back.final_mode == 0
+
+
+@pytest.mark.parametrize("law", [
+    [3, 0.2, 0.5, 0, 1, 0.05],        # square root (Canudas de Wit), FC holds Fd
+    [2, 0.3, 0.5, 0.1, 1.5, 0.0],     # rational Stribeck
+    [1, 0.3, 0.5, 0.1, 0.7, 0.0],     # exponential, δ < 1 (infinite slope at 0+)
+])
+def test_other_law_kinds_oscillator_comes_to_rest(law):
+    law = np.array([law, law], float)
+    A = np.array([[0, 1], [-1 / J, -0.01 / J]])
+    loop = ClosedLoop(A, np.array([0, 1 / J]), np.array([0, 1.0]), law)
+    tr = simulate(loop, [3.0, 0.0], 30.0)
+    c = tr.event_counts()
+    assert tr.status == "completed" and c["crossing"] >= 2 and c["slip_to_stick"] == 1
+    assert tr.final_mode == 0 and abs(tr.final_state[0]) <= law[0, 2] + 1e-9   # |x| ≤ Fs/k
+
+
+def test_states_at_the_origin_stay_there():
+    for loop in (s3(), s5(), s3r(2.5)):
+        tr = simulate(loop, np.zeros(4), 5.0)
+        assert tr.status == "completed" and tr.events == []
+        assert tr.final_mode == 3 and np.array_equal(tr.final_state, np.zeros(4))
+
+
 def test_mirror_symmetry_of_symmetric_loop():
     loop = s3r(2.5)
     z0 = np.array([3.1, 0.0, 3.0, 0.0])

@@ -5,13 +5,24 @@ error model): the static friction branches (from the ``kernel_params`` rows of
 ``docs/ARCHITECTURE.md``), the force/field/Jacobian of every Filippov mode, the Dormand–Prince
 5(4) integrator with its dense output, the switching (guard) functions, root finding on the dense
 output, and the event/transition logic.  The integration loop itself runs in numba; Python only
-calls :func:`run_chunk` repeatedly (every ``max_steps`` steps) to check the wall-clock budget and
-to collect the output buffers.
+calls :func:`run_chunk_p` repeatedly (every ``max_steps`` steps) to check the wall-clock budget
+and to collect the output buffers.
 
-All loop data travel in one packed float64 array ``P`` (see :func:`pack`): rows ``0..nz-1`` the
-matrix A, then the 7 vectors b, c, d, g, h, Aᵀc, Aᵀg, the two friction rows, the two compensation
-rows and the scalar table.  (Calls between compiled functions cost per array argument, and the
-hot path — the field, 6 times per step — is written flat with scalar helpers only.)
+All loop data travel in one packed float64 array ``P`` (:func:`pack` of
+``ClosedLoop.kernel_data()``, or ``ClosedLoop.packed()``): rows ``0..nz-1`` the matrix A, then the
+7 vectors b, c, d, g, h, Aᵀc, Aᵀg, the two friction rows, the two compensation rows and the scalar
+table (``SC_*``) as the last row.  Calls between compiled functions cost per array argument, so
+the hot path — the field of the common modes (``rhs_slip``, ``rhs_reg``), 6 times per step, and
+the detection of the linear guards on scalar quartics — is written flat with scalar helpers only.
+:func:`run_chunk` / :func:`initial_modes` take the unpacked arrays (they pack on every call).
+
+Tolerances of the event logic (all in the scalar table): ``tolF`` = max(100·rtol, 1e−12)·max|bound|
+for the stick decisions (arrival within tolF of a bound is tangential: rest), ``vtol`` (≈ 1e−3·atol)
+the offset of the v and w guards (a state leaves a surface only by more than vtol, so round-off
+cannot re-trigger the surface just left), ``wtol`` = atol for the rest on w = 0 when g·d = 0.
+Zeno guard (in :func:`run_chunk_p`): ZENO_RING handled events within ``zeno_dt`` are an
+accumulation; it is resolved once by sticking (F_eq within 1e−6·max|bound| of the interval) or by
+sliding/resting on w = 0, else the run stops with status "zeno".
 
 The closed loop (ARCHITECTURE.md, SPEC §3) is
 
@@ -152,9 +163,8 @@ _D6, _D7 = -1453857185.0 / 822651844.0, 69997945.0 / 29380423.0
 
 ZENO_RING = 64
 
-_FM = {"contract", "arcp", "nsz", "reassoc"}   # no nnan/ninf: finiteness checks stay valid
-_JIT = dict(cache=True, error_model="numpy", fastmath=_FM)
-_JIT_INLINE = dict(cache=True, error_model="numpy", inline="always", fastmath=_FM)
+_JIT = dict(cache=True, error_model="numpy")
+_JIT_INLINE = dict(cache=True, error_model="numpy", inline="always")
 
 
 @njit(**_JIT)
@@ -304,20 +314,6 @@ def _gP(P, row, s):
 @njit(**_JIT)
 def _gslP(P, row, s):
     return _gsl(P[row, 0], P[row, 1], P[row, 2], P[row, 3], P[row, 4], P[row, 5], s)
-
-
-@njit(**_JIT)
-def net_branch(fm, v, P):
-    """Friction force F in slip mode fm (net law F − s·F̂ for merged loops)."""
-    nz = P.shape[0] - N_EXTRA
-    rs = P.shape[0] - 1
-    r = 0 if fm == SLIP_POS else 1
-    sg = 1.0 if fm == SLIP_POS else -1.0
-    a = sg * v
-    f = _gP(P, nz + R_FR + r, a)
-    if P[rs, SC_MERGED] != 0.0:
-        f -= P[rs, SC_S] * _gP(P, nz + R_CP + r, a)
-    return sg * f
 
 
 @njit(**_JIT)
@@ -511,19 +507,6 @@ def jacobian(z, fm, cm, P, W):
 
 
 # --- regularisations --------------------------------------------------------------------------
-@njit(**_JIT)
-def comp_label(z, P):
-    rs = P.shape[0] - 1
-    if P[rs, SC_HASCOMP] == 0.0:
-        return COMP_NONE
-    w = _vd(P, VG, z)
-    if w > 0.0:
-        return COMP_POS
-    if w < 0.0:
-        return COMP_NEG
-    return COMP_ZERO
-
-
 @njit(**_JIT_INLINE)
 def _netg(P, nz, rs, r, a):
     """Net branch g of row r at a (friction minus s·compensation when merged)."""

@@ -106,7 +106,7 @@ def simulate(loop: ClosedLoop, z0, t_end: float, *, method: str = "exact",
         kappa = loop.default_kappa()
     mcode = METHODS[method]
     P = loop.packed(method=mcode, rtol=rtol, atol=atol, eta=eta, eps=eps, kappa=kappa,
-                         z_scale=float(np.max(np.abs(z0))))
+                    z_scale=float(np.max(np.abs(z0))))
     sc = P[-1]
     wall0 = time.perf_counter()
 
@@ -146,10 +146,10 @@ def simulate(loop: ClosedLoop, z0, t_end: float, *, method: str = "exact",
         E_z = np.empty((_CHUNK_EVENTS, nz))
         E_from = np.empty(_CHUNK_EVENTS, dtype=np.int64)
         E_to = np.empty(_CHUNK_EVENTS, dtype=np.int64)
-        status, n_p, n_e = K.run_chunk_p(P, y, st, ist, ring, t_end, rtol, atol,
-                                       sensitivity, store_every, _CHUNK_STEPS, int(max_events),
-                                       zdt, hmax, T_out, Z_out, F_out, M_out,
-                                       E_t, E_kind, E_z, E_from, E_to)
+        status, n_p, n_e = K.run_chunk_p(P, y, st, ist, ring, t_end, rtol, atol, sensitivity,
+                                         store_every, _CHUNK_STEPS, int(max_events), zdt, hmax,
+                                         T_out, Z_out, F_out, M_out, E_t, E_kind, E_z, E_from,
+                                         E_to)
         Ts.append(T_out[:n_p]); Zs.append(Z_out[:n_p]); Fs.append(F_out[:n_p])
         Ms.append(M_out[:n_p])
         Et.append(E_t[:n_e]); Ek.append(E_kind[:n_e]); Ez.append(E_z[:n_e])
