@@ -660,6 +660,79 @@ def tune(scenario: str = typer.Argument(..., help="Built-in scenario name or TOM
                    f"{ver.get('searched', {}).get('n_initial')} initial states")
 
 
+@app.command("sweep")
+@guarded
+def sweep_cmd(scenario: str = typer.Argument(..., help="Built-in scenario name or TOML file."),
+              grid: Optional[list[str]] = typer.Option(None, "--grid", help="NAME=START:STOP:COUNT (repeatable)."),
+              samples: int = typer.Option(0, "--samples", help="Random samples of the uncertain parameters."),
+              uncertain: Optional[list[str]] = typer.Option(None, "--uncertain", help="NAME=±PCT (repeatable)."),
+              task: str = typer.Option("verify", "--task", help="verify | orbits | synthesize | simulate"),
+              scheduler: Optional[str] = typer.Option(None, "--scheduler", help="tcp://HOST:PORT of a Dask scheduler, or 'serial'."),
+              workers: Optional[int] = typer.Option(None, "--workers", help="Local cluster workers (default: min(2, cores))."),
+              output: str = typer.Option("results.parquet", "-o", "--output", help="Parquet file for the rows."),
+              resume: bool = typer.Option(False, "--resume", help="Skip points already in the output file."),
+              seed: int = typer.Option(0, "--seed"), param: Optional[list[str]] = ParamOpt,
+              json_out: bool = JsonOpt, quiet: bool = QuietOpt) -> None:
+    """Sweep a grid and/or random samples of uncertain parameters on Dask; one Parquet row per point."""
+    from workbench.sweep import parse_grids, parse_uncertainties, sweep
+
+    sc, overrides = _load(scenario, param)
+    if not output.lower().endswith(".parquet"):
+        raise InputError(f"-o: expected a .parquet file name, got {output!r}")
+    if samples < 0:
+        raise InputError(f"--samples: expected >= 0, got {samples}")
+    if workers is not None and workers < 1:
+        raise InputError(f"--workers: expected >= 1, got {workers}")
+    grids, unc = parse_grids(grid), parse_uncertainties(uncertain)
+    if not grids and not samples:
+        raise InputError("sweep: give at least one --grid or --samples N with --uncertain")
+    result = sweep(sc, grid=grids or None, samples=samples, uncertain=unc or None, seed=seed, task=task,
+                   scheduler=scheduler, workers=workers, output=output, resume=resume,
+                   progress=_progress_enabled(json_out, quiet) or (not json_out and not quiet),
+                   fixed=overrides or None)
+    summary = result.summary() if hasattr(result, "summary") else {}
+    if json_out:
+        _print_json({"output": str(result.path), "rows": result.table.num_rows, "summary": summary,
+                     "info": result.info})
+    elif not quiet:
+        typer.echo(f"wrote {result.path}: {result.table.num_rows} rows")
+        if isinstance(summary, dict):
+            for k, v in summary.items():
+                typer.echo(f"  {k}: {v}")
+
+
+@app.command("map")
+@guarded
+def map_cmd(results: str = typer.Argument(..., help="Parquet file written by `workbench sweep`."),
+            x: str = typer.Option(..., "--x", help="Swept parameter on the x axis."),
+            y: Optional[str] = typer.Option(None, "--y", help="Swept parameter on the y axis (none: 1-D plot)."),
+            color: str = typer.Option("amplitude", "--color", help="Metric to colour by (e.g. amplitude, verdict, bound)."),
+            output: str = typer.Option(..., "-o", "--output", help="PNG to write."),
+            robustness: Optional[str] = typer.Option(None, "--robustness", help="Also write the robustness summary plot (PNG)."),
+            json_out: bool = JsonOpt) -> None:
+    """Stability map of a sweep (and the robustness summary of an uncertainty sweep)."""
+    import pathlib
+
+    from workbench.maps import plot_map, plot_robustness, robustness_summary
+
+    if not pathlib.Path(results).is_file():
+        raise InputError(f"results: {results!r} is not a file")
+    for path in (output, robustness):
+        if path is not None and not path.lower().endswith(".png"):
+            raise InputError(f"output file {path!r}: expected a name ending in .png")
+    plot_map(results, x, y, color, output)
+    data = {"map": output, "summary": robustness_summary(results)}
+    if robustness:
+        plot_robustness(results, robustness)
+        data["robustness_plot"] = robustness
+    if json_out:
+        _print_json(data)
+    else:
+        typer.echo(f"wrote {output}" + (f" and {robustness}" if robustness else ""))
+        for k, v in data["summary"].items():
+            typer.echo(f"  {k}: {v}")
+
+
 def main() -> None:  # pragma: no cover - console entry point alias
     app()
 
