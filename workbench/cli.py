@@ -24,6 +24,13 @@ class InputError(ValueError):
     """Invalid user input detected by the CLI itself."""
 
 
+def _console() -> Any:
+    """A rich console; 120 columns when the output is not a terminal (logs, CI)."""
+    from rich.console import Console
+
+    return Console() if sys.stdout.isatty() else Console(width=120)
+
+
 def _print_json(data: Any) -> None:
     typer.echo(json.dumps(data, indent=2, default=_json_default))
 
@@ -94,7 +101,7 @@ def plants(json_out: bool = JsonOpt) -> None:
         table.add_column(col)
     for r in rows:
         table.add_row(r["name"], str(r["states"]), r["description"])
-    Console().print(table)
+    _console().print(table)
 
 
 @app.command()
@@ -120,7 +127,7 @@ def scenarios(json_out: bool = JsonOpt) -> None:
     for r in rows:
         table.add_row(r["name"], r["structure"], r["plant"],
                       ", ".join(f"{k}={v:g}" for k, v in r["design"].items()), r["reference"])
-    Console().print(table)
+    _console().print(table)
 
 
 def describe_data(scenario: str, params: Optional[list[str]] = None) -> dict[str, Any]:
@@ -165,7 +172,7 @@ def describe(scenario: str = typer.Argument(..., help="Built-in scenario name or
     from rich.console import Console
     from rich.table import Table
 
-    con = Console()
+    con = _console()
     p = data["plant"]
     con.print(f"[bold]{data['scenario']}[/bold] — {data['description']}  ({data['reference']})")
     con.print(f"structure {data['structure']}: {data['structure_title']}")
@@ -297,7 +304,7 @@ def simulate(scenario: str = typer.Argument(..., help="Built-in scenario name or
         return
     from rich.console import Console
 
-    con = Console()
+    con = _console()
     con.print(f"[bold]{sc.name}[/bold]  method {tr.method}  ({tr.regularisation.get('name', '')}); "
               f"status {tr.status}; {horizon:g} s in {tr.wall_time_s * 1e3:.1f} ms")
     con.print(f"  final state {np.array2string(tr.final_state, precision=6)}")
@@ -376,7 +383,7 @@ def _print_gainset(result: dict[str, Any]) -> None:
     from rich.console import Console
     from rich.table import Table
 
-    con = Console()
+    con = _console()
     con.print(f"[bold green]{result['status']}[/bold green] S5 gains for {result['scenario']} "
               f"(solver {result['solver']}, {result['solve_time_s'] * 1e3:.1f} ms)")
     con.print(f"  N = {_fmt_matrix(result['N'])}   L = {_fmt_matrix(result['L'])}   k = {_fmt_matrix(result['k'])}")
@@ -454,7 +461,7 @@ def _print_report(data: dict[str, Any]) -> None:
     from rich.console import Console
     from rich.table import Table
 
-    con = Console()
+    con = _console()
     colour = "green" if data["verdict"] == "pass" else "red"
     con.print(f"[bold]{data['scenario']}[/bold] ({data['structure']}): verdict [bold {colour}]{data['verdict']}[/]")
     for r in data["reasons"]:
@@ -570,7 +577,7 @@ def orbits(scenario: str = typer.Argument(..., help="Built-in scenario name or T
         return
     from rich.console import Console
 
-    con = Console()
+    con = _console()
     s = data["searched"]
     con.print(f"[bold]{data['scenario']}[/bold]: {data['n_cycles']} limit cycle(s) found in this search "
               f"({s['n_initial']} {s['sampling']} initial states + {s['extra_initial']} given, box ±"
