@@ -207,16 +207,9 @@ def _gains_from_file(path: Optional[str], sc: Any) -> Optional[dict[str, Any]]:
     """Load a gain set and keep the gains the scenario's structure takes (refuses a mismatch)."""
     if path is None:
         return None
-    from workbench.models.scenario import STRUCTURES
-    from workbench.synthesis.gainset import GainSet
+    from workbench.pipeline import gains_from_gainset
 
-    num = sc.plant.numeric()
-    gs = GainSet.load(path, structure=sc.structure, n=num.n, m=num.C.shape[0])
-    keys = STRUCTURES[sc.structure]["gains"]
-    out = {k: getattr(gs, k) for k in ("N", "L", "k") if k in keys and getattr(gs, k) is not None}
-    if not out:
-        raise InputError(f"--gains: {path} holds no gains for structure {sc.structure}")
-    return out
+    return gains_from_gainset(path, sc)
 
 
 def _progress_enabled(json_out: bool, quiet: bool) -> bool:
@@ -551,6 +544,10 @@ def verify(scenario: str = typer.Argument(..., help="Built-in scenario name or T
     from workbench.pipeline import run_verification
 
     sc, overrides = _load(scenario, param)
+    if gains:
+        from workbench.pipeline import design_from_gainset
+
+        overrides = design_from_gainset(gains, sc) | overrides   # --param wins over the file
     report = run_verification(sc, overrides, gains=_gains_from_file(gains, sc), seed=seed,
                               progress=_progress_enabled(json_out, quiet),
                               synthesis={"source": f"gain set {gains}" if gains else "scenario's gains"})

@@ -30,7 +30,7 @@ import numpy as np
 from workbench.models.scenario import ResolvedScenario, Scenario, load_scenario
 
 __all__ = ["VerificationReport", "run_verification", "synthesize_and_verify", "synthesize_gains",
-           "find_cycles", "default_decay", "quick_mode", "bifurcate", "tune_parameter",
+           "find_cycles", "default_decay", "gains_from_gainset", "design_from_gainset", "quick_mode", "bifurcate", "tune_parameter",
            "linear_stability_range", "search_box", "structure_checks"]
 
 SIM_RTOL, SIM_ATOL = 1e-10, 1e-12
@@ -91,6 +91,51 @@ def _finite_or_none(x: float | None) -> float | str | None:
     if math.isnan(x):
         return None
     return float(x)
+
+
+def gains_from_gainset(path: Any, scenario: Scenario) -> dict[str, Any]:
+    """The gains of a gain-set JSON file that the scenario's structure takes.
+
+    The file must be for the same structure and plant size (refused otherwise, with the reason).
+    ``N``, ``L``, ``k`` come from their fields; gains the format has no field for (S1 ``Ky``,
+    S2 ``K``, S4 ``n1``/``n2``/``L``, S6 ``Kp``/``Kd``, compensation scales) from
+    ``params["gains"]`` as written by ``workbench synthesize-and-verify -o`` and the notebooks;
+    an S2 observer gain stored in ``L`` is read as ``K``.
+    """
+    from workbench.models.scenario import STRUCTURES
+    from workbench.synthesis.gainset import GainSet
+
+    gs = path if isinstance(path, GainSet) else None
+    num = scenario.plant.numeric()
+    if gs is None:
+        gs = GainSet.load(path, structure=scenario.structure, n=num.n, m=num.C.shape[0])
+    else:
+        gs.ensure_compatible(structure=scenario.structure, n=num.n, m=num.C.shape[0])
+    keys = STRUCTURES[scenario.structure]["gains"]
+    out: dict[str, Any] = {}
+    stored = gs.params.get("gains") if isinstance(gs.params, Mapping) else None
+    if isinstance(stored, Mapping):
+        out.update({k: v for k, v in stored.items() if k in keys})
+    for k in ("N", "L", "k"):
+        if getattr(gs, k) is not None:
+            target = "K" if (k == "L" and scenario.structure == "S2") else k
+            if target in keys and not (scenario.structure == "S4" and k != "L"):
+                out[target] = getattr(gs, k)
+    if not out:
+        raise ValueError(f"gains: {path} holds no gains for structure {scenario.structure}")
+    return out
+
+
+def design_from_gainset(path: Any, scenario: Scenario) -> dict[str, float]:
+    """Design parameters recorded in a gain set (``params["design"]``) that the scenario declares."""
+    from workbench.synthesis.gainset import GainSet
+
+    gs = path if isinstance(path, GainSet) else GainSet.load(path)
+    stored = gs.params.get("design") if isinstance(gs.params, Mapping) else None
+    if not isinstance(stored, Mapping):
+        return {}
+    return {k: float(v) for k, v in stored.items()
+            if k in scenario.design and isinstance(v, (int, float)) and not isinstance(v, bool)}
 
 
 def _as_scenario(scenario: str | Scenario) -> Scenario:

@@ -26,18 +26,15 @@ def verify_gainset(scenario: Any, gains: str | os.PathLike[str] | Mapping[str, A
                    seed: int = 0) -> VerificationReport:
     """Run the verification of ``gains`` (a gain-set JSON path, a mapping of gains, or None for
     the scenario's own) on ``scenario`` (name, path or :class:`Scenario`)."""
-    from workbench.models.scenario import STRUCTURES, Scenario, load_scenario
-    from workbench.synthesis.gainset import GainSet
+    from workbench.models.scenario import Scenario, load_scenario
+    from workbench.pipeline import gains_from_gainset
 
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
-    g: Mapping[str, Any] | None
-    if gains is None or isinstance(gains, Mapping):
-        g = gains
-    else:
-        num = sc.plant.numeric()
-        gs = GainSet.load(gains, structure=sc.structure, n=num.n, m=num.C.shape[0])
-        keys = STRUCTURES[sc.structure]["gains"]
-        g = {k: getattr(gs, k) for k in ("N", "L", "k") if k in keys and getattr(gs, k) is not None}
+    g = gains if gains is None or isinstance(gains, Mapping) else gains_from_gainset(gains, sc)
+    if gains is not None and not isinstance(gains, Mapping):
+        from workbench.pipeline import design_from_gainset
+
+        params = design_from_gainset(gains, sc) | dict(params or {})
     return run_verification(sc, params, gains=g, quick=quick, seed=seed)
 
 
