@@ -7,6 +7,7 @@ with status 2 (no traceback, nothing written); ``--json`` prints machine-readabl
 from __future__ import annotations
 
 import json
+import os
 import sys
 from collections.abc import Callable
 from functools import wraps
@@ -332,8 +333,13 @@ def _write_trajectory(path: str, tr: Any, names: Any) -> None:
 
         fd, tmp = tempfile.mkstemp(suffix=".npz", dir=os.path.dirname(os.path.abspath(path)))
         os.close(fd)
-        np.savez(tmp, t=tr.t, z=tr.z, modes=tr.modes, state_names=np.array(list(names)))
-        os.replace(tmp, path)
+        try:
+            np.savez(tmp, t=tr.t, z=tr.z, modes=tr.modes, state_names=np.array(list(names)))
+            os.replace(tmp, path)
+        except BaseException:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+            raise
         return
     buf = io.StringIO()
     buf.write("t," + ",".join(str(n).replace(",", ";") for n in names) + ",mode\n")
@@ -404,24 +410,34 @@ def _report_out(report: Any, out_dir: Optional[str], json_out: bool, quiet: bool
         from workbench.io import write_json
         from workbench.plots import plot_phase_portrait, plot_time_response
 
+        import shutil
+        import tempfile
+
         d = pathlib.Path(out_dir)
         if d.exists() and not d.is_dir():
             raise InputError(f"-o: {out_dir!r} exists and is not a directory")
+        names = ("time_response.png", "phase_portrait.png", "gains.json", "report.json")
+        for name in names:
+            if (d / name).exists() and not (d / name).is_file():
+                raise InputError(f"-o: {str(d / name)!r} exists and is not a file")
         d.mkdir(parents=True, exist_ok=True)
         e = report.extras
-        gs = (report.synthesis or {}).get("gainset_object") if report.synthesis else None
-        plots = {
-            "time_response": str(plot_time_response(e["loop"], e["trajectories"], d / "time_response.png",
-                                                    bound=report.steady_state_error_bound,
-                                                    title=f"{report.scenario}: {report.verdict}")),
-            "phase_portrait": str(plot_phase_portrait(e["loop"], e["trajectories"], d / "phase_portrait.png",
-                                                      bound=report.steady_state_error_bound,
-                                                      cycles=e.get("cycle_objects", ()),
-                                                      title=f"{report.scenario}: {report.verdict}")),
-        }
-        data["files"] = {"report": str(d / "report.json"), "gains": str(d / "gains.json"), "plots": plots}
-        write_json(d / "gains.json", _gainset_json(report))
-        write_json(d / "report.json", data)
+        data["files"] = {"report": str(d / "report.json"), "gains": str(d / "gains.json"),
+                         "plots": {"time_response": str(d / names[0]), "phase_portrait": str(d / names[1])}}
+        # All files are made in a staging folder first and moved in only when every one exists,
+        # so a failure leaves the folder as it was.
+        stage = pathlib.Path(tempfile.mkdtemp(prefix=".workbench-", dir=d))
+        try:
+            plot_time_response(e["loop"], e["trajectories"], stage / names[0], bound=report.steady_state_error_bound,
+                               title=f"{report.scenario}: {report.verdict}")
+            plot_phase_portrait(e["loop"], e["trajectories"], stage / names[1], bound=report.steady_state_error_bound,
+                                cycles=e.get("cycle_objects", ()), title=f"{report.scenario}: {report.verdict}")
+            write_json(stage / names[2], _gainset_json(report))
+            write_json(stage / names[3], data)
+            for name in names:
+                os.replace(stage / name, d / name)
+        finally:
+            shutil.rmtree(stage, ignore_errors=True)
     if json_out:
         _print_json(data)
     elif not quiet:

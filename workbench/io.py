@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["write_json", "write_text", "json_default"]
+__all__ = ["write_json", "write_text", "json_default", "file_mode"]
 
 
 def json_default(obj: Any) -> Any:
@@ -23,14 +23,30 @@ def json_default(obj: Any) -> Any:
     raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
 
 
+_UMASK: int | None = None
+
+
+def file_mode() -> int:
+    """Mode of a newly created file (0o666 minus the umask): mkstemp's temp files are 0o600, which
+    os.replace would otherwise carry over to the output."""
+    global _UMASK
+    if _UMASK is None:
+        _UMASK = os.umask(0o022)
+        os.umask(_UMASK)
+    return 0o666 & ~_UMASK
+
+
 def write_text(path: str | os.PathLike[str], text: str) -> pathlib.Path:
     """Write ``text`` to ``path`` atomically (temp file in the same folder, then rename)."""
     path = pathlib.Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
+        os.chmod(tmp, file_mode())
         with os.fdopen(fd, "w", encoding="utf-8") as fh:
             fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())  # the data is on disk before the rename makes it visible
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):

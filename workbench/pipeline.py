@@ -108,7 +108,7 @@ def gains_from_gainset(path: Any, scenario: Scenario) -> dict[str, Any]:
     gs = path if isinstance(path, GainSet) else None
     num = scenario.plant.numeric()
     if gs is None:
-        gs = GainSet.load(path, structure=scenario.structure, n=num.n, m=num.C.shape[0])
+        gs = GainSet.load(path, structure=scenario.structure, n=num.n, m=num.C.shape[0], plant=scenario.plant.name)
     else:
         gs.ensure_compatible(structure=scenario.structure, n=num.n, m=num.C.shape[0])
     keys = STRUCTURES[scenario.structure]["gains"]

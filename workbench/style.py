@@ -64,8 +64,14 @@ def save(fig: Any, path: str | os.PathLike[str]) -> pathlib.Path:
     """Save atomically (temp file + rename) and close the figure."""
     path = pathlib.Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp" + path.suffix)
-    fig.savefig(tmp, bbox_inches="tight")
-    os.replace(tmp, path)
-    plt.close(fig)
+    tmp = path.with_name(f".{path.name}.tmp{path.suffix}")
+    try:
+        fig.savefig(tmp, bbox_inches="tight")
+        os.replace(tmp, path)
+    except BaseException:
+        if tmp.exists():
+            tmp.unlink()
+        raise
+    finally:
+        plt.close(fig)
     return path

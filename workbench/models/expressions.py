@@ -37,10 +37,19 @@ ALLOWED_FUNCTIONS: dict[str, sp.Function] = {
 _CONSTANTS = {"pi": sp.pi}
 _MAX_LENGTH = 500
 _MAX_DEPTH = 40
+#: Largest |log10| of a constant sub-expression: beyond it the number is no finite double
+#: anyway. Checked *before* a constant power a ** b is built, because exact big-integer powers
+#: of powers would hang ((((9**64)**64)**64)**64 has ~1.7e7 digits), and after every other
+#: constant operation (sympy's evalf of such constants can lose all accuracy).
+_MAX_LOG10 = 308.0
 
 
 class ExpressionError(ValueError):
     """An expression in a scenario file is malformed or not allowed."""
+
+    def __init__(self, message: str) -> None:
+        # one line, whatever the offending key or text contains
+        super().__init__(str(message).replace("\r", "\\r").replace("\n", "\\n"))
 
 
 def parse_expression(text: str | float | int, names: Iterable[str], *, field: str = "expression") -> sp.Expr:
@@ -63,8 +72,9 @@ def parse_expression(text: str | float | int, names: Iterable[str], *, field: st
     if isinstance(text, bool):
         raise ExpressionError(f"{field}: expected a number or an expression, got {text!r}")
     if isinstance(text, (int, float)):
-        if not math.isfinite(float(text)):
-            raise ExpressionError(f"{field}: non-finite number {text!r}")
+        if not _finite_number(text):
+            what = repr(text) if isinstance(text, float) else "(an integer beyond the double range)"
+            raise ExpressionError(f"{field}: non-finite number {what}")
         return sp.Float(float(text)) if isinstance(text, float) else sp.Integer(int(text))
     if not isinstance(text, str):
         raise ExpressionError(f"{field}: expected a number or an expression string, got {type(text).__name__}")
@@ -89,6 +99,12 @@ class _Walker:
     def fail(self, why: str) -> ExpressionError:
         return ExpressionError(f"{self.field}: {why} in {self.text!r}")
 
+    def in_range(self, value: sp.Expr) -> sp.Expr:
+        """A constant result must be zero or within the double range (|log10| ≤ _MAX_LOG10)."""
+        if value.is_number and not value.is_zero and _log10_abs(value) > _MAX_LOG10:
+            raise self.fail(f"number out of range (beyond 1e±{_MAX_LOG10:.0f})")
+        return value
+
     def visit(self, node: ast.AST, depth: int) -> sp.Expr:
         if depth > _MAX_DEPTH:
             raise self.fail("expression nested too deeply")
@@ -96,7 +112,7 @@ class _Walker:
             value = node.value
             if isinstance(value, bool) or not isinstance(value, (int, float)):
                 raise self.fail(f"constant {value!r} is not a number")
-            if not math.isfinite(float(value)):
+            if not _finite_number(value):
                 raise self.fail("non-finite number")
             return sp.Integer(value) if isinstance(value, int) else sp.Float(value)
         if isinstance(node, ast.Name):
@@ -112,19 +128,28 @@ class _Walker:
             left = self.visit(node.left, depth + 1)
             right = self.visit(node.right, depth + 1)
             if isinstance(node.op, ast.Add):
-                return left + right
+                return self.in_range(left + right)
             if isinstance(node.op, ast.Sub):
-                return left - right
+                return self.in_range(left - right)
             if isinstance(node.op, ast.Mult):
-                return left * right
+                return self.in_range(left * right)
             if isinstance(node.op, ast.Div):
                 if right.is_zero:
                     raise self.fail("division by zero")
-                return left / right
+                return self.in_range(left / right)
             if isinstance(node.op, ast.Pow):
-                if right.is_number and abs(float(right)) > 64:
-                    raise self.fail("exponent larger than 64")
-                return left**right
+                if right.is_number:
+                    try:
+                        r = complex(right)
+                    except (TypeError, ValueError, OverflowError):
+                        raise self.fail("exponent is not a finite number") from None
+                    if not (math.isfinite(r.real) and math.isfinite(r.imag)):
+                        raise self.fail("exponent is not a finite number")
+                    if abs(r) > 64:
+                        raise self.fail("exponent larger than 64")
+                    if left.is_number and not left.is_zero and abs(r) * _log10_abs(left) > _MAX_LOG10:
+                        raise self.fail(f"number out of range (|a**b| beyond 1e±{_MAX_LOG10:.0f})")
+                return self.in_range(left**right)
             raise self.fail(f"operator {type(node.op).__name__} is not allowed")
         if isinstance(node, ast.Call):
             if not isinstance(node.func, ast.Name) or node.func.id not in ALLOWED_FUNCTIONS:
@@ -132,8 +157,25 @@ class _Walker:
                 raise self.fail(f"call to {name!r} is not allowed (allowed: {', '.join(sorted(ALLOWED_FUNCTIONS))})")
             if node.keywords or len(node.args) != 1:
                 raise self.fail(f"{node.func.id} takes exactly one positional argument")
-            return ALLOWED_FUNCTIONS[node.func.id](self.visit(node.args[0], depth + 1))
+            return self.in_range(ALLOWED_FUNCTIONS[node.func.id](self.visit(node.args[0], depth + 1)))
         raise self.fail(f"{type(node).__name__} is not allowed")
+
+
+def _finite_number(value: int | float) -> bool:
+    """A finite double (an int beyond 1e308 is not)."""
+    try:
+        return math.isfinite(float(value))
+    except OverflowError:
+        return False
+
+
+def _log10_abs(x: sp.Expr) -> float:
+    """|log10 |x|| of a sympy number (inf when it cannot be evaluated)."""
+    try:
+        v = complex(sp.log(sp.Abs(x), 10).evalf(15))
+    except (TypeError, ValueError, OverflowError, ZeroDivisionError):
+        return math.inf
+    return abs(v.real) if math.isfinite(v.real) else math.inf
 
 
 _COMPILED: dict[sp.Expr, tuple[Any, tuple[str, ...]]] = {}
@@ -146,7 +188,11 @@ def evaluate(expr: sp.Expr, values: Mapping[str, float], *, field: str = "expres
     arithmetic (NumPy complex128), so ``sqrt`` of a negative number is reported instead of raising.
     """
     if expr.is_number:
-        return _finite_real(complex(expr), field)
+        try:
+            value = complex(expr)
+        except (TypeError, ValueError, OverflowError, ZeroDivisionError) as exc:
+            raise ExpressionError(f"{field}: cannot evaluate ({exc})") from None
+        return _finite_real(value, field)
     entry = _COMPILED.get(expr)
     if entry is None:
         names = tuple(sorted(s.name for s in expr.free_symbols))

@@ -260,7 +260,10 @@ class FrictionalPlant:
             raise PlantError(f"{self.name}: unknown parameter {unknown[0]!r}")
         values = dict(self.params)
         for k, v in overrides.items():
-            v = float(v)
+            try:
+                v = float(v)
+            except (TypeError, ValueError, OverflowError):
+                raise PlantError(f"{self.name}.params.{k}: expected a finite number, got {type(v).__name__}") from None
             if not math.isfinite(v):
                 raise PlantError(f"{self.name}.params.{k}: non-finite value {v!r}")
             values[k] = v

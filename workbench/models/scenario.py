@@ -43,6 +43,10 @@ __all__ = ["ScenarioError", "Scenario", "ResolvedScenario", "InitialCondition", 
 class ScenarioError(ValueError):
     """A scenario is invalid; the message is one line naming the key and the value."""
 
+    def __init__(self, message: str) -> None:
+        # one line, whatever the offending key or value contains (TOML keys may hold newlines)
+        super().__init__(str(message).replace("\r", "\\r").replace("\n", "\\n"))
+
 
 #: Structure id → (description, gain keys with their shapes, compensation-scale key or None,
 #: length of the observer initial state: "n", 1 or 0).
@@ -168,8 +172,8 @@ class Scenario:
             raise ScenarioError(f"param: unknown name {unknown[0]!r} for scenario {self.name} "
                                 f"(design parameters: {', '.join(sorted(self.design)) or 'none'})")
         for k, v in overrides.items():
-            if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(float(v)):
-                raise ScenarioError(f"param.{k}: expected a finite number, got {v!r}")
+            if not isinstance(v, (int, float)) or isinstance(v, bool) or not _isfinite(v):
+                raise ScenarioError(f"param.{k}: expected a finite number, got {_short(v)}")
         design = {k: float(overrides.get(k, v)) for k, v in self.design.items()}
         plant_over = {k: float(v) for k, v in overrides.items() if k in self.plant.params and k not in self.design}
         try:
@@ -252,7 +256,12 @@ def _evaluate_gain(key: str, spec: Any, values: Mapping[str, float], plant: Nume
         except ex.ExpressionError as exc:
             raise ScenarioError(str(exc)) from None
 
-    return _check_shape(key, np.asarray(ev(spec, f"gains.{key}"), dtype=float), kind, n, m)
+    values_ = ev(spec, f"gains.{key}")
+    try:
+        array = np.asarray(values_, dtype=float)
+    except ValueError:  # ragged rows
+        raise ScenarioError(f"gains.{key}: rows of different lengths") from None
+    return _check_shape(key, array, kind, n, m)
 
 
 def _apply_rule(key: str, rule: GainRule, values: Mapping[str, float], plant: NumericPlant) -> np.ndarray:
@@ -308,15 +317,31 @@ def _fail(msg: str) -> ScenarioError:
     return ScenarioError(msg)
 
 
+def _isfinite(value: int | float) -> bool:
+    try:
+        return math.isfinite(float(value))
+    except OverflowError:  # an int beyond the double range
+        return False
+
+
+def _short(value: Any) -> str:
+    """repr of a user value for a message, cut to 80 characters."""
+    try:
+        text = repr(value)
+    except (ValueError, RecursionError):  # an int with too many digits, or absurd nesting
+        return f"<{type(value).__name__} too large to print>"
+    return text if len(text) <= 80 else text[:60] + f"... ({len(text)} characters)"
+
+
 def _finite(value: Any, path: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(float(value)):
-        raise _fail(f"{path}: expected a finite number, got {value!r}")
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not _isfinite(value):
+        raise _fail(f"{path}: expected a finite number, got {_short(value)}")
     return float(value)
 
 
 def _parse_matrix(raw: Any, path: str, names: Iterable[str], column: bool = False) -> sp.ImmutableMatrix:
     if not isinstance(raw, list) or not raw:
-        raise _fail(f"{path}: expected a non-empty list of rows, got {raw!r}")
+        raise _fail(f"{path}: expected a non-empty list of rows, got {_short(raw)}")
     rows = raw
     if not isinstance(raw[0], list):
         rows = [[x] for x in raw] if column else [raw]
@@ -333,14 +358,14 @@ def _parse_friction(raw: Any, path: str, params: Mapping[str, float]) -> Frictio
     if isinstance(raw, str):
         raw = {"law": raw}
     if not isinstance(raw, dict):
-        raise _fail(f"{path}: expected a table, got {raw!r}")
+        raise _fail(f"{path}: expected a table, got {_short(raw)}")
     law = raw.get("law")
-    if law not in _FRICTION_KINDS:
-        raise _fail(f"{path}.law: unknown friction law {law!r} (choose from {', '.join(sorted(_FRICTION_KINDS))})")
+    if not isinstance(law, str) or law not in _FRICTION_KINDS:
+        raise _fail(f"{path}.law: unknown friction law {_short(law)} (choose from {', '.join(sorted(_FRICTION_KINDS))})")
     if law == "asymmetric":
         extra = set(raw) - {"law", "positive", "negative"}
         if extra:
-            raise _fail(f"{path}: unknown key {sorted(extra)[0]!r}")
+            raise _fail(f"{path}: unknown key {_short(sorted(extra)[0])}")
         for side in ("positive", "negative"):
             if side not in raw:
                 raise _fail(f"{path}.{side}: missing branch of the asymmetric law")
@@ -352,7 +377,7 @@ def _parse_friction(raw: Any, path: str, params: Mapping[str, float]) -> Frictio
             continue
         if isinstance(value, str):
             if value not in params:
-                raise _fail(f"{path}.{key}: unknown parameter {value!r}")
+                raise _fail(f"{path}.{key}: unknown parameter {_short(value)}")
             fields[key] = value
         else:
             fields[key] = _finite(value, f"{path}.{key}")
@@ -363,13 +388,13 @@ def _parse_plant(raw: Any) -> FrictionalPlant:
     if isinstance(raw, str):
         raw = {"library": raw}
     if not isinstance(raw, dict):
-        raise _fail(f"plant: expected a table or a library name, got {raw!r}")
+        raise _fail(f"plant: expected a table or a library name, got {_short(raw)}")
     extra = set(raw) - _PLANT_KEYS
     if extra:
-        raise _fail(f"plant: unknown key {sorted(extra)[0]!r}")
+        raise _fail(f"plant: unknown key {_short(sorted(extra)[0])}")
     over = raw.get("params", {})
     if not isinstance(over, dict):
-        raise _fail(f"plant.params: expected a table, got {over!r}")
+        raise _fail(f"plant.params: expected a table, got {_short(over)}")
     over = {k: _finite(v, f"plant.params.{k}") for k, v in over.items()}
     if "library" in raw:
         custom = set(raw) - {"library", "params"}
@@ -380,7 +405,7 @@ def _parse_plant(raw: Any) -> FrictionalPlant:
         except ValueError as exc:
             raise _fail(str(exc)) from None
         if base is None:
-            raise _fail(f"plant.library: expected a name, got {raw['library']!r}")
+            raise _fail(f"plant.library: expected a name, got {_short(raw['library'])}")
         unknown = sorted(set(over) - set(base.params))
         if unknown:
             raise _fail(f"plant.params.{unknown[0]}: not a parameter of {base.name}")
@@ -403,13 +428,13 @@ def _parse_plant(raw: Any) -> FrictionalPlant:
             raise _fail(str(exc)) from None
         positive = raw.get("positive", [k for k in over if k == "J" or k.startswith("J") or k.startswith("m")])
         if not isinstance(positive, list) or not all(isinstance(p, str) and p in over for p in positive):
-            raise _fail(f"plant.positive: expected a list of parameter names, got {positive!r}")
+            raise _fail(f"plant.positive: expected a list of parameter names, got {_short(positive)}")
         states = raw.get("states", [])
         outputs = raw.get("outputs", [])
         if not isinstance(states, list) or not all(isinstance(s, str) for s in states):
-            raise _fail(f"plant.states: expected a list of names, got {states!r}")
+            raise _fail(f"plant.states: expected a list of names, got {_short(states)}")
         if not isinstance(outputs, list) or not all(isinstance(s, str) for s in outputs):
-            raise _fail(f"plant.outputs: expected a list of names, got {outputs!r}")
+            raise _fail(f"plant.outputs: expected a list of names, got {_short(outputs)}")
         if states and len(states) != A.shape[0]:
             raise _fail(f"plant.states: {len(states)} names for {A.shape[0]} states")
         try:
@@ -432,32 +457,37 @@ def _parse_gain(key: str, raw: Any, names: set[str]) -> Any:
         if isinstance(raw, dict):
             extra = set(raw) - {"method", "poles", "output", "Q", "R"}
             if extra:
-                raise _fail(f"{path}: unknown key {sorted(extra)[0]!r}")
+                raise _fail(f"{path}: unknown key {_short(sorted(extra)[0])}")
             method = raw.get("method")
             if method not in ("place", "acker", "lqr"):
-                raise _fail(f"{path}.method: expected place, acker or lqr, got {method!r}")
+                raise _fail(f"{path}.method: expected place, acker or lqr, got {_short(method)}")
+            for part in ("poles", "Q"):
+                if not isinstance(raw.get(part, []), list):
+                    raise _fail(f"{path}.{part}: expected a list, got {_short(raw[part])}")
             poles = []
             for i, pole in enumerate(raw.get("poles", [])):
                 if not isinstance(pole, list) or len(pole) != 2:
-                    raise _fail(f"{path}.poles[{i}]: expected [re, im], got {pole!r}")
+                    raise _fail(f"{path}.poles[{i}]: expected [re, im], got {_short(pole)}")
                 poles.append((ex.parse_expression(pole[0], names, field=f"{path}.poles[{i}][0]"),
                               ex.parse_expression(pole[1], names, field=f"{path}.poles[{i}][1]")))
             if method in ("place", "acker") and not poles:
                 raise _fail(f"{path}.poles: {method} needs poles")
             output = raw.get("output")
             if output is not None and (isinstance(output, bool) or not isinstance(output, int)):
-                raise _fail(f"{path}.output: expected an output index, got {output!r}")
+                raise _fail(f"{path}.output: expected an output index, got {_short(output)}")
             Q = tuple(ex.parse_expression(q, names, field=f"{path}.Q[{i}]") for i, q in enumerate(raw.get("Q", [])))
             R = ex.parse_expression(raw["R"], names, field=f"{path}.R") if "R" in raw else None
             if method == "lqr" and not Q:
                 raise _fail(f"{path}.Q: lqr needs the diagonal of Q")
             return GainRule(method=method, poles=tuple(poles), output=output, Q=Q, R=R)
 
-        def walk(x: Any, p: str) -> Any:
+        def walk(x: Any, p: str, depth: int = 0) -> Any:
             if isinstance(x, list):
                 if not x:
                     raise _fail(f"{p}: empty list")
-                return tuple(walk(y, f"{p}[{i}]") for i, y in enumerate(x))
+                if depth >= 2:
+                    raise _fail(f"{p}: lists nested deeper than a matrix (rows of numbers)")
+                return tuple(walk(y, f"{p}[{i}]", depth + 1) for i, y in enumerate(x))
             return ex.parse_expression(x, names, field=p)
 
         return walk(raw, path)
@@ -474,10 +504,10 @@ def parse_scenario(data: Mapping[str, Any], *, source: str = "<memory>") -> Scen
         raise _fail(f"{sorted(extra)[0]}: unknown key (allowed: {', '.join(sorted(_TOP_KEYS))})")
     name = data.get("name")
     if not isinstance(name, str) or not name.strip():
-        raise _fail(f"name: expected a non-empty string, got {name!r}")
+        raise _fail(f"name: expected a non-empty string, got {_short(name)}")
     structure = data.get("structure")
-    if structure not in STRUCTURES:
-        raise _fail(f"structure: unknown structure {structure!r} (choose from {', '.join(STRUCTURES)})")
+    if not isinstance(structure, str) or structure not in STRUCTURES:
+        raise _fail(f"structure: unknown structure {_short(structure)} (choose from {', '.join(STRUCTURES)})")
     if "plant" not in data:
         raise _fail("plant: missing")
     plant = _parse_plant(data["plant"])
@@ -492,7 +522,7 @@ def parse_scenario(data: Mapping[str, Any], *, source: str = "<memory>") -> Scen
                     "S1–S6 handle one contact (synthesis handles p contacts)")
     design_raw = data.get("design", {})
     if not isinstance(design_raw, dict):
-        raise _fail(f"design: expected a table, got {design_raw!r}")
+        raise _fail(f"design: expected a table, got {_short(design_raw)}")
     design = dict(_DEFAULT_DESIGN.get(structure, {}))
     for k, v in design_raw.items():
         if k in plant.params:
@@ -503,7 +533,7 @@ def parse_scenario(data: Mapping[str, Any], *, source: str = "<memory>") -> Scen
     names = set(design) | set(plant.params)
     gains_raw = data.get("gains", {})
     if not isinstance(gains_raw, dict):
-        raise _fail(f"gains: expected a table, got {gains_raw!r}")
+        raise _fail(f"gains: expected a table, got {_short(gains_raw)}")
     allowed = spec["gains"]
     for key in gains_raw:
         if key not in allowed:
@@ -521,7 +551,7 @@ def parse_scenario(data: Mapping[str, Any], *, source: str = "<memory>") -> Scen
                         f"(e.g. {scale_key} = \"{_DEFAULT_GAIN[structure].get(scale_key, scale_key)}\")")
     t_end = _finite(data.get("t_end", 30.0), "t_end")
     if not 0 < t_end <= 1e5:
-        raise _fail(f"t_end: expected 0 < t_end <= 1e5 s, got {t_end!r}")
+        raise _fail(f"t_end: expected 0 < t_end <= 1e5 s, got {_short(t_end)}")
     initial_raw = data.get("initial", [])
     if not isinstance(initial_raw, list) or not initial_raw:
         raise _fail("initial: expected at least one [[initial]] table with x0")
@@ -530,19 +560,19 @@ def parse_scenario(data: Mapping[str, Any], *, source: str = "<memory>") -> Scen
     initial = []
     for i, ic in enumerate(initial_raw):
         if not isinstance(ic, dict):
-            raise _fail(f"initial[{i}]: expected a table with x0, got {ic!r}")
+            raise _fail(f"initial[{i}]: expected a table with x0, got {_short(ic)}")
         extra = set(ic) - {"x0", "xhat0"}
         if extra:
-            raise _fail(f"initial[{i}]: unknown key {sorted(extra)[0]!r}")
+            raise _fail(f"initial[{i}]: unknown key {_short(sorted(extra)[0])}")
         x0 = ic.get("x0")
         if not isinstance(x0, list) or len(x0) != n:
-            raise _fail(f"initial[{i}].x0: expected {n} numbers, got {x0!r}")
+            raise _fail(f"initial[{i}].x0: expected {n} numbers, got {_short(x0)}")
         x0v = tuple(_finite(v, f"initial[{i}].x0") for v in x0)
         xh = ic.get("xhat0", [0.0] * xhat_len)
         if xhat_len == 0 and "xhat0" in ic:
             raise _fail(f"initial[{i}].xhat0: structure {structure} has no observer")
         if not isinstance(xh, list) or len(xh) != xhat_len:
-            raise _fail(f"initial[{i}].xhat0: expected {xhat_len} numbers, got {xh!r}")
+            raise _fail(f"initial[{i}].xhat0: expected {xhat_len} numbers, got {_short(xh)}")
         initial.append(InitialCondition(x0v, tuple(_finite(v, f"initial[{i}].xhat0") for v in xh)))
     comp = None
     if "compensation" in data:
@@ -551,7 +581,7 @@ def parse_scenario(data: Mapping[str, Any], *, source: str = "<memory>") -> Scen
         comp = _parse_friction(data["compensation"], "compensation", plant.params)
     for key in ("description", "reference", "notes"):
         if key in data and not isinstance(data[key], str):
-            raise _fail(f"{key}: expected a string, got {data[key]!r}")
+            raise _fail(f"{key}: expected a string, got {_short(data[key])}")
     scenario = Scenario(name=name, plant=plant, structure=structure, gains=MappingProxyType(gains),
                         design=MappingProxyType(design), initial=tuple(initial), t_end=t_end,
                         description=str(data.get("description", "")), reference=str(data.get("reference", "")),
@@ -571,14 +601,23 @@ def load_scenario(name_or_path: str | pathlib.Path) -> Scenario:
                             f"({', '.join(builtin_scenarios())}) nor an existing file")
     if path.is_dir():
         raise ScenarioError(f"scenario: {text_name!r} is a directory, expected a TOML file")
+    if not path.is_file():  # a FIFO would block, /dev/zero would never end
+        raise ScenarioError(f"scenario: {text_name!r} is not a regular file, expected a TOML file")
     try:
-        raw = path.read_bytes()
+        with path.open("rb") as fh:
+            raw = fh.read(1_000_001)
         if len(raw) > 1_000_000:
             raise ScenarioError(f"scenario: {text_name!r} is larger than 1 MB")
         data = tomllib.loads(raw.decode("utf-8"))
+    except ScenarioError:
+        raise
     except UnicodeDecodeError:
         raise ScenarioError(f"scenario: {text_name!r} is not UTF-8 text") from None
     except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"scenario: {text_name!r} is not valid TOML ({exc})") from None
+    except RecursionError:
+        raise ScenarioError(f"scenario: {text_name!r} is nested too deeply to be a scenario") from None
+    except ValueError as exc:  # e.g. an integer with more digits than Python converts
         raise ScenarioError(f"scenario: {text_name!r} is not valid TOML ({exc})") from None
     except OSError as exc:
         raise ScenarioError(f"scenario: cannot read {text_name!r} ({exc.strerror})") from None

@@ -40,10 +40,26 @@ __all__ = ["GainSet", "GainSetError", "FORMAT", "FORMAT_VERSION", "STRUCTURES"]
 FORMAT = "workbench.gainset"
 FORMAT_VERSION = 1
 STRUCTURES = ("S1", "S2", "S3", "S4", "S5", "S6")
+#: largest gain-set file read (a gain set is a few kB)
+_MAX_BYTES = 10_000_000
 
 
 class GainSetError(ValueError):
     """Invalid or incompatible gain set; the message is one line and names the field."""
+
+    def __init__(self, message: str) -> None:
+        # one line, whatever the offending key or value contains
+        super().__init__(str(message).replace("\r", "\\r").replace("\n", "\\n"))
+
+
+def _is_number(x: Any) -> bool:
+    """A JSON number that is a finite double (bools, strings and ints beyond 1e308 are not)."""
+    if isinstance(x, bool) or not isinstance(x, (int, float)):
+        return False
+    try:
+        return math.isfinite(float(x))
+    except OverflowError:
+        return False
 
 
 def _version() -> str:
@@ -63,9 +79,14 @@ def _ro(a: np.ndarray | None) -> np.ndarray | None:
 
 
 def _matrix(name: str, value: Any, shape: tuple[int, int] | None) -> np.ndarray:
+    if not isinstance(value, np.ndarray) and not (
+            isinstance(value, list) and all(_is_number(x) or (isinstance(x, list) and all(_is_number(y) for y in x))
+                                            for x in value)):
+        # JSON data: lists of finite numbers only (np.asarray would also take "1", true, 1e400)
+        raise GainSetError(f"gain set field '{name}': not a numeric matrix (finite numbers in rows)")
     try:
         a = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise GainSetError(f"gain set field '{name}': not a numeric matrix") from None
     if a.ndim == 1 and shape is not None and a.size == shape[0] * shape[1] and 1 in shape:
         a = a.reshape(shape)
@@ -76,6 +97,15 @@ def _matrix(name: str, value: Any, shape: tuple[int, int] | None) -> np.ndarray:
     if not np.all(np.isfinite(a)):
         raise GainSetError(f"gain set field '{name}': contains non-finite values")
     return a
+
+
+def _short(value: Any) -> str:
+    """repr of a user value for a message, cut to 80 characters."""
+    try:
+        text = repr(value)
+    except (ValueError, RecursionError):  # an int with too many digits, or absurd nesting
+        return f"<{type(value).__name__} too large to print>"
+    return text if len(text) <= 80 else text[:60] + f"... ({len(text)} characters)"
 
 
 def _jsonable(x: Any, name: str) -> Any:
@@ -166,7 +196,7 @@ class GainSet:
     # ------------------------------------------------------------------ validation
     def _validate(self) -> None:
         if self.structure not in STRUCTURES:
-            raise GainSetError(f"gain set field 'structure': unknown {self.structure!r} "
+            raise GainSetError(f"gain set field 'structure': unknown {_short(self.structure)} "
                                f"(expected one of {', '.join(STRUCTURES)})")
         for name in ("n", "m", "p"):
             v = getattr(self, name)
@@ -191,7 +221,8 @@ class GainSet:
                 raise GainSetError(f"gain set field '{'lambda' if name == 'lam' else 'lambda_design'}': "
                                    f"expected {p} values (one per contact), got {len(v)}")
             if any(not math.isfinite(x) for x in v):
-                raise GainSetError(f"gain set field '{name}': contains non-finite values")
+                raise GainSetError(f"gain set field '{'lambda' if name == 'lam' else 'lambda_design'}': "
+                                   "contains non-finite values")
         if self.decay_rate is not None and not (isinstance(self.decay_rate, (int, float)) and
                                                 math.isfinite(self.decay_rate) and self.decay_rate >= 0):
             raise GainSetError(f"gain set field 'decay_rate': expected a finite number ≥ 0, got {self.decay_rate!r}")
@@ -203,7 +234,7 @@ class GainSet:
         try:
             _dt.datetime.fromisoformat(self.created)
         except (TypeError, ValueError):
-            raise GainSetError(f"gain set field 'created': not an ISO 8601 time stamp: {self.created!r}") from None
+            raise GainSetError(f"gain set field 'created': not an ISO 8601 time stamp: {_short(self.created)}") from None
 
     def ensure_compatible(self, *, structure: str | None = None, n: int | None = None, m: int | None = None,
                           p: int | None = None, plant: str | None = None) -> None:
@@ -263,10 +294,10 @@ class GainSet:
         if not isinstance(d, Mapping):
             raise GainSetError("gain set: top level must be a JSON object")
         if d.get("format") != FORMAT:
-            raise GainSetError(f"gain set field 'format': expected {FORMAT!r}, got {d.get('format')!r}")
+            raise GainSetError(f"gain set field 'format': expected {FORMAT!r}, got {_short(d.get('format'))}")
         ver = d.get("format_version")
         if ver != FORMAT_VERSION:
-            raise GainSetError(f"gain set field 'format_version': unsupported {ver!r} (this build reads {FORMAT_VERSION})")
+            raise GainSetError(f"gain set field 'format_version': unsupported {_short(ver)} (this build reads {FORMAT_VERSION})")
         for req in ("structure", "n", "m", "p"):
             if req not in d:
                 raise GainSetError(f"gain set field '{req}': missing")
@@ -279,7 +310,7 @@ class GainSet:
         n, m, p = d["n"], d["m"], d["p"]
         for name, v in (("n", n), ("m", m), ("p", p)):
             if not isinstance(v, int) or isinstance(v, bool) or v < 1:
-                raise GainSetError(f"gain set field '{name}': expected a positive integer, got {v!r}")
+                raise GainSetError(f"gain set field '{name}': expected a positive integer, got {_short(v)}")
         structure = d["structure"]
         N = None if d.get("N") is None else _matrix("N", d["N"], None)
         L = None if d.get("L") is None else _matrix("L", d["L"], (1, 1) if structure == "S4" else (n, m))
@@ -287,8 +318,8 @@ class GainSet:
         lam = d.get("lambda", [])
         lamd = d.get("lambda_design", [])
         for name, v in (("lambda", lam), ("lambda_design", lamd)):
-            if not isinstance(v, list) or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v):
-                raise GainSetError(f"gain set field '{name}': expected a list of numbers")
+            if not isinstance(v, list) or not all(_is_number(x) for x in v):
+                raise GainSetError(f"gain set field '{name}': expected a list of finite numbers")
         for name, typ in (("params", dict), ("certificate", dict)):
             if not isinstance(d.get(name, {}), typ):
                 raise GainSetError(f"gain set field '{name}': expected an object")
@@ -301,11 +332,11 @@ class GainSet:
         if not isinstance(sn, list) or not all(isinstance(x, str) for x in sn):
             raise GainSetError("gain set field 'state_names': expected a list of strings")
         dr = d.get("decay_rate")
-        if dr is not None and (not isinstance(dr, (int, float)) or isinstance(dr, bool)):
-            raise GainSetError(f"gain set field 'decay_rate': expected a number or null, got {dr!r}")
+        if dr is not None and not _is_number(dr):
+            raise GainSetError(f"gain set field 'decay_rate': expected a finite number or null, got {_short(dr)}")
         st = d.get("solve_time_s", 0.0)
-        if not isinstance(st, (int, float)) or isinstance(st, bool):
-            raise GainSetError(f"gain set field 'solve_time_s': expected a number, got {st!r}")
+        if not _is_number(st):
+            raise GainSetError(f"gain set field 'solve_time_s': expected a finite number, got {_short(st)}")
         kwargs: dict[str, Any] = dict(
             structure=structure, n=n, m=m, p=p, N=N, L=L, k=k, lam=tuple(lam), lam_design=tuple(lamd),
             decay_rate=None if dr is None else float(dr), params=d.get("params", {}),
@@ -325,6 +356,9 @@ class GainSet:
         directory = path.parent if str(path.parent) else Path(".")
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=directory)
         try:
+            from workbench.io import file_mode
+
+            os.chmod(tmp, file_mode())  # not mkstemp's 0o600
             with os.fdopen(fd, "w", encoding="utf-8") as fh:
                 fh.write(text)
                 fh.write("\n")
@@ -341,18 +375,37 @@ class GainSet:
 
     @classmethod
     def load(cls, path: str | os.PathLike[str], *, structure: str | None = None, n: int | None = None,
-             m: int | None = None, p: int | None = None) -> "GainSet":
-        """Read and validate; optionally :meth:`ensure_compatible` with a structure/plant size."""
+             m: int | None = None, p: int | None = None, plant: str | None = None) -> "GainSet":
+        """Read and validate; optionally :meth:`ensure_compatible` with a structure/plant size
+        (and the plant name, when both the file and the caller name one)."""
         path = Path(path)
         try:
-            text = path.read_text(encoding="utf-8")
+            if path.exists() and not path.is_dir() and not path.is_file():
+                # a FIFO would block, /dev/zero would never end
+                raise GainSetError(f"gain set file {str(path)!r}: not a regular file")
+            with path.open("rb") as fh:
+                raw = fh.read(_MAX_BYTES + 1)
+            if len(raw) > _MAX_BYTES:
+                raise GainSetError(f"gain set file {str(path)!r}: larger than {_MAX_BYTES // 1_000_000} MB")
+            text = raw.decode("utf-8")
         except OSError as exc:
             raise GainSetError(f"gain set file {str(path)!r}: cannot read ({exc.strerror})") from None
+        except UnicodeDecodeError:
+            raise GainSetError(f"gain set file {str(path)!r}: not UTF-8 text") from None
         try:
             data = json.loads(text, parse_constant=lambda c: (_ for _ in ()).throw(
                 GainSetError(f"gain set file {str(path)!r}: non-standard JSON constant {c}")))
         except json.JSONDecodeError as exc:
             raise GainSetError(f"gain set file {str(path)!r}: invalid JSON at line {exc.lineno} ({exc.msg})") from None
-        gs = cls.from_dict(data)
-        gs.ensure_compatible(structure=structure, n=n, m=m, p=p)
+        except RecursionError:
+            raise GainSetError(f"gain set file {str(path)!r}: nested too deeply to be a gain set") from None
+        except GainSetError:
+            raise
+        except ValueError as exc:  # e.g. an integer with more digits than Python converts
+            raise GainSetError(f"gain set file {str(path)!r}: invalid JSON ({exc})") from None
+        try:
+            gs = cls.from_dict(data)
+        except RecursionError:
+            raise GainSetError(f"gain set file {str(path)!r}: nested too deeply to be a gain set") from None
+        gs.ensure_compatible(structure=structure, n=n, m=m, p=p, plant=plant)
         return gs
