@@ -58,3 +58,12 @@ def write_text(path: str | os.PathLike[str], text: str) -> pathlib.Path:
 def write_json(path: str | os.PathLike[str], data: Any) -> pathlib.Path:
     """Write ``data`` as indented JSON atomically."""
     return write_text(path, json.dumps(data, indent=2, default=json_default) + "\n")
+
+
+def short_repr(value: Any) -> str:
+    """repr of a user value for a message, cut to 80 characters."""
+    try:
+        text = repr(value)
+    except (ValueError, RecursionError):  # an int with too many digits, or absurd nesting
+        return f"<{type(value).__name__} too large to print>"
+    return text if len(text) <= 80 else text[:60] + f"... ({len(text)} characters)"

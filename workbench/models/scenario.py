@@ -30,6 +30,8 @@ from types import MappingProxyType
 from typing import Any
 
 import numpy as np
+
+from workbench.io import short_repr as _short
 import sympy as sp
 
 from workbench.models import expressions as ex
@@ -324,13 +326,6 @@ def _isfinite(value: int | float) -> bool:
         return False
 
 
-def _short(value: Any) -> str:
-    """repr of a user value for a message, cut to 80 characters."""
-    try:
-        text = repr(value)
-    except (ValueError, RecursionError):  # an int with too many digits, or absurd nesting
-        return f"<{type(value).__name__} too large to print>"
-    return text if len(text) <= 80 else text[:60] + f"... ({len(text)} characters)"
 
 
 def _finite(value: Any, path: str) -> float:

@@ -35,6 +35,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from workbench.io import short_repr as _short
+
 __all__ = ["GainSet", "GainSetError", "FORMAT", "FORMAT_VERSION", "STRUCTURES"]
 
 FORMAT = "workbench.gainset"
@@ -99,13 +101,6 @@ def _matrix(name: str, value: Any, shape: tuple[int, int] | None) -> np.ndarray:
     return a
 
 
-def _short(value: Any) -> str:
-    """repr of a user value for a message, cut to 80 characters."""
-    try:
-        text = repr(value)
-    except (ValueError, RecursionError):  # an int with too many digits, or absurd nesting
-        return f"<{type(value).__name__} too large to print>"
-    return text if len(text) <= 80 else text[:60] + f"... ({len(text)} characters)"
 
 
 def _jsonable(x: Any, name: str) -> Any:
