@@ -469,8 +469,24 @@ class Viscous(_Elementary):
         return 0.0
 
 
+class _CoulombBranch:
+    """The smooth branch g(s) = Fc + Fv·s shared by Coulomb [2.2] and Coulomb + static [2.5]."""
+
+    Fc: float
+    Fv: float
+
+    def _g(self, s):
+        return self.Fc + self.Fv * s
+
+    def _dg(self, s):
+        return np.full_like(s, self.Fv)
+
+    def _g0(self) -> float:
+        return self.Fc
+
+
 @dataclass(frozen=True)
-class Coulomb(_Elementary):
+class Coulomb(_CoulombBranch, _Elementary):
     """Coulomb friction F = Fc·sign(v) (+ Fv·v), rest set [−Fc, Fc] [2.2]–[2.4].
 
     Parameters
@@ -492,15 +508,6 @@ class Coulomb(_Elementary):
         _set(self, "Fc", Fc)
         _set(self, "Fv", _real("Coulomb", "Fv", self.Fv))
 
-    def _g(self, s):
-        return self.Fc + self.Fv * s
-
-    def _dg(self, s):
-        return np.full_like(s, self.Fv)
-
-    def _g0(self) -> float:
-        return self.Fc
-
     def _rest_half(self) -> float:
         return self.Fc
 
@@ -512,7 +519,7 @@ class Coulomb(_Elementary):
 
 
 @dataclass(frozen=True)
-class CoulombStatic(_Elementary):
+class CoulombStatic(_CoulombBranch, _Elementary):
     """Coulomb friction with a stiction jump [2.5]: Fc·sign(v) (+ Fv·v), rest set [−Fs, Fs].
 
     The force drops discontinuously from ±Fs (at rest) to ±Fc (sliding), so for Fs > Fc no finite
@@ -543,15 +550,6 @@ class CoulombStatic(_Elementary):
         _set(self, "Fc", Fc)
         _set(self, "Fs", Fs)
         _set(self, "Fv", _real("CoulombStatic", "Fv", self.Fv))
-
-    def _g(self, s):
-        return self.Fc + self.Fv * s
-
-    def _dg(self, s):
-        return np.full_like(s, self.Fv)
-
-    def _g0(self) -> float:
-        return self.Fc
 
     def _rest_half(self) -> float:
         return self.Fs
