@@ -281,14 +281,20 @@ class ClosedLoop:
         fm, cm, _, _ = K.initial_modes_p(z, self.packed())
         return mode_code(fm, cm)
 
-    def vector_field(self, z, mode: int | None = None) -> np.ndarray:
-        """ż in the given mode code (default: the mode :meth:`initial_mode` assigns)."""
-        z = self._check_z(z)
-        P = self.packed()
+    @staticmethod
+    def _modes(z: np.ndarray, mode: int | None, P: np.ndarray) -> tuple[int, int]:
+        """(friction mode, compensation mode) of a mode code, or the ones z starts in."""
         if mode is None:
             fm, cm, _, _ = K.initial_modes_p(z, P)
         else:
             fm, cm = divmod(int(mode), 10)
+        return int(fm), int(cm)
+
+    def vector_field(self, z, mode: int | None = None) -> np.ndarray:
+        """ż in the given mode code (default: the mode :meth:`initial_mode` assigns)."""
+        z = self._check_z(z)
+        P = self.packed()
+        fm, cm = self._modes(z, mode, P)
         out = np.empty(self.nz)
         K.field(z, int(fm), int(cm), P, out)
         return out
@@ -297,10 +303,7 @@ class ClosedLoop:
         """∂ż/∂z of the smooth field of a mode: A − b·F'(v)·c + d·s·F̂'(w)·g (stick: projected)."""
         z = self._check_z(z)
         P = self.packed()
-        if mode is None:
-            fm, cm, _, _ = K.initial_modes_p(z, P)
-        else:
-            fm, cm = divmod(int(mode), 10)
+        fm, cm = self._modes(z, mode, P)
         nz = self.nz
         W = np.empty((nz + 2, nz))
         K.jacobian(z, int(fm), int(cm), P, W)
