@@ -153,6 +153,46 @@ def test_two_mass_motor_position_certifies():
         d = synthesize_observer(A, B, C, E, LAM61, objective=obj)
         hur, re, hf, _ = independent_spr(A, B, C, E, LAM61, d.L, d.k)
         assert hur and re > 0 and hf > 0
+        if obj == "max-decay":
+            # the property (issue 13 item 5), not one machine's numbers: a certified design at
+            # or below the bisection's supremum, with the back-off reported
+            sup = d.bounds["decay_sup"]
+            assert 0.0 < d.decay_rate <= sup * (1 + 1e-6)
+            assert d.bounds["decay_backoff"] == pytest.approx(1 - d.decay_rate / sup, abs=1e-12)
+
+
+def test_max_decay_backs_off_to_largest_certified_decay(arm, monkeypatch):
+    """Where the independent check fails above some decay ε* (as it may by rounding near the
+    supremum on some library versions), max-decay returns a certified design with decay in
+    [ε*/(1 + CERTIFIED_RTOL)², ε*] instead of aborting: the certified-side bisection stops at
+    relative width CERTIFIED_RTOL in the fraction, and the decay attained by a solution is at least
+    the decay it was solved for."""
+    from workbench.synthesis import kyp
+
+    A, B, C, E = arm
+    free = synthesize_observer(A, B, C, E, LAM61, objective="max-decay")
+    sup = free.bounds["decay_sup"]
+    eps_star = 0.6 * sup            # between the tried fractions 0.8 and 0.5: needs the bisection
+    real_verify = kyp._verify
+
+    def fussy(d, verts, sol, *args, **kw):
+        if sol.eps > eps_star:
+            raise SynthesisError("certificate check failed: simulated rounding failure", kind="certificate")
+        return real_verify(d, verts, sol, *args, **kw)
+
+    monkeypatch.setattr(kyp, "_verify", fussy)
+    d = synthesize_observer(A, B, C, E, LAM61, objective="max-decay")
+    assert d.bounds["decay_certified_fraction"] * sup <= eps_star
+    assert d.bounds["decay_certified_fraction"] * sup >= eps_star / (1 + kyp.CERTIFIED_RTOL) ** 2
+    assert d.bounds["decay_backoff"] > 0.3
+    hur, re, hf, _ = independent_spr(A, B, C, E, LAM61, d.L, d.k)
+    assert hur and re > 0 and hf > 0
+
+    # nothing certifies: the certificate error comes out (a real failure is never hidden)
+    monkeypatch.setattr(kyp, "_verify", lambda *a, **k: (_ for _ in ()).throw(
+        SynthesisError("certificate check failed: never", kind="certificate")))
+    with pytest.raises(SynthesisError, match="never"):
+        synthesize_observer(A, B, C, E, LAM61, objective="max-decay")
 
 
 def test_two_mass_load_position_refused_structurally():

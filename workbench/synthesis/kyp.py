@@ -96,8 +96,11 @@ DEFAULT_L_BOUND_FACTOR = 10.0
 DECAY_MARGIN_REL = 1e-3
 #: decay cap of the max-decay bisection: ε ≤ DECAY_CAP_FACTOR · ω_ref.
 DECAY_CAP_FACTOR = 1e3
-#: max-decay returns the design at these fractions of the bisection's supremum (first that verifies).
-MAX_DECAY_BACKOFFS = (0.99, 0.95, 0.8)
+#: max-decay first tries these fractions of the bisection's supremum (the first that certifies is
+#: the lower end of a bisection on the certified side, see :func:`_certified_max_decay`).
+MAX_DECAY_BACKOFFS = (0.99, 0.95, 0.8, 0.5, 0.25)
+#: relative width at which the certified-side bisection of max-decay stops.
+CERTIFIED_RTOL = 1.5e-2
 #: relative stopping tolerance of the decay bisection and of the gain-bound bisection.
 DECAY_RTOL = 2e-3
 GAIN_RTOL = 1e-2
@@ -725,8 +728,9 @@ def synthesize_observer(A: Any, B: Any, C: Any, E: Any, lam: Any, *, objective: 
         feasibility problem in balanced, time-normalised coordinates (gains not shaped).
         ``max-decay``: the largest decay by bisection (generalised eigenvalue problem) under
         ``k_bound``/``L_bound`` or the documented defaults; the design returned is the
-        interior-point solution at 99 % (else 95 %, 80 %) of the supremum found, which is
-        reported as ``bounds["decay_sup"]``. ``min-gain``: the smallest
+        largest decay whose independent certificate passes, found by bisection on the certified
+        side below the supremum (``bounds["decay_sup"]``); ``bounds["decay_backoff"]`` =
+        1 − decay/sup says how far it backed off (:func:`_certified_max_decay`). ``min-gain``: the smallest
         certified bound ρ_s ≥ ‖T⁻¹L‖₂/ω on the observer gain in those coordinates, by
         bisection on the sufficient condition P_s ⪰ qI, [P_s, Y_s; Y_sᵀ, ρ_s²qI] ⪰ 0 (‖L‖ is
         not convex in (P, Y), SPEC §4); ‖L‖ and ‖k‖ are reported in ``bounds``.
@@ -809,7 +813,9 @@ def synthesize_observer(A: Any, B: Any, C: Any, E: Any, lam: Any, *, objective: 
             raise infeasible(f"decay ε ≥ {eps_lmi:.4g} 1/s")
         cands = itertools.chain([first], gen)
     elif objective == "max-decay":
-        cands = _max_decay(run, d, eps0, wref, kmax, rho, bounds, infeasible, eps_req)
+        search = _max_decay(run, d, eps0, wref, kmax, rho, bounds, infeasible, eps_req)
+        return _certified_max_decay(search, lambda sol: _verify(d, verts, sol, run, objective, eps_req,
+                                                                bounds, notes, n_freq, t0), bounds)
     else:  # min-gain
         if rho is not None:
             raise SynthesisError("L_bound: not used with objective min-gain (it minimises its own gain bound)",
@@ -886,7 +892,7 @@ def _active(d: _Data, sol: _Sol, bounds: dict[str, Any]) -> list[str]:
 
 
 def _max_decay(run: _Runner, d: _Data, eps0: float, wref: float, kmax: float | None,
-               rho: float | None, bounds: dict[str, Any], infeasible, eps_req: float | None) -> Iterator[_Sol]:
+               rho: float | None, bounds: dict[str, Any], infeasible, eps_req: float | None) -> "_DecaySearch":
     cap = DECAY_CAP_FACTOR * wref
     bounds["decay_cap"] = cap
     eps_base = eps0 if eps_req is None else eps_req * (1.0 + 2.0 * DECAY_BACKOFF)
@@ -940,16 +946,78 @@ def _max_decay(run: _Runner, d: _Data, eps0: float, wref: float, kmax: float | N
     bounds["decay_sup"] = float(e_lo)
     bounds["active"] = _active(d, best, bounds)  # the bounds that limit the supremum
 
-    def gen() -> Iterator[_Sol]:
-        # Back off from the supremum: at ε → sup the solution approaches the boundary of the
-        # feasible set (P or Q nearly singular); the interior-point solution at a slightly
-        # smaller ε is well inside it. Candidates are solved lazily.
-        for f in MAX_DECAY_BACKOFFS:
-            s = run.solve(f * e_lo, kmax=kmax, rho=rho)
-            if s is not None:
-                yield s
-        yield best
-    return gen()
+    return _DecaySearch(best=best, solve_at=lambda eps: run.solve(eps, kmax=kmax, rho=rho), floor=feas[-1])
+
+
+@dataclass(frozen=True)
+class _DecaySearch:
+    """Outcome of the max-decay bisection: the solution nearest the supremum, a solver at a
+    given decay (same bounds) and the feasible solution of smallest decay."""
+
+    best: _Sol
+    solve_at: Any
+    floor: _Sol
+
+
+def _certified_max_decay(search: _DecaySearch, verify, bounds: dict[str, Any]) -> ObserverDesign:
+    """The largest decay whose certificate passes, by bisection on the certified side.
+
+    At ε → sup (``bounds["decay_sup"]``) the LMI solution approaches the boundary of the
+    feasible set (P or Q nearly singular) and the independent check may fail there by rounding.
+    The fractions ``MAX_DECAY_BACKOFFS`` of the supremum are tried in turn (then the bisection's
+    solutions nearest the supremum and of smallest decay); the first that certifies is the lower end ``f_ok`` of a
+    bisection in the fraction f ∈ [f_ok, f_fail] that keeps only certified designs and stops at
+    relative width ``CERTIFIED_RTOL``. The design at the largest certified fraction is returned;
+    ``bounds["decay_backoff"]`` = 1 − ε/sup says how far it backed off (about 1 % when the
+    first fraction certifies). Raises the first certificate error only when nothing down to the
+    smallest feasible decay certifies (no certifiable design was found).
+    """
+    solve_at, sol_floor, best = search.solve_at, search.floor, search.best
+    eps_floor = float(sol_floor.eps)
+    sup = float(bounds["decay_sup"])
+    first_err: SynthesisError | None = None
+    tries = 0
+
+    def attempt(sol: _Sol | None) -> ObserverDesign | None:
+        nonlocal first_err, tries
+        if sol is None:
+            return None
+        tries += 1
+        try:
+            return verify(sol)
+        except SynthesisError as exc:
+            first_err = first_err or exc
+            return None
+
+    def done(design: ObserverDesign, f: float) -> ObserverDesign:
+        backoff = max(0.0, 1.0 - float(design.decay_rate) / sup) if sup > 0 else 0.0
+        design.bounds.update(decay_backoff=backoff, decay_certified_fraction=float(f),
+                             decay_certificate_attempts=tries)
+        return design
+
+    f_fail = 1.0
+    f_ok, design = None, None
+    fracs = [f for f in MAX_DECAY_BACKOFFS] + ([eps_floor / sup] if sup > 0 else [])
+    for f in fracs:
+        design = attempt(solve_at(f * sup))
+        if design is not None:
+            f_ok = f
+            break
+        f_fail = f
+    if design is None:
+        design = attempt(best) or attempt(sol_floor)
+        if design is None:
+            assert first_err is not None
+            raise first_err
+        return done(design, float(design.decay_rate) / sup if sup > 0 else 1.0)
+    while f_fail / f_ok > 1.0 + CERTIFIED_RTOL:
+        mid = math.sqrt(f_ok * f_fail)
+        trial = attempt(solve_at(mid * sup))
+        if trial is None:
+            f_fail = mid
+        else:
+            f_ok, design = mid, trial
+    return done(design, f_ok)
 
 
 def _lpl(sol: _Sol) -> float:
