@@ -22,7 +22,7 @@ import sympy as sp
 
 from workbench.models import friction as fr
 
-__all__ = ["FrictionSpec", "FrictionalPlant", "NumericPlant", "PlantError"]
+__all__ = ["FrictionSpec", "FrictionalPlant", "NumericPlant", "PlantError", "friction_spec"]
 
 
 class PlantError(ValueError):
@@ -135,6 +135,92 @@ class NumericPlant:
         """(C, A) observable (rank test on the scaled observability matrix)."""
         return _rank_full(_ctrb(self.A.T, self.C.T))
 
+    def to_statespace(self) -> Any:
+        """The linear part of [6.9] as a ``control.StateSpace``.
+
+        ``ẋ = A x + B w``, ``y = C x`` with the one input ``w = u − F(E x)``, the net force (or
+        torque) at the port where control and friction act; states and outputs carry the
+        plant's names. :meth:`FrictionalPlant.from_statespace` takes it back (with ``E`` and
+        the friction law). p-contact plants are refused (their friction has its own port).
+
+        Returns
+        -------
+        control.StateSpace
+            Continuous-time, ``D = 0``.
+        """
+        import control  # python-control loads scipy.signal: only when asked
+
+        if self.contacts > 1:
+            raise PlantError(f"{self.name}: to_statespace needs one frictional contact, the plant has {self.contacts}")
+        m = self.C.shape[0]
+        return control.ss(self.A, self.B, self.C, np.zeros((m, 1)), inputs=["w"],
+                          states=_unique_labels(self.state_names, "x"), outputs=_unique_labels(self.output_names, "y"),
+                          name=self.name.replace(".", "_"))  # python-control refuses '.' in names
+
+
+def _unique_labels(names: tuple[str, ...], prefix: str) -> list[str]:
+    """Signal names for python-control (which requires them distinct)."""
+    names = tuple(str(x).replace(".", "_") for x in names)  # '.' is not allowed by python-control
+    return list(names) if len(set(names)) == len(names) else [f"{prefix}{i + 1}" for i in range(len(names))]
+
+
+def _default_labels(labels: list[str], prefix: str) -> bool:
+    """python-control's generated names ``x[0]``, ``x[1]`` ... (no information to keep)."""
+    return all(lab == f"{prefix}[{i}]" for i, lab in enumerate(labels))
+
+
+def _numeric_matrix(value: Any, field_: str) -> sp.ImmutableMatrix:
+    """A finite real matrix as sympy numbers (integers stay integers, other entries Floats)."""
+    try:
+        a = np.atleast_2d(np.asarray(value, dtype=float))
+    except (TypeError, ValueError):
+        raise PlantError(f"{field_}: expected a real matrix, got {type(value).__name__}") from None
+    if a.ndim != 2:
+        raise PlantError(f"{field_}: expected a 2-D matrix, got {a.ndim}-D")
+    if not np.all(np.isfinite(a)):
+        raise PlantError(f"{field_}: non-finite entries")
+    return sp.ImmutableMatrix(a.shape[0], a.shape[1],
+                              [sp.Integer(int(x)) if float(x).is_integer() and abs(x) < 2**53 else sp.Float(float(x))
+                               for x in a.ravel()])
+
+
+def friction_spec(friction: Any, field_: str = "friction") -> FrictionSpec:
+    """A :class:`FrictionSpec` from a spec, a law object or a scenario-style table.
+
+    Parameters
+    ----------
+    friction
+        A :class:`FrictionSpec`; a static law of :mod:`workbench.models.friction` (its fields
+        become numbers); or a mapping as in a scenario file (``{"law": "stribeck-exp",
+        "Fc": 0.39, ...}``, asymmetric laws with ``positive`` / ``negative`` tables).
+    field_
+        Name used in error messages.
+    """
+    import dataclasses
+
+    if isinstance(friction, FrictionSpec):
+        return friction
+    if isinstance(friction, Mapping):
+        data = dict(friction)
+        kind = data.pop("law", data.pop("kind", None))
+        if not isinstance(kind, str):
+            raise PlantError(f"{field_}.law: expected a law name, got {type(kind).__name__}")
+        if kind == "asymmetric":
+            if set(data) != {"positive", "negative"}:
+                raise PlantError(f"{field_}: an asymmetric law needs exactly 'positive' and 'negative' branches")
+            return FrictionSpec("asymmetric", positive=friction_spec(data["positive"], f"{field_}.positive"),
+                                negative=friction_spec(data["negative"], f"{field_}.negative"))
+        return FrictionSpec(kind, data)
+    if isinstance(friction, fr.Asymmetric):
+        return FrictionSpec("asymmetric", positive=friction_spec(friction.positive, f"{field_}.positive"),
+                            negative=friction_spec(friction.negative, f"{field_}.negative"))
+    kinds = {cls: kind for kind, cls in fr.LAW_KINDS.items()}
+    kind = kinds.get(type(friction))
+    if kind is None or not dataclasses.is_dataclass(friction):
+        raise PlantError(f"{field_}: expected a FrictionSpec, a static friction law ({', '.join(fr.LAW_KINDS)}, "
+                         f"asymmetric) or a table with 'law', got {type(friction).__name__}")
+    return FrictionSpec(kind, {f.name: float(getattr(friction, f.name)) for f in dataclasses.fields(friction)})
+
 
 def _ctrb(A: np.ndarray, B: np.ndarray) -> np.ndarray:
     blocks = [B]
@@ -226,6 +312,87 @@ class FrictionalPlant:
         if unknown:
             raise PlantError(f"{self.name}: matrices use undeclared parameters {', '.join(unknown)}")
 
+    @classmethod
+    def from_statespace(cls, sys: Any, E: Any, friction: Any, *, name: str = "statespace",
+                        params: Mapping[str, float] | None = None, description: str = "",
+                        positive: tuple[str, ...] = ()) -> "FrictionalPlant":
+        """A plant [6.9] from a python-control model of its linear part.
+
+        The model is ``ẋ = A x + B w``, ``y = C x`` with one input, the net force
+        ``w = u − F(E x)`` at the port where control and friction act (SPEC §2); this is what
+        :meth:`NumericPlant.to_statespace` returns. The matrices become numeric sympy matrices
+        (no parameters), so everything downstream (synthesis, verification, scenarios) works
+        as for a library plant.
+
+        Parameters
+        ----------
+        sys : control.StateSpace
+            Continuous-time, one input, ``D = 0``; ``A`` (n×n) [1/s], ``B`` (n×1), ``C`` (m×n).
+            Non-default state and output names are kept.
+        E : array_like
+            Contact velocity row (1×n, or a flat vector of n numbers) [6.9].
+        friction
+            The friction law at the contact: a :class:`FrictionSpec`, a static law of
+            :mod:`workbench.models.friction` (e.g. ``law_from_spec("stribeck-exp", Fc=0.39,
+            Fs=0.57, vs=0.07, delta=1.0)``) or a scenario-style table (``{"law": ..., ...}``).
+        name, description
+            Identification of the plant.
+        params
+            Named parameters the friction spec may refer to (by name), with their values.
+        positive
+            Names in ``params`` that must stay strictly positive.
+
+        Returns
+        -------
+        FrictionalPlant
+
+        Raises
+        ------
+        PlantError
+            One line naming the field (``sys``, ``sys.B``, ``sys.D``, ``E``, ``friction`` ...).
+        """
+        try:
+            import control
+        except ImportError:  # pragma: no cover - python-control is a dependency
+            raise PlantError("sys: python-control is not installed") from None
+        if not isinstance(sys, control.StateSpace):
+            raise PlantError(f"sys: expected a control.StateSpace, got {type(sys).__name__}")
+        if sys.isdtime(strict=True):
+            raise PlantError(f"sys.dt: expected a continuous-time model, got dt = {sys.dt!r}")
+        A = _numeric_matrix(sys.A, "sys.A")
+        n = A.shape[0]
+        if n == 0 or A.shape != (n, n):
+            raise PlantError(f"sys.A: shape {A.shape}, expected a square matrix with at least one state")
+        B = _numeric_matrix(sys.B, "sys.B")
+        if B.shape != (n, 1):
+            raise PlantError(f"sys.B: shape {B.shape}, expected ({n}, 1): one input, the force port of u and friction")
+        C = _numeric_matrix(sys.C, "sys.C")
+        D = np.asarray(sys.D, dtype=float)
+        if D.size and np.max(np.abs(D)) != 0.0:
+            raise PlantError(f"sys.D: expected zero (y = C x [6.9]), got max |D| = {np.max(np.abs(D)):.4g}")
+        Erow = np.asarray(E, dtype=float) if not isinstance(E, sp.MatrixBase) else np.array(E, dtype=float)
+        if Erow.ndim == 1:
+            Erow = Erow.reshape(1, -1)
+        if Erow.shape != (1, n):
+            raise PlantError(f"E: shape {Erow.shape}, expected (1, {n})")
+        E_ = _numeric_matrix(Erow, "E")
+        states = [] if _default_labels(list(sys.state_labels), "x") else list(sys.state_labels)
+        outputs = [] if _default_labels(list(sys.output_labels), "y") else list(sys.output_labels)
+        spec = friction_spec(friction)
+        plant = cls(name=name, A=A, B=B, C=C, E=E_, params=dict(params or {}), friction=spec,
+                    state_names=tuple(states), output_names=tuple(outputs), description=description,
+                    positive=tuple(positive))
+        unknown = sorted(plant.friction_parameters() - set(plant.params))
+        if unknown:
+            raise PlantError(f"friction: unknown parameter {unknown[0]!r} (pass it in params)")
+        try:
+            plant.numeric()  # builds the law: invalid fields or values surface here
+        except PlantError:
+            raise
+        except ValueError as exc:
+            raise PlantError(f"friction: {exc}") from None
+        return plant
+
     # ------------------------------------------------------------------ queries
     @property
     def n(self) -> int:
@@ -300,7 +467,10 @@ class FrictionalPlant:
         fn = self.__dict__.get("_numeric_fn")
         if fn is None:
             syms = [sp.Symbol(k, real=True) for k in self.params]
-            fn = sp.lambdify(syms, [sp.Matrix(M) for M in self.matrices()], modules="numpy")
+            # lambdify prints a Float with its own precision (15 digits for a double): at 17 digits
+            # the generated code reads back the same doubles (numbers from files, from_statespace).
+            mats = [sp.Matrix(M).xreplace({f: sp.Float(f, 17) for f in M.atoms(sp.Float)}) for M in self.matrices()]
+            fn = sp.lambdify(syms, mats, modules="numpy")
             object.__setattr__(self, "_numeric_fn", fn)
         return fn
 

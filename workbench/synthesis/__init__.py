@@ -16,6 +16,9 @@ NumPy level
 Plant level
     :func:`synthesize`, :func:`synthesize_reduced_order`, :func:`certify_plant_gains`,
     :func:`box_vertices` (``design``) → :class:`GainSet` (``gainset``).
+python-control
+    :func:`spr_transfer`, :func:`observer_ss`, :func:`closed_loop_ss` (``lti``; also methods of
+    :class:`GainSet`).
 Closed-form rules (sympy)
     ``workbench.synthesis.rules``.
 Errors
@@ -40,6 +43,7 @@ _LAZY = {
     "synthesize": "design", "synthesize_reduced_order": "design", "certify_plant_gains": "design",
     "box_vertices": "design",
     "GainSet": "gainset", "GainSetError": "gainset",
+    "spr_transfer": "lti", "observer_ss": "lti", "closed_loop_ss": "lti",
 }
 
 __all__ = ["Check", "SynthesisError", *_LAZY]

@@ -247,6 +247,34 @@ class GainSet:
         """A validated copy with some fields replaced."""
         return replace(self, **changes)
 
+    # ------------------------------------------------------------------ python-control
+    def spr_transfer(self, plant: Any, **options: Any) -> Any:
+        """``T(s) = H (sI − M)⁻¹ B`` of Thm 6.4.1 as python-control system (S5).
+
+        See :func:`workbench.synthesis.lti.spr_transfer` (``params``, ``lam``, ``form``).
+        """
+        from .lti import spr_transfer
+
+        return spr_transfer(self, plant, **options)
+
+    def observer_ss(self, plant: Any, **options: Any) -> Any:
+        """The observer [6.10] as a ``control.StateSpace`` from y to x̂, N x̂ and v̂ (S2, S3, S5).
+
+        See :func:`workbench.synthesis.lti.observer_ss`.
+        """
+        from .lti import observer_ss
+
+        return observer_ss(self, plant, **options)
+
+    def closed_loop_ss(self, plant: Any, **options: Any) -> Any:
+        """The linear part of the closed loop [6.13] as a ``control.StateSpace`` (S2, S3, S5).
+
+        See :func:`workbench.synthesis.lti.closed_loop_ss`.
+        """
+        from .lti import closed_loop_ss
+
+        return closed_loop_ss(self, plant, **options)
+
     # ------------------------------------------------------------------ JSON
     def to_dict(self) -> dict[str, Any]:
         """The file contents (strict JSON values)."""
