@@ -14,11 +14,53 @@ from functools import wraps
 from typing import Any, Optional
 
 import typer
-
-app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
-                  help="Design and verify observer-based friction compensation (see README).")
+import typer.core
 
 EXIT_PASS, EXIT_FAIL, EXIT_INPUT = 0, 1, 2
+
+try:  # typer >= 0.20 vendors click as typer._click
+    from typer._click import exceptions as _click_exc
+except ImportError:  # pragma: no cover
+    from click import exceptions as _click_exc
+
+
+class _Group(typer.core.TyperGroup):
+    """The command group: every usage error (bad option value, unknown option or command,
+    missing argument) is one line ``error: ...`` on stderr with exit status 2, like every other
+    bad input; ``--help`` and the bare command (help text) are unchanged."""
+
+    def main(self, args: Any = None, prog_name: Optional[str] = None, complete_var: Optional[str] = None,
+             standalone_mode: bool = True, **extra: Any) -> Any:
+        if not standalone_mode:
+            return super().main(args=args, prog_name=prog_name, complete_var=complete_var,
+                                standalone_mode=False, **extra)
+        try:
+            rv = super().main(args=args, prog_name=prog_name, complete_var=complete_var,
+                              standalone_mode=False, **extra)
+        except _click_exc.NoArgsIsHelpError as exc:
+            exc.show()
+            sys.exit(exc.exit_code)
+        except _click_exc.UsageError as exc:
+            cmd = exc.ctx.command_path if exc.ctx is not None else "workbench"
+            typer.echo(f"error: {_one_line(exc.format_message())} (see `{cmd} --help`)", err=True)
+            sys.exit(EXIT_INPUT)
+        except _click_exc.ClickException as exc:
+            typer.echo(f"error: {_one_line(exc.format_message())}", err=True)
+            sys.exit(exc.exit_code)
+        except (typer.Abort, KeyboardInterrupt):
+            typer.echo("error: interrupted", err=True)
+            sys.exit(130)
+        sys.exit(rv if isinstance(rv, int) else 0)
+
+
+def _one_line(text: str) -> str:
+    """The first non-empty line of a message (the CLI's errors are one line)."""
+    lines = [ln.strip() for ln in str(text).splitlines() if ln.strip()]
+    return lines[0] if lines else "(no message)"
+
+
+app = typer.Typer(cls=_Group, add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
+                  help="Design and verify observer-based friction compensation (see README).")
 
 
 class InputError(ValueError):
@@ -26,14 +68,46 @@ class InputError(ValueError):
 
 
 def _console() -> Any:
-    """A rich console; 120 columns when the output is not a terminal (logs, CI)."""
+    """A rich console that renders into a buffer (120 columns when stdout is not a terminal):
+    the human-readable report is made before any output file is written and reaches stdout
+    only through :func:`_flush`, after the files, so a failure while rendering leaves nothing
+    behind. Emoji codes are off (a name may contain ``:smile:``); user-supplied text goes
+    through :func:`_esc`."""
+    import io
+    import shutil
+
     from rich.console import Console
 
-    return Console() if sys.stdout.isatty() else Console(width=120)
+    tty = sys.stdout.isatty()
+    return Console(file=io.StringIO(), force_terminal=tty, emoji=False,
+                   width=shutil.get_terminal_size().columns if tty else 120)
+
+
+def _flush(con: Any) -> None:
+    """Write what :func:`_console` rendered to stdout."""
+    sys.stdout.write(con.file.getvalue())
+    sys.stdout.flush()
+
+
+def _esc(value: Any) -> str:
+    """``value`` (a name, description, path, message: anything the user supplied or a library
+    message that may quote it) as literal text inside rich markup."""
+    from rich.markup import escape
+
+    return escape(str(value))
+
+
+def _add_row(table: Any, *cells: Any) -> None:
+    """A table row of literal text (table cells are rich markup too)."""
+    table.add_row(*(_esc(c) for c in cells))
+
+
+def _json_text(data: Any) -> str:
+    return json.dumps(data, indent=2, default=_json_default)
 
 
 def _print_json(data: Any) -> None:
-    typer.echo(json.dumps(data, indent=2, default=_json_default))
+    typer.echo(_json_text(data))
 
 
 def _json_default(obj: Any) -> Any:
@@ -101,8 +175,10 @@ def plants(json_out: bool = JsonOpt) -> None:
     for col in ("name", "states", "description"):
         table.add_column(col)
     for r in rows:
-        table.add_row(r["name"], str(r["states"]), r["description"])
-    _console().print(table)
+        _add_row(table, r["name"], r["states"], r["description"])
+    con = _console()
+    con.print(table)
+    _flush(con)
 
 
 @app.command()
@@ -126,9 +202,11 @@ def scenarios(json_out: bool = JsonOpt) -> None:
     for col in ("name", "structure", "plant", "design parameters", "reference"):
         table.add_column(col)
     for r in rows:
-        table.add_row(r["name"], r["structure"], r["plant"],
-                      ", ".join(f"{k}={v:g}" for k, v in r["design"].items()), r["reference"])
-    _console().print(table)
+        _add_row(table, r["name"], r["structure"], r["plant"],
+                 ", ".join(f"{k}={v:g}" for k, v in r["design"].items()), r["reference"])
+    con = _console()
+    con.print(table)
+    _flush(con)
 
 
 def describe_data(scenario: str, params: Optional[list[str]] = None) -> dict[str, Any]:
@@ -175,27 +253,28 @@ def describe(scenario: str = typer.Argument(..., help="Built-in scenario name or
 
     con = _console()
     p = data["plant"]
-    con.print(f"[bold]{data['scenario']}[/bold] — {data['description']}  ({data['reference']})")
-    con.print(f"structure {data['structure']}: {data['structure_title']}")
-    con.print(f"plant {p['name']}: {p['description']}")
+    con.print(f"[bold]{_esc(data['scenario'])}[/bold] — {_esc(data['description'])}  ({_esc(data['reference'])})")
+    con.print(f"structure {_esc(data['structure'])}: {_esc(data['structure_title'])}")
+    con.print(f"plant {_esc(p['name'])}: {_esc(p['description'])}")
     for key in ("A", "B", "C", "E"):
-        con.print(f"  {key} = {_fmt_matrix(p[key])}")
-    con.print(f"  friction: {p['friction'].get('name', p['friction'])}")
+        con.print(f"  {key} = {_esc(_fmt_matrix(p[key]))}")
+    con.print(f"  friction: {_esc(p['friction'].get('name', p['friction']))}")
     sb = p["sector_bound"]
     if sb["finite"]:
         con.print(f"  sector bound λ = {sb['lambda']:.4f} (λ⁺ = {sb['lambda_plus']:.4f}, "
                   f"λ⁻ = {sb['lambda_minus']:.4f} of the Stribeck curve) [6.5]")
     else:
-        con.print(f"  sector bound: none — {sb['reason']}")
+        con.print(f"  sector bound: none — {_esc(sb['reason'])}")
     con.print(f"  (A, B) controllable: {p['controllable']}   (C, A) observable: {p['observable']}")
     table = Table(title="design parameters and gains")
     table.add_column("name")
     table.add_column("value")
     for k, v in data["design"].items():
-        table.add_row(k, f"{v:g}")
+        _add_row(table, k, f"{v:g}")
     for k, v in data["gains"].items():
-        table.add_row(f"gain {k}", _fmt_matrix(v))
+        _add_row(table, f"gain {k}", _fmt_matrix(v))
     con.print(table)
+    _flush(con)
 
 
 def _fmt_matrix(m: Any) -> str:
@@ -285,27 +364,33 @@ def simulate(scenario: str = typer.Argument(..., help="Built-in scenario name or
         "status": tr.status, "method": tr.method, "regularisation": tr.regularisation,
         "wall_time_s": float(tr.wall_time_s), "state_names": list(loop.state_names),
     }
+    from workbench.io import OutputSet
+
+    outputs = OutputSet()
     if output:
-        _write_trajectory(output, tr, loop.state_names)
+        _check_trajectory_size(output, tr)
+        outputs.add(output, lambda tmp: _write_trajectory(tmp, tr, loop.state_names))
         data["output"] = output
     if plot:
         from workbench.plots import plot_time_response
 
-        plot_time_response(loop, [tr], plot, bound=bound, title=f"{sc.name} ({tr.method})")
+        outputs.add(plot, lambda tmp: plot_time_response(loop, [tr], tmp, bound=bound, title=f"{sc.name} ({tr.method})"))
         data["plot"] = plot
     if json_out:
-        _print_json(data)
+        text = _json_text(data)
+        outputs.commit()
+        typer.echo(text)
         return
-    from rich.console import Console
-
     con = _console()
-    con.print(f"[bold]{sc.name}[/bold]  method {tr.method}  ({tr.regularisation.get('name', '')}); "
+    con.print(f"[bold]{_esc(sc.name)}[/bold]  method {tr.method}  ({_esc(tr.regularisation.get('name', ''))}); "
               f"status {tr.status}; {horizon:g} s in {tr.wall_time_s * 1e3:.1f} ms")
-    con.print(f"  final state {np.array2string(tr.final_state, precision=6)}")
+    con.print(_esc(f"  final state {np.array2string(tr.final_state, precision=6)}"))
     con.print(f"  steady-state error {data['steady_state_error']:.6g} (equilibrium-set bound "
               f"{'n/a' if bound is None else f'{bound:.6g}'})")
-    con.print(f"  events {', '.join(f'{k}={v}' for k, v in data['events'].items() if v)}")
+    con.print(_esc(f"  events {', '.join(f'{k}={v}' for k, v in data['events'].items() if v)}"))
     con.print(f"  oscillating: {data['oscillating']}" + (f" (period ≈ {osc.period:.4g} s)" if osc.oscillating else ""))
+    outputs.commit()
+    _flush(con)
 
 
 def _vector(name: str, text: str, n: int) -> Any:
@@ -320,32 +405,34 @@ def _vector(name: str, text: str, n: int) -> Any:
     return np.array(vals)
 
 
-def _write_trajectory(path: str, tr: Any, names: Any) -> None:
-    import io
+#: bytes per number in a trajectory CSV (an upper bound of "%.12g," with sign and exponent)
+_CSV_BYTES_PER_NUMBER = 20
 
+
+def _check_trajectory_size(path: str, tr: Any) -> None:
+    """Refuse a trajectory file above the output-size limit before anything is written."""
+    from workbench.io import MAX_OUTPUT_BYTES
+
+    n_rows, n_cols = len(tr.t), 2 + tr.z.shape[1]
+    est = n_rows * n_cols * (_CSV_BYTES_PER_NUMBER if path.lower().endswith(".csv") else 8)
+    if est > MAX_OUTPUT_BYTES:
+        raise InputError(f"-o {path}: the trajectory has {n_rows} points (~{est / 2**20:.0f} MB), above the "
+                         f"output-size limit of {MAX_OUTPUT_BYTES // 2**20} MB; use a shorter --t-end")
+
+
+def _write_trajectory(path: Any, tr: Any, names: Any) -> None:
+    """Write the trajectory to ``path`` (.npz, or CSV otherwise: the caller's temp file of an
+    :class:`~workbench.io.OutputSet`)."""
     import numpy as np
 
-    from workbench.io import write_text
-
-    if path.lower().endswith(".npz"):
-        import os
-        import tempfile
-
-        fd, tmp = tempfile.mkstemp(suffix=".npz", dir=os.path.dirname(os.path.abspath(path)))
-        os.close(fd)
-        try:
-            np.savez(tmp, t=tr.t, z=tr.z, modes=tr.modes, state_names=np.array(list(names)))
-            os.replace(tmp, path)
-        except BaseException:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-            raise
+    if str(path).lower().endswith(".npz"):
+        with open(path, "wb") as fh:
+            np.savez(fh, t=tr.t, z=tr.z, modes=tr.modes, state_names=np.array(list(names)))
         return
-    buf = io.StringIO()
-    buf.write("t," + ",".join(str(n).replace(",", ";") for n in names) + ",mode\n")
-    for t, z, m in zip(tr.t, tr.z, tr.modes):
-        buf.write(f"{t:.12g}," + ",".join(f"{x:.12g}" for x in z) + f",{int(m)}\n")
-    write_text(path, buf.getvalue())
+    with open(path, "w", encoding="utf-8") as fh:  # streamed: no copy of the whole text in memory
+        fh.write("t," + ",".join(str(n).replace(",", ";") for n in names) + ",mode\n")
+        for t, z, m in zip(tr.t, tr.z, tr.modes):
+            fh.write(f"{t:.12g}," + ",".join(f"{x:.12g}" for x in z) + f",{int(m)}\n")
 
 
 @app.command()
@@ -364,84 +451,85 @@ def synthesize(scenario: str = typer.Argument(..., help="Built-in scenario name 
     sc, overrides = _load(scenario, param)
     if robust is not None and not (0 < robust < 100):
         raise InputError(f"--robust: expected 0 < PCT < 100, got {robust!r}")
+    if output is not None and not output.lower().endswith(".json"):
+        raise InputError(f"-o: expected a .json file name, got {output!r}")
     result = synthesize_gains(sc, overrides, objective=objective, decay=decay, robust_pct=robust,
                               controller=controller)
     gs = result.pop("gainset")
+    from workbench.io import OutputSet
+
+    outputs = OutputSet()
     if output:
-        if not output.lower().endswith(".json"):
-            raise InputError(f"-o: expected a .json file name, got {output!r}")
-        gs.save(output)
+        outputs.add(output, gs.save)
         result["output"] = output
-    if json_out:
-        _print_json(result)
-        return
-    _print_gainset(result)
+    text = _json_text(result) if json_out else None
+    con = None if json_out else _render_gainset(result)
+    outputs.commit()
+    if text is not None:
+        typer.echo(text)
+    else:
+        _flush(con)
 
 
-def _print_gainset(result: dict[str, Any]) -> None:
-    from rich.console import Console
+def _render_gainset(result: dict[str, Any]) -> Any:
     from rich.table import Table
 
     con = _console()
-    con.print(f"[bold green]{result['status']}[/bold green] S5 gains for {result['scenario']} "
-              f"(solver {result['solver']}, {result['solve_time_s'] * 1e3:.1f} ms)")
-    con.print(f"  N = {_fmt_matrix(result['N'])}   L = {_fmt_matrix(result['L'])}   k = {_fmt_matrix(result['k'])}")
-    con.print(f"  λ = {result['lambda']}   certified decay rate {result['decay_rate']:.4g} 1/s")
+    con.print(f"[bold green]{_esc(result['status'])}[/bold green] S5 gains for {_esc(result['scenario'])} "
+              f"(solver {_esc(result['solver'])}, {result['solve_time_s'] * 1e3:.1f} ms)")
+    con.print(_esc(f"  N = {_fmt_matrix(result['N'])}   L = {_fmt_matrix(result['L'])}   k = {_fmt_matrix(result['k'])}"))
+    con.print(_esc(f"  λ = {result['lambda']}   certified decay rate {result['decay_rate']:.4g} 1/s"))
     cert = result.get("certificate", {})
     table = Table(title="certificate checks (independent of the solver)")
     for col in ("check", "passed", "value", "threshold", "detail"):
         table.add_column(col)
     for name, chk in cert.get("checks", {}).items():
-        table.add_row(name, str(chk.get("passed")), f"{chk.get('value', float('nan')):.4g}",
-                      f"{chk.get('sense', '')} {chk.get('threshold', '')}", str(chk.get("detail", ""))[:70])
+        _add_row(table, name, chk.get("passed"), f"{chk.get('value', float('nan')):.4g}",
+                 f"{chk.get('sense', '')} {chk.get('threshold', '')}", str(chk.get("detail", ""))[:70])
     con.print(table)
     bounds = result.get("params", {}).get("bounds")
     if bounds and bounds.get("active"):
-        con.print(f"  active bounds: {', '.join(bounds['active'])} "
-                  f"(k bound {bounds.get('k_bound')}: {bounds.get('k_bound_source')})")
+        con.print(_esc(f"  active bounds: {', '.join(bounds['active'])} "
+                       f"(k bound {bounds.get('k_bound')}: {bounds.get('k_bound_source')})"))
+    return con
 
 
 def _report_out(report: Any, out_dir: Optional[str], json_out: bool, quiet: bool) -> None:
-    """Write report.json, gains.json and plots; print the report; exit 0 pass / 1 fail."""
-    data = report.to_dict()
-    if out_dir:
-        import pathlib
+    """Write report.json, gains.json and plots (all or nothing); print the report; exit 0 pass /
+    1 fail. The report is rendered before any file is written."""
+    import pathlib
 
+    from workbench.io import OutputSet
+
+    data = report.to_dict()
+    outputs = OutputSet()
+    if out_dir:
         from workbench.io import write_json
         from workbench.plots import plot_phase_portrait, plot_time_response
-
-        import shutil
-        import tempfile
 
         d = pathlib.Path(out_dir)
         if d.exists() and not d.is_dir():
             raise InputError(f"-o: {out_dir!r} exists and is not a directory")
         names = ("time_response.png", "phase_portrait.png", "gains.json", "report.json")
-        for name in names:
-            if (d / name).exists() and not (d / name).is_file():
-                raise InputError(f"-o: {str(d / name)!r} exists and is not a file")
-        d.mkdir(parents=True, exist_ok=True)
         e = report.extras
         data["files"] = {"report": str(d / "report.json"), "gains": str(d / "gains.json"),
                          "plots": {"time_response": str(d / names[0]), "phase_portrait": str(d / names[1])}}
-        # All files are made in a staging folder first and moved in only when every one exists,
-        # so a failure leaves the folder as it was.
-        stage = pathlib.Path(tempfile.mkdtemp(prefix=".workbench-", dir=d))
-        try:
-            plot_time_response(e["loop"], e["trajectories"], stage / names[0], bound=report.steady_state_error_bound,
-                               title=f"{report.scenario}: {report.verdict}")
-            plot_phase_portrait(e["loop"], e["trajectories"], stage / names[1], bound=report.steady_state_error_bound,
-                                cycles=e.get("cycle_objects", ()), title=f"{report.scenario}: {report.verdict}")
-            write_json(stage / names[2], _gainset_json(report))
-            write_json(stage / names[3], data)
-            for name in names:
-                os.replace(stage / name, d / name)
-        finally:
-            shutil.rmtree(stage, ignore_errors=True)
-    if json_out:
-        _print_json(data)
-    elif not quiet:
-        _print_report(data)
+        title = f"{report.scenario}: {report.verdict}"
+        outputs.add(d / names[0], lambda tmp: plot_time_response(
+            e["loop"], e["trajectories"], tmp, bound=report.steady_state_error_bound, title=title))
+        outputs.add(d / names[1], lambda tmp: plot_phase_portrait(
+            e["loop"], e["trajectories"], tmp, bound=report.steady_state_error_bound,
+            cycles=e.get("cycle_objects", ()), title=title))
+        gains_json = _gainset_json(report)
+        outputs.add(d / names[2], lambda tmp: write_json(tmp, gains_json))
+        outputs.add(d / names[3], lambda tmp: write_json(tmp, data))
+    text = _json_text(data) if json_out else None
+    con = _render_report(data) if not (json_out or quiet) else None
+    outputs.commit()
+    if text is not None:
+        typer.echo(text)
+    elif con is not None:
+        _flush(con)
     raise typer.Exit(EXIT_PASS if report.passed else EXIT_FAIL)
 
 
@@ -466,20 +554,20 @@ def _gainset_json(report: Any) -> dict[str, Any]:
     return gs.to_dict()
 
 
-def _print_report(data: dict[str, Any]) -> None:
-    from rich.console import Console
+def _render_report(data: dict[str, Any]) -> Any:
     from rich.table import Table
 
     con = _console()
     colour = "green" if data["verdict"] == "pass" else "red"
-    con.print(f"[bold]{data['scenario']}[/bold] ({data['structure']}): verdict [bold {colour}]{data['verdict']}[/]")
+    con.print(f"[bold]{_esc(data['scenario'])}[/bold] ({_esc(data['structure'])}): "
+              f"verdict [bold {colour}]{_esc(data['verdict'])}[/]")
     for r in data["reasons"]:
-        con.print(f"  - {r}")
+        con.print(f"  - {_esc(r)}")
     t = Table(title="gains")
     t.add_column("gain")
     t.add_column("value")
     for k, v in data["gains"].items():
-        t.add_row(k, _fmt_matrix(v))
+        _add_row(t, k, _fmt_matrix(v))
     con.print(t)
     cert = data.get("certificate")
     if cert:
@@ -487,39 +575,40 @@ def _print_report(data: dict[str, Any]) -> None:
         for col in ("check", "passed", "value", "threshold"):
             ct.add_column(col)
         for name, chk in cert.get("checks", {}).items():
-            ct.add_row(name, str(chk.get("passed")), f"{chk.get('value', float('nan')):.4g}",
-                       f"{chk.get('sense', '')} {chk.get('threshold', '')}")
+            _add_row(ct, name, chk.get("passed"), f"{chk.get('value', float('nan')):.4g}",
+                     f"{chk.get('sense', '')} {chk.get('threshold', '')}")
         con.print(ct)
         if "reason" in cert:
-            con.print(f"  certificate: {cert['reason']}")
+            con.print(f"  certificate: {_esc(cert['reason'])}")
     bound = data.get("steady_state_error_bound")
-    con.print(f"steady-state error bound (equilibrium set): {bound}")
+    con.print(f"steady-state error bound (equilibrium set): {_esc(bound)}")
     tt = Table(title="simulations (exact Filippov events, no regularisation)")
     for col in ("x0", "xhat0", "t_end", "final error", "at rest", "in bound", "oscillating", "events"):
         tt.add_column(col)
     for tr in data["trajectories"]:
-        tt.add_row(str(tr["x0"]), str(tr["xhat0"]), f"{tr['t_end']:g}", f"{tr['final_error']:.3g}",
-                   str(tr["at_rest"]), str(tr["within_bound"]), str(tr["oscillating"]),
-                   ", ".join(f"{k}={v}" for k, v in tr["events"].items() if v))
+        _add_row(tt, tr["x0"], tr["xhat0"], f"{tr['t_end']:g}", f"{tr['final_error']:.3g}",
+                 tr["at_rest"], tr["within_bound"], tr["oscillating"],
+                 ", ".join(f"{k}={v}" for k, v in tr["events"].items() if v))
     con.print(tt)
     s = data["search"]
-    con.print(f"limit-cycle search: {s['n_initial']} {s['sampling']} initial states (+{s['extra_initial']} given) "
-              f"in the box ±{[round(h, 4) for h in s['box']['hi']]}, horizon {s['horizon']:g} s "
-              f"(transient {s['transient']:g} s), seed {s['seed']}; outcomes {s['outcomes']}")
+    con.print(_esc(f"limit-cycle search: {s['n_initial']} {s['sampling']} initial states (+{s['extra_initial']} given) "
+                   f"in the box ±{[round(h, 4) for h in s['box']['hi']]}, horizon {s['horizon']:g} s "
+                   f"(transient {s['transient']:g} s), seed {s['seed']}; outcomes {s['outcomes']}"))
     con.print(f"  {len(data['cycles'])} limit cycle(s) found in this search" +
               ("" if data["cycles"] else " — 'none found' means none in this search, not a proof"))
     for c in data["cycles"]:
-        con.print(f"  cycle: period {c['period']:.4g} s, amplitude {c['amplitude']:.4g}, "
-                  f"{'stable' if c['stable'] else 'unstable'}, stick phases {c.get('stick_phases')}, "
-                  f"|multipliers| {[round(abs(complex(*m)), 4) for m in c.get('floquet', [])]}")
+        con.print(_esc(f"  cycle: period {c['period']:.4g} s, amplitude {c['amplitude']:.4g}, "
+                       f"{'stable' if c['stable'] else 'unstable'}, stick phases {c.get('stick_phases')}, "
+                       f"|multipliers| {[round(abs(complex(*m)), 4) for m in c.get('floquet', [])]}"))
     wc = data.get("without_compensation")
     if wc:
-        con.print(f"without compensation ({wc['param']} = 0): final error {wc['final_error']:.4g}, "
-                  f"steady-state bound {wc['steady_state_error_bound']}")
-    con.print(f"timings: " + ", ".join(f"{k} {v:.2f} s" for k, v in data["timings"].items()))
+        con.print(_esc(f"without compensation ({wc['param']} = 0): final error {wc['final_error']:.4g}, "
+                       f"steady-state bound {wc['steady_state_error_bound']}"))
+    con.print(_esc("timings: " + ", ".join(f"{k} {v:.2f} s" for k, v in data["timings"].items())))
     if "files" in data:
-        con.print(f"wrote {data['files']['report']}, {data['files']['gains']}, "
-                  f"{', '.join(data['files']['plots'].values())}")
+        con.print(_esc(f"wrote {data['files']['report']}, {data['files']['gains']}, "
+                       f"{', '.join(data['files']['plots'].values())}"))
+    return con
 
 
 QuietOpt = typer.Option(False, "--quiet", "-q", help="No progress display or report (exit status only).")
@@ -588,21 +677,21 @@ def orbits(scenario: str = typer.Argument(..., help="Built-in scenario name or T
     if json_out:
         _print_json(data)
         return
-    from rich.console import Console
-
     con = _console()
     s = data["searched"]
-    con.print(f"[bold]{data['scenario']}[/bold]: {data['n_cycles']} limit cycle(s) found in this search "
+    con.print(f"[bold]{_esc(data['scenario'])}[/bold]: " + _esc(
+              f"{data['n_cycles']} limit cycle(s) found in this search "
               f"({s['n_initial']} {s['sampling']} initial states + {s['extra_initial']} given, box ±"
               f"{[round(h, 4) for h in s['box']['hi']]}, horizon {s['horizon']:g} s, seed {s['seed']}, "
-              f"shooting tol {s['tolerances'].get('shooting')})")
-    con.print(f"  outcomes {data['outcomes']}; steady-state bound {data['steady_state_error_bound']}")
+              f"shooting tol {s['tolerances'].get('shooting')})"))
+    con.print(_esc(f"  outcomes {data['outcomes']}; steady-state bound {data['steady_state_error_bound']}"))
     for c in data["cycles"]:
-        con.print(f"  period {c['period']:.5g} s, amplitude {c['amplitude']:.5g}, "
-                  f"{'stable' if c['stable'] else 'unstable'}, stick phases {c['stick_phases']}, "
-                  f"symmetric {c['symmetric']}, multipliers "
-                  f"{[f'{complex(*m):.4g}' for m in c['floquet']]}")
-    con.print(f"  note: {data['note']}")
+        con.print(_esc(f"  period {c['period']:.5g} s, amplitude {c['amplitude']:.5g}, "
+                       f"{'stable' if c['stable'] else 'unstable'}, stick phases {c['stick_phases']}, "
+                       f"symmetric {c['symmetric']}, multipliers "
+                       f"{[f'{complex(*m):.4g}' for m in c['floquet']]}"))
+    con.print(f"  note: {_esc(data['note'])}")
+    _flush(con)
 
 
 @app.command()
@@ -629,16 +718,15 @@ def bifurcate(scenario: str = typer.Argument(..., help="Built-in scenario name o
                   gains=_gains_from_file(gains, sc), progress=_progress_enabled(json_out, quiet))
     data = diagram.to_dict()
     data["scenario"] = sc.name
-    if output:
-        from workbench.io import write_json
+    from workbench.io import OutputSet, write_json
 
-        write_json(output, data)
-    if plot:
-        plot_diagram(diagram, plot, title=f"{sc.name}: limit cycles against {param_name}")
-    if json_out:
-        _print_json(data)
-    elif not quiet:
-        typer.echo(diagram.summary())
+    outputs = OutputSet()
+    outputs.add(output, lambda tmp: write_json(tmp, data))
+    outputs.add(plot, lambda tmp: plot_diagram(diagram, tmp, title=f"{sc.name}: limit cycles against {param_name}"))
+    text = _json_text(data) if json_out else (None if quiet else diagram.summary())
+    outputs.commit()
+    if text is not None:
+        typer.echo(text)
 
 
 @app.command()
@@ -740,17 +828,23 @@ def map_cmd(results: str = typer.Argument(..., help="Parquet file written by `wo
     for path in (output, robustness):
         if path is not None and not path.lower().endswith(".png"):
             raise InputError(f"output file {path!r}: expected a name ending in .png")
-    plot_map(results, x, y, color, output)
-    data = {"map": output, "summary": robustness_summary(results)}
+    from workbench.io import OutputSet
+    from workbench.maps import load
+
+    table = load(results)[0]   # read once (the sweep metadata stays in its schema)
+    data = {"map": output, "summary": robustness_summary(table)}
+    outputs = OutputSet()
+    outputs.add(output, lambda tmp: plot_map(table, x, y, color, tmp))
     if robustness:
-        plot_robustness(results, robustness)
+        outputs.add(robustness, lambda tmp: plot_robustness(table, tmp))
         data["robustness_plot"] = robustness
     if json_out:
-        _print_json(data)
+        text = _json_text(data)
     else:
-        typer.echo(f"wrote {output}" + (f" and {robustness}" if robustness else ""))
-        for k, v in data["summary"].items():
-            typer.echo(f"  {k}: {v}")
+        text = "\n".join([f"wrote {output}" + (f" and {robustness}" if robustness else "")]
+                         + [f"  {k}: {v}" for k, v in data["summary"].items()])
+    outputs.commit()
+    typer.echo(text)
 
 
 def main() -> None:  # pragma: no cover - console entry point alias

@@ -5,11 +5,17 @@ import json
 import os
 import pathlib
 import tempfile
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
-__all__ = ["write_json", "write_text", "json_default", "file_mode"]
+__all__ = ["write_json", "write_text", "json_default", "file_mode", "OutputSet", "OutputError",
+           "MAX_OUTPUT_BYTES"]
+
+#: Largest file a command writes (bytes); a bigger output is refused before anything is written
+#: (README "Reliability").
+MAX_OUTPUT_BYTES = 200 * 2**20
 
 
 def json_default(obj: Any) -> Any:
@@ -67,3 +73,106 @@ def short_repr(value: Any) -> str:
     except (ValueError, RecursionError):  # an int with too many digits, or absurd nesting
         return f"<{type(value).__name__} too large to print>"
     return text if len(text) <= 80 else text[:60] + f"... ({len(text)} characters)"
+
+
+class OutputError(OSError):
+    """An output file cannot be written; the message names the user's path (never a temp file)."""
+
+
+class OutputSet:
+    """The output files of one command, written all-or-nothing.
+
+    :meth:`add` registers a target path and a function that writes the content to a given path;
+    :meth:`commit` checks every target, creates missing folders (the one rule for ``-o`` of every
+    command), has each writer write a temp file next to its target, and only when all of them
+    succeeded renames them into place. On any failure the temp files and the folders it created
+    are removed and :class:`OutputError` names the user's path.
+    """
+
+    def __init__(self) -> None:
+        self._items: list[tuple[pathlib.Path, Callable[[pathlib.Path], Any]]] = []
+
+    def add(self, path: str | os.PathLike[str] | None, write: Callable[[pathlib.Path], Any]) -> None:
+        if path is not None:
+            self._items.append((pathlib.Path(path), write))
+
+    def __bool__(self) -> bool:
+        return bool(self._items)
+
+    def commit(self) -> list[pathlib.Path]:
+        created: list[pathlib.Path] = []
+        temps: list[tuple[pathlib.Path, pathlib.Path]] = []
+        try:
+            for path, _ in self._items:
+                _check_target(path)
+            for path, _ in self._items:
+                created += _make_parents(path)
+            for path, write in self._items:
+                tmp = _temp_next_to(path)
+                temps.append((tmp, path))
+                try:
+                    write(tmp)
+                    os.chmod(tmp, file_mode())
+                    size = tmp.stat().st_size
+                except OSError as exc:
+                    raise OutputError(f"{path}: cannot write ({_reason(exc, tmp, path)})") from None
+                if size > MAX_OUTPUT_BYTES:
+                    raise OutputError(f"{path}: {size / 2**20:.0f} MB is above the output-size limit of "
+                                      f"{MAX_OUTPUT_BYTES // 2**20} MB (README \"Reliability\")")
+            for tmp, path in temps:
+                os.replace(tmp, path)
+            temps.clear()
+        except BaseException:
+            for tmp, _ in temps:
+                try:
+                    tmp.unlink()
+                except OSError:
+                    pass
+            for d in reversed(created):
+                try:
+                    d.rmdir()
+                except OSError:
+                    pass
+            raise
+        return [p for p, _ in self._items]
+
+
+def _reason(exc: OSError, tmp: pathlib.Path, path: pathlib.Path) -> str:
+    text = exc.strerror or str(exc)
+    return text.replace(str(tmp), str(path))
+
+
+def _check_target(path: pathlib.Path) -> None:
+    if path.is_dir():
+        raise OutputError(f"{path}: cannot write (Is a directory)")
+    for parent in path.parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise OutputError(f"{path}: cannot write ({parent}: Not a directory)")
+            break
+
+
+def _make_parents(path: pathlib.Path) -> list[pathlib.Path]:
+    missing = [p for p in path.parents if not p.exists()]
+    made = []
+    for d in reversed(missing):
+        try:
+            d.mkdir()
+        except FileExistsError:
+            continue
+        except OSError as exc:
+            raise OutputError(f"{path}: cannot create the folder {d} ({exc.strerror or exc})") from None
+        made.append(d)
+    return made
+
+
+def _temp_next_to(path: pathlib.Path) -> pathlib.Path:
+    """An empty temp file in the target's folder with the target's suffix (writers such as
+    matplotlib pick the format from it)."""
+    try:
+        fd, tmp = tempfile.mkstemp(dir=path.parent if str(path.parent) else ".", prefix=f".{path.name}.",
+                                   suffix=path.suffix + ".tmp" + path.suffix)
+    except OSError as exc:
+        raise OutputError(f"{path}: cannot write ({exc.strerror or exc})") from None
+    os.close(fd)
+    return pathlib.Path(tmp)

@@ -665,9 +665,13 @@ def read_results(path: str | os.PathLike[str]) -> tuple[pa.Table, dict[str, Any]
         raise SweepError(f"results: {str(path)!r} does not exist")
     try:
         table = pq.read_table(path)
-    except (pa.ArrowInvalid, OSError) as exc:
+        meta = (table.schema.metadata or {}).get(METADATA_KEY)
+        table.validate(full=True)   # corrupt data pages and invalid UTF-8 are found here, by name
+        for col in table.columns:   # ... or here (strings are decoded lazily otherwise)
+            if pa.types.is_string(col.type) or pa.types.is_large_string(col.type):
+                col.to_pylist()
+    except (pa.ArrowException, OSError, ValueError) as exc:
         raise SweepError(f"results: {str(path)!r} is not a readable Parquet file ({_one_line(exc)})") from None
-    meta = (table.schema.metadata or {}).get(METADATA_KEY)
     try:
         info = json.loads(meta) if meta else {}
     except ValueError:

@@ -158,9 +158,13 @@ def test_npz_trajectory_write_cleans_up_on_failure(tmp_path, monkeypatch):
     r = get_scenario("thesis-6.5-rotating-arm").resolve()
     loop = closed_loop(r)
     tr = simulate(loop, initial_state(r), 0.1)
+    from workbench.io import OutputSet
+
+    out = OutputSet()   # the CLI writes every output through one OutputSet (issue 14, item 4)
+    out.add(tmp_path / "t.npz", lambda tmp: _write_trajectory(tmp, tr, loop.state_names))
     monkeypatch.setattr(os, "replace", _fail_replace)
     with pytest.raises(OSError):
-        _write_trajectory(str(tmp_path / "t.npz"), tr, loop.state_names)
+        out.commit()
     assert _left_over(tmp_path, "t.npz") == []
 
 
