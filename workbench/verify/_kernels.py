@@ -1001,6 +1001,14 @@ def apply_saltation(y, nrm, fm0, cm0, fm1, cm1, P):
     fb = np.empty(nz)
     field(y, fm0, cm0, P, fa)
     field(y, fm1, cm1, P, fb)
+    saltation_update(y, nrm, fa, fb)
+
+
+@njit(**_JIT)
+def saltation_update(y, nrm, fa, fb):
+    """Φ (row-major in y[nz:], nz = len(nrm)) ← (I + (fb − fa)nᵀ/(nᵀfa))·Φ: the saltation
+    matrix of the surface with normal nrm, fa/fb the fields before/after the event."""
+    nz = nrm.shape[0]
     den = _dot(nrm, fa)
     if den == 0.0 or not np.isfinite(den):
         return

@@ -1,0 +1,1004 @@
+"""Compiled (numba) kernels of the exact Filippov simulator for p frictional contacts.
+
+The loop (``workbench.verify.multi.MultiClosedLoop``, SPEC §2 "beyond the thesis") is written as
+U switching *units*
+
+    ż = A z − Σᵤ βᵤ·φᵤ,      φᵤ = σᵤ·Fᵤ(rᵤ·z)   (set-valued at rᵤ·z = 0),
+
+one unit per friction contact (β = b_i, r = c_i, σ = 1) and one per compensation input
+(β = −d_j, r = g_j, σ = s: the term + s·d_j·F̂_j(g_j·z)).  Every unit has a mode: +1 (r·z > 0,
+φ = +σ·g⁺(r·z)), −1 (φ = −σ·g⁻(−r·z)) or 0 (held on r·z = 0).  The value of a held unit is
+
+* type FIL (friction contacts, and compensation inputs whose own value enters ṙ·z, r·β ≠ 0):
+  Filippov's equivalent value, the one that keeps rᵤ·ż = 0; all held FIL units are solved
+  *together* from the linear system M_SS·φ_S = R_S·A·z − Σ_{u∉S} (R_S·βᵤ)·φᵤ with M = R·Bᵀ
+  (M_SS is C_f·B_f for the contacts: the inverse-inertia matrix seen by the contacts);
+* type CLIP (compensation inputs with r·β = 0, S3 and S5 of the arm): σ·clip(h·z) to the law's
+  rest interval [6.11], held while |r·z| ≤ wtol, as in the 1-contact kernel;
+* type OFF (a contact without friction or an input without column): φ ≡ 0, no events.
+
+Which modes follow an event (simultaneous sticking).  When a unit reaches its surface, or a held
+unit's force leaves its interval, the units on their surfaces (the held FIL units and the one that
+arrived) form a set K of k units, and the next modes of K solve a small mixed complementarity
+problem: held units' forces inside their intervals [lo − tolF, hi + tolF], units set to ± moving
+off their surface in that direction (ṙ·z > 0 for +, < 0 for −, with the one-sided limit
+φ = ±σ·g±(0)).  We solve it by **enumerating the 3ᵏ mode combinations**, those with more held
+units first (so that, as for one contact, rest wins over slip where both are consistent, e.g. the
+Coulomb + static law between Fc and Fs), each with one k×k solve.  Why enumeration and not a
+pivoting LCP solver (Lemke) or a projected Gauss–Seidel: for the plants in scope p ≤ 4 and k ≤ 2p,
+so at most a few hundred tiny solves per event (microseconds); it is exact (no iteration
+tolerance), it handles the asymmetric intervals and the ± limits of the Stribeck branches
+without a reformulation, and when M_SS is a P-matrix (true for mechanical contacts, M_SS = E M⁻¹
+Eᵀ symmetric positive definite) the consistent combination with the most held units is the
+unique solution of the LCP, so the order of the enumeration does not change the answer.  If no
+combination is consistent (only within round-off of a boundary), each unit of K follows the
+one-contact rule with the others held (slip in the direction of the violated bound).
+
+Guards (mode valid while φ ≤ 0), two per unit, index 2u and 2u + 1:
+
+    free +:   −r·z − vtol            free −:   r·z − vtol
+    held FIL: φᵤ − hi − tolF, lo − φᵤ − tolF
+    held CLIP: r·z − wtol, −r·z − wtol
+
+Per unit Zeno guard: ZENO_RING events of the same unit within ``zeno_dt`` are an accumulation;
+it is resolved once per unit by holding it (FIL: its equivalent force within tolZ of the
+interval; CLIP: |r·z| ≤ wtol), else the run stops with status "zeno".  Saltation matrices
+S = I + (f⁺ − f⁻)∇φᵀ/(∇φᵀf⁻) of the triggering guard multiply Φ at every mode change, so the
+monodromy matrix (SPEC §5) includes every switching surface of every contact.
+
+``METHOD_SWITCH``: the switch model [2.13], [4.3] per unit: units with |r·z| ≤ η (FIL type) are
+stuck with rᵤ·ż = −κᵤ·rᵤ·z, solved together; a stuck unit whose force exceeds its interval is
+clamped at the violated bound and the rest re-solved (active set, at most U passes); CLIP units
+use clip(h·z) at exactly r·z = 0.  It is a numerical device for cross-checks, not the model.
+
+Reused from :mod:`workbench.verify._kernels` by import (one home per formula): the friction
+branches ``branch_g``/``branch_slope``, the Dormand–Prince coefficients, the dense output
+``dense_coeffs``/``dense_eval`` and the error norm.  Hand-written here (no library does it): the
+unit field, the joint stick solve, the enumeration and the event loop.
+"""
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from . import _kernels as K
+
+# unit types
+FIL, CLIP, OFF = 0, 1, 2
+# unit modes (same codes as the 1-contact kernel: STICK = 0, SLIP_POS = 1, SLIP_NEG = 2)
+HELD, POS, NEG = 0, 1, 2
+# columns of the unit table UP
+UP_TYPE, UP_SCALE, UP_LO, UP_HI, UP_CLO, UP_CHI, UP_TOLF, UP_TOLZ, UP_KAPPA, UP_KIND = range(10)
+NUP = 10
+# UP_KIND: 0 friction contact, 1 compensation input
+# global scalars GS
+GS_VTOL, GS_WTOL, GS_ETA, GS_METHOD, GS_P = range(5)
+NGS = 5
+METHOD_EXACT, METHOD_SWITCH = 0, 1
+ZENO_RING = K.ZENO_RING
+
+# Butcher tableau of DP5(4) assembled from the coefficients of _kernels (row s: stage s + 1)
+_TAB = np.zeros((7, 6))
+_TAB[1, 0] = K._A21
+_TAB[2, :2] = (K._A31, K._A32)
+_TAB[3, :3] = (K._A41, K._A42, K._A43)
+_TAB[4, :4] = (K._A51, K._A52, K._A53, K._A54)
+_TAB[5, :5] = (K._A61, K._A62, K._A63, K._A64, K._A65)
+_TAB[6, :6] = (K._A71, 0.0, K._A73, K._A74, K._A75, K._A76)
+_ERR = np.array([K._E1, 0.0, K._E3, K._E4, K._E5, K._E6, K._E7])
+
+_JIT = dict(cache=True, error_model="numpy")
+
+
+# =============================================================================================
+# small dense linear algebra
+# =============================================================================================
+@njit(**_JIT)
+def _solve(M, b, k):
+    """Solve M[:k, :k] x = b[:k] in place in b (Gaussian elimination, partial pivoting).
+    Returns False when the matrix is numerically singular."""
+    for c in range(k):
+        piv = c
+        best = abs(M[c, c])
+        for r in range(c + 1, k):
+            if abs(M[r, c]) > best:
+                best = abs(M[r, c])
+                piv = r
+        if best <= 1e-300:
+            return False
+        if piv != c:
+            for j in range(k):
+                tmp = M[c, j]
+                M[c, j] = M[piv, j]
+                M[piv, j] = tmp
+            tmp = b[c]
+            b[c] = b[piv]
+            b[piv] = tmp
+        for r in range(c + 1, k):
+            f = M[r, c] / M[c, c]
+            if f != 0.0:
+                for j in range(c, k):
+                    M[r, j] -= f * M[c, j]
+                b[r] -= f * b[c]
+    for c in range(k - 1, -1, -1):
+        acc = b[c]
+        for j in range(c + 1, k):
+            acc -= M[c, j] * b[j]
+        b[c] = acc / M[c, c]
+    return True
+
+
+# =============================================================================================
+# unit values, field, Jacobian
+# =============================================================================================
+@njit(**_JIT)
+def _rows(R, z, out):
+    """out[u] = R[u]·z over the columns of R."""
+    for u in range(R.shape[0]):
+        acc = 0.0
+        for i in range(R.shape[1]):
+            acc += R[u, i] * z[i]
+        out[u] = acc
+
+
+@njit(**_JIT)
+def _free_value(u, m, x, LW, UP):
+    """φ of a free unit in mode m at r·z = x (branches continued past the surface)."""
+    sg = UP[u, UP_SCALE]
+    if m == POS:
+        return sg * K.branch_g(LW[u], 0, x)
+    return -sg * K.branch_g(LW[u], 1, -x)
+
+
+@njit(**_JIT)
+def _free_slope(u, m, x, LW, UP):
+    sg = UP[u, UP_SCALE]
+    if m == POS:
+        return sg * K.branch_slope(LW[u], 0, x)
+    return sg * K.branch_slope(LW[u], 1, -x)
+
+
+@njit(**_JIT)
+def values(z, modes, limits, A, R, Bc, Hr, RA, RB, LW, UP, phi, rz, M, rhsb, idx):
+    """φ of every unit in the mode assignment ``modes``; rz = R·z.  ``limits[u] = 1`` evaluates a
+    free unit at its one-sided limit (r·z = 0) instead of at r·z.  Returns False when the held
+    FIL units' system is singular."""
+    U = R.shape[0]
+    nz = A.shape[0]
+    _rows(R, z, rz)
+    k = 0
+    for u in range(U):
+        t = UP[u, UP_TYPE]
+        m = modes[u]
+        if t == OFF:
+            phi[u] = 0.0
+        elif m == HELD:
+            if t == CLIP:
+                acc = 0.0
+                for i in range(nz):
+                    acc += Hr[u, i] * z[i]
+                acc = min(max(acc, UP[u, UP_CLO]), UP[u, UP_CHI])
+                phi[u] = UP[u, UP_SCALE] * acc
+            else:
+                phi[u] = 0.0
+                idx[k] = u
+                k += 1
+        else:
+            x = 0.0 if limits[u] else rz[u]
+            phi[u] = _free_value(u, m, x, LW, UP)
+    if k == 0:
+        return True
+    for a in range(k):
+        ua = idx[a]
+        acc = 0.0
+        for i in range(nz):
+            acc += RA[ua, i] * z[i]
+        for u in range(U):
+            acc -= RB[ua, u] * phi[u]   # held FIL entries are still 0
+        rhsb[a] = acc
+        for b in range(k):
+            M[a, b] = RB[ua, idx[b]]
+    if not _solve(M, rhsb, k):
+        return False
+    for a in range(k):
+        phi[idx[a]] = rhsb[a]
+    return True
+
+
+@njit(**_JIT)
+def _values_w(z, modes, A, R, Bc, Hr, RA, RB, LW, UP, W):
+    """:func:`values` on the workspace W (rows φ, R·z, right-hand side, limits, then M); the
+    limits row W[3] is set by the caller (see :func:`_no_limits`)."""
+    U = R.shape[0]
+    return values(z, modes, W[3], A, R, Bc, Hr, RA, RB, LW, UP, W[0], W[1], W[4:4 + U], W[2],
+                  np.empty(U, dtype=np.int64))
+
+
+@njit(**_JIT)
+def _no_limits(W, U):
+    for u in range(U):
+        W[3, u] = 0.0
+
+
+@njit(**_JIT)
+def field_from(z, phi, A, Bc, out):
+    """out = A z − Σ βᵤ φᵤ (first nz entries)."""
+    nz = A.shape[0]
+    U = Bc.shape[0]
+    for i in range(nz):
+        acc = 0.0
+        for j in range(nz):
+            acc += A[i, j] * z[j]
+        for u in range(U):
+            acc -= Bc[u, i] * phi[u]
+        out[i] = acc
+
+
+@njit(**_JIT)
+def grads(z, modes, rz, A, R, Bc, Hr, RA, RB, LW, UP, G, M, idx):
+    """G[u] = ∇φᵤ in the mode assignment (held FIL units from the joint solve)."""
+    U = R.shape[0]
+    nz = A.shape[0]
+    k = 0
+    for u in range(U):
+        t = UP[u, UP_TYPE]
+        m = modes[u]
+        for i in range(nz):
+            G[u, i] = 0.0
+        if t == OFF:
+            continue
+        if m == HELD:
+            if t == CLIP:
+                acc = 0.0
+                for i in range(nz):
+                    acc += Hr[u, i] * z[i]
+                if UP[u, UP_CLO] < acc < UP[u, UP_CHI]:
+                    for i in range(nz):
+                        G[u, i] = UP[u, UP_SCALE] * Hr[u, i]
+            else:
+                idx[k] = u
+                k += 1
+        else:
+            sl = _free_slope(u, m, rz[u], LW, UP)
+            for i in range(nz):
+                G[u, i] = sl * R[u, i]
+    if k == 0:
+        return True
+    rb = np.empty(k)
+    for i in range(nz):
+        for a in range(k):
+            ua = idx[a]
+            acc = RA[ua, i]
+            for u in range(U):
+                acc -= RB[ua, u] * G[u, i]
+            rb[a] = acc
+            for b in range(k):
+                M[a, b] = RB[ua, idx[b]]
+        if not _solve(M, rb, k):
+            return False
+        for a in range(k):
+            G[idx[a], i] = rb[a]
+    return True
+
+
+@njit(**_JIT)
+def _switch_values(z, A, R, Bc, Hr, RA, RB, LW, UP, GS, phi, rz, M, rhsb, idx, clamp):
+    """φ of the switch model (module docstring)."""
+    U = R.shape[0]
+    nz = A.shape[0]
+    eta = GS[GS_ETA]
+    _rows(R, z, rz)
+    for u in range(U):
+        clamp[u] = 0.0
+    for _ in range(U + 1):
+        k = 0
+        for u in range(U):
+            t = UP[u, UP_TYPE]
+            x = rz[u]
+            if t == OFF:
+                phi[u] = 0.0
+            elif t == FIL and abs(x) <= eta and clamp[u] == 0.0:
+                phi[u] = 0.0
+                idx[k] = u
+                k += 1
+            elif t == FIL and abs(x) <= eta:
+                phi[u] = UP[u, UP_HI] if clamp[u] > 0.0 else UP[u, UP_LO]
+            elif x > 0.0:
+                phi[u] = _free_value(u, POS, x, LW, UP)
+            elif x < 0.0:
+                phi[u] = _free_value(u, NEG, x, LW, UP)
+            else:
+                acc = 0.0
+                for i in range(nz):
+                    acc += Hr[u, i] * z[i]
+                phi[u] = UP[u, UP_SCALE] * min(max(acc, UP[u, UP_CLO]), UP[u, UP_CHI])
+        if k == 0:
+            return
+        for a in range(k):
+            ua = idx[a]
+            acc = UP[ua, UP_KAPPA] * rz[ua]
+            for i in range(nz):
+                acc += RA[ua, i] * z[i]
+            for u in range(U):
+                acc -= RB[ua, u] * phi[u]
+            rhsb[a] = acc
+            for b in range(k):
+                M[a, b] = RB[ua, idx[b]]
+        if not _solve(M, rhsb, k):
+            return
+        worst = -1
+        wv = 0.0
+        for a in range(k):
+            ua = idx[a]
+            f = rhsb[a]
+            phi[ua] = f
+            over = max(f - UP[ua, UP_HI], UP[ua, UP_LO] - f)
+            if over > wv:
+                wv = over
+                worst = a
+        if worst < 0:
+            return
+        ua = idx[worst]
+        clamp[ua] = 1.0 if phi[ua] > UP[ua, UP_HI] else -1.0
+
+
+@njit(**_JIT)
+def rhs(y, modes, sens, A, R, Bc, Hr, RA, RB, LW, UP, GS, out, W):
+    """out = f(y) in the mode assignment; with sens also Φ' = Df·Φ (row-major in y[nz:]).
+    W: workspace (U + 4 + nz, max(U, nz))."""
+    nz = A.shape[0]
+    U = R.shape[0]
+    idx = np.empty(U, dtype=np.int64)
+    if GS[GS_METHOD] == METHOD_SWITCH:
+        _switch_values(y, A, R, Bc, Hr, RA, RB, LW, UP, GS, W[0], W[1], W[4:4 + U], W[2], idx,
+                       W[3])
+    else:
+        _no_limits(W, U)
+        _values_w(y, modes, A, R, Bc, Hr, RA, RB, LW, UP, W)
+    field_from(y, W[0], A, Bc, out)
+    if sens:
+        G = np.empty((U, nz))
+        grads(y, modes, W[1], A, R, Bc, Hr, RA, RB, LW, UP, G, W[4:4 + U], idx)
+        J = np.empty((nz, nz))
+        for i in range(nz):
+            for j in range(nz):
+                acc = A[i, j]
+                for u in range(U):
+                    acc -= Bc[u, i] * G[u, j]
+                J[i, j] = acc
+        for i in range(nz):
+            for j in range(nz):
+                acc = 0.0
+                for k in range(nz):
+                    acc += J[i, k] * y[nz + k * nz + j]
+                out[nz + i * nz + j] = acc
+
+
+# =============================================================================================
+# guards, mode decisions
+# =============================================================================================
+@njit(**_JIT)
+def guards(z, modes, A, R, Bc, Hr, RA, RB, LW, UP, GS, out, W):
+    """Switching functions (two per unit, module docstring); inactive ones are −1."""
+    U = R.shape[0]
+    _no_limits(W, U)
+    _values_w(z, modes, A, R, Bc, Hr, RA, RB, LW, UP, W)
+    phi = W[0]
+    rz = W[1]
+    vtol = GS[GS_VTOL]
+    wtol = GS[GS_WTOL]
+    for u in range(U):
+        out[2 * u] = -1.0
+        out[2 * u + 1] = -1.0
+        t = UP[u, UP_TYPE]
+        if t == OFF:
+            continue
+        m = modes[u]
+        if m == POS:
+            out[2 * u] = -rz[u] - vtol
+        elif m == NEG:
+            out[2 * u] = rz[u] - vtol
+        elif t == CLIP:
+            out[2 * u] = rz[u] - wtol
+            out[2 * u + 1] = -rz[u] - wtol
+        else:
+            out[2 * u] = phi[u] - UP[u, UP_HI] - UP[u, UP_TOLF]
+            out[2 * u + 1] = UP[u, UP_LO] - phi[u] - UP[u, UP_TOLF]
+
+
+@njit(**_JIT)
+def project(z, modes, R, Bc, RB):
+    """z ← z − B_S (R_S B_S)⁻¹ R_S z: onto the surfaces of the held FIL units (UP checked by the
+    caller through ``modes``: pass HELD only for FIL units)."""
+    U = R.shape[0]
+    nz = R.shape[1]
+    idx = np.empty(U, dtype=np.int64)
+    k = 0
+    for u in range(U):
+        if modes[u] == HELD:
+            idx[k] = u
+            k += 1
+    if k == 0:
+        return
+    M = np.empty((k, k))
+    b = np.empty(k)
+    for a in range(k):
+        acc = 0.0
+        for i in range(nz):
+            acc += R[idx[a], i] * z[i]
+        b[a] = acc
+        for c in range(k):
+            M[a, c] = RB[idx[a], idx[c]]
+    if not _solve(M, b, k):
+        return
+    for a in range(k):
+        for i in range(nz):
+            z[i] -= Bc[idx[a], i] * b[a]
+
+
+@njit(**_JIT)
+def _fil_held(modes, UP, out):
+    """out[u] = HELD for held FIL units, −1 otherwise (input of :func:`project`)."""
+    for u in range(modes.shape[0]):
+        out[u] = HELD if (modes[u] == HELD and UP[u, UP_TYPE] == FIL) else -1
+
+
+@njit(**_JIT)
+def _consistent(z, trial, A, R, Bc, Hr, RA, RB, LW, UP, kset, k, W):
+    """Is the assignment ``trial`` consistent for the units kset[:k] on their surfaces?"""
+    U = R.shape[0]
+    nz = A.shape[0]
+    _no_limits(W, U)
+    for a in range(k):
+        W[3, kset[a]] = 1.0
+    if not _values_w(z, trial, A, R, Bc, Hr, RA, RB, LW, UP, W):
+        return False
+    phi = W[0]
+    for a in range(k):
+        u = kset[a]
+        m = trial[u]
+        if m == HELD:
+            tol = UP[u, UP_TOLF]
+            if phi[u] > UP[u, UP_HI] + tol or phi[u] < UP[u, UP_LO] - tol:
+                return False
+        else:
+            acc = 0.0
+            for i in range(nz):
+                acc += RA[u, i] * z[i]
+            for v in range(U):
+                acc -= RB[u, v] * phi[v]
+            if m == POS and not acc > 0.0:
+                return False
+            if m == NEG and not acc < 0.0:
+                return False
+    return True
+
+
+@njit(**_JIT)
+def decide(z, modes, kset, k, forbid, A, R, Bc, Hr, RA, RB, LW, UP, out, W):
+    """Next modes (into ``out``) of the units kset[:k] on their surfaces: the first consistent of
+    the 3ᵏ combinations, more held units first (module docstring); ``forbid`` (or −1) may not be
+    held.  Returns True if a consistent combination was found, else applies the fallback."""
+    U = R.shape[0]
+    for u in range(U):
+        out[u] = modes[u]
+    ncomb = 1
+    for _ in range(k):
+        ncomb *= 3
+    for nheld in range(k, -1, -1):
+        for code in range(ncomb):
+            c = code
+            cnt = 0
+            bad = False
+            for a in range(k):
+                dgt = c % 3
+                c //= 3
+                out[kset[a]] = dgt
+                if dgt == HELD:
+                    cnt += 1
+                    if kset[a] == forbid:
+                        bad = True
+            if bad or cnt != nheld:
+                continue
+            if _consistent(z, out, A, R, Bc, Hr, RA, RB, LW, UP, kset, k, W):
+                return True
+    # fallback: all of K held; each unit outside its interval slips towards the violated bound
+    for a in range(k):
+        out[kset[a]] = HELD
+    _no_limits(W, U)
+    _values_w(z, out, A, R, Bc, Hr, RA, RB, LW, UP, W)
+    phi = W[0]
+    for a in range(k):
+        u = kset[a]
+        if phi[u] > UP[u, UP_HI] + UP[u, UP_TOLF]:
+            out[u] = POS
+        elif phi[u] < UP[u, UP_LO] - UP[u, UP_TOLF]:
+            out[u] = NEG
+        elif u == forbid:
+            out[u] = POS if phi[u] >= 0.5 * (UP[u, UP_HI] + UP[u, UP_LO]) else NEG
+    return False
+
+
+@njit(**_JIT)
+def code_of(modes, UP, p):
+    """Mode code Σᵢ (10·fmᵢ + cmᵢ)·100ⁱ over the contacts (cm as in the 1-contact kernel: 0 none,
+    1 w > 0, 2 w < 0, 3 held on w = 0); for p = 1 the 1-contact code 10·fm + cm."""
+    U = modes.shape[0]
+    code = 0
+    base = 1
+    for i in range(p):
+        fm = modes[i]
+        if UP[i, UP_TYPE] == OFF:
+            fm = 1
+        cm = 0
+        j = p + i
+        if j < U and UP[j, UP_TYPE] != OFF:
+            cm = 3 if modes[j] == HELD else modes[j]
+        code += (10 * fm + cm) * base
+        base *= 100
+    return code
+
+
+@njit(**_JIT)
+def classify(z, A, R, Bc, Hr, RA, RB, LW, UP, GS, out, W):
+    """Modes of an initial state: free units by the sign of r·z; units exactly on a surface by the
+    enumeration (CLIP units by the sign of ṙ·z, held if it is 0)."""
+    U = R.shape[0]
+    nz = A.shape[0]
+    kset = np.empty(U, dtype=np.int64)
+    k = 0
+    cur = np.empty(U, dtype=np.int64)
+    for u in range(U):
+        acc = 0.0
+        for i in range(nz):
+            acc += R[u, i] * z[i]
+        t = UP[u, UP_TYPE]
+        if t == OFF:
+            cur[u] = POS
+        elif acc > 0.0:
+            cur[u] = POS
+        elif acc < 0.0:
+            cur[u] = NEG
+        else:
+            cur[u] = HELD
+            if t == FIL:
+                kset[k] = u
+                k += 1
+    if k > 0:
+        decide(z, cur, kset, k, -1, A, R, Bc, Hr, RA, RB, LW, UP, out, W)
+        for u in range(U):
+            cur[u] = out[u]
+    tmp = np.empty(nz)
+    for u in range(U):
+        if UP[u, UP_TYPE] == CLIP and cur[u] == HELD:
+            rhs(z, cur, False, A, R, Bc, Hr, RA, RB, LW, UP, GS, tmp, W)
+            acc = 0.0
+            for i in range(nz):
+                acc += R[u, i] * tmp[i]
+            if acc > 0.0:
+                cur[u] = POS
+            elif acc < 0.0:
+                cur[u] = NEG
+    for u in range(U):
+        out[u] = cur[u]
+
+
+# =============================================================================================
+# integration
+# =============================================================================================
+@njit(**_JIT)
+def dp_stages(y, Kst, h, modes, sens, A, R, Bc, Hr, RA, RB, LW, UP, GS, yt, yn, ev, W):
+    """One DP5(4) step by the tableau ``_TAB`` (Kst[0] = f(y) given; Kst[6] = f(yn))."""
+    n = y.shape[0]
+    for s in range(1, 7):
+        for i in range(n):
+            acc = 0.0
+            for j in range(s):
+                acc += _TAB[s, j] * Kst[j, i]
+            yt[i] = y[i] + h * acc
+        if s == 6:
+            for i in range(n):
+                yn[i] = yt[i]
+        rhs(yt, modes, sens, A, R, Bc, Hr, RA, RB, LW, UP, GS, Kst[s], W)
+    for i in range(n):
+        acc = 0.0
+        for s in range(7):
+            acc += _ERR[s] * Kst[s, i]
+        ev[i] = acc
+
+
+@njit(**_JIT)
+def _guard_at(j, rc, th, modes, A, R, Bc, Hr, RA, RB, LW, UP, GS, zt, gb, W):
+    nz = A.shape[0]
+    K.dense_eval(rc, th, nz, zt)
+    guards(zt, modes, A, R, Bc, Hr, RA, RB, LW, UP, GS, gb, W)
+    return gb[j]
+
+
+@njit(**_JIT)
+def _root(j, ta, tb, rc, modes, A, R, Bc, Hr, RA, RB, LW, UP, GS, zt, gb, W):
+    """θ of the first sign change of guard j in (ta, tb] (φ(ta) ≤ 0 < φ(tb)) on the dense output:
+    regula falsi with the Illinois modification, bracket kept shrinking; returns the φ > 0 end."""
+    fa = _guard_at(j, rc, ta, modes, A, R, Bc, Hr, RA, RB, LW, UP, GS, zt, gb, W)
+    fb = _guard_at(j, rc, tb, modes, A, R, Bc, Hr, RA, RB, LW, UP, GS, zt, gb, W)
+    last = 0
+    it = 0
+    while tb - ta > 8.9e-16 * max(1.0, abs(tb)) and it < 200:
+        it += 1
+        width = tb - ta
+        tm = 0.5 * (ta + tb) if fb == fa else tb - fb * width / (fb - fa)
+        tm = min(max(tm, ta + 1e-3 * width), tb - 1e-3 * width)
+        fm_ = _guard_at(j, rc, tm, modes, A, R, Bc, Hr, RA, RB, LW, UP, GS, zt, gb, W)
+        if fm_ > 0.0:
+            tb, fb = tm, fm_
+            fa = 0.5 * fa if last == 1 else fa
+            last = 1
+        else:
+            ta, fa = tm, fm_
+            fb = 0.5 * fb if last == -1 else fb
+            last = -1
+    return tb
+
+
+@njit(**_JIT)
+def _saltation(y, nrm, m0, m1, A, R, Bc, Hr, RA, RB, LW, UP, GS, W):
+    """Φ ← (I + (f⁺ − f⁻)nᵀ/(nᵀf⁻))·Φ at the event point (Leine et al. 1998; SPEC §5)."""
+    nz = A.shape[0]
+    fa = np.empty(nz)
+    fb = np.empty(nz)
+    rhs(y[:nz], m0, False, A, R, Bc, Hr, RA, RB, LW, UP, GS, fa, W)
+    rhs(y[:nz], m1, False, A, R, Bc, Hr, RA, RB, LW, UP, GS, fb, W)
+    K.saltation_update(y, nrm, fa, fb)
+
+
+# event kinds: the names of the 1-contact kernel (K.EVENT_NAMES)
+@njit(**_JIT)
+def _kind(u, m0, m1, UP):
+    comp = UP[u, UP_KIND] == 1.0
+    if m1 == HELD:
+        if comp:
+            return K.EV_COMP_SLIDE
+        return K.EV_SLIP_TO_STICK
+    if m0 == HELD:
+        if comp:
+            return K.EV_COMP_RELEASE
+        return K.EV_STICK_TO_SLIP
+    if comp:
+        return K.EV_COMP_CROSSING
+    return K.EV_CROSSING
+
+
+@njit(**_JIT)
+def handle(gid, t, y, modes, sens, A, R, Bc, Hr, RA, RB, LW, UP, GS, E_t, E_kind, E_z, E_from,
+           E_to, E_unit, n_ev, W):
+    """Apply the transition rule of guard ``gid`` at (t, y); updates ``modes``; returns n_ev."""
+    nz = A.shape[0]
+    U = R.shape[0]
+    p = int(GS[GS_P])
+    u = gid // 2
+    m0 = modes.copy()
+    t_u = UP[u, UP_TYPE]
+    nrm = np.zeros(nz)
+    new = modes.copy()
+    held = np.empty(U, dtype=np.int64)
+    if modes[u] != HELD and t_u == CLIP:
+        # F̂ does not enter ẇ: the field is continuous across w = 0, a transversal crossing
+        for i in range(nz):
+            nrm[i] = R[u, i]
+        new[u] = NEG if modes[u] == POS else POS
+    elif modes[u] == HELD and t_u == CLIP:
+        for i in range(nz):
+            nrm[i] = R[u, i]
+        new[u] = POS if gid % 2 == 0 else NEG
+    else:
+        forbid = -1
+        if modes[u] != HELD:
+            # arrival on r·z = 0: project onto it together with the held surfaces
+            _fil_held(modes, UP, held)
+            held[u] = HELD
+            project(y, held, R, Bc, RB)
+            for i in range(nz):
+                nrm[i] = R[u, i]
+        else:
+            G = np.empty((U, nz))
+            _no_limits(W, U)
+            _values_w(y, modes, A, R, Bc, Hr, RA, RB, LW, UP, W)
+            grads(y, modes, W[1], A, R, Bc, Hr, RA, RB, LW, UP, G, W[4:4 + U],
+                  np.empty(U, dtype=np.int64))
+            for i in range(nz):
+                nrm[i] = G[u, i]
+            forbid = u
+        kset = np.empty(U, dtype=np.int64)
+        k = 0
+        for v in range(U):
+            if UP[v, UP_TYPE] == FIL and (modes[v] == HELD or v == u):
+                kset[k] = v
+                k += 1
+        out = np.empty(U, dtype=np.int64)
+        decide(y, modes, kset, k, forbid, A, R, Bc, Hr, RA, RB, LW, UP, out, W)
+        for v in range(U):
+            new[v] = out[v]
+    # a CLIP unit that changed makes the held forces jump: re-decide the held FIL units
+    if t_u == CLIP and new[u] != modes[u]:
+        kset = np.empty(U, dtype=np.int64)
+        k = 0
+        for v in range(U):
+            if UP[v, UP_TYPE] == FIL and new[v] == HELD:
+                kset[k] = v
+                k += 1
+        if k > 0:
+            out = np.empty(U, dtype=np.int64)
+            decide(y, new, kset, k, -1, A, R, Bc, Hr, RA, RB, LW, UP, out, W)
+            for v in range(U):
+                new[v] = out[v]
+    changed = False
+    for v in range(U):
+        if new[v] != m0[v]:
+            changed = True
+    if not changed:
+        return n_ev
+    c0 = code_of(m0, UP, p)
+    c1 = code_of(new, UP, p)
+    # the trigger first, then the other units that changed with it
+    order = np.empty(U, dtype=np.int64)
+    order[0] = u
+    q = 1
+    for v in range(U):
+        if v != u:
+            order[q] = v
+            q += 1
+    for a in range(U):
+        v = order[a]
+        if new[v] != m0[v] and n_ev < E_t.shape[0]:
+            E_t[n_ev] = t
+            E_kind[n_ev] = _kind(v, m0[v], new[v], UP)
+            for i in range(nz):
+                E_z[n_ev, i] = y[i]
+            E_from[n_ev] = c0
+            E_to[n_ev] = c1
+            E_unit[n_ev] = v
+            n_ev += 1
+    if sens:
+        _saltation(y, nrm, m0, new, A, R, Bc, Hr, RA, RB, LW, UP, GS, W)
+    for v in range(U):
+        modes[v] = new[v]
+    return n_ev
+
+
+@njit(**_JIT)
+def _err(y0, y1, ev, h, rtol, atol):
+    return K._err_norm(y0, y1, ev, h, rtol, atol)
+
+
+@njit(**_JIT)
+def _detect(rc, modes, A, R, Bc, Hr, RA, RB, LW, UP, GS, zt, gv, gb, W):
+    """(guard, θ) of the earliest event of the step on its dense output rc, or (−1, 0): the
+    guards are sampled at θ = 1/4, 1/2, 3/4, 1 and every guard that turned positive in the first
+    such interval is located by :func:`_root`."""
+    nz = A.shape[0]
+    th_prev = 0.0
+    for q in range(1, 5):
+        th = 0.25 * q
+        K.dense_eval(rc, th, nz, zt)
+        guards(zt, modes, A, R, Bc, Hr, RA, RB, LW, UP, GS, gv, W)
+        if _first_hit(gv) < 0:
+            th_prev = th
+            continue
+        hits = gv.copy()
+        best = 2.0
+        gid = -1
+        for j in range(hits.shape[0]):
+            if hits[j] > 0.0:
+                thj = _root(j, th_prev, th, rc, modes, A, R, Bc, Hr, RA, RB, LW, UP, GS, zt,
+                            gb, W)
+                if thj < best:
+                    best, gid = thj, j
+        return gid, best
+    return -1, 0.0
+
+
+@njit(**_JIT)
+def _first_hit(gv):
+    """Index of the first positive guard value, −1 if none."""
+    for j in range(gv.shape[0]):
+        if gv[j] > 0.0:
+            return j
+    return -1
+
+
+@njit(**_JIT)
+def run_chunk(A, R, Bc, Hr, RA, RB, LW, UP, GS, y, modes, st, ist, ring, zt_last, t_end, rtol,
+              atol, sens, store_every, max_steps, max_events, zeno_dt, hmax, T_out, Z_out,
+              F_out, M_out, E_t, E_kind, E_z, E_from, E_to, E_unit):
+    """Integrate from (st[0], y) in ``modes`` towards t_end for at most max_steps steps.
+
+    State carried between calls: st = [t, h]; ist = [events, started, steps, rejected, steps
+    since the last store, last point stored, Zeno resolutions]; ring (U, ZENO_RING + 1): the
+    times of every unit's last ZENO_RING events, its event counter in the last column; zt_last
+    (U,): time of every unit's last Zeno resolution.  Returns (status, n_points, n_events)."""
+    nz = A.shape[0]
+    U = R.shape[0]
+    ny = y.shape[0]
+    p = int(GS[GS_P])
+    exact = GS[GS_METHOD] == METHOD_EXACT
+    cap_p = T_out.shape[0]
+    cap_e = E_t.shape[0]
+    Kst = np.empty((7, ny))
+    yt = np.empty(ny)
+    yn = np.empty(ny)
+    ev = np.empty(ny)
+    rc = np.empty((5, ny))
+    zt = np.empty(nz)
+    ng = 2 * U
+    gv = np.empty(ng)
+    gb = np.empty(ng)
+    W = np.zeros((U + 4, max(U, nz, 1)))
+    held = np.empty(U, dtype=np.int64)
+    t = st[0]
+    h = st[1]
+    n_p = 0
+    n_e = 0
+    rhs(y, modes, sens, A, R, Bc, Hr, RA, RB, LW, UP, GS, Kst[0], W)
+    if ist[1] == 0:
+        ist[1] = 1
+        n_p = _store(t, y, Kst[0], code_of(modes, UP, p), T_out, Z_out, F_out, M_out, n_p)
+        ist[5] = 1
+        if h <= 0.0:
+            d0 = 0.0
+            d1 = 0.0
+            for i in range(nz):
+                sk = atol + rtol * abs(y[i])
+                d0 += (y[i] / sk) ** 2
+                d1 += (Kst[0, i] / sk) ** 2
+            d0 = np.sqrt(d0 / nz)
+            d1 = np.sqrt(d1 / nz)
+            h = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
+            h = min(h, hmax, t_end - t)
+    status = K.ST_CONTINUE
+    steps = 0
+    check_start = True
+    while True:
+        if t >= t_end:
+            status = K.ST_COMPLETED
+            break
+        if steps >= max_steps or n_p + 8 > cap_p or n_e + 2 * U + 8 > cap_e:
+            break
+        if ist[0] >= max_events:
+            status = K.ST_MAX_EVENTS
+            break
+        gid = -1
+        theta = 0.0
+        if exact and check_start:
+            # a guard violated at the start of the step (after an event): zero-length event
+            guards(y, modes, A, R, Bc, Hr, RA, RB, LW, UP, GS, gv, W)
+            gid = _first_hit(gv)
+            check_start = False
+        if gid < 0:
+            hmin = 32.0 * 2.2e-16 * max(1.0, abs(t))
+            last = h >= t_end - t
+            h = min(h, t_end - t)
+            if h < hmin and not last:
+                status = K.ST_STEP_UNDERFLOW
+                break
+            dp_stages(y, Kst, h, modes, sens, A, R, Bc, Hr, RA, RB, LW, UP, GS, yt, yn, ev, W)
+            steps += 1
+            ist[2] += 1
+            err = _err(y, yn, ev, h, rtol, atol)
+            if not np.isfinite(err):
+                ist[3] += 1
+                h *= 0.25
+                if h < hmin:
+                    status = K.ST_NONFINITE
+                    break
+                continue
+            if err > 1.0:
+                ist[3] += 1
+                h *= max(0.2, 0.9 * err ** -0.2)
+                continue
+            fac = 10.0 if err == 0.0 else min(10.0, max(0.2, 0.9 * err ** -0.2))
+            hnew = min(h * fac, hmax)
+            if exact:
+                K.dense_coeffs(y, yn, Kst[0], Kst[2], Kst[3], Kst[4], Kst[5], Kst[6], h, rc, nz)
+                gid, theta = _detect(rc, modes, A, R, Bc, Hr, RA, RB, LW, UP, GS, zt, gv, gb, W)
+            if gid < 0:
+                t = t_end if last else t + h
+                y[:] = yn
+                Kst[0, :] = Kst[6]
+                if exact:
+                    _fil_held(modes, UP, held)
+                    project(y, held, R, Bc, RB)
+                h = hnew
+                ist[4] += 1
+                ist[5] = 0
+                if ist[4] >= store_every or t >= t_end:
+                    ist[4] = 0
+                    n_p = _store(t, y, Kst[0], code_of(modes, UP, p), T_out, Z_out, F_out,
+                                 M_out, n_p)
+                    ist[5] = 1
+                continue
+            K.dense_coeffs(y, yn, Kst[0], Kst[2], Kst[3], Kst[4], Kst[5], Kst[6], h, rc, ny)
+            K.dense_eval(rc, theta, ny, yt)
+            for i in range(ny):
+                y[i] = yt[i]
+            t = min(t + theta * h, t_end)
+            h = max(hnew, 1e-3 * h)
+            rhs(y, modes, sens, A, R, Bc, Hr, RA, RB, LW, UP, GS, Kst[0], W)
+        # ---- the event gid at (t, y) ----------------------------------------------------
+        u = gid // 2
+        n_p = _store(t, y, Kst[0], code_of(modes, UP, p), T_out, Z_out, F_out, M_out, n_p)
+        n_before = n_e
+        n_e = handle(gid, t, y, modes, sens, A, R, Bc, Hr, RA, RB, LW, UP, GS, E_t, E_kind,
+                     E_z, E_from, E_to, E_unit, n_e, W)
+        ist[0] += n_e - n_before
+        # per unit Zeno guard
+        pos = int(ring[u, ZENO_RING])
+        ring[u, pos % ZENO_RING] = t
+        ring[u, ZENO_RING] = pos + 1
+        if pos + 1 >= ZENO_RING and t - ring[u, (pos + 1) % ZENO_RING] <= zeno_dt:
+            resolved = False
+            if t - zt_last[u] > 1e3 * zeno_dt:
+                zt_last[u] = t
+                trial = modes.copy()
+                trial[u] = HELD
+                if UP[u, UP_TYPE] == FIL:
+                    _fil_held(trial, UP, held)
+                    ytry = y[:nz].copy()
+                    project(ytry, held, R, Bc, RB)
+                    _no_limits(W, U)
+                    ok = _values_w(ytry, trial, A, R, Bc, Hr, RA, RB, LW, UP, W)
+                    ok = ok and (UP[u, UP_LO] - UP[u, UP_TOLZ] <= W[0, u]
+                                 <= UP[u, UP_HI] + UP[u, UP_TOLZ])
+                    if ok:
+                        for i in range(nz):
+                            y[i] = ytry[i]
+                        resolved = True
+                else:
+                    acc = 0.0
+                    for i in range(nz):
+                        acc += R[u, i] * y[i]
+                    resolved = abs(acc) <= GS[GS_WTOL]
+                if resolved:
+                    E_t[n_e] = t
+                    E_kind[n_e] = K.EV_ZENO
+                    for i in range(nz):
+                        E_z[n_e, i] = y[i]
+                    E_from[n_e] = code_of(modes, UP, p)
+                    E_to[n_e] = code_of(trial, UP, p)
+                    E_unit[n_e] = u
+                    n_e += 1
+                    ist[0] += 1
+                    ist[6] += 1
+                    for v in range(U):
+                        modes[v] = trial[v]
+                    ring[u, ZENO_RING] = 0.0
+            if not resolved:
+                E_t[n_e] = t
+                E_kind[n_e] = K.EV_ZENO
+                for i in range(nz):
+                    E_z[n_e, i] = y[i]
+                c = code_of(modes, UP, p)
+                E_from[n_e] = c
+                E_to[n_e] = c
+                E_unit[n_e] = u
+                n_e += 1
+                ist[0] += 1
+                rhs(y, modes, sens, A, R, Bc, Hr, RA, RB, LW, UP, GS, Kst[0], W)
+                n_p = _store(t, y, Kst[0], c, T_out, Z_out, F_out, M_out, n_p)
+                ist[5] = 1
+                status = K.ST_ZENO
+                break
+        rhs(y, modes, sens, A, R, Bc, Hr, RA, RB, LW, UP, GS, Kst[0], W)
+        n_p = _store(t, y, Kst[0], code_of(modes, UP, p), T_out, Z_out, F_out, M_out, n_p)
+        ist[5] = 1
+        check_start = True
+    if status != K.ST_CONTINUE and ist[5] == 0:
+        n_p = _store(t, y, Kst[0], code_of(modes, UP, p), T_out, Z_out, F_out, M_out, n_p)
+        ist[5] = 1
+    st[0] = t
+    st[1] = h
+    return status, n_p, n_e
+
+
+@njit(**_JIT)
+def _store(t, y, f, code, T_out, Z_out, F_out, M_out, n):
+    return K._store(t, y, f, code, T_out, Z_out, F_out, M_out, n)

@@ -1,0 +1,98 @@
+"""The closed loops S1, S2, S3, S5 of a plant with p frictional contacts (SPEC §2, §3), numerically.
+
+Plant ``ẋ = A x − B_f F(E_f x) + B u``, ``y = C x`` (B: n×1 input, B_f: n×p, E_f: p×n).  The
+observer of S3/S5 carries the compensation through the friction columns, so the observer error
+keeps the form [6.13] whatever the actuator can reach:
+
+    x̂' = A x̂ + B u − s·B_f F̂(ŵ) + L(y − C x̂),      u = N x̂ + s·Γ F̂(ŵ),
+
+with the allocation Γ = B⁺B_f (least squares; Γⱼ = βⱼ where the contact is actuated,
+B_f,ⱼ = βⱼ·B, and 0 where it is not).  Then ė = (A − LC)e − B_f[F(E_f x) − s F̂(ŵ)] as in [6.13],
+and z = [x, x̂] has the compensation columns dⱼ = [BΓⱼ; BΓⱼ − B_f,ⱼ] (for p = 1, B_f = B: d = [B; 0],
+the 1-contact loop of :mod:`workbench.verify.assemble`).  ŵ = E_f x̂ (S3) or
+E_f x̂ + k(y − C x̂) (S5, k: p×m), and at ŵⱼ = 0 the value clip(hⱼ·z) with hⱼ = [0, (B_f⁺ B N)ⱼ]
+(for p = 1: N x̂, [6.11]; any value in the rest interval is admissible, Remark 6.3.1).
+
+| structure | z | loop |
+|---|---|---|
+| S1 | x | u = Ky C x [3.3] |
+| S2 | [x, x̂] | u = N x̂, x̂' = A x̂ + B u + K(y − C x̂) [3.10]–[3.12] |
+| S3 | [x, x̂] | as above with ŵ = E_f x̂ [4.7]–[4.11] |
+| S5 | [x, x̂] | as above with ŵ = E_f x̂ + k(y − C x̂) [6.10]–[6.13] |
+
+S4 and S6 are 1-DOF structures (one contact by construction) and have no p-contact form.
+"""
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from .multi import MultiClosedLoop
+
+__all__ = ["MULTI_STRUCTURES", "multi_closed_loop", "allocation"]
+
+MULTI_STRUCTURES = ("S1", "S2", "S3", "S5")
+
+
+def allocation(B: np.ndarray, Bf: np.ndarray) -> np.ndarray:
+    """Γ = B⁺B_f (1×p for one input): the share of every contact's compensation the actuator
+    applies (module docstring)."""
+    G, *_ = np.linalg.lstsq(np.asarray(B, float), np.asarray(Bf, float), rcond=None)
+    G[np.abs(G) < 1e-12 * max(1.0, float(np.max(np.abs(G))))] = 0.0
+    return G
+
+
+def multi_closed_loop(num: Any, structure: str, gains: Mapping[str, Any], *,
+                      compensations: Sequence[np.ndarray] | None = None, scale: float = 1.0,
+                      state_names: Sequence[str] = ()) -> MultiClosedLoop:
+    """The :class:`MultiClosedLoop` of ``structure`` for a numeric plant ``num`` (attributes
+    A, B, C, Bf, Ef, frictions as :class:`workbench.models.plant.NumericPlant`).
+
+    gains: S1 ``Ky`` (1×m); S2 ``N`` (1×n), ``K`` (n×m); S3 ``N``, ``L``; S5 ``N``, ``L``,
+    ``k`` (p×m).  ``compensations``: the p compensation laws' kernel params (default: the plant's
+    laws); ``scale``: the compensation scale s.
+    """
+    A = np.asarray(num.A, float)
+    B = np.asarray(num.B, float).reshape(A.shape[0], -1)
+    C = np.atleast_2d(np.asarray(num.C, float))
+    Bf = np.asarray(num.Bf, float).reshape(A.shape[0], -1)
+    Ef = np.atleast_2d(np.asarray(num.Ef, float))
+    n, m, p = A.shape[0], C.shape[0], Bf.shape[1]
+    laws = np.array([law.kernel_params() for law in num.frictions]).reshape(p, 2, 6)
+    if structure not in MULTI_STRUCTURES:
+        raise ValueError(f"structure: {structure} has no p-contact form (choose from "
+                         f"{', '.join(MULTI_STRUCTURES)})")
+
+    def gain(key: str, shape: tuple[int, int]) -> np.ndarray:
+        if key not in gains:
+            raise ValueError(f"gains.{key}: missing (structure {structure})")
+        g = np.asarray(gains[key], float)
+        if g.size != shape[0] * shape[1]:
+            raise ValueError(f"gains.{key}: shape {g.shape}, expected {shape}")
+        return g.reshape(shape)
+
+    if structure == "S1":
+        Ky = gain("Ky", (1, m))
+        return MultiClosedLoop(A=A + B @ Ky @ C, B=Bf, C=Ef, frictions=laws,
+                               state_names=tuple(state_names))
+    N = gain("N", (1, n))
+    Lk = gain("K" if structure == "S2" else "L", (n, m))
+    Acl = np.block([[A, B @ N], [Lk @ C, A + B @ N - Lk @ C]])
+    Bz = np.vstack([Bf, np.zeros((n, p))])
+    Cz = np.hstack([Ef, np.zeros((p, n))])
+    if structure == "S2":
+        return MultiClosedLoop(A=Acl, B=Bz, C=Cz, frictions=laws, state_names=tuple(state_names))
+    Gam = allocation(B, Bf)
+    D = np.vstack([B @ Gam, B @ Gam - Bf])
+    if structure == "S3":
+        G = np.hstack([np.zeros((p, n)), Ef])
+        H = np.zeros((p, 2 * n))
+    else:
+        k = gain("k", (p, m))
+        G = np.hstack([k @ C, Ef - k @ C])
+        H = np.hstack([np.zeros((p, n)), np.linalg.pinv(Bf) @ B @ N])
+    comps = laws if compensations is None else np.array(compensations, float).reshape(p, 2, 6)
+    return MultiClosedLoop(A=Acl, B=Bz, C=Cz, frictions=laws, D=D, G=G, H=H, compensations=comps,
+                           comp_scale=float(scale), state_names=tuple(state_names))
