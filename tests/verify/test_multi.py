@@ -10,13 +10,12 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from scipy.linalg import block_diag
 
 from workbench.models.library import get_plant
 from workbench.models.scenario import get_scenario
 from workbench.verify.assemble import closed_loop, initial_state
 from workbench.verify.assemble_multi import multi_closed_loop
-from workbench.verify.multi import MultiClosedLoop, simulate_multi
+from workbench.verify.multi import MultiClosedLoop, simulate_multi, stack_loops
 from workbench.verify.simulate import simulate
 
 # Two solutions of the same ODE integrated with rtol = 1e-11 on different step sequences agree
@@ -28,27 +27,6 @@ RTOL = 1e-11
 def _resolved(name):
     r = get_scenario(name).resolve()
     return r, closed_loop(r), initial_state(r)
-
-
-def _stack(a: MultiClosedLoop, b: MultiClosedLoop) -> MultiClosedLoop:
-    """Two decoupled loops as one p = 2 loop (block-diagonal; a compensation input of zeros where
-    a loop has none)."""
-    na, nb = a.nz, b.nz
-
-    def comp(x):
-        if x.q:
-            return x.D, x.G, x.H, x.compensations
-        return (np.zeros((x.nz, 1)), np.zeros((1, x.nz)), np.zeros((1, x.nz)), np.zeros((1, 2, 6)))
-
-    Da, Ga, Ha, La = comp(a)
-    Db, Gb, Hb, Lb = comp(b)
-    s = a.comp_scale or b.comp_scale
-    assert a.comp_scale in (0.0, s) and b.comp_scale in (0.0, s)
-    return MultiClosedLoop(
-        A=block_diag(a.A, b.A), B=block_diag(a.B, b.B), C=block_diag(a.C, b.C),
-        frictions=np.concatenate([a.frictions, b.frictions]), D=block_diag(Da, Db),
-        G=block_diag(Ga, Gb), H=block_diag(Ha, Hb), compensations=np.concatenate([La, Lb]),
-        comp_scale=s, state_names=a.state_names + b.state_names)
 
 
 def _events(traj, contact=None):
@@ -73,7 +51,7 @@ def test_a_decoupled_pair_reproduces_two_one_contact_runs():
     _, servo, zs = _resolved("thesis-3.2-flexible-servo")
     T = 8.0
     refs = [simulate(arm, za, T, rtol=RTOL), simulate(servo, zs, T, rtol=RTOL)]
-    pair = _stack(MultiClosedLoop.from_closed_loop(arm), MultiClosedLoop.from_closed_loop(servo))
+    pair = stack_loops(MultiClosedLoop.from_closed_loop(arm), MultiClosedLoop.from_closed_loop(servo))
     assert pair.p == 2
     got = simulate_multi(pair, np.concatenate([za, zs]), T, rtol=RTOL)
     assert got.completed
@@ -173,3 +151,46 @@ def test_stage_one_contact_breaks_loose_the_other_sticks():
     assert list(loop.initial_modes(z)) == [0, 1]
     f = loop.vector_field(z)
     assert f[2] == pytest.approx(0.0, abs=1e-12) and f[3] > 0.0
+
+
+def test_d_equilibrium_box_of_a_decoupled_pair_is_the_two_closed_forms():
+    # (d) flexible servo (S1, [3.5]: |x1| ≤ Fc/Kc) and Furuta pendulum (S2, [3.10]–[3.13]) as one
+    # p = 2 loop: the LP box of the two controlled positions equals the 1-contact closed forms
+    from workbench.verify.equilibria import flexible_servo_set, observer_feedback_set
+    from workbench.verify.equilibria_multi import multi_equilibria
+
+    rs, servo, _ = _resolved("thesis-3.2-flexible-servo")
+    rf, furuta, _ = _resolved("thesis-3.3-furuta")
+    ref_s = flexible_servo_set(rs.design["Kc"], rs.plant.friction.rest_interval()).bound
+    pf = rf.plant
+    ref_f = observer_feedback_set(pf.A, pf.B, pf.C, rf.gains["N"], rf.gains["K"],
+                                  pf.friction.rest_interval(), E=pf.E).bound
+    pair = stack_loops(MultiClosedLoop.from_closed_loop(servo),
+                       MultiClosedLoop.from_closed_loop(furuta))
+    rows = np.zeros((2, pair.nz))
+    rows[0, 0] = 1.0               # servo link position
+    rows[1, servo.nz] = 1.0        # Furuta arm angle
+    box = multi_equilibria(pair, rows)
+    assert box.exact and box.patterns_feasible == 1
+    # LP optimum vs closed form: HiGHS's primal feasibility tolerance (1e-7 relative) bounds
+    # the difference
+    np.testing.assert_allclose(box.intervals[0], [-ref_s, ref_s], rtol=1e-7)
+    np.testing.assert_allclose(box.intervals[1], [-ref_f, ref_f], rtol=1e-7)
+    assert box.bound == pytest.approx(max(ref_s, ref_f), rel=1e-7)
+
+
+def test_equilibrium_box_of_the_coupled_stage_is_the_force_polytope():
+    # S1 on the stage: at rest the spring is relaxed only if the contacts allow it; the box of
+    # p1 follows from F1 + F2 = −Ky·p1 (sum of the two carriages' balances): |p1| ≤ (Fs1+Fs2)/60
+    from workbench.verify.equilibria_multi import multi_equilibria
+
+    loop = _stage_loop()
+    rows = np.eye(4)[:2]
+    box = multi_equilibria(loop, rows)
+    num = get_plant("two-contact-stage").numeric()
+    fs1, fs2 = num.params["Fs1"], num.params["Fs2"]
+    np.testing.assert_allclose(box.intervals[0], [-(fs1 + fs2) / 60.0, (fs1 + fs2) / 60.0],
+                               rtol=1e-7)
+    # p2 − p1 = F2/k at rest: |p2| ≤ |p1| + Fs2/k, attained with both forces at their bounds
+    k = num.params["k"]
+    np.testing.assert_allclose(box.intervals[1, 1], (fs1 + fs2) / 60.0 + fs2 / k, rtol=1e-7)

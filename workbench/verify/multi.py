@@ -29,7 +29,8 @@ from . import _kernels_multi as KM
 from .closed_loop import ClosedLoop
 from .trajectory import Event, Trajectory
 
-__all__ = ["MultiClosedLoop", "ContactEvent", "simulate_multi", "flow_multi", "mode_names"]
+__all__ = ["MultiClosedLoop", "ContactEvent", "simulate_multi", "flow_multi", "mode_names",
+           "stack_loops"]
 
 _CHUNK_STEPS = 20_000
 _CHUNK_EVENTS = 2_048
@@ -274,6 +275,31 @@ class MultiClosedLoop:
                 "frictions": self.frictions.tolist(), "compensations": self.compensations.tolist(),
                 "comp_scale": self.comp_scale, "position_index": self.position_index,
                 "rest_intervals": self.rest_intervals().tolist()}
+
+
+def stack_loops(a: MultiClosedLoop, b: MultiClosedLoop) -> MultiClosedLoop:
+    """Two decoupled loops as one loop with p_a + p_b contacts (block-diagonal; a loop without
+    compensation gets inputs of zeros).  Both must use the same compensation scale or none."""
+    from scipy.linalg import block_diag
+
+    def comp(x: MultiClosedLoop):
+        if x.q:
+            return x.D, x.G, x.H, x.compensations
+        return (np.zeros((x.nz, x.p)), np.zeros((x.p, x.nz)), np.zeros((x.p, x.nz)),
+                np.zeros((x.p, 2, 6)))
+
+    s = a.comp_scale if a.q else b.comp_scale
+    if a.q and b.q and a.comp_scale != b.comp_scale:
+        raise ValueError("stack_loops: the two loops have different compensation scales")
+    (Da, Ga, Ha, La), (Db, Gb, Hb, Lb) = comp(a), comp(b)
+    q = a.q or b.q
+    return MultiClosedLoop(
+        A=block_diag(a.A, b.A), B=block_diag(a.B, b.B), C=block_diag(a.C, b.C),
+        frictions=np.concatenate([a.frictions, b.frictions]),
+        D=block_diag(Da, Db) if q else None, G=block_diag(Ga, Gb) if q else None,
+        H=block_diag(Ha, Hb) if q else None,
+        compensations=np.concatenate([La, Lb]) if q else None, comp_scale=s if q else 0.0,
+        position_index=a.position_index, state_names=a.state_names + b.state_names)
 
 
 def mode_names(code: int, p: int) -> list[str]:
