@@ -729,6 +729,57 @@ def bifurcate(scenario: str = typer.Argument(..., help="Built-in scenario name o
         typer.echo(text)
 
 
+def _pair(opt: str, text: str, numeric: bool) -> list[Any]:
+    parts = [t.strip() for t in str(text).split(",")]
+    if len(parts) != 2 or not all(parts):
+        raise InputError(f"{opt}: expected two comma-separated values, got {text!r}")
+    if not numeric:
+        return parts
+    try:
+        return [float(t) for t in parts]
+    except ValueError:
+        raise InputError(f"{opt}: expected two numbers, got {text!r}") from None
+
+
+@app.command()
+@guarded
+def chart(scenario: str = typer.Argument(..., help="Built-in scenario name or TOML file."),
+          params: str = typer.Option(..., "--params", help="Two design parameters NAME1,NAME2."),
+          p_from: str = typer.Option(..., "--from", help="Lower corner A1,A2 of the box."),
+          p_to: str = typer.Option(..., "--to", help="Upper corner B1,B2 of the box."),
+          param: Optional[list[str]] = ParamOpt,
+          sweep: Optional[str] = typer.Option(None, "--sweep", help="Parquet of `workbench sweep` to overlay and compare."),
+          output: Optional[str] = typer.Option(None, "-o", "--output", help="Write the chart (JSON)."),
+          plot: Optional[str] = typer.Option(None, "--plot", help="Write the chart (PNG)."),
+          seed: int = typer.Option(0, "--seed"), json_out: bool = JsonOpt, quiet: bool = QuietOpt) -> None:
+    """Design chart: the fold curve of the limit cycles in two parameters (hybrid BVP continuation)."""
+    import pathlib
+
+    from workbench.chart import design_chart, plot_chart
+
+    sc, overrides = _load(scenario, param)
+    names = _pair("--params", params, False)
+    lo, hi = _pair("--from", p_from, True), _pair("--to", p_to, True)
+    for path, ext in ((output, ".json"), (plot, ".png")):
+        if path is not None and not path.lower().endswith(ext):
+            raise InputError(f"output file {path!r}: expected a name ending in {ext}")
+    if sweep is not None and not pathlib.Path(sweep).is_file():
+        raise InputError(f"--sweep: {sweep!r} is not a file")
+    show = _progress_enabled(json_out, quiet)
+    result = design_chart(sc, names, lo, hi, overrides, sweep=sweep, seed=seed,
+                          progress=(lambda m: typer.echo(m, err=True)) if show else None)
+    data = result.to_dict()
+    from workbench.io import OutputSet, write_json
+
+    outputs = OutputSet()
+    outputs.add(output, lambda tmp: write_json(tmp, data))
+    outputs.add(plot, lambda tmp: plot_chart(result, tmp))
+    text = _json_text(data) if json_out else (None if quiet else result.summary())
+    outputs.commit()
+    if text is not None:
+        typer.echo(text)
+
+
 @app.command()
 @guarded
 def tune(scenario: str = typer.Argument(..., help="Built-in scenario name or TOML file."),
