@@ -16,6 +16,8 @@ from typing import Any, Optional
 import typer
 import typer.core
 
+from workbench.errors import InputError, WorkbenchError
+
 EXIT_PASS, EXIT_FAIL, EXIT_INPUT = 0, 1, 2
 
 try:  # typer >= 0.20 vendors click as typer._click
@@ -61,10 +63,6 @@ def _one_line(text: str) -> str:
 
 app = typer.Typer(cls=_Group, add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   help="Design and verify observer-based friction compensation (see README).")
-
-
-class InputError(ValueError):
-    """Invalid user input detected by the CLI itself."""
 
 
 def _console() -> Any:
@@ -122,8 +120,18 @@ def _json_default(obj: Any) -> Any:
     raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
 
 
+def _first_line(exc: BaseException) -> str:
+    return str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+
+
 def guarded(fn: Callable[..., Any]) -> Callable[..., Any]:
-    """Turn library errors into one line on stderr and exit status 2."""
+    """Turn errors into one line on stderr and an exit status by branch (workbench.errors).
+
+    Bad input (:class:`~workbench.errors.InputError`, and ``ValueError``/``OSError``/``KeyError``
+    from outside workbench: unreadable files, ...) exits 2; a numerical failure
+    (:class:`~workbench.errors.NumericalError`: no certified design, shooting or continuation
+    failed) exits 1 with the reason; anything else is a bug and exits 3.
+    """
 
     @wraps(fn)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
@@ -131,9 +139,11 @@ def guarded(fn: Callable[..., Any]) -> Callable[..., Any]:
             return fn(*args, **kwargs)
         except typer.Exit:
             raise
+        except WorkbenchError as exc:
+            typer.echo(f"error: {_first_line(exc)}", err=True)
+            raise typer.Exit(exc.exit_code) from None
         except (ValueError, OSError, KeyError) as exc:
-            msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-            typer.echo(f"error: {msg}", err=True)
+            typer.echo(f"error: {_first_line(exc)}", err=True)
             raise typer.Exit(EXIT_INPUT) from None
         except KeyboardInterrupt:
             typer.echo("error: interrupted", err=True)

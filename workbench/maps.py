@@ -29,6 +29,8 @@ from typing import Any
 import numpy as np
 import pyarrow as pa
 
+from workbench.errors import MapError
+
 __all__ = ["plot_map", "plot_robustness", "robustness_summary", "load", "metric_column", "ALIASES"]
 
 #: Short names accepted for result columns.
@@ -47,10 +49,6 @@ _LABELS = {
 _VERDICT_COLORS = {"pass": "tab:green", "fail": "tab:red", "error": "tab:gray"}
 _NON_PARAM = {"point_id", "index", "verdict", "n_cycles", "n_stable_cycles", "max_amplitude", "period",
               "ss_error_bound", "final_error", "certified", "margin", "decay_rate", "reasons", "error", "wall_time_s"}
-
-
-class MapError(ValueError):
-    """Bad map input; the message is one line naming it."""
 
 
 # ------------------------------------------------------------------------------------------ loading

@@ -79,6 +79,8 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from workbench.errors import SweepError
+
 if TYPE_CHECKING:
     from workbench.models.scenario import Scenario
 
@@ -112,10 +114,6 @@ _ID_FIELDS: tuple[tuple[str, pa.DataType], ...] = (("point_id", pa.string()), ("
 _RESERVED = {n for n, _ in _ID_FIELDS} | {n for n, _ in RESULT_FIELDS}
 _VERDICTS = ("pass", "fail", "error")
 _SCHEMA_VERSION = "workbench.sweep/1"
-
-
-class SweepError(ValueError):
-    """Invalid sweep input; the message is one line naming the bad item."""
 
 
 # ====================================================================================== parsing

@@ -21,6 +21,8 @@ from typing import Any
 import numpy as np
 import sympy as sp
 
+from workbench.errors import ExpressionError
+
 __all__ = ["ExpressionError", "parse_expression", "evaluate", "ALLOWED_FUNCTIONS"]
 
 #: Functions a scenario expression may call (name → sympy function).
@@ -42,14 +44,6 @@ _MAX_DEPTH = 40
 #: of powers would hang ((((9**64)**64)**64)**64 has ~1.7e7 digits), and after every other
 #: constant operation (sympy's evalf of such constants can lose all accuracy).
 _MAX_LOG10 = 308.0
-
-
-class ExpressionError(ValueError):
-    """An expression in a scenario file is malformed or not allowed."""
-
-    def __init__(self, message: str) -> None:
-        # one line, whatever the offending key or text contains
-        super().__init__(str(message).replace("\r", "\\r").replace("\n", "\\n"))
 
 
 def parse_expression(text: str | float | int, names: Iterable[str], *, field: str = "expression") -> sp.Expr:

@@ -58,6 +58,8 @@ from typing import Any, ClassVar, Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from workbench.errors import NoFiniteSectorBound
+
 __all__ = [
     # protocol, errors
     "FrictionLaw", "NoFiniteSectorBound",
@@ -102,20 +104,6 @@ ROW_NEGATIVE: int = 1
 """Kernel row of the branch v < 0."""
 
 _UNUSED = 1.0  # value of kernel columns a kind does not read
-
-
-class NoFiniteSectorBound(ValueError):
-    """No finite λ satisfies the incremental sector condition [6.5] for this law.
-
-    Parameters
-    ----------
-    reason
-        One-line human-readable reason (also available as the ``reason`` attribute).
-    """
-
-    def __init__(self, reason: str) -> None:
-        super().__init__(reason)
-        self.reason = reason
 
 
 @runtime_checkable

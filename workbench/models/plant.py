@@ -20,13 +20,10 @@ from typing import Any
 import numpy as np
 import sympy as sp
 
+from workbench.errors import PlantError
 from workbench.models import friction as fr
 
 __all__ = ["FrictionSpec", "FrictionalPlant", "NumericPlant", "PlantError", "friction_spec"]
-
-
-class PlantError(ValueError):
-    """A plant definition or parameter value is invalid (one-line message naming the field)."""
 
 
 def _frozen(mapping: Mapping[str, Any] | None) -> Mapping[str, Any]:

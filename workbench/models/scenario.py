@@ -31,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from workbench.errors import ScenarioError
 from workbench.io import short_repr as _short
 import sympy as sp
 
@@ -40,14 +41,6 @@ from workbench.models.plant import FrictionalPlant, FrictionSpec, NumericPlant, 
 
 __all__ = ["ScenarioError", "Scenario", "ResolvedScenario", "InitialCondition", "GainRule", "STRUCTURES",
            "load_scenario", "parse_scenario", "builtin_scenarios", "get_scenario", "parse_param_overrides"]
-
-
-class ScenarioError(ValueError):
-    """A scenario is invalid; the message is one line naming the key and the value."""
-
-    def __init__(self, message: str) -> None:
-        # one line, whatever the offending key or value contains (TOML keys may hold newlines)
-        super().__init__(str(message).replace("\r", "\\r").replace("\n", "\\n"))
 
 
 #: Structure id → (description, gain keys with their shapes, compensation-scale key or None,

@@ -11,16 +11,9 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-__all__ = ["Check", "SynthesisError", "STATUS_BY_KIND"]
+from workbench.errors import STATUS_BY_KIND, SynthesisError, _json_float
 
-#: JSON ``status`` reported for each error kind.
-STATUS_BY_KIND: dict[str, str] = {
-    "structural": "refused",      # a structural pre-check shows no design can exist
-    "infeasible": "infeasible",   # the LMI has no solution for the requested options
-    "certificate": "uncertified",  # the independent verification rejected the solver's answer
-    "input": "invalid",           # malformed input (shapes, non-finite values, unknown options)
-    "solver": "solver-error",     # the solver crashed or returned an unusable status
-}
+__all__ = ["Check", "SynthesisError", "STATUS_BY_KIND"]
 
 
 def _fmt(x: float) -> str:
@@ -84,54 +77,3 @@ class Check:
         for k, v in self.extra.items():
             d[k] = _json_float(v) if isinstance(v, float) else v
         return d
-
-
-def _json_float(x: float) -> float | None:
-    """Map non-finite floats to ``None`` so that the dict is strict JSON."""
-    x = float(x)
-    return x if math.isfinite(x) else None
-
-
-class SynthesisError(ValueError):
-    """Synthesis or certification failed; the message is one line and names the reason.
-
-    Attributes
-    ----------
-    kind : str
-        One of ``structural``, ``infeasible``, ``certificate``, ``input``, ``solver``
-        (see :data:`STATUS_BY_KIND`).
-    check : Check or None
-        The failed check, when the failure is a named test.
-    details : dict
-        Extra JSON-ready information (solver status, bounds, ...).
-    """
-
-    def __init__(self, message: str, *, kind: str = "infeasible", check: Check | None = None,
-                 details: dict[str, Any] | None = None) -> None:
-        message = " ".join(str(message).split())  # guarantee one line
-        super().__init__(message)
-        if kind not in STATUS_BY_KIND:
-            raise ValueError(f"unknown SynthesisError kind {kind!r}")
-        self.kind = kind
-        self.check = check
-        self.details = dict(details or {})
-
-    @property
-    def status(self) -> str:
-        """JSON status word (``refused``, ``infeasible``, ``uncertified``, ...)."""
-        return STATUS_BY_KIND[self.kind]
-
-    @property
-    def margin(self) -> float | None:
-        return None if self.check is None else self.check.margin
-
-    def to_dict(self) -> dict[str, Any]:
-        """JSON-ready dict: ``status, kind, reason, check, margin, details``."""
-        return {
-            "status": self.status,
-            "kind": self.kind,
-            "reason": str(self),
-            "check": None if self.check is None else self.check.name,
-            "margin": None if self.check is None else _json_float(self.check.margin),
-            "details": self.details,
-        }

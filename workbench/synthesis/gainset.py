@@ -35,6 +35,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from workbench.errors import GainSetError
 from workbench.io import short_repr as _short
 
 __all__ = ["GainSet", "GainSetError", "FORMAT", "FORMAT_VERSION", "STRUCTURES"]
@@ -44,14 +45,6 @@ FORMAT_VERSION = 1
 STRUCTURES = ("S1", "S2", "S3", "S4", "S5", "S6")
 #: largest gain-set file read (a gain set is a few kB)
 _MAX_BYTES = 10_000_000
-
-
-class GainSetError(ValueError):
-    """Invalid or incompatible gain set; the message is one line and names the field."""
-
-    def __init__(self, message: str) -> None:
-        # one line, whatever the offending key or value contains
-        super().__init__(str(message).replace("\r", "\\r").replace("\n", "\\n"))
 
 
 def _is_number(x: Any) -> bool:

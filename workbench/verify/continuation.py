@@ -31,16 +31,13 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from workbench.errors import ContinuationError
 from .bifurcation import BifurcationDiagram, BifurcationPoint, Branch, BranchPoint
 from .orbits import (FlowError, PeriodicOrbit, ShootingError, as_flow, floquet, is_odd_flow,
                      monodromy, point_to_polyline_distance, shoot)
 
 __all__ = ["ContinuationSettings", "ParametricFlow", "continue_orbit", "bifurcation_diagram",
            "TuningResult", "tune", "auto_tune", "ContinuationError"]
-
-
-class ContinuationError(RuntimeError):
-    pass
 
 
 @dataclass

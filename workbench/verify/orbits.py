@@ -35,6 +35,8 @@ from typing import Any, Callable, Protocol, Sequence, runtime_checkable
 
 import numpy as np
 
+from workbench.errors import FlowError, ShootingError
+
 __all__ = [
     "Flow",
     "FlowError",
@@ -57,22 +59,6 @@ __all__ = [
     "is_odd_flow",
     "pick_phase_point",
 ]
-
-
-class FlowError(RuntimeError):
-    """The flow could not be evaluated (integration failure, Zeno, repulsive sliding, ...)."""
-
-
-class ShootingError(RuntimeError):
-    """Newton's method on the periodic-orbit equations did not converge."""
-
-    def __init__(self, msg: str, *, residual: float | None = None, iterations: int = 0,
-                 x: np.ndarray | None = None, T: float | None = None):
-        super().__init__(msg)
-        self.residual = residual
-        self.iterations = iterations
-        self.x = x
-        self.T = T
 
 
 # --------------------------------------------------------------------------------------------

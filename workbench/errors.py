@@ -1,0 +1,240 @@
+"""Every exception that workbench raises on purpose, in one module.
+
+Hand-written (no library code), modelled on python-control's ``control/exception.py``: one
+base class and two branches that say what the caller should do.
+
+::
+
+    WorkbenchError
+    ├── InputError (ValueError)        bad input: the CLI prints one line and exits 2
+    │   ├── PlantError, ScenarioError, ExpressionError      (workbench.models)
+    │   ├── NoFiniteSectorBound                             (a law without a finite λ [6.5])
+    │   ├── GainSetError                                    (workbench.synthesis)
+    │   ├── SweepError, MapError                            (workbench.sweep, workbench.maps)
+    │   └── (raised directly by the CLI for bad options)
+    └── NumericalError (RuntimeError)  a computation failed: reported as a verdict, or the CLI
+        │                              prints the reason and exits 1
+        ├── FlowError, ShootingError                        (periodic orbits)
+        ├── ContinuationError                               (continuation, tuning)
+        └── SynthesisError (also a ValueError)              (no certified design; ``kind``)
+
+:class:`SynthesisError` is the one class whose branch depends on its ``kind``: ``"input"``
+(malformed matrices, options) is bad input, every other kind (structural refusal, infeasible
+LMI, rejected certificate, solver crash) is a design that does not exist for this input. Its
+:attr:`~WorkbenchError.exit_code` follows the kind; it derives from ``ValueError`` too, as it
+always has.
+
+The historical homes re-export the classes (``workbench.models.scenario.ScenarioError``,
+``workbench.verify.orbits.FlowError``, ``workbench.synthesis.SynthesisError``, ...), so existing
+imports keep working; new code imports from here.
+
+Examples
+--------
+>>> from workbench.errors import InputError, NumericalError, ScenarioError, FlowError
+>>> issubclass(ScenarioError, InputError) and issubclass(ScenarioError, ValueError)
+True
+>>> issubclass(FlowError, NumericalError) and issubclass(FlowError, RuntimeError)
+True
+>>> ScenarioError("bad key 'a\\nb'").exit_code, str(ScenarioError("bad key 'a\\nb'"))
+(2, "bad key 'a\\\\nb'")
+>>> SynthesisError("LMI infeasible", kind="infeasible").exit_code
+1
+"""
+from __future__ import annotations
+
+import math
+from typing import Any
+
+__all__ = [
+    "WorkbenchError", "InputError", "NumericalError", "exit_code",
+    "PlantError", "ScenarioError", "ExpressionError", "NoFiniteSectorBound", "GainSetError",
+    "SweepError", "MapError",
+    "FlowError", "ShootingError", "ContinuationError", "SynthesisError", "STATUS_BY_KIND",
+]
+
+#: CLI exit status per branch (0 pass and 1 fail are verdicts; 3 is a bug).
+EXIT_INPUT, EXIT_NUMERICAL, EXIT_INTERNAL = 2, 1, 3
+
+
+def _one_line(message: object) -> str:
+    """The message on one line whatever it quotes (TOML keys and values may hold newlines)."""
+    return str(message).replace("\r", "\\r").replace("\n", "\\n")
+
+
+class WorkbenchError(Exception):
+    """Base class of every exception workbench raises on purpose.
+
+    Catch this to handle any workbench failure; catch a branch (:class:`InputError`,
+    :class:`NumericalError`) to tell bad input from a failed computation.
+
+    Attributes
+    ----------
+    exit_code : int
+        Status the CLI exits with when this error reaches it (2 bad input, 1 numerical).
+    """
+
+    exit_code: int = EXIT_INTERNAL
+
+
+class InputError(WorkbenchError, ValueError):
+    """Bad input: the message is one line and names the field and the value (CLI exit 2)."""
+
+    exit_code = EXIT_INPUT
+
+    def __init__(self, message: object = "", *args: Any) -> None:
+        super().__init__(_one_line(message), *args)
+
+
+class NumericalError(WorkbenchError, RuntimeError):
+    """A computation failed on valid input (integration, Newton, continuation, solver).
+
+    Library code reports it in a verdict where it can; the CLI prints the reason and exits 1.
+    """
+
+    exit_code = EXIT_NUMERICAL
+
+
+def exit_code(exc: BaseException) -> int | None:
+    """CLI exit status for ``exc``: 2 bad input, 1 numerical failure, ``None`` if not ours.
+
+    Examples
+    --------
+    >>> exit_code(ScenarioError("x")), exit_code(FlowError("y")), exit_code(KeyError("z"))
+    (2, 1, None)
+    """
+    return exc.exit_code if isinstance(exc, WorkbenchError) else None
+
+
+# ------------------------------------------------------------------------------ bad input
+class PlantError(InputError):
+    """A plant definition or parameter value is invalid (one-line message naming the field)."""
+
+
+class ScenarioError(InputError):
+    """A scenario is invalid; the message is one line naming the key and the value."""
+
+
+class ExpressionError(InputError):
+    """An expression in a scenario file is malformed or not allowed."""
+
+
+class GainSetError(InputError):
+    """Invalid or incompatible gain set; the message is one line and names the field."""
+
+
+class SweepError(InputError):
+    """Invalid sweep input; the message is one line naming the bad item."""
+
+
+class MapError(InputError):
+    """Bad map input; the message is one line naming it."""
+
+
+class NoFiniteSectorBound(InputError):
+    """No finite λ satisfies the incremental sector condition [6.5] for this law.
+
+    Parameters
+    ----------
+    reason
+        One-line human-readable reason (also available as the ``reason`` attribute).
+    """
+
+    def __init__(self, reason: str) -> None:
+        super().__init__(reason)
+        self.reason = reason
+
+
+# ------------------------------------------------------------------------ numerical failure
+class FlowError(NumericalError):
+    """The flow could not be evaluated (integration failure, Zeno, repulsive sliding, ...)."""
+
+
+class ShootingError(NumericalError):
+    """Newton's method on the periodic-orbit equations did not converge.
+
+    Attributes
+    ----------
+    residual, iterations, x, T
+        Last residual norm, Newton iterations used, last iterate (state, period).
+    """
+
+    def __init__(self, msg: str, *, residual: float | None = None, iterations: int = 0,
+                 x: Any = None, T: float | None = None):
+        super().__init__(msg)
+        self.residual = residual
+        self.iterations = iterations
+        self.x = x
+        self.T = T
+
+
+class ContinuationError(NumericalError):
+    """Continuation or tuning could not start or continue (no orbit to start from, ...)."""
+
+
+#: JSON ``status`` reported for each :class:`SynthesisError` kind.
+STATUS_BY_KIND: dict[str, str] = {
+    "structural": "refused",      # a structural pre-check shows no design can exist
+    "infeasible": "infeasible",   # the LMI has no solution for the requested options
+    "certificate": "uncertified",  # the independent verification rejected the solver's answer
+    "input": "invalid",           # malformed input (shapes, non-finite values, unknown options)
+    "solver": "solver-error",     # the solver crashed or returned an unusable status
+}
+
+
+def _json_float(x: float) -> float | None:
+    """Map non-finite floats to ``None`` so that the dict is strict JSON."""
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+class SynthesisError(NumericalError, ValueError):
+    """Synthesis or certification failed; the message is one line and names the reason.
+
+    Attributes
+    ----------
+    kind : str
+        One of ``structural``, ``infeasible``, ``certificate``, ``input``, ``solver``
+        (see :data:`STATUS_BY_KIND`).
+    check : Check or None
+        The failed check (:class:`workbench.synthesis.errors.Check`), when the failure is a
+        named test.
+    details : dict
+        Extra JSON-ready information (solver status, bounds, ...).
+    exit_code : int
+        2 for ``kind == "input"`` (bad input), 1 otherwise (no design exists).
+    """
+
+    def __init__(self, message: str, *, kind: str = "infeasible", check: Any = None,
+                 details: dict[str, Any] | None = None) -> None:
+        message = " ".join(str(message).split())  # guarantee one line
+        super().__init__(message)
+        if kind not in STATUS_BY_KIND:
+            raise ValueError(f"unknown SynthesisError kind {kind!r}")
+        self.kind = kind
+        self.check = check
+        self.details = dict(details or {})
+
+    @property
+    def exit_code(self) -> int:  # type: ignore[override]
+        return EXIT_INPUT if self.kind == "input" else EXIT_NUMERICAL
+
+    @property
+    def status(self) -> str:
+        """JSON status word (``refused``, ``infeasible``, ``uncertified``, ...)."""
+        return STATUS_BY_KIND[self.kind]
+
+    @property
+    def margin(self) -> float | None:
+        """Signed margin of the failed check (``None`` without one)."""
+        return None if self.check is None else self.check.margin
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dict: ``status, kind, reason, check, margin, details``."""
+        return {
+            "status": self.status,
+            "kind": self.kind,
+            "reason": str(self),
+            "check": None if self.check is None else self.check.name,
+            "margin": None if self.check is None else _json_float(self.check.margin),
+            "details": self.details,
+        }
