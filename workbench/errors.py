@@ -11,11 +11,13 @@ base class and two branches that say what the caller should do.
     │   ├── NoFiniteSectorBound                             (a law without a finite λ [6.5])
     │   ├── GainSetError                                    (workbench.synthesis)
     │   ├── SweepError, MapError                            (workbench.sweep, workbench.maps)
+    │   ├── OutputError (also an OSError)                   (workbench.io: cannot write -o)
     │   └── (raised directly by the CLI for bad options)
     └── NumericalError (RuntimeError)  a computation failed: reported as a verdict, or the CLI
         │                              prints the reason and exits 1
         ├── FlowError, ShootingError                        (periodic orbits)
         ├── ContinuationError                               (continuation, tuning)
+        │   └── HybridBVPError                              (hybrid BVP, fold curves)
         └── SynthesisError (also a ValueError)              (no certified design; ``kind``)
 
 :class:`SynthesisError` is the one class whose branch depends on its ``kind``: ``"input"``
@@ -48,8 +50,8 @@ from typing import Any
 __all__ = [
     "WorkbenchError", "InputError", "NumericalError", "exit_code",
     "PlantError", "ScenarioError", "ExpressionError", "NoFiniteSectorBound", "GainSetError",
-    "SweepError", "MapError",
-    "FlowError", "ShootingError", "ContinuationError", "SynthesisError", "STATUS_BY_KIND",
+    "SweepError", "MapError", "OutputError",
+    "FlowError", "ShootingError", "ContinuationError", "HybridBVPError", "SynthesisError", "STATUS_BY_KIND",
 ]
 
 #: CLI exit status per branch (0 pass and 1 fail are verdicts; 3 is a bug).
@@ -130,6 +132,13 @@ class MapError(InputError):
     """Bad map input; the message is one line naming it."""
 
 
+class OutputError(InputError, OSError):
+    """An output file cannot be written; the message names the user's path (never a temp file).
+
+    Also an ``OSError``, as it always was (the file system refused).
+    """
+
+
 class NoFiniteSectorBound(InputError):
     """No finite λ satisfies the incremental sector condition [6.5] for this law.
 
@@ -169,6 +178,10 @@ class ShootingError(NumericalError):
 
 class ContinuationError(NumericalError):
     """Continuation or tuning could not start or continue (no orbit to start from, ...)."""
+
+
+class HybridBVPError(ContinuationError):
+    """The hybrid BVP could not be built or solved (unsupported mode, no convergence, ...)."""
 
 
 #: JSON ``status`` reported for each :class:`SynthesisError` kind.

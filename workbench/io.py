@@ -10,6 +10,8 @@ from typing import Any
 
 import numpy as np
 
+from workbench.errors import OutputError
+
 __all__ = ["write_json", "write_text", "json_default", "file_mode", "OutputSet", "OutputError",
            "MAX_OUTPUT_BYTES"]
 
@@ -73,10 +75,6 @@ def short_repr(value: Any) -> str:
     except (ValueError, RecursionError):  # an int with too many digits, or absurd nesting
         return f"<{type(value).__name__} too large to print>"
     return text if len(text) <= 80 else text[:60] + f"... ({len(text)} characters)"
-
-
-class OutputError(OSError):
-    """An output file cannot be written; the message names the user's path (never a temp file)."""
 
 
 class OutputSet:

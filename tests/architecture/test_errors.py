@@ -24,10 +24,12 @@ HOMES = {
     "ShootingError": ["workbench.verify.orbits"],
     "ContinuationError": ["workbench.verify.continuation"],
     "SynthesisError": ["workbench.synthesis.errors", "workbench.synthesis"],
+    "OutputError": ["workbench.io"],
+    "HybridBVPError": ["workbench.verify.hybrid_bvp"],
 }
 INPUT = {"PlantError", "ScenarioError", "ExpressionError", "NoFiniteSectorBound", "GainSetError",
-         "SweepError", "MapError", "InputError"}
-NUMERICAL = {"FlowError", "ShootingError", "ContinuationError", "SynthesisError"}
+         "SweepError", "MapError", "InputError", "OutputError"}
+NUMERICAL = {"FlowError", "ShootingError", "ContinuationError", "SynthesisError", "HybridBVPError"}
 
 
 @pytest.mark.parametrize("name", sorted(HOMES))
@@ -63,7 +65,7 @@ def test_no_other_exception_class_is_defined_in_workbench() -> None:
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, ast.ClassDef):
                 bases = {getattr(b, "id", getattr(b, "attr", "")) for b in node.bases}
-                if any(b.endswith(("Error", "Exception")) or b == "NoFiniteSectorBound" for b in bases):
+                if any(b.endswith(("Error", "Exception", "Warning")) or b == "NoFiniteSectorBound" for b in bases):
                     offenders.append(f"{path.relative_to(root)}:{node.lineno} {node.name}")
     assert not offenders, offenders
 

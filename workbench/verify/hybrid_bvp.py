@@ -43,14 +43,10 @@ import numpy as np
 
 from . import _kernels as K
 from .closed_loop import ClosedLoop, mode_name
-from .continuation import ContinuationError
+from workbench.errors import HybridBVPError
 
 __all__ = ["HybridBVPError", "Segment", "ModeSequence", "LoopStructure", "loop_data", "HybridBVP",
            "HybridOrbit", "mode_sequence", "hybrid_orbit", "mirror_mode"]
-
-
-class HybridBVPError(ContinuationError):
-    """The hybrid BVP could not be built or solved (unsupported mode, no convergence, ...)."""
 
 
 # --------------------------------------------------------------------------------------------
