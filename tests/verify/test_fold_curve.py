@@ -62,3 +62,29 @@ def test_fold_curve_points_are_folds_by_shooting(curve45):
     # cycles exist on the side the seed branch came from (smaller r)
     k = len(curve.points) // 2
     assert curve.cycle_side[k][0] < 0
+
+
+def test_flexible_servo_fold_at_the_thesis_value():
+    """thesis-3.2 (SPEC §7.1, td = 0.03 s): the fold of the stick-slip cycles (two stick phases per
+    period, so the BVP has stick segments with the stick reduction) is at Kc = 4.9845e-4."""
+    sc = get_scenario("thesis-3.2-flexible-servo")
+
+    def loop_of(p):
+        return closed_loop(sc.resolve({"Kc": float(p[0]), "td": float(p[1])}))
+    p0 = np.array([5e-4, 0.03])
+    res = search_cycles(ClosedLoopFlow(loop_of(p0)), ([-8.0] * 4, [8.0] * 4), n_initial=4, horizon=400.0,
+                        extra_initial=[[6.0, 6.0, 0.0, 0.0]])
+    orb = [c for c in res.cycles if c.symmetric and c.stable][0]
+    seed = seed_fold(loop_of, orb.point, orb.period, p0, [4e-4, 0.029], [5.6e-4, 0.031])
+    assert seed["prob"].bvp.seq.stick_phases() == 2
+    # the thesis value has 5 significant digits: half a unit of the last one
+    assert abs(seed["p"][0] - 4.9845e-4) < 5e-9
+    # the branch was followed to smaller Kc: cycles exist above the fold (cycling ends below it)
+    assert seed["direction"] < 0
+    # shooting: a cycle 1e-3 (relative) above the fold, none 1e-3 below
+    X, p = seed["X"], seed["p"]
+    x0, T = seed["prob"].bvp.states(X)[0], seed["prob"].bvp.period(X)
+    above = shoot(ClosedLoopFlow(loop_of([p[0] * (1 + 1e-3), p[1]])), x0, T, tol=1e-10)
+    assert above.stick_phases == 2
+    with pytest.raises(ShootingError):
+        shoot(ClosedLoopFlow(loop_of([p[0] * (1 - 1e-3), p[1]])), x0, T, max_iter=15)

@@ -313,7 +313,8 @@ def seed_fold(loop_of: Callable[[np.ndarray], ClosedLoop], point: np.ndarray, pe
     prob = _Problem(loop_of, bvp, lo, hi, s)
     direction = 1.0 if p0[0] <= 0.5 * (lo[0] + hi[0]) else -1.0
     y = np.concatenate([X, p0])
-    for _restart in range(6):
+    prob0, y0, tried_back = prob, y.copy(), False
+    for _restart in range(8):
         N = prob.N
         sc = np.concatenate([_orbit_scale(prob.bvp, y[:N], prob.D(y[N:])), prob.width])
         F, J = prob.orbit_system(y, 1)
@@ -340,21 +341,60 @@ def seed_fold(loop_of: Callable[[np.ndarray], ClosedLoop], point: np.ndarray, pe
         def fun(yy, prob=prob):
             return prob.orbit_system(yy, 1)
 
-        pts: list[np.ndarray] = []
-        y, t, why = _palc(fun, y, t, sc, s, accept=accept, stop=stop, on_point=lambda yy, tt: pts.append(yy),
+        pts: list[tuple[np.ndarray, np.ndarray]] = [(y.copy(), t.copy())]
+        y, t, why = _palc(fun, y, t, sc, s, accept=accept, stop=stop,
+                          on_point=lambda yy, tt: pts.append((yy.copy(), tt.copy())),
                           pscale=lambda tt: abs(tt[prob.N]) + abs(tt[prob.N + 1]))
         log.append(f"p1-continuation: {why} at p = {y[prob.N:].tolist()}")
         if progress:
             progress(log[-1])
         if why == "turning point":
+            (ya, ta), (yb, _) = pts[-2], pts[-1]
+            y = _refine_turn(fun, ya, ta, yb, sc, prob.N, direction, s)
             Xf, w, pf = locate_fold(prob, y[:prob.N], y[prob.N:], 0, s)
             return {"prob": prob, "X": Xf, "w": w, "p": pf, "direction": direction, "log": log}
         if state["change"] is not None and why.startswith(("segment", "a switching")):
             prob, y = _resegment(prob, y, state["change"][0][prob.N:], s)
             log.append(f"re-segmented: {', '.join(prob.bvp.seq.names())}")
             continue
+        if not tried_back:
+            # no fold that way: go back to the start and try the other direction
+            tried_back = True
+            direction = -direction
+            prob, y = prob0, y0.copy()
+            continue
         break
     raise HybridBVPError("no fold found in the box: " + "; ".join(log))
+
+
+def _refine_turn(fun: Callable, ya: np.ndarray, ta: np.ndarray, yb: np.ndarray, sc: np.ndarray,
+                 ip: int, direction: float, s: ChartSettings, n_bisect: int = 40,
+                 tol: float = 1e-7) -> np.ndarray:
+    """Bisect the arc between ya (tangent p-component along ``direction``) and yb (past the
+    turning point) for the zero of the tangent's p-component: a start close enough to the fold
+    for Newton on the extended system (the branch can turn sharply, so the last continuation
+    point may be far from the fold in X though close in p)."""
+    lo_s, hi_s = 0.0, float(ta @ ((yb - ya) / sc))
+    best = yb
+    for _ in range(n_bisect):
+        mid = 0.5 * (lo_s + hi_s)
+        yp = ya + mid * ta * sc
+
+        def extra(yy, yp=yp):
+            return np.array([ta @ ((yy - yp) / sc)]), (ta / sc)[None, :]
+        ym, ok, _, _ = _newton(fun, yp, extra, s.newton_tol, s.newton_iter)
+        if not ok:
+            hi_s = mid
+            continue
+        tm = _tangent(fun(ym)[1], ta, sc)
+        best = ym
+        if abs(tm[ip]) < tol:
+            break
+        if tm[ip] * direction > 0:
+            lo_s = mid
+        else:
+            hi_s = mid
+    return best
 
 
 def _resegment(prob: _Problem, y: np.ndarray, p_new: np.ndarray, s: ChartSettings,
