@@ -70,7 +70,8 @@ rather than generated per structure.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import njit as _numba_njit
+from numba.core import types as _nb_types
 
 # --- kernel_params columns (docs/ARCHITECTURE.md) -------------------------------------------
 KIND, FC, FS, VS, DELTA, FV = 0, 1, 2, 3, 4, 5
@@ -167,6 +168,29 @@ _JIT = dict(cache=True, error_model="numpy")
 _JIT_INLINE = dict(cache=True, error_model="numpy", inline="always")
 
 
+def njit(fn=None, **options):
+    """``numba.njit`` that compiles one specialisation per argument *types*, not per literal value.
+
+    Numba types a constant argument of a call between compiled functions (``EV_ZENO``,
+    ``COMP_POS``, the ``0`` a counter starts from) as a literal and compiles the callee once per
+    value: 15 copies of ``_record``, 4 of ``forces_s``.  Here every call from compiled code is
+    typed with the literal types widened (``Literal[int](3)`` → ``int64``), so each helper is
+    compiled once; the literal converts to the widened type at the call.  Calls from Python are
+    untouched (Python values never type as literals).
+    """
+    if fn is None:
+        return lambda f: njit(f, **options)
+    disp = _numba_njit(**options)(fn)
+    plain = disp.get_call_template
+
+    def get_call_template(args, kws):
+        return plain(tuple(_nb_types.unliteral(a) for a in args),
+                     {k: _nb_types.unliteral(v) for k, v in kws.items()})
+
+    disp.get_call_template = get_call_template
+    return disp
+
+
 @njit(**_JIT)
 def pack(A, V, fr, cp, sc):
     """Pack (A, V, fr, cp, sc) — the arrays of ``ClosedLoop.kernel_data`` — into the array P
@@ -230,7 +254,7 @@ def _analytic_cont(kind, vs, dl, s):
         and s > -0.5 * vs
 
 
-@njit(**_JIT_INLINE)
+@njit(**_JIT)
 def _gs(kind, fc, fs, vs, dl, fv, s):
     """g(s) of one branch for s = |v| ≥ 0.  For s < 0 (RK stages past the surface) the analytic
     continuation of the formula where it exists (δ = 1, 2), else the tangent g(0) + g'(0)·s:
@@ -250,7 +274,7 @@ def _gs(kind, fc, fs, vs, dl, fv, s):
     return fc + (fs - fc) / (1.0 + ud) + fv * s
 
 
-@njit(**_JIT_INLINE)
+@njit(**_JIT)
 def _gsl(kind, fc, fs, vs, dl, fv, s):
     """dg/ds of one branch (s > 0); the slope of the continuation for s ≤ 0."""
     if s <= 0.0:
@@ -507,7 +531,7 @@ def jacobian(z, fm, cm, P, W):
 
 
 # --- regularisations --------------------------------------------------------------------------
-@njit(**_JIT_INLINE)
+@njit(**_JIT)
 def _netg(P, nz, rs, r, a):
     """Net branch g of row r at a (friction minus s·compensation when merged)."""
     q = nz + R_FR + r
