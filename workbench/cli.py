@@ -324,8 +324,6 @@ def simulate(scenario: str = typer.Argument(..., help="Built-in scenario name or
     import numpy as np
 
     from workbench.verify.assemble import closed_loop, initial_state
-    from workbench.verify.checks import detect_oscillation
-    from workbench.verify.equilibria import compute_equilibria
 
     sc, overrides = _load(scenario, param)
     res = sc.resolve(overrides, gains=_gains_from_file(gains, sc))
@@ -345,33 +343,22 @@ def simulate(scenario: str = typer.Argument(..., help="Built-in scenario name or
     for path, exts in ((output, (".csv", ".npz")), (plot, (".png",))):
         if path is not None and not path.lower().endswith(exts):
             raise InputError(f"output file {path!r}: expected a name ending in {' or '.join(exts)}")
-    if method == "sampled":
-        from workbench.verify.sampled import simulate_sampled
-
-        tr = simulate_sampled(res, z0, horizon)
-    elif method == "lugre":
-        from workbench.verify.lugre import simulate_lugre
-
-        tr = simulate_lugre(res, z0, horizon)
-    elif method in ("exact", "switch", "arctan"):
-        from workbench.verify.simulate import simulate as run
-
-        tr = run(loop, z0, horizon, method=method, eta=eta)
-    else:
+    if method not in ("exact", "switch", "arctan", "sampled", "lugre"):
         raise InputError(f"--method: expected exact, switch, sampled, lugre or arctan, got {method!r}")
-    try:
-        eq = compute_equilibria(loop)
-        bound: Optional[float] = float(eq.bound)
-    except (NotImplementedError, ValueError, RuntimeError):
-        bound = None
-    osc = detect_oscillation(tr)
+    from workbench.pipeline import analyse_loop
+
+    kw = {"eta": eta} if method in ("exact", "switch", "arctan") else {}
+    an = analyse_loop(sc, overrides, gains=_gains_from_file(gains, sc), horizon=horizon, initial=[z0],
+                      method=method, **kw)
+    tv = an.trajectories[0]
+    tr, osc, bound = tv.trajectory, tv.oscillation, an.bound
     data = {
         "scenario": sc.name, "params": dict(res.design), "x0": z0.tolist(), "t_end": horizon,
         "final_state": [float(x) for x in tr.final_state],
         "steady_state_error": float(tr.final_state[loop.position_index]),
         "equilibrium_bound": bound, "events": tr.event_counts(), "oscillating": bool(osc.oscillating),
         "oscillation_period": float(osc.period) if np.isfinite(osc.period) else None,
-        "status": tr.status, "method": tr.method, "regularisation": tr.regularisation,
+        "status": str(tr.status), "method": tr.method, "regularisation": tr.regularisation,
         "wall_time_s": float(tr.wall_time_s), "state_names": list(loop.state_names),
     }
     from workbench.io import OutputSet
@@ -601,9 +588,21 @@ def _render_report(data: dict[str, Any]) -> Any:
                  ", ".join(f"{k}={v}" for k, v in tr["events"].items() if v))
     con.print(tt)
     s = data["search"]
+    org = s.get("origins", {})
+    radii = s.get("equilibrium_radii_of_box") or []
     con.print(_esc(f"limit-cycle search: {s['n_initial']} {s['sampling']} initial states (+{s['extra_initial']} given) "
-                   f"in the box ±{[round(h, 4) for h in s['box']['hi']]}, horizon {s['horizon']:g} s "
-                   f"(transient {s['transient']:g} s), seed {s['seed']}; outcomes {s['outcomes']}"))
+              f"in the box ±{[round(h, 4) for h in s['box']['hi']]}"
+              + (f", {org.get('equilibrium', 0)} around the {s.get('equilibrium_pieces', 0)} piece(s) of the "
+                 f"equilibrium set at radii {radii[0]:.0e}…{radii[-1]:g} of the box "
+                 f"({s.get('equilibrium_directions', 0)} directions each)" if radii else "")
+              + (f", {org.get('perturbation', 0)} escaped perturbation start(s) followed" if org.get("perturbation") else "")
+              + f"; horizon {s['horizon']:g} s adaptive up to {s.get('horizon_cap', s['horizon']):g} s "
+              f"(transient {s['transient']:g} s), seed {s['seed']}; outcomes {s['outcomes']}"))
+    es = s.get("equilibrium_stability")
+    if es:
+        con.print(_esc(f"  equilibrium set under perturbation: {es['classification']} ({es['n_returned']} of "
+                       f"{es['n_points']} returned, radius {es['radius']:g}, horizon {es['t_end']:g} s, "
+                       f"seed {es['seed']})"))
     con.print(f"  {len(data['cycles'])} limit cycle(s) found in this search" +
               ("" if data["cycles"] else " — 'none found' means none in this search, not a proof"))
     for c in data["cycles"]:

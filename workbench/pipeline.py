@@ -219,6 +219,196 @@ def search_box(trajectories: list[Any], bound: float | None, position_index: int
     return ([-float(h) for h in half], [float(h) for h in half])
 
 
+# ---------------------------------------------------------------------------------- one analysis path
+@dataclass(frozen=True, eq=False)
+class TrajectoryVerdict:
+    """One simulated trajectory judged by the one rest/bound rule (:func:`trajectory_verdict`)."""
+
+    index: int
+    trajectory: Any
+    rest: Any                      # RestCheck or None (no equilibrium set)
+    oscillation: Any               # OscillationResult
+    final_error: float
+    reasons: tuple[str, ...]
+    entry: Mapping[str, Any]       # JSON row of report.json "trajectories"
+
+    @property
+    def passed(self) -> bool:
+        return not self.reasons
+
+
+@dataclass(frozen=True, eq=False)
+class LoopAnalysis:
+    """resolve → closed loop → equilibria → simulate → trajectory verdicts (:func:`analyse_loop`)."""
+
+    resolved: ResolvedScenario
+    loop: Any
+    equilibrium_set: Any           # EquilibriumSet (status ok) or None
+    bound: float | None
+    equilibrium_report: Mapping[str, Any]
+    trajectories: tuple[TrajectoryVerdict, ...]
+    reasons: tuple[str, ...]       # equilibrium-set failure + every trajectory's reasons
+    horizon: float
+    timings: Mapping[str, float]
+
+
+def equilibria_of(loop: Any) -> tuple[Any, float | None, dict[str, Any], list[str]]:
+    """The equilibrium set of a loop with its bound, JSON report and failure reasons:
+    ``(eq_set or None, bound or None, report, reasons)``."""
+    from workbench.verify.equilibria import compute_equilibria, steady_state_report
+
+    try:
+        eq = compute_equilibria(loop)
+    except (ValueError, RuntimeError) as exc:
+        return None, None, {"error": str(exc)}, [f"equilibrium set could not be computed: {exc}"]
+    if not eq.ok:
+        return None, None, {"error": eq.message, "status": str(eq.status)}, \
+            [f"equilibrium set could not be computed: {eq.message}"]
+    return eq, float(eq.bound), steady_state_report(loop, eq_set=eq), []
+
+
+def trajectory_verdict(loop: Any, tr: Any, eq: Any, *, index: int = 0, label: str | None = None,
+                       x0: Any = None, xhat0: Any = None) -> TrajectoryVerdict:
+    """The one rest/bound rule of a simulated trajectory.
+
+    Fails when the run stopped early, when it keeps oscillating
+    (:func:`~workbench.verify.checks.detect_oscillation` on the contact-velocity section v = c·z),
+    or, with an equilibrium set, when it does not end at rest inside it
+    (:func:`~workbench.verify.checks.converged_to_rest`, distance and bound tolerance
+    ``REST_TOL`` state units).
+    """
+    from workbench.verify.checks import converged_to_rest, detect_oscillation
+    from workbench.verify.trajectory import SimStatus
+
+    label = label or f"trajectory {index}"
+    rest = converged_to_rest(tr, eq, tol=REST_TOL) if eq is not None else None
+    osc = detect_oscillation(tr, section=np.asarray(loop.c, dtype=float), position_index=loop.position_index)
+    err = float(tr.final_state[loop.position_index])
+    status = SimStatus.parse(tr.status)
+    reasons: list[str] = []
+    if not status.completed:
+        reasons.append(f"{label} stopped early: {status}")
+    if osc.oscillating:
+        reasons.append(f"{label} keeps oscillating (period ≈ {osc.period:.4g} s over the last half of "
+                       f"{float(tr.t[-1] - tr.t[0]):g} s)")
+    elif rest is not None and not rest.converged:
+        reasons.append(f"{label} did not end at rest inside the steady-state bound {float(eq.bound):.4g} "
+                       f"(final error {err:.4g}, at rest: {rest.at_rest})")
+    entry = {
+        **({"x0": list(x0)} if x0 is not None else {}), **({"xhat0": list(xhat0)} if xhat0 is not None else {}),
+        "t_end": float(tr.t[-1]), "status": str(status),
+        "final_state": [float(x) for x in tr.final_state], "final_error": err,
+        "at_rest": bool(rest.at_rest) if rest else None,
+        "within_bound": bool(rest.within_bound) if rest else None,
+        "converged": bool(rest.converged) if rest else None,
+        "oscillating": bool(osc.oscillating),
+        "oscillation_period": _finite_or_none(float(osc.period)),
+        "events": tr.event_counts(), "method": tr.method, "regularisation": tr.regularisation,
+        "wall_time_s": tr.wall_time_s,
+    }
+    return TrajectoryVerdict(index, tr, rest, osc, err, tuple(reasons), entry)
+
+
+def analyse_loop(scenario: str | Scenario, overrides: Mapping[str, float] | None = None, *,
+                 gains: Mapping[str, Any] | None = None, horizon: float | None = None,
+                 compensation: bool = True, initial: Any = None, method: str = "exact",
+                 rtol: float = SIM_RTOL, atol: float = SIM_ATOL, **sim_kwargs: Any) -> LoopAnalysis:
+    """The one analysis path: resolve → closed loop → equilibria → simulate → trajectory verdicts.
+
+    Called by the verification, the sweeps and the CLI's ``simulate``.
+
+    Parameters
+    ----------
+    compensation
+        False: the same loop with the compensation scale set to 0 (the comparison "without
+        compensation"; scenarios without a scale ignore it).
+    initial
+        Closed-loop initial states (rows); default every initial condition of the scenario.
+    method
+        ``exact`` | ``switch`` | ``arctan`` (:func:`workbench.verify.simulate.simulate`),
+        ``sampled`` or ``lugre`` (their simulators, from the resolved scenario).
+    """
+    from workbench.verify.assemble import closed_loop, initial_state
+
+    t_all = time.perf_counter()
+    sc = _as_scenario(scenario)
+    over = dict(overrides or {})
+    if not compensation and sc.scale_name is not None:
+        over[sc.scale_name] = 0.0
+    res = sc.resolve(over, gains=gains)
+    loop = closed_loop(res)
+    T = float(horizon if horizon is not None else sc.t_end)
+    t0 = time.perf_counter()
+    eq, bound, eq_report, reasons = equilibria_of(loop)
+    t_eq = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    if initial is None:
+        z0s = [initial_state(res, i) for i in range(len(sc.initial))]
+        ics = list(sc.initial)
+    else:
+        z0s = [np.asarray(z, dtype=float) for z in np.atleast_2d(np.asarray(initial, dtype=float))]
+        ics = [None] * len(z0s)
+    verdicts = []
+    for i, (z0, ic) in enumerate(zip(z0s, ics)):
+        tr = _simulate(res, loop, z0, T, method=method, rtol=rtol, atol=atol, **sim_kwargs)
+        label = f"trajectory {i} from x0={list(ic.x0)}" if ic is not None else f"trajectory {i}"
+        tv = trajectory_verdict(loop, tr, eq, index=i, label=label,
+                                x0=None if ic is None else ic.x0, xhat0=None if ic is None else ic.xhat0)
+        verdicts.append(tv)
+        reasons += list(tv.reasons)
+    return LoopAnalysis(res, loop, eq, bound, eq_report, tuple(verdicts), tuple(reasons), T,
+                        {"equilibria_s": t_eq, "simulation_s": time.perf_counter() - t0,
+                         "total_s": time.perf_counter() - t_all})
+
+
+def _simulate(res: ResolvedScenario, loop: Any, z0: Any, T: float, *, method: str, rtol: float, atol: float,
+              **kw: Any) -> Any:
+    if method == "sampled":
+        from workbench.verify.sampled import simulate_sampled
+
+        return simulate_sampled(res, z0, T)
+    if method == "lugre":
+        from workbench.verify.lugre import simulate_lugre
+
+        return simulate_lugre(res, z0, T)
+    from workbench.verify.simulate import simulate
+
+    return simulate(loop, z0, T, method=method, rtol=rtol, atol=atol, **kw)
+
+
+#: wall-clock cap of the verdict's limit-cycle search [s] (starts beyond it are counted as skipped,
+#: and a skipped start makes the verdict fail: nothing is silently dropped)
+SEARCH_WALL_S = 300.0
+
+
+def search_reasons(search: Any) -> list[str]:
+    """The verdict rule of a limit-cycle search: every cycle found, a perturbation test of the
+    equilibrium set that is not ``attracting``, and starts that were neither at rest nor recurrent
+    up to the horizon cap (``undecided``) or were skipped, each give a reason to fail."""
+    out: list[str] = []
+    for c in search.cycles:
+        orig = ""
+        k = search.cycles.index(c)
+        if k < len(search.cycle_origins):
+            orig = f", found from the '{search.cycle_origins[k]}' starts"
+        out.append(f"limit cycle found: period {c.period:.4g} s, amplitude {c.amplitude:.4g}, "
+                   f"{'stable' if c.stable else 'unstable'}, {c.stick_phases} stick phase(s){orig}")
+    cls = search.equilibrium_classification
+    st = search.equilibrium_stability
+    if cls is not None and cls != "attracting":
+        out.append(f"equilibrium set {'unstable' if cls == 'unstable' else 'undecided'} under perturbation "
+                   f"({st.n_escaped} of {len(st.verdicts)} perturbed starts of radius {st.radius:g} escaped, "
+                   f"{len(st.verdicts) - st.n_escaped - st.n_returned} undecided, horizon {st.t_end:g} s)")
+    n_und = search.n_undecided
+    if n_und:
+        out.append(f"{n_und} search start(s) undecided: neither at rest nor recurrent within the horizon cap "
+                   f"{search.horizon_cap:g} s")
+    n_skip = int(search.outcomes.get("skipped_wall_time", 0))
+    if n_skip:
+        out.append(f"{n_skip} search start(s) skipped: the search's wall-time cap was reached")
+    return out
+
+
 # ---------------------------------------------------------------------------------- verification
 def run_verification(scenario: str | Scenario, overrides: Mapping[str, float] | None = None, *,
                      gains: Mapping[str, Any] | None = None, quick: bool | None = None, seed: int = 0,
@@ -242,12 +432,6 @@ def run_verification(scenario: str | Scenario, overrides: Mapping[str, float] | 
     t_end
         Simulation horizon [s] (default: the scenario's).
     """
-    from workbench.verify.assemble import closed_loop, initial_state
-    from workbench.verify.checks import converged_to_rest, detect_oscillation
-    from workbench.verify.equilibria import compute_equilibria, steady_state_report
-    from workbench.verify.search import search_cycles
-    from workbench.verify.simulate import simulate
-
     timings: dict[str, float] = {}
     t_start = time.perf_counter()
     sc = _as_scenario(scenario)
@@ -262,68 +446,28 @@ def run_verification(scenario: str | Scenario, overrides: Mapping[str, float] | 
     reasons += why
     timings["checks_s"] = time.perf_counter() - t0
 
-    loop = closed_loop(res)
-    t0 = time.perf_counter()
-    eq_report: dict[str, Any] | None
-    try:
-        eq = compute_equilibria(loop)
-        eq_report = steady_state_report(loop, eq_set=eq)
-        bound = float(eq.bound)
-    except (NotImplementedError, ValueError, RuntimeError) as exc:
-        eq, eq_report, bound = None, {"error": str(exc)}, None
-        reasons.append(f"equilibrium set could not be computed: {exc}")
-    timings["equilibria_s"] = time.perf_counter() - t0
-
-    t0 = time.perf_counter()
-    trajs, traj_reports = [], []
-    for i, ic in enumerate(sc.initial):
-        z0 = initial_state(res, i)
-        tr = simulate(loop, z0, horizon, rtol=SIM_RTOL, atol=SIM_ATOL)
-        trajs.append(tr)
-        rest = converged_to_rest(tr, eq, tol=REST_TOL) if eq is not None else None
-        osc = detect_oscillation(tr)
-        err = float(tr.final_state[loop.position_index])
-        entry = {
-            "x0": list(ic.x0), "xhat0": list(ic.xhat0), "t_end": horizon, "status": tr.status,
-            "final_state": [float(x) for x in tr.final_state], "final_error": err,
-            "at_rest": bool(rest.at_rest) if rest else None,
-            "within_bound": bool(rest.within_bound) if rest else None,
-            "converged": bool(rest.converged) if rest else None,
-            "oscillating": bool(osc.oscillating),
-            "oscillation_period": _finite_or_none(float(osc.period)),
-            "events": tr.event_counts(), "method": tr.method, "regularisation": tr.regularisation,
-            "wall_time_s": tr.wall_time_s,
-        }
-        traj_reports.append(entry)
-        if tr.status != "completed":
-            reasons.append(f"trajectory {i} from x0={list(ic.x0)} stopped early: {tr.status}")
-        if osc.oscillating:
-            reasons.append(f"trajectory {i} from x0={list(ic.x0)} keeps oscillating "
-                           f"(period ≈ {osc.period:.4g} s over the last half of {horizon:g} s)")
-        elif rest is not None and not rest.converged:
-            reasons.append(f"trajectory {i} from x0={list(ic.x0)} did not end at rest inside the "
-                           f"steady-state bound {bound:.4g} (final error {err:.4g}, at rest: {rest.at_rest})")
-    timings["simulation_s"] = time.perf_counter() - t0
+    an = analyse_loop(sc, overrides, gains=gains, horizon=horizon)
+    loop, eq, bound, eq_report = an.loop, an.equilibrium_set, an.bound, dict(an.equilibrium_report)
+    reasons += list(an.reasons)
+    timings["equilibria_s"] = an.timings["equilibria_s"]
+    timings["simulation_s"] = an.timings["simulation_s"]
+    trajs = [tv.trajectory for tv in an.trajectories]
+    traj_reports = [dict(tv.entry) for tv in an.trajectories]
 
     comparison = _without_compensation(sc, overrides, gains, horizon)
 
     t0 = time.perf_counter()
     n_init = n_search if n_search is not None else (8 if quick else 32)
-    box = search_box(trajs, bound, loop.position_index)
-    extra = [initial_state(res, i) for i in range(len(sc.initial))]
-    search = search_cycles(loop, box, n_initial=n_init, horizon=horizon, seed=seed, extra_initial=extra,
-                           quiet=not progress, max_wall_s=120.0 if quick else 600.0)
+    search = search_for(an, n_initial=n_init, seed=seed, progress=progress, max_wall_s=SEARCH_WALL_S)
     sd = search.to_dict()
     cycles = tuple(sd["cycles"])
-    if cycles:
-        for c in cycles:
-            reasons.append(f"limit cycle found: period {c['period']:.4g} s, amplitude {c['amplitude']:.4g}, "
-                           f"{'stable' if c['stable'] else 'unstable'}, {c.get('stick_phases', 0)} stick phase(s)")
+    reasons += search_reasons(search)
     timings["search_s"] = time.perf_counter() - t0
     search_info = dict(sd["searched"]) | {"outcomes": sd["outcomes"], "note": sd["note"],
                                            "integration": {"method": "exact Filippov events (no regularisation)",
                                                            "rtol": SIM_RTOL, "atol": SIM_ATOL},
-                                           "failures": sd["failures"]}
+                                           "failures": sd["failures"], "undecided": sd["undecided"],
+                                           "equilibrium_stability": sd["equilibrium_stability"]}
     timings["total_s"] = time.perf_counter() - t_start
     verdict = "pass" if not reasons else "fail"
     return VerificationReport(
@@ -338,53 +482,50 @@ def run_verification(scenario: str | Scenario, overrides: Mapping[str, float] | 
 
 def _without_compensation(sc: Scenario, overrides: Mapping[str, float], gains: Mapping[str, Any] | None,
                           horizon: float) -> dict[str, Any] | None:
-    """The same loop at compensation scale 0 from the first initial condition (not part of the verdict)."""
-    from workbench.verify.assemble import closed_loop, initial_state
-    from workbench.verify.equilibria import compute_equilibria
-    from workbench.verify.simulate import simulate
+    """The same loop at compensation scale 0 from the first initial condition (not part of the
+    verdict): :func:`analyse_loop` with ``compensation=False``."""
+    from workbench.verify.assemble import initial_state
 
     name = sc.scale_name
     if name is None or float(overrides.get(name, sc.design[name])) == 0.0:
         return None
-    res0 = sc.resolve(dict(overrides) | {name: 0.0}, gains=gains)
-    loop0 = closed_loop(res0)
-    tr = simulate(loop0, initial_state(res0, 0), horizon, rtol=SIM_RTOL, atol=SIM_ATOL)
-    try:
-        b0 = float(compute_equilibria(loop0).bound)
-    except (NotImplementedError, ValueError, RuntimeError):
-        b0 = None
-    return {"param": name, "value": 0.0, "final_error": float(tr.final_state[loop0.position_index]),
-            "steady_state_error_bound": _finite_or_none(b0), "status": tr.status,
+    z0 = initial_state(sc.resolve(dict(overrides), gains=gains), 0)
+    an = analyse_loop(sc, overrides, gains=gains, horizon=horizon, compensation=False, initial=[z0])
+    tv = an.trajectories[0]
+    return {"param": name, "value": 0.0, "final_error": tv.final_error,
+            "steady_state_error_bound": _finite_or_none(an.bound), "status": str(tv.trajectory.status),
             "note": "the same loop without friction compensation, first initial condition (not part of the verdict)"}
+
+
+def search_for(an: LoopAnalysis, *, n_initial: int, seed: int = 0, progress: bool = False,
+               horizon: float | None = None, param: float | None = None, **kw: Any) -> Any:
+    """The limit-cycle search of an analysed loop (box from its trajectories and bound, its
+    initial states as given starts, its equilibrium set): :func:`workbench.verify.search.search_cycles`."""
+    from workbench.verify.assemble import initial_state
+    from workbench.verify.search import search_cycles
+
+    res, loop = an.resolved, an.loop
+    trajs = [tv.trajectory for tv in an.trajectories]
+    box = search_box(trajs, an.bound, loop.position_index)
+    z0s = [initial_state(res, i) for i in range(len(res.scenario.initial))]
+    return search_cycles(loop, box, n_initial=n_initial, horizon=float(horizon or an.horizon), seed=seed,
+                         extra_initial=z0s, quiet=not progress, param=param,
+                         equilibria=an.equilibrium_set, **kw)
 
 
 def find_cycles(scenario: str | Scenario, overrides: Mapping[str, float] | None = None, *,
                 quick: bool | None = None, seed: int = 0, n_search: int | None = None,
                 progress: bool = False, gains: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """Search and refine all limit cycles of a scenario (``workbench orbits``)."""
-    from workbench.verify.assemble import closed_loop, initial_state
-    from workbench.verify.equilibria import compute_equilibria
-    from workbench.verify.search import search_cycles
-    from workbench.verify.simulate import simulate
-
     sc = _as_scenario(scenario)
     quick = quick_mode() if quick is None else quick
-    res = sc.resolve(dict(overrides or {}), gains=gains)
-    loop = closed_loop(res)
-    try:
-        bound = float(compute_equilibria(loop).bound)
-    except (NotImplementedError, ValueError, RuntimeError):
-        bound = None
-    z0s = [initial_state(res, i) for i in range(len(sc.initial))]
-    trajs = [simulate(loop, z0, sc.t_end, rtol=SIM_RTOL, atol=SIM_ATOL) for z0 in z0s]
-    box = search_box(trajs, bound, loop.position_index)
+    an = analyse_loop(sc, overrides, gains=gains)
     n_init = n_search if n_search is not None else (8 if quick else 32)
-    result = search_cycles(loop, box, n_initial=n_init, horizon=sc.t_end, seed=seed, extra_initial=z0s,
-                           quiet=not progress)
+    result = search_for(an, n_initial=n_init, seed=seed, progress=progress, max_wall_s=SEARCH_WALL_S)
     out = result.to_dict()
     out["scenario"] = sc.name
-    out["params"] = dict(res.design)
-    out["steady_state_error_bound"] = _finite_or_none(bound)
+    out["params"] = dict(an.resolved.design)
+    out["steady_state_error_bound"] = _finite_or_none(an.bound)
     return out
 
 
@@ -512,10 +653,9 @@ def bifurcate(scenario: str | Scenario, param_name: str, lo: float, hi: float,
     The stability of the equilibrium set is checked by perturbation at ``equilibrium_points``
     parameter values. Returns a :class:`~workbench.verify.bifurcation.BifurcationDiagram`.
     """
-    from workbench.verify.assemble import closed_loop, initial_state, loop_factory
+    from workbench.verify.assemble import loop_factory
     from workbench.verify.continuation import bifurcation_diagram
-    from workbench.verify.equilibria import compute_equilibria, perturbation_stability
-    from workbench.verify.simulate import simulate
+    from workbench.verify.equilibria import perturbation_stability
 
     sc = _as_scenario(scenario)
     quick = quick_mode() if quick is None else quick
@@ -536,14 +676,8 @@ def bifurcate(scenario: str | Scenario, param_name: str, lo: float, hi: float,
     seeds = sorted(set(seeds) | {float(p) for p in extra_seeds if lo <= p <= hi})
 
     def box(p: float) -> tuple[list[float], list[float]]:
-        res = sc.resolve(base | {param_name: p}, gains=gains)
-        loop = closed_loop(res)
-        trajs = [simulate(loop, initial_state(res, i), sc.t_end) for i in range(len(sc.initial))]
-        try:
-            b = float(compute_equilibria(loop).bound)
-        except (NotImplementedError, ValueError, RuntimeError):
-            b = None
-        return search_box(trajs, b, loop.position_index)
+        an = analyse_loop(sc, base | {param_name: p}, gains=gains)
+        return search_box([tv.trajectory for tv in an.trajectories], an.bound, an.loop.position_index)
 
     n_eq = equilibrium_points if equilibrium_points is not None else (3 if quick else 7)
 
@@ -578,9 +712,10 @@ def tune_parameter(scenario: str | Scenario, param_name: str, lo: float, hi: flo
 
     def bound(p: float) -> float:
         try:
-            return float(steady_state_bound(factory(p)))
-        except (NotImplementedError, ValueError, RuntimeError):
+            b = float(steady_state_bound(factory(p)))
+        except (ValueError, RuntimeError):
             return math.inf
+        return math.inf if math.isnan(b) else b     # nan: no set computed (status unsupported)
 
     def check(p: float) -> dict[str, Any]:
         return find_cycles(sc, base | {param_name: p}, quick=quick, seed=seed + 1)

@@ -454,41 +454,27 @@ def _task_synthesize(scenario: "Scenario", overrides: Mapping[str, float], *, se
 def _task_simulate(scenario: "Scenario", overrides: Mapping[str, float], *, seed: int, quick: bool,
                    t_end: float | None = None, method: str = "exact", rtol: float = 1e-10,
                    atol: float = 1e-12) -> dict[str, Any]:
-    """``simulate``: the scenario's initial conditions only (no search, no certificate).
+    """``simulate``: the scenario's initial conditions only (no search, no certificate), through
+    the one analysis path :func:`workbench.pipeline.analyse_loop`.
 
     ``n_cycles`` counts the trajectories that end in sustained oscillation (each is an attracting
     cycle reached; two may be the same cycle), ``max_amplitude`` is the largest oscillation
-    amplitude of the controlled position. Pass iff no trajectory oscillates, every run completed
-    and every final position error is within the steady-state bound (when it is known)."""
-    from workbench.verify.assemble import closed_loop, initial_state
-    from workbench.verify.checks import detect_oscillation
-    from workbench.verify.equilibria import compute_equilibria
-    from workbench.verify.simulate import simulate
+    amplitude of the controlled position. Pass iff every trajectory passes the one rest/bound rule
+    (:func:`workbench.pipeline.trajectory_verdict`: completed, not oscillating, at rest inside the
+    equilibrium set when it is known)."""
+    from workbench.pipeline import analyse_loop
 
-    res = scenario.resolve(dict(overrides))
-    loop = closed_loop(res)
-    horizon = float(t_end if t_end is not None else scenario.t_end)
-    try:
-        bound: float | None = float(compute_equilibria(loop).bound)
-    except (NotImplementedError, ValueError, RuntimeError):
-        bound = None
-    reasons: list[str] = []
+    an = analyse_loop(scenario, dict(overrides), horizon=t_end, method=method, rtol=rtol, atol=atol)
+    bound = an.bound
+    reasons = list(an.reasons)
     n_osc, amp, period, final = 0, 0.0, None, 0.0
-    for i in range(len(scenario.initial)):
-        tr = simulate(loop, initial_state(res, i), horizon, method=method, rtol=rtol, atol=atol)
-        err = abs(float(tr.final_state[loop.position_index]))
-        final = max(final, err)
-        if tr.status != "completed":
-            reasons.append(f"trajectory {i} stopped early: {tr.status}")
-        osc = detect_oscillation(tr, section=loop.c, position_index=loop.position_index)
-        if osc.oscillating:
+    for tv in an.trajectories:
+        final = max(final, abs(tv.final_error))
+        if tv.oscillation.oscillating:
             n_osc += 1
-            a = float(osc.position_amplitude)
-            reasons.append(f"trajectory {i} keeps oscillating (period ≈ {osc.period:.4g} s, amplitude {a:.4g})")
+            a = float(tv.oscillation.position_amplitude)
             if a > amp or period is None:
-                amp, period = a, float(osc.period)
-        elif bound is not None and err > bound * (1 + 1e-6) + 1e-9:
-            reasons.append(f"trajectory {i} ends outside the steady-state bound {bound:.4g} (error {err:.4g})")
+                amp, period = a, float(tv.oscillation.period)
     return {"verdict": "fail" if reasons else "pass", "n_cycles": n_osc, "n_stable_cycles": n_osc,
             "max_amplitude": amp, "period": period, "ss_error_bound": bound, "final_error": final,
             "reasons": reasons}

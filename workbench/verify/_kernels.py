@@ -17,7 +17,8 @@ the detection of the linear guards on scalar quartics — is written flat with s
 :func:`run_chunk` / :func:`initial_modes` take the unpacked arrays (they pack on every call).
 
 Tolerances of the event logic (all in the scalar table): ``tolF`` = max(100·rtol, 1e−12)·max|bound|
-for the stick decisions (arrival within tolF of a bound is tangential: rest), ``vtol`` (≈ 1e−3·atol)
+for the arrival decisions (arrival within tolF of a bound is tangential: rest; leaving stick is
+decided by the exact inequality, :func:`rest_margins`), ``vtol`` (≈ 1e−3·atol)
 the offset of the v and w guards (a state leaves a surface only by more than vtol, so round-off
 cannot re-trigger the surface just left), ``wtol`` = atol for the rest on w = 0 when g·d = 0.
 Zeno guard (in :func:`run_chunk_p`): ZENO_RING handled events within ``zeno_dt`` are an
@@ -54,8 +55,8 @@ comp_slide, comp_release.
 Guards (``G_*``), all "mode valid while φ ≤ 0, event when φ becomes > 0":
 
     G_V    slip modes: −v − vtol (slip⁺), v − vtol (slip⁻)
-    G_FHI  stick modes: F_eq − hi − tolF           (leave stick upwards)
-    G_FLO  stick modes: lo − F_eq − tolF           (leave stick downwards)
+    G_FHI  stick modes: F_eq − hi                  (leave stick upwards; exact, :func:`rest_margins`)
+    G_FLO  stick modes: lo − F_eq                  (leave stick downwards; exact)
     G_W    comp±: −w − vtol (comp⁺), w − vtol (comp⁻)
     G_HHI  COMP_ZERO: F̂_eq − ĥi − tolF  (g·d ≠ 0), or w − wtol (g·d = 0)
     G_HLO  COMP_ZERO: l̂o − F̂_eq − tolF  (g·d ≠ 0), or −w − wtol (g·d = 0)
@@ -711,6 +712,15 @@ def rhs(y, fm, cm, sens, P, out, W):
 # guards
 # =============================================================================================
 @njit(**_JIT)
+def rest_margins(F, lo, hi):
+    """The exact rest inequality lo ≤ F ≤ hi as two margins ``(F − hi, lo − F)``: the contact
+    can stay at rest iff both are ≤ 0. Scalars (the stick guards below) or arrays (the
+    equilibrium-set bound, :func:`workbench.verify.equilibria._inclusion_intervals`): one rule,
+    so the simulator and the bound never disagree about a rest point (issue 13)."""
+    return F - hi, lo - F
+
+
+@njit(**_JIT)
 def guards_s(fm, cm, v, w, hz, cAz, gAz, P, out):
     """Switching functions of mode (fm, cm) from the projections; inactive ones are −1."""
     rs = P.shape[0] - 1
@@ -729,8 +739,12 @@ def guards_s(fm, cm, v, w, hz, cAz, gAz, P, out):
         F, Fh = forces_s(fm, cm, v, w, hz, cAz, gAz, P)
         tol = P[rs, SC_TOLF]
         if fm == STICK or fm == REST_REPULSIVE:
-            out[G_FHI] = F - P[rs, SC_HI] - tol
-            out[G_FLO] = P[rs, SC_LO] - F - tol
+            # leaving stick: the exact inequality (no band), so a stuck state whose equivalent
+            # force drifts just past a bound slips as the inclusion says; the band tolF remains
+            # only in the arrival decision of handle_event (tangential arrival: stick)
+            up, down = rest_margins(F, P[rs, SC_LO], P[rs, SC_HI])
+            out[G_FHI] = up
+            out[G_FLO] = down
         if cm == COMP_ZERO:
             if P[rs, SC_GD] != 0.0:
                 fh = Fh / P[rs, SC_S]

@@ -37,6 +37,7 @@ Kernel row layout (``friction``/``compensation`` arrays, shape (2, 6)): columns
 
 from __future__ import annotations
 
+import enum
 import math
 import time
 from dataclasses import dataclass, field
@@ -46,6 +47,7 @@ import numpy as np
 from scipy import optimize
 
 __all__ = [
+    "EquilibriaStatus",
     "KIND",
     "FC",
     "FS",
@@ -284,10 +286,13 @@ def _inclusion_intervals(G: Callable[[np.ndarray], np.ndarray], lo: float, hi: f
     intervals, reached_W
         ``reached_W`` is True if the last grid point is inside (set may extend beyond W).
     """
+    from ._kernels import rest_margins    # the simulator's stick rule: one rest test for both
+
     u = _grid(W, n_grid)
     vals = np.asarray(G(u), dtype=float)
     u, vals = _refine_extrema(G, u, vals)
-    inside = (vals >= lo) & (vals <= hi)
+    up, down = rest_margins(vals, float(lo), float(hi))
+    inside = (up <= 0.0) & (down <= 0.0)
     g1 = lambda x: float(G(np.array([x]))[0])  # noqa: E731
     intervals: list[tuple[float, float]] = []
     start = 0.0 if inside[0] else None
@@ -474,6 +479,16 @@ def _point_in_convex_polygon(p: np.ndarray, V: np.ndarray, tol: float = 1e-12) -
     return True
 
 
+
+class EquilibriaStatus(enum.StrEnum):
+    """Whether :func:`compute_equilibria` could describe the set: ``ok``, or ``unsupported`` (the
+    inclusion is not a finite set of curves for this loop; the set is then empty and
+    ``EquilibriumSet.message`` says why)."""
+
+    OK = "ok"
+    UNSUPPORTED = "unsupported"
+
+
 @dataclass(frozen=True, eq=False)
 class EquilibriumSet:
     """Set of equilibria of a frictional closed loop, possibly in several pieces.
@@ -501,6 +516,10 @@ class EquilibriumSet:
     free_directions : numpy.ndarray, shape (nz, k)
         Orthonormal directions along which the set extends without bound (nullspace of the
         linear part); empty (nz, 0) for a bounded set.
+    status : EquilibriaStatus
+        ``ok``, or ``unsupported`` (no pieces; ``message`` gives the reason).
+    message : str
+        Why the set could not be computed (empty when ``ok``).
     """
 
     structure: str
@@ -513,6 +532,13 @@ class EquilibriumSet:
     parameters: Mapping[str, Any] = field(default_factory=dict)
     velocity_row: np.ndarray | None = None
     free_directions: np.ndarray | None = None
+    status: EquilibriaStatus = EquilibriaStatus.OK
+    message: str = ""
+
+    @property
+    def ok(self) -> bool:
+        """True when the set was computed (``status`` is ``ok``)."""
+        return self.status == EquilibriaStatus.OK
 
     # -- geometry ---------------------------------------------------------------------------
     @property
@@ -620,6 +646,8 @@ class EquilibriumSet:
         lo, hi = self.position
         return {
             "structure": self.structure,
+            "status": str(self.status),
+            **({"message": self.message} if self.message else {}),
             "formula": self.formula,
             "position_index": self.position_index,
             "state_names": list(self.state_names),
@@ -1278,7 +1306,8 @@ def compute_equilibria(loop: Any, *, n_grid: int = _DEFAULT_GRID, w_max: float |
        gives a linear consistency condition on (F, F̂) (none for mechanical loops, where the
        position rows already force v = 0). A nullspace of [A; c] that does not touch w and the
        compensation argument is reported as ``free_directions`` (unbounded set: bound = inf
-       if it moves the controlled position); one that does raises ``NotImplementedError``.
+       if it moves the controlled position); one that does gives an empty set with
+       ``status = "unsupported"`` and the reason in ``message`` (no exception).
     2. Branch w ≠ 0: F̂ = F̂(w) is known, the consistency w = g·z = F g·z_F + F̂(w) g·z_H gives
        F(w) (or, if g·z_F = 0, an equation in w alone). The inclusion F(w) ∈ rest interval
        (resp. the roots) is solved on each side of 0 by a fine grid (``n_grid`` log-plus-uniform
@@ -1348,10 +1377,14 @@ def compute_equilibria(loop: Any, *, n_grid: int = _DEFAULT_GRID, w_max: float |
     if null.shape[1]:
         touches = active and (np.linalg.norm(g @ null) > 1e-12 or np.linalg.norm(h @ null) > 1e-12)
         if touches:
-            raise NotImplementedError(
-                "the linear part [A; c] is singular along directions that change the "
-                "compensation argument w = g·z or h·z: the equilibrium inclusion is not a "
-                "finite set of curves; reduce the loop (remove the uncontrolled mode)")
+            return EquilibriumSet(
+                structure="general", pieces=(), position_index=pos, state_names=names,
+                formula="0 = A z − b F + s d F̂ (not solved)", setpoint=sp,
+                assumptions=tuple(assumptions), velocity_row=_ro(c), free_directions=_ro(null),
+                status=EquilibriaStatus.UNSUPPORTED,
+                message="the linear part [A; c] is singular along directions that change the "
+                        "compensation argument w = g·z or h·z: the equilibrium inclusion is not a "
+                        "finite set of curves; reduce the loop (remove the uncontrolled mode)")
         free = null
         assumptions.append(f"[A; c] singular: set extends along {null.shape[1]} free direction(s)")
 

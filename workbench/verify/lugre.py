@@ -50,7 +50,7 @@ from workbench.models.friction import LuGre
 from . import _kernels as K
 from .closed_loop import ClosedLoop
 from .sampled import branch_g as _branch_g
-from .trajectory import Event, Trajectory
+from .trajectory import Event, EventKind, SimStatus, Trajectory
 
 __all__ = ["simulate_lugre", "lugre_model", "law_from_kernel", "default_sigmas", "METHODS"]
 
@@ -278,7 +278,7 @@ def simulate_lugre(system: Any, z0: Any, t_end: float, *, sigma0: float | None =
     Ts, Ys, modes = [np.array([0.0])], [Y.reshape(-1, 1)], [np.array([cm])]
     events: list[Event] = []
     ring: list[float] = []
-    status = "completed"
+    status = SimStatus.COMPLETED
     nfev = 0
     # ζ lives on the presliding scale Fs/σ0: its absolute tolerance is scaled to it
     zeta_scale = max(abs(x) for x in model.curve.rest_interval()) / s0
@@ -288,7 +288,7 @@ def simulate_lugre(system: Any, z0: Any, t_end: float, *, sigma0: float | None =
         kw["max_step"] = float(max_step)
     while t < t_end:
         if time.perf_counter() - wall0 > max_wall_s:
-            status = "wall_time"
+            status = SimStatus.WALL_TIME
             break
         evs = []
         if has_comp:
@@ -317,7 +317,7 @@ def simulate_lugre(system: Any, z0: Any, t_end: float, *, sigma0: float | None =
         sol = solve_ivp(rhs_factory(cm), (t, t_end), Y, method=method, events=evs or None, **kw)
         nfev += int(sol.nfev)
         if sol.status == -1:
-            status = "step_size_underflow"
+            status = SimStatus.STEP_SIZE_UNDERFLOW
             Ts.append(sol.t[1:]); Ys.append(sol.y[:, 1:]); modes.append(np.full(len(sol.t) - 1, cm))
             break
         Ts.append(sol.t[1:])
@@ -358,12 +358,12 @@ def simulate_lugre(system: Any, z0: Any, t_end: float, *, sigma0: float | None =
                 if wp > 0 > wm:
                     # both one-sided fields point away from w = 0: the solution is not unique
                     # (reported like the exact engine does); we continue on the side of the mean
-                    events.append(Event(t, "repulsive", z.copy(), _code(c @ z, old),
+                    events.append(Event(t, EventKind.REPULSIVE, z.copy(), _code(c @ z, old),
                                         _code(c @ z, old)))
         if old in (1, 2):
-            kind = "comp_crossing" if new in (1, 2) else "comp_slide"
+            kind = EventKind.COMP_CROSSING if new in (1, 2) else EventKind.COMP_SLIDE
         else:
-            kind = "comp_release"
+            kind = EventKind.COMP_RELEASE
         events.append(Event(t, kind, z.copy(), _code(c @ z, old), _code(c @ z, new)))
         Ts.append(np.array([t]))
         Ys.append(Y.reshape(-1, 1))
@@ -373,10 +373,10 @@ def simulate_lugre(system: Any, z0: Any, t_end: float, *, sigma0: float | None =
         if len(ring) > 64:
             ring.pop(0)
             if ring[-1] - ring[0] <= zeno_window:
-                status = "zeno"
+                status = SimStatus.ZENO
                 break
         if len(events) >= max_events:
-            status = "max_events"
+            status = SimStatus.MAX_EVENTS
             break
     t_arr = np.concatenate(Ts)
     Yall = np.concatenate(Ys, axis=1).T

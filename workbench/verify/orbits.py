@@ -37,6 +37,8 @@ import numpy as np
 
 from workbench.errors import FlowError, ShootingError
 
+from .trajectory import EventKind, SimStatus
+
 __all__ = [
     "Flow",
     "FlowError",
@@ -100,7 +102,7 @@ class SimpleTrajectory:
     t: np.ndarray
     z: np.ndarray
     events: list = field(default_factory=list)
-    status: str = "ok"
+    status: SimStatus = SimStatus.COMPLETED
     dense: Callable[[float], np.ndarray] | None = None
 
     def at(self, t: float) -> np.ndarray:
@@ -215,7 +217,7 @@ class ODEFlow(FlowSystem):
             zT = z0.copy()
             traj = SimpleTrajectory(np.array([0.0]), z0[None, :].copy())
             return zT, (np.eye(n) if sensitivity else None), {
-                "stick_phases": 0, "event_counts": {}, "signature": (), "trajectory": traj, "status": "ok"}
+                "stick_phases": 0, "event_counts": {}, "signature": (), "trajectory": traj, "status": SimStatus.COMPLETED}
         sol = solve_ivp(rhs, (0.0, T), y0, method="DOP853", rtol=self.rtol, atol=self.atol,
                         dense_output=True)
         if not sol.success:
@@ -227,9 +229,9 @@ class ODEFlow(FlowSystem):
         ts = np.linspace(0.0, T, self.n_samples)
         zs = dense(ts)[:n].T
 
-        traj = SimpleTrajectory(ts, zs, [], "ok", lambda t, d=dense: d(t)[:n])
+        traj = SimpleTrajectory(ts, zs, [], SimStatus.COMPLETED, lambda t, d=dense: d(t)[:n])
         return zT, Phi, {"stick_phases": 0, "event_counts": {}, "signature": (),
-                         "trajectory": traj, "status": "ok"}
+                         "trajectory": traj, "status": SimStatus.COMPLETED}
 
 
 class SwitchedODEFlow(FlowSystem):
@@ -372,10 +374,10 @@ class SwitchedODEFlow(FlowSystem):
                     return d(min(max(tq, a), b))[:n]
             return segs[-1][2](segs[-1][1])[:n]
 
-        traj = SimpleTrajectory(ts, zs, events, "ok", at)
+        traj = SimpleTrajectory(ts, zs, events, SimStatus.COMPLETED, at)
         return x, (Phi if sensitivity else None), {
             "stick_phases": 0, "event_counts": traj.event_counts(),
-            "signature": tuple(e[1] for e in events), "trajectory": traj, "status": "ok"}
+            "signature": tuple(e[1] for e in events), "trajectory": traj, "status": SimStatus.COMPLETED}
 
 
 class CallableFlow(FlowSystem):
@@ -476,46 +478,12 @@ class ClosedLoopFlow(FlowSystem):
 
     # -- vector field (for the phase condition) ------------------------------------------
     def vector_field(self, z):
-        lp = self.loop
-        z = np.asarray(z, dtype=float)
-        for name in ("vector_field", "rhs", "f"):
-            fn = getattr(lp, name, None)
-            if callable(fn):
-                try:
-                    return np.asarray(fn(z), dtype=float)
-                except TypeError:
-                    pass
-        A = np.asarray(lp.A, float)
-        b = np.asarray(lp.b, float)
-        c = self.c
-        s = float(getattr(lp, "comp_scale", 0.0) or 0.0)
-        v = float(c @ z)
-        merged = bool(getattr(lp, "merged", False))
-        comp = 0.0
-        if s != 0.0 and not merged:
-            gw = float(np.asarray(lp.g, float) @ z)
-            if gw != 0.0:
-                comp = kernel_force(lp.compensation, gw)
-            else:
-                lo, hi = kernel_rest_interval(lp.compensation)
-                comp = float(np.clip(np.asarray(lp.h, float) @ z, lo, hi))
-        d = np.asarray(getattr(lp, "d", np.zeros(self.n)), float)
-        base = A @ z + d * s * comp
-        if v != 0.0:
-            F = kernel_force(lp.friction, v)
-            if merged and s != 0.0:
-                F = F - s * kernel_force(lp.compensation, v)
-            return base - b * F
-        # sliding (stick) field: keep v̇ = 0
-        cb = float(c @ b)
-        return base - b * (c @ base) / cb
+        """The Filippov vector field of the loop in the mode at z (:meth:`ClosedLoop.vector_field`)."""
+        return np.asarray(self.loop.vector_field(np.asarray(z, dtype=float)), dtype=float)
 
     def vf_jacobian(self, z):
-        """Jacobian of the vector field in the mode at z (slip: A − b F'(v) c + ...)."""
-        jac = getattr(self.loop, "jacobian", None)
-        if callable(jac):
-            return np.asarray(jac(np.asarray(z, dtype=float)), dtype=float)
-        return _fd_jacobian(self.vector_field, np.asarray(z, dtype=float), 1e-8)
+        """Jacobian of the vector field in the mode at z (:meth:`ClosedLoop.jacobian`)."""
+        return np.asarray(self.loop.jacobian(np.asarray(z, dtype=float)), dtype=float)
 
     # -- flow -------------------------------------------------------------------------------
     def _sim_kwargs(self):
@@ -531,9 +499,9 @@ class ClosedLoopFlow(FlowSystem):
 
         kw = self._sim_kwargs()
         traj = simmod.simulate(self.loop, z0, T, method=self.method, sensitivity=bool(sensitivity), **kw)
-        status = str(getattr(traj, "status", "ok"))
-        if status not in ("ok", "completed", "success", "done", "rest", "t_end"):
-            raise FlowError(f"simulation status {status!r}")
+        status = SimStatus.parse(traj.status)
+        if not status.completed:
+            raise FlowError(f"simulation status {status.value!r}")
         zT = np.asarray(getattr(traj, "final_state", None) if getattr(traj, "final_state", None) is not None
                         else np.asarray(traj.z)[-1], dtype=float)
         Phi = None
@@ -547,7 +515,7 @@ class ClosedLoopFlow(FlowSystem):
         kinds = tuple(_event_kind(e) for e in events)
         info = {"stick_phases": int(counts.get("slip_to_stick", 0)), "event_counts": counts,
                 "signature": kinds, "trajectory": traj, "status": status}
-        for bad in ("zeno", "repulsive"):
+        for bad in (EventKind.ZENO, EventKind.REPULSIVE):
             if counts.get(bad, 0):
                 info["warning"] = f"{bad} event(s) in the flow"
         return zT, Phi, info

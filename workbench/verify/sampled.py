@@ -101,7 +101,7 @@ from workbench.models.scenario import ResolvedScenario
 from . import _kernels as K
 from .assemble import state_names as _state_names
 from .closed_loop import ClosedLoop
-from .trajectory import Event, Trajectory
+from .trajectory import Event, EventKind, SimStatus, Trajectory
 
 __all__ = ["simulate_sampled", "plant_loop", "controller_form", "discretise", "ControllerForm",
            "DiscreteController", "continuous_equivalent", "OBSERVER_METHODS", "ENCODER_RESOLUTION",
@@ -806,7 +806,7 @@ def simulate_sampled(resolved: ResolvedScenario, z0: Any, t_end: float, *,
     for (te, ke, ze, f0, f1, ks, at_sample) in ev_raw:
         c_new = cm_hist[ks]
         c_old = c_new if not at_sample else int(f0 % 10)
-        events.append(Event(float(te), K.EVENT_NAMES[int(ke)], np.r_[ze[:n], obs_hist[ks]],
+        events.append(Event(float(te), EventKind.from_code(ke), np.r_[ze[:n], obs_hist[ks]],
                             (int(f0) // 10) * 10 + c_old, (int(f1) // 10) * 10 + c_new))
     t_reached = float(t_arr[-1])
     final = np.r_[z_arr[-1, :n], z_obs] if status == K.ST_COMPLETED else z_arr[-1].copy()
@@ -844,6 +844,6 @@ def simulate_sampled(resolved: ResolvedScenario, z0: Any, t_end: float, *,
              "wall_per_sample_us": (time.perf_counter() - wall0) / max(1, k_done) * 1e6}
     final_mode = int(m_arr[-1])
     return Trajectory(t=t_arr, z=z_arr, modes=m_arr, events=events, final_state=final,
-                      final_mode=final_mode, status=K.STATUS_NAMES[status], method="sampled",
+                      final_mode=final_mode, status=SimStatus.from_code(status), method="sampled",
                       regularisation=reg, monodromy=None,
                       wall_time_s=time.perf_counter() - wall0, zdot=f_arr, stats=stats)

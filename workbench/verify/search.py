@@ -12,6 +12,26 @@ same iff their periods agree and a point of one lies on the other
 (:func:`~workbench.verify.orbits.same_orbit`). For odd systems the mirror image of every
 asymmetric cycle is added (it exists by symmetry).
 
+Where the states start (every start is counted by origin in ``SearchResult.origins``):
+
+* ``box``: ``n_initial`` space-filling points in the box;
+* ``given``: the caller's states (the scenario's initial conditions);
+* ``equilibrium``: around every component (piece) of the equilibrium set of a closed loop, at
+  its end points and middle, displaced by ``radii`` × the box half-widths (log-spaced, by default
+  1e−3 … 1: from well below any cycle a designer could care about up to the box) in
+  ``n_directions`` seeded random directions — a small stable cycle around a locally attracting
+  rest set (thesis Fig. 4.8) is only reached from there;
+* ``perturbation``: every start of the equilibrium perturbation test (thesis §3.2.2,
+  :func:`~workbench.verify.equilibria.perturbation_stability`) that escaped, followed from its
+  end state. The test's classification (``attracting`` / ``unstable`` / ``inconclusive``) is part
+  of the result and of the verdict.
+
+The horizon adapts: a start that neither rests nor recurs within ``horizon`` is continued from
+its end state, doubling, until ``horizon_cap_factor`` × ``horizon`` in total; if it still neither
+rests nor recurs it is counted ``undecided`` (and listed), never dropped. "Rest" is the one rest
+test of :func:`workbench.verify.checks.converged_to_rest` (stationary, and inside the
+equilibrium set when the loop has one).
+
 Forward simulation only finds attracting cycles (and rest): unstable cycles come from the
 continuation. The result records exactly what was searched.
 """
@@ -26,10 +46,12 @@ import numpy as np
 
 from .orbits import (FlowError, PeriodicOrbit, ShootingError, _event_kind, _event_state, _event_time,
                      is_odd_flow, pick_phase_point, same_orbit, shoot)
+from .trajectory import EventKind, SimStatus
 
-__all__ = ["SearchResult", "search_cycles", "initial_states", "detect_recurrence", "Recurrence"]
+__all__ = ["SearchResult", "search_cycles", "initial_states", "detect_recurrence", "Recurrence",
+           "equilibrium_starts", "EQUILIBRIUM_RADII", "HORIZON_CAP_FACTOR", "ORIGINS"]
 
-_SECTION_KINDS = ("crossing", "slip_to_stick")
+_SECTION_KINDS = (EventKind.CROSSING, EventKind.SLIP_TO_STICK)
 
 
 def initial_states(box: tuple[Sequence[float], Sequence[float]], n: int, *, seed: int = 0,
@@ -135,6 +157,14 @@ def detect_recurrence(traj: Any, *, t_from: float, vi: int, rec_tol: float = 1e-
     return best
 
 
+#: default radii of the starts around the equilibrium set, as fractions of the box half-widths
+EQUILIBRIUM_RADII = tuple(float(x) for x in np.logspace(-3.0, 0.0, 7))
+#: default cap of the adaptive horizon, as a multiple of ``horizon``
+HORIZON_CAP_FACTOR = 8.0
+#: origins of the initial states, in search order
+ORIGINS = ("given", "perturbation", "equilibrium", "box")
+
+
 @dataclass
 class SearchResult:
     box: tuple[list[float], list[float]]
@@ -152,48 +182,163 @@ class SearchResult:
     wall_time_s: float = float("nan")
     param: float | None = None
     extra_initial: int = 0
+    origins: dict = field(default_factory=dict)
+    horizon_cap: float = float("nan")
+    radii: tuple[float, ...] = ()
+    n_directions: int = 0
+    equilibrium_pieces: int = 0
+    equilibrium_stability: Any = None
+    undecided: list[dict] = field(default_factory=list)
+    cycle_origins: list[str] = field(default_factory=list)
 
     @property
     def stable_cycles(self) -> list[PeriodicOrbit]:
         return [c for c in self.cycles if c.stable]
 
+    @property
+    def n_undecided(self) -> int:
+        """Starts that neither rested nor recurred up to the horizon cap."""
+        return int(self.outcomes.get("undecided", 0))
+
+    @property
+    def equilibrium_classification(self) -> str | None:
+        """``attracting`` / ``unstable`` / ``inconclusive`` from the perturbation test, or None."""
+        st = self.equilibrium_stability
+        return None if st is None else str(st.classification)
+
     def to_dict(self) -> dict:
         cycles = []
-        for c, h, m in zip(self.cycles, self.hits, self.mirror_added):
+        for k, (c, h, m) in enumerate(zip(self.cycles, self.hits, self.mirror_added)):
             d = c.to_dict()
             d["hits"] = int(h)
             d["added_as_mirror_image"] = bool(m)
+            if k < len(self.cycle_origins):
+                d["found_from"] = self.cycle_origins[k]
             cycles.append(d)
+        st = self.equilibrium_stability
         return {"param": self.param,
                 "searched": {"box": {"lo": list(self.box[0]), "hi": list(self.box[1])},
                              "n_initial": int(self.n_initial), "extra_initial": int(self.extra_initial),
-                             "horizon": float(self.horizon), "transient": float(self.transient),
+                             "origins": dict(self.origins),
+                             "equilibrium_radii_of_box": [float(r) for r in self.radii],
+                             "equilibrium_directions": int(self.n_directions),
+                             "equilibrium_pieces": int(self.equilibrium_pieces),
+                             "horizon": float(self.horizon), "horizon_cap": float(self.horizon_cap),
+                             "transient": float(self.transient),
                              "seed": int(self.seed), "sampling": self.method,
                              "tolerances": dict(self.tolerances)},
                 "outcomes": dict(self.outcomes), "n_cycles": len(self.cycles),
                 "cycles": cycles, "failures": list(self.failures[:20]),
+                "undecided": list(self.undecided[:20]),
+                "equilibrium_stability": None if st is None else {
+                    k: v for k, v in st.to_dict().items()
+                    if k not in ("initial_states", "final_states", "final_distances")},
                 "wall_time_s": float(self.wall_time_s),
                 "note": "forward simulation finds attracting cycles only; unstable cycles come from continuation"}
 
 
-def _is_rest(flow: Any, traj: Any, rest_tol: float) -> bool:
-    status = str(getattr(traj, "status", ""))
+def _loop_of(flow: Any) -> Any:
+    return getattr(flow, "loop", None)
+
+
+def _is_rest(flow: Any, traj: Any, rest_tol: float, eq_set: Any = None) -> bool:
+    """The rest test of the search: :func:`~workbench.verify.checks.converged_to_rest` (stationary
+    over the final 5 % and, with an equilibrium set, inside it within ``rest_tol`` relative to the
+    trajectory's size); without a set, a flow whose vector field vanishes at the end also rests."""
+    from .checks import converged_to_rest
+
     z = np.asarray(traj.z, dtype=float)
-    zend = np.asarray(getattr(traj, "final_state", None) if getattr(traj, "final_state", None) is not None
-                      else z[-1], dtype=float)
-    if status in ("rest", "at_rest", "equilibrium"):
+    scale = max(1.0, float(np.max(np.abs(z))))
+    rc = converged_to_rest(traj, eq_set, tol=rest_tol * scale)
+    if eq_set is not None:
+        return bool(rc.at_rest and rc.in_set)
+    if rc.at_rest:
         return True
-    t = np.asarray(traj.t, dtype=float)
-    if t.size >= 2:
-        tail = z[t >= t[-1] - 0.1 * (t[-1] - t[0])]
-        if tail.shape[0] >= 2 and float(np.max(np.ptp(tail, axis=0))) < 1e-9 * max(1.0, float(np.max(np.abs(z)))):
-            return True     # sitting still (e.g. stuck in the rest set)
     try:
-        fz = flow.vector_field(zend)
+        fz = flow.vector_field(np.asarray(rc.final_state, dtype=float))
     except Exception:
         return False
-    scale = max(1.0, float(np.max(np.abs(z))))
     return bool(np.max(np.abs(fz)) < rest_tol * scale)
+
+
+def equilibrium_starts(eq_set: Any, box: tuple[Sequence[float], Sequence[float]], *,
+                       radii: Sequence[float] = EQUILIBRIUM_RADII, n_directions: int = 2,
+                       seed: int = 0) -> np.ndarray:
+    """Initial states around every piece of an equilibrium set: at the piece's end points and
+    middle, displaced by r × the box half-widths (r in ``radii``) in ``n_directions`` seeded
+    random directions (unit vectors in box-scaled coordinates). Shape (k, nz)."""
+    lo = np.asarray(box[0], dtype=float)
+    hi = np.asarray(box[1], dtype=float)
+    half = 0.5 * (hi - lo)
+    rng = np.random.default_rng([int(seed), 13])
+    out = []
+    for p in getattr(eq_set, "pieces", ()):
+        P = np.asarray(p.points, dtype=float)
+        bases = [P[0]] if p.kind == "point" or len(P) == 1 else [P[0], P[len(P) // 2], P[-1]]
+        if p.kind not in ("point",) and len(P) == 2:
+            bases = [P[0], 0.5 * (P[0] + P[1]), P[1]]
+        for zb in bases:
+            if not np.all(np.isfinite(zb)):
+                continue
+            for r in radii:
+                u = rng.standard_normal((n_directions, zb.size))
+                u /= np.linalg.norm(u, axis=1, keepdims=True)
+                out.extend(zb[None, :] + float(r) * u * half[None, :])
+    return np.asarray(out, dtype=float).reshape(-1, lo.size)
+
+
+@dataclass
+class _Outcome:
+    kind: str                        # rest | recurrent | undecided | flow_failed
+    traj: Any = None
+    rec: Recurrence | None = None
+    t_total: float = 0.0
+    final: np.ndarray | None = None
+    reason: str = ""
+
+
+def _follow(flow: Any, z0: np.ndarray, horizon: float, cap: float, *, transient_frac: float,
+            vi: int, rec_tol: float, loose_tol: float, max_lag: int, rest_tol: float,
+            eq_set: Any) -> _Outcome:
+    """Simulate from z0 over ``horizon``, then continue from the end state (doubling the segment)
+    until it rests or recurs or ``cap`` seconds in total; returns the outcome and the last segment."""
+    z = np.asarray(z0, dtype=float)
+    seg, total = float(horizon), 0.0
+    rec = None
+    while True:
+        try:
+            traj = flow.trajectory(z, seg)
+        except (FlowError, RuntimeError, ValueError) as exc:
+            return _Outcome("flow_failed", reason=str(exc), t_total=total)
+        total += seg
+        status = getattr(traj, "status", None)
+        if _is_rest(flow, traj, rest_tol, eq_set):
+            return _Outcome("rest", traj, t_total=total)
+        rec = detect_recurrence(traj, t_from=transient_frac * seg, vi=vi, rec_tol=rec_tol, max_lag=max_lag)
+        if rec.found or (rec.distance < loose_tol and rec.lag > 0):
+            return _Outcome("recurrent", traj, rec, t_total=total)
+        final = np.asarray(getattr(traj, "final_state", None) if getattr(traj, "final_state", None) is not None
+                           else np.asarray(traj.z)[-1], dtype=float)
+        if not _completed(status) or total >= cap * (1 - 1e-12) or not np.all(np.isfinite(final)):
+            why = f"status {_status_name(status)}" if not _completed(status) else \
+                f"neither rest nor recurrence within {total:g} s (cap {cap:g} s)"
+            return _Outcome("undecided", traj, rec, t_total=total, final=final, reason=why)
+        z = final
+        seg = min(total, cap - total)
+
+
+def _completed(status: Any) -> bool:
+    try:
+        return SimStatus.parse(status).completed
+    except ValueError:
+        return False
+
+
+def _status_name(status: Any) -> str:
+    try:
+        return SimStatus.parse(status).value
+    except ValueError:
+        return str(status)
 
 
 def search_cycles(flow: Any, box: tuple[Sequence[float], Sequence[float]], *, n_initial: int = 32,
@@ -203,32 +348,98 @@ def search_cycles(flow: Any, box: tuple[Sequence[float], Sequence[float]], *, n_
                   rest_tol: float = 1e-8, extra_initial: Sequence[Sequence[float]] | None = None,
                   add_mirrors: bool = True, monodromy: str = "auto", param: float | None = None,
                   max_wall_s: float | None = None, min_size: float = 1e-6,
-                  quiet: bool = True) -> SearchResult:
-    """Search the box for limit cycles of ``flow`` (see the module docstring).
+                  quiet: bool = True, equilibria: Any = "auto",
+                  radii: Sequence[float] = EQUILIBRIUM_RADII, n_directions: int = 2,
+                  perturbation: Any = "auto", perturbation_points: int = 8,
+                  horizon_cap_factor: float = HORIZON_CAP_FACTOR) -> SearchResult:
+    """Search for limit cycles of ``flow`` (see the module docstring).
 
     ``flow`` is a :class:`~workbench.verify.orbits.Flow` with ``trajectory(z0, t_end)`` (or a
     ``ClosedLoop``). Returns a :class:`SearchResult` with every distinct cycle found and what
     was searched. ``max_wall_s`` bounds the whole search (the rest of the initial states is then
     skipped and counted). Refined "orbits" smaller than ``min_size`` times the box are
     equilibria and counted as rest.
+
+    equilibria
+        ``"auto"``: the equilibrium set of a closed loop
+        (:func:`~workbench.verify.equilibria.compute_equilibria`), an ``EquilibriumSet``, or
+        ``None`` (no starts around it). Its pieces get the ``equilibrium`` starts.
+    radii, n_directions
+        Displacements of the equilibrium starts (fractions of the box half-widths) and number
+        of random directions per radius and base point.
+    perturbation
+        ``"auto"``: run :func:`~workbench.verify.equilibria.perturbation_stability`
+        (``perturbation_points`` states, radius 10⁻² state units, horizon ``horizon``) when there
+        is an equilibrium set; a ``PerturbationStudy``; or ``None``. Escaped starts are followed.
+    horizon_cap_factor
+        A start that neither rests nor recurs is continued up to this multiple of ``horizon``.
+    rest_tol
+        Relative rest tolerance (times max(1, max |z|) of the trajectory).
     """
     from .orbits import as_flow
 
     flow = as_flow(flow)
     t0 = time.perf_counter()
     transient = 0.5 * horizon if transient is None else float(transient)
+    tfrac = transient / horizon if horizon > 0 else 0.5
     lo = [float(v) for v in box[0]]
     hi = [float(v) for v in box[1]]
-    Z0 = initial_states((lo, hi), n_initial, seed=seed, method=method)
-    extras = np.asarray(extra_initial, dtype=float).reshape(-1, len(lo)) if extra_initial is not None else np.zeros((0, len(lo)))
-    Z0 = np.vstack([extras, Z0])
+    nz = len(lo)
+    loop = _loop_of(flow)
+    eq_set = None
+    equilibria_note = ""
+    if isinstance(equilibria, str) and equilibria == "auto":
+        if loop is not None:
+            from .equilibria import compute_equilibria
+
+            try:
+                eq_set = compute_equilibria(loop)
+            except (ValueError, RuntimeError) as exc:
+                eq_set = None
+                equilibria_note = f"equilibrium set not computed: {exc}"
+            if eq_set is not None and not eq_set.ok:
+                equilibria_note = f"equilibrium set not computed: {eq_set.message}"
+                eq_set = None
+    elif equilibria is not None:
+        eq_set = equilibria if getattr(equilibria, "ok", True) else None
+    study = None
+    if isinstance(perturbation, str) and perturbation == "auto":
+        if eq_set is not None and loop is not None and perturbation_points > 0 and not eq_set.is_empty:
+            from .equilibria import perturbation_stability
+
+            study = perturbation_stability(loop, eq_set, n_points=perturbation_points, t_end=horizon,
+                                           seed=seed)
+    elif perturbation is not None:
+        study = perturbation
+    groups: list[tuple[str, np.ndarray]] = []
+    extras = np.asarray(extra_initial, dtype=float).reshape(-1, nz) if extra_initial is not None else np.zeros((0, nz))
+    groups.append(("given", extras))
+    if study is not None:
+        esc = [fz for fz, v in zip(study.final_states, study.verdicts) if v != "returned"]
+        groups.append(("perturbation", np.asarray(esc, dtype=float).reshape(-1, nz)))
+    eq_starts = np.zeros((0, nz))
+    if eq_set is not None and not eq_set.is_empty and len(radii) and n_directions > 0:
+        eq_starts = equilibrium_starts(eq_set, (lo, hi), radii=radii, n_directions=n_directions, seed=seed)
+    groups.append(("equilibrium", eq_starts))
+    groups.append(("box", initial_states((lo, hi), n_initial, seed=seed, method=method) if n_initial > 0
+                   else np.zeros((0, nz))))
     vi = int(getattr(flow, "section_index", 1))
+    cap = float(horizon_cap_factor) * float(horizon)
     res = SearchResult((lo, hi), int(n_initial), float(horizon), transient, int(seed), method,
                        {"recurrence": rec_tol, "recurrence_loose": loose_tol, "shooting": shoot_tol,
                         "dedup": dedup_tol, "rest": rest_tol, "max_lag": max_lag},
-                       param=param, extra_initial=int(extras.shape[0]))
+                       param=param, extra_initial=int(extras.shape[0]),
+                       origins={g: int(Z.shape[0]) for g, Z in groups}, horizon_cap=cap,
+                       radii=tuple(float(r) for r in radii) if eq_starts.size else (),
+                       n_directions=int(n_directions) if eq_starts.size else 0,
+                       equilibrium_pieces=len(getattr(eq_set, "pieces", ()) or ()),
+                       equilibrium_stability=study)
+    if equilibria_note:
+        res.failures.append(equilibria_note)
     out = {"rest": 0, "recurrent": 0, "refined": 0, "new_cycle": 0, "duplicate": 0, "no_recurrence": 0,
-           "shooting_failed": 0, "flow_failed": 0, "skipped_wall_time": 0}
+           "undecided": 0, "extended": 0, "shooting_failed": 0, "flow_failed": 0, "skipped_wall_time": 0}
+    starts = [(g, z) for g, Z in groups for z in Z]
+    box_size = float(np.max(np.asarray(hi) - np.asarray(lo))) or 1.0
     progress = None
     if not quiet:
         try:
@@ -238,30 +449,35 @@ def search_cycles(flow: Any, box: tuple[Sequence[float], Sequence[float]], *, n_
                                 TextColumn("{task.completed}/{task.total}"), TimeElapsedColumn(),
                                 transient=True)
             progress.start()
-            task = progress.add_task("limit-cycle search", total=Z0.shape[0])
+            task = progress.add_task("limit-cycle search", total=len(starts))
         except Exception:  # pragma: no cover
             progress = None
     try:
-        for i, z0 in enumerate(Z0):
+        for i, (origin, z0) in enumerate(starts):
             if max_wall_s is not None and time.perf_counter() - t0 > max_wall_s:
-                out["skipped_wall_time"] += Z0.shape[0] - i
+                out["skipped_wall_time"] += len(starts) - i
                 break
             if progress is not None:
                 progress.update(task, completed=i,
                                 description=f"limit-cycle search: {len(res.cycles)} cycle(s)")
-            try:
-                traj = flow.trajectory(z0, horizon)
-            except (FlowError, RuntimeError, ValueError) as exc:
+            oc = _follow(flow, z0, horizon, cap, transient_frac=tfrac, vi=vi, rec_tol=rec_tol,
+                         loose_tol=loose_tol, max_lag=max_lag, rest_tol=rest_tol, eq_set=eq_set)
+            if oc.t_total > horizon * (1 + 1e-12):
+                out["extended"] += 1
+            if oc.kind == "flow_failed":
                 out["flow_failed"] += 1
-                res.failures.append(f"initial state {i}: flow failed: {exc}")
+                res.failures.append(f"initial state {i} ({origin}): flow failed: {oc.reason}")
                 continue
-            if _is_rest(flow, traj, rest_tol):
+            if oc.kind == "rest":
                 out["rest"] += 1
                 continue
-            rec = detect_recurrence(traj, t_from=transient, vi=vi, rec_tol=rec_tol, max_lag=max_lag)
-            if not rec.found and not (rec.distance < loose_tol and rec.lag > 0):
-                out["no_recurrence"] += 1
+            if oc.kind == "undecided":
+                out["undecided"] += 1
+                res.undecided.append({"origin": origin, "initial_state": [float(x) for x in z0],
+                                      "simulated_s": float(oc.t_total), "reason": oc.reason,
+                                      "final_state": [float(x) for x in oc.final]})
                 continue
+            traj, rec = oc.traj, oc.rec
             out["recurrent"] += 1
             # guess: the state of largest |v| in the last period
             x0 = pick_phase_point(traj, rec.t_end - rec.period, rec.t_end, vi)
@@ -273,15 +489,18 @@ def search_cycles(flow: Any, box: tuple[Sequence[float], Sequence[float]], *, n_
                     sel = t >= t[-1] - rec.period
                 zz = z[sel]
                 x0 = zz[int(np.argmax(np.abs(zz[:, vi])))]
-            # already known? (cheap: before shooting)
+            known = _known_before_shooting(x0, rec.period, res.cycles, max(10 * dedup_tol, rec_tol * 10))
+            if known is not None:
+                res.hits[known] += 1
+                out["duplicate"] += 1
+                continue
             try:
                 orb = shoot(flow, x0, rec.period, tol=shoot_tol, monodromy=monodromy, param=param)
             except (ShootingError, FlowError, np.linalg.LinAlgError) as exc:
                 out["shooting_failed"] += 1
-                res.failures.append(f"initial state {i}: shooting failed: {exc}")
+                res.failures.append(f"initial state {i} ({origin}): shooting failed: {exc}")
                 continue
             out["refined"] += 1
-            box_size = float(np.max(np.asarray(hi) - np.asarray(lo))) or 1.0
             if float(np.max(orb.max_state - orb.min_state)) < min_size * box_size:
                 out["rest"] += 1        # an equilibrium (φ_T(x) = x trivially), not a cycle
                 continue
@@ -298,16 +517,32 @@ def search_cycles(flow: Any, box: tuple[Sequence[float], Sequence[float]], *, n_
             res.cycles.append(orb)
             res.hits.append(1)
             res.mirror_added.append(False)
+            res.cycle_origins.append(origin)
             if add_mirrors and is_odd_flow(flow) and not orb.symmetric:
                 mir = orb.mirror()
                 if not any(same_orbit(mir, c, dedup_tol) for c in res.cycles):
                     res.cycles.append(mir)
                     res.hits.append(0)
                     res.mirror_added.append(True)
+                    res.cycle_origins.append(origin + " (mirror image)")
     finally:
         if progress is not None:
             progress.stop()
-    # a mirror image that was later hit directly counts as found
     res.outcomes = out
     res.wall_time_s = time.perf_counter() - t0
     return res
+
+
+def _known_before_shooting(x0: np.ndarray, period: float, cycles: Sequence[PeriodicOrbit],
+                           tol: float) -> int | None:
+    """Index of a known cycle the guess (x0, period) already lies on (period within 5 %, x0 within
+    ``tol`` of its samples, relative to its size per state), else None: saves the shooting."""
+    from .orbits import point_to_polyline_distance
+
+    for k, c in enumerate(cycles):
+        if c.samples is None or abs(c.period - period) > 0.05 * c.period:
+            continue
+        scale = np.maximum(np.asarray(c.max_abs, dtype=float), 1e-12)
+        if point_to_polyline_distance(np.asarray(x0, dtype=float), c.samples, scale=scale) < tol * math.sqrt(c.n):
+            return k
+    return None

@@ -30,7 +30,7 @@ import numpy as np
 
 from . import _kernels as K
 from .closed_loop import ClosedLoop
-from .trajectory import Event, Trajectory
+from .trajectory import Event, EventKind, SimStatus, Trajectory
 
 __all__ = ["simulate", "flow", "METHODS"]
 
@@ -116,7 +116,7 @@ def simulate(loop: ClosedLoop, z0, t_end: float, *, method: str = "exact",
         fm, cm = int(fm), int(cm)
         if frep or crep:
             code = 10 * fm + cm
-            pre_events.append(Event(t0, "repulsive", z0.copy(), code, code))
+            pre_events.append(Event(t0, EventKind.REPULSIVE, z0.copy(), code, code))
     else:
         fm, cm = 0, 0
     ny = nz + nz * nz if sensitivity else nz
@@ -172,7 +172,7 @@ def simulate(loop: ClosedLoop, z0, t_end: float, *, method: str = "exact",
     events = list(pre_events)
     for et, ek, ez, ef, eto in zip(np.concatenate(Et), np.concatenate(Ek),
                                    np.concatenate(Ez), np.concatenate(Ef), np.concatenate(Eto)):
-        events.append(Event(float(et), K.EVENT_NAMES[int(ek)], ez.copy(), int(ef), int(eto)))
+        events.append(Event(float(et), EventKind.from_code(ek), ez.copy(), int(ef), int(eto)))
     wall = time.perf_counter() - wall0
     final = y[:nz].copy()
     final_mode = int(m_arr[-1]) if len(m_arr) else 10 * fm + cm
@@ -181,7 +181,7 @@ def simulate(loop: ClosedLoop, z0, t_end: float, *, method: str = "exact",
         a.setflags(write=False)
     return Trajectory(
         t=t_arr, z=z_arr, modes=m_arr, events=events, final_state=final,
-        final_mode=final_mode, status=K.STATUS_NAMES[status], method=method,
+        final_mode=final_mode, status=SimStatus.from_code(status), method=method,
         regularisation=_regularisation(method, loop, sc, rtol, atol, eta, eps, kappa),
         monodromy=mono, wall_time_s=wall, zdot=f_arr,
         stats={"steps": int(ist[K.I_NSTEP]), "rejected": int(ist[K.I_NREJ]),

@@ -9,14 +9,92 @@ state after the event.
 """
 from __future__ import annotations
 
+import enum
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
+from . import _kernels as _K
 from ._kernels import EVENT_NAMES
 
-__all__ = ["Event", "Trajectory", "EVENT_KINDS"]
+__all__ = ["Event", "Trajectory", "EVENT_KINDS", "SimStatus", "EventKind", "Mode"]
+
+
+class SimStatus(enum.StrEnum):
+    """How a simulation ended: the one enumeration of run status (values are the JSON strings of
+    docs/cli.md; a ``StrEnum`` compares equal to its string). Codes are the kernel's ``ST_*``."""
+
+    RUNNING = "running"
+    COMPLETED = "completed"
+    MAX_EVENTS = "max_events"
+    WALL_TIME = "wall_time"
+    ZENO = "zeno"
+    STEP_SIZE_UNDERFLOW = "step_size_underflow"
+    NONFINITE = "nonfinite"
+
+    @classmethod
+    def from_code(cls, code: int) -> "SimStatus":
+        """The status of a kernel ``ST_*`` code."""
+        return cls(_K.STATUS_NAMES[int(code)])
+
+    @classmethod
+    def parse(cls, value: Any) -> "SimStatus":
+        """A status from a ``SimStatus``, its string or a kernel code; ``ValueError`` otherwise."""
+        if isinstance(value, cls):
+            return value
+        if isinstance(value, (int, np.integer)) and not isinstance(value, bool):
+            return cls.from_code(int(value))
+        return cls(str(value))
+
+    @property
+    def completed(self) -> bool:
+        """The run reached its end time."""
+        return self is SimStatus.COMPLETED
+
+
+class EventKind(enum.StrEnum):
+    """Kinds of mode transitions (the kernel's ``EV_*`` codes, in that order)."""
+
+    SLIP_TO_STICK = "slip_to_stick"
+    STICK_TO_SLIP = "stick_to_slip"
+    CROSSING = "crossing"
+    COMP_CROSSING = "comp_crossing"
+    REPULSIVE = "repulsive"
+    ZENO = "zeno"
+    COMP_SLIDE = "comp_slide"
+    COMP_RELEASE = "comp_release"
+
+    @classmethod
+    def from_code(cls, code: int) -> "EventKind":
+        """The kind of a kernel ``EV_*`` code."""
+        return cls(EVENT_NAMES[int(code)])
+
+
+class Mode(int):
+    """A simulator mode code ``10·friction + compensation`` (kernel ``STICK``/``SLIP_POS``/... and
+    ``COMP_*`` constants), as an ``int`` with its two parts named."""
+
+    __slots__ = ()
+
+    @property
+    def friction(self) -> int:
+        """Friction mode: 0 stick, 1 slip v > 0, 2 slip v < 0, 3 rest at a repulsive set."""
+        return int(self) // 10
+
+    @property
+    def compensation(self) -> int:
+        """Compensation mode: 0 none, 1 w > 0, 2 w < 0, 3 sliding on w = 0."""
+        return int(self) % 10
+
+    @property
+    def sticking(self) -> bool:
+        """Contact at rest (stick or at the ends of a repulsive rest set)."""
+        return self.friction in (_K.STICK, _K.REST_REPULSIVE)
+
+
+assert tuple(k.value for k in EventKind) == tuple(EVENT_NAMES)
+assert tuple(s.value for s in SimStatus) == tuple(_K.STATUS_NAMES)
 
 EVENT_KINDS = EVENT_NAMES
 
@@ -27,13 +105,13 @@ class Event:
     projection onto the switching surface) and the mode codes before and after."""
 
     t: float
-    kind: str
+    kind: EventKind
     z: np.ndarray
     from_mode: int
     to_mode: int
 
     def to_dict(self) -> dict[str, Any]:
-        return {"t": float(self.t), "kind": self.kind, "z": [float(x) for x in self.z],
+        return {"t": float(self.t), "kind": str(self.kind), "z": [float(x) for x in self.z],
                 "from_mode": int(self.from_mode), "to_mode": int(self.to_mode)}
 
 
@@ -45,7 +123,7 @@ class Trajectory:
     events: list[Event]
     final_state: np.ndarray       # (nz,)
     final_mode: int
-    status: str                   # completed | max_events | wall_time | zeno | step_size_underflow | nonfinite
+    status: SimStatus             # completed | max_events | wall_time | zeno | step_size_underflow | nonfinite
     method: str                   # exact | switch | arctan
     regularisation: dict[str, Any]
     monodromy: np.ndarray | None  # Φ(t_end) (nz, nz) with sensitivity=True
@@ -59,7 +137,7 @@ class Trajectory:
 
     @property
     def completed(self) -> bool:
-        return self.status == "completed"
+        return self.status == SimStatus.COMPLETED
 
     def event_counts(self) -> dict[str, int]:
         """Number of events of every kind (all kinds listed, zeros included)."""
@@ -97,13 +175,13 @@ class Trajectory:
         out[~seg] = Z[idx[~seg]]
         return out[0] if scalar else out
 
-    def mode_at(self, t: float) -> int:
+    def mode_at(self, t: float) -> Mode:
         i = int(np.searchsorted(self.t, t, side="right") - 1)
-        return int(self.modes[max(0, min(i, len(self.modes) - 1))])
+        return Mode(int(self.modes[max(0, min(i, len(self.modes) - 1))]))
 
     def summary(self) -> dict[str, Any]:
         return {
-            "status": self.status, "method": self.method,
+            "status": str(self.status), "method": self.method,
             "t_final": self.t_final,
             "final_state": [float(x) for x in self.final_state],
             "final_mode": int(self.final_mode),
