@@ -29,6 +29,11 @@ test: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python -m benchmarks.run
 
+# The documentation site (Sphinx + myst-nb + numpydoc) -> build/docs/html/index.html; the notebooks
+# run in quick mode. Any warning fails (a notebook error, a broken cross-reference).
+docs: $(STAMP)
+	WORKBENCH_QUICK=1 MPLBACKEND=Agg $(BIN)/python docs/site/build.py
+
 lock:
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet uv==$(UV_VERSION)

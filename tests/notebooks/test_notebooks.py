@@ -9,6 +9,10 @@ The kernel is the ``python3`` kernelspec that ipykernel installs into the enviro
 ``sys.executable`` (it replaces the spec's ``python``), which ``test_kernel_runs_this_interpreter``
 checks. The numba kernels of the simulator are compiled (and cached on disk) once by a fixture
 before the first notebook, so the per-notebook time budget measures the notebook, not the JIT.
+
+With ``WORKBENCH_EXECUTED_NOTEBOOKS=DIR`` set, each notebook that passes is also written, executed,
+to ``DIR`` (CI sets it; ``docs/site/build.py`` then shows these copies instead of executing the
+notebooks a second time).
 """
 from __future__ import annotations
 
@@ -139,3 +143,7 @@ def test_notebook_executes_in_quick_mode(name: str, tmp_path: pathlib.Path, quic
     md_out = [o for o in last.outputs if o.get("output_type") == "display_data" and "text/markdown" in o.get("data", {})]
     assert md_out and md_out[0]["data"]["text/markdown"].count("* ") >= 3
     assert elapsed < NOTEBOOK_BUDGET_S, f"{name} took {elapsed:.0f} s in quick mode"
+    keep = os.environ.get("WORKBENCH_EXECUTED_NOTEBOOKS")
+    if keep:  # for the documentation site (docs/site/build.py), only once everything above passed
+        pathlib.Path(keep).mkdir(parents=True, exist_ok=True)
+        nbformat.write(nb, pathlib.Path(keep) / src.name)

@@ -9,18 +9,18 @@ Units: velocities in m/s (rad/s for rotation), forces in N (N·m), viscous coeff
 N·s/m (N·m·s/rad), ``vs`` in the unit of velocity, ``delta`` dimensionless. The module is unit
 agnostic: any consistent system works.
 
-=====================  =============================================  ====================
-law                    force for v ≠ 0                                thesis
-=====================  =============================================  ====================
-:class:`Viscous`       Fv·v                                           [2.1]
-:class:`Coulomb`       Fc·sign(v) (+ Fv·v)                            [2.2]–[2.4]
-:class:`CoulombStatic` Fc·sign(v) (+ Fv·v), rest set [−Fs, Fs]        [2.5]
-ExponentialStribeck    g = Fc + (Fs − Fc)·exp(−|v/vs|^δ) + Fv·|v|     [2.6], [2.7], [6.3]
-RationalStribeck       g = Fc + (Fs − Fc)/(1 + |v/vs|^δ) + Fv·|v|     [2.9], [6.4]
-SqrtStribeck           g = Fs − Fd·|v|^½ + Fv·|v|                     [2.8]
-:class:`Asymmetric`    one law for v > 0, another for v < 0           [5.2], [5.3], [6.28]–[6.30]
-:class:`ScaledLaw`     c·F(v) (compensation scale, ``law.scaled(c)``)
-=====================  =============================================  ====================
+======================  =============================================  ===========================
+law                     force for v ≠ 0                                thesis
+======================  =============================================  ===========================
+:class:`Viscous`        Fv·v                                           [2.1]
+:class:`Coulomb`        Fc·sign(v) (+ Fv·v)                            [2.2]–[2.4]
+:class:`CoulombStatic`  Fc·sign(v) (+ Fv·v), rest set [−Fs, Fs]        [2.5]
+ExponentialStribeck     g = Fc + (Fs − Fc)·exp(−|v/vs|^δ) + Fv·|v|     [2.6], [2.7], [6.3]
+RationalStribeck        g = Fc + (Fs − Fc)/(1 + |v/vs|^δ) + Fv·|v|     [2.9], [6.4]
+SqrtStribeck            g = Fs − Fd·|v|^½ + Fv·|v|                     [2.8]
+:class:`Asymmetric`     one law for v > 0, another for v < 0           [5.2], [5.3], [6.28]–[6.30]
+:class:`ScaledLaw`      c·F(v) (compensation scale, ``law.scaled(c)``)
+======================  =============================================  ===========================
 
 For the Stribeck laws ``F(v) = g(|v|)·sign(v)``. The incremental sector bound λ of [6.5]
 (Assumption 6.2.1), ``(F(v1) − F(v2))(v1 − v2) ≥ λ(v1 − v2)²``, is the most negative slope of the
@@ -716,6 +716,7 @@ class SqrtStribeck(_Elementary):
         return 0.0
 
 
+#: The elementary (symmetric, one-branch) law classes, the branches an :class:`Asymmetric` law may hold.
 ELEMENTARY_LAW_TYPES: tuple[type, ...] = (Viscous, Coulomb, CoulombStatic, ExponentialStribeck,
                                           RationalStribeck, SqrtStribeck)
 
@@ -888,7 +889,7 @@ class ScaledLaw(_StaticLaw):
         return c * sup + 0.0
 
     def kernel_params(self) -> NDArray[np.float64]:
-        """The base law's (2, 6) rows; the scale is :attr:`scale` (docs/ARCHITECTURE.md)."""
+        """The base law's (2, 6) rows; the scale is the ``scale`` attribute (docs/ARCHITECTURE.md)."""
         return self.base.kernel_params()  # type: ignore[attr-defined]
 
 
@@ -961,6 +962,7 @@ def kernel_rest_interval(params: ArrayLike, scale: float = 1.0) -> tuple[float, 
 # Construction from specs / descriptions
 # --------------------------------------------------------------------------------------------
 
+#: Law kind (as in scenario files and :class:`~workbench.models.plant.FrictionSpec`) → class.
 LAW_KINDS: dict[str, type] = {
     "viscous": Viscous,
     "coulomb": Coulomb,

@@ -17,10 +17,10 @@ HM_observable       PBH: min over λ(M) of σmin([M − μI; H])  (balanced, sca
 P_posdef            λmin(P) / λmax(P)
 Q_posdef            λmin(Q) / (2 ‖P‖ ‖M‖)
 kyp_residual        ‖B_fᵀ P − D H‖ / (‖B_f‖ ‖P‖)  (must be < threshold)
-
-(‖·‖ in the normalisations is the Frobenius norm.)
 decay               ε / ω_c of the claimed decay ε; T(s − ε) must also pass the SPR test
 ==================  ===================================================================
+
+(‖·‖ in the normalisations is the Frobenius norm.)
 
 with ``Z(s) = D H (sI − M)⁻¹ B_f`` (``= T(s)`` of [6.18] for one contact, D = 1) and the
 normalisation ``λmin He Z(jω) · (ω² + ω_c²) / (s₀ ω_c)``, ``ω_c = max |λ(M)|``,

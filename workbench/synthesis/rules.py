@@ -70,7 +70,7 @@ def routh_hurwitz(poly: sp.Expr, s: sp.Symbol) -> list[sp.Expr]:
 
     The polynomial is first multiplied by −1 when its leading coefficient is known to be
     negative; if the sign is unknown the leading coefficient is the first entry. Entries are
-    rational functions of the parameters (``sympy.cancel``ed).
+    rational functions of the parameters (simplified with ``sympy.cancel``).
 
     Raises
     ------

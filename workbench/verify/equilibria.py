@@ -1099,6 +1099,7 @@ def pd_compensation_set(Kp: float, alpha: float, rest: float | tuple[float, floa
 # Thesis §5.5 data and the S4 bound-versus-L curves (Figure 5.4)
 # --------------------------------------------------------------------------------------------
 
+#: Printed data of thesis §5.5 (Table 5.1 arm, the S4 design) used by the bound-versus-L curves.
 THESIS_5_5: dict[str, Any] = {
     "J": 0.026,
     "Fv": 0.0809,  # observer's viscous coefficient (SPEC §6, Table 5.1)

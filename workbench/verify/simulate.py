@@ -64,19 +64,29 @@ def simulate(loop: ClosedLoop, z0, t_end: float, *, method: str = "exact",
              zeno_window: float | None = None, h_max: float | None = None) -> Trajectory:
     """Simulate ``loop`` from ``z0`` at ``t0`` to ``t_end``.
 
-    method        "exact" (event-driven Filippov), "switch" (switch model, band ``eta``, stuck
-                  decay ``kappa``) or "arctan" (steepness ``eps``).
-    rtol, atol    DP45 tolerances (with ``sensitivity`` they also control Φ).
-    max_events    stop with status "max_events" after this many recorded events.
-    max_wall_s    stop with status "wall_time" after this much wall-clock time.
-    sensitivity   integrate Φ' = Df·Φ with saltation matrices at every event (exact only);
-                  ``Trajectory.monodromy`` = Φ(t_end).
-    store_every   store every n-th accepted step (events, the start and the end always).
-    zeno_window   accumulation test: ZENO_RING (64) handled events within this time span are an
-                  accumulation (default 1e-9·max(1, t_end − t0)); it is resolved once by
-                  switching to stick (or sliding on w = 0) when the equivalent force allows it,
-                  otherwise the run stops with status "zeno".
-    h_max         largest step (default t_end − t0).
+    Parameters
+    ----------
+    method
+        "exact" (event-driven Filippov), "switch" (switch model, band ``eta``, stuck
+        decay ``kappa``) or "arctan" (steepness ``eps``).
+    rtol, atol
+        DP45 tolerances (with ``sensitivity`` they also control Φ).
+    max_events
+        Stop with status "max_events" after this many recorded events.
+    max_wall_s
+        Stop with status "wall_time" after this much wall-clock time.
+    sensitivity
+        Integrate Φ' = Df·Φ with saltation matrices at every event (exact only);
+        ``Trajectory.monodromy`` = Φ(t_end).
+    store_every
+        Store every n-th accepted step (events, the start and the end always).
+    zeno_window
+        Accumulation test: ZENO_RING (64) handled events within this time span are an
+        accumulation (default 1e-9·max(1, t_end − t0)); it is resolved once by
+        switching to stick (or sliding on w = 0) when the equivalent force allows it,
+        otherwise the run stops with status "zeno".
+    h_max
+        Largest step (default t_end − t0).
     """
     if not isinstance(loop, ClosedLoop):
         raise TypeError("simulate needs a ClosedLoop")
