@@ -17,12 +17,6 @@ from workbench import style
 __all__ = ["forces_along", "plot_time_response", "plot_phase_portrait"]
 
 
-def _kernel_force(params: np.ndarray, w: np.ndarray) -> np.ndarray:
-    from workbench.models.friction import kernel_force
-
-    return np.array([kernel_force(params, float(x)) if x != 0 else 0.0 for x in np.ravel(w)])
-
-
 def forces_along(loop: Any, traj: Any) -> tuple[np.ndarray, np.ndarray]:
     """(F, s·F̂) along a trajectory [N·m or N]: applied friction and compensation.
 
@@ -35,7 +29,9 @@ def forces_along(loop: Any, traj: Any) -> tuple[np.ndarray, np.ndarray]:
     comp = np.zeros(len(z))
     if not loop.merged and loop.comp_scale != 0 and loop.g is not None and np.any(loop.g):
         w = z @ np.asarray(loop.g, float)
-        comp = loop.comp_scale * _kernel_force(np.asarray(loop.compensation), w)
+        from workbench.models.friction import kernel_force  # the law's NumPy reference (0 at w = 0)
+
+        comp = loop.comp_scale * np.asarray(kernel_force(np.asarray(loop.compensation), w), dtype=float)
         at0 = w == 0
         if np.any(at0) and loop.h is not None and np.any(loop.h):
             lo, hi = loop.comp_rest_interval()

@@ -17,8 +17,8 @@ from scipy.optimize import minimize_scalar
 
 from workbench.models import friction as fr
 from workbench.models.friction import (
-    ArctanRegularisation, Asymmetric, Coulomb, CoulombStatic, ExponentialStribeck, Karnopp, LuGre,
-    NoFiniteSectorBound, RationalStribeck, ScaledLaw, SqrtStribeck, SwitchModel, Viscous,
+    Asymmetric, Coulomb, CoulombStatic, ExponentialStribeck, LuGre,
+    NoFiniteSectorBound, RationalStribeck, ScaledLaw, SqrtStribeck, Viscous,
 )
 
 EPS = np.finfo(float).eps
@@ -420,10 +420,6 @@ def test_kernel_constants_and_rows():
     (lambda: Asymmetric(T41, T51), "negative"),
     (lambda: Asymmetric(T41.scaled(2), T41), "positive"),
     (lambda: ScaledLaw(T41, float("nan")), "scale"),
-    (lambda: SwitchModel(T41, eta=0.0), "eta"),
-    (lambda: Karnopp(T41, eta=-1.0), "eta"),
-    (lambda: ArctanRegularisation(T41, eps=0.0), "eps"),
-    (lambda: SwitchModel("coulomb"), "law"),
     (lambda: LuGre(0.0, 1.0, 0.0, T41), "sigma0"),
     (lambda: LuGre(1e5, -1.0, 0.0, T41), "sigma1"),
     (lambda: LuGre(1e5, 1.0, 0.0, SqrtStribeck(0.5, 0.1)), "curve"),
@@ -478,47 +474,6 @@ def test_scaled_law():
     ss = s.scaled(0.5)  # flattened
     assert isinstance(ss.base, Asymmetric) and ss.scale == pytest.approx(0.4, rel=1e-15)
     assert s.limit_at_zero(+1) == 0.8 * 0.5735
-
-
-# ------------------------------------------------------------------------------------------
-# Regularisations
-# ------------------------------------------------------------------------------------------
-
-def test_switch_model_band_rule():
-    law = T51
-    sw = SwitchModel(law)  # η = 1e−5 as in the thesis (SPEC §1)
-    assert sw.is_regularisation and sw.eta == 1e-5 and sw.stick_phase_dynamics
-    assert "numerical device" in sw.describe()["note"] and sw.describe()["is_regularisation"]
-    # outside the band: the law force, whatever Fex (exact: same evaluation)
-    v = np.array([-0.5, -2e-5, 2e-5, 0.3])
-    np.testing.assert_array_equal(sw.force(v, 10.0), law.force(v))
-    # inside: stuck → Fex; |Fex| too large → the bound in the direction of Fex
-    assert sw.force(1e-6, 0.2) == 0.2 and sw.is_stuck(1e-6, 0.2)
-    assert sw.force(-1e-6, 0.9) == 0.5735 and not sw.is_stuck(-1e-6, 0.9)
-    assert sw.force(0.0, -0.9) == -0.5123
-    # broadcasting v (n,) against Fex (n,)
-    np.testing.assert_array_equal(sw.force(np.zeros(3), np.array([-1.0, 0.1, 1.0])), [-0.5123, 0.1, 0.5735])
-    k = Karnopp(law, eta=1e-4)
-    assert k.is_regularisation and not k.stick_phase_dynamics
-    assert k.force(5e-5, 0.1) == 0.1 and k.force(2e-4, 0.1) == law.force(2e-4)
-
-
-def test_arctan_regularisation_converges_away_from_zero():
-    # [2.11]: |F_ε(v) − F(v)| = |F(v)|·(1 − (2/π)arctan(ε|v|)) ≤ |F(v)|·2/(π ε |v|) (since
-    # π/2 − arctan(x) ≤ 1/x, nearly tight for large x: 1/x − 1/(3x³) + …). The difference is
-    # computed by cancellation, so its rounding error is a few ulp of |F|: slack 8·eps·|F|.
-    v = np.concatenate([np.geomspace(1e-2, 5, 50), -np.geomspace(1e-2, 5, 50)])
-    for eps in (1e2, 1e4, 1e6):
-        reg = ArctanRegularisation(T61, eps)
-        err = np.abs(reg.force(v) - T61.force(v))
-        bound = np.abs(T61.force(v)) * 2 / (np.pi * eps * np.abs(v))
-        assert np.all(err <= bound + 8 * EPS * np.abs(T61.force(v)))
-    assert ArctanRegularisation(T61, 1e6).force(0.0) == 0.0
-    assert isinstance(ArctanRegularisation(T61, 10.0).force(0.1), float)
-    assert ArctanRegularisation(T61, 10.0).describe()["is_regularisation"] is True
-    # the band models equal the law exactly outside the band
-    for m in (SwitchModel(T61, 1e-3), Karnopp(T61, 1e-3)):
-        np.testing.assert_array_equal(m.force(v, 0.0), T61.force(v))
 
 
 # ------------------------------------------------------------------------------------------

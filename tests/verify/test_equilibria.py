@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 from scipy.signal import place_poles
 
+from workbench.models.friction import branch_force
 from workbench.verify import equilibria as E
 
 # --------------------------------------------------------------------------------------------
@@ -129,24 +130,21 @@ def bisect(f, a, b, n=200):
 # --------------------------------------------------------------------------------------------
 
 
-def test_branch_g_matches_models_reference_evaluator():
-    """Our evaluator equals workbench.models.friction.branch_force (the kernel reference)."""
-    friction = pytest.importorskip("workbench.models.friction")
-    s = np.concatenate([[0.0], np.geomspace(1e-6, 3.0, 50)])
+def test_rest_interval_from_kernel_matches_the_law_reference():
+    """equilibria's rest interval of kernel rows equals workbench.models.friction's."""
+    from workbench.models import friction
+
     for row in [T41[0], T51_PLANT[0], T51_PLANT[1], [2, 0.4, 0.6, 0.1, 1.5, 0.01],
                 [3, 0.2, 0.5, 1.0, 1.0, 0.05], [0, 0.3, 0.3, 1.0, 1.0, 0.02]]:
-        # same formula, both double precision: agreement to rounding (1e-15 relative)
-        np.testing.assert_allclose(E.branch_g(row, s), friction.branch_force(np.asarray(row, float), s),
-                                   rtol=1e-14, atol=1e-15)
         np.testing.assert_allclose(E.rest_interval_from_kernel(np.vstack([row, row])),
                                    friction.kernel_rest_interval(np.vstack([row, row])), rtol=0)
 
 
 def test_branch_values_by_hand():
     """g(vs) for the exponential δ = 2 law is Fc + (Fs − Fc)/e ([2.6]); the signed force is odd."""
-    assert E.branch_g(T41[0], VS41) == pytest.approx(FC41 + (FS41 - FC41) / math.e, rel=1e-15)
+    assert branch_force(T41[0], VS41) == pytest.approx(FC41 + (FS41 - FC41) / math.e, rel=1e-15)
     np.testing.assert_allclose(E.signed_force(T41, [-0.2, 0.0, 0.2]),
-                               [-E.branch_g(T41[1], 0.2), 0.0, E.branch_g(T41[0], 0.2)], rtol=0)
+                               [-branch_force(T41[1], 0.2), 0.0, branch_force(T41[0], 0.2)], rtol=0)
     assert E.rest_interval_from_kernel(T51_PLANT) == (-0.5123, 0.5735)
 
 
@@ -377,8 +375,8 @@ def test_s4_compensated_bounds_by_bisection():
     so it has exactly one positive root (bisection on [1e-9, 1])."""
     J, Fv, n1, n2, L = D55["J"], D55["Fv"], D55["n1"], D55["n2"], 40.0
     a = Fv + L * J
-    xp = bisect(lambda x: a * x + E.branch_g(T51_COMP[0], x) - 0.5735, 1e-9, 1.0)
-    xm = bisect(lambda x: a * x + E.branch_g(T51_COMP[1], x) - 0.5123, 1e-9, 1.0)
+    xp = bisect(lambda x: a * x + branch_force(T51_COMP[0], x) - 0.5735, 1e-9, 1.0)
+    xm = bisect(lambda x: a * x + branch_force(T51_COMP[1], x) - 0.5123, 1e-9, 1.0)
     coef = (Fv + L * J + n2) / n1
     es = E.reduced_order_observer_set(J, Fv, L, n1, n2, T51_COMP, REST51, r=1.0)
     np.testing.assert_allclose(es.position, [-coef * xp, coef * xm], rtol=1e-11)

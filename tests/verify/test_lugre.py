@@ -11,11 +11,11 @@ import math
 import numpy as np
 import pytest
 
-from workbench.models.friction import CoulombStatic, LuGre
+from workbench.models.friction import CoulombStatic, LuGre, branch_force
 from workbench.models.scenario import get_scenario
 from workbench.verify.assemble import closed_loop, initial_state
 from workbench.verify.lugre import law_from_kernel, lugre_model, simulate_lugre
-from workbench.verify.sampled import branch_g, plant_loop
+from workbench.verify.sampled import plant_loop
 from workbench.verify.simulate import simulate
 
 ARM = "thesis-6.5-rotating-arm"
@@ -36,8 +36,8 @@ def test_model_uses_the_plant_stribeck_curve(arm):
     assert m.sigma2 == 0.0
     P = loop.friction
     for v in (1e-4, 0.01, 0.07, 0.5, 3.0):
-        assert m.g(v) == pytest.approx(branch_g(P[0], v), rel=1e-14)
-        assert m.g(-v) == pytest.approx(branch_g(P[1], v), rel=1e-14)
+        assert m.g(v) == pytest.approx(branch_force(P[0], v), rel=1e-14)
+        assert m.g(-v) == pytest.approx(branch_force(P[1], v), rel=1e-14)
 
 
 def test_bad_arguments(arm):

@@ -1,4 +1,4 @@
-"""Static friction laws, their sector bounds, regularisations and LuGre (SPEC §1).
+"""Static friction laws, their sector bounds, their kernel encoding and LuGre (SPEC §1).
 
 Every static law is an immutable (frozen) dataclass implementing the :class:`FrictionLaw`
 protocol of ``docs/ARCHITECTURE.md``. A law maps the contact velocity ``v`` to a friction force
@@ -40,13 +40,29 @@ for v > 0 and ``−g⁻(|v|)`` for v < 0 with ``g(s) = FC + (FS − FC)·shape(s
 ``KIND`` 0 = Coulomb (shape ≡ 0; viscous has FC = FS = 0; Coulomb+static has FS > FC: g(0+) = FC
 while the rest set uses FS), 1 = exponential ``exp(−u**DELTA)``, 2 = rational
 ``1/(1 + u**DELTA)``, 3 = square root (``g = FS − FC·sqrt(s) + FV·s``, FC holds Fd). In every
-kind the rest interval is ``(−FS⁻, FS⁺)``. Columns a kind does not use hold 1.0. The pure-Python
-reference evaluator is :func:`branch_force` (and :func:`kernel_force` for the signed force).
+kind the rest interval is ``(−FS⁻, FS⁺)``. Columns a kind does not use hold 1.0.
 
-Regularisations (:class:`SwitchModel` [2.13], [4.3]; :class:`ArctanRegularisation` [2.11];
-:class:`Karnopp`) are numerical devices for simulation, not friction models; they say so in
-``describe()`` and carry ``is_regularisation = True``. :class:`LuGre` is a dynamic friction
-model used as a verification plant (beyond the thesis, SPEC §1).
+This module holds the one NumPy reference of that encoding: :func:`branch_force` (g),
+:func:`branch_slope` (dg/ds), :func:`kernel_force` (the signed force) and
+:func:`kernel_rest_interval`. Its one compiled twin is ``workbench.verify._kernels`` (``_gs``,
+``_gsl``, ``branch_g``, ``branch_slope``, ``law_force``), which reads the column constants
+defined here; ``tests/models/test_kernel_twin.py`` checks that the two agree. Every other module
+calls one of the two instead of writing g(s) again.
+
+The regularised laws (the switch model [2.13], [4.3], with κ = 0 the Karnopp model, and the
+arctan law [2.11]) are numerical devices, not friction models: they exist once, in the
+simulator (``workbench.verify.simulate``, ``method="switch"`` / ``"arctan"``), which reports
+them in every trajectory's ``regularisation``. :class:`LuGre` is a dynamic friction model used
+as a verification plant (beyond the thesis, SPEC §1).
+
+Examples
+--------
+>>> from workbench.models.friction import ExponentialStribeck, kernel_force
+>>> law = ExponentialStribeck(Fc=0.39, Fs=0.57, vs=0.07, delta=2.0)
+>>> round(float(law.force(0.07)), 6), law.rest_interval()
+(0.456218, (-0.57, 0.57))
+>>> round(float(kernel_force(law.kernel_params(), -0.07)), 6)
+-0.456218
 """
 from __future__ import annotations
 
@@ -74,9 +90,9 @@ __all__ = [
     "KIND_COULOMB", "KIND_EXP", "KIND_RATIONAL", "KIND_SQRT", "KIND_NAMES",
     "COL_KIND", "COL_FC", "COL_FS", "COL_VS", "COL_DELTA", "COL_FV", "KERNEL_COLUMNS",
     "KIND", "FC", "FS", "VS", "DELTA", "FV", "ROW_POSITIVE", "ROW_NEGATIVE",
-    "branch_force", "kernel_force", "kernel_rest_interval",
-    # regularisations and dynamic friction
-    "SwitchModel", "ArctanRegularisation", "Karnopp", "LuGre",
+    "branch_force", "branch_slope", "kernel_force", "kernel_rest_interval",
+    # dynamic friction
+    "LuGre",
 ]
 
 # --------------------------------------------------------------------------------------------
@@ -901,7 +917,7 @@ STATIC_LAW_TYPES: tuple[type, ...] = ELEMENTARY_LAW_TYPES + (Asymmetric, ScaledL
 # --------------------------------------------------------------------------------------------
 
 def branch_force(params_row: ArrayLike, s: ArrayLike) -> float | NDArray[np.float64]:
-    """g(s) of one kernel row (pure-NumPy reference of the compiled kernel), s = |v| ≥ 0.
+    """g(s) of one kernel row (the NumPy reference of the compiled kernel), s = |v| ≥ 0.
 
     ``g(s) = FC + (FS − FC)·shape(s/VS) + FV·s`` with shape 0 (KIND 0), exp(−u**DELTA) (KIND 1),
     1/(1 + u**DELTA) (KIND 2); KIND 3: ``g = FS − FC·sqrt(s) + FV·s``. Vectorised in ``s``.
@@ -933,6 +949,44 @@ def branch_force(params_row: ArrayLike, s: ArrayLike) -> float | NDArray[np.floa
             out = fc + (fs - fc) / (1.0 + (a / vs) ** delta) + fv * a
         elif kind == KIND_SQRT:
             out = fs - fc * np.sqrt(a) + fv * a
+        else:
+            raise ValueError(f"params_row KIND must be one of {sorted(KIND_NAMES)}, got {row[COL_KIND]!r}")
+    return _out(out, scalar)
+
+
+def branch_slope(params_row: ArrayLike, s: ArrayLike) -> float | NDArray[np.float64]:
+    """dg/ds of one kernel row for s = |v| > 0 (NumPy reference of the compiled kernel's slope).
+
+    Parameters
+    ----------
+    params_row
+        One row (6,) of :meth:`FrictionLaw.kernel_params`.
+    s
+        Speed(s) |v| [m/s], > 0 (at s = 0 the square-root law and δ < 1 give ±inf).
+
+    Returns
+    -------
+    float or ndarray
+        dg/ds [N·s/m]; includes FV.
+    """
+    row = np.asarray(params_row, dtype=np.float64)
+    if row.shape != (6,):
+        raise ValueError(f"params_row must have shape (6,), got {row.shape}")
+    a, scalar = _as_array(s)
+    kind = int(row[COL_KIND])
+    fc, fs, vs, delta, fv = row[COL_FC], row[COL_FS], row[COL_VS], row[COL_DELTA], row[COL_FV]
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        if kind == KIND_COULOMB:
+            out = np.full_like(a, fv)
+        elif kind == KIND_SQRT:
+            out = -fc / (2.0 * np.sqrt(a)) + fv
+        elif kind in (KIND_EXP, KIND_RATIONAL):
+            u = a / vs
+            if kind == KIND_EXP:
+                d = -delta * u ** (delta - 1.0) * np.exp(-(u ** delta))
+            else:
+                d = -delta * u ** (delta - 1.0) / (1.0 + u ** delta) ** 2
+            out = (fs - fc) * d / vs + fv
         else:
             raise ValueError(f"params_row KIND must be one of {sorted(KIND_NAMES)}, got {row[COL_KIND]!r}")
     return _out(out, scalar)
@@ -1020,162 +1074,6 @@ def law_from_dict(d: dict[str, Any]) -> _StaticLaw:
     if kind == "scaled":
         return ScaledLaw(law_from_dict(p["base"]), p["scale"])
     return law_from_spec(kind, **p)
-
-
-# --------------------------------------------------------------------------------------------
-# Regularisations (numerical devices, SPEC §1)
-# --------------------------------------------------------------------------------------------
-
-_REG_NOTE = ("numerical device for simulation, not a friction model: results must be reported as "
-             "obtained with this regularisation (SPEC §1)")
-
-
-def _check_law(owner: str, law: Any) -> None:
-    if not isinstance(law, _StaticLaw):
-        raise ValueError(f"{owner}.law must be a static friction law, got {law!r}")
-
-
-class _BandRegularisation:
-    """Zero-velocity band |v| ≤ η around v = 0 (switch model, Karnopp)."""
-
-    __slots__ = ()
-    is_regularisation: ClassVar[bool] = True
-    stick_phase_dynamics: ClassVar[bool] = False
-    _kind: ClassVar[str] = ""
-
-    @property
-    def name(self) -> str:
-        return self._kind
-
-    def in_band(self, v: ArrayLike) -> bool | NDArray[np.bool_]:
-        """True where |v| ≤ η."""
-        a, scalar = _as_array(v)
-        r = np.abs(a) <= self.eta  # type: ignore[attr-defined]
-        return bool(r) if scalar else r
-
-    def is_stuck(self, v: ArrayLike, Fex: ArrayLike) -> bool | NDArray[np.bool_]:
-        """True where |v| ≤ η and Fex lies in the rest interval (stick)."""
-        a, sa = _as_array(v)
-        f, sf = _as_array(Fex)
-        lo, hi = self.law.rest_interval()  # type: ignore[attr-defined]
-        r = (np.abs(a) <= self.eta) & (f >= lo) & (f <= hi)  # type: ignore[attr-defined]
-        return bool(r) if (sa and sf) else r
-
-    def force(self, v: ArrayLike, Fex: ArrayLike) -> float | NDArray[np.float64]:
-        """Band rule [2.13], [4.3]: law force for |v| > η; inside the band Fex if it lies in the
-        rest interval (stuck), else the bound in the direction of Fex (slip) [N]. Broadcasts."""
-        a, sa = _as_array(v)
-        f, sf = _as_array(Fex)
-        outside = np.asarray(self.law.force(a))  # type: ignore[attr-defined]
-        inside = np.asarray(self.law.stick_slip_force(f))  # type: ignore[attr-defined]
-        out = np.where(np.abs(a) > self.eta, outside, inside)  # type: ignore[attr-defined]
-        return _out(out, sa and sf)
-
-    def describe(self) -> dict[str, Any]:
-        return {"regularisation": self.name, "is_regularisation": True, "note": _REG_NOTE,
-                "parameters": {"eta": self.eta},  # type: ignore[attr-defined]
-                "stick_phase_dynamics": self.stick_phase_dynamics,
-                "law": self.law.describe()}  # type: ignore[attr-defined]
-
-
-@dataclass(frozen=True)
-class SwitchModel(_BandRegularisation):
-    """Switch model (Leine et al. 1998) [2.13], [4.3]: band |v| ≤ η around zero velocity.
-
-    Outside the band F = g(v)·sign(v). Inside, if Fex lies in the rest interval the body is
-    treated as stuck, F = Fex (the integrator additionally replaces the stick-phase dynamics by
-    v̇ = −(Fv/J)·v [4.4], [4.5], driving v to 0 continuously: ``stick_phase_dynamics = True``);
-    otherwise F is the bound in the direction of Fex. Needs tolerance ≪ η ≪ 1 (the thesis uses
-    η = 1e−5 rad/s with an integration tolerance of 1e−9).
-
-    Parameters
-    ----------
-    law
-        A static friction law.
-    eta
-        Band half-width η [m/s], > 0.
-    """
-
-    law: _StaticLaw
-    eta: float = 1e-5
-    _kind: ClassVar[str] = "switch-model"
-    stick_phase_dynamics: ClassVar[bool] = True
-
-    def __post_init__(self) -> None:
-        _check_law("SwitchModel", self.law)
-        eta = _real("SwitchModel", "eta", self.eta)
-        if eta <= 0:
-            raise ValueError(f"SwitchModel.eta must be > 0, got {self.eta!r}")
-        _set(self, "eta", eta)
-
-
-@dataclass(frozen=True)
-class Karnopp(_BandRegularisation):
-    """Karnopp model: zero-velocity band |v| ≤ η with the band rule of :class:`SwitchModel` but
-    without the stick-phase term (``stick_phase_dynamics = False``); known to chatter (SPEC §1).
-
-    Parameters
-    ----------
-    law
-        A static friction law.
-    eta
-        Band half-width η [m/s], > 0.
-    """
-
-    law: _StaticLaw
-    eta: float
-    _kind: ClassVar[str] = "karnopp"
-
-    def __post_init__(self) -> None:
-        _check_law("Karnopp", self.law)
-        eta = _real("Karnopp", "eta", self.eta)
-        if eta <= 0:
-            raise ValueError(f"Karnopp.eta must be > 0, got {self.eta!r}")
-        _set(self, "eta", eta)
-
-
-@dataclass(frozen=True)
-class ArctanRegularisation:
-    """Smooth arctan regularisation [2.11]: F(v) = g(v)·(2/π)·arctan(ε·v).
-
-    ``g(v)·sign(v)`` is the law's force for v ≠ 0, so F(v) = |F_law(v)|·(2/π)·arctan(ε|v|)·sign(v)
-    (for a negatively scaled law the sign of F_law is kept). Stiff for large ε; for fixed v ≠ 0
-    |F − F_law| ≤ |F_law(v)|·2/(π·ε·|v|) → 0 as ε → ∞.
-
-    Parameters
-    ----------
-    law
-        A static friction law.
-    eps
-        Steepness ε [s/m], > 0.
-    """
-
-    law: _StaticLaw
-    eps: float
-    is_regularisation: ClassVar[bool] = True
-    _kind: ClassVar[str] = "arctan"
-
-    def __post_init__(self) -> None:
-        _check_law("ArctanRegularisation", self.law)
-        eps = _real("ArctanRegularisation", "eps", self.eps)
-        if eps <= 0:
-            raise ValueError(f"ArctanRegularisation.eps must be > 0, got {self.eps!r}")
-        _set(self, "eps", eps)
-
-    @property
-    def name(self) -> str:
-        return self._kind
-
-    def force(self, v: ArrayLike) -> float | NDArray[np.float64]:
-        """g(v)·(2/π)·arctan(εv) [N]; continuous, 0 at v = 0; vectorised."""
-        a, scalar = _as_array(v)
-        f = np.asarray(self.law.force(a))  # type: ignore[attr-defined]
-        out = f * np.sign(a) * (2.0 / np.pi) * np.arctan(self.eps * a)
-        return _out(out, scalar)
-
-    def describe(self) -> dict[str, Any]:
-        return {"regularisation": self.name, "is_regularisation": True, "note": _REG_NOTE,
-                "parameters": {"eps": self.eps}, "law": self.law.describe()}
 
 
 # --------------------------------------------------------------------------------------------

@@ -2,8 +2,9 @@
 
 Everything that runs per step is here and compiled with numba (``@njit(cache=True)``, numpy
 error model): the static friction branches (from the ``kernel_params`` rows of
-``docs/ARCHITECTURE.md``), the force/field/Jacobian of every Filippov mode, the Dormand–Prince
-5(4) integrator with its dense output, the switching (guard) functions, root finding on the dense
+``docs/ARCHITECTURE.md``; the one compiled twin of the NumPy reference
+``workbench.models.friction.branch_force`` / ``branch_slope``), the force/field/Jacobian of
+every Filippov mode, the Dormand–Prince 5(4) integrator with its dense output, the switching (guard) functions, root finding on the dense
 output, and the event/transition logic.  The integration loop itself runs in numba; Python only
 calls :func:`run_chunk_p` repeatedly (every ``max_steps`` steps) to check the wall-clock budget
 and to collect the output buffers.
@@ -74,8 +75,9 @@ import numpy as np
 from numba import njit as _numba_njit
 from numba.core import types as _nb_types
 
-# --- kernel_params columns (docs/ARCHITECTURE.md) -------------------------------------------
-KIND, FC, FS, VS, DELTA, FV = 0, 1, 2, 3, 4, 5
+# --- kernel_params columns: defined once, next to the laws (numba freezes them as constants) --
+from workbench.models.friction import (COL_DELTA as DELTA, COL_FC as FC, COL_FS as FS,  # noqa: E402
+                                       COL_FV as FV, COL_KIND as KIND, COL_VS as VS)
 
 # --- friction modes / compensation modes ------------------------------------------------------
 STICK, SLIP_POS, SLIP_NEG, REST_REPULSIVE = 0, 1, 2, 3

@@ -46,16 +46,11 @@ from typing import Any, Callable, Iterable, Mapping, Sequence
 import numpy as np
 from scipy import optimize
 
+from workbench.models.friction import (COL_DELTA as DELTA, COL_FC as FC, COL_FS as FS, COL_FV as FV,
+                                       COL_KIND as KIND, COL_VS as VS, branch_force, branch_slope)
+
 __all__ = [
     "EquilibriaStatus",
-    "KIND",
-    "FC",
-    "FS",
-    "VS",
-    "DELTA",
-    "FV",
-    "branch_g",
-    "branch_slope",
     "signed_force",
     "rest_interval_from_kernel",
     "min_branch_slope",
@@ -78,10 +73,8 @@ __all__ = [
 ]
 
 # --------------------------------------------------------------------------------------------
-# Friction kernel helpers (pure NumPy; independent of workbench.models.friction)
+# Friction kernel helpers: g(s) and dg/ds are workbench.models.friction's NumPy reference
 # --------------------------------------------------------------------------------------------
-
-KIND, FC, FS, VS, DELTA, FV = range(6)
 
 _DEFAULT_GRID = 3000
 
@@ -96,59 +89,6 @@ def _kernel(params: Any) -> np.ndarray:
     if arr.shape != (2, 6):
         raise ValueError(f"kernel params must have shape (2, 6), got {arr.shape}")
     return arr
-
-
-def branch_g(row: Sequence[float], s: Any) -> np.ndarray:
-    """Branch magnitude g(s) of one kernel row, for s ≥ 0 (SPEC §1, [2.6]–[2.9]).
-
-    Parameters
-    ----------
-    row : sequence of 6 floats
-        ``KIND, FC, FS, VS, DELTA, FV``.
-    s : float or array_like
-        Speed |v| ≥ 0 [rad/s or m/s].
-
-    Returns
-    -------
-    numpy.ndarray
-        g(s) [N·m or N]; the signed force is +g⁺(v) for v > 0 and −g⁻(|v|) for v < 0.
-    """
-    kind, fc, fs, vs, delta, fv = (float(x) for x in row)
-    s = np.asarray(s, dtype=float)
-    kind_i = int(round(kind))
-    if kind_i == 0:
-        return fc + fv * s
-    if kind_i == 3:
-        return fs - fc * np.sqrt(s) + fv * s
-    if vs <= 0.0:
-        raise ValueError("Stribeck velocity VS must be positive")
-    u = s / vs
-    if kind_i == 1:
-        shape = np.exp(-(u**delta))
-    elif kind_i == 2:
-        shape = 1.0 / (1.0 + u**delta)
-    else:
-        raise ValueError(f"unknown friction KIND {kind}")
-    return fc + (fs - fc) * shape + fv * s
-
-
-def branch_slope(row: Sequence[float], s: Any) -> np.ndarray:
-    """Derivative dg/ds of one kernel row for s > 0 [N·m·s/rad]."""
-    kind, fc, fs, vs, delta, fv = (float(x) for x in row)
-    s = np.asarray(s, dtype=float)
-    kind_i = int(round(kind))
-    if kind_i == 0:
-        return np.full_like(s, fv)
-    if kind_i == 3:
-        with np.errstate(divide="ignore"):
-            return -fc / (2.0 * np.sqrt(s)) + fv
-    u = s / vs
-    with np.errstate(divide="ignore", invalid="ignore"):
-        if kind_i == 1:
-            d = -delta * u ** (delta - 1.0) * np.exp(-(u**delta))
-        else:
-            d = -delta * u ** (delta - 1.0) / (1.0 + u**delta) ** 2
-    return (fs - fc) * d / vs + fv
 
 
 def signed_force(params: Any, w: Any) -> np.ndarray:
@@ -173,9 +113,9 @@ def signed_force(params: Any, w: Any) -> np.ndarray:
     pos = w > 0
     neg = w < 0
     if np.any(pos):
-        out[pos] = branch_g(p[0], w[pos])
+        out[pos] = branch_force(p[0], w[pos])
     if np.any(neg):
-        out[neg] = -branch_g(p[1], -w[neg])
+        out[neg] = -branch_force(p[1], -w[neg])
     return out
 
 

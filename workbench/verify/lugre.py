@@ -49,7 +49,6 @@ from workbench.models.friction import LuGre
 
 from . import _kernels as K
 from .closed_loop import ClosedLoop
-from .sampled import branch_g as _branch_g
 from .trajectory import Event, EventKind, SimStatus, Trajectory
 
 __all__ = ["simulate_lugre", "lugre_model", "law_from_kernel", "default_sigmas", "METHODS"]
@@ -194,8 +193,7 @@ def simulate_lugre(system: Any, z0: Any, t_end: float, *, sigma0: float | None =
 
     s0, s1, s2 = model.sigma0, model.sigma1, model.sigma2
     fr = np.ascontiguousarray(law_kernel(model.curve))
-    fr_p, fr_n = tuple(map(float, fr[0])), tuple(map(float, fr[1]))
-    g0p = _branch_g(fr_p, 0.0)
+    g0p = K.branch_g(fr, 0, 0.0)
     A = np.asarray(loop.A)
     b, c = np.asarray(loop.b), np.asarray(loop.c)
     # the compensation term (S6: at the true velocity through d = b)
@@ -207,9 +205,8 @@ def simulate_lugre(system: Any, z0: Any, t_end: float, *, sigma0: float | None =
     has_comp = s != 0.0 and bool(np.any(d != 0)) and bool(np.any(gw != 0))
     cp = np.ascontiguousarray(loop.compensation)
     cp_lo, cp_hi = -float(cp[1, K.FS]), float(cp[0, K.FS])
-    cp_p, cp_n = tuple(map(float, cp[0])), tuple(map(float, cp[1]))
-    hull_lo = min(-cp[1, K.FS], -_branch_g(cp_n, 0.0))
-    hull_hi = max(cp[0, K.FS], _branch_g(cp_p, 0.0))
+    hull_lo = min(-cp[1, K.FS], -K.branch_g(cp, 1, 0.0))
+    hull_hi = max(cp[0, K.FS], K.branch_g(cp, 0, 0.0))
     gd = float(gw @ d)
     if abs(gd) <= 1e-12 * (np.linalg.norm(gw) * np.linalg.norm(d) + 1e-300):
         gd = 0.0
@@ -218,9 +215,9 @@ def simulate_lugre(system: Any, z0: Any, t_end: float, *, sigma0: float | None =
 
     def gfun(v: float) -> float:
         if v > 0.0:
-            return _branch_g(fr_p, v)
+            return K.branch_g(fr, 0, v)
         if v < 0.0:
-            return _branch_g(fr_n, -v)
+            return K.branch_g(fr, 1, -v)
         return g0p
 
     def lugre_force(z: np.ndarray, zeta: float) -> tuple[float, float]:
@@ -231,9 +228,9 @@ def simulate_lugre(system: Any, z0: Any, t_end: float, *, sigma0: float | None =
     def comp_force(z: np.ndarray, cm: int, F: float) -> float:
         """s·F̂ in comp mode cm (1: w > 0 branch, 2: w < 0 branch, 3: w ≡ 0)."""
         if cm == 1:
-            return s * _branch_g(cp_p, float(gw @ z))
+            return s * K.branch_g(cp, 0, float(gw @ z))
         if cm == 2:
-            return -s * _branch_g(cp_n, -float(gw @ z))
+            return -s * K.branch_g(cp, 1, -float(gw @ z))
         if cm == 3:
             if gd != 0.0:
                 return (gb * F - float(gA @ z)) / gd          # Filippov equivalent value

@@ -36,6 +36,7 @@ from typing import Any, Callable, Protocol, Sequence, runtime_checkable
 import numpy as np
 
 from workbench.errors import FlowError, ShootingError
+from workbench.models.friction import kernel_force, kernel_rest_interval
 
 from .trajectory import EventKind, SimStatus
 
@@ -412,37 +413,6 @@ class CallableFlow(FlowSystem):
 # --------------------------------------------------------------------------------------------
 # ClosedLoop adapter (workbench.verify.closed_loop / simulate)
 # --------------------------------------------------------------------------------------------
-
-def _kernel_g(row: np.ndarray, s: np.ndarray) -> np.ndarray:
-    """Branch magnitude g(s), s ≥ 0, of a kernel-parameter row (ARCHITECTURE.md)."""
-    kind, FC, FS, VS, DELTA, FV = (float(c) for c in row[:6])
-    s = np.asarray(s, dtype=float)
-    if kind == 0:
-        return FC + FV * s
-    u = s / VS
-    if kind == 1:
-        return FC + (FS - FC) * np.exp(-u ** DELTA) + FV * s
-    if kind == 2:
-        return FC + (FS - FC) / (1.0 + u ** DELTA) + FV * s
-    if kind == 3:
-        return FS - FC * np.sqrt(s) + FV * s
-    raise ValueError(f"unknown friction kernel kind {kind}")
-
-
-def kernel_force(params: np.ndarray, v: float) -> float:
-    """Force of kernel params (2, 6) at v ≠ 0 (0 at exactly v = 0)."""
-    params = np.asarray(params, dtype=float)
-    if v > 0:
-        return float(_kernel_g(params[0], v))
-    if v < 0:
-        return -float(_kernel_g(params[1], -v))
-    return 0.0
-
-
-def kernel_rest_interval(params: np.ndarray) -> tuple[float, float]:
-    params = np.asarray(params, dtype=float)
-    return (-float(params[1, 2]), float(params[0, 2]))
-
 
 class ClosedLoopFlow(FlowSystem):
     """A ``ClosedLoop`` (ż = A z − b F(c z) + d s F̂(g z), ARCHITECTURE.md) as a :class:`Flow`,

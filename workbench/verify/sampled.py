@@ -115,33 +115,6 @@ OBSERVER_METHODS = ("zoh", "tustin", "euler")
 
 
 # =============================================================================================
-# friction branches (scalar, pure Python: docs/ARCHITECTURE.md kernel encoding)
-# =============================================================================================
-def branch_g(row: Sequence[float], s: float) -> float:
-    """g(s) of one kernel row (KIND, FC, FS, VS, DELTA, FV), s = |v| ≥ 0 [N or N·m];
-    g(0) is the one-sided limit g(0+).  Scalar twin of
-    :func:`workbench.models.friction.branch_force`."""
-    kind, fc, fs, vs, dl, fv = (float(x) for x in row)
-    if kind == 0.0:
-        return fc + fv * s
-    if kind == 3.0:
-        return fs - fc * math.sqrt(s) + fv * s
-    u = (s / vs) ** dl if s > 0.0 else 0.0
-    if kind == 1.0:
-        return fc + (fs - fc) * math.exp(-u) + fv * s
-    return fc + (fs - fc) / (1.0 + u) + fv * s
-
-
-def law_force(params: np.ndarray, v: float) -> float:
-    """Signed force of (2, 6) kernel params for v ≠ 0 (+g⁺(v), −g⁻(|v|)); 0 at v = 0."""
-    if v > 0.0:
-        return branch_g(params[0], v)
-    if v < 0.0:
-        return -branch_g(params[1], -v)
-    return 0.0
-
-
-# =============================================================================================
 # the plant with a held input
 # =============================================================================================
 def plant_loop(plant: Any) -> ClosedLoop:
@@ -627,7 +600,7 @@ def simulate_sampled(resolved: ResolvedScenario, z0: Any, t_end: float, *,
     use_diff = velocity_outputs == "difference"
 
     cp = np.ascontiguousarray(resolved.compensation.kernel_params(), dtype=float)
-    cp_rows = [tuple(float(x) for x in cp[0]), tuple(float(x) for x in cp[1])]
+    cp_rows = np.ascontiguousarray(cp, dtype=np.float64)  # for the compiled K.law_force
     comp_lo, comp_hi = -float(cp[1, K.FS]), float(cp[0, K.FS])
     s = float(form.s)
     has_comp = s != 0.0 and (np.any(form.gw != 0) or np.any(form.gy != 0))
@@ -719,7 +692,7 @@ def simulate_sampled(resolved: ResolvedScenario, z0: Any, t_end: float, *,
         if has_comp:
             w = float(out[0])
             if w != 0.0:
-                Fh = law_force(cp_rows, w)
+                Fh = K.law_force(cp_rows, w)
             else:
                 Fh = min(max(float(out[1]), comp_lo), comp_hi)
         u_cmd = float(out[2]) + s * Fh
