@@ -222,7 +222,6 @@ def scenarios(json_out: bool = JsonOpt) -> None:
 def describe_data(scenario: str, params: Optional[list[str]] = None) -> dict[str, Any]:
     """The JSON of ``workbench describe`` (schema in docs/cli.md)."""
     from workbench.models.scenario import STRUCTURES
-    from workbench.verify.assemble import symbolic_closed_loop
 
     sc, overrides = _load(scenario, params)
     res = sc.resolve(overrides)
@@ -243,10 +242,21 @@ def describe_data(scenario: str, params: Optional[list[str]] = None) -> dict[str
         "lambda_plus": sector.get("lambda_plus"),
         "lambda_minus": sector.get("lambda_minus"),
         "plant": plant,
-        "closed_loop": symbolic_closed_loop(sc).as_dict(),
+        "closed_loop": _closed_loop_data(sc, res),
         "initial": [{"x0": list(ic.x0), "xhat0": list(ic.xhat0)} for ic in sc.initial],
         "t_end": sc.t_end,
     }
+
+
+def _closed_loop_data(sc: Any, res: Any) -> dict[str, Any]:
+    """Symbolic closed loop (one contact) or the numeric p-contact loop (issue 15)."""
+    if res.plant.contacts > 1:
+        from workbench.verify.assemble_multi import scenario_loop
+
+        return {"contacts": res.plant.contacts, **scenario_loop(res).describe()}
+    from workbench.verify.assemble import symbolic_closed_loop
+
+    return symbolic_closed_loop(sc).as_dict()
 
 
 @app.command()
@@ -258,6 +268,7 @@ def describe(scenario: str = typer.Argument(..., help="Built-in scenario name or
     if json_out:
         _print_json(data)
         return
+    import numpy as np
     from rich.console import Console
     from rich.table import Table
 
@@ -275,6 +286,16 @@ def describe(scenario: str = typer.Argument(..., help="Built-in scenario name or
                   f"λ⁻ = {sb['lambda_minus']:.4f} of the Stribeck curve) [6.5]")
     else:
         con.print(f"  sector bound: none — {_esc(sb['reason'])}")
+    for j, (law, sb_j) in enumerate(zip(p.get("frictions", ()), p.get("sector_bounds", ()))):
+        lam_j = f"λ{j + 1} = {sb_j['lambda']:.4f}" if sb_j["finite"] else f"no λ{j + 1}: {sb_j['reason']}"
+        con.print(f"  contact {j + 1}: {_esc(law.get('law', ''))} {_esc(law.get('parameters', ''))}, "
+                  f"{_esc(lam_j)} [6.5]")
+    if p.get("contacts", 1) > 1:
+        cl = data["closed_loop"]
+        con.print(f"  closed loop (p = {cl['p']} contacts, z = {_esc(', '.join(cl['state_names']))}):")
+        for key in ("A", "B", "C", "D", "G", "H"):
+            if np.size(cl[key]):
+                con.print(f"    {key} = {_esc(_fmt_matrix(cl[key]))}")
     con.print(f"  (A, B) controllable: {p['controllable']}   (C, A) observable: {p['observable']}")
     table = Table(title="design parameters and gains")
     table.add_column("name")

@@ -166,19 +166,11 @@ def structure_checks(res: ResolvedScenario) -> tuple[dict[str, Any], dict[str, A
         if ctrl.real.max() >= 0:
             reasons.append(f"A + BN is not Hurwitz (max Re λ = {ctrl.real.max():.4g}) [Thm 6.4.2]")
     if res.structure == "S5":
-        from workbench.synthesis.errors import SynthesisError
         from workbench.synthesis.kyp import certify_observer
 
-        try:
-            lam = plant.friction.sector_bound()
-            cert = certify_observer(plant.A, plant.B, plant.C, plant.E, lam, g["L"], g["k"])
-            certificate = _certificate_dict(cert)
-        except SynthesisError as exc:
-            certificate = {"passed": False, "reason": str(exc)}
-            reasons.append(f"SPR certificate fails: {exc}")
-        except ValueError as exc:  # no finite sector bound
-            certificate = {"passed": False, "reason": str(exc)}
-            reasons.append(f"no certificate possible: {exc}")
+        certificate, why = certificate_check(lambda: certify_observer(
+            plant.A, plant.B, plant.C, plant.E, plant.friction.sector_bound(), g["L"], g["k"]))
+        reasons += why
     if res.structure == "S4":
         from workbench.synthesis.reduced import critical_observer_gain, uniqueness_condition
 
@@ -192,6 +184,19 @@ def structure_checks(res: ResolvedScenario) -> tuple[dict[str, Any], dict[str, A
         uc = uniqueness_condition(g["L"], g["n1"], g["r"], J, Fv, lam)
         checks["uniqueness_condition_5_11"] = _check_dict(uc)
     return checks, certificate, reasons
+
+
+def certificate_check(certify: Any) -> tuple[dict[str, Any], list[str]]:
+    """Run ``certify()`` (an S5 certificate of given gains) and return (certificate dict,
+    reasons): a failed check or a law without a finite sector bound is a reason, not an error."""
+    from workbench.synthesis.errors import SynthesisError
+
+    try:
+        return _certificate_dict(certify()), []
+    except SynthesisError as exc:
+        return {"passed": False, "reason": str(exc)}, [f"SPR certificate fails: {exc}"]
+    except ValueError as exc:  # no finite sector bound
+        return {"passed": False, "reason": str(exc)}, [f"no certificate possible: {exc}"]
 
 
 def _check_dict(check: Any) -> dict[str, Any]:
@@ -439,6 +444,11 @@ def run_verification(scenario: str | Scenario, overrides: Mapping[str, float] | 
     overrides = dict(overrides or {})
     res = sc.resolve(overrides, gains=gains)
     horizon = float(t_end or sc.t_end)
+    if res.plant.contacts > 1:   # p friction contacts: the p-contact loop, same report (issue 15)
+        from workbench.pipeline_multi import run_verification_multi
+
+        return run_verification_multi(sc, res, quick=quick, seed=seed, progress=progress, horizon=horizon,
+                                      n_search=n_search, synthesis=synthesis)
     reasons: list[str] = []
 
     t0 = time.perf_counter()

@@ -14,7 +14,8 @@ import numpy as np
 
 from workbench import style
 
-__all__ = ["forces_along", "plot_time_response", "plot_phase_portrait"]
+__all__ = ["forces_along", "plot_time_response", "plot_phase_portrait", "unit_forces_along",
+           "plot_contacts"]
 
 
 def forces_along(loop: Any, traj: Any) -> tuple[np.ndarray, np.ndarray]:
@@ -45,6 +46,8 @@ def plot_time_response(loop: Any, trajectories: Sequence[Any], path: str | pathl
                        bound: float | None = None, title: str = "", position_label: str = "position [rad]",
                        velocity_label: str = "velocity [rad/s]") -> pathlib.Path:
     """Position, true and estimated velocity, friction and compensation force against time."""
+    if hasattr(loop, "frictions"):   # p contacts (workbench.verify.multi.MultiClosedLoop)
+        return plot_contacts(loop, trajectories, path, bound=bound, title=title)
     fig, ax = style.new_figure(3, 1, sharex=True, height=7.0)
     ax = ax[:, 0]
     c = np.asarray(loop.c, float)
@@ -66,12 +69,16 @@ def plot_time_response(loop: Any, trajectories: Sequence[Any], path: str | pathl
                        **style.UNSTABLE)
     if bound is not None and np.isfinite(bound) and bound > 0:
         style.shade_interval(ax[0], -bound, bound, label="steady-state error bound")
-    ax[0].set_ylabel(position_label)
-    ax[1].set_ylabel(velocity_label)
-    ax[2].set_ylabel("force [N·m]")
-    ax[2].set_xlabel("time [s]")
-    for a in ax:
-        a.legend(loc="upper right", fontsize=8)
+    return _finish(fig, ax, (position_label, velocity_label, "force [N·m]"), title, path, 8)
+
+
+def _finish(fig: Any, ax: Any, ylabels: Sequence[str], title: str, path: str | pathlib.Path,
+            fontsize: int) -> pathlib.Path:
+    """Labels, legends and title of a stacked time-response figure; saves it."""
+    for a, label in zip(ax, ylabels):
+        a.set_ylabel(label)
+        a.legend(loc="upper right", fontsize=fontsize)
+    ax[-1].set_xlabel("time [s]")
     if title:
         ax[0].set_title(title)
     return style.save(fig, path)
@@ -84,7 +91,7 @@ def plot_phase_portrait(loop: Any, trajectories: Sequence[Any], path: str | path
     """Position against contact velocity, the equilibrium set on v = 0, found cycles dashed/solid."""
     fig, ax = style.new_figure(1, 1, height=4.5)
     ax = ax[0, 0]
-    c = np.asarray(loop.c, float)
+    c = np.asarray(loop.C[0] if hasattr(loop, "frictions") else loop.c, float)   # p contacts: contact 1
     for i, tr in enumerate(trajectories):
         z = np.asarray(tr.z)
         ax.plot(z[:, loop.position_index], z @ c, color=style.COLORS[i % len(style.COLORS)],
@@ -106,3 +113,38 @@ def plot_phase_portrait(loop: Any, trajectories: Sequence[Any], path: str | path
     if title:
         ax.set_title(title)
     return style.save(fig, path)
+
+
+def unit_forces_along(loop: Any, traj: Any) -> np.ndarray:
+    """(K, p + q): the contact forces Fᵢ and compensation terms s·F̂ⱼ a p-contact run applied
+    (the simulator's unit values in the stored mode of every point)."""
+    from workbench.verify.multi import unit_modes
+
+    z = np.asarray(traj.z, dtype=float)
+    return np.array([loop.forces(zk, unit_modes(int(m), loop)) for zk, m in zip(z, traj.modes)])
+
+
+def plot_contacts(loop: Any, trajectories: Sequence[Any], path: str | pathlib.Path, *,
+                  bound: float | None = None, title: str = "") -> pathlib.Path:
+    """p-contact loops: the outputs (``loop.output_rows``), contact velocities and forces per
+    contact against time."""
+    p = loop.p
+    fig, ax = style.new_figure(3, 1, sharex=True, height=7.5)
+    ax = ax[:, 0]
+    for i, tr in enumerate(trajectories):
+        t = np.asarray(tr.t)
+        z = np.asarray(tr.z)
+        phi = unit_forces_along(loop, tr)
+        for j in range(p):
+            col = style.COLORS[(i * p + j) % len(style.COLORS)]
+            lab = f"run {i + 1}, contact {j + 1}"
+            if j < loop.output_rows.shape[0]:
+                ax[0].plot(t, z @ loop.output_rows[j], color=col, label=lab, **style.STABLE)
+            ax[1].plot(t, z @ loop.C[j], color=col, label=lab, **style.STABLE)
+            ax[2].plot(t, phi[:, j], color=col, label=f"F{j + 1}, run {i + 1}", **style.STABLE)
+            if loop.q and np.any(phi[:, p + j]):
+                ax[2].plot(t, phi[:, p + j], color=col, alpha=0.6, label=f"s·F̂{j + 1}",
+                           **style.UNSTABLE)
+    if bound is not None and np.isfinite(bound) and bound > 0:
+        style.shade_interval(ax[0], -bound, bound, label="steady-state error bound")
+    return _finish(fig, ax, ("output", "contact velocity", "force"), title, path, 7)

@@ -23,6 +23,7 @@ EXPECTED = {
     "thesis-6.5-rotating-arm": ("S5", {"n1": -8.0, "n2": -0.9, "l1": 100.0, "l2": 80.0, "k": 98.0,
                                        "comp_scale": 1.0}),
     "thesis-7.5-inexact": ("S6", {"alpha": 1.2, "Kp": 1.0, "Kd": 0.2}),
+    "two-contact-stage-scenario": ("S5", {"comp_scale": 1.0}),
 }
 
 
@@ -167,3 +168,85 @@ def test_example_files_load() -> None:
     assert len(files) >= 6
     structures = {load_scenario(f).structure for f in files}
     assert structures == {"S1", "S2", "S3", "S4", "S5", "S6"}
+
+
+# ----------------------------------------------------------------------------- p contacts (issue 15)
+_TWO_ARMS = """
+name = "two-arms"
+structure = "S1"
+t_end = 2.0
+[plant]
+params = { J1 = 0.026, J2 = 0.05, Fv = 0.07 }
+A = [[0, 0, 1, 0], [0, 0, 0, 1], [0, 0, "-Fv/J1", 0], [0, 0, 0, "-Fv/J2"]]
+B = [0, 0, "1/J1", "1/J2"]
+Bf = [[0, 0], [0, 0], ["1/J1", 0], [0, "1/J2"]]
+C = [[1, 0, 0, 0], [0, 1, 0, 0]]
+E = [[0, 0, 1, 0], [0, 0, 0, 1]]
+%s
+[gains]
+Ky = [-1.0, -2.0]
+[[initial]]
+x0 = [0.5, -0.3, 0, 0]
+"""
+_ARRAY = """[[plant.friction]]
+law = "coulomb"
+Fc = 0.4
+[[plant.friction]]
+law = "stribeck-exp"
+Fc = 0.3
+Fs = 0.5
+vs = 0.1
+delta = 2.0
+"""
+_KEYED = """[plant.friction.shoulder]
+law = "coulomb"
+Fc = 0.4
+[plant.friction.elbow]
+law = "stribeck-exp"
+Fc = 0.3
+Fs = 0.5
+vs = 0.1
+delta = 2.0
+"""
+
+
+@pytest.mark.parametrize("friction", [_ARRAY, _KEYED], ids=["array-of-tables", "keyed"])
+def test_custom_plant_with_two_contacts(friction) -> None:
+    import tomllib
+
+    sc = parse_scenario(tomllib.loads(_TWO_ARMS % friction))
+    assert sc.contacts == 2
+    r = sc.resolve()
+    assert r.plant.contacts == 2 and r.plant.Ef.shape == (2, 4)
+    assert [type(law).__name__ for law in r.plant.frictions] == ["Coulomb", "ExponentialStribeck"]
+    assert r.plant.frictions[0].rest_interval() == (-0.4, 0.4)
+    from workbench.verify.assemble_multi import scenario_loop
+    loop = scenario_loop(r)
+    assert loop.p == 2 and loop.output_rows.shape == (2, 4)
+
+
+def test_p_contact_errors_name_the_field() -> None:
+    import tomllib
+
+    doc = tomllib.loads(_TWO_ARMS % _ARRAY)
+    del doc["plant"]["Bf"]
+    with pytest.raises(ScenarioError, match=r"^plant.Bf: missing \(E has 2 rows"):
+        parse_scenario(doc)
+    doc = tomllib.loads(_TWO_ARMS % _ARRAY)
+    doc["plant"]["friction"] = doc["plant"]["friction"][:1]
+    with pytest.raises(ScenarioError, match=r"^plant.friction: 1 friction law\(s\) for the 2 contact"):
+        parse_scenario(doc)
+    doc = tomllib.loads(_TWO_ARMS % _ARRAY)
+    doc["structure"] = "S6"
+    doc["gains"] = {"Kp": 1.0, "Kd": 1.0}
+    with pytest.raises(ScenarioError, match="structure"):
+        parse_scenario(doc)
+
+
+def test_two_contact_stage_scenario_gains_have_p_rows() -> None:
+    r = get_scenario("two-contact-stage-scenario").resolve()
+    assert r.plant.contacts == 2 and r.gains["k"].shape == (2, 2) and r.gains["L"].shape == (4, 2)
+    assert len(r.compensations) == 2
+    with pytest.raises(ValueError, match="MultiClosedLoop"):
+        from workbench.verify.assemble import closed_loop
+        closed_loop(r)

@@ -194,3 +194,29 @@ def test_equilibrium_box_of_the_coupled_stage_is_the_force_polytope():
     # p2 − p1 = F2/k at rest: |p2| ≤ |p1| + Fs2/k, attained with both forces at their bounds
     k = num.params["k"]
     np.testing.assert_allclose(box.intervals[1, 1], (fs1 + fs2) / 60.0 + fs2 / k, rtol=1e-7)
+
+
+def test_e_floquet_trivial_multiplier_on_a_two_contact_stick_slip_cycle():
+    # (e) the stage's S5 design overcompensated (comp_scale = 1.3) limit-cycles with stick phases
+    # on both guides; shooting through MultiLoopFlow uses the saltation monodromy of every
+    # switching surface. An autonomous cycle has the multiplier 1 (SPEC §5); 1e-8 is the issue's
+    # tolerance (the residual of the converged orbit is ~1e-15, the identity Φf(x) = f(φ(x))
+    # holds to ~1e-12).
+    from workbench.verify.assemble_multi import scenario_loop
+    from workbench.verify.multi import MultiLoopFlow
+    from workbench.verify.orbits import fd_monodromy, shoot
+
+    r = get_scenario("two-contact-stage-scenario").resolve({"comp_scale": 1.3})
+    loop = scenario_loop(r)
+    tr = simulate_multi(loop, initial_state(r, 0), 30.0)
+    flow = MultiLoopFlow(loop, rtol=1e-12, atol=1e-13)
+    orb = shoot(flow, tr.final_state, 2.48, tol=1e-11, monodromy="analytic")
+    assert orb.monodromy_method == "analytic" and orb.stable
+    assert orb.period == pytest.approx(2.4776, abs=1e-3)
+    assert orb.event_counts["slip_to_stick"] >= 2 and orb.stick_phases >= 2
+    assert abs(orb.multipliers[orb.trivial_index] - 1.0) < 1e-8
+    # the saltation monodromy against central differences of the flow (an independent route;
+    # 1e-5: the difference step's error on the non-trivial multiplier)
+    others = np.delete(orb.multipliers, orb.trivial_index)
+    fd = np.linalg.eigvals(fd_monodromy(flow, orb.point, orb.period))
+    assert np.max(np.abs(others)) == pytest.approx(np.sort(np.abs(fd))[-2], abs=1e-5)

@@ -39,6 +39,8 @@ def test_discrete_controller_is_the_assembled_loop_in_the_limit(name):
     """T → 0 with exact measurements the generic controller form is assemble.py's closed loop
     (same A, b, c, d, g; h for S3–S5 — S6 is merged there and needs no value at v = 0)."""
     r = _load(name)
+    if r.plant.contacts > 1:
+        pytest.skip("the sampled-data form is written for one contact")
     loop = closed_loop(r)
     ce = continuous_equivalent(controller_form(r), r.plant)
     keys = ["A", "b", "c", "d", "g"] + (["h"] if r.structure != "S6" else [])

@@ -13,8 +13,12 @@ Structures (SPEC §3) and their gain keys:
 | S2 | ``N`` (1×n), ``K`` (n×m) observer gain | — |
 | S3 | ``N`` (1×n), ``L`` (n×m) | ``scale`` (design parameter ``comp_scale``) |
 | S4 | ``n1``, ``n2``, ``L`` (scalar), ``Fv_obs`` | ``r`` |
-| S5 | ``N`` (1×n), ``L`` (n×m), ``k`` (1×m) | ``scale`` (design parameter ``comp_scale``) |
+| S5 | ``N`` (1×n), ``L`` (n×m), ``k`` (p×m) | ``scale`` (design parameter ``comp_scale``) |
 | S6 | ``Kp``, ``Kd`` | ``alpha`` |
+
+Plants with p > 1 friction contacts (a custom plant with ``E`` of p rows, ``Bf`` and one law per
+contact; or a library plant such as ``two-contact-stage``) take S1, S2, S3 and S5; S4 and S6 are
+1-DOF structures.
 
 Every validation error is one line naming the key and the value (:class:`ScenarioError`).
 """
@@ -56,7 +60,7 @@ STRUCTURES: dict[str, dict[str, Any]] = {
            "gains": {"n1": "scalar", "n2": "scalar", "L": "scalar", "r": "scalar", "Fv_obs": "scalar"},
            "scale": "r", "xhat": 1},
     "S5": {"title": "the SPR design structure (§6.3)",
-           "gains": {"N": "row_n", "L": "mat_nm", "k": "row_m", "scale": "scalar"}, "scale": "scale",
+           "gains": {"N": "row_n", "L": "mat_nm", "k": "mat_pm", "scale": "scalar"}, "scale": "scale",
            "xhat": "n"},
     "S6": {"title": "state-feedback PD + scaled compensation (§7.2)",
            "gains": {"Kp": "scalar", "Kd": "scalar", "alpha": "scalar"}, "scale": "alpha", "xhat": 0},
@@ -68,7 +72,10 @@ _ONE_DOF = {"S4", "S6"}
 
 _TOP_KEYS = {"name", "description", "reference", "structure", "t_end", "plant", "compensation", "design",
              "gains", "initial", "notes"}
-_PLANT_KEYS = {"library", "params", "A", "B", "C", "E", "friction", "states", "outputs", "positive", "name"}
+_PLANT_KEYS = {"library", "params", "A", "B", "C", "E", "Bf", "friction", "states", "outputs", "positive",
+               "name"}
+#: Structures with a p-contact form (workbench.verify.assemble_multi).
+MULTI_CONTACT_STRUCTURES = ("S1", "S2", "S3", "S5")
 _FRICTION_KINDS = {"viscous", "coulomb", "coulomb-static", "stribeck-exp", "stribeck-rational", "stribeck-sqrt",
                    "asymmetric"}
 
@@ -133,6 +140,12 @@ class Scenario:
     compensation: FrictionSpec | None = None
     source: str = "<memory>"
     notes: str = ""
+    compensations: tuple[FrictionSpec, ...] = ()
+
+    @property
+    def contacts(self) -> int:
+        """Number of friction contacts p of the plant."""
+        return 1 if self.plant.Bf is None else int(self.plant.Bf.shape[1])
 
     @property
     def scale_name(self) -> str | None:
@@ -184,14 +197,20 @@ class Scenario:
                 if key not in STRUCTURES[self.structure]["gains"]:
                     raise ScenarioError(f"gains.{key}: not a gain of structure {self.structure}")
                 evaluated[key] = _check_shape(key, np.asarray(value, dtype=float), STRUCTURES[self.structure]["gains"][key],
-                                              num.n, num.C.shape[0])
+                                              num.n, num.C.shape[0], num.contacts)
         law = num.friction
         try:
             comp = self.compensation.build(values) if self.compensation is not None else law
+            if self.compensations:        # one law per contact
+                comps = tuple(spec.build(values) for spec in self.compensations)
+            elif self.compensation is not None:
+                comps = (comp,) * num.contacts
+            else:                         # the plant's own laws
+                comps = tuple(num.frictions)
         except (PlantError, ValueError) as exc:
             raise ScenarioError(f"compensation: {exc}") from None
         return ResolvedScenario(scenario=self, plant=num, design=MappingProxyType(design),
-                                gains=MappingProxyType(evaluated), compensation=comp)
+                                gains=MappingProxyType(evaluated), compensation=comp, compensations=comps)
 
 
 @dataclass(frozen=True)
@@ -203,6 +222,7 @@ class ResolvedScenario:
     design: Mapping[str, float]
     gains: Mapping[str, Any]
     compensation: Any
+    compensations: tuple[Any, ...] = ()   # one law per contact (p contacts; for p = 1 (law,))
 
     @property
     def structure(self) -> str:
@@ -217,7 +237,7 @@ class ResolvedScenario:
 
 
 # ----------------------------------------------------------------------------------- gains
-def _check_shape(key: str, value: np.ndarray, kind: str, n: int, m: int) -> Any:
+def _check_shape(key: str, value: np.ndarray, kind: str, n: int, m: int, p: int = 1) -> Any:
     if not np.all(np.isfinite(value)):
         raise ScenarioError(f"gains.{key}: non-finite value {value.tolist()!r}")
     if kind == "scalar":
@@ -228,6 +248,8 @@ def _check_shape(key: str, value: np.ndarray, kind: str, n: int, m: int) -> Any:
         expected = (1, n)
     elif kind == "row_m":
         expected = (1, m)
+    elif kind == "mat_pm":
+        expected = (p, m)
     else:
         expected = (n, m)
     if value.size != expected[0] * expected[1]:
@@ -239,9 +261,9 @@ def _check_shape(key: str, value: np.ndarray, kind: str, n: int, m: int) -> Any:
 
 def _evaluate_gain(key: str, spec: Any, values: Mapping[str, float], plant: NumericPlant, structure: str) -> Any:
     kind = STRUCTURES[structure]["gains"][key]
-    n, m = plant.n, plant.C.shape[0]
+    n, m, p = plant.n, plant.C.shape[0], plant.contacts
     if isinstance(spec, GainRule):
-        return _check_shape(key, _apply_rule(key, spec, values, plant), kind, n, m)
+        return _check_shape(key, _apply_rule(key, spec, values, plant), kind, n, m, p)
 
     def ev(e: Any, path: str) -> Any:
         if isinstance(e, tuple):
@@ -256,7 +278,7 @@ def _evaluate_gain(key: str, spec: Any, values: Mapping[str, float], plant: Nume
         array = np.asarray(values_, dtype=float)
     except ValueError:  # ragged rows
         raise ScenarioError(f"gains.{key}: rows of different lengths") from None
-    return _check_shape(key, array, kind, n, m)
+    return _check_shape(key, array, kind, n, m, p)
 
 
 def _apply_rule(key: str, rule: GainRule, values: Mapping[str, float], plant: NumericPlant) -> np.ndarray:
@@ -372,6 +394,18 @@ def _parse_friction(raw: Any, path: str, params: Mapping[str, float]) -> Frictio
     return FrictionSpec(law, fields)
 
 
+def _parse_frictions(raw: Any, params: Mapping[str, float]) -> list[FrictionSpec]:
+    """One law per contact: a table (one contact), an array of tables ``[[plant.friction]]`` or a
+    table of tables keyed by contact name (``[plant.friction.guide1]``, in file order)."""
+    if isinstance(raw, list):
+        if not raw:
+            raise _fail("plant.friction: empty list (one law per contact)")
+        return [_parse_friction(r, f"plant.friction[{i}]", params) for i, r in enumerate(raw)]
+    if isinstance(raw, dict) and "law" not in raw and raw and all(isinstance(v, dict) for v in raw.values()):
+        return [_parse_friction(r, f"plant.friction.{k}", params) for k, r in raw.items()]
+    return [_parse_friction(raw, "plant.friction", params)]
+
+
 def _parse_plant(raw: Any) -> FrictionalPlant:
     if isinstance(raw, str):
         raw = {"library": raw}
@@ -412,8 +446,18 @@ def _parse_plant(raw: Any) -> FrictionalPlant:
             B = _parse_matrix(raw["B"], "plant.B", names, column=True)
             C = _parse_matrix(raw["C"], "plant.C", names)
             E = _parse_matrix(raw["E"], "plant.E", names)
+            Bf = _parse_matrix(raw["Bf"], "plant.Bf", names, column=True) if "Bf" in raw else None
         except ex.ExpressionError as exc:
             raise _fail(str(exc)) from None
+        laws = _parse_frictions(raw["friction"], over)
+        p = E.shape[0]
+        if p > 1 and Bf is None:
+            raise _fail(f"plant.Bf: missing (E has {p} rows, one per contact: a plant with p = {p} contacts "
+                        "needs Bf, n×p, the columns through which the contact forces act)")
+        if Bf is not None and Bf.shape[1] != p:
+            raise _fail(f"plant.Bf: {Bf.shape[1]} columns for the {p} contacts of E")
+        if len(laws) != p:
+            raise _fail(f"plant.friction: {len(laws)} friction law(s) for the {p} contact(s) of E")
         positive = raw.get("positive", [k for k in over if k == "J" or k.startswith("J") or k.startswith("m")])
         if not isinstance(positive, list) or not all(isinstance(p, str) and p in over for p in positive):
             raise _fail(f"plant.positive: expected a list of parameter names, got {_short(positive)}")
@@ -426,10 +470,10 @@ def _parse_plant(raw: Any) -> FrictionalPlant:
         if states and len(states) != A.shape[0]:
             raise _fail(f"plant.states: {len(states)} names for {A.shape[0]} states")
         try:
-            plant = FrictionalPlant(name=str(raw.get("name", "custom")), A=A, B=B, C=C, E=E, params=over,
-                                    friction=_parse_friction(raw["friction"], "plant.friction", over),
-                                    state_names=tuple(states), output_names=tuple(outputs),
-                                    positive=tuple(positive))
+            multi = dict(Bf=Bf, Ef=E, frictions=laws) if Bf is not None else {}
+            plant = FrictionalPlant(name=str(raw.get("name", "custom")), A=A, B=B, C=C, E=E[0, :], params=over,
+                                    friction=laws[0], state_names=tuple(states), output_names=tuple(outputs),
+                                    positive=tuple(positive), **multi)
         except PlantError as exc:
             raise _fail(str(exc).replace("custom.", "plant.")) from None
     try:
@@ -505,9 +549,9 @@ def parse_scenario(data: Mapping[str, Any], *, source: str = "<memory>") -> Scen
         if num.n != 2 or not np.allclose(num.C, [[1, 0]]) or not np.allclose(num.E, [[0, 1]]):
             raise _fail(f"structure: {structure} needs a 1-DOF plant with x = [position, velocity], "
                         f"C = [1, 0], E = [0, 1] (plant {plant.name} has n = {num.n})")
-    if plant.Bf is not None and plant.Bf.shape[1] > 1:
-        raise _fail(f"plant: {plant.name} has {plant.Bf.shape[1]} friction contacts; closed-loop structures "
-                    "S1–S6 handle one contact (synthesis handles p contacts)")
+    if plant.Bf is not None and plant.Bf.shape[1] > 1 and structure not in MULTI_CONTACT_STRUCTURES:
+        raise _fail(f"structure: {structure} is a 1-DOF structure; plant {plant.name} has {plant.Bf.shape[1]} "
+                    f"friction contacts (choose from {', '.join(MULTI_CONTACT_STRUCTURES)})")
     design_raw = data.get("design", {})
     if not isinstance(design_raw, dict):
         raise _fail(f"design: expected a table, got {_short(design_raw)}")
@@ -563,17 +607,26 @@ def parse_scenario(data: Mapping[str, Any], *, source: str = "<memory>") -> Scen
             raise _fail(f"initial[{i}].xhat0: expected {xhat_len} numbers, got {_short(xh)}")
         initial.append(InitialCondition(x0v, tuple(_finite(v, f"initial[{i}].xhat0") for v in xh)))
     comp = None
+    comps: tuple[FrictionSpec, ...] = ()
     if "compensation" in data:
         if structure in ("S1", "S2"):
             raise _fail(f"compensation: structure {structure} has no friction compensation")
-        comp = _parse_friction(data["compensation"], "compensation", plant.params)
+        raw_comp = data["compensation"]
+        p = 1 if plant.Bf is None else plant.Bf.shape[1]
+        if isinstance(raw_comp, list):
+            if len(raw_comp) != p:
+                raise _fail(f"compensation: {len(raw_comp)} law(s) for the {p} contact(s) of {plant.name}")
+            comps = tuple(_parse_friction(r, f"compensation[{i}]", plant.params) for i, r in enumerate(raw_comp))
+            comp = comps[0]
+        else:
+            comp = _parse_friction(raw_comp, "compensation", plant.params)
     for key in ("description", "reference", "notes"):
         if key in data and not isinstance(data[key], str):
             raise _fail(f"{key}: expected a string, got {_short(data[key])}")
     scenario = Scenario(name=name, plant=plant, structure=structure, gains=MappingProxyType(gains),
                         design=MappingProxyType(design), initial=tuple(initial), t_end=t_end,
                         description=str(data.get("description", "")), reference=str(data.get("reference", "")),
-                        compensation=comp, source=source, notes=str(data.get("notes", "")))
+                        compensation=comp, source=source, notes=str(data.get("notes", "")), compensations=comps)
     scenario.resolve()  # evaluate every gain once at the defaults: errors surface at load time
     return scenario
 

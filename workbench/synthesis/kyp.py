@@ -1185,7 +1185,10 @@ def certify_observer(A: Any, B: Any, C: Any, E: Any, lam: Any, L: Any, k: Any, *
         raise SynthesisError(f"k: expected {d.p * d.m} entries for shape ({d.p}, {d.m})", kind="input")
     Km = Km.reshape(d.p, d.m)
     pre = verify_certificate(d.A, d.Bf, d.C, d.Ef, d.lam_d, Lm, Km, None, n_freq=n_freq)
-    pre.raise_if_failed("certificate check failed")
+    if d.p == 1:
+        # P-free checks first; for p contacts they need the diagonal multiplier D, which only the
+        # KYP LMI below finds (its result is re-checked with D by verify_certificate at the end)
+        pre.raise_if_failed("certificate check failed")
     M, H = pre.M, pre.H
     key = ("kyp", d.n, d.p, solver.upper())
     s = _CACHE.get(key)

@@ -25,13 +25,14 @@ S4 and S6 are 1-DOF structures (one contact by construction) and have no p-conta
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
 
 from .multi import MultiClosedLoop
 
-__all__ = ["MULTI_STRUCTURES", "multi_closed_loop", "allocation"]
+__all__ = ["MULTI_STRUCTURES", "multi_closed_loop", "allocation", "scenario_loop"]
 
 MULTI_STRUCTURES = ("S1", "S2", "S3", "S5")
 
@@ -96,3 +97,20 @@ def multi_closed_loop(num: Any, structure: str, gains: Mapping[str, Any], *,
     comps = laws if compensations is None else np.array(compensations, float).reshape(p, 2, 6)
     return MultiClosedLoop(A=Acl, B=Bz, C=Cz, frictions=laws, D=D, G=G, H=H, compensations=comps,
                            comp_scale=float(scale), state_names=tuple(state_names))
+
+
+def scenario_loop(resolved: Any) -> MultiClosedLoop:
+    """The :class:`MultiClosedLoop` of a resolved scenario (any number of contacts; structures
+    S1, S2, S3, S5), with the compensation laws of ``resolved.compensations``."""
+    from .assemble import state_names
+
+    sc = resolved.scenario
+    comps = getattr(resolved, "compensations", ()) or (resolved.compensation,)
+    scale = float(resolved.gains["scale"]) if "scale" in resolved.gains else 0.0
+    loop = multi_closed_loop(resolved.plant, sc.structure, resolved.gains,
+                             compensations=[c.kernel_params() for c in comps], scale=scale,
+                             state_names=state_names(sc))
+    C = np.atleast_2d(np.asarray(resolved.plant.C, float))
+    rows = np.zeros((C.shape[0], loop.nz))
+    rows[:, :C.shape[1]] = C
+    return replace(loop, output_rows=rows)

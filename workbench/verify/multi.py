@@ -30,7 +30,7 @@ from .closed_loop import ClosedLoop
 from .trajectory import Event, Trajectory
 
 __all__ = ["MultiClosedLoop", "ContactEvent", "simulate_multi", "flow_multi", "mode_names",
-           "stack_loops"]
+           "stack_loops", "MultiLoopFlow", "unit_modes"]
 
 _CHUNK_STEPS = 20_000
 _CHUNK_EVENTS = 2_048
@@ -93,7 +93,8 @@ class MultiClosedLoop:
     D : (nz, q), G, H : (q, nz), compensations : (q, 2, 6)   compensation inputs (q = 0 or p)
     comp_scale : float   s
     position_index : int   index of the controlled position in z
-    output_rows : (r, nz)   rows of the positions whose steady-state error is reported
+    output_rows : (r, nz)   rows of the outputs whose steady-state error is reported (default:
+        the unit row of ``position_index``)
     """
 
     A: np.ndarray
@@ -107,6 +108,7 @@ class MultiClosedLoop:
     comp_scale: float = 0.0
     position_index: int = 0
     state_names: tuple[str, ...] = field(default=())
+    output_rows: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -147,6 +149,8 @@ class MultiClosedLoop:
         if len(names) != nz:
             raise ValueError(f"MultiClosedLoop.state_names has {len(names)} names for nz = {nz}")
         set_(self, "state_names", names)
+        rows = np.eye(nz)[[pi]] if self.output_rows is None else self.output_rows
+        set_(self, "output_rows", _mat(rows, (np.size(rows) // nz, nz), "output_rows"))
 
     # ------------------------------------------------------------------ properties
     @property
@@ -426,3 +430,55 @@ def flow_multi(loop: MultiClosedLoop, z0, T: float, *, sensitivity: bool = True,
     traj = simulate_multi(loop, z0, t0 + T, sensitivity=sensitivity, t0=t0, **kwargs)
     return (traj.final_state.copy(), None if traj.monodromy is None else traj.monodromy.copy(),
             traj)
+
+
+def unit_modes(code: int, loop: MultiClosedLoop) -> np.ndarray:
+    """The unit modes (contacts, then compensation inputs; 0 held, 1 +, 2 −) of a mode code."""
+    p, q = loop.p, loop.q
+    out = np.ones(p + q, dtype=np.int64)
+    for i in range(p):
+        pair = (int(code) // 100 ** i) % 100
+        fm, cm = divmod(pair, 10)
+        out[i] = fm if fm in (0, 1, 2) else 0
+        if q:
+            out[p + i] = 0 if cm == 3 else (cm if cm in (1, 2) else 1)
+    return out
+
+
+def _orbits_flow_base():
+    from .orbits import ClosedLoopFlow
+    return ClosedLoopFlow
+
+
+class MultiLoopFlow(_orbits_flow_base()):
+    """A :class:`MultiClosedLoop` as a :class:`workbench.verify.orbits.Flow` (shooting, Floquet
+    multipliers, the limit-cycle search work unchanged): the ``ClosedLoopFlow`` adapter with
+    :func:`simulate_multi` as the simulator; the Poincaré section is contact 1's velocity."""
+
+    def __init__(self, loop: MultiClosedLoop, *, rtol: float = 1e-10, atol: float = 1e-12,
+                 max_events: int | None = None, max_wall_s: float | None = 20.0,
+                 odd: bool | None = None):
+        self.loop = loop
+        self.method = "exact"
+        self.rtol, self.atol = rtol, atol
+        self.max_events = max_events
+        self.max_wall_s = max_wall_s
+        self.n = loop.nz
+        self.c = np.asarray(loop.C[0], dtype=float)
+        nzc = np.flatnonzero(np.abs(self.c) > 0)
+        self.section_index = int(nzc[0]) if nzc.size == 1 else int(np.argmax(np.abs(self.c)))
+        self.state_names = loop.state_names
+        if odd is None:
+            laws = np.concatenate([loop.frictions, loop.compensations])
+            odd = bool(np.allclose(laws[:, 0], laws[:, 1]))
+        self.odd = bool(odd)
+
+    def vector_field(self, z):
+        return self.loop.vector_field(np.asarray(z, dtype=float))
+
+    def vf_jacobian(self, z):
+        from .orbits import _fd_jacobian
+        return _fd_jacobian(self.vector_field, np.asarray(z, dtype=float), 1e-8)
+
+    def _run(self, z0, t_end, **kw):
+        return simulate_multi(self.loop, z0, t_end, **kw)

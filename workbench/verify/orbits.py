@@ -464,11 +464,15 @@ class ClosedLoopFlow(FlowSystem):
             kw["max_wall_s"] = self.max_wall_s
         return kw
 
-    def _integrate(self, z0, T, sensitivity):
+    def _run(self, z0, t_end, **kw):
+        """The simulator call (a subclass for another loop type replaces only this)."""
         from workbench.verify import simulate as simmod
 
+        return simmod.simulate(self.loop, z0, t_end, method=self.method, **kw)
+
+    def _integrate(self, z0, T, sensitivity):
         kw = self._sim_kwargs()
-        traj = simmod.simulate(self.loop, z0, T, method=self.method, sensitivity=bool(sensitivity), **kw)
+        traj = self._run(z0, T, sensitivity=bool(sensitivity), **kw)
         status = SimStatus.parse(traj.status)
         if not status.completed:
             raise FlowError(f"simulation status {status.value!r}")
@@ -491,11 +495,9 @@ class ClosedLoopFlow(FlowSystem):
         return zT, Phi, info
 
     def trajectory(self, z0, t_end, **kw):
-        from workbench.verify import simulate as simmod
-
         skw = self._sim_kwargs()
         skw.update(kw)
-        return simmod.simulate(self.loop, np.asarray(z0, float), float(t_end), method=self.method, **skw)
+        return self._run(np.asarray(z0, float), float(t_end), **skw)
 
 
 def as_flow(obj: Any, **kw) -> Any:

@@ -1,0 +1,54 @@
+"""The main job on a plant with two friction contacts from the CLI (issue 15, test (e))."""
+from __future__ import annotations
+
+import json
+import pathlib
+
+from tests.cli.test_cli import run
+
+
+def test_two_contact_stage_main_job_passes_with_simulations_search_and_bound(tmp_path: pathlib.Path) -> None:
+    out = tmp_path / "out"
+    proc = run("synthesize-and-verify", "two-contact-stage-scenario", "-o", str(out), "--json")
+    assert proc.returncode == 0, proc.stderr + proc.stdout[-2000:]
+    rep = json.loads(proc.stdout)
+    assert rep["verdict"] == "pass" and rep["reasons"] == []
+    assert rep["structure"] == "S5" and rep["checks"]["contacts"] == 2
+    # the certificate of the synthesised (L, k), re-checked with the diagonal multiplier
+    assert rep["certificate"]["passed"] is True and len(rep["synthesis"]["lambda"]) == 2
+    # guide 1 is actuated, guide 2 is not: the outputs rest in the equilibrium box
+    assert rep["checks"]["actuated_contacts"] == [True, False]
+    bound = rep["steady_state_error_bound"]
+    assert 0 < bound < 0.1 and rep["equilibrium_set"]["patterns_total"] == 9
+    assert len(rep["trajectories"]) == 2
+    for tr in rep["trajectories"]:
+        assert tr["status"] == "completed" and tr["at_rest"] and tr["within_bound"]
+        assert min(tr["events_per_contact"]) >= 1      # both contacts switch
+    assert rep["search"]["n_initial"] >= 8 and rep["cycles"] == []
+    assert "2 contacts" in rep["search"]["integration"]["method"]
+    for name in ("gains.json", "report.json", "time_response.png", "phase_portrait.png"):
+        assert (out / name).stat().st_size > 0
+    # the stored gain set verifies with the same verdict
+    proc = run("verify", "two-contact-stage-scenario", "--gains", str(out / "gains.json"), "--json")
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout)["verdict"] == "pass"
+
+
+def test_overcompensated_stage_fails_with_a_limit_cycle() -> None:
+    # comp_scale = 1.3: the stick-slip cycle of tests/verify/test_multi.py; exit code 1
+    proc = run("verify", "two-contact-stage-scenario", "--param", "comp_scale=1.3", "--json")
+    assert proc.returncode == 1, proc.stderr
+    rep = json.loads(proc.stdout)
+    assert rep["verdict"] == "fail"
+    assert any("oscillating" in r or "limit cycle" in r for r in rep["reasons"])
+
+
+def test_describe_prints_every_contact_and_the_closed_loop() -> None:
+    proc = run("describe", "two-contact-stage-scenario")
+    assert proc.returncode == 0, proc.stderr
+    assert "contact 1" in proc.stdout and "contact 2" in proc.stdout and "λ2 = -10.0000" in proc.stdout
+    assert "closed loop (p = 2 contacts" in proc.stdout
+    from workbench.cli import describe_data   # the same data as `describe --json`, in-process
+
+    data = describe_data("two-contact-stage-scenario")
+    assert data["closed_loop"]["p"] == 2 and len(data["plant"]["sector_bounds"]) == 2

@@ -1,0 +1,158 @@
+"""The verification half of the main job for plants with p > 1 friction contacts (issue 15).
+
+Same report and verdict rule as :func:`workbench.pipeline.run_verification` (SPEC §7, GUIDE
+"every verdict says what it searched"), on the p-contact loop of
+:func:`workbench.verify.assemble_multi.scenario_loop`:
+
+1. checks: the linear part of the closed loop Hurwitz; A + BN Hurwitz (S2, S3, S5); for S5 the
+   independent SPR/KYP certificate with the diagonal multiplier (SPEC §4, p contacts);
+2. the equilibrium box of the measured outputs (:mod:`workbench.verify.equilibria_multi`:
+   exact polytope without compensation, outer bound with it) — the steady-state error bound;
+3. the scenario's initial conditions simulated exactly (:func:`~workbench.verify.multi.
+   simulate_multi`): each must end at rest inside the bound and must not keep oscillating
+   (Poincaré sections at every contact's velocity);
+4. the limit-cycle search (:func:`workbench.verify.search.search_cycles` through
+   :class:`~workbench.verify.multi.MultiLoopFlow`: shooting with the saltation monodromy).
+
+With an unactuated contact (B_f,ⱼ not in the range of B) the compensation of that contact acts in
+the observer only: the observer error is still GES under the certificate, but the plant can rest
+anywhere the contact's friction holds it — which is what the equilibrium box measures.
+"""
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+__all__ = ["run_verification_multi"]
+
+
+def _checks(res: Any, loop: Any) -> tuple[dict[str, Any], dict[str, Any] | None, list[str]]:
+    from workbench.pipeline import certificate_check
+
+    reasons: list[str] = []
+    eig = np.linalg.eigvals(loop.A)
+    checks: dict[str, Any] = {"linear_part_max_real_eig": float(eig.real.max()),
+                              "linear_part_hurwitz": bool(eig.real.max() < 0),
+                              "contacts": int(loop.p)}
+    if not checks["linear_part_hurwitz"]:
+        reasons.append(f"linear part of the closed loop is not Hurwitz (max Re λ = {eig.real.max():.4g})")
+    plant, g = res.plant, res.gains
+    if res.structure in ("S2", "S3", "S5"):
+        ctrl = np.linalg.eigvals(plant.A + plant.B @ g["N"])
+        checks["controller_max_real_eig"] = float(ctrl.real.max())
+        if ctrl.real.max() >= 0:
+            reasons.append(f"A + BN is not Hurwitz (max Re λ = {ctrl.real.max():.4g}) [Thm 6.4.2]")
+    if res.structure in ("S3", "S5"):
+        from workbench.verify.assemble_multi import allocation
+
+        gam = allocation(plant.B, plant.Bf)
+        matched = [bool(np.allclose(plant.B @ gam[:, [j]], plant.Bf[:, [j]])) for j in range(loop.p)]
+        checks["actuated_contacts"] = matched
+    certificate = None
+    if res.structure == "S5":   # the diagonal multiplier over the p sector bounds (SPEC §4)
+        from workbench.synthesis.design import certify_plant_gains
+
+        certificate, why = certificate_check(lambda: certify_plant_gains(plant, g["L"], g["k"]))
+        reasons += why
+    return checks, certificate, reasons
+
+
+def _at_rest(loop: Any, tr: Any, rows: np.ndarray, bound: float, tol: float) -> tuple[bool, bool]:
+    from workbench.verify.multi import unit_modes
+
+    z = tr.final_state
+    v = loop.C @ z
+    f = loop.vector_field(z, unit_modes(tr.final_mode, loop))
+    rest = bool(np.all(np.abs(v) <= tol) and np.max(np.abs(f)) <= 1e3 * tol)
+    err = float(np.max(np.abs(rows @ z)))
+    within = bool(math.isfinite(bound) and err <= bound * (1 + 1e-6) + 1e-9)
+    return rest, within
+
+
+def run_verification_multi(sc: Any, res: Any, *, quick: bool, seed: int, progress: bool,
+                           horizon: float, n_search: int | None,
+                           synthesis: Mapping[str, Any] | None) -> Any:
+    """Verify the p-contact loop of a resolved scenario (module docstring); returns a
+    :class:`workbench.pipeline.VerificationReport`."""
+    from workbench.pipeline import SIM_ATOL, SIM_RTOL, VerificationReport, _finite_or_none, search_box
+    from workbench.verify.assemble import initial_state
+    from workbench.verify.assemble_multi import scenario_loop
+    from workbench.verify.checks import detect_oscillation
+    from workbench.verify.equilibria_multi import multi_equilibria
+    from workbench.verify.multi import MultiLoopFlow, simulate_multi
+    from workbench.verify.search import search_cycles
+
+    timings: dict[str, float] = {}
+    t_start = time.perf_counter()
+    loop = scenario_loop(res)
+    t0 = time.perf_counter()
+    checks, certificate, reasons = _checks(res, loop)
+    timings["checks_s"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    rows = loop.output_rows   # the measured outputs y = C x
+    box = multi_equilibria(loop, rows)
+    bound = float(box.bound)
+    eq_report = box.to_dict() | {"outputs": list(res.plant.output_names)}
+    if not math.isfinite(bound):
+        reasons.append(f"equilibrium set unbounded or empty in the outputs (bound {bound})")
+    timings["equilibria_s"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    starts = [initial_state(res, i) for i in range(len(sc.initial))]
+    trajs = [simulate_multi(loop, z0, horizon, rtol=SIM_RTOL, atol=SIM_ATOL) for z0 in starts]
+    traj_reports = []
+    for i, (ic, tr) in enumerate(zip(sc.initial, trajs)):
+        rest, within = _at_rest(loop, tr, rows, bound, 1e-8)
+        osc = [detect_oscillation(tr, section=loop.C[j]) for j in range(loop.p)]
+        oscillating = any(o.oscillating for o in osc)
+        period = next((o.period for o in osc if o.oscillating), math.nan)
+        err = [float(x) for x in rows @ tr.final_state]
+        traj_reports.append({
+            "x0": list(ic.x0), "xhat0": list(ic.xhat0), "t_end": horizon, "status": tr.status,
+            "final_state": [float(x) for x in tr.final_state],
+            "final_error": float(max(err, key=abs)), "final_outputs": err,
+            "at_rest": rest, "within_bound": within, "converged": rest and within,
+            "oscillating": oscillating, "oscillation_period": _finite_or_none(float(period)),
+            "events": tr.event_counts(),
+            "events_per_contact": [sum(1 for e in tr.events if e.contact == j) for j in range(loop.p)],
+            "method": tr.method, "regularisation": tr.regularisation, "wall_time_s": tr.wall_time_s})
+        if tr.status != "completed":
+            reasons.append(f"trajectory {i} from x0={list(ic.x0)} stopped early: {tr.status}")
+        if oscillating:
+            reasons.append(f"trajectory {i} from x0={list(ic.x0)} keeps oscillating (period ≈ {period:.4g} s)")
+        elif not (rest and within):
+            reasons.append(f"trajectory {i} from x0={list(ic.x0)} did not end at rest inside the "
+                           f"steady-state bound {bound:.4g} (final outputs {err}, at rest: {rest})")
+    timings["simulation_s"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    n_init = n_search if n_search is not None else (8 if quick else 32)
+    sbox = search_box(trajs, bound, loop.position_index)
+    extra = starts
+    flow = MultiLoopFlow(loop, rtol=SIM_RTOL, atol=SIM_ATOL)
+    search = search_cycles(flow, sbox, n_initial=n_init, horizon=horizon, seed=seed, extra_initial=extra,
+                           quiet=not progress, max_wall_s=120.0 if quick else 600.0)
+    sd = search.to_dict()
+    cycles = tuple(sd["cycles"])
+    for c in cycles:
+        reasons.append(f"limit cycle found: period {c['period']:.4g} s, amplitude {c['amplitude']:.4g}, "
+                       f"{'stable' if c['stable'] else 'unstable'}, {c.get('stick_phases', 0)} stick phase(s)")
+    timings["search_s"] = time.perf_counter() - t0
+    search_info = dict(sd["searched"]) | {
+        "outcomes": sd["outcomes"], "note": sd["note"], "failures": sd["failures"],
+        "integration": {"method": f"exact Filippov events, {loop.p} contacts (no regularisation)",
+                        "rtol": SIM_RTOL, "atol": SIM_ATOL}}
+    timings["total_s"] = time.perf_counter() - t_start
+    return VerificationReport(
+        scenario=sc.name, structure=sc.structure, params=dict(res.design),
+        verdict="pass" if not reasons else "fail", reasons=tuple(reasons), gains=res.gains_dict(),
+        certificate=certificate, checks=checks, cycles=cycles, steady_state_error_bound=bound,
+        equilibrium_set=eq_report, trajectories=tuple(traj_reports), search=search_info,
+        timings=timings, synthesis=synthesis, comparison=None,
+        extras={"trajectories": trajs, "loop": loop, "resolved": res, "equilibrium_set": box,
+                "cycle_objects": tuple(search.cycles)})
