@@ -113,7 +113,7 @@ def run_verification_multi(sc: Any, res: Any, *, quick: bool, seed: int, progres
         period = next((o.period for o in osc if o.oscillating), math.nan)
         err = [float(x) for x in rows @ tr.final_state]
         traj_reports.append({
-            "x0": list(ic.x0), "xhat0": list(ic.xhat0), "t_end": horizon, "status": tr.status,
+            "x0": list(ic.x0), "xhat0": list(ic.xhat0), "t_end": horizon, "status": str(tr.status),
             "final_state": [float(x) for x in tr.final_state],
             "final_error": float(max(err, key=abs)), "final_outputs": err,
             "at_rest": rest, "within_bound": within, "converged": rest and within,
@@ -121,7 +121,7 @@ def run_verification_multi(sc: Any, res: Any, *, quick: bool, seed: int, progres
             "events": tr.event_counts(),
             "events_per_contact": [sum(1 for e in tr.events if e.contact == j) for j in range(loop.p)],
             "method": tr.method, "regularisation": tr.regularisation, "wall_time_s": tr.wall_time_s})
-        if tr.status != "completed":
+        if not tr.completed:
             reasons.append(f"trajectory {i} from x0={list(ic.x0)} stopped early: {tr.status}")
         if oscillating:
             reasons.append(f"trajectory {i} from x0={list(ic.x0)} keeps oscillating (period ≈ {period:.4g} s)")
@@ -136,7 +136,8 @@ def run_verification_multi(sc: Any, res: Any, *, quick: bool, seed: int, progres
     extra = starts
     flow = MultiLoopFlow(loop, rtol=SIM_RTOL, atol=SIM_ATOL)
     search = search_cycles(flow, sbox, n_initial=n_init, horizon=horizon, seed=seed, extra_initial=extra,
-                           quiet=not progress, max_wall_s=120.0 if quick else 600.0)
+                           quiet=not progress, max_wall_s=120.0 if quick else 600.0,
+                           equilibria=None, perturbation=None)   # the 1-contact set tools do not apply
     sd = search.to_dict()
     cycles = tuple(sd["cycles"])
     for c in cycles:

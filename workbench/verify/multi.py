@@ -27,7 +27,7 @@ import numpy as np
 from . import _kernels as K
 from . import _kernels_multi as KM
 from .closed_loop import ClosedLoop
-from .trajectory import Event, Trajectory
+from .trajectory import Event, EventKind, SimStatus, Trajectory
 
 __all__ = ["MultiClosedLoop", "ContactEvent", "simulate_multi", "flow_multi", "mode_names",
            "stack_loops", "MultiLoopFlow", "unit_modes"]
@@ -387,7 +387,7 @@ def simulate_multi(loop: MultiClosedLoop, z0, t_end: float, *, method: str = "ex
     Et, Ek, Ez, Efr, Eto, Eu = (np.concatenate(c) for c in cols[4:])
     p = loop.p
     events: list[Event] = [
-        ContactEvent(float(et), K.EVENT_NAMES[int(ek)], ez.copy(), int(ef), int(eto),
+        ContactEvent(float(et), EventKind.from_code(ek), ez.copy(), int(ef), int(eto),
                      contact=int(eu) % p, compensation=bool(eu >= p))
         for et, ek, ez, ef, eto, eu in zip(Et, Ek, Ez, Efr, Eto, Eu)]
     final = y[:nz].copy()
@@ -407,7 +407,7 @@ def simulate_multi(loop: MultiClosedLoop, z0, t_end: float, *, method: str = "ex
                        "solved together with c_i·dz/dt = -kappa_i·v_i"}
     return Trajectory(
         t=t_arr, z=z_arr, modes=m_arr, events=events, final_state=final,
-        final_mode=int(m_arr[-1]) if len(m_arr) else code, status=K.STATUS_NAMES[status],
+        final_mode=int(m_arr[-1]) if len(m_arr) else code, status=SimStatus.from_code(status),
         method=method, regularisation=reg, monodromy=mono,
         wall_time_s=time.perf_counter() - wall0, zdot=f_arr,
         stats={"steps": int(ist[2]), "rejected": int(ist[3]), "t_reached": float(st[0]),
