@@ -41,6 +41,7 @@ NOTEBOOKS: dict[str, tuple[str, ...]] = {
     "6.5-design": ("6.5-design.json", "6.5-nominal.json"),
     "7.5-inexact": ("7.5-inexact-undercompensated.json", "7.5-inexact-overcompensated-underdamped.json",
                     "7.5-inexact-overcompensated-overdamped.json"),
+    "two-contact-stage": ("two-contact-stage.json",),   # p = 2 contacts (issue 15)
 }
 CELL_TIMEOUT_S = 300          # per cell
 NOTEBOOK_BUDGET_S = 150       # per notebook in quick mode (CI: all seven well under 8 min on 2 cores)
@@ -135,7 +136,7 @@ def test_notebook_executes_in_quick_mode(name: str, tmp_path: pathlib.Path, quic
         path = tmp_path / "gainsets" / gs_name
         assert path.is_file(), f"{name} did not write gainsets/{gs_name}"
         gs = GainSet.load(path)
-        assert gs.params.get("scenario", "").startswith("thesis-")
+        assert gs.params.get("scenario", "").startswith(("thesis-", "two-contact-stage"))
         assert gs.params.get("verdict_in_notebook") in ("pass", "fail")
     assert list((tmp_path / "figures").glob("*.png")), "no figure written"
     # the last code cell prints the computed conclusions as Markdown
