@@ -114,11 +114,13 @@ def _search_box(sc: Any, res: Any, loop: Any) -> tuple[list[float], list[float],
 
 def design_chart(scenario: Any, params: Sequence[str], lo: Sequence[float], hi: Sequence[float],
                  overrides: Mapping[str, float] | None = None, *, sweep: str | None = None,
-                 quick: bool | None = None, seed: int = 0,
+                 quick: bool | None = None, seed: int = 0, seeds: Sequence[float] | None = None,
                  progress: Callable[[str], None] | None = None, settings: Any = None) -> DesignChart:
     """Trace the fold curves of the scenario's limit cycles in the (params[0], params[1]) box.
 
-    Raises ``ValueError`` (one line naming the option) for bad names or ranges.
+    ``seeds``: values of the first parameter where cycles are sought first (then a few inside the
+    box, the scenario's value and just outside the box). Raises ``ValueError`` (one line naming
+    the option) for bad names or ranges.
     """
     from workbench.pipeline import _as_scenario, quick_mode
     from workbench.verify.assemble import closed_loop
@@ -152,15 +154,18 @@ def design_chart(scenario: Any, params: Sequence[str], lo: Sequence[float], hi: 
     def loop_of(p: np.ndarray) -> Any:
         return closed_loop(sc.resolve(base | {n1: float(p[0]), n2: float(p[1])}))
 
-    s = settings or ChartSettings()
+    # quick mode (CI, notebooks): coarser steps along the curve, same corrector tolerances
+    s = settings or (ChartSettings(ds=0.08, ds_max=0.15) if quick else ChartSettings())
     default2 = sc.design.get(n2, sc.plant.params.get(n2))
     p2 = float(default2) if default2 is not None and lo[1] <= default2 <= hi[1] else 0.5 * (lo[1] + hi[1])
     w1 = hi[0] - lo[0]
     default1 = sc.design.get(n1, sc.plant.params.get(n1))
-    cands = list(np.linspace(lo[0], hi[0], 3 if quick else 5))
+    # first the given seeds, then inside the box, then the scenario's value and just outside
+    cands = [float(v) for v in (seeds or ())] + list(np.linspace(lo[0], hi[0], 3 if quick else 5))
     if default1 is not None:
-        cands.insert(0, float(default1))
+        cands.append(float(default1))
     cands += [lo[0] - 0.5 * w1, hi[0] + 0.5 * w1]
+    cands = list(dict.fromkeys(cands))
     notes: list[str] = []
     searched: list[dict] = []
     chart = DesignChart(sc.name, (n1, n2), lo, hi)
@@ -183,23 +188,23 @@ def design_chart(scenario: Any, params: Sequence[str], lo: Sequence[float], hi: 
         for orb in found.cycles:
             blo1, bhi1 = min(lo[0], p1), max(hi[0], p1)
             try:
-                seed_info = seed_fold(loop_of, orb.point, orb.period, [p1, p2], [blo1, lo[1]],
-                                      [bhi1, hi[1]], s, progress=progress)
-                break
+                info = seed_fold(loop_of, orb.point, orb.period, [p1, p2], [blo1, lo[1]],
+                                 [bhi1, hi[1]], s, progress=progress)
             except Exception as exc:  # noqa: BLE001 - recorded
                 notes.append(f"cycle at {n1} = {p1:g} (period {orb.period:.4g}): {str(exc).splitlines()[0]}")
+                continue
+            notes += info["log"]
+            if np.all(info["p"] >= np.asarray(lo)) and np.all(info["p"] <= np.asarray(hi)):
+                seed_info = info
+                break
+            notes.append(f"cycle at {n1} = {p1:g}: its fold at {[float(v) for v in info['p']]} lies outside the box")
         if seed_info is not None:
             break
     if seed_info is not None:
         prob = seed_info["prob"]
         prob.lo, prob.hi = np.asarray(lo, float), np.asarray(hi, float)
         prob.width = prob.hi - prob.lo
-        if np.all(seed_info["p"] >= prob.lo) and np.all(seed_info["p"] <= prob.hi):
-            curve = fold_curve(loop_of, seed_info, (n1, n2), s, progress=progress)
-            chart.curves.append(curve)
-        else:
-            notes.append(f"the fold of the seed branch at {seed_info['p'].tolist()} lies outside the box")
-        notes += seed_info["log"]
+        chart.curves.append(fold_curve(loop_of, seed_info, (n1, n2), s, progress=progress))
     elif not notes:
         notes.append("no limit cycle found by the searches")
     chart.search = {"seeds": searched, "notes": notes, "settings": s.to_dict(),
