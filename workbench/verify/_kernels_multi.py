@@ -381,8 +381,15 @@ def rhs(y, modes, sens, A, R, Bc, Hr, RA, RB, LW, UP, GS, out, W):
 def guards(z, modes, A, R, Bc, Hr, RA, RB, LW, UP, GS, out, W):
     """Switching functions (two per unit, module docstring); inactive ones are −1."""
     U = R.shape[0]
-    _no_limits(W, U)
-    _values_w(z, modes, A, R, Bc, Hr, RA, RB, LW, UP, W)
+    held = False
+    for u in range(U):
+        if modes[u] == HELD and UP[u, UP_TYPE] == FIL:
+            held = True
+    if held:       # the held forces are needed
+        _no_limits(W, U)
+        _values_w(z, modes, A, R, Bc, Hr, RA, RB, LW, UP, W)
+    else:          # only the linear guards r·z
+        _rows(R, z, W[1])
     phi = W[0]
     rz = W[1]
     vtol = GS[GS_VTOL]
