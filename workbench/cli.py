@@ -199,7 +199,7 @@ def scenarios(json_out: bool = JsonOpt) -> None:
 
     rows = []
     for name in builtin_scenarios():
-        sc = get_scenario(name)
+        sc = get_scenario(name, evaluate=False)   # a listing: no gain evaluation (python-control)
         rows.append({"name": name, "structure": sc.structure, "plant": sc.plant.name,
                      "design": dict(sc.design), "reference": sc.reference})
     if json_out:

@@ -190,7 +190,9 @@ def evaluate(expr: sp.Expr, values: Mapping[str, float], *, field: str = "expres
     entry = _COMPILED.get(expr)
     if entry is None:
         names = tuple(sorted(s.name for s in expr.free_symbols))
-        fn = sp.lambdify([sp.Symbol(n, real=True) for n in names], expr, modules="numpy")
+        # modules=[np] (the module, not "numpy"): the same printer and code, without sympy's
+        # `from numpy import *`, which imports numpy.f2py/ma/random/testing (~0.1 s per process)
+        fn = sp.lambdify([sp.Symbol(n, real=True) for n in names], expr, modules=[np])
         entry = (fn, names)
         if len(_COMPILED) < 10_000:
             _COMPILED[expr] = entry

@@ -527,8 +527,12 @@ def _parse_gain(key: str, raw: Any, names: set[str]) -> Any:
         raise _fail(str(exc)) from None
 
 
-def parse_scenario(data: Mapping[str, Any], *, source: str = "<memory>") -> Scenario:
-    """Build and validate a :class:`Scenario` from parsed TOML data."""
+def parse_scenario(data: Mapping[str, Any], *, source: str = "<memory>", evaluate: bool = True) -> Scenario:
+    """Build and validate a :class:`Scenario` from parsed TOML data.
+
+    ``evaluate=False`` skips the evaluation of every gain at the defaults (pole placement and
+    LQR rules import python-control, ~1 s): for listings of the built-in scenarios, whose gains
+    the test suite evaluates."""
     if not isinstance(data, Mapping):
         raise _fail("scenario: expected a table at the top level")
     extra = set(data) - _TOP_KEYS
@@ -627,7 +631,8 @@ def parse_scenario(data: Mapping[str, Any], *, source: str = "<memory>") -> Scen
                         design=MappingProxyType(design), initial=tuple(initial), t_end=t_end,
                         description=str(data.get("description", "")), reference=str(data.get("reference", "")),
                         compensation=comp, source=source, notes=str(data.get("notes", "")), compensations=comps)
-    scenario.resolve()  # evaluate every gain once at the defaults: errors surface at load time
+    if evaluate:
+        scenario.resolve()  # evaluate every gain once at the defaults: errors surface at load time
     return scenario
 
 
@@ -675,13 +680,13 @@ def builtin_scenarios() -> list[str]:
     return sorted(_builtin_paths())
 
 
-def get_scenario(name: str) -> Scenario:
-    """The built-in scenario called ``name``."""
+def get_scenario(name: str, *, evaluate: bool = True) -> Scenario:
+    """The built-in scenario called ``name`` (``evaluate``: see :func:`parse_scenario`)."""
     paths = _builtin_paths()
     if name not in paths:
         raise ScenarioError(f"scenario: unknown built-in {name!r} (choose from {', '.join(sorted(paths))})")
     data = tomllib.loads(paths[name].read_text(encoding="utf-8"))
-    return parse_scenario(data, source=f"builtin:{name}")
+    return parse_scenario(data, source=f"builtin:{name}", evaluate=evaluate)
 
 
 def parse_param_overrides(items: Iterable[str] | None) -> dict[str, float]:

@@ -71,8 +71,12 @@ rather than generated per structure.
 """
 from __future__ import annotations
 
+import sys as _sys
+import time as _time
+
 import numpy as np
 from numba import njit as _numba_njit
+from numba.core import event as _nb_event
 from numba.core import types as _nb_types
 
 # --- kernel_params columns: defined once, next to the laws (numba freezes them as constants) --
@@ -192,6 +196,57 @@ def njit(fn=None, **options):
 
     disp.get_call_template = get_call_template
     return disp
+
+
+class _CompileNotice(_nb_event.Listener):
+    """Announces on stderr (never stdout: ``--json`` stays clean) that a kernel of the
+    workbench is being compiled — which happens only on a cache miss: the first run after an
+    install or a change of the kernel sources; warm runs load the cache and print nothing.
+
+    One line when the outermost compilation of a ``workbench`` kernel starts and one with its
+    duration when it ends; on a terminal the first line is a progress line counting the kernels
+    compiled so far.  Registered once, at the import of this module (numba's event API)."""
+
+    def __init__(self) -> None:
+        self.depth = 0
+        self.count = 0
+        self.t0 = 0.0
+        self.name = ""
+
+    @staticmethod
+    def _write(text: str) -> None:
+        try:
+            _sys.stderr.write(text)
+            _sys.stderr.flush()
+        except (OSError, ValueError, AttributeError):   # closed or missing stderr
+            pass
+
+    def on_start(self, event) -> None:
+        self.depth += 1
+        fn = getattr(event.data.get("dispatcher"), "py_func", None)
+        if self.depth == 1:
+            self.name = ""
+            if fn is None or not str(getattr(fn, "__module__", "")).startswith("workbench."):
+                return
+            self.name, self.count, self.t0 = fn.__name__, 0, _time.perf_counter()
+            tty = getattr(_sys.stderr, "isatty", lambda: False)()
+            self._write(f"compiling the simulator, once: {self.name} …" + ("" if tty else "\n"))
+        elif self.name:
+            self.count += 1
+            if getattr(_sys.stderr, "isatty", lambda: False)():
+                self._write(f"\rcompiling the simulator, once: {self.name} … {self.count} kernels")
+
+    def on_end(self, event) -> None:
+        self.depth -= 1
+        if self.depth == 0 and self.name:
+            dt = _time.perf_counter() - self.t0
+            head = "\r" if getattr(_sys.stderr, "isatty", lambda: False)() else ""
+            self._write(f"{head}compiling the simulator, once: {self.name} … done in {dt:.1f} s "
+                        f"(cached for later runs)\n")
+            self.name = ""
+
+
+_nb_event.register("numba:compile", _CompileNotice())
 
 
 @njit(**_JIT)
@@ -694,7 +749,11 @@ def _rhs_any(y, fm, cm, sens, lean, P, out, W):
 
 @njit(**_JIT)
 def rhs(y, fm, cm, sens, P, out, W):
-    """out = f(y): the state field in mode (fm, cm) and, with sens, Φ' = Df·Φ (row-major)."""
+    """out = f(y): the state field in mode (fm, cm) and, with sens, Φ' = Df·Φ (row-major).
+
+    ``sens`` (here and in the loop) is ``None`` or a bool: with ``None`` the branches of the
+    variational equation and the saltation update are pruned before typing, so a run without
+    sensitivity never compiles them (they compile on the first run with ``sens=True``)."""
     nz = P.shape[0] - N_EXTRA
     if P[P.shape[0] - 1, SC_METHOD] == METHOD_EXACT:
         v, w, hz, cAz, gAz = projections(y, P)
@@ -706,7 +765,7 @@ def rhs(y, fm, cm, sens, P, out, W):
         for j in range(nz):
             acc += P[i, j] * y[j]
         out[i] = acc - P[nz + VB, i] * F + P[nz + VD, i] * Fh
-    if sens:
+    if sens is not None and sens:
         _variational(y, fm, cm, P, out, W)
 
 
@@ -907,6 +966,14 @@ def _project(z, P, ivec, irow, denom):
 
 
 @njit(**_JIT)
+def _normal_rows(z, fm, cm, sens, P, W):
+    """:func:`grad_rows` where only the saltation update needs them (the surface normal of a
+    guard on F or F̂): with ``sens`` None it is pruned, and W is left as it is."""
+    if sens is not None and sens:
+        grad_rows(z, fm, cm, P, W)
+
+
+@njit(**_JIT)
 def handle_event(gid, t, y, fm, cm, sens, P, E_t, E_kind, E_z, E_from, E_to, n_ev):
     """Apply the Filippov transition rule for guard ``gid`` at the state y (on the surface).
 
@@ -972,7 +1039,7 @@ def handle_event(gid, t, y, fm, cm, sens, P, E_t, E_kind, E_z, E_from, E_to, n_e
             n_ev = _record(t, EV_CROSSING, z, code0, 10 * fm + cm, E_t, E_kind, E_z,
                            E_from, E_to, n_ev)
     elif gid == G_FHI or gid == G_FLO:
-        grad_rows(z, fm0, cm0, P, W)
+        _normal_rows(z, fm0, cm0, sens, P, W)
         for i in range(nz):
             nrm[i] = W[0, i]
         fm = SLIP_POS if gid == G_FHI else SLIP_NEG
@@ -1012,7 +1079,7 @@ def handle_event(gid, t, y, fm, cm, sens, P, E_t, E_kind, E_z, E_from, E_to, n_e
                                E_from, E_to, n_ev)
         else:  # G_HHI / G_HLO: leave w = 0
             if gd != 0.0:
-                grad_rows(z, fm0, cm0, P, W)
+                _normal_rows(z, fm0, cm0, sens, P, W)
                 for i in range(nz):
                     nrm[i] = W[1, i]
             else:
@@ -1028,7 +1095,7 @@ def handle_event(gid, t, y, fm, cm, sens, P, E_t, E_kind, E_z, E_from, E_to, n_e
                 fm = SLIP_POS if F > hi + tol else SLIP_NEG
                 n_ev = _record(t, EV_STICK_TO_SLIP, z, code1, 10 * fm + cm, E_t, E_kind, E_z,
                                E_from, E_to, n_ev)
-    if sens and (fm != fm0 or cm != cm0):
+    if sens is not None and sens and (fm != fm0 or cm != cm0):
         apply_saltation(y, nrm, fm0, cm0, fm, cm, P)
     return fm, cm, n_ev
 
@@ -1086,7 +1153,7 @@ def dp_step(y, k1, h, fm, cm, sens, P, W, k2, k3, k4, k5, k6, k7, yt, yn, ev):
     lean = 0
     if P[P.shape[0] - 1, SC_METHOD] != METHOD_EXACT:
         lean = 2
-    elif (not sens) and (fm == SLIP_POS or fm == SLIP_NEG) and cm != COMP_ZERO:
+    elif (sens is None or not sens) and (fm == SLIP_POS or fm == SLIP_NEG) and cm != COMP_ZERO:
         lean = 1
     for i in range(n):
         yt[i] = y[i] + h * _A21 * k1[i]

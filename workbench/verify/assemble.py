@@ -147,7 +147,9 @@ def _lambdified(structure: str, A: sp.ImmutableMatrix, B: sp.ImmutableMatrix, C:
     gain_syms = [s for M in loop.gain_symbols.values() for s in M]
     plant_syms = [sp.Symbol(p, real=True) for p in params]
     args = plant_syms + gain_syms
-    fn = sp.lambdify(args, [loop.A, loop.b, loop.c, loop.d, loop.g, loop.h], modules="numpy", cse=True)
+    # modules=[np] (the module, not "numpy"): the same printer and code, without sympy's
+    # `from numpy import *`, which imports numpy.f2py/ma/random/testing (~0.1 s per process)
+    fn = sp.lambdify(args, [loop.A, loop.b, loop.c, loop.d, loop.g, loop.h], modules=[np], cse=True)
     return fn, gain_syms
 
 

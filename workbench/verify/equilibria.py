@@ -44,7 +44,6 @@ from dataclasses import dataclass, field
 from typing import Any, Callable, Iterable, Mapping, Sequence
 
 import numpy as np
-from scipy import optimize
 
 from workbench.models.friction import (COL_DELTA as DELTA, COL_FC as FC, COL_FS as FS, COL_FV as FV,
                                        COL_KIND as KIND, COL_VS as VS, branch_force, branch_slope)
@@ -158,6 +157,7 @@ def min_branch_slope(row: Sequence[float]) -> float:
     lo = s[max(i - 1, 0)]
     hi = s[min(i + 1, len(s) - 1)]
     if hi > lo:
+        from scipy import optimize  # lazily: scipy.optimize costs ~0.4 s to import
         res = optimize.minimize_scalar(
             lambda x: float(branch_slope(row, x)), bounds=(lo, hi), method="bounded",
             options={"xatol": 1e-14 * vs},
@@ -188,6 +188,7 @@ def _refine_extrema(f: Callable[[np.ndarray], np.ndarray], u: np.ndarray, vals: 
         a, b = u[i], u[i + 2]
         is_max = sg[i] > 0
         fun = (lambda x: -float(f(np.array([x]))[0])) if is_max else (lambda x: float(f(np.array([x]))[0]))
+        from scipy import optimize  # lazily: scipy.optimize costs ~0.4 s to import
         res = optimize.minimize_scalar(fun, bounds=(a, b), method="bounded",
                                        options={"xatol": 1e-13 * max(b, 1e-300)})
         extra_u.append(res.x)
@@ -208,6 +209,7 @@ def _brent(f: Callable[[float], float], a: float, b: float) -> float:
         return a
     if fb == 0.0:
         return b
+    from scipy import optimize  # lazily: scipy.optimize costs ~0.4 s to import
     return float(optimize.brentq(f, a, b, xtol=1e-15 * max(abs(b), 1e-300) + 1e-300,
                                  rtol=1e-15, maxiter=200))
 
@@ -681,6 +683,7 @@ def _curve_piece(zfun: Callable[[np.ndarray], np.ndarray], Ffun: Callable[[np.nd
         best_u = u[i]
         if b > a:
             sgn = 1.0 if which == 0 else -1.0
+            from scipy import optimize  # lazily: scipy.optimize costs ~0.4 s to import
             res = optimize.minimize_scalar(
                 lambda uu: sgn * float(zfun(np.array([sign * uu]))[0, pos]), bounds=(a, b),
                 method="bounded", options={"xatol": 1e-14 * max(b, 1e-300)})

@@ -70,7 +70,7 @@ instant is stored twice (before and after the update), like an event.  Mode code
 inside the samples) and one ``comp_crossing`` at every sample where w_k changes sign.
 
 Performance (measured on the 2-core development machine): between samples the compiled kernel
-:func:`workbench.verify._kernels.run_chunk` is resumed directly with preallocated buffers (the
+:func:`workbench.verify._kernels.run_chunk_p` is resumed directly with preallocated buffers (the
 call :func:`~workbench.verify.simulate.simulate` makes: ≈ 6 µs per sample instead of ≈ 150 µs
 for a full ``simulate`` call) and the controller update is one stacked matrix product, ≈ 20 µs
 per sample in all, so 10 s of the arm at 5 kHz (50 000 samples) take ≈ 1–2 s.  A sample over
@@ -362,15 +362,15 @@ def discretise(form: ControllerForm, T: float, method: str = "zoh") -> DiscreteC
 # plant engines (between two samples)
 # =============================================================================================
 def _kernel_args(loop: ClosedLoop, rtol: float, atol: float, z_scale: float) -> tuple:
-    """The leading arguments of the kernel calls, exactly as simulate() builds them:
-    ``(P,)`` for the packed API (``kernel_data`` returns one array) or ``(A, V, fr, cp, sc)``."""
-    kd = loop.kernel_data(method=K.METHOD_EXACT, rtol=rtol, atol=atol, z_scale=z_scale)
-    return tuple(kd) if isinstance(kd, tuple) else (kd,)
+    """The leading argument of the kernel calls, exactly as simulate() builds it: ``(P,)``, the
+    packed array (packed once here, so the compiled loop is the one simulate() uses — no second
+    compilation of an unpacking entry point)."""
+    return (loop.packed(method=K.METHOD_EXACT, rtol=rtol, atol=atol, z_scale=z_scale),)
 
 
 class _KernelEngine:
-    """Resumes the compiled kernel K.run_chunk between samples (the call simulate() makes, with
-    preallocated buffers).  Works with either kernel data layout (:func:`_kernel_args`)."""
+    """Resumes the compiled kernel K.run_chunk_p between samples (the call simulate() makes, with
+    preallocated buffers)."""
 
     name = "kernel"
     _CAP = 96
@@ -383,7 +383,7 @@ class _KernelEngine:
         self.y = np.array(y0, dtype=float)
         self.st = np.array([float(t0), 0.0, -np.inf])
         self.ist = np.zeros(K.NIST, dtype=np.int64)
-        fm, cm = K.initial_modes(self.y, *self.args)[:2]
+        fm, cm = K.initial_modes_p(self.y, *self.args)[:2]
         self.ist[K.I_FM], self.ist[K.I_CM] = int(fm), int(cm)
         self.ring = np.zeros(K.ZENO_RING)
         self.max_events, self.zeno_dt, self.hmax = int(max_events), float(zeno_dt), float(hmax)
@@ -422,9 +422,9 @@ class _KernelEngine:
             self.st[1] = 0.0
         pts, evs = [], []
         while True:
-            status, n_p, n_e = K.run_chunk(
+            status, n_p, n_e = K.run_chunk_p(
                 *self.args, self.y, self.st, self.ist, self.ring,
-                t1, self.rtol, self.atol, False, 1 << 40, 20_000, self.max_events,
+                t1, self.rtol, self.atol, None, 1 << 40, 20_000, self.max_events,
                 self.zeno_dt, self.hmax, self.T_out, self.Z_out, self.F_out, self.M_out,
                 self.E_t, self.E_kind, self.E_z, self.E_from, self.E_to)
             pts.append((self.T_out[:n_p].copy(), self.Z_out[:n_p].copy(),

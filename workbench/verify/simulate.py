@@ -146,6 +146,7 @@ def simulate(loop: ClosedLoop, z0, t_end: float, *, method: str = "exact",
     Ts, Zs, Fs, Ms = [], [], [], []
     Et, Ek, Ez, Ef, Eto = [], [], [], [], []
     status = K.ST_CONTINUE
+    sens = True if sensitivity else None   # None: the sensitivity code is not compiled
     while True:
         T_out = np.empty(cap_p)
         Z_out = np.empty((cap_p, nz))
@@ -156,7 +157,7 @@ def simulate(loop: ClosedLoop, z0, t_end: float, *, method: str = "exact",
         E_z = np.empty((_CHUNK_EVENTS, nz))
         E_from = np.empty(_CHUNK_EVENTS, dtype=np.int64)
         E_to = np.empty(_CHUNK_EVENTS, dtype=np.int64)
-        status, n_p, n_e = K.run_chunk_p(P, y, st, ist, ring, t_end, rtol, atol, sensitivity,
+        status, n_p, n_e = K.run_chunk_p(P, y, st, ist, ring, t_end, rtol, atol, sens,
                                          store_every, _CHUNK_STEPS, int(max_events), zdt, hmax,
                                          T_out, Z_out, F_out, M_out, E_t, E_kind, E_z, E_from,
                                          E_to)
