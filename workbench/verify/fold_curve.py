@@ -163,7 +163,9 @@ class _Problem:
 
     def valid(self, X: np.ndarray, p: np.ndarray) -> tuple[bool, str]:
         d = self.bvp.durations(X)
-        if np.any(d <= 0):
+        if float(np.max(np.abs(self.bvp.states(X)))) < 1e-9:
+            return False, "the orbit collapsed onto the equilibrium at the origin"
+        if np.any(d <= 1e-9 * float(np.sum(d))):
             k = int(np.argmin(d))
             return False, f"segment {k} ({self.bvp.seq.names()[k]}) shrank to zero duration"
         mg = self.bvp.inside_margin(X, self.D(p))
@@ -232,6 +234,10 @@ def _palc(fun: Callable, y0: np.ndarray, t0: np.ndarray, sc: np.ndarray, setting
             return np.array([t @ ((yy - yp) / sc)]), (t / sc)[None, :]
         yn, ok, its, norms = _newton(fun, yp, extra, s.newton_tol, s.newton_iter)
         reason = ""
+        if ok and float(np.linalg.norm((yn - yp) / sc)) > max(2.0 * ds_eff, 1e-12):
+            # the corrector left the neighbourhood of the predictor: another solution branch
+            # (e.g. the equilibrium on the switching surfaces, a degenerate 'orbit'), not ours
+            ok, reason = False, "corrector jumped away from the predicted point"
         if ok:
             F, J = fun(yn)
             tn = _tangent(J, t, sc)
