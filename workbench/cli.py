@@ -221,7 +221,7 @@ def scenarios(json_out: bool = JsonOpt) -> None:
 
 def describe_data(scenario: str, params: Optional[list[str]] = None) -> dict[str, Any]:
     """The JSON of ``workbench describe`` (schema in docs/cli.md)."""
-    from workbench.models.scenario import STRUCTURES
+    from workbench.models.structures import get_structure
 
     sc, overrides = _load(scenario, params)
     res = sc.resolve(overrides)
@@ -234,10 +234,10 @@ def describe_data(scenario: str, params: Optional[list[str]] = None) -> dict[str
         "description": sc.description,
         "reference": sc.reference,
         "structure": sc.structure,
-        "structure_title": STRUCTURES[sc.structure]["title"],
+        "structure_title": get_structure(sc.structure).title,
         "design": dict(res.design),
         "gains": res.gains_dict(),
-        "compensation": res.compensation.describe() if STRUCTURES[sc.structure]["scale"] else None,
+        "compensation": res.compensation.describe() if get_structure(sc.structure).compensated else None,
         "lambda": sector.get("lambda"),
         "lambda_plus": sector.get("lambda_plus"),
         "lambda_minus": sector.get("lambda_minus"),

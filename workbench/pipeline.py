@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from workbench.models.scenario import ResolvedScenario, Scenario, load_scenario
+from workbench.models.structures import STRUCTURES, get_structure
 
 __all__ = ["VerificationReport", "run_verification", "synthesize_and_verify", "synthesize_gains",
            "find_cycles", "default_decay", "gains_from_gainset", "design_from_gainset", "quick_mode", "bifurcate", "tune_parameter",
@@ -102,7 +103,6 @@ def gains_from_gainset(path: Any, scenario: Scenario) -> dict[str, Any]:
     ``params["gains"]`` as written by ``workbench synthesize-and-verify -o`` and the notebooks;
     an S2 observer gain stored in ``L`` is read as ``K``.
     """
-    from workbench.models.scenario import STRUCTURES
     from workbench.synthesis.gainset import GainSet
 
     gs = path if isinstance(path, GainSet) else None
@@ -111,15 +111,16 @@ def gains_from_gainset(path: Any, scenario: Scenario) -> dict[str, Any]:
         gs = GainSet.load(path, structure=scenario.structure, n=num.n, m=num.C.shape[0], plant=scenario.plant.name)
     else:
         gs.ensure_compatible(structure=scenario.structure, n=num.n, m=num.C.shape[0])
-    keys = STRUCTURES[scenario.structure]["gains"]
+    st = get_structure(scenario.structure)
+    keys = st.gains
     out: dict[str, Any] = {}
     stored = gs.params.get("gains") if isinstance(gs.params, Mapping) else None
     if isinstance(stored, Mapping):
         out.update({k: v for k, v in stored.items() if k in keys})
     for k in ("N", "L", "k"):
         if getattr(gs, k) is not None:
-            target = "K" if (k == "L" and scenario.structure == "S2") else k
-            if target in keys and not (scenario.structure == "S4" and k != "L"):
+            target = st.observer_gain if (k == "L" and st.observer_gain) else k
+            if target in keys and not (st.reduced_order and k != "L"):
                 out[target] = getattr(gs, k)
     if not out:
         raise ValueError(f"gains: {path} holds no gains for structure {scenario.structure}")
@@ -160,18 +161,19 @@ def structure_checks(res: ResolvedScenario) -> tuple[dict[str, Any], dict[str, A
         reasons.append(f"linear part of the closed loop is not Hurwitz (max Re λ = {eig.real.max():.4g})")
     plant, g = res.plant, res.gains
     certificate = None
-    if res.structure in ("S2", "S3", "S5"):
+    st = get_structure(res.structure)
+    if st.full_observer:
         ctrl = np.linalg.eigvals(plant.A + plant.B @ g["N"])
         checks["controller_max_real_eig"] = float(ctrl.real.max())
         if ctrl.real.max() >= 0:
             reasons.append(f"A + BN is not Hurwitz (max Re λ = {ctrl.real.max():.4g}) [Thm 6.4.2]")
-    if res.structure == "S5":
+    if st.designable:
         from workbench.synthesis.kyp import certify_observer
 
         certificate, why = certificate_check(lambda: certify_observer(
             plant.A, plant.B, plant.C, plant.E, plant.friction.sector_bound(), g["L"], g["k"]))
         reasons += why
-    if res.structure == "S4":
+    if st.reduced_order:
         from workbench.synthesis.reduced import critical_observer_gain, uniqueness_condition
 
         J = 1.0 / plant.B[1, 0]
@@ -556,8 +558,9 @@ def synthesize_gains(scenario: str | Scenario, overrides: Mapping[str, float] | 
     from workbench.synthesis.errors import SynthesisError
 
     sc = _as_scenario(scenario)
-    if sc.structure != "S5":
-        raise SynthesisError(f"structure: synthesis designs the S5 structure; scenario {sc.name} is "
+    if not get_structure(sc.structure).designable:
+        designed = ", ".join(s.id for s in STRUCTURES.values() if s.designable)
+        raise SynthesisError(f"structure: synthesis designs the {designed} structure; scenario {sc.name} is "
                              f"{sc.structure} (verify its fixed gains with `workbench verify`)", kind="input")
     overrides = dict(overrides or {})
     res = sc.resolve(overrides)
@@ -594,7 +597,7 @@ def synthesize_and_verify(scenario: str | Scenario, overrides: Mapping[str, floa
     sc = _as_scenario(scenario)
     synthesis = None
     gains = None
-    if sc.structure == "S5":
+    if get_structure(sc.structure).designable:
         t0 = time.perf_counter()
         if decay is None and objective == "min-gain":
             decay = default_decay(sc, overrides)

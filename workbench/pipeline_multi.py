@@ -27,6 +27,8 @@ from typing import Any
 
 import numpy as np
 
+from workbench.models.structures import get_structure
+
 __all__ = ["run_verification_multi"]
 
 
@@ -41,19 +43,20 @@ def _checks(res: Any, loop: Any) -> tuple[dict[str, Any], dict[str, Any] | None,
     if not checks["linear_part_hurwitz"]:
         reasons.append(f"linear part of the closed loop is not Hurwitz (max Re λ = {eig.real.max():.4g})")
     plant, g = res.plant, res.gains
-    if res.structure in ("S2", "S3", "S5"):
+    st = get_structure(res.structure)
+    if st.full_observer:
         ctrl = np.linalg.eigvals(plant.A + plant.B @ g["N"])
         checks["controller_max_real_eig"] = float(ctrl.real.max())
         if ctrl.real.max() >= 0:
             reasons.append(f"A + BN is not Hurwitz (max Re λ = {ctrl.real.max():.4g}) [Thm 6.4.2]")
-    if res.structure in ("S3", "S5"):
+    if st.full_observer and st.compensated:
         from workbench.verify.assemble_multi import allocation
 
         gam = allocation(plant.B, plant.Bf)
         matched = [bool(np.allclose(plant.B @ gam[:, [j]], plant.Bf[:, [j]])) for j in range(loop.p)]
         checks["actuated_contacts"] = matched
     certificate = None
-    if res.structure == "S5":   # the diagonal multiplier over the p sector bounds (SPEC §4)
+    if st.designable:   # the diagonal multiplier over the p sector bounds (SPEC §4)
         from workbench.synthesis.design import certify_plant_gains
 
         certificate, why = certificate_check(lambda: certify_plant_gains(plant, g["L"], g["k"]))

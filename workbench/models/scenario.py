@@ -42,40 +42,21 @@ import sympy as sp
 from workbench.models import expressions as ex
 from workbench.models.library import get_plant
 from workbench.models.plant import FrictionalPlant, FrictionSpec, NumericPlant, PlantError
+from workbench.models.structures import STRUCTURES, get_structure
 
 __all__ = ["ScenarioError", "Scenario", "ResolvedScenario", "InitialCondition", "GainRule", "STRUCTURES",
            "load_scenario", "parse_scenario", "builtin_scenarios", "get_scenario", "parse_param_overrides"]
 
 
-#: Structure id → (description, gain keys with their shapes, compensation-scale key or None,
-#: length of the observer initial state: "n", 1 or 0).
-STRUCTURES: dict[str, dict[str, Any]] = {
-    "S1": {"title": "PD output feedback, no compensation (§3.2)", "gains": {"Ky": "row_m"},
-           "scale": None, "xhat": 0},
-    "S2": {"title": "observer-based output feedback, no compensation (§3.3)",
-           "gains": {"N": "row_n", "K": "mat_nm"}, "scale": None, "xhat": "n"},
-    "S3": {"title": "full-order observer + compensation at the estimated velocity (§4.2.2)",
-           "gains": {"N": "row_n", "L": "mat_nm", "scale": "scalar"}, "scale": "scale", "xhat": "n"},
-    "S4": {"title": "reduced-order velocity observer + scaled compensation (§5.3)",
-           "gains": {"n1": "scalar", "n2": "scalar", "L": "scalar", "r": "scalar", "Fv_obs": "scalar"},
-           "scale": "r", "xhat": 1},
-    "S5": {"title": "the SPR design structure (§6.3)",
-           "gains": {"N": "row_n", "L": "mat_nm", "k": "mat_pm", "scale": "scalar"}, "scale": "scale",
-           "xhat": "n"},
-    "S6": {"title": "state-feedback PD + scaled compensation (§7.2)",
-           "gains": {"Kp": "scalar", "Kd": "scalar", "alpha": "scalar"}, "scale": "alpha", "xhat": 0},
-}
-_DEFAULT_GAIN = {"S3": {"scale": "comp_scale"}, "S5": {"scale": "comp_scale"},
-                 "S4": {"r": "r"}, "S6": {"alpha": "alpha"}}
-_DEFAULT_DESIGN = {"S3": {"comp_scale": 1.0}, "S5": {"comp_scale": 1.0}}
-_ONE_DOF = {"S4", "S6"}
+#: Structure id → :class:`~workbench.models.structures.Structure` (the registry lives in
+#: ``workbench.models.structures``; re-exported here for old imports).
 
 _TOP_KEYS = {"name", "description", "reference", "structure", "t_end", "plant", "compensation", "design",
              "gains", "initial", "notes"}
 _PLANT_KEYS = {"library", "params", "A", "B", "C", "E", "Bf", "friction", "states", "outputs", "positive",
                "name"}
 #: Structures with a p-contact form (workbench.verify.assemble_multi).
-MULTI_CONTACT_STRUCTURES = ("S1", "S2", "S3", "S5")
+MULTI_CONTACT_STRUCTURES = tuple(s.id for s in STRUCTURES.values() if s.multi_contact)
 _FRICTION_KINDS = {"viscous", "coulomb", "coulomb-static", "stribeck-exp", "stribeck-rational", "stribeck-sqrt",
                    "asymmetric"}
 
@@ -115,7 +96,7 @@ class Scenario:
     plant
         The :class:`FrictionalPlant` (parameter overrides already applied to its defaults).
     structure
-        ``"S1"`` … ``"S6"``.
+        A structure id, a key of :data:`workbench.models.structures.STRUCTURES`.
     gains
         Gain key → parsed sympy expression (scalar), nested tuples of them, or :class:`GainRule`.
     design
@@ -150,7 +131,7 @@ class Scenario:
     @property
     def scale_name(self) -> str | None:
         """Design parameter holding the compensation scale (comp_scale, r or alpha), if any."""
-        key = STRUCTURES[self.structure]["scale"]
+        key = STRUCTURES[self.structure].scale
         if key is None:
             return None
         expr = self.gains.get(key)
@@ -194,9 +175,9 @@ class Scenario:
             evaluated[key] = _evaluate_gain(key, spec, values, num, self.structure)
         if gains:
             for key, value in gains.items():
-                if key not in STRUCTURES[self.structure]["gains"]:
+                if key not in STRUCTURES[self.structure].gains:
                     raise ScenarioError(f"gains.{key}: not a gain of structure {self.structure}")
-                evaluated[key] = _check_shape(key, np.asarray(value, dtype=float), STRUCTURES[self.structure]["gains"][key],
+                evaluated[key] = _check_shape(key, np.asarray(value, dtype=float), STRUCTURES[self.structure].gains[key],
                                               num.n, num.C.shape[0], num.contacts)
         law = num.friction
         try:
@@ -260,7 +241,7 @@ def _check_shape(key: str, value: np.ndarray, kind: str, n: int, m: int, p: int 
 
 
 def _evaluate_gain(key: str, spec: Any, values: Mapping[str, float], plant: NumericPlant, structure: str) -> Any:
-    kind = STRUCTURES[structure]["gains"][key]
+    kind = STRUCTURES[structure].gains[key]
     n, m, p = plant.n, plant.C.shape[0], plant.contacts
     if isinstance(spec, GainRule):
         return _check_shape(key, _apply_rule(key, spec, values, plant), kind, n, m, p)
@@ -547,8 +528,8 @@ def parse_scenario(data: Mapping[str, Any], *, source: str = "<memory>", evaluat
     if "plant" not in data:
         raise _fail("plant: missing")
     plant = _parse_plant(data["plant"])
-    spec = STRUCTURES[structure]
-    if structure in _ONE_DOF:
+    spec = get_structure(structure)
+    if spec.one_dof:
         num = plant.numeric()
         if num.n != 2 or not np.allclose(num.C, [[1, 0]]) or not np.allclose(num.E, [[0, 1]]):
             raise _fail(f"structure: {structure} needs a 1-DOF plant with x = [position, velocity], "
@@ -559,7 +540,7 @@ def parse_scenario(data: Mapping[str, Any], *, source: str = "<memory>", evaluat
     design_raw = data.get("design", {})
     if not isinstance(design_raw, dict):
         raise _fail(f"design: expected a table, got {_short(design_raw)}")
-    design = dict(_DEFAULT_DESIGN.get(structure, {}))
+    design = dict(spec.default_design)
     for k, v in design_raw.items():
         if k in plant.params:
             raise _fail(f"design.{k}: name clashes with a plant parameter of {plant.name}")
@@ -570,21 +551,21 @@ def parse_scenario(data: Mapping[str, Any], *, source: str = "<memory>", evaluat
     gains_raw = data.get("gains", {})
     if not isinstance(gains_raw, dict):
         raise _fail(f"gains: expected a table, got {_short(gains_raw)}")
-    allowed = spec["gains"]
+    allowed = spec.gains
     for key in gains_raw:
         if key not in allowed:
             raise _fail(f"gains.{key}: not a gain of structure {structure} (expected {', '.join(allowed)})")
-    merged = dict(_DEFAULT_GAIN.get(structure, {})) | dict(gains_raw)
+    merged = dict(spec.default_gains) | dict(gains_raw)
     for key in allowed:
         if key not in merged:
             raise _fail(f"gains.{key}: missing (structure {structure} needs {', '.join(allowed)})")
     gains = {key: _parse_gain(key, merged[key], names) for key in allowed}
-    scale_key = spec["scale"]
+    scale_key = spec.scale
     if scale_key is not None:
         scale_expr = gains[scale_key]
         if not (isinstance(scale_expr, sp.Symbol) and scale_expr.name in design):
             raise _fail(f"gains.{scale_key}: the compensation scale must be a design parameter "
-                        f"(e.g. {scale_key} = \"{_DEFAULT_GAIN[structure].get(scale_key, scale_key)}\")")
+                        f"(e.g. {scale_key} = \"{spec.default_gains.get(scale_key, scale_key)}\")")
     t_end = _finite(data.get("t_end", 30.0), "t_end")
     if not 0 < t_end <= 1e5:
         raise _fail(f"t_end: expected 0 < t_end <= 1e5 s, got {_short(t_end)}")
@@ -592,7 +573,7 @@ def parse_scenario(data: Mapping[str, Any], *, source: str = "<memory>", evaluat
     if not isinstance(initial_raw, list) or not initial_raw:
         raise _fail("initial: expected at least one [[initial]] table with x0")
     n = plant.n
-    xhat_len = {"n": n, 1: 1, 0: 0}[spec["xhat"]]
+    xhat_len = spec.observer_size(n)
     initial = []
     for i, ic in enumerate(initial_raw):
         if not isinstance(ic, dict):
@@ -613,7 +594,7 @@ def parse_scenario(data: Mapping[str, Any], *, source: str = "<memory>", evaluat
     comp = None
     comps: tuple[FrictionSpec, ...] = ()
     if "compensation" in data:
-        if structure in ("S1", "S2"):
+        if not spec.compensated:
             raise _fail(f"compensation: structure {structure} has no friction compensation")
         raw_comp = data["compensation"]
         p = 1 if plant.Bf is None else plant.Bf.shape[1]

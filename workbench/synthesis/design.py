@@ -25,6 +25,8 @@ import numpy as np
 
 from .certificate import Certificate, frequency_margin, hurwitz_margin, verify_certificate
 from .controller import ControllerDesign, check_controller, design_controller
+from workbench.models.structures import S4, S5
+
 from .errors import SynthesisError
 from .gainset import GainSet
 from .kyp import ObserverDesign, certify_observer, synthesize_observer
@@ -210,7 +212,7 @@ def synthesize(plant: Any, *, objective: str = "feasible", decay: float | None =
         "controller_options": {k: v for k, v in dict(controller_options or {}).items() if k != "vertices"},
         "timings": des.timings, "notes": list(des.notes),
     }
-    return GainSet(structure="S5", n=A.shape[0], m=C.shape[0], p=p, N=ctrl.N, L=des.L, k=des.k,
+    return GainSet(structure=S5.id, n=A.shape[0], m=C.shape[0], p=p, N=ctrl.N, L=des.L, k=des.k,
                    lam=tuple(lam), lam_design=tuple(des.lam_design), decay_rate=des.decay_rate, params=record,
                    certificate=cert, solver=des.solver, solver_status=des.solver_status,
                    solve_time_s=time.perf_counter() - t0, plant=_name(plant, plant_name),
@@ -286,7 +288,7 @@ def synthesize_reduced_order(plant: Any, *, n1: float, n2: float, margin: float 
     cert = {"passed": True, "checks": {**{c.name: c.to_dict() for c in des.checks},
                                        **{c.name: c.to_dict() for c in ctrl.checks}},
             "Lc": des.Lc, "margin_abs": des.margin_abs, "margin_rel": des.margin_rel}
-    return GainSet(structure="S4", n=2, m=nom["C"].shape[0], p=1, N=N, L=np.array([[des.L]]), k=None,
+    return GainSet(structure=S4.id, n=2, m=nom["C"].shape[0], p=1, N=N, L=np.array([[des.L]]), k=None,
                    lam=(lam,), lam_design=(min(lam, 0.0),), decay_rate=None,
                    params={"n1": float(n1), "n2": float(n2), "r": float(r), "margin": float(margin), "J": J, "Fv": Fv,
                            "overrides": dict(params or {}), "rule": "L = Lc + margin·max(|Lc|, Fv/J), [5.18]"},

@@ -37,12 +37,19 @@ import numpy as np
 
 from workbench.errors import GainSetError
 from workbench.io import short_repr as _short
+from workbench.models.structures import STRUCTURES as _REGISTRY
 
 __all__ = ["GainSet", "GainSetError", "FORMAT", "FORMAT_VERSION", "STRUCTURES"]
 
 FORMAT = "workbench.gainset"
 FORMAT_VERSION = 1
-STRUCTURES = ("S1", "S2", "S3", "S4", "S5", "S6")
+STRUCTURES = tuple(_REGISTRY)  # the structure ids (workbench.models.structures)
+
+
+def _reduced_order(structure: Any) -> bool:
+    """True for a known structure with the one-state reduced-order observer (L is 1 × 1)."""
+    st = _REGISTRY.get(structure) if isinstance(structure, str) else None
+    return st is not None and st.reduced_order
 #: largest gain-set file read (a gain set is a few kB)
 _MAX_BYTES = 10_000_000
 
@@ -197,12 +204,12 @@ class GainSet:
             if not np.all(np.isfinite(self.N)):
                 raise GainSetError("gain set field 'N': contains non-finite values")
         if self.L is not None:
-            shape = (1, 1) if self.structure == "S4" else (n, m)
+            shape = (1, 1) if _reduced_order(self.structure) else (n, m)
             _matrix("L", self.L, shape)
         if self.k is not None:
             _matrix("k", self.k, (p, m))
-        if self.structure == "S5" and (self.L is None or self.k is None or self.N is None):
-            raise GainSetError("gain set field 'L'/'k'/'N': structure S5 needs N, L and k")
+        if _REGISTRY[self.structure].designable and (self.L is None or self.k is None or self.N is None):
+            raise GainSetError(f"gain set field 'L'/'k'/'N': structure {self.structure} needs N, L and k")
         for name in ("lam", "lam_design"):
             v = getattr(self, name)
             if v and len(v) != p:
@@ -329,7 +336,7 @@ class GainSet:
                 raise GainSetError(f"gain set field '{name}': expected a positive integer, got {_short(v)}")
         structure = d["structure"]
         N = None if d.get("N") is None else _matrix("N", d["N"], None)
-        L = None if d.get("L") is None else _matrix("L", d["L"], (1, 1) if structure == "S4" else (n, m))
+        L = None if d.get("L") is None else _matrix("L", d["L"], (1, 1) if _reduced_order(structure) else (n, m))
         k = None if d.get("k") is None else _matrix("k", d["k"], (p, m))
         lam = d.get("lambda", [])
         lamd = d.get("lambda_design", [])

@@ -383,7 +383,7 @@ class _ObserverLMI:
         self.C = cp.Parameter((m, n), name="C")
         self.eps = cp.Parameter(nonneg=True, name="eps")
         self.Pmin = cp.Parameter((n, n), name="Pmin")       # P_s ⪰ Pmin
-        self.S2 = cp.Parameter((n, n), name="S2") if L_bound else None  # TᵀT
+        self.S2 = cp.Parameter((n, n), name="TtT") if L_bound else None  # TᵀT
         self.Tinv = cp.Parameter((n, n), name="Tinv") if objective == "min-Y" else None
         self.kmax = cp.Parameter(nonneg=True, name="kmax") if k_bound else None
         self.rho = cp.Parameter(nonneg=True, name="rho2") if L_bound else None  # holds ρ²/ω²

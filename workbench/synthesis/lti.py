@@ -29,13 +29,17 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from workbench.models.structures import STRUCTURES, get_structure
+
 from .errors import SynthesisError
 from .gainset import GainSet
 
 __all__ = ["spr_transfer", "observer_ss", "closed_loop_ss"]
 
 #: structures with an n-dimensional observer x̂' = (A + BN − LC) x̂ + L y (S2 stores K in L)
-_OBSERVER_STRUCTURES = ("S2", "S3", "S5")
+_OBSERVER_STRUCTURES = tuple(s.id for s in STRUCTURES.values() if s.full_observer)
+#: structures whose gain set holds the SPR pair (L, k) of Thm 6.4.1
+_SPR_STRUCTURES = tuple(s.id for s in STRUCTURES.values() if s.designable)
 
 
 def _plant(plant: Any, params: Mapping[str, float] | None) -> Any:
@@ -126,7 +130,7 @@ def spr_transfer(gains: GainSet, plant: Any, *, params: Mapping[str, float] | No
     >>> bool(min(control.frequency_response(T, [0.1, 10.0, 1e3]).complex.real) > 0)
     True
     """
-    d = _arrays(gains, plant, params, "spr_transfer", ("S5",))
+    d = _arrays(gains, plant, params, "spr_transfer", _SPR_STRUCTURES)
     p = d["Bf"].shape[1]
     if lam is None:
         lam = gains.lam_design if gains.lam_design else None
@@ -171,7 +175,7 @@ def observer_ss(gains: GainSet, plant: Any, *, params: Mapping[str, float] | Non
     states = [f"hat {s}" for s in _names(d["num"], "state_names", n, "x")]
     Cs, Ds, outs = [np.eye(n), N], [np.zeros((n, m)), np.zeros((N.shape[0], m))], states + (
         ["u_lin"] if N.shape[0] == 1 else [f"u_lin{i + 1}" for i in range(N.shape[0])])
-    if gains.structure != "S2":
+    if get_structure(gains.structure).compensated:  # F̂ at w = Ef x̂ + k(y − C x̂)
         p = Ef.shape[0]
         Cs.append(Ef - k @ C)
         Ds.append(k)
@@ -214,7 +218,7 @@ def closed_loop_ss(gains: GainSet, plant: Any, *, params: Mapping[str, float] | 
     Bcl = np.vstack([B, np.zeros((n, 1))])
     rows = [np.hstack([C, np.zeros((m, n))]), np.hstack([Ef, np.zeros((1, n))])]
     outs = _names(d["num"], "output_names", m, "y") + ["v"]
-    if gains.structure != "S2":
+    if get_structure(gains.structure).compensated:  # F̂ at w = Ef x̂ + k(y − C x̂)
         rows.append(np.hstack([k @ C, Ef - k @ C]))
         outs.append("v_hat")
     states = _names(d["num"], "state_names", n, "x")

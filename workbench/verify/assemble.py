@@ -6,7 +6,8 @@ Every structure S1–S6 of SPEC §3 reduces to (docs/ARCHITECTURE.md)
 
 with the true friction F at the contact velocity v = c·z and the compensation F̂ at the velocity
 estimate w = g·z. The matrices are built here from the plant's sympy matrices and gain symbols
-(:func:`symbolic_closed_loop`), so the closed loop of a structure is derived once, can be printed
+(:func:`symbolic_closed_loop`; each structure's matrices are its
+:meth:`workbench.models.structures.Structure.symbolic`), so the closed loop of a structure is derived once, can be printed
 and differentiated, and is lambdified into a fast numeric constructor; the mode vector fields and
 their Jacobians follow from this form (A − b F'(v) c + d s F̂'(w) g in slip, the projection
 (I − b c/(c b)) in stick), which :mod:`workbench.verify.simulate` evaluates in compiled code.
@@ -31,6 +32,7 @@ import numpy as np
 import sympy as sp
 
 from workbench.models.scenario import ResolvedScenario, Scenario
+from workbench.models.structures import get_structure
 
 if TYPE_CHECKING:
     from workbench.verify.closed_loop import ClosedLoop
@@ -59,19 +61,9 @@ class SymbolicLoop:
         return {k: [[str(e) for e in row] for row in getattr(self, k).tolist()] for k in ("A", "b", "c", "d", "g", "h")}
 
 
-def _gsym(name: str, rows: int, cols: int) -> sp.Matrix:
-    return sp.Matrix(rows, cols, lambda i, j: sp.Symbol(f"{name}_{i}_{j}", real=True))
-
-
 def state_names(scenario: Scenario) -> tuple[str, ...]:
     """Names of the closed-loop state z of the scenario's structure."""
-    plant = scenario.plant
-    x = list(plant.state_names)
-    if scenario.structure in ("S2", "S3", "S5"):
-        return tuple(x + [f"est. {s}" for s in x])
-    if scenario.structure == "S4":
-        return tuple(x + ["est. rate [rad/s]"])
-    return tuple(x)
+    return get_structure(scenario.structure).state_names(scenario.plant.state_names)
 
 
 def symbolic_closed_loop(scenario: Scenario) -> SymbolicLoop:
@@ -83,58 +75,8 @@ def symbolic_closed_loop(scenario: Scenario) -> SymbolicLoop:
 @lru_cache(maxsize=64)
 def _symbolic(structure: str, A: sp.ImmutableMatrix, B: sp.ImmutableMatrix, C: sp.ImmutableMatrix,
               E: sp.ImmutableMatrix, names: tuple[str, ...]) -> SymbolicLoop:
-    n, m = A.shape[0], C.shape[0]
     A, B, C, E = (sp.Matrix(M) for M in (A, B, C, E))
-    Zn, Z1 = sp.zeros(n, n), sp.zeros(n, 1)
-    merged = False
-    if structure == "S1":
-        Ky = _gsym("Ky", 1, m)
-        Acl, b, c = A + B * Ky * C, B, E
-        d, g, h = sp.zeros(n, 1), sp.zeros(1, n), sp.zeros(1, n)
-        gains = {"Ky": Ky}
-    elif structure in ("S2", "S3", "S5"):
-        N = _gsym("N", 1, n)
-        Lk = _gsym("K" if structure == "S2" else "L", n, m)
-        Acl = sp.Matrix(sp.BlockMatrix([[A, B * N], [Lk * C, A + B * N - Lk * C]]))
-        b = sp.Matrix(sp.BlockMatrix([[B], [Z1]]))
-        c = sp.Matrix(sp.BlockMatrix([[E, sp.zeros(1, n)]]))
-        gains = {"N": N, ("K" if structure == "S2" else "L"): Lk}
-        if structure == "S2":
-            d, g, h = sp.zeros(2 * n, 1), sp.zeros(1, 2 * n), sp.zeros(1, 2 * n)
-        elif structure == "S3":
-            d = b
-            g = sp.Matrix(sp.BlockMatrix([[sp.zeros(1, n), E]]))
-            h = sp.zeros(1, 2 * n)
-        else:
-            k = _gsym("k", 1, m)
-            gains["k"] = k
-            d = b
-            g = sp.Matrix(sp.BlockMatrix([[k * C, E - k * C]]))
-            h = sp.Matrix(sp.BlockMatrix([[sp.zeros(1, n), N]]))
-        del Zn
-    elif structure == "S4":
-        n1, n2, Lr, Fvo = sp.symbols("n1_0_0 n2_0_0 L_0_0 Fv_obs_0_0", real=True)
-        J = 1 / B[1, 0]
-        uc = sp.Matrix([[-n1, 0, -n2]])
-        top = sp.Matrix(sp.BlockMatrix([[A, Z1]])) + B * uc
-        obs = sp.Matrix([[-n1 / J, Lr, -Fvo / J - n2 / J - Lr]])
-        Acl = sp.Matrix(sp.BlockMatrix([[top], [obs]]))
-        b = sp.Matrix([[B[0, 0]], [B[1, 0]], [0]])
-        c = sp.Matrix([[0, 1, 0]])
-        d = b
-        g = sp.Matrix([[0, 0, 1]])
-        h = sp.zeros(1, 3)
-        gains = {"n1": sp.Matrix([[n1]]), "n2": sp.Matrix([[n2]]), "L": sp.Matrix([[Lr]]),
-                 "Fv_obs": sp.Matrix([[Fvo]])}
-    elif structure == "S6":
-        Kp, Kd = sp.symbols("Kp_0_0 Kd_0_0", real=True)
-        Acl = A + B * sp.Matrix([[-Kp, -Kd]])
-        b, c = B, E
-        d, g, h = B, E, sp.zeros(1, 2)
-        merged = True
-        gains = {"Kp": sp.Matrix([[Kp]]), "Kd": sp.Matrix([[Kd]])}
-    else:
-        raise ValueError(f"structure: unknown structure {structure!r}")
+    Acl, b, c, d, g, h, gains, merged = get_structure(structure).symbolic(A, B, C, E)
     im = sp.ImmutableMatrix
     return SymbolicLoop(structure=structure, A=im(Acl), b=im(b), c=im(c), d=im(d), g=im(g), h=im(h),
                         gain_symbols=gains, merged=merged, state_names=names)
@@ -172,7 +114,7 @@ def closed_loop(resolved: ResolvedScenario) -> "ClosedLoop":
             value = value.reshape(M.shape)
         values += list(value.ravel())
     A, b, c, d, g, h = (np.atleast_2d(np.asarray(x, dtype=float)) for x in fn(*values))
-    scale_key = {"S3": "scale", "S5": "scale", "S4": "r", "S6": "alpha"}.get(sc.structure)
+    scale_key = get_structure(sc.structure).scale
     scale = float(resolved.gains[scale_key]) if scale_key else 0.0
     return ClosedLoop(
         A=A, b=b.ravel(), c=c.ravel(), friction=resolved.plant.friction.kernel_params(),

@@ -30,11 +30,14 @@ from typing import Any
 
 import numpy as np
 
+from workbench.errors import ScenarioError
+from workbench.models.structures import STRUCTURES, get_structure
+
 from .multi import MultiClosedLoop
 
 __all__ = ["MULTI_STRUCTURES", "multi_closed_loop", "allocation", "scenario_loop"]
 
-MULTI_STRUCTURES = ("S1", "S2", "S3", "S5")
+MULTI_STRUCTURES = tuple(s.id for s in STRUCTURES.values() if s.multi_contact)
 
 
 def allocation(B: np.ndarray, Bf: np.ndarray) -> np.ndarray:
@@ -63,7 +66,7 @@ def multi_closed_loop(num: Any, structure: str, gains: Mapping[str, Any], *,
     n, m, p = A.shape[0], C.shape[0], Bf.shape[1]
     laws = np.array([law.kernel_params() for law in num.frictions]).reshape(p, 2, 6)
     if structure not in MULTI_STRUCTURES:
-        raise ValueError(f"structure: {structure} has no p-contact form (choose from "
+        raise ScenarioError(f"structure: {structure} has no p-contact form (choose from "
                          f"{', '.join(MULTI_STRUCTURES)})")
 
     def gain(key: str, shape: tuple[int, int]) -> np.ndarray:
@@ -74,23 +77,24 @@ def multi_closed_loop(num: Any, structure: str, gains: Mapping[str, Any], *,
             raise ValueError(f"gains.{key}: shape {g.shape}, expected {shape}")
         return g.reshape(shape)
 
-    if structure == "S1":
+    st = get_structure(structure)
+    if not st.full_observer:  # output feedback u = Ky y
         Ky = gain("Ky", (1, m))
         return MultiClosedLoop(A=A + B @ Ky @ C, B=Bf, C=Ef, frictions=laws,
                                state_names=tuple(state_names))
     N = gain("N", (1, n))
-    Lk = gain("K" if structure == "S2" else "L", (n, m))
+    Lk = gain(st.observer_gain, (n, m))
     Acl = np.block([[A, B @ N], [Lk @ C, A + B @ N - Lk @ C]])
     Bz = np.vstack([Bf, np.zeros((n, p))])
     Cz = np.hstack([Ef, np.zeros((p, n))])
-    if structure == "S2":
+    if not st.compensated:
         return MultiClosedLoop(A=Acl, B=Bz, C=Cz, frictions=laws, state_names=tuple(state_names))
     Gam = allocation(B, Bf)
     D = np.vstack([B @ Gam, B @ Gam - Bf])
-    if structure == "S3":
+    if st.compensation == "estimated":  # F̂ at the estimated velocity Ef x̂
         G = np.hstack([np.zeros((p, n)), Ef])
         H = np.zeros((p, 2 * n))
-    else:
+    else:  # the SPR structure: F̂ at Ef x̂ + k(y − C x̂)
         k = gain("k", (p, m))
         G = np.hstack([k @ C, Ef - k @ C])
         H = np.hstack([np.zeros((p, n)), np.linalg.pinv(Bf) @ B @ N])

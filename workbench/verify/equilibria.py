@@ -47,6 +47,7 @@ import numpy as np
 
 from workbench.models.friction import (COL_DELTA as DELTA, COL_FC as FC, COL_FS as FS, COL_FV as FV,
                                        COL_KIND as KIND, COL_VS as VS, branch_force, branch_slope)
+from workbench.models.structures import S1, S2, S3, S4, S5, S6, register_aspect
 
 __all__ = [
     "EquilibriaStatus",
@@ -438,7 +439,8 @@ class EquilibriumSet:
     Attributes
     ----------
     structure : str
-        ``"S1"`` … ``"S6"`` for the closed forms, ``"general"`` for :func:`compute_equilibria`.
+        The structure id (``workbench.models.structures``) for the closed forms, ``"general"``
+        for :func:`compute_equilibria`.
     pieces : tuple of EquilibriumPiece
         The connected pieces (empty tuple: no equilibrium).
     position_index : int
@@ -744,7 +746,7 @@ def flexible_servo_set(Kc: float, Fc: float | tuple[float, float], *,
     piece = _segment_piece(lo * zF, hi * zF, 0, lo, hi, (lo, hi), None,
                            "[3.5]: F = −Kc·x1 ∈ rest interval, x1 = x2, x3 = x4 = 0")
     return EquilibriumSet(
-        structure="S1", pieces=(piece,), position_index=0, state_names=tuple(state_names),
+        structure=S1.id, pieces=(piece,), position_index=0, state_names=tuple(state_names),
         formula="[3.5] {|x1 = x2| ≤ Fc/Kc, x3 = x4 = 0}",
         assumptions=("u = −Kc·x1 − Kc·td·x3 [3.3]", "Coulomb friction on the motor [3.2]"),
         parameters={"Kc": Kc, "rest_interval": [lo, hi], "Fc_over_Kc": max(-lo, hi) / Kc},
@@ -753,7 +755,7 @@ def flexible_servo_set(Kc: float, Fc: float | tuple[float, float], *,
 
 
 def observer_feedback_set(A: Any, B: Any, C: Any, N: Any, K: Any, rest: float | tuple[float, float],
-                          *, position_index: int = 0, structure: str = "S2",
+                          *, position_index: int = 0, structure: str = S2.id,
                           state_names: tuple[str, ...] | None = None,
                           E: Any | None = None) -> EquilibriumSet:
     """Observer-based output feedback without compensation: equilibrium set (S2, [3.10]–[3.13]).
@@ -917,7 +919,7 @@ def full_order_observer_set(J: float, Fv: float, N: Sequence[float], L: Sequence
         return np.column_stack([c1 * w, np.zeros_like(w), c2 * w, w])
 
     return _one_dim_set(
-        structure="S3", G=G, alpha=k, beta=s, comp=comp, rest=_rest(rest), zfun=zfun,
+        structure=S3.id, G=G, alpha=k, beta=s, comp=comp, rest=_rest(rest), zfun=zfun,
         F_at_zero=s * comp_at_zero, pos=0, names=tuple(state_names),
         formula="[4.12]-[4.13]: x2 = 0, x1 = c1·x̂2, x̂1 = c2·x̂2, "
                 "−Fs⁻ ≤ (J l2/l1 + Fv)·x̂2 + F̂(x̂2) ≤ Fs⁺",
@@ -974,7 +976,7 @@ def reduced_order_observer_set(J: float, Fv: float, L: float, n1: float, n2: flo
         return np.column_stack([q_coef * w, w, -w])
 
     return _one_dim_set(
-        structure="S4", G=G, alpha=a, beta=float(r), comp=comp, rest=_rest(rest), zfun=zfun,
+        structure=S4.id, G=G, alpha=a, beta=float(r), comp=comp, rest=_rest(rest), zfun=zfun,
         F_at_zero=float(r) * comp_at_zero, pos=0, names=tuple(state_names),
         formula="[5.14]-[5.17], [5.23]-[5.24]: x3* = −x2*, x1* = −((Fv + LJ + n2)/n1)·x2*, "
                 "G(x2*) = (Fv + LJ)·x2* + r·F̂(x2*) ∈ [−Fs⁻, Fs⁺]",
@@ -997,7 +999,7 @@ def spr_design_set(n_plant: int = 2, *, position_index: int = 0,
     names = tuple(state_names) if state_names else tuple(
         [f"x{i + 1}" for i in range(n_plant)] + [f"xhat{i + 1}" for i in range(n_plant)])
     return EquilibriumSet(
-        structure="S5", pieces=(_point_piece(np.zeros(nz), position_index, 0.0, 0.0, "origin"),),
+        structure=S5.id, pieces=(_point_piece(np.zeros(nz), position_index, 0.0, 0.0, "origin"),),
         position_index=position_index, state_names=names,
         formula="Theorem 6.4.2: origin GES, equilibrium set {0}",
         assumptions=("T(s) SPR with λ of [6.5] (Theorem 6.4.1)", "A + BN Hurwitz"),
@@ -1029,7 +1031,7 @@ def pd_compensation_set(Kp: float, alpha: float, rest: float | tuple[float, floa
     piece = _segment_piece(a * zF, b * zF, 0, a, b, (a, b), None,
                            "[7.12]: Kp·x = −Φ, Φ ∈ (1 − α)·[−Fs⁻, Fs⁺]")
     return EquilibriumSet(
-        structure="S6", pieces=(piece,), position_index=0, state_names=tuple(state_names),
+        structure=S6.id, pieces=(piece,), position_index=0, state_names=tuple(state_names),
         formula="[7.12] SE = {|x| ≤ |α − 1|·Fs/Kp, ẋ = 0}",
         assumptions=("ΔF = αF̂ − F convexified directly [7.9]",),
         parameters={"Kp": Kp, "alpha": alpha, "rest_interval": [lo, hi],
@@ -1679,3 +1681,10 @@ def perturbation_stability(loop: Any, eq_set: EquilibriumSet | None = None, *,
         verdicts=tuple(verdicts), statuses=tuple(statuses),
         wall_time_s=time.perf_counter() - t0,
     )
+
+
+# The closed-form equilibrium set of each structure (SPEC §3–§7), attached to its type.
+for _st, _fn in ((S1, flexible_servo_set), (S2, observer_feedback_set), (S3, full_order_observer_set),
+                 (S4, reduced_order_observer_set), (S5, spr_design_set), (S6, pd_compensation_set)):
+    register_aspect(_st, "equilibria", _fn)
+del _st, _fn

@@ -97,6 +97,7 @@ import numpy as np
 import scipy.linalg
 
 from workbench.models.scenario import ResolvedScenario
+from workbench.models.structures import get_structure
 
 from . import _kernels as K
 from .assemble import state_names as _state_names
@@ -154,7 +155,7 @@ class ControllerForm:
     Attributes
     ----------
     structure
-        "S1" … "S6".
+        The structure id (``workbench.models.structures.STRUCTURES``).
     Cm
         (m_ext, n) measured channels ỹ = Cm x (the plant outputs C, plus E for S6).
     deriv_of
@@ -230,58 +231,22 @@ def controller_form(resolved: ResolvedScenario) -> ControllerForm:
     Parameters
     ----------
     resolved
-        A resolved scenario of structure S1 … S6 (gains as in ``STRUCTURES``).
+        A resolved scenario (its structure's :meth:`~workbench.models.structures.Structure.controller`
+        fills the form).
     """
     P = resolved.plant
     A, B, C, E = (np.asarray(M, dtype=float) for M in (P.A, P.B, P.C, P.E))
-    n, m = A.shape[0], C.shape[0]
-    B1 = B.reshape(-1)
-    G = resolved.gains
+    m = C.shape[0]
     st = resolved.structure
     out_names = tuple(getattr(P, "output_names", ()) or ()) or tuple(f"y{i + 1}" for i in range(m))
     deriv = _derivative_channels(C, A)
     Cm = C.copy()
-    empty = dict(Fo=np.zeros((0, 0)), Gu=np.zeros(0), Gy=np.zeros((0, m)), Nxi=np.zeros(0),
-                 Dxi=np.zeros((0, 0)), Dy=np.zeros((0, m)), hw=np.zeros(0), gw=np.zeros(0))
-    if st == "S1":
-        Ky = np.asarray(G["Ky"], dtype=float).reshape(-1)
-        kw = empty | dict(Ny=Ky, s=0.0, gy=np.zeros(m), hy=np.zeros(m))
-    elif st in ("S2", "S3", "S5"):
-        N = np.asarray(G["N"], dtype=float).reshape(-1)
-        Lk = np.asarray(G["K" if st == "S2" else "L"], dtype=float).reshape(n, m)
-        s = float(G["scale"]) if st != "S2" else 0.0
-        if st == "S5":
-            k = np.asarray(G["k"], dtype=float).reshape(-1)
-            gw, gy, hw = E.reshape(-1) - k @ C, k.copy(), N.copy()
-        elif st == "S3":
-            gw, gy, hw = E.reshape(-1).copy(), np.zeros(m), np.zeros(n)
-        else:
-            gw, gy, hw = np.zeros(n), np.zeros(m), np.zeros(n)
-        kw = dict(Fo=A - Lk @ C, Gu=B1.copy(), Gy=Lk, Nxi=N, Ny=np.zeros(m), s=s, gw=gw, gy=gy,
-                  hw=hw, hy=np.zeros(m), Dxi=np.eye(n), Dy=np.zeros((n, m)))
-    elif st == "S4":
-        J = 1.0 / B1[1]
-        n1, n2, Lr, Fvo = (float(G[k]) for k in ("n1", "n2", "L", "Fv_obs"))
-        a = -(Fvo / J + Lr)
-        kw = dict(Fo=np.array([[a]]), Gu=np.array([1.0 / J]), Gy=np.array([[a * Lr]]),
-                  Nxi=np.array([-n2]), Ny=np.array([-n1 - n2 * Lr]), s=float(G["r"]),
-                  gw=np.array([1.0]), gy=np.array([Lr]), hw=np.zeros(1), hy=np.zeros(1),
-                  Dxi=np.eye(1), Dy=np.array([[Lr]]))
-    elif st == "S6":
-        Kp, Kd, alpha = float(G["Kp"]), float(G["Kd"]), float(G["alpha"])
-        if not np.allclose(E, C @ A):
-            raise ValueError("structure: S6 needs the contact velocity to be the derivative of "
-                             "the measured position (E = C A)")
-        Cm = np.vstack([C, E])
+    kw, extra = get_structure(st).controller(A, B, C, E, resolved.gains)
+    if extra is not None:   # an extra measured channel (S6: the velocity, derivative of y1)
+        name, row = extra
+        Cm = np.vstack([C, np.asarray(row, dtype=float).reshape(1, -1)])
         deriv = np.r_[deriv, 0].astype(np.int64)
-        out_names = out_names + ("measured velocity",)
-        m2 = m + 1
-        kw = dict(Fo=np.zeros((0, 0)), Gu=np.zeros(0), Gy=np.zeros((0, m2)), Nxi=np.zeros(0),
-                  Ny=np.array([-Kp, -Kd]), s=alpha, gw=np.zeros(0), gy=np.array([0.0, 1.0]),
-                  hw=np.zeros(0), hy=np.array([-Kp, 0.0]), Dxi=np.zeros((0, 0)),
-                  Dy=np.zeros((0, m2)))
-    else:
-        raise ValueError(f"structure: unknown structure {st!r}")
+        out_names = out_names + (name,)
     return ControllerForm(structure=st, Cm=Cm, deriv_of=np.asarray(deriv, dtype=np.int64),
                           channel_names=out_names, **kw)
 
@@ -312,7 +277,7 @@ def continuous_equivalent(form: ControllerForm, plant: Any) -> dict[str, np.ndar
     Acl = Tm @ Axi @ Ti
     b = Tm @ b_xi
     c = np.r_[E.reshape(-1), np.zeros(nxi)]
-    d = b.copy() if form.structure in ("S3", "S4", "S5", "S6") else np.zeros_like(b)
+    d = b.copy() if get_structure(form.structure).compensated else np.zeros_like(b)
     return {"A": Acl, "b": b, "c": c, "d": d, "g": g_xi @ Ti, "h": h_xi @ Ti}
 
 
@@ -604,7 +569,7 @@ def simulate_sampled(resolved: ResolvedScenario, z0: Any, t_end: float, *,
     comp_lo, comp_hi = -float(cp[1, K.FS]), float(cp[0, K.FS])
     s = float(form.s)
     has_comp = s != 0.0 and (np.any(form.gw != 0) or np.any(form.gy != 0))
-    label_comp = has_comp and form.structure != "S6"
+    label_comp = has_comp and not get_structure(form.structure).merged
 
     ploop = plant_loop(P)
     n_samples = int(math.ceil(t_end * fs - 1e-9)) if t_end > 0 else 0

@@ -1,0 +1,387 @@
+"""The closed-loop structures S1–S6 (SPEC §3) as types, in one registry.
+
+Hand-written (sympy builds the symbolic matrices). A :class:`Structure` says everything the
+rest of the workbench needs to know about one way of closing the loop around a frictional plant
+``ẋ = A x + B(u − F(E x))``, ``y = C x``:
+
+* its gains and their shapes (``gains``: key → ``"row_m"`` (1, m), ``"row_n"`` (1, n),
+  ``"mat_nm"`` (n, m), ``"mat_pm"`` (p, m) or ``"scalar"``), the gain that holds the compensation scale (``scale``)
+  and the scenario defaults for both;
+* the length of the observer state (``observer``: ``"n"``, 1 or 0) and the names of the
+  closed-loop state;
+* its symbolic closed loop ``ż = A z − b F(c z) + d s F̂(g z)`` (:meth:`Structure.symbolic`),
+  which ``workbench.verify.assemble`` turns into the numeric ``ClosedLoop``;
+* its controller in the generic sampled-data form of ``workbench.verify.sampled``
+  (:meth:`Structure.controller`);
+* flags the analyses branch on (``compensated``, ``merged``, ``full_observer``,
+  ``reduced_order``, ``designable``, ``one_dof``, ``multi_contact``);
+* aspects that need a layer above ``models`` (the pipeline's pre-checks, the closed-form
+  equilibrium sets of ``workbench.verify.equilibria``) are attached by those layers with
+  :func:`register_aspect` and looked up with :meth:`Structure.aspect` — no upward import.
+
+Adding a seventh structure means adding one :class:`Structure` to :data:`STRUCTURES` here
+(plus, optionally, registering its closed-form equilibria from ``verify``).
+
+Examples
+--------
+>>> from workbench.models.structures import STRUCTURES, get_structure
+>>> list(STRUCTURES)
+['S1', 'S2', 'S3', 'S4', 'S5', 'S6']
+>>> s5 = get_structure("S5")
+>>> s5.title, s5.scale, dict(s5.gains)
+('the SPR design structure (§6.3)', 'scale', {'N': 'row_n', 'L': 'mat_nm', 'k': 'mat_pm', 'scale': 'scalar'})
+>>> s5.observer_size(2), s5.designable, get_structure("S6").merged
+(2, True, True)
+"""
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from workbench.errors import ScenarioError
+
+__all__ = ["Structure", "SymbolicParts", "STRUCTURES", "get_structure", "register_aspect",
+           "GAIN_SHAPES"]
+
+#: Shape codes of a gain: (rows, cols) as functions of the plant sizes n (states), m (outputs)
+#: and p (friction contacts).
+GAIN_SHAPES: dict[str, Callable[[int, int, int], tuple[int, int]]] = {
+    "row_m": lambda n, m, p: (1, m),
+    "row_n": lambda n, m, p: (1, n),
+    "mat_nm": lambda n, m, p: (n, m),
+    "mat_pm": lambda n, m, p: (p, m),
+    "scalar": lambda n, m, p: (1, 1),
+}
+
+
+class SymbolicParts(NamedTuple):
+    """The symbolic closed loop of a structure: sympy matrices ``A`` (nz, nz), ``b``, ``d``
+    (nz, 1), ``c``, ``g``, ``h`` (1, nz), the gain symbols (key → sympy Matrix) and ``merged``
+    (F̂ evaluated at the true contact velocity, S6)."""
+
+    A: Any
+    b: Any
+    c: Any
+    d: Any
+    g: Any
+    h: Any
+    gains: dict[str, Any]
+    merged: bool
+
+
+def _gsym(name: str, rows: int, cols: int) -> Any:
+    import sympy as sp
+
+    return sp.Matrix(rows, cols, lambda i, j: sp.Symbol(f"{name}_{i}_{j}", real=True))
+
+
+# ------------------------------------------------------------------ symbolic closed loops [SPEC §3]
+def _symbolic_pd_output(A: Any, B: Any, C: Any, E: Any) -> SymbolicParts:
+    """S1: u = Ky·y, no compensation (§3.2)."""
+    import sympy as sp
+
+    n, m = A.shape[0], C.shape[0]
+    Ky = _gsym("Ky", 1, m)
+    return SymbolicParts(A + B * Ky * C, B, E, sp.zeros(n, 1), sp.zeros(1, n), sp.zeros(1, n),
+                         {"Ky": Ky}, False)
+
+
+def _observer_loop(A: Any, B: Any, C: Any, E: Any, gain: str) -> tuple[Any, Any, Any, Any, Any, dict]:
+    """The (x, x̂) loop of a full-order observer with gain ``gain`` and u = N x̂ (+ s F̂)."""
+    import sympy as sp
+
+    n, m = A.shape[0], C.shape[0]
+    N = _gsym("N", 1, n)
+    Lk = _gsym(gain, n, m)
+    Acl = sp.Matrix(sp.BlockMatrix([[A, B * N], [Lk * C, A + B * N - Lk * C]]))
+    b = sp.Matrix(sp.BlockMatrix([[B], [sp.zeros(n, 1)]]))
+    c = sp.Matrix(sp.BlockMatrix([[E, sp.zeros(1, n)]]))
+    return Acl, b, c, N, Lk, {"N": N, gain: Lk}
+
+
+def _symbolic_observer(A: Any, B: Any, C: Any, E: Any) -> SymbolicParts:
+    """S2: observer-based output feedback u = N x̂, no compensation (§3.3)."""
+    import sympy as sp
+
+    n = A.shape[0]
+    Acl, b, c, _, _, gains = _observer_loop(A, B, C, E, "K")
+    return SymbolicParts(Acl, b, c, sp.zeros(2 * n, 1), sp.zeros(1, 2 * n), sp.zeros(1, 2 * n), gains, False)
+
+
+def _symbolic_estimated_velocity(A: Any, B: Any, C: Any, E: Any) -> SymbolicParts:
+    """S3: full-order observer, F̂ at the estimated velocity E x̂ (§4.2.2)."""
+    import sympy as sp
+
+    n = A.shape[0]
+    Acl, b, c, _, _, gains = _observer_loop(A, B, C, E, "L")
+    g = sp.Matrix(sp.BlockMatrix([[sp.zeros(1, n), E]]))
+    return SymbolicParts(Acl, b, c, b, g, sp.zeros(1, 2 * n), gains, False)
+
+
+def _symbolic_spr(A: Any, B: Any, C: Any, E: Any) -> SymbolicParts:
+    """S5: F̂ at w = E x̂ + k(y − C x̂), F̂(0) = clip(N x̂) (§6.3)."""
+    import sympy as sp
+
+    n, m = A.shape[0], C.shape[0]
+    Acl, b, c, N, _, gains = _observer_loop(A, B, C, E, "L")
+    k = _gsym("k", 1, m)
+    gains["k"] = k
+    g = sp.Matrix(sp.BlockMatrix([[k * C, E - k * C]]))
+    h = sp.Matrix(sp.BlockMatrix([[sp.zeros(1, n), N]]))
+    return SymbolicParts(Acl, b, c, b, g, h, gains, False)
+
+
+def _symbolic_reduced_order(A: Any, B: Any, C: Any, E: Any) -> SymbolicParts:
+    """S4: reduced-order velocity observer + scaled compensation (§5.3), 1-DOF plant."""
+    import sympy as sp
+
+    n1, n2, Lr, Fvo = sp.symbols("n1_0_0 n2_0_0 L_0_0 Fv_obs_0_0", real=True)
+    J = 1 / B[1, 0]
+    top = sp.Matrix(sp.BlockMatrix([[A, sp.zeros(2, 1)]])) + B * sp.Matrix([[-n1, 0, -n2]])
+    obs = sp.Matrix([[-n1 / J, Lr, -Fvo / J - n2 / J - Lr]])
+    Acl = sp.Matrix(sp.BlockMatrix([[top], [obs]]))
+    b = sp.Matrix([[B[0, 0]], [B[1, 0]], [0]])
+    gains = {"n1": sp.Matrix([[n1]]), "n2": sp.Matrix([[n2]]), "L": sp.Matrix([[Lr]]),
+             "Fv_obs": sp.Matrix([[Fvo]])}
+    return SymbolicParts(Acl, b, sp.Matrix([[0, 1, 0]]), b, sp.Matrix([[0, 0, 1]]), sp.zeros(1, 3),
+                         gains, False)
+
+
+def _symbolic_pd_state(A: Any, B: Any, C: Any, E: Any) -> SymbolicParts:
+    """S6: state-feedback PD + αF̂ at the true velocity (merged, §7.2), 1-DOF plant."""
+    import sympy as sp
+
+    Kp, Kd = sp.symbols("Kp_0_0 Kd_0_0", real=True)
+    return SymbolicParts(A + B * sp.Matrix([[-Kp, -Kd]]), B, E, B, E, sp.zeros(1, 2),
+                         {"Kp": sp.Matrix([[Kp]]), "Kd": sp.Matrix([[Kd]])}, True)
+
+
+# ------------------------------------------------------- controllers in the sampled-data form
+#: The parts of ``workbench.verify.sampled.ControllerForm`` a structure fills in (see there).
+ControllerParts = dict
+
+
+def _empty_controller(m: int) -> ControllerParts:
+    return dict(Fo=np.zeros((0, 0)), Gu=np.zeros(0), Gy=np.zeros((0, m)), Nxi=np.zeros(0),
+                Dxi=np.zeros((0, 0)), Dy=np.zeros((0, m)), hw=np.zeros(0), gw=np.zeros(0))
+
+
+def _controller_pd_output(A, B, C, E, G):
+    m = C.shape[0]
+    Ky = np.asarray(G["Ky"], dtype=float).reshape(-1)
+    return _empty_controller(m) | dict(Ny=Ky, s=0.0, gy=np.zeros(m), hy=np.zeros(m)), None
+
+
+def _controller_observer(A, B, C, E, G, *, gain: str, comp: str):
+    n, m = A.shape[0], C.shape[0]
+    N = np.asarray(G["N"], dtype=float).reshape(-1)
+    Lk = np.asarray(G[gain], dtype=float).reshape(n, m)
+    s = float(G["scale"]) if comp != "none" else 0.0
+    if comp == "spr":
+        k = np.asarray(G["k"], dtype=float).reshape(-1)
+        gw, gy, hw = E.reshape(-1) - k @ C, k.copy(), N.copy()
+    elif comp == "estimated":
+        gw, gy, hw = E.reshape(-1).copy(), np.zeros(m), np.zeros(n)
+    else:
+        gw, gy, hw = np.zeros(n), np.zeros(m), np.zeros(n)
+    return dict(Fo=A - Lk @ C, Gu=B.reshape(-1).copy(), Gy=Lk, Nxi=N, Ny=np.zeros(m), s=s, gw=gw,
+                gy=gy, hw=hw, hy=np.zeros(m), Dxi=np.eye(n), Dy=np.zeros((n, m))), None
+
+
+def _controller_reduced_order(A, B, C, E, G):
+    J = 1.0 / B.reshape(-1)[1]
+    n1, n2, Lr, Fvo = (float(G[k]) for k in ("n1", "n2", "L", "Fv_obs"))
+    a = -(Fvo / J + Lr)
+    return dict(Fo=np.array([[a]]), Gu=np.array([1.0 / J]), Gy=np.array([[a * Lr]]),
+                Nxi=np.array([-n2]), Ny=np.array([-n1 - n2 * Lr]), s=float(G["r"]),
+                gw=np.array([1.0]), gy=np.array([Lr]), hw=np.zeros(1), hy=np.zeros(1),
+                Dxi=np.eye(1), Dy=np.array([[Lr]])), None
+
+
+def _controller_pd_state(A, B, C, E, G):
+    Kp, Kd, alpha = float(G["Kp"]), float(G["Kd"]), float(G["alpha"])
+    if not np.allclose(E, C @ A):
+        raise ScenarioError("structure: S6 needs the contact velocity to be the derivative of "
+                            "the measured position (E = C A)")
+    m2 = C.shape[0] + 1
+    parts = dict(Fo=np.zeros((0, 0)), Gu=np.zeros(0), Gy=np.zeros((0, m2)), Nxi=np.zeros(0),
+                 Ny=np.array([-Kp, -Kd]), s=alpha, gw=np.zeros(0), gy=np.array([0.0, 1.0]),
+                 hw=np.zeros(0), hy=np.array([-Kp, 0.0]), Dxi=np.zeros((0, 0)), Dy=np.zeros((0, m2)))
+    return parts, ("measured velocity", E)  # an extra measured channel: the velocity E x = C A x
+
+
+# ------------------------------------------------------------------------------- the type
+_ASPECTS: dict[tuple[str, str], Any] = {}
+
+
+@dataclass(frozen=True)
+class Structure:
+    """One closed-loop structure (SPEC §3). Instances live in :data:`STRUCTURES`.
+
+    Parameters
+    ----------
+    id : str
+        ``"S1"`` … (the scenario files' ``structure`` value).
+    title : str
+        One line with the thesis section.
+    gains : Mapping[str, str]
+        Gain key → shape code (:data:`GAIN_SHAPES`), in the order scenario files list them.
+    scale : str or None
+        The gain that holds the compensation scale s (None: no compensation).
+    observer : "n", 1 or 0
+        Length of the observer initial state x̂0 (full order, reduced order, none).
+    default_gains, default_design : Mapping
+        Scenario defaults (e.g. ``scale = "comp_scale"`` with ``comp_scale = 1``).
+    observer_gain : str or None
+        Name of the full-order observer gain (``"K"`` or ``"L"``).
+    compensation : str
+        ``"none"``, ``"estimated"`` (F̂ at E x̂), ``"spr"`` (F̂ at E x̂ + k(y − C x̂)),
+        ``"reduced"`` (reduced-order observer) or ``"merged"`` (F̂ at the true velocity).
+    one_dof : bool
+        Needs a 1-DOF plant x = [position, velocity], C = [1, 0], E = [0, 1].
+    designable : bool
+        ``workbench synthesize`` designs its gains (the SPR structure).
+    multi_contact : bool
+        The closed loop is also assembled for p friction contacts (``verify.assemble_multi``).
+    """
+
+    id: str
+    title: str
+    gains: Mapping[str, str]
+    scale: str | None
+    observer: Any
+    symbolic_fn: Callable[..., SymbolicParts] = field(repr=False, compare=False)
+    controller_fn: Callable[..., Any] = field(repr=False, compare=False)
+    default_gains: Mapping[str, str] = field(default_factory=dict)
+    default_design: Mapping[str, float] = field(default_factory=dict)
+    observer_gain: str | None = None
+    compensation: str = "none"
+    one_dof: bool = False
+    designable: bool = False
+    multi_contact: bool = False
+
+    def __post_init__(self) -> None:
+        for name in ("gains", "default_gains", "default_design"):
+            object.__setattr__(self, name, MappingProxyType(dict(getattr(self, name))))
+
+    # ---------------------------------------------------------------- derived facts
+    @property
+    def compensated(self) -> bool:
+        """True when the structure feeds a compensation s·F̂ back (it has a scale gain)."""
+        return self.scale is not None
+
+    @property
+    def merged(self) -> bool:
+        """True when F̂ is evaluated at the true contact velocity (one merged law F − sF̂)."""
+        return self.compensation == "merged"
+
+    @property
+    def full_observer(self) -> bool:
+        """True for a full-order observer: z = (x, x̂), 2n states."""
+        return self.observer == "n"
+
+    @property
+    def reduced_order(self) -> bool:
+        """True for the reduced-order (one-state) velocity observer."""
+        return self.observer == 1
+
+    def observer_size(self, n: int) -> int:
+        """Length of x̂ for a plant with n states."""
+        return {"n": n, 1: 1, 0: 0}[self.observer]
+
+    def gain_shape(self, key: str, n: int, m: int, p: int = 1) -> tuple[int, int]:
+        """Shape of gain ``key`` for a plant with n states, m outputs and p contacts."""
+        return GAIN_SHAPES[self.gains[key]](n, m, p)
+
+    def state_names(self, plant_states: tuple[str, ...] | list[str]) -> tuple[str, ...]:
+        """Names of the closed-loop state z given the plant's state names."""
+        x = list(plant_states)
+        if self.full_observer:
+            return tuple(x + [f"est. {s}" for s in x])
+        if self.reduced_order:
+            return tuple(x + ["est. rate [rad/s]"])
+        return tuple(x)
+
+    # ---------------------------------------------------------------- closed loop, controller
+    def symbolic(self, A: Any, B: Any, C: Any, E: Any) -> SymbolicParts:
+        """The symbolic closed loop for plant matrices A, B, C, E (sympy) [SPEC §3]."""
+        return self.symbolic_fn(A, B, C, E)
+
+    def controller(self, A: np.ndarray, B: np.ndarray, C: np.ndarray, E: np.ndarray,
+                   gains: Mapping[str, Any]) -> tuple[ControllerParts, tuple[str, np.ndarray] | None]:
+        """The controller in the generic sampled-data form (``verify.sampled.ControllerForm``
+        fields), and an extra measured channel ``(name, row)`` if the structure needs one."""
+        return self.controller_fn(np.asarray(A, float), np.asarray(B, float), np.asarray(C, float),
+                                  np.asarray(E, float), gains)
+
+    # ---------------------------------------------------------------- aspects from above
+    def aspect(self, name: str, default: Any = None) -> Any:
+        """What a layer above models registered for this structure under ``name``
+        (e.g. ``"equilibria"``: its closed-form equilibrium set), or ``default``."""
+        return _ASPECTS.get((self.id, name), default)
+
+
+def register_aspect(structure: str | Structure, name: str, value: Any) -> Any:
+    """Attach ``value`` to a structure under ``name`` (called by ``verify``, the pipeline, ...).
+
+    Returns ``value``, so it can decorate a function::
+
+        @functools.partial(register_aspect, S3, "equilibria")
+        def full_order_observer_set(...): ...
+    """
+    sid = structure.id if isinstance(structure, Structure) else get_structure(structure).id
+    _ASPECTS[(sid, name)] = value
+    return value
+
+
+_COMP = {"scale": "comp_scale"}
+S1 = Structure("S1", "PD output feedback, no compensation (§3.2)", {"Ky": "row_m"}, None, 0,
+               _symbolic_pd_output, _controller_pd_output, multi_contact=True)
+S2 = Structure("S2", "observer-based output feedback, no compensation (§3.3)",
+               {"N": "row_n", "K": "mat_nm"}, None, "n", _symbolic_observer,
+               lambda A, B, C, E, G: _controller_observer(A, B, C, E, G, gain="K", comp="none"),
+               observer_gain="K", multi_contact=True)
+S3 = Structure("S3", "full-order observer + compensation at the estimated velocity (§4.2.2)",
+               {"N": "row_n", "L": "mat_nm", "scale": "scalar"}, "scale", "n",
+               _symbolic_estimated_velocity,
+               lambda A, B, C, E, G: _controller_observer(A, B, C, E, G, gain="L", comp="estimated"),
+               default_gains=_COMP, default_design={"comp_scale": 1.0}, observer_gain="L",
+               compensation="estimated", multi_contact=True)
+S4 = Structure("S4", "reduced-order velocity observer + scaled compensation (§5.3)",
+               {"n1": "scalar", "n2": "scalar", "L": "scalar", "r": "scalar", "Fv_obs": "scalar"},
+               "r", 1, _symbolic_reduced_order, _controller_reduced_order,
+               default_gains={"r": "r"}, compensation="reduced", one_dof=True)
+S5 = Structure("S5", "the SPR design structure (§6.3)",
+               {"N": "row_n", "L": "mat_nm", "k": "mat_pm", "scale": "scalar"}, "scale", "n",
+               _symbolic_spr,
+               lambda A, B, C, E, G: _controller_observer(A, B, C, E, G, gain="L", comp="spr"),
+               default_gains=_COMP, default_design={"comp_scale": 1.0}, observer_gain="L",
+               compensation="spr", designable=True, multi_contact=True)
+S6 = Structure("S6", "state-feedback PD + scaled compensation (§7.2)",
+               {"Kp": "scalar", "Kd": "scalar", "alpha": "scalar"}, "alpha", 0,
+               _symbolic_pd_state, _controller_pd_state, default_gains={"alpha": "alpha"},
+               compensation="merged", one_dof=True)
+
+#: Structure id → :class:`Structure`, in thesis order (read-only).
+STRUCTURES: Mapping[str, Structure] = MappingProxyType({s.id: s for s in (S1, S2, S3, S4, S5, S6)})
+
+
+def get_structure(structure: str | Structure) -> Structure:
+    """The :class:`Structure` for an id (or the structure itself).
+
+    Raises
+    ------
+    ScenarioError
+        For an unknown id (the message names it and lists the known ones).
+    """
+    if isinstance(structure, Structure):
+        return structure
+    try:
+        return STRUCTURES[structure]
+    except (KeyError, TypeError):
+        raise ScenarioError(f"structure: unknown structure {structure!r} "
+                            f"(choose from {', '.join(STRUCTURES)})") from None
