@@ -37,7 +37,12 @@ def _load_or_refuse(fn, *args) -> str:
             assert_one_line(exc)
             return "refused"
         try:
-            closed_loop(sc.resolve())
+            res = sc.resolve()
+            if res.plant.contacts > 1:   # p contacts assemble to a MultiClosedLoop (issue 15)
+                from workbench.verify.assemble_multi import scenario_loop
+                scenario_loop(res)
+            else:
+                closed_loop(res)
         except ValueError as exc:  # a scenario that loads but cannot be assembled: still one line
             assert_one_line(exc)
             return "refused-at-assembly"
