@@ -621,7 +621,7 @@ def _render_report(data: dict[str, Any]) -> Any:
               f"(transient {s['transient']:g} s), seed {s['seed']}; outcomes {s['outcomes']}"))
     es = s.get("equilibrium_stability")
     if es:
-        con.print(_esc(f"  equilibrium set under perturbation: {es['classification']} ({es['n_returned']} of "
+        con.print(_esc(f"  equilibrium set under perturbation: {es.get('classification_after_followup') or es['classification']} ({es['n_returned']} of "
                        f"{es['n_points']} returned, radius {es['radius']:g}, horizon {es['t_end']:g} s, "
                        f"seed {es['seed']})"))
     con.print(f"  {len(data['cycles'])} limit cycle(s) found in this search" +

@@ -403,9 +403,11 @@ def search_reasons(search: Any) -> list[str]:
     cls = search.equilibrium_classification
     st = search.equilibrium_stability
     if cls is not None and cls != "attracting":
+        n_und = sum(1 for v, o in search.perturbation_followup if v == "undecided" and o != "rest")
         out.append(f"equilibrium set {'unstable' if cls == 'unstable' else 'undecided'} under perturbation "
                    f"({st.n_escaped} of {len(st.verdicts)} perturbed starts of radius {st.radius:g} escaped, "
-                   f"{len(st.verdicts) - st.n_escaped - st.n_returned} undecided, horizon {st.t_end:g} s)")
+                   f"{n_und} still undecided after following them up to {search.horizon_cap:g} s; "
+                   f"test horizon {st.t_end:g} s)")
     n_und = search.n_undecided
     if n_und:
         out.append(f"{n_und} search start(s) undecided: neither at rest nor recurrent within the horizon cap "

@@ -148,3 +148,45 @@ def test_bifurcate_from_inside_the_branch_finds_the_fold_and_agrees_with_verify(
     assert min(lo for lo, _ in ivs) <= 12.0 + 1e-9
     p = run("verify", "thesis-4.5-rotating-arm", "--param", "r=17.5", "--json")
     assert p.returncode == 1, p.stdout[-1500:]
+
+
+WALK = [
+    # scenario, parameter, values, bifurcate range, fixed parameters
+    ("thesis-4.5-rotating-arm", "r", (3, 6, 9, 12, 15, 17.5, 18.5), (2.0, 19.0), {}),
+    ("thesis-3.2-flexible-servo", "Kc", (4.9e-4, 4.97e-4, 5.0e-4, 5.2e-4), (4.8e-4, 5.3e-4), {}),
+    ("thesis-7.5-inexact", "Kd", (0.2, 0.23, 0.3), (0.15, 0.35), {"alpha": 1.2}),
+]
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(os.environ.get("WORKBENCH_QUICK", "") not in ("", "0", "false", "no"),
+                    reason="the full walk costs ~6 CPU-minutes (three diagrams); CI runs the CLI cases and "
+                           "the r ∈ [12, 19] diagram above, `make test` without WORKBENCH_QUICK runs this")
+@pytest.mark.parametrize("walk", WALK, ids=[w[0] for w in WALK])
+def test_one_truth_across_commands(walk):
+    """Issue 13 item 2: for every value inside ``bifurcate``'s ``cycle_param_intervals`` the
+    verdict fails and names a stable cycle; beyond the last fold it passes. The intervals are
+    computed here by the continuation (not hard-coded); the values are the issue's (Section 4.5
+    r; Section 3.2 Kc across the fold at Kc ≈ 4.985e-4; Section 7.5 Kd across ≈ 0.2444). A value
+    within 1 % of the range of an interval end is not judged (the fold's location tolerance)."""
+    from workbench.pipeline import bifurcate, run_verification
+
+    scenario, name, values, (lo, hi), base = walk
+    d = bifurcate(scenario, name, lo, hi, base).to_dict()
+    ivs = [tuple(iv) for iv in d["cycle_param_intervals"]]
+    assert ivs, d["notes"]
+    margin = 0.01 * (hi - lo)
+    last = max(b for _, b in ivs)
+    for v in values:
+        inside = any(a + margin < v < b - margin for a, b in ivs) or any(
+            abs(a - lo) < 1e-12 and lo <= v < b - margin for a, b in ivs)
+        beyond = v > last + margin
+        if not (inside or beyond):
+            continue
+        rep = run_verification(scenario, base | {name: v})
+        if inside:
+            assert rep.verdict == "fail", (v, ivs)
+            assert any(("limit cycle found" in r and "stable" in r) or "keeps oscillating" in r
+                       for r in rep.reasons), (v, rep.reasons)
+        else:
+            assert rep.verdict == "pass", (v, ivs, rep.reasons)

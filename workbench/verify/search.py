@@ -190,6 +190,7 @@ class SearchResult:
     equilibrium_stability: Any = None
     undecided: list[dict] = field(default_factory=list)
     cycle_origins: list[str] = field(default_factory=list)
+    perturbation_followup: list[tuple[str, str]] = field(default_factory=list)
 
     @property
     def stable_cycles(self) -> list[PeriodicOrbit]:
@@ -202,9 +203,23 @@ class SearchResult:
 
     @property
     def equilibrium_classification(self) -> str | None:
-        """``attracting`` / ``unstable`` / ``inconclusive`` from the perturbation test, or None."""
+        """``attracting`` / ``unstable`` / ``inconclusive`` from the perturbation test, or None.
+
+        A perturbed start the test left ``undecided`` (neither back in the set nor escaped within
+        its horizon) is followed by the search with the adaptive horizon: if every such start
+        then rests, the set counts as ``attracting``; an ``escaped`` start always makes it
+        ``unstable``."""
         st = self.equilibrium_stability
-        return None if st is None else str(st.classification)
+        if st is None:
+            return None
+        if st.n_escaped:
+            return "unstable"
+        if st.n_returned == len(st.verdicts) and st.verdicts:
+            return "attracting"
+        und = [out for verdict, out in self.perturbation_followup if verdict == "undecided"]
+        if und and len(und) == len(st.verdicts) - st.n_returned and all(o == "rest" for o in und):
+            return "attracting"
+        return "inconclusive"
 
     def to_dict(self) -> dict:
         cycles = []
@@ -231,8 +246,10 @@ class SearchResult:
                 "cycles": cycles, "failures": list(self.failures[:20]),
                 "undecided": list(self.undecided[:20]),
                 "equilibrium_stability": None if st is None else {
-                    k: v for k, v in st.to_dict().items()
-                    if k not in ("initial_states", "final_states", "final_distances")},
+                    **{k: v for k, v in st.to_dict().items()
+                       if k not in ("initial_states", "final_states", "final_distances")},
+                    "classification_after_followup": self.equilibrium_classification,
+                    "followup": [{"verdict": v, "outcome": o} for v, o in self.perturbation_followup]},
                 "wall_time_s": float(self.wall_time_s),
                 "note": "forward simulation finds attracting cycles only; unstable cycles come from continuation"}
 
@@ -414,8 +431,10 @@ def search_cycles(flow: Any, box: tuple[Sequence[float], Sequence[float]], *, n_
     groups: list[tuple[str, np.ndarray]] = []
     extras = np.asarray(extra_initial, dtype=float).reshape(-1, nz) if extra_initial is not None else np.zeros((0, nz))
     groups.append(("given", extras))
+    pert_verdicts: list[str] = []
     if study is not None:
         esc = [fz for fz, v in zip(study.final_states, study.verdicts) if v != "returned"]
+        pert_verdicts = [v for v in study.verdicts if v != "returned"]
         groups.append(("perturbation", np.asarray(esc, dtype=float).reshape(-1, nz)))
     eq_starts = np.zeros((0, nz))
     if eq_set is not None and not eq_set.is_empty and len(radii) and n_directions > 0:
@@ -439,6 +458,13 @@ def search_cycles(flow: Any, box: tuple[Sequence[float], Sequence[float]], *, n_
     out = {"rest": 0, "recurrent": 0, "refined": 0, "new_cycle": 0, "duplicate": 0, "no_recurrence": 0,
            "undecided": 0, "extended": 0, "shooting_failed": 0, "flow_failed": 0, "skipped_wall_time": 0}
     starts = [(g, z) for g, Z in groups for z in Z]
+    n_pert_seen = 0
+
+    def followup(origin: str, outcome: str) -> None:
+        nonlocal n_pert_seen
+        if origin == "perturbation" and n_pert_seen < len(pert_verdicts):
+            res.perturbation_followup.append((pert_verdicts[n_pert_seen], outcome))
+            n_pert_seen += 1
     box_size = float(np.max(np.asarray(hi) - np.asarray(lo))) or 1.0
     progress = None
     if not quiet:
@@ -464,6 +490,7 @@ def search_cycles(flow: Any, box: tuple[Sequence[float], Sequence[float]], *, n_
                          loose_tol=loose_tol, max_lag=max_lag, rest_tol=rest_tol, eq_set=eq_set)
             if oc.t_total > horizon * (1 + 1e-12):
                 out["extended"] += 1
+            followup(origin, oc.kind)
             if oc.kind == "flow_failed":
                 out["flow_failed"] += 1
                 res.failures.append(f"initial state {i} ({origin}): flow failed: {oc.reason}")
