@@ -741,7 +741,7 @@ def rhs_slip(y, fm, cm, P, out):
 def _rhs_any(y, fm, cm, sens, lean, P, out, W):
     if lean == 1:
         rhs_slip(y, fm, cm, P, out)
-    elif lean == 2:
+    elif sens is not None and lean == 2:
         rhs_reg(y, P, out)
     else:
         rhs(y, fm, cm, sens, P, out, W)
@@ -751,11 +751,13 @@ def _rhs_any(y, fm, cm, sens, lean, P, out, W):
 def rhs(y, fm, cm, sens, P, out, W):
     """out = f(y): the state field in mode (fm, cm) and, with sens, Φ' = Df·Φ (row-major).
 
-    ``sens`` (here and in the loop) is ``None`` or a bool: with ``None`` the branches of the
-    variational equation and the saltation update are pruned before typing, so a run without
-    sensitivity never compiles them (they compile on the first run with ``sens=True``)."""
+    ``sens`` (here and in the loop) is ``None`` or a bool.  ``None`` means the exact method
+    without sensitivity, the common run: the branches of the variational equation, the
+    saltation update and the regularised (switch/arctan) fields are then pruned before typing,
+    so such a run never compiles them; they compile on the first run that needs them (a bool:
+    sensitivity as given, the method from P)."""
     nz = P.shape[0] - N_EXTRA
-    if P[P.shape[0] - 1, SC_METHOD] == METHOD_EXACT:
+    if sens is None or P[P.shape[0] - 1, SC_METHOD] == METHOD_EXACT:
         v, w, hz, cAz, gAz = projections(y, P)
         F, Fh = forces_s(fm, cm, v, w, hz, cAz, gAz, P)
     else:
@@ -1145,13 +1147,13 @@ def _err_norm(y0, y1, e, h, rtol, atol):
     return np.sqrt(acc / n)
 
 
-@njit(**_JIT)
+@njit(**_JIT_INLINE)
 def dp_step(y, k1, h, fm, cm, sens, P, W, k2, k3, k4, k5, k6, k7, yt, yn, ev):
     """One DP45 step from y (k1 = f(y)); yn the 5th-order solution, k7 = f(yn), ev the error
     combination (error = h·ev)."""
     n = y.shape[0]
     lean = 0
-    if P[P.shape[0] - 1, SC_METHOD] != METHOD_EXACT:
+    if sens is not None and P[P.shape[0] - 1, SC_METHOD] != METHOD_EXACT:
         lean = 2
     elif (sens is None or not sens) and (fm == SLIP_POS or fm == SLIP_NEG) and cm != COMP_ZERO:
         lean = 1
@@ -1202,7 +1204,7 @@ def dense_eval(rc, theta, m, out):
                                                                           + t1 * rc[4, i])))
 
 
-@njit(**_JIT)
+@njit(**_JIT_INLINE)
 def initial_step(y, k1, fm, cm, sens, P, W, rtol, atol, hmax, work, k2):
     """Hairer's starting step size heuristic (order 5)."""
     n = y.shape[0]
@@ -1330,8 +1332,8 @@ def _store(t, z, f, code, T_out, Z_out, F_out, M_out, n):
 
 
 @njit(**_JIT)
-def _label(y, fm, cm, P):
-    if P[P.shape[0] - 1, SC_METHOD] == METHOD_EXACT:
+def _label(y, fm, cm, sens, P):
+    if sens is None or P[P.shape[0] - 1, SC_METHOD] == METHOD_EXACT:
         return 10 * fm + cm
     _, _, a, b = reg_forces(y, P)
     return 10 * a + b
@@ -1351,6 +1353,8 @@ def run_chunk_p(P, y, st, ist, ring, t_end, rtol, atol, sens, store_every, max_s
     rs = P.shape[0] - 1
     ny = y.shape[0]
     exact = P[rs, SC_METHOD] == METHOD_EXACT
+    if sens is None and not exact:
+        raise ValueError("run_chunk_p: sens=None means the exact method; a regularised P needs a bool")
     vtol = P[rs, SC_VTOL]
     cap_p = T_out.shape[0]
     cap_e = E_t.shape[0]
@@ -1379,7 +1383,7 @@ def run_chunk_p(P, y, st, ist, ring, t_end, rtol, atol, sens, store_every, max_s
     rhs(y, fm, cm, sens, P, k1, W)
     if ist[I_STARTED] == 0:
         ist[I_STARTED] = 1
-        n_p = _store(t, y, k1, _label(y, fm, cm, P), T_out, Z_out, F_out, M_out, n_p)
+        n_p = _store(t, y, k1, _label(y, fm, cm, sens, P), T_out, Z_out, F_out, M_out, n_p)
         ist[I_LASTST] = 1
         if h <= 0.0:
             h = initial_step(y, k1, fm, cm, sens, P, W, rtol, atol, min(hmax, t_end - t), yt, k2)
@@ -1502,7 +1506,7 @@ def run_chunk_p(P, y, st, ist, ring, t_end, rtol, atol, sens, store_every, max_s
                 ist[I_LASTST] = 0
                 if ist[I_SINCE] >= store_every or t >= t_end:
                     ist[I_SINCE] = 0
-                    n_p = _store(t, y, k1, _label(y, fm, cm, P), T_out, Z_out, F_out, M_out, n_p)
+                    n_p = _store(t, y, k1, _label(y, fm, cm, sens, P), T_out, Z_out, F_out, M_out, n_p)
                     ist[I_LASTST] = 1
                 continue
             # an event inside the step: move to it on the dense output
@@ -1570,7 +1574,7 @@ def run_chunk_p(P, y, st, ist, ring, t_end, rtol, atol, sens, store_every, max_s
         ist[I_LASTST] = 1
         check_start = True
     if status != ST_CONTINUE and ist[I_LASTST] == 0:
-        n_p = _store(t, y, k1, _label(y, fm, cm, P), T_out, Z_out, F_out, M_out, n_p)
+        n_p = _store(t, y, k1, _label(y, fm, cm, sens, P), T_out, Z_out, F_out, M_out, n_p)
         ist[I_LASTST] = 1
     st[0] = t
     st[1] = h

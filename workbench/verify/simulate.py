@@ -146,7 +146,9 @@ def simulate(loop: ClosedLoop, z0, t_end: float, *, method: str = "exact",
     Ts, Zs, Fs, Ms = [], [], [], []
     Et, Ek, Ez, Ef, Eto = [], [], [], [], []
     status = K.ST_CONTINUE
-    sens = True if sensitivity else None   # None: the sensitivity code is not compiled
+    # None: exact without sensitivity, whose compiled loop leaves out the variational and the
+    # regularised code (see _kernels.rhs); a bool otherwise
+    sens = True if sensitivity else (None if method == "exact" else False)
     while True:
         T_out = np.empty(cap_p)
         Z_out = np.empty((cap_p, nz))
