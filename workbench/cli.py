@@ -879,7 +879,9 @@ def sweep_cmd(scenario: str = typer.Argument(..., help="Built-in scenario name o
                    scheduler=scheduler, workers=workers, output=output, resume=resume,
                    progress=_progress_enabled(json_out, quiet) or (not json_out and not quiet),
                    fixed=overrides or None)
-    summary = result.summary() if hasattr(result, "summary") else {}
+    from workbench.maps import robustness_summary
+
+    summary = robustness_summary(result)
     if json_out:
         _print_json({"output": str(result.path), "rows": result.table.num_rows, "summary": summary,
                      "info": result.info})

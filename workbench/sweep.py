@@ -805,12 +805,6 @@ class SweepResult:
         drop = () if timings else TIMING_COLUMNS
         return [{k: v for k, v in r.items() if k not in drop} for r in self.table.to_pylist()]
 
-    def summary(self) -> dict[str, Any]:
-        """:func:`workbench.maps.robustness_summary` of these rows."""
-        from workbench.maps import robustness_summary
-
-        return robustness_summary(self.table)
-
     def __repr__(self) -> str:
         n = self.table.num_rows
         counts = {v: 0 for v in _VERDICTS}

@@ -308,7 +308,7 @@ def test_maps_and_robustness_summary(tmp_path):
     assert s["drivers"][0]["direction"] == "high values fail" and s["drivers"][1]["strength"] < 0.5
     assert s["worst_steady_state_error"] == pytest.approx(0.01 + res["Fs"].max())
     assert s["worst"]["final_error"]["point"]["Fs"] == pytest.approx(res["Fs"].max())
-    assert res.summary() == robustness_summary(res.table) == s
+    assert robustness_summary(res) == robustness_summary(res.table) == s
     png = plot_robustness(unc_file, tmp_path / "robust.png")
     assert png.read_bytes()[:4] == b"\x89PNG"
     assert plot_map(unc_file, "J", "Fs", "verdict", tmp_path / "scatter.png").exists()   # not a grid: scatter

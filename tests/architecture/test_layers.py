@@ -1,0 +1,148 @@
+"""The layering of docs/ARCHITECTURE.md, checked from the imports (issue 12.7).
+
+Every ``import`` / ``from … import`` in workbench/ counts, including the lazy ones inside
+functions (a lazy import is still a dependency, only a later one). The picture:
+
+    cli                                            (6)
+    sweep → maps, chart, testing                   (5, application; left to right within)
+    pipeline, pipeline_multi, plots                (4)
+    synthesis        verify                        (3, side by side: neither imports the other)
+    models                                         (2)
+    errors, io, style                              (1, foundation)
+"""
+from __future__ import annotations
+
+import ast
+import pathlib
+
+import workbench
+
+ROOT = pathlib.Path(workbench.__file__).parent
+
+#: Layer of each top-level unit (a package counts as one unit); higher may import lower.
+LAYERS = {
+    "errors": 1, "io": 1, "style": 1,
+    "models": 2,
+    "synthesis": 3, "verify": 3,
+    "pipeline": 4, "pipeline_multi": 4, "plots": 4,
+    "sweep": 5, "maps": 5, "chart": 5, "testing": 5,
+    "cli": 6,
+    "__init__": 0,  # the package's lazy public face may name anything (module __getattr__)
+}
+SIDE_BY_SIDE = {("synthesis", "verify"), ("verify", "synthesis")}
+#: Import cycles that exist today, each with the reason; the test fails when one disappears
+#: (then delete it here) or a new one appears.
+KNOWN_CYCLES = {
+    # p-contact verification reuses the pipeline's report type and helpers, and the pipeline
+    # dispatches p > 1 to it (issue 15): fold the shared pieces into one module to remove it.
+    frozenset({"workbench.pipeline", "workbench.pipeline_multi"}),
+    # GainSet's python-control conveniences (spr_transfer, observer_ss, closed_loop_ss) call
+    # synthesis.lti lazily, which takes a GainSet and reads plant arrays from synthesis.design
+    # (issue 11.4): plain functions in lti, without the methods, would remove it.
+    frozenset({"workbench.synthesis.gainset", "workbench.synthesis.lti", "workbench.synthesis.design"}),
+}
+
+
+def _module(path: pathlib.Path) -> str:
+    parts = list(path.relative_to(ROOT.parent).with_suffix("").parts)
+    if parts[-1] == "__init__":
+        parts = parts[:-1]
+    return ".".join(parts)
+
+
+def _imports() -> dict[str, set[str]]:
+    """module → the workbench modules it imports (``from pkg import name`` counts as pkg.name
+    when that is a module, else pkg)."""
+    modules = {_module(p): p for p in ROOT.rglob("*.py")}
+    out: dict[str, set[str]] = {}
+    for mod, path in modules.items():
+        pkg = mod if path.name == "__init__.py" else mod.rpartition(".")[0]
+        deps: set[str] = set()
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                deps |= {a.name for a in node.names if a.name.split(".")[0] == "workbench"}
+            elif isinstance(node, ast.ImportFrom):
+                base = node.module or ""
+                if node.level:
+                    up = pkg.split(".")[: len(pkg.split(".")) - (node.level - 1)]
+                    base = ".".join(up + ([node.module] if node.module else []))
+                if base.split(".")[0] != "workbench":
+                    continue
+                for a in node.names:
+                    if base == "workbench" and a.name == "__version__":
+                        continue  # a constant of the package, not its public face
+                    deps.add(f"{base}.{a.name}" if f"{base}.{a.name}" in modules else base)
+        out[mod] = {d for d in deps if d in modules and d != mod}
+    return out
+
+
+def _unit(mod: str) -> str:
+    parts = mod.split(".")
+    return "__init__" if len(parts) == 1 else parts[1]
+
+
+def test_every_unit_has_a_layer():
+    units = {_unit(m) for m in _imports()}
+    assert units <= set(LAYERS), f"put {sorted(units - set(LAYERS))} into LAYERS and docs/ARCHITECTURE.md"
+
+
+def test_no_module_imports_one_above_it():
+    bad = []
+    for mod, deps in _imports().items():
+        for dep in deps:
+            a, b = _unit(mod), _unit(dep)
+            if a == "__init__" or a == b:
+                continue
+            if LAYERS[b] > LAYERS[a] or (a, b) in SIDE_BY_SIDE:
+                bad.append(f"{mod} imports {dep}")
+    assert not bad, bad
+
+
+def test_package_modules_do_not_import_the_top_level_face():
+    """``from workbench import x`` inside the library would go through the lazy public face;
+    ``__version__`` (a constant) and submodules (``from workbench import style``) are fine."""
+    bad = [f"{m} imports workbench" for m, deps in _imports().items()
+           if m != "workbench" and "workbench" in deps]
+    assert not bad, bad
+
+
+def _cycles(graph: dict[str, set[str]]) -> list[frozenset[str]]:
+    """Strongly connected components with more than one module (Tarjan)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on: set[str] = set()
+    out: list[frozenset[str]] = []
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on.add(v)
+        for w in graph.get(v, ()):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = set()
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                comp.add(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                out.append(frozenset(comp))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return out
+
+
+def test_no_import_cycles_beyond_the_known_ones():
+    graph = {m: {d for d in deps if _unit(d) != "__init__"} for m, deps in _imports().items()}
+    found = set(_cycles(graph))
+    assert found == KNOWN_CYCLES, {"new": [sorted(c) for c in found - KNOWN_CYCLES],
+                                   "gone (delete from KNOWN_CYCLES)": [sorted(c) for c in KNOWN_CYCLES - found]}
