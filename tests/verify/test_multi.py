@@ -220,3 +220,26 @@ def test_e_floquet_trivial_multiplier_on_a_two_contact_stick_slip_cycle():
     others = np.delete(orb.multipliers, orb.trivial_index)
     fd = np.linalg.eigvals(fd_monodromy(flow, orb.point, orb.period))
     assert np.max(np.abs(others)) == pytest.approx(np.sort(np.abs(fd))[-2], abs=1e-5)
+
+
+def test_zeno_guard_per_contact_on_two_twisting_relays():
+    # two decoupled twisting relays (tests/reliability/test_zeno.py: v̇ = −Fc·sign(v) − a·sign(x),
+    # finite accumulation time T* derived by hand there) as one p = 2 loop, x0 = 1 and 0.5
+    # (T* ∝ √x0). Both follow the analytic solution (first crossings to 1e-9 s); each contact's
+    # own guard fires at its own T* (within 1e-3 s, the window argument of
+    # test_zeno_guard_fires_near_the_accumulation_time) and resolves the accumulation: the
+    # compensation input rests on w = x = 0 (|x| ≤ atol, value clip(h·z) = 0), then the contact
+    # sticks — the Filippov solution after T* is the origin, where both relays end
+    from tests.reliability.test_zeno import twisting, twisting_times
+
+    relay = MultiClosedLoop.from_closed_loop(twisting())
+    pair = stack_loops(relay, relay)
+    (t1a, Ta), (t1b, Tb) = twisting_times(1.0, 2.0, 1.0), twisting_times(0.5, 2.0, 1.0)
+    tr = simulate_multi(pair, [1.0, 0.0, 0.5, 0.0], 10.0, zeno_window=1e-5, max_wall_s=20.0)
+    assert tr.completed and tr.stats["zeno_resolutions"] >= 2
+    for j, t1, T in ((0, t1a, Ta), (1, t1b, Tb)):
+        first = next(e for e in tr.events if e.contact == j and e.kind == "comp_crossing")
+        assert first.t == pytest.approx(t1, abs=1e-9)
+        zeno = [e.t for e in tr.events if e.contact == j and e.kind == "zeno"]
+        assert zeno and zeno[0] == pytest.approx(T, abs=1e-3)
+    assert np.max(np.abs(tr.final_state)) < 1e-6 and len(tr.events) < 1000
