@@ -67,8 +67,8 @@ class EventKind(enum.StrEnum):
 
     @classmethod
     def from_code(cls, code: int) -> "EventKind":
-        """The kind of a kernel ``EV_*`` code."""
-        return cls(EVENT_NAMES[int(code)])
+        """The kind of a kernel ``EV_*`` code (a tuple lookup: called once per event)."""
+        return _EVENT_KIND_BY_CODE[int(code)]
 
 
 class Mode(int):
@@ -93,6 +93,7 @@ class Mode(int):
         return self.friction in (_K.STICK, _K.REST_REPULSIVE)
 
 
+_EVENT_KIND_BY_CODE = tuple(EventKind)
 assert tuple(k.value for k in EventKind) == tuple(EVENT_NAMES)
 assert tuple(s.value for s in SimStatus) == tuple(_K.STATUS_NAMES)
 
