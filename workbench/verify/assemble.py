@@ -101,8 +101,9 @@ def closed_loop(resolved: ResolvedScenario) -> "ClosedLoop":
 
     sc = resolved.scenario
     if resolved.plant.contacts > 1:
-        raise ValueError(f"closed_loop: plant {sc.plant.name} has {resolved.plant.contacts} friction contacts; "
-                         "its loop is a MultiClosedLoop (workbench.verify.assemble_multi.scenario_loop)")
+        raise ValueError(f"plant: {sc.plant.name} has {resolved.plant.contacts} friction contacts; this analysis "
+                         "handles one contact (p contacts: describe, synthesize, verify, synthesize-and-verify; "
+                         "in Python the MultiClosedLoop of workbench.verify.assemble_multi.scenario_loop)")
     plant = sc.plant
     params = tuple(plant.params)
     fn, gain_syms = _lambdified(sc.structure, plant.A, plant.B, plant.C, plant.E, state_names(sc), params)
