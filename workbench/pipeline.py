@@ -712,7 +712,33 @@ def tune_parameter(scenario: str | Scenario, param_name: str, lo: float, hi: flo
                    quick: bool | None = None, seed: int = 0, progress: bool = False) -> Any:
     """Automatic tuning (beyond the thesis): the cycle-free range inside the linear-stability range,
     and the value with a ``margin`` (fraction of the range) that minimises the steady-state bound.
-    The proposal is checked by a fresh limit-cycle search. Returns a ``TuningResult``."""
+
+    The proposal is checked by a fresh limit-cycle search (a cycle it finds seeds the next
+    bifurcation diagram, at most four rounds).
+
+    Parameters
+    ----------
+    scenario
+        Built-in name, TOML path or :class:`~workbench.models.scenario.Scenario`.
+    param_name, lo, hi
+        The design (or plant) parameter and the range searched.
+    overrides
+        Other parameter values.
+    margin
+        Distance kept from the ends of the cycle-free range, as a fraction of its width.
+
+    Returns
+    -------
+    tuple
+        ``(result, diagram, linear)``: the :class:`~workbench.verify.continuation.TuningResult`
+        (``proposed``, ``verified``, ...), the last bifurcation diagram it was read from, and the
+        linear-stability intervals of ``param_name`` in ``[lo, hi]``.
+
+    Raises
+    ------
+    ValueError
+        When the linear part is Hurwitz nowhere in ``[lo, hi]``.
+    """
     from workbench.verify.assemble import loop_factory
     from workbench.verify.continuation import tune
     from workbench.verify.equilibria import steady_state_bound

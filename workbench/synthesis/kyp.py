@@ -86,6 +86,7 @@ __all__ = [
     "DECAY_CAP_FACTOR",
 ]
 
+#: The objectives of :func:`synthesize_observer` (feasibility, largest decay rate, smallest gains).
 OBJECTIVES = ("feasible", "max-decay", "min-gain")
 
 #: max-decay default: |k| ≤ DEFAULT_K_BOUND_FACTOR × (smallest feasible ‖k‖ at ε₀).
