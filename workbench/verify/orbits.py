@@ -38,13 +38,14 @@ import numpy as np
 from workbench.errors import FlowError, ShootingError
 from workbench.models.friction import kernel_force, kernel_rest_interval
 
-from .trajectory import EventKind, SimStatus
+from .trajectory import Event, EventKind, SimStatus, Trajectory
 
 __all__ = [
     "Flow",
     "FlowError",
     "ShootingError",
     "SimpleTrajectory",
+    "reference_trajectory",
     "FlowSystem",
     "ODEFlow",
     "SwitchedODEFlow",
@@ -95,28 +96,24 @@ def is_odd_flow(flow: Any) -> bool:
     return bool(getattr(flow, "odd", False))
 
 
-@dataclass
-class SimpleTrajectory:
-    """A trajectory in the form the orbit code uses: sample times ``t`` (k,), states ``z`` (k, n),
-    events as ``(t, kind, z)`` tuples, a status string and optional dense evaluation."""
+def reference_trajectory(t: Any, z: Any, events: Sequence[Any] = (), status: Any = SimStatus.COMPLETED,
+                         dense: Callable[[float], np.ndarray] | None = None) -> Trajectory:
+    """The :class:`~workbench.verify.trajectory.Trajectory` of a reference flow (the smooth and
+    switched ODE flows below, integrated with scipy): sample times ``t`` (k,), states ``z`` (k, n),
+    events as ``(t, kind, z)`` tuples or :class:`Event` values, optional dense output. One
+    trajectory type for every flow (issue 12 item 4); modes are 0 (no friction modes)."""
+    t = np.asarray(t, dtype=float)
+    z = np.asarray(z, dtype=float)
+    evs = [Event(float(e[0]), EventKind(e[1]), np.asarray(e[2], dtype=float), 0, 0) if isinstance(e, tuple)
+           else e for e in events]
+    return Trajectory(t=t, z=z, modes=np.zeros(t.size, dtype=np.int64), events=evs, final_state=z[-1].copy(),
+                      final_mode=0, status=SimStatus.parse(status), method="reference",
+                      regularisation={"name": "none (reference flow, scipy solve_ivp DOP853)"},
+                      monodromy=None, wall_time_s=0.0, dense=dense)
 
-    t: np.ndarray
-    z: np.ndarray
-    events: list = field(default_factory=list)
-    status: SimStatus = SimStatus.COMPLETED
-    dense: Callable[[float], np.ndarray] | None = None
 
-    def at(self, t: float) -> np.ndarray:
-        if self.dense is not None:
-            return np.asarray(self.dense(t), dtype=float)
-        return np.array([np.interp(t, self.t, self.z[:, j]) for j in range(self.z.shape[1])])
-
-    def event_counts(self) -> dict[str, int]:
-        out: dict[str, int] = {}
-        for e in self.events:
-            kind = e[1] if isinstance(e, tuple) else getattr(e, "kind", str(e))
-            out[kind] = out.get(kind, 0) + 1
-        return out
+#: former name of :func:`reference_trajectory` (kept for callers)
+SimpleTrajectory = reference_trajectory
 
 
 def _event_kind(e: Any) -> str:
@@ -151,7 +148,7 @@ class FlowSystem:
     def vector_field(self, z):  # pragma: no cover - abstract
         raise NotImplementedError
 
-    def trajectory(self, z0, t_end: float, **kw) -> SimpleTrajectory:
+    def trajectory(self, z0, t_end: float, **kw) -> Trajectory:
         _, _, info = self._integrate(np.asarray(z0, dtype=float), float(t_end), False)
         return info["trajectory"]
 
@@ -377,8 +374,8 @@ class SwitchedODEFlow(FlowSystem):
 
         traj = SimpleTrajectory(ts, zs, events, SimStatus.COMPLETED, at)
         return x, (Phi if sensitivity else None), {
-            "stick_phases": 0, "event_counts": traj.event_counts(),
-            "signature": tuple(e[1] for e in events), "trajectory": traj, "status": SimStatus.COMPLETED}
+            "stick_phases": 0, "event_counts": {k: v for k, v in traj.event_counts().items() if v},
+            "signature": tuple(e.kind for e in traj.events), "trajectory": traj, "status": SimStatus.COMPLETED}
 
 
 class CallableFlow(FlowSystem):

@@ -131,6 +131,7 @@ class Trajectory:
     wall_time_s: float
     zdot: np.ndarray = field(repr=False, default=None)   # (K, nz) vector field at the points
     stats: dict[str, Any] = field(default_factory=dict)
+    dense: Any = field(repr=False, default=None)          # optional t ↦ z(t) of a reference flow
 
     @property
     def t_final(self) -> float:
@@ -158,6 +159,9 @@ class Trajectory:
         tq = np.asarray(t, dtype=float)
         scalar = tq.ndim == 0
         tq = np.atleast_1d(tq)
+        if self.dense is not None:       # a reference flow's own dense output (scipy solve_ivp)
+            vals = np.array([np.asarray(self.dense(float(x)), dtype=float) for x in tq])
+            return vals[0] if scalar else vals
         T, Z = self.t, self.z
         if np.any(tq < T[0] - 1e-12 * max(1.0, abs(T[0]))) or np.any(
                 tq > T[-1] + 1e-12 * max(1.0, abs(T[-1]))):
