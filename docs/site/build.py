@@ -129,6 +129,9 @@ def stage(src: pathlib.Path, executed: pathlib.Path | None) -> dict[str, object]
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default=str(ROOT / "build" / "docs"), help="build folder (default build/docs)")
+    parser.add_argument("--no-execute", action="store_true",
+                        help="show notebooks that have no executed copy without outputs (a quick check of the "
+                             "pages and docstrings, about 20 s of CPU; not the site CI builds)")
     args = parser.parse_args(argv)
     out = pathlib.Path(args.out).resolve()
     executed = os.environ.get("WORKBENCH_EXECUTED_NOTEBOOKS")
@@ -137,13 +140,16 @@ def main(argv: list[str] | None = None) -> int:
     os.environ.setdefault("WORKBENCH_QUICK", "1")  # notebooks executed here run in quick mode
     os.environ.setdefault("MPLBACKEND", "Agg")
     print(f"docs: SPEC {'from ' + staged['spec'] if staged['spec'] else 'not found (fallback page)'}; "
-          f"notebooks reused from the test run: {len(staged['reused'])}, executed now: {len(staged['executed'])}",
+          f"notebooks reused from the test run: {len(staged['reused'])}, "
+          f"{'shown without outputs' if args.no_execute else 'executed now'}: {len(staged['executed'])}",
           file=sys.stderr, flush=True)
     for folder in ("html", "doctrees"):  # a clean build: every warning is reported every time
         if (out / folder).exists():
             shutil.rmtree(out / folder)
     cmd = [sys.executable, "-m", "sphinx", "-b", "html", "-W", "--keep-going", "-n", "-q",
            "-c", str(SITE), "-d", str(out / "doctrees"), str(out / "src"), str(out / "html")]
+    if args.no_execute:
+        cmd[3:3] = ["-D", "nb_execution_mode=off"]
     rc = subprocess.call(cmd)
     print(f"docs: {'built' if rc == 0 else 'FAILED'} in {time.perf_counter() - t0:.0f} s -> {out / 'html' / 'index.html'}",
           file=sys.stderr)
