@@ -8,8 +8,8 @@ Same report and verdict rule as :func:`workbench.pipeline.run_verification` (SPE
    independent SPR/KYP certificate with the diagonal multiplier (SPEC §4, p contacts);
 2. the equilibrium box of the measured outputs (:mod:`workbench.verify.equilibria_multi`:
    exact polytope without compensation, outer bound with it) — the steady-state error bound;
-3. the scenario's initial conditions simulated exactly (:func:`~workbench.verify.multi.
-   simulate_multi`): each must end at rest inside the bound and must not keep oscillating
+3. the scenario's initial conditions simulated exactly
+   (:func:`~workbench.verify.multi.simulate_multi`): each must end at rest inside the bound and must not keep oscillating
    (Poincaré sections at every contact's velocity);
 4. the limit-cycle search (:func:`workbench.verify.search.search_cycles` through
    :class:`~workbench.verify.multi.MultiLoopFlow`: shooting with the saltation monodromy).
