@@ -82,6 +82,32 @@ html_show_sourcelink = False
 
 
 # ----------------------------------------------------------------------------- short references
+def _py_object(name: str) -> Any:
+    """The Python object a dotted name denotes (a fresh object if it cannot be imported)."""
+    import importlib
+
+    parts = name.split(".")
+    for i in range(len(parts), 0, -1):
+        try:
+            obj = importlib.import_module(".".join(parts[:i]))
+        except ImportError:
+            continue
+        try:
+            for attr in parts[i:]:
+                obj = getattr(obj, attr)
+        except AttributeError:
+            return object()
+        return obj
+    return object()
+
+
+def _canonical(names: list[str]) -> str:
+    """Of several names of one object, the one in its defining module (else the longest)."""
+    obj = _py_object(names[0])
+    home = f"{getattr(obj, '__module__', '')}.{getattr(obj, '__qualname__', '')}"
+    return home if home in names else max(names, key=lambda n: n.count("."))
+
+
 def _resolve_short_name(app: Any, env: Any, node: Any, contnode: Any) -> Any:
     """Resolve ``:class:`GainSet``` written in another module to the one documented object.
 
@@ -105,13 +131,23 @@ def _resolve_short_name(app: Any, env: Any, node: Any, contnode: Any) -> Any:
              and (not types or entry.objtype in types)]
     if not cands:
         return None
-    # a package re-export (workbench.synthesis.GainSet) and the definition
-    # (workbench.synthesis.gainset.GainSet) are one object: drop the re-export
-    cands = [a for a in cands if not any(b != a and b.startswith(a.rsplit(".", 1)[0] + ".")
-                                         and b.rsplit(".", 1)[-1] == a.rsplit(".", 1)[-1] for b in cands)]
+    # a re-export (workbench.synthesis.GainSet) and the definition
+    # (workbench.synthesis.gainset.GainSet) are one object: keep its canonical name
+    # (functions, classes and methods by identity; data values only by name: equal numbers in
+    # two modules are not one object)
+    objects = [(name, _py_object(name)) for name in cands]   # kept alive: ids stay distinct
+    groups: dict[Any, list[str]] = {}
+    for name, obj in objects:
+        groups.setdefault(id(obj) if hasattr(obj, "__qualname__") else name, []).append(name)
+    cands = [_canonical(names) for names in groups.values()]
+    here = str(node.get("py:module") or "")
+    # a name the current module has (imported or re-exported, e.g. workbench.synthesize) means that object
+    local = _py_object(f"{here}.{target}") if here else None
+    if len(cands) > 1 and hasattr(local, "__qualname__"):
+        mine = [c for c in cands if _py_object(c) is local]
+        cands = mine or cands
     # the same name in several modules: the one nearest the current module (its own module,
     # then its package, then the package above ...)
-    here = str(node.get("py:module") or "")
     scopes = [".".join(here.split(".")[:i]) for i in range(here.count(".") + 1, 0, -1)] if here else []
     for scope in [None, *scopes]:
         near = cands if scope is None else [c for c in cands if c.startswith(scope + ".")]
