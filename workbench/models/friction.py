@@ -203,6 +203,18 @@ def _check_sign(sign: Any) -> int:
     return int(sign)
 
 
+def _stribeck_delta(owner: str, shape: str, delta: Any) -> float:
+    """δ as a float for the closed forms ρ, σ: ValueError unless finite and > 0,
+    :class:`NoFiniteSectorBound` for δ < 1 (the slope is unbounded at 0+)."""
+    d = _real(owner, "delta", delta)
+    if d <= 0:
+        raise ValueError(f"{owner}.delta must be > 0, got {delta!r}")
+    if d < 1:
+        raise NoFiniteSectorBound(
+            f"{shape} Stribeck with delta={d!r} < 1: the slope is unbounded at v -> 0+")
+    return d
+
+
 def stribeck_rho(delta: float) -> float:
     """ρ(δ) = max over u > 0 of δ·u^(δ−1)·exp(−u^δ), exponential Stribeck [6.6], [5.12], [5.13].
 
@@ -222,12 +234,7 @@ def stribeck_rho(delta: float) -> float:
     ValueError
         For non-finite δ or δ ≤ 0.
     """
-    d = _real("stribeck_rho", "delta", delta)
-    if d <= 0:
-        raise ValueError(f"stribeck_rho.delta must be > 0, got {delta!r}")
-    if d < 1:
-        raise NoFiniteSectorBound(
-            f"exponential Stribeck with delta={d!r} < 1: the slope is unbounded at v -> 0+")
+    d = _stribeck_delta("stribeck_rho", "exponential", delta)
     if d == 1.0:
         return 1.0
     w = (d - 1.0) / d
@@ -252,12 +259,7 @@ def stribeck_sigma(delta: float) -> float:
     ValueError
         For non-finite δ or δ ≤ 0.
     """
-    d = _real("stribeck_sigma", "delta", delta)
-    if d <= 0:
-        raise ValueError(f"stribeck_sigma.delta must be > 0, got {delta!r}")
-    if d < 1:
-        raise NoFiniteSectorBound(
-            f"rational Stribeck with delta={d!r} < 1: the slope is unbounded at v -> 0+")
+    d = _stribeck_delta("stribeck_sigma", "rational", delta)
     if d == 1.0:
         return 1.0
     w = (d - 1.0) / (d + 1.0)
