@@ -146,3 +146,24 @@ def test_no_import_cycles_beyond_the_known_ones():
     found = set(_cycles(graph))
     assert found == KNOWN_CYCLES, {"new": [sorted(c) for c in found - KNOWN_CYCLES],
                                    "gone (delete from KNOWN_CYCLES)": [sorted(c) for c in KNOWN_CYCLES - found]}
+
+
+def test_structure_ids_only_in_the_registry():
+    """No ``"S1"`` … ``"S6"`` string outside models/structures.py (issue 12.2): code asks the
+    structure (``get_structure(id).designable`` ...). Docstrings may show them."""
+    import re
+
+    pattern = re.compile(r"^S[1-9]$")
+    bad = []
+    for path in ROOT.rglob("*.py"):
+        if path.relative_to(ROOT).as_posix() == "models/structures.py":
+            continue
+        tree = ast.parse(path.read_text())
+        docstrings = {id(n.body[0].value) for n in ast.walk(tree)
+                      if isinstance(n, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef))
+                      and n.body and isinstance(n.body[0], ast.Expr) and isinstance(n.body[0].value, ast.Constant)}
+        for node in ast.walk(tree):
+            if (isinstance(node, ast.Constant) and isinstance(node.value, str) and pattern.match(node.value)
+                    and id(node) not in docstrings):
+                bad.append(f"{path.relative_to(ROOT)}:{node.lineno} {node.value!r}")
+    assert not bad, bad
