@@ -42,7 +42,7 @@ def simulate_case():
     for name in ("thesis-4.4-rotating-arm", "thesis-6.5-rotating-arm", "thesis-7.5-inexact"):
         r = get_scenario(name).resolve()
         tr = simulate(closed_loop(r), initial_state(r), 20.0)
-        out[name] = {"t": tr.t, "z": tr.z, "modes": tr.modes, "status": tr.status,
+        out[name] = {"t": tr.t, "z": tr.z, "modes": tr.modes, "status": str(tr.status),
                      "events": [e.to_dict() for e in tr.events]}
     return out
 
