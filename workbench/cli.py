@@ -100,7 +100,16 @@ def _add_row(table: Any, *cells: Any) -> None:
     table.add_row(*(_esc(c) for c in cells))
 
 
+#: the warnings recorded while a ``--json`` command runs (RuntimeWarnings of extreme gain sets:
+#: overflow, invalid value, ...); they go into the JSON under "warnings" instead of leaking to
+#: stderr (see :func:`guarded`)
+_JSON_WARNINGS: list[list[Any]] = []
+
+
 def _json_text(data: Any) -> str:
+    if _JSON_WARNINGS and _JSON_WARNINGS[-1] and isinstance(data, dict):
+        seen = dict.fromkeys(f"{w.category.__name__}: {w.message}" for w in _JSON_WARNINGS[-1])
+        data = {**data, "warnings": list(seen)}
     return json.dumps(data, indent=2, default=_json_default)
 
 
@@ -124,19 +133,61 @@ def _first_line(exc: BaseException) -> str:
     return str(exc).splitlines()[0] if str(exc) else type(exc).__name__
 
 
+#: keyword of a command → (option, lowest, highest, integer): every count and every bounded
+#: number of the CLI is checked here, before any work (README "Reliability")
+_LIMITS: dict[str, tuple[str, float, float, bool]] = {
+    "seed": ("--seed", 0, 2**32 - 1, True),
+    "seeds": ("--seeds", 1, 1000, True),
+    "n_initial": ("--n-initial", 1, 10000, True),
+    "samples": ("--samples", 0, 100_000, True),
+    "workers": ("--workers", 1, 64, True),
+    "eta": ("--eta", 1e-12, 1.0, False),
+    "decay": ("--decay", 1e-9, 1e6, False),
+    "p_from": ("--from", -1e12, 1e12, False),
+    "p_to": ("--to", -1e12, 1e12, False),
+    "t_end": ("--t-end", 1e-9, 1e5, False),
+    "wall_time": ("--wall-time", 0.1, 86400.0, False),
+}
+
+
+def _check_limits(kwargs: dict[str, Any]) -> None:
+    import math
+
+    for key, (opt, lo, hi, integer) in _LIMITS.items():
+        v = kwargs.get(key)
+        if v is None:
+            continue
+        if not (math.isfinite(v) and lo <= v <= hi):
+            kind = "an integer" if integer else "a number"
+            raise InputError(f"{opt}: expected {kind} in [{lo:g}, {hi:g}], got {v!r}")
+
+
 def guarded(fn: Callable[..., Any]) -> Callable[..., Any]:
     """Turn errors into one line on stderr and an exit status by branch (workbench.errors).
 
     Bad input (:class:`~workbench.errors.InputError`, and ``ValueError``/``OSError``/``KeyError``
     from outside workbench: unreadable files, ...) exits 2; a numerical failure
     (:class:`~workbench.errors.NumericalError`: no certified design, shooting or continuation
-    failed) exits 1 with the reason; anything else is a bug and exits 3.
+    failed) exits 1 with the reason; anything else is a bug and exits 3. The counts and bounded
+    numbers of :data:`_LIMITS` are checked first; under ``--json`` warnings (RuntimeWarnings of
+    extreme gain sets) are recorded for the JSON instead of reaching stderr.
     """
 
     @wraps(fn)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
+        import warnings
+
         try:
-            return fn(*args, **kwargs)
+            _check_limits(kwargs)
+            if not kwargs.get("json_out"):
+                return fn(*args, **kwargs)
+            with warnings.catch_warnings(record=True) as caught:  # filled while fn runs
+                warnings.simplefilter("default")
+                _JSON_WARNINGS.append(caught)
+                try:
+                    return fn(*args, **kwargs)
+                finally:
+                    _JSON_WARNINGS.pop()
         except typer.Exit:
             raise
         except WorkbenchError as exc:
@@ -166,6 +217,8 @@ def _load(scenario: str, params: Optional[list[str]]) -> tuple[Any, dict[str, fl
 
 ParamOpt = typer.Option(None, "--param", "-p", help="Override a design or plant parameter: NAME=VALUE (repeatable).")
 JsonOpt = typer.Option(False, "--json", help="Print JSON only.")
+PolesHelp = ("Controller poles for --controller place, comma-separated (complex as -2+1j), "
+             "one per plant state.")
 
 
 @app.command()
@@ -460,6 +513,8 @@ def synthesize(scenario: str = typer.Argument(..., help="Built-in scenario name 
                decay: Optional[float] = typer.Option(None, "--decay", help="Required observer decay rate ε [1/s]."),
                robust: Optional[float] = typer.Option(None, "--robust", help="Impose the LMI on a ±PCT % parameter box."),
                controller: str = typer.Option("scenario", "--controller", help="scenario | lqr | place | lmi"),
+               poles: Optional[str] = typer.Option(None, "--poles", help=PolesHelp),
+               solver: str = typer.Option("CLARABEL", "--solver", help="LMI solver: CLARABEL | SCS."),
                param: Optional[list[str]] = ParamOpt,
                output: Optional[str] = typer.Option(None, "-o", "--output", help="Write the gain set (JSON)."),
                json_out: bool = JsonOpt) -> None:
@@ -472,7 +527,8 @@ def synthesize(scenario: str = typer.Argument(..., help="Built-in scenario name 
     if output is not None and not output.lower().endswith(".json"):
         raise InputError(f"-o: expected a .json file name, got {output!r}")
     result = synthesize_gains(sc, overrides, objective=objective, decay=decay, robust_pct=robust,
-                              controller=controller)
+                              controller=controller, controller_options=_controller_options(controller, poles, sc),
+                              solver=_solver(solver))
     gs = result.pop("gainset")
     from workbench.io import OutputSet
 
@@ -487,6 +543,34 @@ def synthesize(scenario: str = typer.Argument(..., help="Built-in scenario name 
         typer.echo(text)
     else:
         _flush(con)
+
+
+def _controller_options(controller: str, poles: Optional[str], sc: Any) -> Optional[dict[str, Any]]:
+    """``{"poles": [...]}`` for ``--controller place`` (which needs ``--poles``)."""
+    import math
+
+    if poles is None:
+        if controller == "place":
+            n = sc.plant.numeric().n
+            raise InputError(f"--controller place: give the {n} closed-loop poles with --poles, e.g. "
+                             f"--poles {','.join(str(-(i + 2)) for i in range(n))}")
+        return None
+    if controller != "place":
+        raise InputError(f"--poles: only used with --controller place (got --controller {controller})")
+    try:
+        vals = [complex(p.strip().replace("i", "j")) for p in poles.split(",") if p.strip()]
+    except ValueError:
+        raise InputError(f"--poles: expected comma-separated numbers (complex as -2+1j), got {poles!r}") from None
+    if not vals or not all(math.isfinite(v.real) and math.isfinite(v.imag) for v in vals):
+        raise InputError(f"--poles: expected finite numbers, got {poles!r}")
+    return {"poles": vals}
+
+
+def _solver(solver: str) -> str:
+    s = solver.strip().upper()
+    if s not in ("CLARABEL", "SCS"):
+        raise InputError(f"--solver: expected CLARABEL or SCS, got {solver!r}")
+    return s
 
 
 def _render_gainset(result: dict[str, Any]) -> Any:
@@ -655,6 +739,8 @@ def synthesize_and_verify(
         decay: Optional[float] = typer.Option(None, "--decay", help="Required observer decay rate [1/s]."),
         robust: Optional[float] = typer.Option(None, "--robust", help="Robust synthesis over a ±PCT % box."),
         controller: str = typer.Option("scenario", "--controller", help="scenario | lqr | place | lmi"),
+        poles: Optional[str] = typer.Option(None, "--poles", help=PolesHelp),
+        solver: str = typer.Option("CLARABEL", "--solver", help="LMI solver: CLARABEL | SCS."),
         out_dir: Optional[str] = typer.Option(None, "-o", "--output-dir", help="Write gains.json, report.json, plots."),
         seed: int = typer.Option(0, "--seed", help="Seed of the limit-cycle search."),
         json_out: bool = JsonOpt, quiet: bool = QuietOpt) -> None:
@@ -663,7 +749,7 @@ def synthesize_and_verify(
 
     sc, overrides = _load(scenario, param)
     report = run(sc, overrides, objective=objective, decay=decay, robust_pct=robust, controller=controller,
-                 seed=seed, progress=_progress_enabled(json_out, quiet))
+                 controller_options=_controller_options(controller, poles, sc), solver=_solver(solver), seed=seed, progress=_progress_enabled(json_out, quiet))
     _report_out(report, out_dir, json_out, quiet)
 
 

@@ -116,7 +116,7 @@ def gains_from_gainset(path: Any, scenario: Scenario) -> dict[str, Any]:
     out: dict[str, Any] = {}
     stored = gs.params.get("gains") if isinstance(gs.params, Mapping) else None
     if isinstance(stored, Mapping):
-        out.update({k: v for k, v in stored.items() if k in keys})
+        out.update({k: _stored_numbers(v, f"params.gains.{k}", path) for k, v in stored.items() if k in keys})
     for k in ("N", "L", "k"):
         if getattr(gs, k) is not None:
             target = st.observer_gain if (k == "L" and st.observer_gain) else k
@@ -135,8 +135,30 @@ def design_from_gainset(path: Any, scenario: Scenario) -> dict[str, float]:
     stored = gs.params.get("design") if isinstance(gs.params, Mapping) else None
     if not isinstance(stored, Mapping):
         return {}
-    return {k: float(v) for k, v in stored.items()
+    return {k: float(_stored_numbers(v, f"params.design.{k}", path)) for k, v in stored.items()
             if k in scenario.design and isinstance(v, (int, float)) and not isinstance(v, bool)}
+
+
+def _stored_numbers(value: Any, field: str, path: Any) -> Any:
+    """A number or nested list of numbers read from a gain set's ``params``; a string or a
+    non-finite entry (JSON ``1e999`` reads as inf) is refused with a message naming the field."""
+    from workbench.io import short_repr
+
+    leaves = value if isinstance(value, (list, tuple)) else [value]
+    flat: list[Any] = []
+    while leaves:
+        x = leaves.pop()
+        if isinstance(x, (list, tuple)):
+            leaves.extend(x)
+        else:
+            flat.append(x)
+    ok = bool(flat) and all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+                            for x in flat)
+    if not ok:
+    from workbench.errors import GainSetError
+
+        raise GainSetError(f"gain set field '{field}' of {path}: expected finite numbers, got {short_repr(value)}")
+    return value
 
 
 def _as_scenario(scenario: str | Scenario) -> Scenario:
@@ -546,8 +568,12 @@ def find_cycles(scenario: str | Scenario, overrides: Mapping[str, float] | None 
 # ---------------------------------------------------------------------------------- synthesis
 def synthesize_gains(scenario: str | Scenario, overrides: Mapping[str, float] | None = None, *,
                      objective: str = "feasible", decay: float | None = None, robust_pct: float | None = None,
-                     controller: str = "scenario") -> dict[str, Any]:
+                     controller: str = "scenario", controller_options: Mapping[str, Any] | None = None,
+                     solver: str = "CLARABEL") -> dict[str, Any]:
     """Synthesise the S5 gains: (L, k) by the KYP LMI [6.18], N from the scenario or designed.
+
+    ``controller_options`` go to the controller design (``poles`` for ``"place"``, ``Q``/``R``
+    for ``"lqr"``); ``solver`` is CLARABEL or SCS.
 
     ``controller="scenario"`` keeps the scenario's N (certainty equivalence, Remark 6.4.1: any
     Hurwitz A + BN combines with the observer design); ``"lqr"``, ``"place"`` or ``"lmi"`` design
@@ -569,7 +595,8 @@ def synthesize_gains(scenario: str | Scenario, overrides: Mapping[str, float] | 
     plant_over = {k: v for k, v in overrides.items() if k in sc.plant.params and k not in sc.design}
     ctrl: Any = np.asarray(res.gains["N"], dtype=float) if controller == "scenario" else controller
     gs = synthesize(sc.plant, objective=objective, decay=decay, robust_pct=robust_pct, params=plant_over,
-                    controller=ctrl, plant_name=sc.plant.name)
+                    controller=ctrl, controller_options=controller_options, solver=solver,
+                    plant_name=sc.plant.name)
     out = gs.to_json_dict()
     out["controller"] = controller
     out["scenario"] = sc.name
@@ -594,6 +621,7 @@ def default_decay(scenario: str | Scenario, overrides: Mapping[str, float] | Non
 def synthesize_and_verify(scenario: str | Scenario, overrides: Mapping[str, float] | None = None, *,
                           objective: str = "min-gain", decay: float | None = None,
                           robust_pct: float | None = None, controller: str = "scenario",
+                          controller_options: Mapping[str, Any] | None = None, solver: str = "CLARABEL",
                           quick: bool | None = None, seed: int = 0, progress: bool = False) -> VerificationReport:
     """The main job: synthesise (S5) or take the scenario's fixed gains, then verify."""
     sc = _as_scenario(scenario)
@@ -604,7 +632,7 @@ def synthesize_and_verify(scenario: str | Scenario, overrides: Mapping[str, floa
         if decay is None and objective == "min-gain":
             decay = default_decay(sc, overrides)
         syn = synthesize_gains(sc, overrides, objective=objective, decay=decay, robust_pct=robust_pct,
-                               controller=controller)
+                               controller=controller, controller_options=controller_options, solver=solver)
         gains = {"N": syn["N"], "L": syn["L"], "k": syn["k"]}
         synthesis = {k: v for k, v in syn.items() if k != "gainset"}
         synthesis["wall_time_s"] = time.perf_counter() - t0

@@ -131,6 +131,11 @@ def _name(text: str, item: str, opt: str, form: str) -> str:
     name = text.strip()
     if not name:
         raise SweepError(f"{opt} {item!r}: expected {form} (the name is empty)")
+    from workbench.models.expressions import non_ascii
+
+    why = non_ascii(name)
+    if why is not None:
+        raise SweepError(f"{opt} {item!r}: {name!r} has a {why}")
     if not name.isidentifier():
         raise SweepError(f"{opt} {item!r}: {name!r} is not a parameter name")
     return name

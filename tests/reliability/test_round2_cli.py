@@ -47,7 +47,29 @@ def _markup_toml() -> str:
     return "\n".join(out) + "\n"
 
 
-def _setup(d: pathlib.Path, sweep_file: pathlib.Path) -> None:
+def _gainset_variant(gains: dict, **changes) -> str:
+    g = json.loads(json.dumps(gains))
+    for key, value in changes.items():
+        if key == "params_gains":
+            g["params"]["gains"] = value
+        else:
+            g[key] = value
+    return json.dumps(g).replace('"@1e999@"', "1e999")
+
+
+def _setup(d: pathlib.Path, sweep_file: pathlib.Path, gains: pathlib.Path) -> None:
+    g = json.loads(gains.read_text())
+    (d / "g-str.json").write_text(_gainset_variant(g, params_gains={"scale": "__import__('os')"}))
+    (d / "g-1e999.json").write_text(_gainset_variant(g, params_gains={"scale": "@1e999@"}))
+    (d / "g-1e300.json").write_text(_gainset_variant(g, L=[[1e300], [1e300]], k=[[1e300]]))
+    inexact = TEXT[INEXACT]
+    (d / "look1.toml").write_text(inexact.replace('Kd = "Kd"', 'Kd = "\U0001d40ad"'), encoding="utf-8")
+    (d / "look2.toml").write_text(inexact.replace('Kd = "Kd"', 'Kd = "\uff53\uff51\uff52\uff54(Kd)"'),
+                                  encoding="utf-8")
+    (d / "look3.toml").write_text(inexact.replace("[design]\n", '[design]\n"\U0001d40ad" = 0.5\n'),
+                                  encoding="utf-8")
+    custom = (pathlib.Path(__file__).parents[2] / "examples" / "s3-custom-plant.toml").read_text()
+    (d / "negmass.toml").write_text(custom.replace('B = ["0", "1/m"]', 'B = ["0", "1/(m - 3)"]'))
     (d / "mk.toml").write_text(_markup_toml(), encoding="utf-8")
     (d / "s.parquet").write_bytes(sweep_file.read_bytes())
     raw = bytearray(sweep_file.read_bytes())
@@ -85,6 +107,35 @@ PARTIAL = {
 }
 
 
+#: id → (arguments, expected exit status, text that must appear in the error line, or — for exit
+#: 0 — a file that must exist afterwards)
+MESSAGES = {
+    # item 7: messages that name the field
+    "gainset-param-string": (["verify", ARM, "--gains", "g-str.json"], 2, "params.gains.scale"),
+    "gainset-param-1e999": (["verify", ARM, "--gains", "g-1e999.json"], 2, "params.gains.scale"),
+    "eta-negative": (["simulate", ARM, "--method", "switch", "--eta", "-1"], 2, "--eta"),
+    "negative-mass-describe": (["describe", "negmass.toml"], 2, "plant.params.m"),
+    "negative-mass-simulate": (["simulate", "negmass.toml"], 2, "plant.params.m"),
+    # item 8: look-alike names are refused, naming the character
+    "lookalike-expression": (["describe", "look1.toml"], 2, "U+1D40A"),
+    "lookalike-function": (["describe", "look2.toml"], 2, "U+FF53"),
+    "lookalike-design-key": (["describe", "look3.toml"], 2, "U+1D40A"),
+    "lookalike-param": (["describe", INEXACT, "--param", "\U0001d40ad=0.3"], 2, "U+1D40A"),
+    "lookalike-grid": (["sweep", INEXACT, "--grid", "\U0001d40ad=0.1:0.2:2"], 2, "U+1D40A"),
+    # item 9: counts, one -o rule
+    "seeds-negative": (["bifurcate", ARM, "--param-name", "k", "--from", "1", "--to", "2", "--seeds", "-3"], 2,
+                       "--seeds"),
+    "seed-negative": (["orbits", ARM, "--seed", "-1"], 2, "--seed"),
+    "synthesize-missing-folder": (["synthesize", ARM, "-o", "new/dir/g.json"], 0, "new/dir/g.json"),
+    "simulate-missing-folder": (["simulate", ARM, "-o", "new2/t.csv"], 0, "new2/t.csv"),
+    # item 10: usable options
+    "place-without-poles": (["synthesize", ARM, "--controller", "place"], 2, "--poles"),
+    "place-with-poles": (["synthesize", ARM, "--controller", "place", "--poles", "-3+1j,-3-1j", "-o", "p.json"],
+                         0, "p.json"),
+    "robust-20": (["synthesize", ARM, "--robust", "20", "-o", "r.json"], 0, "r.json"),
+}
+
+
 @pytest.fixture(scope="module")
 def sweep_file(tmp_path_factory) -> pathlib.Path:
     d = tmp_path_factory.mktemp("sweep")
@@ -95,14 +146,16 @@ def sweep_file(tmp_path_factory) -> pathlib.Path:
 
 
 @pytest.fixture(scope="module")
-def results(sweep_file, tmp_path_factory):
+def results(sweep_file, gainset_file, tmp_path_factory):
     root = tmp_path_factory.mktemp("round2")
     jobs = {}
-    for group, cases in (("markup", MARKUP), ("usage", USAGE), ("partial", PARTIAL)):
+    jobs[("json", "warnings")] = (["simulate", ARM, "--gains", "g-1e300.json", "--json"], None)
+    for group, cases in (("markup", MARKUP), ("usage", USAGE), ("partial", PARTIAL), ("messages", MESSAGES),
+                         ("json", {"warnings": jobs.pop(("json", "warnings"))})):
         for cid, case in cases.items():
             d = root / f"{group}-{cid}"
             d.mkdir()
-            _setup(d, sweep_file)
+            _setup(d, sweep_file, gainset_file)
             jobs[(group, cid)] = (case[0], d)
     with ThreadPoolExecutor(max_workers=2) as pool:
         futs = {k: pool.submit(lambda a, d: (cli(*a, cwd=d), d), a, d) for k, (a, d) in jobs.items()}
@@ -158,3 +211,74 @@ def test_outputs_are_all_or_nothing(results, cid):
     for name in absent:
         assert not (d / name).exists(), f"{name} left behind"
     assert not [p for p in d.rglob("*") if p.name.startswith(".")], "temp files left behind"
+
+
+@pytest.mark.parametrize("cid", sorted(MESSAGES))
+def test_messages_counts_and_options(results, cid):
+    """Items 7–10: one line naming the field/option/character (exit 2), or the command now works
+    (exit 0, its file written)."""
+    args, status, text = MESSAGES[cid]
+    proc, d = results[("messages", cid)]
+    assert proc.returncode == status, proc.stderr[-1500:]
+    if status == 2:
+        lines = proc.stderr.splitlines()
+        assert len(lines) == 1 and lines[0].startswith("error: "), proc.stderr
+        assert text in lines[0], lines[0]
+        assert "could not convert" not in lines[0] and "nan" not in lines[0].split(":")[-1]
+    else:
+        assert (d / text).is_file()
+
+
+def test_runtime_warnings_go_into_the_json(results):
+    """Item 9: RuntimeWarnings of an extreme gain set (L = k = 1e300) are reported in the JSON,
+    not leaked to stderr."""
+    proc, _ = results[("json", "warnings")]
+    assert proc.returncode in (0, 1), proc.stderr[-1500:]
+    assert proc.stderr == "", proc.stderr[-1500:]
+    data = json.loads(proc.stdout)
+    assert any(w.startswith("RuntimeWarning") for w in data["warnings"])
+
+
+def test_solver_advice_names_a_real_option(monkeypatch):
+    """Item 10: the advice on a solver failure names options the CLI has (it said "try
+    solver=SCS", and there was no solver option)."""
+    import cvxpy as cp
+    from typer.testing import CliRunner
+
+    from workbench.cli import app
+    from workbench.pipeline import synthesize_gains
+    from workbench.synthesis.errors import SynthesisError
+
+    def fail(self, *a, **k):
+        raise cp.error.SolverError("simulated numerical difficulty")
+
+    monkeypatch.setattr(cp.Problem, "solve", fail)
+    with pytest.raises(SynthesisError) as info:
+        synthesize_gains(ARM, objective="max-decay")
+    msg = str(info.value)
+    assert "--solver SCS" in msg and "--decay" in msg
+    helptext = CliRunner().invoke(app, ["synthesize", "--help"]).output
+    assert "--solver" in helptext and "--poles" in helptext
+
+
+def test_robust_vertices_keep_static_above_coulomb():
+    """Item 10: the robust box moves Fs through its excess over Fc, so no vertex or sample has
+    Fs < Fc (the default ±20 % box of the 6.5 arm had Fs_n = 0.408 < Fc_n = 0.456)."""
+    from workbench.models.library import get_plant
+    from workbench.synthesis.design import box_vertices, static_excess_pairs
+
+    plant = get_plant("rotating-arm-6.1")
+    pairs = static_excess_pairs(plant)
+    assert ("Fs_p", "Fc_p") in pairs and ("Fs_n", "Fc_n") in pairs
+    nominal = dict(plant.params)
+    names = ["Fs_p", "Fc_p", "Fs_n", "Fc_n"]
+    verts = box_vertices(nominal, 40.0, names, pairs)
+    assert len(verts) == 16
+    for v in verts:
+        assert v["Fs_p"] >= v["Fc_p"] and v["Fs_n"] >= v["Fc_n"]
+    # the corners still span the box: Fc at ±40 %, the excess Fs − Fc at ±40 %
+    fc = sorted({round(v["Fc_n"], 12) for v in verts})
+    assert fc == [round(nominal["Fc_n"] * 0.6, 12), round(nominal["Fc_n"] * 1.4, 12)]
+    ex = sorted({round(v["Fs_n"] - v["Fc_n"], 12) for v in verts})
+    d = nominal["Fs_n"] - nominal["Fc_n"]
+    assert ex == [round(d * 0.6, 12), round(d * 1.4, 12)]

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import ast
 import math
+import unicodedata
 from collections.abc import Iterable, Mapping
 from typing import Any
 
@@ -23,7 +24,7 @@ import sympy as sp
 
 from workbench.errors import ExpressionError
 
-__all__ = ["ExpressionError", "parse_expression", "evaluate", "ALLOWED_FUNCTIONS"]
+__all__ = ["ExpressionError", "parse_expression", "evaluate", "ALLOWED_FUNCTIONS", "check_name", "non_ascii"]
 
 #: Functions a scenario expression may call (name → sympy function).
 ALLOWED_FUNCTIONS: dict[str, sp.Function] = {
@@ -44,6 +45,29 @@ _MAX_DEPTH = 40
 #: of powers would hang ((((9**64)**64)**64)**64 has ~1.7e7 digits), and after every other
 #: constant operation (sympy's evalf of such constants can lose all accuracy).
 _MAX_LOG10 = 308.0
+
+
+def non_ascii(text: str) -> str | None:
+    """A description of the first non-ASCII character of ``text`` (None if all ASCII).
+
+    Names are ASCII only: Python's parser NFKC-normalises identifiers, so ``𝐊d`` would be read
+    as ``Kd`` and ``ｓｑｒｔ`` as ``sqrt``; look-alike names are refused instead of merged."""
+    for i, ch in enumerate(text):
+        if ord(ch) > 127:
+            return (f"non-ASCII character {ch!r} (U+{ord(ch):04X} {unicodedata.name(ch, 'unnamed')}) at "
+                    f"position {i + 1}; names and expressions are ASCII only")
+    return None
+
+
+def check_name(name: str, field: str) -> str:
+    """``name`` if it is an ASCII identifier; otherwise an :class:`ExpressionError` naming
+    ``field`` and the offending character."""
+    why = non_ascii(name)
+    if why is not None:
+        raise ExpressionError(f"{field}: {name!r} has a {why}")
+    if not name.isidentifier():
+        raise ExpressionError(f"{field}: {name!r} is not a valid name (letters, digits, _)")
+    return name
 
 
 def parse_expression(text: str | float | int, names: Iterable[str], *, field: str = "expression") -> sp.Expr:
@@ -76,6 +100,9 @@ def parse_expression(text: str | float | int, names: Iterable[str], *, field: st
         raise ExpressionError(f"{field}: expression longer than {_MAX_LENGTH} characters")
     if not text.strip():
         raise ExpressionError(f"{field}: empty expression")
+    why = non_ascii(text)
+    if why is not None:
+        raise ExpressionError(f"{field}: {why}, in {text!r}")
     try:
         tree = ast.parse(text.strip(), mode="eval")
     except (SyntaxError, ValueError) as exc:

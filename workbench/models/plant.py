@@ -433,7 +433,7 @@ class FrictionalPlant:
             values[k] = v
         for k in self.positive:
             if values[k] <= 0:
-                raise PlantError(f"{self.name}.params.{k}: must be > 0, got {values[k]!r}")
+                raise PlantError(f"plant.params.{k}: must be > 0 (plant {self.name}), got {values[k]!r}")
         return values
 
     def numeric(self, **overrides: float) -> NumericPlant:
@@ -454,10 +454,27 @@ class FrictionalPlant:
         else:
             Bf, Ef = B.copy(), E.copy()
             laws = (self.friction.build(values),)
+        self._check_friction_opposes(Bf, Ef, values)
         return NumericPlant(
             name=self.name, A=A, B=B, C=C, E=E, friction=laws[0], params=MappingProxyType(values),
             Bf=Bf, Ef=Ef, frictions=laws, state_names=self.state_names, output_names=self.output_names,
         )
+
+    def _check_friction_opposes(self, Bf: np.ndarray, Ef: np.ndarray, values: Mapping[str, float]) -> None:
+        """Each contact's friction force must oppose its velocity: e_i·b_i > 0 (SPEC §2; a
+        negative mass or inertia flips the sign). Refused here, so ``describe`` refuses the same
+        plant the closed loop would, with the parameters that enter e_i·b_i named."""
+        for i in range(Bf.shape[1]):
+            cb = float(Ef[i] @ Bf[:, i])
+            if cb > 0.0:
+                continue
+            Bs, Es = (self.Bf, self.Ef) if self.Bf is not None else (self.B, self.E)
+            syms = sorted(str(x) for x in (Es[i, :] * Bs[:, i])[0, 0].free_symbols)
+            names = ", ".join(f"plant.params.{k} = {values[k]:g}" for k in syms if k in values)
+            raise PlantError(f"{'plant.params.' + syms[0] if syms else 'plant'}: friction contact {i + 1} of "
+                             f"{self.name} does not oppose its velocity (E·B = {cb:g}, must be > 0)"
+                             + (f" at {names}" if names else "")
+                             + "; a mass or inertia must be positive")
 
     def _matrix_function(self) -> Any:
         """The matrices as one lambdified NumPy function of the parameters (built once)."""

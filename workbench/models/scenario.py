@@ -398,6 +398,8 @@ def _parse_plant(raw: Any) -> FrictionalPlant:
     over = raw.get("params", {})
     if not isinstance(over, dict):
         raise _fail(f"plant.params: expected a table, got {_short(over)}")
+    for k in over:
+        _ascii_name(k, f"plant.params.{k}")
     over = {k: _finite(v, f"plant.params.{k}") for k, v in over.items()}
     if "library" in raw:
         custom = set(raw) - {"library", "params"}
@@ -460,7 +462,7 @@ def _parse_plant(raw: Any) -> FrictionalPlant:
     try:
         plant.numeric()  # validates physical values (J > 0, Fs ≥ Fc, vs > 0, δ > 0, ...)
     except (PlantError, ValueError) as exc:
-        raise _fail(f"plant: {exc}") from None
+        raise _fail(str(exc) if str(exc).startswith("plant.") else f"plant: {exc}") from None
     return plant
 
 
@@ -544,6 +546,7 @@ def parse_scenario(data: Mapping[str, Any], *, source: str = "<memory>", evaluat
     for k, v in design_raw.items():
         if k in plant.params:
             raise _fail(f"design.{k}: name clashes with a plant parameter of {plant.name}")
+        _ascii_name(k, f"design.{k}")
         if not k.isidentifier() or k in ex.ALLOWED_FUNCTIONS or k == "pi":
             raise _fail(f"design.{k}: not a valid parameter name")
         design[k] = _finite(v, f"design.{k}")
@@ -670,6 +673,16 @@ def get_scenario(name: str, *, evaluate: bool = True) -> Scenario:
     return parse_scenario(data, source=f"builtin:{name}", evaluate=evaluate)
 
 
+def _ascii_name(name: str, field: str) -> None:
+    """Refuse a non-ASCII parameter name (look-alikes such as ``𝐊d`` are never merged with
+    ``Kd``), naming the character."""
+    try:
+        ex.check_name(name, field)
+    except ex.ExpressionError as exc:
+        if ex.non_ascii(name) is not None:
+            raise ScenarioError(str(exc)) from None
+
+
 def parse_param_overrides(items: Iterable[str] | None) -> dict[str, float]:
     """Parse ``--param NAME=VALUE`` strings; one-line error naming the bad item."""
     out: dict[str, float] = {}
@@ -678,6 +691,7 @@ def parse_param_overrides(items: Iterable[str] | None) -> dict[str, float]:
             raise ScenarioError(f"--param: expected NAME=VALUE, got {item!r}")
         key, _, value = item.partition("=")
         key = key.strip()
+        _ascii_name(key, "--param")
         if not key.isidentifier():
             raise ScenarioError(f"--param: {key!r} is not a parameter name")
         try:

@@ -190,7 +190,9 @@ def frequency_margin(M: np.ndarray, Bf: np.ndarray, DH: np.ndarray, *, n_freq: i
     """
     n, p = Bf.shape
     w, wc_grid = _grid(M, n_freq)
-    wc = float(omega_c) if omega_c is not None else wc_grid
+    # NumPy scalar: with absurd gains (|λ(M)| ~ 1e300) ω_c² overflows to inf (the check then
+    # fails) instead of raising OverflowError as a Python float would
+    wc = np.float64(omega_c if omega_c is not None else wc_grid)
     S = DH @ Bf
     if s0 is None:
         s0 = float(np.linalg.eigvalsh(0.5 * (S + S.T))[0]) if p > 1 else float(S[0, 0])

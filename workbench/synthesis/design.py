@@ -87,11 +87,45 @@ def plant_arrays(num: Any, label: str = "nominal") -> dict[str, Any]:
             "params": dict(getattr(num, "params", {}) or {})}
 
 
-def box_vertices(nominal: Mapping[str, float], pct: float, names: Sequence[str] | None = None) -> list[dict[str, float]]:
+def static_excess_pairs(plant: Any) -> list[tuple[str, str]]:
+    """``(Fs name, Fc name)`` of every friction branch of ``plant`` whose static and Coulomb
+    levels are both plant parameters (the law requires Fs ≥ Fc)."""
+    specs = [s for s in (tuple(getattr(plant, "frictions", ()) or ()) or (getattr(plant, "friction", None),))
+             if s is not None and hasattr(s, "kind")]
+    out: list[tuple[str, str]] = []
+    while specs:
+        s = specs.pop(0)
+        if s.kind == "asymmetric":
+            specs += [s.positive, s.negative]
+            continue
+        fs, fc = s.fields.get("Fs"), s.fields.get("Fc")
+        if isinstance(fs, str) and isinstance(fc, str) and (fs, fc) not in out:
+            out.append((fs, fc))
+    return out
+
+
+def perturbed(nominal: Mapping[str, float], names: Sequence[str], rel: Sequence[float],
+              pairs: Sequence[tuple[str, str]] = ()) -> dict[str, float]:
+    """``nominal[k]·(1 + r)`` for each name k and relative change r, except that a static level
+    Fs paired with its Coulomb level Fc (``pairs``) moves through its excess over Fc:
+    Fs' = Fc' + (Fs − Fc)·(1 + r). With |r| < 1 every point keeps the law's Fs ≥ Fc."""
+    out = {k: float(nominal[k]) * (1.0 + r) for k, r in zip(names, rel)}
+    for fs, fc in pairs:
+        if fs in out:
+            r = rel[list(names).index(fs)]
+            fc_new = out.get(fc, float(nominal[fc]))
+            out[fs] = fc_new + (float(nominal[fs]) - float(nominal[fc])) * (1.0 + r)
+    return out
+
+
+def box_vertices(nominal: Mapping[str, float], pct: float, names: Sequence[str] | None = None,
+                 pairs: Sequence[tuple[str, str]] = ()) -> list[dict[str, float]]:
     """All 2^q corners of the box ``nominal[name]·(1 ± pct/100)`` for the given names.
 
     Default names: every finite non-zero numeric parameter whose name does not contain
-    ``delta`` or ``δ`` (shape exponents: δ < 1 has no finite λ).
+    ``delta`` or ``δ`` (shape exponents: δ < 1 has no finite λ). A static level in ``pairs``
+    (see :func:`static_excess_pairs`) is varied through its excess over the Coulomb level, so
+    no corner has Fs < Fc (the law refuses it); see :func:`perturbed`.
     """
     if not (np.isfinite(pct) and 0 < pct < 100):
         raise SynthesisError(f"robust_pct: must lie in (0, 100), got {pct!r}", kind="input")
@@ -109,8 +143,9 @@ def box_vertices(nominal: Mapping[str, float], pct: float, names: Sequence[str] 
                              f"pass robust_params with at most {MAX_ROBUST_PARAMS} names", kind="input")
     f = pct / 100.0
     out = []
+    pairs = [(fs, fc) for fs, fc in pairs if fs in nominal and fc in nominal]
     for signs in itertools.product((-1.0, 1.0), repeat=len(names)):
-        out.append({k: float(nominal[k]) * (1.0 + s * f) for k, s in zip(names, signs)})
+        out.append(perturbed(nominal, names, [s * f for s in signs], pairs))
     return out
 
 
@@ -176,7 +211,8 @@ def synthesize(plant: Any, *, objective: str = "feasible", decay: float | None =
     names_used: list[str] = []
     if robust_pct is not None:
         base = {**nom["params"], **dict(params or {})}
-        vparams = box_vertices(base, float(robust_pct), robust_params)
+        pairs = static_excess_pairs(plant)
+        vparams = box_vertices(base, float(robust_pct), robust_params, pairs)
         names_used = list(vparams[0].keys())
         vertices = []
         for i, vp in enumerate(vparams):
@@ -188,7 +224,8 @@ def synthesize(plant: Any, *, objective: str = "feasible", decay: float | None =
         rng = np.random.default_rng(seed)
         f = float(robust_pct) / 100.0
         for _ in range(max(0, int(n_samples))):
-            sp_ = {k: float(base[k]) * (1.0 + f * rng.uniform(-1.0, 1.0)) for k in names_used}
+            sp_ = perturbed(base, names_used, [f * rng.uniform(-1.0, 1.0) for _ in names_used],
+                            [(fs, fc) for fs, fc in pairs if fs in base and fc in base])
             label = "sample " + ", ".join(f"{k}={v:.4g}" for k, v in sp_.items())
             sn = plant_arrays(_numeric(plant, {**dict(params or {}), **sp_}, label), label)
             samples.append({"label": label, **sn})

@@ -558,8 +558,8 @@ class _Runner:
             if strict:
                 raise SynthesisError(
                     f"solver {self.solver} failed to converge at decay ε = {eps:.4g} 1/s (numerical "
-                    f"difficulty: the observer LMI is probably infeasible or badly scaled; try solver=SCS "
-                    f"or a smaller decay)", kind="solver", details={"solver_message": str(exc)}) from None
+                    f"difficulty: the observer LMI is probably infeasible or badly scaled; try the SCS solver "
+                    f"(solver='SCS', CLI --solver SCS) or a smaller decay (--decay))", kind="solver", details={"solver_message": str(exc)}) from None
             return None
         finally:
             self.n_solves += 1
