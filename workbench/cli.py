@@ -106,6 +106,18 @@ def _add_row(table: Any, *cells: Any) -> None:
 _JSON_WARNINGS: list[list[Any]] = []
 
 
+def _budget_info() -> Optional[dict[str, Any]]:
+    """The wall-time budget of the command: seconds, used, and whether it ran out (the work
+    then stopped early with status ``wall_time``)."""
+    from workbench.verify.budget import budget_s, elapsed, remaining
+
+    total = budget_s()
+    if total is None:
+        return None
+    return {"budget_s": total, "elapsed_s": round(elapsed() or 0.0, 3),
+            "status": "wall_time" if remaining() <= 0 else "ok"}
+
+
 def _json_text(data: Any) -> str:
     if _JSON_WARNINGS and _JSON_WARNINGS[-1] and isinstance(data, dict):
         seen = dict.fromkeys(f"{w.category.__name__}: {w.message}" for w in _JSON_WARNINGS[-1])
@@ -155,8 +167,8 @@ def _check_limits(kwargs: dict[str, Any]) -> None:
 
     for key, (opt, lo, hi, integer) in _LIMITS.items():
         v = kwargs.get(key)
-        if v is None:
-            continue
+        if v is None or isinstance(v, bool) or not isinstance(v, (int, float)):
+            continue   # not given, or another command's option of that name (chart --from A,B)
         if not (math.isfinite(v) and lo <= v <= hi):
             kind = "an integer" if integer else "a number"
             raise InputError(f"{opt}: expected {kind} in [{lo:g}, {hi:g}], got {v!r}")
@@ -179,15 +191,20 @@ def guarded(fn: Callable[..., Any]) -> Callable[..., Any]:
 
         try:
             _check_limits(kwargs)
-            if not kwargs.get("json_out"):
-                return fn(*args, **kwargs)
-            with warnings.catch_warnings(record=True) as caught:  # filled while fn runs
-                warnings.simplefilter("default")
-                _JSON_WARNINGS.append(caught)
-                try:
+            from workbench.verify.budget import wall_time_budget
+
+            if kwargs.get("wall_time") is not None:
+                _preload(fn.__name__)
+            with wall_time_budget(kwargs.get("wall_time")):
+                if not kwargs.get("json_out"):
                     return fn(*args, **kwargs)
-                finally:
-                    _JSON_WARNINGS.pop()
+                with warnings.catch_warnings(record=True) as caught:  # filled while fn runs
+                    warnings.simplefilter("default")
+                    _JSON_WARNINGS.append(caught)
+                    try:
+                        return fn(*args, **kwargs)
+                    finally:
+                        _JSON_WARNINGS.pop()
         except typer.Exit:
             raise
         except WorkbenchError as exc:
@@ -206,6 +223,23 @@ def guarded(fn: Callable[..., Any]) -> Callable[..., Any]:
     return wrapper
 
 
+def _preload(command: str) -> None:
+    """Start-up before a command's wall-time budget starts: import what the budgeted work uses
+    and load the compiled simulator (a tiny run of the default loop), so that the budget
+    measures work, not start-up (README "Reliability")."""
+    import workbench.pipeline  # noqa: F401
+    from workbench.models.scenario import get_scenario
+    from workbench.verify.assemble import closed_loop, initial_state
+    from workbench.verify.simulate import simulate
+
+    if command != "simulate":
+        import scipy.stats.qmc  # noqa: F401  (the search's Sobol initial states)
+
+        import workbench.synthesis.certificate  # noqa: F401
+    res = get_scenario("thesis-6.5-rotating-arm").resolve()
+    simulate(closed_loop(res), initial_state(res, 0), 1e-6)
+
+
 def _load(scenario: str, params: Optional[list[str]]) -> tuple[Any, dict[str, float]]:
     from workbench.models.scenario import load_scenario, parse_param_overrides
 
@@ -217,6 +251,11 @@ def _load(scenario: str, params: Optional[list[str]]) -> tuple[Any, dict[str, fl
 
 ParamOpt = typer.Option(None, "--param", "-p", help="Override a design or plant parameter: NAME=VALUE (repeatable).")
 JsonOpt = typer.Option(False, "--json", help="Print JSON only.")
+QuietOpt = typer.Option(False, "--quiet", "-q", help="No progress display or report (exit status only).")
+#: default wall-time budget of a command [s] (README "Reliability")
+DEFAULT_WALL_S = 600.0
+WallOpt = typer.Option(DEFAULT_WALL_S, "--wall-time", help="Wall-time budget [s] of every simulation, search and "
+                       "continuation of this command together; when used up they stop with status wall_time.")
 PolesHelp = ("Controller poles for --controller place, comma-separated (complex as -2+1j), "
              "one per plant state.")
 
@@ -393,7 +432,7 @@ def simulate(scenario: str = typer.Argument(..., help="Built-in scenario name or
              eta: float = typer.Option(1e-5, "--eta", help="Switch-model band [velocity units] (method=switch)."),
              output: Optional[str] = typer.Option(None, "-o", "--output", help="Write the trajectory (.csv or .npz)."),
              plot: Optional[str] = typer.Option(None, "--plot", help="Write a time-response PNG."),
-             json_out: bool = JsonOpt) -> None:
+             wall_time: float = WallOpt, json_out: bool = JsonOpt) -> None:
     """Simulate the closed loop (exact Filippov events by default) from one initial condition."""
     import numpy as np
 
@@ -434,6 +473,7 @@ def simulate(scenario: str = typer.Argument(..., help="Built-in scenario name or
         "oscillation_period": float(osc.period) if np.isfinite(osc.period) else None,
         "status": str(tr.status), "method": tr.method, "regularisation": tr.regularisation,
         "wall_time_s": float(tr.wall_time_s), "state_names": list(loop.state_names),
+        "wall_time": _budget_info(),
     }
     from workbench.io import OutputSet
 
@@ -604,6 +644,7 @@ def _report_out(report: Any, out_dir: Optional[str], json_out: bool, quiet: bool
     from workbench.io import OutputSet
 
     data = report.to_dict()
+    data["wall_time"] = _budget_info()
     outputs = OutputSet()
     if out_dir:
         from workbench.io import write_json
@@ -722,10 +763,14 @@ def _render_report(data: dict[str, Any]) -> Any:
     if "files" in data:
         con.print(_esc(f"wrote {data['files']['report']}, {data['files']['gains']}, "
                        f"{', '.join(data['files']['plots'].values())}"))
+    info = _budget_info()
+    if info is not None and info["status"] == "wall_time":
+        con.print(_esc(f"wall-time budget of {info['budget_s']:g} s used up after {info['elapsed_s']:.2f} s: the "
+                       f"simulations and the search stopped early (status wall_time; --wall-time to change)"))
     return con
 
 
-QuietOpt = typer.Option(False, "--quiet", "-q", help="No progress display or report (exit status only).")
+
 
 
 @app.command("synthesize-and-verify")
@@ -743,7 +788,7 @@ def synthesize_and_verify(
         solver: str = typer.Option("CLARABEL", "--solver", help="LMI solver: CLARABEL | SCS."),
         out_dir: Optional[str] = typer.Option(None, "-o", "--output-dir", help="Write gains.json, report.json, plots."),
         seed: int = typer.Option(0, "--seed", help="Seed of the limit-cycle search."),
-        json_out: bool = JsonOpt, quiet: bool = QuietOpt) -> None:
+        wall_time: float = WallOpt, json_out: bool = JsonOpt, quiet: bool = QuietOpt) -> None:
     """The main job: synthesise (S5) or take fixed gains, check the certificate, verify. Exit 0 pass, 1 fail, 2 bad input."""
     from workbench.pipeline import synthesize_and_verify as run
 
@@ -760,7 +805,7 @@ def verify(scenario: str = typer.Argument(..., help="Built-in scenario name or T
            param: Optional[list[str]] = ParamOpt,
            out_dir: Optional[str] = typer.Option(None, "-o", "--output-dir", help="Write report.json, gains.json, plots."),
            seed: int = typer.Option(0, "--seed", help="Seed of the limit-cycle search."),
-           json_out: bool = JsonOpt, quiet: bool = QuietOpt) -> None:
+           wall_time: float = WallOpt, json_out: bool = JsonOpt, quiet: bool = QuietOpt) -> None:
     """Verify a stored gain set (the verification half of the main job). Exit 0 pass, 1 fail, 2 bad input."""
     from workbench.pipeline import run_verification
 
@@ -781,7 +826,7 @@ def orbits(scenario: str = typer.Argument(..., help="Built-in scenario name or T
            gains: Optional[str] = typer.Option(None, "--gains", help="Gain-set JSON replacing the scenario's gains."),
            param: Optional[list[str]] = ParamOpt,
            n_initial: Optional[int] = typer.Option(None, "--n-initial", help="Space-filling initial states (default 32)."),
-           seed: int = typer.Option(0, "--seed"), json_out: bool = JsonOpt, quiet: bool = QuietOpt) -> None:
+           seed: int = typer.Option(0, "--seed"), wall_time: float = WallOpt, json_out: bool = JsonOpt, quiet: bool = QuietOpt) -> None:
     """Search and refine all limit cycles (shooting, Floquet multipliers); says what was searched."""
     from workbench.pipeline import find_cycles
 
@@ -790,6 +835,7 @@ def orbits(scenario: str = typer.Argument(..., help="Built-in scenario name or T
         raise InputError(f"--n-initial: expected 1 … 10000, got {n_initial}")
     data = find_cycles(sc, overrides, seed=seed, n_search=n_initial, gains=_gains_from_file(gains, sc),
                        progress=_progress_enabled(json_out, quiet))
+    data["wall_time"] = _budget_info()
     if json_out:
         _print_json(data)
         return
@@ -821,7 +867,7 @@ def bifurcate(scenario: str = typer.Argument(..., help="Built-in scenario name o
               seeds: Optional[int] = typer.Option(None, "--seeds", help="Parameter values seeded by a search (default 7)."),
               output: Optional[str] = typer.Option(None, "-o", "--output", help="Write the diagram (JSON)."),
               plot: Optional[str] = typer.Option(None, "--plot", help="Write the diagram (PNG)."),
-              seed: int = typer.Option(0, "--seed"), json_out: bool = JsonOpt, quiet: bool = QuietOpt) -> None:
+              seed: int = typer.Option(0, "--seed"), wall_time: float = WallOpt, json_out: bool = JsonOpt, quiet: bool = QuietOpt) -> None:
     """Continue limit cycles in a design parameter; detect, classify and locate bifurcations."""
     from workbench.pipeline import bifurcate as run
     from workbench.verify.bifurcation import plot_diagram
@@ -834,6 +880,7 @@ def bifurcate(scenario: str = typer.Argument(..., help="Built-in scenario name o
                   gains=_gains_from_file(gains, sc), progress=_progress_enabled(json_out, quiet))
     data = diagram.to_dict()
     data["scenario"] = sc.name
+    data["wall_time"] = _budget_info()
     from workbench.io import OutputSet, write_json
 
     outputs = OutputSet()
@@ -867,7 +914,7 @@ def chart(scenario: str = typer.Argument(..., help="Built-in scenario name or TO
           sweep: Optional[str] = typer.Option(None, "--sweep", help="Parquet of `workbench sweep` to overlay and compare."),
           output: Optional[str] = typer.Option(None, "-o", "--output", help="Write the chart (JSON)."),
           plot: Optional[str] = typer.Option(None, "--plot", help="Write the chart (PNG)."),
-          seed: int = typer.Option(0, "--seed"), json_out: bool = JsonOpt, quiet: bool = QuietOpt) -> None:
+          seed: int = typer.Option(0, "--seed"), wall_time: float = WallOpt, json_out: bool = JsonOpt, quiet: bool = QuietOpt) -> None:
     """Design chart: the fold curve of the limit cycles in two parameters (hybrid BVP continuation)."""
     import pathlib
 
@@ -904,7 +951,7 @@ def tune(scenario: str = typer.Argument(..., help="Built-in scenario name or TOM
          p_to: float = typer.Option(..., "--to", help="End of the parameter range."),
          margin: float = typer.Option(0.05, "--margin", help="Distance from the cycle/stability boundary (fraction of the range)."),
          param: Optional[list[str]] = ParamOpt, seed: int = typer.Option(0, "--seed"),
-         json_out: bool = JsonOpt, quiet: bool = QuietOpt) -> None:
+         wall_time: float = WallOpt, json_out: bool = JsonOpt, quiet: bool = QuietOpt) -> None:
     """Find the range without limit cycles and propose the value that minimises the steady-state bound."""
     from workbench.pipeline import tune_parameter
 
@@ -917,6 +964,7 @@ def tune(scenario: str = typer.Argument(..., help="Built-in scenario name or TOM
     data.pop("diagram", None)
     data["linear_stability_intervals"] = [list(iv) for iv in linear]
     data["scenario"] = sc.name
+    data["wall_time"] = _budget_info()
     if json_out:
         _print_json(data)
         return
@@ -945,7 +993,10 @@ def sweep_cmd(scenario: str = typer.Argument(..., help="Built-in scenario name o
               scheduler: Optional[str] = typer.Option(None, "--scheduler", help="tcp://HOST:PORT of a Dask scheduler, or 'serial'."),
               workers: Optional[int] = typer.Option(None, "--workers", help="Local cluster workers (default: min(2, cores))."),
               output: str = typer.Option("results.parquet", "-o", "--output", help="Parquet file for the rows."),
-              resume: bool = typer.Option(False, "--resume", help="Skip points already in the output file."),
+              resume: bool = typer.Option(False, "--resume", help="Skip points already in the output file "
+                                          "(matched by parameter values; a changed grid is refused)."),
+              extend: bool = typer.Option(False, "--extend", help="With --resume: the grid or samples changed; "
+                                          "keep the file's rows and add the new points."),
               seed: int = typer.Option(0, "--seed"), param: Optional[list[str]] = ParamOpt,
               json_out: bool = JsonOpt, quiet: bool = QuietOpt) -> None:
     """Sweep a grid and/or random samples of uncertain parameters on Dask; one Parquet row per point."""
@@ -956,13 +1007,15 @@ def sweep_cmd(scenario: str = typer.Argument(..., help="Built-in scenario name o
         raise InputError(f"-o: expected a .parquet file name, got {output!r}")
     if samples < 0:
         raise InputError(f"--samples: expected >= 0, got {samples}")
+    if extend and not resume:
+        raise InputError("--extend: only with --resume (it extends an existing output file)")
     if workers is not None and workers < 1:
         raise InputError(f"--workers: expected >= 1, got {workers}")
     grids, unc = parse_grids(grid), parse_uncertainties(uncertain)
     if not grids and not samples:
         raise InputError("sweep: give at least one --grid or --samples N with --uncertain")
     result = sweep(sc, grid=grids or None, samples=samples, uncertain=unc or None, seed=seed, task=task,
-                   scheduler=scheduler, workers=workers, output=output, resume=resume,
+                   scheduler=scheduler, workers=workers, output=output, resume=resume, extend=extend,
                    progress=_progress_enabled(json_out, quiet) or (not json_out and not quiet),
                    fixed=overrides or None)
     from workbench.maps import robustness_summary

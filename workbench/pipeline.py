@@ -144,7 +144,7 @@ def _stored_numbers(value: Any, field: str, path: Any) -> Any:
     non-finite entry (JSON ``1e999`` reads as inf) is refused with a message naming the field."""
     from workbench.io import short_repr
 
-    leaves = value if isinstance(value, (list, tuple)) else [value]
+    leaves = list(value) if isinstance(value, (list, tuple)) else [value]
     flat: list[Any] = []
     while leaves:
         x = leaves.pop()
@@ -155,7 +155,7 @@ def _stored_numbers(value: Any, field: str, path: Any) -> Any:
     ok = bool(flat) and all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
                             for x in flat)
     if not ok:
-    from workbench.errors import GainSetError
+        from workbench.errors import GainSetError
 
         raise GainSetError(f"gain set field '{field}' of {path}: expected finite numbers, got {short_repr(value)}")
     return value

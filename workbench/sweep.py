@@ -11,8 +11,15 @@ A sweep evaluates one analysis (``task``) at many parameter points of a scenario
   numbers), which gives a robustness map over the grid.
 
 Every point gets a stable id ``"<index>-<hash>"`` (index in the sweep, 12 hex digits of the SHA-1
-of the exact parameter values), so ``resume=True`` skips the points already in the output file
-(same position in the sweep and the same values: a changed grid is a new sweep).
+of the exact parameter values). ``resume=True`` identifies the points already in the output file
+by their parameter values (the design point, to 12 significant digits), never by position; a
+changed grid / sample set is refused with what changed, unless ``extend=True`` (CLI
+``--extend``), which keeps the file's rows (re-indexed in the new sweep) and computes the new
+points — provided every point of the file is a point of the new sweep.
+
+Limits: at most :data:`MAX_POINTS` points per sweep (refused before anything is allocated, the
+limit named); the points are generated lazily, so the memory before the rows come back does not
+grow with the grid size.
 
 Tasks (``task=``) and what one row records:
 
@@ -71,7 +78,7 @@ import pathlib
 import statistics
 import time
 from collections import deque
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -240,6 +247,17 @@ def _point_hash(params: Mapping[str, float]) -> str:
     return hashlib.sha1(text.encode()).hexdigest()[:12]
 
 
+#: largest number of points of one sweep (grid points × samples); README "Reliability"
+MAX_POINTS = 1_000_000
+
+
+def design_key(params: Mapping[str, float]) -> tuple:
+    """The design point of a row: names and values to 12 significant digits (the same point of
+    two grids, e.g. 0.25 of linspace(0.1, 0.4, 3) and of linspace(0.1, 0.4, 5), may differ in the
+    last bit)."""
+    return tuple(sorted((k, f"{float(v):.12g}") for k, v in params.items()))
+
+
 def point_id(index: int, params: Mapping[str, float]) -> str:
     """The stable id of a point: ``"<index>-<12 hex digits of the parameters' hash>"``."""
     return f"{int(index)}-{_point_hash(params)}"
@@ -289,10 +307,11 @@ def make_points(scenario: "str | Scenario", *, grid: Mapping[str, tuple[float, f
         Unknown names, a name both gridded and uncertain or fixed, samples without ``uncertain``
         (or the reverse), a relative range around a zero nominal value.
     """
-    sc = _as_scenario(scenario)
-    grid = dict(grid or {})
-    uncertain = dict(uncertain or {})
-    fixed = dict(fixed or {})
+    return list(iter_points(scenario, grid=grid, samples=samples, uncertain=uncertain, seed=seed, fixed=fixed))
+
+
+def _check_point_spec(sc: "Scenario", grid: Mapping[str, Any], samples: Any, uncertain: Mapping[str, Any],
+                      fixed: Mapping[str, Any]) -> None:
     _check_names(sc, grid, "grid")
     _check_names(sc, uncertain, "uncertain")
     _check_names(sc, fixed, "fixed")
@@ -307,6 +326,35 @@ def make_points(scenario: "str | Scenario", *, grid: Mapping[str, tuple[float, f
         raise SweepError("samples: random samples need at least one --uncertain NAME=±PCT")
     if uncertain and not samples:
         raise SweepError("uncertain: give the number of random samples (--samples N)")
+
+
+def count_points(grid: Mapping[str, tuple[float, float, int]] | None, samples: int) -> int:
+    """Number of points of a sweep (grid points × max(1, samples)), checked against
+    :data:`MAX_POINTS` before anything is allocated."""
+    n = max(1, int(samples))
+    for name, spec in dict(grid or {}).items():
+        try:
+            count = int(spec[2])
+        except (TypeError, ValueError, IndexError):
+            raise SweepError(f"grid: {name} needs (START, STOP, COUNT), got {spec!r}") from None
+        n *= max(count, 0)
+    if n > MAX_POINTS:
+        raise SweepError(f"grid: {n} points (grid × samples) is above the limit of {MAX_POINTS:,} points per "
+                         f"sweep; split the sweep or use fewer values")
+    return n
+
+
+def iter_points(scenario: "str | Scenario", *, grid: Mapping[str, tuple[float, float, int]] | None = None,
+                samples: int = 0, uncertain: Mapping[str, float] | None = None, seed: int = 0,
+                fixed: Mapping[str, float] | None = None) -> Iterator[dict[str, float]]:
+    """:func:`make_points` as an iterator (the points of a large grid are never all in memory);
+    every check runs when it is called, before the first point."""
+    sc = _as_scenario(scenario)
+    grid = dict(grid or {})
+    uncertain = dict(uncertain or {})
+    fixed = dict(fixed or {})
+    _check_point_spec(sc, grid, samples, uncertain, fixed)
+    count_points(grid, samples)
     axes: list[tuple[str, np.ndarray]] = []
     for name, spec in grid.items():
         try:
@@ -332,12 +380,14 @@ def make_points(scenario: "str | Scenario", *, grid: Mapping[str, tuple[float, f
         u = rng.uniform(-1.0, 1.0, size=(int(samples), len(names)))
         draws = [{name: float(nominal[name] * (1.0 + float(uncertain[name]) * u[i, j]))
                   for j, name in enumerate(names)} for i in range(int(samples))]
-    points = []
+    return _points(axes, draws)
+
+
+def _points(axes: Sequence[tuple[str, np.ndarray]], draws: Sequence[dict[str, float]]) -> Iterator[dict[str, float]]:
     for combo in itertools.product(*[vals for _, vals in axes]):
         base = {name: float(v) for (name, _), v in zip(axes, combo)}
         for d in draws:
-            points.append(base | d)
-    return points
+            yield base | d
 
 
 # ====================================================================================== tasks
@@ -731,7 +781,60 @@ class _Store:
         self.write_cost = self.last_write - t0
 
 
-def _load_for_resume(path: pathlib.Path, schema: pa.Schema, meta: Mapping[str, Any]) -> pa.Table | None:
+class _Todo:
+    """The points still to compute: an iterator with a known length (a deque's interface)."""
+
+    def __init__(self, it: Iterator[tuple], n: int) -> None:
+        self._it, self._n = it, int(n)
+
+    def __len__(self) -> int:
+        return self._n
+
+    def __bool__(self) -> bool:
+        return self._n > 0
+
+    def __iter__(self) -> "_Todo":
+        return self
+
+    def __next__(self) -> tuple:
+        item = next(self._it)
+        self._n -= 1
+        return item
+
+    popleft = __next__
+
+
+def _reindex_resumed(old: pa.Table, params: Sequence[str], points: Iterator[dict[str, float]],
+                     path: pathlib.Path, extend: bool) -> tuple[pa.Table, set[tuple]]:
+    """Match the file's rows to this sweep's points by design point; give them this sweep's
+    index and id. Every file row must be a point of this sweep (a changed grid that drops
+    points is refused; duplicates are never merged in)."""
+    cols = {k: old.column(k).to_pylist() for k in params}
+    keys = [design_key({k: cols[k][r] for k in params}) for r in range(old.num_rows)]
+    if len(set(keys)) != len(keys):
+        raise SweepError(f"resume: {str(path)!r} holds the same design point twice (not a file this version wrote)")
+    where = {k: r for r, k in enumerate(keys)}
+    index = [0] * old.num_rows
+    ids = [""] * old.num_rows
+    found = 0
+    for i, p in enumerate(points):
+        r = where.get(design_key(p))
+        if r is not None:
+            index[r], ids[r] = i, point_id(i, p)
+            found += 1
+    if found < old.num_rows:
+        missing = next(keys[r] for r in range(old.num_rows) if not ids[r])
+        raise SweepError(f"resume: {old.num_rows - found} of the {old.num_rows} points in {str(path)!r} are not "
+                         f"points of this sweep (e.g. {', '.join(f'{k}={v}' for k, v in missing)})"
+                         + ("" if extend else "; the grid changed")
+                         + ": use a new output file (--extend only adds points to a file's grid)")
+    old = old.set_column(old.schema.get_field_index("point_id"), "point_id", pa.array(ids, pa.string()))
+    old = old.set_column(old.schema.get_field_index("index"), "index", pa.array(index, pa.int64()))
+    return old, set(keys)
+
+
+def _load_for_resume(path: pathlib.Path, schema: pa.Schema, meta: Mapping[str, Any],
+                     extend: bool = False) -> pa.Table | None:
     if not path.exists():
         return None
     table, info = read_results(path)
@@ -744,6 +847,11 @@ def _load_for_resume(path: pathlib.Path, schema: pa.Schema, meta: Mapping[str, A
     if list(info.get("params", [])) != list(meta["params"]):
         raise SweepError(f"resume: {str(path)!r} sweeps {info.get('params')!r}, this sweep sweeps "
                          f"{list(meta['params'])!r}")
+    changed = [k for k in ("grid", "samples", "uncertain") if info.get(k) != meta.get(k)]
+    if changed and not extend:
+        what = "; ".join(f"{k} {_fmt_spec(info.get(k))} in the file, {_fmt_spec(meta.get(k))} now" for k in changed)
+        raise SweepError(f"resume: {str(path)!r} was written for another set of points ({what}); use --extend to "
+                         f"keep its rows and add this sweep's new points, or a new output file")
     missing = [n for n in schema.names if n not in table.column_names]
     if missing:
         raise SweepError(f"resume: {str(path)!r} lacks column {missing[0]!r}")
@@ -916,7 +1024,7 @@ def _run_distributed(client: Any, spec: tuple, task: str, task_fn: Any, todo: li
 
     n_workers = max(1, len(client.scheduler_info().get("workers", {})))
     stats["workers"] = n_workers
-    pending = deque(todo)
+    pending = todo if isinstance(todo, _Todo) else deque(todo)
     singles: deque = deque()        # points of a failed batch, retried one per task
     in_flight: dict[Any, tuple[list, bool]] = {}
     times: list[float] = []
@@ -967,7 +1075,7 @@ def _run_distributed(client: Any, spec: tuple, task: str, task_fn: Any, todo: li
 def sweep(scenario: "str | Scenario", *, grid: dict[str, tuple[float, float, int]] | None = None,
           samples: int = 0, uncertain: dict[str, float] | None = None, seed: int = 0, task: str = "verify",
           scheduler: Any = None, workers: int | None = None, output: str | os.PathLike[str] | None = None,
-          resume: bool = False, progress: bool = True, batch_size: int | None = None,
+          resume: bool = False, extend: bool = False, progress: bool = True, batch_size: int | None = None,
           fixed: dict[str, float] | None = None, quick: bool | None = None, options: dict[str, Any] | None = None,
           task_fn: Callable[..., dict[str, Any]] | None = None,
           _flush_interval_s: float | None = None) -> SweepResult:
@@ -998,7 +1106,13 @@ def sweep(scenario: "str | Scenario", *, grid: dict[str, tuple[float, float, int
         replaced); ``None`` keeps the rows in memory only.
     resume
         Keep the rows of an existing ``output`` and compute only the missing points (the file must
-        come from the same scenario, task, seed, quick, fixed overrides and options).
+        come from the same scenario, task, seed, quick, fixed overrides and options). Points are
+        matched by their parameter values; a file of another grid or sample set is refused,
+        naming what changed, unless ``extend``.
+    extend
+        With ``resume``: the grid or samples may differ from the file's; the file's rows are kept
+        (re-indexed in this sweep) and the new points computed. Every point of the file must be
+        a point of this sweep (e.g. a grid refined from 3 to 5 values).
     progress
         Show a progress bar (rich, on stderr).
     batch_size
@@ -1057,7 +1171,11 @@ def sweep(scenario: "str | Scenario", *, grid: dict[str, tuple[float, float, int
             raise SweepError(f"fixed: {k} = {v!r} is not finite")
     grid = dict(grid or {})
     uncertain = {k: float(v) for k, v in (uncertain or {}).items()}
-    points = make_points(sc, grid=grid, samples=samples, uncertain=uncertain, seed=seed, fixed=fixed)
+    def points() -> Iterator[dict[str, float]]:   # lazily, as often as needed (O(1) memory)
+        return iter_points(sc, grid=grid, samples=samples, uncertain=uncertain, seed=seed, fixed=fixed)
+
+    points()   # every check of the grid and samples (names, counts, MAX_POINTS) before any work
+    n_points = count_points(grid, samples)
     params = tuple(list(grid) + sorted(uncertain))
     path = pathlib.Path(output) if output is not None else None
     if resume and path is None:
@@ -1070,13 +1188,15 @@ def sweep(scenario: "str | Scenario", *, grid: dict[str, tuple[float, float, int
             "uncertain": uncertain, "custom_task": None if task_fn is None else
             f"{getattr(task_fn, '__module__', '?')}.{getattr(task_fn, '__qualname__', '?')}"}
     schema = _schema(params, meta)
-    old = _load_for_resume(path, schema, meta) if (resume and path is not None) else None
-    done = set(old.column("point_id").to_pylist()) if old is not None else set()
-    entries = [(i, point_id(i, p), p) for i, p in enumerate(points)]
-    todo = [e for e in entries if e[1] not in done]
+    old = _load_for_resume(path, schema, meta, extend) if (resume and path is not None) else None
+    done: set[tuple] = set()
+    if old is not None:
+        old, done = _reindex_resumed(old, params, points(), path, extend)
+    todo = _Todo(((i, point_id(i, p), p) for i, p in enumerate(points()) if design_key(p) not in done),
+                 n_points - len(done))
     store = _Store(path, schema, old, _flush_interval_s)
     spec = _scenario_spec(sc, scenario)
-    stats: dict[str, Any] = {"n_points": len(entries), "n_skipped": len(entries) - len(todo), "n_computed": 0,
+    stats: dict[str, Any] = {"n_points": n_points, "n_skipped": len(done), "n_computed": 0,
                              "startup_s": 0.0, "compute_s": 0.0, "n_tasks": 0, "workers": 1}
 
     def on_rows(out: list) -> None:
@@ -1133,6 +1253,13 @@ def sweep(scenario: "str | Scenario", *, grid: dict[str, tuple[float, float, int
         "point_time_s": point_time, "overhead_per_task_s": overhead, "n_writes": store.n_writes,
         "wall_time_s": time.perf_counter() - t_start}
     return SweepResult(table=table, path=path, params=params, info=info)
+
+
+def _fmt_spec(v: Any) -> str:
+    if isinstance(v, Mapping):
+        return ", ".join(f"{k}={':'.join(f'{x:g}' if isinstance(x, float) else str(x) for x in val)}"
+                         if isinstance(val, (list, tuple)) else f"{k}={val}" for k, val in v.items()) or "none"
+    return str(v)
 
 
 def _close_quietly(client: Any, cluster: Any) -> None:

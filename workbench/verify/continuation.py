@@ -32,6 +32,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from workbench.errors import ContinuationError
+from .budget import budget_s as _budget_s, expired as _budget_expired
 from .bifurcation import BifurcationDiagram, BifurcationPoint, Branch, BranchPoint
 from .orbits import (FlowError, PeriodicOrbit, ShootingError, as_flow, floquet, is_odd_flow,
                      monodromy, point_to_polyline_distance, shoot)
@@ -819,6 +820,9 @@ class _BranchRunner:
         for step in range(max_steps):
             if s.max_direction_s is not None and time.perf_counter() - t_start > s.max_direction_s:
                 return nodes, (f"time budget ({s.max_direction_s:g} s) used up at {self.pname} ="
+                               f" {a.bp.param:.6g}")
+            if _budget_expired():   # the run's one wall-time budget (workbench.verify.budget)
+                return nodes, (f"wall_time: the run's budget ({_budget_s():g} s) used up at {self.pname} ="
                                f" {a.bp.param:.6g}")
             self.progress.update(f"branch {self.id}{label}: {self.pname} = {a.bp.param:.6g}, "
                                  f"T = {a.bp.period:.4g}, step {step}, σ = {h:.2e}")

@@ -190,6 +190,9 @@ def simulate_lugre(system: Any, z0: Any, t_end: float, *, sigma0: float | None =
     if not (np.all(np.isfinite(z0)) and math.isfinite(bristle0)):
         raise ValueError("z0: non-finite entries")
     wall0 = time.perf_counter()
+    from .budget import remaining as _budget_left
+
+    max_wall_s = min(float(max_wall_s), _budget_left())   # the run's one wall-time budget
 
     s0, s1, s2 = model.sigma0, model.sigma1, model.sigma2
     fr = np.ascontiguousarray(law_kernel(model.curve))

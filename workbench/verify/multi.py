@@ -342,6 +342,9 @@ def simulate_multi(loop: MultiClosedLoop, z0, t_end: float, *, method: str = "ex
     UP = data[7]
     U = UP.shape[0]
     wall0 = time.perf_counter()
+    from .budget import remaining as _budget_left
+
+    max_wall_s = min(float(max_wall_s), _budget_left())   # the run's one wall-time budget
     if method == "exact":
         modes = _initial_modes(loop, z0, data)
     else:

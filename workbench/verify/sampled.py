@@ -532,6 +532,9 @@ def simulate_sampled(resolved: ResolvedScenario, z0: Any, t_end: float, *,
     if not (math.isfinite(t_end) and t_end >= 0):
         raise ValueError(f"t_end: must be a finite number ≥ 0 [s], got {t_end!r}")
     wall0 = time.perf_counter()
+    from .budget import remaining as _budget_left
+
+    max_wall_s = min(float(max_wall_s), _budget_left())   # the run's one wall-time budget
     fs = float(sample_rate)
     T = 1.0 / fs
     P = resolved.plant

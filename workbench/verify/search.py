@@ -44,6 +44,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from .budget import expired as _budget_expired
 from .orbits import (FlowError, PeriodicOrbit, ShootingError, _event_kind, _event_state, _event_time,
                      is_odd_flow, pick_phase_point, same_orbit, shoot)
 from .trajectory import EventKind, SimStatus
@@ -480,7 +481,7 @@ def search_cycles(flow: Any, box: tuple[Sequence[float], Sequence[float]], *, n_
             progress = None
     try:
         for i, (origin, z0) in enumerate(starts):
-            if max_wall_s is not None and time.perf_counter() - t0 > max_wall_s:
+            if (max_wall_s is not None and time.perf_counter() - t0 > max_wall_s) or _budget_expired():
                 out["skipped_wall_time"] += len(starts) - i
                 break
             if progress is not None:

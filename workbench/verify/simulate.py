@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from . import _kernels as K
+from . import budget as _budget
 from .closed_loop import ClosedLoop
 from .trajectory import Event, EventKind, SimStatus, Trajectory
 
@@ -38,6 +39,10 @@ METHODS = {"exact": K.METHOD_EXACT, "switch": K.METHOD_SWITCH, "arctan": K.METHO
 
 _CHUNK_STEPS = 20_000
 _CHUNK_EVENTS = 2_048
+#: most points a trajectory keeps (README "Reliability"): beyond, every other stored point is
+#: dropped and the storage interval doubled, so memory does not grow with the number of steps
+#: (all events are kept; ``stats["store_every"]`` says what was stored)
+MAX_POINTS = 500_000
 
 
 def _regularisation(method: str, loop: ClosedLoop, sc: np.ndarray, rtol: float, atol: float,
@@ -119,6 +124,9 @@ def simulate(loop: ClosedLoop, z0, t_end: float, *, method: str = "exact",
                     z_scale=float(np.max(np.abs(z0))))
     sc = P[-1]
     wall0 = time.perf_counter()
+    # one budget for the run (workbench.verify.budget): this call's share is what is left of it
+    max_wall_s = min(float(max_wall_s), _budget.remaining())
+    steps_per_chunk = _CHUNK_STEPS if max_wall_s > 0.5 else 256
 
     pre_events: list[Event] = []
     if method == "exact":
@@ -145,6 +153,7 @@ def simulate(loop: ClosedLoop, z0, t_end: float, *, method: str = "exact",
     cap_p = _CHUNK_STEPS // store_every + 4 * _CHUNK_EVENTS + 16
     Ts, Zs, Fs, Ms = [], [], [], []
     Et, Ek, Ez, Ef, Eto = [], [], [], [], []
+    n_stored = 0
     status = K.ST_CONTINUE
     # None: exact without sensitivity, whose compiled loop leaves out the variational and the
     # regularised code (see _kernels.rhs); a bool otherwise
@@ -159,19 +168,30 @@ def simulate(loop: ClosedLoop, z0, t_end: float, *, method: str = "exact",
         E_z = np.empty((_CHUNK_EVENTS, nz))
         E_from = np.empty(_CHUNK_EVENTS, dtype=np.int64)
         E_to = np.empty(_CHUNK_EVENTS, dtype=np.int64)
+        chunk0, steps0 = time.perf_counter(), int(ist[K.I_NSTEP])
         status, n_p, n_e = K.run_chunk_p(P, y, st, ist, ring, t_end, rtol, atol, sens,
-                                         store_every, _CHUNK_STEPS, int(max_events), zdt, hmax,
+                                         store_every, steps_per_chunk, int(max_events), zdt, hmax,
                                          T_out, Z_out, F_out, M_out, E_t, E_kind, E_z, E_from,
                                          E_to)
         Ts.append(T_out[:n_p]); Zs.append(Z_out[:n_p]); Fs.append(F_out[:n_p])
         Ms.append(M_out[:n_p])
         Et.append(E_t[:n_e]); Ek.append(E_kind[:n_e]); Ez.append(E_z[:n_e])
         Ef.append(E_from[:n_e]); Eto.append(E_to[:n_e])
+        n_stored += n_p
+        if n_stored > MAX_POINTS:
+            Ts, Zs, Fs, Ms, n_stored = _thin(Ts, Zs, Fs, Ms)
+            store_every *= 2
         if status != K.ST_CONTINUE:
             break
-        if time.perf_counter() - wall0 > max_wall_s:
+        now = time.perf_counter()
+        if now - wall0 > max_wall_s:
             status = K.ST_WALL_TIME
             break
+        # the compiled loop cannot read a clock: bound the next chunk's steps by the measured
+        # cost of a step and the time left, so that no chunk runs far past the deadline
+        steps = int(ist[K.I_NSTEP]) - steps0
+        steps_per_chunk = _budget.chunk_steps(max_wall_s - (now - wall0), (now - chunk0) / max(steps, 1),
+                                              _CHUNK_STEPS)
     t_arr = np.concatenate(Ts)
     z_arr = np.concatenate(Zs)
     f_arr = np.concatenate(Fs)
@@ -198,7 +218,21 @@ def simulate(loop: ClosedLoop, z0, t_end: float, *, method: str = "exact",
         regularisation=_regularisation(method, loop, sc, rtol, atol, eta, eps, kappa),
         monodromy=mono, wall_time_s=wall, zdot=f_arr,
         stats={"steps": int(ist[K.I_NSTEP]), "rejected": int(ist[K.I_NREJ]),
-               "t_reached": float(st[0])})
+               "t_reached": float(st[0]), "store_every": int(store_every)})
+
+
+def _thin(Ts: list, Zs: list, Fs: list, Ms: list) -> tuple[list, list, list, list, int]:
+    """Every other stored point of each chunk (its first and last kept), copied so that the
+    chunk buffers are freed; no concatenation of the whole record."""
+    out: tuple[list, list, list, list] = ([], [], [], [])
+    n = 0
+    for chunk in zip(Ts, Zs, Fs, Ms):
+        k = len(chunk[0])
+        idx = np.unique(np.r_[np.arange(0, k, 2), k - 1]) if k else np.arange(0)
+        for dst, a in zip(out, chunk):
+            dst.append(a[idx].copy())
+        n += len(idx)
+    return out[0], out[1], out[2], out[3], n
 
 
 def flow(loop: ClosedLoop, z0, T: float, *, sensitivity: bool = True, **kwargs):
