@@ -138,14 +138,12 @@ def _name(text: str, item: str, opt: str, form: str) -> str:
     name = text.strip()
     if not name:
         raise SweepError(f"{opt} {item!r}: expected {form} (the name is empty)")
-    from workbench.models.expressions import non_ascii
+    from workbench.models.expressions import ExpressionError, check_name
 
-    why = non_ascii(name)
-    if why is not None:
-        raise SweepError(f"{opt} {item!r}: {name!r} has a {why}")
-    if not name.isidentifier():
-        raise SweepError(f"{opt} {item!r}: {name!r} is not a parameter name")
-    return name
+    try:
+        return check_name(name, f"{opt} {item!r}")   # ASCII identifiers only, naming the character
+    except ExpressionError as exc:
+        raise SweepError(str(exc).replace("is not a valid name", "is not a parameter name")) from None
 
 
 def parse_grid(item: str) -> tuple[str, tuple[float, float, int]]:
@@ -769,8 +767,14 @@ class _Store:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         tmp = self.path.with_name(f".{self.path.name}.{os.getpid()}.tmp")
         try:
-            pq.write_table(table, tmp)
-            os.replace(tmp, self.path)
+            try:
+                pq.write_table(table, tmp)
+                os.replace(tmp, self.path)
+            except OSError as exc:   # name the user's path, never the temp file
+                from workbench.errors import OutputError
+
+                why = (getattr(exc, "strerror", None) or str(exc)).replace(str(tmp), str(self.path))
+                raise OutputError(f"{self.path}: cannot write ({why})") from None
         except BaseException:
             if tmp.exists():
                 tmp.unlink()

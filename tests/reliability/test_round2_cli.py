@@ -182,7 +182,7 @@ def test_usage_errors_are_one_line(results, cid):
     """Item 6: a usage error is one ``error: ...`` line naming the option/command, exit 2 (was
     typer's 5–6 line boxed usage text)."""
     proc, _ = results[("usage", cid)]
-    lines = proc.stderr.splitlines()
+    lines = _not_compile_notice(proc.stderr)
     assert proc.returncode == 2, proc.stderr
     assert len(lines) == 1 and lines[0].startswith("error: "), proc.stderr
     assert USAGE[cid][1] in lines[0]
@@ -204,7 +204,7 @@ def test_outputs_are_all_or_nothing(results, cid):
     if "/sys/" in " ".join(args) and not _sys_unwritable():
         pytest.skip("/sys is writable here")
     proc, d = results[("partial", cid)]
-    lines = proc.stderr.splitlines()
+    lines = _not_compile_notice(proc.stderr)
     assert proc.returncode == 2, proc.stderr[-1500:]
     assert len(lines) == 1 and lines[0].startswith("error: ") and named in lines[0], proc.stderr
     assert ".tmp" not in lines[0]
@@ -221,7 +221,7 @@ def test_messages_counts_and_options(results, cid):
     proc, d = results[("messages", cid)]
     assert proc.returncode == status, proc.stderr[-1500:]
     if status == 2:
-        lines = proc.stderr.splitlines()
+        lines = _not_compile_notice(proc.stderr)
         assert len(lines) == 1 and lines[0].startswith("error: "), proc.stderr
         assert text in lines[0], lines[0]
         assert "could not convert" not in lines[0] and "nan" not in lines[0].split(":")[-1]
@@ -234,7 +234,7 @@ def test_runtime_warnings_go_into_the_json(results):
     not leaked to stderr."""
     proc, _ = results[("json", "warnings")]
     assert proc.returncode in (0, 1), proc.stderr[-1500:]
-    assert proc.stderr == "", proc.stderr[-1500:]
+    assert _not_compile_notice(proc.stderr) == [], proc.stderr[-1500:]
     data = json.loads(proc.stdout)
     assert any(w.startswith("RuntimeWarning") for w in data["warnings"])
 
@@ -282,3 +282,8 @@ def test_robust_vertices_keep_static_above_coulomb():
     ex = sorted({round(v["Fs_n"] - v["Fc_n"], 12) for v in verts})
     d = nominal["Fs_n"] - nominal["Fc_n"]
     assert ex == [round(d * 0.6, 12), round(d * 1.4, 12)]
+
+
+def _not_compile_notice(stderr: str) -> list[str]:
+    """stderr lines other than the one-off "compiling the simulator" notice of a cold cache."""
+    return [ln for ln in stderr.splitlines() if not ln.startswith("compiling the simulator")]

@@ -139,7 +139,7 @@ def test_huge_grid_is_refused_with_the_limit(runs):
     """Item 3: a 10⁹-point grid is refused at once, naming the limit (it was killed by the
     out-of-memory killer at 24 GB)."""
     proc, elapsed = runs["huge-grid"]
-    lines = proc.stderr.splitlines()
+    lines = _not_compile_notice(proc.stderr)
     assert proc.returncode == 2 and len(lines) == 1, proc.stderr[-1500:]
     assert "1,000,000" in lines[0] and "1000000000" in lines[0]
     assert not (runs["root"] / "h.parquet").exists()
@@ -220,7 +220,13 @@ def test_extreme_gain_sets_never_crash(runs, case):
     assert proc.returncode in (0, 1, 2), proc.stderr[-1500:]
     assert "internal error" not in proc.stderr and "Traceback" not in proc.stderr
     if proc.returncode == 2:
-        assert len(proc.stderr.splitlines()) == 1 and proc.stderr.startswith("error: ")
+        lines = _not_compile_notice(proc.stderr)
+        assert len(lines) == 1 and lines[0].startswith("error: ")
     elif "--json" in case or not case.endswith("orbits"):
-        assert proc.stderr == "", proc.stderr[-1500:]
+        assert _not_compile_notice(proc.stderr) == [], proc.stderr[-1500:]
         json.loads(proc.stdout)
+
+
+def _not_compile_notice(stderr: str) -> list[str]:
+    """stderr lines other than the one-off "compiling the simulator" notice of a cold cache."""
+    return [ln for ln in stderr.splitlines() if not ln.startswith("compiling the simulator")]
