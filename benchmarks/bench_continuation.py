@@ -31,11 +31,11 @@ def _amplitude_interp(branch_pts, r):
 
 def _thesis_45():
     from workbench.models.scenario import get_scenario
-    from workbench.verify.assemble import initial_state, loop_factory
-    from workbench.verify.continuation import ContinuationSettings, bifurcation_diagram
-    from workbench.verify.orbits import ClosedLoopFlow
-    from workbench.verify.search import detect_recurrence
-    from workbench.verify.simulate import simulate
+    from workbench.verify.simulation.assemble import initial_state, loop_factory
+    from workbench.verify.orbits.continuation import ContinuationSettings, bifurcation_diagram
+    from workbench.verify.orbits.shooting import ClosedLoopFlow
+    from workbench.verify.orbits.search import detect_recurrence
+    from workbench.verify.simulation.simulator import simulate
 
     sc = get_scenario("thesis-4.5-rotating-arm")
     fac = loop_factory(sc, "r")
@@ -107,8 +107,8 @@ def _thesis_45():
 
 def _relay_family():
     """Fallback: ẍ + cẋ + x = a·sign(ẋ), continuation in c against simulation to steady state."""
-    from workbench.verify.continuation import continue_orbit
-    from workbench.verify.orbits import SwitchedODEFlow, shoot
+    from workbench.verify.orbits.continuation import continue_orbit
+    from workbench.verify.orbits.shooting import SwitchedODEFlow, shoot
 
     a = 0.3
 
@@ -143,8 +143,8 @@ def _relay_family():
 
 def run() -> list[dict]:
     try:
-        import workbench.verify.assemble  # noqa: F401
-        import workbench.verify.simulate  # noqa: F401
+        import workbench.verify.simulation.assemble  # noqa: F401
+        import workbench.verify.simulation.simulator  # noqa: F401
         from workbench.models.scenario import get_scenario
 
         get_scenario("thesis-4.5-rotating-arm")

@@ -1,9 +1,9 @@
 """Benchmark: the p-contact simulator (issue 15) against the 1-contact simulator, events per second.
 
-Baseline: the 1-contact kernel (``workbench.verify.simulate``) on the limit-cycling S3 arm of
+Baseline: the 1-contact kernel (``workbench.verify.simulation.simulator``) on the limit-cycling S3 arm of
 ``bench_simulate`` (Table 4.1, 100 s, rtol = 1e−10, atol = 1e−12), which agrees with nosnoc.
 
-Ours (``workbench.verify.multi.simulate_multi``, same tolerances):
+Ours (``workbench.verify.simulation.multi.simulate_multi``, same tolerances):
 
 * ``p=1 through the p-contact kernel``: the same loop, so the ratio is the price of generality;
 * ``p=2, two decoupled arms``: the arm twice as one p = 2 loop against two 1-contact runs (the
@@ -21,8 +21,8 @@ import time
 import numpy as np
 
 from benchmarks.bench_simulate import T_END, Z0, s3_loop
-from workbench.verify.multi import MultiClosedLoop, simulate_multi, stack_loops
-from workbench.verify.simulate import simulate
+from workbench.verify.simulation.multi import MultiClosedLoop, simulate_multi, stack_loops
+from workbench.verify.simulation.simulator import simulate
 
 
 def _best(fn, n: int = 5):
@@ -36,8 +36,8 @@ def _best(fn, n: int = 5):
 
 def run() -> list[dict]:
     from workbench.models.scenario import get_scenario
-    from workbench.verify.assemble import initial_state
-    from workbench.verify.assemble_multi import scenario_loop
+    from workbench.verify.simulation.assemble import initial_state
+    from workbench.verify.simulation.assemble_multi import scenario_loop
 
     loop = s3_loop()
     one = MultiClosedLoop.from_closed_loop(loop)

@@ -26,8 +26,8 @@ import time
 
 import numpy as np
 
-from workbench.verify.closed_loop import ClosedLoop
-from workbench.verify.simulate import simulate
+from workbench.verify.simulation.loop import ClosedLoop
+from workbench.verify.simulation.simulator import simulate
 
 J, FV, FC, FS, VS = 0.0260, 0.0710, 0.4195, 0.5005, 0.15
 N = np.array([-0.26, -0.06])

@@ -8,7 +8,7 @@ Ours: :func:`workbench.pipeline.search_for` as the verdict runs it (full mode: 3
 scenario's own starts, the starts around the equilibrium set at 7 radii × 2 directions, the escaping
 perturbation starts, adaptive horizon up to 8×).
 Baseline: the box-only search (the search before issue 13) in the same box with the same 32 box
-starts and horizon — :func:`workbench.verify.search.search_cycles` with ``equilibria=None,
+starts and horizon — :func:`workbench.verify.orbits.search.search_cycles` with ``equilibria=None,
 perturbation=None`` — measured in the same run. The ratio (baseline / ours, < 1 means ours costs
 more) is the price of the stronger search; the accuracy column says what each found and the warm
 wall and CPU time of the whole job (CPU time: the work, not the waiting on a shared machine —
@@ -37,7 +37,7 @@ def _best(fn, clock=time.perf_counter):
 
 def _case(name: str, scenario: str, params: dict, job, goal_s: float) -> dict:
     from workbench.pipeline import analyse_loop, search_box, search_for
-    from workbench.verify.search import search_cycles
+    from workbench.verify.orbits.search import search_cycles
 
     job()   # warm-up (excluded)
     t_job, _ = _best(job)

@@ -2,11 +2,11 @@
 
 Pipeline level (uses ``workbench.verify`` and the scenario models; the CLI's ``workbench chart``
 is a thin wrapper around :func:`design_chart`). The maths is in
-:mod:`workbench.verify.hybrid_bvp` (the periodic orbit as a multi-segment hybrid BVP, CasADi) and
-:mod:`workbench.verify.fold_curve` (the fold-extended BVP continued in two parameters).
+:mod:`workbench.verify.orbits.hybrid_bvp` (the periodic orbit as a multi-segment hybrid BVP, CasADi) and
+:mod:`workbench.verify.orbits.fold_curve` (the fold-extended BVP continued in two parameters).
 
 What one chart searches (reported in ``search``): limit cycles are sought by
-:func:`workbench.verify.search.search_cycles` at a few values of the first parameter with the
+:func:`workbench.verify.orbits.search.search_cycles` at a few values of the first parameter with the
 second at its scenario value (or the middle of the range); every cycle found seeds a
 one-parameter BVP continuation in the first parameter to its fold, and the fold is continued in
 both parameters until it leaves the box. "No limit cycle" on the shaded side means: none of the
@@ -99,8 +99,8 @@ class DesignChart:
 
 
 def _search_box(sc: Any, res: Any, loop: Any) -> tuple[list[float], list[float], list[np.ndarray]]:
-    from workbench.verify.assemble import initial_state
-    from workbench.verify.simulate import simulate
+    from workbench.verify.simulation.assemble import initial_state
+    from workbench.verify.simulation.simulator import simulate
 
     ext, finals = None, []
     for i in range(len(sc.initial)):
@@ -123,11 +123,11 @@ def design_chart(scenario: Any, params: Sequence[str], lo: Sequence[float], hi: 
     the option) for bad names or ranges.
     """
     from workbench.pipeline import _as_scenario, quick_mode
-    from workbench.verify.assemble import closed_loop
-    from workbench.verify.fold_curve import ChartSettings, fold_curve, seed_fold
-    from workbench.verify.hybrid_bvp import HybridBVPError
-    from workbench.verify.orbits import ClosedLoopFlow
-    from workbench.verify.search import search_cycles
+    from workbench.verify.simulation.assemble import closed_loop
+    from workbench.verify.orbits.fold_curve import ChartSettings, fold_curve, seed_fold
+    from workbench.verify.orbits.hybrid_bvp import HybridBVPError
+    from workbench.verify.orbits.shooting import ClosedLoopFlow
+    from workbench.verify.orbits.search import search_cycles
 
     t0 = time.perf_counter()
     sc = _as_scenario(scenario)

@@ -229,8 +229,8 @@ def _preload(command: str) -> None:
     measures work, not start-up (README "Reliability")."""
     import workbench.pipeline  # noqa: F401
     from workbench.models.scenario import get_scenario
-    from workbench.verify.assemble import closed_loop, initial_state
-    from workbench.verify.simulate import simulate
+    from workbench.verify.simulation.assemble import closed_loop, initial_state
+    from workbench.verify.simulation.simulator import simulate
 
     if command != "simulate":
         import scipy.stats.qmc  # noqa: F401  (the search's Sobol initial states)
@@ -343,10 +343,10 @@ def describe_data(scenario: str, params: Optional[list[str]] = None) -> dict[str
 def _closed_loop_data(sc: Any, res: Any) -> dict[str, Any]:
     """Symbolic closed loop (one contact) or the numeric p-contact loop (issue 15)."""
     if res.plant.contacts > 1:
-        from workbench.verify.assemble_multi import scenario_loop
+        from workbench.verify.simulation.assemble_multi import scenario_loop
 
         return {"contacts": res.plant.contacts, **scenario_loop(res).describe()}
-    from workbench.verify.assemble import symbolic_closed_loop
+    from workbench.verify.simulation.assemble import symbolic_closed_loop
 
     return symbolic_closed_loop(sc).as_dict()
 
@@ -436,7 +436,7 @@ def simulate(scenario: str = typer.Argument(..., help="Built-in scenario name or
     """Simulate the closed loop (exact Filippov events by default) from one initial condition."""
     import numpy as np
 
-    from workbench.verify.assemble import closed_loop, initial_state
+    from workbench.verify.simulation.assemble import closed_loop, initial_state
 
     sc, overrides = _load(scenario, param)
     res = sc.resolve(overrides, gains=_gains_from_file(gains, sc))
@@ -870,7 +870,7 @@ def bifurcate(scenario: str = typer.Argument(..., help="Built-in scenario name o
               seed: int = typer.Option(0, "--seed"), wall_time: float = WallOpt, json_out: bool = JsonOpt, quiet: bool = QuietOpt) -> None:
     """Continue limit cycles in a design parameter; detect, classify and locate bifurcations."""
     from workbench.pipeline import bifurcate as run
-    from workbench.verify.bifurcation import plot_diagram
+    from workbench.verify.orbits.bifurcation import plot_diagram
 
     sc, overrides = _load(scenario, param)
     for path, ext in ((output, ".json"), (plot, ".png")):

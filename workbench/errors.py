@@ -27,7 +27,7 @@ LMI, rejected certificate, solver crash) is a design that does not exist for thi
 always has.
 
 The historical homes re-export the classes (``workbench.models.scenario.ScenarioError``,
-``workbench.verify.orbits.FlowError``, ``workbench.synthesis.SynthesisError``, ...), so existing
+``workbench.verify.orbits.shooting.FlowError``, ``workbench.synthesis.SynthesisError``, ...), so existing
 imports keep working; new code imports from here.
 
 Examples

@@ -171,7 +171,7 @@ def structure_checks(res: ResolvedScenario) -> tuple[dict[str, Any], dict[str, A
 
     Returns ``(checks, certificate, reasons)``; ``reasons`` lists failed conditions.
     """
-    from workbench.verify.assemble import closed_loop
+    from workbench.verify.simulation.assemble import closed_loop
 
     reasons: list[str] = []
     checks: dict[str, Any] = {}
@@ -284,7 +284,7 @@ class LoopAnalysis:
 def equilibria_of(loop: Any) -> tuple[Any, float | None, dict[str, Any], list[str]]:
     """The equilibrium set of a loop with its bound, JSON report and failure reasons:
     ``(eq_set or None, bound or None, report, reasons)``."""
-    from workbench.verify.equilibria import compute_equilibria, steady_state_report
+    from workbench.verify.equilibria.sets import compute_equilibria, steady_state_report
 
     try:
         eq = compute_equilibria(loop)
@@ -301,13 +301,13 @@ def trajectory_verdict(loop: Any, tr: Any, eq: Any, *, index: int = 0, label: st
     """The one rest/bound rule of a simulated trajectory.
 
     Fails when the run stopped early, when it keeps oscillating
-    (:func:`~workbench.verify.checks.detect_oscillation` on the contact-velocity section v = c·z),
+    (:func:`~workbench.verify.simulation.checks.detect_oscillation` on the contact-velocity section v = c·z),
     or, with an equilibrium set, when it does not end at rest inside it
-    (:func:`~workbench.verify.checks.converged_to_rest`, distance and bound tolerance
+    (:func:`~workbench.verify.simulation.checks.converged_to_rest`, distance and bound tolerance
     ``REST_TOL`` state units).
     """
-    from workbench.verify.checks import converged_to_rest, detect_oscillation
-    from workbench.verify.trajectory import SimStatus
+    from workbench.verify.simulation.checks import converged_to_rest, detect_oscillation
+    from workbench.verify.simulation.trajectory import SimStatus
 
     label = label or f"trajectory {index}"
     rest = converged_to_rest(tr, eq, tol=REST_TOL) if eq is not None else None
@@ -354,10 +354,10 @@ def analyse_loop(scenario: str | Scenario, overrides: Mapping[str, float] | None
     initial
         Closed-loop initial states (rows); default every initial condition of the scenario.
     method
-        ``exact`` | ``switch`` | ``arctan`` (:func:`workbench.verify.simulate.simulate`),
+        ``exact`` | ``switch`` | ``arctan`` (:func:`workbench.verify.simulation.simulator.simulate`),
         ``sampled`` or ``lugre`` (their simulators, from the resolved scenario).
     """
-    from workbench.verify.assemble import closed_loop, initial_state
+    from workbench.verify.simulation.assemble import closed_loop, initial_state
 
     t_all = time.perf_counter()
     sc = _as_scenario(scenario)
@@ -393,14 +393,14 @@ def analyse_loop(scenario: str | Scenario, overrides: Mapping[str, float] | None
 def _simulate(res: ResolvedScenario, loop: Any, z0: Any, T: float, *, method: str, rtol: float, atol: float,
               **kw: Any) -> Any:
     if method == "sampled":
-        from workbench.verify.sampled import simulate_sampled
+        from workbench.verify.simulation.sampled import simulate_sampled
 
         return simulate_sampled(res, z0, T)
     if method == "lugre":
-        from workbench.verify.lugre import simulate_lugre
+        from workbench.verify.simulation.lugre import simulate_lugre
 
         return simulate_lugre(res, z0, T)
-    from workbench.verify.simulate import simulate
+    from workbench.verify.simulation.simulator import simulate
 
     return simulate(loop, z0, T, method=method, rtol=rtol, atol=atol, **kw)
 
@@ -520,7 +520,7 @@ def _without_compensation(sc: Scenario, overrides: Mapping[str, float], gains: M
                           horizon: float) -> dict[str, Any] | None:
     """The same loop at compensation scale 0 from the first initial condition (not part of the
     verdict): :func:`analyse_loop` with ``compensation=False``."""
-    from workbench.verify.assemble import initial_state
+    from workbench.verify.simulation.assemble import initial_state
 
     name = sc.scale_name
     if name is None or float(overrides.get(name, sc.design[name])) == 0.0:
@@ -536,9 +536,9 @@ def _without_compensation(sc: Scenario, overrides: Mapping[str, float], gains: M
 def search_for(an: LoopAnalysis, *, n_initial: int, seed: int = 0, progress: bool = False,
                horizon: float | None = None, param: float | None = None, **kw: Any) -> Any:
     """The limit-cycle search of an analysed loop (box from its trajectories and bound, its
-    initial states as given starts, its equilibrium set): :func:`workbench.verify.search.search_cycles`."""
-    from workbench.verify.assemble import initial_state
-    from workbench.verify.search import search_cycles
+    initial states as given starts, its equilibrium set): :func:`workbench.verify.orbits.search.search_cycles`."""
+    from workbench.verify.simulation.assemble import initial_state
+    from workbench.verify.orbits.search import search_cycles
 
     res, loop = an.resolved, an.loop
     trajs = [tv.trajectory for tv in an.trajectories]
@@ -648,7 +648,7 @@ def synthesize_and_verify(scenario: str | Scenario, overrides: Mapping[str, floa
 def linear_stability_range(scenario: str | Scenario, param_name: str, lo: float, hi: float,
                            overrides: Mapping[str, float] | None = None, n_grid: int = 201) -> list[tuple[float, float]]:
     """Sub-intervals of [lo, hi] where the linear part of the closed loop is Hurwitz (grid + bisection)."""
-    from workbench.verify.assemble import closed_loop
+    from workbench.verify.simulation.assemble import closed_loop
 
     sc = _as_scenario(scenario)
     base = dict(overrides or {})
@@ -692,13 +692,13 @@ def bifurcate(scenario: str | Scenario, param_name: str, lo: float, hi: float,
 
     Branches are seeded by limit-cycle searches at ``n_seeds`` parameter values (boxes scaled from
     simulations at each value), continued by pseudo-arclength both ways with bifurcation detection,
-    location and branch switching (:func:`workbench.verify.continuation.bifurcation_diagram`).
+    location and branch switching (:func:`workbench.verify.orbits.continuation.bifurcation_diagram`).
     The stability of the equilibrium set is checked by perturbation at ``equilibrium_points``
-    parameter values. Returns a :class:`~workbench.verify.bifurcation.BifurcationDiagram`.
+    parameter values. Returns a :class:`~workbench.verify.orbits.bifurcation.BifurcationDiagram`.
     """
-    from workbench.verify.assemble import loop_factory
-    from workbench.verify.continuation import bifurcation_diagram
-    from workbench.verify.equilibria import perturbation_stability
+    from workbench.verify.simulation.assemble import loop_factory
+    from workbench.verify.orbits.continuation import bifurcation_diagram
+    from workbench.verify.equilibria.sets import perturbation_stability
 
     sc = _as_scenario(scenario)
     quick = quick_mode() if quick is None else quick
@@ -758,7 +758,7 @@ def tune_parameter(scenario: str | Scenario, param_name: str, lo: float, hi: flo
     Returns
     -------
     tuple
-        ``(result, diagram, linear)``: the :class:`~workbench.verify.continuation.TuningResult`
+        ``(result, diagram, linear)``: the :class:`~workbench.verify.orbits.continuation.TuningResult`
         (``proposed``, ``verified``, ...), the last bifurcation diagram it was read from, and the
         linear-stability intervals of ``param_name`` in ``[lo, hi]``.
 
@@ -767,9 +767,9 @@ def tune_parameter(scenario: str | Scenario, param_name: str, lo: float, hi: flo
     ValueError
         When the linear part is Hurwitz nowhere in ``[lo, hi]``.
     """
-    from workbench.verify.assemble import loop_factory
-    from workbench.verify.continuation import tune
-    from workbench.verify.equilibria import steady_state_bound
+    from workbench.verify.simulation.assemble import loop_factory
+    from workbench.verify.orbits.continuation import tune
+    from workbench.verify.equilibria.sets import steady_state_bound
 
     sc = _as_scenario(scenario)
     base = dict(overrides or {})

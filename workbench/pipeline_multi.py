@@ -2,17 +2,17 @@
 
 Same report and verdict rule as :func:`workbench.pipeline.run_verification` (SPEC §7, GUIDE
 "every verdict says what it searched"), on the p-contact loop of
-:func:`workbench.verify.assemble_multi.scenario_loop`:
+:func:`workbench.verify.simulation.assemble_multi.scenario_loop`:
 
 1. checks: the linear part of the closed loop Hurwitz; A + BN Hurwitz (S2, S3, S5); for S5 the
    independent SPR/KYP certificate with the diagonal multiplier (SPEC §4, p contacts);
-2. the equilibrium box of the measured outputs (:mod:`workbench.verify.equilibria_multi`:
+2. the equilibrium box of the measured outputs (:mod:`workbench.verify.equilibria.multi`:
    exact polytope without compensation, outer bound with it) — the steady-state error bound;
 3. the scenario's initial conditions simulated exactly
-   (:func:`~workbench.verify.multi.simulate_multi`): each must end at rest inside the bound and must not keep oscillating
+   (:func:`~workbench.verify.simulation.multi.simulate_multi`): each must end at rest inside the bound and must not keep oscillating
    (Poincaré sections at every contact's velocity);
-4. the limit-cycle search (:func:`workbench.verify.search.search_cycles` through
-   :class:`~workbench.verify.multi.MultiLoopFlow`: shooting with the saltation monodromy).
+4. the limit-cycle search (:func:`workbench.verify.orbits.search.search_cycles` through
+   :class:`~workbench.verify.simulation.multi.MultiLoopFlow`: shooting with the saltation monodromy).
 
 With an unactuated contact (B_f,ⱼ not in the range of B) the compensation of that contact acts in
 the observer only: the observer error is still GES under the certificate, but the plant can rest
@@ -50,7 +50,7 @@ def _checks(res: Any, loop: Any) -> tuple[dict[str, Any], dict[str, Any] | None,
         if ctrl.real.max() >= 0:
             reasons.append(f"A + BN is not Hurwitz (max Re λ = {ctrl.real.max():.4g}) [Thm 6.4.2]")
     if st.full_observer and st.compensated:
-        from workbench.verify.assemble_multi import allocation
+        from workbench.verify.simulation.assemble_multi import allocation
 
         gam = allocation(plant.B, plant.Bf)
         matched = [bool(np.allclose(plant.B @ gam[:, [j]], plant.Bf[:, [j]])) for j in range(loop.p)]
@@ -65,7 +65,7 @@ def _checks(res: Any, loop: Any) -> tuple[dict[str, Any], dict[str, Any] | None,
 
 
 def _at_rest(loop: Any, tr: Any, rows: np.ndarray, bound: float, tol: float) -> tuple[bool, bool]:
-    from workbench.verify.multi import unit_modes
+    from workbench.verify.simulation.multi import unit_modes
 
     z = tr.final_state
     v = loop.C @ z
@@ -82,12 +82,12 @@ def run_verification_multi(sc: Any, res: Any, *, quick: bool, seed: int, progres
     """Verify the p-contact loop of a resolved scenario (module docstring); returns a
     :class:`workbench.pipeline.VerificationReport`."""
     from workbench.pipeline import SIM_ATOL, SIM_RTOL, VerificationReport, _finite_or_none, search_box
-    from workbench.verify.assemble import initial_state
-    from workbench.verify.assemble_multi import scenario_loop
-    from workbench.verify.checks import detect_oscillation
-    from workbench.verify.equilibria_multi import multi_equilibria
-    from workbench.verify.multi import MultiLoopFlow, simulate_multi
-    from workbench.verify.search import search_cycles
+    from workbench.verify.simulation.assemble import initial_state
+    from workbench.verify.simulation.assemble_multi import scenario_loop
+    from workbench.verify.simulation.checks import detect_oscillation
+    from workbench.verify.equilibria.multi import multi_equilibria
+    from workbench.verify.simulation.multi import MultiLoopFlow, simulate_multi
+    from workbench.verify.orbits.search import search_cycles
 
     timings: dict[str, float] = {}
     t_start = time.perf_counter()

@@ -46,7 +46,7 @@ def plot_time_response(loop: Any, trajectories: Sequence[Any], path: str | pathl
                        bound: float | None = None, title: str = "", position_label: str = "position [rad]",
                        velocity_label: str = "velocity [rad/s]") -> pathlib.Path:
     """Position, true and estimated velocity, friction and compensation force against time."""
-    if hasattr(loop, "frictions"):   # p contacts (workbench.verify.multi.MultiClosedLoop)
+    if hasattr(loop, "frictions"):   # p contacts (workbench.verify.simulation.multi.MultiClosedLoop)
         return plot_contacts(loop, trajectories, path, bound=bound, title=title)
     fig, ax = style.new_figure(3, 1, sharex=True, height=7.0)
     ax = ax[:, 0]
@@ -118,7 +118,7 @@ def plot_phase_portrait(loop: Any, trajectories: Sequence[Any], path: str | path
 def unit_forces_along(loop: Any, traj: Any) -> np.ndarray:
     """(K, p + q): the contact forces Fᵢ and compensation terms s·F̂ⱼ a p-contact run applied
     (the simulator's unit values in the stored mode of every point)."""
-    from workbench.verify.multi import unit_modes
+    from workbench.verify.simulation.multi import unit_modes
 
     z = np.asarray(traj.z, dtype=float)
     return np.array([loop.forces(zk, unit_modes(int(m), loop)) for zk, m in zip(z, traj.modes)])

@@ -29,7 +29,7 @@ Tasks (``task=``) and what one row records:
 ``orbits``      :func:`workbench.pipeline.find_cycles` (``verdict`` = "fail" iff a cycle was found)
 ``synthesize``  :func:`workbench.pipeline.synthesize_gains` (``verdict`` = "pass" iff certified)
 ``simulate``    simulate the scenario's initial conditions only and test for sustained
-                oscillation (:func:`workbench.verify.checks.detect_oscillation`) — the cheap
+                oscillation (:func:`workbench.verify.simulation.checks.detect_oscillation`) — the cheap
                 screening task (and the benchmark's workload)
 ==============  ================================================================================
 
@@ -653,12 +653,12 @@ def _run_batch(spec: tuple, task: str, task_fn: Callable[..., dict[str, Any]] | 
 
 
 _WARM_MODULES = {
-    "verify": ("workbench.pipeline", "workbench.verify.checks", "workbench.verify.equilibria",
-               "workbench.verify.search", "workbench.verify.orbits", "workbench.synthesis.kyp", "scipy.stats"),
-    "orbits": ("workbench.pipeline", "workbench.verify.equilibria", "workbench.verify.search",
-               "workbench.verify.orbits", "scipy.stats"),
+    "verify": ("workbench.pipeline", "workbench.verify.simulation.checks", "workbench.verify.equilibria.sets",
+               "workbench.verify.orbits.search", "workbench.verify.orbits.shooting", "workbench.synthesis.kyp", "scipy.stats"),
+    "orbits": ("workbench.pipeline", "workbench.verify.equilibria.sets", "workbench.verify.orbits.search",
+               "workbench.verify.orbits.shooting", "scipy.stats"),
     "synthesize": ("workbench.pipeline", "workbench.synthesis.kyp", "workbench.synthesis.gainset"),
-    "simulate": ("workbench.verify.checks", "workbench.verify.equilibria"),
+    "simulate": ("workbench.verify.simulation.checks", "workbench.verify.equilibria.sets"),
 }
 
 
@@ -674,13 +674,13 @@ def _warm_up(spec: tuple, task: str) -> float:
             pass
     if task in ("verify", "orbits", "simulate"):
         try:
-            from workbench.verify.assemble import closed_loop, initial_state
-            from workbench.verify.simulate import simulate
+            from workbench.verify.simulation.assemble import closed_loop, initial_state
+            from workbench.verify.simulation.simulator import simulate
 
             res = sc.resolve()
             loop = closed_loop(res)
             simulate(loop, initial_state(res, 0), 1e-3)
-            from workbench.verify.equilibria import compute_equilibria
+            from workbench.verify.equilibria.sets import compute_equilibria
 
             compute_equilibria(loop)
         except Exception:  # the sweep itself reports what goes wrong

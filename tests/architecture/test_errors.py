@@ -20,12 +20,12 @@ HOMES = {
     "SweepError": ["workbench.sweep"],
     "MapError": ["workbench.maps"],
     "InputError": ["workbench.cli"],
-    "FlowError": ["workbench.verify.orbits"],
-    "ShootingError": ["workbench.verify.orbits"],
-    "ContinuationError": ["workbench.verify.continuation"],
+    "FlowError": ["workbench.verify.orbits.shooting"],
+    "ShootingError": ["workbench.verify.orbits.shooting"],
+    "ContinuationError": ["workbench.verify.orbits.continuation"],
     "SynthesisError": ["workbench.synthesis.errors", "workbench.synthesis"],
     "OutputError": ["workbench.io"],
-    "HybridBVPError": ["workbench.verify.hybrid_bvp"],
+    "HybridBVPError": ["workbench.verify.orbits.hybrid_bvp"],
 }
 INPUT = {"PlantError", "ScenarioError", "ExpressionError", "NoFiniteSectorBound", "GainSetError",
          "SweepError", "MapError", "InputError", "OutputError"}

@@ -72,7 +72,7 @@ def test_bars_markdown_tables_and_simple_tables_become_valid_rest() -> None:
 
 
 def test_dataclass_factory_defaults_and_quoted_annotations_are_parseable() -> None:
-    from workbench.verify.trajectory import Trajectory
+    from workbench.verify.simulation.trajectory import Trajectory
 
     sig = "(t: 'np.ndarray', stats: 'dict[str, Any]' = <factory>)"
     new, ret = conf._process_signature(None, "class", "Trajectory", Trajectory, None, sig, "'None'")

@@ -1,7 +1,7 @@
 """The kernel encoding exists twice on purpose, and only twice (issue 12.1): the NumPy reference
 next to the laws (``workbench.models.friction.branch_force`` / ``branch_slope`` /
 ``kernel_force`` / ``kernel_rest_interval``) and its compiled twin in the simulator
-(``workbench.verify._kernels``). They must agree on every kind, both branches, both sides of
+(``workbench.verify.simulation._kernels``). They must agree on every kind, both branches, both sides of
 the Stribeck knee.
 
 Tolerances: both evaluate the same formula in double precision; the twin special-cases u**1
@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 
 from workbench.models import friction as fr
-from workbench.verify import _kernels as K
-from workbench.verify.closed_loop import ClosedLoop
+from workbench.verify.simulation import _kernels as K
+from workbench.verify.simulation.loop import ClosedLoop
 
 ROWS = [
     [0, 0.0, 0.0, 1.0, 1.0, 0.08],          # viscous

@@ -220,7 +220,7 @@ def test_custom_plant_with_two_contacts(friction) -> None:
     assert r.plant.contacts == 2 and r.plant.Ef.shape == (2, 4)
     assert [type(law).__name__ for law in r.plant.frictions] == ["Coulomb", "ExponentialStribeck"]
     assert r.plant.frictions[0].rest_interval() == (-0.4, 0.4)
-    from workbench.verify.assemble_multi import scenario_loop
+    from workbench.verify.simulation.assemble_multi import scenario_loop
     loop = scenario_loop(r)
     assert loop.p == 2 and loop.output_rows.shape == (2, 4)
 
@@ -248,5 +248,5 @@ def test_two_contact_stage_scenario_gains_have_p_rows() -> None:
     assert r.plant.contacts == 2 and r.gains["k"].shape == (2, 2) and r.gains["L"].shape == (4, 2)
     assert len(r.compensations) == 2
     with pytest.raises(ValueError, match="MultiClosedLoop"):
-        from workbench.verify.assemble import closed_loop
+        from workbench.verify.simulation.assemble import closed_loop
         closed_loop(r)

@@ -65,7 +65,7 @@ def test_s3_closed_loop_is_the_thesis_form():
 
 
 def test_equilibria_aspects_are_registered_from_verify():
-    import workbench.verify.equilibria as E
+    import workbench.verify.equilibria.sets as E
 
     assert get_structure("S6").aspect("equilibria") is E.pd_compensation_set
     assert all(s.aspect("equilibria") is not None for s in STRUCTURES.values())
@@ -75,8 +75,8 @@ def test_equilibria_aspects_are_registered_from_verify():
 def test_controller_form_reproduces_the_closed_loop():
     """The sampled-data controller of every built-in structure, taken to T → 0, is the
     continuous closed loop assemble derives symbolically (two independent constructions)."""
-    from workbench.verify.assemble import closed_loop
-    from workbench.verify.sampled import continuous_equivalent, controller_form
+    from workbench.verify.simulation.assemble import closed_loop
+    from workbench.verify.simulation.sampled import continuous_equivalent, controller_form
 
     for name in SINGLE_CONTACT:
         res = get_scenario(name).resolve()

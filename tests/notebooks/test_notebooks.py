@@ -73,8 +73,8 @@ def compiled_simulator() -> None:
     import numpy as np
 
     from workbench.models.scenario import get_scenario
-    from workbench.verify.assemble import closed_loop, initial_state
-    from workbench.verify.simulate import simulate
+    from workbench.verify.simulation.assemble import closed_loop, initial_state
+    from workbench.verify.simulation.simulator import simulate
 
     for name in ("thesis-4.4-rotating-arm", "thesis-7.5-inexact"):
         res = get_scenario(name).resolve()

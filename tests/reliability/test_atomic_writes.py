@@ -152,8 +152,8 @@ def test_style_save_cleans_up_on_failure(tmp_path, monkeypatch):
 def test_npz_trajectory_write_cleans_up_on_failure(tmp_path, monkeypatch):
     from workbench.cli import _write_trajectory
     from workbench.models.scenario import get_scenario
-    from workbench.verify.assemble import closed_loop, initial_state
-    from workbench.verify.simulate import simulate
+    from workbench.verify.simulation.assemble import closed_loop, initial_state
+    from workbench.verify.simulation.simulator import simulate
 
     r = get_scenario("thesis-6.5-rotating-arm").resolve()
     loop = closed_loop(r)

@@ -36,8 +36,8 @@ DROP = {"wall_time_s", "timings", "solve_time_s", "created", "stats", "timings_s
 
 def simulate_case():
     from workbench.models.scenario import get_scenario
-    from workbench.verify.assemble import closed_loop, initial_state
-    from workbench.verify.simulate import simulate
+    from workbench.verify.simulation.assemble import closed_loop, initial_state
+    from workbench.verify.simulation.simulator import simulate
     out = {}
     for name in ("thesis-4.4-rotating-arm", "thesis-6.5-rotating-arm", "thesis-7.5-inexact"):
         r = get_scenario(name).resolve()
@@ -132,7 +132,7 @@ def test_seed_changes_the_search_but_not_the_verdict():
     # not an accident of a seed-free search), while the verdict on thesis-4.4 (a robust
     # attracting cycle, SPEC §7.3) does not depend on it
     from workbench.pipeline import find_cycles
-    from workbench.verify.search import initial_states
+    from workbench.verify.orbits.search import initial_states
     a = find_cycles("thesis-4.4-rotating-arm", quick=True, seed=3)
     b = find_cycles("thesis-4.4-rotating-arm", quick=True, seed=4)
     box = (a["searched"]["box"]["lo"], a["searched"]["box"]["hi"])

@@ -18,7 +18,7 @@ from hypothesis import strategies as st
 
 from workbench.models.expressions import ExpressionError, evaluate, parse_expression
 from workbench.models.scenario import ScenarioError, load_scenario, parse_scenario
-from workbench.verify.assemble import closed_loop
+from workbench.verify.simulation.assemble import closed_loop
 
 from .conftest import assert_one_line, builtin_scenario_data, fuzz, time_limit
 

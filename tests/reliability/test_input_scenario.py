@@ -16,7 +16,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from workbench.models.scenario import ScenarioError, load_scenario, parse_scenario
-from workbench.verify.assemble import closed_loop
+from workbench.verify.simulation.assemble import closed_loop
 
 from .conftest import assert_one_line, builtin_scenario_data, builtin_scenario_text, fuzz, time_limit
 from .mutate import TOML_ATOMS, mutate, mutate_bytes
@@ -39,7 +39,7 @@ def _load_or_refuse(fn, *args) -> str:
         try:
             res = sc.resolve()
             if res.plant.contacts > 1:   # p contacts assemble to a MultiClosedLoop (issue 15)
-                from workbench.verify.assemble_multi import scenario_loop
+                from workbench.verify.simulation.assemble_multi import scenario_loop
                 scenario_loop(res)
             else:
                 closed_loop(res)

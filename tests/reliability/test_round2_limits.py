@@ -94,9 +94,9 @@ def test_budget_is_checked_between_short_chunks(gainset_file, tmp_path):
     point) ends after ≈ 1 s with status wall_time; a nested budget cannot extend it."""
     from workbench.models.scenario import load_scenario
     from workbench.pipeline import gains_from_gainset
-    from workbench.verify.assemble import closed_loop, initial_state
+    from workbench.verify.simulation.assemble import closed_loop, initial_state
     from workbench.verify.budget import remaining, wall_time_budget
-    from workbench.verify.simulate import simulate
+    from workbench.verify.simulation.simulator import simulate
 
     sc = load_scenario(ARM)
     res = sc.resolve({}, gains=gains_from_gainset(_big_gains(gainset_file, tmp_path), sc))
@@ -119,8 +119,8 @@ def test_trajectory_memory_is_bounded(monkeypatch, gainset_file, tmp_path):
     storage interval doubled beyond), whatever the number of steps."""
     from workbench.models.scenario import load_scenario
     from workbench.pipeline import gains_from_gainset
-    from workbench.verify import simulate as S
-    from workbench.verify.assemble import closed_loop, initial_state
+    from workbench.verify.simulation import simulator as S
+    from workbench.verify.simulation.assemble import closed_loop, initial_state
     from workbench.verify.budget import wall_time_budget
 
     monkeypatch.setattr(S, "MAX_POINTS", 30_000)

@@ -1,4 +1,4 @@
-"""Zeno and chattering (issue 7, third bullet; ``workbench.verify.simulate`` docstring).
+"""Zeno and chattering (issue 7, third bullet; ``workbench.verify.simulation.simulator`` docstring).
 
 Hand-built ``ClosedLoop``s (ż = A z − b F(c z) + d s F̂(g z), docs/ARCHITECTURE.md) that provoke
 event accumulation. Every simulation must stop in bounded wall time (``max_wall_s`` plus a hard
@@ -15,9 +15,9 @@ import numpy as np
 import pytest
 
 from workbench.models.scenario import get_scenario
-from workbench.verify.assemble import closed_loop, initial_state
-from workbench.verify.closed_loop import ClosedLoop
-from workbench.verify.simulate import simulate
+from workbench.verify.simulation.assemble import closed_loop, initial_state
+from workbench.verify.simulation.loop import ClosedLoop
+from workbench.verify.simulation.simulator import simulate
 
 from .conftest import time_limit
 
@@ -71,7 +71,7 @@ def test_twisting_relay_terminates_with_a_clear_status(a, Fc, x0):
     assert np.max(np.abs(tr.final_state)) < 1e-6
 
 
-@pytest.mark.xfail(strict=True, reason="verify/_kernels.py Zeno guard: ZENO_RING = 64 events within the default "
+@pytest.mark.xfail(strict=True, reason="verify/simulation/_kernels.py Zeno guard: ZENO_RING = 64 events within the default "
                                         "window 1e-9·t_end never fires for the twisting relay — after the "
                                         "accumulation time T* it chatters at |x| ≈ 1e-15 (the guard offset vtol) "
                                         "with ~1e-7 s between events, so the run burns the whole event budget "

@@ -5,7 +5,7 @@ import numpy as np
 
 from workbench.chart import DesignChart, compare_with_sweep, plot_chart
 from workbench.sweep import sweep
-from workbench.verify.fold_curve import FoldCurve, FoldPoint
+from workbench.verify.orbits.fold_curve import FoldCurve, FoldPoint
 
 
 def _line(r0: float) -> FoldCurve:

@@ -4,8 +4,8 @@ from __future__ import annotations
 import pytest
 
 from workbench.models.scenario import get_scenario
-from workbench.verify.assemble import closed_loop, initial_state
-from workbench.verify.simulate import simulate
+from workbench.verify.simulation.assemble import closed_loop, initial_state
+from workbench.verify.simulation.simulator import simulate
 
 ARM = "thesis-6.5-rotating-arm"
 

@@ -15,8 +15,8 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from workbench.verify import checks as C
-from workbench.verify import equilibria as E
+from workbench.verify.simulation import checks as C
+from workbench.verify.equilibria import sets as E
 
 H = 0.01  # sampling step of the synthetic data [s]
 
@@ -167,14 +167,14 @@ def test_without_set_only_rest_is_checked():
 
 
 # --------------------------------------------------------------------------------------------
-# verdicts on real simulations (workbench.verify.simulate; SPEC §7.6, §7.7)
+# verdicts on real simulations (workbench.verify.simulation.simulator; SPEC §7.6, §7.7)
 # --------------------------------------------------------------------------------------------
 
 
 def _simulated(name, z0=None, t_end=60.0, **overrides):
     scen = pytest.importorskip("workbench.models.scenario")
-    asm = pytest.importorskip("workbench.verify.assemble")
-    sim = pytest.importorskip("workbench.verify.simulate")
+    asm = pytest.importorskip("workbench.verify.simulation.assemble")
+    sim = pytest.importorskip("workbench.verify.simulation.simulator")
     rs = scen.get_scenario(name).resolve(overrides)
     loop = asm.closed_loop(rs)
     z0 = asm.initial_state(rs) if z0 is None else np.asarray(z0, float)

@@ -8,11 +8,11 @@ import math
 import numpy as np
 import pytest
 
-from workbench.verify.bifurcation import BifurcationDiagram
-from workbench.verify.continuation import (ContinuationSettings, bifurcation_diagram, continue_orbit,
+from workbench.verify.orbits.bifurcation import BifurcationDiagram
+from workbench.verify.orbits.continuation import (ContinuationSettings, bifurcation_diagram, continue_orbit,
                                            tune)
-from workbench.verify.orbits import ODEFlow, shoot
-from workbench.verify.search import search_cycles
+from workbench.verify.orbits.shooting import ODEFlow, shoot
+from workbench.verify.orbits.search import search_cycles
 
 from .test_orbits import OM, pitchfork_3d, relay, relay_truth, subcritical_hopf
 
@@ -197,7 +197,7 @@ def test_tuning_proposes_cycle_free_value_beyond_the_fold(subcritical_diagram):
 def test_parametric_flow_polynomial_interpolation_of_loops():
     from dataclasses import dataclass
 
-    from workbench.verify.continuation import ParametricFlow
+    from workbench.verify.orbits.continuation import ParametricFlow
 
     @dataclass(frozen=True)
     class FakeLoop:
@@ -237,7 +237,7 @@ def test_s6_cycle_branch_ends_before_the_underdamping_boundary():
     """thesis-7.5 (α = 1.2, Kp = 1): continuing the closed orbit in Kd. Its period grows without
     bound near Kd ≈ 0.2444 (the orbit runs into the extremal equilibria ±(α − 1)Fs/Kp); the
     underdamping boundary (Kd + Fv)² = 4KpJ is Kd = 0.2515. Between the two no cycle exists."""
-    from workbench.verify.orbits import ClosedLoopFlow
+    from workbench.verify.orbits.shooting import ClosedLoopFlow
 
     from .test_orbits import FV, J_ARM, _s6_loop
 
@@ -261,10 +261,10 @@ def test_s6_cycle_branch_ends_before_the_underdamping_boundary():
 def test_thesis_45_symmetric_branch_fold_and_symmetry_breaking():
     """thesis-4.5-rotating-arm: the symmetric cycle continued from r = 8 in both directions
     (regression values, with the fold checked against natural-parameter shooting)."""
-    pytest.importorskip("workbench.verify.simulate")
+    pytest.importorskip("workbench.verify.simulation.simulator")
     from workbench.models.scenario import get_scenario
-    from workbench.verify.assemble import loop_factory
-    from workbench.verify.orbits import ClosedLoopFlow
+    from workbench.verify.simulation.assemble import loop_factory
+    from workbench.verify.orbits.shooting import ClosedLoopFlow
 
     fac = loop_factory(get_scenario("thesis-4.5-rotating-arm"), "r")
     res = search_cycles(ClosedLoopFlow(fac(8.0)), ([-0.5, -2, -0.5, -2], [0.5, 2, 0.5, 2]), n_initial=4,
@@ -283,6 +283,6 @@ def test_thesis_45_symmetric_branch_fold_and_symmetry_breaking():
     # natural-parameter shooting from the fold orbit: a cycle just below the fold, none above
     near = shoot(ClosedLoopFlow(fac(fold.param - 0.01)), fold.point, fold.period)
     assert near.spectral_radius == pytest.approx(1.0, abs=0.6)
-    from workbench.verify.orbits import ShootingError
+    from workbench.verify.orbits.shooting import ShootingError
     with pytest.raises(ShootingError):
         shoot(ClosedLoopFlow(fac(fold.param + 0.02)), fold.point, fold.period, max_iter=15)

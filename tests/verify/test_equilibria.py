@@ -19,7 +19,7 @@ import pytest
 from scipy.signal import place_poles
 
 from workbench.models.friction import branch_force
-from workbench.verify import equilibria as E
+from workbench.verify.equilibria import sets as E
 
 # --------------------------------------------------------------------------------------------
 # hand-built loops
@@ -36,7 +36,7 @@ T61 = np.array([[1, 0.39, 0.57, 0.07, 1, 0.003], [1, 0.38, 0.51, 0.08, 1, 0.0]])
 
 
 try:  # the real value type when it exists; equilibria only duck-types the fields
-    from workbench.verify.closed_loop import ClosedLoop as _LoopType
+    from workbench.verify.simulation.loop import ClosedLoop as _LoopType
 except ImportError:  # pragma: no cover - before closed_loop.py landed
     _LoopType = SimpleNamespace
 
@@ -545,8 +545,8 @@ def test_perturbation_bookkeeping_with_stand_in_simulator():
 
 def test_perturbation_with_simulator():
     """Undercompensated S6 (α = 0.8, Kp = Kd = 0.1): an attracting set (SPEC §7.7)."""
-    sim = pytest.importorskip("workbench.verify.simulate")
-    cl = pytest.importorskip("workbench.verify.closed_loop")
+    sim = pytest.importorskip("workbench.verify.simulation.simulator")
+    cl = pytest.importorskip("workbench.verify.simulation.loop")
     try:
         loop = cl.ClosedLoop(A=s6_loop(0.1, 0.1, 0.8).A, b=np.array([0, 1 / J41]),
                              c=np.array([0, 1.0]), friction=T41, d=np.zeros(2), g=np.zeros(2),
@@ -560,13 +560,13 @@ def test_perturbation_with_simulator():
 
 
 # --------------------------------------------------------------------------------------------
-# integration: loops assembled from the built-in scenarios (workbench.verify.assemble)
+# integration: loops assembled from the built-in scenarios (workbench.verify.simulation.assemble)
 # --------------------------------------------------------------------------------------------
 
 
 def _scenario_loop(name, **overrides):
     scen = pytest.importorskip("workbench.models.scenario")
-    asm = pytest.importorskip("workbench.verify.assemble")
+    asm = pytest.importorskip("workbench.verify.simulation.assemble")
     rs = scen.get_scenario(name).resolve(overrides)
     return rs, asm.closed_loop(rs)
 
@@ -687,14 +687,14 @@ def test_s3_no_limit_cycle_gains_have_a_small_cycle_at_the_origin():
     Filippov integration and in simulate(): period 0.61044 s, velocity amplitude 0.288 rad/s,
     position amplitude 0.0297 rad. The two integrations agree to ~1e-5 relative in period
     (event location tolerances ~1e-11 s accumulated over the run; 1e-4 allowed)."""
-    from workbench.verify import checks as C
+    from workbench.verify.simulation import checks as C
 
     N, L = S3_CASES["no-limit-cycle"]
     ref = C.detect_oscillation(_independent_s3_filippov(N, L, Z0_CYCLE, 20.0), section=1,
                                position_index=0)
     assert ref.oscillating and ref.periodic, ref.reason
     assert ref.period == pytest.approx(0.61044, rel=1e-4)
-    sim = pytest.importorskip("workbench.verify.simulate")
+    sim = pytest.importorskip("workbench.verify.simulation.simulator")
     loop = arm_observer_loop(N, L)  # a real ClosedLoop once simulate.py exists
     tr = sim.simulate(loop, Z0_CYCLE, 20.0)
     got = C.detect_oscillation(tr, section=loop.c, position_index=0)

@@ -5,10 +5,10 @@ import numpy as np
 import pytest
 
 from workbench.models.scenario import get_scenario
-from workbench.verify.assemble import closed_loop
-from workbench.verify.fold_curve import fold_curve, seed_fold
-from workbench.verify.orbits import ClosedLoopFlow, ShootingError, shoot
-from workbench.verify.search import search_cycles
+from workbench.verify.simulation.assemble import closed_loop
+from workbench.verify.orbits.fold_curve import fold_curve, seed_fold
+from workbench.verify.orbits.shooting import ClosedLoopFlow, ShootingError, shoot
+from workbench.verify.orbits.search import search_cycles
 
 SC45 = "thesis-4.5-rotating-arm"
 # SPEC §7.4 / thesis §4.5 (issue 16): at α = 1.2 the last fold of the cycles is at r = 17.736

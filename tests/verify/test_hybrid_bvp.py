@@ -5,11 +5,11 @@ import numpy as np
 import pytest
 
 from workbench.models.scenario import get_scenario
-from workbench.verify import _kernels as K
-from workbench.verify.assemble import closed_loop
-from workbench.verify.hybrid_bvp import LoopStructure, _branch_expr, hybrid_orbit, loop_data
-from workbench.verify.orbits import ClosedLoopFlow, shoot
-from workbench.verify.search import search_cycles
+from workbench.verify.simulation import _kernels as K
+from workbench.verify.simulation.assemble import closed_loop
+from workbench.verify.orbits.hybrid_bvp import LoopStructure, _branch_expr, hybrid_orbit, loop_data
+from workbench.verify.orbits.shooting import ClosedLoopFlow, shoot
+from workbench.verify.orbits.search import search_cycles
 
 # SPEC §7.3 (thesis §4.4, Table 4.3): the pole sets of the thesis-4.4 scenario that cycle
 TABLE_43 = {

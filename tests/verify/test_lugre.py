@@ -1,6 +1,6 @@
-"""LuGre verification plant (workbench.verify.lugre; SPEC §1 "beyond the thesis").
+"""LuGre verification plant (workbench.verify.simulation.lugre; SPEC §1 "beyond the thesis").
 
-References: the exact static-law Filippov simulation (workbench.verify.simulate) for the
+References: the exact static-law Filippov simulation (workbench.verify.simulation.simulator) for the
 stiff-bristle limit, and the closed-form presliding response of LuGre for a body pushed below
 the breakaway force.
 """
@@ -13,10 +13,10 @@ import pytest
 
 from workbench.models.friction import CoulombStatic, LuGre, branch_force
 from workbench.models.scenario import get_scenario
-from workbench.verify.assemble import closed_loop, initial_state
-from workbench.verify.lugre import law_from_kernel, lugre_model, simulate_lugre
-from workbench.verify.sampled import plant_loop
-from workbench.verify.simulate import simulate
+from workbench.verify.simulation.assemble import closed_loop, initial_state
+from workbench.verify.simulation.lugre import law_from_kernel, lugre_model, simulate_lugre
+from workbench.verify.simulation.sampled import plant_loop
+from workbench.verify.simulation.simulator import simulate
 
 ARM = "thesis-6.5-rotating-arm"
 FS_P, FS_N = 0.57, 0.51          # Table 6.1 breakaway torques [N·m]

@@ -1,7 +1,7 @@
 """The p-contact closed loops and their exact Filippov simulator (issue 15, tests (a)–(c)).
 
 References are independent of the p-contact kernel: the 1-contact simulator
-(``workbench.verify.simulate``, itself checked against nosnoc) for (a) and (b), and the switch
+(``workbench.verify.simulation.simulator``, itself checked against nosnoc) for (a) and (b), and the switch
 model of the same loop for (c), whose error must shrink with the band η [2.13].
 """
 from __future__ import annotations
@@ -13,10 +13,10 @@ import pytest
 
 from workbench.models.library import get_plant
 from workbench.models.scenario import get_scenario
-from workbench.verify.assemble import closed_loop, initial_state
-from workbench.verify.assemble_multi import multi_closed_loop
-from workbench.verify.multi import MultiClosedLoop, simulate_multi, stack_loops
-from workbench.verify.simulate import simulate
+from workbench.verify.simulation.assemble import closed_loop, initial_state
+from workbench.verify.simulation.assemble_multi import multi_closed_loop
+from workbench.verify.simulation.multi import MultiClosedLoop, simulate_multi, stack_loops
+from workbench.verify.simulation.simulator import simulate
 
 # Two solutions of the same ODE integrated with rtol = 1e-11 on different step sequences agree
 # to ~1e-11 relative; 1e-9 (the issue's tolerance) leaves two orders for the event location.
@@ -156,8 +156,8 @@ def test_stage_one_contact_breaks_loose_the_other_sticks():
 def test_d_equilibrium_box_of_a_decoupled_pair_is_the_two_closed_forms():
     # (d) flexible servo (S1, [3.5]: |x1| ≤ Fc/Kc) and Furuta pendulum (S2, [3.10]–[3.13]) as one
     # p = 2 loop: the LP box of the two controlled positions equals the 1-contact closed forms
-    from workbench.verify.equilibria import flexible_servo_set, observer_feedback_set
-    from workbench.verify.equilibria_multi import multi_equilibria
+    from workbench.verify.equilibria.sets import flexible_servo_set, observer_feedback_set
+    from workbench.verify.equilibria.multi import multi_equilibria
 
     rs, servo, _ = _resolved("thesis-3.2-flexible-servo")
     rf, furuta, _ = _resolved("thesis-3.3-furuta")
@@ -182,7 +182,7 @@ def test_d_equilibrium_box_of_a_decoupled_pair_is_the_two_closed_forms():
 def test_equilibrium_box_of_the_coupled_stage_is_the_force_polytope():
     # S1 on the stage: at rest the spring is relaxed only if the contacts allow it; the box of
     # p1 follows from F1 + F2 = −Ky·p1 (sum of the two carriages' balances): |p1| ≤ (Fs1+Fs2)/60
-    from workbench.verify.equilibria_multi import multi_equilibria
+    from workbench.verify.equilibria.multi import multi_equilibria
 
     loop = _stage_loop()
     rows = np.eye(4)[:2]
@@ -202,9 +202,9 @@ def test_e_floquet_trivial_multiplier_on_a_two_contact_stick_slip_cycle():
     # switching surface. An autonomous cycle has the multiplier 1 (SPEC §5); 1e-8 is the issue's
     # tolerance (the residual of the converged orbit is ~1e-15, the identity Φf(x) = f(φ(x))
     # holds to ~1e-12).
-    from workbench.verify.assemble_multi import scenario_loop
-    from workbench.verify.multi import MultiLoopFlow
-    from workbench.verify.orbits import fd_monodromy, shoot
+    from workbench.verify.simulation.assemble_multi import scenario_loop
+    from workbench.verify.simulation.multi import MultiLoopFlow
+    from workbench.verify.orbits.shooting import fd_monodromy, shoot
 
     r = get_scenario("two-contact-stage-scenario").resolve({"comp_scale": 1.3})
     loop = scenario_loop(r)

@@ -8,9 +8,9 @@ import math
 import numpy as np
 import pytest
 
-from workbench.verify.orbits import (FlowError, ODEFlow, PeriodicOrbit, ShootingError, SwitchedODEFlow,
+from workbench.verify.orbits.shooting import (FlowError, ODEFlow, PeriodicOrbit, ShootingError, SwitchedODEFlow,
                                      fd_monodromy, floquet, same_orbit, shoot)
-from workbench.verify.search import detect_recurrence, initial_states, search_cycles
+from workbench.verify.orbits.search import detect_recurrence, initial_states, search_cycles
 
 OM = 2 * np.pi
 
@@ -278,8 +278,8 @@ J_ARM, FV, FC, FS, VS = 0.0260, 0.0710, 0.4195, 0.5005, 0.15
 
 
 def _s6_loop(alpha: float, Kp: float, Kd: float):
-    cl = pytest.importorskip("workbench.verify.closed_loop")
-    pytest.importorskip("workbench.verify.simulate")
+    cl = pytest.importorskip("workbench.verify.simulation.loop")
+    pytest.importorskip("workbench.verify.simulation.simulator")
     A = np.array([[0.0, 1.0], [-Kp / J_ARM, -(Kd + FV) / J_ARM]])
     b = np.array([0.0, 1.0 / J_ARM])
     c = np.array([0.0, 1.0])
@@ -324,7 +324,7 @@ def test_s6_reference_flow_has_stable_cycle_underdamped():
 def test_s6_overcompensated_cycle_iff_underdamped(Kd, expect_cycle):
     """thesis-7.5: a stable closed orbit exists iff (Kd + Fv)² < 4 Kp J (α = 1.2, Kp = 1)."""
     alpha, Kp = 1.2, 1.0
-    from workbench.verify.orbits import ClosedLoopFlow
+    from workbench.verify.orbits.shooting import ClosedLoopFlow
 
     loop = _s6_loop(alpha, Kp, Kd)
     fl = ClosedLoopFlow(loop)

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from workbench.models import friction as fr
-from workbench.verify import _kernels as K
-from workbench.verify.closed_loop import ClosedLoop
+from workbench.verify.simulation import _kernels as K
+from workbench.verify.simulation.loop import ClosedLoop
 
 EPS = np.finfo(float).eps
 # SPEC §6, Table 5.1 (asymmetric, δ = 1); rest interval [−0.5123, 0.5735]
@@ -76,7 +76,7 @@ def test_arctan_law_converges_away_from_zero(eps):
 
 
 def test_simulator_reports_the_regularisation():
-    from workbench.verify.simulate import simulate
+    from workbench.verify.simulation.simulator import simulate
 
     loop = _loop(T61, damping=0.5)
     for method, key, value in (("switch", "eta", 1e-4), ("arctan", "eps", 1e3)):

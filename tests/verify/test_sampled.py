@@ -1,8 +1,8 @@
-"""Sampled-data simulation (workbench.verify.sampled): discrete controller, ZOH, quantisation,
+"""Sampled-data simulation (workbench.verify.simulation.sampled): discrete controller, ZOH, quantisation,
 exact plant friction (SPEC §6 laboratory set-up; issue 3 "Sampled-data mode").
 
 Reference values are the exact continuous Filippov simulation of the same scenario
-(workbench.verify.simulate) and closed-form facts (a stuck body with |u| < Fs does not move).
+(workbench.verify.simulation.simulator) and closed-form facts (a stuck body with |u| < Fs does not move).
 Tolerances are stated next to each assertion with the reason (ZOH is a first-order hold of the
 control, so trajectory differences to the continuous loop scale with T = 1/f_s).
 """
@@ -15,10 +15,10 @@ import pytest
 import scipy.linalg
 
 from workbench.models.scenario import builtin_scenarios, get_scenario
-from workbench.verify.assemble import closed_loop, initial_state
-from workbench.verify.sampled import (ENCODER_RESOLUTION, continuous_equivalent, controller_form,
+from workbench.verify.simulation.assemble import closed_loop, initial_state
+from workbench.verify.simulation.sampled import (ENCODER_RESOLUTION, continuous_equivalent, controller_form,
                                       discretise, plant_loop, simulate_sampled)
-from workbench.verify.simulate import simulate
+from workbench.verify.simulation.simulator import simulate
 
 ARM = "thesis-6.5-rotating-arm"
 Q = ENCODER_RESOLUTION

@@ -1,4 +1,4 @@
-"""Tests of the exact Filippov simulator (workbench.verify.simulate) and its value types.
+"""Tests of the exact Filippov simulator (workbench.verify.simulation.simulator) and its value types.
 
 The closed loops are built by hand here (ARCHITECTURE.md ``ClosedLoop`` contract, SPEC §3):
 S3 rotating arm (Table 4.1), S5 design loop (Table 6.1), S6 merged PD + scaled compensation,
@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from workbench.verify.closed_loop import ClosedLoop, mode_name
-from workbench.verify.simulate import flow, simulate
-from workbench.verify.trajectory import EVENT_KINDS
+from workbench.verify.simulation.loop import ClosedLoop, mode_name
+from workbench.verify.simulation.simulator import flow, simulate
+from workbench.verify.simulation.trajectory import EVENT_KINDS
 
 # --- Table 4.1 rotating arm ------------------------------------------------------------------
 J, FV, FC, FS, VS = 0.0260, 0.0710, 0.4195, 0.5005, 0.15

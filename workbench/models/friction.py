@@ -44,14 +44,14 @@ kind the rest interval is ``(−FS⁻, FS⁺)``. Columns a kind does not use hol
 
 This module holds the one NumPy reference of that encoding: :func:`branch_force` (g),
 :func:`branch_slope` (dg/ds), :func:`kernel_force` (the signed force) and
-:func:`kernel_rest_interval`. Its one compiled twin is ``workbench.verify._kernels`` (``_gs``,
+:func:`kernel_rest_interval`. Its one compiled twin is ``workbench.verify.simulation._kernels`` (``_gs``,
 ``_gsl``, ``branch_g``, ``branch_slope``, ``law_force``), which reads the column constants
 defined here; ``tests/models/test_kernel_twin.py`` checks that the two agree. Every other module
 calls one of the two instead of writing g(s) again.
 
 The regularised laws (the switch model [2.13], [4.3], with κ = 0 the Karnopp model, and the
 arctan law [2.11]) are numerical devices, not friction models: they exist once, in the
-simulator (``workbench.verify.simulate``, ``method="switch"`` / ``"arctan"``), which reports
+simulator (``workbench.verify.simulation.simulator``, ``method="switch"`` / ``"arctan"``), which reports
 them in every trajectory's ``regularisation``. :class:`LuGre` is a dynamic friction model used
 as a verification plant (beyond the thesis, SPEC §1).
 

@@ -55,7 +55,7 @@ _TOP_KEYS = {"name", "description", "reference", "structure", "t_end", "plant", 
              "gains", "initial", "notes"}
 _PLANT_KEYS = {"library", "params", "A", "B", "C", "E", "Bf", "friction", "states", "outputs", "positive",
                "name"}
-#: Structures with a p-contact form (workbench.verify.assemble_multi).
+#: Structures with a p-contact form (workbench.verify.simulation.assemble_multi).
 MULTI_CONTACT_STRUCTURES = tuple(s.id for s in STRUCTURES.values() if s.multi_contact)
 _FRICTION_KINDS = {"viscous", "coulomb", "coulomb-static", "stribeck-exp", "stribeck-rational", "stribeck-sqrt",
                    "asymmetric"}

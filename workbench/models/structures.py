@@ -10,13 +10,13 @@ rest of the workbench needs to know about one way of closing the loop around a f
 * the length of the observer state (``observer``: ``"n"``, 1 or 0) and the names of the
   closed-loop state;
 * its symbolic closed loop ``ż = A z − b F(c z) + d s F̂(g z)`` (:meth:`Structure.symbolic`),
-  which ``workbench.verify.assemble`` turns into the numeric ``ClosedLoop``;
-* its controller in the generic sampled-data form of ``workbench.verify.sampled``
+  which ``workbench.verify.simulation.assemble`` turns into the numeric ``ClosedLoop``;
+* its controller in the generic sampled-data form of ``workbench.verify.simulation.sampled``
   (:meth:`Structure.controller`);
 * flags the analyses branch on (``compensated``, ``merged``, ``full_observer``,
   ``reduced_order``, ``designable``, ``one_dof``, ``multi_contact``);
 * aspects that need a layer above ``models`` (the pipeline's pre-checks, the closed-form
-  equilibrium sets of ``workbench.verify.equilibria``) are attached by those layers with
+  equilibrium sets of ``workbench.verify.equilibria.sets``) are attached by those layers with
   :func:`register_aspect` and looked up with :meth:`Structure.aspect` — no upward import.
 
 Adding a seventh structure means adding one :class:`Structure` to :data:`STRUCTURES` here
@@ -161,7 +161,7 @@ def _symbolic_pd_state(A: Any, B: Any, C: Any, E: Any) -> SymbolicParts:
 
 
 # ------------------------------------------------------- controllers in the sampled-data form
-#: The parts of ``workbench.verify.sampled.ControllerForm`` a structure fills in (see there).
+#: The parts of ``workbench.verify.simulation.sampled.ControllerForm`` a structure fills in (see there).
 ControllerParts = dict
 
 

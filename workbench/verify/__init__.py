@@ -3,9 +3,7 @@ to, its exact Filippov simulation (compiled), equilibrium sets, periodic orbits 
 Floquet multipliers, search, continuation, bifurcation diagrams, hybrid BVP), sampled-data and
 LuGre simulation (SPEC §3–§7).
 
-Imported lazily. Two verbs live at the top level only, because a submodule of the same name
-shadows them here: ``workbench.simulate`` (``workbench.verify.simulate.simulate``) and
-``workbench.closed_loop`` (``workbench.verify.assemble.closed_loop``).
+Imported lazily. Subpackages: ``simulation``, ``equilibria``, ``orbits``.
 
 Examples
 --------
@@ -26,22 +24,24 @@ x = 2: every half swing loses 2Fc (2 → −1 → 0), and at x = 0, inside the d
 from workbench._lazy import lazy_exports
 
 _EXPORTS = {
-    **{name: "workbench.verify.closed_loop" for name in ("ClosedLoop", "mode_name", "mode_code")},
-    **{name: "workbench.verify.assemble" for name in ("symbolic_closed_loop", "initial_state",
+    **{name: "workbench.verify.simulation.loop" for name in ("ClosedLoop", "mode_name", "mode_code")},
+    **{name: "workbench.verify.simulation.assemble" for name in ("symbolic_closed_loop", "initial_state",
                                                        "loop_factory", "SymbolicLoop")},
-    "flow": "workbench.verify.simulate",
-    **{name: "workbench.verify.trajectory" for name in ("Trajectory", "Event", "SimStatus", "EventKind", "Mode")},
-    **{name: "workbench.verify.checks" for name in ("detect_oscillation", "converged_to_rest")},
-    **{name: "workbench.verify.equilibria" for name in ("compute_equilibria", "EquilibriumSet",
+    "flow": "workbench.verify.simulation.simulator",
+    "simulate": "workbench.verify.simulation.simulator",
+    "closed_loop": "workbench.verify.simulation.assemble",
+    **{name: "workbench.verify.simulation.trajectory" for name in ("Trajectory", "Event", "SimStatus", "EventKind", "Mode")},
+    **{name: "workbench.verify.simulation.checks" for name in ("detect_oscillation", "converged_to_rest")},
+    **{name: "workbench.verify.equilibria.sets" for name in ("compute_equilibria", "EquilibriumSet",
                                                          "EquilibriumPiece", "steady_state_bound")},
-    **{name: "workbench.verify.orbits" for name in ("shoot", "floquet", "monodromy", "PeriodicOrbit",
+    **{name: "workbench.verify.orbits.shooting" for name in ("shoot", "floquet", "monodromy", "PeriodicOrbit",
                                                      "ClosedLoopFlow", "as_flow", "Flow")},
-    **{name: "workbench.verify.search" for name in ("search_cycles", "SearchResult")},
-    **{name: "workbench.verify.continuation" for name in ("continue_orbit", "bifurcation_diagram",
+    **{name: "workbench.verify.orbits.search" for name in ("search_cycles", "SearchResult")},
+    **{name: "workbench.verify.orbits.continuation" for name in ("continue_orbit", "bifurcation_diagram",
                                                            "tune", "TuningResult")},
-    "BifurcationDiagram": "workbench.verify.bifurcation",
-    "simulate_sampled": "workbench.verify.sampled",
-    "simulate_lugre": "workbench.verify.lugre",
+    "BifurcationDiagram": "workbench.verify.orbits.bifurcation",
+    "simulate_sampled": "workbench.verify.simulation.sampled",
+    "simulate_lugre": "workbench.verify.simulation.lugre",
 }
 __all__ = list(_EXPORTS)
 __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS, globals())

@@ -7,7 +7,7 @@ needs no argument threaded through every layer and is private to a thread or tas
 enclosing :func:`wall_time_budget` there is no deadline (:func:`remaining` is ``inf``) and every
 function keeps its own ``max_wall_s``.
 
-The compiled simulator cannot read a clock, so :func:`workbench.verify.simulate.simulate`
+The compiled simulator cannot read a clock, so :func:`workbench.verify.simulation.simulator.simulate`
 bounds the steps of each compiled chunk by the measured cost of a step and the time left
 (:func:`chunk_steps`): a chunk never runs much past the deadline, and the check costs one
 clock read per chunk.

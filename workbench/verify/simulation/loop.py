@@ -15,7 +15,7 @@ v < 0 with g(s) = FC + (FS − FC)·shape(s/VS) + FV·s (KIND 0 Coulomb, 1 expon
 
 Mode codes used by :meth:`ClosedLoop.vector_field` and the simulator: ``10*fm + cm`` with the
 friction mode fm (0 stick, 1 slip⁺, 2 slip⁻, 3 rest on a repulsive set) and the compensation mode
-cm (0 none, 1 w > 0, 2 w < 0, 3 w ≡ 0); see :mod:`workbench.verify._kernels`.
+cm (0 none, 1 w > 0, 2 w < 0, 3 w ≡ 0); see :mod:`workbench.verify.simulation._kernels`.
 """
 from __future__ import annotations
 
@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from . import _kernels as K
+from workbench.verify.simulation import _kernels as K
 
 __all__ = ["ClosedLoop", "mode_code", "mode_name", "FRICTION_MODES", "COMP_MODES"]
 

@@ -8,12 +8,12 @@ Every structure that makes sense for p contacts reduces to
 with the columns ``B`` (nz×p) and rows ``C`` (p×nz) of the contacts and the columns ``D``
 (nz×q), rows ``G``, ``H`` (q×nz) of the compensation inputs (q = p or 0).  :class:`MultiClosedLoop`
 holds it; :func:`simulate_multi` integrates it event-driven with a mode per contact and per
-compensation input (``workbench.verify._kernels_multi``: the choice of the joint stick solve is
-explained there).  The result is the ordinary :class:`~workbench.verify.trajectory.Trajectory`;
+compensation input (``workbench.verify.simulation._kernels_multi``: the choice of the joint stick solve is
+explained there).  The result is the ordinary :class:`~workbench.verify.simulation.trajectory.Trajectory`;
 its mode codes are Σᵢ (10·fmᵢ + cmᵢ)·100ⁱ (for p = 1 the 1-contact code 10·fm + cm), its events
 are :class:`ContactEvent` (the 1-contact kinds plus the contact index).
 
-A 1-contact :class:`~workbench.verify.closed_loop.ClosedLoop` (not merged) converts with
+A 1-contact :class:`~workbench.verify.simulation.loop.ClosedLoop` (not merged) converts with
 :meth:`MultiClosedLoop.from_closed_loop`; the 1-contact simulator stays the fast path for p = 1.
 """
 from __future__ import annotations
@@ -24,10 +24,10 @@ from typing import Any
 
 import numpy as np
 
-from . import _kernels as K
-from . import _kernels_multi as KM
-from .closed_loop import ClosedLoop
-from .trajectory import Event, EventKind, SimStatus, Trajectory
+from workbench.verify.simulation import _kernels as K
+from workbench.verify.simulation import _kernels_multi as KM
+from workbench.verify.simulation.loop import ClosedLoop
+from workbench.verify.simulation.trajectory import Event, EventKind, SimStatus, Trajectory
 
 __all__ = ["MultiClosedLoop", "ContactEvent", "simulate_multi", "flow_multi", "mode_names",
            "stack_loops", "MultiLoopFlow", "unit_modes"]
@@ -64,7 +64,7 @@ def _laws(x, q: int, name: str) -> np.ndarray:
     a = np.array(x, dtype=float).reshape(q, 2, 6) if q else np.zeros((0, 2, 6))
     for j in range(q):
         # the 1-contact validation of one law (one home for the rules)
-        from .closed_loop import _law
+        from workbench.verify.simulation.loop import _law
         _law(a[j], f"{name}[{j}]")
     a.setflags(write=False)
     return a
@@ -308,7 +308,7 @@ def stack_loops(a: MultiClosedLoop, b: MultiClosedLoop) -> MultiClosedLoop:
 
 def mode_names(code: int, p: int) -> list[str]:
     """Readable names of a p-contact mode code, one per contact (1-contact names)."""
-    from .closed_loop import mode_name
+    from workbench.verify.simulation.loop import mode_name
     return [mode_name((int(code) // 100 ** i) % 100) for i in range(p)]
 
 
@@ -319,7 +319,7 @@ def simulate_multi(loop: MultiClosedLoop, z0, t_end: float, *, method: str = "ex
                    kappa: float | None = None, zeno_window: float | None = None,
                    h_max: float | None = None) -> Trajectory:
     """Simulate the p-contact ``loop`` from ``z0`` (arguments as
-    :func:`workbench.verify.simulate.simulate`; ``method`` "exact" or "switch")."""
+    :func:`workbench.verify.simulation.simulator.simulate`; ``method`` "exact" or "switch")."""
     if not isinstance(loop, MultiClosedLoop):
         raise TypeError("simulate_multi needs a MultiClosedLoop")
     if method not in METHODS:
@@ -342,7 +342,7 @@ def simulate_multi(loop: MultiClosedLoop, z0, t_end: float, *, method: str = "ex
     UP = data[7]
     U = UP.shape[0]
     wall0 = time.perf_counter()
-    from .budget import remaining as _budget_left
+    from workbench.verify.budget import remaining as _budget_left
 
     max_wall_s = min(float(max_wall_s), _budget_left())   # the run's one wall-time budget
     if method == "exact":
@@ -428,7 +428,7 @@ def _initial_modes(loop: MultiClosedLoop, z0: np.ndarray, data: tuple) -> np.nda
 
 def flow_multi(loop: MultiClosedLoop, z0, T: float, *, sensitivity: bool = True, **kwargs):
     """The flow map φ_T(z0): ``(zT, Phi, traj)`` (Phi with the saltation matrices of every
-    switching surface of every contact); usable as a ``workbench.verify.orbits.CallableFlow``."""
+    switching surface of every contact); usable as a ``workbench.verify.orbits.shooting.CallableFlow``."""
     t0 = kwargs.pop("t0", 0.0)
     traj = simulate_multi(loop, z0, t0 + T, sensitivity=sensitivity, t0=t0, **kwargs)
     return (traj.final_state.copy(), None if traj.monodromy is None else traj.monodromy.copy(),
@@ -449,12 +449,12 @@ def unit_modes(code: int, loop: MultiClosedLoop) -> np.ndarray:
 
 
 def _orbits_flow_base():
-    from .orbits import ClosedLoopFlow
+    from workbench.verify.orbits.shooting import ClosedLoopFlow
     return ClosedLoopFlow
 
 
 class MultiLoopFlow(_orbits_flow_base()):
-    """A :class:`MultiClosedLoop` as a :class:`workbench.verify.orbits.Flow` (shooting, Floquet
+    """A :class:`MultiClosedLoop` as a :class:`workbench.verify.orbits.shooting.Flow` (shooting, Floquet
     multipliers, the limit-cycle search work unchanged): the ``ClosedLoopFlow`` adapter with
     :func:`simulate_multi` as the simulator; the Poincaré section is contact 1's velocity."""
 
@@ -480,7 +480,7 @@ class MultiLoopFlow(_orbits_flow_base()):
         return self.loop.vector_field(np.asarray(z, dtype=float))
 
     def vf_jacobian(self, z):
-        from .orbits import _fd_jacobian
+        from workbench.verify.orbits.shooting import _fd_jacobian
         return _fd_jacobian(self.vector_field, np.asarray(z, dtype=float), 1e-8)
 
     def _run(self, z0, t_end, **kw):

@@ -1,10 +1,10 @@
-"""Simulation of a :class:`~workbench.verify.closed_loop.ClosedLoop`.
+"""Simulation of a :class:`~workbench.verify.simulation.loop.ClosedLoop`.
 
 ``method="exact"`` integrates the differential inclusion in the sense of Filippov (SPEC §2)
 event-driven in modes (friction slip⁺ / slip⁻ / stick, compensation w > 0 / w < 0 / w ≡ 0) with a
 compiled Dormand–Prince 5(4); switching times are roots of the switching functions on the
 dense output (Illinois iteration on the interpolant, not step halving), and the Filippov rules
-decide the next mode (see :func:`workbench.verify._kernels.handle_event`).  No regularisation is
+decide the next mode (see :func:`workbench.verify.simulation._kernels.handle_event`).  No regularisation is
 involved, so the trajectory reports ``{"name": "none (exact Filippov events)", ...}``.
 
 ``method="switch"`` is the thesis's switch model [2.13], [4.3] (band |v| ≤ η; stuck when
@@ -28,10 +28,10 @@ from typing import Any
 
 import numpy as np
 
-from . import _kernels as K
-from . import budget as _budget
-from .closed_loop import ClosedLoop
-from .trajectory import Event, EventKind, SimStatus, Trajectory
+from workbench.verify.simulation import _kernels as K
+from workbench.verify import budget as _budget
+from workbench.verify.simulation.loop import ClosedLoop
+from workbench.verify.simulation.trajectory import Event, EventKind, SimStatus, Trajectory
 
 __all__ = ["simulate", "flow", "METHODS"]
 

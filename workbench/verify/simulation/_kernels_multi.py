@@ -1,6 +1,6 @@
 """Compiled (numba) kernels of the exact Filippov simulator for p frictional contacts.
 
-The loop (``workbench.verify.multi.MultiClosedLoop``, SPEC §2 "beyond the thesis") is written as
+The loop (``workbench.verify.simulation.multi.MultiClosedLoop``, SPEC §2 "beyond the thesis") is written as
 U switching *units*
 
     ż = A z − Σᵤ βᵤ·φᵤ,      φᵤ = σᵤ·Fᵤ(rᵤ·z)   (set-valued at rᵤ·z = 0),
@@ -51,7 +51,7 @@ stuck with rᵤ·ż = −κᵤ·rᵤ·z, solved together; a stuck unit whose for
 clamped at the violated bound and the rest re-solved (active set, at most U passes); CLIP units
 use clip(h·z) at exactly r·z = 0.  It is a numerical device for cross-checks, not the model.
 
-Reused from :mod:`workbench.verify._kernels` by import (one home per formula): the friction
+Reused from :mod:`workbench.verify.simulation._kernels` by import (one home per formula): the friction
 branches ``branch_g``/``branch_slope``, the Dormand–Prince coefficients, the dense output
 ``dense_coeffs``/``dense_eval`` and the error norm.  Hand-written here (no library does it): the
 unit field, the joint stick solve, the enumeration and the event loop.
@@ -61,7 +61,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from . import _kernels as K
+from workbench.verify.simulation import _kernels as K
 
 # unit types
 FIL, CLIP, OFF = 0, 1, 2

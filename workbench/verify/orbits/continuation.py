@@ -32,13 +32,13 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from workbench.errors import ContinuationError
-from .budget import budget_s as _budget_s, expired as _budget_expired
-from .bifurcation import BifurcationDiagram, BifurcationPoint, Branch, BranchPoint
-from .orbits import (FlowError, PeriodicOrbit, ShootingError, as_flow, floquet, is_odd_flow,
+from workbench.verify.budget import budget_s as _budget_s, expired as _budget_expired
+from workbench.verify.orbits.bifurcation import BifurcationDiagram, BifurcationPoint, Branch, BranchPoint
+from workbench.verify.orbits.shooting import (FlowError, PeriodicOrbit, ShootingError, as_flow, floquet, is_odd_flow,
                      monodromy, point_to_polyline_distance, shoot)
 
 __all__ = ["ContinuationSettings", "ParametricFlow", "continue_orbit", "bifurcation_diagram",
-           "TuningResult", "tune", "auto_tune", "ContinuationError"]
+           "TuningResult", "tune", "ContinuationError"]
 
 
 @dataclass
@@ -81,7 +81,7 @@ _LOOP_ARRAYS = ("A", "b", "c", "d", "g", "h", "friction", "compensation")
 
 class ParametricFlow:
     """A family of flows p ↦ Flow. ``factory(p)`` may return a Flow or a ``ClosedLoop`` (then
-    wrapped in :class:`~workbench.verify.orbits.ClosedLoopFlow` with ``flow_kwargs``).
+    wrapped in :class:`~workbench.verify.orbits.shooting.ClosedLoopFlow` with ``flow_kwargs``).
 
     ``polynomial='auto'``: when the factory returns ClosedLoops and ``set_range`` was called,
     the loop's numeric fields are tested for being polynomials of degree ≤ 4 in p (fitted on
@@ -200,7 +200,7 @@ class ParametricFlow:
                        section_index: int = 1) -> "ParametricFlow":
         """From ``flow_fn(z0, T, p, sensitivity) -> (zT, Phi|None, info)`` and
         ``vector_field(z, p)``."""
-        from .orbits import CallableFlow
+        from workbench.verify.orbits.shooting import CallableFlow
 
         def factory(p):
             return CallableFlow(lambda z, T, s: flow_fn(z, T, p, s), lambda z: vector_field(z, p), n,
@@ -1130,7 +1130,7 @@ def bifurcation_diagram(family, p_range: tuple[float, float], *, param_name: str
     """The bifurcation diagram of periodic orbits against p ∈ p_range.
 
     Branches start from ``starts`` (pairs (p, orbit)) and from the cycles found by
-    :func:`workbench.verify.search.search_cycles` at each of ``seed_params`` in ``search_box``
+    :func:`workbench.verify.orbits.search.search_cycles` at each of ``seed_params`` in ``search_box``
     (``(lo, hi)`` arrays or a callable p ↦ box); orbits already on a computed branch are skipped.
     Each branch is continued both ways; at every symmetry-breaking point the continuation switches
     onto the asymmetric cycles and adds their mirror images. ``equilibrium_stability(p)`` (if
@@ -1146,7 +1146,7 @@ def bifurcation_diagram(family, p_range: tuple[float, float], *, param_name: str
     seeds: list[tuple[float, PeriodicOrbit]] = list(starts or [])
     try:
         if seed_params:
-            from .search import search_cycles
+            from workbench.verify.orbits.search import search_cycles
 
             for ps in seed_params:
                 box = search_box(ps) if callable(search_box) else search_box
@@ -1369,12 +1369,3 @@ def tune(diagram: BifurcationDiagram, *, linear_range: tuple[float, float],
         verified = res.to_dict() if hasattr(res, "to_dict") else res
     return TuningResult(diagram.param_name, lin, cycles, free, last_fold, best[0],
                         None if best[0] is None else best[1], margin, margin_kind, reason, verified, diagram)
-
-
-def auto_tune(family, p_range: tuple[float, float], *, linear_range: tuple[float, float],
-              bound_fn: Callable[[float], float], margin: float = 0.05, margin_kind: str = "relative",
-              verify: Callable[[float], Any] | None = None, **diagram_kwargs) -> TuningResult:
-    """:func:`bifurcation_diagram` then :func:`tune`."""
-    d = bifurcation_diagram(family, p_range, **diagram_kwargs)
-    return tune(d, linear_range=linear_range, bound_fn=bound_fn, margin=margin,
-                margin_kind=margin_kind, verify=verify)

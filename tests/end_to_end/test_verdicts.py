@@ -106,9 +106,9 @@ def test_section_5_5_final_error_shrinks_with_tolerance():
     single point 0 (bound 0, L > Lc⁺ [5.24]), so the error must tend to 0 and not grow as the
     tolerance is tightened; 1e−12 relative slack for round-off."""
     from workbench.models.scenario import load_scenario
-    from workbench.verify.assemble import closed_loop, initial_state
-    from workbench.verify.equilibria import compute_equilibria
-    from workbench.verify.simulate import simulate
+    from workbench.verify.simulation.assemble import closed_loop, initial_state
+    from workbench.verify.equilibria.sets import compute_equilibria
+    from workbench.verify.simulation.simulator import simulate
 
     sc = load_scenario("thesis-5.5-reduced-order")
     res = sc.resolve({"L": 95.0})
@@ -126,7 +126,7 @@ def test_section_5_5_final_error_shrinks_with_tolerance():
 def test_stick_rule_shared_with_equilibrium_bound():
     """One rest test: the simulator's stick guards and the equilibrium-set bound use
     ``_kernels.rest_margins``; a force exactly at a bound is at rest, just past it is not."""
-    from workbench.verify._kernels import rest_margins
+    from workbench.verify.simulation._kernels import rest_margins
 
     up, down = rest_margins(np.array([0.5735, 0.5735 + 1e-12, -0.5123, 0.0]), -0.5123, 0.5735)
     inside = (np.asarray(up) <= 0) & (np.asarray(down) <= 0)

@@ -6,7 +6,7 @@ is read at 5 kHz, the controller/observer is evaluated once per sample and the t
 is held by the PWM inverter until the next sample.  This module simulates exactly that:
 
 * **plant**: continuous, ẋ = A x − B F(E x) + B u [6.9], with the *exact* set-valued friction
-  (event-driven Filippov simulation of :mod:`workbench.verify.simulate`; no regularisation).
+  (event-driven Filippov simulation of :mod:`workbench.verify.simulation.simulator`; no regularisation).
   Between samples the held input is a constant state, z_p = [x, u] with u̇ = 0
   (:func:`plant_loop`), so the existing engine integrates stick/slip with its events;
 * **measurement** at t_k = k·T: position-type outputs are quantised, y_q = q·⌊y/q + ½⌋ (a
@@ -18,7 +18,7 @@ is held by the PWM inverter until the next sample.  This module simulates exactl
   (no previous sample) the difference is replaced by the exact initial velocity (the rig starts
   from a known state);
 * **controller/observer** of the scenario's structure, the equations of
-  :mod:`workbench.verify.assemble` in discrete time (below), evaluated at t_k;
+  :mod:`workbench.verify.simulation.assemble` in discrete time (below), evaluated at t_k;
 * **hold**: the command is applied from t_{k+d} (``delay_samples = d``; zero before the first
   command arrives) and held (zero-order hold) until the next sample.
 
@@ -59,9 +59,9 @@ with α = 1.2, Kp = 1, Kd = 0.2 (oscillating in the continuous model) comes to r
 q ≈ −0.10 rad (exact velocity) or −0.076 rad (difference of the quantised position).  In continuous
 time (T → 0, no quantisation, exact velocities) the form reduces to the closed loop of
 assemble.py; :func:`continuous_equivalent` builds that limit and the tests compare it with
-:func:`workbench.verify.assemble.closed_loop` for every structure.
+:func:`workbench.verify.simulation.assemble.closed_loop` for every structure.
 
-The returned :class:`~workbench.verify.trajectory.Trajectory` has the closed-loop layout of
+The returned :class:`~workbench.verify.simulation.trajectory.Trajectory` has the closed-loop layout of
 assemble.py (plant states, then observer states: x̂, or q̂̇ for S4).  The observer columns are
 piecewise constant — the estimate computed at t_k is shown on [t_k, t_{k+1}) — and every sample
 instant is stored twice (before and after the update), like an event.  Mode codes are
@@ -70,8 +70,8 @@ instant is stored twice (before and after the update), like an event.  Mode code
 inside the samples) and one ``comp_crossing`` at every sample where w_k changes sign.
 
 Performance (measured on the 2-core development machine): between samples the compiled kernel
-:func:`workbench.verify._kernels.run_chunk_p` is resumed directly with preallocated buffers (the
-call :func:`~workbench.verify.simulate.simulate` makes: ≈ 6 µs per sample instead of ≈ 150 µs
+:func:`workbench.verify.simulation._kernels.run_chunk_p` is resumed directly with preallocated buffers (the
+call :func:`~workbench.verify.simulation.simulator.simulate` makes: ≈ 6 µs per sample instead of ≈ 150 µs
 for a full ``simulate`` call) and the controller update is one stacked matrix product, ≈ 20 µs
 per sample in all, so 10 s of the arm at 5 kHz (50 000 samples) take ≈ 1–2 s.  A sample over
 which the stuck plant provably rests (F_eq strictly inside the stick interval, projected field
@@ -99,10 +99,10 @@ import scipy.linalg
 from workbench.models.scenario import ResolvedScenario
 from workbench.models.structures import get_structure
 
-from . import _kernels as K
-from .assemble import state_names as _state_names
-from .closed_loop import ClosedLoop
-from .trajectory import Event, EventKind, SimStatus, Trajectory
+from workbench.verify.simulation import _kernels as K
+from workbench.verify.simulation.assemble import state_names as _state_names
+from workbench.verify.simulation.loop import ClosedLoop
+from workbench.verify.simulation.trajectory import Event, EventKind, SimStatus, Trajectory
 
 __all__ = ["simulate_sampled", "plant_loop", "controller_form", "discretise", "ControllerForm",
            "DiscreteController", "continuous_equivalent", "OBSERVER_METHODS", "ENCODER_RESOLUTION",
@@ -408,7 +408,7 @@ class _SimulateEngine:
 
     def __init__(self, loop: ClosedLoop, y0: np.ndarray, t0: float, rtol: float, atol: float,
                  max_events: int, zeno_dt: float, hmax: float) -> None:
-        from .simulate import simulate
+        from workbench.verify.simulation.simulator import simulate
         self._simulate = simulate
         self.loop = loop
         self.nz = loop.nz
@@ -486,7 +486,7 @@ def simulate_sampled(resolved: ResolvedScenario, z0: Any, t_end: float, *,
         A resolved scenario (structure S1 … S6, gains evaluated).
     z0
         Closed-loop initial state in the layout of assemble.py ([x, x̂]; [q, q̇, q̂̇] for S4),
-        e.g. :func:`workbench.verify.assemble.initial_state`.
+        e.g. :func:`workbench.verify.simulation.assemble.initial_state`.
     t_end
         End time [s] (≥ 0); the run starts at t = 0 with the first sample.
     sample_rate
@@ -532,7 +532,7 @@ def simulate_sampled(resolved: ResolvedScenario, z0: Any, t_end: float, *,
     if not (math.isfinite(t_end) and t_end >= 0):
         raise ValueError(f"t_end: must be a finite number ≥ 0 [s], got {t_end!r}")
     wall0 = time.perf_counter()
-    from .budget import remaining as _budget_left
+    from workbench.verify.budget import remaining as _budget_left
 
     max_wall_s = min(float(max_wall_s), _budget_left())   # the run's one wall-time budget
     fs = float(sample_rate)

@@ -23,8 +23,8 @@ Everything here is written against a small flow interface (:class:`Flow`): a cal
 :class:`ODEFlow` (smooth ODE via SciPy with variational equations), :class:`SwitchedODEFlow`
 (two smooth fields separated by one switching surface, transversal crossings with saltation
 matrices; an independent reference for nonsmooth tests), :class:`CallableFlow` (any pair of
-callables) and :class:`ClosedLoopFlow` (a ``workbench.verify.closed_loop.ClosedLoop`` through
-``workbench.verify.simulate``).
+callables) and :class:`ClosedLoopFlow` (a ``workbench.verify.simulation.loop.ClosedLoop`` through
+``workbench.verify.simulation.simulator``).
 """
 from __future__ import annotations
 
@@ -38,7 +38,7 @@ import numpy as np
 from workbench.errors import FlowError, ShootingError
 from workbench.models.friction import kernel_force, kernel_rest_interval
 
-from .trajectory import Event, EventKind, SimStatus, Trajectory
+from workbench.verify.simulation.trajectory import Event, EventKind, SimStatus, Trajectory
 
 __all__ = [
     "Flow",
@@ -98,7 +98,7 @@ def is_odd_flow(flow: Any) -> bool:
 
 def reference_trajectory(t: Any, z: Any, events: Sequence[Any] = (), status: Any = SimStatus.COMPLETED,
                          dense: Callable[[float], np.ndarray] | None = None) -> Trajectory:
-    """The :class:`~workbench.verify.trajectory.Trajectory` of a reference flow (the smooth and
+    """The :class:`~workbench.verify.simulation.trajectory.Trajectory` of a reference flow (the smooth and
     switched ODE flows below, integrated with scipy): sample times ``t`` (k,), states ``z`` (k, n),
     events as ``(t, kind, z)`` tuples or :class:`Event` values, optional dense output. One
     trajectory type for every flow (issue 12 item 4); modes are 0 (no friction modes)."""
@@ -408,12 +408,12 @@ class CallableFlow(FlowSystem):
 
 
 # --------------------------------------------------------------------------------------------
-# ClosedLoop adapter (workbench.verify.closed_loop / simulate)
+# ClosedLoop adapter (workbench.verify.simulation.loop / simulate)
 # --------------------------------------------------------------------------------------------
 
 class ClosedLoopFlow(FlowSystem):
     """A ``ClosedLoop`` (ż = A z − b F(c z) + d s F̂(g z), ARCHITECTURE.md) as a :class:`Flow`,
-    through ``workbench.verify.simulate.flow`` / ``simulate`` (exact Filippov simulation with
+    through ``workbench.verify.simulation.simulator.flow`` / ``simulate`` (exact Filippov simulation with
     saltation matrices). ``odd`` is detected from the symmetry of the friction parameters."""
 
     def __init__(self, loop: Any, *, method: str = "exact", rtol: float = 1e-10, atol: float = 1e-12,
@@ -463,7 +463,7 @@ class ClosedLoopFlow(FlowSystem):
 
     def _run(self, z0, t_end, **kw):
         """The simulator call (a subclass for another loop type replaces only this)."""
-        from workbench.verify import simulate as simmod
+        from workbench.verify.simulation import simulator as simmod
 
         return simmod.simulate(self.loop, z0, t_end, method=self.method, **kw)
 

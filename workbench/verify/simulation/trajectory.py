@@ -15,8 +15,8 @@ from typing import Any
 
 import numpy as np
 
-from . import _kernels as _K
-from ._kernels import EVENT_NAMES
+from workbench.verify.simulation import _kernels as _K
+from workbench.verify.simulation._kernels import EVENT_NAMES
 
 __all__ = ["Event", "Trajectory", "EVENT_KINDS", "SimStatus", "EventKind", "Mode"]
 

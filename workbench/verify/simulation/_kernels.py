@@ -778,7 +778,7 @@ def rhs(y, fm, cm, sens, P, out, W):
 def rest_margins(F, lo, hi):
     """The exact rest inequality lo ≤ F ≤ hi as two margins ``(F − hi, lo − F)``: the contact
     can stay at rest iff both are ≤ 0. Scalars (the stick guards below) or arrays (the
-    equilibrium-set bound, :func:`workbench.verify.equilibria._inclusion_intervals`): one rule,
+    equilibrium-set bound, :func:`workbench.verify.equilibria.sets._inclusion_intervals`): one rule,
     so the simulator and the bound never disagree about a rest point (issue 13)."""
     return F - hi, lo - F
 

@@ -1,7 +1,7 @@
 """LuGre verification plant: a design made for a static friction law, tested against unmodelled
 dynamic friction (beyond the thesis, SPEC §1; thesis §8.2 lists it as open).
 
-The closed loop of :mod:`workbench.verify.assemble`,
+The closed loop of :mod:`workbench.verify.simulation.assemble`,
 
     ż = A z − b·F(c·z) + d·s·F̂(g·z)                                  (SPEC §3, ARCHITECTURE.md)
 
@@ -13,7 +13,7 @@ branch viscous terms the linear part does not already hold; SPEC §6 Tables 5.1/
     ζ̇ = v − σ0·|v|·ζ / g(v),        F = σ0·ζ + σ1·ζ̇ + σ2·v,        v = c·z.
 
 The bristle deflection ζ [rad or m] is appended to the state internally; the returned
-:class:`~workbench.verify.trajectory.Trajectory` keeps the closed-loop layout and reports ζ in
+:class:`~workbench.verify.simulation.trajectory.Trajectory` keeps the closed-loop layout and reports ζ in
 ``stats["bristle"]``.  At constant v the model reduces to g(v)·sign(v) + σ2·v (the static law,
 plus σ2, which defaults to 0 because viscous friction already sits in A).  For σ0 → ∞ (stiff
 bristles) a stuck body deflects by |Fex|/σ0 only, so LuGre approaches the exact static law;
@@ -47,9 +47,9 @@ from scipy.integrate import solve_ivp
 from workbench.models import friction as fr_mod
 from workbench.models.friction import LuGre
 
-from . import _kernels as K
-from .closed_loop import ClosedLoop
-from .trajectory import Event, EventKind, SimStatus, Trajectory
+from workbench.verify.simulation import _kernels as K
+from workbench.verify.simulation.loop import ClosedLoop
+from workbench.verify.simulation.trajectory import Event, EventKind, SimStatus, Trajectory
 
 __all__ = ["simulate_lugre", "lugre_model", "law_from_kernel", "default_sigmas", "METHODS"]
 
@@ -167,7 +167,7 @@ def simulate_lugre(system: Any, z0: Any, t_end: float, *, sigma0: float | None =
     from workbench.models.scenario import ResolvedScenario
 
     if isinstance(system, ResolvedScenario):
-        from .assemble import closed_loop
+        from workbench.verify.simulation.assemble import closed_loop
         loop = closed_loop(system)
         if curve is None:
             curve = system.plant.friction
@@ -190,7 +190,7 @@ def simulate_lugre(system: Any, z0: Any, t_end: float, *, sigma0: float | None =
     if not (np.all(np.isfinite(z0)) and math.isfinite(bristle0)):
         raise ValueError("z0: non-finite entries")
     wall0 = time.perf_counter()
-    from .budget import remaining as _budget_left
+    from workbench.verify.budget import remaining as _budget_left
 
     max_wall_s = min(float(max_wall_s), _budget_left())   # the run's one wall-time budget
 

@@ -13,11 +13,11 @@ import pytest
 
 from workbench.models.scenario import get_scenario
 from workbench.pipeline import bifurcate
-from workbench.verify.assemble import closed_loop
-from workbench.verify.fold_curve import seed_fold
-from workbench.verify.hybrid_bvp import hybrid_orbit, loop_data
-from workbench.verify.orbits import ClosedLoopFlow
-from workbench.verify.search import search_cycles
+from workbench.verify.simulation.assemble import closed_loop
+from workbench.verify.orbits.fold_curve import seed_fold
+from workbench.verify.orbits.hybrid_bvp import hybrid_orbit, loop_data
+from workbench.verify.orbits.shooting import ClosedLoopFlow
+from workbench.verify.orbits.search import search_cycles
 
 SC = "thesis-4.5-rotating-arm"
 

@@ -1,7 +1,7 @@
 """Two-parameter continuation of cycle folds on the hybrid BVP (design charts).
 
 SPEC §5 ("Continuation", "Bifurcations of periodic orbits"). On the hybrid BVP G(X, D(p)) = 0 of
-:mod:`workbench.verify.hybrid_bvp` (X: segment states and durations, D(p): the loop's numbers as a
+:mod:`workbench.verify.orbits.hybrid_bvp` (X: segment states and durations, D(p): the loop's numbers as a
 function of the design parameters p) a fold of the cycle branch is a point where G_X is singular;
 the fold-extended system (Govaerts, *Numerical Methods for Bifurcations of Dynamical Equilibria*,
 §4; the standard extended system of MATCONT/COCO)
@@ -27,7 +27,7 @@ by shooting (its turning point in p₁ is the fold), so the side on which cycles
 the side the seed branch came from.
 
 Hand-written here: the small dense pseudo-arclength driver (the systems have 2·m·(n + 1) + 2
-unknowns, a few dozen) — :mod:`workbench.verify.continuation` is written around shooting flows.
+unknowns, a few dozen) — :mod:`workbench.verify.orbits.continuation` is written around shooting flows.
 """
 from __future__ import annotations
 
@@ -38,8 +38,8 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from .closed_loop import ClosedLoop
-from .hybrid_bvp import (HybridBVP, HybridBVPError, LoopStructure, ModeSequence, _rk_steps, loop_data,
+from workbench.verify.simulation.loop import ClosedLoop
+from workbench.verify.orbits.hybrid_bvp import (HybridBVP, HybridBVPError, LoopStructure, ModeSequence, _rk_steps, loop_data,
                          mode_sequence)
 
 __all__ = ["FoldPoint", "FoldCurve", "ChartSettings", "locate_fold", "seed_fold", "fold_curve"]
@@ -407,7 +407,7 @@ def _resegment(prob: _Problem, y: np.ndarray, p_new: np.ndarray, s: ChartSetting
                fold: bool = False) -> tuple[_Problem, np.ndarray]:
     """Re-shoot the orbit at p_new from the last valid BVP solution y, build its new mode
     sequence and BVP. Returns the new problem and y = [X, p] on it."""
-    from .orbits import ClosedLoopFlow, shoot
+    from workbench.verify.orbits.shooting import ClosedLoopFlow, shoot
 
     N = prob.N
     X, p = y[:N], y[N:N + 2]

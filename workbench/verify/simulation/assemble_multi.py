@@ -9,7 +9,7 @@ keeps the form [6.13] whatever the actuator can reach:
 with the allocation Γ = B⁺B_f (least squares; Γⱼ = βⱼ where the contact is actuated,
 B_f,ⱼ = βⱼ·B, and 0 where it is not).  Then ė = (A − LC)e − B_f[F(E_f x) − s F̂(ŵ)] as in [6.13],
 and z = [x, x̂] has the compensation columns dⱼ = [BΓⱼ; BΓⱼ − B_f,ⱼ] (for p = 1, B_f = B: d = [B; 0],
-the 1-contact loop of :mod:`workbench.verify.assemble`).  ŵ = E_f x̂ (S3) or
+the 1-contact loop of :mod:`workbench.verify.simulation.assemble`).  ŵ = E_f x̂ (S3) or
 E_f x̂ + k(y − C x̂) (S5, k: p×m), and at ŵⱼ = 0 the value clip(hⱼ·z) with hⱼ = [0, (B_f⁺ B N)ⱼ]
 (for p = 1: N x̂, [6.11]; any value in the rest interval is admissible, Remark 6.3.1).
 
@@ -33,7 +33,7 @@ import numpy as np
 from workbench.errors import ScenarioError
 from workbench.models.structures import STRUCTURES, get_structure
 
-from .multi import MultiClosedLoop
+from workbench.verify.simulation.multi import MultiClosedLoop
 
 __all__ = ["MULTI_STRUCTURES", "multi_closed_loop", "allocation", "scenario_loop"]
 
@@ -106,7 +106,7 @@ def multi_closed_loop(num: Any, structure: str, gains: Mapping[str, Any], *,
 def scenario_loop(resolved: Any) -> MultiClosedLoop:
     """The :class:`MultiClosedLoop` of a resolved scenario (any number of contacts; structures
     S1, S2, S3, S5), with the compensation laws of ``resolved.compensations``."""
-    from .assemble import state_names
+    from workbench.verify.simulation.assemble import state_names
 
     sc = resolved.scenario
     comps = getattr(resolved, "compensations", ()) or (resolved.compensation,)

@@ -10,7 +10,7 @@ estimate w = g·z. The matrices are built here from the plant's sympy matrices a
 :meth:`workbench.models.structures.Structure.symbolic`), so the closed loop of a structure is derived once, can be printed
 and differentiated, and is lambdified into a fast numeric constructor; the mode vector fields and
 their Jacobians follow from this form (A − b F'(v) c + d s F̂'(w) g in slip, the projection
-(I − b c/(c b)) in stick), which :mod:`workbench.verify.simulate` evaluates in compiled code.
+(I − b c/(c b)) in stick), which :mod:`workbench.verify.simulation.simulator` evaluates in compiled code.
 
 | structure | z | closed loop |
 |---|---|---|
@@ -35,7 +35,7 @@ from workbench.models.scenario import ResolvedScenario, Scenario
 from workbench.models.structures import get_structure
 
 if TYPE_CHECKING:
-    from workbench.verify.closed_loop import ClosedLoop
+    from workbench.verify.simulation.loop import ClosedLoop
 
 __all__ = ["SymbolicLoop", "symbolic_closed_loop", "closed_loop", "loop_factory", "initial_state",
            "state_names"]
@@ -97,13 +97,13 @@ def _lambdified(structure: str, A: sp.ImmutableMatrix, B: sp.ImmutableMatrix, C:
 
 def closed_loop(resolved: ResolvedScenario) -> "ClosedLoop":
     """The numeric :class:`ClosedLoop` of a resolved scenario."""
-    from workbench.verify.closed_loop import ClosedLoop
+    from workbench.verify.simulation.loop import ClosedLoop
 
     sc = resolved.scenario
     if resolved.plant.contacts > 1:
         raise ValueError(f"plant: {sc.plant.name} has {resolved.plant.contacts} friction contacts; this analysis "
                          "handles one contact (p contacts: describe, synthesize, verify, synthesize-and-verify; "
-                         "in Python the MultiClosedLoop of workbench.verify.assemble_multi.scenario_loop)")
+                         "in Python the MultiClosedLoop of workbench.verify.simulation.assemble_multi.scenario_loop)")
     plant = sc.plant
     params = tuple(plant.params)
     fn, gain_syms = _lambdified(sc.structure, plant.A, plant.B, plant.C, plant.E, state_names(sc), params)

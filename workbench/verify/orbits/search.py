@@ -7,9 +7,9 @@ trajectory is simulated over ``horizon``; its crossings of the Poincaré section
 velocity; the simulator's v = 0 events when it reports them, else sign changes of the samples)
 after ``transient`` are compared with lags 1…max_lag: a repeated state marks a recurrence, whose
 lag gives the period guess. The guess (the point of largest |v| in the last period, away from
-the switching surfaces) is refined by :func:`~workbench.verify.orbits.shoot`. Two orbits are the
+the switching surfaces) is refined by :func:`~workbench.verify.orbits.shooting.shoot`. Two orbits are the
 same iff their periods agree and a point of one lies on the other
-(:func:`~workbench.verify.orbits.same_orbit`). For odd systems the mirror image of every
+(:func:`~workbench.verify.orbits.shooting.same_orbit`). For odd systems the mirror image of every
 asymmetric cycle is added (it exists by symmetry).
 
 Where the states start (every start is counted by origin in ``SearchResult.origins``):
@@ -22,14 +22,14 @@ Where the states start (every start is counted by origin in ``SearchResult.origi
   ``n_directions`` seeded random directions — a small stable cycle around a locally attracting
   rest set (thesis Fig. 4.8) is only reached from there;
 * ``perturbation``: every start of the equilibrium perturbation test (thesis §3.2.2,
-  :func:`~workbench.verify.equilibria.perturbation_stability`) that escaped, followed from its
+  :func:`~workbench.verify.equilibria.sets.perturbation_stability`) that escaped, followed from its
   end state. The test's classification (``attracting`` / ``unstable`` / ``inconclusive``) is part
   of the result and of the verdict.
 
 The horizon adapts: a start that neither rests nor recurs within ``horizon`` is continued from
 its end state, doubling, until ``horizon_cap_factor`` × ``horizon`` in total; if it still neither
 rests nor recurs it is counted ``undecided`` (and listed), never dropped. "Rest" is the one rest
-test of :func:`workbench.verify.checks.converged_to_rest` (stationary, and inside the
+test of :func:`workbench.verify.simulation.checks.converged_to_rest` (stationary, and inside the
 equilibrium set when the loop has one).
 
 Forward simulation only finds attracting cycles (and rest): unstable cycles come from the
@@ -44,10 +44,10 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from .budget import expired as _budget_expired
-from .orbits import (FlowError, PeriodicOrbit, ShootingError, _event_kind, _event_state, _event_time,
+from workbench.verify.budget import expired as _budget_expired
+from workbench.verify.orbits.shooting import (FlowError, PeriodicOrbit, ShootingError, _event_kind, _event_state, _event_time,
                      is_odd_flow, pick_phase_point, same_orbit, shoot)
-from .trajectory import EventKind, SimStatus
+from workbench.verify.simulation.trajectory import EventKind, SimStatus
 
 __all__ = ["SearchResult", "search_cycles", "initial_states", "detect_recurrence", "Recurrence",
            "equilibrium_starts", "EQUILIBRIUM_RADII", "HORIZON_CAP_FACTOR", "ORIGINS"]
@@ -260,10 +260,10 @@ def _loop_of(flow: Any) -> Any:
 
 
 def _is_rest(flow: Any, traj: Any, rest_tol: float, eq_set: Any = None) -> bool:
-    """The rest test of the search: :func:`~workbench.verify.checks.converged_to_rest` (stationary
+    """The rest test of the search: :func:`~workbench.verify.simulation.checks.converged_to_rest` (stationary
     over the final 5 % and, with an equilibrium set, inside it within ``rest_tol`` relative to the
     trajectory's size); without a set, a flow whose vector field vanishes at the end also rests."""
-    from .checks import converged_to_rest
+    from workbench.verify.simulation.checks import converged_to_rest
 
     z = np.asarray(traj.z, dtype=float)
     scale = max(1.0, float(np.max(np.abs(z))))
@@ -372,7 +372,7 @@ def search_cycles(flow: Any, box: tuple[Sequence[float], Sequence[float]], *, n_
                   horizon_cap_factor: float = HORIZON_CAP_FACTOR) -> SearchResult:
     """Search for limit cycles of ``flow`` (see the module docstring).
 
-    ``flow`` is a :class:`~workbench.verify.orbits.Flow` with ``trajectory(z0, t_end)`` (or a
+    ``flow`` is a :class:`~workbench.verify.orbits.shooting.Flow` with ``trajectory(z0, t_end)`` (or a
     ``ClosedLoop``). Returns a :class:`SearchResult` with every distinct cycle found and what
     was searched. ``max_wall_s`` bounds the whole search (the rest of the initial states is then
     skipped and counted). Refined "orbits" smaller than ``min_size`` times the box are
@@ -380,13 +380,13 @@ def search_cycles(flow: Any, box: tuple[Sequence[float], Sequence[float]], *, n_
 
     equilibria
         ``"auto"``: the equilibrium set of a closed loop
-        (:func:`~workbench.verify.equilibria.compute_equilibria`), an ``EquilibriumSet``, or
+        (:func:`~workbench.verify.equilibria.sets.compute_equilibria`), an ``EquilibriumSet``, or
         ``None`` (no starts around it). Its pieces get the ``equilibrium`` starts.
     radii, n_directions
         Displacements of the equilibrium starts (fractions of the box half-widths) and number
         of random directions per radius and base point.
     perturbation
-        ``"auto"``: run :func:`~workbench.verify.equilibria.perturbation_stability`
+        ``"auto"``: run :func:`~workbench.verify.equilibria.sets.perturbation_stability`
         (``perturbation_points`` states, radius 10⁻² state units, horizon ``horizon``) when there
         is an equilibrium set; a ``PerturbationStudy``; or ``None``. Escaped starts are followed.
     horizon_cap_factor
@@ -394,7 +394,7 @@ def search_cycles(flow: Any, box: tuple[Sequence[float], Sequence[float]], *, n_
     rest_tol
         Relative rest tolerance (times max(1, max |z|) of the trajectory).
     """
-    from .orbits import as_flow
+    from workbench.verify.orbits.shooting import as_flow
 
     flow = as_flow(flow)
     t0 = time.perf_counter()
@@ -408,7 +408,7 @@ def search_cycles(flow: Any, box: tuple[Sequence[float], Sequence[float]], *, n_
     equilibria_note = ""
     if isinstance(equilibria, str) and equilibria == "auto":
         if loop is not None:
-            from .equilibria import compute_equilibria
+            from workbench.verify.equilibria.sets import compute_equilibria
 
             try:
                 eq_set = compute_equilibria(loop)
@@ -423,7 +423,7 @@ def search_cycles(flow: Any, box: tuple[Sequence[float], Sequence[float]], *, n_
     study = None
     if isinstance(perturbation, str) and perturbation == "auto":
         if eq_set is not None and loop is not None and perturbation_points > 0 and not eq_set.is_empty:
-            from .equilibria import perturbation_stability
+            from workbench.verify.equilibria.sets import perturbation_stability
 
             study = perturbation_stability(loop, eq_set, n_points=perturbation_points, t_end=horizon,
                                            seed=seed)
@@ -565,7 +565,7 @@ def _known_before_shooting(x0: np.ndarray, period: float, cycles: Sequence[Perio
                            tol: float) -> int | None:
     """Index of a known cycle the guess (x0, period) already lies on (period within 5 %, x0 within
     ``tol`` of its samples, relative to its size per state), else None: saves the shooting."""
-    from .orbits import point_to_polyline_distance
+    from workbench.verify.orbits.shooting import point_to_polyline_distance
 
     for k, c in enumerate(cycles):
         if c.samples is None or abs(c.period - period) > 0.05 * c.period:

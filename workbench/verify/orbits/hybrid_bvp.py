@@ -2,7 +2,7 @@
 
 SPEC §5 ("Shooting", "Bifurcations of periodic orbits"); the formulation is the one of COCO's
 ``hspo`` toolbox (Dankowicz & Schilder, *Recipes for Continuation*, ch. 4): a periodic orbit found
-by shooting (:mod:`workbench.verify.orbits`) fixes a *mode sequence* — the modes it visits and
+by shooting (:mod:`workbench.verify.orbits.shooting`) fixes a *mode sequence* — the modes it visits and
 the switching surface that ends each visit (the events of its :class:`Trajectory`).  Segment k
 runs in mode m_k from its initial state x_k for its duration T_k; the unknowns are all (x_k, T_k)
 and the equations are
@@ -41,8 +41,8 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from . import _kernels as K
-from .closed_loop import ClosedLoop, mode_name
+from workbench.verify.simulation import _kernels as K
+from workbench.verify.simulation.loop import ClosedLoop, mode_name
 from workbench.errors import HybridBVPError
 
 __all__ = ["HybridBVPError", "Segment", "ModeSequence", "LoopStructure", "loop_data", "HybridBVP",
@@ -292,7 +292,7 @@ def mode_sequence(loop: ClosedLoop, point: np.ndarray, period: float, *, half: b
     with the exact simulator), and the initial guesses: states at the segment starts (just after
     each event) and durations.  ``half`` None: the half-period form when the loop is odd and the
     second half of the sequence mirrors the first."""
-    from .simulate import simulate
+    from workbench.verify.simulation.simulator import simulate
 
     point = np.asarray(point, dtype=float)
     tr = simulate(loop, point, 1.0 * period, rtol=rtol, atol=atol)

@@ -1,6 +1,6 @@
 """Equilibrium sets of closed loops with p frictional contacts and their steady-state error box.
 
-For the loop of :class:`~workbench.verify.multi.MultiClosedLoop`,
+For the loop of :class:`~workbench.verify.simulation.multi.MultiClosedLoop`,
 
     ż = A z − B F + s D F̂,     C z = 0 (every contact at rest),
 
@@ -11,7 +11,7 @@ gⱼ·z = 0.  In the unknowns (z, F, F̂) this is linear except for the graphs o
 * **Without compensation** (S1, S2, or s = 0) the set is the polytope {z : A z = B F, C z = 0,
   F ∈ box}: the bound of every output row o (max and min of o·z) is an LP (``scipy.optimize.
   linprog``, HiGHS), and the result is **exact** (``exact = True``).  For one contact it is the
-  closed forms of :mod:`workbench.verify.equilibria` ([3.5], [3.10]–[3.13]).
+  closed forms of :mod:`workbench.verify.equilibria.sets` ([3.5], [3.10]–[3.13]).
 * **With compensation** the graph of each F̂ⱼ is replaced by its sign-wise hull: for every
   pattern of signs of the gⱼ·z (> 0, < 0, = 0; 3^q patterns) F̂ⱼ lies in the range of that branch
   ([inf g⁺, sup g⁺], its mirror, or the clip range at 0), linear constraints again; the union of
@@ -34,9 +34,9 @@ from typing import Any
 import numpy as np
 from scipy.optimize import linprog
 
-from . import _kernels as K
-from . import _kernels_multi as KM
-from .multi import MultiClosedLoop
+from workbench.verify.simulation import _kernels as K
+from workbench.verify.simulation import _kernels_multi as KM
+from workbench.verify.simulation.multi import MultiClosedLoop
 
 __all__ = ["MultiEquilibriumBox", "multi_equilibria", "branch_range"]
 

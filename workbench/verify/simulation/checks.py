@@ -9,7 +9,7 @@
   pass before the shooting method of SPEC §5 ([2.14]–[2.22]).
 
 Both accept anything with ``.t`` (shape (n,)) and ``.z`` (shape (n, nz), or (nz, n)), e.g. the
-``Trajectory`` of :mod:`workbench.verify.simulate`; ``.final_state`` is used when present.
+``Trajectory`` of :mod:`workbench.verify.simulation.simulator`; ``.final_state`` is used when present.
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """Bifurcation diagrams of periodic orbits: data types, JSON export and a thesis-style plot.
 
 A :class:`BifurcationDiagram` holds the branches of periodic orbits computed by
-:mod:`workbench.verify.continuation` against one design parameter, and the bifurcation points
+:mod:`workbench.verify.orbits.continuation` against one design parameter, and the bifurcation points
 located on them (SPEC §5, "Bifurcations of periodic orbits"). JSON layout (``to_dict``)::
 
     {"param_name": ..., "param_range": [a, b],

@@ -22,7 +22,7 @@ This module provides
 * the S4 bound-versus-observer-gain curves of thesis §5.4–5.5 (Figure 5.4):
   :func:`s4_critical_gains`, :func:`s4_bound_vs_L`, :data:`THESIS_5_5`;
 * local stability of an equilibrium set by perturbation (thesis §3.2.2):
-  :func:`perturbation_stability` (needs ``workbench.verify.simulate``; everything else here is
+  :func:`perturbation_stability` (needs ``workbench.verify.simulation.simulator``; everything else here is
   analytic/numeric and does not).
 
 All sets are :class:`EquilibriumSet` values made of :class:`EquilibriumPiece` pieces (points,
@@ -229,7 +229,7 @@ def _inclusion_intervals(G: Callable[[np.ndarray], np.ndarray], lo: float, hi: f
     intervals, reached_W
         ``reached_W`` is True if the last grid point is inside (set may extend beyond W).
     """
-    from ._kernels import rest_margins    # the simulator's stick rule: one rest test for both
+    from workbench.verify.simulation._kernels import rest_margins    # the simulator's stick rule: one rest test for both
 
     u = _grid(W, n_grid)
     vals = np.asarray(G(u), dtype=float)
@@ -1614,9 +1614,9 @@ def perturbation_stability(loop: Any, eq_set: EquilibriumSet | None = None, *,
     ``n_points`` states of the set (the two extreme-position states, then random ones, seeded)
     are displaced by a random direction of Euclidean length ``radius`` (componentwise scaled by
     ``scale`` if given), simulated for ``t_end`` seconds with ``simulate_fn`` (default
-    :func:`workbench.verify.simulate.simulate`), and classified by
-    :func:`workbench.verify.checks.converged_to_rest` and
-    :func:`workbench.verify.checks.detect_oscillation`.
+    :func:`workbench.verify.simulation.simulator.simulate`), and classified by
+    :func:`workbench.verify.simulation.checks.converged_to_rest` and
+    :func:`workbench.verify.simulation.checks.detect_oscillation`.
 
     Parameters
     ----------
@@ -1642,10 +1642,10 @@ def perturbation_stability(loop: Any, eq_set: EquilibriumSet | None = None, *,
     scale : sequence of float, optional
         Componentwise scale of the perturbation.
     """
-    from workbench.verify.checks import converged_to_rest, detect_oscillation
+    from workbench.verify.simulation.checks import converged_to_rest, detect_oscillation
 
     if simulate_fn is None:
-        from workbench.verify.simulate import simulate as simulate_fn  # type: ignore[no-redef]
+        from workbench.verify.simulation.simulator import simulate as simulate_fn  # type: ignore[no-redef]
     t0 = time.perf_counter()
     es = compute_equilibria(loop) if eq_set is None else eq_set
     rng = np.random.default_rng(seed)
