@@ -22,76 +22,26 @@ import math
 import os
 import time
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from workbench.models.scenario import ResolvedScenario, Scenario, load_scenario
 from workbench.models.structures import STRUCTURES, get_structure
+from workbench.report import (SIM_ATOL, SIM_RTOL, VerificationReport, certificate_check, check_dict,
+                              finite_or_none, search_box)
 
 __all__ = ["VerificationReport", "run_verification", "synthesize_and_verify", "synthesize_gains",
            "find_cycles", "default_decay", "gains_from_gainset", "design_from_gainset", "quick_mode", "bifurcate", "tune_parameter",
            "linear_stability_range", "search_box", "structure_checks"]
 
-SIM_RTOL, SIM_ATOL = 1e-10, 1e-12
 REST_TOL = 1e-6          # final-state tolerance against the equilibrium set [state units]
 
 
 def quick_mode() -> bool:
     """True when ``WORKBENCH_QUICK`` is set (CI): coarser searches, same checks."""
     return os.environ.get("WORKBENCH_QUICK", "") not in ("", "0", "false", "no")
-
-
-@dataclass(frozen=True)
-class VerificationReport:
-    """Everything a verdict rests on; ``to_dict()`` is ``report.json`` (docs/cli.md)."""
-
-    scenario: str
-    structure: str
-    params: Mapping[str, float]
-    verdict: str
-    reasons: tuple[str, ...]
-    gains: Mapping[str, Any]
-    certificate: Mapping[str, Any] | None
-    checks: Mapping[str, Any]
-    cycles: tuple[Mapping[str, Any], ...]
-    steady_state_error_bound: float | None
-    equilibrium_set: Mapping[str, Any] | None
-    trajectories: tuple[Mapping[str, Any], ...]
-    search: Mapping[str, Any]
-    timings: Mapping[str, float]
-    synthesis: Mapping[str, Any] | None = None
-    comparison: Mapping[str, Any] | None = None
-    extras: Mapping[str, Any] = field(default_factory=dict)
-
-    @property
-    def passed(self) -> bool:
-        return self.verdict == "pass"
-
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "schema": "workbench.report/1",
-            "scenario": self.scenario, "structure": self.structure, "params": dict(self.params),
-            "verdict": self.verdict, "reasons": list(self.reasons), "gains": dict(self.gains),
-            "certificate": None if self.certificate is None else dict(self.certificate),
-            "checks": dict(self.checks), "cycles": [dict(c) for c in self.cycles],
-            "steady_state_error_bound": _finite_or_none(self.steady_state_error_bound),
-            "equilibrium_set": None if self.equilibrium_set is None else dict(self.equilibrium_set),
-            "trajectories": [dict(t) for t in self.trajectories], "search": dict(self.search),
-            "timings": dict(self.timings), "synthesis": None if self.synthesis is None else dict(self.synthesis),
-            "without_compensation": None if self.comparison is None else dict(self.comparison),
-        }
-
-
-def _finite_or_none(x: float | None) -> float | str | None:
-    if x is None:
-        return None
-    if math.isinf(x):
-        return "inf"
-    if math.isnan(x):
-        return None
-    return float(x)
 
 
 def gains_from_gainset(path: Any, scenario: Scenario) -> dict[str, Any]:
@@ -206,46 +156,8 @@ def structure_checks(res: ResolvedScenario) -> tuple[dict[str, Any], dict[str, A
         checks["critical_observer_gain"] = Lc
         checks["above_critical_gain"] = bool(g["L"] > Lc)
         uc = uniqueness_condition(g["L"], g["n1"], g["r"], J, Fv, lam)
-        checks["uniqueness_condition_5_11"] = _check_dict(uc)
+        checks["uniqueness_condition_5_11"] = check_dict(uc)
     return checks, certificate, reasons
-
-
-def certificate_check(certify: Any) -> tuple[dict[str, Any], list[str]]:
-    """Run ``certify()`` (an S5 certificate of given gains) and return (certificate dict,
-    reasons): a failed check or a law without a finite sector bound is a reason, not an error."""
-    from workbench.synthesis.errors import SynthesisError
-
-    try:
-        return _certificate_dict(certify()), []
-    except SynthesisError as exc:
-        return {"passed": False, "reason": str(exc)}, [f"SPR certificate fails: {exc}"]
-    except ValueError as exc:  # no finite sector bound
-        return {"passed": False, "reason": str(exc)}, [f"no certificate possible: {exc}"]
-
-
-def _check_dict(check: Any) -> dict[str, Any]:
-    if hasattr(check, "to_dict"):
-        return check.to_dict()
-    return {"passed": bool(getattr(check, "passed", False)), "detail": str(check)}
-
-
-def _certificate_dict(cert: Any) -> dict[str, Any]:
-    d = cert.summary() if hasattr(cert, "summary") else dict(cert)
-    d.setdefault("passed", bool(getattr(cert, "passed", True)))
-    return d
-
-
-# ---------------------------------------------------------------------------------- search box
-def search_box(trajectories: list[Any], bound: float | None, position_index: int = 0,
-               nz: int | None = None) -> tuple[list[float], list[float]]:
-    """Box for the limit-cycle search: 1.2 × the range each state reached in the simulations,
-    at least 2 × the steady-state bound in the position and a floor of 1e−3 of the largest range."""
-    zs = np.vstack([np.abs(tr.z).max(axis=0) for tr in trajectories])
-    half = 1.2 * zs.max(axis=0)
-    if bound is not None and math.isfinite(bound):
-        half[position_index] = max(half[position_index], 2.0 * bound)
-    half = np.maximum(half, 1e-3 * max(half.max(), 1e-12))
-    return ([-float(h) for h in half], [float(h) for h in half])
 
 
 # ---------------------------------------------------------------------------------- one analysis path
@@ -331,7 +243,7 @@ def trajectory_verdict(loop: Any, tr: Any, eq: Any, *, index: int = 0, label: st
         "within_bound": bool(rest.within_bound) if rest else None,
         "converged": bool(rest.converged) if rest else None,
         "oscillating": bool(osc.oscillating),
-        "oscillation_period": _finite_or_none(float(osc.period)),
+        "oscillation_period": finite_or_none(float(osc.period)),
         "events": tr.event_counts(), "method": tr.method, "regularisation": tr.regularisation,
         "wall_time_s": tr.wall_time_s,
     }
@@ -529,7 +441,7 @@ def _without_compensation(sc: Scenario, overrides: Mapping[str, float], gains: M
     an = analyse_loop(sc, overrides, gains=gains, horizon=horizon, compensation=False, initial=[z0])
     tv = an.trajectories[0]
     return {"param": name, "value": 0.0, "final_error": tv.final_error,
-            "steady_state_error_bound": _finite_or_none(an.bound), "status": str(tv.trajectory.status),
+            "steady_state_error_bound": finite_or_none(an.bound), "status": str(tv.trajectory.status),
             "note": "the same loop without friction compensation, first initial condition (not part of the verdict)"}
 
 
@@ -561,7 +473,7 @@ def find_cycles(scenario: str | Scenario, overrides: Mapping[str, float] | None 
     out = result.to_dict()
     out["scenario"] = sc.name
     out["params"] = dict(an.resolved.design)
-    out["steady_state_error_bound"] = _finite_or_none(an.bound)
+    out["steady_state_error_bound"] = finite_or_none(an.bound)
     return out
 
 

@@ -33,7 +33,7 @@ __all__ = ["run_verification_multi"]
 
 
 def _checks(res: Any, loop: Any) -> tuple[dict[str, Any], dict[str, Any] | None, list[str]]:
-    from workbench.pipeline import certificate_check
+    from workbench.report import certificate_check
 
     reasons: list[str] = []
     eig = np.linalg.eigvals(loop.A)
@@ -80,8 +80,8 @@ def run_verification_multi(sc: Any, res: Any, *, quick: bool, seed: int, progres
                            horizon: float, n_search: int | None,
                            synthesis: Mapping[str, Any] | None) -> Any:
     """Verify the p-contact loop of a resolved scenario (module docstring); returns a
-    :class:`workbench.pipeline.VerificationReport`."""
-    from workbench.pipeline import SIM_ATOL, SIM_RTOL, VerificationReport, _finite_or_none, search_box
+    :class:`workbench.report.VerificationReport`."""
+    from workbench.report import SIM_ATOL, SIM_RTOL, VerificationReport, finite_or_none, search_box
     from workbench.verify.simulation.assemble import initial_state
     from workbench.verify.simulation.assemble_multi import scenario_loop
     from workbench.verify.simulation.checks import detect_oscillation
@@ -120,7 +120,7 @@ def run_verification_multi(sc: Any, res: Any, *, quick: bool, seed: int, progres
             "final_state": [float(x) for x in tr.final_state],
             "final_error": float(max(err, key=abs)), "final_outputs": err,
             "at_rest": rest, "within_bound": within, "converged": rest and within,
-            "oscillating": oscillating, "oscillation_period": _finite_or_none(float(period)),
+            "oscillating": oscillating, "oscillation_period": finite_or_none(float(period)),
             "events": tr.event_counts(),
             "events_per_contact": [sum(1 for e in tr.events if e.contact == j) for j in range(loop.p)],
             "method": tr.method, "regularisation": tr.regularisation, "wall_time_s": tr.wall_time_s})

@@ -17,7 +17,7 @@ changed grid / sample set is refused with what changed, unless ``extend=True`` (
 ``--extend``), which keeps the file's rows (re-indexed in the new sweep) and computes the new
 points — provided every point of the file is a point of the new sweep.
 
-Limits: at most :data:`MAX_POINTS` points per sweep (refused before anything is allocated, the
+Limits: at most ``MAX_POINTS`` points per sweep (refused before anything is allocated, the
 limit named); the points are generated lazily, so the memory before the rows come back does not
 grow with the grid size.
 
@@ -328,7 +328,7 @@ def _check_point_spec(sc: "Scenario", grid: Mapping[str, Any], samples: Any, unc
 
 def count_points(grid: Mapping[str, tuple[float, float, int]] | None, samples: int) -> int:
     """Number of points of a sweep (grid points × max(1, samples)), checked against
-    :data:`MAX_POINTS` before anything is allocated."""
+    ``MAX_POINTS`` before anything is allocated."""
     n = max(1, int(samples))
     for name, spec in dict(grid or {}).items():
         try:

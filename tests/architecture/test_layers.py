@@ -24,7 +24,7 @@ LAYERS = {
     "errors": 1, "io": 1, "style": 1, "_lazy": 1,
     "models": 2,
     "synthesis": 3, "verify": 3,
-    "pipeline": 4, "pipeline_multi": 4, "plots": 4,
+    "report": 4, "pipeline": 4, "pipeline_multi": 4, "plots": 4,
     "sweep": 5, "maps": 5, "chart": 5, "testing": 5,
     "cli": 6,
     "__init__": 0,  # the package's lazy public face may name anything (module __getattr__)
@@ -33,9 +33,6 @@ SIDE_BY_SIDE = {("synthesis", "verify"), ("verify", "synthesis")}
 #: Import cycles that exist today, each with the reason; the test fails when one disappears
 #: (then delete it here) or a new one appears.
 KNOWN_CYCLES = {
-    # p-contact verification reuses the pipeline's report type and helpers, and the pipeline
-    # dispatches p > 1 to it (issue 15): fold the shared pieces into one module to remove it.
-    frozenset({"workbench.pipeline", "workbench.pipeline_multi"}),
     # GainSet's python-control conveniences (spr_transfer, observer_ss, closed_loop_ss) call
     # synthesis.lti lazily, which takes a GainSet and reads plant arrays from synthesis.design
     # (issue 11.4): plain functions in lti, without the methods, would remove it.

@@ -124,8 +124,8 @@ def box_vertices(nominal: Mapping[str, float], pct: float, names: Sequence[str] 
 
     Default names: every finite non-zero numeric parameter whose name does not contain
     ``delta`` or ``δ`` (shape exponents: δ < 1 has no finite λ). A static level in ``pairs``
-    (see :func:`static_excess_pairs`) is varied through its excess over the Coulomb level, so
-    no corner has Fs < Fc (the law refuses it); see :func:`perturbed`.
+    (see ``static_excess_pairs``) is varied through its excess over the Coulomb level, so
+    no corner has Fs < Fc (the law refuses it); see ``perturbed``.
     """
     if not (np.isfinite(pct) and 0 < pct < 100):
         raise SynthesisError(f"robust_pct: must lie in (0, 100), got {pct!r}", kind="input")

@@ -1,8 +1,8 @@
 """One wall-time budget for a whole run (issue 14): every simulation, search and continuation
 started inside :func:`wall_time_budget` stops when it is used up and reports ``wall_time``.
 
-The budget is a deadline on :func:`time.perf_counter` held in a :class:`contextvars.ContextVar`
-(the standard-library mechanism for per-run settings such as :mod:`decimal` contexts), so it
+The budget is a deadline on ``time.perf_counter`` held in a ``contextvars.ContextVar``
+(the standard-library mechanism for per-run settings such as ``decimal`` contexts), so it
 needs no argument threaded through every layer and is private to a thread or task. Without an
 enclosing :func:`wall_time_budget` there is no deadline (:func:`remaining` is ``inf``) and every
 function keeps its own ``max_wall_s``.
@@ -35,7 +35,7 @@ _DEADLINE: contextvars.ContextVar[tuple[float, float, float] | None] = contextva
 @contextlib.contextmanager
 def wall_time_budget(seconds: float | None) -> Iterator[None]:
     """Run the block within ``seconds`` of wall time (``None``: no budget): simulations,
-    searches and continuations stop at :data:`WORK_FRACTION` of it, leaving the rest for the
+    searches and continuations stop at ``WORK_FRACTION`` of it, leaving the rest for the
     analysis and the report. A nested budget cannot extend an enclosing one."""
     if seconds is None:
         yield

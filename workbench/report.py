@@ -1,0 +1,110 @@
+"""The verification report and the helpers it is built from, shared by the one-contact
+pipeline (:mod:`workbench.pipeline`) and the p-contact one (:mod:`workbench.pipeline_multi`).
+
+One home for: the simulation tolerances of a verdict (``SIM_RTOL``, ``SIM_ATOL``), the report
+type (``report.json``, docs/cli.md), the certificate-as-reasons rule and the limit-cycle search
+box. Both pipelines import this module; neither imports the other's internals.
+"""
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+__all__ = ["SIM_RTOL", "SIM_ATOL", "VerificationReport", "finite_or_none", "certificate_check",
+           "check_dict", "certificate_dict", "search_box"]
+
+#: relative / absolute tolerances of the verdict's simulations (exact Filippov method)
+SIM_RTOL, SIM_ATOL = 1e-10, 1e-12
+
+
+@dataclass(frozen=True)
+class VerificationReport:
+    """Everything a verdict rests on; ``to_dict()`` is ``report.json`` (docs/cli.md)."""
+
+    scenario: str
+    structure: str
+    params: Mapping[str, float]
+    verdict: str
+    reasons: tuple[str, ...]
+    gains: Mapping[str, Any]
+    certificate: Mapping[str, Any] | None
+    checks: Mapping[str, Any]
+    cycles: tuple[Mapping[str, Any], ...]
+    steady_state_error_bound: float | None
+    equilibrium_set: Mapping[str, Any] | None
+    trajectories: tuple[Mapping[str, Any], ...]
+    search: Mapping[str, Any]
+    timings: Mapping[str, float]
+    synthesis: Mapping[str, Any] | None = None
+    comparison: Mapping[str, Any] | None = None
+    extras: Mapping[str, Any] = field(default_factory=dict)
+
+    @property
+    def passed(self) -> bool:
+        return self.verdict == "pass"
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "schema": "workbench.report/1",
+            "scenario": self.scenario, "structure": self.structure, "params": dict(self.params),
+            "verdict": self.verdict, "reasons": list(self.reasons), "gains": dict(self.gains),
+            "certificate": None if self.certificate is None else dict(self.certificate),
+            "checks": dict(self.checks), "cycles": [dict(c) for c in self.cycles],
+            "steady_state_error_bound": finite_or_none(self.steady_state_error_bound),
+            "equilibrium_set": None if self.equilibrium_set is None else dict(self.equilibrium_set),
+            "trajectories": [dict(t) for t in self.trajectories], "search": dict(self.search),
+            "timings": dict(self.timings), "synthesis": None if self.synthesis is None else dict(self.synthesis),
+            "without_compensation": None if self.comparison is None else dict(self.comparison),
+        }
+
+
+def finite_or_none(x: float | None) -> float | str | None:
+    if x is None:
+        return None
+    if math.isinf(x):
+        return "inf"
+    if math.isnan(x):
+        return None
+    return float(x)
+
+
+def certificate_check(certify: Any) -> tuple[dict[str, Any], list[str]]:
+    """Run ``certify()`` (an S5 certificate of given gains) and return (certificate dict,
+    reasons): a failed check or a law without a finite sector bound is a reason, not an error."""
+    from workbench.synthesis.errors import SynthesisError
+
+    try:
+        return certificate_dict(certify()), []
+    except SynthesisError as exc:
+        return {"passed": False, "reason": str(exc)}, [f"SPR certificate fails: {exc}"]
+    except ValueError as exc:  # no finite sector bound
+        return {"passed": False, "reason": str(exc)}, [f"no certificate possible: {exc}"]
+
+
+def check_dict(check: Any) -> dict[str, Any]:
+    if hasattr(check, "to_dict"):
+        return check.to_dict()
+    return {"passed": bool(getattr(check, "passed", False)), "detail": str(check)}
+
+
+def certificate_dict(cert: Any) -> dict[str, Any]:
+    d = cert.summary() if hasattr(cert, "summary") else dict(cert)
+    d.setdefault("passed", bool(getattr(cert, "passed", True)))
+    return d
+
+
+# ---------------------------------------------------------------------------------- search box
+def search_box(trajectories: list[Any], bound: float | None, position_index: int = 0,
+               nz: int | None = None) -> tuple[list[float], list[float]]:
+    """Box for the limit-cycle search: 1.2 × the range each state reached in the simulations,
+    at least 2 × the steady-state bound in the position and a floor of 1e−3 of the largest range."""
+    zs = np.vstack([np.abs(tr.z).max(axis=0) for tr in trajectories])
+    half = 1.2 * zs.max(axis=0)
+    if bound is not None and math.isfinite(bound):
+        half[position_index] = max(half[position_index], 2.0 * bound)
+    half = np.maximum(half, 1e-3 * max(half.max(), 1e-12))
+    return ([-float(h) for h in half], [float(h) for h in half])
