@@ -31,13 +31,8 @@ LAYERS = {
 }
 SIDE_BY_SIDE = {("synthesis", "verify"), ("verify", "synthesis")}
 #: Import cycles that exist today, each with the reason; the test fails when one disappears
-#: (then delete it here) or a new one appears.
-KNOWN_CYCLES = {
-    # GainSet's python-control conveniences (spr_transfer, observer_ss, closed_loop_ss) call
-    # synthesis.lti lazily, which takes a GainSet and reads plant arrays from synthesis.design
-    # (issue 11.4): plain functions in lti, without the methods, would remove it.
-    frozenset({"workbench.synthesis.gainset", "workbench.synthesis.lti", "workbench.synthesis.design"}),
-}
+#: (then delete it here) or a new one appears. None today: keep it that way.
+KNOWN_CYCLES: set[frozenset[str]] = set()
 
 
 def _module(path: pathlib.Path) -> str:

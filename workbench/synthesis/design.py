@@ -29,6 +29,7 @@ from workbench.models.structures import S4, S5
 
 from .errors import SynthesisError
 from .gainset import GainSet
+from .plant_data import plant_arrays
 from .kyp import ObserverDesign, certify_observer, synthesize_observer
 from .reduced import design_reduced_order
 
@@ -50,41 +51,6 @@ def _numeric(plant: Any, overrides: Mapping[str, float] | None, label: str = "no
     if overrides:
         raise SynthesisError("params/robust mode need a plant with a numeric(**overrides) method", kind="input")
     return plant
-
-
-def _sector(law: Any, label: str, contact: int | None = None) -> float:
-    where = "" if contact is None else f" (contact {contact})"
-    try:
-        lam = float(law.sector_bound())
-    except ValueError as exc:  # NoFiniteSectorBound is a ValueError subclass
-        raise SynthesisError(f"refused{'' if label == 'nominal' else ' at ' + label}{where}: no finite sector "
-                             f"bound λ [6.5]: {exc}", kind="structural",
-                             details={"reason": str(exc)}) from None
-    if not np.isfinite(lam):
-        raise SynthesisError(f"refused{where}: no finite sector bound λ [6.5]", kind="structural")
-    return lam
-
-
-def plant_arrays(num: Any, label: str = "nominal") -> dict[str, Any]:
-    """Extract ``A, B (input), C, Bf, Ef, lam (p,), p`` from a numeric plant."""
-    A = np.asarray(num.A, float)
-    B = np.asarray(num.B, float).reshape(A.shape[0], -1)
-    C = np.atleast_2d(np.asarray(num.C, float))
-    Bf = getattr(num, "Bf", None)
-    if Bf is not None:
-        Bf = np.asarray(Bf, float).reshape(A.shape[0], -1)
-        Ef = np.atleast_2d(np.asarray(getattr(num, "Ef"), float))
-        laws = tuple(getattr(num, "frictions"))
-        if len(laws) != Bf.shape[1]:
-            raise SynthesisError(f"plant: {Bf.shape[1]} friction columns but {len(laws)} friction laws",
-                                 kind="input")
-        lam = np.array([_sector(law, label, i) for i, law in enumerate(laws)])
-    else:
-        Bf = B
-        Ef = np.atleast_2d(np.asarray(num.E, float))
-        lam = np.array([_sector(num.friction, label)])
-    return {"A": A, "B": B, "C": C, "Bf": Bf, "Ef": Ef, "lam": lam, "p": Bf.shape[1],
-            "params": dict(getattr(num, "params", {}) or {})}
 
 
 def static_excess_pairs(plant: Any) -> list[tuple[str, str]]:

@@ -32,7 +32,7 @@ import numpy as np
 from workbench.models.structures import STRUCTURES, get_structure
 
 from .errors import SynthesisError
-from .gainset import GainSet
+from .plant_data import plant_arrays
 
 __all__ = ["spr_transfer", "observer_ss", "closed_loop_ss"]
 
@@ -60,7 +60,9 @@ def _plant(plant: Any, params: Mapping[str, float] | None) -> Any:
 
 def _arrays(gains: GainSet, plant: Any, params: Mapping[str, float] | None, what: str,
             structures: tuple[str, ...]) -> dict[str, np.ndarray]:
-    if not isinstance(gains, GainSet):
+    # duck-typed (a GainSet): importing gainset here would close an import cycle, since
+    # GainSet's python-control methods call this module
+    if not all(hasattr(gains, a) for a in ("structure", "N", "L", "k", "lam_design")):
         raise SynthesisError(f"{what}: expected a GainSet, got {type(gains).__name__}", kind="input")
     if gains.structure not in structures:
         raise SynthesisError(f"{what}: structure {gains.structure} has no full-order observer of this kind "
@@ -135,8 +137,6 @@ def spr_transfer(gains: GainSet, plant: Any, *, params: Mapping[str, float] | No
     if lam is None:
         lam = gains.lam_design if gains.lam_design else None
     if lam is None:
-        from .design import plant_arrays
-
         lam = np.minimum(plant_arrays(d["num"])["lam"], 0.0)
     lamv = np.broadcast_to(np.asarray(lam, float).ravel(), (p,))
     if not np.all(np.isfinite(lamv)):
