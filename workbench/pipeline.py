@@ -30,7 +30,7 @@ import numpy as np
 from workbench.models.scenario import ResolvedScenario, Scenario, load_scenario
 from workbench.models.structures import STRUCTURES, get_structure
 from workbench.report import (SIM_ATOL, SIM_RTOL, VerificationReport, certificate_check, check_dict,
-                              finite_or_none, search_box)
+                              finite_or_none, linear_checks, search_box)
 
 __all__ = ["VerificationReport", "run_verification", "synthesize_and_verify", "synthesize_gains",
            "find_cycles", "default_decay", "gains_from_gainset", "design_from_gainset", "quick_mode", "bifurcate", "tune_parameter",
@@ -123,22 +123,11 @@ def structure_checks(res: ResolvedScenario) -> tuple[dict[str, Any], dict[str, A
     """
     from workbench.verify.simulation.assemble import closed_loop
 
-    reasons: list[str] = []
-    checks: dict[str, Any] = {}
     loop = closed_loop(res)
-    eig = np.linalg.eigvals(loop.A)
-    checks["linear_part_max_real_eig"] = float(eig.real.max())
-    checks["linear_part_hurwitz"] = bool(eig.real.max() < 0)
-    if not checks["linear_part_hurwitz"]:
-        reasons.append(f"linear part of the closed loop is not Hurwitz (max Re λ = {eig.real.max():.4g})")
+    checks, reasons = linear_checks(loop.A, res)
     plant, g = res.plant, res.gains
     certificate = None
     st = get_structure(res.structure)
-    if st.full_observer:
-        ctrl = np.linalg.eigvals(plant.A + plant.B @ g["N"])
-        checks["controller_max_real_eig"] = float(ctrl.real.max())
-        if ctrl.real.max() >= 0:
-            reasons.append(f"A + BN is not Hurwitz (max Re λ = {ctrl.real.max():.4g}) [Thm 6.4.2]")
     if st.designable:
         from workbench.synthesis.kyp import certify_observer
 

@@ -33,22 +33,12 @@ __all__ = ["run_verification_multi"]
 
 
 def _checks(res: Any, loop: Any) -> tuple[dict[str, Any], dict[str, Any] | None, list[str]]:
-    from workbench.report import certificate_check
+    from workbench.report import certificate_check, linear_checks
 
-    reasons: list[str] = []
-    eig = np.linalg.eigvals(loop.A)
-    checks: dict[str, Any] = {"linear_part_max_real_eig": float(eig.real.max()),
-                              "linear_part_hurwitz": bool(eig.real.max() < 0),
-                              "contacts": int(loop.p)}
-    if not checks["linear_part_hurwitz"]:
-        reasons.append(f"linear part of the closed loop is not Hurwitz (max Re λ = {eig.real.max():.4g})")
+    checks, reasons = linear_checks(loop.A, res)
+    checks["contacts"] = int(loop.p)
     plant, g = res.plant, res.gains
     st = get_structure(res.structure)
-    if st.full_observer:
-        ctrl = np.linalg.eigvals(plant.A + plant.B @ g["N"])
-        checks["controller_max_real_eig"] = float(ctrl.real.max())
-        if ctrl.real.max() >= 0:
-            reasons.append(f"A + BN is not Hurwitz (max Re λ = {ctrl.real.max():.4g}) [Thm 6.4.2]")
     if st.full_observer and st.compensated:
         from workbench.verify.simulation.assemble_multi import allocation
 

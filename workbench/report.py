@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 __all__ = ["SIM_RTOL", "SIM_ATOL", "VerificationReport", "finite_or_none", "certificate_check",
-           "check_dict", "certificate_dict", "search_box"]
+           "check_dict", "certificate_dict", "linear_checks", "search_box"]
 
 #: relative / absolute tolerances of the verdict's simulations (exact Filippov method)
 SIM_RTOL, SIM_ATOL = 1e-10, 1e-12
@@ -70,6 +70,31 @@ def finite_or_none(x: float | None) -> float | str | None:
     if math.isnan(x):
         return None
     return float(x)
+
+
+def linear_checks(loop_A: Any, res: Any) -> tuple[dict[str, Any], list[str]]:
+    """The linear conditions of a verdict: the closed loop's linear part Hurwitz and, for the
+    structures with a full-order observer, A + BN Hurwitz [Thm 6.4.2] (separation).
+
+    ``loop_A`` is the closed loop's linear part; ``res`` the resolved scenario (``plant`` with
+    NumPy ``A``, ``B``; ``gains["N"]``; ``structure``). Returns ``(checks, reasons)``; a failed
+    condition is a reason.
+    """
+    from workbench.models.structures import get_structure
+
+    reasons: list[str] = []
+    eig = np.linalg.eigvals(np.asarray(loop_A, dtype=float))
+    checks: dict[str, Any] = {"linear_part_max_real_eig": float(eig.real.max()),
+                              "linear_part_hurwitz": bool(eig.real.max() < 0)}
+    if not checks["linear_part_hurwitz"]:
+        reasons.append(f"linear part of the closed loop is not Hurwitz (max Re λ = {eig.real.max():.4g})")
+    if get_structure(res.structure).full_observer:
+        plant, g = res.plant, res.gains
+        ctrl = np.linalg.eigvals(plant.A + plant.B @ g["N"])
+        checks["controller_max_real_eig"] = float(ctrl.real.max())
+        if ctrl.real.max() >= 0:
+            reasons.append(f"A + BN is not Hurwitz (max Re λ = {ctrl.real.max():.4g}) [Thm 6.4.2]")
+    return checks, reasons
 
 
 def certificate_check(certify: Any) -> tuple[dict[str, Any], list[str]]:
