@@ -918,6 +918,15 @@ STATIC_LAW_TYPES: tuple[type, ...] = ELEMENTARY_LAW_TYPES + (Asymmetric, ScaledL
 # Kernel reference evaluator
 # --------------------------------------------------------------------------------------------
 
+def _row_and_speeds(params_row: ArrayLike, s: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64], bool]:
+    """One kernel row (6,) checked, and the speeds as an array (with whether ``s`` was scalar)."""
+    row = np.asarray(params_row, dtype=np.float64)
+    if row.shape != (6,):
+        raise ValueError(f"params_row must have shape (6,), got {row.shape}")
+    a, scalar = _as_array(s)
+    return row, a, scalar
+
+
 def branch_force(params_row: ArrayLike, s: ArrayLike) -> float | NDArray[np.float64]:
     """g(s) of one kernel row (the NumPy reference of the compiled kernel), s = |v| ≥ 0.
 
@@ -936,10 +945,7 @@ def branch_force(params_row: ArrayLike, s: ArrayLike) -> float | NDArray[np.floa
     float or ndarray
         g(s) [N]; at s = 0 the one-sided limit g(0+).
     """
-    row = np.asarray(params_row, dtype=np.float64)
-    if row.shape != (6,):
-        raise ValueError(f"params_row must have shape (6,), got {row.shape}")
-    a, scalar = _as_array(s)
+    row, a, scalar = _row_and_speeds(params_row, s)
     kind = int(row[COL_KIND])
     fc, fs, vs, delta, fv = row[COL_FC], row[COL_FS], row[COL_VS], row[COL_DELTA], row[COL_FV]
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
@@ -971,10 +977,7 @@ def branch_slope(params_row: ArrayLike, s: ArrayLike) -> float | NDArray[np.floa
     float or ndarray
         dg/ds [N·s/m]; includes FV.
     """
-    row = np.asarray(params_row, dtype=np.float64)
-    if row.shape != (6,):
-        raise ValueError(f"params_row must have shape (6,), got {row.shape}")
-    a, scalar = _as_array(s)
+    row, a, scalar = _row_and_speeds(params_row, s)
     kind = int(row[COL_KIND])
     fc, fs, vs, delta, fv = row[COL_FC], row[COL_FS], row[COL_VS], row[COL_DELTA], row[COL_FV]
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
