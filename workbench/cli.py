@@ -122,23 +122,13 @@ def _json_text(data: Any) -> str:
     if _JSON_WARNINGS and _JSON_WARNINGS[-1] and isinstance(data, dict):
         seen = dict.fromkeys(f"{w.category.__name__}: {w.message}" for w in _JSON_WARNINGS[-1])
         data = {**data, "warnings": list(seen)}
-    return json.dumps(data, indent=2, default=_json_default)
+    from workbench.io import json_default
+
+    return json.dumps(data, indent=2, default=json_default)
 
 
 def _print_json(data: Any) -> None:
     typer.echo(_json_text(data))
-
-
-def _json_default(obj: Any) -> Any:
-    import numpy as np
-
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, (np.floating, np.integer)):
-        return obj.item()
-    if isinstance(obj, complex):
-        return [obj.real, obj.imag]
-    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
 
 
 def _first_line(exc: BaseException) -> str:

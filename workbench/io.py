@@ -2,17 +2,19 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 import pathlib
 import tempfile
-from collections.abc import Callable
-from typing import Any
+from collections.abc import Callable, Mapping
+from typing import Any, Literal
 
 import numpy as np
 
 from workbench.errors import OutputError
 
-__all__ = ["write_json", "write_text", "json_default", "file_mode", "OutputSet", "OutputError",
+__all__ = ["write_json", "write_text", "json_default", "to_jsonable", "complex_pairs",
+           "from_complex_pairs", "file_mode", "OutputSet", "OutputError",
            "MAX_OUTPUT_BYTES"]
 
 #: Largest file a command writes (bytes); a bigger output is refused before anything is written
@@ -20,15 +22,70 @@ __all__ = ["write_json", "write_text", "json_default", "file_mode", "OutputSet",
 MAX_OUTPUT_BYTES = 200 * 2**20
 
 
+def complex_pairs(values: Any) -> list[list[float]]:
+    """Complex numbers as JSON: ``[[re, im], ...]`` (e.g. Floquet multipliers), flattened."""
+    return [[float(np.real(z)), float(np.imag(z))] for z in np.asarray(values).ravel()]
+
+
+def from_complex_pairs(pairs: Any) -> np.ndarray:
+    """Inverse of :func:`complex_pairs`: a complex array (empty for an empty or missing list)."""
+    return np.array([complex(a, b) for a, b in pairs], dtype=complex) if pairs else np.zeros(0, complex)
+
+
 def json_default(obj: Any) -> Any:
-    """JSON encoder for NumPy scalars/arrays and complex numbers ([re, im])."""
+    """JSON encoder hook (``json.dumps(default=...)``) for NumPy scalars/arrays and complex numbers
+    (``[re, im]``); complex arrays become lists of pairs."""
     if isinstance(obj, np.ndarray):
-        return obj.tolist()
+        return complex_pairs(obj) if np.iscomplexobj(obj) else obj.tolist()
     if isinstance(obj, (np.floating, np.integer, np.bool_)):
         return obj.item()
-    if isinstance(obj, complex):
-        return [obj.real, obj.imag]
+    if isinstance(obj, (complex, np.complexfloating)):
+        return [float(obj.real), float(obj.imag)]
     raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
+
+
+def to_jsonable(x: Any, *, nonfinite: Literal["keep", "null", "text"] = "keep",
+                strict: bool = False, name: str = "value") -> Any:
+    """Plain-Python copy of ``x`` that :func:`json.dumps` writes, recursively.
+
+    Mappings become dicts with ``str`` keys, tuples/lists/arrays become lists, NumPy scalars become
+    ``bool``/``int``/``float``, complex numbers ``[re, im]`` (a 1-D complex array becomes what
+    :func:`complex_pairs` gives).
+
+    Parameters
+    ----------
+    nonfinite
+        What a non-finite float becomes: ``"keep"`` (``nan``/``inf``, Python's JSON extension),
+        ``"null"`` (``None``, strict JSON) or ``"text"`` (``None`` for NaN, ``"inf"``/``"-inf"``).
+    strict
+        Raise :class:`TypeError` naming the field path (``name.key``) for a value of any other type;
+        otherwise such values are returned unchanged.
+    name
+        Field path used in that message.
+    """
+    if isinstance(x, Mapping):
+        return {str(k): to_jsonable(v, nonfinite=nonfinite, strict=strict, name=f"{name}.{k}")
+                for k, v in x.items()}
+    if isinstance(x, np.ndarray):
+        x = x.tolist()
+    if isinstance(x, (list, tuple)):
+        return [to_jsonable(v, nonfinite=nonfinite, strict=strict, name=name) for v in x]
+    if isinstance(x, (bool, np.bool_)):
+        return bool(x)
+    if isinstance(x, (int, np.integer)):
+        return int(x)
+    if isinstance(x, (float, np.floating)):
+        x = float(x)
+        if math.isfinite(x) or nonfinite == "keep":
+            return x
+        if nonfinite == "null" or math.isnan(x):
+            return None
+        return "inf" if x > 0 else "-inf"
+    if isinstance(x, (complex, np.complexfloating)):
+        return [float(x.real), float(x.imag)]
+    if strict and not (x is None or isinstance(x, str)):
+        raise TypeError(f"{name}: value of type {type(x).__name__} is not JSON-serialisable")
+    return x
 
 
 _UMASK: int | None = None

@@ -30,6 +30,7 @@ import numpy as np
 import pyarrow as pa
 
 from workbench.errors import MapError
+from workbench.io import to_jsonable
 
 __all__ = ["plot_map", "plot_robustness", "robustness_summary", "load", "metric_column", "ALIASES"]
 
@@ -100,16 +101,8 @@ def _floats(table: pa.Table, name: str) -> np.ndarray:
 
 
 def _jsonable(x: Any) -> Any:
-    if isinstance(x, (float, np.floating)):
-        x = float(x)
-        return x if math.isfinite(x) else (None if math.isnan(x) else ("inf" if x > 0 else "-inf"))
-    if isinstance(x, (np.integer,)):
-        return int(x)
-    if isinstance(x, dict):
-        return {k: _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    return x
+    """The summary as JSON: NaN → null, ±inf → "inf"/"-inf"."""
+    return to_jsonable(x, nonfinite="text")
 
 
 # ------------------------------------------------------------------------------------------ summary

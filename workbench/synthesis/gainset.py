@@ -36,7 +36,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from workbench.errors import GainSetError
-from workbench.io import short_repr as _short
+from workbench.io import short_repr as _short, to_jsonable
 from workbench.models.structures import STRUCTURES as _REGISTRY
 
 __all__ = ["GainSet", "GainSetError", "FORMAT", "FORMAT_VERSION", "STRUCTURES"]
@@ -101,28 +101,13 @@ def _matrix(name: str, value: Any, shape: tuple[int, int] | None) -> np.ndarray:
     return a
 
 
-
-
-def _jsonable(x: Any, name: str) -> Any:
-    """Convert to strict-JSON values (NumPy → lists/floats, non-finite → None)."""
-    if isinstance(x, Mapping):
-        return {str(k): _jsonable(v, f"{name}.{k}") for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v, name) for v in x]
-    if isinstance(x, np.ndarray):
-        return _jsonable(x.tolist(), name)
-    if isinstance(x, (bool, np.bool_)):
-        return bool(x)
-    if isinstance(x, (int, np.integer)):
-        return int(x)
-    if isinstance(x, (float, np.floating)):
-        x = float(x)
-        return x if math.isfinite(x) else None
-    if x is None or isinstance(x, str):
-        return x
-    if isinstance(x, complex):
-        return [x.real, x.imag]
-    raise GainSetError(f"gain set field '{name}': value of type {type(x).__name__} is not JSON-serialisable")
+def _strict_json(x: Mapping[str, Any], name: str) -> dict[str, Any]:
+    """Strict-JSON copy of a metadata field (NumPy → lists/floats, non-finite → None)."""
+    try:
+        return to_jsonable(dict(x), nonfinite="null", strict=True, name=name)
+    except TypeError as exc:
+        field_name, _, reason = str(exc).partition(": ")
+        raise GainSetError(f"gain set field '{field_name}': {reason}") from None
 
 
 @dataclass(frozen=True)
@@ -184,8 +169,8 @@ class GainSet:
         object.__setattr__(self, "lam", tuple(float(x) for x in np.ravel(self.lam)))
         object.__setattr__(self, "lam_design", tuple(float(x) for x in np.ravel(self.lam_design)))
         object.__setattr__(self, "state_names", tuple(str(x) for x in self.state_names))
-        object.__setattr__(self, "params", _jsonable(dict(self.params), "params"))
-        object.__setattr__(self, "certificate", _jsonable(dict(self.certificate), "certificate"))
+        object.__setattr__(self, "params", _strict_json(self.params, "params"))
+        object.__setattr__(self, "certificate", _strict_json(self.certificate, "certificate"))
         self._validate()
 
     # ------------------------------------------------------------------ validation

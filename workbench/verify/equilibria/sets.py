@@ -45,6 +45,7 @@ from typing import Any, Callable, Iterable, Mapping, Sequence
 
 import numpy as np
 
+from workbench.io import to_jsonable
 from workbench.models.friction import (COL_DELTA as DELTA, COL_FC as FC, COL_FS as FS, COL_FV as FV,
                                        COL_KIND as KIND, COL_VS as VS, branch_force, branch_slope)
 from workbench.models.structures import S1, S2, S3, S4, S5, S6, register_aspect
@@ -604,7 +605,7 @@ class EquilibriumSet:
             "piece_intervals": [list(x) for x in self.piece_intervals],
             "pieces": [p.to_dict() for p in self.pieces],
             "assumptions": list(self.assumptions),
-            "parameters": _jsonable(dict(self.parameters)),
+            "parameters": to_jsonable(dict(self.parameters)),
         }
 
 
@@ -612,18 +613,6 @@ def _piece_extreme(p: EquilibriumPiece, which: int) -> np.ndarray:
     if p.extremes is None:  # all builders set it; fall back to the first/last point
         return np.asarray(p.points[0 if which == 0 else -1]).copy()
     return np.asarray(p.extremes[which]).copy()
-
-
-def _jsonable(x: Any) -> Any:
-    if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    if isinstance(x, (np.floating, np.integer)):
-        return x.item()
-    return x
 
 
 # -- piece builders ---------------------------------------------------------------------------

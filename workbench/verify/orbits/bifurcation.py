@@ -24,6 +24,8 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from workbench.io import complex_pairs, from_complex_pairs, to_jsonable
+
 __all__ = ["BranchPoint", "Branch", "BifurcationPoint", "BifurcationDiagram", "plot_diagram",
            "BIFURCATION_TYPES"]
 
@@ -37,14 +39,6 @@ BIFURCATION_TYPES = (
     "discontinuous",       # event structure changes (stick/slide phase appears or vanishes)
     "stability_change",    # stability changed but no smooth test function located it
 )
-
-
-def _pairs(w) -> list[list[float]]:
-    return [[float(np.real(z)), float(np.imag(z))] for z in np.asarray(w).ravel()]
-
-
-def _unpairs(p) -> np.ndarray:
-    return np.array([complex(a, b) for a, b in p], dtype=complex) if p else np.zeros(0, complex)
 
 
 @dataclass
@@ -84,25 +78,25 @@ class BranchPoint:
             "min_state": [float(v) for v in self.min_state],
             "max_state": [float(v) for v in self.max_state],
             "point": [float(v) for v in self.point],
-            "floquet": _pairs(self.multipliers),
+            "floquet": complex_pairs(self.multipliers),
             "stable": bool(self.stable),
             "stick_phases": int(self.stick_phases),
             "symmetric": bool(self.symmetric),
             "trivial_error": float(self.trivial_error),
         }
         if self.half_multipliers is not None:
-            d["half_period_multipliers"] = _pairs(self.half_multipliers)
+            d["half_period_multipliers"] = complex_pairs(self.half_multipliers)
         return d
 
     @classmethod
     def from_dict(cls, d: dict) -> "BranchPoint":
         hm = d.get("half_period_multipliers")
         return cls(float(d["param"]), float(d["period"]), np.asarray(d.get("point", []), float),
-                   _unpairs(d.get("floquet", [])), bool(d["stable"]),
+                   from_complex_pairs(d.get("floquet", [])), bool(d["stable"]),
                    np.asarray(d["max_abs"], float), np.asarray(d.get("min_state", [-v for v in d["max_abs"]]), float),
                    np.asarray(d.get("max_state", d["max_abs"]), float), int(d.get("stick_phases", 0)),
                    bool(d.get("symmetric", False)), float(d.get("trivial_error", float("nan"))),
-                   None if hm is None else _unpairs(hm))
+                   None if hm is None else from_complex_pairs(hm))
 
 
 @dataclass
@@ -133,7 +127,7 @@ class Branch:
 
     def to_dict(self) -> dict:
         return {"id": self.id, "kind": self.kind, "mirror_of": self.mirror_of, "origin": self.origin,
-                "stop_reasons": dict(self.stop_reasons), "meta": _jsonable(self.meta),
+                "stop_reasons": dict(self.stop_reasons), "meta": to_jsonable(self.meta),
                 "param_span": list(self.param_span),
                 "points": [p.to_dict() for p in self.points]}
 
@@ -161,8 +155,8 @@ class BifurcationPoint:
         return {"type": self.type, "param": float(self.param), "branch": int(self.branch),
                 "period": float(self.period), "amplitude": float(self.amplitude),
                 "point": None if self.point is None else [float(v) for v in self.point],
-                "floquet": None if self.multipliers is None else _pairs(self.multipliers),
-                "tolerance": float(self.tolerance), "details": _jsonable(self.details),
+                "floquet": None if self.multipliers is None else complex_pairs(self.multipliers),
+                "tolerance": float(self.tolerance), "details": to_jsonable(self.details),
                 "switched_to": list(self.switched_to)}
 
     @classmethod
@@ -170,29 +164,9 @@ class BifurcationPoint:
         return cls(str(d["type"]), float(d["param"]), int(d["branch"]), float(d.get("period", np.nan)),
                    float(d.get("amplitude", np.nan)),
                    None if d.get("point") is None else np.asarray(d["point"], float),
-                   None if d.get("floquet") is None else _unpairs(d["floquet"]),
+                   None if d.get("floquet") is None else from_complex_pairs(d["floquet"]),
                    float(d.get("tolerance", np.nan)), dict(d.get("details", {})),
                    list(d.get("switched_to", [])))
-
-
-def _jsonable(x: Any) -> Any:
-    if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, np.ndarray):
-        if np.iscomplexobj(x):
-            return _pairs(x)
-        return x.tolist()
-    if isinstance(x, (np.floating,)):
-        return float(x)
-    if isinstance(x, (np.integer,)):
-        return int(x)
-    if isinstance(x, (np.bool_,)):
-        return bool(x)
-    if isinstance(x, complex):
-        return [x.real, x.imag]
-    return x
 
 
 @dataclass
@@ -231,8 +205,8 @@ class BifurcationDiagram:
                 "branches": [b.to_dict() for b in self.branches],
                 "bifurcations": [b.to_dict() for b in self.bifurcations],
                 "cycle_param_intervals": [list(iv) for iv in self.cycle_param_intervals()],
-                "equilibrium_stability": _jsonable(self.equilibrium_stability),
-                "settings": _jsonable(self.settings), "wall_time_s": float(self.wall_time_s),
+                "equilibrium_stability": to_jsonable(self.equilibrium_stability),
+                "settings": to_jsonable(self.settings), "wall_time_s": float(self.wall_time_s),
                 "notes": list(self.notes)}
 
     def to_json(self, path: str | Path | None = None, **kw) -> str:

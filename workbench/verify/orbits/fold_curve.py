@@ -38,6 +38,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from workbench.io import complex_pairs
 from workbench.verify.simulation.loop import ClosedLoop
 from workbench.verify.orbits.hybrid_bvp import (HybridBVP, HybridBVPError, LoopStructure, ModeSequence, _rk_steps, loop_data,
                          mode_sequence)
@@ -75,7 +76,7 @@ class FoldPoint:
     def to_dict(self) -> dict:
         return {"params": [float(v) for v in self.params], "period": float(self.period),
                 "point": [float(v) for v in self.point],
-                "floquet": [[float(z.real), float(z.imag)] for z in self.multipliers],
+                "floquet": complex_pairs(self.multipliers),
                 "stick_phases": int(self.stick_phases), "mode_sequence": list(self.sequence)}
 
 

@@ -41,6 +41,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from workbench.io import complex_pairs
 from workbench.verify.simulation import _kernels as K
 from workbench.verify.simulation.loop import ClosedLoop, mode_name
 from workbench.errors import HybridBVPError
@@ -587,7 +588,7 @@ class HybridOrbit:
     def to_dict(self) -> dict[str, Any]:
         return {"period": self.period, "point": [float(v) for v in self.point],
                 "durations": [float(v) for v in self.bvp.durations(self.X)],
-                "floquet": [[float(z.real), float(z.imag)] for z in self.multipliers],
+                "floquet": complex_pairs(self.multipliers),
                 "mode_sequence": self.bvp.seq.to_dict(), "rk4_steps": list(self.bvp.steps)}
 
 
