@@ -572,7 +572,47 @@ class CoulombStatic(_CoulombBranch, _Elementary):
 
 
 @dataclass(frozen=True)
-class ExponentialStribeck(_Elementary):
+class _Stribeck(_Elementary):
+    """What the two Stribeck shapes [6.3], [6.4] share: parameters Fc, Fs, vs, δ, Fv (units in the
+    subclasses), the rest interval [−Fs, Fs], the kernel row and λ = −c(δ)(Fs − Fc)/vs [6.6], [6.7]
+    with the shape's constant c (ρ or σ), no finite λ for δ < 1 unless Fs == Fc."""
+
+    Fc: float
+    Fs: float
+    vs: float
+    delta: float
+    Fv: float = 0.0
+    _kernel_kind: ClassVar[int]
+
+    def __post_init__(self) -> None:
+        _check_stribeck(type(self).__name__, self)
+
+    @staticmethod
+    def _shape_constant(delta: float) -> float:
+        """c(δ) of λ = −c(δ)(Fs − Fc)/vs: :func:`stribeck_rho` or :func:`stribeck_sigma`."""
+        raise NotImplementedError
+
+    def _g0(self) -> float:
+        return self.Fs
+
+    def _rest_half(self) -> float:
+        return self.Fs
+
+    def _kernel_row(self) -> list[float]:
+        return [self._kernel_kind, self.Fc, self.Fs, self.vs, self.delta, self.Fv]
+
+    def _lambda0(self) -> float:
+        if self.Fs == self.Fc:
+            return 0.0  # no Stribeck drop: the law is Coulomb, whatever δ
+        if self.delta < 1:
+            raise NoFiniteSectorBound(
+                f"{self._kind} with delta={self.delta!r} < 1: the slope is unbounded at "
+                "v -> 0+, no finite lambda exists")
+        return -self._shape_constant(self.delta) * (self.Fs - self.Fc) / self.vs
+
+
+@dataclass(frozen=True)
+class ExponentialStribeck(_Stribeck):
     """Exponential Stribeck law [2.6], [2.7], [6.3]: g(v) = Fc + (Fs − Fc)·exp(−|v/vs|^δ) + Fv·|v|.
 
     δ = 1 Tustin, δ = 2 Gaussian (Armstrong); λ = −ρ(δ)(Fs − Fc)/vs (+ Fv) [6.6] with
@@ -592,15 +632,9 @@ class ExponentialStribeck(_Elementary):
         Viscous coefficient [N·s/m], default 0 (usually kept in A).
     """
 
-    Fc: float
-    Fs: float
-    vs: float
-    delta: float
-    Fv: float = 0.0
     _kind: ClassVar[str] = "stribeck-exp"
-
-    def __post_init__(self) -> None:
-        _check_stribeck("ExponentialStribeck", self)
+    _kernel_kind: ClassVar[int] = KIND_EXP
+    _shape_constant = staticmethod(stribeck_rho)  # [6.6]
 
     def _g(self, s):
         u = s / self.vs
@@ -612,42 +646,18 @@ class ExponentialStribeck(_Elementary):
         # d/ds exp(−u^δ) = −(δ/vs)·u^(δ−1)·exp(−u^δ)
         return -(self.Fs - self.Fc) / self.vs * d * u ** (d - 1.0) * np.exp(-(u ** d)) + self.Fv
 
-    def _g0(self) -> float:
-        return self.Fs
-
-    def _rest_half(self) -> float:
-        return self.Fs
-
-    def _kernel_row(self) -> list[float]:
-        return [KIND_EXP, self.Fc, self.Fs, self.vs, self.delta, self.Fv]
-
-    def _lambda0(self) -> float:
-        if self.Fs == self.Fc:
-            return 0.0  # no Stribeck drop: the law is Coulomb, whatever δ
-        if self.delta < 1:
-            raise NoFiniteSectorBound(
-                f"stribeck-exp with delta={self.delta!r} < 1: the slope is unbounded at v -> 0+, "
-                "no finite lambda exists")
-        return -stribeck_rho(self.delta) * (self.Fs - self.Fc) / self.vs  # [6.6]
-
 
 @dataclass(frozen=True)
-class RationalStribeck(_Elementary):
+class RationalStribeck(_Stribeck):
     """Rational Stribeck law [2.9], [6.4]: g(v) = Fc + (Fs − Fc)/(1 + |v/vs|^δ) + Fv·|v|.
 
     λ = −σ(δ)(Fs − Fc)/vs (+ Fv) [6.7] with :func:`stribeck_sigma`; no finite λ for δ < 1.
     Parameters and units as :class:`ExponentialStribeck`.
     """
 
-    Fc: float
-    Fs: float
-    vs: float
-    delta: float
-    Fv: float = 0.0
     _kind: ClassVar[str] = "stribeck-rational"
-
-    def __post_init__(self) -> None:
-        _check_stribeck("RationalStribeck", self)
+    _kernel_kind: ClassVar[int] = KIND_RATIONAL
+    _shape_constant = staticmethod(stribeck_sigma)  # [6.7]
 
     def _g(self, s):
         u = s / self.vs
@@ -657,24 +667,6 @@ class RationalStribeck(_Elementary):
         u = s / self.vs
         d = self.delta
         return -(self.Fs - self.Fc) / self.vs * d * u ** (d - 1.0) / (1.0 + u ** d) ** 2 + self.Fv
-
-    def _g0(self) -> float:
-        return self.Fs
-
-    def _rest_half(self) -> float:
-        return self.Fs
-
-    def _kernel_row(self) -> list[float]:
-        return [KIND_RATIONAL, self.Fc, self.Fs, self.vs, self.delta, self.Fv]
-
-    def _lambda0(self) -> float:
-        if self.Fs == self.Fc:
-            return 0.0
-        if self.delta < 1:
-            raise NoFiniteSectorBound(
-                f"stribeck-rational with delta={self.delta!r} < 1: the slope is unbounded at "
-                "v -> 0+, no finite lambda exists")
-        return -stribeck_sigma(self.delta) * (self.Fs - self.Fc) / self.vs  # [6.7]
 
 
 @dataclass(frozen=True)
