@@ -290,6 +290,26 @@ def _roots(r: Callable[[np.ndarray], np.ndarray], W: float, n_grid: int = _DEFAU
     return dedup
 
 
+#: |w| searched [velocity units] when no finite radius guarantees that every rest point has
+#: |w| ≤ W (the report then says so in its assumptions).
+FALLBACK_RADIUS = 1e3
+
+
+def _search_radius(alpha: float, beta: float, row: np.ndarray, M: float,
+                   w_max: float | None) -> tuple[float, bool]:
+    """(W, guaranteed): the caller's ``w_max``, else :func:`_radius`, else ``FALLBACK_RADIUS``
+    (``guaranteed`` False only in that last case)."""
+    if w_max is not None:
+        return float(w_max), True
+    W = _radius(alpha, beta, row, M)
+    return (W, True) if math.isfinite(W) else (FALLBACK_RADIUS, False)
+
+
+def _unguarded(label: str, W: float) -> str:
+    """The assumption a report states when the rest points were searched only in |w| ≤ W."""
+    return f"{label}: no guaranteed search radius, |w| ≤ {W:g} searched"
+
+
 def _radius(alpha: float, beta: float, row: np.ndarray, M: float) -> float:
     """Radius W with |α·u + β·g(u)| > M for all u > W (g = branch of ``row``); inf if none.
 
@@ -835,10 +855,8 @@ def _one_dim_set(*, structure: str, G: Callable[[np.ndarray], np.ndarray], alpha
     M = max(abs(lo), abs(hi))
     phi = lambda w: signed_force(comp, w)  # noqa: E731
     for sign, row in ((1.0, comp[0]), (-1.0, comp[1])):
-        W = _radius(alpha, beta, row, M) if w_max is None else float(w_max)
-        if not math.isfinite(W):
-            unbounded = True
-            W = 1e3
+        W, guaranteed = _search_radius(alpha, beta, row, M, w_max)
+        unbounded |= not guaranteed
         ivs, reached = _inclusion_intervals(lambda u, s=sign: G(s * u), lo, hi, W, n_grid)
         unbounded |= reached and w_max is None
         for a, b in ivs:
@@ -1360,10 +1378,9 @@ def compute_equilibria(loop: Any, *, n_grid: int = _DEFAULT_GRID, w_max: float |
                     w = np.asarray(w, float).reshape(-1)
                     return Ffun(w)[:, None] * zF[None, :] + phi(w)[:, None] * zH[None, :]
 
-                W = _radius(1.0 / gF, -gH / gF, row, scale) if w_max is None else w_max
-                if not math.isfinite(W):
-                    W = 1e3
-                    assumptions.append(f"{label}: no guaranteed search radius, |w| ≤ 1e3 searched")
+                W, guaranteed = _search_radius(1.0 / gF, -gH / gF, row, scale, w_max)
+                if not guaranteed:
+                    assumptions.append(_unguarded(label, W))
                 ivs, reached = _inclusion_intervals(lambda u, sg=sign: Ffun(sg * u), lo, hi, W, n_grid)
                 if reached:
                     assumptions.append(f"{label}: inclusion holds up to the search radius {W:g}")
@@ -1373,9 +1390,9 @@ def compute_equilibria(loop: Any, *, n_grid: int = _DEFAULT_GRID, w_max: float |
             elif mS == 2:
                 # w = gH·F̂(w) independent of F: roots, then F free in the rest interval
                 rfun = lambda w, gH=gH: np.asarray(w, float) - gH * phi(w)  # noqa: E731
-                W = _radius(1.0, -gH, row, 0.0) if w_max is None else w_max
-                if not math.isfinite(W):
-                    W = 1e3
+                W, guaranteed = _search_radius(1.0, -gH, row, 0.0, w_max)
+                if not guaranteed:
+                    assumptions.append(_unguarded(label, W))
                 for u in _roots(lambda u, sg=sign: rfun(sg * u), W, n_grid, scale=W):
                     w = sign * u
                     ph = float(phi(np.array([w]))[0])
@@ -1387,9 +1404,9 @@ def compute_equilibria(loop: Any, *, n_grid: int = _DEFAULT_GRID, w_max: float |
                 if abs(a2) > 1e-12:
                     kk = (a1 * gF + a2 * gH) / a2
                     rfun = lambda w, kk=kk: np.asarray(w, float) - kk * phi(w)  # noqa: E731
-                    W = _radius(1.0, -kk, row, 0.0) if w_max is None else w_max
-                    if not math.isfinite(W):
-                        W = 1e3
+                    W, guaranteed = _search_radius(1.0, -kk, row, 0.0, w_max)
+                    if not guaranteed:
+                        assumptions.append(_unguarded(label, W))
                     for u in _roots(lambda u, sg=sign: rfun(sg * u), W, n_grid, scale=W):
                         w = sign * u
                         ph = float(phi(np.array([w]))[0])
