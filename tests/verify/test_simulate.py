@@ -438,6 +438,37 @@ def test_trajectory_dense_evaluation_and_event_records():
     assert np.allclose(thin.final_state, tr.final_state, atol=1e-12)
 
 
+def test_event_log_reads_like_the_list_of_its_events():
+    """The simulator's events are an EventLog (arrays, no object per event): reading it gives the
+    same Events as building them one by one from its rows, and counting/selecting by kind on the
+    arrays agrees with doing it on those Events."""
+    import pickle
+
+    from workbench.verify.simulation.trajectory import Event, EventKind, EventLog
+
+    tr = simulate(s3r(2.5), [3.1, 0.0, 3.0, 0.0], 8.0)
+    log = tr.events
+    assert isinstance(log, EventLog) and len(log) > 10
+    one_by_one = [Event(float(log.t[i]), EventKind(EVENT_KINDS[log.kind_code[i]]), log.z[i].copy(),
+                        int(log.from_mode[i]), int(log.to_mode[i])) for i in range(len(log))]
+    assert log == one_by_one and list(log) == log
+    assert log[-1].to_dict() == one_by_one[-1].to_dict() and log[len(log) - 1].t == log.t[-1]
+    assert [e.t for e in log[2:5]] == [e.t for e in one_by_one[2:5]]
+    with pytest.raises(IndexError):
+        log[len(log)]
+    counts = {k: sum(1 for e in one_by_one if e.kind == k) for k in EVENT_KINDS}
+    assert tr.event_counts() == counts and sum(counts.values()) == len(log)
+    assert [e.t for e in tr.events_of("crossing")] == [e.t for e in one_by_one if e.kind == "crossing"]
+    assert np.array_equal(tr.event_times("slip_to_stick"),
+                          [e.t for e in one_by_one if e.kind == "slip_to_stick"])
+    assert log.kinds() == tuple(str(e.kind) for e in one_by_one)
+    assert pickle.loads(pickle.dumps(log)) == log
+    assert log != one_by_one[:-1] and log != []
+    with pytest.raises(AttributeError):
+        log.t = log.t
+    assert not log.t.flags.writeable
+
+
 def test_t0_offset_and_input_validation():
     loop = s3()
     a = simulate(loop, [1.0, 0.1, 1.0, 0.1], 3.0)

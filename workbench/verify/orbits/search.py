@@ -47,7 +47,7 @@ import numpy as np
 from workbench.verify.budget import expired as _budget_expired
 from workbench.verify.orbits.shooting import (FlowError, PeriodicOrbit, ShootingError, _event_kind, _event_state, _event_time,
                      is_odd_flow, pick_phase_point, same_orbit, shoot)
-from workbench.verify.simulation.trajectory import EventKind, SimStatus
+from workbench.verify.simulation.trajectory import EventKind, EventLog, SimStatus
 
 __all__ = ["SearchResult", "search_cycles", "initial_states", "detect_recurrence", "Recurrence",
            "equilibrium_starts", "EQUILIBRIUM_RADII", "HORIZON_CAP_FACTOR", "ORIGINS"]
@@ -91,16 +91,21 @@ class Recurrence:
 
 
 def _section_points(traj: Any, t_from: float, vi: int) -> tuple[np.ndarray, np.ndarray]:
-    events = list(getattr(traj, "events", []) or [])
-    ts, zs = [], []
-    for e in events:
-        if _event_kind(e) in _SECTION_KINDS:
-            t = _event_time(e)
-            if t >= t_from:
-                ts.append(t)
-                zs.append(_event_state(e))
-    if len(ts) >= 3:
-        return np.asarray(ts), np.asarray(zs)
+    events = getattr(traj, "events", None)
+    if isinstance(events, EventLog):      # the simulator's events: select on the arrays
+        sel = events.mask(*_SECTION_KINDS) & (events.t >= t_from)
+        if np.count_nonzero(sel) >= 3:
+            return events.t[sel], events.z[sel]
+    else:
+        ts, zs = [], []
+        for e in events or ():
+            if _event_kind(e) in _SECTION_KINDS:
+                t = _event_time(e)
+                if t >= t_from:
+                    ts.append(t)
+                    zs.append(_event_state(e))
+        if len(ts) >= 3:
+            return np.asarray(ts), np.asarray(zs)
     # sample-based downward crossings of v = 0, refined on the dense output if there is one
     t = np.asarray(traj.t, dtype=float)
     z = np.asarray(traj.z, dtype=float)

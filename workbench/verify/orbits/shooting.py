@@ -38,7 +38,7 @@ import numpy as np
 from workbench.errors import FlowError, ShootingError
 from workbench.models.friction import kernel_force, kernel_rest_interval
 
-from workbench.verify.simulation.trajectory import Event, EventKind, SimStatus, Trajectory
+from workbench.verify.simulation.trajectory import Event, EventKind, EventLog, SimStatus, Trajectory
 
 __all__ = [
     "Flow",
@@ -482,8 +482,8 @@ class ClosedLoopFlow(FlowSystem):
                 raise FlowError("simulator returned no monodromy")
             Phi = np.asarray(Phi, dtype=float)
         counts = dict(traj.event_counts()) if hasattr(traj, "event_counts") else {}
-        events = list(getattr(traj, "events", []) or [])
-        kinds = tuple(_event_kind(e) for e in events)
+        events = getattr(traj, "events", None)
+        kinds = events.kinds() if isinstance(events, EventLog) else tuple(_event_kind(e) for e in events or ())
         info = {"stick_phases": int(counts.get("slip_to_stick", 0)), "event_counts": counts,
                 "signature": kinds, "trajectory": traj, "status": status}
         for bad in (EventKind.ZENO, EventKind.REPULSIVE):
@@ -742,12 +742,18 @@ def pick_phase_point(traj: Any, t_from: float, t_to: float, vi: int, margin: flo
     if not np.any(sel):
         return None
     ts, zs = t[sel], z[sel]
-    ev_t = np.array([_event_time(e) for e in (getattr(traj, "events", None) or [])], dtype=float)
+    events = getattr(traj, "events", None)
+    ev_t = events.t if isinstance(events, EventLog) else \
+        np.array([_event_time(e) for e in (events or [])], dtype=float)
     ev_t = ev_t[(ev_t >= t_from - 1.0 * (t_to - t_from)) & (ev_t <= t_to + 1.0 * (t_to - t_from))]
     gap = margin * max(t_to - t_from, 1e-300)
     ok = np.ones(ts.size, dtype=bool)
-    for te in ev_t:
-        ok &= np.abs(ts - te) > gap
+    if ev_t.size:
+        # |ts − te| > gap for every event te  <=>  for the nearest event on either side
+        ev_s = np.sort(ev_t)
+        j = np.searchsorted(ev_s, ts)
+        ok &= np.abs(ts - ev_s[np.clip(j, 0, ev_s.size - 1)]) > gap
+        ok &= np.abs(ts - ev_s[np.clip(j - 1, 0, ev_s.size - 1)]) > gap
     if not np.any(ok):
         return None
     k = np.flatnonzero(ok)[int(np.argmax(np.abs(zs[ok, vi])))]

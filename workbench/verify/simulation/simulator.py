@@ -31,7 +31,7 @@ import numpy as np
 from workbench.verify.simulation import _kernels as K
 from workbench.verify import budget as _budget
 from workbench.verify.simulation.loop import ClosedLoop
-from workbench.verify.simulation.trajectory import Event, EventKind, SimStatus, Trajectory
+from workbench.verify.simulation.trajectory import EventLog, SimStatus, Trajectory
 
 __all__ = ["simulate", "flow", "METHODS"]
 
@@ -128,13 +128,16 @@ def simulate(loop: ClosedLoop, z0, t_end: float, *, method: str = "exact",
     max_wall_s = min(float(max_wall_s), _budget.remaining())
     steps_per_chunk = _CHUNK_STEPS if max_wall_s > 0.5 else 256
 
-    pre_events: list[Event] = []
+    # the events as arrays per chunk (an EventLog at the end: no Python object per event);
+    # first the start on a repulsive set, if it is one
+    Et, Ek, Ez, Ef, Eto = [], [], [], [], []
     if method == "exact":
         fm, cm, frep, crep = K.initial_modes_p(z0, P)
         fm, cm = int(fm), int(cm)
         if frep or crep:
             code = 10 * fm + cm
-            pre_events.append(Event(t0, EventKind.REPULSIVE, z0.copy(), code, code))
+            Et.append(np.array([t0])); Ek.append(np.array([K.EV_REPULSIVE])); Ez.append(z0[None, :].copy())
+            Ef.append(np.array([code])); Eto.append(np.array([code]))
     else:
         fm, cm = 0, 0
     ny = nz + nz * nz if sensitivity else nz
@@ -145,14 +148,13 @@ def simulate(loop: ClosedLoop, z0, t_end: float, *, method: str = "exact",
     st = np.array([t0, 0.0, -np.inf])
     ist = np.zeros(K.NIST, dtype=np.int64)
     ist[K.I_FM], ist[K.I_CM] = fm, cm
-    ist[K.I_NEV] = len(pre_events)
+    ist[K.I_NEV] = len(Et)
     ring = np.zeros(K.ZENO_RING)
     zdt = float(zeno_window) if zeno_window is not None else 1e-9 * max(1.0, t_end - t0)
     hmax = float(h_max) if h_max is not None else max(t_end - t0, 1e-300)
 
     cap_p = _CHUNK_STEPS // store_every + 4 * _CHUNK_EVENTS + 16
     Ts, Zs, Fs, Ms = [], [], [], []
-    Et, Ek, Ez, Ef, Eto = [], [], [], [], []
     n_stored = 0
     status = K.ST_CONTINUE
     # None: exact without sensitivity, whose compiled loop leaves out the variational and the
@@ -202,10 +204,8 @@ def simulate(loop: ClosedLoop, z0, t_end: float, *, method: str = "exact",
         z_arr = np.vstack([z_arr, y[:nz]])
         f_arr = np.vstack([f_arr, f_arr[-1:] if len(f_arr) else np.zeros((1, nz))])
         m_arr = np.append(m_arr, 10 * int(ist[K.I_FM]) + int(ist[K.I_CM]))
-    events = list(pre_events)
-    for et, ek, ez, ef, eto in zip(np.concatenate(Et), np.concatenate(Ek),
-                                   np.concatenate(Ez), np.concatenate(Ef), np.concatenate(Eto)):
-        events.append(Event(float(et), EventKind.from_code(ek), ez.copy(), int(ef), int(eto)))
+    events = EventLog(np.concatenate(Et), np.concatenate(Ek), np.concatenate(Ez),
+                      np.concatenate(Ef), np.concatenate(Eto))
     wall = time.perf_counter() - wall0
     final = y[:nz].copy()
     final_mode = int(m_arr[-1]) if len(m_arr) else 10 * fm + cm

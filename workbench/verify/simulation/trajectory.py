@@ -10,6 +10,8 @@ state after the event.
 from __future__ import annotations
 
 import enum
+import operator
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -18,7 +20,7 @@ import numpy as np
 from workbench.verify.simulation import _kernels as _K
 from workbench.verify.simulation._kernels import EVENT_NAMES
 
-__all__ = ["Event", "Trajectory", "EVENT_KINDS", "SimStatus", "EventKind", "Mode"]
+__all__ = ["Event", "EventLog", "Trajectory", "EVENT_KINDS", "SimStatus", "EventKind", "Mode"]
 
 
 class SimStatus(enum.StrEnum):
@@ -116,12 +118,114 @@ class Event:
                 "from_mode": int(self.from_mode), "to_mode": int(self.to_mode)}
 
 
+class EventLog(Sequence[Event]):
+    """The events of one simulation as arrays, read as a sequence of :class:`Event`.
+
+    The compiled simulator records the events into arrays (one row per event); a stick–slip
+    run has thousands of them (the default design's search: ~3 700 per 10 s run), and building
+    one Python object per event cost more than the integration itself.  The arrays are kept and
+    an :class:`Event` is built only when one is read (indexing, iteration); counting and
+    selecting by kind work on the arrays.  Read-only; equal to a list of the same events
+    (``log == []`` for a run without events).
+
+    Parameters
+    ----------
+    t : ndarray, shape (n,)
+        Event times [s].
+    kind_code : ndarray of int, shape (n,)
+        Kernel ``EV_*`` codes (the order of :class:`EventKind`).
+    z : ndarray, shape (n, nz)
+        States at the events.
+    from_mode, to_mode : ndarray of int, shape (n,)
+        Mode codes before and after.
+    """
+
+    __slots__ = ("t", "kind_code", "z", "from_mode", "to_mode")
+
+    def __init__(self, t: np.ndarray, kind_code: np.ndarray, z: np.ndarray, from_mode: np.ndarray,
+                 to_mode: np.ndarray) -> None:
+        arrays = (np.asarray(t, dtype=float).reshape(-1), np.asarray(kind_code, dtype=np.int64).reshape(-1),
+                  np.asarray(z, dtype=float), np.asarray(from_mode, dtype=np.int64).reshape(-1),
+                  np.asarray(to_mode, dtype=np.int64).reshape(-1))
+        n = arrays[0].shape[0]
+        if any(a.shape[0] != n for a in arrays) or arrays[2].ndim != 2:
+            raise ValueError("EventLog: t, kind_code, z (2-d), from_mode and to_mode need one row per event")
+        for name, a in zip(self.__slots__, arrays):
+            a.setflags(write=False)
+            object.__setattr__(self, name, a)
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        raise AttributeError("EventLog is read-only")
+
+    def __reduce__(self) -> tuple[Any, tuple[Any, ...]]:
+        return (EventLog, (self.t, self.kind_code, self.z, self.from_mode, self.to_mode))
+
+    def __len__(self) -> int:
+        return int(self.t.shape[0])
+
+    def _event(self, i: int) -> Event:
+        return Event(float(self.t[i]), _EVENT_KIND_BY_CODE[int(self.kind_code[i])], self.z[i].copy(),
+                     int(self.from_mode[i]), int(self.to_mode[i]))
+
+    def __getitem__(self, i: Any) -> Any:
+        if isinstance(i, slice):
+            return [self._event(j) for j in range(*i.indices(len(self)))]
+        j = operator.index(i)
+        n = len(self)
+        if j < 0:
+            j += n
+        if not 0 <= j < n:
+            raise IndexError(f"event index {i} out of range for {n} events")
+        return self._event(j)
+
+    def __iter__(self) -> Iterator[Event]:
+        kinds = _EVENT_KIND_BY_CODE
+        for t, k, z, a, b in zip(self.t.tolist(), self.kind_code.tolist(), self.z,
+                                 self.from_mode.tolist(), self.to_mode.tolist()):
+            yield Event(t, kinds[k], z.copy(), a, b)
+
+    def __eq__(self, other: object) -> bool:
+        if isinstance(other, EventLog):
+            return all(np.array_equal(getattr(self, n), getattr(other, n)) for n in self.__slots__)
+        if isinstance(other, Sequence) and not isinstance(other, (str, bytes)):
+            if len(other) != len(self):
+                return False
+            return all(_same_event(a, b) for a, b in zip(self, other))
+        return NotImplemented
+
+    __hash__ = None  # type: ignore[assignment]
+
+    def __repr__(self) -> str:
+        return f"EventLog({len(self)} events: {', '.join(f'{k}={v}' for k, v in self.counts().items() if v)})"
+
+    def counts(self) -> dict[str, int]:
+        """Number of events of every kind (all kinds, zeros included)."""
+        n = np.bincount(self.kind_code, minlength=len(EVENT_NAMES))
+        return {k: int(n[i]) for i, k in enumerate(EVENT_NAMES)}
+
+    def mask(self, *kinds: str) -> np.ndarray:
+        """Boolean row mask of the events of the given kinds (all events if none given)."""
+        if not kinds:
+            return np.ones(len(self), dtype=bool)
+        codes = [i for i, k in enumerate(EVENT_NAMES) if k in kinds]
+        return np.isin(self.kind_code, codes)
+
+    def kinds(self) -> tuple[str, ...]:
+        """The kind of every event, as plain strings (the event signature of a run)."""
+        return tuple(EVENT_NAMES[k] for k in self.kind_code.tolist())
+
+
+def _same_event(a: Any, b: Any) -> bool:
+    return (isinstance(b, Event) and a.t == b.t and a.kind == b.kind and a.from_mode == b.from_mode
+            and a.to_mode == b.to_mode and np.array_equal(a.z, b.z))
+
+
 @dataclass(frozen=True, eq=False)
 class Trajectory:
     t: np.ndarray                 # (K,)
     z: np.ndarray                 # (K, nz)
     modes: np.ndarray             # (K,) int mode codes (10*friction mode + comp mode)
-    events: list[Event]
+    events: Sequence[Event]      # an EventLog from the simulator, a list elsewhere
     final_state: np.ndarray       # (nz,)
     final_mode: int
     status: SimStatus             # completed | max_events | wall_time | zeno | step_size_underflow | nonfinite
@@ -143,15 +247,23 @@ class Trajectory:
 
     def event_counts(self) -> dict[str, int]:
         """Number of events of every kind (all kinds listed, zeros included)."""
+        if isinstance(self.events, EventLog):
+            return self.events.counts()
         out = {k: 0 for k in EVENT_KINDS}
         for e in self.events:
             out[e.kind] = out.get(e.kind, 0) + 1
         return out
 
     def events_of(self, *kinds: str) -> list[Event]:
+        """The events of the given kinds, in time order."""
+        if isinstance(self.events, EventLog):
+            return [self.events[int(i)] for i in np.flatnonzero(self.events.mask(*kinds))]
         return [e for e in self.events if e.kind in kinds]
 
     def event_times(self, *kinds: str) -> np.ndarray:
+        """Times of the events of the given kinds (all events if none given) [s]."""
+        if isinstance(self.events, EventLog):
+            return self.events.t[self.events.mask(*kinds)].copy()
         return np.array([e.t for e in self.events if not kinds or e.kind in kinds])
 
     def at(self, t) -> np.ndarray:
