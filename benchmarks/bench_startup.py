@@ -8,16 +8,17 @@ process: interpreter start, imports, numba cache loading and the work.
    compiled — against the same command again with that directory now filled (cache loads only).
    The ratio is warm / cold (< 1: the cost of the one-time compilation).  Goal (issue 11): the
    cold run under 20 s on the 2-core development machine.
-2. Warm start-up of every single-run command (``scenarios``, ``describe``, ``simulate --json``,
-   ``synthesize``, ``verify``, ``synthesize-and-verify``) against a named baseline measured in the
+2. Warm start-up of every single-run command (``plants``, ``scenarios``, ``describe``,
+   ``simulate --json``, ``synthesize``, ``verify``, ``synthesize-and-verify``) against a named baseline measured in the
    same run: ``python -c "import numpy"`` (the interpreter plus the one library every command
    needs).  Goal (issue 11): each under 1 s.
 
 Times are wall-clock seconds, best of ``REPEAT`` runs for the warm entries (one cold run: it is
 cold only once); the accuracy column also gives the CPU seconds (user + sys) of the child, which
 on a shared machine says more than the wall time, and the wall time of ``python -c pass``.
-All runs use the same temporary cache directory, never the user's ``__pycache__``; outputs go to
-a temporary directory.
+All runs use the same temporary numba cache directory, never the user's ``__pycache__``, and a
+temporary ``WORKBENCH_CACHE_DIR`` (warm: filled by the first run of each command); outputs go to a
+temporary directory.
 """
 from __future__ import annotations
 
@@ -76,8 +77,9 @@ def run() -> list[dict]:
 def _entries(tmp: pathlib.Path) -> list[dict]:
     cache = tmp / "numba-cache"
     cache.mkdir()
-    env = dict(os.environ, NUMBA_CACHE_DIR=str(cache), MPLBACKEND="Agg")
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(cache), MPLBACKEND="Agg", WORKBENCH_CACHE_DIR=str(tmp / "wb-cache"))
     env.pop("WORKBENCH_QUICK", None)
+    env.pop("WORKBENCH_CACHE", None)
     cli = _cli()
     demo = cli + ["synthesize-and-verify", "-o", str(tmp / "demo")]
     cold_wall, cold_cpu, proc = _run(demo, env)
@@ -100,6 +102,7 @@ def _entries(tmp: pathlib.Path) -> list[dict]:
     gains = tmp / "gains.json"
     _run(cli + ["synthesize", SCENARIO, "-o", str(gains)], env)
     commands = {
+        "plants": ["plants"],
         "scenarios": ["scenarios"],
         "describe": ["describe", SCENARIO, "--json"],
         "simulate --json": ["simulate", "thesis-7.5-inexact", "--json"],
@@ -108,6 +111,7 @@ def _entries(tmp: pathlib.Path) -> list[dict]:
         "synthesize-and-verify": ["synthesize-and-verify", "-o", str(tmp / "demo2"), "--json"],
     }
     for label, args in commands.items():
+        _run(cli + args, env)                  # fills the workbench cache: the entries are warm runs
         wall, cpu = _best(cli + args, env)
         entries.append({
             "name": f"warm start-up: workbench {label}",

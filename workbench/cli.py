@@ -254,9 +254,9 @@ PolesHelp = ("Controller poles for --controller place, comma-separated (complex 
 @guarded
 def plants(json_out: bool = JsonOpt) -> None:
     """List the library plants (SPEC §6)."""
-    from workbench.models.library import get_plant, plant_names
+    from workbench.models.catalog import plant_listing
 
-    rows = [{"name": n, "states": get_plant(n).n, "description": get_plant(n).description} for n in plant_names()]
+    rows = plant_listing()
     if json_out:
         _print_json(rows)
         return
@@ -277,13 +277,9 @@ def plants(json_out: bool = JsonOpt) -> None:
 @guarded
 def scenarios(json_out: bool = JsonOpt) -> None:
     """List the built-in scenarios (SPEC §7)."""
-    from workbench.models.scenario import builtin_scenarios, get_scenario
+    from workbench.models.catalog import scenario_listing
 
-    rows = []
-    for name in builtin_scenarios():
-        sc = get_scenario(name, evaluate=False)   # a listing: no gain evaluation (python-control)
-        rows.append({"name": name, "structure": sc.structure, "plant": sc.plant.name,
-                     "design": dict(sc.design), "reference": sc.reference})
+    rows = scenario_listing()
     if json_out:
         _print_json(rows)
         return
@@ -301,8 +297,34 @@ def scenarios(json_out: bool = JsonOpt) -> None:
     _flush(con)
 
 
+def _scenario_part(scenario: str) -> Optional[list[str]]:
+    """What a scenario argument contributes to a cache key (:mod:`workbench.cache`): a built-in
+    name (its file is one of the package's sources), or the path as given with the SHA-256 of
+    the file's bytes; None when it is neither (no cache: the loader reports the problem)."""
+    from workbench.cache import file_part
+    from workbench.models.paths import builtin_scenario_paths
+
+    if scenario in builtin_scenario_paths():   # built-in names win over files, as in load_scenario
+        return ["builtin", scenario]
+    part = file_part(scenario)
+    return None if part is None else ["file", *part]
+
+
 def describe_data(scenario: str, params: Optional[list[str]] = None) -> dict[str, Any]:
-    """The JSON of ``workbench describe`` (schema in docs/cli.md)."""
+    """The JSON of ``workbench describe`` (schema in docs/cli.md).
+
+    Kept in the content-keyed cache of :mod:`workbench.cache` (key: the scenario's name or
+    file bytes and the ``--param`` items as given), so a warm ``describe`` imports no sympy."""
+    from workbench.cache import cached
+
+    part = _scenario_part(scenario)
+    if part is None:
+        return _describe_data(scenario, params)
+    return cached("describe", {"scenario": part, "params": list(params or [])},
+                  lambda: _describe_data(scenario, params))
+
+
+def _describe_data(scenario: str, params: Optional[list[str]] = None) -> dict[str, Any]:
     from workbench.models.structures import get_structure
 
     sc, overrides = _load(scenario, params)

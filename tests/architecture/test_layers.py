@@ -8,7 +8,7 @@ functions (a lazy import is still a dependency, only a later one). The picture:
     pipeline, pipeline_multi, plots                (4)
     synthesis        verify                        (3, side by side: neither imports the other)
     models                                         (2)
-    errors, io, style, _lazy                       (1, foundation)
+    errors, io, style, _lazy, cache                (1, foundation)
 """
 from __future__ import annotations
 
@@ -21,7 +21,7 @@ ROOT = pathlib.Path(workbench.__file__).parent
 
 #: Layer of each top-level unit (a package counts as one unit); higher may import lower.
 LAYERS = {
-    "errors": 1, "io": 1, "style": 1, "_lazy": 1,
+    "errors": 1, "io": 1, "style": 1, "_lazy": 1, "cache": 1,
     "models": 2,
     "synthesis": 3, "verify": 3,
     "report": 4, "pipeline": 4, "pipeline_multi": 4, "plots": 4,

@@ -29,7 +29,6 @@ import pathlib
 import tomllib
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
-from importlib import resources
 from types import MappingProxyType
 from typing import Any
 
@@ -40,6 +39,7 @@ from workbench.io import short_repr as _short
 import sympy as sp
 
 from workbench.models import expressions as ex
+from workbench.models.paths import builtin_scenario_paths
 from workbench.models.library import get_plant
 from workbench.models.plant import FrictionalPlant, FrictionSpec, NumericPlant, PlantError
 from workbench.models.structures import STRUCTURES, get_structure
@@ -655,8 +655,7 @@ def load_scenario(name_or_path: str | pathlib.Path) -> Scenario:
 
 
 def _builtin_paths() -> dict[str, Any]:
-    folder = resources.files("workbench.models.library") / "scenarios"
-    return {p.name[:-5]: p for p in folder.iterdir() if p.name.endswith(".toml")}
+    return builtin_scenario_paths()
 
 
 def builtin_scenarios() -> list[str]:

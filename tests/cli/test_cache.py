@@ -1,0 +1,163 @@
+"""The content-keyed cache (workbench/cache.py, issue 11 item 2): a hit gives exactly what a
+rebuild gives, a changed input or changed code misses, and a broken entry or folder only costs
+the rebuild. Every test uses its own temporary cache folder (never the user's)."""
+from __future__ import annotations
+
+import os
+import pathlib
+import subprocess
+import sys
+import warnings
+
+import pytest
+
+from workbench import cache
+
+BIN = pathlib.Path(sys.executable).with_name("workbench")
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture
+def folder(tmp_path, monkeypatch) -> pathlib.Path:
+    d = tmp_path / "cache"
+    monkeypatch.setenv(cache.ENV_DIR, str(d))
+    monkeypatch.delenv(cache.ENV_SWITCH, raising=False)
+    return d
+
+
+def _counting(value):
+    calls = []
+
+    def build():
+        calls.append(1)
+        return value
+
+    return build, calls
+
+
+def test_hit_returns_the_stored_value_without_building(folder):
+    build, calls = _counting({"x": [0.1, 1e-300, float("inf")], "t": (1, "a")})
+    first = cache.cached("unit", [0.1, "a"], build)
+    second = cache.cached("unit", [0.1, "a"], build)
+    assert calls == [1] and first == second
+    assert second["t"] == (1, "a")            # pickled, so types survive (a tuple stays a tuple)
+    assert len(list(folder.iterdir())) == 1   # one entry, no temporary file left behind
+
+
+def test_other_parts_kind_or_code_miss(folder, monkeypatch):
+    build, calls = _counting(1)
+    cache.cached("unit", [0.1], build)
+    cache.cached("unit", [0.1 + 1e-16], build)    # floats enter the key exactly
+    cache.cached("other", [0.1], build)
+    assert len(calls) == 3
+    key = cache.entry_key("unit", [0.1])
+    monkeypatch.setattr(cache, "_source_digest", lambda: "edited sources")
+    assert cache.entry_key("unit", [0.1]) != key   # a change of the code misses every entry
+    cache.cached("unit", [0.1], build)
+    assert len(calls) == 4
+
+
+@pytest.mark.parametrize("damage", ["truncate", "flip", "garbage"])
+def test_a_damaged_entry_is_rebuilt_and_replaced(folder, damage):
+    build, calls = _counting([1.0, 2.0])
+    cache.cached("unit", [], build)
+    path = cache.entry_path("unit", [])
+    raw = path.read_bytes()
+    path.write_bytes({"truncate": raw[: len(raw) // 2], "flip": raw[:-1] + bytes([raw[-1] ^ 1]),
+                      "garbage": b"not an entry"}[damage])
+    assert cache.cached("unit", [], build) == [1.0, 2.0] and len(calls) == 2
+    assert cache.cached("unit", [], build) == [1.0, 2.0] and len(calls) == 2   # replaced by a good one
+
+
+def test_switched_off_builds_every_time_and_writes_nothing(folder, monkeypatch):
+    monkeypatch.setenv(cache.ENV_SWITCH, "0")
+    build, calls = _counting(3)
+    assert cache.cached("unit", [], build) == 3 and cache.cached("unit", [], build) == 3
+    assert len(calls) == 2 and not folder.exists()
+
+
+def test_an_unwritable_folder_only_costs_the_rebuild(tmp_path, monkeypatch):
+    blocker = tmp_path / "a-file"
+    blocker.write_text("x")
+    monkeypatch.setenv(cache.ENV_DIR, str(blocker / "cache"))   # below a file: cannot be created
+    build, calls = _counting(4)
+    assert cache.cached("unit", [], build) == 4 and cache.cached("unit", [], build) == 4
+    assert len(calls) == 2
+
+
+def test_a_failing_build_stores_nothing(folder):
+    def build():
+        raise ValueError("bad input")
+
+    for _ in range(2):
+        with pytest.raises(ValueError, match="bad input"):
+            cache.cached("unit", [], build)
+    assert not folder.exists() or not list(folder.iterdir())
+
+
+def test_warnings_of_the_build_are_issued_again_on_a_hit(folder):
+    def build():
+        warnings.warn("overflow in something", RuntimeWarning)
+        return 5
+
+    seen = []
+    for _ in range(2):
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("default")
+            assert cache.cached("unit", [], build) == 5
+        seen.append([(w.category, str(w.message), w.filename, w.lineno) for w in caught])
+    assert seen[0] == seen[1] and len(seen[0]) == 1 and seen[0][0][0] is RuntimeWarning
+
+
+def test_default_folder_follows_xdg(monkeypatch, tmp_path):
+    monkeypatch.delenv(cache.ENV_DIR, raising=False)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    assert cache.cache_dir() == tmp_path / "workbench"
+    monkeypatch.delenv("XDG_CACHE_HOME")
+    assert cache.cache_dir() == pathlib.Path.home() / ".cache" / "workbench"
+
+
+# ----------------------------------------------------------------------------- through the CLI
+def _run(args, folder: pathlib.Path, on: bool = True) -> subprocess.CompletedProcess:
+    env = os.environ | {"WORKBENCH_QUICK": "1", "MPLBACKEND": "Agg", cache.ENV_DIR: str(folder),
+                        cache.ENV_SWITCH: "1" if on else "0"}
+    return subprocess.run([str(BIN), *args], capture_output=True, text=True, timeout=300, env=env)
+
+
+COMMANDS = [
+    ["plants"],
+    ["scenarios", "--json"],
+    ["describe", "thesis-6.5-rotating-arm", "--json"],
+    ["describe", "two-contact-stage-scenario"],
+    ["describe", str(ROOT / "examples" / "s6-undercompensated.toml"), "--param", "Kp=0.3", "--json"],
+]
+
+
+@pytest.mark.parametrize("args", COMMANDS, ids=lambda a: " ".join(a[:2]))
+def test_cli_output_is_identical_with_and_without_the_cache(args, tmp_path):
+    folder = tmp_path / "cache"
+    miss, hit, off = _run(args, folder), _run(args, folder), _run(args, folder, on=False)
+    assert miss.returncode == 0, miss.stderr
+    assert len(list(folder.iterdir())) == 1            # the miss stored one entry, the hit read it
+    for proc in (hit, off):
+        assert (proc.returncode, proc.stdout, proc.stderr) == (miss.returncode, miss.stdout, miss.stderr)
+
+
+def test_a_changed_scenario_file_or_param_misses(tmp_path):
+    folder = tmp_path / "cache"
+    src = (ROOT / "workbench" / "models" / "library" / "scenarios" / "thesis-7.5-inexact.toml").read_text()
+    path = tmp_path / "s.toml"
+    path.write_text(src)
+    import json
+
+    first = json.loads(_run(["describe", str(path), "--json"], folder).stdout)
+    path.write_text(src.replace("Kp = 1.0", "Kp = 2.0"))          # same path, new content
+    second = json.loads(_run(["describe", str(path), "--json"], folder).stdout)
+    third = json.loads(_run(["describe", str(path), "--json", "--param", "Kd=0.5"], folder).stdout)
+    assert (first["design"]["Kp"], second["design"]["Kp"], third["design"]["Kd"]) == (1.0, 2.0, 0.5)
+    assert len(list(folder.iterdir())) == 3
+    # a bad value is reported from the real code path every time (never cached)
+    for _ in range(2):
+        bad = _run(["describe", str(path), "--param", "nope=1"], folder)
+        assert bad.returncode == 2 and bad.stderr.startswith("error: param: unknown name 'nope'"), bad.stderr
+    assert len(list(folder.iterdir())) == 3
