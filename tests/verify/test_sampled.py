@@ -16,6 +16,7 @@ import scipy.linalg
 
 from workbench.models.scenario import builtin_scenarios, get_scenario
 from workbench.verify.simulation.assemble import closed_loop, initial_state
+from workbench.verify.simulation.assemble_multi import scenario_loop
 from workbench.verify.simulation.sampled import (ENCODER_RESOLUTION, continuous_equivalent, controller_form,
                                       discretise, plant_loop, simulate_sampled)
 from workbench.verify.simulation.simulator import simulate
@@ -37,13 +38,16 @@ def _load(name):
 @pytest.mark.parametrize("name", builtin_scenarios())
 def test_discrete_controller_is_the_assembled_loop_in_the_limit(name):
     """T → 0 with exact measurements the generic controller form is assemble.py's closed loop
-    (same A, b, c, d, g; h for S3–S5 — S6 is merged there and needs no value at v = 0)."""
+    (same A, b, c, d, g; h for S3–S5 — S6 is merged there and needs no value at v = 0); for p
+    contacts the loop of assemble_multi (A, B, C, D, G, H)."""
     r = _load(name)
-    if r.plant.contacts > 1:
-        pytest.skip("the sampled-data form is written for one contact")
-    loop = closed_loop(r)
     ce = continuous_equivalent(controller_form(r), r.plant)
-    keys = ["A", "b", "c", "d", "g"] + (["h"] if r.structure != "S6" else [])
+    if r.plant.contacts > 1:   # p contacts: the MultiClosedLoop of assemble_multi (its A … H)
+        loop = scenario_loop(r)
+        keys = ["A", "B", "C", "D", "G", "H"]
+    else:
+        loop = closed_loop(r)
+        keys = ["A", "b", "c", "d", "g"] + (["h"] if r.structure != "S6" else [])
     for k in keys:
         ref = getattr(loop, k)
         scale = max(1.0, float(np.max(np.abs(ref))))

@@ -35,6 +35,7 @@ Examples
 """
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
@@ -45,7 +46,7 @@ import numpy as np
 from workbench.errors import ScenarioError
 
 __all__ = ["Structure", "SymbolicParts", "STRUCTURES", "get_structure", "register_aspect",
-           "GAIN_SHAPES"]
+           "GAIN_SHAPES", "rest_gain"]
 
 #: Shape codes of a gain: (rows, cols) as functions of the plant sizes n (states), m (outputs)
 #: and p (friction contacts).
@@ -170,26 +171,42 @@ def _empty_controller(m: int) -> ControllerParts:
                 Dxi=np.zeros((0, 0)), Dy=np.zeros((0, m)), hw=np.zeros(0), gw=np.zeros(0))
 
 
-def _controller_pd_output(A, B, C, E, G):
+def rest_gain(B: np.ndarray, Bf: np.ndarray | None, N: np.ndarray) -> np.ndarray:
+    """Rows hⱼ of the compensation values at ŵⱼ = 0: clip(hⱼ·x̂) with h = B_f⁺·B·N (p×n); for
+    one contact (``Bf`` None, B_f = B) h = N, the second argument of F̂ in [6.11] (any value in
+    the rest interval is admissible, Remark 6.3.1)."""
+    N = np.asarray(N, dtype=float).reshape(1, -1)
+    if Bf is None:
+        return N.copy()
+    return np.linalg.pinv(np.asarray(Bf, dtype=float)) @ np.asarray(B, dtype=float).reshape(-1, 1) @ N
+
+
+def _controller_pd_output(A, B, C, E, G, Bf=None):
     m = C.shape[0]
+    q = np.atleast_2d(E).shape[0]
     Ky = np.asarray(G["Ky"], dtype=float).reshape(-1)
-    return _empty_controller(m) | dict(Ny=Ky, s=0.0, gy=np.zeros(m), hy=np.zeros(m)), None
+    return _empty_controller(m) | dict(Ny=Ky, s=0.0, gy=np.zeros((q, m)), hy=np.zeros((q, m)),
+                                       gw=np.zeros((q, 0)), hw=np.zeros((q, 0))), None
 
 
-def _controller_observer(A, B, C, E, G, *, gain: str, comp: str):
+def _controller_observer(A, B, C, E, G, *, gain: str, comp: str, Bf=None):
+    """Observer structures S2, S3, S5 for p ≥ 1 contacts (E: p×n): ξ = x̂, the observer
+    [3.10], [4.8], [6.10] with the compensation rows w = E x̂ (S3) or E x̂ + k(y − C x̂) (S5)."""
     n, m = A.shape[0], C.shape[0]
+    E = np.atleast_2d(E)
+    p = E.shape[0]
     N = np.asarray(G["N"], dtype=float).reshape(-1)
     Lk = np.asarray(G[gain], dtype=float).reshape(n, m)
     s = float(G["scale"]) if comp != "none" else 0.0
     if comp == "spr":
-        k = np.asarray(G["k"], dtype=float).reshape(-1)
-        gw, gy, hw = E.reshape(-1) - k @ C, k.copy(), N.copy()
+        k = np.asarray(G["k"], dtype=float).reshape(p, m)
+        gw, gy, hw = E - k @ C, k.copy(), rest_gain(B, Bf, N)
     elif comp == "estimated":
-        gw, gy, hw = E.reshape(-1).copy(), np.zeros(m), np.zeros(n)
+        gw, gy, hw = E.copy(), np.zeros((p, m)), np.zeros((p, n))
     else:
-        gw, gy, hw = np.zeros(n), np.zeros(m), np.zeros(n)
+        gw, gy, hw = np.zeros((p, n)), np.zeros((p, m)), np.zeros((p, n))
     return dict(Fo=A - Lk @ C, Gu=B.reshape(-1).copy(), Gy=Lk, Nxi=N, Ny=np.zeros(m), s=s, gw=gw,
-                gy=gy, hw=hw, hy=np.zeros(m), Dxi=np.eye(n), Dy=np.zeros((n, m))), None
+                gy=gy, hw=hw, hy=np.zeros((p, m)), Dxi=np.eye(n), Dy=np.zeros((n, m))), None
 
 
 def _controller_reduced_order(A, B, C, E, G):
@@ -312,11 +329,17 @@ class Structure:
         return self.symbolic_fn(A, B, C, E)
 
     def controller(self, A: np.ndarray, B: np.ndarray, C: np.ndarray, E: np.ndarray,
-                   gains: Mapping[str, Any]) -> tuple[ControllerParts, tuple[str, np.ndarray] | None]:
+                   gains: Mapping[str, Any], Bf: np.ndarray | None = None,
+                   ) -> tuple[ControllerParts, tuple[str, np.ndarray] | None]:
         """The controller in the generic sampled-data form (``verify.sampled.ControllerForm``
-        fields), and an extra measured channel ``(name, row)`` if the structure needs one."""
+        fields), and an extra measured channel ``(name, row)`` if the structure needs one.
+
+        For p contacts (:attr:`multi_contact` structures) ``E`` is the p×n matrix of contact
+        velocities and ``Bf`` the n×p friction columns; the compensation rows (``gw``, ``gy``,
+        ``hw``, ``hy``) then have p rows."""
+        extra = {} if Bf is None else {"Bf": np.asarray(Bf, float)}
         return self.controller_fn(np.asarray(A, float), np.asarray(B, float), np.asarray(C, float),
-                                  np.asarray(E, float), gains)
+                                  np.asarray(E, float), gains, **extra)
 
     # ---------------------------------------------------------------- aspects from above
     def aspect(self, name: str, default: Any = None) -> Any:
@@ -343,12 +366,12 @@ S1 = Structure("S1", "PD output feedback, no compensation (§3.2)", {"Ky": "row_
                _symbolic_pd_output, _controller_pd_output, multi_contact=True)
 S2 = Structure("S2", "observer-based output feedback, no compensation (§3.3)",
                {"N": "row_n", "K": "mat_nm"}, None, "n", _symbolic_observer,
-               lambda A, B, C, E, G: _controller_observer(A, B, C, E, G, gain="K", comp="none"),
+               functools.partial(_controller_observer, gain="K", comp="none"),
                observer_gain="K", multi_contact=True)
 S3 = Structure("S3", "full-order observer + compensation at the estimated velocity (§4.2.2)",
                {"N": "row_n", "L": "mat_nm", "scale": "scalar"}, "scale", "n",
                _symbolic_estimated_velocity,
-               lambda A, B, C, E, G: _controller_observer(A, B, C, E, G, gain="L", comp="estimated"),
+               functools.partial(_controller_observer, gain="L", comp="estimated"),
                default_gains=_COMP, default_design={"comp_scale": 1.0}, observer_gain="L",
                compensation="estimated", multi_contact=True)
 S4 = Structure("S4", "reduced-order velocity observer + scaled compensation (§5.3)",
@@ -358,7 +381,7 @@ S4 = Structure("S4", "reduced-order velocity observer + scaled compensation (§5
 S5 = Structure("S5", "the SPR design structure (§6.3)",
                {"N": "row_n", "L": "mat_nm", "k": "mat_pm", "scale": "scalar"}, "scale", "n",
                _symbolic_spr,
-               lambda A, B, C, E, G: _controller_observer(A, B, C, E, G, gain="L", comp="spr"),
+               functools.partial(_controller_observer, gain="L", comp="spr"),
                default_gains=_COMP, default_design={"comp_scale": 1.0}, observer_gain="L",
                compensation="spr", designable=True, multi_contact=True)
 S6 = Structure("S6", "state-feedback PD + scaled compensation (§7.2)",

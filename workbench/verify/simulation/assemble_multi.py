@@ -31,11 +31,11 @@ from typing import Any
 import numpy as np
 
 from workbench.errors import ScenarioError
-from workbench.models.structures import STRUCTURES, get_structure
+from workbench.models.structures import STRUCTURES, get_structure, rest_gain
 
 from workbench.verify.simulation.multi import MultiClosedLoop
 
-__all__ = ["MULTI_STRUCTURES", "multi_closed_loop", "allocation", "scenario_loop"]
+__all__ = ["MULTI_STRUCTURES", "multi_closed_loop", "allocation", "compensation_columns", "scenario_loop"]
 
 MULTI_STRUCTURES = tuple(s.id for s in STRUCTURES.values() if s.multi_contact)
 
@@ -46,6 +46,15 @@ def allocation(B: np.ndarray, Bf: np.ndarray) -> np.ndarray:
     G, *_ = np.linalg.lstsq(np.asarray(B, float), np.asarray(Bf, float), rcond=None)
     G[np.abs(G) < 1e-12 * max(1.0, float(np.max(np.abs(G))))] = 0.0
     return G
+
+
+def compensation_columns(B: np.ndarray, Bf: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(Γ, BΓ, BΓ − B_f): the allocation, the compensation the actuator applies to the plant and
+    the part it cannot apply, which the observer carries (module docstring; zero for one contact)."""
+    B = np.asarray(B, float).reshape(np.shape(Bf)[0], -1)
+    Gam = allocation(B, Bf)
+    BG = B @ Gam
+    return Gam, BG, BG - np.asarray(Bf, float)
 
 
 def multi_closed_loop(num: Any, structure: str, gains: Mapping[str, Any], *,
@@ -89,15 +98,15 @@ def multi_closed_loop(num: Any, structure: str, gains: Mapping[str, Any], *,
     Cz = np.hstack([Ef, np.zeros((p, n))])
     if not st.compensated:
         return MultiClosedLoop(A=Acl, B=Bz, C=Cz, frictions=laws, state_names=tuple(state_names))
-    Gam = allocation(B, Bf)
-    D = np.vstack([B @ Gam, B @ Gam - Bf])
+    _, plant_cols, observer_cols = compensation_columns(B, Bf)
+    D = np.vstack([plant_cols, observer_cols])
     if st.compensation == "estimated":  # F̂ at the estimated velocity Ef x̂
         G = np.hstack([np.zeros((p, n)), Ef])
         H = np.zeros((p, 2 * n))
     else:  # the SPR structure: F̂ at Ef x̂ + k(y − C x̂)
         k = gain("k", (p, m))
         G = np.hstack([k @ C, Ef - k @ C])
-        H = np.hstack([np.zeros((p, n)), np.linalg.pinv(Bf) @ B @ N])
+        H = np.hstack([np.zeros((p, n)), rest_gain(B, Bf, N)])
     comps = laws if compensations is None else np.array(compensations, float).reshape(p, 2, 6)
     return MultiClosedLoop(A=Acl, B=Bz, C=Cz, frictions=laws, D=D, G=G, H=H, compensations=comps,
                            comp_scale=float(scale), state_names=tuple(state_names))

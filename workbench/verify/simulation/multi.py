@@ -29,7 +29,7 @@ from workbench.verify.simulation import _kernels_multi as KM
 from workbench.verify.simulation.loop import ClosedLoop
 from workbench.verify.simulation.trajectory import Event, EventKind, SimStatus, Trajectory
 
-__all__ = ["MultiClosedLoop", "ContactEvent", "simulate_multi", "flow_multi", "mode_names",
+__all__ = ["MultiClosedLoop", "ContactEvent", "MultiRun", "simulate_multi", "flow_multi", "mode_names",
            "stack_loops", "MultiLoopFlow", "unit_modes"]
 
 _CHUNK_STEPS = 20_000
@@ -337,43 +337,21 @@ def simulate_multi(loop: MultiClosedLoop, z0, t_end: float, *, method: str = "ex
         if bad:
             raise ValueError(message)
     store_every = max(1, int(store_every))
-    data = loop.kernel_data(method=METHODS[method], rtol=rtol, atol=atol, eta=eta,
-                            z_scale=float(np.max(np.abs(z0))), kappa=kappa)
-    UP = data[7]
-    U = UP.shape[0]
     wall0 = time.perf_counter()
     from workbench.verify.budget import remaining as _budget_left
 
     max_wall_s = min(float(max_wall_s), _budget_left())   # the run's one wall-time budget
-    if method == "exact":
-        modes = _initial_modes(loop, z0, data)
-    else:
-        modes = np.ones(U, dtype=np.int64)
-    ny = nz + nz * nz if sensitivity else nz
-    y = np.zeros(ny)
-    y[:nz] = z0
-    if sensitivity:
-        y[nz:] = np.eye(nz).reshape(-1)
-    st = np.array([t0, 0.0])
-    ist = np.zeros(7, dtype=np.int64)
-    ring = np.zeros((U, KM.ZENO_RING + 1))
-    zt_last = np.full(U, -np.inf)
-    zdt = float(zeno_window) if zeno_window is not None else 1e-9 * max(1.0, t_end - t0)
-    hmax = float(h_max) if h_max is not None else max(t_end - t0, 1e-300)
-    cap_p = _CHUNK_STEPS // store_every + 4 * _CHUNK_EVENTS + 16
+    run = MultiRun(loop, z0, t0=t0, method=method, rtol=rtol, atol=atol, eta=eta, kappa=kappa,
+                   sensitivity=sensitivity, store_every=store_every, max_events=max_events,
+                   zeno_dt=float(zeno_window) if zeno_window is not None
+                   else 1e-9 * max(1.0, t_end - t0),
+                   h_max=float(h_max) if h_max is not None else max(t_end - t0, 1e-300),
+                   z_scale=float(np.max(np.abs(z0))))
+    data, UP, y, modes, st, ist = run.data, run.data[7], run.y, run.modes, run.st, run.ist
     parts: list[tuple] = []
-    status = K.ST_CONTINUE
     while True:
-        # output buffers: points (t, z, ż, mode) and events (t, kind, z, from, to, unit)
-        pts = [np.empty((cap_p, w)[:1 + (w > 0)], dtype=dt)
-               for w, dt in ((0, float), (nz, float), (nz, float), (0, np.int64))]
-        evs = [np.empty((_CHUNK_EVENTS, w)[:1 + (w > 0)], dtype=dt)
-               for w, dt in ((0, float), (0, np.int64), (nz, float), (0, np.int64),
-                             (0, np.int64), (0, np.int64))]
-        status, n_p, n_e = KM.run_chunk(*data, y, modes, st, ist, ring, zt_last, t_end, rtol,
-                                        atol, sensitivity, store_every, _CHUNK_STEPS,
-                                        int(max_events), zdt, hmax, *pts, *evs)
-        parts.append(tuple(a[:n_p] for a in pts) + tuple(e[:n_e] for e in evs))
+        status, pts, evs = run.chunk(t_end)
+        parts.append(pts + evs)
         if status != K.ST_CONTINUE:
             break
         if time.perf_counter() - wall0 > max_wall_s:
@@ -381,7 +359,7 @@ def simulate_multi(loop: MultiClosedLoop, z0, t_end: float, *, method: str = "ex
             break
     cols = list(zip(*parts))
     t_arr, z_arr, f_arr, m_arr = (np.concatenate(c) for c in cols[:4])
-    code = int(KM.code_of(modes, UP, loop.p))
+    code = run.code
     if status == K.ST_WALL_TIME and (len(t_arr) == 0 or t_arr[-1] != st[0]):
         t_arr = np.append(t_arr, st[0])
         z_arr = np.vstack([z_arr, y[:nz]])
@@ -415,6 +393,84 @@ def simulate_multi(loop: MultiClosedLoop, z0, t_end: float, *, method: str = "ex
         wall_time_s=time.perf_counter() - wall0, zdot=f_arr,
         stats={"steps": int(ist[2]), "rejected": int(ist[3]), "t_reached": float(st[0]),
                "contacts": p, "zeno_resolutions": int(ist[6])})
+
+
+class MultiRun:
+    """A resumable run of the p-contact kernel: the state the kernel carries between chunks
+    (time, step size, unit modes, counters, Zeno rings) and preallocated output buffers.
+
+    :func:`simulate_multi` runs one to the end; the sampled-data simulation
+    (:mod:`workbench.verify.simulation.sampled`) resumes one between samples with a new held
+    input (:meth:`set_state`).  Arguments as :func:`simulate_multi`; ``cap_points`` and
+    ``cap_events`` size the buffers of one :meth:`chunk`.
+    """
+
+    def __init__(self, loop: MultiClosedLoop, z0: np.ndarray, *, t0: float = 0.0,
+                 method: str = "exact", rtol: float = 1e-10, atol: float = 1e-12,
+                 eta: float = 1e-5, kappa: float | None = None, sensitivity: bool = False,
+                 store_every: int = 1, max_events: int = 100_000, zeno_dt: float = 1e-9,
+                 h_max: float = 1e300, z_scale: float = 1.0, max_steps: int = _CHUNK_STEPS,
+                 cap_points: int | None = None, cap_events: int = _CHUNK_EVENTS) -> None:
+        self.loop = loop
+        nz = self.nz = loop.nz
+        self.data = loop.kernel_data(method=METHODS[method], rtol=rtol, atol=atol, eta=eta,
+                                     z_scale=z_scale, kappa=kappa)
+        U = self.data[7].shape[0]
+        z0 = np.asarray(z0, dtype=float).reshape(nz)
+        self.modes = (_initial_modes(loop, z0, self.data) if method == "exact"
+                      else np.ones(U, dtype=np.int64))
+        self.sensitivity = bool(sensitivity)
+        self.y = np.zeros(nz + nz * nz if sensitivity else nz)
+        self.y[:nz] = z0
+        if sensitivity:
+            self.y[nz:] = np.eye(nz).reshape(-1)
+        self.st = np.array([float(t0), 0.0])
+        self.ist = np.zeros(7, dtype=np.int64)
+        self.ring = np.zeros((U, KM.ZENO_RING + 1))
+        self.zt_last = np.full(U, -np.inf)
+        self.rtol, self.atol = float(rtol), float(atol)
+        self.store_every, self.max_steps = max(1, int(store_every)), int(max_steps)
+        self.max_events, self.zeno_dt, self.h_max = int(max_events), float(zeno_dt), float(h_max)
+        cap_p = (cap_points if cap_points is not None
+                 else self.max_steps // self.store_every + 4 * cap_events + 16)
+        cap_e = max(int(cap_events), 2 * U + 16)
+        self._pts = (np.empty(cap_p), np.empty((cap_p, nz)), np.empty((cap_p, nz)),
+                     np.empty(cap_p, dtype=np.int64))
+        self._evs = (np.empty(cap_e), np.empty(cap_e, dtype=np.int64), np.empty((cap_e, nz)),
+                     np.empty(cap_e, dtype=np.int64), np.empty(cap_e, dtype=np.int64),
+                     np.empty(cap_e, dtype=np.int64))
+
+    @property
+    def t(self) -> float:
+        """Time reached [s]."""
+        return float(self.st[0])
+
+    @property
+    def code(self) -> int:
+        """The mode code of the current unit modes (module docstring)."""
+        return int(KM.code_of(self.modes, self.data[7], self.loop.p))
+
+    def set_state(self, index: int, value: float) -> None:
+        """Set state entry ``index`` (e.g. a held input) before the next :meth:`chunk`; the
+        segment start is stored again and the modes are re-decided at the start of the chunk
+        (a guard violated by the jump is a zero-length event)."""
+        self.y[index] = float(value)
+        self.ist[1] = 0
+
+    def skip_to(self, t1: float) -> None:
+        """Advance the time only (the caller proved that the state rests)."""
+        self.st[0] = float(t1)
+
+    def chunk(self, t_end: float) -> tuple[int, tuple, tuple]:
+        """One call of the kernel towards ``t_end``: ``(status, (t, z, ż, modes), (t, kind, z,
+        from, to, unit))`` with copies of the filled parts of the buffers."""
+        status, n_p, n_e = KM.run_chunk(
+            *self.data, self.y, self.modes, self.st, self.ist, self.ring, self.zt_last,
+            float(t_end), self.rtol, self.atol, self.sensitivity, self.store_every,
+            self.max_steps, self.max_events, self.zeno_dt, self.h_max, *self._pts, *self._evs)
+        return (int(status), tuple(a[:n_p].copy() for a in self._pts),
+                tuple(a[:n_e].copy() for a in self._evs))
+
 
 
 def _initial_modes(loop: MultiClosedLoop, z0: np.ndarray, data: tuple) -> np.ndarray:

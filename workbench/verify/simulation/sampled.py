@@ -61,6 +61,24 @@ time (T → 0, no quantisation, exact velocities) the form reduces to the closed
 assemble.py; :func:`continuous_equivalent` builds that limit and the tests compare it with
 :func:`workbench.verify.simulation.assemble.closed_loop` for every structure.
 
+**p friction contacts** (SPEC §2 beyond the thesis, issue 15; structures S1, S2, S3, S5): the
+same form with q = p compensation rows, the equations of
+:mod:`workbench.verify.simulation.assemble_multi` in discrete time.  w_k and F̂_k have one entry
+per contact (F̂ⱼ(0) = clip(hⱼ·x̂), h = B_f⁺BN), u_k = N x̂_k + s·Γ·F̂_k with the allocation
+Γ = B⁺B_f, and the observer x̂' = A x̂ + B u − s·B_f F̂ + L(y − C x̂) carries the part
+Gc = BΓ − B_f of the compensation the actuator cannot apply (zero for one contact).  Between
+samples the plant [x, u] is a :class:`~workbench.verify.simulation.multi.MultiClosedLoop`
+resumed on its compiled kernel (:class:`~workbench.verify.simulation.multi.MultiRun`): exact
+Filippov friction with a mode per contact, the joint stick solve, events and Zeno guards per
+contact.  Events are :class:`~workbench.verify.simulation.multi.ContactEvent` (plant events of
+a contact; ``comp_crossing`` of a contact's compensation input), mode codes
+Σᵢ (10·fmᵢ + cmᵢ)·100ⁱ as for the continuous p-contact loop.  :func:`stack_sampled` samples two
+decoupled systems together (several held inputs).  The sampled compensation cannot slide:
+where the continuous loop holds ŵⱼ = 0 with Filippov's equivalent value of F̂ⱼ (a
+``comp_slide`` event), the sampled one alternates between the branches from sample to sample
+(one ``comp_crossing`` per sample) — what a sampled controller does; the plant still comes to
+rest (test_sampled_multi.py).
+
 The returned :class:`~workbench.verify.simulation.trajectory.Trajectory` has the closed-loop layout of
 assemble.py (plant states, then observer states: x̂, or q̂̇ for S4).  The observer columns are
 piecewise constant — the estimate computed at t_k is shown on [t_k, t_{k+1}) — and every sample
@@ -90,7 +108,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -105,8 +123,8 @@ from workbench.verify.simulation.loop import ClosedLoop
 from workbench.verify.simulation.trajectory import Event, EventKind, SimStatus, Trajectory
 
 __all__ = ["simulate_sampled", "plant_loop", "controller_form", "discretise", "ControllerForm",
-           "DiscreteController", "continuous_equivalent", "OBSERVER_METHODS", "ENCODER_RESOLUTION",
-           "LAB_SAMPLE_RATE"]
+           "DiscreteController", "continuous_equivalent", "SampledSystem", "sampled_system",
+           "stack_sampled", "OBSERVER_METHODS", "ENCODER_RESOLUTION", "LAB_SAMPLE_RATE"]
 
 ENCODER_RESOLUTION = 3.835e-5
 """Encoder resolution of the laboratory arm [rad] (SPEC §6)."""
@@ -118,30 +136,66 @@ OBSERVER_METHODS = ("zoh", "tustin", "euler")
 # =============================================================================================
 # the plant with a held input
 # =============================================================================================
-def plant_loop(plant: Any) -> ClosedLoop:
+def _held_input(A: np.ndarray, B: np.ndarray, Bf: np.ndarray,
+                Ef: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """z_p = [x, u] with u̇ = 0: ([[A, B], [0, 0]], [B_f; 0], [E_f, 0]) for r held inputs."""
+    A = np.asarray(A, dtype=float)
+    n = A.shape[0]
+    B = np.asarray(B, dtype=float).reshape(n, -1)
+    Bf = np.asarray(Bf, dtype=float).reshape(n, -1)
+    Ef = np.asarray(Ef, dtype=float).reshape(-1, n)
+    r = B.shape[1]
+    Aa = np.zeros((n + r, n + r))
+    Aa[:n, :n] = A
+    Aa[:n, n:] = B
+    return Aa, np.vstack([Bf, np.zeros((r, Bf.shape[1]))]), np.hstack([Ef, np.zeros((Ef.shape[0], r))])
+
+
+def _plant_names(plant: Any, n: int, r: int) -> tuple[str, ...]:
+    names = tuple(getattr(plant, "state_names", ()) or ()) or tuple(f"x{i + 1}" for i in range(n))
+    if len(names) != n:
+        names = tuple(f"x{i + 1}" for i in range(n))
+    return names + (("u (held)",) if r == 1 else tuple(f"u{j + 1} (held)" for j in range(r)))
+
+
+def plant_loop(plant: Any) -> Any:
     """The plant alone with the held input as a constant state, z_p = [x, u], u̇ = 0.
 
-    ż_p = [[A, B], [0, 0]] z_p − [B; 0]·F([E, 0]·z_p): between two samples this is the plant
-    [6.9] under a zero-order-hold input, a :class:`ClosedLoop` without compensation that the
-    exact Filippov engine integrates with its stick/slip events.
+    ż_p = [[A, B], [0, 0]] z_p − [B_f; 0]·F([E_f, 0]·z_p): between two samples this is the plant
+    [6.9] under a zero-order-hold input, a loop without compensation that the exact Filippov
+    engine integrates with its stick/slip events.
 
     Parameters
     ----------
     plant
-        A :class:`~workbench.models.plant.NumericPlant` (A (n, n), B (n, 1), E (1, n), friction).
+        A :class:`~workbench.models.plant.NumericPlant` (A (n, n), B (n, 1), friction columns
+        B_f (n, p), contact rows E_f (p, n), one friction law per contact).
+
+    Returns
+    -------
+    ClosedLoop or MultiClosedLoop
+        A :class:`ClosedLoop` for one contact, a
+        :class:`~workbench.verify.simulation.multi.MultiClosedLoop` for p > 1 contacts.
     """
     A = np.asarray(plant.A, dtype=float)
-    B = np.asarray(plant.B, dtype=float).reshape(-1)
-    E = np.asarray(plant.E, dtype=float).reshape(-1)
     n = A.shape[0]
-    Aa = np.zeros((n + 1, n + 1))
-    Aa[:n, :n] = A
-    Aa[:n, n] = B
-    names = tuple(getattr(plant, "state_names", ()) or ()) or tuple(f"x{i + 1}" for i in range(n))
-    if len(names) != n:
-        names = tuple(f"x{i + 1}" for i in range(n))
-    return ClosedLoop(A=Aa, b=np.r_[B, 0.0], c=np.r_[E, 0.0],
-                      friction=plant.friction.kernel_params(), state_names=names + ("u (held)",))
+    p = int(getattr(plant, "contacts", 1))
+    Bf = plant.Bf if p > 1 else plant.B
+    Ef = plant.Ef if p > 1 else plant.E
+    Aa, Ba, Ea = _held_input(A, plant.B, Bf, Ef)
+    names = _plant_names(plant, n, Aa.shape[0] - n)
+    if p > 1:
+        laws = np.array([law.kernel_params() for law in plant.frictions]).reshape(p, 2, 6)
+        return _multi_plant_loop(Aa, Ba, Ea, laws, names)
+    return ClosedLoop(A=Aa, b=Ba[:, 0], c=Ea[0], friction=plant.friction.kernel_params(),
+                      state_names=names)
+
+
+def _multi_plant_loop(Aa: np.ndarray, Ba: np.ndarray, Ea: np.ndarray, laws: np.ndarray,
+                      names: tuple[str, ...]) -> Any:
+    from workbench.verify.simulation.multi import MultiClosedLoop
+
+    return MultiClosedLoop(A=Aa, B=Ba, C=Ea, frictions=laws, state_names=names)
 
 
 # =============================================================================================
@@ -150,7 +204,8 @@ def plant_loop(plant: Any) -> ClosedLoop:
 @dataclass(frozen=True)
 class ControllerForm:
     """A structure's controller/observer in continuous time, in the generic form of the module
-    docstring (before discretisation).
+    docstring (before discretisation), for r inputs and q compensation rows (q = p contacts, or
+    one row for a structure without compensation).
 
     Attributes
     ----------
@@ -161,16 +216,22 @@ class ControllerForm:
     deriv_of
         (m_ext,) int: −1 for a position-type channel (quantised), j ≥ 0 for a channel that is
         the time derivative of channel j (backward difference or exact, ``velocity_outputs``).
-    Fo, Gu, Gy
-        ξ' = Fo ξ + Gu·(u − s F̂) + Gy ỹ; shapes (nξ, nξ), (nξ,), (nξ, m_ext).
+    Fo, Gu, Gy, Gc
+        ξ' = Fo ξ + Gu·(u − s·Γ·F̂) + Gc·s·F̂ + Gy ỹ; shapes (nξ, nξ), (nξ, r), (nξ, m_ext),
+        (nξ, q).  Gc = BΓ − B_f is the part of the compensation the actuator cannot apply
+        (zero for one contact, where Γ = 1 and B_f = B; SPEC §2, p contacts).
     Nxi, Ny
-        Linear control u_lin = Nxi·ξ + Ny·ỹ.
+        Linear control u_lin = Nxi·ξ + Ny·ỹ, shapes (r, nξ), (r, m_ext).
+    alloc
+        (r, q) Γ: u = u_lin + s·Γ·F̂ (the allocation B⁺B_f; [[1]] for one contact).
     s
         Compensation scale (0: none).
     gw, gy, hw, hy
-        w = gw·ξ + gy·ỹ; F̂(0) = clip(hw·ξ + hy·ỹ).
+        w = gw·ξ + gy·ỹ; F̂ⱼ(0) = clip(hwⱼ·ξ + hyⱼ·ỹ); shapes (q, nξ), (q, m_ext).
     Dxi, Dy
         Observer columns of the closed-loop state: z_obs = Dxi ξ + Dy ỹ.
+    channel_names
+        Names of the m_ext measured channels.
     """
 
     structure: str
@@ -189,6 +250,25 @@ class ControllerForm:
     Dxi: np.ndarray
     Dy: np.ndarray
     channel_names: tuple[str, ...]
+    alloc: np.ndarray = field(default_factory=lambda: np.ones((1, 1)))
+    Gc: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        set_ = object.__setattr__
+        nxi = np.asarray(self.Fo).shape[0]
+        m = np.asarray(self.Cm).shape[0]
+        Nxi = np.asarray(self.Nxi, dtype=float).reshape(-1, nxi) if nxi else \
+            np.zeros((max(1, np.asarray(self.Ny).size // max(m, 1)), 0))
+        r = Nxi.shape[0]
+        set_(self, "Nxi", Nxi)
+        set_(self, "Ny", np.asarray(self.Ny, dtype=float).reshape(r, m))
+        set_(self, "Gu", np.asarray(self.Gu, dtype=float).reshape(nxi, r))
+        q = max(1, np.asarray(self.gy).size // max(m, 1))
+        for key, width in (("gw", nxi), ("hw", nxi), ("gy", m), ("hy", m)):
+            set_(self, key, np.asarray(getattr(self, key), dtype=float).reshape(q, width))
+        set_(self, "alloc", np.asarray(self.alloc, dtype=float).reshape(r, q))
+        set_(self, "Gc", np.zeros((nxi, q)) if self.Gc is None
+             else np.asarray(self.Gc, dtype=float).reshape(nxi, q))
 
     @property
     def nxi(self) -> int:
@@ -197,6 +277,16 @@ class ControllerForm:
     @property
     def m_ext(self) -> int:
         return self.Cm.shape[0]
+
+    @property
+    def r(self) -> int:
+        """Number of inputs."""
+        return self.Nxi.shape[0]
+
+    @property
+    def q(self) -> int:
+        """Number of compensation rows."""
+        return self.gw.shape[0]
 
     def xi0(self, z_obs0: np.ndarray, y0: np.ndarray) -> np.ndarray:
         """Controller state ξ(0) that displays the observer initial state ``z_obs0`` given the
@@ -232,7 +322,8 @@ def controller_form(resolved: ResolvedScenario) -> ControllerForm:
     ----------
     resolved
         A resolved scenario (its structure's :meth:`~workbench.models.structures.Structure.controller`
-        fills the form).
+        fills the form); for p > 1 contacts the compensation rows are those of
+        :func:`workbench.verify.simulation.assemble_multi.multi_closed_loop`.
     """
     P = resolved.plant
     A, B, C, E = (np.asarray(M, dtype=float) for M in (P.A, P.B, P.C, P.E))
@@ -241,50 +332,71 @@ def controller_form(resolved: ResolvedScenario) -> ControllerForm:
     out_names = tuple(getattr(P, "output_names", ()) or ()) or tuple(f"y{i + 1}" for i in range(m))
     deriv = _derivative_channels(C, A)
     Cm = C.copy()
-    kw, extra = get_structure(st).controller(A, B, C, E, resolved.gains)
+    p = int(getattr(P, "contacts", 1))
+    extra_kw: dict[str, Any] = {}
+    if p > 1:
+        from workbench.verify.simulation.assemble_multi import compensation_columns
+
+        Bf, Ef = np.asarray(P.Bf, dtype=float), np.asarray(P.Ef, dtype=float)
+        kw, extra = get_structure(st).controller(A, B, C, Ef, resolved.gains, Bf=Bf)
+        alloc, _, obs_cols = compensation_columns(B, Bf)
+        extra_kw = {"alloc": alloc, "Gc": obs_cols if kw["Fo"].shape[0] else None}
+    else:
+        kw, extra = get_structure(st).controller(A, B, C, E, resolved.gains)
     if extra is not None:   # an extra measured channel (S6: the velocity, derivative of y1)
         name, row = extra
         Cm = np.vstack([C, np.asarray(row, dtype=float).reshape(1, -1)])
         deriv = np.r_[deriv, 0].astype(np.int64)
         out_names = out_names + (name,)
     return ControllerForm(structure=st, Cm=Cm, deriv_of=np.asarray(deriv, dtype=np.int64),
-                          channel_names=out_names, **kw)
+                          channel_names=out_names, **kw, **extra_kw)
 
 
 def continuous_equivalent(form: ControllerForm, plant: Any) -> dict[str, np.ndarray]:
-    """The continuous-time closed loop (T → 0, exact measurements) of a controller form, in the
-    layout of assemble.py: ``A``, ``b``, ``c``, ``d``, ``g``, ``h`` of ż = A z − b F(c z) + d s F̂(g z)
-    (SPEC §3).  Used to check that the discrete controller implements the same equations."""
-    A, B, C, E = (np.asarray(M, dtype=float) for M in (plant.A, plant.B, plant.C, plant.E))
+    """The continuous-time closed loop (T → 0, exact measurements) of a controller form.
+
+    ż = A z − B·F(C z) + s·D·F̂(G z), F̂ⱼ(0) = clip(Hⱼ z): the layout of
+    :class:`~workbench.verify.simulation.multi.MultiClosedLoop` (``A``, ``B``, ``C``, ``D``,
+    ``G``, ``H``), for one contact also ``b``, ``c``, ``d``, ``g``, ``h`` of assemble.py (SPEC §3).
+    Used to check that the discrete controller implements the same equations.
+    """
+    A, B, C = (np.asarray(M, dtype=float) for M in (plant.A, plant.B, plant.C))
     n = A.shape[0]
-    B1 = B.reshape(-1)
+    p = int(getattr(plant, "contacts", 1))
+    Bf = np.asarray(plant.Bf if p > 1 else plant.B, dtype=float).reshape(n, -1)
+    Ef = np.asarray(plant.Ef if p > 1 else plant.E, dtype=float).reshape(-1, n)
+    B2 = B.reshape(n, -1)
     Cm = form.Cm
     nxi = form.nxi
-    # in ξ coordinates: x' = A x + B(Nξ ξ + Ny Cm x + sF̂ − F); ξ' = Fo ξ + Gu(Nξ ξ + Ny Cm x) + Gy Cm x
-    top = np.hstack([A + np.outer(B1, form.Ny @ Cm), np.outer(B1, form.Nxi)])
-    bot = np.hstack([np.outer(form.Gu, form.Ny @ Cm) + form.Gy @ Cm,
-                     form.Fo + np.outer(form.Gu, form.Nxi)]) if nxi else np.zeros((0, n))
+    # in ξ coordinates: x' = A x − B_f F + B(Nξ ξ + Ny Cm x + sΓF̂);
+    # ξ' = Fo ξ + Gu(Nξ ξ + Ny Cm x) + Gc sF̂ + Gy Cm x
+    top = np.hstack([A + B2 @ form.Ny @ Cm, B2 @ form.Nxi])
+    bot = np.hstack([form.Gu @ form.Ny @ Cm + form.Gy @ Cm,
+                     form.Fo + form.Gu @ form.Nxi]) if nxi else np.zeros((0, n))
     Axi = np.vstack([top, bot])
-    b_xi = np.r_[B1, np.zeros(nxi)]
-    g_xi = np.r_[form.gy @ Cm, form.gw]
-    h_xi = np.r_[form.hy @ Cm, form.hw]
+    B_xi = np.vstack([Bf, np.zeros((nxi, Bf.shape[1]))])
+    D_xi = np.vstack([B2 @ form.alloc, form.Gc])
+    G_xi = np.hstack([form.gy @ Cm, form.gw])
+    H_xi = np.hstack([form.hy @ Cm, form.hw])
     # change of coordinates z = T ξ-state: z_obs = Dξ ξ + Dy Cm x
     Tm = np.eye(n + nxi)
     if nxi:
         Tm[n:, :n] = form.Dy @ Cm
         Tm[n:, n:] = form.Dxi
     Ti = np.linalg.inv(Tm)
-    Acl = Tm @ Axi @ Ti
-    b = Tm @ b_xi
-    c = np.r_[E.reshape(-1), np.zeros(nxi)]
-    d = b.copy() if get_structure(form.structure).compensated else np.zeros_like(b)
-    return {"A": Acl, "b": b, "c": c, "d": d, "g": g_xi @ Ti, "h": h_xi @ Ti}
+    out = {"A": Tm @ Axi @ Ti, "B": Tm @ B_xi, "C": np.hstack([Ef, np.zeros((Ef.shape[0], nxi))]),
+           "D": Tm @ D_xi if get_structure(form.structure).compensated else np.zeros_like(D_xi),
+           "G": G_xi @ Ti, "H": H_xi @ Ti}
+    if out["B"].shape[1] == 1 and form.q == 1:
+        out |= {k.lower(): out[k].reshape(-1) for k in ("B", "C", "D", "G", "H")}
+    return out
 
 
 @dataclass(frozen=True)
 class DiscreteController:
     """A :class:`ControllerForm` discretised at sample time ``T`` [s] (``Phi``, ``Gamma_u``,
-    ``Gamma_y``: ξ_{k+1} = Φ ξ_k + Γ_u v_k + Γ_y ỹ_k)."""
+    ``Gamma_y``, ``Gamma_c``: ξ_{k+1} = Φ ξ_k + Γ_u v_k + Γ_y ỹ_k + Γ_c·s·F̂_k with the held
+    v_k = u_k − s·Γ·F̂_k)."""
 
     form: ControllerForm
     T: float
@@ -292,18 +404,21 @@ class DiscreteController:
     Phi: np.ndarray
     Gamma_u: np.ndarray
     Gamma_y: np.ndarray
+    Gamma_c: np.ndarray
 
 
 def discretise(form: ControllerForm, T: float, method: str = "zoh") -> DiscreteController:
-    """Discretise the controller state equation ξ' = Fo ξ + [Gu Gy]·[v; ỹ] with held inputs.
+    """Discretise the controller state equation ξ' = Fo ξ + [Gu Gy Gc]·[v; ỹ; sF̂] with held
+    inputs.
 
     ``"zoh"``: exact, one expm of [[Fo, G], [0, 0]]·T; ``"tustin"``: bilinear state transition
     with the held input, Γ = (I − Fo T/2)⁻¹ T G; ``"euler"``: forward Euler.
     """
     if method not in OBSERVER_METHODS:
         raise ValueError(f"observer: expected one of {', '.join(OBSERVER_METHODS)}, got {method!r}")
-    nxi = form.nxi
-    G = np.hstack([form.Gu.reshape(nxi, 1), form.Gy]) if nxi else np.zeros((0, 1 + form.m_ext))
+    nxi, r, m, q = form.nxi, form.r, form.m_ext, form.q
+    with_c = bool(np.any(form.Gc != 0))   # zero for one contact: the form of the 1-contact loop
+    G = np.hstack([form.Gu, form.Gy] + ([form.Gc] if with_c else []))
     if nxi == 0:
         Phi, Gam = np.zeros((0, 0)), G
     elif method == "zoh":
@@ -318,9 +433,113 @@ def discretise(form: ControllerForm, T: float, method: str = "zoh") -> DiscreteC
         Phi, Gam = W @ (I + 0.5 * T * form.Fo), T * (W @ G)
     else:
         Phi, Gam = np.eye(nxi) + T * form.Fo, T * G
+    c = np.ascontiguousarray
     return DiscreteController(form=form, T=float(T), method=method, Phi=Phi,
-                              Gamma_u=np.ascontiguousarray(Gam[:, 0]),
-                              Gamma_y=np.ascontiguousarray(Gam[:, 1:]))
+                              Gamma_u=c(Gam[:, :r]), Gamma_y=c(Gam[:, r:r + m]),
+                              Gamma_c=c(Gam[:, r + m:]) if with_c else np.zeros((nxi, q)))
+
+
+# =============================================================================================
+# the sampled system: plant, controller form and compensation laws
+# =============================================================================================
+@dataclass(frozen=True)
+class SampledSystem:
+    """Everything :func:`simulate_sampled` needs: the plant ẋ = A x − B_f F(E_f x) + B u,
+    y = C x, the controller form and the compensation laws.
+
+    Attributes
+    ----------
+    A, B, C, Bf, Ef
+        Plant matrices, shapes (n, n), (n, r), (m, n), (n, p), (p, n).
+    frictions
+        (p, 2, 6) kernel params of the contacts' laws.
+    form
+        The :class:`ControllerForm` (q = p compensation rows, or one without compensation).
+    compensations
+        (q, 2, 6) kernel params of the compensation laws F̂ⱼ.
+    state_names
+        Names of the closed-loop state [x, z_obs] (plant states, then the observer columns).
+    merged
+        S6: the compensation acts at the measured velocity (no separate compensation mode label).
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    Bf: np.ndarray
+    Ef: np.ndarray
+    frictions: np.ndarray
+    form: ControllerForm
+    compensations: np.ndarray
+    state_names: tuple[str, ...]
+    merged: bool = False
+
+    @property
+    def n(self) -> int:
+        """Number of plant states."""
+        return self.A.shape[0]
+
+    @property
+    def p(self) -> int:
+        """Number of friction contacts."""
+        return self.Bf.shape[1]
+
+    def plant_loop(self) -> Any:
+        """The plant with the held inputs (:func:`plant_loop`)."""
+        Aa, Ba, Ea = _held_input(self.A, self.B, self.Bf, self.Ef)
+        names = tuple(self.state_names[:self.n]) + _plant_names(None, 0, self.B.shape[1])
+        if self.p == 1 and self.B.shape[1] == 1:
+            return ClosedLoop(A=Aa, b=Ba[:, 0], c=Ea[0], friction=self.frictions[0], state_names=names)
+        return _multi_plant_loop(Aa, Ba, Ea, self.frictions, names)
+
+
+def sampled_system(resolved: ResolvedScenario) -> SampledSystem:
+    """The :class:`SampledSystem` of a resolved scenario (any number of contacts; p > 1 for the
+    structures with a p-contact form, ``assemble_multi.MULTI_STRUCTURES``)."""
+    P = resolved.plant
+    p = int(getattr(P, "contacts", 1))
+    n = np.asarray(P.A).shape[0]
+    laws = ([law.kernel_params() for law in P.frictions] if p > 1 else [P.friction.kernel_params()])
+    comps = getattr(resolved, "compensations", ()) or (resolved.compensation,)
+    form = controller_form(resolved)
+    claws = np.array([c.kernel_params() for c in comps], dtype=float).reshape(-1, 2, 6)
+    if claws.shape[0] != form.q:
+        claws = np.repeat(claws[:1], form.q, axis=0)
+    return SampledSystem(
+        A=np.asarray(P.A, float), B=np.asarray(P.B, float).reshape(n, -1), C=np.asarray(P.C, float),
+        Bf=np.asarray(P.Bf if p > 1 else P.B, float).reshape(n, -1),
+        Ef=np.asarray(P.Ef if p > 1 else P.E, float).reshape(-1, n),
+        frictions=np.array(laws, dtype=float).reshape(p, 2, 6), form=form, compensations=claws,
+        state_names=tuple(_state_names(resolved.scenario)),
+        merged=bool(get_structure(resolved.structure).merged))
+
+
+def stack_sampled(a: SampledSystem, b: SampledSystem) -> SampledSystem:
+    """Two decoupled sampled systems as one, sampled together (block-diagonal plants and
+    controllers, the inputs of both held): e.g. a gantry whose two axes have their own
+    controllers.  State layout [x_a, x_b, z_obs,a, z_obs,b].  Both must use the same
+    compensation scale (or one of them none)."""
+    from scipy.linalg import block_diag as bd
+
+    fa, fb = a.form, b.form
+    if fa.s and fb.s and fa.s != fb.s:
+        raise ValueError("stack_sampled: the two systems have different compensation scales")
+    if a.merged or b.merged:
+        raise ValueError("stack_sampled: merged loops (S6) are not stacked")
+    form = ControllerForm(
+        structure=fa.structure, Cm=bd(fa.Cm, fb.Cm),
+        deriv_of=np.r_[fa.deriv_of, np.where(fb.deriv_of >= 0, fb.deriv_of + fa.m_ext, -1)],
+        Fo=bd(fa.Fo, fb.Fo), Gu=bd(fa.Gu, fb.Gu), Gy=bd(fa.Gy, fb.Gy), Nxi=bd(fa.Nxi, fb.Nxi),
+        Ny=bd(fa.Ny, fb.Ny), s=fa.s or fb.s, gw=bd(fa.gw, fb.gw), gy=bd(fa.gy, fb.gy),
+        hw=bd(fa.hw, fb.hw), hy=bd(fa.hy, fb.hy), Dxi=bd(fa.Dxi, fb.Dxi), Dy=bd(fa.Dy, fb.Dy),
+        channel_names=fa.channel_names + fb.channel_names, alloc=bd(fa.alloc, fb.alloc),
+        Gc=bd(fa.Gc, fb.Gc))
+    na, nb = a.n, b.n
+    names = (a.state_names[:na] + b.state_names[:nb] + a.state_names[na:] + b.state_names[nb:])
+    return SampledSystem(A=bd(a.A, b.A), B=bd(a.B, b.B), C=bd(a.C, b.C), Bf=bd(a.Bf, b.Bf),
+                         Ef=bd(a.Ef, b.Ef), frictions=np.concatenate([a.frictions, b.frictions]),
+                         form=form, compensations=np.concatenate([a.compensations, b.compensations]),
+                         state_names=names)
 
 
 # =============================================================================================
@@ -331,6 +550,28 @@ def _kernel_args(loop: ClosedLoop, rtol: float, atol: float, z_scale: float) -> 
     packed array (packed once here, so the compiled loop is the one simulate() uses — no second
     compilation of an unpacking entry point)."""
     return (loop.packed(method=K.METHOD_EXACT, rtol=rtol, atol=atol, z_scale=z_scale),)
+
+
+def _one_contact_rest_test(loop: ClosedLoop, rtol: float):
+    """``rests(y)``: True when the stuck plant provably stays at rest over the whole sample:
+    F_eq (the thesis's Fex, [3.2], [3.9]) is strictly inside the stick interval and the
+    projected stick field (I − b c/(c b)) A y vanishes, so y is an equilibrium of the stick mode
+    under the held input (1-DOF plants; never true while, e.g., the flexible servo's link still
+    moves)."""
+    Ap, bp, cpl = loop.A, loop.b, loop.c
+    cb = float(cpl @ bp)
+    lo_st, hi_st = loop.stick_interval()[:2]
+    tol_st = (max(100.0 * rtol, 1e-12) + 1e-9) * max(abs(lo_st), abs(hi_st), 1e-300)
+
+    def rests(y: np.ndarray) -> bool:
+        Ay = Ap @ y
+        Feq = float(cpl @ Ay) / cb
+        if not (lo_st + tol_st < Feq < hi_st - tol_st):
+            return False
+        r = Ay - bp * Feq
+        return float(np.max(np.abs(r))) <= 1e-12 * (float(np.max(np.abs(Ay))) + 1e-300)
+
+    return rests
 
 
 class _KernelEngine:
@@ -352,6 +593,7 @@ class _KernelEngine:
         self.ist[K.I_FM], self.ist[K.I_CM] = int(fm), int(cm)
         self.ring = np.zeros(K.ZENO_RING)
         self.max_events, self.zeno_dt, self.hmax = int(max_events), float(zeno_dt), float(hmax)
+        self._rests = _one_contact_rest_test(loop, rtol)
         c, ce = self._CAP, 32
         self.T_out = np.empty(c)
         self.Z_out = np.empty((c, nz))
@@ -364,22 +606,26 @@ class _KernelEngine:
         self.E_to = np.empty(ce, dtype=np.int64)
 
     @property
-    def fm(self) -> int:
-        return int(self.ist[K.I_FM])
+    def code(self) -> int:
+        """Plant mode code 10·fm (no compensation digit)."""
+        return 10 * int(self.ist[K.I_FM])
 
     @property
     def t(self) -> float:
         return float(self.st[0])
 
-    def set_input(self, u: float) -> None:
-        self.y[self.nz - 1] = u
+    def set_input(self, u: np.ndarray) -> None:
+        self.y[self.nz - 1] = u[0]
+
+    def rests(self) -> bool:
+        return int(self.ist[K.I_FM]) == K.STICK and self._rests(self.y)
 
     def skip_to(self, t1: float) -> None:
         """The plant rests (checked by the caller): only time advances."""
         self.st[0] = t1
 
     def advance(self, t1: float):
-        """Integrate to t1; returns (status, [(T, Z, F, M)], [(t, kind, z, from, to)])."""
+        """Integrate to t1; returns (status, [(T, Z, F, M)], [(t, kind, z, from, to, contact)])."""
         self.ist[K.I_STARTED] = 0          # store the segment start (after the input update)
         if self.st[1] < 1e-6 * (t1 - self.st[0]):
             # a step that just reached the previous sample instant can leave a tiny carried
@@ -396,7 +642,7 @@ class _KernelEngine:
                         self.F_out[:n_p].copy(), self.M_out[:n_p].copy()))
             for i in range(n_e):
                 evs.append((float(self.E_t[i]), int(self.E_kind[i]), self.E_z[i].copy(),
-                            int(self.E_from[i]), int(self.E_to[i])))
+                            int(self.E_from[i]), int(self.E_to[i]), 0))
             if status != K.ST_CONTINUE:
                 return int(status), pts, evs
 
@@ -417,13 +663,17 @@ class _SimulateEngine:
         self.rtol, self.atol = rtol, atol
         self.max_events, self.zeno_dt = max_events, zeno_dt
         self._fm = int(loop.initial_mode(self.y) // 10)
+        self._rests = _one_contact_rest_test(loop, rtol)
 
     @property
-    def fm(self) -> int:
-        return self._fm
+    def code(self) -> int:
+        return 10 * self._fm
 
-    def set_input(self, u: float) -> None:
-        self.y[self.nz - 1] = u
+    def set_input(self, u: np.ndarray) -> None:
+        self.y[self.nz - 1] = u[0]
+
+    def rests(self) -> bool:
+        return self._fm == K.STICK and self._rests(self.y)
 
     def skip_to(self, t1: float) -> None:
         self.t = float(t1)
@@ -436,9 +686,90 @@ class _SimulateEngine:
         self.t = float(tr.stats.get("t_reached", t1))
         self._fm = int(tr.final_mode // 10)
         status = K.STATUS_NAMES.index(tr.status)
-        evs = [(e.t, K.EVENT_NAMES.index(e.kind), np.array(e.z), e.from_mode, e.to_mode)
+        evs = [(e.t, K.EVENT_NAMES.index(e.kind), np.array(e.z), e.from_mode, e.to_mode, 0)
                for e in tr.events]
         return status, [(np.array(tr.t), np.array(tr.z), np.array(tr.zdot), np.array(tr.modes))], evs
+
+
+class _MultiEngine:
+    """p contacts (or several held inputs): resumes a
+    :class:`~workbench.verify.simulation.multi.MultiRun` of the plant loop between samples."""
+
+    name = "kernel (p contacts)"
+
+    def __init__(self, loop: Any, y0: np.ndarray, t0: float, rtol: float, atol: float,
+                 max_events: int, zeno_dt: float, hmax: float) -> None:
+        from workbench.verify.simulation import _kernels_multi as KM
+        from workbench.verify.simulation.multi import MultiRun
+
+        self._KM = KM
+        self.loop = loop
+        self.run = MultiRun(loop, y0, t0=t0, rtol=rtol, atol=atol, max_events=max_events,
+                            zeno_dt=zeno_dt, h_max=hmax, z_scale=float(np.max(np.abs(y0))),
+                            cap_points=96, cap_events=32)
+        UP = self.run.data[7]
+        self._fil = np.flatnonzero(UP[:, KM.UP_TYPE] == KM.FIL)
+        lo, hi = UP[:, KM.UP_LO], UP[:, KM.UP_HI]
+        self._lo, self._hi = lo, hi
+        self._tol = (max(100.0 * rtol, 1e-12) + 1e-9) * np.maximum(np.maximum(np.abs(lo),
+                                                                              np.abs(hi)), 1e-300)
+        U = UP.shape[0]
+        self._W = np.zeros((U + 4, max(U, loop.nz, 1)))
+        self._f = np.empty(loop.nz)
+
+    @property
+    def y(self) -> np.ndarray:
+        return self.run.y
+
+    @property
+    def code(self) -> int:
+        return self.run.code
+
+    def set_input(self, u: np.ndarray) -> None:
+        r = len(u)
+        self.run.y[self.loop.nz - r:] = u
+
+    def rests(self) -> bool:
+        """All frictional contacts held, their joint stick forces strictly inside the stick
+        intervals and the field of the stick mode zero: the plant is an equilibrium under the
+        held input (the p-contact form of :func:`_one_contact_rest_test`)."""
+        run = self.run
+        if self._fil.size == 0 or np.any(run.modes[self._fil] != self._KM.HELD):
+            return False
+        y = run.y
+        self._KM.rhs(y, run.modes, False, *run.data, self._f, self._W)
+        phi = self._W[0, :len(run.modes)]
+        f = self._fil
+        if not np.all((self._lo[f] + self._tol[f] < phi[f]) & (phi[f] < self._hi[f] - self._tol[f])):
+            return False
+        Ay = self.loop.A @ y
+        return float(np.max(np.abs(self._f))) <= 1e-12 * (float(np.max(np.abs(Ay))) + 1e-300)
+
+    def skip_to(self, t1: float) -> None:
+        self.run.skip_to(t1)
+
+    def advance(self, t1: float):
+        run = self.run
+        run.ist[1] = 0                     # store the segment start (after the input update)
+        if run.st[1] < 1e-6 * (t1 - run.st[0]):
+            run.st[1] = 0.0                # re-estimate a tiny carried step (see _KernelEngine)
+        pts, evs = [], []
+        while True:
+            status, P, E = run.chunk(t1)
+            pts.append(P)
+            for et, ek, ez, ef, eto, eu in zip(*E):
+                evs.append((float(et), int(ek), ez, int(ef), int(eto), int(eu)))
+            if status != K.ST_CONTINUE:
+                return status, pts, evs
+
+
+def _plant_digits(code: Any, p: int) -> Any:
+    """The friction digits 10·fmᵢ of a mode code Σᵢ (10·fmᵢ + cmᵢ)·100ⁱ (compensation digits
+    cleared); works on ints and integer arrays."""
+    out = code * 0
+    for i in range(p):
+        out = out + ((code // 100 ** i) % 100 // 10 * 10) * 100 ** i
+    return out
 
 
 # =============================================================================================
@@ -470,7 +801,7 @@ def _check_args(sample_rate: Any, quantisation: Any, delay_samples: Any, observe
         raise ValueError(f"max_wall_s: must be > 0, got {max_wall_s!r}")
 
 
-def simulate_sampled(resolved: ResolvedScenario, z0: Any, t_end: float, *,
+def simulate_sampled(resolved: ResolvedScenario | SampledSystem, z0: Any, t_end: float, *,
                      sample_rate: float = LAB_SAMPLE_RATE,
                      quantisation: float | Sequence[float] = ENCODER_RESOLUTION,
                      delay_samples: int = 0, observer: str = "zoh",
@@ -483,7 +814,9 @@ def simulate_sampled(resolved: ResolvedScenario, z0: Any, t_end: float, *,
     Parameters
     ----------
     resolved
-        A resolved scenario (structure S1 … S6, gains evaluated).
+        A resolved scenario (structure S1 … S6, gains evaluated; for p > 1 friction contacts
+        S1, S2, S3, S5) or a :class:`SampledSystem` (e.g. two decoupled systems of
+        :func:`stack_sampled`).
     z0
         Closed-loop initial state in the layout of assemble.py ([x, x̂]; [q, q̇, q̂̇] for S4),
         e.g. :func:`workbench.verify.simulation.assemble.initial_state`.
@@ -512,7 +845,9 @@ def simulate_sampled(resolved: ResolvedScenario, z0: Any, t_end: float, *,
         ``"kernel"``: resume the compiled kernel directly (fast); ``"simulate"``: call the
         public simulate() per sample (the reference, ≈ 150 µs per sample); ``"auto"``
         (default): the kernel, falling back to simulate() if the kernel's calling convention
-        is not the one this module knows (``stats["engine_note"]`` says so).  In every engine
+        is not the one this module knows (``stats["engine_note"]`` says so).  For p > 1
+        contacts the plant runs on a resumed :class:`~workbench.verify.simulation.multi.MultiRun`
+        ("kernel" and "auto"; "simulate" is the one-contact reference only).  In every engine
         a sample over which the stuck plant provably rests (F_eq strictly inside the stick
         interval and a vanishing projected field) is not integrated: the state is kept, which
         is exact.
@@ -537,13 +872,17 @@ def simulate_sampled(resolved: ResolvedScenario, z0: Any, t_end: float, *,
     max_wall_s = min(float(max_wall_s), _budget_left())   # the run's one wall-time budget
     fs = float(sample_rate)
     T = 1.0 / fs
-    P = resolved.plant
-    n = np.asarray(P.A).shape[0]
-    form = controller_form(resolved)
+    system = resolved if isinstance(resolved, SampledSystem) else sampled_system(resolved)
+    n, p = system.n, system.p
+    form = system.form
     dc = discretise(form, T, observer)
-    nxi, m_ext = form.nxi, form.m_ext
-    names = _state_names(resolved.scenario)
+    nxi, m_ext, q, r_in = form.nxi, form.m_ext, form.q, form.r
+    names = system.state_names
     n_obs = len(names) - n
+    multi = p > 1 or r_in > 1
+    if multi and engine == "simulate":
+        raise ValueError("engine: 'simulate' is the one-contact reference; use 'kernel' or 'auto' "
+                         f"for {p} contacts")
     z0 = np.array(z0, dtype=float).reshape(-1)
     if z0.shape != (n + n_obs,):
         raise ValueError(f"z0: expected {n + n_obs} entries (layout {list(names)}), got {z0.shape}")
@@ -552,7 +891,7 @@ def simulate_sampled(resolved: ResolvedScenario, z0: Any, t_end: float, *,
 
     # quantisation per channel (position-type channels only)
     qarr = np.asarray(quantisation, dtype=float).reshape(-1)
-    m_plant = np.asarray(P.C).shape[0]
+    m_plant = system.C.shape[0]
     if qarr.size == 1:
         qch = np.full(m_ext, float(qarr[0]))
     elif qarr.size == m_plant:
@@ -567,58 +906,45 @@ def simulate_sampled(resolved: ResolvedScenario, z0: Any, t_end: float, *,
     Cm = form.Cm
     use_diff = velocity_outputs == "difference"
 
-    cp = np.ascontiguousarray(resolved.compensation.kernel_params(), dtype=float)
-    cp_rows = np.ascontiguousarray(cp, dtype=np.float64)  # for the compiled K.law_force
-    comp_lo, comp_hi = -float(cp[1, K.FS]), float(cp[0, K.FS])
+    # compensation per row j: law, rest interval [6.11], whether it acts and is labelled
+    cps = np.ascontiguousarray(system.compensations, dtype=np.float64)   # for K.law_force
+    comp_lo, comp_hi = -cps[:, 1, K.FS], cps[:, 0, K.FS]
     s = float(form.s)
-    has_comp = s != 0.0 and (np.any(form.gw != 0) or np.any(form.gy != 0))
-    label_comp = has_comp and not get_structure(form.structure).merged
+    acts = [s != 0.0 and bool(np.any(form.gw[j] != 0) or np.any(form.gy[j] != 0))
+            and bool(np.any(cps[j][:, [K.FC, K.FS, K.FV]] != 0)) for j in range(q)]
+    has_comp = any(acts)
+    label = [a and not system.merged for a in acts]
+    digit = [100 ** j for j in range(q)]
+    with_c = bool(np.any(dc.Gamma_c != 0))
 
-    ploop = plant_loop(P)
+    ploop = system.plant_loop()
     n_samples = int(math.ceil(t_end * fs - 1e-9)) if t_end > 0 else 0
     zeno_dt = 1e-9 * max(1.0, t_end)
-    # exact rest test for skipping a sample (rests() below)
-    Ap, bp, cpl = ploop.A, ploop.b, ploop.c
-    cb = float(cpl @ bp)
-    lo_st, hi_st = ploop.stick_interval()[:2]
-    tol_st = (max(100.0 * rtol, 1e-12) + 1e-9) * max(abs(lo_st), abs(hi_st), 1e-300)
-
-    def rests(y: np.ndarray) -> bool:
-        """True when the stuck plant provably stays at rest over the whole sample: F_eq (the
-        thesis's Fex, [3.2], [3.9]) is strictly inside the stick interval and the projected
-        stick field (I − b c/(c b)) A y vanishes, so y is an equilibrium of the stick mode
-        under the held input (1-DOF plants; never true while, e.g., the flexible servo's link
-        still moves)."""
-        Ay = Ap @ y
-        Feq = float(cpl @ Ay) / cb
-        if not (lo_st + tol_st < Feq < hi_st - tol_st):
-            return False
-        r = Ay - bp * Feq
-        return float(np.max(np.abs(r))) <= 1e-12 * (float(np.max(np.abs(Ay))) + 1e-300)
-
     engine_note = ""
 
     # ---- the discrete controller as one stacked linear map of [ξ; ỹ] -----------------------
-    # rows: w, h (F̂ at w = 0), u_lin, z_obs (n_obs rows), Φ ξ + Γ_y ỹ (nξ rows)
+    # rows: w (q), h (F̂ at w = 0, q), u_lin (r), z_obs (n_obs rows), Φ ξ + Γ_y ỹ (nξ rows)
     nv = nxi + m_ext
-    Mbig = np.zeros((3 + n_obs + nxi, nv))
-    Mbig[0, :nxi], Mbig[0, nxi:] = form.gw, form.gy
-    Mbig[1, :nxi], Mbig[1, nxi:] = form.hw, form.hy
-    Mbig[2, :nxi], Mbig[2, nxi:] = form.Nxi, form.Ny
+    r_w, r_h, r_u = slice(0, q), slice(q, 2 * q), slice(2 * q, 2 * q + r_in)
+    o = 2 * q + r_in
+    r_obs, r_xi = slice(o, o + n_obs), slice(o + n_obs, o + n_obs + nxi)
+    Mbig = np.zeros((o + n_obs + nxi, nv))
+    Mbig[r_w, :nxi], Mbig[r_w, nxi:] = form.gw, form.gy
+    Mbig[r_h, :nxi], Mbig[r_h, nxi:] = form.hw, form.hy
+    Mbig[r_u, :nxi], Mbig[r_u, nxi:] = form.Nxi, form.Ny
     if nxi:
-        Mbig[3:3 + n_obs, :nxi], Mbig[3:3 + n_obs, nxi:] = form.Dxi, form.Dy
-        Mbig[3 + n_obs:, :nxi], Mbig[3 + n_obs:, nxi:] = dc.Phi, dc.Gamma_y
-    Gu = dc.Gamma_u
-    r_obs, r_xi = slice(3, 3 + n_obs), slice(3 + n_obs, 3 + n_obs + nxi)
+        Mbig[r_obs, :nxi], Mbig[r_obs, nxi:] = form.Dxi, form.Dy
+        Mbig[r_xi, :nxi], Mbig[r_xi, nxi:] = dc.Phi, dc.Gamma_y
+    Gu, Gc, alloc = dc.Gamma_u, dc.Gamma_c, form.alloc
     x = z0[:n].copy()
     y_prev = np.zeros(m_ext)
 
     def measure(xk: np.ndarray, k: int) -> np.ndarray:
         yk = Cm @ xk
         for i in pos_ch:
-            q = qch[i]
-            if q > 0.0:
-                yk[i] = q * math.floor(yk[i] / q + 0.5)
+            qi = qch[i]
+            if qi > 0.0:
+                yk[i] = qi * math.floor(yk[i] / qi + 0.5)
         if use_diff and k > 0:
             for i, j in der_ch:
                 yk[i] = (yk[j] - y_prev[j]) / T
@@ -626,8 +952,8 @@ def simulate_sampled(resolved: ResolvedScenario, z0: Any, t_end: float, *,
 
     yk = measure(x, 0)
     xi = form.xi0(z0[n:], yk) if nxi else np.zeros(0)
-    u_buf = [0.0] * delay_samples
-    us = np.empty(n_samples + 1)
+    u_buf = [np.zeros(r_in)] * delay_samples
+    us = np.empty((n_samples + 1, r_in))
     obs_hist = np.empty((n_samples + 1, n_obs))
     cm_hist = np.zeros(n_samples + 1, dtype=np.int64)
 
@@ -638,16 +964,16 @@ def simulate_sampled(resolved: ResolvedScenario, z0: Any, t_end: float, *,
     Fl: list[np.ndarray] = []
     Ml: list[np.ndarray] = []
     Kl: list[np.ndarray] = []       # sample index of every stored point
-    ev_raw: list[tuple] = []        # (t, kind, plant z, from, to, sample index)
+    ev_raw: list[tuple] = []        # (t, kind, plant z, from, to, sample index, at sample, unit)
     status = K.ST_COMPLETED
     eng = None
-    prev_sign = 0
+    prev = [0] * q                  # sign class of every w_j at the previous sample
     z_obs = np.zeros(n_obs)
     cm = 0
     k_done = 0                      # controller updates performed
     n_skipped = 0                   # samples over which the plant provably rested
     final_sample = n_samples > 0 and abs(n_samples / fs - t_end) <= 1e-12 * max(1.0, t_end)
-    rest_code = np.array([10 * K.STICK, 10 * K.STICK], dtype=np.int64)
+    Fh = np.zeros(q)
     for k in range(n_samples + 1):
         t_k = k / fs
         if k == n_samples and not (final_sample or n_samples == 0):
@@ -655,15 +981,23 @@ def simulate_sampled(resolved: ResolvedScenario, z0: Any, t_end: float, *,
         if k > 0:
             yk = measure(x, k)
         out = Mbig @ np.concatenate((xi, yk))
-        Fh = 0.0
-        w = 0.0
-        if has_comp:
-            w = float(out[0])
-            if w != 0.0:
-                Fh = K.law_force(cp_rows, w)
+        cm = 0
+        for j in range(q):
+            w = float(out[j]) if acts[j] else 0.0
+            if not acts[j]:
+                Fh[j] = 0.0
+            elif w != 0.0:
+                Fh[j] = K.law_force(cps[j], w)
             else:
-                Fh = min(max(float(out[1]), comp_lo), comp_hi)
-        u_cmd = float(out[2]) + s * Fh
+                Fh[j] = min(max(float(out[q + j]), comp_lo[j]), comp_hi[j])
+            sign = (1 if w > 0 else (2 if w < 0 else 3)) if label[j] else 0
+            if eng is not None and sign != prev[j] and prev[j] + sign == 3:
+                ev_raw.append((t_k, K.EV_COMP_CROSSING, np.r_[x, 0.0], eng.code, eng.code, k,
+                               True, j, cm_hist[k - 1], None))
+            prev[j] = sign
+            cm += sign * digit[j]
+        sF = s * Fh
+        u_cmd = out[r_u] + alloc @ sF if has_comp else out[r_u].copy()
         if delay_samples:
             u_buf.append(u_cmd)
             u_app = u_buf.pop(0)
@@ -673,20 +1007,23 @@ def simulate_sampled(resolved: ResolvedScenario, z0: Any, t_end: float, *,
         k_done = k + 1
         z_obs = out[r_obs]
         obs_hist[k] = z_obs
-        sign = (1 if w > 0 else (2 if w < 0 else 3)) if label_comp else 0
-        cm_hist[k] = sign
-        if eng is not None and sign != prev_sign and prev_sign + sign == 3:
-            ev_raw.append((t_k, K.EV_COMP_CROSSING, np.r_[x, 0.0], 10 * eng.fm + prev_sign,
-                           10 * eng.fm + sign, k, True))
-        cm = prev_sign = sign
+        cm_hist[k] = cm
         if k == n_samples:
             break                   # final sample at t_end: estimate recorded, nothing to hold
-        xi_next = out[r_xi] + Gu * (u_app - s * Fh) if nxi else xi
+        if nxi:
+            xi_next = out[r_xi] + Gu @ (u_app - alloc @ sF if has_comp else u_app)
+            if with_c:
+                xi_next = xi_next + Gc @ sF
+        else:
+            xi_next = xi
         y_prev = yk
         t_next = min((k + 1) / fs, t_end)
         if eng is None:
             y0p = np.r_[x, u_app]
-            if engine in ("auto", "kernel"):
+            if multi:
+                eng = _MultiEngine(ploop, y0p, 0.0, rtol, atol, max_events, zeno_dt, T)
+                st_k, pts, evs = eng.advance(t_next)
+            elif engine in ("auto", "kernel"):
                 try:
                     eng = _KernelEngine(ploop, y0p, 0.0, rtol, atol, max_events, zeno_dt, T)
                     st_k, pts, evs = eng.advance(t_next)
@@ -702,12 +1039,13 @@ def simulate_sampled(resolved: ResolvedScenario, z0: Any, t_end: float, *,
                 st_k, pts, evs = eng.advance(t_next)
         else:
             eng.set_input(u_app)
-            if eng.fm == K.STICK and rests(eng.y):
+            if eng.rests():
                 eng.skip_to(t_next)
                 n_skipped += 1
                 st_k, evs = K.ST_COMPLETED, ()
                 yy = np.vstack((eng.y, eng.y))
-                pts = ((np.array((t_k, t_next)), yy, np.zeros_like(yy), rest_code),)
+                pts = ((np.array((t_k, t_next)), yy, np.zeros_like(yy),
+                        np.full(2, eng.code, dtype=np.int64)),)
             else:
                 st_k, pts, evs = eng.advance(t_next)
         for (Tt, Zz, Ff, Mm) in pts:
@@ -717,8 +1055,8 @@ def simulate_sampled(resolved: ResolvedScenario, z0: Any, t_end: float, *,
                 Fl.append(Ff)
                 Ml.append(Mm)
                 Kl.append(np.full(len(Tt), k))
-        for ev in evs:
-            ev_raw.append(ev + (k, False))
+        for (te, ke, ze, f0, f1, unit) in evs:
+            ev_raw.append((te, ke, ze, f0, f1, k, False, unit, cm, cm))
         x = eng.y[:n].copy()
         xi = xi_next
         if st_k != K.ST_COMPLETED:
@@ -728,7 +1066,15 @@ def simulate_sampled(resolved: ResolvedScenario, z0: Any, t_end: float, *,
             status = K.ST_WALL_TIME
             break
 
-    fm_last = eng.fm if eng is not None else int(ploop.initial_mode(np.r_[x, us[0]]) // 10)
+    if eng is not None:
+        code_last = eng.code
+    elif multi:
+        from workbench.verify.simulation.multi import MultiRun
+
+        code_last = MultiRun(ploop, np.r_[x, us[0]]).code
+    else:
+        code_last = 10 * int(ploop.initial_mode(np.r_[x, us[0]]) // 10)
+    code_last = int(_plant_digits(code_last, p))
     if Tl:
         t_arr = np.concatenate(Tl)
         kk = np.concatenate(Kl)
@@ -737,18 +1083,23 @@ def simulate_sampled(resolved: ResolvedScenario, z0: Any, t_end: float, *,
         z_arr[:, n:] = obs_hist[kk]
         f_arr = np.zeros((len(t_arr), nz_cl))
         f_arr[:, :n] = np.concatenate(Fl)[:, :n]
-        m_arr = (np.concatenate(Ml).astype(np.int64) // 10) * 10 + cm_hist[kk]
+        m_arr = _plant_digits(np.concatenate(Ml).astype(np.int64), p) + cm_hist[kk]
     else:   # t_end = 0: the initial state only
         t_arr = np.array([0.0])
         z_arr = np.r_[x, z_obs].reshape(1, -1)
         f_arr = np.zeros((1, nz_cl))
-        m_arr = np.array([10 * fm_last + cm], dtype=np.int64)
+        m_arr = np.array([code_last + cm], dtype=np.int64)
     events: list[Event] = []
-    for (te, ke, ze, f0, f1, ks, at_sample) in ev_raw:
-        c_new = cm_hist[ks]
-        c_old = c_new if not at_sample else int(f0 % 10)
-        events.append(Event(float(te), EventKind.from_code(ke), np.r_[ze[:n], obs_hist[ks]],
-                            (int(f0) // 10) * 10 + c_old, (int(f1) // 10) * 10 + c_new))
+    for (te, ke, ze, f0, f1, ks, at_sample, unit, c_old, c_new) in ev_raw:
+        c_new = cm_hist[ks] if c_new is None else c_new
+        args = (float(te), EventKind.from_code(ke), np.r_[ze[:n], obs_hist[ks]],
+                int(_plant_digits(f0, p)) + int(c_old), int(_plant_digits(f1, p)) + int(c_new))
+        if p > 1:
+            from workbench.verify.simulation.multi import ContactEvent
+
+            events.append(ContactEvent(*args, contact=int(unit), compensation=bool(at_sample)))
+        else:
+            events.append(Event(*args))
     t_reached = float(t_arr[-1])
     final = np.r_[z_arr[-1, :n], z_obs] if status == K.ST_COMPLETED else z_arr[-1].copy()
     if not np.array_equal(final, z_arr[-1]):
@@ -756,14 +1107,15 @@ def simulate_sampled(resolved: ResolvedScenario, z0: Any, t_end: float, *,
         t_arr = np.append(t_arr, t_reached)
         z_arr = np.vstack([z_arr, final])
         f_arr = np.vstack([f_arr, f_arr[-1:]])
-        m_arr = np.append(m_arr, 10 * fm_last + cm)
+        m_arr = np.append(m_arr, code_last + cm)
     for a in (t_arr, z_arr, f_arr, m_arr, final):
         a.setflags(write=False)
     q_report = [float(qch[i]) for i in pos_ch]
     reg = {
         "name": "sampled-data: discrete controller with zero-order hold; plant friction exact "
                 "(Filippov events, no regularisation)",
-        "friction": "exact (set-valued, event-driven Filippov; no regularisation)",
+        "friction": "exact (set-valued, event-driven Filippov; no regularisation)"
+                    + (f", {p} contacts" if p > 1 else ""),
         "sample_rate_hz": fs, "sample_time_s": T, "hold": "zero-order",
         "quantisation": q_report,
         "quantised_outputs": [form.channel_names[i] for i in pos_ch],
@@ -778,10 +1130,12 @@ def simulate_sampled(resolved: ResolvedScenario, z0: Any, t_end: float, *,
                                     "euler": "forward Euler"}[observer] if nxi else "none",
         "rtol": rtol, "atol": atol,
     }
+    u_rec = us[:k_done].copy()
     stats = {"samples": k_done, "t_reached": t_reached,
              "engine": eng.name if eng is not None else "none", "engine_note": engine_note,
              "samples_at_rest_skipped": n_skipped,
-             "u": us[:k_done].copy(), "sample_times": np.arange(k_done) / fs,
+             "u": u_rec[:, 0] if r_in == 1 else u_rec, "sample_times": np.arange(k_done) / fs,
+             "contacts": p,
              "wall_per_sample_us": (time.perf_counter() - wall0) / max(1, k_done) * 1e6}
     final_mode = int(m_arr[-1])
     return Trajectory(t=t_arr, z=z_arr, modes=m_arr, events=events, final_state=final,
