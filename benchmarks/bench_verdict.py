@@ -15,6 +15,16 @@ wall and CPU time of the whole job (CPU time: the work, not the waiting on a sha
 the load average is printed) against the goals (default ``synthesize-and-verify`` < 3 s, r = 12
 ``verify`` < 10 s on 2 cores). Best of two runs each (shared machine); a first run of each (numba
 cache, imports) is excluded.
+
+Two entries split the default main job's work (issue 11 item 2), CPU seconds, best of two:
+
+* the ``simulate`` calls the job makes (replayed: the same loops, initial states, horizons and
+  options) against the compiled kernel alone (the time spent inside ``run_chunk_p`` during those
+  calls): what is left is the Python around the kernel per call. For scale, the accuracy column
+  also gives what building one ``Event`` object per event (what ``simulate`` did before its
+  events became an ``EventLog``) costs on the same trajectories;
+* the whole in-process job (:func:`workbench.pipeline.synthesize_and_verify`) against the kernel
+  time inside it: the ratio is the share of the work that is compiled integration.
 """
 from __future__ import annotations
 
@@ -62,6 +72,105 @@ def _load() -> float:
     return os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
 
 
+class _KernelClock:
+    """Wraps ``_kernels.run_chunk_p`` (as ``simulator`` calls it) to add up the CPU time inside it."""
+
+    def __init__(self) -> None:
+        from workbench.verify.simulation import _kernels as K
+
+        self.K, self.orig, self.cpu, self.chunks = K, K.run_chunk_p, 0.0, 0
+
+    def __enter__(self) -> "_KernelClock":
+        orig = self.orig
+
+        def timed(*args):
+            t0 = time.process_time()
+            out = orig(*args)
+            self.cpu += time.process_time() - t0
+            self.chunks += 1
+            return out
+
+        self.K.run_chunk_p = timed
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.K.run_chunk_p = self.orig
+
+
+def _main_job_split(default: str) -> list[dict]:
+    import numpy as np
+
+    from workbench.pipeline import synthesize_and_verify
+    from workbench.verify.simulation import simulator as S
+    from workbench.verify.simulation.trajectory import Event, EventKind
+
+    calls: list[tuple] = []
+    orig = S.simulate
+
+    def record(loop, z0, t_end, **kw):
+        calls.append((loop, np.array(z0, dtype=float), t_end, dict(kw)))
+        return orig(loop, z0, t_end, **kw)
+
+    S.simulate = record
+    try:
+        synthesize_and_verify(default, quick=False)
+    finally:
+        S.simulate = orig
+
+    def replay():
+        return [orig(loop, z0, t_end, **kw) for loop, z0, t_end, kw in calls]
+
+    replay()
+    best = (math.inf, math.inf, None)
+    for _ in range(REPEATS):
+        with _KernelClock() as kc:
+            t0 = time.process_time()
+            trajs = replay()
+            dt = time.process_time() - t0
+        if dt < best[0]:
+            best = (dt, kc.cpu, trajs)
+    t_sim, t_kernel, trajs = best
+    n = len(calls)
+    n_events = sum(len(tr.events) for tr in trajs)
+    steps = sum(tr.stats["steps"] for tr in trajs)
+    kinds = tuple(EventKind)
+    t0 = time.process_time()
+    for tr in trajs:
+        ev = tr.events
+        [Event(float(t), kinds[int(k)], z.copy(), int(a), int(b))
+         for t, k, z, a, b in zip(ev.t, ev.kind_code, ev.z, ev.from_mode, ev.to_mode)]
+    t_objects = time.process_time() - t0
+    over = t_sim - t_kernel
+    entries = [{
+        "name": "main job: its simulate() calls (CPU)",
+        "baseline": "the compiled kernel alone, same calls",
+        "time_s": t_sim, "baseline_time_s": t_kernel, "ratio": t_kernel / t_sim,
+        "accuracy": (f"{n} calls, {steps} steps, {n_events} events; Python around the kernel "
+                     f"{1e3 * over / n:.2f} ms per call ({100 * over / t_sim:.0f} % of simulate); one "
+                     f"Event object per event (simulate before the EventLog) would add "
+                     f"{1e3 * t_objects / n:.1f} ms per call"),
+    }]
+    synthesize_and_verify(default, quick=False)
+    best_job = (math.inf, math.inf)
+    for _ in range(REPEATS):
+        with _KernelClock() as kc:
+            t0 = time.process_time()
+            synthesize_and_verify(default, quick=False)
+            dt = time.process_time() - t0
+        if dt < best_job[0]:
+            best_job = (dt, kc.cpu)
+    t_job, t_job_kernel = best_job
+    entries.append({
+        "name": "main job: pipeline work, warm, in-process (CPU)",
+        "baseline": "its compiled simulator kernel time",
+        "time_s": t_job, "baseline_time_s": t_job_kernel, "ratio": t_job_kernel / t_job,
+        "accuracy": (f"work {t_job:.2f} CPU-s, of which {t_job_kernel:.2f} s integration in {n} simulations "
+                     f"({1e3 * t_job_kernel / n:.1f} ms each: {steps // n} steps, {n_events // n} events "
+                     f"per run); the rest is synthesis (cvxpy), checks and the search's Python"),
+    })
+    return entries
+
+
 def run() -> list[dict]:
     from workbench.pipeline import run_verification, synthesize_and_verify
 
@@ -76,4 +185,5 @@ def run() -> list[dict]:
     verify_default.gains = gains
     r12 = lambda: run_verification("thesis-4.5-rotating-arm", {"r": 12.0}, quick=False)  # noqa: E731
     return [_case("verdict search: default scenario (6.5, S5)", default, {}, verify_default, 3.0),
-            _case("verdict search: Section 4.5 at r = 12", "thesis-4.5-rotating-arm", {"r": 12.0}, r12, 10.0)]
+            _case("verdict search: Section 4.5 at r = 12", "thesis-4.5-rotating-arm", {"r": 12.0}, r12, 10.0),
+            *_main_job_split(default)]
