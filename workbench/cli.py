@@ -223,8 +223,7 @@ def _preload(command: str) -> None:
     from workbench.verify.simulation.simulator import simulate
 
     if command != "simulate":
-        import scipy.stats.qmc  # noqa: F401  (the search's Sobol initial states)
-
+        # (no scipy.stats: the search's Sobol points come from workbench.cache when warm)
         import workbench.synthesis.certificate  # noqa: F401
     res = get_scenario("thesis-6.5-rotating-arm").resolve()
     simulate(closed_loop(res), initial_state(res, 0), 1e-6)

@@ -228,6 +228,28 @@ def test_initial_states_seeded_and_in_box():
     assert h.shape == (7, 2)
 
 
+def test_initial_states_are_scipy_qmc_points_also_from_the_cache(tmp_path, monkeypatch):
+    """The cached unit points are SciPy's own (reference: qmc.Sobol / qmc.Halton scaled by
+    qmc.scale, bit for bit), on the miss that fills the cache and on the hit that reads it."""
+    from scipy.stats import qmc
+
+    import workbench.verify.orbits.search as search
+
+    monkeypatch.setenv("WORKBENCH_CACHE_DIR", str(tmp_path))
+    lo, hi = np.array([-1.5, -12.0, -1.8, 0.0]), np.array([1.5, 12.0, 1.8, 1e-3])
+    refs = {"sobol": qmc.scale(qmc.Sobol(4, scramble=True, seed=5).random_base2(5)[:23], lo, hi),
+            "halton": qmc.scale(qmc.Halton(4, scramble=True, seed=5).random(23), lo, hi)}
+    for method, ref in refs.items():
+        assert np.array_equal(initial_states((lo, hi), 23, seed=5, method=method), ref)
+    assert len(list(tmp_path.glob("qmc-points-*.pkl"))) == 2
+    monkeypatch.setattr(search, "_unit_qmc", lambda *a: pytest.fail("cache miss on the second call"))
+    for method, ref in refs.items():
+        assert np.array_equal(initial_states((lo, hi), 23, seed=5, method=method), ref)
+    # a box that is flat in one state (hi = lo there) keeps that state fixed
+    flat = initial_states(([-1.0, 2.0], [1.0, 2.0]), 4, seed=0, method="random")
+    assert np.all(flat[:, 1] == 2.0) and np.ptp(flat[:, 0]) > 0
+
+
 def test_search_relay_finds_the_one_cycle_and_records_what_was_searched():
     X, T, mult = relay_truth()
     res = search_cycles(relay(rtol=1e-10), ([-4.0, -4.0], [4.0, 4.0]), n_initial=8, horizon=80.0, seed=1)

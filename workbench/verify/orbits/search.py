@@ -2,7 +2,7 @@
 deduplicate. The "limit cycle" half of every verification verdict.
 
 Initial states are space-filling in a box (seeded, scrambled Sobol or Halton points from
-``scipy.stats.qmc``); the caller scales the box from the gains and the equilibrium set. Each
+``scipy.stats.qmc``, kept in the disk cache of :mod:`workbench.cache`); the caller scales the box from the gains and the equilibrium set. Each
 trajectory is simulated over ``horizon``; its crossings of the Poincaré section v = 0 (the contact
 velocity; the simulator's v = 0 events when it reports them, else sign changes of the samples)
 after ``transient`` are compared with lags 1…max_lag: a repeated state marks a recurrence, whose
@@ -57,9 +57,15 @@ _SECTION_KINDS = (EventKind.CROSSING, EventKind.SLIP_TO_STICK)
 
 def initial_states(box: tuple[Sequence[float], Sequence[float]], n: int, *, seed: int = 0,
                    method: str = "sobol") -> np.ndarray:
-    """``n`` space-filling points in the box [lo, hi] (scrambled, seeded)."""
-    from scipy.stats import qmc
+    """``n`` space-filling points in the box [lo, hi] (scrambled, seeded).
 
+    The points in the unit cube come from ``scipy.stats.qmc`` (Sobol: the first ``n`` of
+    ``random_base2(⌈log₂ n⌉)``; Halton) and are kept in the content-keyed cache of
+    :mod:`workbench.cache` (key: method, dimension, ``n``, seed; the installed SciPy is part of
+    every key): they are the same points, and a warm run does not import ``scipy.stats``
+    (0.6 s, more than the rest of the search's set-up). ``method="random"`` is NumPy's
+    ``default_rng(seed)``.
+    """
     lo = np.asarray(box[0], dtype=float)
     hi = np.asarray(box[1], dtype=float)
     if lo.shape != hi.shape or lo.ndim != 1:
@@ -67,17 +73,26 @@ def initial_states(box: tuple[Sequence[float], Sequence[float]], n: int, *, seed
     if np.any(hi < lo):
         raise ValueError("box: hi < lo")
     d = lo.size
-    if method == "sobol":
-        eng = qmc.Sobol(d, scramble=True, seed=seed)
-        m = int(math.ceil(math.log2(max(n, 1))))
-        pts = eng.random_base2(m)[:n]
-    elif method == "halton":
-        pts = qmc.Halton(d, scramble=True, seed=seed).random(n)
+    if method in ("sobol", "halton"):
+        from workbench.cache import cached
+
+        pts = cached("qmc-points", {"method": method, "d": int(d), "n": int(n), "seed": int(seed)},
+                     lambda: _unit_qmc(method, int(d), int(n), int(seed)))
     elif method == "random":
         pts = np.random.default_rng(seed).random((n, d))
     else:
         raise ValueError(f"method: unknown sampling method {method!r}")
-    return qmc.scale(pts, lo, hi) if np.any(hi > lo) else np.tile(lo, (n, 1)) + pts * (hi - lo)
+    return pts * (hi - lo) + lo       # qmc.scale's formula (it refuses a box with hi = lo somewhere)
+
+
+def _unit_qmc(method: str, d: int, n: int, seed: int) -> np.ndarray:
+    """``n`` scrambled, seeded points of ``scipy.stats.qmc`` in the unit cube [0, 1)^d."""
+    from scipy.stats import qmc
+
+    if method == "sobol":
+        m = int(math.ceil(math.log2(max(n, 1))))
+        return qmc.Sobol(d, scramble=True, seed=seed).random_base2(m)[:n]
+    return qmc.Halton(d, scramble=True, seed=seed).random(n)
 
 
 @dataclass
