@@ -451,7 +451,13 @@ def simulate(scenario: str = typer.Argument(..., help="Built-in scenario name or
 
     sc, overrides = _load(scenario, param)
     res = sc.resolve(overrides, gains=_gains_from_file(gains, sc))
-    loop = closed_loop(res)
+    contacts = res.plant.contacts
+    if contacts > 1:   # p friction contacts: the loop of assemble_multi (issue 15)
+        from workbench.verify.simulation.assemble_multi import scenario_loop
+
+        loop = scenario_loop(res)
+    else:
+        loop = closed_loop(res)
     z0 = initial_state(res, 0)
     n = res.plant.n
     if x0 is not None:
@@ -469,23 +475,39 @@ def simulate(scenario: str = typer.Argument(..., help="Built-in scenario name or
             raise InputError(f"output file {path!r}: expected a name ending in {' or '.join(exts)}")
     if method not in ("exact", "switch", "arctan", "sampled", "lugre"):
         raise InputError(f"--method: expected exact, switch, sampled, lugre or arctan, got {method!r}")
-    from workbench.pipeline import analyse_loop
+    if contacts > 1:
+        from workbench.pipeline_multi import MULTI_METHODS, equilibria_multi, multi_trajectory_verdict
+        from workbench.pipeline_multi import simulate_scenario_multi
 
-    kw = {"eta": eta} if method in ("exact", "switch", "arctan") else {}
-    an = analyse_loop(sc, overrides, gains=_gains_from_file(gains, sc), horizon=horizon, initial=[z0],
-                      method=method, **kw)
-    tv = an.trajectories[0]
-    tr, osc, bound = tv.trajectory, tv.oscillation, an.bound
+        if method not in MULTI_METHODS:
+            raise InputError(f"--method: {method} handles one contact; for {contacts} contacts use "
+                             f"{', '.join(MULTI_METHODS)}")
+        bound = equilibria_multi(res, loop)[1]
+        tv = multi_trajectory_verdict(loop, simulate_scenario_multi(res, loop, z0, horizon, method=method, eta=eta),
+                                      bound, horizon=horizon)
+        sse: Any = list(tv.final_outputs)
+    else:
+        from workbench.pipeline import analyse_loop
+
+        kw = {"eta": eta} if method in ("exact", "switch", "arctan") else {}
+        an = analyse_loop(sc, overrides, gains=_gains_from_file(gains, sc), horizon=horizon, initial=[z0],
+                          method=method, **kw)
+        tv, bound = an.trajectories[0], an.bound
+        sse = float(tv.trajectory.final_state[loop.position_index])
+    tr, osc = tv.trajectory, tv.oscillation
     data = {
         "scenario": sc.name, "params": dict(res.design), "x0": z0.tolist(), "t_end": horizon,
         "final_state": [float(x) for x in tr.final_state],
-        "steady_state_error": float(tr.final_state[loop.position_index]),
+        "steady_state_error": sse,
         "equilibrium_bound": bound, "events": tr.event_counts(), "oscillating": bool(osc.oscillating),
         "oscillation_period": float(osc.period) if np.isfinite(osc.period) else None,
         "status": str(tr.status), "method": tr.method, "regularisation": tr.regularisation,
         "wall_time_s": float(tr.wall_time_s), "state_names": list(loop.state_names),
         "wall_time": _budget_info(),
     }
+    if contacts > 1:   # per contact where one contact has a scalar
+        data |= {k: tv.entry[k] for k in ("events_per_contact", "oscillating_per_contact", "final_outputs")}
+        data["contacts"] = contacts
     from workbench.io import OutputSet
 
     outputs = OutputSet()
@@ -507,9 +529,11 @@ def simulate(scenario: str = typer.Argument(..., help="Built-in scenario name or
     con.print(f"[bold]{_esc(sc.name)}[/bold]  method {tr.method}  ({_esc(tr.regularisation.get('name', ''))}); "
               f"status {tr.status}; {horizon:g} s in {tr.wall_time_s * 1e3:.1f} ms")
     con.print(_esc(f"  final state {np.array2string(tr.final_state, precision=6)}"))
-    con.print(f"  steady-state error {data['steady_state_error']:.6g} (equilibrium-set bound "
+    sse_text = (", ".join(f"{x:.6g}" for x in sse) + " (per output)") if contacts > 1 else f"{sse:.6g}"
+    con.print(f"  steady-state error {sse_text} (equilibrium-set bound "
               f"{'n/a' if bound is None else f'{bound:.6g}'})")
-    con.print(_esc(f"  events {', '.join(f'{k}={v}' for k, v in data['events'].items() if v)}"))
+    con.print(_esc(f"  events {', '.join(f'{k}={v}' for k, v in data['events'].items() if v)}"
+                   + (f" (per contact {data['events_per_contact']})" if contacts > 1 else "")))
     con.print(f"  oscillating: {data['oscillating']}" + (f" (period ≈ {osc.period:.4g} s)" if osc.oscillating else ""))
     outputs.commit()
     _flush(con)

@@ -23,13 +23,15 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Mapping
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from workbench.models.structures import get_structure
 
-__all__ = ["run_verification_multi"]
+__all__ = ["run_verification_multi", "equilibria_multi", "simulate_scenario_multi",
+           "multi_trajectory_verdict", "MultiTrajectoryVerdict", "MULTI_METHODS"]
 
 
 def _checks(res: Any, loop: Any) -> tuple[dict[str, Any], dict[str, Any] | None, list[str]]:
@@ -66,17 +68,123 @@ def _at_rest(loop: Any, tr: Any, rows: np.ndarray, bound: float, tol: float) -> 
     return rest, within
 
 
+def equilibria_multi(res: Any, loop: Any) -> tuple[Any, float, dict[str, Any], list[str]]:
+    """The equilibrium box of the measured outputs y = C x (:mod:`workbench.verify.equilibria.multi`)
+    with its bound, JSON report and failure reasons: ``(box, bound, report, reasons)``."""
+    from workbench.verify.equilibria.multi import multi_equilibria
+
+    box = multi_equilibria(loop, loop.output_rows)
+    bound = float(box.bound)
+    report = box.to_dict() | {"outputs": list(res.plant.output_names)}
+    why = [] if math.isfinite(bound) else [f"equilibrium set unbounded or empty in the outputs (bound {bound})"]
+    return box, bound, report, why
+
+
+#: methods of the p-contact simulations (``exact``/``switch``: simulate_multi; ``sampled``:
+#: the sampled-data simulation at the laboratory rate with ZOH and encoder)
+MULTI_METHODS = ("exact", "switch", "sampled")
+
+
+def simulate_scenario_multi(res: Any, loop: Any, z0: Any, horizon: float, *, method: str = "exact",
+                            eta: float = 1e-5) -> Any:
+    """One p-contact simulation of a resolved scenario: exact Filippov events or the switch model
+    (:func:`~workbench.verify.simulation.multi.simulate_multi`), or the sampled-data loop
+    (:func:`~workbench.verify.simulation.sampled.simulate_sampled`, 5 kHz ZOH, encoder)."""
+    from workbench.report import SIM_ATOL, SIM_RTOL
+
+    if method == "sampled":
+        from workbench.verify.simulation.sampled import simulate_sampled
+
+        return simulate_sampled(res, z0, horizon)
+    if method not in MULTI_METHODS:
+        raise ValueError(f"method: {method!r} handles one contact; for {loop.p} contacts use "
+                         f"{', '.join(MULTI_METHODS)}")
+    from workbench.verify.simulation.multi import simulate_multi
+
+    return simulate_multi(loop, z0, horizon, method=method, eta=eta, rtol=SIM_RTOL, atol=SIM_ATOL)
+
+
+@dataclass(frozen=True, eq=False)
+class MultiTrajectoryVerdict:
+    """One p-contact trajectory judged by the rest/bound rule (:func:`multi_trajectory_verdict`).
+
+    Attributes
+    ----------
+    trajectory
+        The :class:`~workbench.verify.simulation.trajectory.Trajectory`.
+    oscillation
+        The first oscillating contact's :class:`~workbench.verify.simulation.checks.OscillationResult`
+        (contact 1's when none oscillates); ``oscillations`` has one per contact.
+    final_outputs
+        The measured outputs y = C x at the end [position units], one per output.
+    reasons, entry
+        Why it fails (empty: passed); its JSON row of report.json ``trajectories``.
+    """
+
+    index: int
+    trajectory: Any
+    oscillation: Any
+    oscillations: tuple[Any, ...]
+    final_outputs: tuple[float, ...]
+    reasons: tuple[str, ...]
+    entry: Mapping[str, Any]
+
+    @property
+    def passed(self) -> bool:
+        return not self.reasons
+
+
+def multi_trajectory_verdict(loop: Any, tr: Any, bound: float, *, index: int = 0, x0: Any = None,
+                             xhat0: Any = None, horizon: float | None = None,
+                             tol: float = 1e-8) -> MultiTrajectoryVerdict:
+    """The rest/bound rule of a p-contact trajectory: fails when the run stopped early, when it
+    keeps oscillating (a Poincaré section at every contact's velocity, ``detect_oscillation``)
+    or when it does not end at rest (every contact velocity within ``tol`` and a vanishing
+    field) with the outputs inside the equilibrium bound."""
+    from workbench.report import finite_or_none
+    from workbench.verify.simulation.checks import detect_oscillation
+
+    label = f"trajectory {index}" + (f" from x0={list(x0)}" if x0 is not None else "")
+    rows = loop.output_rows
+    rest, within = _at_rest(loop, tr, rows, bound, tol)
+    osc = tuple(detect_oscillation(tr, section=loop.C[j]) for j in range(loop.p))
+    first = next((o for o in osc if o.oscillating), osc[0])
+    oscillating = bool(first.oscillating)
+    period = float(first.period) if oscillating else math.nan
+    err = [float(x) for x in rows @ tr.final_state]
+    horizon = float(horizon if horizon is not None else tr.t[-1] - tr.t[0])
+    reasons: list[str] = []
+    if not tr.completed:
+        reasons.append(f"{label} stopped early: {tr.status}")
+    if oscillating:
+        reasons.append(f"{label} keeps oscillating (period ≈ {period:.4g} s)")
+    elif not (rest and within):
+        reasons.append(f"{label} did not end at rest inside the steady-state bound {bound:.4g} "
+                       f"(final outputs {err}, at rest: {rest})")
+    contact_of = [getattr(e, "contact", 0) for e in tr.events]
+    entry = {
+        "x0": None if x0 is None else list(x0), "xhat0": None if xhat0 is None else list(xhat0),
+        "t_end": horizon, "status": str(tr.status),
+        "final_state": [float(x) for x in tr.final_state],
+        "final_error": float(max(err, key=abs)), "final_outputs": err,
+        "at_rest": rest, "within_bound": within, "converged": rest and within,
+        "oscillating": oscillating, "oscillation_period": finite_or_none(period),
+        "oscillating_per_contact": [bool(o.oscillating) for o in osc],
+        "events": tr.event_counts(),
+        "events_per_contact": [sum(1 for c in contact_of if c == j) for j in range(loop.p)],
+        "method": tr.method, "regularisation": tr.regularisation, "wall_time_s": tr.wall_time_s}
+    return MultiTrajectoryVerdict(index, tr, first, osc, tuple(err), tuple(reasons), entry)
+
+
 def run_verification_multi(sc: Any, res: Any, *, quick: bool, seed: int, progress: bool,
                            horizon: float, n_search: int | None,
                            synthesis: Mapping[str, Any] | None) -> Any:
     """Verify the p-contact loop of a resolved scenario (module docstring); returns a
     :class:`workbench.report.VerificationReport`."""
-    from workbench.report import SIM_ATOL, SIM_RTOL, VerificationReport, finite_or_none, search_box
+    from workbench.report import SIM_ATOL, SIM_RTOL, VerificationReport, search_box
     from workbench.verify.simulation.assemble import initial_state
     from workbench.verify.simulation.assemble_multi import scenario_loop
-    from workbench.verify.simulation.checks import detect_oscillation
-    from workbench.verify.equilibria.multi import multi_equilibria
-    from workbench.verify.simulation.multi import MultiLoopFlow, simulate_multi
+    from workbench.verify.simulation.multi import MultiLoopFlow
     from workbench.verify.orbits.search import search_cycles
 
     timings: dict[str, float] = {}
@@ -87,40 +195,19 @@ def run_verification_multi(sc: Any, res: Any, *, quick: bool, seed: int, progres
     timings["checks_s"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    rows = loop.output_rows   # the measured outputs y = C x
-    box = multi_equilibria(loop, rows)
-    bound = float(box.bound)
-    eq_report = box.to_dict() | {"outputs": list(res.plant.output_names)}
-    if not math.isfinite(bound):
-        reasons.append(f"equilibrium set unbounded or empty in the outputs (bound {bound})")
+    box, bound, eq_report, why = equilibria_multi(res, loop)
+    reasons += why
     timings["equilibria_s"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
     starts = [initial_state(res, i) for i in range(len(sc.initial))]
-    trajs = [simulate_multi(loop, z0, horizon, rtol=SIM_RTOL, atol=SIM_ATOL) for z0 in starts]
-    traj_reports = []
-    for i, (ic, tr) in enumerate(zip(sc.initial, trajs)):
-        rest, within = _at_rest(loop, tr, rows, bound, 1e-8)
-        osc = [detect_oscillation(tr, section=loop.C[j]) for j in range(loop.p)]
-        oscillating = any(o.oscillating for o in osc)
-        period = next((o.period for o in osc if o.oscillating), math.nan)
-        err = [float(x) for x in rows @ tr.final_state]
-        traj_reports.append({
-            "x0": list(ic.x0), "xhat0": list(ic.xhat0), "t_end": horizon, "status": str(tr.status),
-            "final_state": [float(x) for x in tr.final_state],
-            "final_error": float(max(err, key=abs)), "final_outputs": err,
-            "at_rest": rest, "within_bound": within, "converged": rest and within,
-            "oscillating": oscillating, "oscillation_period": finite_or_none(float(period)),
-            "events": tr.event_counts(),
-            "events_per_contact": [sum(1 for e in tr.events if e.contact == j) for j in range(loop.p)],
-            "method": tr.method, "regularisation": tr.regularisation, "wall_time_s": tr.wall_time_s})
-        if not tr.completed:
-            reasons.append(f"trajectory {i} from x0={list(ic.x0)} stopped early: {tr.status}")
-        if oscillating:
-            reasons.append(f"trajectory {i} from x0={list(ic.x0)} keeps oscillating (period ≈ {period:.4g} s)")
-        elif not (rest and within):
-            reasons.append(f"trajectory {i} from x0={list(ic.x0)} did not end at rest inside the "
-                           f"steady-state bound {bound:.4g} (final outputs {err}, at rest: {rest})")
+    verdicts = [multi_trajectory_verdict(loop, simulate_scenario_multi(res, loop, z0, horizon), bound,
+                                         index=i, x0=ic.x0, xhat0=ic.xhat0, horizon=horizon)
+                for i, (ic, z0) in enumerate(zip(sc.initial, starts))]
+    trajs = [v.trajectory for v in verdicts]
+    traj_reports = [dict(v.entry) for v in verdicts]
+    for v in verdicts:
+        reasons += list(v.reasons)
     timings["simulation_s"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()

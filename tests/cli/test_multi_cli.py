@@ -52,3 +52,42 @@ def test_describe_prints_every_contact_and_the_closed_loop() -> None:
 
     data = describe_data("two-contact-stage-scenario")
     assert data["closed_loop"]["p"] == 2 and len(data["plant"]["sector_bounds"]) == 2
+
+
+def test_simulate_two_contact_stage_per_contact_fields_and_plot(tmp_path: pathlib.Path) -> None:
+    # exact run: the JSON has per-contact lists where one contact has scalars, the same numbers
+    # as the p-contact simulator called in-process; the time response is plotted per contact
+    plot = tmp_path / "tr.png"
+    proc = run("simulate", "two-contact-stage-scenario", "--t-end", "3", "--plot", str(plot), "--json")
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads(proc.stdout)
+    assert data["contacts"] == 2 and data["method"] == "exact" and data["status"] == "completed"
+    from workbench.models.scenario import get_scenario
+    from workbench.report import SIM_ATOL, SIM_RTOL
+    from workbench.verify.simulation.assemble import initial_state
+    from workbench.verify.simulation.assemble_multi import scenario_loop
+    from workbench.verify.simulation.multi import simulate_multi
+
+    r = get_scenario("two-contact-stage-scenario").resolve()
+    loop = scenario_loop(r)
+    ref = simulate_multi(loop, initial_state(r), 3.0, rtol=SIM_RTOL, atol=SIM_ATOL)
+    assert data["final_state"] == [float(x) for x in ref.final_state]   # same run, same floats
+    assert data["steady_state_error"] == data["final_outputs"] == [float(x) for x in loop.output_rows @ ref.final_state]
+    assert data["events_per_contact"] == [sum(1 for e in ref.events if e.contact == j) for j in (0, 1)]
+    assert min(data["events_per_contact"]) >= 1
+    assert len(data["oscillating_per_contact"]) == 2 and data["oscillating"] is False
+    assert plot.stat().st_size > 0
+
+
+def test_simulate_two_contact_stage_sampled_and_refused_methods() -> None:
+    proc = run("simulate", "two-contact-stage-scenario", "--method", "sampled", "--t-end", "0.5", "--json")
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads(proc.stdout)
+    assert data["method"] == "sampled" and data["regularisation"]["sample_rate_hz"] == 5000.0
+    assert "2 contacts" in data["regularisation"]["friction"]
+    assert len(data["steady_state_error"]) == 2
+    # methods of one contact: one line naming the field, the value and what works, exit 2
+    proc = run("simulate", "two-contact-stage-scenario", "--method", "lugre")
+    assert proc.returncode == 2
+    assert proc.stderr.strip().count("\n") == 0 and "--method: lugre" in proc.stderr
+    assert "exact, switch, sampled" in proc.stderr
