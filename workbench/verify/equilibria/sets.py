@@ -310,6 +310,24 @@ def _unguarded(label: str, W: float) -> str:
     return f"{label}: no guaranteed search radius, |w| ≤ {W:g} searched"
 
 
+def _fixed_points(k: float, phi: Callable[[Any], np.ndarray], sign: float, row: np.ndarray,
+                  w_max: float | None, n_grid: int, label: str,
+                  assumptions: list[str]) -> list[tuple[float, float]]:
+    """The rest velocities w of one sign with w = k·F̂(w), as pairs (w, F̂(w)).
+
+    Searched in |w| ≤ W (:func:`_search_radius`); a radius that is not guaranteed is appended to
+    ``assumptions``.
+    """
+    W, guaranteed = _search_radius(1.0, -k, row, 0.0, w_max)
+    if not guaranteed:
+        assumptions.append(_unguarded(label, W))
+    out = []
+    for u in _roots(lambda u: np.asarray(sign * u, float) - k * phi(sign * u), W, n_grid, scale=W):
+        w = sign * u
+        out.append((w, float(phi(np.array([w]))[0])))
+    return out
+
+
 def _radius(alpha: float, beta: float, row: np.ndarray, M: float) -> float:
     """Radius W with |α·u + β·g(u)| > M for all u > W (g = branch of ``row``); inf if none.
 
@@ -1389,13 +1407,7 @@ def compute_equilibria(loop: Any, *, n_grid: int = _DEFAULT_GRID, w_max: float |
                                                f"{label}: F(w) = (w − g·z_H F̂(w))/g·z_F ∈ rest"))
             elif mS == 2:
                 # w = gH·F̂(w) independent of F: roots, then F free in the rest interval
-                rfun = lambda w, gH=gH: np.asarray(w, float) - gH * phi(w)  # noqa: E731
-                W, guaranteed = _search_radius(1.0, -gH, row, 0.0, w_max)
-                if not guaranteed:
-                    assumptions.append(_unguarded(label, W))
-                for u in _roots(lambda u, sg=sign: rfun(sg * u), W, n_grid, scale=W):
-                    w = sign * u
-                    ph = float(phi(np.array([w]))[0])
+                for w, ph in _fixed_points(gH, phi, sign, row, w_max, n_grid, label, assumptions):
                     pieces.append(_segment_piece(lo * zF + ph * zH, hi * zF + ph * zH, pos, lo, hi,
                                                  (lo, hi), (ph, ph),
                                                  f"{label}: w* = g·z_H F̂(w*) = {w:.6g}, F free"))
@@ -1403,13 +1415,8 @@ def compute_equilibria(loop: Any, *, n_grid: int = _DEFAULT_GRID, w_max: float |
                 a1, a2 = float(Sbasis[0, 0]), float(Sbasis[1, 0])
                 if abs(a2) > 1e-12:
                     kk = (a1 * gF + a2 * gH) / a2
-                    rfun = lambda w, kk=kk: np.asarray(w, float) - kk * phi(w)  # noqa: E731
-                    W, guaranteed = _search_radius(1.0, -kk, row, 0.0, w_max)
-                    if not guaranteed:
-                        assumptions.append(_unguarded(label, W))
-                    for u in _roots(lambda u, sg=sign: rfun(sg * u), W, n_grid, scale=W):
-                        w = sign * u
-                        ph = float(phi(np.array([w]))[0])
+                    for w, ph in _fixed_points(kk, phi, sign, row, w_max, n_grid, label,
+                                               assumptions):
                         F = a1 * ph / a2
                         if lo - 1e-12 * scale <= F <= hi + 1e-12 * scale:
                             pieces.append(_point_piece(F * zF + ph * zH, pos, F, ph,
