@@ -456,8 +456,13 @@ def find_cycles(scenario: str | Scenario, overrides: Mapping[str, float] | None 
     """Search and refine all limit cycles of a scenario (``workbench orbits``)."""
     sc = _as_scenario(scenario)
     quick = quick_mode() if quick is None else quick
-    an = analyse_loop(sc, overrides, gains=gains)
     n_init = n_search if n_search is not None else (8 if quick else 32)
+    if len(sc.plant.frictions) > 1:   # p friction contacts (issue 15)
+        from workbench.pipeline_multi import find_cycles_multi
+
+        return find_cycles_multi(sc, sc.resolve(dict(overrides or {}), gains=gains), n_initial=n_init,
+                                 seed=seed, progress=progress, max_wall_s=SEARCH_WALL_S)
+    an = analyse_loop(sc, overrides, gains=gains)
     result = search_for(an, n_initial=n_init, seed=seed, progress=progress, max_wall_s=SEARCH_WALL_S)
     out = result.to_dict()
     out["scenario"] = sc.name

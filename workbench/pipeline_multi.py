@@ -31,7 +31,8 @@ import numpy as np
 from workbench.models.structures import get_structure
 
 __all__ = ["run_verification_multi", "equilibria_multi", "simulate_scenario_multi",
-           "multi_trajectory_verdict", "MultiTrajectoryVerdict", "MULTI_METHODS"]
+           "multi_trajectory_verdict", "MultiTrajectoryVerdict", "MULTI_METHODS", "search_multi",
+           "find_cycles_multi"]
 
 
 def _checks(res: Any, loop: Any) -> tuple[dict[str, Any], dict[str, Any] | None, list[str]]:
@@ -176,16 +177,52 @@ def multi_trajectory_verdict(loop: Any, tr: Any, bound: float, *, index: int = 0
     return MultiTrajectoryVerdict(index, tr, first, osc, tuple(err), tuple(reasons), entry)
 
 
+def search_multi(loop: Any, trajs: Any, bound: float, starts: Any, *, horizon: float, n_initial: int,
+                 seed: int = 0, progress: bool = False, max_wall_s: float = 600.0) -> Any:
+    """The limit-cycle search of a p-contact loop (:func:`workbench.verify.orbits.search.search_cycles`
+    through :class:`~workbench.verify.simulation.multi.MultiLoopFlow`: shooting with the saltation
+    monodromy of every contact's surfaces, Floquet multipliers); the box from the trajectories and
+    the bound, ``starts`` as given initial states.  The 1-contact equilibrium-set tools
+    (perturbation test) do not apply."""
+    from workbench.report import SIM_ATOL, SIM_RTOL, search_box
+    from workbench.verify.orbits.search import search_cycles
+    from workbench.verify.simulation.multi import MultiLoopFlow
+
+    sbox = search_box(trajs, bound, loop.position_index)
+    flow = MultiLoopFlow(loop, rtol=SIM_RTOL, atol=SIM_ATOL)
+    return search_cycles(flow, sbox, n_initial=n_initial, horizon=horizon, seed=seed,
+                         extra_initial=list(starts), quiet=not progress, max_wall_s=max_wall_s,
+                         equilibria=None, perturbation=None)
+
+
+def find_cycles_multi(sc: Any, res: Any, *, n_initial: int, seed: int = 0, progress: bool = False,
+                      max_wall_s: float = 300.0) -> dict[str, Any]:
+    """``workbench orbits`` for p contacts: the scenario's initial conditions simulated exactly,
+    then :func:`search_multi`; the JSON of :func:`workbench.pipeline.find_cycles`."""
+    from workbench.report import finite_or_none
+    from workbench.verify.simulation.assemble import initial_state
+    from workbench.verify.simulation.assemble_multi import scenario_loop
+
+    loop = scenario_loop(res)
+    bound = equilibria_multi(res, loop)[1]
+    horizon = float(sc.t_end)
+    starts = [initial_state(res, i) for i in range(len(sc.initial))]
+    trajs = [simulate_scenario_multi(res, loop, z0, horizon) for z0 in starts]
+    out = search_multi(loop, trajs, bound, starts, horizon=horizon, n_initial=n_initial, seed=seed,
+                       progress=progress, max_wall_s=max_wall_s).to_dict()
+    out |= {"scenario": sc.name, "params": dict(res.design), "contacts": int(loop.p),
+            "steady_state_error_bound": finite_or_none(bound)}
+    return out
+
+
 def run_verification_multi(sc: Any, res: Any, *, quick: bool, seed: int, progress: bool,
                            horizon: float, n_search: int | None,
                            synthesis: Mapping[str, Any] | None) -> Any:
     """Verify the p-contact loop of a resolved scenario (module docstring); returns a
     :class:`workbench.report.VerificationReport`."""
-    from workbench.report import SIM_ATOL, SIM_RTOL, VerificationReport, search_box
+    from workbench.report import SIM_ATOL, SIM_RTOL, VerificationReport
     from workbench.verify.simulation.assemble import initial_state
     from workbench.verify.simulation.assemble_multi import scenario_loop
-    from workbench.verify.simulation.multi import MultiLoopFlow
-    from workbench.verify.orbits.search import search_cycles
 
     timings: dict[str, float] = {}
     t_start = time.perf_counter()
@@ -212,12 +249,8 @@ def run_verification_multi(sc: Any, res: Any, *, quick: bool, seed: int, progres
 
     t0 = time.perf_counter()
     n_init = n_search if n_search is not None else (8 if quick else 32)
-    sbox = search_box(trajs, bound, loop.position_index)
-    extra = starts
-    flow = MultiLoopFlow(loop, rtol=SIM_RTOL, atol=SIM_ATOL)
-    search = search_cycles(flow, sbox, n_initial=n_init, horizon=horizon, seed=seed, extra_initial=extra,
-                           quiet=not progress, max_wall_s=120.0 if quick else 600.0,
-                           equilibria=None, perturbation=None)   # the 1-contact set tools do not apply
+    search = search_multi(loop, trajs, bound, starts, horizon=horizon, n_initial=n_init, seed=seed,
+                          progress=progress, max_wall_s=120.0 if quick else 600.0)
     sd = search.to_dict()
     cycles = tuple(sd["cycles"])
     for c in cycles:

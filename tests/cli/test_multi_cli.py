@@ -91,3 +91,22 @@ def test_simulate_two_contact_stage_sampled_and_refused_methods() -> None:
     assert proc.returncode == 2
     assert proc.stderr.strip().count("\n") == 0 and "--method: lugre" in proc.stderr
     assert "exact, switch, sampled" in proc.stderr
+
+
+def test_orbits_two_contact_stage_finds_the_overcompensated_cycle_with_trivial_multiplier() -> None:
+    # comp_scale = 1.3: the stick-slip cycle of tests/verify/test_multi.py (test (e)); the CLI
+    # search refines it by shooting with the saltation monodromy of both contacts: the trivial
+    # Floquet multiplier is 1 (the flow direction) to the shooting tolerance 1e-8
+    proc = run("orbits", "two-contact-stage-scenario", "--param", "comp_scale=1.3", "--json")
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads(proc.stdout)
+    assert data["contacts"] == 2 and data["n_cycles"] >= 1
+    for c in data["cycles"]:
+        assert c["period"] > 0 and c["stick_phases"] >= 2
+        assert c["trivial_error"] < 1e-8
+        assert min(abs(complex(*m) - 1.0) for m in c["floquet"]) < 1e-8
+    # the certified design (comp_scale = 1): no cycle in this search, every start at rest
+    proc = run("orbits", "two-contact-stage-scenario", "--json")
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads(proc.stdout)
+    assert data["n_cycles"] == 0 and data["outcomes"]["rest"] == data["searched"]["n_initial"] + data["searched"]["extra_initial"]

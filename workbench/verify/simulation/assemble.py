@@ -102,7 +102,7 @@ def closed_loop(resolved: ResolvedScenario) -> "ClosedLoop":
     sc = resolved.scenario
     if resolved.plant.contacts > 1:
         raise ValueError(f"plant: {sc.plant.name} has {resolved.plant.contacts} friction contacts; this analysis "
-                         "handles one contact (p contacts: describe, simulate, synthesize, verify, synthesize-and-verify; "
+                         "handles one contact (p contacts: describe, simulate, orbits, synthesize, verify, synthesize-and-verify; "
                          "in Python the MultiClosedLoop of workbench.verify.simulation.assemble_multi.scenario_loop)")
     plant = sc.plant
     params = tuple(plant.params)
