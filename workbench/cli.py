@@ -215,18 +215,24 @@ def guarded(fn: Callable[..., Any]) -> Callable[..., Any]:
 
 def _preload(command: str) -> None:
     """Start-up before a command's wall-time budget starts: import what the budgeted work uses
-    and load the compiled simulator (a tiny run of the default loop), so that the budget
-    measures work, not start-up (README "Reliability")."""
+    and load the compiled simulator (a 1 µs run of a fixed PD loop of a unit mass with Coulomb
+    friction, built from numbers: no scenario is parsed for it; the kernels and their argument
+    types are those of every one-contact run), so that the budget measures work, not start-up
+    (README "Reliability")."""
+    import numpy as np
+
     import workbench.pipeline  # noqa: F401
-    from workbench.models.scenario import get_scenario
-    from workbench.verify.simulation.assemble import closed_loop, initial_state
+    from workbench.models.friction import law_from_spec
+    from workbench.verify.simulation.loop import ClosedLoop
     from workbench.verify.simulation.simulator import simulate
 
     if command != "simulate":
         # (no scipy.stats: the search's Sobol points come from workbench.cache when warm)
         import workbench.synthesis.certificate  # noqa: F401
-    res = get_scenario("thesis-6.5-rotating-arm").resolve()
-    simulate(closed_loop(res), initial_state(res, 0), 1e-6)
+    law = law_from_spec("coulomb", Fc=0.1).kernel_params()
+    loop = ClosedLoop(A=np.array([[0.0, 1.0], [-1.0, -1.0]]), b=np.array([0.0, 1.0]), c=np.array([0.0, 1.0]),
+                      friction=law, state_names=("x", "v"))
+    simulate(loop, np.array([1.0, 0.0]), 1e-6)
 
 
 def _load(scenario: str, params: Optional[list[str]]) -> tuple[Any, dict[str, float]]:

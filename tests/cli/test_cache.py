@@ -161,3 +161,49 @@ def test_a_changed_scenario_file_or_param_misses(tmp_path):
         bad = _run(["describe", str(path), "--param", "nope=1"], folder)
         assert bad.returncode == 2 and bad.stderr.startswith("error: param: unknown name 'nope'"), bad.stderr
     assert len(list(folder.iterdir())) == 3
+
+
+# ----------------------------------------------------------------------------- the numeric closed loop
+def test_closed_loop_is_bit_identical_from_the_cache(folder, monkeypatch):
+    import numpy as np
+
+    from workbench.models.scenario import get_scenario
+    from workbench.verify.simulation.assemble import closed_loop
+
+    fields = ("A", "b", "c", "d", "g", "h", "friction", "compensation")
+    for name in ("thesis-6.5-rotating-arm", "thesis-7.5-inexact", "thesis-5.5-reduced-order"):
+        res = get_scenario(name).resolve()
+        miss, hit = closed_loop(res), closed_loop(res)
+        monkeypatch.setenv(cache.ENV_SWITCH, "0")
+        off = closed_loop(res)
+        monkeypatch.delenv(cache.ENV_SWITCH)
+        for f in fields:
+            assert np.array_equal(getattr(miss, f), getattr(off, f)) and np.array_equal(getattr(hit, f), getattr(off, f))
+            assert getattr(hit, f).tobytes() == getattr(off, f).tobytes()      # bit for bit
+        assert (hit.merged, hit.comp_scale, hit.state_names) == (off.merged, off.comp_scale, off.state_names)
+    n = len(list(folder.iterdir()))
+    other = closed_loop(get_scenario("thesis-7.5-inexact").resolve({"Kd": 0.8}))   # other gains: a miss
+    assert len(list(folder.iterdir())) == n + 1 and other.A[1, 1] != closed_loop(
+        get_scenario("thesis-7.5-inexact").resolve()).A[1, 1]
+
+
+def test_the_simulator_starts_without_scipy_linalg_which_still_works_afterwards():
+    code = (
+        "import sys, numpy as np\n"
+        "from workbench.models.friction import law_from_spec\n"
+        "from workbench.verify.simulation.loop import ClosedLoop\n"
+        "from workbench.verify.simulation.simulator import simulate\n"
+        "loop = ClosedLoop(A=np.array([[0.0, 1.0], [-1.0, -1.0]]), b=np.array([0.0, 1.0]), c=np.array([0.0, 1.0]),"
+        " friction=law_from_spec('coulomb', Fc=0.1).kernel_params())\n"
+        "assert str(simulate(loop, np.array([1.0, 0.0]), 0.1).status) == 'completed'\n"
+        "assert 'scipy.linalg' not in sys.modules, 'numba imported scipy.linalg'\n"
+        "import numba, scipy.linalg\n"
+        "from scipy.linalg import cython_blas\n"
+        "assert cython_blas is sys.modules['scipy.linalg.cython_blas']\n"
+        "assert np.allclose(scipy.linalg.solve(2 * np.eye(2), np.ones(2)), 0.5)\n"
+        "f = numba.njit(lambda a, b: a @ b)\n"                  # numba's BLAS through the same module
+        "assert np.allclose(f(np.eye(3), np.ones((3, 2))), 1.0)\n"
+        "print('ok')\n")
+    env = os.environ | {"MPLBACKEND": "Agg"}
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, env=env)
+    assert proc.returncode == 0 and proc.stdout.strip() == "ok", proc.stderr[-2000:]

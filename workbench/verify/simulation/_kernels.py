@@ -75,7 +75,11 @@ import sys as _sys
 import time as _time
 
 import numpy as np
-from numba import njit as _numba_njit
+
+from workbench.verify.simulation._blas import preload_cython_blas
+
+preload_cython_blas()   # before numba's first compile/cache load: it would import all of scipy.linalg
+from numba import njit as _numba_njit  # noqa: E402
 from numba.core import event as _nb_event
 from numba.core import types as _nb_types
 

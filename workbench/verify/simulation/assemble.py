@@ -31,6 +31,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import sympy as sp
 
+from workbench.cache import cached
 from workbench.models.scenario import ResolvedScenario, Scenario
 from workbench.models.structures import get_structure
 
@@ -106,21 +107,35 @@ def closed_loop(resolved: ResolvedScenario) -> "ClosedLoop":
                          "in Python the MultiClosedLoop of workbench.verify.simulation.assemble_multi.scenario_loop)")
     plant = sc.plant
     params = tuple(plant.params)
-    fn, gain_syms = _lambdified(sc.structure, plant.A, plant.B, plant.C, plant.E, state_names(sc), params)
-    loop_sym = _symbolic(sc.structure, plant.A, plant.B, plant.C, plant.E, state_names(sc))
-    values: list[float] = [resolved.plant.params[p] for p in params]
-    for key, M in loop_sym.gain_symbols.items():
-        value = np.atleast_2d(np.asarray(resolved.gains[key], dtype=float))
-        if value.shape != M.shape:
-            value = value.reshape(M.shape)
-        values += list(value.ravel())
-    A, b, c, d, g, h = (np.atleast_2d(np.asarray(x, dtype=float)) for x in fn(*values))
+    values: list[float] = [float(resolved.plant.params[p]) for p in params]
+    gains = {key: np.asarray(v, dtype=float).ravel().tolist() for key, v in resolved.gains.items()}
+    # the numeric matrices are a pure function of the symbolic plant, the structure and these
+    # numbers: kept in the content-keyed cache (workbench.cache), so a warm run skips the symbolic
+    # derivation and lambdify
+    parts = {"structure": sc.structure, "plant": [sp.srepr(M) for M in (plant.A, plant.B, plant.C, plant.E)],
+             "names": list(state_names(sc)), "params": list(params), "values": values, "gains": gains}
+    A, b, c, d, g, h, merged = cached("closed-loop", parts, lambda: _numeric_loop(sc, params, values, resolved.gains))
     scale_key = get_structure(sc.structure).scale
     scale = float(resolved.gains[scale_key]) if scale_key else 0.0
     return ClosedLoop(
         A=A, b=b.ravel(), c=c.ravel(), friction=resolved.plant.friction.kernel_params(),
         d=d.ravel(), g=g.ravel(), h=h.ravel(), compensation=resolved.compensation.kernel_params(),
-        comp_scale=scale, merged=loop_sym.merged, position_index=0, state_names=state_names(sc))
+        comp_scale=scale, merged=merged, position_index=0, state_names=state_names(sc))
+
+
+def _numeric_loop(sc: Scenario, params: tuple[str, ...], values: list[float],
+                  gains: Mapping[str, Any]) -> tuple[Any, ...]:
+    """(A, b, c, d, g, h, merged) of the closed loop at plant values ``values`` and ``gains``."""
+    plant = sc.plant
+    fn, gain_syms = _lambdified(sc.structure, plant.A, plant.B, plant.C, plant.E, state_names(sc), params)
+    loop_sym = _symbolic(sc.structure, plant.A, plant.B, plant.C, plant.E, state_names(sc))
+    args = list(values)
+    for key, M in loop_sym.gain_symbols.items():
+        value = np.atleast_2d(np.asarray(gains[key], dtype=float))
+        if value.shape != M.shape:
+            value = value.reshape(M.shape)
+        args += list(value.ravel())
+    return (*(np.atleast_2d(np.asarray(x, dtype=float)) for x in fn(*args)), loop_sym.merged)
 
 
 def initial_state(resolved: ResolvedScenario, index: int = 0) -> np.ndarray:
