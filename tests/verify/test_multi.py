@@ -14,7 +14,7 @@ import pytest
 from workbench.models.library import get_plant
 from workbench.models.scenario import get_scenario
 from workbench.verify.simulation.assemble import closed_loop, initial_state
-from workbench.verify.simulation.assemble_multi import multi_closed_loop
+from workbench.verify.simulation.assemble_multi import multi_closed_loop, scenario_loop
 from workbench.verify.simulation.multi import MultiClosedLoop, simulate_multi, stack_loops
 from workbench.verify.simulation.simulator import simulate
 
@@ -243,3 +243,23 @@ def test_zeno_guard_per_contact_on_two_twisting_relays():
         zeno = [e.t for e in tr.events if e.contact == j and e.kind == "zeno"]
         assert zeno and zeno[0] == pytest.approx(T, abs=1e-3)
     assert np.max(np.abs(tr.final_state)) < 1e-6 and len(tr.events) < 1000
+
+
+def test_compensation_input_rests_on_its_surface_when_the_stage_rests():
+    # the certified stage (S5) at rest: carriage 1's compensation input (g·d = 0: its value does
+    # not enter ẇ) sees w₁ = g₁·z decay below what the integration resolves (|w₁| ≲ 1e-12 after
+    # ≈ 6 s); the kernel holds it at clip(h·z) [6.11] instead of crossing on integration noise
+    # every few ms (it made ~30 comp_crossing events/s from 6 s on before the rest rule)
+    from workbench.verify.simulation.multi import unit_modes
+
+    r = get_scenario("two-contact-stage-scenario").resolve()
+    loop = scenario_loop(r)
+    tr = simulate_multi(loop, initial_state(r), 20.0)
+    assert tr.completed
+    late = [e for e in tr.events if e.t > 7.0]
+    assert late == []                                   # nothing happens at rest
+    assert sum(1 for e in tr.events if str(e.kind) == "comp_crossing") < 20
+    modes = unit_modes(tr.final_mode, loop)
+    assert list(modes) == [0, 0, 0, 0]                  # both contacts stuck, both inputs held
+    assert abs(float(loop.G[0] @ tr.final_state)) < 1e-9
+    np.testing.assert_allclose(loop.vector_field(tr.final_state, modes), 0.0, atol=1e-9)

@@ -14,7 +14,15 @@ one unit per friction contact (β = b_i, r = c_i, σ = 1) and one per compensati
   *together* from the linear system M_SS·φ_S = R_S·A·z − Σ_{u∉S} (R_S·βᵤ)·φᵤ with M = R·Bᵀ
   (M_SS is C_f·B_f for the contacts: the inverse-inertia matrix seen by the contacts);
 * type CLIP (compensation inputs with r·β = 0, S3 and S5 of the arm): σ·clip(h·z) to the law's
-  rest interval [6.11], held while |r·z| ≤ wtol, as in the 1-contact kernel;
+  rest interval [6.11], held while |r·z| ≤ wtolᵤ.  The band wtolᵤ = ‖rᵤ‖₁·(atol + rtol·|z|) is
+  what one accepted step may err in r·z (the 1-contact kernel uses atol).  A free CLIP unit that
+  reaches r·z = 0 crosses (its value does not enter ṙ·z) unless the state *rests* on the
+  surface, |ṙ·z| ≤ wtolᵤ·max(1, ‖A‖∞): r·z would need longer than the loop's fastest time scale
+  1/‖A‖∞ to leave the band; then it is held.  Without this rule a loop at rest (the two-contact
+  stage after ≈ 6 s: |w₁| ≲ 1e−12, below what the integration resolves in w₁ = g₁·z with
+  ‖g₁‖₁ ≈ 100) crossed the surface on integration noise every few milliseconds (~30 events/s)
+  — not Filippov behaviour of the model, whose w₁ decays to 0; the 1-contact kernel reaches the
+  same hold only through its Zeno guard;
 * type OFF (a contact without friction or an input without column): φ ≡ 0, no events.
 
 Which modes follow an event (simultaneous sticking).  When a unit reaches its surface, or a held
@@ -38,11 +46,11 @@ Guards (mode valid while φ ≤ 0), two per unit, index 2u and 2u + 1:
 
     free +:   −r·z − vtol            free −:   r·z − vtol
     held FIL: φᵤ − hi − tolF, lo − φᵤ − tolF
-    held CLIP: r·z − wtol, −r·z − wtol
+    held CLIP: r·z − wtolᵤ, −r·z − wtolᵤ
 
 Per unit Zeno guard: ZENO_RING events of the same unit within ``zeno_dt`` are an accumulation;
 it is resolved once per unit by holding it (FIL: its equivalent force within tolZ of the
-interval; CLIP: |r·z| ≤ wtol), else the run stops with status "zeno".  Saltation matrices
+interval; CLIP: |r·z| ≤ wtolᵤ), else the run stops with status "zeno".  Saltation matrices
 S = I + (f⁺ − f⁻)∇φᵀ/(∇φᵀf⁻) of the triggering guard multiply Φ at every mode change, so the
 monodromy matrix (SPEC §5) includes every switching surface of every contact.
 
@@ -68,12 +76,12 @@ FIL, CLIP, OFF = 0, 1, 2
 # unit modes (same codes as the 1-contact kernel: STICK = 0, SLIP_POS = 1, SLIP_NEG = 2)
 HELD, POS, NEG = 0, 1, 2
 # columns of the unit table UP
-UP_TYPE, UP_SCALE, UP_LO, UP_HI, UP_CLO, UP_CHI, UP_TOLF, UP_TOLZ, UP_KAPPA, UP_KIND = range(10)
-NUP = 10
+UP_TYPE, UP_SCALE, UP_LO, UP_HI, UP_CLO, UP_CHI, UP_TOLF, UP_TOLZ, UP_KAPPA, UP_KIND, UP_WTOL = range(11)
+NUP = 11
 # UP_KIND: 0 friction contact, 1 compensation input
 # global scalars GS
-GS_VTOL, GS_WTOL, GS_ETA, GS_METHOD, GS_P = range(5)
-NGS = 5
+GS_VTOL, GS_WTOL, GS_ETA, GS_METHOD, GS_P, GS_WREST = range(6)
+NGS = 6
 METHOD_EXACT, METHOD_SWITCH = 0, 1
 ZENO_RING = K.ZENO_RING
 
@@ -393,7 +401,6 @@ def guards(z, modes, A, R, Bc, Hr, RA, RB, LW, UP, GS, out, W):
     phi = W[0]
     rz = W[1]
     vtol = GS[GS_VTOL]
-    wtol = GS[GS_WTOL]
     for u in range(U):
         out[2 * u] = -1.0
         out[2 * u + 1] = -1.0
@@ -406,8 +413,8 @@ def guards(z, modes, A, R, Bc, Hr, RA, RB, LW, UP, GS, out, W):
         elif m == NEG:
             out[2 * u] = rz[u] - vtol
         elif t == CLIP:
-            out[2 * u] = rz[u] - wtol
-            out[2 * u + 1] = -rz[u] - wtol
+            out[2 * u] = rz[u] - UP[u, UP_WTOL]
+            out[2 * u + 1] = -rz[u] - UP[u, UP_WTOL]
         else:
             out[2 * u] = phi[u] - UP[u, UP_HI] - UP[u, UP_TOLF]
             out[2 * u + 1] = UP[u, UP_LO] - phi[u] - UP[u, UP_TOLF]
@@ -689,10 +696,21 @@ def handle(gid, t, y, modes, sens, A, R, Bc, Hr, RA, RB, LW, UP, GS, E_t, E_kind
     new = modes.copy()
     held = np.empty(U, dtype=np.int64)
     if modes[u] != HELD and t_u == CLIP:
-        # F̂ does not enter ẇ: the field is continuous across w = 0, a transversal crossing
+        # F̂ does not enter ẇ: the field is continuous across w = 0, a transversal crossing —
+        # unless the state rests on w = 0 to the integration accuracy (|ẇ| ≤ wtol·‖A‖∞: w
+        # would take longer than the loop's fastest time scale to leave the band |w| ≤ wtol);
+        # then the input is held at clip(h·z) [6.11] (module docstring, "rest on w = 0")
         for i in range(nz):
             nrm[i] = R[u, i]
-        new[u] = NEG if modes[u] == POS else POS
+        zdot = np.empty(nz)
+        rhs(y[:nz], modes, False, A, R, Bc, Hr, RA, RB, LW, UP, GS, zdot, W)
+        wdot = 0.0
+        for i in range(nz):
+            wdot += R[u, i] * zdot[i]
+        if abs(wdot) <= UP[u, UP_WTOL] * GS[GS_WREST]:
+            new[u] = HELD
+        else:
+            new[u] = NEG if modes[u] == POS else POS
     elif modes[u] == HELD and t_u == CLIP:
         for i in range(nz):
             nrm[i] = R[u, i]
@@ -963,7 +981,7 @@ def run_chunk(A, R, Bc, Hr, RA, RB, LW, UP, GS, y, modes, st, ist, ring, zt_last
                     acc = 0.0
                     for i in range(nz):
                         acc += R[u, i] * y[i]
-                    resolved = abs(acc) <= GS[GS_WTOL]
+                    resolved = abs(acc) <= UP[u, UP_WTOL]
                 if resolved:
                     E_t[n_e] = t
                     E_kind[n_e] = K.EV_ZENO

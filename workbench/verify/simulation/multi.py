@@ -232,12 +232,15 @@ class MultiClosedLoop:
             rb = float(R[u] @ Bc[u])
             kap = -float(R[u] @ self.A @ Bc[u]) / rb if rb > 0 else 0.0
             UP[u, KM.UP_KAPPA] = max(kap, 0.0) if kappa is None else float(kappa)
+            # what one accepted step may err in r·z (the band of a held CLIP unit)
+            UP[u, KM.UP_WTOL] = max(1.0, float(np.sum(np.abs(R[u])))) * (atol + rtol * z_scale)
         GS = np.zeros(KM.NGS)
         GS[KM.GS_VTOL] = max(1e-3 * atol, 1e-15 * max(1.0, z_scale))
         GS[KM.GS_WTOL] = atol
         GS[KM.GS_ETA] = eta
         GS[KM.GS_METHOD] = method
         GS[KM.GS_P] = p
+        GS[KM.GS_WREST] = max(1.0, float(np.max(np.sum(np.abs(self.A), axis=1))))
         RA = R @ self.A
         RB = R @ Bc.T
         c = np.ascontiguousarray
