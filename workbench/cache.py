@@ -6,13 +6,16 @@ source code that produced an entry, which is what lets this one invalidate itsel
 What it holds: results that are pure functions of their inputs and of the code, and that cost
 far more to rebuild than to read — the listings of the library plants and the built-in
 scenarios (the Furuta pendulum is derived from its Lagrangian with sympy), the data of
-``workbench describe`` (symbolic closed loop, numeric plant, sector bounds), and the numeric
-closed loop of a scenario (its lambdified symbolic matrices evaluated). Never the work a
-command is asked to do (simulations, searches, syntheses): those run every time.
+``workbench describe`` (symbolic closed loop, numeric plant, sector bounds), the code lambdify
+generates for the closed-loop matrices of a structure and plant (a warm process neither derives
+the loop nor lambdifies it: ``verify.simulation.assemble``) and the seeded quasi-random unit
+points of the limit-cycle search (no ``scipy.stats`` import: ``verify.orbits.search``). Never
+the work a command is asked to do (simulations, searches, syntheses): those run every time.
 
 Where
     ``$WORKBENCH_CACHE_DIR`` when set, else ``$XDG_CACHE_HOME/workbench``, else
-    ``~/.cache/workbench``. Clearing it is deleting the folder; it is rebuilt on demand.
+    ``~/.cache/workbench``. Clearing it is deleting the folder; it is rebuilt on demand. It
+    holds at most :data:`MAX_ENTRIES` entries (a write beyond removes the oldest half).
 Off
     ``WORKBENCH_CACHE=0`` (or ``false``, ``no``, ``off``): every result is rebuilt and nothing is
     read or written.
@@ -47,7 +50,7 @@ import warnings
 from collections.abc import Callable
 from typing import Any
 
-__all__ = ["ENV_DIR", "ENV_SWITCH", "cache_dir", "enabled", "entry_key", "entry_path", "cached", "file_part"]
+__all__ = ["ENV_DIR", "ENV_SWITCH", "MAX_ENTRIES", "cache_dir", "enabled", "entry_key", "entry_path", "cached", "file_part"]
 
 #: environment variable naming the cache folder
 ENV_DIR = "WORKBENCH_CACHE_DIR"
@@ -58,6 +61,9 @@ _ROOT = pathlib.Path(__file__).resolve().parent
 _MAGIC = b"workbench-cache/1 "
 #: largest input file whose bytes go into a key (a scenario file is at most 1 MB)
 _MAX_FILE = 1_000_000
+#: most entries kept: beyond, a write removes the least recently written half (entries of old
+#: code versions are never read again; each is a few kB)
+MAX_ENTRIES = 2000
 
 
 def enabled() -> bool:
@@ -167,6 +173,7 @@ def _write(path: pathlib.Path, value: Any) -> None:
             fh.write(_MAGIC + hashlib.sha256(payload).hexdigest().encode() + b"\n" + payload)
         os.replace(tmp, path)
         tmp = None
+        _prune(path)
     except OSError:
         pass
     finally:
@@ -175,6 +182,21 @@ def _write(path: pathlib.Path, value: Any) -> None:
                 os.unlink(tmp)
             except OSError:
                 pass
+
+
+def _prune(written: pathlib.Path) -> None:
+    """Keep at most :data:`MAX_ENTRIES` entries: remove the least recently written half beyond
+    (never the entry just ``written``)."""
+    entries = [e for e in os.scandir(written.parent) if e.name.endswith(".pkl") and e.is_file()
+               and e.name != written.name]
+    if len(entries) < MAX_ENTRIES:
+        return
+    entries.sort(key=lambda e: e.stat().st_mtime_ns)
+    for e in entries[: len(entries) - MAX_ENTRIES // 2]:
+        try:
+            os.unlink(e.path)
+        except OSError:
+            pass
 
 
 def cached(kind: str, parts: Any, build: Callable[[], Any]) -> Any:

@@ -168,23 +168,45 @@ def test_closed_loop_is_bit_identical_from_the_cache(folder, monkeypatch):
     import numpy as np
 
     from workbench.models.scenario import get_scenario
-    from workbench.verify.simulation.assemble import closed_loop
+    from workbench.verify.simulation import assemble
+
+    def closed_loop(res):
+        assemble._numeric_form.cache_clear()     # the process's own memo: read the disk every time
+        return assemble.closed_loop(res)
 
     fields = ("A", "b", "c", "d", "g", "h", "friction", "compensation")
     for name in ("thesis-6.5-rotating-arm", "thesis-7.5-inexact", "thesis-5.5-reduced-order"):
         res = get_scenario(name).resolve()
         miss, hit = closed_loop(res), closed_loop(res)
         monkeypatch.setenv(cache.ENV_SWITCH, "0")
-        off = closed_loop(res)
+        off = closed_loop(res)                   # lambdify's own function
         monkeypatch.delenv(cache.ENV_SWITCH)
         for f in fields:
             assert np.array_equal(getattr(miss, f), getattr(off, f)) and np.array_equal(getattr(hit, f), getattr(off, f))
             assert getattr(hit, f).tobytes() == getattr(off, f).tobytes()      # bit for bit
         assert (hit.merged, hit.comp_scale, hit.state_names) == (off.merged, off.comp_scale, off.state_names)
     n = len(list(folder.iterdir()))
-    other = closed_loop(get_scenario("thesis-7.5-inexact").resolve({"Kd": 0.8}))   # other gains: a miss
-    assert len(list(folder.iterdir())) == n + 1 and other.A[1, 1] != closed_loop(
+    assert n == 3                             # one entry (lambdify's code) per structure and plant
+    other = closed_loop(get_scenario("thesis-7.5-inexact").resolve({"Kd": 0.8}))   # other numbers: same code
+    assert len(list(folder.iterdir())) == n and other.A[1, 1] != closed_loop(
         get_scenario("thesis-7.5-inexact").resolve()).A[1, 1]
+
+
+def test_a_changed_plant_misses_the_closed_loop_cache(folder, tmp_path):
+    import numpy as np
+
+    from workbench.models.scenario import load_scenario
+    from workbench.verify.simulation.assemble import _numeric_form, closed_loop
+
+    _numeric_form.cache_clear()
+    text = (ROOT / "examples" / "s3-custom-plant.toml").read_text()
+    path = tmp_path / "plant.toml"
+    loops = []
+    for A in ('[["0", "1"], ["0", "-c/m"]]', '[["0", "1"], ["0", "-2*c/m"]]'):
+        path.write_text(text.replace('[["0", "1"], ["0", "-c/m"]]', A))
+        loops.append(closed_loop(load_scenario(path).resolve()))
+    assert len(list(folder.iterdir())) == 2       # the symbolic plant is part of the key
+    assert np.isclose(loops[1].A[1, 1], 2 * loops[0].A[1, 1])
 
 
 def test_the_simulator_starts_without_scipy_linalg_which_still_works_afterwards():
@@ -207,3 +229,11 @@ def test_the_simulator_starts_without_scipy_linalg_which_still_works_afterwards(
     env = os.environ | {"MPLBACKEND": "Agg"}
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, env=env)
     assert proc.returncode == 0 and proc.stdout.strip() == "ok", proc.stderr[-2000:]
+
+
+def test_the_folder_is_bounded(folder, monkeypatch):
+    monkeypatch.setattr(cache, "MAX_ENTRIES", 10)
+    for i in range(25):
+        cache.cached("unit", [i], lambda: i)
+    assert 5 <= len(list(folder.iterdir())) <= 10
+    assert cache.cached("unit", [24], lambda: -1) == 24      # the newest entries are kept

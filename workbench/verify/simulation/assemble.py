@@ -32,6 +32,7 @@ import numpy as np
 import sympy as sp
 
 from workbench.cache import cached
+from workbench.cache import enabled as cache_enabled
 from workbench.models.scenario import ResolvedScenario, Scenario
 from workbench.models.structures import get_structure
 
@@ -107,14 +108,15 @@ def closed_loop(resolved: ResolvedScenario) -> "ClosedLoop":
                          "in Python the MultiClosedLoop of workbench.verify.simulation.assemble_multi.scenario_loop)")
     plant = sc.plant
     params = tuple(plant.params)
-    values: list[float] = [float(resolved.plant.params[p]) for p in params]
-    gains = {key: np.asarray(v, dtype=float).ravel().tolist() for key, v in resolved.gains.items()}
-    # the numeric matrices are a pure function of the symbolic plant, the structure and these
-    # numbers: kept in the content-keyed cache (workbench.cache), so a warm run skips the symbolic
-    # derivation and lambdify
-    parts = {"structure": sc.structure, "plant": [sp.srepr(M) for M in (plant.A, plant.B, plant.C, plant.E)],
-             "names": list(state_names(sc)), "params": list(params), "values": values, "gains": gains}
-    A, b, c, d, g, h, merged = cached("closed-loop", parts, lambda: _numeric_loop(sc, params, values, resolved.gains))
+    fn, gain_shapes, merged = _numeric_form(sc.structure, plant.A, plant.B, plant.C, plant.E, state_names(sc),
+                                            params)
+    values: list[float] = [resolved.plant.params[p] for p in params]
+    for key, shape in gain_shapes:
+        value = np.atleast_2d(np.asarray(resolved.gains[key], dtype=float))
+        if value.shape != shape:
+            value = value.reshape(shape)
+        values += list(value.ravel())
+    A, b, c, d, g, h = (np.atleast_2d(np.asarray(x, dtype=float)) for x in fn(*values))
     scale_key = get_structure(sc.structure).scale
     scale = float(resolved.gains[scale_key]) if scale_key else 0.0
     return ClosedLoop(
@@ -123,19 +125,54 @@ def closed_loop(resolved: ResolvedScenario) -> "ClosedLoop":
         comp_scale=scale, merged=merged, position_index=0, state_names=state_names(sc))
 
 
-def _numeric_loop(sc: Scenario, params: tuple[str, ...], values: list[float],
-                  gains: Mapping[str, Any]) -> tuple[Any, ...]:
-    """(A, b, c, d, g, h, merged) of the closed loop at plant values ``values`` and ``gains``."""
-    plant = sc.plant
-    fn, gain_syms = _lambdified(sc.structure, plant.A, plant.B, plant.C, plant.E, state_names(sc), params)
-    loop_sym = _symbolic(sc.structure, plant.A, plant.B, plant.C, plant.E, state_names(sc))
-    args = list(values)
-    for key, M in loop_sym.gain_symbols.items():
-        value = np.atleast_2d(np.asarray(gains[key], dtype=float))
-        if value.shape != M.shape:
-            value = value.reshape(M.shape)
-        args += list(value.ravel())
-    return (*(np.atleast_2d(np.asarray(x, dtype=float)) for x in fn(*args)), loop_sym.merged)
+@lru_cache(maxsize=64)
+def _numeric_form(structure: str, A: sp.ImmutableMatrix, B: sp.ImmutableMatrix, C: sp.ImmutableMatrix,
+                  E: sp.ImmutableMatrix, names: tuple[str, ...],
+                  params: tuple[str, ...]) -> tuple[Callable, tuple[tuple[str, tuple[int, int]], ...], bool]:
+    """``(fn, gain_shapes, merged)``: the lambdified closed-loop matrices ``fn(*plant values, *gain
+    entries)``, the gains in argument order with their shapes, and whether the loop is merged.
+
+    The source code lambdify generates is kept in the content-keyed cache (workbench.cache; key:
+    the structure and the plant's symbolic matrices, state and parameter names), so a warm
+    process compiles that same code instead of deriving the loop and lambdifying it again; the
+    function is the same code, so its numbers are the same bit for bit."""
+    parts = {"structure": structure, "plant": [sp.srepr(M) for M in (A, B, C, E)], "names": list(names),
+             "params": list(params)}
+    entry = cached("closed-loop", parts, lambda: _lambdified_source(structure, A, B, C, E, names, params)) \
+        if cache_enabled() else None
+    if entry is None:     # no cache, or code that needs more than numpy: lambdify's own function
+        fn, _ = _lambdified(structure, A, B, C, E, names, params)
+        loop = _symbolic(structure, A, B, C, E, names)
+        return fn, tuple((k, tuple(M.shape)) for k, M in loop.gain_symbols.items()), loop.merged
+    source, gain_shapes, merged = entry
+    return _compile_numpy_function(source), tuple((k, tuple(sh)) for k, sh in gain_shapes), merged
+
+
+def _compile_numpy_function(source: str) -> Callable:
+    """The function ``_lambdifygenerated`` of lambdify's ``source``, in numpy's namespace (the
+    namespace lambdify gives it with ``modules=[np]``)."""
+    namespace = dict(vars(np))
+    exec(compile(source, "<workbench closed loop>", "exec"), namespace)  # noqa: S102 - code lambdify wrote
+    return namespace["_lambdifygenerated"]
+
+
+def _lambdified_source(structure: str, A: sp.ImmutableMatrix, B: sp.ImmutableMatrix, C: sp.ImmutableMatrix,
+                       E: sp.ImmutableMatrix, names: tuple[str, ...], params: tuple[str, ...]) -> tuple[Any, ...] | None:
+    """(lambdify's source of the loop matrices, [(gain, shape)], merged) for the cache; None when
+    that code needs more than numpy's namespace and the builtins."""
+    import builtins
+    import inspect
+
+    fn, _ = _lambdified(structure, A, B, C, E, names, params)
+    source = inspect.getsource(fn)
+    code = compile(source, "<workbench closed loop>", "exec")
+    known = set(vars(np)) | set(vars(builtins))
+    bodies = [c for c in code.co_consts if inspect.iscode(c)]   # the function's code (the module only defines it)
+    if fn.__name__ != "_lambdifygenerated" or set(code.co_names) != {fn.__name__} or len(bodies) != 1 \
+            or any(inspect.iscode(c) for c in bodies[0].co_consts) or not set(bodies[0].co_names) <= known:
+        return None
+    loop = _symbolic(structure, A, B, C, E, names)
+    return source, [[k, list(M.shape)] for k, M in loop.gain_symbols.items()], bool(loop.merged)
 
 
 def initial_state(resolved: ResolvedScenario, index: int = 0) -> np.ndarray:
