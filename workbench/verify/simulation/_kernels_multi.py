@@ -59,6 +59,14 @@ stuck with rᵤ·ż = −κᵤ·rᵤ·z, solved together; a stuck unit whose for
 clamped at the violated bound and the rest re-solved (active set, at most U passes); CLIP units
 use clip(h·z) at exactly r·z = 0.  It is a numerical device for cross-checks, not the model.
 
+Data layout: the unit tables travel in one packed float64 array ``P`` (:func:`pack`, as the
+1-contact kernel's ``P``): the hot path — the field (:func:`rhs_p`, six times per step) and the
+guards (:func:`guards_p`, four times per step plus the root finding) — indexes it directly, the
+per-event logic works on the views of :func:`unpack` taken once per chunk.  Passing the nine
+tables separately cost ≈ 1 µs per field evaluation in reference counting (now ≈ 0.26 µs; per
+step 5.6 → 2.1 µs on the S3 arm as a p = 1 loop, ``benchmarks/bench_multi.py``).  Compiled with
+``_kernels.njit`` (one specialisation per argument types).
+
 Reused from :mod:`workbench.verify.simulation._kernels` by import (one home per formula): the friction
 branches ``branch_g``/``branch_slope``, the Dormand–Prince coefficients, the dense output
 ``dense_coeffs``/``dense_eval`` and the error norm.  Hand-written here (no library does it): the
@@ -67,9 +75,10 @@ unit field, the joint stick solve, the enumeration and the event loop.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
 from workbench.verify.simulation import _kernels as K
+
+njit = K.njit   # one specialisation per argument types (literal arguments widened)
 
 # unit types
 FIL, CLIP, OFF = 0, 1, 2
@@ -154,16 +163,16 @@ def _free_value(u, m, x, LW, UP):
     """φ of a free unit in mode m at r·z = x (branches continued past the surface)."""
     sg = UP[u, UP_SCALE]
     if m == POS:
-        return sg * K.branch_g(LW[u], 0, x)
-    return -sg * K.branch_g(LW[u], 1, -x)
+        return sg * K._gP(LW, 2 * u, x)
+    return -sg * K._gP(LW, 2 * u + 1, -x)
 
 
 @njit(**_JIT)
 def _free_slope(u, m, x, LW, UP):
     sg = UP[u, UP_SCALE]
     if m == POS:
-        return sg * K.branch_slope(LW[u], 0, x)
-    return sg * K.branch_slope(LW[u], 1, -x)
+        return sg * K._gslP(LW, 2 * u, x)
+    return sg * K._gslP(LW, 2 * u + 1, -x)
 
 
 @njit(**_JIT)
@@ -196,6 +205,16 @@ def values(z, modes, limits, A, R, Bc, Hr, RA, RB, LW, UP, phi, rz, M, rhsb, idx
             phi[u] = _free_value(u, m, x, LW, UP)
     if k == 0:
         return True
+    return _held_solve(z, RA, RB, phi, idx, k, M, rhsb)
+
+
+@njit(**_JIT)
+def _held_solve(z, RA, RB, phi, idx, k, M, rhsb):
+    """The joint stick solve of the held FIL units idx[:k] (module docstring):
+    M_SS·φ_S = R_S·A·z − Σ_{u∉S} (R_S·βᵤ)·φᵤ, their φ into ``phi`` (whose held entries are 0 on
+    entry).  Returns False when M_SS is numerically singular."""
+    nz = RA.shape[1]
+    U = RB.shape[1]
     for a in range(k):
         ua = idx[a]
         acc = 0.0
@@ -382,44 +401,175 @@ def rhs(y, modes, sens, A, R, Bc, Hr, RA, RB, LW, UP, GS, out, W):
                 out[nz + i * nz + j] = acc
 
 
+
 # =============================================================================================
-# guards, mode decisions
+# the packed data array P and the hot path on it
 # =============================================================================================
+def pack(A, R, Bc, Hr, RA, RB, LW, UP, GS):
+    """Pack the unit tables into the one float64 array ``P`` every kernel entry point takes
+    (rows: A (nz), R, Bc, Hr, RA, RB (U each), the law rows LW (2U, the (U, 2, 6) laws row by
+    row), UP (U), then GS with nz and U appended).  Calls between compiled functions cost per
+    array argument (reference counts), so the hot path (field, guards) indexes P directly and
+    the per-event logic takes the views of :func:`unpack` once per chunk."""
+    A = np.asarray(A, dtype=np.float64)
+    nz = A.shape[0]
+    U = np.asarray(R).shape[0]
+    width = max(nz, U, 6, NUP, NGS + 2)
+    P = np.zeros((nz + 8 * U + 1, width))
+    P[:nz, :nz] = A
+    for k, X in enumerate((R, Bc, Hr, RA)):
+        P[nz + k * U:nz + (k + 1) * U, :nz] = np.asarray(X, dtype=np.float64).reshape(U, nz)
+    P[nz + 4 * U:nz + 5 * U, :U] = np.asarray(RB, dtype=np.float64).reshape(U, U)
+    P[nz + 5 * U:nz + 7 * U, :6] = np.asarray(LW, dtype=np.float64).reshape(2 * U, 6)
+    P[nz + 7 * U:nz + 8 * U, :NUP] = np.asarray(UP, dtype=np.float64).reshape(U, NUP)
+    P[-1, :NGS] = np.asarray(GS, dtype=np.float64).reshape(NGS)
+    P[-1, NGS] = nz
+    P[-1, NGS + 1] = U
+    return P
+
+
 @njit(**_JIT)
-def guards(z, modes, A, R, Bc, Hr, RA, RB, LW, UP, GS, out, W):
-    """Switching functions (two per unit, module docstring); inactive ones are −1."""
-    U = R.shape[0]
+def unpack(P):
+    """Views (A, R, Bc, Hr, RA, RB, LW, UP, GS) of the packed array (LW as (2U, 6) rows)."""
+    nz = int(P[-1, NGS])
+    U = int(P[-1, NGS + 1])
+    return (P[:nz, :nz], P[nz:nz + U, :nz], P[nz + U:nz + 2 * U, :nz],
+            P[nz + 2 * U:nz + 3 * U, :nz], P[nz + 3 * U:nz + 4 * U, :nz],
+            P[nz + 4 * U:nz + 5 * U, :U], P[nz + 5 * U:nz + 7 * U, :6],
+            P[nz + 7 * U:nz + 8 * U, :NUP], P[-1, :NGS])
+
+
+@njit(**_JIT)
+def _values_p(z, modes, P, W, idx):
+    """:func:`values` without limits on the packed array: φ into W[0, :U], r·z into W[1, :U]
+    (the same arithmetic in the same order; the joint solve in W[4:4+U] and W[2])."""
+    nz = int(P[-1, NGS])
+    U = int(P[-1, NGS + 1])
+    oR, oH, oRA, oRB, oL, oU = nz, nz + 2 * U, nz + 3 * U, nz + 4 * U, nz + 5 * U, nz + 7 * U
+    for u in range(U):
+        acc = 0.0
+        for i in range(nz):
+            acc += P[oR + u, i] * z[i]
+        W[1, u] = acc
+    k = 0
+    for u in range(U):
+        t = P[oU + u, UP_TYPE]
+        m = modes[u]
+        if t == OFF:
+            W[0, u] = 0.0
+        elif m == HELD:
+            if t == CLIP:
+                acc = 0.0
+                for i in range(nz):
+                    acc += P[oH + u, i] * z[i]
+                acc = min(max(acc, P[oU + u, UP_CLO]), P[oU + u, UP_CHI])
+                W[0, u] = P[oU + u, UP_SCALE] * acc
+            else:
+                W[0, u] = 0.0
+                idx[k] = u
+                k += 1
+        else:
+            sg = P[oU + u, UP_SCALE]
+            x = W[1, u]
+            if m == POS:
+                W[0, u] = sg * K._gP(P, oL + 2 * u, x)
+            else:
+                W[0, u] = -sg * K._gP(P, oL + 2 * u + 1, -x)
+    if k == 0:
+        return True
+    return _held_solve(z, P[oRA:oRA + U, :nz], P[oRB:oRB + U, :U], W[0], idx, k, W[4:4 + U], W[2])
+
+
+@njit(**_JIT)
+def rhs_p(y, modes, sens, P, out, W, idx):
+    """:func:`rhs` on the packed array; the exact method without sensitivities (the hot path)
+    indexes P directly, the others run :func:`rhs` on the views."""
+    if sens or P[-1, GS_METHOD] != METHOD_EXACT:
+        A, R, Bc, Hr, RA, RB, LW, UP, GS = unpack(P)
+        rhs(y, modes, sens, A, R, Bc, Hr, RA, RB, LW, UP, GS, out, W)
+        return
+    nz = int(P[-1, NGS])
+    U = int(P[-1, NGS + 1])
+    oB = nz + U
+    _values_p(y, modes, P, W, idx)
+    for i in range(nz):
+        acc = 0.0
+        for j in range(nz):
+            acc += P[i, j] * y[j]
+        for u in range(U):
+            acc -= P[oB + u, i] * W[0, u]
+        out[i] = acc
+
+
+@njit(**_JIT)
+def guards_p(z, modes, P, out, W, idx):
+    """Switching functions (two per unit, module docstring) on the packed array; inactive ones
+    are −1."""
+    nz = int(P[-1, NGS])
+    U = int(P[-1, NGS + 1])
+    oR, oU = nz, nz + 7 * U
     held = False
     for u in range(U):
-        if modes[u] == HELD and UP[u, UP_TYPE] == FIL:
+        if modes[u] == HELD and P[oU + u, UP_TYPE] == FIL:
             held = True
     if held:       # the held forces are needed
-        _no_limits(W, U)
-        _values_w(z, modes, A, R, Bc, Hr, RA, RB, LW, UP, W)
+        _values_p(z, modes, P, W, idx)
     else:          # only the linear guards r·z
-        _rows(R, z, W[1])
-    phi = W[0]
-    rz = W[1]
-    vtol = GS[GS_VTOL]
+        for u in range(U):
+            acc = 0.0
+            for i in range(nz):
+                acc += P[oR + u, i] * z[i]
+            W[1, u] = acc
+    vtol = P[-1, GS_VTOL]
     for u in range(U):
         out[2 * u] = -1.0
         out[2 * u + 1] = -1.0
-        t = UP[u, UP_TYPE]
+        t = P[oU + u, UP_TYPE]
         if t == OFF:
             continue
         m = modes[u]
+        rz = W[1, u]
         if m == POS:
-            out[2 * u] = -rz[u] - vtol
+            out[2 * u] = -rz - vtol
         elif m == NEG:
-            out[2 * u] = rz[u] - vtol
+            out[2 * u] = rz - vtol
         elif t == CLIP:
-            out[2 * u] = rz[u] - UP[u, UP_WTOL]
-            out[2 * u + 1] = -rz[u] - UP[u, UP_WTOL]
+            out[2 * u] = rz - P[oU + u, UP_WTOL]
+            out[2 * u + 1] = -rz - P[oU + u, UP_WTOL]
         else:
-            out[2 * u] = phi[u] - UP[u, UP_HI] - UP[u, UP_TOLF]
-            out[2 * u + 1] = UP[u, UP_LO] - phi[u] - UP[u, UP_TOLF]
+            out[2 * u] = W[0, u] - P[oU + u, UP_HI] - P[oU + u, UP_TOLF]
+            out[2 * u + 1] = P[oU + u, UP_LO] - W[0, u] - P[oU + u, UP_TOLF]
 
 
+@njit(**_JIT)
+def classify_p(z, P, out, W):
+    """:func:`classify` on the packed array (the initial unit modes into ``out``)."""
+    A, R, Bc, Hr, RA, RB, LW, UP, GS = unpack(P)
+    classify(z, A, R, Bc, Hr, RA, RB, LW, UP, GS, out, W)
+
+
+@njit(**_JIT)
+def values_p(z, modes, P, phi):
+    """Unit values φ at z in ``modes`` (no limits) on the packed array, into ``phi``."""
+    U = int(P[-1, NGS + 1])
+    nz = int(P[-1, NGS])
+    W = np.zeros((U + 4, max(U, nz, 1)))
+    _values_p(z, modes, P, W, np.empty(U, dtype=np.int64))
+    for u in range(U):
+        phi[u] = W[0, u]
+
+
+@njit(**_JIT)
+def code_p(modes, P, p):
+    """:func:`code_of` on the packed array."""
+    nz = int(P[-1, NGS])
+    U = int(P[-1, NGS + 1])
+    return code_of(modes, P[nz + 7 * U:nz + 8 * U, :NUP], p)
+
+
+# =============================================================================================
+# guards, mode decisions
+# =============================================================================================
 @njit(**_JIT)
 def project(z, modes, R, Bc, RB):
     """z ← z − B_S (R_S B_S)⁻¹ R_S z: onto the surfaces of the held FIL units (UP checked by the
@@ -601,7 +751,7 @@ def classify(z, A, R, Bc, Hr, RA, RB, LW, UP, GS, out, W):
 # integration
 # =============================================================================================
 @njit(**_JIT)
-def dp_stages(y, Kst, h, modes, sens, A, R, Bc, Hr, RA, RB, LW, UP, GS, yt, yn, ev, W):
+def dp_stages(y, Kst, h, modes, sens, P, yt, yn, ev, W, idx):
     """One DP5(4) step by the tableau ``_TAB`` (Kst[0] = f(y) given; Kst[6] = f(yn))."""
     n = y.shape[0]
     for s in range(1, 7):
@@ -613,7 +763,7 @@ def dp_stages(y, Kst, h, modes, sens, A, R, Bc, Hr, RA, RB, LW, UP, GS, yt, yn, 
         if s == 6:
             for i in range(n):
                 yn[i] = yt[i]
-        rhs(yt, modes, sens, A, R, Bc, Hr, RA, RB, LW, UP, GS, Kst[s], W)
+        rhs_p(yt, modes, sens, P, Kst[s], W, idx)
     for i in range(n):
         acc = 0.0
         for s in range(7):
@@ -622,19 +772,19 @@ def dp_stages(y, Kst, h, modes, sens, A, R, Bc, Hr, RA, RB, LW, UP, GS, yt, yn, 
 
 
 @njit(**_JIT)
-def _guard_at(j, rc, th, modes, A, R, Bc, Hr, RA, RB, LW, UP, GS, zt, gb, W):
-    nz = A.shape[0]
+def _guard_at(j, rc, th, modes, P, zt, gb, W, idx):
+    nz = int(P[-1, NGS])
     K.dense_eval(rc, th, nz, zt)
-    guards(zt, modes, A, R, Bc, Hr, RA, RB, LW, UP, GS, gb, W)
+    guards_p(zt, modes, P, gb, W, idx)
     return gb[j]
 
 
 @njit(**_JIT)
-def _root(j, ta, tb, rc, modes, A, R, Bc, Hr, RA, RB, LW, UP, GS, zt, gb, W):
+def _root(j, ta, tb, rc, modes, P, zt, gb, W, idx):
     """θ of the first sign change of guard j in (ta, tb] (φ(ta) ≤ 0 < φ(tb)) on the dense output:
     regula falsi with the Illinois modification, bracket kept shrinking; returns the φ > 0 end."""
-    fa = _guard_at(j, rc, ta, modes, A, R, Bc, Hr, RA, RB, LW, UP, GS, zt, gb, W)
-    fb = _guard_at(j, rc, tb, modes, A, R, Bc, Hr, RA, RB, LW, UP, GS, zt, gb, W)
+    fa = _guard_at(j, rc, ta, modes, P, zt, gb, W, idx)
+    fb = _guard_at(j, rc, tb, modes, P, zt, gb, W, idx)
     last = 0
     it = 0
     while tb - ta > 8.9e-16 * max(1.0, abs(tb)) and it < 200:
@@ -642,7 +792,7 @@ def _root(j, ta, tb, rc, modes, A, R, Bc, Hr, RA, RB, LW, UP, GS, zt, gb, W):
         width = tb - ta
         tm = 0.5 * (ta + tb) if fb == fa else tb - fb * width / (fb - fa)
         tm = min(max(tm, ta + 1e-3 * width), tb - 1e-3 * width)
-        fm_ = _guard_at(j, rc, tm, modes, A, R, Bc, Hr, RA, RB, LW, UP, GS, zt, gb, W)
+        fm_ = _guard_at(j, rc, tm, modes, P, zt, gb, W, idx)
         if fm_ > 0.0:
             tb, fb = tm, fm_
             fa = 0.5 * fa if last == 1 else fa
@@ -796,16 +946,16 @@ def _err(y0, y1, ev, h, rtol, atol):
 
 
 @njit(**_JIT)
-def _detect(rc, modes, A, R, Bc, Hr, RA, RB, LW, UP, GS, zt, gv, gb, W):
+def _detect(rc, modes, P, zt, gv, gb, W, idx):
     """(guard, θ) of the earliest event of the step on its dense output rc, or (−1, 0): the
     guards are sampled at θ = 1/4, 1/2, 3/4, 1 and every guard that turned positive in the first
     such interval is located by :func:`_root`."""
-    nz = A.shape[0]
+    nz = int(P[-1, NGS])
     th_prev = 0.0
     for q in range(1, 5):
         th = 0.25 * q
         K.dense_eval(rc, th, nz, zt)
-        guards(zt, modes, A, R, Bc, Hr, RA, RB, LW, UP, GS, gv, W)
+        guards_p(zt, modes, P, gv, W, idx)
         if _first_hit(gv) < 0:
             th_prev = th
             continue
@@ -814,8 +964,7 @@ def _detect(rc, modes, A, R, Bc, Hr, RA, RB, LW, UP, GS, zt, gv, gb, W):
         gid = -1
         for j in range(hits.shape[0]):
             if hits[j] > 0.0:
-                thj = _root(j, th_prev, th, rc, modes, A, R, Bc, Hr, RA, RB, LW, UP, GS, zt,
-                            gb, W)
+                thj = _root(j, th_prev, th, rc, modes, P, zt, gb, W, idx)
                 if thj < best:
                     best, gid = thj, j
         return gid, best
@@ -832,7 +981,7 @@ def _first_hit(gv):
 
 
 @njit(**_JIT)
-def run_chunk(A, R, Bc, Hr, RA, RB, LW, UP, GS, y, modes, st, ist, ring, zt_last, t_end, rtol,
+def run_chunk(P, y, modes, st, ist, ring, zt_last, t_end, rtol,
               atol, sens, store_every, max_steps, max_events, zeno_dt, hmax, T_out, Z_out,
               F_out, M_out, E_t, E_kind, E_z, E_from, E_to, E_unit):
     """Integrate from (st[0], y) in ``modes`` towards t_end for at most max_steps steps.
@@ -840,7 +989,9 @@ def run_chunk(A, R, Bc, Hr, RA, RB, LW, UP, GS, y, modes, st, ist, ring, zt_last
     State carried between calls: st = [t, h]; ist = [events, started, steps, rejected, steps
     since the last store, last point stored, Zeno resolutions]; ring (U, ZENO_RING + 1): the
     times of every unit's last ZENO_RING events, its event counter in the last column; zt_last
-    (U,): time of every unit's last Zeno resolution.  Returns (status, n_points, n_events)."""
+    (U,): time of every unit's last Zeno resolution.  ``P``: the packed data (:func:`pack`).
+    Returns (status, n_points, n_events)."""
+    A, R, Bc, Hr, RA, RB, LW, UP, GS = unpack(P)
     nz = A.shape[0]
     U = R.shape[0]
     ny = y.shape[0]
@@ -859,11 +1010,12 @@ def run_chunk(A, R, Bc, Hr, RA, RB, LW, UP, GS, y, modes, st, ist, ring, zt_last
     gb = np.empty(ng)
     W = np.zeros((U + 4, max(U, nz, 1)))
     held = np.empty(U, dtype=np.int64)
+    idx = np.empty(U, dtype=np.int64)
     t = st[0]
     h = st[1]
     n_p = 0
     n_e = 0
-    rhs(y, modes, sens, A, R, Bc, Hr, RA, RB, LW, UP, GS, Kst[0], W)
+    rhs_p(y, modes, sens, P, Kst[0], W, idx)
     if ist[1] == 0:
         ist[1] = 1
         n_p = _store(t, y, Kst[0], code_of(modes, UP, p), T_out, Z_out, F_out, M_out, n_p)
@@ -895,7 +1047,7 @@ def run_chunk(A, R, Bc, Hr, RA, RB, LW, UP, GS, y, modes, st, ist, ring, zt_last
         theta = 0.0
         if exact and check_start:
             # a guard violated at the start of the step (after an event): zero-length event
-            guards(y, modes, A, R, Bc, Hr, RA, RB, LW, UP, GS, gv, W)
+            guards_p(y, modes, P, gv, W, idx)
             gid = _first_hit(gv)
             check_start = False
         if gid < 0:
@@ -905,7 +1057,7 @@ def run_chunk(A, R, Bc, Hr, RA, RB, LW, UP, GS, y, modes, st, ist, ring, zt_last
             if h < hmin and not last:
                 status = K.ST_STEP_UNDERFLOW
                 break
-            dp_stages(y, Kst, h, modes, sens, A, R, Bc, Hr, RA, RB, LW, UP, GS, yt, yn, ev, W)
+            dp_stages(y, Kst, h, modes, sens, P, yt, yn, ev, W, idx)
             steps += 1
             ist[2] += 1
             err = _err(y, yn, ev, h, rtol, atol)
@@ -924,7 +1076,7 @@ def run_chunk(A, R, Bc, Hr, RA, RB, LW, UP, GS, y, modes, st, ist, ring, zt_last
             hnew = min(h * fac, hmax)
             if exact:
                 K.dense_coeffs(y, yn, Kst[0], Kst[2], Kst[3], Kst[4], Kst[5], Kst[6], h, rc, nz)
-                gid, theta = _detect(rc, modes, A, R, Bc, Hr, RA, RB, LW, UP, GS, zt, gv, gb, W)
+                gid, theta = _detect(rc, modes, P, zt, gv, gb, W, idx)
             if gid < 0:
                 t = t_end if last else t + h
                 y[:] = yn
@@ -947,7 +1099,7 @@ def run_chunk(A, R, Bc, Hr, RA, RB, LW, UP, GS, y, modes, st, ist, ring, zt_last
                 y[i] = yt[i]
             t = min(t + theta * h, t_end)
             h = max(hnew, 1e-3 * h)
-            rhs(y, modes, sens, A, R, Bc, Hr, RA, RB, LW, UP, GS, Kst[0], W)
+            rhs_p(y, modes, sens, P, Kst[0], W, idx)
         # ---- the event gid at (t, y) ----------------------------------------------------
         u = gid // 2
         n_p = _store(t, y, Kst[0], code_of(modes, UP, p), T_out, Z_out, F_out, M_out, n_p)
@@ -1007,12 +1159,12 @@ def run_chunk(A, R, Bc, Hr, RA, RB, LW, UP, GS, y, modes, st, ist, ring, zt_last
                 E_unit[n_e] = u
                 n_e += 1
                 ist[0] += 1
-                rhs(y, modes, sens, A, R, Bc, Hr, RA, RB, LW, UP, GS, Kst[0], W)
+                rhs_p(y, modes, sens, P, Kst[0], W, idx)
                 n_p = _store(t, y, Kst[0], c, T_out, Z_out, F_out, M_out, n_p)
                 ist[5] = 1
                 status = K.ST_ZENO
                 break
-        rhs(y, modes, sens, A, R, Bc, Hr, RA, RB, LW, UP, GS, Kst[0], W)
+        rhs_p(y, modes, sens, P, Kst[0], W, idx)
         n_p = _store(t, y, Kst[0], code_of(modes, UP, p), T_out, Z_out, F_out, M_out, n_p)
         ist[5] = 1
         check_start = True

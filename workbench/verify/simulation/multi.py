@@ -189,6 +189,10 @@ class MultiClosedLoop:
         return np.array([(-L[1, K.FS], L[0, K.FS]) for L in self.frictions]).reshape(self.p, 2)
 
     # ------------------------------------------------------------------ kernel data
+    def packed(self, **kwargs: Any) -> np.ndarray:
+        """``_kernels_multi.pack(*self.kernel_data(**kwargs))``: the one array the kernels take."""
+        return KM.pack(*self.kernel_data(**kwargs))
+
     def kernel_data(self, *, method: int = KM.METHOD_EXACT, rtol: float = 1e-10,
                     atol: float = 1e-12, eta: float = 1e-5, z_scale: float = 1.0,
                     kappa: float | None = None):
@@ -256,23 +260,21 @@ class MultiClosedLoop:
     def forces(self, z, modes=None) -> np.ndarray:
         """Unit values φ (contact forces Fᵢ, then s·F̂ⱼ) at z in ``modes`` (default: initial)."""
         z = np.array(z, dtype=float).reshape(self.nz)
-        data = self.kernel_data()
-        U = data[1].shape[0]
+        P = self.packed()
         m = self.initial_modes(z) if modes is None else np.asarray(modes, dtype=np.int64)
-        W = np.zeros((U + 4, max(U, self.nz, 1)))
-        KM.values(z, m, np.zeros(U), data[0], data[1], data[2], data[3], data[4], data[5],
-                  data[6], data[7], W[0], W[1], W[4:4 + U], W[2], np.zeros(U, dtype=np.int64))
-        return W[0, :U].copy()
+        phi = np.zeros(self.p + self.q)
+        KM.values_p(z, m, P, phi)
+        return phi
 
     def vector_field(self, z, modes=None) -> np.ndarray:
         """ż in ``modes`` (default: the modes :meth:`initial_modes` assigns)."""
         z = np.array(z, dtype=float).reshape(self.nz)
-        data = self.kernel_data()
-        U = data[1].shape[0]
+        P = self.packed()
+        U = self.p + self.q
         m = self.initial_modes(z) if modes is None else np.asarray(modes, dtype=np.int64)
         out = np.empty(self.nz)
         W = np.zeros((U + 4, max(U, self.nz, 1)))
-        KM.rhs(z, m, False, *data, out, W)
+        KM.rhs_p(z, m, False, P, out, W, np.empty(U, dtype=np.int64))
         return out
 
     def describe(self) -> dict[str, Any]:
@@ -418,6 +420,7 @@ class MultiRun:
         nz = self.nz = loop.nz
         self.data = loop.kernel_data(method=METHODS[method], rtol=rtol, atol=atol, eta=eta,
                                      z_scale=z_scale, kappa=kappa)
+        self.P = KM.pack(*self.data)
         U = self.data[7].shape[0]
         z0 = np.asarray(z0, dtype=float).reshape(nz)
         self.modes = (_initial_modes(loop, z0, self.data) if method == "exact"
@@ -451,7 +454,7 @@ class MultiRun:
     @property
     def code(self) -> int:
         """The mode code of the current unit modes (module docstring)."""
-        return int(KM.code_of(self.modes, self.data[7], self.loop.p))
+        return int(KM.code_p(self.modes, self.P, self.loop.p))
 
     def set_state(self, index: int, value: float) -> None:
         """Set state entry ``index`` (e.g. a held input) before the next :meth:`chunk`; the
@@ -468,7 +471,7 @@ class MultiRun:
         """One call of the kernel towards ``t_end``: ``(status, (t, z, ż, modes), (t, kind, z,
         from, to, unit))`` with copies of the filled parts of the buffers."""
         status, n_p, n_e = KM.run_chunk(
-            *self.data, self.y, self.modes, self.st, self.ist, self.ring, self.zt_last,
+            self.P, self.y, self.modes, self.st, self.ist, self.ring, self.zt_last,
             float(t_end), self.rtol, self.atol, self.sensitivity, self.store_every,
             self.max_steps, self.max_events, self.zeno_dt, self.h_max, *self._pts, *self._evs)
         return (int(status), tuple(a[:n_p].copy() for a in self._pts),
@@ -481,7 +484,7 @@ def _initial_modes(loop: MultiClosedLoop, z0: np.ndarray, data: tuple) -> np.nda
     U = data[1].shape[0]
     out = np.zeros(U, dtype=np.int64)
     W = np.zeros((U + 4, max(U, loop.nz, 1)))
-    KM.classify(z0, *data[:8], data[8], out, W)
+    KM.classify_p(z0, KM.pack(*data), out, W)
     return out
 
 

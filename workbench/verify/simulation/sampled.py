@@ -715,6 +715,7 @@ class _MultiEngine:
                                                                               np.abs(hi)), 1e-300)
         U = UP.shape[0]
         self._W = np.zeros((U + 4, max(U, loop.nz, 1)))
+        self._idx = np.empty(U, dtype=np.int64)
         self._f = np.empty(loop.nz)
 
     @property
@@ -737,7 +738,7 @@ class _MultiEngine:
         if self._fil.size == 0 or np.any(run.modes[self._fil] != self._KM.HELD):
             return False
         y = run.y
-        self._KM.rhs(y, run.modes, False, *run.data, self._f, self._W)
+        self._KM.rhs_p(y, run.modes, False, run.P, self._f, self._W, self._idx)
         phi = self._W[0, :len(run.modes)]
         f = self._fil
         if not np.all((self._lo[f] + self._tol[f] < phi[f]) & (phi[f] < self._hi[f] - self._tol[f])):
