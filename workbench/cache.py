@@ -223,7 +223,10 @@ def cached(kind: str, parts: Any, build: Callable[[], Any]) -> Any:
     """
     if not enabled():
         return build()
-    path = entry_path(kind, parts)
+    try:
+        path = entry_path(kind, parts)
+    except (OSError, RuntimeError, KeyError):   # no home folder, unreadable sources: no cache
+        return build()
     found, entry = _read(path)
     if not (found and isinstance(entry, tuple) and len(entry) == 2):
         with warnings.catch_warnings(record=True) as caught:

@@ -237,3 +237,15 @@ def test_the_folder_is_bounded(folder, monkeypatch):
         cache.cached("unit", [i], lambda: i)
     assert 5 <= len(list(folder.iterdir())) <= 10
     assert cache.cached("unit", [24], lambda: -1) == 24      # the newest entries are kept
+
+
+def test_no_home_folder_means_no_cache(monkeypatch):
+    monkeypatch.delenv(cache.ENV_DIR, raising=False)
+    monkeypatch.delenv("XDG_CACHE_HOME", raising=False)
+
+    def no_home():
+        raise RuntimeError("Could not determine home directory.")
+
+    monkeypatch.setattr(pathlib.Path, "home", staticmethod(no_home))
+    build, calls = _counting(6)
+    assert cache.cached("unit", [], build) == 6 and len(calls) == 1
