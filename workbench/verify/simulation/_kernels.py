@@ -1521,7 +1521,11 @@ def run_chunk_p(P, y, st, ist, ring, t_end, rtol, atol, sens, store_every, max_s
             t = t + theta_e * h
             if t > t_end:
                 t = t_end
-            h = max(hnew, 1e-3 * h)
+            # the next step starts in another mode: at most the step that reached the event (the
+            # growth hnew was earned by the old mode's field; proposing it for the new one was
+            # rejected on ~95 % of the first steps after an event, ~1.4 rejections per event in
+            # the default design's search)
+            h = max(min(hnew, h), 1e-3 * h)
             rhs(y, fm, cm, sens, P, k1, W)
         # ---- handle the event gid at (t, y) -------------------------------------------
         code_old = 10 * fm + cm
