@@ -47,6 +47,38 @@ def test_bvp_floquet_multipliers_equal_shootings_on_table_43_cycles(name):
             assert ho.bvp.inside_margin(ho.X, ho.D) > 0
 
 
+def test_mode_sequence_of_a_point_sitting_on_its_first_event(monkeypatch):
+    """A BVP start state lies on a switching surface; whether the simulation from it records that
+    event at t ≈ 0 (and again one period later) is decided by rounding. Both records give the
+    same segments (the duplicate at the end of the period is dropped)."""
+    import dataclasses
+
+    from workbench.verify.orbits.hybrid_bvp import mode_sequence
+    from workbench.verify.simulation import simulator
+
+    loop, orbits = _table43_cycle(TABLE_43["set1"])
+    orb = orbits[0]
+    real = simulator.simulate
+    plain, _, _ = mode_sequence(loop, orb.point, orb.period, half=False)
+    tr = real(loop, orb.point, orb.period, rtol=1e-11, atol=1e-13)
+    first = tr.events[0]
+    # start on the first event's state; the record then ends with that event one period later
+    start = np.asarray(first.z)
+
+    def with_event_at_start(lp, z0, t_end, **kw):
+        out = real(lp, z0, t_end, **kw)
+        last = out.events[-1]
+        assert abs(last.t - t_end) < 1e-6 * t_end and last.kind == first.kind
+        return dataclasses.replace(out, events=[dataclasses.replace(last, t=1e-15), *out.events])
+
+    monkeypatch.setattr(simulator, "simulate", with_event_at_start)
+    seq, xs, durs = mode_sequence(loop, start, orb.period, half=False)
+    assert seq.m == plain.m and len(durs) == plain.m
+    assert durs.sum() == pytest.approx(orb.period, rel=1e-9)
+    k = [s.mode for s in plain.segments].index(seq.segments[0].mode)
+    assert seq.segments == plain.segments[k:] + plain.segments[:k]   # the same cycle of segments
+
+
 def test_casadi_branch_twin_agrees_with_the_kernel():
     ca = pytest.importorskip("casadi")
     s = ca.SX.sym("s")

@@ -308,6 +308,12 @@ def mode_sequence(loop: ClosedLoop, point: np.ndarray, period: float, *, half: b
             groups[-1].append(e)
         else:
             groups.append([e])
+    # a point on a switching surface can start with the event it sits on (at t ≈ 0, rounding
+    # decides); that event then also ends the period: the same group once more, one period later
+    if len(groups) > 1 and groups[0][0].t + period - groups[-1][0].t <= 1e-10 * period and \
+            [(e.kind, e.from_mode, e.to_mode) for e in groups[-1]] == \
+            [(e.kind, e.from_mode, e.to_mode) for e in groups[0]]:
+        groups.pop()
     # the state just after an event group and its mode
     starts, ts, segs_modes, guards = [], [], [], []
     for g in groups:
