@@ -104,7 +104,10 @@ def test_section_5_5_final_error_shrinks_with_tolerance():
     simulator's force band (before: −2.4e−6 rad for every rtol ≥ 1e−10, i.e. stuck where
     |u| − Fs⁺ ≈ 5.5e−9 < tolF = 1e−8·Fs⁺). Independent reference: the equilibrium set is the
     single point 0 (bound 0, L > Lc⁺ [5.24]), so the error must tend to 0 and not grow as the
-    tolerance is tightened; 1e−12 relative slack for round-off."""
+    tolerance is tightened beyond what the looser run can resolve: its final state is accurate to
+    about its atol = 1e−2·rtol (the error itself, ~2.8e−10 rad, is below the 1e−10 of the rtol = 1e−8
+    run), so each comparison allows the looser run's atol (it had 1e−12, which that run met only
+    by chance: 2.4e−13 with one step-size rule after events, 2.3e−11 with another)."""
     from workbench.models.scenario import load_scenario
     from workbench.verify.simulation.assemble import closed_loop, initial_state
     from workbench.verify.equilibria.sets import compute_equilibria
@@ -115,12 +118,13 @@ def test_section_5_5_final_error_shrinks_with_tolerance():
     loop = closed_loop(res)
     assert compute_equilibria(loop).bound == 0.0
     errs = []
-    for rtol in (1e-8, 1e-10, 1e-12):
+    rtols = (1e-8, 1e-10, 1e-12)
+    for rtol in rtols:
         tr = simulate(loop, initial_state(res, 0), sc.t_end, rtol=rtol, atol=1e-2 * rtol)
         assert tr.completed
         errs.append(abs(float(tr.final_state[loop.position_index])))
     assert max(errs) < 1e-7             # well inside REST_TOL = 1e-6 (before: 2.4e-6 at rtol 1e-10)
-    assert errs[2] <= errs[1] * (1 + 1e-3) + 1e-12 and errs[1] <= errs[0] * (1 + 1e-3) + 1e-12
+    assert errs[2] <= errs[1] * (1 + 1e-3) + 1e-2 * rtols[1] and errs[1] <= errs[0] * (1 + 1e-3) + 1e-2 * rtols[0]
 
 
 def test_stick_rule_shared_with_equilibrium_bound():
