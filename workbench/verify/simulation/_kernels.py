@@ -500,6 +500,12 @@ def forces_s(fm, cm, v, w, hz, cAz, gAz, P):
     if kF:
         return F, (gb * F - gAz) / gd
     det = -cb * gd + cd * gb
+    if abs(det) <= 1e-12 * (abs(cb * gd) + abs(cd * gb)):
+        # dependent constraints (c·ż = 0 and g·ż = 0 are one condition, e.g. w = v at rest):
+        # only c·b F − c·d Fh = c·A z is fixed; the friction takes what its stick interval
+        # allows and the compensation the rest (c·d ≠ 0 here since g·d ≠ 0)
+        F = min(max(cAz / cb, P[rs, SC_LO]), P[rs, SC_HI])
+        return F, (cb * F - cAz) / cd
     return (-gd * cAz + cd * gAz) / det, (cb * gAz - gb * cAz) / det
 
 
@@ -576,6 +582,14 @@ def grad_rows(z, fm, cm, P, W):
             W[1, i] = (gb * W[0, i] - P[nz + VGA, i]) / gd
         return
     det = -cb * gd + cd * gb
+    if abs(det) <= 1e-12 * (abs(cb * gd) + abs(cd * gb)):
+        # dependent constraints: the split of :func:`forces_s` (F clipped to the stick interval)
+        Fs = _vd(P, VCA, z) / cb
+        inside = P[rs, SC_LO] < Fs < P[rs, SC_HI]
+        for i in range(nz):
+            W[0, i] = P[nz + VCA, i] / cb if inside else 0.0
+            W[1, i] = (cb * W[0, i] - P[nz + VCA, i]) / cd
+        return
     for i in range(nz):
         W[0, i] = (-gd * P[nz + VCA, i] + cd * P[nz + VGA, i]) / det
         W[1, i] = (cb * P[nz + VGA, i] - gb * P[nz + VCA, i]) / det
@@ -1418,6 +1432,10 @@ def run_chunk_p(P, y, st, ist, ring, t_end, rtol, atol, sens, store_every, max_s
             check_start = False
         if gid < 0:
             hmin = 32.0 * 2.2e-16 * max(1.0, abs(t))
+            if h != h:
+                # a NaN step size (from a non-finite field at the start): stop, never spin
+                status = ST_NONFINITE
+                break
             last = False
             if h >= t_end - t:
                 h = t_end - t
