@@ -1051,6 +1051,10 @@ def run_chunk(P, y, modes, st, ist, ring, zt_last, t_end, rtol,
             gid = _first_hit(gv)
             check_start = False
         if gid < 0:
+            if h != h:
+                # a NaN step size (from a non-finite field): stop, never spin
+                status = K.ST_NONFINITE
+                break
             hmin = 32.0 * 2.2e-16 * max(1.0, abs(t))
             last = h >= t_end - t
             h = min(h, t_end - t)
@@ -1098,7 +1102,9 @@ def run_chunk(P, y, modes, st, ist, ring, zt_last, t_end, rtol,
             for i in range(ny):
                 y[i] = yt[i]
             t = min(t + theta * h, t_end)
-            h = max(hnew, 1e-3 * h)
+            # the next step starts in another mode: at most the step that reached the event (the
+            # old mode's growth hnew, as in the 1-contact kernel, was mostly rejected)
+            h = max(min(hnew, h), 1e-3 * h)
             rhs_p(y, modes, sens, P, Kst[0], W, idx)
         # ---- the event gid at (t, y) ----------------------------------------------------
         u = gid // 2
