@@ -10,6 +10,7 @@ import json
 import os
 import sys
 from collections.abc import Callable
+from dataclasses import dataclass
 from functools import wraps
 from typing import Any, Optional
 
@@ -436,6 +437,58 @@ def _progress_enabled(json_out: bool, quiet: bool) -> bool:
     return not (json_out or quiet) and sys.stderr.isatty()
 
 
+@dataclass(frozen=True)
+class _SimulateSetup:
+    """What ``workbench simulate`` takes from its scenario, as numbers (no sympy object): the
+    numeric closed loop, its default initial state and horizon and the labels it prints. Kept in
+    the content-keyed cache (:func:`_simulate_setup`), so that a warm ``simulate`` neither parses
+    the scenario nor imports sympy."""
+
+    name: str
+    structure: str
+    design: dict[str, float]
+    n: int                 # plant states
+    contacts: int          # friction contacts p
+    loop: Any              # ClosedLoop (p = 1) or MultiClosedLoop (p > 1, assemble_multi)
+    z0: Any                # closed-loop initial state of the scenario's first initial condition
+    t_end: float           # the scenario's horizon [s]
+
+
+def _resolve(scenario: str, params: Optional[list[str]], gains: Optional[str]) -> tuple[Any, Any]:
+    """``(scenario, resolved scenario)`` with the ``--param`` overrides and the ``--gains`` file."""
+    sc, overrides = _load(scenario, params)
+    return sc, sc.resolve(overrides, gains=_gains_from_file(gains, sc))
+
+
+def _build_simulate_setup(scenario: str, params: Optional[list[str]], gains: Optional[str]) -> _SimulateSetup:
+    from workbench.verify.simulation.assemble import closed_loop, initial_state
+
+    sc, res = _resolve(scenario, params, gains)
+    if res.plant.contacts > 1:   # p friction contacts: the loop of assemble_multi (issue 15)
+        from workbench.verify.simulation.assemble_multi import scenario_loop
+
+        loop = scenario_loop(res)
+    else:
+        loop = closed_loop(res)
+    return _SimulateSetup(sc.name, sc.structure, dict(res.design), res.plant.n, res.plant.contacts, loop,
+                          initial_state(res, 0), float(sc.t_end))
+
+
+def _simulate_setup(scenario: str, params: Optional[list[str]], gains: Optional[str]) -> _SimulateSetup:
+    """The set-up of ``workbench simulate`` from the content-keyed cache (:mod:`workbench.cache`;
+    key: the scenario's name or file bytes, the ``--param`` items as given and the bytes of the
+    ``--gains`` file); built without the cache when a file cannot be keyed (the real code path
+    then reports the problem). Errors are never cached."""
+    from workbench.cache import cached, file_part
+
+    part = _scenario_part(scenario)
+    gains_part = None if gains is None else file_part(gains)
+    if part is None or (gains is not None and gains_part is None):
+        return _build_simulate_setup(scenario, params, gains)
+    return cached("simulate-setup", {"scenario": part, "params": list(params or []), "gains": gains_part},
+                  lambda: _build_simulate_setup(scenario, params, gains))
+
+
 @app.command()
 @guarded
 def simulate(scenario: str = typer.Argument(..., help="Built-in scenario name or TOML file."),
@@ -453,27 +506,17 @@ def simulate(scenario: str = typer.Argument(..., help="Built-in scenario name or
     """Simulate the closed loop (exact Filippov events by default) from one initial condition."""
     import numpy as np
 
-    from workbench.verify.simulation.assemble import closed_loop, initial_state
-
-    sc, overrides = _load(scenario, param)
-    res = sc.resolve(overrides, gains=_gains_from_file(gains, sc))
-    contacts = res.plant.contacts
-    if contacts > 1:   # p friction contacts: the loop of assemble_multi (issue 15)
-        from workbench.verify.simulation.assemble_multi import scenario_loop
-
-        loop = scenario_loop(res)
-    else:
-        loop = closed_loop(res)
-    z0 = initial_state(res, 0)
-    n = res.plant.n
+    setup = _simulate_setup(scenario, param, gains)
+    loop, contacts, n = setup.loop, setup.contacts, setup.n
+    z0 = np.array(setup.z0, dtype=float)
     if x0 is not None:
         z0[:n] = _vector("--x0", x0, n)
     if xhat0 is not None:
         m = len(z0) - n
         if m == 0:
-            raise InputError(f"--xhat0: structure {sc.structure} has no observer")
+            raise InputError(f"--xhat0: structure {setup.structure} has no observer")
         z0[n:] = _vector("--xhat0", xhat0, m)
-    horizon = float(t_end if t_end is not None else sc.t_end)
+    horizon = float(t_end if t_end is not None else setup.t_end)
     if not (horizon > 0 and horizon <= 1e5):
         raise InputError(f"--t-end: expected 0 < T <= 1e5 s, got {horizon!r}")
     for path, exts in ((output, (".csv", ".npz")), (plot, (".png",))):
@@ -481,28 +524,31 @@ def simulate(scenario: str = typer.Argument(..., help="Built-in scenario name or
             raise InputError(f"output file {path!r}: expected a name ending in {' or '.join(exts)}")
     if method not in ("exact", "switch", "arctan", "sampled", "lugre"):
         raise InputError(f"--method: expected exact, switch, sampled, lugre or arctan, got {method!r}")
+    # the sampled-data and LuGre simulators take the resolved scenario (sympy: never cached)
+    res = _resolve(scenario, param, gains)[1] if method in ("sampled", "lugre") else None
     if contacts > 1:
-        from workbench.pipeline_multi import MULTI_METHODS, equilibria_multi, multi_trajectory_verdict
-        from workbench.pipeline_multi import simulate_scenario_multi
+        from workbench.pipeline_multi import MULTI_METHODS, multi_trajectory_verdict, simulate_scenario_multi
+        from workbench.verify.equilibria.multi import multi_equilibria
 
         if method not in MULTI_METHODS:
             raise InputError(f"--method: {method} handles one contact; for {contacts} contacts use "
                              f"{', '.join(MULTI_METHODS)}")
-        bound = equilibria_multi(res, loop)[1]
+        bound = float(multi_equilibria(loop, loop.output_rows).bound)
         tv = multi_trajectory_verdict(loop, simulate_scenario_multi(res, loop, z0, horizon, method=method, eta=eta),
                                       bound, horizon=horizon)
         sse: Any = list(tv.final_outputs)
     else:
-        from workbench.pipeline import analyse_loop
+        from workbench.pipeline import _simulate, equilibria_of, trajectory_verdict
+        from workbench.report import SIM_ATOL, SIM_RTOL
 
         kw = {"eta": eta} if method in ("exact", "switch", "arctan") else {}
-        an = analyse_loop(sc, overrides, gains=_gains_from_file(gains, sc), horizon=horizon, initial=[z0],
-                          method=method, **kw)
-        tv, bound = an.trajectories[0], an.bound
+        eq, bound = equilibria_of(loop)[:2]
+        tv = trajectory_verdict(loop, _simulate(res, loop, z0, horizon, method=method, rtol=SIM_RTOL, atol=SIM_ATOL,
+                                                **kw), eq)
         sse = float(tv.trajectory.final_state[loop.position_index])
     tr, osc = tv.trajectory, tv.oscillation
     data = {
-        "scenario": sc.name, "params": dict(res.design), "x0": z0.tolist(), "t_end": horizon,
+        "scenario": setup.name, "params": dict(setup.design), "x0": z0.tolist(), "t_end": horizon,
         "final_state": [float(x) for x in tr.final_state],
         "steady_state_error": sse,
         "equilibrium_bound": bound, "events": tr.event_counts(), "oscillating": bool(osc.oscillating),
@@ -524,7 +570,7 @@ def simulate(scenario: str = typer.Argument(..., help="Built-in scenario name or
     if plot:
         from workbench.plots import plot_time_response
 
-        outputs.add(plot, lambda tmp: plot_time_response(loop, [tr], tmp, bound=bound, title=f"{sc.name} ({tr.method})"))
+        outputs.add(plot, lambda tmp: plot_time_response(loop, [tr], tmp, bound=bound, title=f"{setup.name} ({tr.method})"))
         data["plot"] = plot
     if json_out:
         text = _json_text(data)
@@ -532,7 +578,7 @@ def simulate(scenario: str = typer.Argument(..., help="Built-in scenario name or
         typer.echo(text)
         return
     con = _console()
-    con.print(f"[bold]{_esc(sc.name)}[/bold]  method {tr.method}  ({_esc(tr.regularisation.get('name', ''))}); "
+    con.print(f"[bold]{_esc(setup.name)}[/bold]  method {tr.method}  ({_esc(tr.regularisation.get('name', ''))}); "
               f"status {tr.status}; {horizon:g} s in {tr.wall_time_s * 1e3:.1f} ms")
     con.print(_esc(f"  final state {np.array2string(tr.final_state, precision=6)}"))
     sse_text = (", ".join(f"{x:.6g}" for x in sse) + " (per output)") if contacts > 1 else f"{sse:.6g}"

@@ -23,14 +23,16 @@ import os
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from workbench.models.scenario import ResolvedScenario, Scenario, load_scenario
 from workbench.models.structures import STRUCTURES, get_structure
 from workbench.report import (SIM_ATOL, SIM_RTOL, VerificationReport, certificate_check, check_dict,
                               finite_or_none, linear_checks, search_box)
+
+if TYPE_CHECKING:   # the scenario module imports sympy: loaded on first use (a warm CLI simulate has none)
+    from workbench.models.scenario import ResolvedScenario, Scenario
 
 __all__ = ["VerificationReport", "run_verification", "synthesize_and_verify", "synthesize_gains",
            "find_cycles", "default_decay", "gains_from_gainset", "design_from_gainset", "quick_mode", "bifurcate", "tune_parameter",
@@ -112,6 +114,8 @@ def _stored_numbers(value: Any, field: str, path: Any) -> Any:
 
 
 def _as_scenario(scenario: str | Scenario) -> Scenario:
+    from workbench.models.scenario import Scenario, load_scenario
+
     return scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
 
 

@@ -249,3 +249,100 @@ def test_no_home_folder_means_no_cache(monkeypatch):
     monkeypatch.setattr(pathlib.Path, "home", staticmethod(no_home))
     build, calls = _counting(6)
     assert cache.cached("unit", [], build) == 6 and len(calls) == 1
+
+
+# ----------------------------------------------------------------------------- workbench simulate
+def _timeless(text: str) -> str:
+    """Output without the measured times (the wall-clock seconds of a run differ between any two
+    runs, cache or not); everything else must match byte for byte."""
+    import re
+
+    text = re.sub(r'"(wall_time_s|elapsed_s)": [-0-9.e+]+', r'"\1": T', text)
+    return re.sub(r" in [0-9.]+ ms", " in T ms", text)
+
+
+SIMULATE = [
+    ["simulate", "thesis-7.5-inexact", "--json"],
+    ["simulate", "thesis-6.5-rotating-arm", "--param", "comp_scale=0.8", "--x0", "0.3,0", "--t-end", "5",
+     "-o", "{tmp}/t.csv"],
+    ["simulate", str(ROOT / "examples" / "s6-undercompensated.toml"), "--method", "switch", "--json",
+     "-o", "{tmp}/t.npz"],
+    ["simulate", "thesis-5.5-reduced-order", "--xhat0", "0.1", "--method", "sampled", "--t-end", "1", "--json"],
+    ["simulate", "two-contact-stage-scenario", "--t-end", "2", "--json"],
+]
+
+
+def _simulate_three_ways(args, tmp_path):
+    """(miss, hit, off) runs of a simulate command with their output files' bytes; the entries
+    the miss stored and the hit left alone."""
+    folder = tmp_path / "cache"
+    runs = []
+    for on in (True, True, False):
+        out = tmp_path / f"out{len(runs)}"
+        out.mkdir()
+        proc = _run([a.replace("{tmp}", str(out)) for a in args], folder, on=on)
+        files = {p.name: p.read_bytes() for p in sorted(out.iterdir())}
+        stderr = "".join(ln for ln in proc.stderr.splitlines(True)      # numba's first-use notice
+                         if not ln.startswith("compiling the simulator, once"))
+        text = (proc.returncode, _timeless(proc.stdout.replace(str(out), "OUT")), stderr)
+        runs.append((text, files))
+        if len(runs) == 1:
+            entries = sorted(p.name for p in folder.iterdir())
+    assert sorted(p.name for p in folder.iterdir()) == entries    # the hit wrote nothing
+    return runs, entries
+
+
+@pytest.mark.parametrize("args", SIMULATE, ids=lambda a: " ".join(a[1:2] + a[-2:]))
+def test_simulate_output_is_identical_with_and_without_the_cache(args, tmp_path):
+    (miss, hit, off), entries = _simulate_three_ways(args, tmp_path)
+    assert miss[0][0] == 0, miss[0][2]
+    assert sum(e.startswith("simulate-setup-") for e in entries) == 1
+    assert hit == miss and off == miss
+    assert (len(miss[1]) == 1) == ("-o" in args)               # the trajectory file was written
+
+
+def test_warm_simulate_imports_no_sympy(tmp_path):
+    folder = tmp_path / "cache"
+    args = ["simulate", "thesis-7.5-inexact", "--json"]
+    assert _run(args, folder).returncode == 0        # the miss parses the scenario (with sympy)
+    code = ("import sys\nfrom workbench.cli import app\n"
+            f"sys.argv = ['workbench', *{args!r}]\n"
+            "try:\n    app()\nexcept SystemExit as exc:\n    assert exc.code in (0, None), exc.code\n"
+            "print('sympy' in sys.modules, file=sys.stderr)\n")
+    env = os.environ | {"WORKBENCH_QUICK": "1", "MPLBACKEND": "Agg", cache.ENV_DIR: str(folder), cache.ENV_SWITCH: "1"}
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, env=env)
+    assert proc.returncode == 0 and proc.stderr.strip().splitlines()[-1] == "False", proc.stderr[-2000:]
+
+
+def test_simulate_bad_input_is_reported_the_same_and_never_cached(tmp_path):
+    folder = tmp_path / "cache"
+    bad = [(["--param", "nope=1"], "error: param: unknown name 'nope'"),
+           (["--gains", str(tmp_path / "missing.json")], "error: "),
+           (["--x0", "1,2,3"], "error: --x0: expected 2 finite comma-separated numbers"),
+           (["--xhat0", "1"], "error: --xhat0: structure S6 has no observer"),
+           (["--method", "lugre", "--t-end", "0"], "error: --t-end: expected")]
+    for extra, start in bad:
+        procs = [_run(["simulate", "thesis-7.5-inexact", *extra], folder, on=on) for on in (True, True, False)]
+        assert procs[0].returncode == 2 and procs[0].stderr.startswith(start), procs[0].stderr
+        assert len(procs[0].stderr.splitlines()) == 1
+        for p in procs[1:]:
+            assert (p.returncode, p.stdout, p.stderr) == (procs[0].returncode, procs[0].stdout, procs[0].stderr)
+    # only the valid set-ups (of the --x0/--xhat0/--t-end calls: one, the scenario's) were stored
+    assert sum(p.name.startswith("simulate-setup-") for p in folder.iterdir()) == 1
+
+
+def test_simulate_with_a_changed_gain_file_misses(tmp_path):
+    import json
+
+    folder = tmp_path / "cache"
+    gains = tmp_path / "g.json"
+    assert _run(["synthesize", "thesis-6.5-rotating-arm", "-o", str(gains), "--json"], folder).returncode == 0
+    args = ["simulate", "thesis-6.5-rotating-arm", "--gains", str(gains), "--t-end", "1", "--json"]
+    first = json.loads(_run(args, folder).stdout)
+    data = json.loads(gains.read_text())
+    data["k"] = [[2 * float(x) for x in row] for row in data["k"]] if isinstance(data["k"][0], list) \
+        else [2 * float(x) for x in data["k"]]
+    gains.write_text(json.dumps(data))                     # same path, other gains
+    second = json.loads(_run(args, folder).stdout)
+    third = json.loads(_run(args, folder, on=False).stdout)
+    assert first["final_state"] != second["final_state"] and second["final_state"] == third["final_state"]
