@@ -648,13 +648,13 @@ def synthesize(scenario: str = typer.Argument(..., help="Built-in scenario name 
     """Synthesise SPR observer gains L, k (KYP LMI) with an independently checked certificate."""
     from workbench.pipeline import synthesize_gains
 
-    sc, overrides = _load(scenario, param)
+    inputs = _synthesis_inputs(scenario, param, frozen=robust is None)   # robust mode: the symbolic plant
     if robust is not None and not (0 < robust < 100):
         raise InputError(f"--robust: expected 0 < PCT < 100, got {robust!r}")
     if output is not None and not output.lower().endswith(".json"):
         raise InputError(f"-o: expected a .json file name, got {output!r}")
-    result = synthesize_gains(sc, overrides, objective=objective, decay=decay, robust_pct=robust,
-                              controller=controller, controller_options=_controller_options(controller, poles, sc),
+    result = synthesize_gains(inputs, objective=objective, decay=decay, robust_pct=robust, controller=controller,
+                              controller_options=_controller_options(controller, poles, lambda: inputs.n),
                               solver=_solver(solver))
     gs = result.pop("gainset")
     from workbench.io import OutputSet
@@ -672,13 +672,32 @@ def synthesize(scenario: str = typer.Argument(..., help="Built-in scenario name 
         _flush(con)
 
 
-def _controller_options(controller: str, poles: Optional[str], sc: Any) -> Optional[dict[str, Any]]:
-    """``{"poles": [...]}`` for ``--controller place`` (which needs ``--poles``)."""
+def _synthesis_inputs(scenario: str, params: Optional[list[str]], frozen: bool) -> Any:
+    """:func:`workbench.pipeline.synthesis_inputs` of the scenario and ``--param`` items; when
+    ``frozen`` (the plant as plain numbers) from the content-keyed cache (:mod:`workbench.cache`;
+    key: the scenario's name or file bytes and the ``--param`` items as given), so that a warm
+    ``synthesize`` imports no sympy. Errors are never cached."""
+    from workbench.cache import cached
+    from workbench.pipeline import synthesis_inputs
+
+    def build() -> Any:
+        sc, overrides = _load(scenario, params)
+        return synthesis_inputs(sc, overrides, frozen=frozen)
+
+    part = _scenario_part(scenario) if frozen else None
+    if part is None:
+        return build()
+    return cached("synthesize-setup", {"scenario": part, "params": list(params or [])}, build)
+
+
+def _controller_options(controller: str, poles: Optional[str], states: Callable[[], int]) -> Optional[dict[str, Any]]:
+    """``{"poles": [...]}`` for ``--controller place`` (which needs ``--poles``); ``states()``: the
+    number of plant states (asked only for the message of a missing ``--poles``)."""
     import math
 
     if poles is None:
         if controller == "place":
-            n = sc.plant.numeric().n
+            n = states()
             raise InputError(f"--controller place: give the {n} closed-loop poles with --poles, e.g. "
                              f"--poles {','.join(str(-(i + 2)) for i in range(n))}")
         return None
@@ -881,7 +900,8 @@ def synthesize_and_verify(
 
     sc, overrides = _load(scenario, param)
     report = run(sc, overrides, objective=objective, decay=decay, robust_pct=robust, controller=controller,
-                 controller_options=_controller_options(controller, poles, sc), solver=_solver(solver), seed=seed, progress=_progress_enabled(json_out, quiet))
+                 controller_options=_controller_options(controller, poles, lambda: sc.plant.numeric().n),
+                 solver=_solver(solver), seed=seed, progress=_progress_enabled(json_out, quiet))
     _report_out(report, out_dir, json_out, quiet)
 
 

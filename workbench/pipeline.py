@@ -30,12 +30,13 @@ import numpy as np
 from workbench.models.structures import STRUCTURES, get_structure
 from workbench.report import (SIM_ATOL, SIM_RTOL, VerificationReport, certificate_check, check_dict,
                               finite_or_none, linear_checks, search_box)
+from workbench.synthesis.plant_data import PlantData
 
 if TYPE_CHECKING:   # the scenario module imports sympy: loaded on first use (a warm CLI simulate has none)
     from workbench.models.scenario import ResolvedScenario, Scenario
 
 __all__ = ["VerificationReport", "run_verification", "synthesize_and_verify", "synthesize_gains",
-           "find_cycles", "default_decay", "gains_from_gainset", "design_from_gainset", "quick_mode", "bifurcate", "tune_parameter",
+           "find_cycles", "default_decay", "SynthesisInputs", "synthesis_inputs", "gains_from_gainset", "design_from_gainset", "quick_mode", "bifurcate", "tune_parameter",
            "linear_stability_range", "search_box", "structure_checks"]
 
 REST_TOL = 1e-6          # final-state tolerance against the equilibrium set [state units]
@@ -476,14 +477,48 @@ def find_cycles(scenario: str | Scenario, overrides: Mapping[str, float] | None 
 
 
 # ---------------------------------------------------------------------------------- synthesis
-def synthesize_gains(scenario: str | Scenario, overrides: Mapping[str, float] | None = None, *,
+@dataclass(frozen=True)
+class SynthesisInputs:
+    """What :func:`synthesize_gains` takes from a scenario: its name and structure, the plant
+    (symbolic, or :class:`~workbench.synthesis.plant_data.PlantData` when ``frozen``: plain
+    numbers, what the CLI caches), the scenario's controller gain N (None when its structure has
+    none) and the plant-parameter overrides."""
+
+    scenario: str
+    structure: str
+    plant: Any
+    N: Any
+    overrides: Mapping[str, float]
+    plant_name: str
+
+    @property
+    def n(self) -> int:
+        """Number of plant states."""
+        return int(self.plant.n if isinstance(self.plant, PlantData) else self.plant.numeric().n)
+
+
+def synthesis_inputs(scenario: str | Scenario, overrides: Mapping[str, float] | None = None, *,
+                     frozen: bool = False) -> SynthesisInputs:
+    """The :class:`SynthesisInputs` of a scenario at ``overrides`` (``frozen``: the plant as plain
+    numbers at these overrides; robust mode needs the symbolic plant)."""
+    sc = _as_scenario(scenario)
+    overrides = dict(overrides or {})
+    res = sc.resolve(overrides)
+    plant_over = {k: v for k, v in overrides.items() if k in sc.plant.params and k not in sc.design}
+    N = np.asarray(res.gains["N"], dtype=float) if "N" in res.gains else None
+    return SynthesisInputs(sc.name, sc.structure, PlantData.of(sc.plant, plant_over) if frozen else sc.plant, N,
+                           plant_over, sc.plant.name)
+
+
+def synthesize_gains(scenario: str | Scenario | SynthesisInputs, overrides: Mapping[str, float] | None = None, *,
                      objective: str = "feasible", decay: float | None = None, robust_pct: float | None = None,
                      controller: str = "scenario", controller_options: Mapping[str, Any] | None = None,
                      solver: str = "CLARABEL") -> dict[str, Any]:
     """Synthesise the S5 gains: (L, k) by the KYP LMI [6.18], N from the scenario or designed.
 
-    ``controller_options`` go to the controller design (``poles`` for ``"place"``, ``Q``/``R``
-    for ``"lqr"``); ``solver`` is CLARABEL or SCS.
+    ``scenario`` may also be its :class:`SynthesisInputs` (then ``overrides`` is ignored: they are
+    in it). ``controller_options`` go to the controller design (``poles`` for ``"place"``,
+    ``Q``/``R`` for ``"lqr"``); ``solver`` is CLARABEL or SCS.
 
     ``controller="scenario"`` keeps the scenario's N (certainty equivalence, Remark 6.4.1: any
     Hurwitz A + BN combines with the observer design); ``"lqr"``, ``"place"`` or ``"lmi"`` design
@@ -495,21 +530,18 @@ def synthesize_gains(scenario: str | Scenario, overrides: Mapping[str, float] | 
     from workbench.synthesis.design import synthesize
     from workbench.synthesis.errors import SynthesisError
 
-    sc = _as_scenario(scenario)
-    if not get_structure(sc.structure).designable:
+    inp = scenario if isinstance(scenario, SynthesisInputs) else synthesis_inputs(scenario, overrides)
+    if not get_structure(inp.structure).designable:
         designed = ", ".join(s.id for s in STRUCTURES.values() if s.designable)
-        raise SynthesisError(f"structure: synthesis designs the {designed} structure; scenario {sc.name} is "
-                             f"{sc.structure} (verify its fixed gains with `workbench verify`)", kind="input")
-    overrides = dict(overrides or {})
-    res = sc.resolve(overrides)
-    plant_over = {k: v for k, v in overrides.items() if k in sc.plant.params and k not in sc.design}
-    ctrl: Any = np.asarray(res.gains["N"], dtype=float) if controller == "scenario" else controller
-    gs = synthesize(sc.plant, objective=objective, decay=decay, robust_pct=robust_pct, params=plant_over,
+        raise SynthesisError(f"structure: synthesis designs the {designed} structure; scenario {inp.scenario} is "
+                             f"{inp.structure} (verify its fixed gains with `workbench verify`)", kind="input")
+    ctrl: Any = inp.N if controller == "scenario" else controller
+    gs = synthesize(inp.plant, objective=objective, decay=decay, robust_pct=robust_pct, params=inp.overrides,
                     controller=ctrl, controller_options=controller_options, solver=solver,
-                    plant_name=sc.plant.name)
+                    plant_name=inp.plant_name)
     out = gs.to_json_dict()
     out["controller"] = controller
-    out["scenario"] = sc.name
+    out["scenario"] = inp.scenario
     out["gainset"] = gs
     return out
 

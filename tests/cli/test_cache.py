@@ -257,7 +257,8 @@ def _timeless(text: str) -> str:
     runs, cache or not); everything else must match byte for byte."""
     import re
 
-    text = re.sub(r'"(wall_time_s|elapsed_s)": [-0-9.e+]+', r'"\1": T', text)
+    text = re.sub(r'"([a-z_]+_time_s|elapsed_s|created)": ("[^"]*"|[-0-9.e+]+)', r'"\1": T', text)
+    text = re.sub(r"\(solver ([A-Z]+), [0-9.]+ ms\)", r"(solver \1, T ms)", text)
     return re.sub(r" in [0-9.]+ ms", " in T ms", text)
 
 
@@ -272,8 +273,8 @@ SIMULATE = [
 ]
 
 
-def _simulate_three_ways(args, tmp_path):
-    """(miss, hit, off) runs of a simulate command with their output files' bytes; the entries
+def _three_ways(args, tmp_path):
+    """(miss, hit, off) runs of a command with their output files' bytes; the entries
     the miss stored and the hit left alone."""
     folder = tmp_path / "cache"
     runs = []
@@ -294,16 +295,18 @@ def _simulate_three_ways(args, tmp_path):
 
 @pytest.mark.parametrize("args", SIMULATE, ids=lambda a: " ".join(a[1:2] + a[-2:]))
 def test_simulate_output_is_identical_with_and_without_the_cache(args, tmp_path):
-    (miss, hit, off), entries = _simulate_three_ways(args, tmp_path)
+    (miss, hit, off), entries = _three_ways(args, tmp_path)
     assert miss[0][0] == 0, miss[0][2]
     assert sum(e.startswith("simulate-setup-") for e in entries) == 1
     assert hit == miss and off == miss
     assert (len(miss[1]) == 1) == ("-o" in args)               # the trajectory file was written
 
 
-def test_warm_simulate_imports_no_sympy(tmp_path):
+@pytest.mark.parametrize("args", [["simulate", "thesis-7.5-inexact", "--json"],
+                                  ["simulate", "two-contact-stage-scenario", "--t-end", "1", "--json"],
+                                  ["synthesize", "thesis-6.5-rotating-arm", "--json"]], ids=lambda a: " ".join(a[:2]))
+def test_warm_simulate_and_synthesize_import_no_sympy(args, tmp_path):
     folder = tmp_path / "cache"
-    args = ["simulate", "thesis-7.5-inexact", "--json"]
     assert _run(args, folder).returncode == 0        # the miss parses the scenario (with sympy)
     code = ("import sys\nfrom workbench.cli import app\n"
             f"sys.argv = ['workbench', *{args!r}]\n"
@@ -346,3 +349,37 @@ def test_simulate_with_a_changed_gain_file_misses(tmp_path):
     second = json.loads(_run(args, folder).stdout)
     third = json.loads(_run(args, folder, on=False).stdout)
     assert first["final_state"] != second["final_state"] and second["final_state"] == third["final_state"]
+
+
+# ----------------------------------------------------------------------------- workbench synthesize
+SYNTHESIZE = [
+    ["synthesize", "thesis-6.5-rotating-arm", "--json", "-o", "{tmp}/g.json"],
+    ["synthesize", "thesis-6.5-rotating-arm", "--param", "Fv=0.004", "--controller", "lqr", "--objective", "max-decay"],
+    ["synthesize", str(ROOT / "examples" / "s5-design.toml"), "--json"],
+]
+
+
+@pytest.mark.parametrize("args", SYNTHESIZE, ids=lambda a: " ".join(a[1:2] + a[-2:]))
+def test_synthesize_output_is_identical_with_and_without_the_cache(args, tmp_path):
+    (miss, hit, off), entries = _three_ways(args, tmp_path)
+    assert miss[0][0] == 0, miss[0][2]
+    assert sum(e.startswith("synthesize-setup-") for e in entries) == 1
+    assert hit[0] == miss[0] and off[0] == miss[0]
+    for run in (hit, off):                # the gain-set file, apart from its creation time
+        assert {k: _timeless(v.decode()) for k, v in run[1].items()} == {k: _timeless(v.decode()) for k, v in miss[1].items()}
+
+
+def test_synthesize_bad_input_is_reported_the_same_and_never_cached(tmp_path):
+    folder = tmp_path / "cache"
+    bad = [(["thesis-6.5-rotating-arm", "--param", "nope=1"], "error: param: unknown name 'nope'", 0),
+           (["thesis-6.5-rotating-arm", "--controller", "place"], "error: --controller place: give the 2 closed-loop", 1),
+           (["thesis-6.5-rotating-arm", "--robust", "200"], "error: --robust: expected 0 < PCT < 100", 1),
+           (["thesis-7.5-inexact"], "error: structure: synthesis designs the S5 structure", 2)]
+    for extra, start, entries in bad:
+        procs = [_run(["synthesize", *extra], folder, on=on) for on in (True, True, False)]
+        assert procs[0].returncode == 2 and procs[0].stderr.startswith(start), procs[0].stderr
+        assert len(procs[0].stderr.splitlines()) == 1
+        for p in procs[1:]:
+            assert (p.returncode, p.stdout, p.stderr) == (procs[0].returncode, procs[0].stdout, procs[0].stderr)
+        # a scenario's valid set-up is stored (the error comes after it), a bad --param's never
+        assert sum(p.name.startswith("synthesize-setup-") for p in folder.glob("*")) == entries

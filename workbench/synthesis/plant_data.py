@@ -5,16 +5,61 @@
 numeric plant (see :mod:`workbench.synthesis.design`). It lives apart from ``design`` so that
 light consumers (:mod:`workbench.synthesis.lti`) need neither the LMI machinery nor the gain-set
 module.
+
+:class:`PlantData` is a numeric plant as plain values (no sympy object, picklable), fixed at
+one set of parameter overrides: what the CLI keeps in its content-keyed cache so that a warm
+``workbench synthesize`` needs no symbolic plant.
 """
 from __future__ import annotations
 
+from collections.abc import Mapping
+from dataclasses import dataclass
+from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
 
 from .errors import SynthesisError
 
-__all__ = ["plant_arrays"]
+__all__ = ["PlantData", "plant_arrays"]
+
+
+#: the attributes of a numeric plant that synthesis reads (:func:`plant_arrays`)
+_NUMERIC = ("A", "B", "C", "E", "friction", "Bf", "Ef", "frictions")
+
+
+@dataclass(frozen=True, eq=False)
+class PlantData:
+    """A numeric plant at fixed parameter values, as plain values (the duck-typed plant of
+    :func:`workbench.synthesis.design.synthesize` outside robust mode).
+
+    ``numeric(**overrides)`` gives the numbers (``A, B, C, E, friction, Bf, Ef, frictions,
+    params``) for the ``overrides`` they were evaluated at and refuses others (the symbolic
+    plant is not kept)."""
+
+    name: str
+    state_names: tuple[str, ...]
+    overrides: dict[str, float]
+    numbers: dict[str, Any]
+
+    @classmethod
+    def of(cls, plant: Any, overrides: Mapping[str, float] | None = None) -> "PlantData":
+        """The numeric form of ``plant`` (e.g. a ``FrictionalPlant``) at ``overrides``."""
+        over = dict(overrides or {})
+        num = plant.numeric(**over)
+        numbers = {k: getattr(num, k) for k in _NUMERIC} | {"params": dict(num.params)}
+        return cls(str(plant.name), tuple(str(x) for x in (getattr(plant, "state_names", ()) or ())), over, numbers)
+
+    @property
+    def n(self) -> int:
+        """Number of states."""
+        return int(np.shape(self.numbers["A"])[0])
+
+    def numeric(self, **overrides: float) -> SimpleNamespace:
+        if dict(overrides) != self.overrides:
+            raise SynthesisError(f"plant data of {self.name} fixed at {self.overrides}, asked for {overrides}",
+                                 kind="input")
+        return SimpleNamespace(name=self.name, **self.numbers)
 
 
 def _sector(law: Any, label: str, contact: int | None = None) -> float:
