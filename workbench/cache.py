@@ -6,7 +6,9 @@ source code that produced an entry, which is what lets this one invalidate itsel
 What it holds: results that are pure functions of their inputs and of the code, and that cost
 far more to rebuild than to read — the listings of the library plants and the built-in
 scenarios (the Furuta pendulum is derived from its Lagrangian with sympy), the data of
-``workbench describe`` (symbolic closed loop, numeric plant, sector bounds), the code lambdify
+``workbench describe`` (symbolic closed loop, numeric plant, sector bounds), the numeric set-ups
+of ``workbench simulate`` (closed loop, initial state, horizon, labels) and ``workbench
+synthesize`` (the plant as plain numbers: a warm call of either imports no sympy), the code lambdify
 generates for the closed-loop matrices of a structure and plant (a warm process neither derives
 the loop nor lambdifies it: ``verify.simulation.assemble``) and the seeded quasi-random unit
 points of the limit-cycle search (no ``scipy.stats`` import: ``verify.orbits.search``). Never
