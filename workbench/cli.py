@@ -452,6 +452,8 @@ class _SimulateSetup:
     loop: Any              # ClosedLoop (p = 1) or MultiClosedLoop (p > 1, assemble_multi)
     z0: Any                # closed-loop initial state of the scenario's first initial condition
     t_end: float           # the scenario's horizon [s]
+    bound: Optional[float] = None   # p > 1: the equilibrium box's bound of the outputs (a function of
+    #                                 the loop alone; its LP needs scipy.optimize, ≈ 0.45 s of import)
 
 
 def _resolve(scenario: str, params: Optional[list[str]], gains: Optional[str]) -> tuple[Any, Any]:
@@ -467,11 +469,14 @@ def _build_simulate_setup(scenario: str, params: Optional[list[str]], gains: Opt
     if res.plant.contacts > 1:   # p friction contacts: the loop of assemble_multi (issue 15)
         from workbench.verify.simulation.assemble_multi import scenario_loop
 
+        from workbench.pipeline_multi import equilibria_multi
+
         loop = scenario_loop(res)
+        bound: Optional[float] = equilibria_multi(res, loop)[1]
     else:
-        loop = closed_loop(res)
+        loop, bound = closed_loop(res), None
     return _SimulateSetup(sc.name, sc.structure, dict(res.design), res.plant.n, res.plant.contacts, loop,
-                          initial_state(res, 0), float(sc.t_end))
+                          initial_state(res, 0), float(sc.t_end), bound)
 
 
 def _simulate_setup(scenario: str, params: Optional[list[str]], gains: Optional[str]) -> _SimulateSetup:
@@ -528,12 +533,11 @@ def simulate(scenario: str = typer.Argument(..., help="Built-in scenario name or
     res = _resolve(scenario, param, gains)[1] if method in ("sampled", "lugre") else None
     if contacts > 1:
         from workbench.pipeline_multi import MULTI_METHODS, multi_trajectory_verdict, simulate_scenario_multi
-        from workbench.verify.equilibria.multi import multi_equilibria
 
         if method not in MULTI_METHODS:
             raise InputError(f"--method: {method} handles one contact; for {contacts} contacts use "
                              f"{', '.join(MULTI_METHODS)}")
-        bound = float(multi_equilibria(loop, loop.output_rows).bound)
+        bound = setup.bound
         tv = multi_trajectory_verdict(loop, simulate_scenario_multi(res, loop, z0, horizon, method=method, eta=eta),
                                       bound, horizon=horizon)
         sse: Any = list(tv.final_outputs)
