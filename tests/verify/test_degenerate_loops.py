@@ -66,3 +66,22 @@ def test_a_nan_field_stops_the_kernel_at_once() -> None:
         np.empty(cap, dtype=np.int64), np.empty(cap, dtype=np.int64))
     assert status == K.ST_NONFINITE
     assert ist[K.I_NSTEP] <= 1          # stopped before (or at) its first step, not 100 000 later
+
+
+def test_compensation_is_held_on_w_zero_when_the_loop_rests() -> None:
+    """The main job's certified design (thesis-6.5, S5: g·d = 0) settles at the origin, where
+    w = g·z decays below what the integration resolves.  The exact Filippov solution does nothing
+    more; before the rest rule (held F̂ = clip(h·z) [6.11] when |ẇ| ≤ wtol·max(1, ‖A‖∞)) the kernel
+    flipped F̂ on integration noise and made ~160 stick/slip pairs and ~115 compensation
+    crossings in 20 s, most of them after 5 s at |z| ~ 1e-15."""
+    from workbench.models.scenario import get_scenario
+    from workbench.verify.simulation.assemble import closed_loop, initial_state
+
+    r = get_scenario("thesis-6.5-rotating-arm").resolve()
+    loop = closed_loop(r)
+    tr = simulate(loop, initial_state(r), 20.0)
+    assert str(tr.status) == "completed"
+    late = [e for e in tr.events if e.t > 10.0]
+    assert late == []                                  # nothing happens at rest
+    assert len(tr.events) < 60                         # the settling itself: 26 events on 2026-12-17
+    assert np.max(np.abs(tr.final_state)) < 1e-9       # at the origin (the design's equilibrium)

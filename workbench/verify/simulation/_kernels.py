@@ -44,7 +44,10 @@ Modes (``mode code = 10*fm + cm``):
         1 COMP_POS        w > 0, s·F̂ = +s·ĝ⁺(w)
         2 COMP_NEG        w < 0, s·F̂ = −s·ĝ⁻(|w|)
         3 COMP_ZERO       w ≡ 0: Filippov sliding on w = 0 (only possible when g·d ≠ 0, F̂ equivalent
-                          value), or, when g·d = 0, the value clip(h·z) while the state rests on w = 0
+                          value), or, when g·d = 0, the value clip(h·z) [6.11] while the state rests on
+                          w = 0: entered when w = 0 is reached with |ẇ| ≤ wtol·max(1, ‖A‖∞) (or by
+                          the Zeno resolution), held while |w| ≤ wtol = ‖g‖₁·(atol + rtol·|z0|∞),
+                          what one accepted step may err in w
 
 Within a mode the field is smooth; the friction branch is continued beyond its surface
 analytically (δ = 1, 2) or by its tangent at 0, so RK stages that overshoot the surface see a
@@ -1073,10 +1076,27 @@ def handle_event(gid, t, y, fm, cm, sens, P, E_t, E_kind, E_z, E_from, E_to, n_e
                 nrm[i] = P[nz + VG, i]
             new = -1
             if gd == 0.0:
-                # F̂ does not enter ẇ: the field is continuous across w = 0, every arrival is a
-                # transversal crossing.  The located state lies just past the surface (by the
-                # guard offset), so the mode follows the side the state is on.
-                new = COMP_NEG if cm0 == COMP_POS else COMP_POS
+                # F̂ does not enter ẇ: the field is continuous across w = 0, an arrival is a
+                # transversal crossing (the located state lies just past the surface, by the
+                # guard offset, so the mode follows the side the state is on) — unless the
+                # state rests on w = 0 to the integration accuracy, |ẇ| ≤ wtol·max(1, ‖A‖∞)
+                # (w would take longer than the loop's fastest time scale to leave |w| ≤ wtol):
+                # then F̂ is held at clip(h·z) [6.11] instead of flipping on integration noise
+                # (the p-contact kernel's rule, _kernels_multi "rest on w = 0")
+                tmp = np.empty(nz)
+                field(z, fm0, cm0, P, tmp)
+                wdot = 0.0
+                anorm = 1.0
+                for i in range(nz):
+                    wdot += P[nz + VG, i] * tmp[i]
+                    row = 0.0
+                    for j in range(nz):
+                        row += abs(P[i, j])
+                    anorm = max(anorm, row)
+                if abs(wdot) <= P[rs, SC_WTOL] * anorm:
+                    new = COMP_ZERO
+                else:
+                    new = COMP_NEG if cm0 == COMP_POS else COMP_POS
             else:
                 tmp = np.empty(nz)
                 wp, wm = _wdot_pair(z, fm0, P, tmp)

@@ -237,7 +237,9 @@ class ClosedLoop:
         sc[K.SC_TOLF] = max(100.0 * rtol, 1e-12) * fscale
         sc[K.SC_TOLZ] = 1e-6 * fscale
         sc[K.SC_VTOL] = max(1e-3 * atol, 1e-15 * max(1.0, z_scale))
-        sc[K.SC_WTOL] = atol
+        # what one accepted step may err in w = g·z: the band of a held F̂ (g·d = 0), as the
+        # p-contact kernel's wtolᵤ
+        sc[K.SC_WTOL] = max(1.0, float(np.sum(np.abs(V[K.VG])))) * (atol + rtol * z_scale)
         sc[K.SC_ETA] = eta
         sc[K.SC_EPS] = eps
         if kappa is None:
