@@ -22,9 +22,13 @@ def forces_along(loop: Any, traj: Any) -> tuple[np.ndarray, np.ndarray]:
     """(F, s·F̂) along a trajectory [N·m or N]: applied friction and compensation.
 
     For merged loops (S6) F is the net inexact-compensation force F − αF̂ [7.9] and the second
-    array is zero.
+    array is zero.  An exact run gives the simulator's values in the stored mode of every point
+    (:meth:`~workbench.verify.simulation.loop.ClosedLoop.forces_along`: the equivalent force in
+    stick, a held compensation at clip(h·z)); a regularised run the values of its smooth field.
     """
     z = np.asarray(traj.z, dtype=float)
+    if getattr(traj, "method", None) == "exact" and hasattr(loop, "forces_along"):
+        return loop.forces_along(z, traj.modes)
     zdot = np.asarray(traj.zdot, dtype=float) if getattr(traj, "zdot", None) is not None else np.gradient(z, traj.t, axis=0)
     c, b = np.asarray(loop.c, float), np.asarray(loop.b, float)
     comp = np.zeros(len(z))

@@ -292,6 +292,31 @@ class ClosedLoop:
             fm, cm = divmod(int(mode), 10)
         return int(fm), int(cm)
 
+    def forces(self, z, mode: int | None = None) -> tuple[float, float]:
+        """(F, s·F̂) the exact simulator applies at z in the given mode code (default: the mode
+        :meth:`initial_mode` assigns): stick gives the equivalent force, a held compensation
+        (w ≡ 0) its rest value clip(h·z) [6.11] or sliding value — not sign(w) of the state."""
+        z = self._check_z(z)
+        P = self.packed()
+        fm, cm = self._modes(z, mode, P)
+        F, Fh = K.forces(z, int(fm), int(cm), P)
+        return float(F), float(Fh)
+
+    def forces_along(self, z, modes) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`forces` at every row of ``z`` (K, nz) in the mode codes ``modes`` (K,), e.g. the
+        stored points of an exact :class:`~workbench.verify.simulation.trajectory.Trajectory`."""
+        z = np.asarray(z, dtype=float).reshape(-1, self.nz)
+        modes = np.asarray(modes, dtype=np.int64).reshape(-1)
+        if modes.shape[0] != z.shape[0]:
+            raise ValueError(f"modes has {modes.shape[0]} entries for {z.shape[0]} states")
+        P = self.packed()
+        F = np.empty(len(z))
+        Fh = np.empty(len(z))
+        for k in range(len(z)):
+            fm, cm = divmod(int(modes[k]), 10)
+            F[k], Fh[k] = K.forces(z[k], fm, cm, P)
+        return F, Fh
+
     def vector_field(self, z, mode: int | None = None) -> np.ndarray:
         """ż in the given mode code (default: the mode :meth:`initial_mode` assigns)."""
         z = self._check_z(z)
