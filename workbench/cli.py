@@ -463,18 +463,14 @@ def _resolve(scenario: str, params: Optional[list[str]], gains: Optional[str]) -
 
 
 def _build_simulate_setup(scenario: str, params: Optional[list[str]], gains: Optional[str]) -> _SimulateSetup:
-    from workbench.verify.simulation.assemble import closed_loop, initial_state
+    from workbench.verify.simulation.assemble import initial_state
 
     sc, res = _resolve(scenario, params, gains)
-    if res.plant.contacts > 1:   # p friction contacts: the loop of assemble_multi (issue 15)
-        from workbench.verify.simulation.assemble_multi import scenario_loop
+    from workbench.pipeline import equilibria_of, scenario_closed_loop
 
-        from workbench.pipeline_multi import equilibria_multi
-
-        loop = scenario_loop(res)
-        bound: Optional[float] = equilibria_multi(res, loop)[1]
-    else:
-        loop, bound = closed_loop(res), None
+    loop = scenario_closed_loop(res)
+    # p > 1: the equilibrium box's bound of the outputs (a function of the loop alone)
+    bound: Optional[float] = equilibria_of(loop)[1] if res.plant.contacts > 1 else None
     return _SimulateSetup(sc.name, sc.structure, dict(res.design), res.plant.n, res.plant.contacts, loop,
                           initial_state(res, 0), float(sc.t_end), bound)
 
@@ -531,24 +527,21 @@ def simulate(scenario: str = typer.Argument(..., help="Built-in scenario name or
         raise InputError(f"--method: expected exact, switch, sampled, lugre or arctan, got {method!r}")
     # the sampled-data and LuGre simulators take the resolved scenario (sympy: never cached)
     res = _resolve(scenario, param, gains)[1] if method in ("sampled", "lugre") else None
-    if contacts > 1:
-        from workbench.pipeline_multi import MULTI_METHODS, multi_trajectory_verdict, simulate_scenario_multi
+    from workbench.pipeline import MULTI_METHODS, equilibria_of, simulate_loop, trajectory_verdict
+    from workbench.report import SIM_ATOL, SIM_RTOL
 
-        if method not in MULTI_METHODS:
-            raise InputError(f"--method: {method} handles one contact; for {contacts} contacts use "
-                             f"{', '.join(MULTI_METHODS)}")
+    if contacts > 1 and method not in MULTI_METHODS:
+        raise InputError(f"--method: {method} handles one contact; for {contacts} contacts use "
+                         f"{', '.join(MULTI_METHODS)}")
+    kw = {"eta": eta} if method in ("exact", "switch", "arctan") else {}
+    tr = simulate_loop(res, loop, z0, horizon, method=method, rtol=SIM_RTOL, atol=SIM_ATOL, **kw)
+    if contacts > 1:
         bound = setup.bound
-        tv = multi_trajectory_verdict(loop, simulate_scenario_multi(res, loop, z0, horizon, method=method, eta=eta),
-                                      bound, horizon=horizon)
+        tv = trajectory_verdict(loop, tr, bound, horizon=horizon)
         sse: Any = list(tv.final_outputs)
     else:
-        from workbench.pipeline import _simulate, equilibria_of, trajectory_verdict
-        from workbench.report import SIM_ATOL, SIM_RTOL
-
-        kw = {"eta": eta} if method in ("exact", "switch", "arctan") else {}
         eq, bound = equilibria_of(loop)[:2]
-        tv = trajectory_verdict(loop, _simulate(res, loop, z0, horizon, method=method, rtol=SIM_RTOL, atol=SIM_ATOL,
-                                                **kw), eq)
+        tv = trajectory_verdict(loop, tr, eq)
         sse = float(tv.trajectory.final_state[loop.position_index])
     tr, osc = tv.trajectory, tv.oscillation
     data = {

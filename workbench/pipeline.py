@@ -27,17 +27,27 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from workbench.models.structures import STRUCTURES, get_structure
-from workbench.report import (SIM_ATOL, SIM_RTOL, VerificationReport, certificate_check, check_dict,
+from workbench.models.structures import S4, STRUCTURES, get_structure, register_aspect
+from workbench.report import (SIM_ATOL, SIM_RTOL, Verdict, VerificationReport, certificate_check, check_dict,
                               finite_or_none, linear_checks, search_box)
 from workbench.synthesis.plant_data import PlantData
 
 if TYPE_CHECKING:   # the scenario module imports sympy: loaded on first use (a warm CLI simulate has none)
     from workbench.models.scenario import ResolvedScenario, Scenario
 
-__all__ = ["VerificationReport", "run_verification", "synthesize_and_verify", "synthesize_gains",
+__all__ = ["Verdict", "SearchOutcome", "VerificationReport", "TrajectoryVerdict", "LoopAnalysis",
+           "scenario_closed_loop", "analyse_loop", "trajectory_verdict", "equilibria_of", "simulate_loop",
+           "search_for", "search_reasons", "SEARCH_WALL_S", "MULTI_METHODS", "run_verification", "synthesize_and_verify", "synthesize_gains",
            "find_cycles", "default_decay", "SynthesisInputs", "synthesis_inputs", "gains_from_gainset", "design_from_gainset", "quick_mode", "bifurcate", "tune_parameter",
            "linear_stability_range", "search_box", "structure_checks"]
+
+def __getattr__(name: str) -> Any:
+    if name == "SearchOutcome":   # the search's outcome counters, without importing the search up front
+        from workbench.verify.orbits.search import SearchOutcome
+
+        return SearchOutcome
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 REST_TOL = 1e-6          # final-state tolerance against the equilibrium set [state units]
 
@@ -120,52 +130,118 @@ def _as_scenario(scenario: str | Scenario) -> Scenario:
     return scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
 
 
+# ---------------------------------------------------------------------------------- the loop
+def scenario_closed_loop(res: ResolvedScenario) -> Any:
+    """The closed loop of a resolved scenario, for any number of friction contacts: the
+    :class:`~workbench.verify.simulation.loop.ClosedLoop` of one contact
+    (:func:`~workbench.verify.simulation.assemble.closed_loop`), or the
+    :class:`~workbench.verify.simulation.multi.MultiClosedLoop` of p contacts
+    (:func:`~workbench.verify.simulation.assemble_multi.scenario_loop`: S1, S2, S3, S5)."""
+    if res.plant.contacts > 1:
+        from workbench.verify.simulation.assemble_multi import scenario_loop
+
+        return scenario_loop(res)
+    from workbench.verify.simulation.assemble import closed_loop
+
+    return closed_loop(res)
+
+
+def _contacts(loop: Any) -> int:
+    """Number of friction contacts of a loop (1 for a ``ClosedLoop``)."""
+    return int(getattr(loop, "p", 1))
+
+
 # ---------------------------------------------------------------------------------- checks
+def _critical_gain_checks(res: ResolvedScenario) -> dict[str, Any]:
+    """S4's checks: the critical observer gain Lc = (−λ − Fv)/J [5.18], whether L > Lc, and the
+    uniqueness condition [5.11] (registered on the structure as its ``"verification_checks"``)."""
+    from workbench.synthesis.reduced import critical_observer_gain, uniqueness_condition
+
+    plant, g = res.plant, res.gains
+    J = 1.0 / plant.B[1, 0]
+    lam = plant.friction.sector_bound(include_viscous=False)
+    Fv = g["Fv_obs"]
+    Lc = critical_observer_gain(J, Fv, lam)
+    uc = uniqueness_condition(g["L"], g["n1"], g["r"], J, Fv, lam)
+    return {"critical_observer_gain": Lc, "above_critical_gain": bool(g["L"] > Lc),
+            "uniqueness_condition_5_11": check_dict(uc)}
+
+
+register_aspect(S4, "verification_checks", _critical_gain_checks)
+
+
 def structure_checks(res: ResolvedScenario) -> tuple[dict[str, Any], dict[str, Any] | None, list[str]]:
-    """Linear checks and, for S5, the independent SPR/KYP certificate of given gains.
+    """Linear checks, the independent SPR/KYP certificate of given gains where the structure is
+    designable (S5; for p contacts with the diagonal multiplier of SPEC §4) and the checks the
+    structure registered under ``"verification_checks"`` (S4: the critical observer gain).
 
     Returns ``(checks, certificate, reasons)``; ``reasons`` lists failed conditions.
     """
-    from workbench.verify.simulation.assemble import closed_loop
-
-    loop = closed_loop(res)
+    loop = scenario_closed_loop(res)
     checks, reasons = linear_checks(loop.A, res)
     plant, g = res.plant, res.gains
-    certificate = None
+    p = _contacts(loop)
     st = get_structure(res.structure)
+    if p > 1:
+        checks["contacts"] = p
+        if st.full_observer and st.compensated:
+            from workbench.verify.simulation.assemble_multi import allocation
+
+            gam = allocation(plant.B, plant.Bf)
+            checks["actuated_contacts"] = [bool(np.allclose(plant.B @ gam[:, [j]], plant.Bf[:, [j]]))
+                                           for j in range(p)]
+    certificate = None
     if st.designable:
-        from workbench.synthesis.kyp import certify_observer
+        if p > 1:
+            from workbench.synthesis.design import certify_plant_gains
 
-        certificate, why = certificate_check(lambda: certify_observer(
-            plant.A, plant.B, plant.C, plant.E, plant.friction.sector_bound(), g["L"], g["k"]))
+            certify = lambda: certify_plant_gains(plant, g["L"], g["k"])   # noqa: E731
+        else:
+            from workbench.synthesis.kyp import certify_observer
+
+            certify = lambda: certify_observer(   # noqa: E731
+                plant.A, plant.B, plant.C, plant.E, plant.friction.sector_bound(), g["L"], g["k"])
+        certificate, why = certificate_check(certify)
         reasons += why
-    if st.reduced_order:
-        from workbench.synthesis.reduced import critical_observer_gain, uniqueness_condition
-
-        J = 1.0 / plant.B[1, 0]
-        law = plant.friction
-        lam = law.sector_bound(include_viscous=False)
-        Fv = g["Fv_obs"]
-        Lc = critical_observer_gain(J, Fv, lam)
-        checks["critical_observer_gain"] = Lc
-        checks["above_critical_gain"] = bool(g["L"] > Lc)
-        uc = uniqueness_condition(g["L"], g["n1"], g["r"], J, Fv, lam)
-        checks["uniqueness_condition_5_11"] = check_dict(uc)
+    extra = st.aspect("verification_checks")
+    if extra is not None:
+        checks.update(extra(res))
     return checks, certificate, reasons
 
 
 # ---------------------------------------------------------------------------------- one analysis path
 @dataclass(frozen=True, eq=False)
 class TrajectoryVerdict:
-    """One simulated trajectory judged by the one rest/bound rule (:func:`trajectory_verdict`)."""
+    """One simulated trajectory judged by the one rest/bound rule (:func:`trajectory_verdict`).
+
+    Attributes
+    ----------
+    trajectory
+        The :class:`~workbench.verify.simulation.trajectory.Trajectory`.
+    rest
+        The ``RestCheck`` of one contact against its equilibrium set (None for p contacts or
+        without a set).
+    oscillation
+        The :class:`~workbench.verify.simulation.checks.OscillationResult` (p contacts: the first
+        oscillating contact's, contact 1's when none oscillates; ``oscillations`` has one per
+        contact).
+    final_error
+        The controlled position's error at the end (p contacts: the largest output error).
+    final_outputs
+        p contacts: the measured outputs y = C x at the end [position units].
+    reasons, entry
+        Why it fails (empty: passed); its JSON row of report.json ``trajectories``.
+    """
 
     index: int
     trajectory: Any
-    rest: Any                      # RestCheck or None (no equilibrium set)
-    oscillation: Any               # OscillationResult
+    rest: Any
+    oscillation: Any
     final_error: float
     reasons: tuple[str, ...]
-    entry: Mapping[str, Any]       # JSON row of report.json "trajectories"
+    entry: Mapping[str, Any]
+    oscillations: tuple[Any, ...] = ()
+    final_outputs: tuple[float, ...] = ()
 
     @property
     def passed(self) -> bool:
@@ -177,8 +253,8 @@ class LoopAnalysis:
     """resolve → closed loop → equilibria → simulate → trajectory verdicts (:func:`analyse_loop`)."""
 
     resolved: ResolvedScenario
-    loop: Any
-    equilibrium_set: Any           # EquilibriumSet (status ok) or None
+    loop: Any                      # ClosedLoop (one contact) or MultiClosedLoop (p contacts)
+    equilibrium_set: Any           # EquilibriumSet (status ok), MultiEquilibriumBox, or None
     bound: float | None
     equilibrium_report: Mapping[str, Any]
     trajectories: tuple[TrajectoryVerdict, ...]
@@ -187,9 +263,22 @@ class LoopAnalysis:
     timings: Mapping[str, float]
 
 
-def equilibria_of(loop: Any) -> tuple[Any, float | None, dict[str, Any], list[str]]:
+def equilibria_of(loop: Any, output_names: Any = None) -> tuple[Any, float | None, dict[str, Any], list[str]]:
     """The equilibrium set of a loop with its bound, JSON report and failure reasons:
-    ``(eq_set or None, bound or None, report, reasons)``."""
+    ``(eq_set or None, bound or None, report, reasons)``.
+
+    One contact: :func:`~workbench.verify.equilibria.sets.compute_equilibria`. p contacts: the box
+    of the measured outputs (:func:`~workbench.verify.equilibria.multi.multi_equilibria`: exact
+    polytope without compensation, outer bound with it), its report naming ``output_names``.
+    """
+    if _contacts(loop) > 1:
+        from workbench.verify.equilibria.multi import multi_equilibria
+
+        box = multi_equilibria(loop, loop.output_rows)
+        bound = float(box.bound)
+        report = box.to_dict() | ({"outputs": list(output_names)} if output_names is not None else {})
+        why = [] if math.isfinite(bound) else [f"equilibrium set unbounded or empty in the outputs (bound {bound})"]
+        return box, bound, report, why
     from workbench.verify.equilibria.sets import compute_equilibria, steady_state_report
 
     try:
@@ -203,15 +292,21 @@ def equilibria_of(loop: Any) -> tuple[Any, float | None, dict[str, Any], list[st
 
 
 def trajectory_verdict(loop: Any, tr: Any, eq: Any, *, index: int = 0, label: str | None = None,
-                       x0: Any = None, xhat0: Any = None) -> TrajectoryVerdict:
+                       x0: Any = None, xhat0: Any = None, horizon: float | None = None) -> TrajectoryVerdict:
     """The one rest/bound rule of a simulated trajectory.
 
     Fails when the run stopped early, when it keeps oscillating
-    (:func:`~workbench.verify.simulation.checks.detect_oscillation` on the contact-velocity section v = c·z),
-    or, with an equilibrium set, when it does not end at rest inside it
-    (:func:`~workbench.verify.simulation.checks.converged_to_rest`, distance and bound tolerance
-    ``REST_TOL`` state units).
+    (:func:`~workbench.verify.simulation.checks.detect_oscillation` on the contact-velocity
+    section v = c·z; p contacts: a section at every contact's velocity), or when it does not end
+    at rest inside the equilibrium set's bound: one contact
+    :func:`~workbench.verify.simulation.checks.converged_to_rest` (distance and bound tolerance
+    ``REST_TOL`` state units, no test without a set); p contacts every contact velocity within
+    1e−8 and a vanishing field, with the outputs inside the bound (``eq``: the equilibrium box,
+    or its bound as a number).
     """
+    if _contacts(loop) > 1:
+        return _multi_trajectory_verdict(loop, tr, eq, index=index, label=label, x0=x0, xhat0=xhat0,
+                                         horizon=horizon)
     from workbench.verify.simulation.checks import converged_to_rest, detect_oscillation
     from workbench.verify.simulation.trajectory import SimStatus
 
@@ -244,13 +339,58 @@ def trajectory_verdict(loop: Any, tr: Any, eq: Any, *, index: int = 0, label: st
     return TrajectoryVerdict(index, tr, rest, osc, err, tuple(reasons), entry)
 
 
+def _multi_trajectory_verdict(loop: Any, tr: Any, eq: Any, *, index: int, label: str | None, x0: Any,
+                              xhat0: Any, horizon: float | None, tol: float = 1e-8) -> TrajectoryVerdict:
+    """:func:`trajectory_verdict` of a p-contact trajectory."""
+    from workbench.verify.simulation.checks import detect_oscillation
+    from workbench.verify.simulation.multi import unit_modes
+
+    bound = math.nan if eq is None else float(eq.bound if hasattr(eq, "bound") else eq)
+    label = label or f"trajectory {index}" + (f" from x0={list(x0)}" if x0 is not None else "")
+    rows = loop.output_rows
+    z = tr.final_state
+    f = loop.vector_field(z, unit_modes(tr.final_mode, loop))
+    rest = bool(np.all(np.abs(loop.C @ z) <= tol) and np.max(np.abs(f)) <= 1e3 * tol)
+    err = [float(x) for x in rows @ z]
+    within = bool(math.isfinite(bound) and max(abs(e) for e in err) <= bound * (1 + 1e-6) + 1e-9)
+    osc = tuple(detect_oscillation(tr, section=loop.C[j]) for j in range(loop.p))
+    first = next((o for o in osc if o.oscillating), osc[0])
+    oscillating = bool(first.oscillating)
+    period = float(first.period) if oscillating else math.nan
+    horizon = float(horizon if horizon is not None else tr.t[-1] - tr.t[0])
+    reasons: list[str] = []
+    if not tr.completed:
+        reasons.append(f"{label} stopped early: {tr.status}")
+    if oscillating:
+        reasons.append(f"{label} keeps oscillating (period ≈ {period:.4g} s)")
+    elif not (rest and within):
+        reasons.append(f"{label} did not end at rest inside the steady-state bound {bound:.4g} "
+                       f"(final outputs {err}, at rest: {rest})")
+    contact_of = [getattr(e, "contact", 0) for e in tr.events]
+    entry = {
+        "x0": None if x0 is None else list(x0), "xhat0": None if xhat0 is None else list(xhat0),
+        "t_end": horizon, "status": str(tr.status),
+        "final_state": [float(x) for x in tr.final_state],
+        "final_error": float(max(err, key=abs)), "final_outputs": err,
+        "at_rest": rest, "within_bound": within, "converged": rest and within,
+        "oscillating": oscillating, "oscillation_period": finite_or_none(period),
+        "oscillating_per_contact": [bool(o.oscillating) for o in osc],
+        "events": tr.event_counts(),
+        "events_per_contact": [sum(1 for c in contact_of if c == j) for j in range(loop.p)],
+        "method": tr.method, "regularisation": tr.regularisation, "wall_time_s": tr.wall_time_s}
+    return TrajectoryVerdict(index, tr, None, first, float(max(err, key=abs)), tuple(reasons), entry,
+                             oscillations=osc, final_outputs=tuple(err))
+
+
 def analyse_loop(scenario: str | Scenario, overrides: Mapping[str, float] | None = None, *,
                  gains: Mapping[str, Any] | None = None, horizon: float | None = None,
                  compensation: bool = True, initial: Any = None, method: str = "exact",
                  rtol: float = SIM_RTOL, atol: float = SIM_ATOL, **sim_kwargs: Any) -> LoopAnalysis:
-    """The one analysis path: resolve → closed loop → equilibria → simulate → trajectory verdicts.
+    """The one analysis path, for any number of contacts: resolve → closed loop
+    (:func:`scenario_closed_loop`) → equilibria (:func:`equilibria_of`) → simulate → trajectory
+    verdicts (:func:`trajectory_verdict`).
 
-    Called by the verification, the sweeps and the CLI's ``simulate``.
+    Called by the verification, the limit-cycle search, the sweeps and the CLI's ``simulate``.
 
     Parameters
     ----------
@@ -261,9 +401,10 @@ def analyse_loop(scenario: str | Scenario, overrides: Mapping[str, float] | None
         Closed-loop initial states (rows); default every initial condition of the scenario.
     method
         ``exact`` | ``switch`` | ``arctan`` (:func:`workbench.verify.simulation.simulator.simulate`),
-        ``sampled`` or ``lugre`` (their simulators, from the resolved scenario).
+        ``sampled`` or ``lugre`` (their simulators, from the resolved scenario); p contacts:
+        ``exact``, ``switch`` or ``sampled`` (:data:`MULTI_METHODS`).
     """
-    from workbench.verify.simulation.assemble import closed_loop, initial_state
+    from workbench.verify.simulation.assemble import initial_state
 
     t_all = time.perf_counter()
     sc = _as_scenario(scenario)
@@ -271,10 +412,10 @@ def analyse_loop(scenario: str | Scenario, overrides: Mapping[str, float] | None
     if not compensation and sc.scale_name is not None:
         over[sc.scale_name] = 0.0
     res = sc.resolve(over, gains=gains)
-    loop = closed_loop(res)
+    loop = scenario_closed_loop(res)
     T = float(horizon if horizon is not None else sc.t_end)
     t0 = time.perf_counter()
-    eq, bound, eq_report, reasons = equilibria_of(loop)
+    eq, bound, eq_report, reasons = equilibria_of(loop, res.plant.output_names)
     t_eq = time.perf_counter() - t0
     t0 = time.perf_counter()
     if initial is None:
@@ -285,9 +426,9 @@ def analyse_loop(scenario: str | Scenario, overrides: Mapping[str, float] | None
         ics = [None] * len(z0s)
     verdicts = []
     for i, (z0, ic) in enumerate(zip(z0s, ics)):
-        tr = _simulate(res, loop, z0, T, method=method, rtol=rtol, atol=atol, **sim_kwargs)
+        tr = simulate_loop(res, loop, z0, T, method=method, rtol=rtol, atol=atol, **sim_kwargs)
         label = f"trajectory {i} from x0={list(ic.x0)}" if ic is not None else f"trajectory {i}"
-        tv = trajectory_verdict(loop, tr, eq, index=i, label=label,
+        tv = trajectory_verdict(loop, tr, eq, index=i, label=label, horizon=T,
                                 x0=None if ic is None else ic.x0, xhat0=None if ic is None else ic.xhat0)
         verdicts.append(tv)
         reasons += list(tv.reasons)
@@ -296,12 +437,31 @@ def analyse_loop(scenario: str | Scenario, overrides: Mapping[str, float] | None
                          "total_s": time.perf_counter() - t_all})
 
 
-def _simulate(res: ResolvedScenario, loop: Any, z0: Any, T: float, *, method: str, rtol: float, atol: float,
-              **kw: Any) -> Any:
+#: methods of the p-contact simulations (``exact``/``switch``:
+#: :func:`~workbench.verify.simulation.multi.simulate_multi`; ``sampled``: the sampled-data loop)
+MULTI_METHODS = ("exact", "switch", "sampled")
+
+
+def simulate_loop(res: ResolvedScenario | None, loop: Any, z0: Any, T: float, *, method: str = "exact",
+                  rtol: float = SIM_RTOL, atol: float = SIM_ATOL, **kw: Any) -> Any:
+    """One simulation of a scenario's loop from ``z0`` over ``T`` [s] by ``method``: exact
+    Filippov events or a regularisation (one contact:
+    :func:`~workbench.verify.simulation.simulator.simulate`; p contacts ``exact``/``switch``:
+    :func:`~workbench.verify.simulation.multi.simulate_multi`), or, from the resolved scenario
+    ``res``, the sampled-data loop or the LuGre plant (one contact)."""
     if method == "sampled":
         from workbench.verify.simulation.sampled import simulate_sampled
 
         return simulate_sampled(res, z0, T)
+    p = _contacts(loop)
+    if p > 1:
+        if method not in MULTI_METHODS:
+            raise ValueError(f"method: {method!r} handles one contact; for {p} contacts use "
+                             f"{', '.join(MULTI_METHODS)}")
+        from workbench.verify.simulation.multi import simulate_multi
+
+        return simulate_multi(loop, z0, T, method=method, rtol=rtol, atol=atol,
+                              **{k: v for k, v in kw.items() if k == "eta"})
     if method == "lugre":
         from workbench.verify.simulation.lugre import simulate_lugre
 
@@ -311,19 +471,25 @@ def _simulate(res: ResolvedScenario, loop: Any, z0: Any, T: float, *, method: st
     return simulate(loop, z0, T, method=method, rtol=rtol, atol=atol, **kw)
 
 
-#: wall-clock cap of the verdict's limit-cycle search [s] (starts beyond it are counted as skipped,
-#: and a skipped start makes the verdict fail: nothing is silently dropped)
+_simulate = simulate_loop      # the name the CLI and older code call
+
+
+#: wall-clock cap of the verdict's limit-cycle search [s], for every number of contacts (starts
+#: beyond it are counted as skipped, and a skipped start makes the verdict fail: nothing is
+#: silently dropped)
 SEARCH_WALL_S = 300.0
 
 
 def search_reasons(search: Any) -> list[str]:
-    """The verdict rule of a limit-cycle search: every cycle found, a perturbation test of the
-    equilibrium set that is not ``attracting``, and starts that were neither at rest nor recurrent
-    up to the horizon cap (``undecided``) or were skipped, each give a reason to fail."""
+    """The verdict rule of a limit-cycle search, for every number of contacts: every cycle found,
+    a perturbation test of the equilibrium set that is not ``attracting``, and starts that were
+    neither at rest nor recurrent up to the horizon cap (``undecided``) or were skipped, each give
+    a reason to fail."""
+    from workbench.verify.orbits.search import SearchOutcome
+
     out: list[str] = []
-    for c in search.cycles:
+    for k, c in enumerate(search.cycles):
         orig = ""
-        k = search.cycles.index(c)
         if k < len(search.cycle_origins):
             orig = f", found from the '{search.cycle_origins[k]}' starts"
         out.append(f"limit cycle found: period {c.period:.4g} s, amplitude {c.amplitude:.4g}, "
@@ -331,7 +497,8 @@ def search_reasons(search: Any) -> list[str]:
     cls = search.equilibrium_classification
     st = search.equilibrium_stability
     if cls is not None and cls != "attracting":
-        n_und = sum(1 for v, o in search.perturbation_followup if v == "undecided" and o != "rest")
+        n_und = sum(1 for v, o in search.perturbation_followup
+                    if v == "undecided" and o != SearchOutcome.REST)
         out.append(f"equilibrium set {'unstable' if cls == 'unstable' else 'undecided'} under perturbation "
                    f"({st.n_escaped} of {len(st.verdicts)} perturbed starts of radius {st.radius:g} escaped, "
                    f"{n_und} still undecided after following them up to {search.horizon_cap:g} s; "
@@ -340,7 +507,7 @@ def search_reasons(search: Any) -> list[str]:
     if n_und:
         out.append(f"{n_und} search start(s) undecided: neither at rest nor recurrent within the horizon cap "
                    f"{search.horizon_cap:g} s")
-    n_skip = int(search.outcomes.get("skipped_wall_time", 0))
+    n_skip = search.n_skipped
     if n_skip:
         out.append(f"{n_skip} search start(s) skipped: the search's wall-time cap was reached")
     return out
@@ -351,7 +518,8 @@ def run_verification(scenario: str | Scenario, overrides: Mapping[str, float] | 
                      gains: Mapping[str, Any] | None = None, quick: bool | None = None, seed: int = 0,
                      progress: bool = False, t_end: float | None = None,
                      n_search: int | None = None, synthesis: Mapping[str, Any] | None = None) -> VerificationReport:
-    """Verify a scenario's closed loop (its own gains, or ``gains`` replacing them).
+    """Verify a scenario's closed loop (its own gains, or ``gains`` replacing them), for any number
+    of friction contacts: one rule, one report.
 
     Parameters
     ----------
@@ -376,11 +544,6 @@ def run_verification(scenario: str | Scenario, overrides: Mapping[str, float] | 
     overrides = dict(overrides or {})
     res = sc.resolve(overrides, gains=gains)
     horizon = float(t_end or sc.t_end)
-    if res.plant.contacts > 1:   # p friction contacts: the p-contact loop, same report (issue 15)
-        from workbench.pipeline_multi import run_verification_multi
-
-        return run_verification_multi(sc, res, quick=quick, seed=seed, progress=progress, horizon=horizon,
-                                      n_search=n_search, synthesis=synthesis)
     reasons: list[str] = []
 
     t0 = time.perf_counter()
@@ -393,7 +556,6 @@ def run_verification(scenario: str | Scenario, overrides: Mapping[str, float] | 
     reasons += list(an.reasons)
     timings["equilibria_s"] = an.timings["equilibria_s"]
     timings["simulation_s"] = an.timings["simulation_s"]
-    trajs = [tv.trajectory for tv in an.trajectories]
     traj_reports = [dict(tv.entry) for tv in an.trajectories]
 
     comparison = _without_compensation(sc, overrides, gains, horizon)
@@ -405,21 +567,21 @@ def run_verification(scenario: str | Scenario, overrides: Mapping[str, float] | 
     cycles = tuple(sd["cycles"])
     reasons += search_reasons(search)
     timings["search_s"] = time.perf_counter() - t0
+    p = _contacts(loop)
+    method = "exact Filippov events (no regularisation)" if p == 1 else \
+        f"exact Filippov events, {p} contacts (no regularisation)"
     search_info = dict(sd["searched"]) | {"outcomes": sd["outcomes"], "note": sd["note"],
-                                           "integration": {"method": "exact Filippov events (no regularisation)",
-                                                           "rtol": SIM_RTOL, "atol": SIM_ATOL},
+                                           "integration": {"method": method, "rtol": SIM_RTOL, "atol": SIM_ATOL},
                                            "failures": sd["failures"], "undecided": sd["undecided"],
                                            "equilibrium_stability": sd["equilibrium_stability"]}
     timings["total_s"] = time.perf_counter() - t_start
-    verdict = "pass" if not reasons else "fail"
     return VerificationReport(
-        scenario=sc.name, structure=sc.structure, params=dict(res.design), verdict=verdict,
+        scenario=sc.name, structure=sc.structure, params=dict(res.design), verdict=Verdict.of(reasons),
         reasons=tuple(reasons), gains=res.gains_dict(), certificate=certificate, checks=checks,
         cycles=cycles, steady_state_error_bound=bound, equilibrium_set=eq_report,
         trajectories=tuple(traj_reports), search=search_info, timings=timings, synthesis=synthesis,
-        comparison=comparison,
-        extras={"trajectories": trajs, "loop": loop, "resolved": res, "equilibrium_set": eq,
-                "cycle_objects": tuple(search.cycles)})
+        comparison=comparison, loop=loop, resolved=res, trajectory_verdicts=an.trajectories,
+        equilibria=eq, orbits=tuple(search.cycles))
 
 
 def _without_compensation(sc: Scenario, overrides: Mapping[str, float], gains: Mapping[str, Any] | None,
@@ -442,7 +604,10 @@ def _without_compensation(sc: Scenario, overrides: Mapping[str, float], gains: M
 def search_for(an: LoopAnalysis, *, n_initial: int, seed: int = 0, progress: bool = False,
                horizon: float | None = None, param: float | None = None, **kw: Any) -> Any:
     """The limit-cycle search of an analysed loop (box from its trajectories and bound, its
-    initial states as given starts, its equilibrium set): :func:`workbench.verify.orbits.search.search_cycles`."""
+    initial states as given starts, its equilibrium set):
+    :func:`workbench.verify.orbits.search.search_cycles`. A p-contact loop is searched through
+    :class:`~workbench.verify.simulation.multi.MultiLoopFlow` (shooting with the saltation
+    monodromy of every contact's surfaces); its equilibrium box has no perturbation test."""
     from workbench.verify.simulation.assemble import initial_state
     from workbench.verify.orbits.search import search_cycles
 
@@ -450,28 +615,33 @@ def search_for(an: LoopAnalysis, *, n_initial: int, seed: int = 0, progress: boo
     trajs = [tv.trajectory for tv in an.trajectories]
     box = search_box(trajs, an.bound, loop.position_index)
     z0s = [initial_state(res, i) for i in range(len(res.scenario.initial))]
-    return search_cycles(loop, box, n_initial=n_initial, horizon=float(horizon or an.horizon), seed=seed,
-                         extra_initial=z0s, quiet=not progress, param=param,
-                         equilibria=an.equilibrium_set, **kw)
+    flow: Any = loop
+    equilibria = an.equilibrium_set
+    if _contacts(loop) > 1:
+        from workbench.verify.simulation.multi import MultiLoopFlow
+
+        flow = MultiLoopFlow(loop, rtol=SIM_RTOL, atol=SIM_ATOL)
+        equilibria = None
+        kw.setdefault("perturbation", None)
+    return search_cycles(flow, box, n_initial=n_initial, horizon=float(horizon or an.horizon), seed=seed,
+                         extra_initial=z0s, quiet=not progress, param=param, equilibria=equilibria, **kw)
 
 
 def find_cycles(scenario: str | Scenario, overrides: Mapping[str, float] | None = None, *,
                 quick: bool | None = None, seed: int = 0, n_search: int | None = None,
                 progress: bool = False, gains: Mapping[str, Any] | None = None) -> dict[str, Any]:
-    """Search and refine all limit cycles of a scenario (``workbench orbits``)."""
+    """Search and refine all limit cycles of a scenario, for any number of contacts
+    (``workbench orbits``): :func:`analyse_loop`, then :func:`search_for`."""
     sc = _as_scenario(scenario)
     quick = quick_mode() if quick is None else quick
     n_init = n_search if n_search is not None else (8 if quick else 32)
-    if len(sc.plant.frictions) > 1:   # p friction contacts (issue 15)
-        from workbench.pipeline_multi import find_cycles_multi
-
-        return find_cycles_multi(sc, sc.resolve(dict(overrides or {}), gains=gains), n_initial=n_init,
-                                 seed=seed, progress=progress, max_wall_s=SEARCH_WALL_S)
     an = analyse_loop(sc, overrides, gains=gains)
     result = search_for(an, n_initial=n_init, seed=seed, progress=progress, max_wall_s=SEARCH_WALL_S)
     out = result.to_dict()
     out["scenario"] = sc.name
     out["params"] = dict(an.resolved.design)
+    if _contacts(an.loop) > 1:
+        out["contacts"] = _contacts(an.loop)
     out["steady_state_error_bound"] = finite_or_none(an.bound)
     return out
 

@@ -1,12 +1,13 @@
-"""The verification report and the helpers it is built from, shared by the one-contact
-pipeline (:mod:`workbench.pipeline`) and the p-contact one (:mod:`workbench.pipeline_multi`).
+"""The verification report and the helpers it is built from (:mod:`workbench.pipeline` builds
+it for every number of friction contacts).
 
-One home for: the simulation tolerances of a verdict (``SIM_RTOL``, ``SIM_ATOL``), the report
-type (``report.json``, docs/cli.md), the certificate-as-reasons rule and the limit-cycle search
-box. Both pipelines import this module; neither imports the other's internals.
+One home for: the simulation tolerances of a verdict (``SIM_RTOL``, ``SIM_ATOL``), the verdict
+values (:class:`Verdict`), the report type (``report.json``, docs/cli.md), the
+certificate-as-reasons rule and the limit-cycle search box.
 """
 from __future__ import annotations
 
+import enum
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -14,21 +15,48 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["SIM_RTOL", "SIM_ATOL", "VerificationReport", "finite_or_none", "certificate_check",
+__all__ = ["SIM_RTOL", "SIM_ATOL", "Verdict", "VerificationReport", "finite_or_none", "certificate_check",
            "check_dict", "certificate_dict", "linear_checks", "search_box"]
 
 #: relative / absolute tolerances of the verdict's simulations (exact Filippov method)
 SIM_RTOL, SIM_ATOL = 1e-10, 1e-12
 
 
+class Verdict(enum.StrEnum):
+    """The verdict of a verification: ``pass`` when no condition failed, else ``fail`` (a
+    ``StrEnum``: it compares equal to, and is written to JSON as, its string)."""
+
+    PASS = "pass"
+    FAIL = "fail"
+
+    @classmethod
+    def of(cls, reasons: Any) -> "Verdict":
+        """``PASS`` for no reasons, ``FAIL`` otherwise (the one verdict rule).
+
+        Examples
+        --------
+        >>> Verdict.of([]), Verdict.of(["limit cycle found"])
+        (<Verdict.PASS: 'pass'>, <Verdict.FAIL: 'fail'>)
+        """
+        return cls.FAIL if list(reasons) else cls.PASS
+
+
 @dataclass(frozen=True)
 class VerificationReport:
-    """Everything a verdict rests on; ``to_dict()`` is ``report.json`` (docs/cli.md)."""
+    """Everything a verdict rests on; ``to_dict()`` is ``report.json`` (docs/cli.md).
+
+    The JSON fields are plain data; the objects they were computed from are kept beside them
+    (not in the JSON): ``loop`` (the closed loop simulated: a ``ClosedLoop`` for one contact, a
+    ``MultiClosedLoop`` for p), ``resolved`` (the resolved scenario), ``trajectory_verdicts``
+    (one :class:`workbench.pipeline.TrajectoryVerdict` per initial condition), ``equilibria``
+    (the equilibrium set or box, None when it could not be computed) and ``orbits`` (the
+    :class:`~workbench.verify.orbits.shooting.PeriodicOrbit` of every cycle found).
+    """
 
     scenario: str
     structure: str
     params: Mapping[str, float]
-    verdict: str
+    verdict: Verdict
     reasons: tuple[str, ...]
     gains: Mapping[str, Any]
     certificate: Mapping[str, Any] | None
@@ -41,17 +69,37 @@ class VerificationReport:
     timings: Mapping[str, float]
     synthesis: Mapping[str, Any] | None = None
     comparison: Mapping[str, Any] | None = None
-    extras: Mapping[str, Any] = field(default_factory=dict)
+    loop: Any = None
+    resolved: Any = None
+    trajectory_verdicts: tuple[Any, ...] = field(default=())
+    equilibria: Any = None
+    orbits: tuple[Any, ...] = field(default=())
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "verdict", Verdict(self.verdict))
 
     @property
     def passed(self) -> bool:
-        return self.verdict == "pass"
+        return self.verdict is Verdict.PASS
+
+    @property
+    def simulated(self) -> tuple[Any, ...]:
+        """The simulated :class:`~workbench.verify.simulation.trajectory.Trajectory` objects, one
+        per initial condition."""
+        return tuple(tv.trajectory for tv in self.trajectory_verdicts)
+
+    @property
+    def extras(self) -> dict[str, Any]:
+        """The objects beside the JSON as one mapping (``trajectories``, ``loop``, ``resolved``,
+        ``equilibrium_set``, ``cycle_objects``), for code written against that form."""
+        return {"trajectories": list(self.simulated), "loop": self.loop, "resolved": self.resolved,
+                "equilibrium_set": self.equilibria, "cycle_objects": tuple(self.orbits)}
 
     def to_dict(self) -> dict[str, Any]:
         return {
             "schema": "workbench.report/1",
             "scenario": self.scenario, "structure": self.structure, "params": dict(self.params),
-            "verdict": self.verdict, "reasons": list(self.reasons), "gains": dict(self.gains),
+            "verdict": str(self.verdict), "reasons": list(self.reasons), "gains": dict(self.gains),
             "certificate": None if self.certificate is None else dict(self.certificate),
             "checks": dict(self.checks), "cycles": [dict(c) for c in self.cycles],
             "steady_state_error_bound": finite_or_none(self.steady_state_error_bound),

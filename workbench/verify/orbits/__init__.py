@@ -27,6 +27,7 @@ _EXPORTS = {
     'same_orbit': 'workbench.verify.orbits.shooting',
     'is_odd_flow': 'workbench.verify.orbits.shooting',
     'pick_phase_point': 'workbench.verify.orbits.shooting',
+    'SearchOutcome': 'workbench.verify.orbits.search',
     'SearchResult': 'workbench.verify.orbits.search',
     'search_cycles': 'workbench.verify.orbits.search',
     'initial_states': 'workbench.verify.orbits.search',

@@ -37,6 +37,7 @@ continuation. The result records exactly what was searched.
 """
 from __future__ import annotations
 
+import enum
 import math
 import time
 from dataclasses import dataclass, field
@@ -49,10 +50,31 @@ from workbench.verify.orbits.shooting import (FlowError, PeriodicOrbit, Shooting
                      is_odd_flow, pick_phase_point, same_orbit, shoot)
 from workbench.verify.simulation.trajectory import EventKind, EventLog, SimStatus
 
-__all__ = ["SearchResult", "search_cycles", "initial_states", "detect_recurrence", "Recurrence",
+__all__ = ["SearchOutcome", "SearchResult", "search_cycles", "initial_states", "detect_recurrence", "Recurrence",
            "equilibrium_starts", "EQUILIBRIUM_RADII", "HORIZON_CAP_FACTOR", "ORIGINS"]
 
 _SECTION_KINDS = (EventKind.CROSSING, EventKind.SLIP_TO_STICK)
+
+
+class SearchOutcome(enum.StrEnum):
+    """The counters of ``SearchResult.outcomes`` (a ``StrEnum``: equal to, and written to JSON
+    as, its string). A start ends as ``rest``, ``recurrent`` (then ``refined`` by shooting into a
+    ``new_cycle`` or a ``duplicate``, or ``shooting_failed``), ``undecided`` (neither rest nor
+    recurrence up to the horizon cap), ``flow_failed`` or ``skipped_wall_time`` (not run: the
+    search's wall-time cap was reached); ``extended`` counts starts followed past the first
+    horizon and ``no_recurrence`` is kept for readers of older reports."""
+
+    REST = "rest"
+    RECURRENT = "recurrent"
+    REFINED = "refined"
+    NEW_CYCLE = "new_cycle"
+    DUPLICATE = "duplicate"
+    NO_RECURRENCE = "no_recurrence"
+    UNDECIDED = "undecided"
+    EXTENDED = "extended"
+    SHOOTING_FAILED = "shooting_failed"
+    FLOW_FAILED = "flow_failed"
+    SKIPPED_WALL_TIME = "skipped_wall_time"
 
 
 def initial_states(box: tuple[Sequence[float], Sequence[float]], n: int, *, seed: int = 0,
@@ -220,7 +242,12 @@ class SearchResult:
     @property
     def n_undecided(self) -> int:
         """Starts that neither rested nor recurred up to the horizon cap."""
-        return int(self.outcomes.get("undecided", 0))
+        return int(self.outcomes.get(str(SearchOutcome.UNDECIDED), 0))
+
+    @property
+    def n_skipped(self) -> int:
+        """Starts not run because the search's wall-time cap was reached."""
+        return int(self.outcomes.get(str(SearchOutcome.SKIPPED_WALL_TIME), 0))
 
     @property
     def equilibrium_classification(self) -> str | None:
@@ -476,8 +503,7 @@ def search_cycles(flow: Any, box: tuple[Sequence[float], Sequence[float]], *, n_
                        equilibrium_stability=study)
     if equilibria_note:
         res.failures.append(equilibria_note)
-    out = {"rest": 0, "recurrent": 0, "refined": 0, "new_cycle": 0, "duplicate": 0, "no_recurrence": 0,
-           "undecided": 0, "extended": 0, "shooting_failed": 0, "flow_failed": 0, "skipped_wall_time": 0}
+    out = {str(o): 0 for o in SearchOutcome}
     starts = [(g, z) for g, Z in groups for z in Z]
     n_pert_seen = 0
 
