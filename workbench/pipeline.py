@@ -125,9 +125,10 @@ def _stored_numbers(value: Any, field: str, path: Any) -> Any:
 
 
 def _as_scenario(scenario: str | Scenario) -> Scenario:
-    from workbench.models.scenario import Scenario, load_scenario
+    """:func:`workbench.models.scenario.as_scenario` (the one name-or-Scenario coercion)."""
+    from workbench.models.scenario import as_scenario
 
-    return scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+    return as_scenario(scenario)
 
 
 # ---------------------------------------------------------------------------------- the loop

@@ -390,16 +390,10 @@ def _points(axes: Sequence[tuple[str, np.ndarray]], draws: Sequence[dict[str, fl
 
 # ====================================================================================== tasks
 def _as_scenario(scenario: "str | Scenario") -> "Scenario":
-    from workbench.models.scenario import Scenario, ScenarioError, load_scenario
+    from workbench.models.scenario import ScenarioError, as_scenario
 
-    if isinstance(scenario, Scenario):
-        return scenario
-    if isinstance(scenario, os.PathLike):
-        scenario = os.fspath(scenario)
-    if not isinstance(scenario, str):
-        raise SweepError(f"scenario: expected a name, a path or a Scenario, got {type(scenario).__name__}")
     try:
-        return load_scenario(scenario)
+        return as_scenario(scenario)
     except ScenarioError as exc:
         raise SweepError(str(exc)) from None
 

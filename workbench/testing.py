@@ -26,10 +26,10 @@ def verify_gainset(scenario: Any, gains: str | os.PathLike[str] | Mapping[str, A
                    seed: int = 0) -> VerificationReport:
     """Run the verification of ``gains`` (a gain-set JSON path, a mapping of gains, or None for
     the scenario's own) on ``scenario`` (name, path or :class:`Scenario`)."""
-    from workbench.models.scenario import Scenario, load_scenario
+    from workbench.models.scenario import as_scenario
     from workbench.pipeline import gains_from_gainset
 
-    sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+    sc = as_scenario(scenario)
     g = gains if gains is None or isinstance(gains, Mapping) else gains_from_gainset(gains, sc)
     if gains is not None and not isinstance(gains, Mapping):
         from workbench.pipeline import design_from_gainset

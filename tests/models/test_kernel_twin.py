@@ -77,3 +77,19 @@ def test_column_constants_are_defined_once():
     assert (K.KIND, K.FC, K.FS, K.VS, K.DELTA, K.FV) == (fr.COL_KIND, fr.COL_FC, fr.COL_FS,
                                                          fr.COL_VS, fr.COL_DELTA, fr.COL_FV)
     assert fr.KERNEL_COLUMNS == ("KIND", "FC", "FS", "VS", "DELTA", "FV")
+
+
+@pytest.mark.parametrize("row", ROWS, ids=[f"kind{r[0]}-delta{r[4]}" for r in ROWS])
+def test_casadi_twin_agrees_with_the_reference(row):
+    """The CasADi twin of the BVPs (``hybrid_bvp._branch_expr``) on the same rows, s > 0 (its
+    s ≤ 0 continuation is for round-off at segment ends only). Same formula in double
+    precision through CasADi's SX evaluation: rtol 1e-13 as for the compiled twin."""
+    ca = pytest.importorskip("casadi")
+    from workbench.verify.orbits.hybrid_bvp import _branch_expr
+
+    s = ca.SX.sym("s")
+    g = ca.Function("g", [s], [_branch_expr(ca, float(row[0]), float(row[4]), row[1], row[2], row[3],
+                                            row[5], s)])
+    pos = S[1:]
+    twin = np.array([float(g(x)) for x in pos])
+    np.testing.assert_allclose(twin, fr.branch_force(row, pos), rtol=1e-13, atol=0)

@@ -202,6 +202,23 @@ def _log10_abs(x: sp.Expr) -> float:
 _COMPILED: dict[sp.Expr, tuple[Any, tuple[str, ...]]] = {}
 
 
+
+def lambdify_numpy(args: Any, expr: Any, *, cse: bool = False) -> Any:
+    """``sympy.lambdify(args, expr)`` as NumPy code: the one place the workbench lambdifies.
+
+    ``modules=[np]`` (the module, not ``"numpy"``): the same printer and code, without sympy's
+    ``from numpy import *``, which imports numpy.f2py/ma/random/testing (~0.1 s per process).
+    ``cse``: common subexpressions computed once (the closed-loop matrices).
+
+    Examples
+    --------
+    >>> x = sp.Symbol("x", real=True)
+    >>> lambdify_numpy([x], 2 * x)(3.0)
+    6.0
+    """
+    return sp.lambdify(args, expr, modules=[np], cse=cse)
+
+
 def evaluate(expr: sp.Expr, values: Mapping[str, float], *, field: str = "expression") -> float:
     """Evaluate a parsed expression numerically; one-line error if it is not a finite real.
 
@@ -217,9 +234,7 @@ def evaluate(expr: sp.Expr, values: Mapping[str, float], *, field: str = "expres
     entry = _COMPILED.get(expr)
     if entry is None:
         names = tuple(sorted(s.name for s in expr.free_symbols))
-        # modules=[np] (the module, not "numpy"): the same printer and code, without sympy's
-        # `from numpy import *`, which imports numpy.f2py/ma/random/testing (~0.1 s per process)
-        fn = sp.lambdify([sp.Symbol(n, real=True) for n in names], expr, modules=[np])
+        fn = lambdify_numpy([sp.Symbol(n, real=True) for n in names], expr)
         entry = (fn, names)
         if len(_COMPILED) < 10_000:
             _COMPILED[expr] = entry

@@ -69,6 +69,7 @@ from __future__ import annotations
 import math
 import numbers
 from dataclasses import MISSING, dataclass, fields
+from collections.abc import Callable
 from typing import Any, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
@@ -91,6 +92,7 @@ __all__ = [
     "COL_KIND", "COL_FC", "COL_FS", "COL_VS", "COL_DELTA", "COL_FV", "KERNEL_COLUMNS",
     "KIND", "FC", "FS", "VS", "DELTA", "FV", "ROW_POSITIVE", "ROW_NEGATIVE",
     "branch_force", "branch_slope", "kernel_force", "kernel_rest_interval",
+    "KernelKind", "KERNEL_KINDS", "kernel_kind", "LAW_KIND_NAMES", "LUGRE_CURVE_TYPES",
     # dynamic friction
     "LuGre",
 ]
@@ -107,8 +109,6 @@ KIND_RATIONAL: int = 2
 """Kernel kind: rational Stribeck, shape(u) = 1/(1 + u**DELTA) [2.9], [6.4]."""
 KIND_SQRT: int = 3
 """Kernel kind: square-root law, g = FS − FC·sqrt(s) + FV·s (FC holds Fd) [2.8]."""
-KIND_NAMES: dict[int, str] = {KIND_COULOMB: "coulomb", KIND_EXP: "exponential",
-                              KIND_RATIONAL: "rational", KIND_SQRT: "sqrt"}
 
 COL_KIND, COL_FC, COL_FS, COL_VS, COL_DELTA, COL_FV = range(6)
 KERNEL_COLUMNS: tuple[str, ...] = ("KIND", "FC", "FS", "VS", "DELTA", "FV")
@@ -332,12 +332,16 @@ class _Elementary(_StaticLaw):
     __slots__ = ()
     _smooth_at_zero: ClassVar[bool] = False
 
-    # -- to be provided by subclasses ------------------------------------------------------
+    # -- the branch g(s), dg/ds: the kind table's (KERNEL_KINDS) on the law's kernel row ------
     def _g(self, s: NDArray[np.float64]) -> NDArray[np.float64]:
-        raise NotImplementedError
+        row = np.asarray(self._kernel_row(), dtype=np.float64)
+        return kernel_kind(row[COL_KIND]).g(row, s)
 
     def _dg(self, s: NDArray[np.float64]) -> NDArray[np.float64]:
-        raise NotImplementedError
+        row = np.asarray(self._kernel_row(), dtype=np.float64)
+        return np.asarray(kernel_kind(row[COL_KIND]).slope(row, s), dtype=np.float64) + np.zeros_like(s)
+
+    # -- to be provided by subclasses ------------------------------------------------------
 
     def _g0(self) -> float:
         """g(0+) = lim F(v) as v → 0+."""
@@ -455,12 +459,6 @@ class Viscous(_Elementary):
     def __post_init__(self) -> None:
         _set(self, "Fv", _real("Viscous", "Fv", self.Fv))
 
-    def _g(self, s):  # noqa: D401
-        return self.Fv * s
-
-    def _dg(self, s):
-        return np.full_like(s, self.Fv)
-
     def _g0(self) -> float:
         return 0.0
 
@@ -480,12 +478,6 @@ class _CoulombBranch:
 
     Fc: float
     Fv: float
-
-    def _g(self, s):
-        return self.Fc + self.Fv * s
-
-    def _dg(self, s):
-        return np.full_like(s, self.Fv)
 
     def _g0(self) -> float:
         return self.Fc
@@ -636,16 +628,6 @@ class ExponentialStribeck(_Stribeck):
     _kernel_kind: ClassVar[int] = KIND_EXP
     _shape_constant = staticmethod(stribeck_rho)  # [6.6]
 
-    def _g(self, s):
-        u = s / self.vs
-        return self.Fc + (self.Fs - self.Fc) * np.exp(-(u ** self.delta)) + self.Fv * s
-
-    def _dg(self, s):
-        u = s / self.vs
-        d = self.delta
-        # d/ds exp(−u^δ) = −(δ/vs)·u^(δ−1)·exp(−u^δ)
-        return -(self.Fs - self.Fc) / self.vs * d * u ** (d - 1.0) * np.exp(-(u ** d)) + self.Fv
-
 
 @dataclass(frozen=True)
 class RationalStribeck(_Stribeck):
@@ -658,15 +640,6 @@ class RationalStribeck(_Stribeck):
     _kind: ClassVar[str] = "stribeck-rational"
     _kernel_kind: ClassVar[int] = KIND_RATIONAL
     _shape_constant = staticmethod(stribeck_sigma)  # [6.7]
-
-    def _g(self, s):
-        u = s / self.vs
-        return self.Fc + (self.Fs - self.Fc) / (1.0 + u ** self.delta) + self.Fv * s
-
-    def _dg(self, s):
-        u = s / self.vs
-        d = self.delta
-        return -(self.Fs - self.Fc) / self.vs * d * u ** (d - 1.0) / (1.0 + u ** d) ** 2 + self.Fv
 
 
 @dataclass(frozen=True)
@@ -702,12 +675,6 @@ class SqrtStribeck(_Elementary):
         _set(self, "Fs", Fs)
         _set(self, "Fd", Fd)
         _set(self, "Fv", _real("SqrtStribeck", "Fv", self.Fv))
-
-    def _g(self, s):
-        return self.Fs - self.Fd * np.sqrt(s) + self.Fv * s
-
-    def _dg(self, s):
-        return -self.Fd / (2.0 * np.sqrt(s)) + self.Fv
 
     def _g0(self) -> float:
         return self.Fs
@@ -919,11 +886,159 @@ def _row_and_speeds(params_row: ArrayLike, s: ArrayLike) -> tuple[NDArray[np.flo
     return row, a, scalar
 
 
+def _g_coulomb(r: NDArray[np.float64], a: NDArray[np.float64]) -> NDArray[np.float64]:
+    return r[COL_FC] + r[COL_FV] * a
+
+
+def _g_exp(r: NDArray[np.float64], a: NDArray[np.float64]) -> NDArray[np.float64]:
+    return r[COL_FC] + (r[COL_FS] - r[COL_FC]) * np.exp(-((a / r[COL_VS]) ** r[COL_DELTA])) + r[COL_FV] * a
+
+
+def _g_rational(r: NDArray[np.float64], a: NDArray[np.float64]) -> NDArray[np.float64]:
+    return r[COL_FC] + (r[COL_FS] - r[COL_FC]) / (1.0 + (a / r[COL_VS]) ** r[COL_DELTA]) + r[COL_FV] * a
+
+
+def _g_sqrt(r: NDArray[np.float64], a: NDArray[np.float64]) -> NDArray[np.float64]:
+    return r[COL_FS] - r[COL_FC] * np.sqrt(a) + r[COL_FV] * a
+
+
+def _dg_coulomb(r: NDArray[np.float64], a: NDArray[np.float64]) -> NDArray[np.float64]:
+    return np.full_like(a, r[COL_FV])
+
+
+def _dg_exp(r: NDArray[np.float64], a: NDArray[np.float64]) -> NDArray[np.float64]:
+    u, d = a / r[COL_VS], r[COL_DELTA]
+    # d/ds exp(−u^δ) = −(δ/vs)·u^(δ−1)·exp(−u^δ)
+    return (r[COL_FS] - r[COL_FC]) * (-d * u ** (d - 1.0) * np.exp(-(u ** d))) / r[COL_VS] + r[COL_FV]
+
+
+def _dg_rational(r: NDArray[np.float64], a: NDArray[np.float64]) -> NDArray[np.float64]:
+    u, d = a / r[COL_VS], r[COL_DELTA]
+    return (r[COL_FS] - r[COL_FC]) * (-d * u ** (d - 1.0) / (1.0 + u ** d) ** 2) / r[COL_VS] + r[COL_FV]
+
+
+def _dg_sqrt(r: NDArray[np.float64], a: NDArray[np.float64]) -> NDArray[np.float64]:
+    return -r[COL_FC] / (2.0 * np.sqrt(a)) + r[COL_FV]
+
+
+def _stribeck_min_slope(r: NDArray[np.float64]) -> float | None:
+    # δ < 1 with a Stribeck drop: the slope is unbounded at 0+ (SPEC §1); else found numerically
+    return -math.inf if (r[COL_DELTA] < 1.0 and r[COL_FS] > r[COL_FC]) else None
+
+
+def _coulomb_law(r: NDArray[np.float64]) -> Any:
+    fc, fs, fv = float(r[COL_FC]), float(r[COL_FS]), float(r[COL_FV])
+    if fc == fs == 0.0:
+        return Viscous(Fv=fv)
+    return Coulomb(Fc=fc, Fv=fv) if fs == fc else CoulombStatic(Fc=fc, Fs=fs, Fv=fv)
+
+
+@dataclass(frozen=True)
+class KernelKind:
+    """What the workbench knows about one kernel ``KIND`` (one row of :data:`KERNEL_KINDS`).
+
+    Every function takes one kernel row ``r`` (6,) (columns ``KIND, FC, FS, VS, DELTA, FV``).
+
+    Attributes
+    ----------
+    code, name
+        The ``KIND`` number and its name.
+    g, slope
+        ``g(r, s)`` and ``dg/ds (r, s)`` of the branch, vectorised in s = |v| ≥ 0 (> 0 for the
+        slope) [N], [N·s/m].
+    rest_bound
+        ``rest_bound(r)``: the end of the rest (stick) interval of the branch at v = 0 [N].
+    g_range
+        ``g_range(r)``: (inf, sup) of g(s) − FV·s over s > 0 [N] (the p-contact equilibrium box).
+    remainder
+        ``remainder(r)``: (b0, b1) with |g(s) − FV·s| ≤ b0 + b1·√s for all s > 0 (the search
+        radius of the equilibrium sets).
+    min_slope
+        ``min_slope(r)``: the most negative slope of the branch in closed form (λ of [6.5],
+        −inf where none is finite), or None when it must be found numerically.
+    law
+        ``law(r)``: the elementary law object of the row (for LuGre's curve).
+    """
+
+    code: int
+    name: str
+    g: Callable[[NDArray[np.float64], NDArray[np.float64]], NDArray[np.float64]]
+    slope: Callable[[NDArray[np.float64], NDArray[np.float64]], NDArray[np.float64]]
+    rest_bound: Callable[[NDArray[np.float64]], float]
+    g_range: Callable[[NDArray[np.float64]], tuple[float, float]]
+    remainder: Callable[[NDArray[np.float64]], tuple[float, float]]
+    min_slope: Callable[[NDArray[np.float64]], float | None]
+    law: Callable[[NDArray[np.float64]], Any]
+
+
+#: The one table of the kernel kinds (docs/ARCHITECTURE.md): a new friction shape is one more
+#: row here, its twin in the compiled kernel (``workbench.verify.simulation._kernels._gs``) and
+#: in the CasADi BVP (``workbench.verify.orbits.hybrid_bvp._branch_expr``); everything else asks
+#: this table through :func:`kernel_kind` and refuses an unknown kind.
+KERNEL_KINDS: dict[int, KernelKind] = {k.code: k for k in (
+    KernelKind(KIND_COULOMB, "coulomb", _g_coulomb, _dg_coulomb,
+               rest_bound=lambda r: float(max(r[COL_FC], r[COL_FS])),
+               g_range=lambda r: (float(r[COL_FC]), float(r[COL_FC])),
+               remainder=lambda r: (float(max(abs(r[COL_FC]), abs(r[COL_FS]))), 0.0),
+               min_slope=lambda r: float(r[COL_FV]), law=_coulomb_law),
+    KernelKind(KIND_EXP, "exponential", _g_exp, _dg_exp,
+               rest_bound=lambda r: float(r[COL_FS]),
+               g_range=lambda r: (float(min(r[COL_FC], r[COL_FS])), float(max(r[COL_FC], r[COL_FS]))),
+               remainder=lambda r: (float(max(abs(r[COL_FC]), abs(r[COL_FS]))), 0.0),
+               min_slope=_stribeck_min_slope,
+               law=lambda r: ExponentialStribeck(Fc=r[COL_FC], Fs=r[COL_FS], vs=r[COL_VS], delta=r[COL_DELTA],
+                                                 Fv=r[COL_FV])),
+    KernelKind(KIND_RATIONAL, "rational", _g_rational, _dg_rational,
+               rest_bound=lambda r: float(r[COL_FS]),
+               g_range=lambda r: (float(min(r[COL_FC], r[COL_FS])), float(max(r[COL_FC], r[COL_FS]))),
+               remainder=lambda r: (float(max(abs(r[COL_FC]), abs(r[COL_FS]))), 0.0),
+               min_slope=_stribeck_min_slope,
+               law=lambda r: RationalStribeck(Fc=r[COL_FC], Fs=r[COL_FS], vs=r[COL_VS], delta=r[COL_DELTA],
+                                              Fv=r[COL_FV])),
+    # g = FS − Fd·√s + FV·s is unbounded below (for Fd > 0) and its slope unbounded at 0+
+    KernelKind(KIND_SQRT, "sqrt", _g_sqrt, _dg_sqrt,
+               rest_bound=lambda r: float(r[COL_FS]),
+               g_range=lambda r: (-math.inf, float(r[COL_FS])),
+               remainder=lambda r: (abs(float(r[COL_FS])), abs(float(r[COL_FC]))),
+               min_slope=lambda r: -math.inf if r[COL_FC] > 0 else float(r[COL_FV]),
+               law=lambda r: SqrtStribeck(Fs=r[COL_FS], Fd=r[COL_FC], Fv=r[COL_FV])),
+)}
+
+
+#: Names of the kernel kinds (the ``name`` column of :data:`KERNEL_KINDS`).
+KIND_NAMES: dict[int, str] = {k: v.name for k, v in KERNEL_KINDS.items()}
+
+
+def kernel_kind(code: Any) -> KernelKind:
+    """The :class:`KernelKind` of a ``KIND`` value; a clear ``ValueError`` for an unknown one.
+
+    Examples
+    --------
+    >>> kernel_kind(1).name
+    'exponential'
+    >>> kernel_kind(7)
+    Traceback (most recent call last):
+    ...
+    ValueError: kernel KIND 7 is unknown (known: 0 coulomb, 1 exponential, 2 rational, 3 sqrt)
+    """
+    try:
+        c = float(code)
+    except (TypeError, ValueError):
+        c = math.nan
+    kind = KERNEL_KINDS.get(int(c)) if math.isfinite(c) and c == int(c) else None
+    if kind is None:
+        known = ", ".join(f"{k} {v.name}" for k, v in KERNEL_KINDS.items())
+        shown = f"{c:g}" if math.isfinite(c) else repr(code)
+        raise ValueError(f"kernel KIND {shown} is unknown (known: {known})")
+    return kind
+
+
 def branch_force(params_row: ArrayLike, s: ArrayLike) -> float | NDArray[np.float64]:
     """g(s) of one kernel row (the NumPy reference of the compiled kernel), s = |v| ≥ 0.
 
     ``g(s) = FC + (FS − FC)·shape(s/VS) + FV·s`` with shape 0 (KIND 0), exp(−u**DELTA) (KIND 1),
-    1/(1 + u**DELTA) (KIND 2); KIND 3: ``g = FS − FC·sqrt(s) + FV·s``. Vectorised in ``s``.
+    1/(1 + u**DELTA) (KIND 2); KIND 3: ``g = FS − FC·sqrt(s) + FV·s`` (:data:`KERNEL_KINDS`).
+    Vectorised in ``s``.
 
     Parameters
     ----------
@@ -938,19 +1053,9 @@ def branch_force(params_row: ArrayLike, s: ArrayLike) -> float | NDArray[np.floa
         g(s) [N]; at s = 0 the one-sided limit g(0+).
     """
     row, a, scalar = _row_and_speeds(params_row, s)
-    kind = int(row[COL_KIND])
-    fc, fs, vs, delta, fv = row[COL_FC], row[COL_FS], row[COL_VS], row[COL_DELTA], row[COL_FV]
+    kind = kernel_kind(row[COL_KIND])
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        if kind == KIND_COULOMB:
-            out = fc + fv * a
-        elif kind == KIND_EXP:
-            out = fc + (fs - fc) * np.exp(-((a / vs) ** delta)) + fv * a
-        elif kind == KIND_RATIONAL:
-            out = fc + (fs - fc) / (1.0 + (a / vs) ** delta) + fv * a
-        elif kind == KIND_SQRT:
-            out = fs - fc * np.sqrt(a) + fv * a
-        else:
-            raise ValueError(f"params_row KIND must be one of {sorted(KIND_NAMES)}, got {row[COL_KIND]!r}")
+        out = kind.g(row, a)
     return _out(out, scalar)
 
 
@@ -970,22 +1075,9 @@ def branch_slope(params_row: ArrayLike, s: ArrayLike) -> float | NDArray[np.floa
         dg/ds [N·s/m]; includes FV.
     """
     row, a, scalar = _row_and_speeds(params_row, s)
-    kind = int(row[COL_KIND])
-    fc, fs, vs, delta, fv = row[COL_FC], row[COL_FS], row[COL_VS], row[COL_DELTA], row[COL_FV]
+    kind = kernel_kind(row[COL_KIND])
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        if kind == KIND_COULOMB:
-            out = np.full_like(a, fv)
-        elif kind == KIND_SQRT:
-            out = -fc / (2.0 * np.sqrt(a)) + fv
-        elif kind in (KIND_EXP, KIND_RATIONAL):
-            u = a / vs
-            if kind == KIND_EXP:
-                d = -delta * u ** (delta - 1.0) * np.exp(-(u ** delta))
-            else:
-                d = -delta * u ** (delta - 1.0) / (1.0 + u ** delta) ** 2
-            out = (fs - fc) * d / vs + fv
-        else:
-            raise ValueError(f"params_row KIND must be one of {sorted(KIND_NAMES)}, got {row[COL_KIND]!r}")
+        out = np.asarray(kind.slope(row, a), dtype=np.float64) + np.zeros_like(a)
     return _out(out, scalar)
 
 
@@ -1022,6 +1114,11 @@ LAW_KINDS: dict[str, type] = {
     "stribeck-rational": RationalStribeck,
     "stribeck-sqrt": SqrtStribeck,
 }
+
+
+#: Every law kind a scenario file or :class:`~workbench.models.plant.FrictionSpec` may name: the
+#: elementary kinds of :data:`LAW_KINDS` and ``"asymmetric"`` (one of them per branch).
+LAW_KIND_NAMES: tuple[str, ...] = (*LAW_KINDS, "asymmetric")
 
 
 def law_from_spec(kind: str, **fields_: float) -> _StaticLaw:
@@ -1077,7 +1174,9 @@ def law_from_dict(d: dict[str, Any]) -> _StaticLaw:
 # LuGre dynamic friction (beyond the thesis, SPEC §1)
 # --------------------------------------------------------------------------------------------
 
-_LUGRE_CURVES = (Coulomb, ExponentialStribeck, RationalStribeck)
+#: The law types LuGre accepts as its Stribeck curve (g bounded away from 0 with Fc > 0).
+LUGRE_CURVE_TYPES: tuple[type, ...] = (Coulomb, ExponentialStribeck, RationalStribeck)
+_LUGRE_CURVES = LUGRE_CURVE_TYPES
 
 
 @dataclass(frozen=True)

@@ -484,9 +484,9 @@ class FrictionalPlant:
             # lambdify prints a Float with its own precision (15 digits for a double): at 17 digits
             # the generated code reads back the same doubles (numbers from files, from_statespace).
             mats = [sp.Matrix(M).xreplace({f: sp.Float(f, 17) for f in M.atoms(sp.Float)}) for M in self.matrices()]
-            # modules=[np] (the module, not "numpy"): the same printer and code, without sympy's
-            # `from numpy import *`, which imports numpy.f2py/ma/random/testing (~0.1 s per process)
-            fn = sp.lambdify(syms, mats, modules=[np])
+            from workbench.models.expressions import lambdify_numpy
+
+            fn = lambdify_numpy(syms, mats)
             object.__setattr__(self, "_numeric_fn", fn)
         return fn
 

@@ -25,6 +25,7 @@ Every validation error is one line naming the key and the value (:class:`Scenari
 from __future__ import annotations
 
 import math
+import os
 import pathlib
 import tomllib
 from collections.abc import Iterable, Mapping
@@ -40,12 +41,13 @@ import sympy as sp
 
 from workbench.models import expressions as ex
 from workbench.models.paths import builtin_scenario_paths
+from workbench.models.friction import LAW_KIND_NAMES
 from workbench.models.library import get_plant
 from workbench.models.plant import FrictionalPlant, FrictionSpec, NumericPlant, PlantError
 from workbench.models.structures import STRUCTURES, get_structure
 
 __all__ = ["ScenarioError", "Scenario", "ResolvedScenario", "InitialCondition", "GainRule", "STRUCTURES",
-           "load_scenario", "parse_scenario", "builtin_scenarios", "get_scenario", "parse_param_overrides"]
+           "as_scenario", "load_scenario", "parse_scenario", "builtin_scenarios", "get_scenario", "parse_param_overrides"]
 
 
 #: Structure id → :class:`~workbench.models.structures.Structure` (the registry lives in
@@ -57,8 +59,7 @@ _PLANT_KEYS = {"library", "params", "A", "B", "C", "E", "Bf", "friction", "state
                "name"}
 #: Structures with a p-contact form (workbench.verify.simulation.assemble_multi).
 MULTI_CONTACT_STRUCTURES = tuple(s.id for s in STRUCTURES.values() if s.multi_contact)
-_FRICTION_KINDS = {"viscous", "coulomb", "coulomb-static", "stribeck-exp", "stribeck-rational", "stribeck-sqrt",
-                   "asymmetric"}
+_FRICTION_KINDS = frozenset(LAW_KIND_NAMES)   # the law kinds of models.friction (LAW_KINDS + asymmetric)
 
 
 @dataclass(frozen=True)
@@ -618,6 +619,33 @@ def parse_scenario(data: Mapping[str, Any], *, source: str = "<memory>", evaluat
     if evaluate:
         scenario.resolve()  # evaluate every gain once at the defaults: errors surface at load time
     return scenario
+
+
+def as_scenario(scenario: Any) -> Scenario:
+    """The one "name, path or Scenario" coercion of the API: a :class:`Scenario` as it is, a
+    built-in name or a TOML path (``str`` or ``os.PathLike``) loaded by :func:`load_scenario`.
+
+    Raises
+    ------
+    ScenarioError
+        For anything else (one line naming the type), or from :func:`load_scenario`.
+
+    Examples
+    --------
+    >>> as_scenario("thesis-6.5-rotating-arm").structure
+    'S5'
+    >>> as_scenario(42)
+    Traceback (most recent call last):
+    ...
+    workbench.errors.ScenarioError: scenario: expected a name, a path or a Scenario, got int
+    """
+    if isinstance(scenario, Scenario):
+        return scenario
+    if isinstance(scenario, os.PathLike):
+        scenario = os.fspath(scenario)
+    if not isinstance(scenario, str):
+        raise ScenarioError(f"scenario: expected a name, a path or a Scenario, got {type(scenario).__name__}")
+    return load_scenario(scenario)
 
 
 def load_scenario(name_or_path: str | pathlib.Path) -> Scenario:

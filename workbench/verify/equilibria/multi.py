@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 from scipy.optimize import linprog
 
+from workbench.models.friction import kernel_kind
 from workbench.verify.simulation import _kernels as K
 from workbench.verify.simulation import _kernels_multi as KM
 from workbench.verify.simulation.multi import MultiClosedLoop
@@ -43,16 +44,12 @@ __all__ = ["MultiEquilibriumBox", "multi_equilibria", "branch_range"]
 
 def branch_range(L: np.ndarray, r: int) -> tuple[float, float]:
     """(inf, sup) of the branch g of row r of a law over s > 0 (SPEC §1 laws: between FC and FS
-    for the Stribeck shapes, FC for Coulomb; sup = inf when a viscous term FV > 0 or the
-    square-root law's unbounded decrease makes it so)."""
-    row = L[r]
-    kind, fc, fs, fv = row[K.KIND], row[K.FC], row[K.FS], row[K.FV]
-    if kind == 0.0:
-        lo, hi = fc, fc
-    elif kind in (1.0, 2.0):
-        lo, hi = min(fc, fs), max(fc, fs)
-    else:  # square root: g = FS − Fd·√s + FV·s is unbounded below without FV
-        lo, hi = (-math.inf, fs) if fv <= 0 else (-math.inf, math.inf)
+    for the Stribeck shapes, FC for Coulomb, below FS for the square-root law: the kind's
+    ``g_range`` of :data:`workbench.models.friction.KERNEL_KINDS`; sup = inf with a viscous term
+    FV > 0, inf = −inf with FV < 0). An unknown kind raises ``ValueError``."""
+    row = np.asarray(L[r], dtype=float)
+    fv = row[K.FV]
+    lo, hi = kernel_kind(row[K.KIND]).g_range(row)   # the kind's range of g − FV·s (models.friction)
     if fv > 0:
         hi = math.inf
     elif fv < 0:

@@ -46,8 +46,8 @@ from typing import Any, Callable, Iterable, Mapping, Sequence
 import numpy as np
 
 from workbench.io import to_jsonable
-from workbench.models.friction import (COL_DELTA as DELTA, COL_FC as FC, COL_FS as FS, COL_FV as FV,
-                                       COL_KIND as KIND, COL_VS as VS, branch_force, branch_slope)
+from workbench.models.friction import (COL_FC as FC, COL_FS as FS, COL_FV as FV,
+                                       COL_KIND as KIND, COL_VS as VS, branch_force, branch_slope, kernel_kind)
 from workbench.models.structures import S1, S2, S3, S4, S5, S6, register_aspect
 
 __all__ = [
@@ -127,13 +127,7 @@ def rest_interval_from_kernel(params: Any) -> tuple[float, float]:
     square-root laws it is FS (= g(0+)).
     """
     p = _kernel(params)
-
-    def bound(row: np.ndarray) -> float:
-        if int(round(row[KIND])) == 0:
-            return float(max(row[FC], row[FS]))
-        return float(row[FS])
-
-    return (-bound(p[1]), bound(p[0]))
+    return (-kernel_kind(p[1, KIND]).rest_bound(p[1]), kernel_kind(p[0, KIND]).rest_bound(p[0]))
 
 
 def min_branch_slope(row: Sequence[float]) -> float:
@@ -145,13 +139,9 @@ def min_branch_slope(row: Sequence[float]) -> float:
     −inf for the square-root law and for δ < 1 (no finite sector bound).
     """
     row = np.asarray(row, dtype=float)
-    kind = int(round(row[KIND]))
-    if kind == 0:
-        return float(row[FV])
-    if kind == 3:
-        return -math.inf if row[FC] > 0 else float(row[FV])
-    if row[DELTA] < 1.0 and row[FS] > row[FC]:
-        return -math.inf
+    closed = kernel_kind(row[KIND]).min_slope(row)
+    if closed is not None:
+        return float(closed)
     vs = row[VS]
     s = vs * np.geomspace(1e-8, 1e3, 4001)
     d = branch_slope(row, s)
@@ -333,12 +323,8 @@ def _radius(alpha: float, beta: float, row: np.ndarray, M: float) -> float:
 
     Uses g(u) = FV·u + rem(u), |rem(u)| ≤ b0 + b1·√u (b1 = 0 except for the square-root law).
     """
-    kind = int(round(row[KIND]))
     a = abs(alpha + beta * row[FV])
-    if kind == 3:
-        b0, b1 = abs(row[FS]), abs(row[FC])
-    else:
-        b0, b1 = max(abs(row[FC]), abs(row[FS])), 0.0
+    b0, b1 = kernel_kind(row[KIND]).remainder(np.asarray(row, dtype=float))
     b0 = abs(beta) * b0 + abs(M)
     b1 = abs(beta) * b1
     if a <= 1e-14 * (abs(alpha) + abs(beta) * (abs(row[FV]) + 1.0)):

@@ -89,6 +89,9 @@ from numba.core import types as _nb_types
 # --- kernel_params columns: defined once, next to the laws (numba freezes them as constants) --
 from workbench.models.friction import (COL_DELTA as DELTA, COL_FC as FC, COL_FS as FS,  # noqa: E402
                                        COL_FV as FV, COL_KIND as KIND, COL_VS as VS)
+#: the kernel kinds of models.friction.KERNEL_KINDS this twin evaluates (``_gs``, ``_gsl``, ``_g0``;
+#: any other kind gives NaN there, and ClosedLoop refuses it before a run)
+TWIN_KINDS: tuple[int, ...] = (0, 1, 2, 3)
 
 # --- friction modes / compensation modes ------------------------------------------------------
 STICK, SLIP_POS, SLIP_NEG, REST_REPULSIVE = 0, 1, 2, 3
@@ -287,9 +290,9 @@ def _g0(kind, fc, fs, vs):
         return fc
     if kind == 3.0:
         return fs
-    if vs > 0.0:
-        return fs
-    return fc
+    if kind == 1.0 or kind == 2.0:
+        return fs if vs > 0.0 else fc
+    return np.nan   # a kind models.friction.KERNEL_KINDS does not know (ClosedLoop refuses it)
 
 
 @njit(**_JIT_INLINE)
@@ -336,7 +339,9 @@ def _gs(kind, fc, fs, vs, dl, fv, s):
     ud = _upow(s / vs, dl)
     if kind == 1.0:
         return fc + (fs - fc) * np.exp(-ud) + fv * s
-    return fc + (fs - fc) / (1.0 + ud) + fv * s
+    if kind == 2.0:
+        return fc + (fs - fc) / (1.0 + ud) + fv * s
+    return np.nan   # a kind models.friction.KERNEL_KINDS does not know (ClosedLoop refuses it)
 
 
 @njit(**_JIT)
@@ -364,7 +369,9 @@ def _gsl(kind, fc, fs, vs, dl, fv, s):
     ud = _upow(s / vs, dl)
     if kind == 1.0:
         return -(fs - fc) * dl * ud / s * np.exp(-ud) + fv
-    return -(fs - fc) * dl * ud / s / ((1.0 + ud) * (1.0 + ud)) + fv
+    if kind == 2.0:
+        return -(fs - fc) * dl * ud / s / ((1.0 + ud) * (1.0 + ud)) + fv
+    return np.nan   # a kind models.friction.KERNEL_KINDS does not know (ClosedLoop refuses it)
 
 
 @njit(**_JIT)

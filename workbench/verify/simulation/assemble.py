@@ -34,6 +34,7 @@ import sympy as sp
 from workbench.cache import cached
 from workbench.cache import enabled as cache_enabled
 from workbench.models.scenario import ResolvedScenario, Scenario
+from workbench.models.expressions import lambdify_numpy
 from workbench.models.structures import get_structure
 
 if TYPE_CHECKING:
@@ -91,9 +92,7 @@ def _lambdified(structure: str, A: sp.ImmutableMatrix, B: sp.ImmutableMatrix, C:
     gain_syms = [s for M in loop.gain_symbols.values() for s in M]
     plant_syms = [sp.Symbol(p, real=True) for p in params]
     args = plant_syms + gain_syms
-    # modules=[np] (the module, not "numpy"): the same printer and code, without sympy's
-    # `from numpy import *`, which imports numpy.f2py/ma/random/testing (~0.1 s per process)
-    fn = sp.lambdify(args, [loop.A, loop.b, loop.c, loop.d, loop.g, loop.h], modules=[np], cse=True)
+    fn = lambdify_numpy(args, [loop.A, loop.b, loop.c, loop.d, loop.g, loop.h], cse=True)
     return fn, gain_syms
 
 

@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from workbench.models.friction import kernel_kind
 from workbench.verify.simulation import _kernels as K
 
 __all__ = ["ClosedLoop", "mode_code", "mode_name", "FRICTION_MODES", "COMP_MODES"]
@@ -63,8 +64,13 @@ def _law(x, name: str) -> np.ndarray:
         raise ValueError(f"ClosedLoop.{name} has non-finite entries")
     for r, row in enumerate(p):
         kind = row[K.KIND]
-        if kind not in (0.0, 1.0, 2.0, 3.0):
-            raise ValueError(f"ClosedLoop.{name}[{r}]: KIND must be 0, 1, 2 or 3, got {kind}")
+        try:
+            known = kernel_kind(kind)          # the kinds of models.friction.KERNEL_KINDS
+        except ValueError as exc:
+            raise ValueError(f"ClosedLoop.{name}[{r}]: {exc}") from None
+        if known.code not in K.TWIN_KINDS:
+            raise ValueError(f"ClosedLoop.{name}[{r}]: kernel KIND {known.code} ({known.name}) has no compiled "
+                             f"twin in workbench.verify.simulation._kernels (it evaluates {list(K.TWIN_KINDS)})")
         if row[K.FS] < 0 or row[K.FC] < 0:
             raise ValueError(f"ClosedLoop.{name}[{r}]: FC and FS must be ≥ 0")
         if kind in (1.0, 2.0):

@@ -68,15 +68,12 @@ def law_from_kernel(params: np.ndarray) -> Any:
     P = np.asarray(params, dtype=float)
 
     def row(r: int):
-        kind, Fc, Fs, vs, dl, Fv = P[r]
-        if kind == 1:
-            return fr_mod.ExponentialStribeck(Fc=Fc, Fs=Fs, vs=vs, delta=dl, Fv=Fv)
-        if kind == 2:
-            return fr_mod.RationalStribeck(Fc=Fc, Fs=Fs, vs=vs, delta=dl, Fv=Fv)
-        if kind == 0 and Fs == Fc:
-            return fr_mod.Coulomb(Fc=Fc, Fv=Fv)
-        raise ValueError(f"curve: kernel row {r} ({fr_mod.KIND_NAMES.get(int(kind), kind)}, "
-                         f"Fc={Fc}, Fs={Fs}) is not a Stribeck/Coulomb curve LuGre can use")
+        kind = fr_mod.kernel_kind(P[r, fr_mod.COL_KIND])     # an unknown kind raises ValueError
+        law = kind.law(P[r])
+        if not isinstance(law, fr_mod.LUGRE_CURVE_TYPES):
+            raise ValueError(f"curve: kernel row {r} ({kind.name}, Fc={P[r, fr_mod.COL_FC]}, "
+                             f"Fs={P[r, fr_mod.COL_FS]}) is not a Stribeck/Coulomb curve LuGre can use")
+        return law
 
     pos, neg = row(0), row(1)
     if np.array_equal(P[0], P[1]):
