@@ -123,7 +123,7 @@ def design_chart(scenario: Any, params: Sequence[str], lo: Sequence[float], hi: 
     the option) for bad names or ranges.
     """
     from workbench.pipeline import _as_scenario, quick_mode
-    from workbench.verify.simulation.assemble import closed_loop
+    from workbench.verify.simulation.assemble import one_contact_loop
     from workbench.verify.orbits.fold_curve import ChartSettings, fold_curve, seed_fold
     from workbench.verify.orbits.hybrid_bvp import HybridBVPError
     from workbench.verify.orbits.shooting import ClosedLoopFlow
@@ -152,7 +152,7 @@ def design_chart(scenario: Any, params: Sequence[str], lo: Sequence[float], hi: 
     sc.resolve(base | {n1: hi[0], n2: hi[1]})
 
     def loop_of(p: np.ndarray) -> Any:
-        return closed_loop(sc.resolve(base | {n1: float(p[0]), n2: float(p[1])}))
+        return one_contact_loop(sc.resolve(base | {n1: float(p[0]), n2: float(p[1])}), "chart")
 
     # quick mode (CI, notebooks): coarser steps along the curve, same corrector tolerances
     s = settings or (ChartSettings(ds=0.08, ds_max=0.15) if quick else ChartSettings())
@@ -173,7 +173,7 @@ def design_chart(scenario: Any, params: Sequence[str], lo: Sequence[float], hi: 
     for p1 in cands:
         try:
             res = sc.resolve(base | {n1: p1, n2: p2})
-            loop = closed_loop(res)
+            loop = one_contact_loop(res, "chart")
         except ValueError as exc:
             notes.append(f"{n1} = {p1:g}: {exc}")
             continue

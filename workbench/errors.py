@@ -1,7 +1,8 @@
 """Every exception that workbench raises on purpose, in one module.
 
-Hand-written (no library code), modelled on python-control's ``control/exception.py``: one
-base class and two branches that say what the caller should do.
+Hand-written (no library code): one base class and two branches that say what the caller
+should do. (python-control's ``control/exception.py`` defines its exceptions without a shared
+base; here ``except WorkbenchError`` catches every error raised on purpose.)
 
 ::
 

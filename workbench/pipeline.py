@@ -138,10 +138,6 @@ def scenario_closed_loop(res: ResolvedScenario) -> Any:
     (:func:`~workbench.verify.simulation.assemble.closed_loop`), or the
     :class:`~workbench.verify.simulation.multi.MultiClosedLoop` of p contacts
     (:func:`~workbench.verify.simulation.assemble_multi.scenario_loop`: S1, S2, S3, S5)."""
-    if res.plant.contacts > 1:
-        from workbench.verify.simulation.assemble_multi import scenario_loop
-
-        return scenario_loop(res)
     from workbench.verify.simulation.assemble import closed_loop
 
     return closed_loop(res)

@@ -4,9 +4,10 @@ Every ``import`` / ``from … import`` in workbench/ counts, including the lazy 
 functions (a lazy import is still a dependency, only a later one). The picture:
 
     cli                                            (6)
-    sweep → maps, chart, testing                   (5, application; left to right within)
+    maps, chart, testing  →  sweep                 (5, application: maps and chart read sweeps)
     pipeline, report, plots                        (4)
-    synthesis        verify                        (3, side by side: neither imports the other)
+    synthesis        verify                        (3, side by side: neither imports the other;
+                     orbits → equilibria → simulation → budget inside verify)
     models                                         (2)
     errors, io, style, _lazy, cache                (1, foundation)
 """
@@ -30,6 +31,11 @@ LAYERS = {
     "__init__": 0,  # the package's lazy public face may name anything (module __getattr__)
 }
 SIDE_BY_SIDE = {("synthesis", "verify"), ("verify", "synthesis")}
+#: Layers inside ``verify`` (its subpackages and the shared ``budget`` module); the package's
+#: lazy public face (``verify/__init__``) may name anything.
+VERIFY_LAYERS = {"budget": 0, "simulation": 1, "equilibria": 2, "orbits": 3}
+#: Order inside the application layer 5: maps and chart read a sweep's results, not the reverse.
+APPLICATION_ORDER = {"sweep": 0, "maps": 1, "chart": 1, "testing": 1}
 #: Import cycles that exist today, each with the reason; the test fails when one disappears
 #: (then delete it here) or a new one appears. None today: keep it that way.
 KNOWN_CYCLES: set[frozenset[str]] = set()
@@ -87,6 +93,52 @@ def test_no_module_imports_one_above_it():
                 continue
             if LAYERS[b] > LAYERS[a] or (a, b) in SIDE_BY_SIDE:
                 bad.append(f"{mod} imports {dep}")
+    assert not bad, bad
+
+
+def _verify_part(mod: str) -> str | None:
+    parts = mod.split(".")
+    if len(parts) < 3 or parts[1] != "verify":
+        return None
+    return parts[2]
+
+
+def test_verify_subpackages_import_downwards():
+    """simulation < equilibria < orbits (and budget below them): the p-contact flow, the
+    equilibrium sets and the search each sit on the layer they use."""
+    parts = {_verify_part(m) for m in _imports()} - {None}
+    assert parts <= set(VERIFY_LAYERS), f"put {sorted(parts - set(VERIFY_LAYERS))} into VERIFY_LAYERS"
+    bad = []
+    for mod, deps in _imports().items():
+        a = _verify_part(mod)
+        if a is None:
+            continue
+        for dep in deps:
+            b = _verify_part(dep)
+            if b is not None and a != b and VERIFY_LAYERS[b] > VERIFY_LAYERS[a]:
+                bad.append(f"{mod} imports {dep}")
+    assert not bad, bad
+
+
+def test_application_layer_order():
+    bad = [f"{mod} imports {dep}" for mod, deps in _imports().items() for dep in deps
+           if _unit(mod) in APPLICATION_ORDER and _unit(dep) in APPLICATION_ORDER and _unit(mod) != _unit(dep)
+           and APPLICATION_ORDER[_unit(dep)] >= APPLICATION_ORDER[_unit(mod)]]
+    assert not bad, bad
+
+
+def test_every_public_name_of_every_package_resolves():
+    """Each package's ``__all__`` (lazy exports included) names something that exists."""
+    import importlib
+
+    bad = []
+    for path in sorted(ROOT.rglob("__init__.py")):
+        mod = importlib.import_module(_module(path))
+        for name in getattr(mod, "__all__", ()):
+            try:
+                getattr(mod, name)
+            except (AttributeError, ImportError) as exc:
+                bad.append(f"{mod.__name__}.{name}: {exc}")
     assert not bad, bad
 
 

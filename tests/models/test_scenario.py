@@ -247,6 +247,8 @@ def test_two_contact_stage_scenario_gains_have_p_rows() -> None:
     r = get_scenario("two-contact-stage-scenario").resolve()
     assert r.plant.contacts == 2 and r.gains["k"].shape == (2, 2) and r.gains["L"].shape == (4, 2)
     assert len(r.compensations) == 2
-    with pytest.raises(ValueError, match="MultiClosedLoop"):
-        from workbench.verify.simulation.assemble import closed_loop
-        closed_loop(r)
+    from workbench.verify.simulation.assemble import closed_loop, one_contact_loop
+
+    assert closed_loop(r).p == 2          # the p-contact loop (MultiClosedLoop)
+    with pytest.raises(ValueError, match="has 2 friction contacts; chart handles one contact"):
+        one_contact_loop(r, "chart")

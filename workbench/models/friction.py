@@ -971,6 +971,16 @@ class KernelKind:
     law: Callable[[NDArray[np.float64]], Any]
 
 
+def _stribeck_kind(code: int, name: str, g: Callable, slope: Callable, law_type: type) -> "KernelKind":
+    """The row of a Stribeck shape: rest bound FS, g − FV·s between FC and FS, a bounded
+    remainder, λ in closed form only where none is finite (δ < 1), the law ``law_type``."""
+    return KernelKind(
+        code, name, g, slope, rest_bound=lambda r: float(r[COL_FS]),
+        g_range=lambda r: (float(min(r[COL_FC], r[COL_FS])), float(max(r[COL_FC], r[COL_FS]))),
+        remainder=lambda r: (float(max(abs(r[COL_FC]), abs(r[COL_FS]))), 0.0), min_slope=_stribeck_min_slope,
+        law=lambda r: law_type(Fc=r[COL_FC], Fs=r[COL_FS], vs=r[COL_VS], delta=r[COL_DELTA], Fv=r[COL_FV]))
+
+
 #: The one table of the kernel kinds (docs/ARCHITECTURE.md): a new friction shape is one more
 #: row here, its twin in the compiled kernel (``workbench.verify.simulation._kernels._gs``) and
 #: in the CasADi BVP (``workbench.verify.orbits.hybrid_bvp._branch_expr``); everything else asks
@@ -981,20 +991,8 @@ KERNEL_KINDS: dict[int, KernelKind] = {k.code: k for k in (
                g_range=lambda r: (float(r[COL_FC]), float(r[COL_FC])),
                remainder=lambda r: (float(max(abs(r[COL_FC]), abs(r[COL_FS]))), 0.0),
                min_slope=lambda r: float(r[COL_FV]), law=_coulomb_law),
-    KernelKind(KIND_EXP, "exponential", _g_exp, _dg_exp,
-               rest_bound=lambda r: float(r[COL_FS]),
-               g_range=lambda r: (float(min(r[COL_FC], r[COL_FS])), float(max(r[COL_FC], r[COL_FS]))),
-               remainder=lambda r: (float(max(abs(r[COL_FC]), abs(r[COL_FS]))), 0.0),
-               min_slope=_stribeck_min_slope,
-               law=lambda r: ExponentialStribeck(Fc=r[COL_FC], Fs=r[COL_FS], vs=r[COL_VS], delta=r[COL_DELTA],
-                                                 Fv=r[COL_FV])),
-    KernelKind(KIND_RATIONAL, "rational", _g_rational, _dg_rational,
-               rest_bound=lambda r: float(r[COL_FS]),
-               g_range=lambda r: (float(min(r[COL_FC], r[COL_FS])), float(max(r[COL_FC], r[COL_FS]))),
-               remainder=lambda r: (float(max(abs(r[COL_FC]), abs(r[COL_FS]))), 0.0),
-               min_slope=_stribeck_min_slope,
-               law=lambda r: RationalStribeck(Fc=r[COL_FC], Fs=r[COL_FS], vs=r[COL_VS], delta=r[COL_DELTA],
-                                              Fv=r[COL_FV])),
+    _stribeck_kind(KIND_EXP, "exponential", _g_exp, _dg_exp, ExponentialStribeck),
+    _stribeck_kind(KIND_RATIONAL, "rational", _g_rational, _dg_rational, RationalStribeck),
     # g = FS − Fd·√s + FV·s is unbounded below (for Fd > 0) and its slope unbounded at 0+
     KernelKind(KIND_SQRT, "sqrt", _g_sqrt, _dg_sqrt,
                rest_bound=lambda r: float(r[COL_FS]),

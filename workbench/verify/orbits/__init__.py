@@ -43,7 +43,6 @@ _EXPORTS = {
     'bifurcation_diagram': 'workbench.verify.orbits.continuation',
     'TuningResult': 'workbench.verify.orbits.continuation',
     'tune': 'workbench.verify.orbits.continuation',
-    'auto_tune': 'workbench.verify.orbits.continuation',
     'ContinuationError': 'workbench.verify.orbits.continuation',
     'BranchPoint': 'workbench.verify.orbits.bifurcation',
     'Branch': 'workbench.verify.orbits.bifurcation',

@@ -38,6 +38,8 @@ import numpy as np
 from workbench.errors import FlowError, ShootingError
 from workbench.models.friction import kernel_force, kernel_rest_interval
 
+from workbench.verify.simulation.flows import (FlowSystem, LoopFlow, _event_kind, _event_state,  # noqa: F401
+                                               _event_time, _fd_jacobian)
 from workbench.verify.simulation.trajectory import Event, EventKind, EventLog, SimStatus, Trajectory
 
 __all__ = [
@@ -114,57 +116,6 @@ def reference_trajectory(t: Any, z: Any, events: Sequence[Any] = (), status: Any
 
 #: former name of :func:`reference_trajectory` (kept for callers)
 SimpleTrajectory = reference_trajectory
-
-
-def _event_kind(e: Any) -> str:
-    if isinstance(e, tuple):
-        return str(e[1])
-    return str(getattr(e, "kind", e))
-
-
-def _event_time(e: Any) -> float:
-    if isinstance(e, tuple):
-        return float(e[0])
-    return float(getattr(e, "t"))
-
-
-def _event_state(e: Any) -> np.ndarray:
-    if isinstance(e, tuple):
-        return np.asarray(e[2], dtype=float)
-    return np.asarray(getattr(e, "z"), dtype=float)
-
-
-class FlowSystem:
-    """Base class of the concrete flows: subclasses implement ``_integrate``."""
-
-    n: int = 0
-    odd: bool = False
-    section_index: int = 1
-    state_names: tuple[str, ...] = ()
-
-    def __call__(self, z0, T, sensitivity: bool = False):
-        return self._integrate(np.asarray(z0, dtype=float), float(T), bool(sensitivity))
-
-    def vector_field(self, z):  # pragma: no cover - abstract
-        raise NotImplementedError
-
-    def trajectory(self, z0, t_end: float, **kw) -> Trajectory:
-        _, _, info = self._integrate(np.asarray(z0, dtype=float), float(t_end), False)
-        return info["trajectory"]
-
-    def _integrate(self, z0, T, sensitivity):  # pragma: no cover - abstract
-        raise NotImplementedError
-
-
-def _fd_jacobian(f: Callable[[np.ndarray], np.ndarray], x: np.ndarray, h: float = 1e-7) -> np.ndarray:
-    n = x.size
-    J = np.empty((n, n))
-    for j in range(n):
-        hj = h * max(1.0, abs(x[j]))
-        e = np.zeros(n)
-        e[j] = hj
-        J[:, j] = (np.asarray(f(x + e)) - np.asarray(f(x - e))) / (2 * hj)
-    return J
 
 
 class ODEFlow(FlowSystem):
@@ -411,7 +362,7 @@ class CallableFlow(FlowSystem):
 # ClosedLoop adapter (workbench.verify.simulation.loop / simulate)
 # --------------------------------------------------------------------------------------------
 
-class ClosedLoopFlow(FlowSystem):
+class ClosedLoopFlow(LoopFlow):
     """A ``ClosedLoop`` (ż = A z − b F(c z) + d s F̂(g z), ARCHITECTURE.md) as a :class:`Flow`,
     through ``workbench.verify.simulation.simulator.flow`` / ``simulate`` (exact Filippov simulation with
     saltation matrices). ``odd`` is detected from the symmetry of the friction parameters."""
@@ -443,64 +394,27 @@ class ClosedLoopFlow(FlowSystem):
             ok = ok and np.allclose(cp[0], cp[1])
         return bool(ok)
 
-    # -- vector field (for the phase condition) ------------------------------------------
-    def vector_field(self, z):
-        """The Filippov vector field of the loop in the mode at z (:meth:`ClosedLoop.vector_field`)."""
-        return np.asarray(self.loop.vector_field(np.asarray(z, dtype=float)), dtype=float)
-
     def vf_jacobian(self, z):
         """Jacobian of the vector field in the mode at z (:meth:`ClosedLoop.jacobian`)."""
         return np.asarray(self.loop.jacobian(np.asarray(z, dtype=float)), dtype=float)
 
-    # -- flow -------------------------------------------------------------------------------
-    def _sim_kwargs(self):
-        kw: dict[str, Any] = {"rtol": self.rtol, "atol": self.atol}
-        if self.max_events is not None:
-            kw["max_events"] = self.max_events
-        if self.max_wall_s is not None:
-            kw["max_wall_s"] = self.max_wall_s
-        return kw
-
     def _run(self, z0, t_end, **kw):
-        """The simulator call (a subclass for another loop type replaces only this)."""
         from workbench.verify.simulation import simulator as simmod
 
         return simmod.simulate(self.loop, z0, t_end, method=self.method, **kw)
 
-    def _integrate(self, z0, T, sensitivity):
-        kw = self._sim_kwargs()
-        traj = self._run(z0, T, sensitivity=bool(sensitivity), **kw)
-        status = SimStatus.parse(traj.status)
-        if not status.completed:
-            raise FlowError(f"simulation status {status.value!r}")
-        zT = np.asarray(getattr(traj, "final_state", None) if getattr(traj, "final_state", None) is not None
-                        else np.asarray(traj.z)[-1], dtype=float)
-        Phi = None
-        if sensitivity:
-            Phi = getattr(traj, "monodromy", None)
-            if Phi is None:
-                raise FlowError("simulator returned no monodromy")
-            Phi = np.asarray(Phi, dtype=float)
-        counts = dict(traj.event_counts()) if hasattr(traj, "event_counts") else {}
-        events = getattr(traj, "events", None)
-        kinds = events.kinds() if isinstance(events, EventLog) else tuple(_event_kind(e) for e in events or ())
-        info = {"stick_phases": int(counts.get("slip_to_stick", 0)), "event_counts": counts,
-                "signature": kinds, "trajectory": traj, "status": status}
-        for bad in (EventKind.ZENO, EventKind.REPULSIVE):
-            if counts.get(bad, 0):
-                info["warning"] = f"{bad} event(s) in the flow"
-        return zT, Phi, info
-
-    def trajectory(self, z0, t_end, **kw):
-        skw = self._sim_kwargs()
-        skw.update(kw)
-        return self._run(np.asarray(z0, float), float(t_end), **skw)
-
 
 def as_flow(obj: Any, **kw) -> Any:
-    """A :class:`Flow` from a flow, a ``ClosedLoop`` (anything with ``A, b, c, friction``)."""
+    """A :class:`Flow` from a flow, a ``ClosedLoop`` (anything with ``A, b, c, friction``) or a
+    p-contact ``MultiClosedLoop`` (its :class:`~workbench.verify.simulation.multi.MultiLoopFlow`)."""
     if hasattr(obj, "vector_field") and callable(obj) and not hasattr(obj, "friction"):
         return obj
+    from workbench.verify.simulation.multi import MultiClosedLoop
+
+    if isinstance(obj, MultiClosedLoop):
+        from workbench.verify.simulation.multi import MultiLoopFlow
+
+        return MultiLoopFlow(obj, **kw)
     if all(hasattr(obj, a) for a in ("A", "b", "c", "friction")):
         return ClosedLoopFlow(obj, **kw)
     if hasattr(obj, "vector_field") and callable(obj):

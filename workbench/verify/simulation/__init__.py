@@ -1,7 +1,7 @@
 """The closed loop and its simulation: the one normal form ``ClosedLoop`` (``loop``),
 its assembly from a scenario (``assemble``, ``assemble_multi``), the compiled Filippov
 simulator (``_kernels``, ``_kernels_multi``, ``simulator``), trajectories and their
-checks (``trajectory``, ``checks``), p contacts (``multi``), sampled-data and LuGre
+checks (``trajectory``, ``checks``), the loops' flow base (``flows``), p contacts (``multi``), sampled-data and LuGre
 runs (``sampled``, ``lugre``).
 
 Public names are imported lazily from their modules."""
@@ -51,6 +51,9 @@ _EXPORTS = {
     'SymbolicLoop': 'workbench.verify.simulation.assemble',
     'symbolic_closed_loop': 'workbench.verify.simulation.assemble',
     'closed_loop': 'workbench.verify.simulation.assemble',
+    'one_contact_loop': 'workbench.verify.simulation.assemble',
+    'FlowSystem': 'workbench.verify.simulation.flows',
+    'LoopFlow': 'workbench.verify.simulation.flows',
     'loop_factory': 'workbench.verify.simulation.assemble',
     'initial_state': 'workbench.verify.simulation.assemble',
     'state_names': 'workbench.verify.simulation.assemble',

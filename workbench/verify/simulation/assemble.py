@@ -40,7 +40,7 @@ from workbench.models.structures import get_structure
 if TYPE_CHECKING:
     from workbench.verify.simulation.loop import ClosedLoop
 
-__all__ = ["SymbolicLoop", "symbolic_closed_loop", "closed_loop", "loop_factory", "initial_state",
+__all__ = ["SymbolicLoop", "symbolic_closed_loop", "closed_loop", "one_contact_loop", "loop_factory", "initial_state",
            "state_names"]
 
 
@@ -96,15 +96,25 @@ def _lambdified(structure: str, A: sp.ImmutableMatrix, B: sp.ImmutableMatrix, C:
     return fn, gain_syms
 
 
-def closed_loop(resolved: ResolvedScenario) -> "ClosedLoop":
-    """The numeric :class:`ClosedLoop` of a resolved scenario."""
+def closed_loop(resolved: ResolvedScenario) -> Any:
+    """The numeric closed loop of a resolved scenario, for any number of friction contacts: the
+    :class:`~workbench.verify.simulation.loop.ClosedLoop` of one contact, or for p > 1 the
+    :class:`~workbench.verify.simulation.multi.MultiClosedLoop` of
+    :func:`workbench.verify.simulation.assemble_multi.scenario_loop` (S1, S2, S3, S5).
+
+    Examples
+    --------
+    >>> from workbench.models.scenario import get_scenario
+    >>> closed_loop(get_scenario("two-contact-stage-scenario").resolve()).p
+    2
+    """
     from workbench.verify.simulation.loop import ClosedLoop
 
     sc = resolved.scenario
     if resolved.plant.contacts > 1:
-        raise ValueError(f"plant: {sc.plant.name} has {resolved.plant.contacts} friction contacts; this analysis "
-                         "handles one contact (p contacts: describe, simulate, orbits, synthesize, verify, synthesize-and-verify; "
-                         "in Python the MultiClosedLoop of workbench.verify.simulation.assemble_multi.scenario_loop)")
+        from workbench.verify.simulation.assemble_multi import scenario_loop
+
+        return scenario_loop(resolved)
     plant = sc.plant
     params = tuple(plant.params)
     fn, gain_shapes, merged = _numeric_form(sc.structure, plant.A, plant.B, plant.C, plant.E, state_names(sc),
@@ -174,6 +184,17 @@ def _lambdified_source(structure: str, A: sp.ImmutableMatrix, B: sp.ImmutableMat
     return source, [[k, list(M.shape)] for k, M in loop.gain_symbols.items()], bool(loop.merged)
 
 
+def one_contact_loop(resolved: ResolvedScenario, analysis: str) -> "ClosedLoop":
+    """:func:`closed_loop` for an analysis that handles one friction contact only (``analysis``
+    names it in the error): a ``ValueError`` naming the plant and its p for p > 1."""
+    if resolved.plant.contacts > 1:
+        sc = resolved.scenario
+        raise ValueError(f"plant: {sc.plant.name} has {resolved.plant.contacts} friction contacts; {analysis} "
+                         "handles one contact (p contacts: describe, simulate, orbits, synthesize, verify, "
+                         "synthesize-and-verify; in Python closed_loop, simulate, find_cycles, run_verification)")
+    return closed_loop(resolved)
+
+
 def initial_state(resolved: ResolvedScenario, index: int = 0) -> np.ndarray:
     """The closed-loop initial state z0 of the scenario's ``index``-th initial condition."""
     ic = resolved.scenario.initial[index]
@@ -188,6 +209,7 @@ def loop_factory(scenario: Scenario, name: str, base: Mapping[str, float] | None
         raise ValueError(f"param-name: {name!r} is not a design or plant parameter of {scenario.name}")
 
     def factory(p: float) -> "ClosedLoop":
-        return closed_loop(scenario.resolve(base | {name: float(p)}, gains=gains))
+        return one_contact_loop(scenario.resolve(base | {name: float(p)}, gains=gains),
+                                "continuation (bifurcate, tune)")
 
     return factory

@@ -115,14 +115,12 @@ def multi_closed_loop(num: Any, structure: str, gains: Mapping[str, Any], *,
 def scenario_loop(resolved: Any) -> MultiClosedLoop:
     """The :class:`MultiClosedLoop` of a resolved scenario (any number of contacts; structures
     S1, S2, S3, S5), with the compensation laws of ``resolved.compensations``."""
-    from workbench.verify.simulation.assemble import state_names
-
     sc = resolved.scenario
     comps = getattr(resolved, "compensations", ()) or (resolved.compensation,)
     scale = float(resolved.gains["scale"]) if "scale" in resolved.gains else 0.0
     loop = multi_closed_loop(resolved.plant, sc.structure, resolved.gains,
                              compensations=[c.kernel_params() for c in comps], scale=scale,
-                             state_names=state_names(sc))
+                             state_names=get_structure(sc.structure).state_names(sc.plant.state_names))
     C = np.atleast_2d(np.asarray(resolved.plant.C, float))
     rows = np.zeros((C.shape[0], loop.nz))
     rows[:, :C.shape[1]] = C

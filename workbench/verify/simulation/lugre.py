@@ -164,8 +164,8 @@ def simulate_lugre(system: Any, z0: Any, t_end: float, *, sigma0: float | None =
     from workbench.models.scenario import ResolvedScenario
 
     if isinstance(system, ResolvedScenario):
-        from workbench.verify.simulation.assemble import closed_loop
-        loop = closed_loop(system)
+        from workbench.verify.simulation.assemble import one_contact_loop
+        loop = one_contact_loop(system, "the LuGre plant")
         if curve is None:
             curve = system.plant.friction
     elif isinstance(system, ClosedLoop):

@@ -26,6 +26,7 @@ import numpy as np
 
 from workbench.verify.simulation import _kernels as K
 from workbench.verify.simulation import _kernels_multi as KM
+from workbench.verify.simulation.flows import LoopFlow, _fd_jacobian
 from workbench.verify.simulation.loop import ClosedLoop
 from workbench.verify.simulation.trajectory import Event, EventKind, SimStatus, Trajectory
 
@@ -510,15 +511,11 @@ def unit_modes(code: int, loop: MultiClosedLoop) -> np.ndarray:
     return out
 
 
-def _orbits_flow_base():
-    from workbench.verify.orbits.shooting import ClosedLoopFlow
-    return ClosedLoopFlow
-
-
-class MultiLoopFlow(_orbits_flow_base()):
+class MultiLoopFlow(LoopFlow):
     """A :class:`MultiClosedLoop` as a :class:`workbench.verify.orbits.shooting.Flow` (shooting, Floquet
-    multipliers, the limit-cycle search work unchanged): the ``ClosedLoopFlow`` adapter with
-    :func:`simulate_multi` as the simulator; the Poincaré section is contact 1's velocity."""
+    multipliers, the limit-cycle search work unchanged): the shared
+    :class:`~workbench.verify.simulation.flows.LoopFlow` with :func:`simulate_multi` as the
+    simulator; the Poincaré section is contact 1's velocity."""
 
     def __init__(self, loop: MultiClosedLoop, *, rtol: float = 1e-10, atol: float = 1e-12,
                  max_events: int | None = None, max_wall_s: float | None = 20.0,
@@ -542,7 +539,6 @@ class MultiLoopFlow(_orbits_flow_base()):
         return self.loop.vector_field(np.asarray(z, dtype=float))
 
     def vf_jacobian(self, z):
-        from workbench.verify.orbits.shooting import _fd_jacobian
         return _fd_jacobian(self.vector_field, np.asarray(z, dtype=float), 1e-8)
 
     def _run(self, z0, t_end, **kw):

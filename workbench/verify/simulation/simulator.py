@@ -69,6 +69,10 @@ def simulate(loop: ClosedLoop, z0, t_end: float, *, method: str = "exact",
              zeno_window: float | None = None, h_max: float | None = None) -> Trajectory:
     """Simulate ``loop`` from ``z0`` at ``t0`` to ``t_end``.
 
+    A :class:`~workbench.verify.simulation.multi.MultiClosedLoop` (p contacts) is simulated by
+    :func:`~workbench.verify.simulation.multi.simulate_multi` with the same arguments (methods
+    "exact" and "switch"; ``eps`` does not apply).
+
     Parameters
     ----------
     method
@@ -94,7 +98,14 @@ def simulate(loop: ClosedLoop, z0, t_end: float, *, method: str = "exact",
         Largest step (default t_end − t0).
     """
     if not isinstance(loop, ClosedLoop):
-        raise TypeError("simulate needs a ClosedLoop")
+        from workbench.verify.simulation.multi import MultiClosedLoop, simulate_multi
+
+        if isinstance(loop, MultiClosedLoop):   # p contacts: the p-contact kernel ("exact", "switch")
+            return simulate_multi(loop, z0, t_end, method=method, rtol=rtol, atol=atol, eta=eta,
+                                  max_events=max_events, max_wall_s=max_wall_s, sensitivity=sensitivity,
+                                  t0=t0, store_every=store_every, kappa=kappa, zeno_window=zeno_window,
+                                  h_max=h_max)
+        raise TypeError(f"simulate needs a ClosedLoop or a MultiClosedLoop, got {type(loop).__name__}")
     if method not in METHODS:
         raise ValueError(f"method must be one of {sorted(METHODS)}, got {method!r}")
     if sensitivity and method != "exact":

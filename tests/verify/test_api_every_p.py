@@ -1,0 +1,71 @@
+"""The Python API for every number of contacts, on the two-contact stage (S5, p = 2):
+``workbench.closed_loop`` gives its ``MultiClosedLoop``, ``workbench.simulate`` and
+``workbench.verify.simulate`` run it through the p-contact kernel (the same numbers as
+``simulate_multi``, which it calls), ``as_flow`` / ``search_cycles`` take the loop itself and
+``find_cycles`` the scenario; the analyses that handle one contact refuse it with a one-line
+error naming the plant and its p."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import workbench as wb
+from workbench.verify.simulation.multi import MultiClosedLoop, MultiLoopFlow, simulate_multi
+
+STAGE = "two-contact-stage-scenario"
+
+
+@pytest.fixture(scope="module")
+def stage():
+    res = wb.get_scenario(STAGE).resolve()
+    return res, wb.closed_loop(res)
+
+
+def test_closed_loop_of_a_two_contact_scenario(stage):
+    res, loop = stage
+    assert isinstance(loop, MultiClosedLoop) and loop.p == 2 == res.plant.contacts
+    from workbench.verify.simulation.assemble_multi import scenario_loop
+
+    ref = scenario_loop(res)
+    assert np.array_equal(loop.A, ref.A) and np.array_equal(loop.B, ref.B) and np.array_equal(loop.C, ref.C)
+
+
+def test_simulate_dispatches_to_the_p_contact_kernel(stage):
+    res, loop = stage
+    z0 = wb.initial_state(res)
+    tr = wb.simulate(loop, z0, 2.0)
+    ref = simulate_multi(loop, z0, 2.0)
+    # the same kernel with the same arguments: bit-identical
+    assert np.array_equal(tr.final_state, ref.final_state) and np.array_equal(tr.t, ref.t)
+    assert tr.stats["contacts"] == 2 and str(tr.status) == "completed"
+    sw = wb.simulate(loop, z0, 0.5, method="switch", eta=1e-5)
+    assert sw.method == "switch"
+    with pytest.raises(ValueError, match="method must be one of"):
+        wb.simulate(loop, z0, 0.5, method="arctan")
+    with pytest.raises(TypeError, match="ClosedLoop or a MultiClosedLoop"):
+        wb.simulate(object(), z0, 0.5)
+
+
+def test_search_takes_the_p_contact_loop_itself(stage):
+    from workbench.verify.orbits.search import search_cycles
+    from workbench.verify.orbits.shooting import as_flow
+
+    res, loop = stage
+    assert isinstance(as_flow(loop), MultiLoopFlow)
+    z0 = wb.initial_state(res)
+    half = np.maximum(np.abs(z0), 1e-3)
+    found = search_cycles(loop, (-half, half), n_initial=2, horizon=3.0, equilibria=None, perturbation=None)
+    assert found.outcomes["rest"] == 2 + found.extra_initial and not found.cycles
+
+
+def test_find_cycles_of_the_stage():
+    out = wb.find_cycles(STAGE, quick=True, n_search=2)
+    assert out["contacts"] == 2 and out["n_cycles"] == 0 and out["scenario"] == STAGE
+    assert out["outcomes"]["undecided"] == 0
+
+
+def test_one_contact_analyses_refuse_the_stage_with_its_p():
+    with pytest.raises(ValueError, match=r"has 2 friction contacts; continuation \(bifurcate, tune\) handles one"):
+        wb.bifurcate(STAGE, "comp_scale", 0.5, 1.5, quick=True)
+    with pytest.raises(ValueError, match="the LuGre plant handles one contact"):
+        wb.verify.simulate_lugre(wb.get_scenario(STAGE).resolve(), np.zeros(8), 0.1)
