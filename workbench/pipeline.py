@@ -803,7 +803,10 @@ def bifurcate(scenario: str | Scenario, param_name: str, lo: float, hi: float,
     simulations at each value), continued by pseudo-arclength both ways with bifurcation detection,
     location and branch switching (:func:`workbench.verify.orbits.continuation.bifurcation_diagram`).
     The stability of the equilibrium set is checked by perturbation at ``equilibrium_points``
-    parameter values. Returns a :class:`~workbench.verify.orbits.bifurcation.BifurcationDiagram`.
+    parameter values. A scenario with p > 1 friction contacts is continued through its
+    ``MultiLoopFlow`` (the saltation monodromy of every contact's surfaces); its equilibrium box
+    has no perturbation test (``equilibrium_points`` is ignored, the diagram's notes say so).
+    Returns a :class:`~workbench.verify.orbits.bifurcation.BifurcationDiagram`.
     """
     from workbench.verify.simulation.assemble import loop_factory
     from workbench.verify.orbits.continuation import bifurcation_diagram
@@ -819,7 +822,8 @@ def bifurcate(scenario: str | Scenario, param_name: str, lo: float, hi: float,
         raise ValueError(f"--from/--to: expected a finite range with from < to, got [{lo}, {hi}]")
     sc.resolve(base | {param_name: lo}, gains=gains)
     sc.resolve(base | {param_name: hi}, gains=gains)
-    factory = loop_factory(sc, param_name, base, gains=gains)
+    factory = loop_factory(sc, param_name, base, gains=gains, contacts="any")
+    multi = len(sc.plant.frictions) > 1
     n_seeds = n_seeds if n_seeds is not None else (3 if quick else 7)
     seeds = list(np.linspace(lo, hi, n_seeds + 2)[1:-1]) if n_seeds > 0 else []
     default = sc.design.get(param_name, sc.plant.params.get(param_name))
@@ -832,15 +836,22 @@ def bifurcate(scenario: str | Scenario, param_name: str, lo: float, hi: float,
         return search_box([tv.trajectory for tv in an.trajectories], an.bound, an.loop.position_index)
 
     n_eq = equilibrium_points if equilibrium_points is not None else (3 if quick else 7)
+    search_kwargs: dict[str, Any] = {"n_initial": 8 if quick else 16, "horizon": sc.t_end, "seed": seed}
+    if multi:   # p contacts: the equilibrium box has no perturbation test (as in the verdict's search)
+        n_eq = 0
+        search_kwargs |= {"equilibria": None, "perturbation": None}
 
     def eq_stability(p: float) -> Any:
         return perturbation_stability(factory(p), n_points=4 if quick else 8, t_end=sc.t_end, seed=seed)
 
     diagram = bifurcation_diagram(
         factory, (lo, hi), param_name=param_name, seed_params=seeds, search_box=box,
-        search_kwargs={"n_initial": 8 if quick else 16, "horizon": sc.t_end, "seed": seed},
+        search_kwargs=search_kwargs,
         equilibrium_stability=eq_stability if n_eq > 0 else None, n_equilibrium=max(n_eq, 1),
         quiet=not progress)
+    if multi:
+        diagram.notes.append(f"{len(sc.plant.frictions)} friction contacts: branches continued through the "
+                             "p-contact flow (MultiLoopFlow); no perturbation test of the equilibrium set")
     return diagram
 
 
@@ -874,14 +885,18 @@ def tune_parameter(scenario: str | Scenario, param_name: str, lo: float, hi: flo
     Raises
     ------
     ValueError
-        When the linear part is Hurwitz nowhere in ``[lo, hi]``.
+        When the linear part is Hurwitz nowhere in ``[lo, hi]``, or the scenario has p > 1
+        friction contacts (the steady-state bound along the range is the one-contact set's).
     """
     from workbench.verify.simulation.assemble import loop_factory
     from workbench.verify.orbits.continuation import tune
     from workbench.verify.equilibria.sets import steady_state_bound
 
+    from workbench.verify.simulation.assemble import one_contact_loop
+
     sc = _as_scenario(scenario)
     base = dict(overrides or {})
+    one_contact_loop(sc.resolve(base), "tune")       # p contacts: refused up front, with the reason
     linear = linear_stability_range(sc, param_name, lo, hi, base)
     if not linear:
         raise ValueError(f"tune: the linear part is not Hurwitz anywhere in {param_name} ∈ [{lo}, {hi}]")

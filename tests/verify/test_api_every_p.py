@@ -65,7 +65,22 @@ def test_find_cycles_of_the_stage():
 
 
 def test_one_contact_analyses_refuse_the_stage_with_its_p():
-    with pytest.raises(ValueError, match=r"has 2 friction contacts; continuation \(bifurcate, tune\) handles one"):
-        wb.bifurcate(STAGE, "comp_scale", 0.5, 1.5, quick=True)
+    with pytest.raises(ValueError, match=r"has 2 friction contacts; tune handles one contact"):
+        wb.tune_parameter(STAGE, "comp_scale", 0.5, 1.5, quick=True)
     with pytest.raises(ValueError, match="the LuGre plant handles one contact"):
         wb.verify.simulate_lugre(wb.get_scenario(STAGE).resolve(), np.zeros(8), 0.1)
+
+
+@pytest.mark.slow
+def test_bifurcate_continues_the_overcompensated_stage_cycle_that_orbits_finds():
+    """comp_scale = 1.3: the stick-slip cycle of tests/verify/test_multi.py (e). The diagram is
+    seeded by a search at 1.3 (n_seeds = 1 in [1.2, 1.4]) and continued through the p-contact
+    flow; its point at 1.3 is the cycle ``find_cycles`` refines there: both are shooting
+    solutions converged to 1e-8, so the periods agree to 1e-6 relative."""
+    orbit = wb.find_cycles(STAGE, {"comp_scale": 1.3}, quick=True)
+    assert orbit["n_cycles"] >= 1
+    T = orbit["cycles"][0]["period"]
+    d = wb.bifurcate(STAGE, "comp_scale", 1.2, 1.4, quick=True, n_seeds=1)
+    pts = [pt for b in d.to_dict()["branches"] for pt in b["points"] if abs(pt["param"] - 1.3) < 1e-12]
+    assert pts and any(abs(pt["period"] - T) <= 1e-6 * T for pt in pts), (T, [pt["period"] for pt in pts])
+    assert any("2 friction contacts" in n for n in d.notes)

@@ -202,14 +202,19 @@ def initial_state(resolved: ResolvedScenario, index: int = 0) -> np.ndarray:
 
 
 def loop_factory(scenario: Scenario, name: str, base: Mapping[str, float] | None = None,
-                 gains: Mapping[str, Any] | None = None) -> Callable[[float], "ClosedLoop"]:
-    """``p ↦ ClosedLoop`` with design (or plant) parameter ``name`` set to ``p`` (for continuation)."""
+                 gains: Mapping[str, Any] | None = None, *, contacts: str = "one") -> Callable[[float], "ClosedLoop"]:
+    """``p ↦ ClosedLoop`` with design (or plant) parameter ``name`` set to ``p`` (for continuation).
+
+    ``contacts="one"`` refuses a p-contact scenario (:func:`one_contact_loop`, for the analyses
+    of one contact); ``"any"`` gives its ``MultiClosedLoop`` (:func:`closed_loop`)."""
     base = dict(base or {})
     if name not in scenario.names():
         raise ValueError(f"param-name: {name!r} is not a design or plant parameter of {scenario.name}")
+    if contacts not in ("one", "any"):
+        raise ValueError(f"contacts: expected 'one' or 'any', got {contacts!r}")
 
     def factory(p: float) -> "ClosedLoop":
-        return one_contact_loop(scenario.resolve(base | {name: float(p)}, gains=gains),
-                                "continuation (bifurcate, tune)")
+        res = scenario.resolve(base | {name: float(p)}, gains=gains)
+        return closed_loop(res) if contacts == "any" else one_contact_loop(res, "this continuation")
 
     return factory
