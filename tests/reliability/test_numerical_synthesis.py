@@ -126,10 +126,6 @@ def test_time_units_do_not_change_the_verdict(tau):
     assert m1 == pytest.approx(m0, rel=1e-9)  # same normalised grid ω/ω_c; rounding in ss2tf (≤ 4e-11 seen)
 
 
-@pytest.mark.xfail(strict=True, reason="synthesis/certificate.py: P_posdef = λmin(P)/λmax(P) and Q_posdef = "
-                                        "λmin(Q)/(2‖P‖‖M‖) are taken in raw state units, so they shrink like "
-                                        "1/τ² and 1/τ³ under a change of time unit; at τ ≥ 30 the thesis design "
-                                        "(SPR, same frequency margin 0.147) is refused with Q_posdef < 1e-13")
 @pytest.mark.parametrize("tau", [30.0, 100.0, 1000.0])
 def test_time_units_xfail_certificate_not_scale_aware(tau):
     params = time_units(tau)
@@ -167,9 +163,6 @@ def test_output_units_do_not_change_the_verdict(eps):
     assert certify_plant_gains(plant, L, k).passed
 
 
-@pytest.mark.xfail(strict=True, reason="synthesis/certificate.py: the same P_posdef/Q_posdef normalisation "
-                                        "under a change of *output* unit: the SPR-equivalent gains of a "
-                                        "position measured in 1/ε units are refused for ε ≤ 1e-2")
 @pytest.mark.parametrize("eps", [1e-2, 1e-4])
 def test_output_units_xfail_certificate_not_scale_aware(eps):
     plant = _arm_with_position_unit(eps)
@@ -189,9 +182,6 @@ def test_near_unobservable_pairs_are_refused_with_the_mode():
     assert not isinstance(gs, SynthesisError)
 
 
-@pytest.mark.xfail(strict=True, reason="synthesis/kyp.py: for a near-unobservable pair that is the arm in other "
-                                        "output units (ε = 1e-4, SPR gains exist: k = 98/ε, L = [100, 80/ε]) "
-                                        "synthesize reports 'observer LMI infeasible: no (P, L, k) makes T SPR'")
 def test_near_unobservable_xfail_false_infeasible():
     plant = _arm_with_position_unit(1e-4)
     assert independent(plant, np.array([[100.0], [8e5]]), 9.8e5)[1] > 0.14
@@ -199,10 +189,6 @@ def test_near_unobservable_xfail_false_infeasible():
     assert gs.certificate["passed"]
 
 
-@pytest.mark.xfail(strict=True, reason="synthesis/kyp.py: with the Stribeck drop × 1000 (λ = −2571, ω_ref ≈ 1e5 "
-                                        "1/s) synthesize reports 'observer LMI infeasible: no (P, L, k) makes T "
-                                        "SPR', though the exact SPR set of SPEC §4 is non-empty (k > −(λ+Fv)/J, "
-                                        "l1 > k, l2 > (kλ − l1(λ+Fv))/J)")
 def test_large_friction_xfail_false_infeasible():
     params = {k: BASE[k] * 1000 for k in ("Fs_p", "Fc_p", "Fs_n", "Fc_n")}
     lam = ARM.numeric(**params).friction.sector_bound()

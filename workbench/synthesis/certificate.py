@@ -14,9 +14,9 @@ spr_high_frequency  lim ω²·λmin He Z(jω) = λmin(sym(−D H M B_f)), normal
 spr_frequency       min over a dense log grid (+ refinement) of λmin He Z(jω), normalised
 MB_controllable     PBH: min over λ(M) of σmin([M − μI, B_f]) (balanced, scaled matrices)
 HM_observable       PBH: min over λ(M) of σmin([M − μI; H])  (balanced, scaled matrices)
-P_posdef            λmin(P) / λmax(P)
-Q_posdef            λmin(Q) / (2 ‖P‖ ‖M‖)
-kyp_residual        ‖B_fᵀ P − D H‖ / (‖B_f‖ ‖P‖)  (must be < threshold)
+P_posdef            λmin(P_z) / λmax(P_z), P_z = S P S, S = diag(P)^(-1/2) (unit-free)
+Q_posdef            λmin(Q_z) / (2 ‖P_z‖ ‖M_z‖), same coordinates
+kyp_residual        ‖B_zᵀ P_z − D H_z‖ / (‖B_z‖ ‖P_z‖), same coordinates (must be < threshold)
 decay               ε / ω_c of the claimed decay ε; T(s − ε) must also pass the SPR test
 ==================  ===================================================================
 
@@ -458,16 +458,30 @@ def verify_certificate(A: np.ndarray, Bf: np.ndarray, C: np.ndarray, Ef: np.ndar
         Q = 0.5 * (Q + Q.T)
         evP = np.linalg.eigvalsh(Pm)
         evQ = np.linalg.eigvalsh(Q)
-        pd = float(evP[0] / evP[-1]) if evP[-1] > 0 else -np.inf
+        # the P-, Q- and residual margins are taken in the unit-free coordinates x = S z,
+        # S = diag(P_ii)^(-1/2) (P_z has a unit diagonal): a change of state, time, force or
+        # output units (diagonal S, scalar factors) leaves all three numbers unchanged
+        Pz, Qz, Mz, Bz, DHz = _unit_free(Pm, Q, M, Bf, DH)
+        evPz = np.linalg.eigvalsh(Pz) if Pz is not None else np.array([-np.inf, 1.0])
+        pd = float(evPz[0] / evPz[-1]) if evPz[-1] > 0 else -np.inf
         checks.append(Check("P_posdef", pd > tol["P_posdef"], pd, tol["P_posdef"], ">",
-                            "λmin(P)/λmax(P)", {"lambda_min": float(evP[0])}))
-        qd = float(evQ[0] / (2.0 * _norm(Pm) * _norm(M)))
+                            "λmin(P_z)/λmax(P_z), P_z = S P S, S = diag(P)^(-1/2)",
+                            {"lambda_min": float(evP[0])}))
+        if Pz is not None:
+            qd = float(np.linalg.eigvalsh(Qz)[0] / (2.0 * _norm(Pz) * _norm(Mz)))
+        else:
+            qd = -np.inf
         checks.append(Check("Q_posdef", qd > tol["Q_posdef"], qd, tol["Q_posdef"], ">",
-                            "λmin(Q)/(2‖P‖‖M‖)", {"lambda_min": float(evQ[0])}))
-        res = float(_norm(Bf.T @ Pm - DH) / (_norm(Bf) * _norm(Pm))) if np.any(Bf.T @ Pm - DH) else 0.0
+                            "λmin(Q_z)/(2‖P_z‖‖M_z‖) in the coordinates of P_posdef",
+                            {"lambda_min": float(evQ[0])}))
+        if Pz is None:
+            res = float("inf")
+        else:
+            Rz = Bz.T @ Pz - DHz
+            res = float(_norm(Rz) / (_norm(Bz) * _norm(Pz))) if np.any(Rz) else 0.0
         extra = {} if raw_residual is None else {"solver_residual": float(raw_residual)}
         checks.append(Check("kyp_residual", res < tol["kyp_residual"], res, tol["kyp_residual"],
-                            "<", "‖B_fᵀP − DH‖/(‖B_f‖‖P‖)", extra))
+                            "<", "‖B_zᵀP_z − DH_z‖/(‖B_z‖‖P_z‖) in the coordinates of P_posdef", extra))
         if evP[0] > 0 and evP[-1] > 0:
             alpha = float(np.sqrt(evP[-1] / evP[0]))
             beta = float(evQ[0] / (2.0 * evP[-1]))
@@ -480,6 +494,23 @@ def verify_certificate(A: np.ndarray, Bf: np.ndarray, C: np.ndarray, Ef: np.ndar
             checks.append(dcheck)
     return Certificate(P=Pm, Q=Q, M=M, H=H, D=Dv, lam_design=lamv, alpha=alpha, beta=beta,
                        eps_P=epsP, decay_rate=decay, checks=tuple(checks), label=label)
+
+
+def _unit_free(P: np.ndarray, Q: np.ndarray, M: np.ndarray, Bf: np.ndarray, DH: np.ndarray):
+    """``(S P S, S Q S, S⁻¹ M S, S⁻¹ B_f, DH S)`` with ``S = diag(P_ii)^(-1/2)``, or Nones.
+
+    In these coordinates P has a unit diagonal, so the certificate's margins do not depend on
+    the units the states are written in (a diagonal change of coordinates x = T z maps P to
+    TPT and leaves S P S unchanged); ``None`` when some P_ii ≤ 0 (P is not positive definite).
+    """
+    dg = np.diag(P)
+    if not np.all(np.isfinite(dg)) or np.any(dg <= 0):
+        return None, None, None, None, None
+    s = 1.0 / np.sqrt(dg)
+    Pz = P * s[:, None] * s[None, :]
+    Qz = Q * s[:, None] * s[None, :]
+    Mz = M * s[None, :] / s[:, None]
+    return 0.5 * (Pz + Pz.T), 0.5 * (Qz + Qz.T), Mz, Bf / s[:, None], DH * s[None, :]
 
 
 def _confirm_decay(M: np.ndarray, Bf: np.ndarray, DH: np.ndarray, epsP: float, wc: float,

@@ -23,8 +23,9 @@ With ``H = E − kC``, ``M = A − LC − λBH``, ``Y = PL`` and ``PB = Hᵀ``:
     [ E − kC                         −1/(2|λ|)   ]  ⪯ 0,
 
 so ``Q = −(PM + MᵀP) ⪰ 2εP`` (V = eᵀPe decays at rate 2ε, ‖e‖ at rate ε), then
-``L = P⁻¹Y``. The problem is solved in balanced, time-normalised coordinates (x = Tz,
-t → ωt, see :class:`_ObserverLMI`) and P is finally polished so that BᵀP = H holds to
+``L = P⁻¹Y``. The problem is solved in unit-free coordinates (states, outputs, friction
+force, contact velocity and time scaled by :class:`UnitScaling`, so that the same physical
+plant written in other units gives the same LMI and the same physical gains) and P is finally polished so that BᵀP = H holds to
 rounding (:func:`~workbench.synthesis.certificate.polish_P`). For λ ≥ 0 the
 design uses λ_d = min(λ, 0) = 0, i.e. drops the (non-positive) −2λHᵀH term: a sufficient
 condition, since the sector [λ, ∞) lies inside [0, ∞).
@@ -363,14 +364,135 @@ def _solver_const(solver: str):
     raise SynthesisError(f"solver: unsupported {solver!r} (use CLARABEL or SCS)", kind="input")
 
 
-class _ObserverLMI:
-    """The observer LMI for one structure, in scaled coordinates; all data are cvxpy
-    Parameters (DPP), so a new plant of the same structure re-uses the compiled problem.
+@dataclass(frozen=True)
+class UnitScaling:
+    """Unit-free coordinates of an observer design problem (SPEC §4; ours, not in the thesis).
 
-    Scaled coordinates (see :class:`_Runner`): x = T z (T diagonal, from balancing A/ω),
-    time scaled by ω. Then ``P = T⁻ᵀP_sT⁻¹``, ``Y = ω T⁻ᵀ Y_s``, ``L = ω T L_s``, k unchanged,
-    ε = ω ε_s, and the LMI keeps its form with (A_s, B_s, C_s, E_s, λ_s) =
-    (T⁻¹AT/ω, T⁻¹B, CT, ET, λ/ω).
+    ``x = T z`` (T = diag(t)), ``y = S y′`` (S = diag(so)), friction force ``F = σ F′`` and
+    contact velocity ``v = ν v′`` per contact, time ``t = t′/ω``. The scaled data are ::
+
+        A_s = T⁻¹AT/ω,  B_s = T⁻¹B_f diag(σ)/ω,  C_s = S⁻¹CT,  E_s = diag(ν)⁻¹E_fT,
+        λ_s = λ ν/σ,   ε_s = ε/ω,
+
+    and a scaled solution maps back as ``L = ω T L_s S⁻¹``, ``K = diag(ν) K_s S⁻¹``,
+    ``P = c T⁻¹P_sT⁻¹`` (c fixes B_fᵀP = DH with Σ D = p), ``Y = PL``.
+
+    ω is ``ω_ref = max(ρ(A), maxᵢ |λᵢ|·|Eᵢbᵢ|)`` (a rate, independent of every unit but the
+    time unit, which it follows). t, so, σ, ν minimise Σ (log |entry|)² over the non-zero
+    entries of A_s (off the diagonal), B_s, C_s, E_s and λ_s — a linear least-squares problem
+    in the logarithms. A change of units (state, output, force, velocity, time) shifts the
+    logarithms of the data by a vector in the range of that problem, so the optimal residual,
+    i.e. the scaled data, is the same in every unit system (to rounding): the LMI solved, and
+    hence the design, is unit-invariant, and the gains change only by their units.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> A = np.array([[0.0, 1.0], [0.0, -3.04]]); B = np.array([[0.0], [38.5]])
+    >>> C = np.array([[1.0, 0.0]]); E = np.array([[0.0, 1.0]])
+    >>> u1 = UnitScaling.of(A, B, C, E, [-1.6])
+    >>> u2 = UnitScaling.of(A * [[1, 1e3], [1, 1]], B, C * 1e3, E, [-1.6])  # state x1 in mm, y in µm
+    >>> bool(np.allclose(u1.scale(A, B, C, E, [-1.6])[0], u2.scale(A * [[1, 1e3], [1, 1]], B, C * 1e3, E, [-1.6])[0]))
+    True
+    """
+
+    t: np.ndarray
+    so: np.ndarray
+    sigma: np.ndarray
+    nu: np.ndarray
+    omega: float
+
+    @staticmethod
+    def of(A: np.ndarray, Bf: np.ndarray, C: np.ndarray, Ef: np.ndarray, lam: Any,
+           omega: float | None = None) -> "UnitScaling":
+        """The scaling of the problem (A, B_f, C, E_f, λ); ω defaults to ω_ref."""
+        A, Bf, C, Ef = (np.atleast_2d(np.asarray(X, float)) for X in (A, Bf, C, Ef))
+        n, p, m = A.shape[0], Bf.shape[1], C.shape[0]
+        lam = np.broadcast_to(np.asarray(lam, float).ravel(), (p,))
+        if omega is None:
+            rA = float(np.max(np.abs(np.linalg.eigvals(A)))) if n else 0.0
+            fr = float(np.max(np.abs(np.minimum(lam, 0.0)) * np.abs(np.einsum("ij,ji->i", Ef, Bf))))
+            omega = max(rA, fr) or 1.0
+        lw = math.log(omega)
+        # unknowns: log t (n), log so (m), log σ (p), log ν (p)
+        it, io, isg, inu = 0, n, n + m, n + m + p
+        rows, rhs = [], []
+
+        def add(val: float, plus: Sequence[int], minus: Sequence[int], const: float = 0.0) -> None:
+            if val != 0.0 and math.isfinite(val):
+                r = np.zeros(n + m + 2 * p)
+                for j in plus:
+                    r[j] += 1.0
+                for j in minus:
+                    r[j] -= 1.0
+                rows.append(r)
+                rhs.append(-(math.log(abs(val)) + const))
+
+        for i in range(n):
+            for j in range(n):
+                if i != j:
+                    add(A[i, j], [it + j], [it + i], -lw)
+        for i in range(n):
+            for c in range(p):
+                add(Bf[i, c], [isg + c], [it + i], -lw)
+        for r_ in range(m):
+            for j in range(n):
+                add(C[r_, j], [it + j], [io + r_])
+        for c in range(p):
+            for j in range(n):
+                add(Ef[c, j], [it + j], [inu + c])
+            add(float(lam[c]), [inu + c], [isg + c])
+        if rows:
+            x = np.linalg.lstsq(np.array(rows), np.array(rhs), rcond=None)[0]
+        else:
+            x = np.zeros(n + m + 2 * p)
+        x = np.clip(x, -700.0, 700.0)
+        ex = np.exp(x)
+        return UnitScaling(ex[it:io], ex[io:isg], ex[isg:inu], ex[inu:], float(omega))
+
+    def scale(self, A: np.ndarray, Bf: np.ndarray, C: np.ndarray, Ef: np.ndarray, lam: Any):
+        """``(A_s, B_s, C_s, E_s, λ_s)``."""
+        t, so, sg, nu, w = self.t, self.so, self.sigma, self.nu, self.omega
+        lam = np.asarray(lam, float).ravel()
+        return ((A * t[None, :]) / t[:, None] / w, Bf * sg[None, :] / t[:, None] / w,
+                C * t[None, :] / so[:, None], Ef * t[None, :] / nu[:, None], lam * nu / sg)
+
+    def gains(self, Ls: np.ndarray, Ks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Scaled (L_s, K_s) → physical (L, K)."""
+        return (self.omega * self.t[:, None] * Ls / self.so[None, :],
+                self.nu[:, None] * Ks / self.so[None, :])
+
+    def gains_scaled(self, L: np.ndarray, K: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Physical (L, K) → scaled (L_s, K_s)."""
+        return (L * self.so[None, :] / self.t[:, None] / self.omega,
+                K * self.so[None, :] / self.nu[:, None])
+
+    def lyapunov(self, Ps: np.ndarray, Ys: np.ndarray, ds: np.ndarray):
+        """Scaled (P_s, Y_s, d_s) → physical (P, Y, D) with B_fᵀP = diag(D)H and Σ D = p."""
+        t, w = self.t, self.omega
+        r = w * ds / (self.sigma * self.nu)
+        c = ds.size / float(np.sum(r))
+        P = c * Ps / t[:, None] / t[None, :]
+        Y = c * w * Ys / t[:, None] / self.so[None, :]
+        return 0.5 * (P + P.T), Y, c * r
+
+    def lyapunov_scaled(self, P: np.ndarray, Y: np.ndarray, D: np.ndarray):
+        """Physical (P, Y, D) → scaled (P_s, Y_s) (inverse of :meth:`lyapunov`, up to c)."""
+        t, w = self.t, self.omega
+        r = w * np.ones_like(D) / (self.sigma * self.nu)
+        c = float(np.mean(D / r))
+        Ps = P * t[:, None] * t[None, :] / c
+        Ys = Y * t[:, None] * self.so[None, :] / (c * w)
+        return 0.5 * (Ps + Ps.T), Ys
+
+
+class _ObserverLMI:
+    """The observer LMI for one structure, in the unit-free coordinates of
+    :class:`UnitScaling`; all data are cvxpy Parameters (DPP), so a new plant of the same
+    structure re-uses the compiled problem. The LMI keeps its form in those coordinates
+    (A_s, B_s, C_s, E_s, λ_s, ε_s), and so do the gain bounds: ``‖Wk vec(K_s)‖ ≤ kmax`` (Wk
+    = identity for a scaled bound, the unit weights for a bound in physical units) and the
+    sufficient ‖L‖ bound ``P_s ⪰ q S2``, ``[P_s, Y_s; Y_sᵀ, q R] ⪰ 0``.
     """
 
     def __init__(self, n: int, m: int, p: int, masks: tuple[tuple[bool, ...], ...], objective: str,
@@ -384,10 +506,10 @@ class _ObserverLMI:
         self.C = cp.Parameter((m, n), name="C")
         self.eps = cp.Parameter(nonneg=True, name="eps")
         self.Pmin = cp.Parameter((n, n), name="Pmin")       # P_s ⪰ Pmin
-        self.S2 = cp.Parameter((n, n), name="TtT") if L_bound else None  # TᵀT
-        self.Tinv = cp.Parameter((n, n), name="Tinv") if objective == "min-Y" else None
+        self.S2 = cp.Parameter((n, n), name="S2") if L_bound else None
+        self.R = cp.Parameter((m, m), name="R") if L_bound else None
         self.kmax = cp.Parameter(nonneg=True, name="kmax") if k_bound else None
-        self.rho = cp.Parameter(nonneg=True, name="rho2") if L_bound else None  # holds ρ²/ω²
+        self.Wk = cp.Parameter((p * m, p * m), name="Wk") if k_bound else None
         cons = [self.P >> self.Pmin]
         if p == 1:
             self.K = cp.Variable((1, m), name="k")
@@ -422,23 +544,24 @@ class _ObserverLMI:
                 Mx = X
             cons.append(0.5 * (Mx + Mx.T) << 0)
         self.qk = self.qL = None
+        KG = cp.vec(self.K if p == 1 else self.G, order="F")
         if k_bound:
             if p == 1:
-                cons.append(cp.norm(cp.vec(self.K, order="F"), 2) <= self.kmax)
+                cons.append(cp.norm(self.Wk @ KG, 2) <= self.kmax)
             else:
                 self.qk = cp.Variable(nonneg=True, name="qk")
-                cons += [self.d >= self.qk, cp.norm(cp.vec(self.G, order="F"), 2) <= self.kmax * self.qk]
+                cons += [self.d >= self.qk, cp.norm(self.Wk @ KG, 2) <= self.kmax * self.qk]
         if L_bound:
             # sufficient: P ⪰ qI and [P, Y; Yᵀ, ρ²qI] ⪰ 0 ⇒ q LᵀL ⪯ LᵀPL ⪯ ρ²q I ⇒ ‖L‖₂ ≤ ρ;
-            # scaled: P_s ⪰ q TᵀT and [P_s, Y_s; Y_sᵀ, (ρ/ω)² q I] ⪰ 0
+            # in scaled coordinates P_s ⪰ q S2 and [P_s, Y_s; Y_sᵀ, q R] ⪰ 0
             self.qL = cp.Variable(nonneg=True, name="qL")
             cons.append(self.P >> self.qL * self.S2)
-            Z = cp.bmat([[self.P, self.Y], [self.Y.T, self.rho * self.qL * np.eye(m)]])
+            Z = cp.bmat([[self.P, self.Y], [self.Y.T, self.qL * self.R]])
             cons.append(0.5 * (Z + Z.T) >> 0)
         if objective == "min-k":
-            obj = cp.Minimize(cp.norm(cp.vec(self.K if p == 1 else self.G, order="F"), 2))
+            obj = cp.Minimize(cp.norm(KG, 2))
         elif objective == "min-Y":
-            obj = cp.Minimize(cp.norm(cp.vec(self.Tinv @ self.Y, order="F"), 2))  # ∝ ‖Y‖_F unscaled
+            obj = cp.Minimize(cp.norm(cp.vec(self.Y, order="F"), 2))
         else:
             obj = cp.Minimize(0)
         self.problem = cp.Problem(obj, cons)
@@ -458,16 +581,19 @@ class _Sol:
     qk: float | None = None
     qL: float | None = None
     rho_scaled: float | None = None
+    Ps: np.ndarray | None = None      # the solver's scaled P_s, Y_s
+    Ys: np.ndarray | None = None
+    k_norm_bounded: float | None = None  # the bounded norm ‖Wk vec(K_s)‖ (or of G_s) at the solution
+    L_ratio: float | None = None         # λmax of the bounded quadratic form / (q R), ≤ 1
 
     @property
     def L(self) -> np.ndarray:
         return np.linalg.solve(self.P, self.Y)
 
 
-
-
 class _Runner:
-    """Scales the data, sets the parameters, solves, unscales, accounts compile/solver time."""
+    """Scales the data (:class:`UnitScaling`), sets the parameters, solves, maps the solution
+    back, accounts compile/solver time."""
 
     def __init__(self, d: _Data, verts: list[_Vertex], solver: str) -> None:
         self.d, self.verts, self.solver = d, verts, solver.upper()
@@ -477,27 +603,30 @@ class _Runner:
         self.n_solves = 0
         self.new_structures = 0
         self.last_status = ""
-        nE = float(np.linalg.norm(d.Ef, 2))
-        nB = float(np.linalg.norm(d.Bf, 2))
-        self.sP = nE / nB
         self.masks = tuple(tuple(bool(x < 0) for x in v.lam_d) for v in verts)
-        # scaling: time by ω, states by the balancing of A/ω
         self.w = _omega_ref(d)
-        self.t = _balance(d.A / self.w)
-        t, w = self.t, self.w
-        self.As = [(v.A * t[None, :]) / t[:, None] / w for v in verts]
-        self.Bs = d.Bf / t[:, None]
-        self.Cs = d.C * t[None, :]
-        self.Es = d.Ef * t[None, :]
+        self.u = u = UnitScaling.of(d.A, d.Bf, d.C, d.Ef, d.lam_d, omega=self.w)
+        self.t = u.t
+        self.As = [u.scale(v.A, d.Bf, d.C, d.Ef, v.lam_d)[0] for v in verts]
+        _, self.Bs, self.Cs, self.Es, _ = u.scale(d.A, d.Bf, d.C, d.Ef, d.lam_d)
         # W = 1/(2 s |λ_s|); capping W (tiny |λ|) only adds conservatism: 1/W_cap ≥ 2|λ_s|
         wcap = 1e10 * float(np.linalg.norm(self.Es, 2) * np.linalg.norm(self.Bs, 2))
-        with np.errstate(divide="ignore", over="ignore"):
-            self.Ws = [None if not np.any(v.lam_d < 0) else
-                       np.minimum(w / (2.0 * v.s[v.lam_d < 0] * np.abs(v.lam_d[v.lam_d < 0])), wcap)
-                       for v in verts]
+        self.Ws = []
+        for v in verts:
+            neg = v.lam_d < 0
+            if not np.any(neg):
+                self.Ws.append(None)
+                continue
+            lam_s = np.abs(v.lam_d[neg]) * u.nu[neg] / u.sigma[neg]
+            with np.errstate(divide="ignore", over="ignore"):
+                self.Ws.append(np.minimum(1.0 / (2.0 * v.s[neg] * lam_s), wcap))
         tol = SOLVER_TOL.get(self.solver, 1e-8)
         self.sP_s = float(np.linalg.norm(self.Es, 2) / np.linalg.norm(self.Bs, 2))
         self.tau_s = 10.0 * tol * self.sP_s
+        m, p = d.m, d.p
+        #: vec(K) = Wk_phys · vec(K_s) (column-major): K = diag(ν) K_s diag(1/so)
+        self.Wk_phys = np.kron(np.diag(1.0 / u.so), np.diag(u.nu))
+        self.Wk_scaled = np.eye(p * m)
 
     def structure(self, objective: str, k_bound: bool, L_bound: bool) -> _ObserverLMI:
         key = ("obs", self.d.n, self.d.m, self.d.p, self.masks, objective, k_bound, L_bound, self.solver)
@@ -508,43 +637,61 @@ class _Runner:
             self.new_structures += 1
         return s
 
+    def k_bound_scaled_floor(self) -> float:
+        """The natural scale of ‖K_s‖: 0.1·‖E_s‖/‖C_s‖ (floor of the default k bound)."""
+        return 0.1 * float(np.linalg.norm(self.Es, 2)) / float(np.linalg.norm(self.Cs, 2))
+
+    def k_scaled_to_phys(self, kmax_s: float) -> float | None:
+        """A bound on ‖K_s‖ in physical units when that is one number (one contact, one output)."""
+        if self.d.p == 1 and self.d.m == 1:
+            return float(kmax_s * self.u.nu[0] / self.u.so[0])
+        return None
+
     def solve(self, eps: float, *, objective: str = "feasible", kmax: float | None = None,
               rho: float | None = None, strict: bool = False, tau: float | None = None,
-              tau_scaled_rel: float | None = None, weight: str = "scaled",
-              rho_scaled: float | None = None) -> _Sol | None:
+              tau_scaled_rel: float | None = None, rho_scaled: float | None = None,
+              kmax_scaled: float | None = None) -> _Sol | None:
         """Solve at decay ε [1/s]; ``None`` when infeasible (``strict`` re-raises solver crashes).
 
         P margin: default P_s ⪰ τ_s I (10 × solver tolerance × ‖E_s‖/‖B_s‖); ``tau`` imposes
-        P ⪰ τI in original coordinates, ``tau_scaled_rel`` P_s ⪰ r·(‖E_s‖/‖B_s‖)·I. ``weight``
-        selects the min-Y objective ‖Y_s‖ (``scaled``) or ‖Y‖ in original units (``orig``).
-        ``rho`` bounds ‖L‖₂ (original units, sufficient condition); ``rho_scaled`` instead
-        bounds the scaled gain ‖L_s‖₂ = ‖T⁻¹L‖₂/ω (same condition in scaled coordinates).
+        P ⪰ τI in original coordinates, ``tau_scaled_rel`` P_s ⪰ r·(‖E_s‖/‖B_s‖)·I.
+        ``kmax`` bounds ‖K‖ in physical units, ``kmax_scaled`` ‖K_s‖ (unit-free).
+        ``rho`` bounds ‖L‖₂ (physical units, sufficient condition); ``rho_scaled`` instead
+        bounds the scaled gain ‖L_s‖₂ (same condition in scaled coordinates).
         """
         if rho is not None and rho_scaled is not None:
             raise SynthesisError("L_bound cannot be combined with the min-gain bound", kind="input")
+        if kmax is not None and kmax_scaled is not None:
+            raise SynthesisError("k_bound: give a physical or a scaled bound, not both", kind="input")
         cp = _cp()
-        s = self.structure(objective, kmax is not None, rho is not None or rho_scaled is not None)
-        d, t, w = self.d, self.t, self.w
+        kb = kmax if kmax is not None else kmax_scaled
+        s = self.structure(objective, kb is not None, rho is not None or rho_scaled is not None)
+        d, t, w, u = self.d, self.t, self.w, self.u
         s.Bt.value = self.Bs.T
         s.E.value = self.Es
         s.C.value = self.Cs
         s.eps.value = float(eps) / w
         if tau is not None:
-            s.Pmin.value = float(tau) * np.diag(t ** 2)
+            # P ⪰ τI ⇔ P_s ⪰ (τ/c) T², c = σν/ω (one contact) resp. the normalisation of D
+            r = w / (u.sigma * u.nu)
+            cc = d.p / float(np.sum(r))
+            s.Pmin.value = float(tau) / cc * np.diag(t ** 2)
         elif tau_scaled_rel is not None:
             s.Pmin.value = float(tau_scaled_rel) * self.sP_s * np.eye(d.n)
         else:
             s.Pmin.value = self.tau_s * np.eye(d.n)
         if s.S2 is not None:
-            s.S2.value = np.eye(d.n) if rho_scaled is not None else np.diag(t ** 2)
-        if s.Tinv is not None:
-            s.Tinv.value = np.diag(1.0 / t) if weight == "orig" else np.eye(d.n)
+            if rho_scaled is not None:
+                s.S2.value = np.eye(d.n)
+                s.R.value = float(rho_scaled) ** 2 * np.eye(d.m)
+            else:
+                s.S2.value = np.diag(t ** 2)
+                s.R.value = (float(rho) / w) ** 2 * np.diag(u.so ** 2)
         if s.dmin is not None:
             s.dmin.value = 1e-6
         if s.kmax is not None:
-            s.kmax.value = float(kmax)
-        if s.rho is not None:
-            s.rho.value = float(rho_scaled) ** 2 if rho_scaled is not None else (float(rho) / w) ** 2
+            s.kmax.value = float(kb)
+            s.Wk.value = self.Wk_phys if kmax is not None else self.Wk_scaled
         for Av, Wv, Ap, Wp in zip(self.As, self.Ws, s.A, s.W):
             Ap.value = Av
             if Wp is not None:
@@ -575,39 +722,60 @@ class _Runner:
         if status != "optimal" or s.P.value is None:
             return None
         Ps = np.asarray(s.P.value, float)
+        Ps = 0.5 * (Ps + Ps.T)
         Ys = np.asarray(s.Y.value, float)
-        P = Ps / t[:, None] / t[None, :]
-        Y = w * Ys / t[:, None]
         if d.p == 1:
-            K = np.asarray(s.K.value, float).reshape(1, d.m)
-            dv = np.ones(1)
+            KGs = np.asarray(s.K.value, float).reshape(1, d.m)
+            ds = np.ones(1)
+            Ks = KGs
         else:
-            dv = np.asarray(s.d.value, float).ravel()
-            K = np.asarray(s.G.value, float) / dv[:, None]
+            ds = np.asarray(s.d.value, float).ravel()
+            KGs = np.asarray(s.G.value, float)
+            Ks = KGs / ds[:, None]
+        P, Y, dv = u.lyapunov(Ps, Ys, ds)
+        K = u.gains(np.zeros((d.n, d.m)), Ks)[1]
         if not (np.all(np.isfinite(P)) and np.all(np.isfinite(Y)) and np.all(np.isfinite(K))):
             return None
-        return _Sol(float(eps), P, Y, K, dv, status, kmax, rho,
+        knb = None
+        if s.Wk is not None:
+            knb = float(np.linalg.norm(s.Wk.value @ KGs.ravel(order="F")))
+        lr = None
+        if s.qL is not None:
+            q = float(s.qL.value)
+            try:
+                Rm = s.R.value
+                Lq = Ys.T @ np.linalg.solve(Ps, Ys)
+                lr = float(np.max(np.linalg.eigvals(np.linalg.solve(Rm, Lq)).real)) / max(q, 1e-300)
+            except np.linalg.LinAlgError:
+                lr = None
+        return _Sol(float(eps), P, Y, K, dv, status, kmax if kmax is not None else kmax_scaled, rho,
                     None if s.qk is None else float(s.qk.value),
-                    None if s.qL is None else float(s.qL.value), rho_scaled)
+                    None if s.qL is None else float(s.qL.value), rho_scaled, Ps, Ys, knb, lr)
 
     def lyapunov_rate(self, sol: _Sol) -> float:
-        """min over vertices of ½λmin(P⁻¹Q_v) for the raw solution (bisection bookkeeping)."""
+        """min over vertices of ½λmin(P⁻¹Q_v) (bisection bookkeeping), evaluated in the scaled
+        coordinates (the rate is coordinate-free; the scaled P_s is the better conditioned)."""
         import scipy.linalg as sla
-        P = 0.5 * (sol.P + sol.P.T)
+        if sol.Ps is None:
+            return 0.0
+        Ps = sol.Ps
+        u, d = self.u, self.d
         try:
-            L = np.linalg.solve(P, sol.Y)
+            Ls = np.linalg.solve(Ps, sol.Ys)
         except np.linalg.LinAlgError:
             return 0.0
-        H = self.d.Ef - sol.K @ self.d.C
+        Ks = u.gains_scaled(np.zeros((d.n, d.m)), sol.K)[1]
+        Hs = self.Es - Ks @ self.Cs
         rates = []
-        for v in self.verts:
-            M = v.A - L @ self.d.C - v.Bf @ np.diag(v.lam_d) @ H
-            Q = -(P @ M + M.T @ P)
+        for v, As in zip(self.verts, self.As):
+            lam_s = v.lam_d * u.nu / u.sigma
+            Ms = As - Ls @ self.Cs - self.Bs @ np.diag(v.s * lam_s) @ Hs
+            Q = -(Ps @ Ms + Ms.T @ Ps)
             try:
-                rates.append(0.5 * float(sla.eigh(0.5 * (Q + Q.T), P, eigvals_only=True)[0]))
+                rates.append(0.5 * float(sla.eigh(0.5 * (Q + Q.T), Ps, eigvals_only=True)[0]))
             except (np.linalg.LinAlgError, ValueError):
                 return 0.0
-        return min(rates)
+        return min(rates) * self.w
 
 
 # ---------------------------------------------------------------------------------------
@@ -726,13 +894,16 @@ def synthesize_observer(A: Any, B: Any, C: Any, E: Any, lam: Any, *, objective: 
     objective : {"feasible", "max-decay", "min-gain"}
         ``feasible``: a solution with decay ≥ ``decay`` (default the relative margin
         ε₀ = 10⁻³ ω_ref, retried once at ε₀/1000): the interior-point solution of the
-        feasibility problem in balanced, time-normalised coordinates (gains not shaped).
+        feasibility problem in the unit-free coordinates of :class:`UnitScaling` (gains not
+        shaped; the same physical gains in every unit system).
         ``max-decay``: the largest decay by bisection (generalised eigenvalue problem) under
         ``k_bound``/``L_bound`` or the documented defaults; the design returned is the
         largest decay whose independent certificate passes, found by bisection on the certified
         side below the supremum (``bounds["decay_sup"]``); ``bounds["decay_backoff"]`` =
         1 − decay/sup says how far it backed off (:func:`_certified_max_decay`). ``min-gain``: the smallest
-        certified bound ρ_s ≥ ‖T⁻¹L‖₂/ω on the observer gain in those coordinates, by
+        certified bound ρ_s ≥ ‖L_s‖₂, L_s = T⁻¹LS/ω, on the observer gain in those coordinates
+        (‖L‖ in physical units is not unit-invariant — it adds rad and mm — so the objective is
+        stated in the dimensionless coordinates, where it is), by
         bisection on the sufficient condition P_s ⪰ qI, [P_s, Y_s; Y_sᵀ, ρ_s²qI] ⪰ 0 (‖L‖ is
         not convex in (P, Y), SPEC §4); ‖L‖ and ‖k‖ are reported in ``bounds``.
     decay : float, optional
@@ -878,14 +1049,14 @@ def _verify(d: _Data, verts: list[_Vertex], sol: _Sol, run: _Runner, objective: 
 def _active(d: _Data, sol: _Sol, bounds: dict[str, Any]) -> list[str]:
     """Which gain bounds are (within 0.1 %) active at a solution."""
     act = []
-    if sol.kmax is not None:
-        if d.p == 1:
-            if float(np.linalg.norm(sol.K)) >= (1 - 1e-3) * sol.kmax:
-                act.append("k_bound")
-        elif sol.qk is not None and float(np.linalg.norm(sol.K * sol.d[:, None])) >= (1 - 1e-3) * sol.kmax * sol.qk:
+    if sol.kmax is not None and sol.k_norm_bounded is not None:
+        lim = sol.kmax * (sol.qk if (d.p > 1 and sol.qk is not None) else 1.0)
+        if sol.k_norm_bounded >= (1 - 1e-3) * lim:
             act.append("k_bound")
-    if sol.rho is not None and sol.qL is not None:
-        if _lpl(sol) >= (1 - 1e-3) * sol.rho ** 2 * sol.qL:
+    L_set = sol.rho is not None or (sol.rho_scaled is not None and
+                                    str(bounds.get("L_bound_source") or "").startswith("default"))
+    if L_set and sol.L_ratio is not None:
+        if sol.L_ratio >= 1 - 1e-3:
             act.append("L_bound")
     if bounds.get("decay_cap_hit"):
         act.append("decay_cap")
@@ -894,29 +1065,41 @@ def _active(d: _Data, sol: _Sol, bounds: dict[str, Any]) -> list[str]:
 
 def _max_decay(run: _Runner, d: _Data, eps0: float, wref: float, kmax: float | None,
                rho: float | None, bounds: dict[str, Any], infeasible, eps_req: float | None) -> "_DecaySearch":
+    """Bisection on the decay under the user's bounds (physical units) or the documented
+    defaults, which are set in the unit-free coordinates of :class:`UnitScaling` (so that the
+    default design does not depend on the units): ``‖K_s‖ ≤ 2 × min feasible ‖K_s‖`` and, when
+    some C b_i ≠ 0, ``‖L_s‖ ≤ 10 ρ_s0`` (sufficient condition)."""
     cap = DECAY_CAP_FACTOR * wref
     bounds["decay_cap"] = cap
     eps_base = eps0 if eps_req is None else eps_req * (1.0 + 2.0 * DECAY_BACKOFF)
+    kw: dict[str, Any] = {}
+    if kmax is not None:
+        kw["kmax"] = kmax
+    if rho is not None:
+        kw["rho"] = rho
     if kmax is None:
-        s = run.solve(eps_base, objective="min-k", rho=rho, strict=True)
+        s = run.solve(eps_base, objective="min-k", strict=True, **kw)
         if s is None:
             raise infeasible(f"decay ε ≥ {eps_base:.4g} 1/s")
-        kref = float(np.linalg.norm(s.K))
-        floor = 0.1 * wref * float(np.linalg.norm(d.Ef, 2)) / float(np.linalg.norm(d.C, 2))
-        kmax = DEFAULT_K_BOUND_FACTOR * max(kref, floor)
-        bounds.update(k_bound=kmax, k_bound_source=f"default: {DEFAULT_K_BOUND_FACTOR:g} × min feasible ‖k‖ "
-                                                   f"({kref:.4g})")
-    lo = run.solve(eps_base, kmax=kmax, rho=rho, strict=True)
+        Ks = run.u.gains_scaled(np.zeros((d.n, d.m)), s.K)[1] * (s.d[:, None] if d.p > 1 else 1.0)
+        kref = float(np.linalg.norm(Ks))
+        kw["kmax_scaled"] = kmax_s = DEFAULT_K_BOUND_FACTOR * max(kref, run.k_bound_scaled_floor())
+        phys = run.k_scaled_to_phys(kmax_s)
+        bounds.update(k_bound=phys if phys is not None else kmax_s, k_bound_scaled=kmax_s,
+                      k_bound_source=f"default: {DEFAULT_K_BOUND_FACTOR:g} × min feasible ‖k‖ in unit-free "
+                                     f"coordinates ({kref:.4g})" + ("" if phys is not None else " (scaled units)"))
+    lo = run.solve(eps_base, strict=True, **kw)
     if lo is None:
         raise infeasible(f"decay ε ≥ {eps_base:.4g} 1/s")
     nC = float(np.linalg.norm(d.C, 2))
     CBnz = np.linalg.norm(d.C @ d.Bf, axis=0) > STRUCT_ZERO_RTOL * nC * np.linalg.norm(d.Bf, axis=0)
     if rho is None and np.any(CBnz):
-        rho0 = _rho_of(lo)
-        rho = DEFAULT_L_BOUND_FACTOR * rho0
-        bounds.update(L_bound=rho, L_bound_source=f"default: {DEFAULT_L_BOUND_FACTOR:g} × ρ₀ = √(λmax(LᵀPL)/λmin(P)) "
-                                                  f"of the ε₀ design (C·B ≠ 0: L enters the decay bound)")
-        lo2 = run.solve(eps_base, kmax=kmax, rho=rho)
+        rho0 = _scaled_rho(run, lo)
+        kw["rho_scaled"] = rho_s = DEFAULT_L_BOUND_FACTOR * rho0
+        bounds.update(L_bound=None, L_bound_scaled=rho_s,
+                      L_bound_source=f"default: {DEFAULT_L_BOUND_FACTOR:g} × ρ_s0 = √(λmax(L_sᵀP_sL_s)/λmin(P_s)) "
+                                     f"of the ε₀ design in unit-free coordinates (C·B ≠ 0: L enters the decay bound)")
+        lo2 = run.solve(eps_base, **kw)
         if lo2 is not None:
             lo = lo2
     feas: list[_Sol] = [lo]
@@ -925,7 +1108,7 @@ def _max_decay(run: _Runner, d: _Data, eps0: float, wref: float, kmax: float | N
     e = e_lo
     while e < cap:
         e = min(4.0 * e, cap)
-        s = run.solve(e, kmax=kmax, rho=rho)
+        s = run.solve(e, **kw)
         if s is None:
             e_hi = e
             break
@@ -936,7 +1119,7 @@ def _max_decay(run: _Runner, d: _Data, eps0: float, wref: float, kmax: float | N
         e_hi = e_lo
     while e_hi / e_lo > 1.0 + DECAY_RTOL:
         mid = math.sqrt(e_lo * e_hi)
-        s = run.solve(mid, kmax=kmax, rho=rho)
+        s = run.solve(mid, **kw)
         if s is None:
             e_hi = mid
         else:
@@ -947,7 +1130,7 @@ def _max_decay(run: _Runner, d: _Data, eps0: float, wref: float, kmax: float | N
     bounds["decay_sup"] = float(e_lo)
     bounds["active"] = _active(d, best, bounds)  # the bounds that limit the supremum
 
-    return _DecaySearch(best=best, solve_at=lambda eps: run.solve(eps, kmax=kmax, rho=rho), floor=feas[-1])
+    return _DecaySearch(best=best, solve_at=lambda eps: run.solve(eps, **kw), floor=feas[-1])
 
 
 @dataclass(frozen=True)
@@ -1021,19 +1204,6 @@ def _certified_max_decay(search: _DecaySearch, verify, bounds: dict[str, Any]) -
     return done(design, f_ok)
 
 
-def _lpl(sol: _Sol) -> float:
-    """λmax(LᵀPL) = λmax(YᵀP⁻¹Y)."""
-    P = 0.5 * (sol.P + sol.P.T)
-    return float(np.linalg.eigvalsh(sol.Y.T @ np.linalg.solve(P, sol.Y))[-1])
-
-
-def _rho_of(sol: _Sol) -> float:
-    """Smallest ρ of the sufficient L-bound condition met by this solution."""
-    P = 0.5 * (sol.P + sol.P.T)
-    pmin = max(float(np.linalg.eigvalsh(P)[0]), 1e-300)
-    return math.sqrt(max(_lpl(sol), 0.0) / pmin)
-
-
 def _feasible(run: _Runner, eps: float, kmax: float | None, rho: float | None) -> Iterator[_Sol]:
     """Feasibility candidates, lazily (later attempts run only if an earlier candidate is
     rejected by the verification): (1) the plain feasibility problem in balanced,
@@ -1065,10 +1235,7 @@ def _feasible(run: _Runner, eps: float, kmax: float | None, rho: float | None) -
 
 def _scaled_rho(run: _Runner, sol: _Sol) -> float:
     """Smallest ρ_s of the scaled sufficient bound met by a solution: √(λmax(L_sᵀP_sL_s)/λmin(P_s))."""
-    t, w = run.t, run.w
-    Ps = sol.P * t[:, None] * t[None, :]
-    Ps = 0.5 * (Ps + Ps.T)
-    Ys = sol.Y * t[:, None] / w
+    Ps, Ys = sol.Ps, sol.Ys
     pmin = float(np.linalg.eigvalsh(Ps)[0])
     if pmin <= 0:
         return float("inf")
@@ -1078,7 +1245,7 @@ def _scaled_rho(run: _Runner, sol: _Sol) -> float:
 def _min_gain(run: _Runner, eps: float, kmax: float | None, bounds: dict[str, Any],
               infeasible, allow_fallback: bool, eps0: float) -> Iterator[_Sol]:
     """min-gain: minimise a certified bound ρ_s ≥ ‖L_s‖₂ on the observer gain in the
-    balanced, time-normalised coordinates (L_s = T⁻¹L/ω, so the bound weighs every state in
+    unit-free coordinates of :class:`UnitScaling` (L_s = T⁻¹LS/ω, so the bound weighs every state in
     its natural scale), by bisection on ρ_s of the sufficient condition
     ``P_s ⪰ qI, [P_s, Y_s; Y_sᵀ, ρ_s²qI] ⪰ 0`` (quasi-convex; ‖L‖ itself is not convex in
     (P, Y), SPEC §4). The bracket starts from the ρ_s met by the plain feasible solution.
@@ -1109,8 +1276,8 @@ def _min_gain(run: _Runner, eps: float, kmax: float | None, bounds: dict[str, An
                 lo = mid
             else:
                 hi, hi_sol = mid, sol
-        bounds.update(L_bound_scaled=hi, L_bound_source="min-gain: minimised certified bound ρ_s ≥ ‖T⁻¹L‖₂/ω "
-                                                        "(balanced, time-normalised coordinates)")
+        bounds.update(L_bound_scaled=hi, L_bound_source="min-gain: minimised certified bound ρ_s ≥ ‖T⁻¹LS‖₂/ω "
+                                                        "(unit-free coordinates)")
     else:
         bounds["note"] = "min-gain bound bisection failed numerically; plain feasible design returned"
 
