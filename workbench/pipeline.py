@@ -285,15 +285,44 @@ def analyse_loop(scenario: str | Scenario, overrides: Mapping[str, float] | None
         ics = [None] * len(z0s)
     verdicts = []
     for i, (z0, ic) in enumerate(zip(z0s, ics)):
-        tr = _simulate(res, loop, z0, T, method=method, rtol=rtol, atol=atol, **sim_kwargs)
         label = f"trajectory {i} from x0={list(ic.x0)}" if ic is not None else f"trajectory {i}"
-        tv = trajectory_verdict(loop, tr, eq, index=i, label=label,
-                                x0=None if ic is None else ic.x0, xhat0=None if ic is None else ic.xhat0)
+        tv = _verdict_at_rest_horizon(
+            lambda T_, z0=z0: _simulate(res, loop, z0, T_, method=method, rtol=rtol, atol=atol, **sim_kwargs),
+            lambda tr, label=label, ic=ic: trajectory_verdict(
+                loop, tr, eq, index=i, label=label, x0=None if ic is None else ic.x0,
+                xhat0=None if ic is None else ic.xhat0), loop, T)
         verdicts.append(tv)
         reasons += list(tv.reasons)
     return LoopAnalysis(res, loop, eq, bound, eq_report, tuple(verdicts), tuple(reasons), T,
                         {"equilibria_s": t_eq, "simulation_s": time.perf_counter() - t0,
                          "total_s": time.perf_counter() - t_all})
+
+
+def _verdict_at_rest_horizon(simulate: Any, verdict: Any, loop: Any, T: float) -> TrajectoryVerdict:
+    """The trajectory verdict over the scenario's horizon T, or over the longer horizon a slowly
+    converging loop needs (:func:`workbench.verify.simulation.horizon.extend_until_rest`; the
+    entry's ``horizon_extension`` says which)."""
+    from workbench.verify.simulation.horizon import extend_until_rest
+    from workbench.verify.simulation.trajectory import SimStatus
+
+    def judge(tr: Any) -> tuple[bool, bool, TrajectoryVerdict]:
+        tv = verdict(tr)
+        r = tv.rest
+        moving = (r is not None and not r.converged and not r.at_rest and not tv.oscillation.oscillating
+                  and SimStatus.parse(tr.status).completed)
+        return tv.passed, moving, tv
+
+    first = simulate(T)
+    tv0 = verdict(first)
+    r = tv0.rest
+    motion = None if r is None else max(float(r.stationarity), abs(float(r.contact_velocity or 0.0)))
+    rate = -float(np.max(np.linalg.eigvals(np.asarray(loop.A, dtype=float)).real))
+    ext = extend_until_rest(simulate, judge, first, T, rate=rate, motion=motion, tol=REST_TOL)
+    if not ext.extended:
+        return tv0
+    tv = ext.judged
+    entry = dict(tv.entry) | {"horizon_extension": ext.to_dict()}
+    return TrajectoryVerdict(tv.index, tv.trajectory, tv.rest, tv.oscillation, tv.final_error, tv.reasons, entry)
 
 
 def _simulate(res: ResolvedScenario, loop: Any, z0: Any, T: float, *, method: str, rtol: float, atol: float,
@@ -547,7 +576,9 @@ def synthesize_gains(scenario: str | Scenario | SynthesisInputs, overrides: Mapp
 
 
 def default_decay(scenario: str | Scenario, overrides: Mapping[str, float] | None = None) -> float:
-    """Default observer decay for the main job: half the slowest controller rate, 0.5·min|Re λ(A + BN)| [1/s].
+    """Default observer decay for the main job: half the slowest controller rate, 0.5·min|Re λ(A + BN)| [1/s],
+    and at most half the decay the plant's fixed modes allow (the antiresonance zeros of a
+    two-mass drive: :func:`workbench.synthesis.kyp.decay_bound`); the main job then says so.
 
     The observer error then dies out at least about as fast as the controlled transient, and the
     ``min-gain`` objective keeps the gains as small as that allows (SPEC §4: the attainable decay is
@@ -557,7 +588,15 @@ def default_decay(scenario: str | Scenario, overrides: Mapping[str, float] | Non
     sc = _as_scenario(scenario)
     res = sc.resolve(dict(overrides or {}))
     eig = np.linalg.eigvals(res.plant.A + res.plant.B @ np.asarray(res.gains["N"], dtype=float))
-    return float(0.5 * np.min(np.abs(eig.real)))
+    return min(float(0.5 * np.min(np.abs(eig.real))), 0.5 * _fixed_mode_bound(res.plant).bound)
+
+
+def _fixed_mode_bound(plant: Any) -> Any:
+    """The decay no observer of this plant exceeds (:func:`workbench.synthesis.kyp.decay_bound`)."""
+    from workbench.synthesis.kyp import decay_bound
+
+    Bf, Ef = getattr(plant, "Bf", None), getattr(plant, "Ef", None)
+    return decay_bound(plant.A, plant.B if Bf is None else Bf, plant.C, plant.E if Ef is None else Ef)
 
 
 def synthesize_and_verify(scenario: str | Scenario, overrides: Mapping[str, float] | None = None, *,
@@ -571,10 +610,17 @@ def synthesize_and_verify(scenario: str | Scenario, overrides: Mapping[str, floa
     gains = None
     if get_structure(sc.structure).designable:
         t0 = time.perf_counter()
+        note = None
         if decay is None and objective == "min-gain":
             decay = default_decay(sc, overrides)
+            fm = _fixed_mode_bound(sc.resolve(dict(overrides or {})).plant)
+            if decay >= 0.5 * fm.bound * (1 - 1e-12):
+                note = (f"default decay target backed off to {decay:.4g} 1/s, half the bound {fm.bound:.4g} 1/s "
+                        f"set by the plant's fixed mode(s) {fm.describe()}")
         syn = synthesize_gains(sc, overrides, objective=objective, decay=decay, robust_pct=robust_pct,
                                controller=controller, controller_options=controller_options, solver=solver)
+        if note:
+            syn["notes"] = list(syn.get("notes") or []) + [note]
         gains = {"N": syn["N"], "L": syn["L"], "k": syn["k"]}
         synthesis = {k: v for k, v in syn.items() if k != "gainset"}
         synthesis["wall_time_s"] = time.perf_counter() - t0

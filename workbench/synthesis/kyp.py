@@ -76,6 +76,9 @@ from .errors import Check, SynthesisError
 __all__ = [
     "ObserverDesign",
     "synthesize_observer",
+    "UnitScaling",
+    "DecayBound",
+    "decay_bound",
     "certify_observer",
     "structural_checks",
     "clear_cache",
@@ -313,6 +316,98 @@ def structural_checks(A: Any, B: Any, C: Any, E: Any, lam: Any) -> list[Check]:
     return checks
 
 
+@dataclass(frozen=True)
+class DecayBound:
+    """The observer decay no gains can exceed: the plant's fixed modes (SPEC §4; ours).
+
+    A zero z of (A, B_f, [C; E_f]) — a direction x₀ with (zI − A)x₀ = B_f u₀, C x₀ = 0,
+    E_f x₀ = 0 — stays a zero of T(s) = DH(sI − M)⁻¹B_f for every (L, k): H x₀ = 0 and
+    (zI − M)x₀ = B_f u₀ (M = A − LC − B_fΛH is A changed by output injection through C and
+    feedback of H through B_f). Then any KYP certificate with Q ⪰ 2εP and B_fᵀP = DH gives
+    ``2 Re(z + ε)·x₀*Px₀ = x₀*(P(M + εI) + (M + εI)ᵀP)x₀ + 2 Re(x₀*PB_f u₀) ≤ 0`` (the last
+    term is (DHx₀)*u₀ = 0), so **ε ≤ −Re z**. E.g. the motor-encoder two-mass drive (friction on
+    the motor): the load's antiresonance ``J_l s² + c_s s + k_s`` (motor held) is such a zero.
+
+    Attributes
+    ----------
+    bound : float
+        ``min(−Re z)`` over the fixed zeros [1/s]; ``inf`` when there are none.
+    modes : tuple of complex
+        The fixed zeros, slowest first.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> A = np.array([[0, 0, 1, 0], [0, 0, 0, 1], [-2e3, 2e3, -6.0, 5.0], [666.7, -666.7, 1.667, -1.667]])
+    >>> b = decay_bound(A, [[0], [0], [100.0], [0]], [[1, 0, 0, 0]], [[0, 0, 1, 0]])
+    >>> round(b.bound, 3), round(abs(b.modes[0].imag), 1)
+    (0.833, 25.8)
+    """
+
+    bound: float
+    modes: tuple[complex, ...]
+
+    def describe(self) -> str:
+        """``s = −0.833 ± 25.8j`` style list of the fixed modes."""
+        seen, out = [], []
+        for z in self.modes:
+            if any(abs(z.conjugate() - w) <= 1e-9 * max(1.0, abs(w)) for w in seen):
+                continue
+            seen.append(z)
+            out.append(f"s = {z.real:.4g} ± {abs(z.imag):.4g}j" if abs(z.imag) > 1e-12 * max(1.0, abs(z))
+                       else f"s = {z.real:.4g}")
+        return ", ".join(out)
+
+
+def decay_bound(A: Any, B: Any, C: Any, E: Any) -> DecayBound:
+    """The fixed modes of an S5 observer design and the decay bound they set (:class:`DecayBound`).
+
+    Parameters
+    ----------
+    A : (n, n) array
+        Plant matrix [1/s].
+    B : (n, p) array
+        Friction input columns.
+    C : (m, n) array
+        Measurement matrix.
+    E : (p, n) array
+        Contact-velocity rows.
+
+    Returns
+    -------
+    DecayBound
+        The finite zeros of the square system (A, B_f, E_f) (generalised eigenvalues of the
+        Rosenbrock pencil) whose zero direction is invisible in y as well (‖C x₀‖ ≤ 1e-8
+        ‖C‖‖x₀‖ in balanced coordinates), and ``bound = min(−Re z)``.
+    """
+    import scipy.linalg as sla
+    d = _prepare(A, B, C, E, np.zeros(np.atleast_2d(np.asarray(B, float)).shape[1]
+                                       if np.asarray(B).ndim > 1 else 1))
+    u = UnitScaling.of(d.A, d.Bf, d.C, d.Ef, np.ones(d.p), omega=_omega_ref(d))
+    As, Bs, Cs, Es, _ = u.scale(d.A, d.Bf, d.C, d.Ef, np.ones(d.p))
+    n, p = d.n, d.p
+    Mp = np.block([[As, Bs], [Es, np.zeros((p, p))]])
+    Np = np.block([[np.eye(n), np.zeros((n, p))], [np.zeros((p, n + p))]])
+    try:
+        w, V = sla.eig(Mp, Np)
+    except (np.linalg.LinAlgError, ValueError):
+        return DecayBound(math.inf, ())
+    nC = float(np.linalg.norm(Cs, 2)) or 1.0
+    modes = []
+    for z, v in zip(w, V.T):
+        if not np.isfinite(z) or abs(z) > 1e8:
+            continue
+        x0 = v[:n]
+        nx = float(np.linalg.norm(x0))
+        if nx == 0.0 or float(np.linalg.norm(Cs @ x0)) > 1e-8 * nC * nx:
+            continue
+        modes.append(complex(z) * u.omega)
+    modes.sort(key=lambda z: (z.real, -z.imag))
+    modes = tuple(sorted(modes, key=lambda z: -z.real))
+    bound = min((-z.real for z in modes), default=math.inf)
+    return DecayBound(float(bound), modes)
+
+
 def _precheck(d: _Data, label: str = "") -> list[Check]:
     checks = structural_checks(d.A, d.Bf, d.C, d.Ef, d.lam_d)
     for c in checks:
@@ -506,7 +601,7 @@ class _ObserverLMI:
         self.C = cp.Parameter((m, n), name="C")
         self.eps = cp.Parameter(nonneg=True, name="eps")
         self.Pmin = cp.Parameter((n, n), name="Pmin")       # P_s ⪰ Pmin
-        self.S2 = cp.Parameter((n, n), name="S2") if L_bound else None
+        self.S2 = cp.Parameter((n, n), name="Lbound_P") if L_bound else None
         self.R = cp.Parameter((m, m), name="R") if L_bound else None
         self.kmax = cp.Parameter(nonneg=True, name="kmax") if k_bound else None
         self.Wk = cp.Parameter((p * m, p * m), name="Wk") if k_bound else None
@@ -945,12 +1040,30 @@ def synthesize_observer(A: Any, B: Any, C: Any, E: Any, lam: Any, *, objective: 
     if precheck:
         for v in verts:
             _precheck(_Data(v.A, v.Bf, d.C, d.Ef, v.lam_d, v.lam_d), v.label)
-    run = _Runner(d, verts, solver)
     wref = _omega_ref(d)
     eps0 = DECAY_MARGIN_REL * wref
     eps_req = None if decay is None else float(decay)
     eps_lmi = eps0 if eps_req is None else eps_req * (1.0 + 2.0 * DECAY_BACKOFF)
     notes: list[str] = []
+    reach = min((decay_bound(v.A, v.Bf, d.C, d.Ef) for v in verts), key=lambda b: b.bound)
+    if precheck and reach.bound <= 0.0:
+        raise SynthesisError(
+            f"refused: structurally impossible: the plant's fixed mode(s) {reach.describe()} (zeros of "
+            f"(A, B, [C; E]) that no observer gain moves) are not in the open left half-plane, so T(s) "
+            f"cannot be SPR for any gains [SPEC §4]", kind="structural")
+    if eps_req is not None and eps_lmi >= reach.bound:
+        raise SynthesisError(
+            f"decay: the requested {eps_req:.4g} 1/s is out of reach: every observer keeps the plant's fixed "
+            f"mode(s) {reach.describe()} (zeros of (A, B, [C; E]): invisible in y and in the contact velocity), "
+            f"so no certified decay reaches {reach.bound:.4g} 1/s [SPEC §4]; ask for less than "
+            f"{reach.bound / (1.0 + 2.0 * DECAY_BACKOFF):.4g} 1/s",
+            kind="input", details={"decay_bound": reach.bound, "fixed_modes": reach.describe()})
+    if eps_req is None and eps0 >= 0.5 * reach.bound:
+        eps0 = 0.5 * reach.bound
+        eps_lmi = eps0
+        notes.append(f"decay margin ε₀ lowered to half the fixed-mode bound {reach.bound:.4g} 1/s "
+                     f"({reach.describe()})")
+    run = _Runner(d, verts, solver)
     if np.any(d.lam > 0):
         notes.append("λ > 0 for some contact: the −2λHᵀH term is dropped (designed for λ = 0, sufficient)")
     bounds: dict[str, Any] = {"k_bound": None if k_bound is None else float(k_bound),
@@ -958,6 +1071,8 @@ def synthesize_observer(A: Any, B: Any, C: Any, E: Any, lam: Any, *, objective: 
                               "L_bound": None if L_bound is None else float(L_bound),
                               "L_bound_source": None if L_bound is None else "user",
                               "decay_cap": None, "active": []}
+    if math.isfinite(reach.bound):
+        bounds.update(decay_bound=reach.bound, fixed_modes=reach.describe())
 
     def infeasible(msg: str) -> SynthesisError:
         b = [f"{k}={v:.4g}" for k, v in (("|k|≤", bounds["k_bound"]), ("‖L‖≤", bounds["L_bound"]))
@@ -1070,6 +1185,8 @@ def _max_decay(run: _Runner, d: _Data, eps0: float, wref: float, kmax: float | N
     default design does not depend on the units): ``‖K_s‖ ≤ 2 × min feasible ‖K_s‖`` and, when
     some C b_i ≠ 0, ``‖L_s‖ ≤ 10 ρ_s0`` (sufficient condition)."""
     cap = DECAY_CAP_FACTOR * wref
+    if bounds.get("decay_bound") is not None:
+        cap = min(cap, float(bounds["decay_bound"]))
     bounds["decay_cap"] = cap
     eps_base = eps0 if eps_req is None else eps_req * (1.0 + 2.0 * DECAY_BACKOFF)
     kw: dict[str, Any] = {}
