@@ -18,7 +18,8 @@ Plant level
     :func:`box_vertices` (``design``) → :class:`GainSet` (``gainset``).
 python-control
     :func:`spr_transfer`, :func:`observer_ss`, :func:`closed_loop_ss` (``lti``; also methods of
-    :class:`GainSet`).
+    :class:`GainSet`); :func:`is_spr` (``passivity``: strict positive realness of a
+    StateSpace/TransferFunction by a scaled KYP LMI, with its margin).
 Closed-form rules (sympy)
     ``workbench.synthesis.rules``.
 Errors
@@ -44,6 +45,8 @@ _LAZY = {
     "box_vertices": "design",
     "GainSet": "gainset", "GainSetError": "gainset",
     "spr_transfer": "lti", "observer_ss": "lti", "closed_loop_ss": "lti",
+    "is_spr": "passivity", "SPRResult": "passivity",
+    "decay_bound": "kyp", "DecayBound": "kyp", "UnitScaling": "kyp",
 }
 
 __all__ = ["Check", "SynthesisError", *_LAZY]

@@ -338,8 +338,10 @@ class DecayBound:
     Examples
     --------
     >>> import numpy as np
-    >>> A = np.array([[0, 0, 1, 0], [0, 0, 0, 1], [-2e3, 2e3, -6.0, 5.0], [666.7, -666.7, 1.667, -1.667]])
-    >>> b = decay_bound(A, [[0], [0], [100.0], [0]], [[1, 0, 0, 0]], [[0, 0, 1, 0]])
+    >>> Jm, Jl, ks, cs, Fv = 0.01, 0.03, 20.0, 0.05, 0.01     # library "two-mass-drive"
+    >>> A = np.array([[0, 0, 1, 0], [0, 0, 0, 1], [-ks / Jm, ks / Jm, -(cs + Fv) / Jm, cs / Jm],
+    ...               [ks / Jl, -ks / Jl, cs / Jl, -cs / Jl]])
+    >>> b = decay_bound(A, [[0], [0], [1 / Jm], [0]], [[1, 0, 0, 0]], [[0, 0, 1, 0]])
     >>> round(b.bound, 3), round(abs(b.modes[0].imag), 1)
     (0.833, 25.8)
     """
