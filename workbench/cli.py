@@ -640,7 +640,7 @@ def _write_trajectory(path: Any, tr: Any, names: Any) -> None:
 @app.command()
 @guarded
 def synthesize(scenario: str = typer.Argument(..., help="Built-in scenario name or TOML file (structure S5)."),
-               objective: str = typer.Option("feasible", "--objective", help="feasible | max-decay | min-gain"),
+               objective: str = typer.Option("feasible", "--objective", help="feasible | max-decay | min-gain | min-noise"),
                decay: Optional[float] = typer.Option(None, "--decay", help="Required observer decay rate ε [1/s]."),
                robust: Optional[float] = typer.Option(None, "--robust", help="Impose the LMI on a ±PCT % parameter box."),
                controller: str = typer.Option("scenario", "--controller", help="scenario | lqr | place | lmi"),
@@ -889,8 +889,8 @@ def synthesize_and_verify(
         scenario: str = typer.Argument("thesis-6.5-rotating-arm", help="Built-in scenario name or TOML file."),
         param: Optional[list[str]] = ParamOpt,
         objective: str = typer.Option("min-gain", "--objective",
-                                      help="feasible | max-decay | min-gain (default: smallest gains for a decay of "
-                                           "half the slowest controller rate)"),
+                                      help="feasible | max-decay | min-gain | min-noise (default: smallest gains for a "
+                                           "decay of half the slowest controller rate)"),
         decay: Optional[float] = typer.Option(None, "--decay", help="Required observer decay rate [1/s]."),
         robust: Optional[float] = typer.Option(None, "--robust", help="Robust synthesis over a ±PCT % box."),
         controller: str = typer.Option("scenario", "--controller", help="scenario | lqr | place | lmi"),

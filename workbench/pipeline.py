@@ -611,7 +611,7 @@ def synthesize_and_verify(scenario: str | Scenario, overrides: Mapping[str, floa
     if get_structure(sc.structure).designable:
         t0 = time.perf_counter()
         note = None
-        if decay is None and objective == "min-gain":
+        if decay is None and objective in ("min-gain", "min-noise"):
             decay = default_decay(sc, overrides)
             fm = _fixed_mode_bound(sc.resolve(dict(overrides or {})).plant)
             if decay >= 0.5 * fm.bound * (1 - 1e-12):

@@ -52,7 +52,7 @@ def physical(L, k, l, ly, tau):
 
 
 @pytest.mark.parametrize("objective,decay", [("feasible", None), ("feasible", 20.0), ("min-gain", None),
-                                             ("min-gain", 20.0), ("max-decay", None)])
+                                             ("min-gain", 20.0), ("max-decay", None), ("min-noise", 20.0)])
 def test_same_physical_gains_in_every_unit_system(objective, decay):
     ref = None
     for name, (l, ly, tau) in UNITS.items():

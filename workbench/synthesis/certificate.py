@@ -51,6 +51,8 @@ __all__ = [
     "pbh_observability_margin",
     "hurwitz_margin",
     "polish_P",
+    "noise_gain",
+    "noise_rms",
     "TOLERANCES",
     "DECAY_BACKOFF",
 ]
@@ -226,6 +228,117 @@ def frequency_margin(M: np.ndarray, Bf: np.ndarray, DH: np.ndarray, *, n_freq: i
     best = min(cands, key=lambda c: c[0])
     return {"min": best[0], "omega_min": best[1], "at_zero": r0, "high_freq": rinf,
             "omega_c": wc, "s0": float(s0)}
+
+
+def noise_gain(A: np.ndarray, C: np.ndarray, E: np.ndarray, L: np.ndarray, k: np.ndarray, *,
+               out_weight: np.ndarray | None = None, n_freq: int = 1500) -> dict[str, float]:
+    """Peak gain (H∞ norm, by a dense frequency sweep) of the measurement-noise channel of S5.
+
+    With y = Cx + n the observer error obeys e' = (A − LC)e − L n − B_f ΔF and the velocity the
+    compensation is evaluated at [6.11] has the error ŵ − w = −(E − kC)e + k n. Without the
+    friction difference ΔF this is the linear channel ``G(s) = (E − kC)(sI − A + LC)⁻¹L + k``
+    (from n to ŵ − w, up to sign). Returned: ``hinf`` = max over a log grid (6 decades around the
+    spectrum of A − LC, plus points around every resonance, refined by a bounded scalar search)
+    and at ω = 0, ∞ of ‖G(jω) W‖₂ (W = ``out_weight``, a per-output column weight, default 1),
+    ``omega_peak`` [rad/s], ``hurwitz`` (A − LC Hurwitz; ``hinf`` is ``inf`` otherwise).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> A = np.array([[0.0, 1.0], [0.0, -3.04]])
+    >>> g = noise_gain(A, np.array([[1.0, 0.0]]), np.array([[0.0, 1.0]]), np.array([[100.0], [80.0]]), 98.0)
+    >>> g["hurwitz"], g["hinf"] >= 98.0      # at least the feed-through k at ω → ∞
+    (True, True)
+    """
+    A = np.asarray(A, float)
+    n = A.shape[0]
+    C = np.atleast_2d(np.asarray(C, float))
+    m = C.shape[0]
+    E = np.atleast_2d(np.asarray(E, float))
+    L = np.asarray(L, float).reshape(n, m)
+    K = np.asarray(k, float).reshape(E.shape[0], m)
+    W = np.ones(m) if out_weight is None else np.asarray(out_weight, float).ravel()
+    Mn = A - L @ C
+    H = E - K @ C
+    hm, _ = hurwitz_margin(Mn)
+    if hm <= 0:
+        return {"hinf": float("inf"), "omega_peak": float("nan"), "hurwitz": False}
+    I = np.eye(n)
+    LW, KW = L * W[None, :], K * W[None, :]
+
+    def gain(wv: np.ndarray) -> np.ndarray:
+        X = np.linalg.solve(1j * wv[:, None, None] * I[None] - Mn[None],
+                            np.broadcast_to(LW.astype(complex), (wv.size, n, m)))
+        G = H[None] @ X + KW[None]
+        return np.linalg.norm(G, ord=2, axis=(1, 2))
+
+    w, _ = _grid(Mn, n_freq)
+    g = gain(w)
+    i = int(np.argmax(g))
+    best, wpk = float(g[i]), float(w[i])
+    if 0 < i < w.size - 1:
+        res = minimize_scalar(lambda t: -float(gain(np.array([np.exp(t)]))[0]),
+                              bounds=(np.log(w[i - 1]), np.log(w[i + 1])), method="bounded",
+                              options={"xatol": 1e-8})
+        if -res.fun > best:
+            best, wpk = float(-res.fun), float(np.exp(res.x))
+    g0 = float(np.linalg.norm(H @ np.linalg.solve(-Mn, LW) + KW, 2))
+    ginf = float(np.linalg.norm(KW, 2))
+    for val, wv in ((g0, 0.0), (ginf, float("inf"))):
+        if val > best:
+            best, wpk = val, wv
+    return {"hinf": best, "omega_peak": wpk, "hurwitz": True}
+
+
+def noise_rms(A: np.ndarray, C: np.ndarray, E: np.ndarray, L: np.ndarray, k: np.ndarray, h: float, *,
+              out_weight: np.ndarray | None = None, n_freq: int = 4000) -> dict[str, float]:
+    """Mean-square gain of the S5 noise channel for a sampled white measurement noise.
+
+    ``J = ‖k W‖² + h‖G_sp W‖₂²`` with ``G_sp(s) = (E − kC)(sI − A + LC)⁻¹L`` (see
+    :func:`noise_gain`; W the per-output weight): the mean square of ŵ − w per unit variance of
+    a white noise sampled at h, band-limited integral's cross term neglected. ``J`` from the
+    observability Gramian (scipy Lyapunov solver), ``J_sweep`` the same from a frequency sweep
+    (trapezoidal ∫|G_sp(jω)W|² dω/π on a log grid 8 decades around the spectrum), ``hinf`` the
+    peak gain of the whole channel, ``hurwitz``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> A = np.array([[0.0, 1.0], [0.0, -3.04]])
+    >>> r = noise_rms(A, [[1.0, 0.0]], [[0.0, 1.0]], [[100.0], [80.0]], 98.0, 2e-4)
+    >>> bool(abs(r["J"] - r["J_sweep"]) < 1e-3 * r["J"]), r["J"] > 98.0 ** 2
+    (True, True)
+    """
+    import scipy.linalg as _sla
+    A = np.asarray(A, float)
+    n = A.shape[0]
+    C = np.atleast_2d(np.asarray(C, float))
+    m = C.shape[0]
+    E = np.atleast_2d(np.asarray(E, float))
+    L = np.asarray(L, float).reshape(n, m)
+    K = np.asarray(k, float).reshape(E.shape[0], m)
+    W = np.ones(m) if out_weight is None else np.asarray(out_weight, float).ravel()
+    Mn = A - L @ C
+    H = E - K @ C
+    hm, ev = hurwitz_margin(Mn)
+    if hm <= 0:
+        return {"J": float("inf"), "J_sweep": float("inf"), "hinf": float("inf"), "hurwitz": False}
+    LW, KW = L * W[None, :], K * W[None, :]
+    Wo = _sla.solve_continuous_lyapunov(Mn.T, -H.T @ H)
+    h2 = float(np.trace(LW.T @ Wo @ LW))
+    mags = np.abs(ev)
+    w = np.logspace(np.log10(np.min(mags[mags > 0])) - 4, np.log10(np.max(mags)) + 4, n_freq)
+    extra = [abs(z.imag) + abs(z.real) * np.linspace(-3, 3, 61) for z in ev if abs(z.imag) > 0]
+    w = np.unique(np.concatenate([w] + extra))
+    w = w[w > 0]
+    X = np.linalg.solve(1j * w[:, None, None] * np.eye(n)[None] - Mn[None],
+                        np.broadcast_to(LW.astype(complex), (w.size, n, m)))
+    G = H[None] @ X
+    g2 = np.sum(np.abs(G) ** 2, axis=(1, 2))
+    h2s = float(np.trapezoid(g2, w) / np.pi + g2[0] * w[0] / np.pi)   # the band below the grid, ≈ flat
+    kk = float(np.sum(KW ** 2))
+    return {"J": kk + h * h2, "J_sweep": kk + h * h2s,
+            "hinf": noise_gain(A, C, E, L, K, out_weight=W)["hinf"], "hurwitz": True}
 
 
 def polish_P(P: np.ndarray, Bf: np.ndarray, DH: np.ndarray) -> np.ndarray:

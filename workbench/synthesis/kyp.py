@@ -90,8 +90,9 @@ __all__ = [
     "DECAY_CAP_FACTOR",
 ]
 
-#: The objectives of :func:`synthesize_observer` (feasibility, largest decay rate, smallest gains).
-OBJECTIVES = ("feasible", "max-decay", "min-gain")
+#: The objectives of :func:`synthesize_observer` (feasibility, largest decay rate, smallest gains,
+#: smallest RMS (H2-type) bound from sampled measurement noise to the velocity-estimate error).
+OBJECTIVES = ("feasible", "max-decay", "min-gain", "min-noise")
 
 #: max-decay default: |k| ≤ DEFAULT_K_BOUND_FACTOR × (smallest feasible ‖k‖ at ε₀).
 DEFAULT_K_BOUND_FACTOR = 2.0
@@ -113,6 +114,10 @@ GAIN_RTOL = 1e-2
 FEASIBLE_TAU_REL = 1e-3
 #: solver accuracy used to set τ of P ⪰ τI.
 SOLVER_TOL = {"CLARABEL": 1e-8, "SCS": 1e-4}
+#: min-noise returns the interior-point design with J ≤ (1 + NOISE_RELAX) × the smallest bound.
+NOISE_RELAX = 1e-2
+#: min-noise default sample time h = NOISE_SAMPLE_REL / ω_ref (5 kHz-like for the Table 6.1 arm).
+NOISE_SAMPLE_REL = 0.02
 #: relative tolerance under which C·B, C·A·B are treated as structurally zero.
 STRUCT_ZERO_RTOL = 1e-10
 
@@ -655,7 +660,27 @@ class _ObserverLMI:
             cons.append(self.P >> self.qL * self.S2)
             Z = cp.bmat([[self.P, self.Y], [self.Y.T, self.qL * self.R]])
             cons.append(0.5 * (Z + Z.T) >> 0)
-        if objective == "min-k":
+        self.gamma = self.gmax = self.hs = None
+        if objective in ("min-noise", "noise-cap"):
+            # H2 bound of the noise channel e' = (A − LC)e − L n, ŵ − w = −He + k n sampled at h:
+            # RMS²(ŵ − w)/σ² ≈ |k|² + h‖H(sI − A + LC)⁻¹L‖₂² ≤ γ, with the observability form
+            # P(A − LC) + (A − LC)ᵀP + HᵀH ⪯ 0 (Schur in H), trace(LᵀPL) ≤ trace Z (Schur in Y),
+            # the same P as the KYP LMI (scaled coordinates, h_s = ωh)
+            self.gamma = cp.Variable(nonneg=True, name="gamma")
+            self.hs = cp.Parameter(nonneg=True, name="h")
+            Zm = cp.Variable((m, m), symmetric=True, name="Z")
+            tk = cp.Variable(nonneg=True, name="tk")
+            Xn = self.P @ self.A[0] + self.A[0].T @ self.P - self.Y @ self.C - self.C.T @ self.Y.T
+            Ob = cp.bmat([[Xn, DH.T], [DH, -np.eye(1)]])
+            Zb = cp.bmat([[Zm, self.Y.T], [self.Y, self.P]])
+            cons += [0.5 * (Ob + Ob.T) << 0, 0.5 * (Zb + Zb.T) >> 0, cp.sum_squares(self.K) <= tk,
+                     self.gamma >= tk + self.hs * cp.trace(Zm)]
+            if objective == "noise-cap":
+                self.gmax = cp.Parameter(nonneg=True, name="gmax")
+                cons.append(self.gamma <= self.gmax)
+        if objective == "min-noise":
+            obj = cp.Minimize(self.gamma)
+        elif objective == "min-k":
             obj = cp.Minimize(cp.norm(KG, 2))
         elif objective == "min-Y":
             obj = cp.Minimize(cp.norm(cp.vec(self.Y, order="F"), 2))
@@ -682,6 +707,7 @@ class _Sol:
     Ys: np.ndarray | None = None
     k_norm_bounded: float | None = None  # the bounded norm ‖Wk vec(K_s)‖ (or of G_s) at the solution
     L_ratio: float | None = None         # λmax of the bounded quadratic form / (q R), ≤ 1
+    gamma_scaled: float | None = None    # min-noise: the H2-type bound J_s in scaled units
 
     @property
     def L(self) -> np.ndarray:
@@ -747,7 +773,8 @@ class _Runner:
     def solve(self, eps: float, *, objective: str = "feasible", kmax: float | None = None,
               rho: float | None = None, strict: bool = False, tau: float | None = None,
               tau_scaled_rel: float | None = None, rho_scaled: float | None = None,
-              kmax_scaled: float | None = None) -> _Sol | None:
+              kmax_scaled: float | None = None, gamma_max: float | None = None,
+              sample_time: float | None = None) -> _Sol | None:
         """Solve at decay ε [1/s]; ``None`` when infeasible (``strict`` re-raises solver crashes).
 
         P margin: default P_s ⪰ τ_s I (10 × solver tolerance × ‖E_s‖/‖B_s‖); ``tau`` imposes
@@ -786,6 +813,10 @@ class _Runner:
                 s.R.value = (float(rho) / w) ** 2 * np.diag(u.so ** 2)
         if s.dmin is not None:
             s.dmin.value = 1e-6
+        if s.gmax is not None:
+            s.gmax.value = float(gamma_max)
+        if s.hs is not None:
+            s.hs.value = float(sample_time) * w
         if s.kmax is not None:
             s.kmax.value = float(kb)
             s.Wk.value = self.Wk_phys if kmax is not None else self.Wk_scaled
@@ -847,7 +878,8 @@ class _Runner:
                 lr = None
         return _Sol(float(eps), P, Y, K, dv, status, kmax if kmax is not None else kmax_scaled, rho,
                     None if s.qk is None else float(s.qk.value),
-                    None if s.qL is None else float(s.qL.value), rho_scaled, Ps, Ys, knb, lr)
+                    None if s.qL is None else float(s.qL.value), rho_scaled, Ps, Ys, knb, lr,
+                    None if s.gamma is None else float(s.gamma.value))
 
     def lyapunov_rate(self, sol: _Sol) -> float:
         """min over vertices of ½λmin(P⁻¹Q_v) (bisection bookkeeping), evaluated in the scaled
@@ -973,7 +1005,7 @@ def synthesize_observer(A: Any, B: Any, C: Any, E: Any, lam: Any, *, objective: 
                         decay: float | None = None, k_bound: float | None = None,
                         L_bound: float | None = None, vertices: Sequence[Any] | None = None,
                         solver: str = "CLARABEL", precheck: bool = True,
-                        n_freq: int = 1500) -> ObserverDesign:
+                        n_freq: int = 1500, sample_time: float | None = None) -> ObserverDesign:
     """Synthesise (L, k) of structure S5 with a verified SPR/KYP certificate [6.18].
 
     Parameters
@@ -988,7 +1020,7 @@ def synthesize_observer(A: Any, B: Any, C: Any, E: Any, lam: Any, *, objective: 
         Contact-velocity row(s) ``E`` / ``E_f``.
     lam : float or (p,) array
         Sector slope(s) λ of [6.5] (for asymmetric laws min(λ⁺, λ⁻)) [force·s/length].
-    objective : {"feasible", "max-decay", "min-gain"}
+    objective : {"feasible", "max-decay", "min-gain", "min-noise"}
         ``feasible``: a solution with decay ≥ ``decay`` (default the relative margin
         ε₀ = 10⁻³ ω_ref, retried once at ε₀/1000): the interior-point solution of the
         feasibility problem in the unit-free coordinates of :class:`UnitScaling` (gains not
@@ -1003,6 +1035,21 @@ def synthesize_observer(A: Any, B: Any, C: Any, E: Any, lam: Any, *, objective: 
         stated in the dimensionless coordinates, where it is), by
         bisection on the sufficient condition P_s ⪰ qI, [P_s, Y_s; Y_sᵀ, ρ_s²qI] ⪰ 0 (‖L‖ is
         not convex in (P, Y), SPEC §4); ‖L‖ and ‖k‖ are reported in ``bounds``.
+        ``min-noise`` (one contact): the smallest bound J on the mean square of the error of
+        the velocity the compensation is evaluated at, ŵ − w = −(E − kC)e + k n, per unit
+        variance of a sampled white measurement noise n (y = Cx + n, sample time
+        ``sample_time``, e.g. quantisation q with variance q²/12):
+        ``J ≥ |k|² + h‖G_sp‖₂²``, ``G_sp(s) = (E − kC)(sI − A + LC)⁻¹L`` (the friction difference
+        ΔF left out; the cross term h·k·G_sp(∞)·… of the band-limited integral is neglected,
+        valid when the observer bandwidth is well below the Nyquist frequency π/h), as an H2 LMI in
+        (P, Y, k, Z, J) with the same P as the KYP LMI and decay ≥ ``decay`` (Clarabel); the
+        design returned is the interior-point solution of J ≤ (1 + NOISE_RELAX)·J_min.
+        **H2, not H∞**: the noise enters ŵ directly through k, so the continuous-time H∞ norm
+        is |k| (at ω → ∞) for every L and does not see the broadband noise an over-fast
+        observer passes through L; the RMS that decides a design on the rig is an H2 quantity.
+        J is stated in the unit-free coordinates (``bounds["noise_J_scaled"]``; physical
+        ``noise_J`` and ``noise_rms_gain`` = √J for one output) and re-checked by the Lyapunov
+        equation and a frequency sweep of G_sp (:func:`~workbench.synthesis.certificate.noise_rms`).
     decay : float, optional
         Required decay rate ε of ‖e(t)‖ [1/s].
     k_bound : float, optional
@@ -1018,6 +1065,8 @@ def synthesize_observer(A: Any, B: Any, C: Any, E: Any, lam: Any, *, objective: 
         Run :func:`structural_checks` first (refuse with the structural reason).
     n_freq : int
         Frequency grid size of the verification.
+    sample_time : float, optional
+        min-noise: the measurement's sample time h [s] (default NOISE_SAMPLE_REL/ω_ref).
 
     Returns
     -------
@@ -1105,6 +1154,33 @@ def synthesize_observer(A: Any, B: Any, C: Any, E: Any, lam: Any, *, objective: 
         search = _max_decay(run, d, eps0, wref, kmax, rho, bounds, infeasible, eps_req)
         return _certified_max_decay(search, lambda sol: _verify(d, verts, sol, run, objective, eps_req,
                                                                 bounds, notes, n_freq, t0), bounds)
+    elif objective == "min-noise":
+        if d.p != 1:
+            raise SynthesisError(f"objective: min-noise designs one friction contact, this plant has {d.p}",
+                                 kind="input")
+        h = NOISE_SAMPLE_REL / wref if sample_time is None else float(sample_time)
+        kw = dict(kmax=kmax, rho=rho, sample_time=h)
+        sol = run.solve(eps_lmi, objective="min-noise", strict=True, **kw)
+        if sol is None and eps_req is None:
+            eps_lmi = eps0 * 1e-3
+            sol = run.solve(eps_lmi, objective="min-noise", strict=True, **kw)
+        if sol is None:
+            raise infeasible(f"decay ε ≥ {eps_lmi:.4g} 1/s")
+        # the interior-point solution of J ≤ (1 + NOISE_RELAX)·J_min: a well-centred point that
+        # depends only on the unit-free problem (the minimiser may sit on a flat face)
+        gmin = float(sol.gamma_scaled)
+        sol2 = run.solve(eps_lmi, objective="noise-cap", gamma_max=(1.0 + NOISE_RELAX) * gmin, **kw)
+        if sol2 is not None:
+            sol = sol2
+        gs = (1.0 + NOISE_RELAX) * gmin if sol2 is not None else gmin
+        u = run.u
+        phys = gs * (u.nu[0] / u.so[0]) ** 2 if d.m == 1 else None
+        bounds.update(noise_J_scaled=gs, noise_J_min_scaled=gmin, noise_J=phys,
+                      noise_rms_gain=None if phys is None else math.sqrt(phys), noise_sample_time=h,
+                      noise_source="min-noise: minimised bound J ≥ |k|² + h‖(E − kC)(sI − A + LC)⁻¹L‖₂² "
+                                   "(RMS² of ŵ − w per unit noise variance, sampled white noise; H2 LMI with the "
+                                   "KYP matrix P), unit-free coordinates")
+        cands = [sol]
     else:  # min-gain
         if rho is not None:
             raise SynthesisError("L_bound: not used with objective min-gain (it minimises its own gain bound)",
@@ -1116,6 +1192,8 @@ def synthesize_observer(A: Any, B: Any, C: Any, E: Any, lam: Any, *, objective: 
     for sol in itertools.islice(cands, 3):
         try:
             design = _verify(d, verts, sol, run, objective, eps_req, bounds, notes, n_freq, t0)
+            if objective == "min-noise":
+                _check_noise_bound(d, run, design)
             return design
         except SynthesisError as exc:
             if first_err is None:
@@ -1161,6 +1239,28 @@ def _verify(d: _Data, verts: list[_Vertex], sol: _Sol, run: _Runner, objective: 
                           vertex_certificates=tuple(certs[1:]), bounds=dict(bounds),
                           solver=run.solver, solver_status=sol.status, timings=timings,
                           notes=tuple(notes))
+
+
+def _check_noise_bound(d: _Data, run: _Runner, design: ObserverDesign) -> None:
+    """The min-noise bound J re-checked independently (:func:`~workbench.synthesis.certificate.noise_rms`:
+    Lyapunov equation and a frequency sweep of the noise channel), in the unit-free output
+    weights; records ``noise_J_check`` (physical, one output), ``noise_J_check_scaled``,
+    ``noise_J_sweep_scaled`` and the peak gain ``noise_hinf``."""
+    from .certificate import noise_rms
+    u = run.u
+    b = design.bounds
+    g = noise_rms(d.A, d.C, d.Ef, design.L, design.k, float(b["noise_sample_time"]),
+                  out_weight=u.so / u.nu[0])
+    J = float(b["noise_J_scaled"])
+    b.update(noise_J_check_scaled=g["J"], noise_J_sweep_scaled=g["J_sweep"])
+    if d.m == 1:
+        f = (u.nu[0] / u.so[0]) ** 2
+        b.update(noise_J_check=g["J"] * f, noise_hinf=g["hinf"] * math.sqrt(f))
+    ok = g["hurwitz"] and g["J"] <= J * (1.0 + 1e-6) and g["J_sweep"] <= J * (1.0 + 1e-3)
+    if not ok:
+        c = Check("noise_bound", False, float(g["J"]) / J if J > 0 else float("inf"), 1.0, "<",
+                  "|k|² + h‖G_sp‖₂² (Lyapunov; frequency sweep within 1e-3) / J of the noise channel n → ŵ − w")
+        raise SynthesisError(f"certificate check failed: check {c.describe()}", kind="certificate", check=c)
 
 
 def _active(d: _Data, sol: _Sol, bounds: dict[str, Any]) -> list[str]:
