@@ -230,6 +230,19 @@ def frequency_margin(M: np.ndarray, Bf: np.ndarray, DH: np.ndarray, *, n_freq: i
             "omega_c": wc, "s0": float(s0)}
 
 
+def _noise_channel(A: Any, C: Any, E: Any, L: Any, k: Any, out_weight: Any):
+    """``(n, m, A − LC, E − kC, L, K, W)`` of the S5 noise channel (see :func:`noise_gain`)."""
+    A = np.asarray(A, float)
+    n = A.shape[0]
+    C = np.atleast_2d(np.asarray(C, float))
+    m = C.shape[0]
+    E = np.atleast_2d(np.asarray(E, float))
+    L = np.asarray(L, float).reshape(n, m)
+    K = np.asarray(k, float).reshape(E.shape[0], m)
+    W = np.ones(m) if out_weight is None else np.asarray(out_weight, float).ravel()
+    return n, m, A - L @ C, E - K @ C, L, K, W
+
+
 def noise_gain(A: np.ndarray, C: np.ndarray, E: np.ndarray, L: np.ndarray, k: np.ndarray, *,
                out_weight: np.ndarray | None = None, n_freq: int = 1500) -> dict[str, float]:
     """Peak gain (H∞ norm, by a dense frequency sweep) of the measurement-noise channel of S5.
@@ -250,16 +263,7 @@ def noise_gain(A: np.ndarray, C: np.ndarray, E: np.ndarray, L: np.ndarray, k: np
     >>> g["hurwitz"], g["hinf"] >= 98.0      # at least the feed-through k at ω → ∞
     (True, True)
     """
-    A = np.asarray(A, float)
-    n = A.shape[0]
-    C = np.atleast_2d(np.asarray(C, float))
-    m = C.shape[0]
-    E = np.atleast_2d(np.asarray(E, float))
-    L = np.asarray(L, float).reshape(n, m)
-    K = np.asarray(k, float).reshape(E.shape[0], m)
-    W = np.ones(m) if out_weight is None else np.asarray(out_weight, float).ravel()
-    Mn = A - L @ C
-    H = E - K @ C
+    n, m, Mn, H, L, K, W = _noise_channel(A, C, E, L, k, out_weight)
     hm, _ = hurwitz_margin(Mn)
     if hm <= 0:
         return {"hinf": float("inf"), "omega_peak": float("nan"), "hurwitz": False}
@@ -310,16 +314,7 @@ def noise_rms(A: np.ndarray, C: np.ndarray, E: np.ndarray, L: np.ndarray, k: np.
     (True, True)
     """
     import scipy.linalg as _sla
-    A = np.asarray(A, float)
-    n = A.shape[0]
-    C = np.atleast_2d(np.asarray(C, float))
-    m = C.shape[0]
-    E = np.atleast_2d(np.asarray(E, float))
-    L = np.asarray(L, float).reshape(n, m)
-    K = np.asarray(k, float).reshape(E.shape[0], m)
-    W = np.ones(m) if out_weight is None else np.asarray(out_weight, float).ravel()
-    Mn = A - L @ C
-    H = E - K @ C
+    n, m, Mn, H, L, K, W = _noise_channel(A, C, E, L, k, out_weight)
     hm, ev = hurwitz_margin(Mn)
     if hm <= 0:
         return {"J": float("inf"), "J_sweep": float("inf"), "hinf": float("inf"), "hurwitz": False}
