@@ -74,3 +74,20 @@ def test_min_noise_through_the_plant_layer():
     gs = synthesize(ARM, objective="min-noise", decay=6.0, n_freq=800)
     b = gs.params["bounds"]
     assert gs.certificate["passed"] and b["noise_J_check"] <= b["noise_J"] * (1 + 1e-6)
+
+
+def test_decay_noise_front_is_monotone_and_names_unreachable_decays():
+    # a larger decay constrains the same LMI more, so the smallest bound J cannot decrease
+    # (1e-6 slack: solver accuracy); on the two-mass drive decays at or beyond the fixed-mode
+    # bound c_s/(2J_l) = 0.833 1/s are listed as refused with the reason (tests/synthesis/test_reach.py)
+    from workbench.synthesis.kyp import decay_noise_front
+
+    pts, bad = decay_noise_front(NUM.A, NUM.B, NUM.C, NUM.E, LAM, [2.0, 6.0, 20.0, 60.0], sample_time=H)
+    assert not bad and [p.decay_requested for p in pts] == [2.0, 6.0, 20.0, 60.0]
+    J = [p.noise_J for p in pts]
+    assert all(b >= a * (1 - 1e-6) for a, b in zip(J, J[1:]))
+    assert all(p.decay_rate >= p.decay_requested for p in pts)
+    tm = get_plant("two-mass-drive").numeric()
+    pts2, bad2 = decay_noise_front(tm.A, tm.B, tm.C, tm.E, tm.friction.sector_bound(), [0.3, 0.9])
+    assert [p.decay_requested for p in pts2] == [0.3]
+    assert bad2[0]["decay"] == 0.9 and bad2[0]["kind"] == "input" and "out of reach" in bad2[0]["reason"]

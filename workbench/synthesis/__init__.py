@@ -47,6 +47,7 @@ _LAZY = {
     "spr_transfer": "lti", "observer_ss": "lti", "closed_loop_ss": "lti",
     "is_spr": "passivity", "SPRResult": "passivity",
     "decay_bound": "kyp", "DecayBound": "kyp", "UnitScaling": "kyp",
+    "decay_noise_front": "kyp", "ParetoPoint": "kyp",
 }
 
 __all__ = ["Check", "SynthesisError", *_LAZY]

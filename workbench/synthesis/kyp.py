@@ -79,6 +79,8 @@ __all__ = [
     "UnitScaling",
     "DecayBound",
     "decay_bound",
+    "ParetoPoint",
+    "decay_noise_front",
     "certify_observer",
     "structural_checks",
     "clear_cache",
@@ -1627,3 +1629,78 @@ def certify_observer(A: Any, B: Any, C: Any, E: Any, lam: Any, L: Any, k: Any, *
                               n_freq=n_freq)
     cert.raise_if_failed("certificate check failed")
     return cert
+
+
+# ---------------------------------------------------------------------------------------
+# the decay–noise trade-off
+# ---------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class ParetoPoint:
+    """One certified min-noise design of :func:`decay_noise_front`.
+
+    Attributes
+    ----------
+    decay_requested, decay_rate : float
+        The decay asked for and the certified one [1/s].
+    noise_J : float or None
+        The certified bound J on the mean square of ŵ − w per unit noise variance (one output;
+        ``None`` otherwise — then ``noise_J_scaled`` is the unit-free value).
+    noise_J_scaled : float
+    L, k : ndarray
+    """
+
+    decay_requested: float
+    decay_rate: float
+    noise_J: float | None
+    noise_J_scaled: float
+    L: np.ndarray
+    k: np.ndarray
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"decay_requested": self.decay_requested, "decay_rate": self.decay_rate,
+                "noise_J": self.noise_J, "noise_rms_gain": None if self.noise_J is None else math.sqrt(self.noise_J),
+                "noise_J_scaled": self.noise_J_scaled, "L": self.L.tolist(), "k": self.k.tolist()}
+
+
+def decay_noise_front(A: Any, B: Any, C: Any, E: Any, lam: Any, decays: Sequence[float], *,
+                      sample_time: float | None = None, n_freq: int = 800,
+                      solver: str = "CLARABEL") -> tuple[list[ParetoPoint], list[dict[str, Any]]]:
+    """The decay–noise trade-off: a certified ``min-noise`` design at every requested decay.
+
+    Parameters
+    ----------
+    A, B, C, E, lam
+        As in :func:`synthesize_observer` (one contact).
+    decays : sequence of float
+        Requested decay rates [1/s].
+    sample_time : float, optional
+        As in :func:`synthesize_observer`.
+
+    Returns
+    -------
+    (points, refused)
+        The certified points (each an independently verified design, J re-checked), and for
+        each decay without a design ``{"decay": ε, "kind": ..., "reason": ...}`` (e.g. beyond
+        the fixed-mode bound of :func:`decay_bound`).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> A = np.array([[0.0, 1.0], [0.0, -3.04]]); B = np.array([[0.0], [38.46]])
+    >>> pts, bad = decay_noise_front(A, B, [[1.0, 0.0]], [[0.0, 1.0]], -1.3, [2.0, 20.0])
+    >>> [bool(p.noise_J < q.noise_J) for p, q in zip(pts, pts[1:])], bad
+    ([True], [])
+    """
+    points: list[ParetoPoint] = []
+    refused: list[dict[str, Any]] = []
+    for eps in decays:
+        try:
+            dsg = synthesize_observer(A, B, C, E, lam, objective="min-noise", decay=float(eps),
+                                      sample_time=sample_time, n_freq=n_freq, solver=solver)
+        except SynthesisError as exc:
+            refused.append({"decay": float(eps), "kind": exc.kind, "reason": str(exc)})
+            continue
+        b = dsg.bounds
+        points.append(ParetoPoint(float(eps), float(dsg.decay_rate), b.get("noise_J"), float(b["noise_J_scaled"]),
+                                  dsg.L, dsg.k))
+    return points, refused
