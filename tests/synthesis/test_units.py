@@ -97,3 +97,12 @@ def test_two_mass_drive_in_mrad_gets_the_rad_design():
     np.testing.assert_allclose(np.asarray(g_mrad.L) * 1000.0, g_rad.L, rtol=RTOL)
     np.testing.assert_allclose(np.asarray(g_mrad.k) * 1000.0, g_rad.k, rtol=RTOL)
     assert g_mrad.decay_rate == pytest.approx(g_rad.decay_rate, rel=RTOL)
+
+
+def test_default_max_decay_bounds_of_a_two_contact_plant_certify():
+    # the default k bound is set in the unit-free coordinates (2 × min ‖K_s‖); for p = 2 contacts
+    # the bounded quantity is the sufficient ‖diag(ν) G_s S⁻¹‖ ≤ kmax·q, q ≤ d_i (kyp._ObserverLMI):
+    # the default must leave that feasible and certify
+    gs = synthesize(get_plant("two-contact-stage"), objective="max-decay", n_freq=600)
+    assert gs.certificate["passed"] and gs.decay_rate > 1.0
+    assert gs.params["bounds"]["k_bound_source"].startswith("default")

@@ -1302,8 +1302,7 @@ def _max_decay(run: _Runner, d: _Data, eps0: float, wref: float, kmax: float | N
         s = run.solve(eps_base, objective="min-k", strict=True, **kw)
         if s is None:
             raise infeasible(f"decay ε ≥ {eps_base:.4g} 1/s")
-        Ks = run.u.gains_scaled(np.zeros((d.n, d.m)), s.K)[1] * (s.d[:, None] if d.p > 1 else 1.0)
-        kref = float(np.linalg.norm(Ks))
+        kref = float(np.linalg.norm(run.u.gains_scaled(np.zeros((d.n, d.m)), s.K)[1]))
         kw["kmax_scaled"] = kmax_s = DEFAULT_K_BOUND_FACTOR * max(kref, run.k_bound_scaled_floor())
         phys = run.k_scaled_to_phys(kmax_s)
         bounds.update(k_bound=phys if phys is not None else kmax_s, k_bound_scaled=kmax_s,
