@@ -2,9 +2,10 @@
 
 What is hand-written and what is library code
 ---------------------------------------------
-* The LMI (below), the structural pre-checks, the objectives (regularised feasibility,
-  max decay by bisection = generalised eigenvalue problem, min gain), the default bounds,
-  the coordinate scaling, the robust vertex bookkeeping, the p-contact multiplier form, the
+* The LMI (below), the structural pre-checks, the fixed-mode decay bound (:func:`decay_bound`),
+  the objectives (regularised feasibility, max decay by bisection = generalised eigenvalue
+  problem, min gain, min noise = an H2 LMI with the same P), the default bounds, the unit-free
+  coordinate scaling (:class:`UnitScaling`), the robust vertex bookkeeping, the p-contact multiplier form, the
   polishing of P and the cache of compiled problems are ours.
 * cvxpy (DPP ``Parameter``s) builds and canonicalises the conic problem once per structure
   ``(n, m, p, vertex pattern, options, solver)``; Clarabel (default) or SCS solves it. Solves
