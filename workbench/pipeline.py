@@ -313,7 +313,9 @@ def _verdict_at_rest_horizon(simulate: Any, verdict: Any, loop: Any, T: float) -
         return tv.passed, moving, tv
 
     first = simulate(T)
-    tv0 = verdict(first)
+    passed, moving, tv0 = judge(first)
+    if passed or not moving:
+        return tv0
     r = tv0.rest
     motion = None if r is None else max(float(r.stationarity), abs(float(r.contact_velocity or 0.0)))
     rate = -float(np.max(np.linalg.eigvals(np.asarray(loop.A, dtype=float)).real))
