@@ -288,7 +288,7 @@ def analyse_loop(scenario: str | Scenario, overrides: Mapping[str, float] | None
         label = f"trajectory {i} from x0={list(ic.x0)}" if ic is not None else f"trajectory {i}"
         tv = _verdict_at_rest_horizon(
             lambda T_, z0=z0: _simulate(res, loop, z0, T_, method=method, rtol=rtol, atol=atol, **sim_kwargs),
-            lambda tr, label=label, ic=ic: trajectory_verdict(
+            lambda tr, i=i, label=label, ic=ic: trajectory_verdict(
                 loop, tr, eq, index=i, label=label, x0=None if ic is None else ic.x0,
                 xhat0=None if ic is None else ic.xhat0), loop, T)
         verdicts.append(tv)
