@@ -61,3 +61,24 @@ def test_a_fixed_mode_on_the_imaginary_axis_is_refused_structurally():
     with pytest.raises(SynthesisError) as exc:
         synthesize_observer(num.A, num.B, num.C, num.E, num.friction.sector_bound(), n_freq=600)
     assert exc.value.kind == "structural" and "fixed mode" in str(exc.value)
+
+
+def test_cli_refuses_an_unreachable_decay_with_exit_2(tmp_path):
+    # `workbench synthesize SCENARIO --decay 6` on a motor-encoder two-mass drive: docs/cli.md's
+    # exit 2 (invalid input or infeasible design), one line on stderr naming the bound and the modes
+    import os
+    import subprocess
+    import sys
+    import pathlib
+
+    from tests.verify.test_horizon import TWO_MASS
+
+    toml = tmp_path / "two-mass.toml"
+    toml.write_text(TWO_MASS)
+    exe = pathlib.Path(sys.executable).with_name("workbench")
+    env = os.environ | {"WORKBENCH_QUICK": "1"}
+    p = subprocess.run([str(exe), "synthesize", str(toml), "--decay", "6"], capture_output=True, text=True,
+                       timeout=300, env=env)
+    assert p.returncode == 2, p.stderr
+    err = p.stderr.strip().splitlines()
+    assert len(err) == 1 and "out of reach" in err[0] and "0.8333" in err[0] and "25.81j" in err[0]
