@@ -9,7 +9,7 @@ test, with scale-aware (dimensionless) margins:
 check               quantity (must be > threshold unless stated)
 ==================  ===================================================================
 M_hurwitz           −max Re λ(M) / max |λ(M)|
-HB_positive         λmin(sym(D H B_f)) / (‖D H‖ ‖B_f‖)   (relative degree one, [6.18])
+HB_positive         λmin(sym(D H B_f)) / (‖D H T‖ ‖T⁻¹B_f‖), T balancing M (relative degree one, [6.18])
 spr_high_frequency  lim ω²·λmin He Z(jω) = λmin(sym(−D H M B_f)), normalised
 spr_frequency       min over a dense log grid (+ refinement) of λmin He Z(jω), normalised
 MB_controllable     PBH: min over λ(M) of σmin([M − μI, B_f]) (balanced, scaled matrices)
@@ -521,9 +521,10 @@ def verify_certificate(A: np.ndarray, Bf: np.ndarray, C: np.ndarray, Ef: np.ndar
                         "−max Re λ(M)/max|λ(M)|", {"spectral_abscissa": float(np.max(ev.real))}))
     S = DH @ Bf
     s0 = float(np.linalg.eigvalsh(0.5 * (S + S.T))[0])
-    hb = s0 / (_norm(DH) * _norm(Bf))
+    tb = balance_scaling(M) if np.all(np.isfinite(M)) else np.ones(n)   # unit-free: balanced states
+    hb = s0 / (_norm(DH * tb[None, :]) * _norm(Bf / tb[:, None]))
     checks.append(Check("HB_positive", hb > tol["HB_positive"], hb, tol["HB_positive"], ">",
-                        "λmin(sym(D H B_f))/(‖DH‖‖B_f‖)", {"HB": s0}))
+                        "λmin(sym(D H B_f))/(‖DH T‖‖T⁻¹B_f‖), T balancing M", {"HB": s0}))
     if p > 1:
         sk = float(np.sqrt(np.sum(np.square(0.5 * (S - S.T)))) / _norm(S))
         checks.append(Check("HB_symmetric", sk < tol["HB_symmetric"], sk, tol["HB_symmetric"], "<",
