@@ -333,7 +333,7 @@ class DecayBound:
     (zI − M)x₀ = B_f u₀ (M = A − LC − B_fΛH is A changed by output injection through C and
     feedback of H through B_f). Then any KYP certificate with Q ⪰ 2εP and B_fᵀP = DH gives
     ``2 Re(z + ε)·x₀*Px₀ = x₀*(P(M + εI) + (M + εI)ᵀP)x₀ + 2 Re(x₀*PB_f u₀) ≤ 0`` (the last
-    term is (DHx₀)*u₀ = 0), so **ε ≤ −Re z**. E.g. the motor-encoder two-mass drive (friction on
+    term is ``(DHx₀)*u₀ = 0``), so **ε ≤ −Re z**. E.g. the motor-encoder two-mass drive (friction on
     the motor): the load's antiresonance ``J_l s² + c_s s + k_s`` (motor held) is such a zero.
 
     Attributes
