@@ -9,14 +9,14 @@ test, with scale-aware (dimensionless) margins:
 check               quantity (must be > threshold unless stated)
 ==================  ===================================================================
 M_hurwitz           −max Re λ(M) / max |λ(M)|
-HB_positive         λmin(sym(D H B_f)) / (‖D H‖ ‖B_f‖)   (relative degree one, [6.18])
+HB_positive         λmin(sym(D H B_f)) / (‖D H T‖ ‖T⁻¹B_f‖), T balancing M (relative degree one, [6.18])
 spr_high_frequency  lim ω²·λmin He Z(jω) = λmin(sym(−D H M B_f)), normalised
 spr_frequency       min over a dense log grid (+ refinement) of λmin He Z(jω), normalised
 MB_controllable     PBH: min over λ(M) of σmin([M − μI, B_f]) (balanced, scaled matrices)
 HM_observable       PBH: min over λ(M) of σmin([M − μI; H])  (balanced, scaled matrices)
-P_posdef            λmin(P) / λmax(P)
-Q_posdef            λmin(Q) / (2 ‖P‖ ‖M‖)
-kyp_residual        ‖B_fᵀ P − D H‖ / (‖B_f‖ ‖P‖)  (must be < threshold)
+P_posdef            λmin(P_z) / λmax(P_z), P_z = S P S, S = diag(P)^(-1/2) (unit-free)
+Q_posdef            λmin(Q_z) / (2 ‖P_z‖ ‖M_z‖), same coordinates
+kyp_residual        ‖B_zᵀ P_z − D H_z‖ / (‖B_z‖ ‖P_z‖), same coordinates (must be < threshold)
 decay               ε / ω_c of the claimed decay ε; T(s − ε) must also pass the SPR test
 ==================  ===================================================================
 
@@ -51,6 +51,8 @@ __all__ = [
     "pbh_observability_margin",
     "hurwitz_margin",
     "polish_P",
+    "noise_gain",
+    "noise_rms",
     "TOLERANCES",
     "DECAY_BACKOFF",
 ]
@@ -226,6 +228,112 @@ def frequency_margin(M: np.ndarray, Bf: np.ndarray, DH: np.ndarray, *, n_freq: i
     best = min(cands, key=lambda c: c[0])
     return {"min": best[0], "omega_min": best[1], "at_zero": r0, "high_freq": rinf,
             "omega_c": wc, "s0": float(s0)}
+
+
+def _noise_channel(A: Any, C: Any, E: Any, L: Any, k: Any, out_weight: Any):
+    """``(n, m, A − LC, E − kC, L, K, W)`` of the S5 noise channel (see :func:`noise_gain`)."""
+    A = np.asarray(A, float)
+    n = A.shape[0]
+    C = np.atleast_2d(np.asarray(C, float))
+    m = C.shape[0]
+    E = np.atleast_2d(np.asarray(E, float))
+    L = np.asarray(L, float).reshape(n, m)
+    K = np.asarray(k, float).reshape(E.shape[0], m)
+    W = np.ones(m) if out_weight is None else np.asarray(out_weight, float).ravel()
+    return n, m, A - L @ C, E - K @ C, L, K, W
+
+
+def noise_gain(A: np.ndarray, C: np.ndarray, E: np.ndarray, L: np.ndarray, k: np.ndarray, *,
+               out_weight: np.ndarray | None = None, n_freq: int = 1500) -> dict[str, float]:
+    """Peak gain (H∞ norm, by a dense frequency sweep) of the measurement-noise channel of S5.
+
+    With y = Cx + n the observer error obeys e' = (A − LC)e − L n − B_f ΔF and the velocity the
+    compensation is evaluated at [6.11] has the error ŵ − w = −(E − kC)e + k n. Without the
+    friction difference ΔF this is the linear channel ``G(s) = (E − kC)(sI − A + LC)⁻¹L + k``
+    (from n to ŵ − w, up to sign). Returned: ``hinf`` = max over a log grid (6 decades around the
+    spectrum of A − LC, plus points around every resonance, refined by a bounded scalar search)
+    and at ω = 0, ∞ of ‖G(jω) W‖₂ (W = ``out_weight``, a per-output column weight, default 1),
+    ``omega_peak`` [rad/s], ``hurwitz`` (A − LC Hurwitz; ``hinf`` is ``inf`` otherwise).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> A = np.array([[0.0, 1.0], [0.0, -3.04]])
+    >>> g = noise_gain(A, np.array([[1.0, 0.0]]), np.array([[0.0, 1.0]]), np.array([[100.0], [80.0]]), 98.0)
+    >>> g["hurwitz"], g["hinf"] >= 98.0      # at least the feed-through k at ω → ∞
+    (True, True)
+    """
+    n, m, Mn, H, L, K, W = _noise_channel(A, C, E, L, k, out_weight)
+    hm, _ = hurwitz_margin(Mn)
+    if hm <= 0:
+        return {"hinf": float("inf"), "omega_peak": float("nan"), "hurwitz": False}
+    I = np.eye(n)
+    LW, KW = L * W[None, :], K * W[None, :]
+
+    def gain(wv: np.ndarray) -> np.ndarray:
+        X = np.linalg.solve(1j * wv[:, None, None] * I[None] - Mn[None],
+                            np.broadcast_to(LW.astype(complex), (wv.size, n, m)))
+        G = H[None] @ X + KW[None]
+        return np.linalg.norm(G, ord=2, axis=(1, 2))
+
+    w, _ = _grid(Mn, n_freq)
+    g = gain(w)
+    i = int(np.argmax(g))
+    best, wpk = float(g[i]), float(w[i])
+    if 0 < i < w.size - 1:
+        res = minimize_scalar(lambda t: -float(gain(np.array([np.exp(t)]))[0]),
+                              bounds=(np.log(w[i - 1]), np.log(w[i + 1])), method="bounded",
+                              options={"xatol": 1e-8})
+        if -res.fun > best:
+            best, wpk = float(-res.fun), float(np.exp(res.x))
+    g0 = float(np.linalg.norm(H @ np.linalg.solve(-Mn, LW) + KW, 2))
+    ginf = float(np.linalg.norm(KW, 2))
+    for val, wv in ((g0, 0.0), (ginf, float("inf"))):
+        if val > best:
+            best, wpk = val, wv
+    return {"hinf": best, "omega_peak": wpk, "hurwitz": True}
+
+
+def noise_rms(A: np.ndarray, C: np.ndarray, E: np.ndarray, L: np.ndarray, k: np.ndarray, h: float, *,
+              out_weight: np.ndarray | None = None, n_freq: int = 4000) -> dict[str, float]:
+    """Mean-square gain of the S5 noise channel for a sampled white measurement noise.
+
+    ``J = ‖k W‖² + h‖G_sp W‖₂²`` with ``G_sp(s) = (E − kC)(sI − A + LC)⁻¹L`` (see
+    :func:`noise_gain`; W the per-output weight): the mean square of ŵ − w per unit variance of
+    a white noise sampled at h, band-limited integral's cross term neglected. ``J`` from the
+    observability Gramian (scipy Lyapunov solver), ``J_sweep`` the same from a frequency sweep
+    (trapezoidal ∫|G_sp(jω)W|² dω/π on a log grid 8 decades around the spectrum), ``hinf`` the
+    peak gain of the whole channel, ``hurwitz``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> A = np.array([[0.0, 1.0], [0.0, -3.04]])
+    >>> r = noise_rms(A, [[1.0, 0.0]], [[0.0, 1.0]], [[100.0], [80.0]], 98.0, 2e-4)
+    >>> bool(abs(r["J"] - r["J_sweep"]) < 1e-3 * r["J"]), r["J"] > 98.0 ** 2
+    (True, True)
+    """
+    import scipy.linalg as _sla
+    n, m, Mn, H, L, K, W = _noise_channel(A, C, E, L, k, out_weight)
+    hm, ev = hurwitz_margin(Mn)
+    if hm <= 0:
+        return {"J": float("inf"), "J_sweep": float("inf"), "hinf": float("inf"), "hurwitz": False}
+    LW, KW = L * W[None, :], K * W[None, :]
+    Wo = _sla.solve_continuous_lyapunov(Mn.T, -H.T @ H)
+    h2 = float(np.trace(LW.T @ Wo @ LW))
+    mags = np.abs(ev)
+    w = np.logspace(np.log10(np.min(mags[mags > 0])) - 4, np.log10(np.max(mags)) + 4, n_freq)
+    extra = [abs(z.imag) + abs(z.real) * np.linspace(-3, 3, 61) for z in ev if abs(z.imag) > 0]
+    w = np.unique(np.concatenate([w] + extra))
+    w = w[w > 0]
+    X = np.linalg.solve(1j * w[:, None, None] * np.eye(n)[None] - Mn[None],
+                        np.broadcast_to(LW.astype(complex), (w.size, n, m)))
+    G = H[None] @ X
+    g2 = np.sum(np.abs(G) ** 2, axis=(1, 2))
+    h2s = float(np.trapezoid(g2, w) / np.pi + g2[0] * w[0] / np.pi)   # the band below the grid, ≈ flat
+    kk = float(np.sum(KW ** 2))
+    return {"J": kk + h * h2, "J_sweep": kk + h * h2s,
+            "hinf": noise_gain(A, C, E, L, K, out_weight=W)["hinf"], "hurwitz": True}
 
 
 def polish_P(P: np.ndarray, Bf: np.ndarray, DH: np.ndarray) -> np.ndarray:
@@ -413,9 +521,10 @@ def verify_certificate(A: np.ndarray, Bf: np.ndarray, C: np.ndarray, Ef: np.ndar
                         "−max Re λ(M)/max|λ(M)|", {"spectral_abscissa": float(np.max(ev.real))}))
     S = DH @ Bf
     s0 = float(np.linalg.eigvalsh(0.5 * (S + S.T))[0])
-    hb = s0 / (_norm(DH) * _norm(Bf))
+    tb = balance_scaling(M) if np.all(np.isfinite(M)) else np.ones(n)   # unit-free: balanced states
+    hb = s0 / (_norm(DH * tb[None, :]) * _norm(Bf / tb[:, None]))
     checks.append(Check("HB_positive", hb > tol["HB_positive"], hb, tol["HB_positive"], ">",
-                        "λmin(sym(D H B_f))/(‖DH‖‖B_f‖)", {"HB": s0}))
+                        "λmin(sym(D H B_f))/(‖DH T‖‖T⁻¹B_f‖), T balancing M", {"HB": s0}))
     if p > 1:
         sk = float(np.sqrt(np.sum(np.square(0.5 * (S - S.T)))) / _norm(S))
         checks.append(Check("HB_symmetric", sk < tol["HB_symmetric"], sk, tol["HB_symmetric"], "<",
@@ -458,16 +567,30 @@ def verify_certificate(A: np.ndarray, Bf: np.ndarray, C: np.ndarray, Ef: np.ndar
         Q = 0.5 * (Q + Q.T)
         evP = np.linalg.eigvalsh(Pm)
         evQ = np.linalg.eigvalsh(Q)
-        pd = float(evP[0] / evP[-1]) if evP[-1] > 0 else -np.inf
+        # the P-, Q- and residual margins are taken in the unit-free coordinates x = S z,
+        # S = diag(P_ii)^(-1/2) (P_z has a unit diagonal): a change of state, time, force or
+        # output units (diagonal S, scalar factors) leaves all three numbers unchanged
+        Pz, Qz, Mz, Bz, DHz = _unit_free(Pm, Q, M, Bf, DH)
+        evPz = np.linalg.eigvalsh(Pz) if Pz is not None else np.array([-np.inf, 1.0])
+        pd = float(evPz[0] / evPz[-1]) if evPz[-1] > 0 else -np.inf
         checks.append(Check("P_posdef", pd > tol["P_posdef"], pd, tol["P_posdef"], ">",
-                            "λmin(P)/λmax(P)", {"lambda_min": float(evP[0])}))
-        qd = float(evQ[0] / (2.0 * _norm(Pm) * _norm(M)))
+                            "λmin(P_z)/λmax(P_z), P_z = S P S, S = diag(P)^(-1/2)",
+                            {"lambda_min": float(evP[0])}))
+        if Pz is not None:
+            qd = float(np.linalg.eigvalsh(Qz)[0] / (2.0 * _norm(Pz) * _norm(Mz)))
+        else:
+            qd = -np.inf
         checks.append(Check("Q_posdef", qd > tol["Q_posdef"], qd, tol["Q_posdef"], ">",
-                            "λmin(Q)/(2‖P‖‖M‖)", {"lambda_min": float(evQ[0])}))
-        res = float(_norm(Bf.T @ Pm - DH) / (_norm(Bf) * _norm(Pm))) if np.any(Bf.T @ Pm - DH) else 0.0
+                            "λmin(Q_z)/(2‖P_z‖‖M_z‖) in the coordinates of P_posdef",
+                            {"lambda_min": float(evQ[0])}))
+        if Pz is None:
+            res = float("inf")
+        else:
+            Rz = Bz.T @ Pz - DHz
+            res = float(_norm(Rz) / (_norm(Bz) * _norm(Pz))) if np.any(Rz) else 0.0
         extra = {} if raw_residual is None else {"solver_residual": float(raw_residual)}
         checks.append(Check("kyp_residual", res < tol["kyp_residual"], res, tol["kyp_residual"],
-                            "<", "‖B_fᵀP − DH‖/(‖B_f‖‖P‖)", extra))
+                            "<", "‖B_zᵀP_z − DH_z‖/(‖B_z‖‖P_z‖) in the coordinates of P_posdef", extra))
         if evP[0] > 0 and evP[-1] > 0:
             alpha = float(np.sqrt(evP[-1] / evP[0]))
             beta = float(evQ[0] / (2.0 * evP[-1]))
@@ -480,6 +603,23 @@ def verify_certificate(A: np.ndarray, Bf: np.ndarray, C: np.ndarray, Ef: np.ndar
             checks.append(dcheck)
     return Certificate(P=Pm, Q=Q, M=M, H=H, D=Dv, lam_design=lamv, alpha=alpha, beta=beta,
                        eps_P=epsP, decay_rate=decay, checks=tuple(checks), label=label)
+
+
+def _unit_free(P: np.ndarray, Q: np.ndarray, M: np.ndarray, Bf: np.ndarray, DH: np.ndarray):
+    """``(S P S, S Q S, S⁻¹ M S, S⁻¹ B_f, DH S)`` with ``S = diag(P_ii)^(-1/2)``, or Nones.
+
+    In these coordinates P has a unit diagonal, so the certificate's margins do not depend on
+    the units the states are written in (a diagonal change of coordinates x = T z maps P to
+    TPT and leaves S P S unchanged); ``None`` when some P_ii ≤ 0 (P is not positive definite).
+    """
+    dg = np.diag(P)
+    if not np.all(np.isfinite(dg)) or np.any(dg <= 0):
+        return None, None, None, None, None
+    s = 1.0 / np.sqrt(dg)
+    Pz = P * s[:, None] * s[None, :]
+    Qz = Q * s[:, None] * s[None, :]
+    Mz = M * s[None, :] / s[:, None]
+    return 0.5 * (Pz + Pz.T), 0.5 * (Qz + Qz.T), Mz, Bf / s[:, None], DH * s[None, :]
 
 
 def _confirm_decay(M: np.ndarray, Bf: np.ndarray, DH: np.ndarray, epsP: float, wc: float,

@@ -2,9 +2,10 @@
 
 What is hand-written and what is library code
 ---------------------------------------------
-* The LMI (below), the structural pre-checks, the objectives (regularised feasibility,
-  max decay by bisection = generalised eigenvalue problem, min gain), the default bounds,
-  the coordinate scaling, the robust vertex bookkeeping, the p-contact multiplier form, the
+* The LMI (below), the structural pre-checks, the fixed-mode decay bound (:func:`decay_bound`),
+  the objectives (regularised feasibility, max decay by bisection = generalised eigenvalue
+  problem, min gain, min noise = an H2 LMI with the same P), the default bounds, the unit-free
+  coordinate scaling (:class:`UnitScaling`), the robust vertex bookkeeping, the p-contact multiplier form, the
   polishing of P and the cache of compiled problems are ours.
 * cvxpy (DPP ``Parameter``s) builds and canonicalises the conic problem once per structure
   ``(n, m, p, vertex pattern, options, solver)``; Clarabel (default) or SCS solves it. Solves
@@ -23,8 +24,9 @@ With ``H = E − kC``, ``M = A − LC − λBH``, ``Y = PL`` and ``PB = Hᵀ``:
     [ E − kC                         −1/(2|λ|)   ]  ⪯ 0,
 
 so ``Q = −(PM + MᵀP) ⪰ 2εP`` (V = eᵀPe decays at rate 2ε, ‖e‖ at rate ε), then
-``L = P⁻¹Y``. The problem is solved in balanced, time-normalised coordinates (x = Tz,
-t → ωt, see :class:`_ObserverLMI`) and P is finally polished so that BᵀP = H holds to
+``L = P⁻¹Y``. The problem is solved in unit-free coordinates (states, outputs, friction
+force, contact velocity and time scaled by :class:`UnitScaling`, so that the same physical
+plant written in other units gives the same LMI and the same physical gains) and P is finally polished so that BᵀP = H holds to
 rounding (:func:`~workbench.synthesis.certificate.polish_P`). For λ ≥ 0 the
 design uses λ_d = min(λ, 0) = 0, i.e. drops the (non-positive) −2λHᵀH term: a sufficient
 condition, since the sector [λ, ∞) lies inside [0, ∞).
@@ -75,6 +77,11 @@ from .errors import Check, SynthesisError
 __all__ = [
     "ObserverDesign",
     "synthesize_observer",
+    "UnitScaling",
+    "DecayBound",
+    "decay_bound",
+    "ParetoPoint",
+    "decay_noise_front",
     "certify_observer",
     "structural_checks",
     "clear_cache",
@@ -86,8 +93,9 @@ __all__ = [
     "DECAY_CAP_FACTOR",
 ]
 
-#: The objectives of :func:`synthesize_observer` (feasibility, largest decay rate, smallest gains).
-OBJECTIVES = ("feasible", "max-decay", "min-gain")
+#: The objectives of :func:`synthesize_observer` (feasibility, largest decay rate, smallest gains,
+#: smallest RMS (H2-type) bound from sampled measurement noise to the velocity-estimate error).
+OBJECTIVES = ("feasible", "max-decay", "min-gain", "min-noise")
 
 #: max-decay default: |k| ≤ DEFAULT_K_BOUND_FACTOR × (smallest feasible ‖k‖ at ε₀).
 DEFAULT_K_BOUND_FACTOR = 2.0
@@ -109,6 +117,10 @@ GAIN_RTOL = 1e-2
 FEASIBLE_TAU_REL = 1e-3
 #: solver accuracy used to set τ of P ⪰ τI.
 SOLVER_TOL = {"CLARABEL": 1e-8, "SCS": 1e-4}
+#: min-noise returns the interior-point design with J ≤ (1 + NOISE_RELAX) × the smallest bound.
+NOISE_RELAX = 1e-2
+#: min-noise default sample time h = NOISE_SAMPLE_REL / ω_ref (5 kHz-like for the Table 6.1 arm).
+NOISE_SAMPLE_REL = 0.02
 #: relative tolerance under which C·B, C·A·B are treated as structurally zero.
 STRUCT_ZERO_RTOL = 1e-10
 
@@ -312,6 +324,100 @@ def structural_checks(A: Any, B: Any, C: Any, E: Any, lam: Any) -> list[Check]:
     return checks
 
 
+@dataclass(frozen=True)
+class DecayBound:
+    """The observer decay no gains can exceed: the plant's fixed modes (SPEC §4; ours).
+
+    A zero z of (A, B_f, [C; E_f]) — a direction x₀ with (zI − A)x₀ = B_f u₀, C x₀ = 0,
+    E_f x₀ = 0 — stays a zero of T(s) = DH(sI − M)⁻¹B_f for every (L, k): H x₀ = 0 and
+    (zI − M)x₀ = B_f u₀ (M = A − LC − B_fΛH is A changed by output injection through C and
+    feedback of H through B_f). Then any KYP certificate with Q ⪰ 2εP and B_fᵀP = DH gives
+    ``2 Re(z + ε)·x₀*Px₀ = x₀*(P(M + εI) + (M + εI)ᵀP)x₀ + 2 Re(x₀*PB_f u₀) ≤ 0`` (the last
+    term is ``(DHx₀)*u₀ = 0``), so **ε ≤ −Re z**. E.g. the motor-encoder two-mass drive (friction on
+    the motor): the load's antiresonance ``J_l s² + c_s s + k_s`` (motor held) is such a zero.
+
+    Attributes
+    ----------
+    bound : float
+        ``min(−Re z)`` over the fixed zeros [1/s]; ``inf`` when there are none.
+    modes : tuple of complex
+        The fixed zeros, slowest first.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> Jm, Jl, ks, cs, Fv = 0.01, 0.03, 20.0, 0.05, 0.01     # library "two-mass-drive"
+    >>> A = np.array([[0, 0, 1, 0], [0, 0, 0, 1], [-ks / Jm, ks / Jm, -(cs + Fv) / Jm, cs / Jm],
+    ...               [ks / Jl, -ks / Jl, cs / Jl, -cs / Jl]])
+    >>> b = decay_bound(A, [[0], [0], [1 / Jm], [0]], [[1, 0, 0, 0]], [[0, 0, 1, 0]])
+    >>> round(b.bound, 3), round(abs(b.modes[0].imag), 1)
+    (0.833, 25.8)
+    """
+
+    bound: float
+    modes: tuple[complex, ...]
+
+    def describe(self) -> str:
+        """``s = −0.833 ± 25.8j`` style list of the fixed modes."""
+        seen, out = [], []
+        for z in self.modes:
+            if any(abs(z.conjugate() - w) <= 1e-9 * max(1.0, abs(w)) for w in seen):
+                continue
+            seen.append(z)
+            out.append(f"s = {z.real:.4g} ± {abs(z.imag):.4g}j" if abs(z.imag) > 1e-12 * max(1.0, abs(z))
+                       else f"s = {z.real:.4g}")
+        return ", ".join(out)
+
+
+def decay_bound(A: Any, B: Any, C: Any, E: Any) -> DecayBound:
+    """The fixed modes of an S5 observer design and the decay bound they set (:class:`DecayBound`).
+
+    Parameters
+    ----------
+    A : (n, n) array
+        Plant matrix [1/s].
+    B : (n, p) array
+        Friction input columns.
+    C : (m, n) array
+        Measurement matrix.
+    E : (p, n) array
+        Contact-velocity rows.
+
+    Returns
+    -------
+    DecayBound
+        The finite zeros of the square system (A, B_f, E_f) (generalised eigenvalues of the
+        Rosenbrock pencil) whose zero direction is invisible in y as well (‖C x₀‖ ≤ 1e-8
+        ‖C‖‖x₀‖ in balanced coordinates), and ``bound = min(−Re z)``.
+    """
+    import scipy.linalg as sla
+    d = _prepare(A, B, C, E, np.zeros(np.atleast_2d(np.asarray(B, float)).shape[1]
+                                       if np.asarray(B).ndim > 1 else 1))
+    u = UnitScaling.of(d.A, d.Bf, d.C, d.Ef, np.ones(d.p), omega=_omega_ref(d))
+    As, Bs, Cs, Es, _ = u.scale(d.A, d.Bf, d.C, d.Ef, np.ones(d.p))
+    n, p = d.n, d.p
+    Mp = np.block([[As, Bs], [Es, np.zeros((p, p))]])
+    Np = np.block([[np.eye(n), np.zeros((n, p))], [np.zeros((p, n + p))]])
+    try:
+        w, V = sla.eig(Mp, Np)
+    except (np.linalg.LinAlgError, ValueError):
+        return DecayBound(math.inf, ())
+    nC = float(np.linalg.norm(Cs, 2)) or 1.0
+    modes = []
+    for z, v in zip(w, V.T):
+        if not np.isfinite(z) or abs(z) > 1e8:
+            continue
+        x0 = v[:n]
+        nx = float(np.linalg.norm(x0))
+        if nx == 0.0 or float(np.linalg.norm(Cs @ x0)) > 1e-8 * nC * nx:
+            continue
+        modes.append(complex(z) * u.omega)
+    modes.sort(key=lambda z: (z.real, -z.imag))
+    modes = tuple(sorted(modes, key=lambda z: -z.real))
+    bound = min((-z.real for z in modes), default=math.inf)
+    return DecayBound(float(bound), modes)
+
+
 def _precheck(d: _Data, label: str = "") -> list[Check]:
     checks = structural_checks(d.A, d.Bf, d.C, d.Ef, d.lam_d)
     for c in checks:
@@ -363,14 +469,135 @@ def _solver_const(solver: str):
     raise SynthesisError(f"solver: unsupported {solver!r} (use CLARABEL or SCS)", kind="input")
 
 
-class _ObserverLMI:
-    """The observer LMI for one structure, in scaled coordinates; all data are cvxpy
-    Parameters (DPP), so a new plant of the same structure re-uses the compiled problem.
+@dataclass(frozen=True)
+class UnitScaling:
+    """Unit-free coordinates of an observer design problem (SPEC §4; ours, not in the thesis).
 
-    Scaled coordinates (see :class:`_Runner`): x = T z (T diagonal, from balancing A/ω),
-    time scaled by ω. Then ``P = T⁻ᵀP_sT⁻¹``, ``Y = ω T⁻ᵀ Y_s``, ``L = ω T L_s``, k unchanged,
-    ε = ω ε_s, and the LMI keeps its form with (A_s, B_s, C_s, E_s, λ_s) =
-    (T⁻¹AT/ω, T⁻¹B, CT, ET, λ/ω).
+    ``x = T z`` (T = diag(t)), ``y = S y′`` (S = diag(so)), friction force ``F = σ F′`` and
+    contact velocity ``v = ν v′`` per contact, time ``t = t′/ω``. The scaled data are ::
+
+        A_s = T⁻¹AT/ω,  B_s = T⁻¹B_f diag(σ)/ω,  C_s = S⁻¹CT,  E_s = diag(ν)⁻¹E_fT,
+        λ_s = λ ν/σ,   ε_s = ε/ω,
+
+    and a scaled solution maps back as ``L = ω T L_s S⁻¹``, ``K = diag(ν) K_s S⁻¹``,
+    ``P = c T⁻¹P_sT⁻¹`` (c fixes B_fᵀP = DH with Σ D = p), ``Y = PL``.
+
+    ω is ``ω_ref = max(ρ(A), maxᵢ |λᵢ|·|Eᵢbᵢ|)`` (a rate, independent of every unit but the
+    time unit, which it follows). t, so, σ, ν minimise Σ (log |entry|)² over the non-zero
+    entries of A_s (off the diagonal), B_s, C_s, E_s and λ_s — a linear least-squares problem
+    in the logarithms. A change of units (state, output, force, velocity, time) shifts the
+    logarithms of the data by a vector in the range of that problem, so the optimal residual,
+    i.e. the scaled data, is the same in every unit system (to rounding): the LMI solved, and
+    hence the design, is unit-invariant, and the gains change only by their units.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> A = np.array([[0.0, 1.0], [0.0, -3.04]]); B = np.array([[0.0], [38.5]])
+    >>> C = np.array([[1.0, 0.0]]); E = np.array([[0.0, 1.0]])
+    >>> u1 = UnitScaling.of(A, B, C, E, [-1.6])
+    >>> u2 = UnitScaling.of(A * [[1, 1e3], [1, 1]], B, C * 1e3, E, [-1.6])  # state x1 in mm, y in µm
+    >>> bool(np.allclose(u1.scale(A, B, C, E, [-1.6])[0], u2.scale(A * [[1, 1e3], [1, 1]], B, C * 1e3, E, [-1.6])[0]))
+    True
+    """
+
+    t: np.ndarray
+    so: np.ndarray
+    sigma: np.ndarray
+    nu: np.ndarray
+    omega: float
+
+    @staticmethod
+    def of(A: np.ndarray, Bf: np.ndarray, C: np.ndarray, Ef: np.ndarray, lam: Any,
+           omega: float | None = None) -> "UnitScaling":
+        """The scaling of the problem (A, B_f, C, E_f, λ); ω defaults to ω_ref."""
+        A, Bf, C, Ef = (np.atleast_2d(np.asarray(X, float)) for X in (A, Bf, C, Ef))
+        n, p, m = A.shape[0], Bf.shape[1], C.shape[0]
+        lam = np.broadcast_to(np.asarray(lam, float).ravel(), (p,))
+        if omega is None:
+            rA = float(np.max(np.abs(np.linalg.eigvals(A)))) if n else 0.0
+            fr = float(np.max(np.abs(np.minimum(lam, 0.0)) * np.abs(np.einsum("ij,ji->i", Ef, Bf))))
+            omega = max(rA, fr) or 1.0
+        lw = math.log(omega)
+        # unknowns: log t (n), log so (m), log σ (p), log ν (p)
+        it, io, isg, inu = 0, n, n + m, n + m + p
+        rows, rhs = [], []
+
+        def add(val: float, plus: Sequence[int], minus: Sequence[int], const: float = 0.0) -> None:
+            if val != 0.0 and math.isfinite(val):
+                r = np.zeros(n + m + 2 * p)
+                for j in plus:
+                    r[j] += 1.0
+                for j in minus:
+                    r[j] -= 1.0
+                rows.append(r)
+                rhs.append(-(math.log(abs(val)) + const))
+
+        for i in range(n):
+            for j in range(n):
+                if i != j:
+                    add(A[i, j], [it + j], [it + i], -lw)
+        for i in range(n):
+            for c in range(p):
+                add(Bf[i, c], [isg + c], [it + i], -lw)
+        for r_ in range(m):
+            for j in range(n):
+                add(C[r_, j], [it + j], [io + r_])
+        for c in range(p):
+            for j in range(n):
+                add(Ef[c, j], [it + j], [inu + c])
+            add(float(lam[c]), [inu + c], [isg + c])
+        if rows:
+            x = np.linalg.lstsq(np.array(rows), np.array(rhs), rcond=None)[0]
+        else:
+            x = np.zeros(n + m + 2 * p)
+        x = np.clip(x, -700.0, 700.0)
+        ex = np.exp(x)
+        return UnitScaling(ex[it:io], ex[io:isg], ex[isg:inu], ex[inu:], float(omega))
+
+    def scale(self, A: np.ndarray, Bf: np.ndarray, C: np.ndarray, Ef: np.ndarray, lam: Any):
+        """``(A_s, B_s, C_s, E_s, λ_s)``."""
+        t, so, sg, nu, w = self.t, self.so, self.sigma, self.nu, self.omega
+        lam = np.asarray(lam, float).ravel()
+        return ((A * t[None, :]) / t[:, None] / w, Bf * sg[None, :] / t[:, None] / w,
+                C * t[None, :] / so[:, None], Ef * t[None, :] / nu[:, None], lam * nu / sg)
+
+    def gains(self, Ls: np.ndarray, Ks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Scaled (L_s, K_s) → physical (L, K)."""
+        return (self.omega * self.t[:, None] * Ls / self.so[None, :],
+                self.nu[:, None] * Ks / self.so[None, :])
+
+    def gains_scaled(self, L: np.ndarray, K: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Physical (L, K) → scaled (L_s, K_s)."""
+        return (L * self.so[None, :] / self.t[:, None] / self.omega,
+                K * self.so[None, :] / self.nu[:, None])
+
+    def lyapunov(self, Ps: np.ndarray, Ys: np.ndarray, ds: np.ndarray):
+        """Scaled (P_s, Y_s, d_s) → physical (P, Y, D) with B_fᵀP = diag(D)H and Σ D = p."""
+        t, w = self.t, self.omega
+        r = w * ds / (self.sigma * self.nu)
+        c = ds.size / float(np.sum(r))
+        P = c * Ps / t[:, None] / t[None, :]
+        Y = c * w * Ys / t[:, None] / self.so[None, :]
+        return 0.5 * (P + P.T), Y, c * r
+
+    def lyapunov_scaled(self, P: np.ndarray, Y: np.ndarray, D: np.ndarray):
+        """Physical (P, Y, D) → scaled (P_s, Y_s) (inverse of :meth:`lyapunov`, up to c)."""
+        t, w = self.t, self.omega
+        r = w * np.ones_like(D) / (self.sigma * self.nu)
+        c = float(np.mean(D / r))
+        Ps = P * t[:, None] * t[None, :] / c
+        Ys = Y * t[:, None] * self.so[None, :] / (c * w)
+        return 0.5 * (Ps + Ps.T), Ys
+
+
+class _ObserverLMI:
+    """The observer LMI for one structure, in the unit-free coordinates of
+    :class:`UnitScaling`; all data are cvxpy Parameters (DPP), so a new plant of the same
+    structure re-uses the compiled problem. The LMI keeps its form in those coordinates
+    (A_s, B_s, C_s, E_s, λ_s, ε_s), and so do the gain bounds: ``‖Wk vec(K_s)‖ ≤ kmax`` (Wk
+    = identity for a scaled bound, the unit weights for a bound in physical units) and the
+    sufficient ‖L‖ bound ``P_s ⪰ q S2``, ``[P_s, Y_s; Y_sᵀ, q R] ⪰ 0``.
     """
 
     def __init__(self, n: int, m: int, p: int, masks: tuple[tuple[bool, ...], ...], objective: str,
@@ -384,10 +611,10 @@ class _ObserverLMI:
         self.C = cp.Parameter((m, n), name="C")
         self.eps = cp.Parameter(nonneg=True, name="eps")
         self.Pmin = cp.Parameter((n, n), name="Pmin")       # P_s ⪰ Pmin
-        self.S2 = cp.Parameter((n, n), name="TtT") if L_bound else None  # TᵀT
-        self.Tinv = cp.Parameter((n, n), name="Tinv") if objective == "min-Y" else None
+        self.S2 = cp.Parameter((n, n), name="Lbound_P") if L_bound else None
+        self.R = cp.Parameter((m, m), name="R") if L_bound else None
         self.kmax = cp.Parameter(nonneg=True, name="kmax") if k_bound else None
-        self.rho = cp.Parameter(nonneg=True, name="rho2") if L_bound else None  # holds ρ²/ω²
+        self.Wk = cp.Parameter((p * m, p * m), name="Wk") if k_bound else None
         cons = [self.P >> self.Pmin]
         if p == 1:
             self.K = cp.Variable((1, m), name="k")
@@ -422,23 +649,44 @@ class _ObserverLMI:
                 Mx = X
             cons.append(0.5 * (Mx + Mx.T) << 0)
         self.qk = self.qL = None
+        KG = cp.vec(self.K if p == 1 else self.G, order="F")
         if k_bound:
             if p == 1:
-                cons.append(cp.norm(cp.vec(self.K, order="F"), 2) <= self.kmax)
+                cons.append(cp.norm(self.Wk @ KG, 2) <= self.kmax)
             else:
                 self.qk = cp.Variable(nonneg=True, name="qk")
-                cons += [self.d >= self.qk, cp.norm(cp.vec(self.G, order="F"), 2) <= self.kmax * self.qk]
+                cons += [self.d >= self.qk, cp.norm(self.Wk @ KG, 2) <= self.kmax * self.qk]
         if L_bound:
             # sufficient: P ⪰ qI and [P, Y; Yᵀ, ρ²qI] ⪰ 0 ⇒ q LᵀL ⪯ LᵀPL ⪯ ρ²q I ⇒ ‖L‖₂ ≤ ρ;
-            # scaled: P_s ⪰ q TᵀT and [P_s, Y_s; Y_sᵀ, (ρ/ω)² q I] ⪰ 0
+            # in scaled coordinates P_s ⪰ q S2 and [P_s, Y_s; Y_sᵀ, q R] ⪰ 0
             self.qL = cp.Variable(nonneg=True, name="qL")
             cons.append(self.P >> self.qL * self.S2)
-            Z = cp.bmat([[self.P, self.Y], [self.Y.T, self.rho * self.qL * np.eye(m)]])
+            Z = cp.bmat([[self.P, self.Y], [self.Y.T, self.qL * self.R]])
             cons.append(0.5 * (Z + Z.T) >> 0)
-        if objective == "min-k":
-            obj = cp.Minimize(cp.norm(cp.vec(self.K if p == 1 else self.G, order="F"), 2))
+        self.gamma = self.gmax = self.hs = None
+        if objective in ("min-noise", "noise-cap"):
+            # H2 bound of the noise channel e' = (A − LC)e − L n, ŵ − w = −He + k n sampled at h:
+            # RMS²(ŵ − w)/σ² ≈ |k|² + h‖H(sI − A + LC)⁻¹L‖₂² ≤ γ, with the observability form
+            # P(A − LC) + (A − LC)ᵀP + HᵀH ⪯ 0 (Schur in H), trace(LᵀPL) ≤ trace Z (Schur in Y),
+            # the same P as the KYP LMI (scaled coordinates, h_s = ωh)
+            self.gamma = cp.Variable(nonneg=True, name="gamma")
+            self.hs = cp.Parameter(nonneg=True, name="h")
+            Zm = cp.Variable((m, m), symmetric=True, name="Z")
+            tk = cp.Variable(nonneg=True, name="tk")
+            Xn = self.P @ self.A[0] + self.A[0].T @ self.P - self.Y @ self.C - self.C.T @ self.Y.T
+            Ob = cp.bmat([[Xn, DH.T], [DH, -np.eye(1)]])
+            Zb = cp.bmat([[Zm, self.Y.T], [self.Y, self.P]])
+            cons += [0.5 * (Ob + Ob.T) << 0, 0.5 * (Zb + Zb.T) >> 0, cp.sum_squares(self.K) <= tk,
+                     self.gamma >= tk + self.hs * cp.trace(Zm)]
+            if objective == "noise-cap":
+                self.gmax = cp.Parameter(nonneg=True, name="gmax")
+                cons.append(self.gamma <= self.gmax)
+        if objective == "min-noise":
+            obj = cp.Minimize(self.gamma)
+        elif objective == "min-k":
+            obj = cp.Minimize(cp.norm(KG, 2))
         elif objective == "min-Y":
-            obj = cp.Minimize(cp.norm(cp.vec(self.Tinv @ self.Y, order="F"), 2))  # ∝ ‖Y‖_F unscaled
+            obj = cp.Minimize(cp.norm(cp.vec(self.Y, order="F"), 2))
         else:
             obj = cp.Minimize(0)
         self.problem = cp.Problem(obj, cons)
@@ -458,16 +706,20 @@ class _Sol:
     qk: float | None = None
     qL: float | None = None
     rho_scaled: float | None = None
+    Ps: np.ndarray | None = None      # the solver's scaled P_s, Y_s
+    Ys: np.ndarray | None = None
+    k_norm_bounded: float | None = None  # the bounded norm ‖Wk vec(K_s)‖ (or of G_s) at the solution
+    L_ratio: float | None = None         # λmax of the bounded quadratic form / (q R), ≤ 1
+    gamma_scaled: float | None = None    # min-noise: the H2-type bound J_s in scaled units
 
     @property
     def L(self) -> np.ndarray:
         return np.linalg.solve(self.P, self.Y)
 
 
-
-
 class _Runner:
-    """Scales the data, sets the parameters, solves, unscales, accounts compile/solver time."""
+    """Scales the data (:class:`UnitScaling`), sets the parameters, solves, maps the solution
+    back, accounts compile/solver time."""
 
     def __init__(self, d: _Data, verts: list[_Vertex], solver: str) -> None:
         self.d, self.verts, self.solver = d, verts, solver.upper()
@@ -477,27 +729,30 @@ class _Runner:
         self.n_solves = 0
         self.new_structures = 0
         self.last_status = ""
-        nE = float(np.linalg.norm(d.Ef, 2))
-        nB = float(np.linalg.norm(d.Bf, 2))
-        self.sP = nE / nB
         self.masks = tuple(tuple(bool(x < 0) for x in v.lam_d) for v in verts)
-        # scaling: time by ω, states by the balancing of A/ω
         self.w = _omega_ref(d)
-        self.t = _balance(d.A / self.w)
-        t, w = self.t, self.w
-        self.As = [(v.A * t[None, :]) / t[:, None] / w for v in verts]
-        self.Bs = d.Bf / t[:, None]
-        self.Cs = d.C * t[None, :]
-        self.Es = d.Ef * t[None, :]
+        self.u = u = UnitScaling.of(d.A, d.Bf, d.C, d.Ef, d.lam_d, omega=self.w)
+        self.t = u.t
+        self.As = [u.scale(v.A, d.Bf, d.C, d.Ef, v.lam_d)[0] for v in verts]
+        _, self.Bs, self.Cs, self.Es, _ = u.scale(d.A, d.Bf, d.C, d.Ef, d.lam_d)
         # W = 1/(2 s |λ_s|); capping W (tiny |λ|) only adds conservatism: 1/W_cap ≥ 2|λ_s|
         wcap = 1e10 * float(np.linalg.norm(self.Es, 2) * np.linalg.norm(self.Bs, 2))
-        with np.errstate(divide="ignore", over="ignore"):
-            self.Ws = [None if not np.any(v.lam_d < 0) else
-                       np.minimum(w / (2.0 * v.s[v.lam_d < 0] * np.abs(v.lam_d[v.lam_d < 0])), wcap)
-                       for v in verts]
+        self.Ws = []
+        for v in verts:
+            neg = v.lam_d < 0
+            if not np.any(neg):
+                self.Ws.append(None)
+                continue
+            lam_s = np.abs(v.lam_d[neg]) * u.nu[neg] / u.sigma[neg]
+            with np.errstate(divide="ignore", over="ignore"):
+                self.Ws.append(np.minimum(1.0 / (2.0 * v.s[neg] * lam_s), wcap))
         tol = SOLVER_TOL.get(self.solver, 1e-8)
         self.sP_s = float(np.linalg.norm(self.Es, 2) / np.linalg.norm(self.Bs, 2))
         self.tau_s = 10.0 * tol * self.sP_s
+        m, p = d.m, d.p
+        #: vec(K) = Wk_phys · vec(K_s) (column-major): K = diag(ν) K_s diag(1/so)
+        self.Wk_phys = np.kron(np.diag(1.0 / u.so), np.diag(u.nu))
+        self.Wk_scaled = np.eye(p * m)
 
     def structure(self, objective: str, k_bound: bool, L_bound: bool) -> _ObserverLMI:
         key = ("obs", self.d.n, self.d.m, self.d.p, self.masks, objective, k_bound, L_bound, self.solver)
@@ -508,43 +763,66 @@ class _Runner:
             self.new_structures += 1
         return s
 
+    def k_bound_scaled_floor(self) -> float:
+        """The natural scale of ‖K_s‖: 0.1·‖E_s‖/‖C_s‖ (floor of the default k bound)."""
+        return 0.1 * float(np.linalg.norm(self.Es, 2)) / float(np.linalg.norm(self.Cs, 2))
+
+    def k_scaled_to_phys(self, kmax_s: float) -> float | None:
+        """A bound on ‖K_s‖ in physical units when that is one number (one contact, one output)."""
+        if self.d.p == 1 and self.d.m == 1:
+            return float(kmax_s * self.u.nu[0] / self.u.so[0])
+        return None
+
     def solve(self, eps: float, *, objective: str = "feasible", kmax: float | None = None,
               rho: float | None = None, strict: bool = False, tau: float | None = None,
-              tau_scaled_rel: float | None = None, weight: str = "scaled",
-              rho_scaled: float | None = None) -> _Sol | None:
+              tau_scaled_rel: float | None = None, rho_scaled: float | None = None,
+              kmax_scaled: float | None = None, gamma_max: float | None = None,
+              sample_time: float | None = None) -> _Sol | None:
         """Solve at decay ε [1/s]; ``None`` when infeasible (``strict`` re-raises solver crashes).
 
         P margin: default P_s ⪰ τ_s I (10 × solver tolerance × ‖E_s‖/‖B_s‖); ``tau`` imposes
-        P ⪰ τI in original coordinates, ``tau_scaled_rel`` P_s ⪰ r·(‖E_s‖/‖B_s‖)·I. ``weight``
-        selects the min-Y objective ‖Y_s‖ (``scaled``) or ‖Y‖ in original units (``orig``).
-        ``rho`` bounds ‖L‖₂ (original units, sufficient condition); ``rho_scaled`` instead
-        bounds the scaled gain ‖L_s‖₂ = ‖T⁻¹L‖₂/ω (same condition in scaled coordinates).
+        P ⪰ τI in original coordinates, ``tau_scaled_rel`` P_s ⪰ r·(‖E_s‖/‖B_s‖)·I.
+        ``kmax`` bounds ‖K‖ in physical units, ``kmax_scaled`` ‖K_s‖ (unit-free).
+        ``rho`` bounds ‖L‖₂ (physical units, sufficient condition); ``rho_scaled`` instead
+        bounds the scaled gain ‖L_s‖₂ (same condition in scaled coordinates).
         """
         if rho is not None and rho_scaled is not None:
             raise SynthesisError("L_bound cannot be combined with the min-gain bound", kind="input")
+        if kmax is not None and kmax_scaled is not None:
+            raise SynthesisError("k_bound: give a physical or a scaled bound, not both", kind="input")
         cp = _cp()
-        s = self.structure(objective, kmax is not None, rho is not None or rho_scaled is not None)
-        d, t, w = self.d, self.t, self.w
+        kb = kmax if kmax is not None else kmax_scaled
+        s = self.structure(objective, kb is not None, rho is not None or rho_scaled is not None)
+        d, t, w, u = self.d, self.t, self.w, self.u
         s.Bt.value = self.Bs.T
         s.E.value = self.Es
         s.C.value = self.Cs
         s.eps.value = float(eps) / w
         if tau is not None:
-            s.Pmin.value = float(tau) * np.diag(t ** 2)
+            # P ⪰ τI ⇔ P_s ⪰ (τ/c) T², c = σν/ω (one contact) resp. the normalisation of D
+            r = w / (u.sigma * u.nu)
+            cc = d.p / float(np.sum(r))
+            s.Pmin.value = float(tau) / cc * np.diag(t ** 2)
         elif tau_scaled_rel is not None:
             s.Pmin.value = float(tau_scaled_rel) * self.sP_s * np.eye(d.n)
         else:
             s.Pmin.value = self.tau_s * np.eye(d.n)
         if s.S2 is not None:
-            s.S2.value = np.eye(d.n) if rho_scaled is not None else np.diag(t ** 2)
-        if s.Tinv is not None:
-            s.Tinv.value = np.diag(1.0 / t) if weight == "orig" else np.eye(d.n)
+            if rho_scaled is not None:
+                s.S2.value = np.eye(d.n)
+                s.R.value = float(rho_scaled) ** 2 * np.eye(d.m)
+            else:
+                s.S2.value = np.diag(t ** 2)
+                s.R.value = (float(rho) / w) ** 2 * np.diag(u.so ** 2)
         if s.dmin is not None:
             s.dmin.value = 1e-6
+        if s.gmax is not None:
+            s.gmax.value = float(gamma_max)
+        if s.hs is not None:
+            s.hs.value = float(sample_time) * w
         if s.kmax is not None:
-            s.kmax.value = float(kmax)
-        if s.rho is not None:
-            s.rho.value = float(rho_scaled) ** 2 if rho_scaled is not None else (float(rho) / w) ** 2
+            s.kmax.value = float(kb)
+            s.Wk.value = self.Wk_phys if kmax is not None else self.Wk_scaled
         for Av, Wv, Ap, Wp in zip(self.As, self.Ws, s.A, s.W):
             Ap.value = Av
             if Wp is not None:
@@ -575,39 +853,61 @@ class _Runner:
         if status != "optimal" or s.P.value is None:
             return None
         Ps = np.asarray(s.P.value, float)
+        Ps = 0.5 * (Ps + Ps.T)
         Ys = np.asarray(s.Y.value, float)
-        P = Ps / t[:, None] / t[None, :]
-        Y = w * Ys / t[:, None]
         if d.p == 1:
-            K = np.asarray(s.K.value, float).reshape(1, d.m)
-            dv = np.ones(1)
+            KGs = np.asarray(s.K.value, float).reshape(1, d.m)
+            ds = np.ones(1)
+            Ks = KGs
         else:
-            dv = np.asarray(s.d.value, float).ravel()
-            K = np.asarray(s.G.value, float) / dv[:, None]
+            ds = np.asarray(s.d.value, float).ravel()
+            KGs = np.asarray(s.G.value, float)
+            Ks = KGs / ds[:, None]
+        P, Y, dv = u.lyapunov(Ps, Ys, ds)
+        K = u.gains(np.zeros((d.n, d.m)), Ks)[1]
         if not (np.all(np.isfinite(P)) and np.all(np.isfinite(Y)) and np.all(np.isfinite(K))):
             return None
-        return _Sol(float(eps), P, Y, K, dv, status, kmax, rho,
+        knb = None
+        if s.Wk is not None:
+            knb = float(np.linalg.norm(s.Wk.value @ KGs.ravel(order="F")))
+        lr = None
+        if s.qL is not None:
+            q = float(s.qL.value)
+            try:
+                Rm = s.R.value
+                Lq = Ys.T @ np.linalg.solve(Ps, Ys)
+                lr = float(np.max(np.linalg.eigvals(np.linalg.solve(Rm, Lq)).real)) / max(q, 1e-300)
+            except np.linalg.LinAlgError:
+                lr = None
+        return _Sol(float(eps), P, Y, K, dv, status, kmax if kmax is not None else kmax_scaled, rho,
                     None if s.qk is None else float(s.qk.value),
-                    None if s.qL is None else float(s.qL.value), rho_scaled)
+                    None if s.qL is None else float(s.qL.value), rho_scaled, Ps, Ys, knb, lr,
+                    None if s.gamma is None else float(s.gamma.value))
 
     def lyapunov_rate(self, sol: _Sol) -> float:
-        """min over vertices of ½λmin(P⁻¹Q_v) for the raw solution (bisection bookkeeping)."""
+        """min over vertices of ½λmin(P⁻¹Q_v) (bisection bookkeeping), evaluated in the scaled
+        coordinates (the rate is coordinate-free; the scaled P_s is the better conditioned)."""
         import scipy.linalg as sla
-        P = 0.5 * (sol.P + sol.P.T)
+        if sol.Ps is None:
+            return 0.0
+        Ps = sol.Ps
+        u, d = self.u, self.d
         try:
-            L = np.linalg.solve(P, sol.Y)
+            Ls = np.linalg.solve(Ps, sol.Ys)
         except np.linalg.LinAlgError:
             return 0.0
-        H = self.d.Ef - sol.K @ self.d.C
+        Ks = u.gains_scaled(np.zeros((d.n, d.m)), sol.K)[1]
+        Hs = self.Es - Ks @ self.Cs
         rates = []
-        for v in self.verts:
-            M = v.A - L @ self.d.C - v.Bf @ np.diag(v.lam_d) @ H
-            Q = -(P @ M + M.T @ P)
+        for v, As in zip(self.verts, self.As):
+            lam_s = v.lam_d * u.nu / u.sigma
+            Ms = As - Ls @ self.Cs - self.Bs @ np.diag(v.s * lam_s) @ Hs
+            Q = -(Ps @ Ms + Ms.T @ Ps)
             try:
-                rates.append(0.5 * float(sla.eigh(0.5 * (Q + Q.T), P, eigvals_only=True)[0]))
+                rates.append(0.5 * float(sla.eigh(0.5 * (Q + Q.T), Ps, eigvals_only=True)[0]))
             except (np.linalg.LinAlgError, ValueError):
                 return 0.0
-        return min(rates)
+        return min(rates) * self.w
 
 
 # ---------------------------------------------------------------------------------------
@@ -708,7 +1008,7 @@ def synthesize_observer(A: Any, B: Any, C: Any, E: Any, lam: Any, *, objective: 
                         decay: float | None = None, k_bound: float | None = None,
                         L_bound: float | None = None, vertices: Sequence[Any] | None = None,
                         solver: str = "CLARABEL", precheck: bool = True,
-                        n_freq: int = 1500) -> ObserverDesign:
+                        n_freq: int = 1500, sample_time: float | None = None) -> ObserverDesign:
     """Synthesise (L, k) of structure S5 with a verified SPR/KYP certificate [6.18].
 
     Parameters
@@ -723,18 +1023,36 @@ def synthesize_observer(A: Any, B: Any, C: Any, E: Any, lam: Any, *, objective: 
         Contact-velocity row(s) ``E`` / ``E_f``.
     lam : float or (p,) array
         Sector slope(s) λ of [6.5] (for asymmetric laws min(λ⁺, λ⁻)) [force·s/length].
-    objective : {"feasible", "max-decay", "min-gain"}
+    objective : {"feasible", "max-decay", "min-gain", "min-noise"}
         ``feasible``: a solution with decay ≥ ``decay`` (default the relative margin
         ε₀ = 10⁻³ ω_ref, retried once at ε₀/1000): the interior-point solution of the
-        feasibility problem in balanced, time-normalised coordinates (gains not shaped).
+        feasibility problem in the unit-free coordinates of :class:`UnitScaling` (gains not
+        shaped; the same physical gains in every unit system).
         ``max-decay``: the largest decay by bisection (generalised eigenvalue problem) under
         ``k_bound``/``L_bound`` or the documented defaults; the design returned is the
         largest decay whose independent certificate passes, found by bisection on the certified
         side below the supremum (``bounds["decay_sup"]``); ``bounds["decay_backoff"]`` =
         1 − decay/sup says how far it backed off (:func:`_certified_max_decay`). ``min-gain``: the smallest
-        certified bound ρ_s ≥ ‖T⁻¹L‖₂/ω on the observer gain in those coordinates, by
+        certified bound ρ_s ≥ ‖L_s‖₂, L_s = T⁻¹LS/ω, on the observer gain in those coordinates
+        (‖L‖ in physical units is not unit-invariant — it adds rad and mm — so the objective is
+        stated in the dimensionless coordinates, where it is), by
         bisection on the sufficient condition P_s ⪰ qI, [P_s, Y_s; Y_sᵀ, ρ_s²qI] ⪰ 0 (‖L‖ is
         not convex in (P, Y), SPEC §4); ‖L‖ and ‖k‖ are reported in ``bounds``.
+        ``min-noise`` (one contact): the smallest bound J on the mean square of the error of
+        the velocity the compensation is evaluated at, ŵ − w = −(E − kC)e + k n, per unit
+        variance of a sampled white measurement noise n (y = Cx + n, sample time
+        ``sample_time``, e.g. quantisation q with variance q²/12):
+        ``J ≥ |k|² + h‖G_sp‖₂²``, ``G_sp(s) = (E − kC)(sI − A + LC)⁻¹L`` (the friction difference
+        ΔF left out; the cross term h·k·G_sp(∞)·… of the band-limited integral is neglected,
+        valid when the observer bandwidth is well below the Nyquist frequency π/h), as an H2 LMI in
+        (P, Y, k, Z, J) with the same P as the KYP LMI and decay ≥ ``decay`` (Clarabel); the
+        design returned is the interior-point solution of J ≤ (1 + NOISE_RELAX)·J_min.
+        **H2, not H∞**: the noise enters ŵ directly through k, so the continuous-time H∞ norm
+        is |k| (at ω → ∞) for every L and does not see the broadband noise an over-fast
+        observer passes through L; the RMS that decides a design on the rig is an H2 quantity.
+        J is stated in the unit-free coordinates (``bounds["noise_J_scaled"]``; physical
+        ``noise_J`` and ``noise_rms_gain`` = √J for one output) and re-checked by the Lyapunov
+        equation and a frequency sweep of G_sp (:func:`~workbench.synthesis.certificate.noise_rms`).
     decay : float, optional
         Required decay rate ε of ‖e(t)‖ [1/s].
     k_bound : float, optional
@@ -750,6 +1068,8 @@ def synthesize_observer(A: Any, B: Any, C: Any, E: Any, lam: Any, *, objective: 
         Run :func:`structural_checks` first (refuse with the structural reason).
     n_freq : int
         Frequency grid size of the verification.
+    sample_time : float, optional
+        min-noise: the measurement's sample time h [s] (default NOISE_SAMPLE_REL/ω_ref).
 
     Returns
     -------
@@ -774,12 +1094,30 @@ def synthesize_observer(A: Any, B: Any, C: Any, E: Any, lam: Any, *, objective: 
     if precheck:
         for v in verts:
             _precheck(_Data(v.A, v.Bf, d.C, d.Ef, v.lam_d, v.lam_d), v.label)
-    run = _Runner(d, verts, solver)
     wref = _omega_ref(d)
     eps0 = DECAY_MARGIN_REL * wref
     eps_req = None if decay is None else float(decay)
     eps_lmi = eps0 if eps_req is None else eps_req * (1.0 + 2.0 * DECAY_BACKOFF)
     notes: list[str] = []
+    reach = min((decay_bound(v.A, v.Bf, d.C, d.Ef) for v in verts), key=lambda b: b.bound)
+    if precheck and reach.bound <= 0.0:
+        raise SynthesisError(
+            f"refused: structurally impossible: the plant's fixed mode(s) {reach.describe()} (zeros of "
+            f"(A, B, [C; E]) that no observer gain moves) are not in the open left half-plane, so T(s) "
+            f"cannot be SPR for any gains [SPEC §4]", kind="structural")
+    if eps_req is not None and eps_lmi >= reach.bound:
+        raise SynthesisError(
+            f"decay: the requested {eps_req:.4g} 1/s is out of reach: every observer keeps the plant's fixed "
+            f"mode(s) {reach.describe()} (zeros of (A, B, [C; E]): invisible in y and in the contact velocity), "
+            f"so no certified decay reaches {reach.bound:.4g} 1/s [SPEC §4]; ask for less than "
+            f"{reach.bound / (1.0 + 2.0 * DECAY_BACKOFF):.4g} 1/s",
+            kind="input", details={"decay_bound": reach.bound, "fixed_modes": reach.describe()})
+    if eps_req is None and eps0 >= 0.5 * reach.bound:
+        eps0 = 0.5 * reach.bound
+        eps_lmi = eps0
+        notes.append(f"decay margin ε₀ lowered to half the fixed-mode bound {reach.bound:.4g} 1/s "
+                     f"({reach.describe()})")
+    run = _Runner(d, verts, solver)
     if np.any(d.lam > 0):
         notes.append("λ > 0 for some contact: the −2λHᵀH term is dropped (designed for λ = 0, sufficient)")
     bounds: dict[str, Any] = {"k_bound": None if k_bound is None else float(k_bound),
@@ -787,6 +1125,8 @@ def synthesize_observer(A: Any, B: Any, C: Any, E: Any, lam: Any, *, objective: 
                               "L_bound": None if L_bound is None else float(L_bound),
                               "L_bound_source": None if L_bound is None else "user",
                               "decay_cap": None, "active": []}
+    if math.isfinite(reach.bound):
+        bounds.update(decay_bound=reach.bound, fixed_modes=reach.describe())
 
     def infeasible(msg: str) -> SynthesisError:
         b = [f"{k}={v:.4g}" for k, v in (("|k|≤", bounds["k_bound"]), ("‖L‖≤", bounds["L_bound"]))
@@ -817,6 +1157,33 @@ def synthesize_observer(A: Any, B: Any, C: Any, E: Any, lam: Any, *, objective: 
         search = _max_decay(run, d, eps0, wref, kmax, rho, bounds, infeasible, eps_req)
         return _certified_max_decay(search, lambda sol: _verify(d, verts, sol, run, objective, eps_req,
                                                                 bounds, notes, n_freq, t0), bounds)
+    elif objective == "min-noise":
+        if d.p != 1:
+            raise SynthesisError(f"objective: min-noise designs one friction contact, this plant has {d.p}",
+                                 kind="input")
+        h = NOISE_SAMPLE_REL / wref if sample_time is None else float(sample_time)
+        kw = dict(kmax=kmax, rho=rho, sample_time=h)
+        sol = run.solve(eps_lmi, objective="min-noise", strict=True, **kw)
+        if sol is None and eps_req is None:
+            eps_lmi = eps0 * 1e-3
+            sol = run.solve(eps_lmi, objective="min-noise", strict=True, **kw)
+        if sol is None:
+            raise infeasible(f"decay ε ≥ {eps_lmi:.4g} 1/s")
+        # the interior-point solution of J ≤ (1 + NOISE_RELAX)·J_min: a well-centred point that
+        # depends only on the unit-free problem (the minimiser may sit on a flat face)
+        gmin = float(sol.gamma_scaled)
+        sol2 = run.solve(eps_lmi, objective="noise-cap", gamma_max=(1.0 + NOISE_RELAX) * gmin, **kw)
+        if sol2 is not None:
+            sol = sol2
+        gs = (1.0 + NOISE_RELAX) * gmin if sol2 is not None else gmin
+        u = run.u
+        phys = gs * (u.nu[0] / u.so[0]) ** 2 if d.m == 1 else None
+        bounds.update(noise_J_scaled=gs, noise_J_min_scaled=gmin, noise_J=phys,
+                      noise_rms_gain=None if phys is None else math.sqrt(phys), noise_sample_time=h,
+                      noise_source="min-noise: minimised bound J ≥ |k|² + h‖(E − kC)(sI − A + LC)⁻¹L‖₂² "
+                                   "(RMS² of ŵ − w per unit noise variance, sampled white noise; H2 LMI with the "
+                                   "KYP matrix P), unit-free coordinates")
+        cands = [sol]
     else:  # min-gain
         if rho is not None:
             raise SynthesisError("L_bound: not used with objective min-gain (it minimises its own gain bound)",
@@ -828,6 +1195,8 @@ def synthesize_observer(A: Any, B: Any, C: Any, E: Any, lam: Any, *, objective: 
     for sol in itertools.islice(cands, 3):
         try:
             design = _verify(d, verts, sol, run, objective, eps_req, bounds, notes, n_freq, t0)
+            if objective == "min-noise":
+                _check_noise_bound(d, run, design)
             return design
         except SynthesisError as exc:
             if first_err is None:
@@ -875,17 +1244,39 @@ def _verify(d: _Data, verts: list[_Vertex], sol: _Sol, run: _Runner, objective: 
                           notes=tuple(notes))
 
 
+def _check_noise_bound(d: _Data, run: _Runner, design: ObserverDesign) -> None:
+    """The min-noise bound J re-checked independently (:func:`~workbench.synthesis.certificate.noise_rms`:
+    Lyapunov equation and a frequency sweep of the noise channel), in the unit-free output
+    weights; records ``noise_J_check`` (physical, one output), ``noise_J_check_scaled``,
+    ``noise_J_sweep_scaled`` and the peak gain ``noise_hinf``."""
+    from .certificate import noise_rms
+    u = run.u
+    b = design.bounds
+    g = noise_rms(d.A, d.C, d.Ef, design.L, design.k, float(b["noise_sample_time"]),
+                  out_weight=u.so / u.nu[0])
+    J = float(b["noise_J_scaled"])
+    b.update(noise_J_check_scaled=g["J"], noise_J_sweep_scaled=g["J_sweep"])
+    if d.m == 1:
+        f = (u.nu[0] / u.so[0]) ** 2
+        b.update(noise_J_check=g["J"] * f, noise_hinf=g["hinf"] * math.sqrt(f))
+    ok = g["hurwitz"] and g["J"] <= J * (1.0 + 1e-6) and g["J_sweep"] <= J * (1.0 + 1e-3)
+    if not ok:
+        c = Check("noise_bound", False, float(g["J"]) / J if J > 0 else float("inf"), 1.0, "<",
+                  "|k|² + h‖G_sp‖₂² (Lyapunov; frequency sweep within 1e-3) / J of the noise channel n → ŵ − w")
+        raise SynthesisError(f"certificate check failed: check {c.describe()}", kind="certificate", check=c)
+
+
 def _active(d: _Data, sol: _Sol, bounds: dict[str, Any]) -> list[str]:
     """Which gain bounds are (within 0.1 %) active at a solution."""
     act = []
-    if sol.kmax is not None:
-        if d.p == 1:
-            if float(np.linalg.norm(sol.K)) >= (1 - 1e-3) * sol.kmax:
-                act.append("k_bound")
-        elif sol.qk is not None and float(np.linalg.norm(sol.K * sol.d[:, None])) >= (1 - 1e-3) * sol.kmax * sol.qk:
+    if sol.kmax is not None and sol.k_norm_bounded is not None:
+        lim = sol.kmax * (sol.qk if (d.p > 1 and sol.qk is not None) else 1.0)
+        if sol.k_norm_bounded >= (1 - 1e-3) * lim:
             act.append("k_bound")
-    if sol.rho is not None and sol.qL is not None:
-        if _lpl(sol) >= (1 - 1e-3) * sol.rho ** 2 * sol.qL:
+    L_set = sol.rho is not None or (sol.rho_scaled is not None and
+                                    str(bounds.get("L_bound_source") or "").startswith("default"))
+    if L_set and sol.L_ratio is not None:
+        if sol.L_ratio >= 1 - 1e-3:
             act.append("L_bound")
     if bounds.get("decay_cap_hit"):
         act.append("decay_cap")
@@ -894,29 +1285,42 @@ def _active(d: _Data, sol: _Sol, bounds: dict[str, Any]) -> list[str]:
 
 def _max_decay(run: _Runner, d: _Data, eps0: float, wref: float, kmax: float | None,
                rho: float | None, bounds: dict[str, Any], infeasible, eps_req: float | None) -> "_DecaySearch":
+    """Bisection on the decay under the user's bounds (physical units) or the documented
+    defaults, which are set in the unit-free coordinates of :class:`UnitScaling` (so that the
+    default design does not depend on the units): ``‖K_s‖ ≤ 2 × min feasible ‖K_s‖`` and, when
+    some C b_i ≠ 0, ``‖L_s‖ ≤ 10 ρ_s0`` (sufficient condition)."""
     cap = DECAY_CAP_FACTOR * wref
+    if bounds.get("decay_bound") is not None:
+        cap = min(cap, float(bounds["decay_bound"]))
     bounds["decay_cap"] = cap
     eps_base = eps0 if eps_req is None else eps_req * (1.0 + 2.0 * DECAY_BACKOFF)
+    kw: dict[str, Any] = {}
+    if kmax is not None:
+        kw["kmax"] = kmax
+    if rho is not None:
+        kw["rho"] = rho
     if kmax is None:
-        s = run.solve(eps_base, objective="min-k", rho=rho, strict=True)
+        s = run.solve(eps_base, objective="min-k", strict=True, **kw)
         if s is None:
             raise infeasible(f"decay ε ≥ {eps_base:.4g} 1/s")
-        kref = float(np.linalg.norm(s.K))
-        floor = 0.1 * wref * float(np.linalg.norm(d.Ef, 2)) / float(np.linalg.norm(d.C, 2))
-        kmax = DEFAULT_K_BOUND_FACTOR * max(kref, floor)
-        bounds.update(k_bound=kmax, k_bound_source=f"default: {DEFAULT_K_BOUND_FACTOR:g} × min feasible ‖k‖ "
-                                                   f"({kref:.4g})")
-    lo = run.solve(eps_base, kmax=kmax, rho=rho, strict=True)
+        kref = float(np.linalg.norm(run.u.gains_scaled(np.zeros((d.n, d.m)), s.K)[1]))
+        kw["kmax_scaled"] = kmax_s = DEFAULT_K_BOUND_FACTOR * max(kref, run.k_bound_scaled_floor())
+        phys = run.k_scaled_to_phys(kmax_s)
+        bounds.update(k_bound=phys if phys is not None else kmax_s, k_bound_scaled=kmax_s,
+                      k_bound_source=f"default: {DEFAULT_K_BOUND_FACTOR:g} × min feasible ‖k‖ in unit-free "
+                                     f"coordinates ({kref:.4g})" + ("" if phys is not None else " (scaled units)"))
+    lo = run.solve(eps_base, strict=True, **kw)
     if lo is None:
         raise infeasible(f"decay ε ≥ {eps_base:.4g} 1/s")
     nC = float(np.linalg.norm(d.C, 2))
     CBnz = np.linalg.norm(d.C @ d.Bf, axis=0) > STRUCT_ZERO_RTOL * nC * np.linalg.norm(d.Bf, axis=0)
     if rho is None and np.any(CBnz):
-        rho0 = _rho_of(lo)
-        rho = DEFAULT_L_BOUND_FACTOR * rho0
-        bounds.update(L_bound=rho, L_bound_source=f"default: {DEFAULT_L_BOUND_FACTOR:g} × ρ₀ = √(λmax(LᵀPL)/λmin(P)) "
-                                                  f"of the ε₀ design (C·B ≠ 0: L enters the decay bound)")
-        lo2 = run.solve(eps_base, kmax=kmax, rho=rho)
+        rho0 = _scaled_rho(run, lo)
+        kw["rho_scaled"] = rho_s = DEFAULT_L_BOUND_FACTOR * rho0
+        bounds.update(L_bound=None, L_bound_scaled=rho_s,
+                      L_bound_source=f"default: {DEFAULT_L_BOUND_FACTOR:g} × ρ_s0 = √(λmax(L_sᵀP_sL_s)/λmin(P_s)) "
+                                     f"of the ε₀ design in unit-free coordinates (C·B ≠ 0: L enters the decay bound)")
+        lo2 = run.solve(eps_base, **kw)
         if lo2 is not None:
             lo = lo2
     feas: list[_Sol] = [lo]
@@ -925,7 +1329,7 @@ def _max_decay(run: _Runner, d: _Data, eps0: float, wref: float, kmax: float | N
     e = e_lo
     while e < cap:
         e = min(4.0 * e, cap)
-        s = run.solve(e, kmax=kmax, rho=rho)
+        s = run.solve(e, **kw)
         if s is None:
             e_hi = e
             break
@@ -936,7 +1340,7 @@ def _max_decay(run: _Runner, d: _Data, eps0: float, wref: float, kmax: float | N
         e_hi = e_lo
     while e_hi / e_lo > 1.0 + DECAY_RTOL:
         mid = math.sqrt(e_lo * e_hi)
-        s = run.solve(mid, kmax=kmax, rho=rho)
+        s = run.solve(mid, **kw)
         if s is None:
             e_hi = mid
         else:
@@ -947,7 +1351,7 @@ def _max_decay(run: _Runner, d: _Data, eps0: float, wref: float, kmax: float | N
     bounds["decay_sup"] = float(e_lo)
     bounds["active"] = _active(d, best, bounds)  # the bounds that limit the supremum
 
-    return _DecaySearch(best=best, solve_at=lambda eps: run.solve(eps, kmax=kmax, rho=rho), floor=feas[-1])
+    return _DecaySearch(best=best, solve_at=lambda eps: run.solve(eps, **kw), floor=feas[-1])
 
 
 @dataclass(frozen=True)
@@ -1021,19 +1425,6 @@ def _certified_max_decay(search: _DecaySearch, verify, bounds: dict[str, Any]) -
     return done(design, f_ok)
 
 
-def _lpl(sol: _Sol) -> float:
-    """λmax(LᵀPL) = λmax(YᵀP⁻¹Y)."""
-    P = 0.5 * (sol.P + sol.P.T)
-    return float(np.linalg.eigvalsh(sol.Y.T @ np.linalg.solve(P, sol.Y))[-1])
-
-
-def _rho_of(sol: _Sol) -> float:
-    """Smallest ρ of the sufficient L-bound condition met by this solution."""
-    P = 0.5 * (sol.P + sol.P.T)
-    pmin = max(float(np.linalg.eigvalsh(P)[0]), 1e-300)
-    return math.sqrt(max(_lpl(sol), 0.0) / pmin)
-
-
 def _feasible(run: _Runner, eps: float, kmax: float | None, rho: float | None) -> Iterator[_Sol]:
     """Feasibility candidates, lazily (later attempts run only if an earlier candidate is
     rejected by the verification): (1) the plain feasibility problem in balanced,
@@ -1065,10 +1456,7 @@ def _feasible(run: _Runner, eps: float, kmax: float | None, rho: float | None) -
 
 def _scaled_rho(run: _Runner, sol: _Sol) -> float:
     """Smallest ρ_s of the scaled sufficient bound met by a solution: √(λmax(L_sᵀP_sL_s)/λmin(P_s))."""
-    t, w = run.t, run.w
-    Ps = sol.P * t[:, None] * t[None, :]
-    Ps = 0.5 * (Ps + Ps.T)
-    Ys = sol.Y * t[:, None] / w
+    Ps, Ys = sol.Ps, sol.Ys
     pmin = float(np.linalg.eigvalsh(Ps)[0])
     if pmin <= 0:
         return float("inf")
@@ -1078,7 +1466,7 @@ def _scaled_rho(run: _Runner, sol: _Sol) -> float:
 def _min_gain(run: _Runner, eps: float, kmax: float | None, bounds: dict[str, Any],
               infeasible, allow_fallback: bool, eps0: float) -> Iterator[_Sol]:
     """min-gain: minimise a certified bound ρ_s ≥ ‖L_s‖₂ on the observer gain in the
-    balanced, time-normalised coordinates (L_s = T⁻¹L/ω, so the bound weighs every state in
+    unit-free coordinates of :class:`UnitScaling` (L_s = T⁻¹LS/ω, so the bound weighs every state in
     its natural scale), by bisection on ρ_s of the sufficient condition
     ``P_s ⪰ qI, [P_s, Y_s; Y_sᵀ, ρ_s²qI] ⪰ 0`` (quasi-convex; ‖L‖ itself is not convex in
     (P, Y), SPEC §4). The bracket starts from the ρ_s met by the plain feasible solution.
@@ -1109,8 +1497,8 @@ def _min_gain(run: _Runner, eps: float, kmax: float | None, bounds: dict[str, An
                 lo = mid
             else:
                 hi, hi_sol = mid, sol
-        bounds.update(L_bound_scaled=hi, L_bound_source="min-gain: minimised certified bound ρ_s ≥ ‖T⁻¹L‖₂/ω "
-                                                        "(balanced, time-normalised coordinates)")
+        bounds.update(L_bound_scaled=hi, L_bound_source="min-gain: minimised certified bound ρ_s ≥ ‖T⁻¹LS‖₂/ω "
+                                                        "(unit-free coordinates)")
     else:
         bounds["note"] = "min-gain bound bisection failed numerically; plain feasible design returned"
 
@@ -1241,3 +1629,78 @@ def certify_observer(A: Any, B: Any, C: Any, E: Any, lam: Any, L: Any, k: Any, *
                               n_freq=n_freq)
     cert.raise_if_failed("certificate check failed")
     return cert
+
+
+# ---------------------------------------------------------------------------------------
+# the decay–noise trade-off
+# ---------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class ParetoPoint:
+    """One certified min-noise design of :func:`decay_noise_front`.
+
+    Attributes
+    ----------
+    decay_requested, decay_rate : float
+        The decay asked for and the certified one [1/s].
+    noise_J : float or None
+        The certified bound J on the mean square of ŵ − w per unit noise variance (one output;
+        ``None`` otherwise — then ``noise_J_scaled`` is the unit-free value).
+    noise_J_scaled : float
+    L, k : ndarray
+    """
+
+    decay_requested: float
+    decay_rate: float
+    noise_J: float | None
+    noise_J_scaled: float
+    L: np.ndarray
+    k: np.ndarray
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"decay_requested": self.decay_requested, "decay_rate": self.decay_rate,
+                "noise_J": self.noise_J, "noise_rms_gain": None if self.noise_J is None else math.sqrt(self.noise_J),
+                "noise_J_scaled": self.noise_J_scaled, "L": self.L.tolist(), "k": self.k.tolist()}
+
+
+def decay_noise_front(A: Any, B: Any, C: Any, E: Any, lam: Any, decays: Sequence[float], *,
+                      sample_time: float | None = None, n_freq: int = 800,
+                      solver: str = "CLARABEL") -> tuple[list[ParetoPoint], list[dict[str, Any]]]:
+    """The decay–noise trade-off: a certified ``min-noise`` design at every requested decay.
+
+    Parameters
+    ----------
+    A, B, C, E, lam
+        As in :func:`synthesize_observer` (one contact).
+    decays : sequence of float
+        Requested decay rates [1/s].
+    sample_time : float, optional
+        As in :func:`synthesize_observer`.
+
+    Returns
+    -------
+    (points, refused)
+        The certified points (each an independently verified design, J re-checked), and for
+        each decay without a design ``{"decay": ε, "kind": ..., "reason": ...}`` (e.g. beyond
+        the fixed-mode bound of :func:`decay_bound`).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> A = np.array([[0.0, 1.0], [0.0, -3.04]]); B = np.array([[0.0], [38.46]])
+    >>> pts, bad = decay_noise_front(A, B, [[1.0, 0.0]], [[0.0, 1.0]], -1.3, [2.0, 20.0])
+    >>> [bool(p.noise_J < q.noise_J) for p, q in zip(pts, pts[1:])], bad
+    ([True], [])
+    """
+    points: list[ParetoPoint] = []
+    refused: list[dict[str, Any]] = []
+    for eps in decays:
+        try:
+            dsg = synthesize_observer(A, B, C, E, lam, objective="min-noise", decay=float(eps),
+                                      sample_time=sample_time, n_freq=n_freq, solver=solver)
+        except SynthesisError as exc:
+            refused.append({"decay": float(eps), "kind": exc.kind, "reason": str(exc)})
+            continue
+        b = dsg.bounds
+        points.append(ParetoPoint(float(eps), float(dsg.decay_rate), b.get("noise_J"), float(b["noise_J_scaled"]),
+                                  dsg.L, dsg.k))
+    return points, refused
