@@ -35,6 +35,33 @@ class DesignChart:
     search: dict[str, Any] = field(default_factory=dict)
     sweep: dict[str, Any] | None = None
     wall_time_s: float = 0.0
+    incomplete_reasons: list[str] = field(default_factory=list)
+
+    @property
+    def incomplete(self) -> bool:
+        """Whether a wall-time limit cut a search or the continuation short: a missing curve (or
+        a curve that ends inside the box) then says nothing about cycles."""
+        return bool(self.incomplete_reasons)
+
+    @property
+    def status(self) -> str:
+        """``"incomplete"`` (cut short), ``"traced"`` (at least one fold curve) or ``"no_curve"``."""
+        return "incomplete" if self.incomplete else ("traced" if self.curves else "no_curve")
+
+    def reason(self) -> str:
+        """One line: why there is no curve or why the chart is incomplete (empty when complete
+        with a curve)."""
+        if self.incomplete:
+            return "chart incomplete: " + "; ".join(self.incomplete_reasons)
+        if not self.curves:
+            notes = self.search.get("notes", [])
+            n_cyc = sum(int(sd.get("cycles", 0)) for sd in self.search.get("seeds", []))
+            if not n_cyc:
+                return (f"no fold curve traced: no limit cycle found by the searches at "
+                        f"{len(self.search.get('seeds', []))} point(s)")
+            return (f"no fold curve traced: {n_cyc} cycle(s) found but none continued to a fold in the box"
+                    + (f" (last: {notes[-1][:160]})" if notes else ""))
+        return ""
 
     def side(self, p1: np.ndarray, p2: np.ndarray) -> np.ndarray:
         """+1 where the chart says cycles exist, −1 where none (of the traced branches), 0 when
@@ -69,7 +96,8 @@ class DesignChart:
         return out
 
     def to_dict(self) -> dict[str, Any]:
-        d = {"scenario": self.scenario, "params": list(self.param_names),
+        d = {"scenario": self.scenario, "status": self.status, "reason": self.reason(),
+             "incomplete_reasons": list(self.incomplete_reasons), "params": list(self.param_names),
              "from": list(self.lo), "to": list(self.hi),
              "curves": [c.to_dict() for c in self.curves], "search": self.search,
              "wall_time_s": self.wall_time_s}
@@ -77,11 +105,14 @@ class DesignChart:
             d["sweep_comparison"] = self.sweep
         return d
 
-    def summary(self) -> str:
+    def summary(self, verbose: bool = False) -> str:
+        """The chart in a few lines; ``verbose`` adds every note of the searches and seeds."""
         lines = [f"{self.scenario}: design chart in ({self.param_names[0]}, {self.param_names[1]}) "
                  f"over [{self.lo[0]:g}, {self.hi[0]:g}] × [{self.lo[1]:g}, {self.hi[1]:g}]"]
-        if not self.curves:
-            lines.append("  no fold curve traced: " + "; ".join(self.search.get("notes", [])))
+        if self.reason():
+            lines.append(f"  {self.reason()}")
+        if verbose:
+            lines += [f"  note: {n}" for n in self.search.get("notes", [])]
         for i, c in enumerate(self.curves):
             P = c.params()
             lines.append(f"  curve {i} ({c.kind}): {len(P)} points, {self.param_names[0]} from {P[:, 0].min():.6g} "
@@ -128,6 +159,7 @@ def design_chart(scenario: Any, params: Sequence[str], lo: Sequence[float], hi: 
     from workbench.verify.orbits.hybrid_bvp import HybridBVPError
     from workbench.verify.orbits.shooting import ClosedLoopFlow
     from workbench.verify.orbits.search import search_cycles
+    from workbench.verify.budget import budget_s as _budget_s, expired as _budget_expired
 
     t0 = time.perf_counter()
     sc = _as_scenario(scenario)
@@ -170,7 +202,12 @@ def design_chart(scenario: Any, params: Sequence[str], lo: Sequence[float], hi: 
     searched: list[dict] = []
     chart = DesignChart(sc.name, (n1, n2), lo, hi)
     seed_info = None
-    for p1 in cands:
+    for k, p1 in enumerate(cands):
+        if _budget_expired():
+            chart.incomplete_reasons.append(
+                f"wall_time: the run's budget ({_budget_s():g} s) used up before the searches at "
+                f"{n1} = {', '.join(f'{q:.6g}' for q in cands[k:])}")
+            break
         try:
             res = sc.resolve(base | {n1: p1, n2: p2})
             loop = closed_loop(res)
@@ -182,7 +219,9 @@ def design_chart(scenario: Any, params: Sequence[str], lo: Sequence[float], hi: 
         found = search_cycles(ClosedLoopFlow(loop), (blo, bhi), n_initial=4 if quick else 8,
                               horizon=horizon, seed=seed, extra_initial=finals)
         searched.append({n1: p1, n2: p2, "box": [blo, bhi], "horizon": horizon,
-                         "cycles": len(found.cycles)})
+                         "cycles": len(found.cycles), "status": found.status})
+        if found.incomplete:
+            chart.incomplete_reasons.append(f"search at {n1} = {p1:.6g}: {found.incomplete_reason}")
         if progress:
             progress(f"search at {n1} = {p1:.6g}, {n2} = {p2:.6g}: {len(found.cycles)} cycle(s)")
         for orb in found.cycles:
@@ -192,6 +231,10 @@ def design_chart(scenario: Any, params: Sequence[str], lo: Sequence[float], hi: 
                                  [bhi1, hi[1]], s, progress=progress)
             except Exception as exc:  # noqa: BLE001 - recorded
                 notes.append(f"cycle at {n1} = {p1:g} (period {orb.period:.4g}): {str(exc).splitlines()[0]}")
+                if _budget_expired():
+                    chart.incomplete_reasons.append(f"wall_time: the run's budget ({_budget_s():g} s) used up "
+                                                    f"while seeking the fold of the cycle at {n1} = {p1:.6g}")
+                    break
                 continue
             notes += info["log"]
             if np.all(info["p"] >= np.asarray(lo)) and np.all(info["p"] <= np.asarray(hi)):
@@ -204,8 +247,10 @@ def design_chart(scenario: Any, params: Sequence[str], lo: Sequence[float], hi: 
         prob = seed_info["prob"]
         prob.lo, prob.hi = np.asarray(lo, float), np.asarray(hi, float)
         prob.width = prob.hi - prob.lo
-        chart.curves.append(fold_curve(loop_of, seed_info, (n1, n2), s, progress=progress))
-    elif not notes:
+        curve = fold_curve(loop_of, seed_info, (n1, n2), s, progress=progress)
+        chart.curves.append(curve)
+        chart.incomplete_reasons += [f"fold curve, {r}" for r in curve.stop_reasons if "wall_time" in r]
+    elif not notes and not chart.incomplete_reasons:
         notes.append("no limit cycle found by the searches")
     chart.search = {"seeds": searched, "notes": notes, "settings": s.to_dict(),
                     "what": "cycles sought by search_cycles at the listed points, each continued as a "
@@ -295,6 +340,12 @@ def plot_chart(chart: DesignChart, path: Any, *, title: str | None = None,
                     ms=9, ls="none", label="mode sequence change")
     for label, x, y in overlays:
         ax.plot(x, y, color="k", lw=1.0, ls=":", label=label)
+    if chart.reason():     # no curve, or cut short: say so on the figure (an empty plot is no answer)
+        import textwrap
+
+        ax.text(0.5, 0.5, textwrap.fill(chart.reason(), 60), transform=ax.transAxes, ha="center",
+                va="center", fontsize=8, color="tab:red",
+                bbox={"facecolor": "white", "edgecolor": "tab:red", "alpha": 0.9})
     ax.set_xlim(chart.lo[0], chart.hi[0])
     ax.set_ylim(chart.lo[1], chart.hi[1])
     ax.set_xlabel(n1)

@@ -20,6 +20,8 @@ import typer.core
 from workbench.errors import InputError, WorkbenchError
 
 EXIT_PASS, EXIT_FAIL, EXIT_INPUT = 0, 1, 2
+#: a result cut short by its wall-time budget (docs/cli.md): its JSON has status "incomplete"
+EXIT_INCOMPLETE = 4
 
 try:  # typer >= 0.20 vendors click as typer._click
     from typer._click import exceptions as _click_exc
@@ -117,6 +119,14 @@ def _budget_info() -> Optional[dict[str, Any]]:
         return None
     return {"budget_s": total, "elapsed_s": round(elapsed() or 0.0, 3),
             "status": "wall_time" if remaining() <= 0 else "ok"}
+
+
+def _exit_incomplete(reason: Optional[str]) -> None:
+    """A result cut short: one line on stderr and exit :data:`EXIT_INCOMPLETE` (after the result
+    itself was printed and written with status ``incomplete``)."""
+    typer.echo(f"incomplete: {_one_line(reason or 'cut short by the wall-time budget')} "
+               f"(--wall-time to change)", err=True)
+    raise typer.Exit(EXIT_INCOMPLETE)
 
 
 def _json_text(data: Any) -> str:
@@ -947,13 +957,18 @@ def orbits(scenario: str = typer.Argument(..., help="Built-in scenario name or T
     data = find_cycles(sc, overrides, seed=seed, n_search=n_initial, gains=_gains_from_file(gains, sc),
                        progress=_progress_enabled(json_out, quiet))
     data["wall_time"] = _budget_info()
+    incomplete = data.get("status") == "incomplete"
     if json_out:
         _print_json(data)
+        if incomplete:
+            _exit_incomplete(data.get("incomplete_reason"))
         return
     con = _console()
     s = data["searched"]
+    found = (f"INCOMPLETE search, {data['n_cycles']} limit cycle(s) found before it was cut short "
+             if incomplete else f"{data['n_cycles']} limit cycle(s) found in this search ")
     con.print(f"[bold]{_esc(data['scenario'])}[/bold]: " + _esc(
-              f"{data['n_cycles']} limit cycle(s) found in this search "
+              f"{found}"
               f"({s['n_initial']} {s['sampling']} initial states + {s['extra_initial']} given, box ±"
               f"{[round(h, 4) for h in s['box']['hi']]}, horizon {s['horizon']:g} s, seed {s['seed']}, "
               f"shooting tol {s['tolerances'].get('shooting')})"))
@@ -964,7 +979,11 @@ def orbits(scenario: str = typer.Argument(..., help="Built-in scenario name or T
                        f"symmetric {c['symmetric']}, multipliers "
                        f"{[f'{complex(*m):.4g}' for m in c['floquet']]}"))
     con.print(f"  note: {_esc(data['note'])}")
+    if incomplete:
+        con.print(_esc(f"  incomplete: {data.get('incomplete_reason')}"))
     _flush(con)
+    if incomplete:
+        _exit_incomplete(data.get("incomplete_reason"))
 
 
 @app.command()
@@ -1001,6 +1020,8 @@ def bifurcate(scenario: str = typer.Argument(..., help="Built-in scenario name o
     outputs.commit()
     if text is not None:
         typer.echo(text)
+    if diagram.incomplete:
+        _exit_incomplete("; ".join(diagram.incomplete_reasons))
 
 
 def _pair(opt: str, text: str, numeric: bool) -> list[Any]:
@@ -1025,8 +1046,10 @@ def chart(scenario: str = typer.Argument(..., help="Built-in scenario name or TO
           sweep: Optional[str] = typer.Option(None, "--sweep", help="Parquet of `workbench sweep` to overlay and compare."),
           output: Optional[str] = typer.Option(None, "-o", "--output", help="Write the chart (JSON)."),
           plot: Optional[str] = typer.Option(None, "--plot", help="Write the chart (PNG)."),
-          seed: int = typer.Option(0, "--seed"), wall_time: float = WallOpt, json_out: bool = JsonOpt, quiet: bool = QuietOpt) -> None:
-    """Design chart: the fold curve of the limit cycles in two parameters (hybrid BVP continuation)."""
+          seed: int = typer.Option(0, "--seed"), wall_time: float = WallOpt, json_out: bool = JsonOpt, quiet: bool = QuietOpt,
+          verbose: bool = typer.Option(False, "--verbose", help="Also print every note of the searches and seeds.")) -> None:
+    """Design chart: the fold curve of the limit cycles in two parameters (hybrid BVP continuation).
+    Exit 0 a curve traced, 1 no curve (one-line reason), 4 cut short by --wall-time."""
     import pathlib
 
     from workbench.chart import design_chart, plot_chart
@@ -1043,15 +1066,21 @@ def chart(scenario: str = typer.Argument(..., help="Built-in scenario name or TO
     result = design_chart(sc, names, lo, hi, overrides, sweep=sweep, seed=seed,
                           progress=(lambda m: typer.echo(m, err=True)) if show else None)
     data = result.to_dict()
+    data["wall_time"] = _budget_info()
     from workbench.io import OutputSet, write_json
 
     outputs = OutputSet()
     outputs.add(output, lambda tmp: write_json(tmp, data))
     outputs.add(plot, lambda tmp: plot_chart(result, tmp))
-    text = _json_text(data) if json_out else (None if quiet else result.summary())
+    text = _json_text(data) if json_out else (None if quiet else result.summary(verbose=verbose))
     outputs.commit()
     if text is not None:
         typer.echo(text)
+    if result.incomplete:
+        _exit_incomplete("; ".join(result.incomplete_reasons))
+    if not result.curves:
+        typer.echo(f"error: {_one_line(result.reason())}", err=True)
+        raise typer.Exit(EXIT_FAIL)
 
 
 @app.command()
@@ -1078,8 +1107,16 @@ def tune(scenario: str = typer.Argument(..., help="Built-in scenario name or TOM
     data["wall_time"] = _budget_info()
     if json_out:
         _print_json(data)
+        if result.incomplete:
+            _exit_incomplete("; ".join(result.incomplete_reasons))
+        if data["proposed"] is None:
+            raise typer.Exit(EXIT_FAIL)
         return
     typer.echo(f"{sc.name}: tuning {param_name} in [{p_from:g}, {p_to:g}]")
+    if result.incomplete:
+        typer.echo(f"  INCOMPLETE, {data['reason']}")
+        typer.echo(f"  limit cycles found so far for {param_name} in {data['cycle_intervals'] or '(none yet)'}")
+        _exit_incomplete("; ".join(result.incomplete_reasons))
     typer.echo(f"  linearly stable for {param_name} in {', '.join(f'[{a:.6g}, {b:.6g}]' for a, b in linear)}")
     typer.echo(f"  limit cycles for {param_name} in {data['cycle_intervals'] or 'none found'}")
     typer.echo(f"  no limit cycle found in {data['no_cycle_intervals']}")

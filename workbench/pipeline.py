@@ -340,10 +340,35 @@ def search_reasons(search: Any) -> list[str]:
     if n_und:
         out.append(f"{n_und} search start(s) undecided: neither at rest nor recurrent within the horizon cap "
                    f"{search.horizon_cap:g} s")
-    n_skip = int(search.outcomes.get("skipped_wall_time", 0))
-    if n_skip:
-        out.append(f"{n_skip} search start(s) skipped: the search's wall-time cap was reached")
+    if search.incomplete:
+        out.append(f"search incomplete: {search.incomplete_reason}")
     return out
+
+
+def refuse_stiff(res: ResolvedScenario, horizon: float, n_runs: int) -> None:
+    """Refuse at once a loop whose exact simulations cannot fit the time left.
+
+    The least cost of one run (:func:`~workbench.verify.simulation.simulator.estimate_cost`: the
+    fastest mode of the loop against the explicit step limit, at the measured cost of a step)
+    times ``n_runs`` (the verification's trajectories, comparison and search starts) is compared
+    with the wall-time budget left (or :data:`SEARCH_WALL_S` without one); above it a
+    :class:`~workbench.errors.FlowError` names the mode, the steps and the time, instead of
+    spending the whole budget on a verdict that could only say ``wall_time``.
+    """
+    from workbench.errors import FlowError
+    from workbench.verify.budget import remaining
+    from workbench.verify.simulation.assemble import closed_loop, initial_state
+    from workbench.verify.simulation.simulator import estimate_cost
+
+    loop = closed_loop(res)
+    est = estimate_cost(loop, horizon, initial_state(res, 0))
+    left = remaining()
+    limit = left if math.isfinite(left) else SEARCH_WALL_S
+    if est.seconds * n_runs > limit:
+        raise FlowError(f"stiff loop: {est.describe()} per run; the {n_runs} runs of the verification need "
+                        f"≈ {est.seconds * n_runs:.3g} s, more than the {limit:.3g} s "
+                        f"{'left of the wall-time budget' if math.isfinite(left) else 'of the search cap'} "
+                        f"(gains too large? check the gain set's L and k)")
 
 
 # ---------------------------------------------------------------------------------- verification
@@ -375,12 +400,20 @@ def run_verification(scenario: str | Scenario, overrides: Mapping[str, float] | 
     quick = quick_mode() if quick is None else quick
     overrides = dict(overrides or {})
     res = sc.resolve(overrides, gains=gains)
+    if t_end is not None:   # the CLI's rule: a finite horizon > 0, named in the error
+        from workbench.errors import InputError
+        from workbench.verify.simulation.trajectory import check_horizon
+
+        if check_horizon(0.0, t_end)[1] <= 0:
+            raise InputError(f"t_end: expected a finite horizon > 0 [s], got {t_end!r}")
     horizon = float(t_end or sc.t_end)
     if res.plant.contacts > 1:   # p friction contacts: the p-contact loop, same report (issue 15)
         from workbench.pipeline_multi import run_verification_multi
 
         return run_verification_multi(sc, res, quick=quick, seed=seed, progress=progress, horizon=horizon,
                                       n_search=n_search, synthesis=synthesis)
+    n_init = n_search if n_search is not None else (8 if quick else 32)
+    refuse_stiff(res, horizon, 2 * len(sc.initial) + 1 + n_init)
     reasons: list[str] = []
 
     t0 = time.perf_counter()
@@ -399,7 +432,6 @@ def run_verification(scenario: str | Scenario, overrides: Mapping[str, float] | 
     comparison = _without_compensation(sc, overrides, gains, horizon)
 
     t0 = time.perf_counter()
-    n_init = n_search if n_search is not None else (8 if quick else 32)
     search = search_for(an, n_initial=n_init, seed=seed, progress=progress, max_wall_s=SEARCH_WALL_S)
     sd = search.to_dict()
     cycles = tuple(sd["cycles"])

@@ -75,6 +75,12 @@ def test_one_wall_time_budget_for_the_whole_run(runs, cmd):
     120 s: the loop without compensation had no budget and each simulation had its own)."""
     proc, elapsed = runs[cmd]
     assert proc.returncode in (0, 1), proc.stderr[-1500:]
+    if cmd == "verify":
+        # its cost is estimated before integrating: refused at once, naming the stiff mode
+        # (tests/reliability/test_round3_budgets.py)
+        assert "stiff loop" in proc.stderr and "fastest mode" in proc.stderr, proc.stderr[-1500:]
+        assert elapsed < 60, elapsed
+        return
     data = json.loads(proc.stdout)
     info = data["wall_time"]
     assert info["budget_s"] == BUDGET
@@ -217,10 +223,13 @@ def test_extreme_gain_sets_never_crash(runs, case):
     one-line refusal, never exit 3 (1e300 ended with ``internal error: OverflowError`` in the
     certificate), and under --json nothing on stderr (RuntimeWarnings go into the JSON)."""
     proc, elapsed = runs[case]
-    assert proc.returncode in (0, 1, 2), proc.stderr[-1500:]
+    assert proc.returncode in (0, 1, 2, 4), proc.stderr[-1500:]    # 4: cut short by the budget
     assert "internal error" not in proc.stderr and "Traceback" not in proc.stderr
-    if proc.returncode == 2:
-        lines = _not_compile_notice(proc.stderr)
+    if proc.returncode == 4:
+        assert proc.stderr.strip().splitlines()[-1].startswith("incomplete: "), proc.stderr[-1500:]
+        return
+    if proc.returncode == 2 or (proc.returncode == 1 and "stiff loop" in proc.stderr):
+        lines = _not_compile_notice(proc.stderr)     # a one-line refusal (bad input, or a stiff loop)
         assert len(lines) == 1 and lines[0].startswith("error: ")
     elif "--json" in case or not case.endswith("orbits"):
         assert _not_compile_notice(proc.stderr) == [], proc.stderr[-1500:]

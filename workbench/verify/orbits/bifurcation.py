@@ -179,6 +179,19 @@ class BifurcationDiagram:
     settings: dict = field(default_factory=dict)
     wall_time_s: float = float("nan")
     notes: list[str] = field(default_factory=list)
+    incomplete_reasons: list[str] = field(default_factory=list)
+
+    @property
+    def incomplete(self) -> bool:
+        """Whether the computation was cut short (a wall-time limit stopped a search, a branch or
+        the branch switching): branches may be missing or end early, so the parameter ranges
+        without a branch are *not searched*, not cycle-free."""
+        return bool(self.incomplete_reasons)
+
+    @property
+    def status(self) -> str:
+        """``"complete"`` or ``"incomplete"``."""
+        return "incomplete" if self.incomplete else "complete"
 
     def branch(self, bid: int) -> Branch:
         for b in self.branches:
@@ -202,6 +215,7 @@ class BifurcationDiagram:
 
     def to_dict(self) -> dict:
         return {"param_name": self.param_name, "param_range": [float(v) for v in self.param_range],
+                "status": self.status, "incomplete_reasons": list(self.incomplete_reasons),
                 "branches": [b.to_dict() for b in self.branches],
                 "bifurcations": [b.to_dict() for b in self.bifurcations],
                 "cycle_param_intervals": [list(iv) for iv in self.cycle_param_intervals()],
@@ -221,7 +235,8 @@ class BifurcationDiagram:
                    [Branch.from_dict(b) for b in d.get("branches", [])],
                    [BifurcationPoint.from_dict(b) for b in d.get("bifurcations", [])],
                    list(d.get("equilibrium_stability", [])), dict(d.get("settings", {})),
-                   float(d.get("wall_time_s", np.nan)), list(d.get("notes", [])))
+                   float(d.get("wall_time_s", np.nan)), list(d.get("notes", [])),
+                   list(d.get("incomplete_reasons", [])))
 
     @classmethod
     def from_json(cls, text_or_path: str | Path) -> "BifurcationDiagram":
@@ -233,7 +248,9 @@ class BifurcationDiagram:
         return plot_diagram(self, path, **kw)
 
     def summary(self) -> str:
-        lines = [f"bifurcation diagram in {self.param_name} ∈ [{self.param_range[0]:g}, {self.param_range[1]:g}]"]
+        lines = [f"bifurcation diagram in {self.param_name} ∈ [{self.param_range[0]:g}, {self.param_range[1]:g}]"
+                 + (": INCOMPLETE (cut short; ranges without a branch were not fully searched)" if self.incomplete else "")]
+        lines += [f"  incomplete: {r}" for r in self.incomplete_reasons]
         for b in self.branches:
             lo, hi = b.param_span
             ns = sum(p.stable for p in b.points)

@@ -1118,6 +1118,12 @@ def _on_branch(orbit: PeriodicOrbit, p: float, br: Branch, rel: float = 2e-2) ->
     return False
 
 
+def _cut_by_budget(reason: Any) -> bool:
+    """Whether a branch's stop reason is a wall-time limit (the run's budget or ``max_direction_s``)."""
+    text = str(reason)
+    return text.startswith("wall_time") or text.startswith("time budget")
+
+
 def bifurcation_diagram(family, p_range: tuple[float, float], *, param_name: str = "p",
                         starts: Sequence[tuple[float, PeriodicOrbit]] | None = None,
                         seed_params: Sequence[float] | None = None, search_box=None,
@@ -1148,7 +1154,12 @@ def bifurcation_diagram(family, p_range: tuple[float, float], *, param_name: str
         if seed_params:
             from workbench.verify.orbits.search import search_cycles
 
-            for ps in seed_params:
+            for k, ps in enumerate(seed_params):
+                if _budget_expired():
+                    diagram.incomplete_reasons.append(
+                        f"wall_time: the run's budget ({_budget_s():g} s) used up before the searches at "
+                        f"{param_name} = {', '.join(f'{q:.6g}' for q in seed_params[k:])}")
+                    break
                 box = search_box(ps) if callable(search_box) else search_box
                 if box is None:
                     raise ValueError("seed_params needs search_box")
@@ -1157,6 +1168,8 @@ def bifurcation_diagram(family, p_range: tuple[float, float], *, param_name: str
                 diagram.notes.append(f"search at {param_name} = {ps:.6g}: {len(res.cycles)} cycle(s)"
                                      f" from {res.n_initial} initial states")
                 seeds.extend((ps, c) for c in res.cycles)
+                if res.incomplete:
+                    diagram.incomplete_reasons.append(f"search at {param_name} = {ps:.6g}: {res.incomplete_reason}")
         next_id = 0
         queue: list[tuple[BifurcationPoint, _Node, np.ndarray]] = []
         for ps, orb in seeds:
@@ -1170,6 +1183,9 @@ def bifurcation_diagram(family, p_range: tuple[float, float], *, param_name: str
                                                   branch_id=next_id, _progress=progress, stop_fn=stop_fn)
             except ContinuationError as exc:
                 diagram.notes.append(f"start orbit at {param_name} = {ps:.6g} not continued: {exc}")
+                if _budget_expired():
+                    diagram.incomplete_reasons.append(f"wall_time: the run's budget ({_budget_s():g} s) used up; "
+                                                      f"start orbit at {param_name} = {ps:.6g} not continued")
                 continue
             next_id += 1
             diagram.branches.append(br)
@@ -1181,6 +1197,12 @@ def bifurcation_diagram(family, p_range: tuple[float, float], *, param_name: str
             queue.extend((rec, nd, runner.prob.scale) for rec, nd in runner.sb_nodes)
             # branch switching (breadth first)
             while queue and s.switch_branches:
+                if _budget_expired():
+                    diagram.incomplete_reasons.append(
+                        f"wall_time: the run's budget ({_budget_s():g} s) used up before switching at "
+                        f"{len(queue)} symmetry-breaking point(s)")
+                    queue.clear()
+                    break
                 rec, nd, sc = queue.pop(0)
                 if len(diagram.branches) >= s.max_branches:
                     diagram.notes.append("maximum number of branches reached; switching skipped")
@@ -1207,6 +1229,10 @@ def bifurcation_diagram(family, p_range: tuple[float, float], *, param_name: str
                                                    progress, stop_fn)
                 except ContinuationError as exc:
                     rec.details["switching"] = f"failed: {exc}"
+                    if _budget_expired():
+                        diagram.incomplete_reasons.append(
+                            f"wall_time: the run's budget ({_budget_s():g} s) used up; switching at "
+                            f"{param_name} = {rec.param:.6g} failed")
                     continue
                 rec.switched_to = [next_id, next_id + 1]
                 next_id += 1
@@ -1223,6 +1249,11 @@ def bifurcation_diagram(family, p_range: tuple[float, float], *, param_name: str
                         dict(bb.details, mirror_of_branch=br2.id)))
         if equilibrium_stability is not None:
             for pe in np.linspace(lo, hi, n_equilibrium):
+                if _budget_expired():
+                    diagram.incomplete_reasons.append(
+                        f"wall_time: the run's budget ({_budget_s():g} s) used up before the equilibrium-set "
+                        f"stability at {param_name} = {pe:.6g} and beyond")
+                    break
                 progress.update(f"equilibrium set stability at {param_name} = {pe:.6g}")
                 try:
                     res = equilibrium_stability(float(pe))
@@ -1248,6 +1279,10 @@ def bifurcation_diagram(family, p_range: tuple[float, float], *, param_name: str
             continue
         uniq.append(b)
     diagram.bifurcations = uniq
+    for b in diagram.branches:
+        if b.mirror_of is None:
+            diagram.incomplete_reasons += [f"branch {b.id} {d}: {why}" for d, why in b.stop_reasons.items()
+                                           if _cut_by_budget(why)]
     diagram.wall_time_s = time.perf_counter() - t_start
     return diagram
 
@@ -1270,9 +1305,22 @@ class TuningResult:
     reason: str
     verified: dict | None = None
     diagram: BifurcationDiagram | None = None
+    incomplete_reasons: list[str] = field(default_factory=list)
+
+    @property
+    def incomplete(self) -> bool:
+        """Whether the diagram or the check at the proposal was cut short: then nothing is
+        proposed (a range without a branch may hold cycles nobody searched for)."""
+        return bool(self.incomplete_reasons)
+
+    @property
+    def status(self) -> str:
+        """``"incomplete"`` (cut short), ``"proposed"`` or ``"no_proposal"``."""
+        return "incomplete" if self.incomplete else ("proposed" if self.proposed is not None else "no_proposal")
 
     def to_dict(self) -> dict:
-        d = {"param_name": self.param_name, "linear_range": list(self.linear_range),
+        d = {"param_name": self.param_name, "status": self.status,
+             "incomplete_reasons": list(self.incomplete_reasons), "linear_range": list(self.linear_range),
              "cycle_intervals": [list(i) for i in self.cycle_intervals],
              "no_cycle_intervals": [list(i) for i in self.no_cycle_intervals],
              "last_fold": self.last_fold, "proposed": self.proposed,
@@ -1314,6 +1362,11 @@ def tune(diagram: BifurcationDiagram, *, linear_range: tuple[float, float],
     """
     lin = (float(min(linear_range)), float(max(linear_range)))
     lo, hi = diagram.param_range
+    if diagram.incomplete:      # branches may be missing: no range is known to be cycle-free
+        cycles = diagram.cycle_param_intervals()
+        return TuningResult(diagram.param_name, lin, cycles, [], None, None, None, margin, margin_kind,
+                            "incomplete: the bifurcation diagram was cut short (" + "; ".join(diagram.incomplete_reasons)
+                            + "); no value is proposed", None, diagram, list(diagram.incomplete_reasons))
     dom = (max(lin[0], lo), min(lin[1], hi))
     cycles = diagram.cycle_param_intervals()
     free = _subtract(dom, cycles) if dom[1] > dom[0] else []
@@ -1364,8 +1417,15 @@ def tune(diagram: BifurcationDiagram, *, linear_range: tuple[float, float],
         if a <= lo + 1e-12 and lo > lin[0]:
             reason += f"; note: diagram computed only from {lo:.6g}"
     verified = None
+    incomplete: list[str] = []
     if best[0] is not None and verify is not None:
         res = verify(best[0])
         verified = res.to_dict() if hasattr(res, "to_dict") else res
+        if isinstance(verified, dict) and verified.get("status") == "incomplete":
+            incomplete.append(f"check at {diagram.param_name} = {best[0]:.6g}: "
+                              f"{verified.get('incomplete_reason') or 'cut short'}")
+    if incomplete:
+        return TuningResult(diagram.param_name, lin, cycles, free, last_fold, None, None, margin, margin_kind,
+                            f"incomplete: {incomplete[0]}; no value is proposed", verified, diagram, incomplete)
     return TuningResult(diagram.param_name, lin, cycles, free, last_fold, best[0],
                         None if best[0] is None else best[1], margin, margin_kind, reason, verified, diagram)

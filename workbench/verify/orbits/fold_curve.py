@@ -39,6 +39,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from workbench.io import complex_pairs
+from workbench.verify.budget import budget_s as _budget_s, expired as _budget_expired
 from workbench.verify.simulation.loop import ClosedLoop
 from workbench.verify.orbits.hybrid_bvp import (HybridBVP, HybridBVPError, LoopStructure, ModeSequence, _rk_steps, loop_data,
                          mode_sequence)
@@ -228,6 +229,8 @@ def _palc(fun: Callable, y0: np.ndarray, t0: np.ndarray, sc: np.ndarray, setting
     y, t = y0.copy(), t0.copy()
     ds = s.ds
     for _ in range(max_steps or s.max_steps):
+        if _budget_expired():   # the run's one wall-time budget (workbench.verify.budget)
+            return y, t, f"wall_time: the run's budget ({_budget_s():g} s) used up"
         ds_eff = min(ds, s.ds_max / max(pscale(t), 1e-12))
         yp = y + ds_eff * t * sc
 
@@ -355,6 +358,8 @@ def seed_fold(loop_of: Callable[[np.ndarray], ClosedLoop], point: np.ndarray, pe
         log.append(f"p1-continuation: {why} at p = {y[prob.N:].tolist()}")
         if progress:
             progress(log[-1])
+        if why.startswith("wall_time"):
+            raise HybridBVPError(f"{why} before a fold was reached")
         if why == "turning point":
             (ya, ta), (yb, _) = pts[-2], pts[-1]
             y = _refine_turn(fun, ya, ta, yb, sc, prob.N, direction, s)

@@ -218,6 +218,33 @@ class SearchResult:
         return [c for c in self.cycles if c.stable]
 
     @property
+    def n_cut_by_budget(self) -> int:
+        """Starts not searched to their end because a wall-time limit (the run's budget or
+        ``max_wall_s``) was reached: skipped, or stopped with status ``wall_time``."""
+        return int(self.outcomes.get("skipped_wall_time", 0)) + int(self.outcomes.get("cut_wall_time", 0))
+
+    @property
+    def incomplete(self) -> bool:
+        """Whether the search was cut short by a wall-time limit: its cycles are the ones found
+        so far, and "no cycle" means nothing (status ``incomplete`` in :meth:`to_dict`)."""
+        return self.n_cut_by_budget > 0
+
+    @property
+    def status(self) -> str:
+        """``"complete"`` or ``"incomplete"`` (cut short by a wall-time limit)."""
+        return "incomplete" if self.incomplete else "complete"
+
+    @property
+    def incomplete_reason(self) -> str | None:
+        """One line saying how much was left unsearched (``None`` when complete)."""
+        if not self.incomplete:
+            return None
+        total = sum(int(v) for v in self.origins.values())
+        return (f"wall-time limit reached (status wall_time): {self.n_cut_by_budget} of {total} search start(s) not searched "
+                f"to the end ({int(self.outcomes.get('skipped_wall_time', 0))} skipped, "
+                f"{int(self.outcomes.get('cut_wall_time', 0))} stopped early)")
+
+    @property
     def n_undecided(self) -> int:
         """Starts that neither rested nor recurred up to the horizon cap."""
         return int(self.outcomes.get("undecided", 0))
@@ -252,7 +279,7 @@ class SearchResult:
                 d["found_from"] = self.cycle_origins[k]
             cycles.append(d)
         st = self.equilibrium_stability
-        return {"param": self.param,
+        return {"param": self.param, "status": self.status, "incomplete_reason": self.incomplete_reason,
                 "searched": {"box": {"lo": list(self.box[0]), "hi": list(self.box[1])},
                              "n_initial": int(self.n_initial), "extra_initial": int(self.extra_initial),
                              "origins": dict(self.origins),
@@ -477,7 +504,8 @@ def search_cycles(flow: Any, box: tuple[Sequence[float], Sequence[float]], *, n_
     if equilibria_note:
         res.failures.append(equilibria_note)
     out = {"rest": 0, "recurrent": 0, "refined": 0, "new_cycle": 0, "duplicate": 0, "no_recurrence": 0,
-           "undecided": 0, "extended": 0, "shooting_failed": 0, "flow_failed": 0, "skipped_wall_time": 0}
+           "undecided": 0, "extended": 0, "shooting_failed": 0, "flow_failed": 0, "skipped_wall_time": 0,
+           "cut_wall_time": 0}
     starts = [(g, z) for g, Z in groups for z in Z]
     n_pert_seen = 0
 
@@ -518,6 +546,12 @@ def search_cycles(flow: Any, box: tuple[Sequence[float], Sequence[float]], *, n_
                 continue
             if oc.kind == "rest":
                 out["rest"] += 1
+                continue
+            if oc.kind == "undecided" and _status_name(getattr(oc.traj, "status", None)) == SimStatus.WALL_TIME:
+                out["cut_wall_time"] += 1       # stopped by the budget: not searched, not undecided
+                res.undecided.append({"origin": origin, "initial_state": [float(x) for x in z0],
+                                      "simulated_s": float(oc.t_total), "reason": oc.reason,
+                                      "final_state": [float(x) for x in oc.final]})
                 continue
             if oc.kind == "undecided":
                 out["undecided"] += 1

@@ -27,7 +27,7 @@ import numpy as np
 from workbench.verify.simulation import _kernels as K
 from workbench.verify.simulation import _kernels_multi as KM
 from workbench.verify.simulation.loop import ClosedLoop
-from workbench.verify.simulation.trajectory import Event, EventKind, SimStatus, Trajectory
+from workbench.verify.simulation.trajectory import Event, EventKind, SimStatus, Trajectory, check_horizon
 
 __all__ = ["MultiClosedLoop", "ContactEvent", "MultiRun", "simulate_multi", "flow_multi", "mode_names",
            "stack_loops", "MultiLoopFlow", "unit_modes"]
@@ -335,9 +335,8 @@ def simulate_multi(loop: MultiClosedLoop, z0, t_end: float, *, method: str = "ex
     z0 = np.array(z0, dtype=float).reshape(-1)
     if z0.shape != (nz,) or not np.all(np.isfinite(z0)):
         raise ValueError(f"z0 must be finite with shape ({nz},), got {z0.shape}")
-    t0, t_end = float(t0), float(t_end)
-    for bad, message in ((not t_end >= t0, f"t_end ({t_end}) must be ≥ t0 ({t0})"),
-                         (not (rtol > 0 and atol > 0), "rtol and atol must be positive"),
+    t0, t_end = check_horizon(t0, t_end)
+    for bad, message in ((not (rtol > 0 and atol > 0), "rtol and atol must be positive"),
                          (method == "switch" and not eta > 0, "eta must be positive")):
         if bad:
             raise ValueError(message)

@@ -23,7 +23,9 @@ only resumes the kernel in chunks to enforce the wall-clock budget.
 """
 from __future__ import annotations
 
+import math
 import time
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -31,9 +33,9 @@ import numpy as np
 from workbench.verify.simulation import _kernels as K
 from workbench.verify import budget as _budget
 from workbench.verify.simulation.loop import ClosedLoop
-from workbench.verify.simulation.trajectory import EventLog, SimStatus, Trajectory
+from workbench.verify.simulation.trajectory import EventLog, SimStatus, Trajectory, check_horizon
 
-__all__ = ["simulate", "flow", "METHODS"]
+__all__ = ["simulate", "flow", "METHODS", "CostEstimate", "estimate_cost", "DP45_STABILITY"]
 
 METHODS = {"exact": K.METHOD_EXACT, "switch": K.METHOD_SWITCH, "arctan": K.METHOD_ARCTAN}
 
@@ -43,6 +45,88 @@ _CHUNK_EVENTS = 2_048
 #: dropped and the storage interval doubled, so memory does not grow with the number of steps
 #: (all events are kept; ``stats["store_every"]`` says what was stored)
 MAX_POINTS = 500_000
+
+
+#: the real stability interval of the explicit Dormand–Prince 5(4) pair: a step h stays stable on a
+#: mode λ < 0 only while h·|λ| ≲ 3.3 (Hairer, Nørsett & Wanner, Solving ODEs I, §IV.2), whatever
+#: the tolerances ask for
+DP45_STABILITY = 3.3
+#: below this many steps per run an estimate is not worth a calibration run (cheap for sure)
+_CALIBRATE_ABOVE_STEPS = 1_000_000
+#: steps of the calibration run that measures the cost of one step on the loop itself
+_CALIBRATION_STEPS = 2_000
+
+
+@dataclass(frozen=True)
+class CostEstimate:
+    """What one exact simulation of a loop over a horizon costs at least.
+
+    The fastest mode of the slip dynamics (the eigenvalue of largest modulus of ``A``, rate
+    ``rate`` [1/s]) bounds the explicit integrator's step by h ≤ :data:`DP45_STABILITY`/rate, so a
+    run over ``horizon`` [s] needs at least ``steps`` steps; ``seconds`` is that times the cost
+    of a step measured on this loop (``seconds_per_step``, 0 when not measured: the run is
+    cheap). ``state`` names the state that dominates the mode's eigenvector.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from workbench.models.friction import law_from_spec
+    >>> loop = ClosedLoop(A=np.array([[0.0, 1.0], [-1.0, -1.0]]), b=np.array([0.0, 1.0]),
+    ...                   c=np.array([0.0, 1.0]), friction=law_from_spec("coulomb", Fc=0.1).kernel_params(),
+    ...                   state_names=("x", "v"))
+    >>> est = estimate_cost(loop, 10.0, np.array([1.0, 0.0]))
+    >>> est.steps, est.seconds
+    (4, 0.0)
+    """
+
+    rate: float
+    eigenvalue: complex
+    state: str
+    horizon: float
+    steps: float
+    seconds_per_step: float
+
+    @property
+    def seconds(self) -> float:
+        """Wall time of one run at least [s]."""
+        return float(self.steps * self.seconds_per_step)
+
+    def describe(self) -> str:
+        """One line: the mode, the step limit and the steps it forces."""
+        lam = self.eigenvalue
+        lam_text = f"{lam.real:.3g}" if abs(lam.imag) <= 1e-12 * abs(lam) else f"{lam.real:.3g}{lam.imag:+.3g}j"
+        text = (f"fastest mode λ = {lam_text} 1/s (mostly state '{self.state}'): the explicit step limit "
+                f"h·|λ| ≤ {DP45_STABILITY:g} needs ≥ {self.steps:.3g} steps over {self.horizon:g} s")
+        if self.seconds_per_step > 0:
+            text += f", ≈ {self.seconds:.3g} s at the measured {self.seconds_per_step * 1e6:.2g} µs per step"
+        return text
+
+
+def estimate_cost(loop: ClosedLoop, horizon: float, z0: Any) -> CostEstimate:
+    """The least cost of one exact simulation of ``loop`` over ``horizon`` [s] from ``z0``, before
+    integrating (see :class:`CostEstimate`): the spectral radius of ``A`` against the explicit
+    step limit; when that forces more than a million steps, the cost of a step is measured by a
+    short run of the loop itself (about two thousand steps)."""
+    A = np.asarray(loop.A, dtype=float)
+    try:
+        w, V = np.linalg.eig(A) if np.all(np.isfinite(A)) else (np.full(1, np.nan), None)
+    except np.linalg.LinAlgError:
+        w, V = np.full(1, np.nan), None
+    if not np.all(np.isfinite(w)):
+        return CostEstimate(float("inf"), complex(float("nan")), "?", float(horizon), float("inf"), 0.0)
+    k = int(np.argmax(np.abs(w)))
+    rate = float(abs(w[k]))
+    state = loop.state_names[int(np.argmax(np.abs(V[:, k])))] if loop.state_names else f"z{k + 1}"
+    steps = math.ceil(float(horizon) * rate / DP45_STABILITY)
+    per_step = 0.0
+    if steps > _CALIBRATE_ABOVE_STEPS:
+        probe = _CALIBRATION_STEPS * DP45_STABILITY / rate
+        simulate(loop, z0, 0.01 * probe, max_wall_s=5.0)   # loads the compiled kernels, if not yet
+        t0 = time.perf_counter()
+        tr = simulate(loop, z0, probe, max_wall_s=5.0)
+        wall = time.perf_counter() - t0
+        per_step = wall / max(int(tr.stats.get("steps", 0)), 1)
+    return CostEstimate(rate, complex(w[k]), str(state), float(horizon), float(steps), per_step)
 
 
 def _regularisation(method: str, loop: ClosedLoop, sc: np.ndarray, rtol: float, atol: float,
@@ -106,10 +190,7 @@ def simulate(loop: ClosedLoop, z0, t_end: float, *, method: str = "exact",
         raise ValueError(f"z0 must have shape ({nz},), got {z0.shape}")
     if not np.all(np.isfinite(z0)):
         raise ValueError("z0 has non-finite entries")
-    t0 = float(t0)
-    t_end = float(t_end)
-    if not t_end >= t0:
-        raise ValueError(f"t_end ({t_end}) must be ≥ t0 ({t0})")
+    t0, t_end = check_horizon(t0, t_end)
     if not (rtol > 0 and atol > 0):
         raise ValueError("rtol and atol must be positive")
     if method == "switch" and not eta > 0:

@@ -20,7 +20,37 @@ import numpy as np
 from workbench.verify.simulation import _kernels as _K
 from workbench.verify.simulation._kernels import EVENT_NAMES
 
-__all__ = ["Event", "EventLog", "Trajectory", "EVENT_KINDS", "SimStatus", "EventKind", "Mode"]
+__all__ = ["Event", "EventLog", "Trajectory", "EVENT_KINDS", "SimStatus", "EventKind", "Mode", "check_horizon"]
+
+
+def check_horizon(t0: Any, t_end: Any) -> tuple[float, float]:
+    """The start and end time of a simulation as floats, both finite with ``t_end >= t0``.
+
+    Raises :class:`~workbench.errors.InputError` (a ``ValueError``) naming the field otherwise:
+    an infinite horizon would run until some other limit stops it, with no answer.
+
+    Examples
+    --------
+    >>> check_horizon(0, 10)
+    (0.0, 10.0)
+    >>> check_horizon(0.0, float("inf"))
+    Traceback (most recent call last):
+    ...
+    workbench.errors.InputError: t_end: expected a finite horizon [s], got inf
+    """
+    from workbench.errors import InputError
+
+    try:
+        t0, t_end = float(t0), float(t_end)
+    except (TypeError, ValueError):
+        raise InputError(f"t_end: expected numbers for t0 and t_end, got {t0!r}, {t_end!r}") from None
+    if not np.isfinite(t0):
+        raise InputError(f"t0: expected a finite start time [s], got {t0!r}")
+    if not np.isfinite(t_end):
+        raise InputError(f"t_end: expected a finite horizon [s], got {t_end!r}")
+    if not t_end >= t0:
+        raise InputError(f"t_end ({t_end}) must be ≥ t0 ({t0})")
+    return t0, t_end
 
 
 class SimStatus(enum.StrEnum):

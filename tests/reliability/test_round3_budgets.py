@@ -1,0 +1,189 @@
+"""Reliability round 3: a result cut short by its wall-time budget is ``incomplete`` (its own status,
+exit 4, never the words of a clean result), budgets that are kept, a stiff loop refused at once.
+
+The CLI cases run the installed entry point in subprocesses (``WORKBENCH_QUICK=1``); the library
+cases call the pipeline under :func:`workbench.verify.budget.wall_time_budget`.
+"""
+from __future__ import annotations
+
+import json
+import math
+import time
+
+import pytest
+
+from .conftest import cli
+
+ARM = "thesis-6.5-rotating-arm"
+INEXACT = "thesis-7.5-inexact"
+#: the exit status of a result cut short (docs/cli.md)
+EXIT_INCOMPLETE = 4
+#: the words of a clean "nothing found" answer, which a cut result must never print
+CLEAN_WORDS = ("no limit cycle found", "0 limit cycle(s) found in this search", "none found")
+
+
+# ------------------------------------------------------------------ library: results carry it
+def test_search_cut_by_the_budget_is_incomplete():
+    """A search whose starts were skipped or stopped by the budget says so (status, reason)."""
+    from workbench.pipeline import find_cycles
+    from workbench.verify.budget import wall_time_budget
+
+    with wall_time_budget(0.05):
+        out = find_cycles(ARM, quick=True)
+    assert out["status"] == "incomplete", out["outcomes"]
+    assert out["outcomes"]["skipped_wall_time"] + out["outcomes"]["cut_wall_time"] > 0
+    assert "wall_time" in out["incomplete_reason"]
+    full = find_cycles(INEXACT, {"Kd": 0.2}, quick=True)      # no budget: complete
+    assert full["status"] == "complete" and full["incomplete_reason"] is None
+
+
+def test_diagram_and_tuning_cut_by_the_budget_propose_nothing():
+    """A cut bifurcation diagram is incomplete and the tuning read from it proposes no value
+    (cycles of the 7.5 loop exist up to Kd ≈ 0.2444, issue report; a cut run proposed 0.1555)."""
+    from workbench.pipeline import bifurcate, tune_parameter
+    from workbench.verify.budget import wall_time_budget
+
+    with wall_time_budget(0.2):
+        diagram = bifurcate(INEXACT, "Kd", 0.1, 0.4, quick=True)
+    assert diagram.incomplete and diagram.status == "incomplete"
+    d = diagram.to_dict()
+    assert d["status"] == "incomplete" and d["incomplete_reasons"]
+    assert "INCOMPLETE" in diagram.summary().splitlines()[0]
+    with wall_time_budget(0.2):
+        result, _diagram, _linear = tune_parameter(INEXACT, "Kd", 0.1, 0.4, quick=True)
+    assert result.incomplete and result.proposed is None
+    d = result.to_dict()
+    assert d["status"] == "incomplete" and d["no_cycle_intervals"] == []
+    assert "no limit cycle found" not in d["reason"]
+
+
+def test_chart_cut_by_the_budget_is_incomplete():
+    from workbench.chart import design_chart
+    from workbench.verify.budget import wall_time_budget
+
+    with wall_time_budget(0.2):
+        chart = design_chart("thesis-4.5-rotating-arm", ("r", "alpha"), (12.0, 1.17), (19.0, 1.23), quick=True)
+    assert chart.incomplete and chart.status == "incomplete"
+    d = chart.to_dict()
+    assert d["status"] == "incomplete" and "incomplete" in d["reason"]
+    assert "no limit cycle found by the searches" not in d["search"]["notes"]
+
+
+# ------------------------------------------------------------------ CLI: status, exit 4, words
+def _assert_incomplete(proc, data=None):
+    assert proc.returncode == EXIT_INCOMPLETE, (proc.returncode, proc.stderr[-800:])
+    lines = proc.stderr.strip().splitlines()
+    assert lines and lines[-1].startswith("incomplete: "), proc.stderr
+    if data is not None:
+        assert data["status"] == "incomplete", {k: data.get(k) for k in ("status", "wall_time")}
+        assert data["wall_time"]["status"] == "wall_time"
+
+
+def test_orbits_cut_by_the_budget(tmp_path):
+    """``orbits --wall-time 0.3`` printed "0 limit cycles found", exit 0, all 83 starts skipped."""
+    proc = cli("orbits", ARM, "--wall-time", "0.3", "--json", cwd=tmp_path)
+    _assert_incomplete(proc, json.loads(proc.stdout))
+    proc = cli("orbits", ARM, "--wall-time", "0.3", cwd=tmp_path)
+    _assert_incomplete(proc)
+    assert "INCOMPLETE" in proc.stdout
+    assert not any(w in proc.stdout for w in CLEAN_WORDS), proc.stdout
+
+
+def test_bifurcate_cut_by_the_budget(tmp_path):
+    """``bifurcate --wall-time 1`` printed an empty diagram with exit 0."""
+    proc = cli("bifurcate", INEXACT, "--param-name", "Kd", "--from", "0.1", "--to", "0.4",
+               "--wall-time", "1", "--json", "-o", "d.json", cwd=tmp_path)
+    data = json.loads(proc.stdout)
+    _assert_incomplete(proc, data)
+    assert json.loads((tmp_path / "d.json").read_text())["status"] == "incomplete"
+
+
+def test_tune_cut_by_the_budget_proposes_nothing(tmp_path):
+    """``tune … --wall-time 1`` proposed Kd = 0.1555 while cycles exist up to Kd ≈ 0.2444."""
+    args = ("tune", INEXACT, "--param-name", "Kd", "--from", "0.1", "--to", "0.4", "--wall-time", "1")
+    proc = cli(*args, "--json", cwd=tmp_path)
+    data = json.loads(proc.stdout)
+    _assert_incomplete(proc, data)
+    assert data["proposed"] is None and data["no_cycle_intervals"] == []
+    proc = cli(*args, cwd=tmp_path)
+    _assert_incomplete(proc)
+    assert "proposed Kd =" not in proc.stdout and "no limit cycle found" not in proc.stdout, proc.stdout
+
+
+def test_chart_cut_by_the_budget(tmp_path):
+    """``chart … --wall-time 2 --json`` gave exit 0, ``curves: []`` and "no limit cycle found by
+    the searches"; now status incomplete, the JSON has ``wall_time``, exit 4."""
+    proc = cli("chart", "thesis-4.5-rotating-arm", "--params", "r,alpha", "--from", "12,1.17",
+               "--to", "19,1.23", "--wall-time", "2", "--json", "--plot", "c.png", cwd=tmp_path)
+    data = json.loads(proc.stdout)
+    _assert_incomplete(proc, data)
+    assert data["wall_time"]["budget_s"] == 2.0
+    assert "no limit cycle found by the searches" not in data["search"]["notes"]
+    assert (tmp_path / "c.png").stat().st_size > 0
+
+
+# ------------------------------------------------------------------ API: non-finite horizons
+@pytest.mark.parametrize("t_end", [math.inf, -math.inf, math.nan])
+def test_non_finite_horizons_are_refused_in_the_api(t_end):
+    """``run_verification(t_end=inf)`` ran past 300 s and ``simulate(t_end=inf)`` ended zeno at
+    t = 98: refused at once with the field named, as the CLI does."""
+    from workbench.errors import InputError
+    from workbench.models.scenario import load_scenario
+    from workbench.pipeline import run_verification
+    from workbench.verify.simulation.assemble import closed_loop, initial_state
+    from workbench.verify.simulation.simulator import simulate
+
+    res = load_scenario(ARM).resolve({})
+    t0 = time.perf_counter()
+    with pytest.raises(InputError, match="t_end"):
+        simulate(closed_loop(res), initial_state(res, 0), t_end)
+    with pytest.raises(InputError, match="t_end"):
+        run_verification(ARM, t_end=t_end, quick=True)
+    assert time.perf_counter() - t0 < 30.0      # refused before any work (set-up only)
+
+
+def test_non_finite_horizon_of_a_p_contact_simulation_is_refused():
+    from workbench.errors import InputError
+    from workbench.pipeline import run_verification
+    from workbench.verify.simulation.assemble import closed_loop
+    from workbench.verify.simulation.multi import MultiClosedLoop, simulate_multi
+
+    res = __import__("workbench.models.scenario", fromlist=["x"]).load_scenario(ARM).resolve({})
+    loop = MultiClosedLoop.from_closed_loop(closed_loop(res))
+    with pytest.raises(InputError, match="t_end"):
+        simulate_multi(loop, [0.0] * loop.nz, math.inf)
+    with pytest.raises(InputError, match="t_end"):
+        run_verification("two-contact-stage-scenario", t_end=math.inf, quick=True)
+
+
+# ------------------------------------------------------------------ a stiff loop, refused at once
+def test_stiff_gain_set_is_refused_at_once(gainset_file, tmp_path):
+    """``verify --gains G.json`` with L = k = 1e8 spent the whole 600 s default budget; its cost is
+    now estimated before integrating (fastest mode |λ| ≈ 1e8 1/s against the explicit step limit
+    h|λ| ≤ 3.3: ≈ 3e8 steps per 10 s run) and it fails at once naming the mode, within 60 s."""
+    g = json.loads(gainset_file.read_text())
+    g["L"], g["k"] = [[1e8], [1e8]], [[1e8]]
+    (tmp_path / "G.json").write_text(json.dumps(g))
+    t0 = time.perf_counter()
+    proc = cli("verify", ARM, "--gains", "G.json", cwd=tmp_path, timeout=120)
+    elapsed = time.perf_counter() - t0
+    assert proc.returncode == 1, proc.stderr[-800:]
+    (line,) = [ln for ln in proc.stderr.splitlines() if not ln.startswith("compiling the simulator")]
+    assert line.startswith("error: stiff loop: fastest mode λ = -1e+08"), line
+    assert "est. rate" in line and "steps" in line
+    assert elapsed < 60, elapsed
+
+
+def test_cost_estimate_of_a_normal_loop_is_free():
+    """The nominal design's fastest mode (|λ| ≈ 99 1/s) needs ≈ 300 steps over 10 s: no
+    calibration run, no refusal."""
+    from workbench.models.scenario import load_scenario
+    from workbench.pipeline import refuse_stiff
+    from workbench.verify.simulation.assemble import closed_loop, initial_state
+    from workbench.verify.simulation.simulator import DP45_STABILITY, estimate_cost
+
+    res = load_scenario(ARM).resolve({})
+    est = estimate_cost(closed_loop(res), 10.0, initial_state(res, 0))
+    assert est.seconds_per_step == 0.0 and est.seconds == 0.0
+    assert est.steps == math.ceil(10.0 * est.rate / DP45_STABILITY) and 50 < est.rate < 200
+    refuse_stiff(res, 10.0, 100)        # does not raise
