@@ -39,23 +39,61 @@ class _Group(typer.core.TyperGroup):
         if not standalone_mode:
             return super().main(args=args, prog_name=prog_name, complete_var=complete_var,
                                 standalone_mode=False, **extra)
+        _on_signals(_interrupt)
         try:
             rv = super().main(args=args, prog_name=prog_name, complete_var=complete_var,
                               standalone_mode=False, **extra)
         except _click_exc.NoArgsIsHelpError as exc:
             exc.show()
-            sys.exit(exc.exit_code)
+            _exit(exc.exit_code)
         except _click_exc.UsageError as exc:
             cmd = exc.ctx.command_path if exc.ctx is not None else "workbench"
             typer.echo(f"error: {_one_line(exc.format_message())} (see `{cmd} --help`)", err=True)
-            sys.exit(EXIT_INPUT)
+            _exit(EXIT_INPUT)
         except _click_exc.ClickException as exc:
             typer.echo(f"error: {_one_line(exc.format_message())}", err=True)
-            sys.exit(exc.exit_code)
+            _exit(exc.exit_code)
         except (typer.Abort, KeyboardInterrupt):
             typer.echo("error: interrupted", err=True)
-            sys.exit(130)
-        sys.exit(rv if isinstance(rv, int) else 0)
+            _exit(130)
+        _exit(rv if isinstance(rv, int) else 0)
+
+
+def _interrupt(signum: int, frame: Any) -> None:  # noqa: ARG001
+    """SIGTERM and SIGHUP end a command like Ctrl-C: KeyboardInterrupt, so that every ``finally``
+    and clean-up runs (temp files of an output set, folders it made), then exit 130."""
+    raise KeyboardInterrupt
+
+
+def _on_signals(handler: Any) -> None:
+    import signal
+
+    for name in ("SIGINT", "SIGTERM", "SIGHUP"):
+        if hasattr(signal, name):
+            try:
+                signal.signal(getattr(signal, name), signal.default_int_handler if (
+                    name == "SIGINT" and handler is _interrupt) else handler)
+            except (ValueError, OSError):   # not the main thread
+                return
+
+
+def _exit(code: Any) -> None:
+    """Exit with ``code`` once the command is over: output flushed, and a signal that arrives
+    while the interpreter shuts down (finalizers, atexit) ends it at once with status 130,
+    instead of a KeyboardInterrupt traceback from a finalizer ("Exception ignored in ...")."""
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    _on_signals(lambda signum, frame: os._exit(130))
+    if os.environ.get("WORKBENCH_TEST_COMMIT_PAUSE", "").startswith("exit:"):
+        import atexit
+
+        from workbench.io import _test_pause
+
+        atexit.register(_test_pause, "exit")   # the test hook: pause while the interpreter shuts down
+    sys.exit(code)
 
 
 def _one_line(text: str) -> str:

@@ -1,12 +1,16 @@
 """Atomic output files: an interrupted run leaves either the old file or the new one."""
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
 import pathlib
+import signal
 import tempfile
-from collections.abc import Callable, Mapping
+import threading
+import time
+from collections.abc import Callable, Iterator, Mapping
 from typing import Any, Literal
 
 import numpy as np
@@ -14,7 +18,7 @@ import numpy as np
 from workbench.errors import OutputError
 
 __all__ = ["write_json", "write_text", "json_default", "to_jsonable", "complex_pairs",
-           "from_complex_pairs", "file_mode", "OutputSet", "OutputError",
+           "from_complex_pairs", "file_mode", "OutputSet", "OutputError", "signals_held",
            "MAX_OUTPUT_BYTES"]
 
 #: Largest file a command writes (bytes); a bigger output is refused before anything is written
@@ -155,6 +159,16 @@ class OutputSet:
         return bool(self._items)
 
     def commit(self) -> list[pathlib.Path]:
+        """Write every file, then move them all into place (see the class docstring).
+
+        The renames and the clean-up run with SIGINT and SIGTERM blocked (:func:`signals_held`):
+        a signal there is delivered when the set is complete, so an interrupted command leaves
+        the old set or the new one, never a mix, and no temp file. Tests pause a commit with the
+        environment variable ``WORKBENCH_TEST_COMMIT_PAUSE=PHASE:MARKER`` (PHASE ``written``: all
+        temp files written, before the renames; ``renaming``: after the first rename; ``exit``: the
+        CLI's shutdown after the command): the commit creates the file MARKER and sleeps there (up to
+        60 s at ``written``, 2 s otherwise).
+        """
         created: list[pathlib.Path] = []
         temps: list[tuple[pathlib.Path, pathlib.Path]] = []
         try:
@@ -174,22 +188,72 @@ class OutputSet:
                 if size > MAX_OUTPUT_BYTES:
                     raise OutputError(f"{path}: {size / 2**20:.0f} MB is above the output-size limit of "
                                       f"{MAX_OUTPUT_BYTES // 2**20} MB (README \"Reliability\")")
-            for tmp, path in temps:
-                os.replace(tmp, path)
-            temps.clear()
+            _test_pause("written")
+            with signals_held():
+                for k, (tmp, path) in enumerate(temps):
+                    os.replace(tmp, path)
+                    if k == 0:
+                        _test_pause("renaming")
+                temps.clear()
         except BaseException:
-            for tmp, _ in temps:
-                try:
-                    tmp.unlink()
-                except OSError:
-                    pass
-            for d in reversed(created):
-                try:
-                    d.rmdir()
-                except OSError:
-                    pass
+            with signals_held():
+                for tmp, _ in temps:
+                    try:
+                        tmp.unlink()
+                    except OSError:
+                        pass
+                for d in reversed(created):
+                    try:
+                        d.rmdir()
+                    except OSError:
+                        pass
             raise
         return [p for p, _ in self._items]
+
+
+#: the signals held back while an output set is moved into place or cleaned up
+_HELD_SIGNALS = tuple(getattr(signal, n) for n in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, n))
+
+
+@contextlib.contextmanager
+def signals_held() -> Iterator[None]:
+    """Hold back SIGINT, SIGTERM and SIGHUP in the block (main thread; elsewhere a no-op): a signal
+    that arrives is recorded and handed to the previous handler when the block ends, so the block
+    is never cut half-way. (A deferring Python handler rather than a signal mask: Python runs
+    handlers in the main thread whichever thread the kernel delivered the signal to.)"""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    pending: list[int] = []
+    old = {}
+    for sig in _HELD_SIGNALS:
+        try:
+            old[sig] = signal.signal(sig, lambda signum, frame: pending.append(signum))
+        except (ValueError, OSError):
+            pass
+    try:
+        yield
+    finally:
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
+        if pending:
+            handler = old.get(pending[0])
+            if callable(handler):
+                handler(pending[0], None)
+            elif handler == signal.SIG_DFL:
+                signal.raise_signal(pending[0])
+
+
+def _test_pause(phase: str) -> None:
+    """The test hook of :meth:`OutputSet.commit` (``WORKBENCH_TEST_COMMIT_PAUSE=PHASE:MARKER``)."""
+    spec = os.environ.get("WORKBENCH_TEST_COMMIT_PAUSE", "")
+    want, _, marker = spec.partition(":")
+    if want != phase or not marker:
+        return
+    pathlib.Path(marker).write_text(phase)
+    t_end = time.monotonic() + (60.0 if phase == "written" else 2.0)   # signals are held while renaming
+    while time.monotonic() < t_end:
+        time.sleep(0.05)
 
 
 def _reason(exc: OSError, tmp: pathlib.Path, path: pathlib.Path) -> str:
