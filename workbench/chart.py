@@ -60,7 +60,7 @@ class DesignChart:
                 return (f"no fold curve traced: no limit cycle found by the searches at "
                         f"{len(self.search.get('seeds', []))} point(s)")
             return (f"no fold curve traced: {n_cyc} cycle(s) found but none continued to a fold in the box"
-                    + (f" (last: {notes[-1][:160]})" if notes else ""))
+                    + (f" ({len(notes)} note(s): --verbose, or search.notes of the JSON)" if notes else ""))
         return ""
 
     def side(self, p1: np.ndarray, p2: np.ndarray) -> np.ndarray:
@@ -351,5 +351,6 @@ def plot_chart(chart: DesignChart, path: Any, *, title: str | None = None,
     ax.set_xlabel(n1)
     ax.set_ylabel(n2)
     ax.set_title(title or f"{chart.scenario}: design chart")
-    ax.legend(loc="best", fontsize=8)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(loc="best", fontsize=8)
     return style.save(fig, path)

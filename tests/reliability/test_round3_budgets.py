@@ -187,3 +187,47 @@ def test_cost_estimate_of_a_normal_loop_is_free():
     assert est.seconds_per_step == 0.0 and est.seconds == 0.0
     assert est.steps == math.ceil(10.0 * est.rate / DP45_STABILITY) and 50 < est.rate < 200
     refuse_stiff(res, 10.0, 100)        # does not raise
+
+
+# ------------------------------------------------------------------ chart without a curve
+def _empty_chart():
+    from workbench.chart import DesignChart
+
+    long_note = "cycle at r = 12 (period 3.1): " + "a long diagnostic of the BVP seeding " * 12
+    return DesignChart("thesis-4.5-rotating-arm", ("r", "alpha"), (12.0, 1.17), (19.0, 1.23),
+                       search={"seeds": [{"r": 12.0, "alpha": 1.2, "cycles": 1}], "notes": [long_note]})
+
+
+def test_chart_without_a_curve_exits_1_with_one_line(monkeypatch, capsys, tmp_path):
+    """A chart that traces no curve exited 0 with an empty plot and the notes as paragraphs: now
+    exit 1, one line on stderr, the notes only with --verbose, a note in the figure."""
+    import typer
+
+    import workbench.chart
+    from workbench import cli
+
+    monkeypatch.setattr(workbench.chart, "design_chart", lambda *a, **k: _empty_chart())
+    kw = dict(scenario="thesis-4.5-rotating-arm", params="r,alpha", p_from="12,1.17", p_to="19,1.23",
+              param=None, sweep=None, output=None, plot=str(tmp_path / "c.png"), seed=0, wall_time=600.0,
+              json_out=False, quiet=False)
+    for verbose in (False, True):
+        with pytest.raises(typer.Exit) as exc:
+            cli.chart(**kw, verbose=verbose)
+        assert exc.value.exit_code == 1
+        out, err = capsys.readouterr()
+        (line,) = err.strip().splitlines()
+        assert line.startswith("error: no fold curve traced: 1 cycle(s) found but none continued to a fold")
+        assert ("a long diagnostic" in out) == verbose, out
+    assert (tmp_path / "c.png").stat().st_size > 0
+
+
+def test_chart_figure_says_why_it_is_empty(monkeypatch, tmp_path):
+    from workbench import style
+    from workbench.chart import plot_chart
+
+    figs = []
+    save = style.save
+    monkeypatch.setattr(style, "save", lambda fig, path: (figs.append(fig), save(fig, path))[1])
+    plot_chart(_empty_chart(), tmp_path / "c.png")
+    texts = " ".join(t.get_text() for ax in figs[0].axes for t in ax.texts)
+    assert "no fold curve traced" in texts.replace("\n", " ")
