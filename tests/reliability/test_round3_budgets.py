@@ -231,3 +231,25 @@ def test_chart_figure_says_why_it_is_empty(monkeypatch, tmp_path):
     plot_chart(_empty_chart(), tmp_path / "c.png")
     texts = " ".join(t.get_text() for ax in figs[0].axes for t in ax.texts)
     assert "no fold curve traced" in texts.replace("\n", " ")
+
+
+# ------------------------------------------------------------------ budgets kept
+#: the README's promise is budget + 10 %; the extra seconds absorb a shared, busy machine (the
+#: report's elapsed time is wall time) while staying far below what the runs took before: chart
+#: --wall-time 10 took 74 s (its continuation ignored the budget), bifurcate --wall-time 5 took
+#: 9.1 s, and synthesize-and-verify spent seconds after its deadline on imports (SciPy's stats for
+#: the search points, ~4 s on a busy machine) for starts it then skipped
+SLACK, EXTRA_S = 1.10, 1.5
+
+
+@pytest.mark.parametrize("case,budget", [
+    (("chart", "thesis-4.5-rotating-arm", "--params", "r,alpha", "--from", "12,1.17", "--to", "19,1.23"), 10.0),
+    (("bifurcate", INEXACT, "--param-name", "Kd", "--from", "0.1", "--to", "0.4"), 5.0),
+    (("synthesize-and-verify", ARM), 3.0),
+], ids=["chart", "bifurcate", "synthesize-and-verify"])
+def test_budget_is_kept(tmp_path, case, budget):
+    proc = cli(*case, "--wall-time", f"{budget:g}", "--json", cwd=tmp_path, timeout=400)
+    assert proc.returncode in (0, 1, 4), proc.stderr[-1500:]
+    info = json.loads(proc.stdout)["wall_time"]
+    assert info["budget_s"] == budget
+    assert info["elapsed_s"] <= SLACK * budget + EXTRA_S, info

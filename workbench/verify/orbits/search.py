@@ -469,7 +469,8 @@ def search_cycles(flow: Any, box: tuple[Sequence[float], Sequence[float]], *, n_
         eq_set = equilibria if getattr(equilibria, "ok", True) else None
     study = None
     if isinstance(perturbation, str) and perturbation == "auto":
-        if eq_set is not None and loop is not None and perturbation_points > 0 and not eq_set.is_empty:
+        if (eq_set is not None and loop is not None and perturbation_points > 0 and not eq_set.is_empty
+                and not _budget_expired()):
             from workbench.verify.equilibria.sets import perturbation_stability
 
             study = perturbation_stability(loop, eq_set, n_points=perturbation_points, t_end=horizon,
@@ -488,8 +489,12 @@ def search_cycles(flow: Any, box: tuple[Sequence[float], Sequence[float]], *, n_
     if eq_set is not None and not eq_set.is_empty and len(radii) and n_directions > 0:
         eq_starts = equilibrium_starts(eq_set, (lo, hi), radii=radii, n_directions=n_directions, seed=seed)
     groups.append(("equilibrium", eq_starts))
-    groups.append(("box", initial_states((lo, hi), n_initial, seed=seed, method=method) if n_initial > 0
-                   else np.zeros((0, nz))))
+    if n_initial > 0 and (_budget_expired() or (max_wall_s is not None and time.perf_counter() - t0 > max_wall_s)):
+        # out of time already: every start is skipped below, so its points are not computed
+        groups.append(("box", np.zeros((n_initial, nz))))
+    else:
+        groups.append(("box", initial_states((lo, hi), n_initial, seed=seed, method=method) if n_initial > 0
+                       else np.zeros((0, nz))))
     vi = int(getattr(flow, "section_index", 1))
     cap = float(horizon_cap_factor) * float(horizon)
     res = SearchResult((lo, hi), int(n_initial), float(horizon), transient, int(seed), method,
