@@ -237,7 +237,9 @@ class _CompileNotice(_nb_event.Listener):
                 return
             self.name, self.count, self.t0 = fn.__name__, 0, _time.perf_counter()
             tty = getattr(_sys.stderr, "isatty", lambda: False)()
-            self._write(f"compiling the simulator, once: {self.name} …" + ("" if tty else "\n"))
+            self._write(f"compiling the simulator, once: {self.name} … (a one-off after an install or an "
+                        f"update: it cannot be interrupted, may take a minute or more, and counts against "
+                        f"--wall-time)" + ("" if tty else "\n"))
         elif self.name:
             self.count += 1
             if getattr(_sys.stderr, "isatty", lambda: False)():
