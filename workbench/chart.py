@@ -159,7 +159,7 @@ def design_chart(scenario: Any, params: Sequence[str], lo: Sequence[float], hi: 
     from workbench.verify.orbits.hybrid_bvp import HybridBVPError
     from workbench.verify.orbits.shooting import ClosedLoopFlow
     from workbench.verify.orbits.search import search_cycles
-    from workbench.verify.budget import budget_s as _budget_s, expired as _budget_expired
+    from workbench.verify.budget import expired as _budget_expired, used_up as _used_up, used_up_before
 
     t0 = time.perf_counter()
     sc = _as_scenario(scenario)
@@ -204,9 +204,7 @@ def design_chart(scenario: Any, params: Sequence[str], lo: Sequence[float], hi: 
     seed_info = None
     for k, p1 in enumerate(cands):
         if _budget_expired():
-            chart.incomplete_reasons.append(
-                f"wall_time: the run's budget ({_budget_s():g} s) used up before the searches at "
-                f"{n1} = {', '.join(f'{q:.6g}' for q in cands[k:])}")
+            chart.incomplete_reasons.append(used_up_before("the searches", n1, cands[k:]))
             break
         try:
             res = sc.resolve(base | {n1: p1, n2: p2})
@@ -232,8 +230,8 @@ def design_chart(scenario: Any, params: Sequence[str], lo: Sequence[float], hi: 
             except Exception as exc:  # noqa: BLE001 - recorded
                 notes.append(f"cycle at {n1} = {p1:g} (period {orb.period:.4g}): {str(exc).splitlines()[0]}")
                 if _budget_expired():
-                    chart.incomplete_reasons.append(f"wall_time: the run's budget ({_budget_s():g} s) used up "
-                                                    f"while seeking the fold of the cycle at {n1} = {p1:.6g}")
+                    chart.incomplete_reasons.append(
+                        _used_up() + f"while seeking the fold of the cycle at {n1} = {p1:.6g}")
                     break
                 continue
             notes += info["log"]

@@ -22,7 +22,7 @@ import math
 import time
 from collections.abc import Iterator
 
-__all__ = ["wall_time_budget", "remaining", "expired", "budget_s", "elapsed", "chunk_steps"]
+__all__ = ["wall_time_budget", "remaining", "expired", "budget_s", "elapsed", "chunk_steps", "used_up", "used_up_before"]
 
 #: share of a budget given to the interruptible work (simulations, searches, continuations);
 #: the rest is for what follows it (analysing the trajectories, the report, the files)
@@ -84,3 +84,23 @@ def chunk_steps(left_s: float, seconds_per_step: float, cap: int, floor: int = 2
     if not math.isfinite(left_s) or seconds_per_step <= 0.0 or not math.isfinite(seconds_per_step):
         return cap
     return int(max(floor, min(cap, 0.5 * left_s / seconds_per_step)))
+
+
+def used_up() -> str:
+    """The start of every "cut by the budget" reason: ``"wall_time: the run's budget (B s) used up "``
+    (the caller adds where: "before the searches at ...").
+
+    Examples
+    --------
+    >>> with wall_time_budget(2.0):
+    ...     used_up() + "before the search"
+    "wall_time: the run's budget (2 s) used up before the search"
+    """
+    b = budget_s()
+    return f"wall_time: the run's budget ({b:g} s) used up " if b is not None else "wall_time: the time limit used up "
+
+
+def used_up_before(what: str, name: str, values: list[float]) -> str:
+    """The reason of work the budget left undone at parameter values: ``used_up() + "before
+    WHAT at NAME = v1, v2, ..."``."""
+    return used_up() + f"before {what} at {name} = {', '.join(f'{float(q):.6g}' for q in values)}"

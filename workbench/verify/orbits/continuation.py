@@ -32,7 +32,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from workbench.errors import ContinuationError
-from workbench.verify.budget import budget_s as _budget_s, expired as _budget_expired
+from workbench.verify.budget import expired as _budget_expired, used_up as _used_up, used_up_before
 from workbench.verify.orbits.bifurcation import BifurcationDiagram, BifurcationPoint, Branch, BranchPoint
 from workbench.verify.orbits.shooting import (FlowError, PeriodicOrbit, ShootingError, as_flow, floquet, is_odd_flow,
                      monodromy, point_to_polyline_distance, shoot)
@@ -822,7 +822,7 @@ class _BranchRunner:
                 return nodes, (f"time budget ({s.max_direction_s:g} s) used up at {self.pname} ="
                                f" {a.bp.param:.6g}")
             if _budget_expired():   # the run's one wall-time budget (workbench.verify.budget)
-                return nodes, (f"wall_time: the run's budget ({_budget_s():g} s) used up at {self.pname} ="
+                return nodes, (_used_up() + f"at {self.pname} ="
                                f" {a.bp.param:.6g}")
             self.progress.update(f"branch {self.id}{label}: {self.pname} = {a.bp.param:.6g}, "
                                  f"T = {a.bp.period:.4g}, step {step}, σ = {h:.2e}")
@@ -1156,9 +1156,7 @@ def bifurcation_diagram(family, p_range: tuple[float, float], *, param_name: str
 
             for k, ps in enumerate(seed_params):
                 if _budget_expired():
-                    diagram.incomplete_reasons.append(
-                        f"wall_time: the run's budget ({_budget_s():g} s) used up before the searches at "
-                        f"{param_name} = {', '.join(f'{q:.6g}' for q in seed_params[k:])}")
+                    diagram.incomplete_reasons.append(used_up_before("the searches", param_name, seed_params[k:]))
                     break
                 box = search_box(ps) if callable(search_box) else search_box
                 if box is None:
@@ -1184,8 +1182,8 @@ def bifurcation_diagram(family, p_range: tuple[float, float], *, param_name: str
             except ContinuationError as exc:
                 diagram.notes.append(f"start orbit at {param_name} = {ps:.6g} not continued: {exc}")
                 if _budget_expired():
-                    diagram.incomplete_reasons.append(f"wall_time: the run's budget ({_budget_s():g} s) used up; "
-                                                      f"start orbit at {param_name} = {ps:.6g} not continued")
+                    diagram.incomplete_reasons.append(
+                        _used_up() + f"before the start orbit at {param_name} = {ps:.6g} was continued")
                 continue
             next_id += 1
             diagram.branches.append(br)
@@ -1199,7 +1197,7 @@ def bifurcation_diagram(family, p_range: tuple[float, float], *, param_name: str
             while queue and s.switch_branches:
                 if _budget_expired():
                     diagram.incomplete_reasons.append(
-                        f"wall_time: the run's budget ({_budget_s():g} s) used up before switching at "
+                        _used_up() + f"before switching at "
                         f"{len(queue)} symmetry-breaking point(s)")
                     queue.clear()
                     break
@@ -1231,8 +1229,7 @@ def bifurcation_diagram(family, p_range: tuple[float, float], *, param_name: str
                     rec.details["switching"] = f"failed: {exc}"
                     if _budget_expired():
                         diagram.incomplete_reasons.append(
-                            f"wall_time: the run's budget ({_budget_s():g} s) used up; switching at "
-                            f"{param_name} = {rec.param:.6g} failed")
+                            _used_up() + f"before the switching at {param_name} = {rec.param:.6g} was done")
                     continue
                 rec.switched_to = [next_id, next_id + 1]
                 next_id += 1
@@ -1251,7 +1248,7 @@ def bifurcation_diagram(family, p_range: tuple[float, float], *, param_name: str
             for pe in np.linspace(lo, hi, n_equilibrium):
                 if _budget_expired():
                     diagram.incomplete_reasons.append(
-                        f"wall_time: the run's budget ({_budget_s():g} s) used up before the equilibrium-set "
+                        _used_up() + f"before the equilibrium-set "
                         f"stability at {param_name} = {pe:.6g} and beyond")
                     break
                 progress.update(f"equilibrium set stability at {param_name} = {pe:.6g}")

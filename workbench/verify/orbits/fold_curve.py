@@ -39,7 +39,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from workbench.io import complex_pairs
-from workbench.verify.budget import budget_s as _budget_s, expired as _budget_expired
+from workbench.verify.budget import expired as _budget_expired, used_up as _used_up
 from workbench.verify.simulation.loop import ClosedLoop
 from workbench.verify.orbits.hybrid_bvp import (HybridBVP, HybridBVPError, LoopStructure, ModeSequence, _rk_steps, loop_data,
                          mode_sequence)
@@ -230,7 +230,7 @@ def _palc(fun: Callable, y0: np.ndarray, t0: np.ndarray, sc: np.ndarray, setting
     ds = s.ds
     for _ in range(max_steps or s.max_steps):
         if _budget_expired():   # the run's one wall-time budget (workbench.verify.budget)
-            return y, t, f"wall_time: the run's budget ({_budget_s():g} s) used up"
+            return y, t, _used_up().rstrip()
         ds_eff = min(ds, s.ds_max / max(pscale(t), 1e-12))
         yp = y + ds_eff * t * sc
 
