@@ -256,6 +256,8 @@ def run_verification_multi(sc: Any, res: Any, *, quick: bool, seed: int, progres
     for c in cycles:
         reasons.append(f"limit cycle found: period {c['period']:.4g} s, amplitude {c['amplitude']:.4g}, "
                        f"{'stable' if c['stable'] else 'unstable'}, {c.get('stick_phases', 0)} stick phase(s)")
+    if search.incomplete:   # starts skipped or stopped by the budget: nothing may pass on them
+        reasons.append(f"search incomplete: {search.incomplete_reason}")
     timings["search_s"] = time.perf_counter() - t0
     search_info = dict(sd["searched"]) | {
         "outcomes": sd["outcomes"], "note": sd["note"], "failures": sd["failures"],

@@ -253,3 +253,15 @@ def test_budget_is_kept(tmp_path, case, budget):
     info = json.loads(proc.stdout)["wall_time"]
     assert info["budget_s"] == budget
     assert info["elapsed_s"] <= SLACK * budget + EXTRA_S, info
+
+
+def test_p_contact_verification_cut_by_the_budget_does_not_pass():
+    """The p-contact verification had no reason for skipped starts: a search cut by the budget
+    could end in ``pass``."""
+    from workbench.pipeline import run_verification
+    from workbench.verify.budget import wall_time_budget
+
+    with wall_time_budget(0.05):
+        report = run_verification("two-contact-stage-scenario", quick=True)
+    assert report.verdict == "fail"
+    assert any(r.startswith("search incomplete: ") for r in report.reasons), report.reasons
