@@ -277,11 +277,12 @@ def _preload(command: str) -> None:
 
     if command != "simulate":
         # (no scipy.stats: the search's Sobol points come from workbench.cache when warm)
-        import workbench.models.scenario  # noqa: F401  (sympy)
         import workbench.synthesis.certificate  # noqa: F401
         import workbench.verify.equilibria.sets  # noqa: F401
-    if command == "synthesize_and_verify":
+    if command == "synthesize_and_verify":   # it parses the scenario (sympy) and solves LMIs (cvxpy) in any case
         import cvxpy  # noqa: F401  (the LMI's modelling layer: seconds of imports, not work)
+
+        import workbench.models.scenario  # noqa: F401
 
         import workbench.synthesis.kyp  # noqa: F401
     law = law_from_spec("coulomb", Fc=0.1).kernel_params()
