@@ -20,6 +20,8 @@ import typer.core
 from workbench.errors import InputError, WorkbenchError
 
 EXIT_PASS, EXIT_FAIL, EXIT_INPUT = 0, 1, 2
+#: a result cut short by its wall-time budget (docs/cli.md): its JSON has status "incomplete"
+EXIT_INCOMPLETE = 4
 
 try:  # typer >= 0.20 vendors click as typer._click
     from typer._click import exceptions as _click_exc
@@ -37,23 +39,61 @@ class _Group(typer.core.TyperGroup):
         if not standalone_mode:
             return super().main(args=args, prog_name=prog_name, complete_var=complete_var,
                                 standalone_mode=False, **extra)
+        _on_signals(_interrupt)
         try:
             rv = super().main(args=args, prog_name=prog_name, complete_var=complete_var,
                               standalone_mode=False, **extra)
         except _click_exc.NoArgsIsHelpError as exc:
             exc.show()
-            sys.exit(exc.exit_code)
+            _exit(exc.exit_code)
         except _click_exc.UsageError as exc:
             cmd = exc.ctx.command_path if exc.ctx is not None else "workbench"
             typer.echo(f"error: {_one_line(exc.format_message())} (see `{cmd} --help`)", err=True)
-            sys.exit(EXIT_INPUT)
+            _exit(EXIT_INPUT)
         except _click_exc.ClickException as exc:
             typer.echo(f"error: {_one_line(exc.format_message())}", err=True)
-            sys.exit(exc.exit_code)
+            _exit(exc.exit_code)
         except (typer.Abort, KeyboardInterrupt):
             typer.echo("error: interrupted", err=True)
-            sys.exit(130)
-        sys.exit(rv if isinstance(rv, int) else 0)
+            _exit(130)
+        _exit(rv if isinstance(rv, int) else 0)
+
+
+def _interrupt(signum: int, frame: Any) -> None:  # noqa: ARG001
+    """SIGTERM and SIGHUP end a command like Ctrl-C: KeyboardInterrupt, so that every ``finally``
+    and clean-up runs (temp files of an output set, folders it made), then exit 130."""
+    raise KeyboardInterrupt
+
+
+def _on_signals(handler: Any) -> None:
+    import signal
+
+    for name in ("SIGINT", "SIGTERM", "SIGHUP"):
+        if hasattr(signal, name):
+            try:
+                signal.signal(getattr(signal, name), signal.default_int_handler if (
+                    name == "SIGINT" and handler is _interrupt) else handler)
+            except (ValueError, OSError):   # not the main thread
+                return
+
+
+def _exit(code: Any) -> None:
+    """Exit with ``code`` once the command is over: output flushed, and a signal that arrives
+    while the interpreter shuts down (finalizers, atexit) ends it at once with status 130,
+    instead of a KeyboardInterrupt traceback from a finalizer ("Exception ignored in ...")."""
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    _on_signals(lambda signum, frame: os._exit(130))
+    if os.environ.get("WORKBENCH_TEST_COMMIT_PAUSE", "").startswith("exit:"):
+        import atexit
+
+        from workbench.io import _test_pause
+
+        atexit.register(_test_pause, "exit")   # the test hook: pause while the interpreter shuts down
+    sys.exit(code)
 
 
 def _one_line(text: str) -> str:
@@ -117,6 +157,14 @@ def _budget_info() -> Optional[dict[str, Any]]:
         return None
     return {"budget_s": total, "elapsed_s": round(elapsed() or 0.0, 3),
             "status": "wall_time" if remaining() <= 0 else "ok"}
+
+
+def _exit_incomplete(reason: Optional[str]) -> None:
+    """A result cut short: one line on stderr and exit :data:`EXIT_INCOMPLETE` (after the result
+    itself was printed and written with status ``incomplete``)."""
+    typer.echo(f"incomplete: {_one_line(reason or 'cut short by the wall-time budget')} "
+               f"(--wall-time to change)", err=True)
+    raise typer.Exit(EXIT_INCOMPLETE)
 
 
 def _json_text(data: Any) -> str:
@@ -230,6 +278,13 @@ def _preload(command: str) -> None:
     if command != "simulate":
         # (no scipy.stats: the search's Sobol points come from workbench.cache when warm)
         import workbench.synthesis.certificate  # noqa: F401
+        import workbench.verify.equilibria.sets  # noqa: F401
+    if command == "synthesize_and_verify":   # it parses the scenario (sympy) and solves LMIs (cvxpy) in any case
+        import cvxpy  # noqa: F401  (the LMI's modelling layer: seconds of imports, not work)
+
+        import workbench.models.scenario  # noqa: F401
+
+        import workbench.synthesis.kyp  # noqa: F401
     law = law_from_spec("coulomb", Fc=0.1).kernel_params()
     loop = ClosedLoop(A=np.array([[0.0, 1.0], [-1.0, -1.0]]), b=np.array([0.0, 1.0]), c=np.array([0.0, 1.0]),
                       friction=law, state_names=("x", "v"))
@@ -940,13 +995,18 @@ def orbits(scenario: str = typer.Argument(..., help="Built-in scenario name or T
     data = find_cycles(sc, overrides, seed=seed, n_search=n_initial, gains=_gains_from_file(gains, sc),
                        progress=_progress_enabled(json_out, quiet))
     data["wall_time"] = _budget_info()
+    incomplete = data.get("status") == "incomplete"
     if json_out:
         _print_json(data)
+        if incomplete:
+            _exit_incomplete(data.get("incomplete_reason"))
         return
     con = _console()
     s = data["searched"]
+    found = (f"INCOMPLETE search, {data['n_cycles']} limit cycle(s) found before it was cut short "
+             if incomplete else f"{data['n_cycles']} limit cycle(s) found in this search ")
     con.print(f"[bold]{_esc(data['scenario'])}[/bold]: " + _esc(
-              f"{data['n_cycles']} limit cycle(s) found in this search "
+              f"{found}"
               f"({s['n_initial']} {s['sampling']} initial states + {s['extra_initial']} given, box ±"
               f"{[round(h, 4) for h in s['box']['hi']]}, horizon {s['horizon']:g} s, seed {s['seed']}, "
               f"shooting tol {s['tolerances'].get('shooting')})"))
@@ -957,7 +1017,11 @@ def orbits(scenario: str = typer.Argument(..., help="Built-in scenario name or T
                        f"symmetric {c['symmetric']}, multipliers "
                        f"{[f'{complex(*m):.4g}' for m in c['floquet']]}"))
     con.print(f"  note: {_esc(data['note'])}")
+    if incomplete:
+        con.print(_esc(f"  incomplete: {data.get('incomplete_reason')}"))
     _flush(con)
+    if incomplete:
+        _exit_incomplete(data.get("incomplete_reason"))
 
 
 @app.command()
@@ -994,6 +1058,8 @@ def bifurcate(scenario: str = typer.Argument(..., help="Built-in scenario name o
     outputs.commit()
     if text is not None:
         typer.echo(text)
+    if diagram.incomplete:
+        _exit_incomplete("; ".join(diagram.incomplete_reasons))
 
 
 def _pair(opt: str, text: str, numeric: bool) -> list[Any]:
@@ -1018,8 +1084,10 @@ def chart(scenario: str = typer.Argument(..., help="Built-in scenario name or TO
           sweep: Optional[str] = typer.Option(None, "--sweep", help="Parquet of `workbench sweep` to overlay and compare."),
           output: Optional[str] = typer.Option(None, "-o", "--output", help="Write the chart (JSON)."),
           plot: Optional[str] = typer.Option(None, "--plot", help="Write the chart (PNG)."),
-          seed: int = typer.Option(0, "--seed"), wall_time: float = WallOpt, json_out: bool = JsonOpt, quiet: bool = QuietOpt) -> None:
-    """Design chart: the fold curve of the limit cycles in two parameters (hybrid BVP continuation)."""
+          seed: int = typer.Option(0, "--seed"), wall_time: float = WallOpt, json_out: bool = JsonOpt, quiet: bool = QuietOpt,
+          verbose: bool = typer.Option(False, "--verbose", help="Also print every note of the searches and seeds.")) -> None:
+    """Design chart: the fold curve of the limit cycles in two parameters (hybrid BVP continuation).
+    Exit 0 a curve traced, 1 no curve (one-line reason), 4 cut short by --wall-time."""
     import pathlib
 
     from workbench.chart import design_chart, plot_chart
@@ -1036,15 +1104,21 @@ def chart(scenario: str = typer.Argument(..., help="Built-in scenario name or TO
     result = design_chart(sc, names, lo, hi, overrides, sweep=sweep, seed=seed,
                           progress=(lambda m: typer.echo(m, err=True)) if show else None)
     data = result.to_dict()
+    data["wall_time"] = _budget_info()
     from workbench.io import OutputSet, write_json
 
     outputs = OutputSet()
     outputs.add(output, lambda tmp: write_json(tmp, data))
     outputs.add(plot, lambda tmp: plot_chart(result, tmp))
-    text = _json_text(data) if json_out else (None if quiet else result.summary())
+    text = _json_text(data) if json_out else (None if quiet else result.summary(verbose=verbose))
     outputs.commit()
     if text is not None:
         typer.echo(text)
+    if result.incomplete:
+        _exit_incomplete("; ".join(result.incomplete_reasons))
+    if not result.curves:
+        typer.echo(f"error: {_one_line(result.reason())}", err=True)
+        raise typer.Exit(EXIT_FAIL)
 
 
 @app.command()
@@ -1071,8 +1145,16 @@ def tune(scenario: str = typer.Argument(..., help="Built-in scenario name or TOM
     data["wall_time"] = _budget_info()
     if json_out:
         _print_json(data)
+        if result.incomplete:
+            _exit_incomplete("; ".join(result.incomplete_reasons))
+        if data["proposed"] is None:
+            raise typer.Exit(EXIT_FAIL)
         return
     typer.echo(f"{sc.name}: tuning {param_name} in [{p_from:g}, {p_to:g}]")
+    if result.incomplete:
+        typer.echo(f"  INCOMPLETE, {data['reason']}")
+        typer.echo(f"  limit cycles found so far for {param_name} in {data['cycle_intervals'] or '(none yet)'}")
+        _exit_incomplete("; ".join(result.incomplete_reasons))
     typer.echo(f"  linearly stable for {param_name} in {', '.join(f'[{a:.6g}, {b:.6g}]' for a, b in linear)}")
     typer.echo(f"  limit cycles for {param_name} in {data['cycle_intervals'] or 'none found'}")
     typer.echo(f"  no limit cycle found in {data['no_cycle_intervals']}")

@@ -46,7 +46,8 @@ def _reason(report, pattern: str) -> str:
 
 
 UNDECIDED = r"^(\d+) search start\(s\) undecided: neither at rest nor recurrent within the horizon cap (\S+) s$"
-SKIPPED = r"^(\d+) search start\(s\) skipped: the search's wall-time cap was reached$"
+SKIPPED = (r"^search incomplete: wall-time limit reached \(status wall_time\): (\d+) of (\d+) search start\(s\) "
+           r"not searched to the end \((\d+) skipped, (\d+) stopped early\)$")
 
 
 def test_two_contact_design_passes_with_the_default_search():
@@ -86,7 +87,9 @@ def test_skipped_search_starts_fail_a_two_contact_design_as_a_one_contact_one(mo
     for rep in (p2, p1):
         assert rep.verdict is Verdict.FAIL
         r = _reason(rep, SKIPPED)
-        assert int(re.match(SKIPPED, r).group(1)) == rep.search["outcomes"]["skipped_wall_time"] > 0
-        texts.append(re.sub(r"^\d+", "N", r))
+        m = re.match(SKIPPED, r)
+        assert int(m.group(3)) == rep.search["outcomes"]["skipped_wall_time"] > 0
+        assert int(m.group(1)) == int(m.group(3)) + int(m.group(4))
+        texts.append(re.sub(r"\d+", "N", r))
     assert texts[0] == texts[1]
     assert p2.reasons == (_reason(p2, SKIPPED),)

@@ -60,8 +60,8 @@ class SearchOutcome(enum.StrEnum):
     """The counters of ``SearchResult.outcomes`` (a ``StrEnum``: equal to, and written to JSON
     as, its string). A start ends as ``rest``, ``recurrent`` (then ``refined`` by shooting into a
     ``new_cycle`` or a ``duplicate``, or ``shooting_failed``), ``undecided`` (neither rest nor
-    recurrence up to the horizon cap), ``flow_failed`` or ``skipped_wall_time`` (not run: the
-    search's wall-time cap was reached); ``extended`` counts starts followed past the first
+    recurrence up to the horizon cap), ``flow_failed``, ``skipped_wall_time`` (not run: the
+    search's wall-time cap was reached) or ``cut_wall_time`` (stopped by the budget mid-simulation); ``extended`` counts starts followed past the first
     horizon and ``no_recurrence`` is kept for readers of older reports."""
 
     REST = "rest"
@@ -75,6 +75,7 @@ class SearchOutcome(enum.StrEnum):
     SHOOTING_FAILED = "shooting_failed"
     FLOW_FAILED = "flow_failed"
     SKIPPED_WALL_TIME = "skipped_wall_time"
+    CUT_WALL_TIME = "cut_wall_time"
 
 
 def initial_states(box: tuple[Sequence[float], Sequence[float]], n: int, *, seed: int = 0,
@@ -240,6 +241,33 @@ class SearchResult:
         return [c for c in self.cycles if c.stable]
 
     @property
+    def n_cut_by_budget(self) -> int:
+        """Starts not searched to their end because a wall-time limit (the run's budget or
+        ``max_wall_s``) was reached: skipped, or stopped with status ``wall_time``."""
+        return int(self.outcomes.get("skipped_wall_time", 0)) + int(self.outcomes.get("cut_wall_time", 0))
+
+    @property
+    def incomplete(self) -> bool:
+        """Whether the search was cut short by a wall-time limit: its cycles are the ones found
+        so far, and "no cycle" means nothing (status ``incomplete`` in :meth:`to_dict`)."""
+        return self.n_cut_by_budget > 0
+
+    @property
+    def status(self) -> str:
+        """``"complete"`` or ``"incomplete"`` (cut short by a wall-time limit)."""
+        return "incomplete" if self.incomplete else "complete"
+
+    @property
+    def incomplete_reason(self) -> str | None:
+        """One line saying how much was left unsearched (``None`` when complete)."""
+        if not self.incomplete:
+            return None
+        total = sum(int(v) for v in self.origins.values())
+        return (f"wall-time limit reached (status wall_time): {self.n_cut_by_budget} of {total} search start(s) not searched "
+                f"to the end ({int(self.outcomes.get('skipped_wall_time', 0))} skipped, "
+                f"{int(self.outcomes.get('cut_wall_time', 0))} stopped early)")
+
+    @property
     def n_undecided(self) -> int:
         """Starts that neither rested nor recurred up to the horizon cap."""
         return int(self.outcomes.get(str(SearchOutcome.UNDECIDED), 0))
@@ -279,7 +307,7 @@ class SearchResult:
                 d["found_from"] = self.cycle_origins[k]
             cycles.append(d)
         st = self.equilibrium_stability
-        return {"param": self.param,
+        return {"param": self.param, "status": self.status, "incomplete_reason": self.incomplete_reason,
                 "searched": {"box": {"lo": list(self.box[0]), "hi": list(self.box[1])},
                              "n_initial": int(self.n_initial), "extra_initial": int(self.extra_initial),
                              "origins": dict(self.origins),
@@ -469,7 +497,8 @@ def search_cycles(flow: Any, box: tuple[Sequence[float], Sequence[float]], *, n_
         eq_set = equilibria if getattr(equilibria, "ok", True) else None
     study = None
     if isinstance(perturbation, str) and perturbation == "auto":
-        if eq_set is not None and loop is not None and perturbation_points > 0 and not eq_set.is_empty:
+        if (eq_set is not None and loop is not None and perturbation_points > 0 and not eq_set.is_empty
+                and not _budget_expired()):
             from workbench.verify.equilibria.sets import perturbation_stability
 
             study = perturbation_stability(loop, eq_set, n_points=perturbation_points, t_end=horizon,
@@ -488,8 +517,12 @@ def search_cycles(flow: Any, box: tuple[Sequence[float], Sequence[float]], *, n_
     if eq_set is not None and not eq_set.is_empty and len(radii) and n_directions > 0:
         eq_starts = equilibrium_starts(eq_set, (lo, hi), radii=radii, n_directions=n_directions, seed=seed)
     groups.append(("equilibrium", eq_starts))
-    groups.append(("box", initial_states((lo, hi), n_initial, seed=seed, method=method) if n_initial > 0
-                   else np.zeros((0, nz))))
+    if n_initial > 0 and (_budget_expired() or (max_wall_s is not None and time.perf_counter() - t0 > max_wall_s)):
+        # out of time already: every start is skipped below, so its points are not computed
+        groups.append(("box", np.zeros((n_initial, nz))))
+    else:
+        groups.append(("box", initial_states((lo, hi), n_initial, seed=seed, method=method) if n_initial > 0
+                       else np.zeros((0, nz))))
     vi = int(getattr(flow, "section_index", 1))
     cap = float(horizon_cap_factor) * float(horizon)
     res = SearchResult((lo, hi), int(n_initial), float(horizon), transient, int(seed), method,
@@ -544,6 +577,12 @@ def search_cycles(flow: Any, box: tuple[Sequence[float], Sequence[float]], *, n_
                 continue
             if oc.kind == "rest":
                 out["rest"] += 1
+                continue
+            if oc.kind == "undecided" and _status_name(getattr(oc.traj, "status", None)) == SimStatus.WALL_TIME:
+                out["cut_wall_time"] += 1       # stopped by the budget: not searched, not undecided
+                res.undecided.append({"origin": origin, "initial_state": [float(x) for x in z0],
+                                      "simulated_s": float(oc.t_total), "reason": oc.reason,
+                                      "final_state": [float(x) for x in oc.final]})
                 continue
             if oc.kind == "undecided":
                 out["undecided"] += 1
