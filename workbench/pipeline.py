@@ -270,6 +270,8 @@ def analyse_loop(scenario: str | Scenario, overrides: Mapping[str, float] | None
     over = dict(overrides or {})
     if not compensation and sc.scale_name is not None:
         over[sc.scale_name] = 0.0
+    if not compensation and gains and get_structure(sc.structure).scale in gains:   # a gain file's scale
+        gains = {**gains, get_structure(sc.structure).scale: 0.0}                  # would override it
     res = sc.resolve(over, gains=gains)
     loop = closed_loop(res)
     T = float(horizon if horizon is not None else sc.t_end)
