@@ -32,8 +32,11 @@ Entries
     One file per key, ``<kind>-<key>.pkl``: a header with the SHA-256 of the payload, then the
     pickle. Written to a temporary file in the same folder and renamed into place (atomic:
     concurrent processes never see half an entry). An entry that cannot be read, fails its
-    checksum or does not unpickle is ignored, rebuilt and overwritten; a folder that cannot be
-    written only costs the rebuild. Only results are stored: a build that raises stores nothing,
+    checksum or does not unpickle is ignored, rebuilt and overwritten; one that is not a regular
+    file (a FIFO, a device, a link to ``/dev/zero``) or is larger than :data:`MAX_ENTRY_BYTES` is
+    never read: it is skipped with one warning line on stderr and rebuilt. A folder that cannot
+    be written only costs the rebuild. Pruning removes only files of the entry name pattern
+    (:data:`ENTRY_NAME`) in the cache folder: never another file that happens to be there. Only results are stored: a build that raises stores nothing,
     so errors are reported from the real code path every time.
 
 Like numba's cache in ``__pycache__``, the entries are pickles: keep the folder writable by you
@@ -46,13 +49,15 @@ import json
 import os
 import pathlib
 import pickle
+import re
+import stat
 import sys
 import tempfile
 import warnings
 from collections.abc import Callable
 from typing import Any
 
-__all__ = ["ENV_DIR", "ENV_SWITCH", "MAX_ENTRIES", "cache_dir", "enabled", "entry_key", "entry_path", "cached", "file_part"]
+__all__ = ["ENV_DIR", "ENV_SWITCH", "MAX_ENTRIES", "MAX_ENTRY_BYTES", "ENTRY_NAME", "notice", "cache_dir", "enabled", "entry_key", "entry_path", "cached", "file_part"]
 
 #: environment variable naming the cache folder
 ENV_DIR = "WORKBENCH_CACHE_DIR"
@@ -66,6 +71,31 @@ _MAX_FILE = 1_000_000
 #: most entries kept: beyond, a write removes the least recently written half (entries of old
 #: code versions are never read again; each is a few kB)
 MAX_ENTRIES = 2000
+#: largest entry file that is read (an entry is a few kB to a few MB)
+MAX_ENTRY_BYTES = 64 * 2**20
+#: the name of every file the cache writes, ``<kind>-<40 hex digits>.pkl`` (pruning removes
+#: only these)
+ENTRY_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9-]*-[0-9a-f]{40}\.pkl")
+_NOTICED: set[str] = set()
+
+
+def notice(text: str) -> None:
+    """Write ``warning: <text>`` as one line on stderr, once per process and text (a cache
+    that is skipped; never stdout, so ``--json`` stays clean).
+
+    Examples
+    --------
+    >>> notice("the cache folder /x cannot be written: running uncached")  # doctest: +SKIP
+    """
+    line = " ".join(str(text).split())
+    if line in _NOTICED:
+        return
+    _NOTICED.add(line)
+    try:
+        sys.stderr.write(f"warning: {line}\n")
+        sys.stderr.flush()
+    except (OSError, ValueError, AttributeError):   # closed or missing stderr
+        pass
 
 
 def enabled() -> bool:
@@ -146,10 +176,33 @@ def file_part(path: str | os.PathLike[str]) -> list[str] | None:
 
 
 def _read(path: pathlib.Path) -> tuple[bool, Any]:
-    """(found, value) of an entry file; any problem reads as not found."""
+    """(found, value) of an entry file; any problem reads as not found. Only a regular file of at
+    most :data:`MAX_ENTRY_BYTES` is read (opened without blocking, so a FIFO cannot hang the
+    command); anything else there is skipped with one warning line."""
     try:
-        raw = path.read_bytes()
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0))
     except OSError:
+        return False, None
+    try:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode) or st.st_size > MAX_ENTRY_BYTES:
+            what = "not a regular file" if not stat.S_ISREG(st.st_mode) else \
+                f"larger than {MAX_ENTRY_BYTES // 2**20} MB"
+            notice(f"cache entry {path} is {what}: skipped (the result is rebuilt)")
+            return False, None
+        chunks, size = [], 0
+        while size <= MAX_ENTRY_BYTES:
+            chunk = os.read(fd, 1 << 20)
+            if not chunk:
+                break
+            chunks.append(chunk)
+            size += len(chunk)
+        raw = b"".join(chunks)
+    except OSError:
+        return False, None
+    finally:
+        os.close(fd)
+    if len(raw) > MAX_ENTRY_BYTES:
         return False, None
     head, sep, payload = raw.partition(b"\n")
     if not sep or not head.startswith(_MAGIC) or head[len(_MAGIC):].decode("ascii", "replace") \
@@ -188,15 +241,21 @@ def _write(path: pathlib.Path, value: Any) -> None:
 
 def _prune(written: pathlib.Path) -> None:
     """Keep at most :data:`MAX_ENTRIES` entries: remove the least recently written half beyond
-    (never the entry just ``written``)."""
-    entries = [e for e in os.scandir(written.parent) if e.name.endswith(".pkl") and e.is_file()
-               and e.name != written.name]
+    (never the entry just ``written``). Only regular files named like an entry
+    (:data:`ENTRY_NAME`) count and go: a user's own ``*.pkl`` in the folder is never touched."""
+    entries = []
+    for e in os.scandir(written.parent):
+        try:
+            if ENTRY_NAME.fullmatch(e.name) and e.name != written.name and e.is_file(follow_symlinks=False):
+                entries.append((e.stat(follow_symlinks=False).st_mtime_ns, e.path))
+        except OSError:
+            continue
     if len(entries) < MAX_ENTRIES:
         return
-    entries.sort(key=lambda e: e.stat().st_mtime_ns)
-    for e in entries[: len(entries) - MAX_ENTRIES // 2]:
+    entries.sort()
+    for _, name in entries[: len(entries) - MAX_ENTRIES // 2]:
         try:
-            os.unlink(e.path)
+            os.unlink(name)
         except OSError:
             pass
 

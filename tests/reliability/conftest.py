@@ -91,9 +91,11 @@ def builtin_scenario_text() -> dict[str, str]:
     return {name: path.read_text(encoding="utf-8") for name, path in sorted(_builtin_paths().items())}
 
 
-def cli(*args: str, cwd: pathlib.Path | None = None, timeout: float = 300) -> subprocess.CompletedProcess:
-    return subprocess.run([str(BIN), *args], capture_output=True, text=True, timeout=timeout, env=CLI_ENV,
-                          cwd=cwd)
+def cli(*args: str, cwd: pathlib.Path | None = None, timeout: float = 300,
+        env: dict[str, str] | None = None) -> subprocess.CompletedProcess:
+    """Run ``workbench *args`` (``env``: variables added to :data:`CLI_ENV`)."""
+    return subprocess.run([str(BIN), *args], capture_output=True, text=True, timeout=timeout,
+                          env=CLI_ENV | (env or {}), cwd=cwd)
 
 
 def tree(root: pathlib.Path) -> dict[str, tuple[int, int]]:
