@@ -28,6 +28,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from workbench.models.structures import STRUCTURES, get_structure
+from workbench.models.validate import is_finite_number
 from workbench.report import (SIM_ATOL, SIM_RTOL, VerificationReport, certificate_check, check_dict,
                               finite_or_none, linear_checks, search_box)
 from workbench.synthesis.plant_data import PlantData
@@ -105,8 +106,7 @@ def _stored_numbers(value: Any, field: str, path: Any) -> Any:
             leaves.extend(x)
         else:
             flat.append(x)
-    ok = bool(flat) and all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
-                            for x in flat)
+    ok = bool(flat) and all(is_finite_number(x) for x in flat)   # (an int beyond 1.8e308 is not)
     if not ok:
         from workbench.errors import GainSetError
 

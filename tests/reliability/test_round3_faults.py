@@ -44,3 +44,143 @@ def test_without_compensation_ignores_the_gain_files_scale(gainset_file, tmp_pat
     got = analyse_loop(sc, gains=gains, compensation=False).trajectories[0].final_error
     assert abs(ref) > 0.01 and abs(compensated) < 1e-6, (ref, compensated)
     assert got == pytest.approx(ref, abs=1e-9)
+
+
+# ------------------------------------------------------------------ the content-keyed cache
+@pytest.fixture
+def cache_folder(tmp_path, monkeypatch) -> pathlib.Path:
+    from workbench import cache
+
+    d = tmp_path / "cache"
+    d.mkdir()
+    monkeypatch.setenv(cache.ENV_DIR, str(d))
+    monkeypatch.delenv(cache.ENV_SWITCH, raising=False)
+    return d
+
+
+def test_pruning_never_deletes_a_users_files(cache_folder, monkeypatch):
+    """The folder holds the user's own ``*.pkl`` files (older than every entry) and a file that
+    only looks like an entry in a subfolder; pruning removes entries, never those."""
+    from workbench import cache
+
+    mine = [cache_folder / "results.pkl", cache_folder / "model-v2.pkl",
+            cache_folder / ("unit-" + "0" * 39 + ".pkl")]          # 39 hex digits: not an entry name
+    sub = cache_folder / "keep"
+    sub.mkdir()
+    mine.append(sub / ("unit-" + "a" * 40 + ".pkl"))
+    for i, p in enumerate(mine):
+        p.write_bytes(b"user data %d" % i)
+        os.utime(p, ns=(1, 1))                                     # the oldest files of the folder
+    monkeypatch.setattr(cache, "MAX_ENTRIES", 6)
+    for i in range(20):
+        cache.cached("unit", [i], lambda: i)
+    assert all(p.read_bytes().startswith(b"user data") for p in mine)
+    entries = [p for p in cache_folder.iterdir() if cache.ENTRY_NAME.fullmatch(p.name)]
+    assert 3 <= len(entries) <= 6                                  # the cache still prunes itself
+
+
+def _fifo(path: pathlib.Path) -> None:
+    os.mkfifo(path)
+
+
+def _dev_zero(path: pathlib.Path) -> None:
+    path.symlink_to("/dev/zero")
+
+
+def _huge(path: pathlib.Path) -> None:
+    from workbench import cache
+
+    with open(path, "wb") as fh:                                   # sparse: no disk used
+        fh.truncate(cache.MAX_ENTRY_BYTES + 1)
+
+
+@pytest.mark.parametrize("make", [_fifo, _dev_zero, _huge], ids=["fifo", "symlink-dev-zero", "huge"])
+def test_a_special_or_huge_entry_is_skipped_with_one_warning(cache_folder, make, capfd):
+    """The entry's file is a FIFO (an open would block forever), a link to /dev/zero (a read
+    would never end) or a sparse file above the size limit: the result is rebuilt at once,
+    with one warning line naming the entry, and the entry is replaced by a real one."""
+    from workbench import cache
+
+    from .conftest import time_limit
+
+    path = cache.entry_path("unit", ["special", make.__name__])
+    make(path)
+    with time_limit(20, "a cached() call on a special entry"):
+        assert cache.cached("unit", ["special", make.__name__], lambda: 42) == 42
+    err = capfd.readouterr().err
+    lines = [ln for ln in err.splitlines() if ln.startswith("warning: ")]
+    assert len(lines) == 1 and str(path) in lines[0], err
+    assert path.is_file() and not path.is_symlink() and path.stat().st_size < 1000
+    assert cache.cached("unit", ["special", make.__name__], lambda: -1) == 42   # now a real entry
+
+
+def test_cli_runs_on_with_a_fifo_entry_in_the_cache(tmp_path):
+    """``workbench scenarios`` with every entry it would read replaced by a FIFO: exit 0, output
+    as without the cache."""
+    env_dir = tmp_path / "c"
+    base = cli("scenarios", "--json", env={"WORKBENCH_CACHE_DIR": str(env_dir)})
+    assert base.returncode == 0, base.stderr
+    for p in list(env_dir.iterdir()):
+        p.unlink()
+        os.mkfifo(p)
+    proc = cli("scenarios", "--json", env={"WORKBENCH_CACHE_DIR": str(env_dir)}, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout == base.stdout
+    assert "not a regular file" in proc.stderr
+
+
+# ------------------------------------------------------------------ huge integers in inputs
+BIG = "1" * 401
+
+
+def _gainset_with(gainset_file, tmp_path, path: tuple[str, ...], digits: int = 401) -> pathlib.Path:
+    data = json.loads(gainset_file.read_text())
+    data.setdefault("params", {}).setdefault("gains", {"scale": 1.0})
+    data["params"].setdefault("design", {"comp_scale": 1.0})
+    node = data
+    for key in path[:-1]:
+        node = node[key]
+    node[path[-1]] = "@BIG@"
+    out = tmp_path / ("big-" + "-".join(path) + ".json")
+    out.write_text(json.dumps(data).replace('"@BIG@"', "1" * digits))
+    return out
+
+
+@pytest.mark.parametrize("path", [("params", "gains", "scale"), ("params", "design", "comp_scale"),
+                                  ("n",), ("m",), ("p",), ("decay_rate",), ("lambda",)],
+                         ids=lambda p: ".".join(p))
+def test_a_401_digit_integer_in_a_gain_set_is_a_one_line_error_naming_the_field(gainset_file, tmp_path, path):
+    """``float()`` of a 401-digit integer overflows: the loader must refuse it as bad input
+    (GainSetError, one line, the field named), not crash with OverflowError."""
+    from workbench.errors import GainSetError
+    from workbench.models.scenario import load_scenario
+    from workbench.pipeline import design_from_gainset, gains_from_gainset
+
+    from .conftest import assert_one_line
+
+    f = _gainset_with(gainset_file, tmp_path, path)
+    sc = load_scenario(ARM)
+    with pytest.raises(GainSetError) as info:
+        gains_from_gainset(f, sc)
+        design_from_gainset(f, sc)
+    msg = assert_one_line(info.value)
+    assert path[-1] in msg and "set_int_max_str_digits" not in msg and len(msg) < 300, msg
+
+
+def test_huge_integers_exit_2_at_the_cli_without_the_python_hint(gainset_file, tmp_path):
+    """The CLI: a 401-digit ``params.gains.scale`` → exit 2, one line naming it; a 5000-digit
+    integer (beyond Python's 4300-digit conversion limit) in a gain set or a scenario → exit 2
+    without the suggestion of ``sys.set_int_max_str_digits`` (advice for a programmer)."""
+    from workbench.models.scenario import _builtin_paths
+
+    f = _gainset_with(gainset_file, tmp_path, ("params", "gains", "scale"))
+    proc = cli("verify", ARM, "--gains", str(f), "--json")
+    assert proc.returncode == 2 and "params.gains.scale" in proc.stderr, proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1
+    f = _gainset_with(gainset_file, tmp_path, ("N",), digits=5000)
+    toml = tmp_path / "s.toml"
+    toml.write_text(_builtin_paths()[ARM].read_text().replace("n1 = -8.0", "n1 = " + "1" * 5000))
+    for args in (("simulate", ARM, "--gains", str(f)), ("describe", str(toml))):
+        proc = cli(*args)
+        assert proc.returncode == 2, proc.stderr
+        assert "set_int_max_str_digits" not in proc.stderr and len(proc.stderr) < 300, proc.stderr

@@ -648,7 +648,8 @@ def load_scenario(name_or_path: str | pathlib.Path) -> Scenario:
     except RecursionError:
         raise ScenarioError(f"scenario: {text_name!r} is nested too deeply to be a scenario") from None
     except ValueError as exc:  # e.g. an integer with more digits than Python converts
-        raise ScenarioError(f"scenario: {text_name!r} is not valid TOML ({exc})") from None
+        reason = "an integer with thousands of digits" if "integer string conversion" in str(exc) else exc
+        raise ScenarioError(f"scenario: {text_name!r} is not valid TOML ({reason})") from None
     except OSError as exc:
         raise ScenarioError(f"scenario: cannot read {text_name!r} ({exc.strerror})") from None
     return parse_scenario(data, source=str(path))

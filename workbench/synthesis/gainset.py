@@ -52,6 +52,8 @@ def _reduced_order(structure: Any) -> bool:
     return st is not None and st.reduced_order
 #: largest gain-set file read (a gain set is a few kB)
 _MAX_BYTES = 10_000_000
+#: largest plant size n, m, p a gain set may declare
+_MAX_DIM = 10_000
 
 
 def _is_number(x: Any) -> bool:
@@ -317,8 +319,8 @@ class GainSet:
             raise GainSetError(f"gain set field '{extra[0]}': unknown field")
         n, m, p = d["n"], d["m"], d["p"]
         for name, v in (("n", n), ("m", m), ("p", p)):
-            if not isinstance(v, int) or isinstance(v, bool) or v < 1:
-                raise GainSetError(f"gain set field '{name}': expected a positive integer, got {_short(v)}")
+            if not isinstance(v, int) or isinstance(v, bool) or not 1 <= v <= _MAX_DIM:
+                raise GainSetError(f"gain set field '{name}': expected an integer in [1, {_MAX_DIM}], got {_short(v)}")
         structure = d["structure"]
         N = None if d.get("N") is None else _matrix("N", d["N"], None)
         L = None if d.get("L") is None else _matrix("L", d["L"], (1, 1) if _reduced_order(structure) else (n, m))
@@ -410,7 +412,8 @@ class GainSet:
         except GainSetError:
             raise
         except ValueError as exc:  # e.g. an integer with more digits than Python converts
-            raise GainSetError(f"gain set file {str(path)!r}: invalid JSON ({exc})") from None
+            reason = "an integer with thousands of digits" if "integer string conversion" in str(exc) else exc
+            raise GainSetError(f"gain set file {str(path)!r}: invalid JSON ({reason})") from None
         try:
             gs = cls.from_dict(data)
         except RecursionError:
