@@ -79,18 +79,18 @@ ENTRY_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9-]*-[0-9a-f]{40}\.pkl")
 _NOTICED: set[str] = set()
 
 
-def notice(text: str) -> None:
-    """Write ``warning: <text>`` as one line on stderr, once per process and text (a cache
-    that is skipped; never stdout, so ``--json`` stays clean).
+def notice(text: str, key: str | None = None) -> None:
+    """Write ``warning: <text>`` as one line on stderr, once per process and ``key`` (default:
+    the text): a cache that is skipped. Never stdout, so ``--json`` stays clean.
 
     Examples
     --------
     >>> notice("the cache folder /x cannot be written: running uncached")  # doctest: +SKIP
     """
     line = " ".join(str(text).split())
-    if line in _NOTICED:
+    if (key or line) in _NOTICED:
         return
-    _NOTICED.add(line)
+    _NOTICED.add(key or line)
     try:
         sys.stderr.write(f"warning: {line}\n")
         sys.stderr.flush()

@@ -184,3 +184,77 @@ def test_huge_integers_exit_2_at_the_cli_without_the_python_hint(gainset_file, t
         proc = cli(*args)
         assert proc.returncode == 2, proc.stderr
         assert "set_int_max_str_digits" not in proc.stderr and len(proc.stderr) < 300, proc.stderr
+
+
+# ----------------------------------------------------------------- numba's on-disk cache
+_KERNEL = '''
+from workbench.verify.simulation._kernels import njit
+
+@njit(cache=True)
+def twice(x):
+    return 2.0 * x
+
+print(twice(21.0))
+'''
+
+
+def _run_kernel(folder: pathlib.Path, env: dict[str, str], limit_kb: int | None = None):
+    import subprocess
+    import sys
+
+    script = folder / "kern.py"
+    if not script.exists():
+        script.write_text(_KERNEL)
+    cmd = [sys.executable, str(script)]
+    if limit_kb is not None:
+        cmd = ["bash", "-c", f"ulimit -f {limit_kb}; exec {sys.executable} {script}"]
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=240, cwd=folder,
+                          env=os.environ | {"PYTHONPATH": str(pathlib.Path(__file__).resolve().parents[2])} | env)
+
+
+def _warnings(stderr: str) -> list[str]:
+    return [ln for ln in stderr.splitlines() if ln.startswith("warning: ")]
+
+
+def _damage(kind: str, files: list[pathlib.Path]) -> None:
+    for f in files:
+        if kind.startswith("truncate"):
+            f.write_bytes(f.read_bytes()[:10])
+        elif kind.startswith("garbage"):
+            f.write_bytes(os.urandom(300))
+        else:
+            f.write_bytes(b"")
+
+
+@pytest.mark.parametrize("kind", ["truncate-nbi", "garbage-nbi", "empty-nbi", "truncate-nbc", "empty-nbc",
+                                  "garbage-nbc"])
+def test_a_damaged_numba_cache_is_compiled_again_with_one_warning(tmp_path, kind):
+    """numba raises UnpicklingError/EOFError on a damaged index (.nbi) or data file (.nbc) of a
+    ``cache=True`` kernel: the kernels of workbench (``_kernels.njit``) treat it as a miss —
+    the run goes on (same result), one warning line, and the next run finds a sound entry."""
+    env = {"NUMBA_CACHE_DIR": str(tmp_path / "numba")}
+    first = _run_kernel(tmp_path, env)
+    assert first.returncode == 0 and first.stdout.strip() == "42.0", first.stderr
+    files = sorted((tmp_path / "numba").rglob("*." + kind.split("-")[1]))
+    assert files, "numba wrote no cache file"
+    _damage(kind, files)
+    second = _run_kernel(tmp_path, env)
+    assert second.returncode == 0 and second.stdout.strip() == "42.0", second.stderr
+    lines = _warnings(second.stderr)
+    assert len(lines) == 1 and "damaged" in lines[0], second.stderr
+    third = _run_kernel(tmp_path, env)
+    assert third.returncode == 0 and not _warnings(third.stderr), third.stderr   # repaired
+
+
+def test_no_usable_numba_cache_folder_compiles_in_memory(tmp_path):
+    """No locator (numba finds no writable folder: ``RuntimeError: cannot cache function``) and a
+    folder whose writes fail (``ulimit -f``: ``[Errno 27] File too large``): exit 0, the
+    result, one warning line each."""
+    nolocator = _run_kernel(tmp_path, {"NUMBA_CACHE_LOCATOR_CLASSES": "UserProvidedCacheLocator",
+                                       "NUMBA_CACHE_DIR": "/dev/null/numba"})
+    assert nolocator.returncode == 0 and nolocator.stdout.strip() == "42.0", nolocator.stderr
+    assert len(_warnings(nolocator.stderr)) == 1, nolocator.stderr
+    limited = _run_kernel(tmp_path, {"NUMBA_CACHE_DIR": str(tmp_path / "small")}, limit_kb=1)
+    assert limited.returncode == 0 and limited.stdout.strip() == "42.0", limited.stderr
+    lines = _warnings(limited.stderr)
+    assert len(lines) == 1 and "cannot be written" in lines[0], limited.stderr

@@ -194,7 +194,15 @@ def njit(fn=None, **options):
     """
     if fn is None:
         return lambda f: njit(f, **options)
-    disp = _numba_njit(**options)(fn)
+    try:
+        disp = _numba_njit(**options)(fn)
+    except RuntimeError as exc:   # "cannot cache function ...: no locator available": no folder
+        if not options.get("cache"):   # numba may write to (the source's, NUMBA_CACHE_DIR, ~/.cache)
+            raise
+        _cache_notice(f"numba finds no writable cache folder ({_first_line(exc)})")
+        disp = _numba_njit(**{k: v for k, v in options.items() if k != "cache"})(fn)
+    else:
+        _guard_cache(disp)
     plain = disp.get_call_template
 
     def get_call_template(args, kws):
@@ -203,6 +211,59 @@ def njit(fn=None, **options):
 
     disp.get_call_template = get_call_template
     return disp
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip().splitlines()
+    return f"{type(exc).__name__}: {text[0]}" if text else type(exc).__name__
+
+
+_IN_MEMORY = ("the simulator's kernels are compiled in memory for this run (to keep them, point "
+              "NUMBA_CACHE_DIR to a writable folder)")
+
+
+def _cache_notice(reason: str, consequence: str = _IN_MEMORY) -> None:
+    """One warning line on stderr per process: numba's cache of the kernels is damaged or
+    unusable (the run goes on; it only costs the compile time)."""
+    from workbench.cache import notice
+
+    notice(f"{reason}: {consequence}", key="numba-cache")
+
+
+def _guard_cache(disp) -> None:
+    """Make numba's on-disk cache of ``disp`` (``cache=True``) best effort.
+
+    A cache index or data file that does not load (truncated, empty, garbage: numba raises
+    ``UnpicklingError``, ``EOFError``, ...) is a miss: the kernel is compiled again and the
+    function's index is reset, so the fresh compile replaces the damaged entry. A save that
+    fails (read-only or full folder, ``ulimit -f``: ``OSError``) keeps the compiled kernel in
+    memory. Either way one warning line (:func:`_cache_notice`), never a failed command."""
+    cache = getattr(disp, "_cache", None)
+    load, save = getattr(cache, "load_overload", None), getattr(cache, "save_overload", None)
+    if load is None or save is None:
+        return
+
+    def load_overload(sig, target_context):
+        try:
+            return load(sig, target_context)
+        except Exception as exc:  # noqa: BLE001 - any damage of a file numba wrote: recompile
+            _cache_notice(f"numba's cache in {getattr(cache, 'cache_path', '?')} is damaged ({_first_line(exc)})",
+                          "the kernels are compiled again and the damaged entries replaced")
+            try:
+                cache.flush()          # an empty index: the compile below writes a sound entry
+            except Exception:  # noqa: BLE001 - an unwritable folder: the save is skipped too
+                pass
+            return None
+
+    def save_overload(sig, data):
+        try:
+            save(sig, data)
+        except Exception as exc:  # noqa: BLE001 - full, read-only, size-limited folder
+            _cache_notice(f"numba's cache in {getattr(cache, 'cache_path', '?')} cannot be written "
+                          f"({_first_line(exc)})")
+
+    cache.load_overload = load_overload
+    cache.save_overload = save_overload
 
 
 class _CompileNotice(_nb_event.Listener):
