@@ -258,3 +258,36 @@ def test_no_usable_numba_cache_folder_compiles_in_memory(tmp_path):
     assert limited.returncode == 0 and limited.stdout.strip() == "42.0", limited.stderr
     lines = _warnings(limited.stderr)
     assert len(lines) == 1 and "cannot be written" in lines[0], limited.stderr
+
+
+# ------------------------------------------------------------ sampled runs keep the point cap
+def test_a_sampled_run_keeps_the_trajectory_point_cap_and_every_event(monkeypatch):
+    """The sampled-data simulator stores a few points per sample (5 kHz): over a long horizon
+    the record must be thinned like the exact simulator's (at most MAX_POINTS points, every
+    event kept, the same final state), not allocated per sample (``MemoryError`` at 1e5 s).
+    The cap is lowered to 2000 so that a 2 s run (10 000 samples) crosses it several times."""
+    from workbench.models.scenario import load_scenario
+    from workbench.verify.simulation import sampled
+    from workbench.verify.simulation.assemble import initial_state
+
+    res = load_scenario(INEXACT).resolve()
+    z0 = initial_state(res, 0)
+    ref = sampled.simulate_sampled(res, z0, 2.0)
+    monkeypatch.setattr(sampled, "MAX_POINTS", 2000)
+    got = sampled.simulate_sampled(res, z0, 2.0)
+    assert len(ref.t) > 4 * 2000                                   # the cap really applies
+    assert len(got.t) <= 2000 + 2 and len(got.stats["u"]) <= 2000 + 1
+    assert np.all(np.diff(got.t) >= 0) and got.t[0] == 0.0 and got.t[-1] == pytest.approx(2.0)
+    assert [(e.t, e.kind) for e in got.events] == [(e.t, e.kind) for e in ref.events]
+    np.testing.assert_array_equal(got.final_state, ref.final_state)   # same run, only fewer points stored
+    kept = np.searchsorted(ref.t, got.t)                           # every stored point is one of ref's
+    np.testing.assert_array_equal(ref.z[kept], got.z)
+
+
+def test_cli_sampled_long_horizon_does_not_run_out_of_memory():
+    """``simulate thesis-7.5-inexact --method sampled --t-end 1e5`` (5·10^8 samples): was exit 3
+    ``MemoryError: Unable to allocate 3.73 GiB``; now a run bounded by its budget."""
+    proc = cli("simulate", INEXACT, "--method", "sampled", "--t-end", "1e5", "--wall-time", "3", "--json")
+    assert proc.returncode in (0, 1), proc.stderr
+    assert "MemoryError" not in proc.stderr and "internal error" not in proc.stderr
+    assert json.loads(proc.stdout)["status"] in ("wall_time", "completed")

@@ -120,6 +120,7 @@ from workbench.models.structures import get_structure
 from workbench.verify.simulation import _kernels as K
 from workbench.verify.simulation.assemble import state_names as _state_names
 from workbench.verify.simulation.loop import ClosedLoop
+from workbench.verify.simulation.simulator import MAX_POINTS
 from workbench.verify.simulation.trajectory import Event, EventKind, SimStatus, Trajectory
 
 __all__ = ["simulate_sampled", "plant_loop", "controller_form", "discretise", "ControllerForm",
@@ -802,6 +803,16 @@ def _check_args(sample_rate: Any, quantisation: Any, delay_samples: Any, observe
         raise ValueError(f"max_wall_s: must be > 0, got {max_wall_s!r}")
 
 
+def _decimate(lists: tuple[list, ...]) -> tuple[tuple[list, ...], int]:
+    """Every other stored point of the record so far (the last one kept), as one chunk per list:
+    the sampled run stores a few points per sample, so whole chunks must go, not points within
+    them (``simulator._thin``). Returns the new lists and their length."""
+    whole = [np.concatenate(lst) for lst in lists]
+    k = len(whole[0])
+    idx = np.unique(np.r_[np.arange(0, k, 2), k - 1])
+    return tuple([a[idx].copy()] for a in whole), len(idx)
+
+
 def simulate_sampled(resolved: ResolvedScenario | SampledSystem, z0: Any, t_end: float, *,
                      sample_rate: float = LAB_SAMPLE_RATE,
                      quantisation: float | Sequence[float] = ENCODER_RESOLUTION,
@@ -954,9 +965,15 @@ def simulate_sampled(resolved: ResolvedScenario | SampledSystem, z0: Any, t_end:
     yk = measure(x, 0)
     xi = form.xi0(z0[n:], yk) if nxi else np.zeros(0)
     u_buf = [np.zeros(r_in)] * delay_samples
-    us = np.empty((n_samples + 1, r_in))
-    obs_hist = np.empty((n_samples + 1, n_obs))
-    cm_hist = np.zeros(n_samples + 1, dtype=np.int64)
+    # the input record keeps at most MAX_POINTS samples (every u_every-th); the observer state
+    # and compensation digits are kept per stored point and for the samples with events only,
+    # so that memory does not grow with the number of samples
+    u_every = max(1, -(-(n_samples + 1) // MAX_POINTS))
+    us = np.empty((-(-(n_samples + 1) // u_every), r_in))
+    ev_obs: dict[int, tuple[np.ndarray, int]] = {}   # sample → (observer state, comp digits)
+    cm_prev = 0
+    n_stored = 0
+    n_thinned = 0
 
     # ---- output buffers (plant part per segment; observer columns filled in at the end) ----
     nz_cl = n + n_obs
@@ -964,7 +981,8 @@ def simulate_sampled(resolved: ResolvedScenario | SampledSystem, z0: Any, t_end:
     Zl: list[np.ndarray] = []
     Fl: list[np.ndarray] = []
     Ml: list[np.ndarray] = []
-    Kl: list[np.ndarray] = []       # sample index of every stored point
+    Ol: list[np.ndarray] = []       # observer state of every stored point
+    Cl: list[np.ndarray] = []       # compensation digits of every stored point
     ev_raw: list[tuple] = []        # (t, kind, plant z, from, to, sample index, at sample, unit)
     status = K.ST_COMPLETED
     eng = None
@@ -977,6 +995,7 @@ def simulate_sampled(resolved: ResolvedScenario | SampledSystem, z0: Any, t_end:
     Fh = np.zeros(q)
     for k in range(n_samples + 1):
         t_k = k / fs
+        n_ev0 = len(ev_raw)
         if k == n_samples and not (final_sample or n_samples == 0):
             break                   # t_end is not a sample instant: the last input stays held
         if k > 0:
@@ -994,7 +1013,7 @@ def simulate_sampled(resolved: ResolvedScenario | SampledSystem, z0: Any, t_end:
             sign = (1 if w > 0 else (2 if w < 0 else 3)) if label[j] else 0
             if eng is not None and sign != prev[j] and prev[j] + sign == 3:
                 ev_raw.append((t_k, K.EV_COMP_CROSSING, np.r_[x, 0.0], eng.code, eng.code, k,
-                               True, j, cm_hist[k - 1], None))
+                               True, j, cm_prev, None))
             prev[j] = sign
             cm += sign * digit[j]
         sF = s * Fh
@@ -1004,11 +1023,13 @@ def simulate_sampled(resolved: ResolvedScenario | SampledSystem, z0: Any, t_end:
             u_app = u_buf.pop(0)
         else:
             u_app = u_cmd
-        us[k] = u_app
+        if k % u_every == 0:
+            us[k // u_every] = u_app
         k_done = k + 1
-        z_obs = out[r_obs]
-        obs_hist[k] = z_obs
-        cm_hist[k] = cm
+        z_obs = np.array(out[r_obs])
+        cm_prev = cm
+        if len(ev_raw) > n_ev0:
+            ev_obs[k] = (z_obs, cm)
         if k == n_samples:
             break                   # final sample at t_end: estimate recorded, nothing to hold
         if nxi:
@@ -1055,9 +1076,16 @@ def simulate_sampled(resolved: ResolvedScenario | SampledSystem, z0: Any, t_end:
                 Zl.append(Zz)
                 Fl.append(Ff)
                 Ml.append(Mm)
-                Kl.append(np.full(len(Tt), k))
+                Ol.append(np.broadcast_to(z_obs, (len(Tt), n_obs)))
+                Cl.append(np.full(len(Tt), cm, dtype=np.int64))
+                n_stored += len(Tt)
+        if n_stored > MAX_POINTS:
+            (Tl, Zl, Fl, Ml, Ol, Cl), n_stored = _decimate((Tl, Zl, Fl, Ml, Ol, Cl))
+            n_thinned += 1
         for (te, ke, ze, f0, f1, unit) in evs:
             ev_raw.append((te, ke, ze, f0, f1, k, False, unit, cm, cm))
+        if len(ev_raw) > n_ev0:
+            ev_obs[k] = (z_obs, cm)
         x = eng.y[:n].copy()
         xi = xi_next
         if st_k != K.ST_COMPLETED:
@@ -1078,13 +1106,12 @@ def simulate_sampled(resolved: ResolvedScenario | SampledSystem, z0: Any, t_end:
     code_last = int(_plant_digits(code_last, p))
     if Tl:
         t_arr = np.concatenate(Tl)
-        kk = np.concatenate(Kl)
         z_arr = np.empty((len(t_arr), nz_cl))
         z_arr[:, :n] = np.concatenate(Zl)[:, :n]
-        z_arr[:, n:] = obs_hist[kk]
+        z_arr[:, n:] = np.concatenate(Ol)
         f_arr = np.zeros((len(t_arr), nz_cl))
         f_arr[:, :n] = np.concatenate(Fl)[:, :n]
-        m_arr = _plant_digits(np.concatenate(Ml).astype(np.int64), p) + cm_hist[kk]
+        m_arr = _plant_digits(np.concatenate(Ml).astype(np.int64), p) + np.concatenate(Cl)
     else:   # t_end = 0: the initial state only
         t_arr = np.array([0.0])
         z_arr = np.r_[x, z_obs].reshape(1, -1)
@@ -1092,8 +1119,8 @@ def simulate_sampled(resolved: ResolvedScenario | SampledSystem, z0: Any, t_end:
         m_arr = np.array([code_last + cm], dtype=np.int64)
     events: list[Event] = []
     for (te, ke, ze, f0, f1, ks, at_sample, unit, c_old, c_new) in ev_raw:
-        c_new = cm_hist[ks] if c_new is None else c_new
-        args = (float(te), EventKind.from_code(ke), np.r_[ze[:n], obs_hist[ks]],
+        c_new = ev_obs[ks][1] if c_new is None else c_new
+        args = (float(te), EventKind.from_code(ke), np.r_[ze[:n], ev_obs[ks][0]],
                 int(_plant_digits(f0, p)) + int(c_old), int(_plant_digits(f1, p)) + int(c_new))
         if p > 1:
             from workbench.verify.simulation.multi import ContactEvent
@@ -1131,11 +1158,12 @@ def simulate_sampled(resolved: ResolvedScenario | SampledSystem, z0: Any, t_end:
                                     "euler": "forward Euler"}[observer] if nxi else "none",
         "rtol": rtol, "atol": atol,
     }
-    u_rec = us[:k_done].copy()
+    u_rec = us[:-(-k_done // u_every)].copy()
     stats = {"samples": k_done, "t_reached": t_reached,
              "engine": eng.name if eng is not None else "none", "engine_note": engine_note,
              "samples_at_rest_skipped": n_skipped,
-             "u": u_rec[:, 0] if r_in == 1 else u_rec, "sample_times": np.arange(k_done) / fs,
+             "u": u_rec[:, 0] if r_in == 1 else u_rec, "sample_times": np.arange(0, k_done, u_every) / fs,
+             "u_every": u_every, "store_thinned": n_thinned,
              "contacts": p,
              "wall_per_sample_us": (time.perf_counter() - wall0) / max(1, k_done) * 1e6}
     final_mode = int(m_arr[-1])
