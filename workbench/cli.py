@@ -17,7 +17,7 @@ from typing import Any, Optional
 import typer
 import typer.core
 
-from workbench.errors import InputError, WorkbenchError
+from workbench.errors import InputError, WorkbenchError, printable
 
 EXIT_PASS, EXIT_FAIL, EXIT_INPUT = 0, 1, 2
 
@@ -45,13 +45,13 @@ class _Group(typer.core.TyperGroup):
             sys.exit(exc.exit_code)
         except _click_exc.UsageError as exc:
             cmd = exc.ctx.command_path if exc.ctx is not None else "workbench"
-            typer.echo(f"error: {_one_line(exc.format_message())} (see `{cmd} --help`)", err=True)
+            _echo(f"error: {_one_line(exc.format_message())} (see `{cmd} --help`)", err=True)
             sys.exit(EXIT_INPUT)
         except _click_exc.ClickException as exc:
-            typer.echo(f"error: {_one_line(exc.format_message())}", err=True)
+            _echo(f"error: {_one_line(exc.format_message())}", err=True)
             sys.exit(exc.exit_code)
         except (typer.Abort, KeyboardInterrupt):
-            typer.echo("error: interrupted", err=True)
+            _echo("error: interrupted", err=True)
             sys.exit(130)
         sys.exit(rv if isinstance(rv, int) else 0)
 
@@ -83,17 +83,27 @@ def _console() -> Any:
 
 
 def _flush(con: Any) -> None:
-    """Write what :func:`_console` rendered to stdout."""
-    sys.stdout.write(con.file.getvalue())
+    """Write what :func:`_console` rendered to stdout (not on a terminal, where rich writes no
+    escape sequences of its own, with every control character escaped as well)."""
+    text = con.file.getvalue()
+    sys.stdout.write(text if con.is_terminal else printable(text))
     sys.stdout.flush()
+
+
+def _echo(text: Any, err: bool = False) -> None:
+    """Print one message (stdout, or stderr with ``err``) with its control characters escaped
+    (:func:`workbench.errors.printable`): a scenario name holding ESC sequences cannot clear the
+    screen, set the window title or fake a verdict. Every plain print of this module goes here."""
+    typer.echo(printable(text), err=err)
 
 
 def _esc(value: Any) -> str:
     """``value`` (a name, description, path, message: anything the user supplied or a library
-    message that may quote it) as literal text inside rich markup."""
+    message that may quote it) as literal text inside rich markup, its control characters
+    escaped (:func:`workbench.errors.printable`)."""
     from rich.markup import escape
 
-    return escape(str(value))
+    return escape(printable(value))
 
 
 def _add_row(table: Any, *cells: Any) -> None:
@@ -129,7 +139,7 @@ def _json_text(data: Any) -> str:
 
 
 def _print_json(data: Any) -> None:
-    typer.echo(_json_text(data))
+    _echo(_json_text(data))
 
 
 def _first_line(exc: BaseException) -> str:
@@ -199,16 +209,16 @@ def guarded(fn: Callable[..., Any]) -> Callable[..., Any]:
         except typer.Exit:
             raise
         except WorkbenchError as exc:
-            typer.echo(f"error: {_first_line(exc)}", err=True)
+            _echo(f"error: {_first_line(exc)}", err=True)
             raise typer.Exit(exc.exit_code) from None
         except (ValueError, OSError, KeyError) as exc:
-            typer.echo(f"error: {_first_line(exc)}", err=True)
+            _echo(f"error: {_first_line(exc)}", err=True)
             raise typer.Exit(EXIT_INPUT) from None
         except KeyboardInterrupt:
-            typer.echo("error: interrupted", err=True)
+            _echo("error: interrupted", err=True)
             raise typer.Exit(130) from None
         except Exception as exc:  # a bug, not bad input: still one line, distinct exit status
-            typer.echo(f"internal error: {type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}", err=True)
+            _echo(f"internal error: {type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}", err=True)
             raise typer.Exit(3) from None
 
     return wrapper
@@ -579,7 +589,7 @@ def simulate(scenario: str = typer.Argument(..., help="Built-in scenario name or
     if json_out:
         text = _json_text(data)
         outputs.commit()
-        typer.echo(text)
+        _echo(text)
         return
     con = _console()
     con.print(f"[bold]{_esc(setup.name)}[/bold]  method {tr.method}  ({_esc(tr.regularisation.get('name', ''))}); "
@@ -671,7 +681,7 @@ def synthesize(scenario: str = typer.Argument(..., help="Built-in scenario name 
     con = None if json_out else _render_gainset(result)
     outputs.commit()
     if text is not None:
-        typer.echo(text)
+        _echo(text)
     else:
         _flush(con)
 
@@ -780,7 +790,7 @@ def _report_out(report: Any, out_dir: Optional[str], json_out: bool, quiet: bool
     con = _render_report(data) if not (json_out or quiet) else None
     outputs.commit()
     if text is not None:
-        typer.echo(text)
+        _echo(text)
     elif con is not None:
         _flush(con)
     raise typer.Exit(EXIT_PASS if report.passed else EXIT_FAIL)
@@ -1000,7 +1010,7 @@ def bifurcate(scenario: str = typer.Argument(..., help="Built-in scenario name o
     text = _json_text(data) if json_out else (None if quiet else diagram.summary())
     outputs.commit()
     if text is not None:
-        typer.echo(text)
+        _echo(text)
 
 
 def _pair(opt: str, text: str, numeric: bool) -> list[Any]:
@@ -1041,7 +1051,7 @@ def chart(scenario: str = typer.Argument(..., help="Built-in scenario name or TO
         raise InputError(f"--sweep: {sweep!r} is not a file")
     show = _progress_enabled(json_out, quiet)
     result = design_chart(sc, names, lo, hi, overrides, sweep=sweep, seed=seed,
-                          progress=(lambda m: typer.echo(m, err=True)) if show else None)
+                          progress=(lambda m: _echo(m, err=True)) if show else None)
     data = result.to_dict()
     from workbench.io import OutputSet, write_json
 
@@ -1051,7 +1061,7 @@ def chart(scenario: str = typer.Argument(..., help="Built-in scenario name or TO
     text = _json_text(data) if json_out else (None if quiet else result.summary())
     outputs.commit()
     if text is not None:
-        typer.echo(text)
+        _echo(text)
 
 
 @app.command()
@@ -1079,18 +1089,18 @@ def tune(scenario: str = typer.Argument(..., help="Built-in scenario name or TOM
     if json_out:
         _print_json(data)
         return
-    typer.echo(f"{sc.name}: tuning {param_name} in [{p_from:g}, {p_to:g}]")
-    typer.echo(f"  linearly stable for {param_name} in {', '.join(f'[{a:.6g}, {b:.6g}]' for a, b in linear)}")
-    typer.echo(f"  limit cycles for {param_name} in {data['cycle_intervals'] or 'none found'}")
-    typer.echo(f"  no limit cycle found in {data['no_cycle_intervals']}")
+    _echo(f"{sc.name}: tuning {param_name} in [{p_from:g}, {p_to:g}]")
+    _echo(f"  linearly stable for {param_name} in {', '.join(f'[{a:.6g}, {b:.6g}]' for a, b in linear)}")
+    _echo(f"  limit cycles for {param_name} in {data['cycle_intervals'] or 'none found'}")
+    _echo(f"  no limit cycle found in {data['no_cycle_intervals']}")
     if data["proposed"] is None:
-        typer.echo(f"  no proposal: {data['reason']}")
+        _echo(f"  no proposal: {data['reason']}")
         raise typer.Exit(EXIT_FAIL)
-    typer.echo(f"  proposed {param_name} = {data['proposed']:.6g} (steady-state bound {data['bound_at_proposed']:.4g}); "
+    _echo(f"  proposed {param_name} = {data['proposed']:.6g} (steady-state bound {data['bound_at_proposed']:.4g}); "
                f"{data['reason']}")
     ver = data.get("verified") or {}
     if ver:
-        typer.echo(f"  check at the proposal: {ver.get('n_cycles')} cycle(s) found by a fresh search of "
+        _echo(f"  check at the proposal: {ver.get('n_cycles')} cycle(s) found by a fresh search of "
                    f"{ver.get('searched', {}).get('n_initial')} initial states")
 
 
@@ -1136,10 +1146,10 @@ def sweep_cmd(scenario: str = typer.Argument(..., help="Built-in scenario name o
         _print_json({"output": str(result.path), "rows": result.table.num_rows, "summary": summary,
                      "info": result.info})
     elif not quiet:
-        typer.echo(f"wrote {result.path}: {result.table.num_rows} rows")
+        _echo(f"wrote {result.path}: {result.table.num_rows} rows")
         if isinstance(summary, dict):
             for k, v in summary.items():
-                typer.echo(f"  {k}: {v}")
+                _echo(f"  {k}: {v}")
 
 
 @app.command("map")
@@ -1177,7 +1187,7 @@ def map_cmd(results: str = typer.Argument(..., help="Parquet file written by `wo
         text = "\n".join([f"wrote {output}" + (f" and {robustness}" if robustness else "")]
                          + [f"  {k}: {v}" for k, v in data["summary"].items()])
     outputs.commit()
-    typer.echo(text)
+    _echo(text)
 
 
 def main() -> None:  # pragma: no cover - console entry point alias

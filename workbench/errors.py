@@ -45,10 +45,11 @@ True
 from __future__ import annotations
 
 import math
+import re
 from typing import Any
 
 __all__ = [
-    "WorkbenchError", "InputError", "NumericalError", "exit_code",
+    "WorkbenchError", "InputError", "NumericalError", "exit_code", "printable",
     "PlantError", "ScenarioError", "ExpressionError", "NoFiniteSectorBound", "GainSetError",
     "SweepError", "MapError", "OutputError",
     "FlowError", "ShootingError", "ContinuationError", "HybridBVPError", "SynthesisError", "STATUS_BY_KIND",
@@ -58,9 +59,33 @@ __all__ = [
 EXIT_INPUT, EXIT_NUMERICAL, EXIT_INTERNAL = 2, 1, 3
 
 
+#: control characters that a terminal interprets (C0 but tab and newline, DEL, C1, and the
+#: Unicode bidirectional overrides that reorder what is shown)
+_CONTROL = re.compile("[\x00-\x08\x0b-\x1f\x7f-\x9f\u200e\u200f\u202a-\u202e\u2066-\u2069]")
+
+
+def printable(text: object, *, one_line: bool = False) -> str:
+    r"""``text`` safe to write to a terminal: every control character (ESC, NUL, BEL, CR, C1,
+    bidi overrides) written as a visible escape (``\x1b``, ``\u202e``), so a name or
+    description cannot move the cursor, clear the screen, set the window title or hide a
+    verdict. Tabs and newlines stay, unless ``one_line`` (then ``\n`` as well).
+
+    Examples
+    --------
+    >>> printable("arm\x1b[2J\x1b]0;title\x07 ok")
+    'arm\\x1b[2J\\x1b]0;title\\x07 ok'
+    >>> printable("a\nb", one_line=True)
+    'a\\nb'
+    """
+    out = _CONTROL.sub(lambda m: f"\\x{ord(m.group()):02x}" if ord(m.group()) < 0x100
+                       else f"\\u{ord(m.group()):04x}", str(text))
+    return out.replace("\n", "\\n") if one_line else out
+
+
 def _one_line(message: object) -> str:
-    """The message on one line whatever it quotes (TOML keys and values may hold newlines)."""
-    return str(message).replace("\r", "\\r").replace("\n", "\\n")
+    """The message on one line whatever it quotes (TOML keys and values may hold newlines), with
+    every control character escaped (:func:`printable`)."""
+    return printable(str(message).replace("\r", "\\r"), one_line=True)
 
 
 class WorkbenchError(Exception):

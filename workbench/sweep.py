@@ -86,7 +86,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from workbench.errors import SweepError
+from workbench.errors import SweepError, printable
 
 if TYPE_CHECKING:
     from workbench.models.scenario import Scenario
@@ -950,8 +950,10 @@ def _fmt_cell(v: Any) -> str:
 class _Progress:
     def __init__(self, enabled: bool, total: int, label: str) -> None:
         self.bar = None
+        from rich.markup import escape
+
         self.errors = 0
-        self.label = label
+        self.label = escape(printable(label))   # a scenario name: literal text, no control characters
         self.enabled, self.total = enabled, total
 
     def start(self) -> None:

@@ -291,3 +291,46 @@ def test_cli_sampled_long_horizon_does_not_run_out_of_memory():
     assert proc.returncode in (0, 1), proc.stderr
     assert "MemoryError" not in proc.stderr and "internal error" not in proc.stderr
     assert json.loads(proc.stdout)["status"] in ("wall_time", "completed")
+
+
+# ------------------------------------------------------------------------ terminal injection
+HOSTILE_NAME = "arm\u001b[2J\u001b[H\u001b]0;pwned\u0007 \u001b[32mPASS\u001b[0m\u0000\u009b\u202e"
+HOSTILE_DESC = "desc \u001b[8mhidden\u001b[0m \u0008\u0008 \u000d verdict: pass"
+
+
+def _hostile_scenario(tmp_path: pathlib.Path) -> pathlib.Path:
+    from workbench.models.scenario import _builtin_paths
+
+    lines = []
+    for ln in _builtin_paths()[ARM].read_text().splitlines():
+        if ln.startswith("name = "):
+            ln = "name = " + json.dumps(HOSTILE_NAME)
+        elif ln.startswith("description = "):
+            ln = "description = " + json.dumps(HOSTILE_DESC)
+        lines.append(ln)
+    path = tmp_path / "hostile.toml"
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def _controls(text: str) -> list[str]:
+    import re
+
+    return re.findall("[\x00-\x08\x0b-\x1f\x7f-\x9f\u202a-\u202e]", text)
+
+
+@pytest.mark.parametrize("args", [("describe", "{f}"), ("simulate", "{f}", "--t-end", "0.5"),
+                                  ("simulate", "{f}", "-p", "\u001b]0;x\u0007n1=1"),
+                                  ("sweep", "{f}", "--grid", "k=90:100:2", "--task", "simulate",
+                                   "--scheduler", "serial", "-o", "{d}/r.parquet")],
+                         ids=["describe", "simulate", "error-message", "sweep"])
+def test_control_sequences_in_user_text_never_reach_the_terminal(tmp_path, args):
+    """A shared scenario file whose name and description hold clear-screen, cursor, OSC-title,
+    colour, NUL, C1 and bidi characters: every printed line has them escaped (visible as
+    ``\\x1b``), on stdout and stderr, in reports and in error messages."""
+    f = _hostile_scenario(tmp_path)
+    proc = cli(*(a.format(f=f, d=tmp_path) for a in args), cwd=tmp_path)
+    assert proc.returncode in (0, 1, 2), proc.stderr
+    assert not _controls(proc.stdout) and not _controls(proc.stderr), (proc.stdout[-500:], proc.stderr[-500:])
+    if args[0] == "describe":
+        assert "\\x1b[2J" in proc.stdout and "\\x07" in proc.stdout     # shown, not interpreted
