@@ -334,3 +334,53 @@ def test_control_sequences_in_user_text_never_reach_the_terminal(tmp_path, args)
     assert not _controls(proc.stdout) and not _controls(proc.stderr), (proc.stdout[-500:], proc.stderr[-500:])
     if args[0] == "describe":
         assert "\\x1b[2J" in proc.stdout and "\\x07" in proc.stdout     # shown, not interpreted
+
+
+# --------------------------------------------------------- sweep input refused before any work
+_MASS = """
+name = "mass"
+structure = "S1"
+t_end = 1.0
+[plant]
+params = { m = 1.0, Fv = 0.5 }
+A = [[0, 1], [0, "-Fv/m"]]
+B = [0, "1/m"]
+C = [[1, 0]]
+E = [0, 1]
+states = [%s, "v"]
+[plant.friction]
+law = "coulomb"
+Fc = 0.1
+[gains]
+Ky = [-1.0]
+[[initial]]
+x0 = [0.5, 0]
+"""
+
+
+@pytest.mark.parametrize("name", ["x\\nt,x,v,mode", "x\\r", "x\\u001b[2J", "x\\u0000", " "])
+def test_a_state_name_with_a_control_character_is_refused(tmp_path, name):
+    """A newline in a state name would start a new row of the trajectory CSV's header (and ESC
+    reach the terminal): refused by the loader with the field named."""
+    from workbench.errors import ScenarioError
+    from workbench.models.scenario import load_scenario
+
+    from .conftest import assert_one_line
+
+    f = tmp_path / "mass.toml"
+    f.write_text(_MASS % json.dumps(json.loads(f'"{name}"')))
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(f)
+    assert "plant.states[0]" in assert_one_line(info.value)
+    f.write_text(_MASS % '"x"')
+    assert load_scenario(f).plant.state_names[0] == "x"           # a plain name still loads
+
+
+def test_sweep_refuses_a_p_contact_scenario_before_any_work(tmp_path):
+    """The README: ``sweep`` is a one-contact analysis and refuses a p-contact scenario. It wrote
+    all-error rows with exit 0; now one line naming the scenario, exit 2, no file."""
+    proc = cli("sweep", "two-contact-stage-scenario", "--grid", "comp_scale=0:1:2", "--scheduler", "serial",
+               "-o", "r.parquet", cwd=tmp_path)
+    assert proc.returncode == 2, proc.stderr
+    assert "friction contacts" in proc.stderr and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+    assert not (tmp_path / "r.parquet").exists()

@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from workbench.errors import ScenarioError
+from workbench.errors import ScenarioError, printable
 from workbench.io import short_repr as _short
 import sympy as sp
 
@@ -450,6 +450,11 @@ def _parse_plant(raw: Any) -> FrictionalPlant:
             raise _fail(f"plant.states: expected a list of names, got {_short(states)}")
         if not isinstance(outputs, list) or not all(isinstance(s, str) for s in outputs):
             raise _fail(f"plant.outputs: expected a list of names, got {_short(outputs)}")
+        for key, names in (("states", states), ("outputs", outputs)):
+            bad = [i for i, s in enumerate(names) if not s.strip() or printable(s, one_line=True) != s]
+            if bad:   # a newline or ESC would corrupt a CSV header or the terminal
+                raise _fail(f"plant.{key}[{bad[0]}]: expected a name without control characters, got "
+                            f"{_short(names[bad[0]])}")
         if states and len(states) != A.shape[0]:
             raise _fail(f"plant.states: {len(states)} names for {A.shape[0]} states")
         try:
