@@ -1146,6 +1146,8 @@ def sweep_cmd(scenario: str = typer.Argument(..., help="Built-in scenario name o
         _print_json({"output": str(result.path), "rows": result.table.num_rows, "summary": summary,
                      "info": result.info})
     elif not quiet:
+        if result.info.get("resume"):
+            _echo(result.info["resume"]["note"])
         _echo(f"wrote {result.path}: {result.table.num_rows} rows")
         if isinstance(summary, dict):
             for k, v in summary.items():

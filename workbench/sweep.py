@@ -809,32 +809,67 @@ class _Todo:
 
 
 def _reindex_resumed(old: pa.Table, params: Sequence[str], points: Iterator[dict[str, float]],
-                     path: pathlib.Path, extend: bool) -> tuple[pa.Table, set[tuple]]:
+                     path: pathlib.Path, extend: bool) -> tuple[pa.Table, set[int], dict[str, Any]]:
     """Match the file's rows to this sweep's points by design point; give them this sweep's
-    index and id. Every file row must be a point of this sweep (a changed grid that drops
-    points is refused; duplicates are never merged in)."""
+    index and id. Returns the matched rows, the indices of the points they cover (every other
+    point is computed) and what was found (``note``: one line for the user).
+
+    A design point the sweep holds several times (e.g. ``k=90:90:6``) is matched as often as
+    the sweep holds it: each file row covers one of those points, in index order. A file row
+    beyond that (the same point stored twice) is dropped, one kept, and the note says so. Every
+    file row must be a point of this sweep (a changed grid that drops points is refused)."""
     cols = {k: old.column(k).to_pylist() for k in params}
+    old_index = old.column("index").to_pylist()
     keys = [design_key({k: cols[k][r] for k in params}) for r in range(old.num_rows)]
-    if len(set(keys)) != len(keys):
-        raise SweepError(f"resume: {str(path)!r} holds the same design point twice (not a file this version wrote)")
-    where = {k: r for r, k in enumerate(keys)}
+    rows_of: dict[tuple, list[int]] = {}
+    for r in sorted(range(old.num_rows), key=lambda r: (old_index[r] if old_index[r] is not None else 0, r)):
+        rows_of.setdefault(keys[r], []).append(r)
     index = [0] * old.num_rows
     ids = [""] * old.num_rows
-    found = 0
-    for i, p in enumerate(points):
-        r = where.get(design_key(p))
-        if r is not None:
-            index[r], ids[r] = i, point_id(i, p)
-            found += 1
-    if found < old.num_rows:
-        missing = next(keys[r] for r in range(old.num_rows) if not ids[r])
-        raise SweepError(f"resume: {old.num_rows - found} of the {old.num_rows} points in {str(path)!r} are not "
+    by_id = {pid: r for r, pid in enumerate(old.column("point_id").to_pylist())}
+    done: set[int] = set()
+    seen: set[tuple] = set()
+    rest: list[tuple[int, str, tuple]] = []     # points not matched by their id
+    n_points = 0
+    for i, p in enumerate(points):    # first the rows of the same point id (index and values)
+        n_points += 1
+        key, pid = design_key(p), point_id(i, p)
+        seen.add(key)
+        r = by_id.get(pid)
+        if r is not None and keys[r] == key and not ids[r]:
+            index[r], ids[r] = i, pid
+            done.add(i)
+        else:
+            rest.append((i, pid, key))
+    for key in rows_of:
+        rows_of[key] = [r for r in rows_of[key] if not ids[r]]
+    for i, pid, key in rest:          # then by design point (a grid extended or reordered)
+        free = rows_of.get(key)
+        if free:
+            r = free.pop(0)
+            index[r], ids[r] = i, pid
+            done.add(i)
+    unmatched = [r for r in range(old.num_rows) if not ids[r]]
+    foreign = [r for r in unmatched if keys[r] not in seen]
+    if foreign:
+        missing = keys[foreign[0]]
+        raise SweepError(f"resume: {len(foreign)} of the {old.num_rows} points in {str(path)!r} are not "
                          f"points of this sweep (e.g. {', '.join(f'{k}={v}' for k, v in missing)})"
                          + ("" if extend else "; the grid changed")
                          + ": use a new output file (--extend only adds points to a file's grid)")
+    keep = [r for r in range(old.num_rows) if ids[r]]
     old = old.set_column(old.schema.get_field_index("point_id"), "point_id", pa.array(ids, pa.string()))
     old = old.set_column(old.schema.get_field_index("index"), "index", pa.array(index, pa.int64()))
-    return old, set(keys)
+    if unmatched:
+        old = old.take(pa.array(keep, pa.int64()))
+    note = (f"resume: {str(path)!r} holds {len(done)} of the {n_points} points of this sweep; "
+            f"computing the other {n_points - len(done)}")
+    if unmatched:
+        note += (f"; {len(unmatched)} row(s) repeat a point already in the file (e.g. "
+                 f"{', '.join(f'{k}={v}' for k, v in keys[unmatched[0]])}): one kept, the repeats dropped")
+    found = {"rows_in_file": int(len(keys)), "points_found": len(done), "points_to_compute": n_points - len(done),
+             "duplicates_dropped": len(unmatched), "note": note}
+    return old, done, found
 
 
 def _load_for_resume(path: pathlib.Path, schema: pa.Schema, meta: Mapping[str, Any],
@@ -1198,15 +1233,16 @@ def sweep(scenario: "str | Scenario", *, grid: dict[str, tuple[float, float, int
             f"{getattr(task_fn, '__module__', '?')}.{getattr(task_fn, '__qualname__', '?')}"}
     schema = _schema(params, meta)
     old = _load_for_resume(path, schema, meta, extend) if (resume and path is not None) else None
-    done: set[tuple] = set()
+    done: set[int] = set()
+    resumed: dict[str, Any] | None = None
     if old is not None:
-        old, done = _reindex_resumed(old, params, points(), path, extend)
-    todo = _Todo(((i, point_id(i, p), p) for i, p in enumerate(points()) if design_key(p) not in done),
+        old, done, resumed = _reindex_resumed(old, params, points(), path, extend)
+    todo = _Todo(((i, point_id(i, p), p) for i, p in enumerate(points()) if i not in done),
                  n_points - len(done))
     store = _Store(path, schema, old, _flush_interval_s)
     spec = _scenario_spec(sc, scenario)
     stats: dict[str, Any] = {"n_points": n_points, "n_skipped": len(done), "n_computed": 0,
-                             "startup_s": 0.0, "compute_s": 0.0, "n_tasks": 0, "workers": 1}
+                             "startup_s": 0.0, "compute_s": 0.0, "n_tasks": 0, "workers": 1, "resume": resumed}
 
     def on_rows(out: list) -> None:
         rows = [{"point_id": pid, "index": i, **p, **r} for i, pid, p, r in out]

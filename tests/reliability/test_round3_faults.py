@@ -384,3 +384,49 @@ def test_sweep_refuses_a_p_contact_scenario_before_any_work(tmp_path):
     assert proc.returncode == 2, proc.stderr
     assert "friction contacts" in proc.stderr and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
     assert not (tmp_path / "r.parquet").exists()
+
+
+# ------------------------------------------------------------------- sweep --resume keeps rows
+def _sweep(grid: str, out: pathlib.Path, resume: bool = False):
+    from workbench.sweep import parse_grids, sweep
+
+    return sweep(ARM, grid=parse_grids([grid]), task="simulate", scheduler="serial", output=str(out),
+                 resume=resume, progress=False)
+
+
+def test_resume_keeps_every_finished_row_and_redoes_the_rest(tmp_path):
+    """A partial file (rows 1 and 4 of a 6-point sweep, as an interrupted run leaves it; and a
+    sweep whose 6 points are one design point, ``k=90:90:6``, whose partial file held 1 row):
+    resume keeps every file row, computes exactly the missing points, says what it found, and
+    ends with one row per point, each row of the file unchanged."""
+    import pyarrow.parquet as pq
+
+    for grid, keep in (("k=90:100:6", [1, 4]), ("k=90:90:6", [2])):
+        full = tmp_path / "full.parquet"
+        ref = _sweep(grid, full).table
+        part = tmp_path / "part.parquet"
+        pq.write_table(ref.take(keep), part)
+        got = _sweep(grid, part, resume=True)
+        assert got.table.num_rows == 6 and sorted(got.table.column("index").to_pylist()) == list(range(6))
+        assert got.info["n_skipped"] == len(keep) and got.info["n_computed"] == 6 - len(keep)
+        assert f"holds {len(keep)} of the 6 points" in got.info["resume"]["note"]
+        kept = {r["point_id"]: r["final_error"] for r in ref.take(keep).to_pylist()}
+        rows = {r["point_id"]: r["final_error"] for r in got.table.to_pylist()}
+        assert all(rows.get(pid) == v for pid, v in kept.items())   # the file's rows, as they were
+        assert pq.read_table(part).num_rows == 6                       # and the file holds them all
+
+
+def test_resume_with_a_repeated_row_keeps_one_and_says_so(tmp_path):
+    """A file that holds one design point twice (a concatenation of two partial files): resume
+    keeps one row, drops the repeat, says so, and computes the rest (was refused as "not a file
+    this version wrote")."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    full = tmp_path / "full.parquet"
+    ref = _sweep("k=90:100:6", full).table
+    part = tmp_path / "dup.parquet"
+    pq.write_table(pa.concat_tables([ref.take([0, 1]), ref.take([1])]), part)
+    got = _sweep("k=90:100:6", part, resume=True)
+    assert got.table.num_rows == 6 and got.info["n_computed"] == 4
+    assert got.info["resume"]["duplicates_dropped"] == 1 and "one kept" in got.info["resume"]["note"]
