@@ -28,7 +28,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from workbench.models.structures import STRUCTURES, get_structure
-from workbench.models.validate import is_finite_number
+from workbench.errors import InputError
+from workbench.models.validate import (check_gains, check_limits, check_number, check_range,
+                                         check_scenario_arg, is_finite_number)
 from workbench.report import (SIM_ATOL, SIM_RTOL, VerificationReport, certificate_check, check_dict,
                               finite_or_none, linear_checks, search_box)
 from workbench.synthesis.plant_data import PlantData
@@ -81,6 +83,12 @@ def gains_from_gainset(path: Any, scenario: Scenario) -> dict[str, Any]:
     return out
 
 
+def gains_argument(gains: Any, scenario: Scenario) -> Mapping[str, Any] | None:
+    """The ``gains`` argument of an entry point: a mapping as given, or the gains of a gain-set
+    file path (:func:`gains_from_gainset`); anything else is an InputError."""
+    return gains_from_gainset(gains, scenario) if isinstance(check_gains(gains), (str, os.PathLike)) else gains
+
+
 def design_from_gainset(path: Any, scenario: Scenario) -> dict[str, float]:
     """Design parameters recorded in a gain set (``params["design"]``) that the scenario declares."""
     from workbench.synthesis.gainset import GainSet
@@ -117,6 +125,7 @@ def _stored_numbers(value: Any, field: str, path: Any) -> Any:
 def _as_scenario(scenario: str | Scenario) -> Scenario:
     from workbench.models.scenario import Scenario, load_scenario
 
+    check_scenario_arg(scenario)
     return scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
 
 
@@ -376,6 +385,7 @@ def run_verification(scenario: str | Scenario, overrides: Mapping[str, float] | 
     sc = _as_scenario(scenario)
     quick = quick_mode() if quick is None else quick
     overrides = dict(overrides or {})
+    check_limits(seed=seed, n_search=n_search); gains = gains_argument(gains, sc)  # noqa: E702 - as the CLI
     res = sc.resolve(overrides, gains=gains)
     horizon = float(t_end or sc.t_end)
     if res.plant.contacts > 1:   # p friction contacts: the p-contact loop, same report (issue 15)
@@ -463,6 +473,7 @@ def find_cycles(scenario: str | Scenario, overrides: Mapping[str, float] | None 
     """Search and refine all limit cycles of a scenario (``workbench orbits``)."""
     sc = _as_scenario(scenario)
     quick = quick_mode() if quick is None else quick
+    check_limits(seed=seed, n_search=n_search); gains = gains_argument(gains, sc)  # noqa: E702 - as the CLI
     n_init = n_search if n_search is not None else (8 if quick else 32)
     if len(sc.plant.frictions) > 1:   # p friction contacts (issue 15)
         from workbench.pipeline_multi import find_cycles_multi
@@ -648,10 +659,9 @@ def bifurcate(scenario: str | Scenario, param_name: str, lo: float, hi: float,
     quick = quick_mode() if quick is None else quick
     base = dict(overrides or {})
     if param_name not in sc.names():
-        raise ValueError(f"param-name: {param_name!r} is not a design or plant parameter of {sc.name} "
+        raise InputError(f"param-name: {param_name!r} is not a design or plant parameter of {sc.name} "
                          f"(design parameters: {', '.join(sorted(sc.design))})")
-    if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
-        raise ValueError(f"--from/--to: expected a finite range with from < to, got [{lo}, {hi}]")
+    (lo, hi), gains = check_range(param_name, lo, hi), gains_argument(gains, sc); check_limits(seed=seed, n_seeds=n_seeds)  # noqa: E702,E501
     sc.resolve(base | {param_name: lo}, gains=gains)
     sc.resolve(base | {param_name: hi}, gains=gains)
     factory = loop_factory(sc, param_name, base, gains=gains)
@@ -717,9 +727,10 @@ def tune_parameter(scenario: str | Scenario, param_name: str, lo: float, hi: flo
 
     sc = _as_scenario(scenario)
     base = dict(overrides or {})
+    (lo, hi), margin = check_range(param_name, lo, hi), check_number("margin", margin, lo=0.0, hi=0.5, open_hi=True)  # noqa: E501
     linear = linear_stability_range(sc, param_name, lo, hi, base)
     if not linear:
-        raise ValueError(f"tune: the linear part is not Hurwitz anywhere in {param_name} ∈ [{lo}, {hi}]")
+        raise InputError(f"tune: the linear part is not Hurwitz anywhere in {param_name} ∈ [{lo}, {hi}]")
     widest = max(linear, key=lambda iv: iv[1] - iv[0])
     factory = loop_factory(sc, param_name, base)
 

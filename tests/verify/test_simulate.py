@@ -480,7 +480,9 @@ def test_t0_offset_and_input_validation():
         simulate(loop, [1.0, 0.0, np.nan, 0.0], 1.0)
     with pytest.raises(ValueError):
         simulate(loop, [1.0, 0.0, 0.0, 0.0], -1.0)
-    with pytest.raises(TypeError):
+    from workbench.errors import InputError
+
+    with pytest.raises(InputError):     # the project's bad-input error, naming the argument
         simulate("loop", [1.0], 1.0)
 
 

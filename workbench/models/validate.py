@@ -30,7 +30,7 @@ from workbench.errors import InputError
 from workbench.io import short_repr as _short
 
 __all__ = ["LIMITS", "is_finite_number", "check_number", "check_count", "check_limits", "check_range",
-           "check_type", "check_path"]
+           "check_type", "check_path", "check_resolved", "check_gains", "check_scenario_arg", "check_plant"]
 
 #: name of a keyword of the library → (lowest, highest, integer): the limits the CLI applies to
 #: the options of the same name (``workbench.cli``), in the library's own keyword names
@@ -68,14 +68,15 @@ def is_finite_number(x: Any) -> bool:
 
 
 def check_number(name: str, value: Any, *, lo: float = -math.inf, hi: float = math.inf,
-                 open_lo: bool = False) -> float:
-    """``value`` as a float when it is a finite real number in ``[lo, hi]`` (``(lo, hi]`` with
-    ``open_lo``), else :class:`~workbench.errors.InputError` naming ``name`` and the value."""
+                 open_lo: bool = False, open_hi: bool = False) -> float:
+    """``value`` as a float when it is a finite real number in ``[lo, hi]`` (an open end with
+    ``open_lo`` / ``open_hi``), else :class:`~workbench.errors.InputError` naming ``name`` and
+    the value."""
     if is_finite_number(value):
         v = float(value)
-        if (v > lo if open_lo else v >= lo) and v <= hi:
+        if (v > lo if open_lo else v >= lo) and (v < hi if open_hi else v <= hi):
             return v
-    interval = f"{'(' if open_lo else '['}{lo:g}, {hi:g}]"
+    interval = f"{'(' if open_lo else '['}{lo:g}, {hi:g}{')' if open_hi else ']'}"
     raise InputError(f"{name}: expected a finite number in {interval}, got {_short(value)}")
 
 
@@ -131,3 +132,48 @@ def check_path(name: str, value: Any) -> str:
     if isinstance(value, (str, os.PathLike)) and str(os.fspath(value)).strip():
         return os.fspath(value)
     raise InputError(f"{name}: expected a file path, got {_short(value)}")
+
+
+def check_resolved(value: Any, name: str = "resolved") -> Any:
+    """``value`` when it is a :class:`~workbench.models.scenario.ResolvedScenario`, else an
+    :class:`~workbench.errors.InputError` that says how to get one (a :class:`Scenario` is
+    resolved by ``scenario.resolve(overrides)``)."""
+    from workbench.models.scenario import ResolvedScenario, Scenario
+
+    if isinstance(value, ResolvedScenario):
+        return value
+    hint = " (call scenario.resolve() first)" if isinstance(value, Scenario) else ""
+    raise InputError(f"{name}: expected a resolved scenario{hint}, got {type(value).__name__}")
+
+
+def check_scenario_arg(value: Any, name: str = "scenario") -> Any:
+    """``value`` when it is a :class:`Scenario`, a built-in name or a TOML path, else
+    :class:`~workbench.errors.InputError`."""
+    from workbench.models.scenario import ResolvedScenario, Scenario
+
+    if isinstance(value, (Scenario, str, os.PathLike)):
+        return value
+    hint = " (pass its .scenario)" if isinstance(value, ResolvedScenario) else ""
+    raise InputError(f"{name}: expected a Scenario, a built-in scenario name or a TOML file{hint}, "
+                     f"got {type(value).__name__}")
+
+
+def check_gains(value: Any, name: str = "gains") -> Any:
+    """``value`` when it is ``None``, a mapping of gains or a gain-set file path (``str`` or
+    path-like; read by the caller), else :class:`~workbench.errors.InputError`."""
+    from collections.abc import Mapping
+
+    if value is None or isinstance(value, Mapping):
+        return value
+    if isinstance(value, (str, os.PathLike)):
+        return check_path(name, value)
+    raise InputError(f"{name}: expected a mapping of gains or a gain-set file path, got {type(value).__name__}")
+
+
+def check_plant(value: Any, name: str = "plant") -> Any:
+    """``value`` when it is a plant (it has ``numeric()``: a library plant, a scenario's
+    ``.plant`` or plant data), else :class:`~workbench.errors.InputError`."""
+    if callable(getattr(value, "numeric", None)) or hasattr(value, "A") and hasattr(value, "C"):
+        return value
+    raise InputError(f"{name}: expected a plant (workbench.get_plant(name) or a scenario's .plant), "
+                     f"got {type(value).__name__}")

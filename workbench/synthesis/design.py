@@ -26,6 +26,7 @@ import numpy as np
 from .certificate import Certificate, frequency_margin, hurwitz_margin, verify_certificate
 from .controller import ControllerDesign, check_controller, design_controller
 from workbench.models.structures import S4, S5
+from workbench.models.validate import check_plant
 
 from .errors import SynthesisError
 from .gainset import GainSet
@@ -167,6 +168,7 @@ def synthesize(plant: Any, *, objective: str = "feasible", decay: float | None =
         With a one-line reason (``.to_dict()`` gives the JSON error object).
     """
     t0 = time.perf_counter()
+    check_plant(plant)
     num = _numeric(plant, params)
     nom = plant_arrays(num)
     A, B, C, Bf, Ef, lam, p = nom["A"], nom["B"], nom["C"], nom["Bf"], nom["Ef"], nom["lam"], nom["p"]

@@ -20,6 +20,7 @@ from functools import lru_cache
 import sympy as sp
 
 from workbench.models.plant import FrictionalPlant, FrictionSpec
+from workbench.errors import PlantError
 
 __all__ = ["PLANTS", "get_plant", "plant_names", "rotating_arm", "flexible_servo", "furuta",
            "two_mass_drive", "two_contact_stage", "furuta_lagrangian"]
@@ -272,4 +273,6 @@ def get_plant(name: str) -> FrictionalPlant:
     try:
         return PLANTS[name]()
     except KeyError:
-        raise ValueError(f"plant: unknown plant {name!r} (choose from {', '.join(PLANTS)})") from None
+        raise PlantError(f"plant: unknown plant {name!r} (choose from {', '.join(PLANTS)})") from None
+    except TypeError:   # an unhashable name (a list, a dict)
+        raise PlantError(f"plant: expected a plant name, got {type(name).__name__}") from None

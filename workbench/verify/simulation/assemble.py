@@ -35,6 +35,7 @@ from workbench.cache import cached
 from workbench.cache import enabled as cache_enabled
 from workbench.models.scenario import ResolvedScenario, Scenario
 from workbench.models.structures import get_structure
+from workbench.models.validate import check_count, check_resolved
 
 if TYPE_CHECKING:
     from workbench.verify.simulation.loop import ClosedLoop
@@ -101,7 +102,7 @@ def closed_loop(resolved: ResolvedScenario) -> "ClosedLoop":
     """The numeric :class:`ClosedLoop` of a resolved scenario."""
     from workbench.verify.simulation.loop import ClosedLoop
 
-    sc = resolved.scenario
+    sc = check_resolved(resolved).scenario
     if resolved.plant.contacts > 1:
         raise ValueError(f"plant: {sc.plant.name} has {resolved.plant.contacts} friction contacts; this analysis "
                          "handles one contact (p contacts: describe, simulate, orbits, synthesize, verify, synthesize-and-verify; "
@@ -177,7 +178,7 @@ def _lambdified_source(structure: str, A: sp.ImmutableMatrix, B: sp.ImmutableMat
 
 def initial_state(resolved: ResolvedScenario, index: int = 0) -> np.ndarray:
     """The closed-loop initial state z0 of the scenario's ``index``-th initial condition."""
-    ic = resolved.scenario.initial[index]
+    ic = check_resolved(resolved).scenario.initial[check_count("index", index, lo=0, hi=len(resolved.scenario.initial) - 1)]
     return np.array(list(ic.x0) + list(ic.xhat0), dtype=float)
 
 

@@ -30,6 +30,7 @@ import numpy as np
 
 from workbench.verify.simulation import _kernels as K
 from workbench.verify import budget as _budget
+from workbench.models.validate import check_limits, check_type
 from workbench.verify.simulation.loop import ClosedLoop
 from workbench.verify.simulation.trajectory import EventLog, SimStatus, Trajectory
 
@@ -93,8 +94,8 @@ def simulate(loop: ClosedLoop, z0, t_end: float, *, method: str = "exact",
     h_max
         Largest step (default t_end − t0).
     """
-    if not isinstance(loop, ClosedLoop):
-        raise TypeError("simulate needs a ClosedLoop")
+    check_type("loop", loop, ClosedLoop, "a ClosedLoop (workbench.closed_loop(resolved))")
+    check_limits(rtol=rtol, atol=atol)
     if method not in METHODS:
         raise ValueError(f"method must be one of {sorted(METHODS)}, got {method!r}")
     if sensitivity and method != "exact":
