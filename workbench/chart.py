@@ -216,18 +216,31 @@ def design_chart(scenario: Any, params: Sequence[str], lo: Sequence[float], hi: 
     return chart
 
 
+def check_sweep_file(path: str, names: Sequence[str]) -> Any:
+    """The table of a sweep's Parquet file that holds the columns ``names`` and ``verdict``;
+    a missing, unreadable or unrelated file is a one-line :class:`~workbench.errors.SweepError`
+    (checked before a chart is computed)."""
+    import pathlib
+
+    from workbench.errors import SweepError
+    from workbench.sweep import read_results
+
+    if not pathlib.Path(path).is_file():
+        raise SweepError(f"--sweep: {path!r} is not a file")
+    table, _meta = read_results(path)
+    cols = table.column_names
+    for n in (*names, "verdict"):
+        if n not in cols:
+            raise SweepError(f"--sweep: {path!r} has no column {n!r} (columns: {', '.join(cols)})")
+    return table
+
+
 def compare_with_sweep(chart: DesignChart, path: str) -> dict[str, Any]:
     """Compare the chart with a grid sweep (Parquet of ``workbench sweep``): a cell's verdict
     'fail' (cycles) against the chart's side. A differing cell is 'near' when a curve passes
     within one grid cell of it (|Δp₁| ≤ Δ₁ and |Δp₂| ≤ Δ₂)."""
-    from workbench.sweep import read_results
-
-    table, _meta = read_results(path)
     n1, n2 = chart.param_names
-    cols = table.column_names
-    for n in (n1, n2):
-        if n not in cols:
-            raise ValueError(f"--sweep: {path!r} has no column {n!r} (columns: {', '.join(cols)})")
+    table = check_sweep_file(path, (n1, n2))
     x = np.asarray(table.column(n1).to_numpy(), float)
     y = np.asarray(table.column(n2).to_numpy(), float)
     verdict = [str(v) for v in table.column("verdict").to_pylist()]

@@ -1047,8 +1047,10 @@ def chart(scenario: str = typer.Argument(..., help="Built-in scenario name or TO
     for path, ext in ((output, ".json"), (plot, ".png")):
         if path is not None and not path.lower().endswith(ext):
             raise InputError(f"output file {path!r}: expected a name ending in {ext}")
-    if sweep is not None and not pathlib.Path(sweep).is_file():
-        raise InputError(f"--sweep: {sweep!r} is not a file")
+    if sweep is not None:   # the overlay's file is checked before the (long) continuation
+        from workbench.chart import check_sweep_file
+
+        check_sweep_file(sweep, names)
     show = _progress_enabled(json_out, quiet)
     result = design_chart(sc, names, lo, hi, overrides, sweep=sweep, seed=seed,
                           progress=(lambda m: _echo(m, err=True)) if show else None)

@@ -275,6 +275,11 @@ def plot_map(results_path: Any, x: str, y: str | None, color: str, out_png: str 
     cc = metric_column(table, color)
     if xc == yc:
         raise MapError(f"--x and --y are the same column {xc!r}")
+    for opt, col in (("--x", xc), ("--y", yc)):   # an axis is a number (verdict, point_id are not)
+        if col is not None and not pa.types.is_floating(table.schema.field(col).type) \
+                and not pa.types.is_integer(table.schema.field(col).type):
+            swept = ", ".join(info.get("params", [])) or "none"
+            raise MapError(f"{opt} {col!r}: not a numeric column (swept parameters: {swept})")
     verdicts = np.array(table.column("verdict").to_pylist(), dtype=object)
     err = verdicts == "error"
     if cc == "verdict":

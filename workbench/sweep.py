@@ -630,9 +630,13 @@ def _result_row(result: Any) -> dict[str, Any]:
 
 def _run_point(sc: "Scenario", fn: Callable[..., dict[str, Any]], params: Mapping[str, float],
                fixed: Mapping[str, float], seed: int, quick: bool, options: Mapping[str, Any]) -> dict[str, Any]:
+    import warnings
+
     t0 = time.perf_counter()
     try:
-        row = _result_row(fn(sc, dict(fixed) | dict(params), seed=seed, quick=quick, **options))
+        with warnings.catch_warnings():   # a point's overflow shows in its row, not as stderr lines
+            warnings.simplefilter("ignore", RuntimeWarning)
+            row = _result_row(fn(sc, dict(fixed) | dict(params), seed=seed, quick=quick, **options))
     except Exception as exc:  # a failing point is recorded, never fatal
         row = _error_row(_one_line(exc))
     row["wall_time_s"] = time.perf_counter() - t0
@@ -1015,8 +1019,23 @@ class _Progress:
             self.bar = None
 
 
-def _connect(scheduler: Any, workers: int | None) -> tuple[Any, Any, str, float]:
-    """``(client, cluster or None, description, startup seconds)``."""
+class _QuietLogs:
+    """While ``on``: the ``distributed`` loggers of this process print nothing below CRITICAL
+    (a worker lost or a task retried is reported in the rows and the info, not as log lines)."""
+
+    def __init__(self, on: bool) -> None:
+        self.log = logging.getLogger("distributed")
+        self.level = self.log.level
+        if on:
+            self.log.setLevel(logging.CRITICAL)
+
+    def restore(self) -> None:
+        self.log.setLevel(self.level)
+
+
+def _connect(scheduler: Any, workers: int | None, quiet: bool = False) -> tuple[Any, Any, str, float]:
+    """``(client, cluster or None, description, startup seconds)``; ``quiet``: the local
+    cluster's processes log nothing below CRITICAL."""
     from distributed import Client
 
     t0 = time.perf_counter()
@@ -1027,7 +1046,7 @@ def _connect(scheduler: Any, workers: int | None) -> tuple[Any, Any, str, float]
 
         n = workers if workers is not None else min(2, os.cpu_count() or 1)
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                               silence_logs=logging.ERROR)
+                               silence_logs=logging.CRITICAL if quiet else logging.ERROR)
         try:
             client = Client(cluster)
         except BaseException:
@@ -1271,7 +1290,12 @@ def sweep(scenario: "str | Scenario", *, grid: dict[str, tuple[float, float, int
                 stats["compute_s"] = time.perf_counter() - t_first
                 stats["n_tasks"] = stats["n_computed"]
         else:
-            client, cluster, sched_name, startup = _connect(scheduler, workers)
+            quiet_logs = _QuietLogs(not progress)   # -q / --json: no distributed log lines on stderr
+            try:
+                client, cluster, sched_name, startup = _connect(scheduler, workers, quiet=not progress)
+            except BaseException:
+                quiet_logs.restore()
+                raise
             try:
                 t0 = time.perf_counter()
                 try:
@@ -1285,6 +1309,7 @@ def sweep(scenario: "str | Scenario", *, grid: dict[str, tuple[float, float, int
             finally:
                 if cluster is not None or client is not scheduler:
                     _close_quietly(client, cluster)
+                quiet_logs.restore()
     finally:
         bar.close()
         store.flush()

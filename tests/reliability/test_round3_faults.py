@@ -430,3 +430,35 @@ def test_resume_with_a_repeated_row_keeps_one_and_says_so(tmp_path):
     got = _sweep("k=90:100:6", part, resume=True)
     assert got.table.num_rows == 6 and got.info["n_computed"] == 4
     assert got.info["resume"]["duplicates_dropped"] == 1 and "one kept" in got.info["resume"]["note"]
+
+
+# ------------------------------------------------------------------------- unclear messages
+def test_unclear_messages_are_clear(tmp_path):
+    """``describe ""`` named "is a directory"; ``map --x verdict`` said "could not convert string
+    to float: 'pass'"; ``chart --sweep`` on an unrelated file was refused only after the chart
+    was computed. Each is now one line naming the argument, exit 2; the chart's check comes
+    before any continuation (well under the 30 s a chart takes)."""
+    import time
+
+    ref = tmp_path / "r.parquet"
+    _sweep("k=90:100:2", ref)
+    proc = cli("describe", "")
+    assert proc.returncode == 2 and "directory" not in proc.stderr and "built-in scenario name" in proc.stderr
+    proc = cli("map", str(ref), "--x", "verdict", "-o", str(tmp_path / "m.png"))
+    assert proc.returncode == 2 and "--x 'verdict': not a numeric column" in proc.stderr, proc.stderr
+    assert not (tmp_path / "m.png").exists()
+    t0 = time.perf_counter()
+    proc = cli("chart", INEXACT, "--params", "Kp,Kd", "--from", "0.5,0.1", "--to", "2,0.4", "--sweep", str(ref))
+    assert proc.returncode == 2 and "has no column 'Kp'" in proc.stderr, proc.stderr
+    assert time.perf_counter() - t0 < 25
+
+
+def test_quiet_distributed_sweep_prints_nothing(tmp_path):
+    """``sweep -q`` on a local Dask cluster whose points overflow (comp_scale = −1e300): exit 0,
+    the rows written, and not a line on stderr (no worker RuntimeWarnings or distributed log
+    lines: the rows say what happened)."""
+    proc = cli("sweep", ARM, "--grid", "k=90:100:2", "--grid", "comp_scale=-1e300:1:2", "--task", "simulate",
+               "--workers", "1", "-q", "-o", "q.parquet", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stderr.strip() == "", proc.stderr[-1000:]
+    assert (tmp_path / "q.parquet").is_file()

@@ -630,6 +630,9 @@ def load_scenario(name_or_path: str | pathlib.Path) -> Scenario:
     text_name = str(name_or_path)
     if text_name in _builtin_paths():
         return get_scenario(text_name)
+    if not text_name.strip():
+        raise ScenarioError(f"scenario: expected a built-in scenario name ({', '.join(builtin_scenarios())}) "
+                            f"or a TOML file, got {text_name!r}")
     path = pathlib.Path(name_or_path)
     if not path.exists():
         raise ScenarioError(f"scenario: {text_name!r} is neither a built-in scenario "
