@@ -28,6 +28,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from workbench.models.structures import S4, STRUCTURES, get_structure, register_aspect
+from workbench.errors import InputError
+from workbench.models.validate import (check_gains, check_limits, check_number, check_range,
+                                         check_scenario_arg, is_finite_number)
 from workbench.report import (SIM_ATOL, SIM_RTOL, Verdict, VerificationReport, certificate_check, check_dict,
                               finite_or_none, linear_checks, search_box)
 from workbench.synthesis.plant_data import PlantData
@@ -90,6 +93,12 @@ def gains_from_gainset(path: Any, scenario: Scenario) -> dict[str, Any]:
     return out
 
 
+def gains_argument(gains: Any, scenario: Scenario) -> Mapping[str, Any] | None:
+    """The ``gains`` argument of an entry point: a mapping as given, or the gains of a gain-set
+    file path (:func:`gains_from_gainset`); anything else is an InputError."""
+    return gains_from_gainset(gains, scenario) if isinstance(check_gains(gains), (str, os.PathLike)) else gains
+
+
 def design_from_gainset(path: Any, scenario: Scenario) -> dict[str, float]:
     """Design parameters recorded in a gain set (``params["design"]``) that the scenario declares."""
     from workbench.synthesis.gainset import GainSet
@@ -115,8 +124,7 @@ def _stored_numbers(value: Any, field: str, path: Any) -> Any:
             leaves.extend(x)
         else:
             flat.append(x)
-    ok = bool(flat) and all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
-                            for x in flat)
+    ok = bool(flat) and all(is_finite_number(x) for x in flat)   # (an int beyond 1.8e308 is not)
     if not ok:
         from workbench.errors import GainSetError
 
@@ -128,6 +136,7 @@ def _as_scenario(scenario: str | Scenario) -> Scenario:
     """:func:`workbench.models.scenario.as_scenario` (the one name-or-Scenario coercion)."""
     from workbench.models.scenario import as_scenario
 
+    check_scenario_arg(scenario)
     return as_scenario(scenario)
 
 
@@ -408,6 +417,8 @@ def analyse_loop(scenario: str | Scenario, overrides: Mapping[str, float] | None
     over = dict(overrides or {})
     if not compensation and sc.scale_name is not None:
         over[sc.scale_name] = 0.0
+    if not compensation and gains and get_structure(sc.structure).scale in gains:   # a gain file's scale
+        gains = {**gains, get_structure(sc.structure).scale: 0.0}                  # would override it
     res = sc.resolve(over, gains=gains)
     loop = scenario_closed_loop(res)
     T = float(horizon if horizon is not None else sc.t_end)
@@ -595,6 +606,7 @@ def run_verification(scenario: str | Scenario, overrides: Mapping[str, float] | 
     sc = _as_scenario(scenario)
     quick = quick_mode() if quick is None else quick
     overrides = dict(overrides or {})
+    check_limits(seed=seed, n_search=n_search); gains = gains_argument(gains, sc)  # noqa: E702 - as the CLI
     res = sc.resolve(overrides, gains=gains)
     if t_end is not None:   # the CLI's rule: a finite horizon > 0, named in the error
         from workbench.errors import InputError
@@ -694,6 +706,7 @@ def find_cycles(scenario: str | Scenario, overrides: Mapping[str, float] | None 
     (``workbench orbits``): :func:`analyse_loop`, then :func:`search_for`."""
     sc = _as_scenario(scenario)
     quick = quick_mode() if quick is None else quick
+    check_limits(seed=seed, n_search=n_search); gains = gains_argument(gains, sc)  # noqa: E702 - as the CLI
     n_init = n_search if n_search is not None else (8 if quick else 32)
     an = analyse_loop(sc, overrides, gains=gains)
     result = search_for(an, n_initial=n_init, seed=seed, progress=progress, max_wall_s=SEARCH_WALL_S)
@@ -896,10 +909,9 @@ def bifurcate(scenario: str | Scenario, param_name: str, lo: float, hi: float,
     quick = quick_mode() if quick is None else quick
     base = dict(overrides or {})
     if param_name not in sc.names():
-        raise ValueError(f"param-name: {param_name!r} is not a design or plant parameter of {sc.name} "
+        raise InputError(f"param-name: {param_name!r} is not a design or plant parameter of {sc.name} "
                          f"(design parameters: {', '.join(sorted(sc.design))})")
-    if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
-        raise ValueError(f"--from/--to: expected a finite range with from < to, got [{lo}, {hi}]")
+    (lo, hi), gains = check_range(param_name, lo, hi), gains_argument(gains, sc); check_limits(seed=seed, n_seeds=n_seeds)  # noqa: E702,E501
     sc.resolve(base | {param_name: lo}, gains=gains)
     sc.resolve(base | {param_name: hi}, gains=gains)
     factory = loop_factory(sc, param_name, base, gains=gains, contacts="any")
@@ -976,10 +988,11 @@ def tune_parameter(scenario: str | Scenario, param_name: str, lo: float, hi: flo
 
     sc = _as_scenario(scenario)
     base = dict(overrides or {})
+    (lo, hi), margin = check_range(param_name, lo, hi), check_number("margin", margin, lo=0.0, hi=0.5, open_hi=True)  # noqa: E501
     one_contact_loop(sc.resolve(base), "tune")       # p contacts: refused up front, with the reason
     linear = linear_stability_range(sc, param_name, lo, hi, base)
     if not linear:
-        raise ValueError(f"tune: the linear part is not Hurwitz anywhere in {param_name} ∈ [{lo}, {hi}]")
+        raise InputError(f"tune: the linear part is not Hurwitz anywhere in {param_name} ∈ [{lo}, {hi}]")
     widest = max(linear, key=lambda iv: iv[1] - iv[0])
     factory = loop_factory(sc, param_name, base)
 

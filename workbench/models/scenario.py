@@ -35,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from workbench.errors import ScenarioError
+from workbench.errors import ScenarioError, printable
 from workbench.io import short_repr as _short
 import sympy as sp
 
@@ -451,6 +451,11 @@ def _parse_plant(raw: Any) -> FrictionalPlant:
             raise _fail(f"plant.states: expected a list of names, got {_short(states)}")
         if not isinstance(outputs, list) or not all(isinstance(s, str) for s in outputs):
             raise _fail(f"plant.outputs: expected a list of names, got {_short(outputs)}")
+        for key, names in (("states", states), ("outputs", outputs)):
+            bad = [i for i, s in enumerate(names) if not s.strip() or printable(s, one_line=True) != s]
+            if bad:   # a newline or ESC would corrupt a CSV header or the terminal
+                raise _fail(f"plant.{key}[{bad[0]}]: expected a name without control characters, got "
+                            f"{_short(names[bad[0]])}")
         if states and len(states) != A.shape[0]:
             raise _fail(f"plant.states: {len(states)} names for {A.shape[0]} states")
         try:
@@ -653,6 +658,9 @@ def load_scenario(name_or_path: str | pathlib.Path) -> Scenario:
     text_name = str(name_or_path)
     if text_name in _builtin_paths():
         return get_scenario(text_name)
+    if not text_name.strip():
+        raise ScenarioError(f"scenario: expected a built-in scenario name ({', '.join(builtin_scenarios())}) "
+                            f"or a TOML file, got {text_name!r}")
     path = pathlib.Path(name_or_path)
     if not path.exists():
         raise ScenarioError(f"scenario: {text_name!r} is neither a built-in scenario "
@@ -676,7 +684,8 @@ def load_scenario(name_or_path: str | pathlib.Path) -> Scenario:
     except RecursionError:
         raise ScenarioError(f"scenario: {text_name!r} is nested too deeply to be a scenario") from None
     except ValueError as exc:  # e.g. an integer with more digits than Python converts
-        raise ScenarioError(f"scenario: {text_name!r} is not valid TOML ({exc})") from None
+        reason = "an integer with thousands of digits" if "integer string conversion" in str(exc) else exc
+        raise ScenarioError(f"scenario: {text_name!r} is not valid TOML ({reason})") from None
     except OSError as exc:
         raise ScenarioError(f"scenario: cannot read {text_name!r} ({exc.strerror})") from None
     return parse_scenario(data, source=str(path))

@@ -36,6 +36,7 @@ from workbench.cache import enabled as cache_enabled
 from workbench.models.scenario import ResolvedScenario, Scenario
 from workbench.models.expressions import lambdify_numpy
 from workbench.models.structures import get_structure
+from workbench.models.validate import check_count, check_resolved
 
 if TYPE_CHECKING:
     from workbench.verify.simulation.loop import ClosedLoop
@@ -110,7 +111,7 @@ def closed_loop(resolved: ResolvedScenario) -> Any:
     """
     from workbench.verify.simulation.loop import ClosedLoop
 
-    sc = resolved.scenario
+    sc = check_resolved(resolved).scenario
     if resolved.plant.contacts > 1:
         from workbench.verify.simulation.assemble_multi import scenario_loop
 
@@ -197,7 +198,7 @@ def one_contact_loop(resolved: ResolvedScenario, analysis: str) -> "ClosedLoop":
 
 def initial_state(resolved: ResolvedScenario, index: int = 0) -> np.ndarray:
     """The closed-loop initial state z0 of the scenario's ``index``-th initial condition."""
-    ic = resolved.scenario.initial[index]
+    ic = check_resolved(resolved).scenario.initial[check_count("index", index, lo=0, hi=len(resolved.scenario.initial) - 1)]
     return np.array(list(ic.x0) + list(ic.xhat0), dtype=float)
 
 

@@ -32,6 +32,7 @@ import numpy as np
 
 from workbench.verify.simulation import _kernels as K
 from workbench.verify import budget as _budget
+from workbench.models.validate import check_limits, check_type
 from workbench.verify.simulation.loop import ClosedLoop
 from workbench.verify.simulation.trajectory import EventLog, SimStatus, Trajectory, check_horizon
 
@@ -189,7 +190,9 @@ def simulate(loop: ClosedLoop, z0, t_end: float, *, method: str = "exact",
                                   max_events=max_events, max_wall_s=max_wall_s, sensitivity=sensitivity,
                                   t0=t0, store_every=store_every, kappa=kappa, zeno_window=zeno_window,
                                   h_max=h_max)
-        raise TypeError(f"simulate needs a ClosedLoop or a MultiClosedLoop, got {type(loop).__name__}")
+        check_type("loop", loop, (ClosedLoop, MultiClosedLoop),
+                   "a ClosedLoop or MultiClosedLoop (workbench.closed_loop(resolved))")
+    check_limits(rtol=rtol, atol=atol)
     if method not in METHODS:
         raise ValueError(f"method must be one of {sorted(METHODS)}, got {method!r}")
     if sensitivity and method != "exact":
