@@ -10,6 +10,7 @@ base class and two branches that say what the caller should do.
     │   ├── PlantError, ScenarioError, ExpressionError      (workbench.models)
     │   ├── NoFiniteSectorBound                             (a law without a finite λ [6.5])
     │   ├── GainSetError                                    (workbench.synthesis)
+    │   ├── CompensatorError                                (sample-rate settings, export)
     │   ├── SweepError, MapError                            (workbench.sweep, workbench.maps)
     │   ├── OutputError (also an OSError)                   (workbench.io: cannot write -o)
     │   └── (raised directly by the CLI for bad options)
@@ -50,6 +51,7 @@ from typing import Any
 __all__ = [
     "WorkbenchError", "InputError", "NumericalError", "exit_code",
     "PlantError", "ScenarioError", "ExpressionError", "NoFiniteSectorBound", "GainSetError",
+    "CompensatorError",
     "SweepError", "MapError", "OutputError",
     "FlowError", "ShootingError", "ContinuationError", "HybridBVPError", "SynthesisError", "STATUS_BY_KIND",
 ]
@@ -122,6 +124,11 @@ class ExpressionError(InputError):
 
 class GainSetError(InputError):
     """Invalid or incompatible gain set; the message is one line and names the field."""
+
+
+class CompensatorError(InputError):
+    """A sample-rate setting (rate, encoder or DAC step, saturation, delay, discretisation) or a
+    firmware-export option is invalid; the message is one line and names the field."""
 
 
 class SweepError(InputError):

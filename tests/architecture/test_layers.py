@@ -5,7 +5,7 @@ functions (a lazy import is still a dependency, only a later one). The picture:
 
     cli                                            (6)
     sweep → maps, chart, testing                   (5, application; left to right within)
-    pipeline, pipeline_multi, plots                (4)
+    pipeline, pipeline_multi, plots, firmware      (4)
     synthesis        verify                        (3, side by side: neither imports the other)
     models                                         (2)
     errors, io, style, _lazy, cache                (1, foundation)
@@ -24,7 +24,7 @@ LAYERS = {
     "errors": 1, "io": 1, "style": 1, "_lazy": 1, "cache": 1,
     "models": 2,
     "synthesis": 3, "verify": 3,
-    "report": 4, "pipeline": 4, "pipeline_multi": 4, "plots": 4,
+    "report": 4, "pipeline": 4, "pipeline_multi": 4, "plots": 4, "firmware": 4,
     "sweep": 5, "maps": 5, "chart": 5, "testing": 5,
     "cli": 6,
     "__init__": 0,  # the package's lazy public face may name anything (module __getattr__)

@@ -34,6 +34,8 @@ _EXPORTS = {
     'LAB_SAMPLE_RATE': 'workbench.verify.simulation.sampled',
     'SampledSystem': 'workbench.verify.simulation.sampled',
     'sampled_system': 'workbench.verify.simulation.sampled',
+    'DiscreteCompensator': 'workbench.verify.simulation.sampled',
+    'CompensatorRun': 'workbench.verify.simulation.sampled',
     'stack_sampled': 'workbench.verify.simulation.sampled',
     'simulate_lugre': 'workbench.verify.simulation.lugre',
     'lugre_model': 'workbench.verify.simulation.lugre',

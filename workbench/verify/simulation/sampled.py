@@ -123,6 +123,7 @@ from workbench.verify.simulation.loop import ClosedLoop
 from workbench.verify.simulation.trajectory import Event, EventKind, SimStatus, Trajectory
 
 __all__ = ["simulate_sampled", "plant_loop", "controller_form", "discretise", "ControllerForm",
+           "DiscreteCompensator", "CompensatorRun",
            "DiscreteController", "continuous_equivalent", "SampledSystem", "sampled_system",
            "stack_sampled", "OBSERVER_METHODS", "ENCODER_RESOLUTION", "LAB_SAMPLE_RATE"]
 
@@ -543,6 +544,340 @@ def stack_sampled(a: SampledSystem, b: SampledSystem) -> SampledSystem:
 
 
 # =============================================================================================
+# the discrete compensator: the one object the sampled loop runs and the exporter writes
+# =============================================================================================
+def _number(field_: str, value: Any, *, lo: float = 0.0, strict: bool = False,
+            allow_inf: bool = False) -> float:
+    """A real number ≥ lo (> lo with ``strict``), finite unless ``allow_inf``; else a one-line
+    :class:`~workbench.errors.CompensatorError` naming the field."""
+    from workbench.errors import CompensatorError
+
+    ok = not isinstance(value, (bool, str)) and isinstance(value, (int, float, np.floating, np.integer))
+    x = float(value) if ok else math.nan
+    if not ok or math.isnan(x) or (math.isinf(x) and not allow_inf) or x < lo or (strict and x == lo):
+        rel = ">" if strict else "≥"
+        raise CompensatorError(f"{field_}: must be a {'' if allow_inf else 'finite '}number {rel} {lo:g}, "
+                               f"got {value!r}")
+    return x
+
+
+@dataclass(frozen=True, eq=False)
+class DiscreteCompensator:
+    """The controller/observer and compensation of a design as it runs on the controller board:
+    the generic form of the module docstring discretised at the sample period, with the
+    encoder, the computation delay, the DAC and the saturation of the command.
+
+    One object for three uses: :func:`simulate_sampled` runs it against the exact Filippov
+    plant, :meth:`runner` gives its per-sample update in Python (the reference of the firmware
+    step), and :mod:`workbench.firmware` writes it as a C99 module.  Build it with
+    :meth:`from_design` (a scenario and its gains) or :meth:`from_system`.
+
+    Per sample k (t_k = k·T), given the readings y_k of the m_ext measured channels:
+
+    1. ỹ_k: position channels as read (the encoder gives q·⌊y/q + ½⌋), derivative channels the
+       backward difference (ỹ_j,k − ỹ_j,k−1)/T (``velocity_outputs="difference"``; at k = 0
+       the initial velocity given to :meth:`CompensatorRun.reset`) or as read (``"exact"``);
+    2. w_k = g_ξ ξ_k + g_y ỹ_k; F̂_k = F̂(w_k), at w_k = 0 clip(h_ξ ξ_k + h_y ỹ_k, rest interval) [6.11];
+    3. u_cmd = N_ξ ξ_k + N_y ỹ_k + s·Γ·F̂_k [6.10];
+       DAC: u_q = δ·⌊u_cmd/δ + ½⌋ (δ = ``dac_step``, 0: none); saturation: clip(u_q, ±u_max);
+    4. the command computed d = ``delay_samples`` samples earlier is applied (zero before the
+       first one arrives) and held until t_{k+1};
+    5. ξ_{k+1} = Φ ξ_k + Γ_u (u_applied − s·Γ·F̂_k) + Γ_y ỹ_k + Γ_c s F̂_k.
+
+    Attributes
+    ----------
+    system
+        The :class:`SampledSystem`: plant (for simulation), :class:`ControllerForm` and
+        compensation laws F̂ⱼ ((q, 2, 6) kernel rows, ``workbench.models.friction``).
+    T
+        Sample period [s].
+    discretization
+        ``"zoh"`` (exact, inputs held), ``"tustin"`` or ``"euler"`` (:func:`discretise`).
+    Phi, Gamma_u, Gamma_y, Gamma_c
+        The discrete controller state equation (step 5).
+    encoder_step
+        (m_ext,) quantisation step of every measured channel [rad or m]; 0 for a channel that is
+        not quantised (derivative channels always 0).
+    dac_step
+        Resolution of the command [N·m or N] (0: a continuous-valued command).
+    saturation
+        Largest magnitude of the command [N·m or N] (``inf``: none).
+    delay_samples
+        Computation/transport delay d ≥ 0 in samples.
+    velocity_outputs
+        ``"difference"`` or ``"exact"`` (step 1).
+
+    Examples
+    --------
+    >>> from workbench.verify.simulation.sampled import DiscreteCompensator
+    >>> dc = DiscreteCompensator.from_design("thesis-6.5-rotating-arm", rate=5000.0,
+    ...                                      encoder_step=3.835e-5)
+    >>> dc.rate, dc.form.nxi, dc.discretization
+    (5000.0, 2, 'zoh')
+    """
+
+    system: SampledSystem
+    T: float
+    discretization: str
+    Phi: np.ndarray
+    Gamma_u: np.ndarray
+    Gamma_y: np.ndarray
+    Gamma_c: np.ndarray
+    encoder_step: np.ndarray
+    dac_step: float = 0.0
+    saturation: float = math.inf
+    delay_samples: int = 0
+    velocity_outputs: str = "difference"
+
+    # ---------------------------------------------------------------- construction
+    @classmethod
+    def from_system(cls, system: SampledSystem, rate: float, *, discretization: str = "zoh",
+                    encoder_step: float | Sequence[float] = 0.0, dac_step: float = 0.0,
+                    saturation: float = math.inf, delay_samples: int = 0,
+                    velocity_outputs: str = "difference") -> DiscreteCompensator:
+        """Discretise a :class:`SampledSystem`'s controller at ``rate`` [Hz] (> 0).
+
+        ``encoder_step``: one step for every position channel or one per plant output [rad or
+        m], ≥ 0.  Every bad value raises :class:`~workbench.errors.CompensatorError` naming the
+        field.
+        """
+        from workbench.errors import CompensatorError
+
+        fs = _number("rate", rate, strict=True)
+        if discretization not in OBSERVER_METHODS:
+            raise CompensatorError(f"discretization: expected one of {', '.join(OBSERVER_METHODS)}, "
+                                   f"got {discretization!r}")
+        if velocity_outputs not in ("difference", "exact"):
+            raise CompensatorError(f"velocity_outputs: expected 'difference' or 'exact', got "
+                                   f"{velocity_outputs!r}")
+        if isinstance(delay_samples, bool) or not isinstance(delay_samples, (int, np.integer)) \
+                or delay_samples < 0:
+            raise CompensatorError(f"delay_samples: must be an integer ≥ 0, got {delay_samples!r}")
+        dac = _number("dac_step", dac_step)
+        sat = _number("saturation", saturation, strict=True, allow_inf=True)
+        form = system.form
+        m_ext, m_plant = form.m_ext, system.C.shape[0]
+        try:
+            qarr = np.asarray(encoder_step, dtype=float).reshape(-1)
+        except (TypeError, ValueError):
+            raise CompensatorError(f"encoder_step: must be a number ≥ 0 or one per output, got "
+                                   f"{encoder_step!r}") from None
+        if isinstance(encoder_step, (str, bool)) or not np.all(np.isfinite(qarr)) or np.any(qarr < 0):
+            raise CompensatorError(f"encoder_step: must be finite numbers ≥ 0, got {encoder_step!r}")
+        if qarr.size == 1:
+            qch = np.full(m_ext, float(qarr[0]))
+        elif qarr.size == m_plant:
+            qch = np.r_[qarr, np.zeros(m_ext - m_plant)]
+        else:
+            raise CompensatorError(f"encoder_step: expected one number or {m_plant} (one per output), "
+                                   f"got {qarr.size}")
+        qch = np.where(form.deriv_of < 0, qch, 0.0)
+        qch.setflags(write=False)
+        d = discretise(form, 1.0 / fs, discretization)
+        return cls(system=system, T=1.0 / fs, discretization=discretization, Phi=d.Phi,
+                   Gamma_u=d.Gamma_u, Gamma_y=d.Gamma_y, Gamma_c=d.Gamma_c, encoder_step=qch,
+                   dac_step=dac, saturation=sat, delay_samples=int(delay_samples),
+                   velocity_outputs=velocity_outputs)
+
+    @classmethod
+    def from_design(cls, scenario: Any, gains: Any = None, *, rate: float,
+                    overrides: Any = None, **options: Any) -> DiscreteCompensator:
+        """The compensator of a scenario with its gains (or ``gains`` replacing them).
+
+        Parameters
+        ----------
+        scenario
+            A built-in scenario name / TOML path, a :class:`~workbench.models.scenario.Scenario`
+            or a resolved scenario (then ``gains`` and ``overrides`` must be None).  Any number
+            of contacts (the p-contact form for the structures that have one).
+        gains
+            Gains replacing the scenario's (a mapping, e.g. from a gain set:
+            ``workbench.pipeline.gains_from_gainset``).
+        rate
+            Sample rate [Hz].
+        overrides
+            Design or plant parameter values.
+        **options
+            ``discretization``, ``encoder_step``, ``dac_step``, ``saturation``,
+            ``delay_samples``, ``velocity_outputs`` (:meth:`from_system`).
+        """
+        from workbench.models.scenario import ResolvedScenario, Scenario, load_scenario
+
+        if isinstance(scenario, ResolvedScenario):
+            res = scenario
+        else:
+            sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+            res = sc.resolve(dict(overrides or {}), gains=gains)
+        return cls.from_system(sampled_system(res), rate, **options)
+
+    # ---------------------------------------------------------------- derived quantities
+    @property
+    def form(self) -> ControllerForm:
+        """The continuous-time controller form."""
+        return self.system.form
+
+    @property
+    def rate(self) -> float:
+        """Sample rate 1/T [Hz]."""
+        return 1.0 / self.T
+
+    @property
+    def n_obs(self) -> int:
+        """Number of observer columns of the closed-loop state."""
+        return len(self.system.state_names) - self.system.n
+
+    @property
+    def acts(self) -> tuple[bool, ...]:
+        """Per compensation row: whether it acts (nonzero scale, velocity row and law)."""
+        f, cps = self.form, self.system.compensations
+        return tuple(f.s != 0.0 and bool(np.any(f.gw[j] != 0) or np.any(f.gy[j] != 0))
+                     and bool(np.any(cps[j][:, [K.FC, K.FS, K.FV]] != 0)) for j in range(f.q))
+
+    @property
+    def rest_interval(self) -> tuple[np.ndarray, np.ndarray]:
+        """(lo, hi) of every compensation row's value at w = 0 [6.11]: (−F̂s⁻, F̂s⁺)."""
+        cps = self.system.compensations
+        return -cps[:, 1, K.FS].copy(), cps[:, 0, K.FS].copy()
+
+    def stacked(self) -> np.ndarray:
+        """The per-sample linear map of [ξ; ỹ] as one matrix; rows w (q), h (q), u_lin (r),
+        z_obs (n_obs), Φ ξ + Γ_y ỹ (nξ)."""
+        f = self.form
+        nxi, q, r = f.nxi, f.q, f.r
+        n_obs = self.n_obs
+        o = 2 * q + r
+        M = np.zeros((o + n_obs + nxi, nxi + f.m_ext))
+        M[:q, :nxi], M[:q, nxi:] = f.gw, f.gy
+        M[q:2 * q, :nxi], M[q:2 * q, nxi:] = f.hw, f.hy
+        M[2 * q:o, :nxi], M[2 * q:o, nxi:] = f.Nxi, f.Ny
+        if nxi:
+            M[o:o + n_obs, :nxi], M[o:o + n_obs, nxi:] = f.Dxi, f.Dy
+            M[o + n_obs:, :nxi], M[o + n_obs:, nxi:] = self.Phi, self.Gamma_y
+        return M
+
+    def measure(self, x: np.ndarray) -> np.ndarray:
+        """The sensors at a sample: ỹ = Cm x with every quantised channel read by a mid-tread
+        encoder, y_q = q·⌊y/q + ½⌋ (derivative channels exact: the controller differences them)."""
+        y = self.form.Cm @ np.asarray(x, dtype=float)
+        for i, qi in enumerate(self.encoder_step):
+            if qi > 0.0:
+                y[i] = qi * math.floor(y[i] / qi + 0.5)
+        return y
+
+    def runner(self) -> CompensatorRun:
+        """A fresh per-sample update (the Python reference of the firmware step)."""
+        return CompensatorRun(self)
+
+    def describe(self) -> dict[str, Any]:
+        """JSON-ready description of the sampling set-up."""
+        f = self.form
+        return {"sample_rate_hz": self.rate, "sample_time_s": self.T,
+                "discretization": self.discretization, "delay_samples": self.delay_samples,
+                "encoder_step": [float(self.encoder_step[i]) for i in range(f.m_ext) if f.deriv_of[i] < 0],
+                "quantised_outputs": [f.channel_names[i] for i in range(f.m_ext) if f.deriv_of[i] < 0],
+                "dac_step": self.dac_step,
+                "saturation": None if math.isinf(self.saturation) else self.saturation,
+                "velocity_outputs": self.velocity_outputs}
+
+
+class CompensatorRun:
+    """The per-sample update of a :class:`DiscreteCompensator` (steps 1–5 of its docstring):
+    the Python reference that the exported C step reproduces.
+
+    Call :meth:`reset` once with the first readings and the observer's initial estimate, then
+    :meth:`step` once per sample.  After each step ``w`` (the velocities at which F̂ was
+    evaluated, 0 for a row that does not act), ``F_hat``, ``u_cmd`` (before the delay) and
+    ``z_obs`` (the observer columns of the closed-loop state at this sample) describe it.
+
+    Examples
+    --------
+    >>> from workbench.verify.simulation.sampled import DiscreteCompensator
+    >>> dc = DiscreteCompensator.from_design("thesis-6.5-rotating-arm", rate=5000.0)
+    >>> run = dc.runner(); run.reset(dc.measure([0.1, 0.0]), [0.0, 0.0])
+    >>> u = run.step(dc.measure([0.1, 0.0])); u.shape
+    (1,)
+    """
+
+    def __init__(self, comp: DiscreteCompensator) -> None:
+        f = comp.form
+        self.comp = comp
+        self.M = comp.stacked()
+        self.nxi, self.q, self.r = f.nxi, f.q, f.r
+        self.n_obs = comp.n_obs
+        o = 2 * self.q + self.r
+        self._ru = slice(2 * self.q, o)
+        self._robs = slice(o, o + self.n_obs)
+        self._rxi = slice(o + self.n_obs, o + self.n_obs + self.nxi)
+        self.cps = np.ascontiguousarray(comp.system.compensations, dtype=np.float64)
+        self.lo, self.hi = comp.rest_interval
+        self.acts = comp.acts
+        self.has_comp = any(self.acts)
+        self.s = float(f.s)
+        self.alloc = f.alloc
+        self.with_c = bool(np.any(comp.Gamma_c != 0))
+        self.der = [(i, int(f.deriv_of[i])) for i in range(f.m_ext) if f.deriv_of[i] >= 0]
+        self.diff = comp.velocity_outputs == "difference"
+        self.T = comp.T
+        self.dac, self.sat = comp.dac_step, comp.saturation
+        self.reset(np.zeros(f.m_ext), np.zeros(self.n_obs))
+
+    def reset(self, y0: Any, z_obs0: Any) -> None:
+        """Start: ξ_0 displays the observer estimate ``z_obs0`` given the first readings ``y0``
+        (m_ext entries; a derivative channel's entry is the initial velocity)."""
+        y0 = np.asarray(y0, dtype=float).reshape(-1)
+        self.xi = self.comp.form.xi0(z_obs0, y0) if self.nxi else np.zeros(0)
+        self.k = 0
+        self.y_prev = y0.copy()
+        self.u_buf = [np.zeros(self.r) for _ in range(self.comp.delay_samples)]
+        self.w = np.zeros(self.q)
+        self.F_hat = np.zeros(self.q)
+        self.u_cmd = np.zeros(self.r)
+        self.z_obs = np.asarray(z_obs0, dtype=float).copy()
+
+    def step(self, y: Any) -> np.ndarray:
+        """One sample: the readings ``y`` (m_ext; derivative channels ignored after the first
+        sample with ``velocity_outputs="difference"``) → the command applied until the next
+        sample (r entries)."""
+        yk = np.array(y, dtype=float).reshape(-1)
+        if self.diff and self.k > 0:
+            for i, j in self.der:
+                yk[i] = (yk[j] - self.y_prev[j]) / self.T
+        out = self.M @ np.concatenate((self.xi, yk))
+        q = self.q
+        Fh = self.F_hat
+        for j in range(q):
+            w = float(out[j]) if self.acts[j] else 0.0
+            self.w[j] = w
+            if not self.acts[j]:
+                Fh[j] = 0.0
+            elif w != 0.0:
+                Fh[j] = K.law_force(self.cps[j], w)
+            else:
+                Fh[j] = min(max(float(out[q + j]), self.lo[j]), self.hi[j])
+        sF = self.s * Fh
+        u = out[self._ru] + self.alloc @ sF if self.has_comp else out[self._ru].copy()
+        if self.dac > 0.0:
+            u = self.dac * np.floor(u / self.dac + 0.5)
+        if self.sat < math.inf:
+            u = np.clip(u, -self.sat, self.sat)
+        self.u_cmd = u
+        if self.u_buf:
+            self.u_buf.append(u)
+            u_app = self.u_buf.pop(0)
+        else:
+            u_app = u
+        self.z_obs = out[self._robs]
+        if self.nxi:
+            xi = out[self._rxi] + self.comp.Gamma_u @ (u_app - self.alloc @ sF if self.has_comp else u_app)
+            if self.with_c:
+                xi = xi + self.comp.Gamma_c @ sF
+            self.xi = xi
+        self.y_prev = yk
+        self.k += 1
+        return u_app
+
+
+# =============================================================================================
 # plant engines (between two samples)
 # =============================================================================================
 def _kernel_args(loop: ClosedLoop, rtol: float, atol: float, z_scale: float) -> tuple:
@@ -778,37 +1113,41 @@ def _plant_digits(code: Any, p: int) -> Any:
 # =============================================================================================
 def _check_args(sample_rate: Any, quantisation: Any, delay_samples: Any, observer: Any,
                 velocity_outputs: Any, rtol: Any, atol: Any, max_wall_s: Any) -> None:
+    from workbench.errors import CompensatorError
+
     if isinstance(sample_rate, bool) or not isinstance(sample_rate, (int, float)) \
             or not math.isfinite(float(sample_rate)) or not float(sample_rate) > 0:
-        raise ValueError(f"sample_rate: must be a finite number > 0 [Hz], got {sample_rate!r}")
+        raise CompensatorError(f"sample_rate: must be a finite number > 0 [Hz], got {sample_rate!r}")
     q = np.asarray(quantisation, dtype=float) if not isinstance(quantisation, str) else None
     if q is None or q.ndim > 1 or not np.all(np.isfinite(q)):
-        raise ValueError(f"quantisation: must be a finite number ≥ 0 (or one per output), "
+        raise CompensatorError(f"quantisation: must be a finite number ≥ 0 (or one per output), "
                          f"got {quantisation!r}")
     if np.any(q < 0):
-        raise ValueError(f"quantisation: must be ≥ 0, got {quantisation!r}")
+        raise CompensatorError(f"quantisation: must be ≥ 0, got {quantisation!r}")
     if isinstance(delay_samples, bool) or not isinstance(delay_samples, (int, np.integer)) \
             or delay_samples < 0:
-        raise ValueError(f"delay_samples: must be an integer ≥ 0, got {delay_samples!r}")
+        raise CompensatorError(f"delay_samples: must be an integer ≥ 0, got {delay_samples!r}")
     if observer not in OBSERVER_METHODS:
-        raise ValueError(f"observer: expected one of {', '.join(OBSERVER_METHODS)}, got {observer!r}")
+        raise CompensatorError(f"observer: expected one of {', '.join(OBSERVER_METHODS)}, got {observer!r}")
     if velocity_outputs not in ("difference", "exact"):
-        raise ValueError(f"velocity_outputs: expected 'difference' or 'exact', got {velocity_outputs!r}")
+        raise CompensatorError(f"velocity_outputs: expected 'difference' or 'exact', got {velocity_outputs!r}")
     if not (isinstance(rtol, (int, float)) and rtol > 0):
-        raise ValueError(f"rtol: must be > 0, got {rtol!r}")
+        raise CompensatorError(f"rtol: must be > 0, got {rtol!r}")
     if not (isinstance(atol, (int, float)) and atol > 0):
-        raise ValueError(f"atol: must be > 0, got {atol!r}")
+        raise CompensatorError(f"atol: must be > 0, got {atol!r}")
     if not (isinstance(max_wall_s, (int, float)) and max_wall_s > 0):
-        raise ValueError(f"max_wall_s: must be > 0, got {max_wall_s!r}")
+        raise CompensatorError(f"max_wall_s: must be > 0, got {max_wall_s!r}")
 
 
-def simulate_sampled(resolved: ResolvedScenario | SampledSystem, z0: Any, t_end: float, *,
+def simulate_sampled(resolved: ResolvedScenario | SampledSystem | DiscreteCompensator, z0: Any,
+                     t_end: float, *,
                      sample_rate: float = LAB_SAMPLE_RATE,
                      quantisation: float | Sequence[float] = ENCODER_RESOLUTION,
                      delay_samples: int = 0, observer: str = "zoh",
                      velocity_outputs: str = "difference",
                      rtol: float = 1e-10, atol: float = 1e-12, max_wall_s: float = 120.0,
-                     max_events: int = 10_000_000, engine: str = "auto") -> Trajectory:
+                     max_events: int = 10_000_000, engine: str = "auto",
+                     controller: Any = None) -> Trajectory:
     """Simulate the scenario as the laboratory runs it: sampled controller, ZOH, quantised encoder,
     continuous plant with exact Filippov friction (module docstring; SPEC §6).
 
@@ -816,8 +1155,11 @@ def simulate_sampled(resolved: ResolvedScenario | SampledSystem, z0: Any, t_end:
     ----------
     resolved
         A resolved scenario (structure S1 … S6, gains evaluated; for p > 1 friction contacts
-        S1, S2, S3, S5) or a :class:`SampledSystem` (e.g. two decoupled systems of
-        :func:`stack_sampled`).
+        S1, S2, S3, S5), a :class:`SampledSystem` (e.g. two decoupled systems of
+        :func:`stack_sampled`) or a :class:`DiscreteCompensator` (then its rate, encoder step,
+        delay, discretisation, velocity channels, DAC step and saturation are used and
+        ``sample_rate``, ``quantisation``, ``delay_samples``, ``observer`` and
+        ``velocity_outputs`` are ignored).
     z0
         Closed-loop initial state in the layout of assemble.py ([x, x̂]; [q, q̇, q̂̇] for S4),
         e.g. :func:`workbench.verify.simulation.assemble.initial_state`.
@@ -852,6 +1194,11 @@ def simulate_sampled(resolved: ResolvedScenario | SampledSystem, z0: Any, t_end:
         a sample over which the stuck plant provably rests (F_eq strictly inside the stick
         interval and a vanishing projected field) is not integrated: the state is kept, which
         is exact.
+    controller
+        The per-sample update to run in the loop: ``None`` (the Python reference
+        :class:`CompensatorRun`) or a callable ``controller(compensator)`` returning an object
+        with the same ``reset``/``step``/``w``/``z_obs`` interface (e.g. the compiled C step of
+        :mod:`workbench.firmware`).
 
     Returns
     -------
@@ -860,8 +1207,17 @@ def simulate_sampled(resolved: ResolvedScenario | SampledSystem, z0: Any, t_end:
         quantisation, observer discretisation) and that the friction itself is exact;
         ``stats`` holds the sample count, the input sequence ``u`` (per sample) and timings.
     """
-    _check_args(sample_rate, quantisation, delay_samples, observer, velocity_outputs, rtol, atol,
-                max_wall_s)
+    if isinstance(resolved, DiscreteCompensator):
+        comp = resolved
+        _check_args(comp.rate, 0.0, comp.delay_samples, comp.discretization, comp.velocity_outputs,
+                    rtol, atol, max_wall_s)
+    else:
+        _check_args(sample_rate, quantisation, delay_samples, observer, velocity_outputs, rtol, atol,
+                    max_wall_s)
+        system = resolved if isinstance(resolved, SampledSystem) else sampled_system(resolved)
+        comp = DiscreteCompensator.from_system(
+            system, float(sample_rate), discretization=observer, encoder_step=quantisation,
+            delay_samples=delay_samples, velocity_outputs=velocity_outputs)
     if engine not in ("auto", "kernel", "simulate"):
         raise ValueError(f"engine: expected 'auto', 'kernel' or 'simulate', got {engine!r}")
     t_end = float(t_end)
@@ -871,12 +1227,11 @@ def simulate_sampled(resolved: ResolvedScenario | SampledSystem, z0: Any, t_end:
     from workbench.verify.budget import remaining as _budget_left
 
     max_wall_s = min(float(max_wall_s), _budget_left())   # the run's one wall-time budget
-    fs = float(sample_rate)
-    T = 1.0 / fs
-    system = resolved if isinstance(resolved, SampledSystem) else sampled_system(resolved)
+    fs = comp.rate
+    T = comp.T
+    system = comp.system
     n, p = system.n, system.p
     form = system.form
-    dc = discretise(form, T, observer)
     nxi, m_ext, q, r_in = form.nxi, form.m_ext, form.q, form.r
     names = system.state_names
     n_obs = len(names) - n
@@ -890,70 +1245,27 @@ def simulate_sampled(resolved: ResolvedScenario | SampledSystem, z0: Any, t_end:
     if not np.all(np.isfinite(z0)):
         raise ValueError("z0: non-finite entries")
 
-    # quantisation per channel (position-type channels only)
-    qarr = np.asarray(quantisation, dtype=float).reshape(-1)
-    m_plant = system.C.shape[0]
-    if qarr.size == 1:
-        qch = np.full(m_ext, float(qarr[0]))
-    elif qarr.size == m_plant:
-        qch = np.r_[qarr, np.zeros(m_ext - m_plant)]
-    else:
-        raise ValueError(f"quantisation: expected one number or {m_plant} (one per output), "
-                         f"got {qarr.size}")
+    qch = comp.encoder_step
     deriv = form.deriv_of
-    qch = np.where(deriv < 0, qch, 0.0)
     pos_ch = [i for i in range(m_ext) if deriv[i] < 0]
     der_ch = [(i, int(deriv[i])) for i in range(m_ext) if deriv[i] >= 0]
-    Cm = form.Cm
-    use_diff = velocity_outputs == "difference"
+    use_diff = comp.velocity_outputs == "difference"
+    delay_samples, observer = comp.delay_samples, comp.discretization
 
-    # compensation per row j: law, rest interval [6.11], whether it acts and is labelled
-    cps = np.ascontiguousarray(system.compensations, dtype=np.float64)   # for K.law_force
-    comp_lo, comp_hi = -cps[:, 1, K.FS], cps[:, 0, K.FS]
-    s = float(form.s)
-    acts = [s != 0.0 and bool(np.any(form.gw[j] != 0) or np.any(form.gy[j] != 0))
-            and bool(np.any(cps[j][:, [K.FC, K.FS, K.FV]] != 0)) for j in range(q)]
-    has_comp = any(acts)
+    # compensation per row j: whether it acts and is labelled
+    acts = list(comp.acts)
     label = [a and not system.merged for a in acts]
     digit = [100 ** j for j in range(q)]
-    with_c = bool(np.any(dc.Gamma_c != 0))
 
     ploop = system.plant_loop()
     n_samples = int(math.ceil(t_end * fs - 1e-9)) if t_end > 0 else 0
     zeno_dt = 1e-9 * max(1.0, t_end)
     engine_note = ""
 
-    # ---- the discrete controller as one stacked linear map of [ξ; ỹ] -----------------------
-    # rows: w (q), h (F̂ at w = 0, q), u_lin (r), z_obs (n_obs rows), Φ ξ + Γ_y ỹ (nξ rows)
-    nv = nxi + m_ext
-    r_w, r_h, r_u = slice(0, q), slice(q, 2 * q), slice(2 * q, 2 * q + r_in)
-    o = 2 * q + r_in
-    r_obs, r_xi = slice(o, o + n_obs), slice(o + n_obs, o + n_obs + nxi)
-    Mbig = np.zeros((o + n_obs + nxi, nv))
-    Mbig[r_w, :nxi], Mbig[r_w, nxi:] = form.gw, form.gy
-    Mbig[r_h, :nxi], Mbig[r_h, nxi:] = form.hw, form.hy
-    Mbig[r_u, :nxi], Mbig[r_u, nxi:] = form.Nxi, form.Ny
-    if nxi:
-        Mbig[r_obs, :nxi], Mbig[r_obs, nxi:] = form.Dxi, form.Dy
-        Mbig[r_xi, :nxi], Mbig[r_xi, nxi:] = dc.Phi, dc.Gamma_y
-    Gu, Gc, alloc = dc.Gamma_u, dc.Gamma_c, form.alloc
+    ctrl = comp.runner() if controller is None else controller(comp)
     x = z0[:n].copy()
-    y_prev = np.zeros(m_ext)
-
-    def measure(xk: np.ndarray, k: int) -> np.ndarray:
-        yk = Cm @ xk
-        for i in pos_ch:
-            qi = qch[i]
-            if qi > 0.0:
-                yk[i] = qi * math.floor(yk[i] / qi + 0.5)
-        if use_diff and k > 0:
-            for i, j in der_ch:
-                yk[i] = (yk[j] - y_prev[j]) / T
-        return yk
-
-    yk = measure(x, 0)
-    xi = form.xi0(z0[n:], yk) if nxi else np.zeros(0)
-    u_buf = [np.zeros(r_in)] * delay_samples
+    yk = comp.measure(x)
+    ctrl.reset(yk, z0[n:])
     us = np.empty((n_samples + 1, r_in))
     obs_hist = np.empty((n_samples + 1, n_obs))
     cm_hist = np.zeros(n_samples + 1, dtype=np.int64)
@@ -974,50 +1286,31 @@ def simulate_sampled(resolved: ResolvedScenario | SampledSystem, z0: Any, t_end:
     k_done = 0                      # controller updates performed
     n_skipped = 0                   # samples over which the plant provably rested
     final_sample = n_samples > 0 and abs(n_samples / fs - t_end) <= 1e-12 * max(1.0, t_end)
-    Fh = np.zeros(q)
     for k in range(n_samples + 1):
         t_k = k / fs
         if k == n_samples and not (final_sample or n_samples == 0):
             break                   # t_end is not a sample instant: the last input stays held
         if k > 0:
-            yk = measure(x, k)
-        out = Mbig @ np.concatenate((xi, yk))
+            yk = comp.measure(x)
+        u_app = ctrl.step(yk)
         cm = 0
+        wk = ctrl.w
         for j in range(q):
-            w = float(out[j]) if acts[j] else 0.0
-            if not acts[j]:
-                Fh[j] = 0.0
-            elif w != 0.0:
-                Fh[j] = K.law_force(cps[j], w)
-            else:
-                Fh[j] = min(max(float(out[q + j]), comp_lo[j]), comp_hi[j])
+            w = float(wk[j]) if acts[j] else 0.0
             sign = (1 if w > 0 else (2 if w < 0 else 3)) if label[j] else 0
             if eng is not None and sign != prev[j] and prev[j] + sign == 3:
                 ev_raw.append((t_k, K.EV_COMP_CROSSING, np.r_[x, 0.0], eng.code, eng.code, k,
                                True, j, cm_hist[k - 1], None))
             prev[j] = sign
             cm += sign * digit[j]
-        sF = s * Fh
-        u_cmd = out[r_u] + alloc @ sF if has_comp else out[r_u].copy()
-        if delay_samples:
-            u_buf.append(u_cmd)
-            u_app = u_buf.pop(0)
-        else:
-            u_app = u_cmd
+        u_app = np.array(u_app, dtype=float).reshape(r_in)
         us[k] = u_app
         k_done = k + 1
-        z_obs = out[r_obs]
+        z_obs = np.array(ctrl.z_obs, dtype=float).reshape(n_obs)
         obs_hist[k] = z_obs
         cm_hist[k] = cm
         if k == n_samples:
             break                   # final sample at t_end: estimate recorded, nothing to hold
-        if nxi:
-            xi_next = out[r_xi] + Gu @ (u_app - alloc @ sF if has_comp else u_app)
-            if with_c:
-                xi_next = xi_next + Gc @ sF
-        else:
-            xi_next = xi
-        y_prev = yk
         t_next = min((k + 1) / fs, t_end)
         if eng is None:
             y0p = np.r_[x, u_app]
@@ -1059,7 +1352,6 @@ def simulate_sampled(resolved: ResolvedScenario | SampledSystem, z0: Any, t_end:
         for (te, ke, ze, f0, f1, unit) in evs:
             ev_raw.append((te, ke, ze, f0, f1, k, False, unit, cm, cm))
         x = eng.y[:n].copy()
-        xi = xi_next
         if st_k != K.ST_COMPLETED:
             status = st_k
             break
@@ -1129,6 +1421,8 @@ def simulate_sampled(resolved: ResolvedScenario | SampledSystem, z0: Any, t_end:
         "observer_discretisation": {"zoh": "exact ZOH (scipy.linalg.expm), inputs held",
                                     "tustin": "bilinear (Tustin), inputs held",
                                     "euler": "forward Euler"}[observer] if nxi else "none",
+        "dac_step": comp.dac_step,
+        "saturation": None if math.isinf(comp.saturation) else comp.saturation,
         "rtol": rtol, "atol": atol,
     }
     u_rec = us[:k_done].copy()
