@@ -931,6 +931,47 @@ def verify(scenario: str = typer.Argument(..., help="Built-in scenario name or T
     _report_out(report, out_dir, json_out, quiet)
 
 
+RateOpt = typer.Option(None, "--rate", help="Sample rate [Hz]: verify the sampled-data loop (discrete "
+                       "observer and compensation, ZOH, exact Filippov plant) instead of the continuous one.")
+EncoderOpt = typer.Option(0.0, "--encoder-step", help="Encoder step of the position outputs [rad or m] (0: none).")
+DacOpt = typer.Option(0.0, "--dac-step", help="Command resolution [N m or N] (0: none).")
+SatOpt = typer.Option(None, "--saturation", help="Command saturation |u| <= U [N m or N] (default: none).")
+DelayOpt = typer.Option(0, "--delay-samples", help="Computation/transport delay [samples].")
+DiscOpt = typer.Option("zoh", "--discretization", help="Observer discretisation: zoh | tustin | euler.")
+
+
+def _rate_options(encoder_step: float, dac_step: float, saturation: Optional[float], delay_samples: int,
+                  discretization: str) -> dict[str, Any]:
+    """The DiscreteCompensator options of the --rate family (validated by the library)."""
+    return {"encoder_step": encoder_step, "dac_step": dac_step,
+            "saturation": float("inf") if saturation is None else saturation,
+            "delay_samples": delay_samples, "discretization": discretization}
+
+
+@app.command("export")
+@guarded
+def export_cmd(scenario: str = typer.Argument(..., help="Built-in scenario name or TOML file."),
+               gains: Optional[str] = typer.Option(None, "--gains", help="Gain-set JSON (default: the scenario's gains)."),
+               rate: float = typer.Option(..., "--rate", help="Sample rate [Hz] of the controller."),
+               out_dir: str = typer.Option(..., "-o", "--output-dir", help="Folder for <prefix>.h, <prefix>.c, README.md."),
+               single: bool = typer.Option(False, "--float", help="Single precision (float) instead of double."),
+               prefix: str = typer.Option("wb_comp", "--prefix", help="C identifier prefix and file name."),
+               encoder_step: float = EncoderOpt, dac_step: float = DacOpt, saturation: Optional[float] = SatOpt,
+               delay_samples: int = DelayOpt, discretization: str = DiscOpt,
+               param: Optional[list[str]] = ParamOpt, json_out: bool = JsonOpt) -> None:
+    """Write the design's observer and compensation at a sample rate as a C99 module (docs/firmware.md)."""
+    from workbench.firmware import export_design
+
+    sc, overrides = _load(scenario, param)
+    out = export_design(sc, out_dir, rate=rate, gains=gains, overrides=overrides,
+                        precision="float" if single else "double", prefix=prefix,
+                        **_rate_options(encoder_step, dac_step, saturation, delay_samples, discretization))
+    if json_out:
+        _print_json(out)
+    else:
+        typer.echo(f"wrote {', '.join(out['files'])} ({out['precision']}, {out['sampling']['sample_rate_hz']:g} Hz)")
+
+
 @app.command()
 @guarded
 def orbits(scenario: str = typer.Argument(..., help="Built-in scenario name or TOML file."),

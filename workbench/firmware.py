@@ -62,7 +62,7 @@ import numpy as np
 from workbench.errors import CompensatorError, NumericalError
 from workbench.io import OutputSet
 
-__all__ = ["export_c", "ExportedModule", "compile_module", "CompiledStep", "find_compiler",
+__all__ = ["export_c", "export_design", "ExportedModule", "compile_module", "CompiledStep", "find_compiler",
            "PRECISIONS", "C_FLAGS"]
 
 PRECISIONS = ("double", "float")
@@ -534,3 +534,51 @@ class CompiledStep:
         self.z_obs = m[self.nq:self.nq + self.nobs]
         self.u_cmd = self._u.astype(float)
         return m[self.nq + self.nobs:].copy()
+
+
+# ============================================================================ the command
+def export_design(scenario: Any, out_dir: str | os.PathLike[str], *, rate: float,
+                  gains: Any = None, overrides: Any = None, precision: str = "double",
+                  prefix: str = "wb_comp", **options: Any) -> dict[str, Any]:
+    """``workbench export``: the scenario's design (its gains, or a gain-set file's) as a C99
+    module in ``out_dir``.
+
+    Parameters
+    ----------
+    scenario
+        Built-in name, TOML path or :class:`~workbench.models.scenario.Scenario`.
+    out_dir
+        Output folder.
+    rate
+        Sample rate [Hz].
+    gains
+        Path of a gain-set JSON (``workbench synthesize -o``), or None for the scenario's gains.
+    overrides
+        Design or plant parameter values (a gain set's recorded design values apply first).
+    precision, prefix
+        See :func:`export_c`.
+    **options
+        ``discretization``, ``encoder_step``, ``dac_step``, ``saturation``, ``delay_samples``,
+        ``velocity_outputs`` of the :class:`~workbench.verify.simulation.sampled.DiscreteCompensator`.
+
+    Returns
+    -------
+    dict
+        JSON-ready summary: files, sizes, the sampling set-up.
+    """
+    from workbench.models.scenario import Scenario, load_scenario
+    from workbench.pipeline import design_from_gainset, gains_from_gainset
+    from workbench.verify.simulation.sampled import DiscreteCompensator
+
+    sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+    over = dict(overrides or {})
+    g = None
+    if gains is not None:
+        over = design_from_gainset(gains, sc) | over
+        g = gains_from_gainset(gains, sc)
+    comp = DiscreteCompensator.from_design(sc, g, rate=rate, overrides=over, **options)
+    mod = export_c(comp, out_dir, prefix=prefix, precision=precision,
+                   title=f"{sc.name}: observer + friction compensation at {comp.rate:.10g} Hz")
+    return {"scenario": sc.name, "structure": sc.structure, "precision": precision,
+            "files": [str(p) for p in mod.files], "sizes": mod.sizes, "sampling": comp.describe(),
+            "gains": "scenario's gains" if gains is None else f"gain set {gains}"}
