@@ -833,6 +833,12 @@ def _render_report(data: dict[str, Any]) -> Any:
         con.print(ct)
         if "reason" in cert:
             con.print(f"  certificate: {_esc(cert['reason'])}")
+    if str(data["search"].get("kind", "")).startswith("sampled-data"):   # verify --rate
+        from workbench.rate import report_lines
+
+        for line in report_lines(data):
+            con.print(_esc(line))
+        return con
     bound = data.get("steady_state_error_bound")
     con.print(f"steady-state error bound (equilibrium set): {_esc(bound)}")
     tt = Table(title="simulations (exact Filippov events, no regularisation)")
@@ -883,54 +889,6 @@ def _render_report(data: dict[str, Any]) -> Any:
 
 
 
-@app.command("synthesize-and-verify")
-@guarded
-def synthesize_and_verify(
-        scenario: str = typer.Argument("thesis-6.5-rotating-arm", help="Built-in scenario name or TOML file."),
-        param: Optional[list[str]] = ParamOpt,
-        objective: str = typer.Option("min-gain", "--objective",
-                                      help="feasible | max-decay | min-gain (default: smallest gains for a decay of "
-                                           "half the slowest controller rate)"),
-        decay: Optional[float] = typer.Option(None, "--decay", help="Required observer decay rate [1/s]."),
-        robust: Optional[float] = typer.Option(None, "--robust", help="Robust synthesis over a ±PCT % box."),
-        controller: str = typer.Option("scenario", "--controller", help="scenario | lqr | place | lmi"),
-        poles: Optional[str] = typer.Option(None, "--poles", help=PolesHelp),
-        solver: str = typer.Option("CLARABEL", "--solver", help="LMI solver: CLARABEL | SCS."),
-        out_dir: Optional[str] = typer.Option(None, "-o", "--output-dir", help="Write gains.json, report.json, plots."),
-        seed: int = typer.Option(0, "--seed", help="Seed of the limit-cycle search."),
-        wall_time: float = WallOpt, json_out: bool = JsonOpt, quiet: bool = QuietOpt) -> None:
-    """The main job: synthesise (S5) or take fixed gains, check the certificate, verify. Exit 0 pass, 1 fail, 2 bad input."""
-    from workbench.pipeline import synthesize_and_verify as run
-
-    sc, overrides = _load(scenario, param)
-    report = run(sc, overrides, objective=objective, decay=decay, robust_pct=robust, controller=controller,
-                 controller_options=_controller_options(controller, poles, lambda: sc.plant.numeric().n),
-                 solver=_solver(solver), seed=seed, progress=_progress_enabled(json_out, quiet))
-    _report_out(report, out_dir, json_out, quiet)
-
-
-@app.command()
-@guarded
-def verify(scenario: str = typer.Argument(..., help="Built-in scenario name or TOML file."),
-           gains: Optional[str] = typer.Option(None, "--gains", help="Gain-set JSON (default: the scenario's gains)."),
-           param: Optional[list[str]] = ParamOpt,
-           out_dir: Optional[str] = typer.Option(None, "-o", "--output-dir", help="Write report.json, gains.json, plots."),
-           seed: int = typer.Option(0, "--seed", help="Seed of the limit-cycle search."),
-           wall_time: float = WallOpt, json_out: bool = JsonOpt, quiet: bool = QuietOpt) -> None:
-    """Verify a stored gain set (the verification half of the main job). Exit 0 pass, 1 fail, 2 bad input."""
-    from workbench.pipeline import run_verification
-
-    sc, overrides = _load(scenario, param)
-    if gains:
-        from workbench.pipeline import design_from_gainset
-
-        overrides = design_from_gainset(gains, sc) | overrides   # --param wins over the file
-    report = run_verification(sc, overrides, gains=_gains_from_file(gains, sc), seed=seed,
-                              progress=_progress_enabled(json_out, quiet),
-                              synthesis={"source": f"gain set {gains}" if gains else "scenario's gains"})
-    _report_out(report, out_dir, json_out, quiet)
-
-
 RateOpt = typer.Option(None, "--rate", help="Sample rate [Hz]: verify the sampled-data loop (discrete "
                        "observer and compensation, ZOH, exact Filippov plant) instead of the continuous one.")
 EncoderOpt = typer.Option(0.0, "--encoder-step", help="Encoder step of the position outputs [rad or m] (0: none).")
@@ -946,6 +904,104 @@ def _rate_options(encoder_step: float, dac_step: float, saturation: Optional[flo
     return {"encoder_step": encoder_step, "dac_step": dac_step,
             "saturation": float("inf") if saturation is None else saturation,
             "delay_samples": delay_samples, "discretization": discretization}
+
+
+def _at_rate(rate: Optional[float], *options: Any) -> Optional[Callable[..., Any]]:
+    """With --rate: the sampled-data verdict (workbench.rate.verify_sampled) to verify with."""
+    if rate is None:
+        return None
+    from functools import partial
+
+    from workbench.rate import verify_sampled
+
+    return partial(verify_sampled, sampling={"rate": rate, **_rate_options(*options)})
+
+
+@app.command("synthesize-and-verify")
+@guarded
+def synthesize_and_verify(
+        scenario: str = typer.Argument("thesis-6.5-rotating-arm", help="Built-in scenario name or TOML file."),
+        param: Optional[list[str]] = ParamOpt,
+        objective: str = typer.Option("min-gain", "--objective",
+                                      help="feasible | max-decay | min-gain (default: smallest gains for a decay of "
+                                           "half the slowest controller rate)"),
+        decay: Optional[float] = typer.Option(None, "--decay", help="Required observer decay rate [1/s]."),
+        robust: Optional[float] = typer.Option(None, "--robust", help="Robust synthesis over a ±PCT % box."),
+        controller: str = typer.Option("scenario", "--controller", help="scenario | lqr | place | lmi"),
+        poles: Optional[str] = typer.Option(None, "--poles", help=PolesHelp),
+        solver: str = typer.Option("CLARABEL", "--solver", help="LMI solver: CLARABEL | SCS."),
+        out_dir: Optional[str] = typer.Option(None, "-o", "--output-dir", help="Write gains.json, report.json, plots."),
+        seed: int = typer.Option(0, "--seed", help="Seed of the limit-cycle search."),
+        rate: Optional[float] = RateOpt, encoder_step: float = EncoderOpt, dac_step: float = DacOpt,
+        saturation: Optional[float] = SatOpt, delay_samples: int = DelayOpt, discretization: str = DiscOpt,
+        wall_time: float = WallOpt, json_out: bool = JsonOpt, quiet: bool = QuietOpt) -> None:
+    """The main job: synthesise (S5) or take fixed gains, check the certificate, verify. Exit 0 pass, 1 fail, 2 bad input."""
+    from workbench.pipeline import synthesize_and_verify as run
+
+    sc, overrides = _load(scenario, param)
+    at_rate = _at_rate(rate, encoder_step, dac_step, saturation, delay_samples, discretization)
+    report = run(sc, overrides, objective=objective, decay=decay, robust_pct=robust, controller=controller,
+                 controller_options=_controller_options(controller, poles, lambda: sc.plant.numeric().n),
+                 solver=_solver(solver), seed=seed, progress=_progress_enabled(json_out, quiet), verify=at_rate)
+    _report_out(report, out_dir, json_out, quiet)
+
+
+@app.command()
+@guarded
+def verify(scenario: str = typer.Argument(..., help="Built-in scenario name or TOML file."),
+           gains: Optional[str] = typer.Option(None, "--gains", help="Gain-set JSON (default: the scenario's gains)."),
+           param: Optional[list[str]] = ParamOpt,
+           out_dir: Optional[str] = typer.Option(None, "-o", "--output-dir", help="Write report.json, gains.json, plots."),
+           seed: int = typer.Option(0, "--seed", help="Seed of the limit-cycle search."),
+           rate: Optional[float] = RateOpt, encoder_step: float = EncoderOpt, dac_step: float = DacOpt,
+           saturation: Optional[float] = SatOpt, delay_samples: int = DelayOpt, discretization: str = DiscOpt,
+           wall_time: float = WallOpt, json_out: bool = JsonOpt, quiet: bool = QuietOpt) -> None:
+    """Verify a stored gain set (the verification half of the main job). Exit 0 pass, 1 fail, 2 bad input."""
+    from workbench.pipeline import run_verification
+
+    run_verification = _at_rate(rate, encoder_step, dac_step, saturation, delay_samples,
+                                discretization) or run_verification
+
+    sc, overrides = _load(scenario, param)
+    if gains:
+        from workbench.pipeline import design_from_gainset
+
+        overrides = design_from_gainset(gains, sc) | overrides   # --param wins over the file
+    report = run_verification(sc, overrides, gains=_gains_from_file(gains, sc), seed=seed,
+                              progress=_progress_enabled(json_out, quiet),
+                              synthesis={"source": f"gain set {gains}" if gains else "scenario's gains"})
+    _report_out(report, out_dir, json_out, quiet)
+
+
+@app.command("rate")
+@guarded
+def rate_cmd(scenario: str = typer.Argument(..., help="Built-in scenario name or TOML file."),
+             gains: Optional[str] = typer.Option(None, "--gains", help="Gain-set JSON (default: the scenario's gains)."),
+             rate_hi: float = typer.Option(5000.0, "--rate-hi", help="Fastest rate of the grid [Hz]."),
+             rate_lo: float = typer.Option(20.0, "--rate-lo", help="Slowest rate of the grid [Hz]."),
+             n_grid: int = typer.Option(8, "--grid", help="Rates on the geometric grid before bisection."),
+             bisections: int = typer.Option(6, "--bisections", help="Bisections of the bracket."),
+             horizon: Optional[float] = typer.Option(None, "--horizon", help="Horizon of every run [s]."),
+             encoder_step: float = EncoderOpt, dac_step: float = DacOpt, saturation: Optional[float] = SatOpt,
+             delay_samples: int = DelayOpt, discretization: str = DiscOpt,
+             out_dir: Optional[str] = typer.Option(None, "-o", "--output-dir", help="Write rate.json and rate.png."),
+             param: Optional[list[str]] = ParamOpt, wall_time: float = WallOpt, json_out: bool = JsonOpt) -> None:
+    """The slowest sample rate (and coarsest encoder step) at which the sampled-data verdict passes (bisection)."""
+    from workbench.rate import rate_command
+
+    sc, overrides = _load(scenario, param)
+    opts = _rate_options(encoder_step, dac_step, saturation, delay_samples, discretization)
+    data = rate_command(sc, gains_path=gains, overrides=overrides, out_dir=out_dir, rate_hi=rate_hi,
+                        rate_lo=rate_lo, n_grid=n_grid, bisections=bisections, t_end=horizon, **opts)
+    if json_out:
+        _print_json(data)
+        return
+    br = data["bracket_hz"]
+    typer.echo(f"slowest passing rate: {data['rate_hz']} Hz" + (f" (bracket {br[0]:.4g}-{br[1]:.4g} Hz)" if br else ""))
+    typer.echo(f"coarsest passing encoder step at {rate_hi:g} Hz: {data['encoder_step']}")
+    for row in data["evaluated"]:
+        typer.echo(f"  {row['rate_hz']:10.4g} Hz  step {row['encoder_step']:.4g}  {'pass' if row['passed'] else 'fail'}"
+                   f"  final error {row['final_error_counts']}  cycle {row['cycle_amplitude_counts']}")
 
 
 @app.command("export")

@@ -564,8 +564,11 @@ def synthesize_and_verify(scenario: str | Scenario, overrides: Mapping[str, floa
                           objective: str = "min-gain", decay: float | None = None,
                           robust_pct: float | None = None, controller: str = "scenario",
                           controller_options: Mapping[str, Any] | None = None, solver: str = "CLARABEL",
-                          quick: bool | None = None, seed: int = 0, progress: bool = False) -> VerificationReport:
-    """The main job: synthesise (S5) or take the scenario's fixed gains, then verify."""
+                          quick: bool | None = None, seed: int = 0, progress: bool = False,
+                          verify: Any = None) -> VerificationReport:
+    """The main job: synthesise (S5) or take the scenario's fixed gains, then verify
+    (``verify``: a function with :func:`run_verification`'s signature replacing it, e.g. the
+    sampled-data verdict of ``workbench.rate.verify_sampled`` at a sample rate)."""
     sc = _as_scenario(scenario)
     synthesis = None
     gains = None
@@ -581,8 +584,8 @@ def synthesize_and_verify(scenario: str | Scenario, overrides: Mapping[str, floa
         synthesis["source"] = "KYP LMI (Clarabel), certificate checked independently"
     else:
         synthesis = {"source": f"scenario's fixed gains (structure {sc.structure} has no synthesis)"}
-    report = run_verification(sc, overrides, gains=gains, quick=quick, seed=seed, progress=progress,
-                              synthesis=synthesis)
+    report = (verify or run_verification)(sc, overrides, gains=gains, quick=quick, seed=seed,
+                                          progress=progress, synthesis=synthesis)
     return report
 
 

@@ -41,7 +41,7 @@ import time
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 SITE = ROOT / "docs" / "site"
-MATHS = ("ARCHITECTURE.md", "cli.md", "scenario-format.md")
+MATHS = ("ARCHITECTURE.md", "cli.md", "scenario-format.md", "firmware.md")
 
 SPEC_FALLBACK = """# SPEC (technical reference)
 

@@ -1,0 +1,535 @@
+"""Verification at the sample rate: the verdict of the sampled-data loop, and the slowest rate
+(coarsest encoder) at which it still passes.
+
+:func:`verify_sampled` is ``workbench verify --rate HZ`` (and ``synthesize-and-verify --rate``):
+the design's :class:`~workbench.verify.simulation.sampled.DiscreteCompensator` (discrete
+observer and compensation, encoder, delay, DAC, saturation) against the exact Filippov plant
+between samples (:func:`~workbench.verify.simulation.sampled.simulate_sampled`).  The verdict is
+``pass`` only if
+
+1. the design's own checks hold (certificate where the structure has one, linear part Hurwitz:
+   :func:`workbench.pipeline.structure_checks`, the same as the continuous verdict);
+2. every run — from the scenario's initial conditions and from ``n_search`` space-filling
+   starts in the box of the continuous verdict's search (:func:`workbench.report.search_box`,
+   :func:`workbench.verify.orbits.search.initial_states`) — completes its horizon and, over its
+   last half, is **at rest to the encoder's resolution**: the true position moves by less than
+   one encoder count peak to peak, so the reading takes at most two adjacent values (a loop
+   that sticks next to an encoder edge may keep flipping the reading there: it cannot be told
+   from rest by the encoder and moves by far less than a count);
+3. where it rests, the position error is inside the **bound in counts**: the continuous loop's
+   equilibrium-set bound b ([6.13], :func:`workbench.pipeline.equilibria_of`) in counts plus
+   ``count_allowance`` counts (default 2: the reading's ±½ count, and a rest next to the edge of
+   the next count, where the controller sees one count more than the rest set allows).  This
+   allowance is a stated tolerance of the verdict, not a derived bound: the quantised loop's rest
+   positions are decided by its dynamics (the compensation at the differenced velocity kicks a
+   stuck plant loose), and no closed form is known here.
+
+A run that keeps moving by a count or more is searched for a **cycle of the sampled map** by
+recurrence: the closed-loop state at the sample instants (plant state and observer estimate)
+returning, for two whole periods, to within ``rec_tol`` (relative to each component's range in
+the window) of its value P samples earlier.  A cycle found is named in the reasons (period,
+amplitude in counts, the start it came from).  It is **not** confirmed by shooting: the sampled
+map is not smooth on these orbits (every period crosses encoder edges and stick/slip switches),
+so the smooth shooting of :mod:`workbench.verify.orbits` does not apply; the report says so.  A
+run that is still moving at the horizon (with or without a return) is run again up to
+``HORIZON_CAP_FACTOR`` × the horizon and judged again on the last half of that run, so a start
+that creeps in by stick-slip steps (and may pass near an earlier state on the way) is not
+called a cycle; still moving without a return, it is ``undecided`` and fails.
+
+:func:`rate_limit` (``workbench rate``) bisects on the sample period (and on the encoder step)
+between a passing and a failing value and plots the final error / cycle amplitude in counts
+against the rate.  The verdict need not be monotone in the rate (a loop can hunt at one rate and
+rest at a slower one); the bisection reports the bracket it converged to and the grid it
+started from, so such a case is visible.
+
+Examples
+--------
+>>> from workbench.rate import verify_sampled
+>>> rep = verify_sampled("thesis-6.5-rotating-arm", sampling={"rate": 5000.0,
+...                      "encoder_step": 3.835e-5}, n_search=0, t_end=2.0)   # doctest: +SKIP
+>>> rep.verdict                                                             # doctest: +SKIP
+'pass'
+"""
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from workbench.errors import CompensatorError
+
+__all__ = ["verify_sampled", "sampled_run_verdict", "sampled_recurrence", "rate_limit", "RateLimit",
+           "plot_rate_limit", "rate_command", "report_lines", "COUNT_ALLOWANCE", "REC_TOL"]
+
+COUNT_ALLOWANCE = 2.0
+"""Counts added to the continuous bound for the sampled loop's rest (module docstring, item 3)."""
+REC_TOL = 1e-3
+"""Relative tolerance of the sampled-map recurrence (the continuous search's ``rec_tol``)."""
+HORIZON_CAP_FACTOR = 3.0
+"""A run still moving at the horizon is run again up to this × the horizon."""
+
+
+# ============================================================================ one run
+def _sample_states(tr: Any, T: float) -> tuple[np.ndarray, np.ndarray]:
+    """(times, states) of a sampled run at its sample instants, after each controller update
+    (every sample instant is stored twice: the last stored point at t_k)."""
+    n = int(tr.stats["samples"])
+    ts = np.arange(n) * T
+    idx = np.searchsorted(tr.t, ts + 1e-9 * T, side="right") - 1
+    idx = np.clip(idx, 0, len(tr.t) - 1)
+    return ts, np.asarray(tr.z)[idx]
+
+
+def sampled_recurrence(states: np.ndarray, *, position_index: int = 0, min_motion: float = 0.0,
+                       rec_tol: float = REC_TOL, candidates: int = 200) -> tuple[int, int] | None:
+    """A return of the sampled state sequence near an earlier state while not at rest.
+
+    For each of the last ``candidates`` samples k (latest first), the most recent earlier sample
+    j whose state is within ``rec_tol`` × the range of each component over the sequence, such
+    that the position moved by more than ``min_motion`` between j and k (peak to peak): the
+    first ``(j, k)`` found, or None.  The return time (k − j)·T is the cycle's period when the
+    sampled map is periodic, a recurrence time otherwise.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> s = np.tile(np.array([[0.0], [1.0], [3.0]]), (20, 1))
+    >>> sampled_recurrence(s, min_motion=0.5)
+    (56, 59)
+    """
+    S = np.asarray(states, dtype=float)
+    n = len(S)
+    if n < 3:
+        return None
+    scale = np.ptp(S, axis=0)
+    scale = np.where(scale > 0, scale, 1.0)
+    pos = S[:, position_index]
+    for k in range(n - 1, max(1, n - 1 - candidates), -1):
+        close = np.all(np.abs(S[:k - 1] - S[k]) <= rec_tol * scale, axis=1)
+        for j in np.flatnonzero(close)[::-1]:
+            if np.ptp(pos[j:k + 1]) > min_motion:
+                return int(j), int(k)
+    return None
+
+
+def sampled_run_verdict(comp: Any, tr: Any, *, bound: float | None, position_index: int = 0,
+                        label: str = "run", count_allowance: float = COUNT_ALLOWANCE,
+                        rec_tol: float = REC_TOL) -> tuple[list[str], dict[str, Any], dict[str, Any] | None]:
+    """The verdict rule of one sampled run (module docstring, items 2–3).
+
+    Returns
+    -------
+    (reasons, entry, cycle)
+        ``entry`` is the JSON row of the report (final error in units and counts, band over the
+        last half, at rest to the encoder's resolution, status); ``cycle`` a JSON-ready cycle of
+        the sampled map, or None.
+    """
+    q = float(next((s for s in comp.encoder_step if s > 0), 0.0))
+    T = comp.T
+    ts, S = _sample_states(tr, T)
+    t_end = float(tr.t[-1])
+    late = ts >= 0.5 * t_end
+    Sl = S[late]
+    pos = Sl[:, position_index] if len(Sl) else np.asarray(tr.z)[-1:, position_index]
+    p2p = float(np.ptp(pos)) if len(pos) else 0.0
+    err = float(tr.final_state[position_index])
+    n_plant = comp.system.n
+    if q > 0:
+        readings = np.unique(np.floor(pos / q + 0.5))
+        at_rest = p2p < q and len(readings) <= 2 and (len(readings) < 2 or np.ptp(readings) <= 1)
+    else:
+        vel = Sl[:, :n_plant] if len(Sl) else np.zeros((1, n_plant))
+        at_rest = bool(np.ptp(vel, axis=0).max() <= 1e-9 * max(1.0, float(np.max(np.abs(vel)))))
+        readings = np.array([])
+    unit = q if q > 0 else None
+    b_counts = None if (bound is None or unit is None) else math.floor(bound / q) + count_allowance
+    reasons: list[str] = []
+    cycle = None
+    if not tr.completed:
+        reasons.append(f"{label} stopped early: {tr.status}")
+    elif at_rest:
+        if bound is not None:
+            limit = bound + count_allowance * q if q > 0 else bound + 1e-6
+            if abs(err) > limit:
+                what = (f"{abs(err) / q:.3g} counts, outside the bound {b_counts:g} counts"
+                        if q > 0 else f"{abs(err):.4g}, outside the bound {bound:.4g}")
+                reasons.append(f"{label} came to rest at {what}")
+    else:
+        rec = sampled_recurrence(Sl, position_index=position_index, rec_tol=rec_tol,
+                                 min_motion=q if q > 0 else rec_tol * max(p2p, 1e-300))
+        amp = p2p / q if q > 0 else p2p
+        amp_txt = f"{amp:.3g} counts ({p2p:.3g} in position)" if q > 0 else f"{p2p:.3g} in position"
+        if rec is not None:
+            j, k = rec
+            P = k - j
+            a_cyc = float(np.ptp(Sl[j:k + 1, position_index]))
+            amp = a_cyc / q if q > 0 else a_cyc
+            amp_txt = f"{amp:.3g} counts ({a_cyc:.3g} in position)" if q > 0 else f"{a_cyc:.3g} in position"
+            cycle = {"period": P * T, "period_samples": int(P), "amplitude": a_cyc,
+                     "amplitude_counts": amp if q > 0 else None, "found_from": label,
+                     "found_by": f"return of the sampled state within rel. tol {rec_tol:g} after moving "
+                                 f"by more than {'one count' if q > 0 else 'the tolerance'}",
+                     "t_return": float(ts[late][k]) if late.any() else None,
+                     "confirmed_by_shooting": False,
+                     "shooting_note": "not done: the sampled map is not smooth on this orbit (encoder "
+                                      "edges and stick/slip switches every period)"}
+            reasons.append(f"limit cycle of the sampled map: return time {P * T:.4g} s ({P} samples), "
+                           f"amplitude {amp_txt}, found by recurrence from {label} (not confirmed by "
+                           "shooting: the sampled map is not smooth there)")
+        else:
+            reasons.append(f"{label} undecided: keeps moving by {amp_txt} over the last half of "
+                           f"{t_end:g} s without returning to an earlier sampled state (rel. tol {rec_tol:g})")
+    outcome = ("stopped" if not tr.completed else ("rest" if at_rest and not reasons else
+               ("outside_bound" if at_rest else ("cycle" if cycle is not None else "undecided"))))
+    entry = {"outcome": outcome, "t_end": t_end, "status": str(tr.status),
+             "final_state": [float(x) for x in tr.final_state],
+             "final_error": err, "final_error_counts": err / q if q > 0 else None,
+             "late_band": [float(pos.min()), float(pos.max())] if len(pos) else None,
+             "late_band_counts": [float(pos.min()) / q, float(pos.max()) / q] if (q > 0 and len(pos)) else None,
+             "readings_late": [int(r) for r in readings[:8]] if q > 0 else None,
+             "at_rest_to_encoder_resolution": bool(at_rest), "events": tr.event_counts(),
+             "method": tr.method, "regularisation": tr.regularisation, "wall_time_s": tr.wall_time_s}
+    return reasons, entry, cycle
+
+
+# ============================================================================ the verdict
+def verify_sampled(scenario: Any, overrides: Mapping[str, float] | None = None, *,
+                   sampling: Mapping[str, Any], gains: Mapping[str, Any] | None = None,
+                   quick: bool | None = None, seed: int = 0, progress: bool = False,
+                   t_end: float | None = None, n_search: int | None = None,
+                   synthesis: Mapping[str, Any] | None = None,
+                   count_allowance: float = COUNT_ALLOWANCE, rec_tol: float = REC_TOL,
+                   controller: Any = None) -> Any:
+    """The verdict of the sampled-data loop (module docstring).
+
+    Parameters
+    ----------
+    scenario, overrides, gains
+        As :func:`workbench.pipeline.run_verification`.
+    sampling
+        ``rate`` [Hz] and the other
+        :meth:`~workbench.verify.simulation.sampled.DiscreteCompensator.from_system` options
+        (``encoder_step``, ``dac_step``, ``saturation``, ``delay_samples``, ``discretization``).
+    quick
+        2 search starts instead of 8 (default from ``WORKBENCH_QUICK``).
+    n_search
+        Number of space-filling search starts (overrides ``quick``).
+    t_end
+        Horizon of every run [s] (default: the scenario's).
+    controller
+        Passed to :func:`simulate_sampled` (e.g. the compiled C step).
+
+    Returns
+    -------
+    workbench.report.VerificationReport
+        ``search`` says what was searched (starts, horizon, sampling set-up, tolerances, the
+        bound in counts); ``cycles`` the cycles of the sampled map.
+    """
+    from workbench.pipeline import _as_scenario, equilibria_of, quick_mode, structure_checks
+    from workbench.report import VerificationReport, search_box
+    from workbench.verify.orbits.search import initial_states
+    from workbench.verify.simulation.assemble import closed_loop, initial_state
+    from workbench.verify.simulation.sampled import DiscreteCompensator, sampled_system, simulate_sampled
+
+    t_start = time.perf_counter()
+    sampling = dict(sampling)
+    if "rate" not in sampling:
+        raise CompensatorError("rate: the sampled-data verdict needs a sample rate [Hz]")
+    rate = sampling.pop("rate")
+    sc = _as_scenario(scenario)
+    quick = quick_mode() if quick is None else quick
+    overrides = dict(overrides or {})
+    res = sc.resolve(overrides, gains=gains)
+    if res.plant.contacts > 1:
+        raise CompensatorError(f"rate: the sampled-data verdict is for one friction contact; "
+                               f"{sc.name} has {res.plant.contacts}")
+    comp = DiscreteCompensator.from_system(sampled_system(res), rate, **sampling)
+    horizon = float(t_end or sc.t_end)
+    timings: dict[str, float] = {}
+    reasons: list[str] = []
+    checks, certificate, why = structure_checks(res)
+    reasons += why
+    loop = closed_loop(res)
+    t0 = time.perf_counter()
+    eq, bound, eq_report, why = equilibria_of(loop)
+    reasons += why
+    timings["equilibria_s"] = time.perf_counter() - t0
+    pi = loop.position_index
+    q = float(next((s for s in comp.encoder_step if s > 0), 0.0))
+
+    t0 = time.perf_counter()
+    starts = [(f"trajectory {i} from x0={list(ic.x0)}", initial_state(res, i)) for i, ic in enumerate(sc.initial)]
+    runs = [simulate_sampled(comp, z0, horizon, controller=controller) for _, z0 in starts]
+    n_s = n_search if n_search is not None else (2 if quick else 8)
+    box = search_box(runs, bound, pi)
+    if n_s > 0:
+        for j, z0 in enumerate(initial_states(box, n_s, seed=seed)):
+            starts.append((f"search start {j}", np.asarray(z0, dtype=float)))
+            runs.append(simulate_sampled(comp, z0, horizon, controller=controller))
+    timings["simulation_s"] = time.perf_counter() - t0
+    entries, cycles = [], []
+    cap = HORIZON_CAP_FACTOR * horizon
+    n_followed = 0
+    for i, ((label, z0), tr) in enumerate(zip(starts, runs)):
+        why, entry, cyc = sampled_run_verdict(comp, tr, bound=bound, position_index=pi, label=label,
+                                              count_allowance=count_allowance, rec_tol=rec_tol)
+        if entry["outcome"] in ("undecided", "cycle"):   # still moving: follow it longer (a return
+            # seen once during a slow transient is not a cycle; a cycle persists over the cap)
+            t0 = time.perf_counter()
+            tr = runs[i] = simulate_sampled(comp, z0, cap, controller=controller)
+            n_followed += 1
+            why, entry, cyc = sampled_run_verdict(comp, tr, bound=bound, position_index=pi, label=label,
+                                                  count_allowance=count_allowance, rec_tol=rec_tol)
+            entry["followed_up_to"] = cap
+            timings["simulation_s"] += time.perf_counter() - t0
+        reasons += why
+        entries.append(entry)
+        if cyc is not None:
+            same = [c for c in cycles if c["period_samples"] == cyc["period_samples"]
+                    and abs(c["amplitude"] - cyc["amplitude"]) <= 0.01 * max(c["amplitude"], 1e-300)]
+            if same:   # the same cycle from another start: one entry, every start named
+                same[0]["also_from"] = same[0].get("also_from", []) + [label]
+            else:
+                cycles.append(cyc)
+    b_counts = None if (bound is None or q <= 0) else math.floor(bound / q) + count_allowance
+    search = {"kind": "sampled-data loop: runs from the scenario's starts and space-filling search starts, "
+                      "recurrence of the sampled map",
+              "starts": [lbl for lbl, _ in starts], "n_search_starts": int(n_s), "seed": int(seed),
+              "box": {"lo": box[0], "hi": box[1]}, "horizon": horizon, "horizon_cap": cap,
+              "n_followed_up": n_followed,
+              "window": "last half of the run (runs still moving at the horizon are run again up to "
+                        "horizon_cap)",
+              "sampling": comp.describe(), "recurrence_tol": rec_tol,
+              "rest_rule": "at rest to the encoder's resolution: position moves < 1 count peak to peak "
+                           "(at most two adjacent readings) over the last half",
+              "bound_counts": b_counts, "count_allowance": count_allowance,
+              "continuous_bound": bound,
+              "shooting": "not done: the sampled map is not smooth on the orbits found (encoder edges, "
+                          "stick/slip)",
+              "integration": {"method": "exact Filippov events between samples (no regularisation)",
+                              "rtol": 1e-10, "atol": 1e-12}}
+    timings["total_s"] = time.perf_counter() - t_start
+    eq_report = dict(eq_report) | {"bound_counts": b_counts, "encoder_step": q or None}
+    return VerificationReport(
+        scenario=sc.name, structure=sc.structure, params=dict(res.design),
+        verdict="pass" if not reasons else "fail", reasons=tuple(reasons), gains=res.gains_dict(),
+        certificate=certificate, checks=checks, cycles=tuple(cycles), steady_state_error_bound=bound,
+        equilibrium_set=eq_report, trajectories=tuple(entries), search=search, timings=timings,
+        synthesis=synthesis, comparison=None,
+        extras={"trajectories": runs, "loop": loop, "resolved": res, "equilibrium_set": eq,
+                "cycle_objects": (), "compensator": comp})
+
+
+def report_lines(data: Mapping[str, Any]) -> list[str]:
+    """The text summary of a sampled-data report (``report.to_dict()``) that the CLI prints."""
+    s = data["search"]
+    sp = s["sampling"]
+    enc = sp.get("encoder_step") or []
+    out = [f"sampled-data loop at {sp['sample_rate_hz']:g} Hz ({sp['discretization']}, delay "
+           f"{sp['delay_samples']} sample(s), encoder {enc or 'none'}, DAC step {sp['dac_step']:g}, "
+           f"saturation {sp['saturation'] if sp['saturation'] is not None else 'none'}); plant exact "
+           "(Filippov events between samples)",
+           f"continuous equilibrium-set bound {s['continuous_bound']}; bound in counts "
+           f"{s['bound_counts']} (floor(b/q) + {s['count_allowance']:g} counts allowance)"]
+    for lbl, t in zip(s["starts"], data["trajectories"]):
+        fe = t["final_error_counts"]
+        band = t["late_band_counts"]
+        out.append(f"  {lbl}: {t['outcome']}, final error "
+                   + (f"{fe:.3g} counts" if fe is not None else f"{t['final_error']:.4g}")
+                   + (f", last-half band [{band[0]:.3g}, {band[1]:.3g}] counts" if band else "")
+                   + (f" (followed up to {t['followed_up_to']:g} s)" if "followed_up_to" in t else ""))
+    out.append(f"searched: {len(s['starts'])} run(s) ({s['n_search_starts']} space-filling starts, seed "
+               f"{s['seed']}), horizon {s['horizon']:g} s (cap {s['horizon_cap']:g} s), window {s['window']}; "
+               f"recurrence tol {s['recurrence_tol']:g}; shooting {s['shooting']}")
+    out.append(f"{len(data['cycles'])} cycle(s) of the sampled map found"
+               + ("" if data["cycles"] else " — 'none found' means none in these runs, not a proof"))
+    out.append("timings: " + ", ".join(f"{k} {v:.2f} s" for k, v in data["timings"].items()))
+    if "files" in data:
+        out.append(f"wrote {data['files']['report']}, {data['files']['gains']}, "
+                   f"{', '.join(data['files']['plots'].values())}")
+    return out
+
+
+# ============================================================================ the slowest rate
+@dataclass(frozen=True)
+class RateLimit:
+    """Result of :func:`rate_limit`.
+
+    Attributes
+    ----------
+    rate_hz
+        Slowest passing rate found (the passing end of the final bracket) [Hz].
+    bracket_hz
+        (failing, passing) rates of the final bracket [Hz].
+    encoder_step
+        Coarsest passing encoder step at the scenario's reference rate (None if not searched).
+    encoder_bracket
+        (passing, failing) encoder steps of the final bracket.
+    grid
+        Rows ``{"rate_hz", "passed", "final_error_counts", "cycle_amplitude_counts", "reasons"}`` of
+        every rate evaluated (grid and bisection).
+    """
+
+    rate_hz: float | None
+    bracket_hz: tuple[float, float] | None
+    encoder_step: float | None
+    encoder_bracket: tuple[float, float] | None
+    grid: tuple[Mapping[str, Any], ...]
+    settings: Mapping[str, Any]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"rate_hz": self.rate_hz, "bracket_hz": None if self.bracket_hz is None else list(self.bracket_hz),
+                "encoder_step": self.encoder_step,
+                "encoder_bracket": None if self.encoder_bracket is None else list(self.encoder_bracket), "evaluated": [dict(g) for g in self.grid],
+                "settings": dict(self.settings)}
+
+
+def _row(rate: float, rep: Any, q: float) -> dict[str, Any]:
+    errs = [abs(t["final_error"]) for t in rep.trajectories]
+    amps = [c["amplitude"] for c in rep.cycles]
+    return {"rate_hz": rate, "encoder_step": q, "passed": rep.passed,
+            "final_error_counts": (max(errs) / q) if (errs and q > 0) else (max(errs) if errs else None),
+            "cycle_amplitude_counts": (max(amps) / q if q > 0 else max(amps)) if amps else 0.0,
+            "reasons": list(rep.reasons)}
+
+
+def rate_limit(scenario: Any, overrides: Mapping[str, float] | None = None, *,
+               gains: Mapping[str, Any] | None = None, rate_hi: float = 5000.0, rate_lo: float = 20.0,
+               n_grid: int = 8, bisections: int = 6, encoder_step: float = 0.0,
+               encoder_search: bool = True, t_end: float | None = None, n_search: int = 0,
+               **sampling: Any) -> RateLimit:
+    """The slowest sample rate (and coarsest encoder step) at which :func:`verify_sampled` passes.
+
+    A geometric grid of ``n_grid`` rates from ``rate_hi`` down to ``rate_lo``; from the fastest
+    passing rate down to the first failing one, ``bisections`` geometric bisections of the
+    bracket.  Then, at ``rate_hi``, the encoder step is bisected between ``encoder_step`` (or
+    the smallest positive step tried) and the first failing step of ×4 increments.  Each
+    evaluation is the full sampled verdict with ``n_search`` search starts (default 0: the
+    scenario's starts; the search starts are the same points at every rate, one box).
+
+    Returns
+    -------
+    RateLimit
+    """
+    from workbench.errors import InputError
+
+    for name, v in (("rate_hi", rate_hi), ("rate_lo", rate_lo)):
+        if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+            raise InputError(f"{name}: must be a finite number > 0 [Hz], got {v!r}")
+    if rate_lo >= rate_hi:
+        raise InputError(f"rate_lo: must be below rate_hi={rate_hi:g}, got {rate_lo!r}")
+    rows: list[dict[str, Any]] = []
+
+    def run(rate: float, q: float) -> bool:
+        rep = verify_sampled(scenario, overrides, gains=gains, t_end=t_end, n_search=n_search,
+                             sampling={"rate": rate, "encoder_step": q, **sampling})
+        rows.append(_row(rate, rep, q))
+        return rep.passed
+
+    grid = np.geomspace(rate_hi, rate_lo, n_grid)
+    passing, failing = None, None
+    for r in grid:
+        if run(float(r), encoder_step):
+            passing = float(r)
+        else:
+            failing = float(r)
+            break
+    bracket = None
+    if passing is not None and failing is not None:
+        lo, hi = failing, passing
+        for _ in range(bisections):
+            mid = math.sqrt(lo * hi)
+            if run(mid, encoder_step):
+                hi = mid
+            else:
+                lo = mid
+        passing, bracket = hi, (lo, hi)
+    enc, enc_bracket = None, None
+    if encoder_search and run(rate_hi, encoder_step):
+        good = encoder_step if encoder_step > 0 else 1e-6
+        bad = None
+        for _ in range(8):
+            trial = good * 4.0
+            if run(rate_hi, trial):
+                good = trial
+            else:
+                bad = trial
+                break
+        if bad is not None:
+            for _ in range(bisections):
+                mid = math.sqrt(good * bad)
+                if run(rate_hi, mid):
+                    good = mid
+                else:
+                    bad = mid
+            enc_bracket = (good, bad)
+        enc = good
+    settings = {"rate_hi": rate_hi, "rate_lo": rate_lo, "n_grid": n_grid, "bisections": bisections,
+                "encoder_step": encoder_step, "n_search": n_search, "t_end": t_end, **sampling,
+                "note": "bisection assumes the verdict changes once in the bracket; 'evaluated' lists "
+                        "every rate tried (a non-monotone verdict shows there)"}
+    return RateLimit(passing, bracket, enc, enc_bracket, tuple(rows), settings)
+
+
+def plot_rate_limit(result: RateLimit, path: Any) -> Any:
+    """Final error and cycle amplitude [counts] against the sample rate (log axis); filled
+    markers pass, open ones fail; the slowest passing rate is marked.
+
+    Returns the written path.
+    """
+    from workbench import style
+
+    rows = [r for r in result.grid if r["encoder_step"] == result.settings.get("encoder_step", 0.0)]
+    fig, ax = style.new_figure(1, 1, height=3.6)
+    ax = ax[0, 0]
+    rates = np.array([r["rate_hz"] for r in rows])
+    order = np.argsort(rates)
+    for key, lab, col in (("final_error_counts", "largest final error", style.COLORS[0]),
+                          ("cycle_amplitude_counts", "cycle amplitude (peak to peak)", style.COLORS[1])):
+        vals = np.array([np.nan if r[key] is None else r[key] for r in rows], dtype=float)
+        ok = np.array([r["passed"] for r in rows])
+        ax.plot(rates[order], vals[order], color=col, lw=1.0, label=lab)
+        ax.scatter(rates[ok], vals[ok], color=col, s=18, zorder=3)
+        ax.scatter(rates[~ok], vals[~ok], facecolors="none", edgecolors=col, s=24, zorder=3)
+    if result.rate_hz is not None:
+        ax.axvline(result.rate_hz, color="0.4", ls="--", lw=0.8,
+                   label=f"slowest passing rate {result.rate_hz:.4g} Hz")
+    ax.set_xscale("log")
+    q = result.settings.get("encoder_step", 0.0)
+    ax.set_xlabel("sample rate [Hz]")
+    ax.set_ylabel("encoder counts" if q else "position")
+    ax.set_title("sampled-data verdict against the rate (filled: pass, open: fail)")
+    ax.legend(loc="best", fontsize=8)
+    return style.save(fig, path)
+
+
+def rate_command(scenario: Any, *, gains_path: Any = None, overrides: Mapping[str, float] | None = None,
+                 out_dir: Any = None, **kwargs: Any) -> dict[str, Any]:
+    """``workbench rate``: :func:`rate_limit` of the scenario with a gain-set file's gains; with
+    ``out_dir`` writes ``rate.json`` and ``rate.png`` (all or nothing).  Returns the JSON data."""
+    import pathlib
+
+    from workbench.io import OutputSet, write_json
+    from workbench.pipeline import _as_scenario, design_from_gainset, gains_from_gainset
+
+    sc = _as_scenario(scenario)
+    over = dict(overrides or {})
+    gains = None
+    if gains_path is not None:
+        over = design_from_gainset(gains_path, sc) | over
+        gains = gains_from_gainset(gains_path, sc)
+    result = rate_limit(sc, over, gains=gains, **kwargs)
+    data = {"scenario": sc.name, "gains": f"gain set {gains_path}" if gains_path else "scenario's gains",
+            **result.to_dict()}
+    if out_dir is not None:
+        d = pathlib.Path(out_dir)
+        data["files"] = {"json": str(d / "rate.json"), "figure": str(d / "rate.png")}
+        out = OutputSet()
+        out.add(d / "rate.png", lambda tmp: plot_rate_limit(result, tmp))
+        out.add(d / "rate.json", lambda tmp: write_json(tmp, data))
+        out.commit()
+    return data
