@@ -201,7 +201,7 @@ typedef struct {{
     {P}_real y_prev[{ny}];     /* processed readings of the previous sample */
     {P}_real u_line[{max(d * nu, 1)}];    /* commands on their way to the plant (delay line) */
     unsigned int head;         /* oldest entry of the delay line */
-    unsigned long k;           /* samples done since init */
+    unsigned long k;           /* samples done since init (saturates) */
 }} {P}_state;
 
 /* Start the compensator: y0 are the readings at the first sample (velocity channels: the known
@@ -360,7 +360,7 @@ size_t {P}_state_size(void);
         a("        s->xi[i] = x;")
         a("    }")
     a(f"    for (i = 0; i < {ny}; ++i) s->y_prev[i] = v[{nxi} + i];")
-    a("    s->k += 1ul;")
+    a("    if (s->k + 1ul != 0ul) s->k += 1ul;   /* saturating: k > 0 marks every sample after the first */")
     if not has_comp:
         a("    (void)sf;")
     a("}")

@@ -54,7 +54,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -423,16 +423,25 @@ def rate_limit(scenario: Any, overrides: Mapping[str, float] | None = None, *,
     if rate_lo >= rate_hi:
         raise InputError(f"rate_lo: must be below rate_hi={rate_hi:g}, got {rate_lo!r}")
     rows: list[dict[str, Any]] = []
+    seen: dict[tuple[float, float], bool] = {}
 
     def run(rate: float, q: float) -> bool:
-        rep = verify_sampled(scenario, overrides, gains=gains, t_end=t_end, n_search=n_search,
-                             sampling={"rate": rate, "encoder_step": q, **sampling})
-        rows.append(_row(rate, rep, q))
-        return rep.passed
+        if (rate, q) not in seen:
+            rep = verify_sampled(scenario, overrides, gains=gains, t_end=t_end, n_search=n_search,
+                                 sampling={"rate": rate, "encoder_step": q, **sampling})
+            rows.append(_row(rate, rep, q))
+            seen[(rate, q)] = rep.passed
+        return seen[(rate, q)]
 
-    grid = np.geomspace(rate_hi, rate_lo, n_grid)
+    def bisect(good: float, bad: float, passes: Any) -> tuple[float, float]:
+        """Geometric bisection of (passing, failing) values."""
+        for _ in range(bisections):
+            mid = math.sqrt(good * bad)
+            good, bad = (mid, bad) if passes(mid) else (good, mid)
+        return good, bad
+
     passing, failing = None, None
-    for r in grid:
+    for r in np.geomspace(rate_hi, rate_lo, n_grid):
         if run(float(r), encoder_step):
             passing = float(r)
         else:
@@ -440,33 +449,20 @@ def rate_limit(scenario: Any, overrides: Mapping[str, float] | None = None, *,
             break
     bracket = None
     if passing is not None and failing is not None:
-        lo, hi = failing, passing
-        for _ in range(bisections):
-            mid = math.sqrt(lo * hi)
-            if run(mid, encoder_step):
-                hi = mid
-            else:
-                lo = mid
-        passing, bracket = hi, (lo, hi)
+        passing, failing = bisect(passing, failing, lambda f: run(f, encoder_step))
+        bracket = (failing, passing)
     enc, enc_bracket = None, None
     if encoder_search and run(rate_hi, encoder_step):
         good = encoder_step if encoder_step > 0 else 1e-6
         bad = None
         for _ in range(8):
-            trial = good * 4.0
-            if run(rate_hi, trial):
-                good = trial
-            else:
-                bad = trial
+            if not run(rate_hi, good * 4.0):
+                bad = good * 4.0
                 break
+            good *= 4.0
         if bad is not None:
-            for _ in range(bisections):
-                mid = math.sqrt(good * bad)
-                if run(rate_hi, mid):
-                    good = mid
-                else:
-                    bad = mid
-            enc_bracket = (good, bad)
+            enc_bracket = bisect(good, bad, lambda q: run(rate_hi, q))
+            good = enc_bracket[0]
         enc = good
     settings = {"rate_hi": rate_hi, "rate_lo": rate_lo, "n_grid": n_grid, "bisections": bisections,
                 "encoder_step": encoder_step, "n_search": n_search, "t_end": t_end, **sampling,

@@ -5,7 +5,7 @@ functions (a lazy import is still a dependency, only a later one). The picture:
 
     cli                                            (6)
     sweep → maps, chart, testing                   (5, application; left to right within)
-    pipeline, pipeline_multi, plots, firmware      (4)
+    pipeline, pipeline_multi, plots, firmware, rate (4)
     synthesis        verify                        (3, side by side: neither imports the other)
     models                                         (2)
     errors, io, style, _lazy, cache                (1, foundation)

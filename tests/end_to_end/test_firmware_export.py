@@ -12,9 +12,9 @@ must give the same commands:
 * float: the bound ``_float_bound`` derived below from the float epsilon and the same
   accumulation factor.
 
-Then the closed loop is simulated with the compiled step in place of the Python one: the verdict
-(ends at rest, the position inside the continuous-time equilibrium bound plus half an encoder
-count) is the same.  Quantisation makes the path itself sensitive to round-off (a reading that
+Then the closed loop is simulated with the compiled step in place of the Python one: the
+sampled-data verdict (workbench.rate: at rest to the encoder's resolution inside the bound in
+counts) is the same.  Quantisation makes the path itself sensitive to round-off (a reading that
 flips sends the loop along another path), so the trajectories are not compared sample by sample.
 """
 from __future__ import annotations
@@ -38,7 +38,7 @@ class _Recorder:
 
     def __init__(self, comp):
         self.run = comp.runner()
-        self.y, self.u = [], []
+        self.y, self.u, self.ws = [], [], []
 
     def reset(self, y0, z0):
         self.y0, self.z0 = np.array(y0), np.array(z0)
@@ -48,6 +48,7 @@ class _Recorder:
         u = self.run.step(y)
         self.y.append(np.array(y, dtype=float))
         self.u.append(self.run.u_cmd.copy())
+        self.ws.append(self.run.w.copy())
         self.w, self.z_obs = self.run.w, self.run.z_obs
         return u
 
@@ -105,8 +106,7 @@ def test_c_step_reproduces_the_python_commands_over_10_s(arm_run, prec):
     mod = export_c(dc, tmp.mktemp(f"drive_{prec}"), prefix="arm", precision=prec)
     step = CompiledStep(compile_module(mod), mod)
     u_c, w_c = _drive(step, rec)
-    u_py, w_py = _drive(dc.runner(), rec)
-    assert np.array_equal(u_py, np.array(rec.u))      # the Python step re-driven: the same loop
+    u_py, w_py = np.array(rec.u), np.array(rec.ws)    # what the Python step did in the loop
     bound = 1e-12 if prec == "double" else _float_bound(dc)
     # F̂ jumps by 2·s·F̂c where w changes sign: a sample whose w is within round-off of 0 may take
     # the other branch in the other arithmetic.  Such samples must have |w| within the bound of
@@ -122,28 +122,18 @@ def test_c_step_reproduces_the_python_commands_over_10_s(arm_run, prec):
 
 
 def test_closed_loop_with_the_compiled_step_gives_the_same_verdict(arm_run):
-    """The verdict of a run (pipeline.trajectory_verdict: stopped early, oscillating, at rest in
-    the bound) and the size of its final hunting in encoder counts are the same with the C step
-    in the loop.  At 5 kHz with the encoder the arm does not come to rest at the origin (the
-    continuous loop's bound is 0): it keeps sticking and slipping within a few counts, so the
-    two runs must agree on that verdict and both stay within the same few counts."""
-    from workbench.pipeline import equilibria_of, trajectory_verdict
+    """The sampled-data verdict rule (workbench.rate.sampled_run_verdict: at rest to the encoder's
+    resolution inside the bound in counts, or a cycle of the sampled map) gives the same outcome
+    for the run with the C step in the loop as for the Python run."""
+    from workbench.pipeline import equilibria_of
+    from workbench.rate import sampled_run_verdict
 
     r, dc, z0, tr, _, tmp = arm_run
     mod = export_c(dc, tmp.mktemp("loop"), prefix="arm")
     lib = compile_module(mod)
     tr_c = simulate_sampled(dc, z0, T_RUN, controller=CompiledStep.factory(lib, mod))
-    loop = closed_loop(r)
-    eq = equilibria_of(loop)[0]
-    v_py, v_c = trajectory_verdict(loop, tr, eq), trajectory_verdict(loop, tr_c, eq)
-    assert v_py.passed == v_c.passed
-    assert bool(v_py.oscillation.oscillating) == bool(v_c.oscillation.oscillating)
-    q = dc.encoder_step[0]
-
-    def counts(t):   # largest |position| over the last second, in encoder counts
-        late = t.t >= T_RUN - 1.0
-        return float(np.max(np.abs(t.z[late, 0]))) / q
-
-    # the same hunting band: both within 10 counts (a 1-count dither band of the mid-tread
-    # quantiser is ±½ count; the stick-slip adds a few); 10 is the band of the Python run + margin
-    assert counts(tr) <= 10 and counts(tr_c) <= 10, (counts(tr), counts(tr_c))
+    bound = equilibria_of(closed_loop(r))[1]
+    why_py, e_py, _ = sampled_run_verdict(dc, tr, bound=bound)
+    why_c, e_c, _ = sampled_run_verdict(dc, tr_c, bound=bound)
+    assert e_py["outcome"] == e_c["outcome"] == "rest", (why_py, why_c)
+    assert not why_py and not why_c

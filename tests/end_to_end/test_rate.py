@@ -94,3 +94,19 @@ def test_cli_synthesize_and_verify_at_a_rate_gives_the_sampled_verdict():
     assert data["search"]["sampling"]["sample_rate_hz"] == 100.0
     assert data["synthesis"]["source"].startswith("KYP LMI")
     assert (data["verdict"] == "pass") == (not data["reasons"])
+
+
+def test_cli_rate_reports_the_bracket_and_writes_the_figure(tmp_path):
+    out = tmp_path / "r"
+    proc = subprocess.run([str(BIN), "rate", ARM, "--rate-hi", "200", "--rate-lo", "70", "--grid", "2",
+                           "--bisections", "1", "--encoder-step", str(Q), "-o", str(out), "--json"],
+                          capture_output=True, text=True, timeout=900, env=ENV)
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads(proc.stdout)
+    lo, hi = data["bracket_hz"]
+    assert 70.0 <= lo < hi <= 200.0 and data["rate_hz"] == hi
+    assert data["encoder_step"] is not None and data["encoder_step"] >= Q
+    assert (out / "rate.png").exists() and (out / "rate.json").exists()
+    bad = subprocess.run([str(BIN), "rate", ARM, "--rate-hi", "50", "--rate-lo", "100"],
+                         capture_output=True, text=True, timeout=300, env=ENV)
+    assert bad.returncode == 2 and bad.stderr.startswith("error: rate_lo:")
