@@ -263,13 +263,14 @@ def verify_sampled(scenario: Any, overrides: Mapping[str, float] | None = None, 
 
     t0 = time.perf_counter()
     starts = [(f"trajectory {i} from x0={list(ic.x0)}", initial_state(res, i)) for i, ic in enumerate(sc.initial)]
-    runs = [simulate_sampled(comp, z0, horizon, controller=controller) for _, z0 in starts]
+    engine = "compiled" if controller is None else "auto"   # the numba driver for the Python step
+    runs = [simulate_sampled(comp, z0, horizon, controller=controller, engine=engine) for _, z0 in starts]
     n_s = n_search if n_search is not None else (2 if quick else 8)
     box = search_box(runs, bound, pi)
     if n_s > 0:
         for j, z0 in enumerate(initial_states(box, n_s, seed=seed)):
             starts.append((f"search start {j}", np.asarray(z0, dtype=float)))
-            runs.append(simulate_sampled(comp, z0, horizon, controller=controller))
+            runs.append(simulate_sampled(comp, z0, horizon, controller=controller, engine=engine))
     timings["simulation_s"] = time.perf_counter() - t0
     entries, cycles = [], []
     cap = HORIZON_CAP_FACTOR * horizon
@@ -280,7 +281,7 @@ def verify_sampled(scenario: Any, overrides: Mapping[str, float] | None = None, 
         if entry["outcome"] in ("undecided", "cycle"):   # still moving: follow it longer (a return
             # seen once during a slow transient is not a cycle; a cycle persists over the cap)
             t0 = time.perf_counter()
-            tr = runs[i] = simulate_sampled(comp, z0, cap, controller=controller)
+            tr = runs[i] = simulate_sampled(comp, z0, cap, controller=controller, engine=engine)
             n_followed += 1
             why, entry, cyc = sampled_run_verdict(comp, tr, bound=bound, position_index=pi, label=label,
                                                   count_allowance=count_allowance, rec_tol=rec_tol)

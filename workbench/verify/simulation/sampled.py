@@ -887,16 +887,22 @@ def _kernel_args(loop: ClosedLoop, rtol: float, atol: float, z_scale: float) -> 
     return (loop.packed(method=K.METHOD_EXACT, rtol=rtol, atol=atol, z_scale=z_scale),)
 
 
+def _rest_params(loop: ClosedLoop, rtol: float) -> tuple:
+    """(A, b, c, c·b, lo, hi, tol) of the rest test :func:`_one_contact_rest_test`."""
+    Ap, bp, cpl = loop.A, loop.b, loop.c
+    cb = float(cpl @ bp)
+    lo_st, hi_st = loop.stick_interval()[:2]
+    tol_st = (max(100.0 * rtol, 1e-12) + 1e-9) * max(abs(lo_st), abs(hi_st), 1e-300)
+    return Ap, bp, cpl, cb, float(lo_st), float(hi_st), float(tol_st)
+
+
 def _one_contact_rest_test(loop: ClosedLoop, rtol: float):
     """``rests(y)``: True when the stuck plant provably stays at rest over the whole sample:
     F_eq (the thesis's Fex, [3.2], [3.9]) is strictly inside the stick interval and the
     projected stick field (I − b c/(c b)) A y vanishes, so y is an equilibrium of the stick mode
     under the held input (1-DOF plants; never true while, e.g., the flexible servo's link still
     moves)."""
-    Ap, bp, cpl = loop.A, loop.b, loop.c
-    cb = float(cpl @ bp)
-    lo_st, hi_st = loop.stick_interval()[:2]
-    tol_st = (max(100.0 * rtol, 1e-12) + 1e-9) * max(abs(lo_st), abs(hi_st), 1e-300)
+    Ap, bp, cpl, cb, lo_st, hi_st, tol_st = _rest_params(loop, rtol)
 
     def rests(y: np.ndarray) -> bool:
         Ay = Ap @ y
@@ -1111,6 +1117,88 @@ def _plant_digits(code: Any, p: int) -> Any:
 # =============================================================================================
 # the simulation
 # =============================================================================================
+def _run_compiled(comp, ctrl, eng, ploop, system, prev, label, cm_hist, us, obs_hist, n_samples,
+                  final_sample, t_end, rtol, atol, max_events, zeno_dt, T, Tl, Zl, Fl, Ml, Kl, ev_raw,
+                  n_skipped, wall0, max_wall_s):
+    """Samples 1 … n of :func:`simulate_sampled` in the compiled driver
+    (:func:`workbench.verify.simulation._sampled_kernel.sampled_block`), in blocks; appends to
+    the caller's point and event lists like the Python loop.  Returns (status, samples done,
+    samples skipped at rest, last mode digit, last observer columns, plant state)."""
+    from workbench.verify.simulation._sampled_kernel import sampled_block
+
+    f = comp.form
+    n, m = system.n, f.m_ext
+    nz = eng.nz
+    der = [(i, int(f.deriv_of[i])) for i in range(m) if f.deriv_of[i] >= 0]
+    der_i = np.array([a for a, _ in der], dtype=np.int64)
+    der_j = np.array([b for _, b in der], dtype=np.int64)
+    d = comp.delay_samples
+    u_line = np.array([float(u[0]) for u in ctrl.u_buf] if d else [0.0])
+    if not d:
+        u_line = np.zeros(0)
+    ctl = np.array([0, ctrl.k], dtype=np.int64)
+    Ap, bp, cpl, cb, lo_st, hi_st, tol_st = _rest_params(ploop, rtol)
+    Ap, bp, cpl = (np.ascontiguousarray(a, dtype=float) for a in (Ap, bp, cpl))
+    capP, capE = 1 << 16, 1 << 13
+    PT, PZ, PF = np.empty(capP), np.empty((capP, nz)), np.empty((capP, nz))
+    PM, PK = np.empty(capP, dtype=np.int64), np.empty(capP, dtype=np.int64)
+    ET, EK, EZ = np.empty(capE), np.empty(capE, dtype=np.int64), np.empty((capE, nz))
+    EF0, EF1, EKS = (np.empty(capE, dtype=np.int64) for _ in range(3))
+    EAT, ECold = np.empty(capE, dtype=np.int64), np.empty(capE, dtype=np.int64)
+    counts = np.zeros(6, dtype=np.int64)
+    xi = np.array(ctrl.xi, dtype=float)
+    y_prev = np.array(ctrl.y_prev, dtype=float)
+    prev_a = np.array(prev, dtype=np.int64)
+    cm_prev = np.array([cm_hist[0]], dtype=np.int64)
+    args_c = (np.ascontiguousarray(f.Cm, dtype=float), np.ascontiguousarray(comp.encoder_step, dtype=float),
+              der_i, der_j, comp.velocity_outputs == "difference", float(T), float(comp.rate), float(t_end),
+              int(n_samples))
+    lo, hi = comp.rest_interval
+    args_k = (np.ascontiguousarray(ctrl.M), f.nxi, comp.n_obs, np.array(ctrl.acts, dtype=np.bool_),
+              ctrl.cps, np.ascontiguousarray(lo), np.ascontiguousarray(hi), float(f.s),
+              np.ascontiguousarray(f.alloc, dtype=float), np.ascontiguousarray(comp.Gamma_u, dtype=float),
+              float(comp.dac_step), float(comp.saturation))
+    k, status = 1, K.ST_COMPLETED
+    last = n_samples if final_sample or n_samples == 0 else n_samples - 1
+    while k <= last:
+        k1 = min(last + 1, k + 4096)
+        counts[0] = counts[1] = 0
+        k = int(sampled_block(
+            *eng.args, eng.y, eng.st, eng.ist, eng.ring, eng.rtol, eng.atol, eng.max_events, eng.zeno_dt,
+            eng.hmax, eng.T_out, eng.Z_out, eng.F_out, eng.M_out, eng.E_t, eng.E_kind, eng.E_z,
+            eng.E_from, eng.E_to, *args_c, k, k1, *args_k, xi, y_prev, u_line, ctl,
+            np.array(label, dtype=np.bool_), prev_a, cm_prev, Ap, bp, cpl, cb, lo_st, hi_st, tol_st,
+            us, obs_hist, cm_hist, PT, PZ, PF, PM, PK, ET, EK, EZ, EF0, EF1, EKS, EAT, ECold, counts))
+        npt, nev = int(counts[0]), int(counts[1])
+        if counts[3] == -2:
+            raise RuntimeError("compiled sampled driver: output buffers full inside one sample")
+        if npt:
+            Tl.append(PT[:npt].copy())
+            Zl.append(PZ[:npt].copy())
+            Fl.append(PF[:npt].copy())
+            Ml.append(PM[:npt].copy())
+            Kl.append(PK[:npt].copy())
+        for e in range(nev):
+            ks = int(EKS[e])
+            if EAT[e] >= 0:   # compensation crossing at a sample instant
+                ev_raw.append((float(ET[e]), int(EK[e]), EZ[e].copy(), int(EF0[e]), int(EF1[e]), ks, True,
+                               int(EAT[e]), int(ECold[e]), None))
+            else:
+                ev_raw.append((float(ET[e]), int(EK[e]), EZ[e].copy(), int(EF0[e]), int(EF1[e]), ks, False, 0,
+                               int(ECold[e]), int(ECold[e])))
+        if counts[3] > 0 and counts[3] != K.ST_COMPLETED:
+            status = int(counts[3])
+            break
+        if counts[5]:
+            break
+        if time.perf_counter() - wall0 > max_wall_s and k <= last:
+            status = K.ST_WALL_TIME
+            break
+    k_done = int(counts[4]) + 1
+    return (status, k_done, n_skipped + int(counts[2]), int(cm_hist[k_done - 1]),
+            obs_hist[k_done - 1].copy(), eng.y[:n].copy())
+
+
 def _check_args(sample_rate: Any, quantisation: Any, delay_samples: Any, observer: Any,
                 velocity_outputs: Any, rtol: Any, atol: Any, max_wall_s: Any) -> None:
     from workbench.errors import CompensatorError
@@ -1185,6 +1273,11 @@ def simulate_sampled(resolved: ResolvedScenario | SampledSystem | DiscreteCompen
     max_events
         Stop with status ``"max_events"`` after this many plant friction events.
     engine
+        ``"compiled"`` (one contact, one input, the Python controller): samples 1 … n in one
+        numba loop (:mod:`workbench.verify.simulation._sampled_kernel`: the same steps as the
+        Python loop; results agree with ``"kernel"`` to round-off up to the first discontinuity
+        a round-off difference decides — an encoder reading or the branch of F̂ at w ≈ 0);
+        other loops run as ``"kernel"``.
         ``"kernel"``: resume the compiled kernel directly (fast); ``"simulate"``: call the
         public simulate() per sample (the reference, ≈ 150 µs per sample); ``"auto"``
         (default): the kernel, falling back to simulate() if the kernel's calling convention
@@ -1218,8 +1311,8 @@ def simulate_sampled(resolved: ResolvedScenario | SampledSystem | DiscreteCompen
         comp = DiscreteCompensator.from_system(
             system, float(sample_rate), discretization=observer, encoder_step=quantisation,
             delay_samples=delay_samples, velocity_outputs=velocity_outputs)
-    if engine not in ("auto", "kernel", "simulate"):
-        raise ValueError(f"engine: expected 'auto', 'kernel' or 'simulate', got {engine!r}")
+    if engine not in ("auto", "kernel", "simulate", "compiled"):
+        raise ValueError(f"engine: expected 'auto', 'kernel', 'simulate' or 'compiled', got {engine!r}")
     t_end = float(t_end)
     if not (math.isfinite(t_end) and t_end >= 0):
         raise ValueError(f"t_end: must be a finite number ≥ 0 [s], got {t_end!r}")
@@ -1290,6 +1383,14 @@ def simulate_sampled(resolved: ResolvedScenario | SampledSystem | DiscreteCompen
         t_k = k / fs
         if k == n_samples and not (final_sample or n_samples == 0):
             break                   # t_end is not a sample instant: the last input stays held
+        if k == 1 and engine == "compiled" and isinstance(eng, _KernelEngine) and controller is None:
+            # samples 1 … n in the compiled driver (the same steps as this loop)
+            engine_note = "samples 1 … n in the compiled driver (_sampled_kernel.sampled_block)"
+            status, k_done, n_skipped, cm, z_obs, x = _run_compiled(
+                comp, ctrl, eng, ploop, system, prev, label, cm_hist, us, obs_hist, n_samples,
+                final_sample, t_end, rtol, atol, max_events, zeno_dt, T, Tl, Zl, Fl, Ml, Kl, ev_raw,
+                n_skipped, wall0, max_wall_s)
+            break
         if k > 0:
             yk = comp.measure(x)
         u_app = ctrl.step(yk)
@@ -1317,12 +1418,12 @@ def simulate_sampled(resolved: ResolvedScenario | SampledSystem | DiscreteCompen
             if multi:
                 eng = _MultiEngine(ploop, y0p, 0.0, rtol, atol, max_events, zeno_dt, T)
                 st_k, pts, evs = eng.advance(t_next)
-            elif engine in ("auto", "kernel"):
+            elif engine in ("auto", "kernel", "compiled"):
                 try:
                     eng = _KernelEngine(ploop, y0p, 0.0, rtol, atol, max_events, zeno_dt, T)
                     st_k, pts, evs = eng.advance(t_next)
                 except Exception as exc:   # kernel API not the one this module knows
-                    if engine == "kernel":
+                    if engine in ("kernel", "compiled"):
                         raise
                     engine_note = (f"compiled kernel not usable ({type(exc).__name__}: "
                                    f"{str(exc).splitlines()[0] if str(exc) else ''}); "
@@ -1427,7 +1528,8 @@ def simulate_sampled(resolved: ResolvedScenario | SampledSystem | DiscreteCompen
     }
     u_rec = us[:k_done].copy()
     stats = {"samples": k_done, "t_reached": t_reached,
-             "engine": eng.name if eng is not None else "none", "engine_note": engine_note,
+             "engine": ("compiled" if engine_note.startswith("samples 1") else eng.name)
+             if eng is not None else "none", "engine_note": engine_note,
              "samples_at_rest_skipped": n_skipped,
              "u": u_rec[:, 0] if r_in == 1 else u_rec, "sample_times": np.arange(k_done) / fs,
              "contacts": p,
