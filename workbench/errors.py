@@ -12,12 +12,14 @@ base class and two branches that say what the caller should do.
     │   ├── GainSetError                                    (workbench.synthesis)
     │   ├── SweepError, MapError                            (workbench.sweep, workbench.maps)
     │   ├── OutputError (also an OSError)                   (workbench.io: cannot write -o)
+    │   ├── DataError                                       (workbench.identify: a bad record)
     │   └── (raised directly by the CLI for bad options)
     └── NumericalError (RuntimeError)  a computation failed: reported as a verdict, or the CLI
         │                              prints the reason and exits 1
         ├── FlowError, ShootingError                        (periodic orbits)
         ├── ContinuationError                               (continuation, tuning)
         │   └── HybridBVPError                              (hybrid BVP, fold curves)
+        ├── IdentificationError                             (workbench.identify: no law fitted)
         └── SynthesisError (also a ValueError)              (no certified design; ``kind``)
 
 :class:`SynthesisError` is the one class whose branch depends on its ``kind``: ``"input"``
@@ -50,7 +52,7 @@ from typing import Any
 __all__ = [
     "WorkbenchError", "InputError", "NumericalError", "exit_code",
     "PlantError", "ScenarioError", "ExpressionError", "NoFiniteSectorBound", "GainSetError",
-    "SweepError", "MapError", "OutputError",
+    "SweepError", "MapError", "OutputError", "DataError", "IdentificationError",
     "FlowError", "ShootingError", "ContinuationError", "HybridBVPError", "SynthesisError", "STATUS_BY_KIND",
 ]
 
@@ -139,6 +141,11 @@ class OutputError(InputError, OSError):
     """
 
 
+class DataError(InputError):
+    """A measured record cannot be used (missing column, NaN, time not increasing, too short, ...);
+    the message is one line naming the file, the column and the value."""
+
+
 class NoFiniteSectorBound(InputError):
     """No finite λ satisfies the incremental sector condition [6.5] for this law.
 
@@ -154,6 +161,10 @@ class NoFiniteSectorBound(InputError):
 
 
 # ------------------------------------------------------------------------ numerical failure
+class IdentificationError(NumericalError):
+    """An identification failed numerically (no law could be fitted to the record)."""
+
+
 class FlowError(NumericalError):
     """The flow could not be evaluated (integration failure, Zeno, repulsive sliding, ...)."""
 

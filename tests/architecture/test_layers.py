@@ -24,7 +24,7 @@ LAYERS = {
     "errors": 1, "io": 1, "style": 1, "_lazy": 1, "cache": 1,
     "models": 2,
     "synthesis": 3, "verify": 3,
-    "report": 4, "pipeline": 4, "pipeline_multi": 4, "plots": 4,
+    "report": 4, "pipeline": 4, "pipeline_multi": 4, "plots": 4, "identify": 4,
     "sweep": 5, "maps": 5, "chart": 5, "testing": 5,
     "cli": 6,
     "__init__": 0,  # the package's lazy public face may name anything (module __getattr__)
