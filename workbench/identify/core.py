@@ -3,7 +3,7 @@
 Steps (the IDIM-LS method of the identification literature, Gautier; the EMPS benchmark's own):
 
 1. zero-phase filtered differentiation of the position (:mod:`workbench.identify.signals`), the
-   force filtered by the same filter;
+   force used as recorded;
 2. samples near v = 0 excluded: |v| ≤ v_min with v_min = 5·σ_v, σ_v the velocity error that
    the position noise (the encoder step, or the content above the cutoff) causes through the
    differentiator (:func:`~workbench.identify.signals.velocity_noise`): below it sign(v) is not
@@ -259,7 +259,7 @@ def _label(law: str, delta: float | None) -> str:
 
 def identify(record: Record, *, law: str = "auto", delta: float | None = None, cutoff_hz: float | None = None,
              v_min: float | None = None, lags: int | None = None, rotary: bool = False,
-             filter_force: bool = True) -> IdentificationResult:
+             filter_force: bool = False) -> IdentificationResult:
     """Identify J, the friction law and the offset from ``record`` (module docstring).
 
     Parameters
@@ -279,7 +279,9 @@ def identify(record: Record, *, law: str = "auto", delta: float | None = None, c
     rotary
         Units rad, N·m, kg·m² instead of m, N, kg.
     filter_force
-        Filter the force with the position's filter (parallel filtering).
+        Also filter the force with the position's filter (default False: the force is used as
+        recorded, as in the EMPS reference method; filtering it alone, without filtering the
+        sign(v) column, smears every velocity reversal into the residual).
 
     Returns
     -------

@@ -3,12 +3,11 @@
 The identification literature's recipe (IDIM, Gautier; the EMPS benchmark's reference method):
 the position is low-pass filtered forward and backward (``scipy.signal.filtfilt`` of a
 Butterworth filter, no phase lag, squared magnitude), then differentiated by central
-differences (``numpy.gradient``). The force is filtered by the same filter ("parallel
-filtering"), so both sides of u = J·q̈ + F(q̇) + offset see the same band. Samples within the
+differences (``numpy.gradient``). Samples within the
 filter's start-up transient at both ends (``border``) are not used.
 
 Cutoff from the data (:func:`choose_cutoff`): the motion's bandwidth f_b is the frequency below
-which 99 % of the power of the velocity (first difference of the position, Welch periodogram)
+which 99.9 % of the power of the velocity (first difference of the position, periodogram of the whole record)
 lies; the cutoff is 10·f_b (the "5 to 10 times the bandwidth of the position loop" rule of the
 IDIM literature, at its upper end so that the acceleration keeps its content), clipped to
 [2/duration, 0.2·f_s]. Quantisation noise of the encoder grows like f² in the acceleration; the
@@ -66,14 +65,14 @@ class Derivatives:
     bandwidth_hz: float
 
 
-def motion_bandwidth(position: np.ndarray, fs: float, fraction: float = 0.99) -> float:
-    """Frequency below which ``fraction`` of the velocity power lies (Welch periodogram of the
-    first difference of the position) [Hz]."""
+def motion_bandwidth(position: np.ndarray, fs: float, fraction: float = 0.999) -> float:
+    """Frequency below which ``fraction`` of the velocity power lies (Hann-windowed periodogram
+    of the first difference of the position over the whole record) [Hz]."""
     import scipy.signal
 
     v = np.diff(np.asarray(position, dtype=float)) * fs
-    nper = int(min(len(v), max(256, 2 ** int(math.log2(max(len(v) // 8, 256))))))
-    f, P = scipy.signal.welch(v - np.mean(v), fs=fs, nperseg=nper)
+    # one periodogram of the whole record (resolution 1/duration: slow motions are resolved)
+    f, P = scipy.signal.periodogram(v - np.mean(v), fs=fs, window="hann")
     total = float(np.sum(P))
     if not total > 0:
         raise DataError("position: constant (no motion in the record); nothing to identify")
@@ -82,19 +81,23 @@ def motion_bandwidth(position: np.ndarray, fs: float, fraction: float = 0.99) ->
 
 
 def choose_cutoff(position: np.ndarray, fs: float, duration: float) -> tuple[float, float, str]:
-    """``(cutoff, bandwidth, rule)``: cutoff = 10·f_b clipped to [2/duration, 0.2·f_s] (module
+    """``(cutoff, bandwidth, rule)``: cutoff = 10·f_b (f_b: 99.9 % of the velocity power) clipped to [2/duration, 0.2·f_s] (module
     docstring) [Hz]."""
     fb = motion_bandwidth(position, fs)
     fc = min(max(10.0 * fb, 2.0 / duration), 0.2 * fs)
-    return fc, fb, "10 x motion bandwidth (99 % of the velocity power), clipped to [2/T, 0.2 fs]"
+    return fc, fb, "10 x motion bandwidth (99.9 % of the velocity power), clipped to [2/T, 0.2 fs]"
 
 
 def lowpass(x: np.ndarray, fs: float, cutoff_hz: float) -> np.ndarray:
-    """Zero-phase Butterworth low-pass of order :data:`FILTER_ORDER` (``filtfilt``)."""
+    """Zero-phase Butterworth low-pass of order :data:`FILTER_ORDER` (``sosfiltfilt``)."""
     import scipy.signal
 
-    b, a = scipy.signal.butter(FILTER_ORDER, cutoff_hz / (0.5 * fs))
-    return scipy.signal.filtfilt(b, a, np.asarray(x, dtype=float))
+    x = np.asarray(x, dtype=float)
+    # second-order sections (the transfer-function form is ill-conditioned for fc << fs) and an
+    # odd extension of ~10 filter time constants at both ends
+    sos = scipy.signal.butter(FILTER_ORDER, cutoff_hz / (0.5 * fs), output="sos")
+    pad = int(min(x.size - 1, max(27, math.ceil(10.0 * fs / (2.0 * math.pi * cutoff_hz)))))
+    return scipy.signal.sosfiltfilt(sos, x, padlen=pad)
 
 
 def differentiate(t: np.ndarray, position: np.ndarray, cutoff_hz: float | None = None) -> Derivatives:
