@@ -9,7 +9,8 @@ Steps (the IDIM-LS method of the identification literature, Gautier; the EMPS be
    differentiator (:func:`~workbench.identify.signals.velocity_noise`): below it sign(v) is not
    known from the data — or given; the filter's transients at both ends are dropped too;
 3. least squares of u = J·a + Fv·v + F(v) + offset (:mod:`workbench.identify.fit`);
-4. 95 % intervals θ̂ ± 1.96·σ_HAC from the Newey–West covariance (:mod:`workbench.identify.hac`),
+4. 95 % intervals θ̂ ± c·σ_HAC from the Newey–West covariance (:mod:`workbench.identify.hac`;
+   c the fixed-b critical value, 1.96 for a long record),
    never the ordinary LS covariance (with autocorrelated residuals it is many times too small;
    both are reported in ``fit``);
 5. identifiability: a Stribeck law is accepted only if its drop Fs − Fc, its vs (and a free δ)
@@ -216,14 +217,15 @@ def _units(rotary: bool) -> dict[str, str]:
             "Fc_pos": "N", "Fc_neg": "N"}
 
 
-def _interval(value: float, var: float) -> tuple[float, float, float]:
+def _interval(value: float, var: float, z: float) -> tuple[float, float, float]:
     sd = math.sqrt(var) if var > 0 else 0.0
-    return value - Z95 * sd, value + Z95 * sd, sd
+    return value - z * sd, value + z * sd, sd
 
 
 def _stribeck_problems(f: LawFit, speed: np.ndarray, used: np.ndarray, v_min: float) -> list[str]:
     """Why the Stribeck part of ``f`` is not supported by the data (empty: it is)."""
     th, names = f.theta, f.names
+    Z95 = float(f.hac["critical_value"])
     out: list[str] = []
     drop = th["Fs"] - th["Fc"]
     drop_sd = math.sqrt(f.drop_var) if f.drop_var > 0 else float("inf")
@@ -378,8 +380,9 @@ def _parameters(f: LawFit, rotary: bool, requested: str, rejected: Mapping[str, 
         th = {"J": th["J"], "Fv": th["Fv"], "Fc_pos": th["Fc"] + th["offset"], "Fc_neg": th["Fc"] - th["offset"]}
         names[iFc], names[io] = "Fc_pos", "Fc_neg"
     singular = not f.condition < MAX_CONDITION
+    z = float(f.hac["critical_value"])
     for i, name in enumerate(names):
-        lo, hi, sd = _interval(th[name], float(cov[i, i]))
+        lo, hi, sd = _interval(th[name], float(cov[i, i]), z)
         ok = not singular
         reason = "" if ok else f"information matrix near singular (condition number {f.condition:.3g})"
         if ok and name in ("J", "Fc", "Fs", "vs", "delta", "Fc_pos", "Fc_neg") and hi - lo > abs(th[name]):
@@ -418,7 +421,8 @@ def _fit_info(f: LawFit, der: Derivatives, u: np.ndarray, used: np.ndarray, v_mi
         "filter": f"Butterworth order 4, zero-phase (filtfilt), central differences",
         "rms_residual": rms, "r2": 1.0 - float(e @ e) / ss_tot if ss_tot > 0 else None,
         "residual_lag1_autocorrelation": autocorrelation(e),
-        "interval": "95 %, estimate +- 1.96 sigma_HAC (Newey-West)",
+        "interval": "95 %, estimate +- c sigma_HAC (Newey-West; c the fixed-b critical value of Kiefer-Vogelsang)",
+        "critical_value": float(f.hac["critical_value"]),
         "hac_lags": int(f.hac["lags"]), "hac_rule": f.hac["rule"],
         "hac_over_ols_std": dict(zip(f.names, ratio)),
         "condition_number": f.condition,

@@ -17,6 +17,16 @@ Bandwidth rule (Andrews 1991, AR(1) plug-in for the Bartlett kernel): fit an AR(
 L = ⌈1.1447·(α·n)^{1/3}⌉ lags (capped at n/2). With ρ close to 1 this gives hundreds of lags at
 1 kHz, the correlation time of the residuals.
 
+Intervals: θ̂ ± c·σ_HAC with the fixed-b critical value c of Kiefer & Vogelsang (2005) for the
+bandwidth ratio b = L/n (:func:`fixed_b_critical_value`), which accounts for the estimation
+error of S itself (1.96 for b → 0; ≈ 2.2 at b = 0.08).
+
+Prewhitening (Andrews & Monahan 1992, optional): a VAR(1) h_t = A h_{t−1} + η_t is fitted to the
+scores (eigenvalues of A capped at 0.97), the kernel estimate S_η is formed from the whitened
+η_t and recoloured, S = (I − A)⁻¹ S_η (I − A)⁻ᵀ. With residual correlation times of tens of
+samples the Bartlett estimate alone is biased low (its weights shrink the long lags); the
+prewhitened one removes most of that bias.
+
 Examples
 --------
 White residuals: the HAC standard error of a mean is close to the ordinary one.
@@ -37,7 +47,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["newey_west", "andrews_bandwidth", "autocorrelation"]
+__all__ = ["newey_west", "andrews_bandwidth", "autocorrelation", "fixed_b_critical_value"]
 
 
 def autocorrelation(x: np.ndarray, lag: int = 1) -> float:
@@ -83,7 +93,8 @@ def _lagged_products(h: np.ndarray, L: int) -> np.ndarray:
     return out
 
 
-def newey_west(X: np.ndarray, e: np.ndarray, lags: int | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+def newey_west(X: np.ndarray, e: np.ndarray, lags: int | None = None, *,
+               prewhiten: bool = False) -> tuple[np.ndarray, dict[str, Any]]:
     """HAC covariance H⁻¹ S H⁻¹ of a least-squares estimate (module docstring).
 
     Parameters
@@ -94,6 +105,8 @@ def newey_west(X: np.ndarray, e: np.ndarray, lags: int | None = None) -> tuple[n
         (n,) residuals (zero at unused samples).
     lags
         Bandwidth L; ``None``: the Andrews rule.
+    prewhiten
+        VAR(1) prewhitening of the scores before the kernel estimate (module docstring).
 
     Returns
     -------
@@ -105,6 +118,15 @@ def newey_west(X: np.ndarray, e: np.ndarray, lags: int | None = None) -> tuple[n
     X = np.asarray(X, dtype=float)
     e = np.asarray(e, dtype=float)
     h = X * e[:, None]
+    A = np.zeros((h.shape[1], h.shape[1]))
+    if prewhiten:
+        # Andrews–Monahan (1992): VAR(1) prewhitening h_t = A h_{t−1} + η_t, HAC of η, recoloured
+        H0, H1 = h[:-1], h[1:]
+        A = np.linalg.lstsq(H0, H1, rcond=None)[0].T
+        ev = np.max(np.abs(np.linalg.eigvals(A)))
+        if ev > 0.97:                       # keep (I − A) well conditioned (their eigenvalue cap)
+            A = A * (0.97 / ev)
+        h = np.vstack([h[:1], H1 - H0 @ A.T])
     if lags is None:
         L, info = andrews_bandwidth(h)
     else:
@@ -112,6 +134,10 @@ def newey_west(X: np.ndarray, e: np.ndarray, lags: int | None = None) -> tuple[n
     G = _lagged_products(h, L)
     w = 1.0 - np.arange(1, L + 1) / (L + 1.0)
     S = G[0] + np.einsum("l,lij->ij", w, G[1:] + np.transpose(G[1:], (0, 2, 1)))
+    if prewhiten:
+        Ri = np.linalg.inv(np.eye(A.shape[0]) - A)
+        S = Ri @ S @ Ri.T
+        info["rule"] += ", VAR(1) prewhitening (Andrews-Monahan 1992)"
     Hinv = np.linalg.pinv(X.T @ X)
     cov = Hinv @ S @ Hinv
     cov = 0.5 * (cov + cov.T)
@@ -121,5 +147,14 @@ def newey_west(X: np.ndarray, e: np.ndarray, lags: int | None = None) -> tuple[n
     ols = s2 * Hinv
     with np.errstate(invalid="ignore", divide="ignore"):
         ratio = np.sqrt(np.diag(cov)) / np.sqrt(np.diag(ols))
-    info = {**info, "lags": L, "ols_cov": ols, "ratio": ratio}
+    info = {**info, "lags": L, "ols_cov": ols, "ratio": ratio, "critical_value": fixed_b_critical_value(L / X.shape[0])}
     return cov, info
+
+
+def fixed_b_critical_value(b: float) -> float:
+    """Two-sided 95 % critical value of the HAC t-statistic with the Bartlett kernel at bandwidth
+    ratio b = L/n (Kiefer & Vogelsang 2005, their polynomial fit:
+    1.96 + 2.9694 b + 0.4160 b² − 0.5324 b³); 1.96 at b = 0. The normal value ignores that the
+    long-run variance is itself estimated from a finite record; this one does not."""
+    b = min(max(float(b), 0.0), 1.0)
+    return 1.959963984540054 + 2.9694 * b + 0.4160 * b ** 2 - 0.5324 * b ** 3
