@@ -11,7 +11,7 @@ Examples
 --------
 >>> from workbench.identify.experiment import experiment_reference
 >>> ref = experiment_reference([0.01, 0.1], segment_s=0.5, dwell_s=0.2, accel=1.0, sample_rate=1000.0)
->>> round(float(ref.position[-1]), 12), float(max(ref.velocity)), ref.t.size > 2000
+>>> round(float(ref.position[-1]), 12), round(float(max(ref.velocity)), 12), ref.t.size > 2000
 (0.0, 0.1, True)
 """
 from __future__ import annotations
