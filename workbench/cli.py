@@ -1180,6 +1180,52 @@ def map_cmd(results: str = typer.Argument(..., help="Parquet file written by `wo
     typer.echo(text)
 
 
+@app.command()
+@guarded
+def identify(data: str = typer.Argument(..., help="Record: CSV with a header, or a MATLAB .mat file."),
+             out_dir: Optional[str] = typer.Option(None, "-o", "--output-dir",
+                                                   help="Write identification.json, plots (and scenario.toml)."),
+             columns: Optional[str] = typer.Option(None, "--columns",
+                                                   help="t=NAME,position=NAME,input=NAME[,reference=NAME]."),
+             input_gain: str = typer.Option("1", "--input-gain",
+                                            help="Force per unit of the recorded input (N/V), or a .mat variable name."),
+             law: str = typer.Option("auto", "--law", help="auto | coulomb | asymmetric | stribeck-exp | stribeck-rational"),
+             delta: Optional[str] = typer.Option(None, "--delta", help="Stribeck exponent: a number, or free (default)."),
+             cutoff: Optional[float] = typer.Option(None, "--cutoff", help="Differentiation filter cutoff [Hz] (default: from the data)."),
+             v_min: Optional[float] = typer.Option(None, "--v-min", help="Exclude |v| <= V_MIN (default: 5 sigma of the velocity noise)."),
+             loop: Optional[str] = typer.Option(None, "--loop", help="Recorded loop for the replay: kp=,kv=[,delay=1,umax=,kff=]."),
+             method: str = typer.Option("idim-ls", "--method", help="idim-ls (default)."),
+             rotary: bool = typer.Option(False, "--rotary", help="Units rad, N m, kg m^2 instead of m, N, kg."),
+             scenario_out: Optional[str] = typer.Option(None, "--scenario-out", help="Write the identified scenario (TOML)."),
+             json_out: bool = JsonOpt) -> None:
+    """Identify the axis and its friction law from measured data (IDIM-LS, 95 % HAC intervals)."""
+    from workbench.identify.report import run_identify
+
+    text, outputs = run_identify(data, out_dir=out_dir, columns=columns, input_gain=input_gain, law=law, delta=delta,
+                                 cutoff=cutoff, v_min=v_min, loop=loop, method=method, rotary=rotary,
+                                 scenario_out=scenario_out, json_out=json_out)
+    outputs.commit()
+    typer.echo(text)
+
+
+@app.command()
+@guarded
+def experiment(speeds: str = typer.Option(..., "--speeds", help="Plateau speeds: V1,V2,... or LO:HI:N (log-spaced)."),
+               output: str = typer.Option(..., "-o", "--output", help="Reference CSV to write."),
+               segment: float = typer.Option(1.0, "--segment", help="Duration of each constant-velocity plateau [s]."),
+               dwell: float = typer.Option(0.5, "--dwell", help="Rest between segments [s]."),
+               accel: Optional[float] = typer.Option(None, "--accel", help="Ramp acceleration (default: top speed in 0.1 s)."),
+               rate: float = typer.Option(1000.0, "--rate", help="Sample rate [Hz]."),
+               json_out: bool = JsonOpt) -> None:
+    """Write a reference for identifying the Stribeck curve (constant-velocity segments both ways)."""
+    from workbench.identify.report import run_experiment
+
+    text, outputs = run_experiment(speeds, output, segment=segment, dwell=dwell, accel=accel, rate=rate,
+                                   json_out=json_out)
+    outputs.commit()
+    typer.echo(text)
+
+
 def main() -> None:  # pragma: no cover - console entry point alias
     app()
 
