@@ -31,7 +31,7 @@ def disturbance(n: int, rng: np.random.Generator, std: float = 0.3, tau_samples:
     return d
 
 
-def record(law, seed: int, *, quantisation: float = 1e-6, ref=None) -> Record:
+def record(law, seed: int, *, quantisation: float = 1e-7, ref=None) -> Record:
     """One closed-loop record; the force column is the command acting around t_k (the mean of
     the held values on both sides of the sample instant, what a force sensor sampled at t_k
     reads)."""

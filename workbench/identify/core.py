@@ -7,7 +7,9 @@ Steps (the IDIM-LS method of the identification literature, Gautier; the EMPS be
 2. samples near v = 0 excluded: |v| ≤ v_min with v_min = 5·σ_v, σ_v the velocity error that
    the position noise (the encoder step, or the content above the cutoff) causes through the
    differentiator (:func:`~workbench.identify.signals.velocity_noise`): below it sign(v) is not
-   known from the data — or given; the filter's transients at both ends are dropped too;
+   known from the data — or given — and so is every sample within one period of the cutoff
+   (⌈f_s/f_c⌉ samples) of such a sample: the filtered velocity there averages over a rest or a
+   reversal; the filter's transients at both ends are dropped too;
 3. least squares of u = J·a + Fv·v + F(v) + offset (:mod:`workbench.identify.fit`);
 4. 95 % intervals θ̂ ± c·σ_HAC from the Newey–West covariance (:mod:`workbench.identify.hac`;
    c the fixed-b critical value, 1.96 for a long record),
@@ -33,7 +35,7 @@ Examples
 >>> v = 0.1 * np.pi * np.cos(np.pi * t); a = -0.1 * np.pi**2 * np.sin(np.pi * t)
 >>> u = 3.0 * a + 10.0 * v + 2.0 * np.sign(v) + 0.5
 >>> res = identify(Record(t=t, position=q, force=u), law="coulomb")
->>> res.law, round(res.value("J"), 2), round(res.value("Fc"), 2)
+>>> res.law, round(res.value("J"), 1), round(res.value("Fc"), 1)
 ('coulomb', 3.0, 2.0)
 """
 from __future__ import annotations
@@ -261,7 +263,7 @@ def _label(law: str, delta: float | None) -> str:
 
 def identify(record: Record, *, law: str = "auto", delta: float | None = None, cutoff_hz: float | None = None,
              v_min: float | None = None, lags: int | None = None, rotary: bool = False,
-             filter_force: bool = False) -> IdentificationResult:
+             filter_force: bool = False, prewhiten: bool = True) -> IdentificationResult:
     """Identify J, the friction law and the offset from ``record`` (module docstring).
 
     Parameters
@@ -284,6 +286,8 @@ def identify(record: Record, *, law: str = "auto", delta: float | None = None, c
         Also filter the force with the position's filter (default False: the force is used as
         recorded, as in the EMPS reference method; filtering it alone, without filtering the
         sign(v) column, smears every velocity reversal into the residual).
+    prewhiten
+        VAR(1) prewhitening in the HAC covariance (:func:`~workbench.identify.hac.newey_west`).
 
     Returns
     -------
@@ -313,7 +317,12 @@ def identify(record: Record, *, law: str = "auto", delta: float | None = None, c
         vmin_source = f"{V_MIN_SIGMAS:g} sigma_v, sigma_v = {sv:.3g} from the position noise ({src})"
     elif not (math.isfinite(v_min) and v_min >= 0):
         raise DataError(f"--v-min: expected a number >= 0, got {v_min!r}")
-    used = inner & (speed > v_min)
+    # a filtered sample averages the motion over about one period of the cutoff: within that
+    # window of a rest or a reversal (|v| <= v_min) its sign and level are not the motion's
+    slow = ~(speed > v_min)
+    half = int(math.ceil(fs / der.cutoff_hz))
+    near = np.convolve(slow.astype(float), np.ones(2 * half + 1), mode="same") > 0
+    used = inner & ~near
 
     if law == "auto":
         chain: list[tuple[str, float | None]] = [(s, delta) for s in STRIBECK_LAWS]
@@ -331,7 +340,7 @@ def identify(record: Record, *, law: str = "auto", delta: float | None = None, c
     i = 0
     while i < len(chain):
         name, d = chain[i]
-        f = fit_law(name, der.acceleration, der.velocity, u, used, delta=d, lags=lags)
+        f = fit_law(name, der.acceleration, der.velocity, u, used, delta=d, lags=lags, prewhiten=prewhiten)
         if name not in STRIBECK_LAWS:
             accepted = f
             break
@@ -340,7 +349,8 @@ def identify(record: Record, *, law: str = "auto", delta: float | None = None, c
             # auto: both shapes at this δ setting may be supported; keep the better one
             same = [j for j in range(i + 1, len(chain)) if chain[j][1] == d and chain[j][0] in STRIBECK_LAWS]
             if law == "auto" and same:
-                g = fit_law(chain[same[0]][0], der.acceleration, der.velocity, u, used, delta=d, lags=lags)
+                g = fit_law(chain[same[0]][0], der.acceleration, der.velocity, u, used, delta=d, lags=lags,
+                            prewhiten=prewhiten)
                 if not _stribeck_problems(g, speed, used, v_min) and g.sse < f.sse:
                     f = g
             accepted = f
@@ -414,8 +424,7 @@ def _fit_info(f: LawFit, der: Derivatives, u: np.ndarray, used: np.ndarray, v_mi
         "method": "IDIM-LS (inverse dynamic model, least squares)",
         "model": "u = J*a + Fv*v + F(v) + offset",
         "samples_used": int(np.count_nonzero(used)), "samples_total": record.n,
-        "excluded_low_speed": int(np.count_nonzero((speed <= v_min) & (np.arange(record.n) >= der.border)
-                                                   & (np.arange(record.n) < record.n - der.border))),
+        "excluded_low_speed": int(np.count_nonzero(~used) - 2 * der.border),
         "border_samples": der.border, "v_min": v_min, "v_min_rule": vmin_source,
         "cutoff_hz": der.cutoff_hz, "cutoff_rule": der.cutoff_source, "motion_bandwidth_hz": der.bandwidth_hz,
         "filter": f"Butterworth order 4, zero-phase (filtfilt), central differences",

@@ -24,7 +24,7 @@ import numpy as np
 
 from workbench.errors import DataError
 
-__all__ = ["Reference", "experiment_reference", "log_speeds"]
+__all__ = ["Reference", "experiment_reference", "log_speeds", "interleave"]
 
 
 @dataclass(frozen=True)
@@ -52,8 +52,29 @@ def log_speeds(lo: float, hi: float, n: int) -> list[float]:
     return [float(x) for x in np.geomspace(lo, hi, n)]
 
 
+def interleave(speeds: Sequence[float]) -> list[float]:
+    """Speeds in the order lowest, highest, second lowest, second highest, ...: every part of
+    the record sees slow and fast segments, so the contrast that separates Fc from Fv is not a
+    trend over the record (a trend-like regressor makes the long-run variance hard to estimate
+    from the residuals).
+
+    Examples
+    --------
+    >>> interleave([1, 2, 3, 4, 5])
+    [1, 5, 2, 4, 3]
+    """
+    sp = sorted(speeds)
+    out = []
+    while sp:
+        out.append(sp.pop(0))
+        if sp:
+            out.append(sp.pop())
+    return out
+
+
 def experiment_reference(speeds: Sequence[float], *, segment_s: float = 1.0, dwell_s: float = 0.5,
-                         accel: float | None = None, sample_rate: float = 1000.0) -> Reference:
+                         accel: float | None = None, sample_rate: float = 1000.0, repeats: int = 1,
+                         order: str = "interleaved") -> Reference:
     """Constant-velocity segments at ``speeds`` in both directions, with dwell (module docstring).
 
     Parameters
@@ -68,6 +89,10 @@ def experiment_reference(speeds: Sequence[float], *, segment_s: float = 1.0, dwe
         Ramp acceleration [m/s²]; default: the top speed reached in 0.1 s.
     sample_rate
         [Hz].
+    repeats
+        Number of passes through the speeds.
+    order
+        ``"interleaved"`` (:func:`interleave`, default) or ``"ascending"``.
 
     Returns
     -------
@@ -76,6 +101,11 @@ def experiment_reference(speeds: Sequence[float], *, segment_s: float = 1.0, dwe
     sp = sorted(float(s) for s in speeds)
     if not sp or any(not (math.isfinite(s) and s > 0) for s in sp):
         raise DataError(f"--speeds: expected positive finite speeds, got {list(speeds)!r}")
+    if order not in ("interleaved", "ascending"):
+        raise DataError(f"--order: expected interleaved or ascending, got {order!r}")
+    if not (isinstance(repeats, int) and 1 <= repeats <= 1000):
+        raise DataError(f"--repeats: expected an integer 1..1000, got {repeats!r}")
+    seq = (interleave(sp) if order == "interleaved" else sp) * repeats
     for name, val in (("--segment", segment_s), ("--dwell", dwell_s), ("--rate", sample_rate)):
         if not (math.isfinite(val) and val >= 0) or (name != "--dwell" and val <= 0):
             raise DataError(f"{name}: expected a positive number, got {val!r}")
@@ -84,7 +114,7 @@ def experiment_reference(speeds: Sequence[float], *, segment_s: float = 1.0, dwe
         raise DataError(f"--accel: expected a positive number, got {accel!r}")
     # piecewise-constant acceleration profile: (duration, acceleration)
     pieces: list[tuple[float, float]] = [(dwell_s, 0.0)]
-    for s in sp:
+    for s in seq:
         for sign in (1.0, -1.0):
             tr = s / acc
             pieces += [(tr, sign * acc), (segment_s, 0.0), (tr, -sign * acc), (dwell_s, 0.0)]

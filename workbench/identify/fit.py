@@ -9,7 +9,9 @@ levels are collinear; reported as Fc_pos = Fc + offset, Fc_neg = Fc − offset),
 
 The model is linear in (J, Fv, Fc, Fs − Fc, offset) for given (vs, δ): Coulomb+viscous is one
 linear least-squares solve; the Stribeck laws are a separable nonlinear least-squares problem,
-solved by variable projection (the linear parameters eliminated by a solve inside the residual)
+solved by variable projection (the linear parameters eliminated by a solve inside the residual;
+the constraint Fs ≥ Fc of the law is kept: where the unconstrained drop is negative the
+constrained optimum is the Coulomb fit)
 with :func:`scipy.optimize.least_squares` over (log vs, log δ), started from the best point of a
 grid. The covariance is the HAC sandwich of :mod:`workbench.identify.hac` with the full Jacobian
 at the optimum.
@@ -122,10 +124,10 @@ def _condition(Jm: np.ndarray) -> float:
 
 def _finish(law: str, delta_fixed: float | None, names: tuple[str, ...], theta: dict[str, float],
             Jfull: np.ndarray, u: np.ndarray, pred: np.ndarray, used: np.ndarray, lags: int | None,
-            T: np.ndarray | None = None, notes: tuple[str, ...] = ()) -> LawFit:
+            T: np.ndarray | None = None, notes: tuple[str, ...] = (), prewhiten: bool = True) -> LawFit:
     e = np.where(used, u - pred, 0.0)
     Jm = np.where(used[:, None], Jfull, 0.0)
-    cov, info = newey_west(Jm, e, lags)
+    cov, info = newey_west(Jm, e, lags, prewhiten=prewhiten)
     ols = info.pop("ols_cov")
     drop_var = float("nan")
     if T is not None:          # raw parameters → reported ones (Fs = Fc + drop)
@@ -137,7 +139,7 @@ def _finish(law: str, delta_fixed: float | None, names: tuple[str, ...], theta: 
 
 
 def fit_law(law: str, a: np.ndarray, v: np.ndarray, u: np.ndarray, used: np.ndarray, *,
-            delta: float | None = None, lags: int | None = None) -> LawFit:
+            delta: float | None = None, lags: int | None = None, prewhiten: bool = True) -> LawFit:
     """Fit ``law`` to u = J·a + Fv·v + F(v) + offset on the samples ``used`` (module docstring).
 
     Parameters
@@ -152,6 +154,8 @@ def fit_law(law: str, a: np.ndarray, v: np.ndarray, u: np.ndarray, used: np.ndar
         Stribeck laws: the fixed δ, or ``None`` to estimate it.
     lags
         HAC bandwidth (``None``: the Andrews rule).
+    prewhiten
+        VAR(1) prewhitening of the scores (:func:`~workbench.identify.hac.newey_west`).
     """
     if law not in LAWS:
         raise ValueError(f"--law: unknown law {law!r} (choose from auto, {', '.join(LAWS)})")
@@ -163,12 +167,13 @@ def fit_law(law: str, a: np.ndarray, v: np.ndarray, u: np.ndarray, used: np.ndar
     if law in ("coulomb", "asymmetric"):
         beta, *_ = np.linalg.lstsq(Xu, uu, rcond=None)
         theta = dict(zip(("J", "Fv", "Fc", "offset"), map(float, beta)))
-        return _finish(law, None, ("J", "Fv", "Fc", "offset"), theta, X, u, X @ beta, used, lags)
-    return _fit_stribeck(law, X, v, u, used, delta, lags)
+        return _finish(law, None, ("J", "Fv", "Fc", "offset"), theta, X, u, X @ beta, used, lags,
+                       prewhiten=prewhiten)
+    return _fit_stribeck(law, X, v, u, used, delta, lags, prewhiten)
 
 
 def _fit_stribeck(law: str, X: np.ndarray, v: np.ndarray, u: np.ndarray, used: np.ndarray,
-                  delta: float | None, lags: int | None) -> LawFit:
+                  delta: float | None, lags: int | None, prewhiten: bool = True) -> LawFit:
     from scipy.optimize import least_squares
 
     s_all = np.abs(v)
@@ -179,6 +184,9 @@ def _fit_stribeck(law: str, X: np.ndarray, v: np.ndarray, u: np.ndarray, used: n
     G0 = Xu.T @ Xu
     b0 = Xu.T @ uu
     ls = np.log(np.maximum(su, 1e-300))
+    b_c = np.linalg.solve(G0, b0)
+    coulomb = np.array([b_c[0], b_c[1], b_c[2], 0.0, b_c[3]])
+    r_coulomb = uu - Xu @ b_c
 
     def solve(p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         vs = math.exp(p[0])
@@ -195,6 +203,10 @@ def _fit_stribeck(law: str, X: np.ndarray, v: np.ndarray, u: np.ndarray, used: n
             beta4 = np.linalg.solve(G, rhs)
         except np.linalg.LinAlgError:
             beta4 = np.linalg.lstsq(G, rhs, rcond=None)[0]
+        if beta4[4] < 0:
+            # the law needs Fs >= Fc: with a negative drop the constrained optimum has drop = 0,
+            # the Coulomb fit (so a rising curve cannot masquerade as a Stribeck dip)
+            return coulomb, r_coulomb
         r = uu - Xu @ beta4[:4] - c * beta4[4]
         # order (J, Fv, Fc, drop, offset)
         return np.array([beta4[0], beta4[1], beta4[2], beta4[4], beta4[3]]), r
@@ -240,4 +252,4 @@ def _fit_stribeck(law: str, X: np.ndarray, v: np.ndarray, u: np.ndarray, used: n
     if vs <= lo_s * 0.0101 or vs >= hi_s * 9.99:
         notes.append(f"vs at its search bound {vs:.3g}")
     return _finish(law, None if free else float(delta), names, theta, Jfull, u, pred, used, lags, T=T,
-                   notes=tuple(notes))
+                   notes=tuple(notes), prewhiten=prewhiten)

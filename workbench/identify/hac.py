@@ -94,7 +94,7 @@ def _lagged_products(h: np.ndarray, L: int) -> np.ndarray:
 
 
 def newey_west(X: np.ndarray, e: np.ndarray, lags: int | None = None, *,
-               prewhiten: bool = False) -> tuple[np.ndarray, dict[str, Any]]:
+               prewhiten: bool = True) -> tuple[np.ndarray, dict[str, Any]]:
     """HAC covariance H⁻¹ S H⁻¹ of a least-squares estimate (module docstring).
 
     Parameters
