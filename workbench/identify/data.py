@@ -39,7 +39,7 @@ import numpy as np
 
 from workbench.errors import DataError
 
-__all__ = ["Record", "ROLES", "parse_columns", "load_record", "check_record"]
+__all__ = ["Record", "ROLES", "parse_columns", "parse_pairs", "load_record", "check_record"]
 
 #: column roles: required ones first
 ROLES = ("t", "position", "input", "reference")
@@ -104,6 +104,21 @@ class Record:
                 "force_range": [float(np.min(self.force)), float(np.max(self.force))]}
 
 
+def parse_pairs(text: str, option: str, names: str) -> dict[str, str]:
+    """``"A=x,B=y"`` → ``{"A": "x", "B": "y"}``; one-line :class:`DataError` naming ``option``
+    for an item without ``=`` (``names`` lists what may be given)."""
+    items: dict[str, str] = {}
+    for part in str(text).split(","):
+        part = part.strip()
+        if not part:
+            continue
+        if "=" not in part:
+            raise DataError(f"{option}: expected NAME=VALUE, got {part!r} ({names})")
+        key, _, value = part.partition("=")
+        items[key.strip()] = value.strip()
+    return items
+
+
 def parse_columns(text: str | Mapping[str, str] | None) -> dict[str, str]:
     """The role → column mapping from ``"t=time,position=qm,input=vir[,reference=qg]"``.
 
@@ -118,17 +133,7 @@ def parse_columns(text: str | Mapping[str, str] | None) -> dict[str, str]:
     out = {r: r for r in _REQUIRED}
     if text is None:
         return out
-    items = dict(text) if isinstance(text, Mapping) else None
-    if items is None:
-        items = {}
-        for part in str(text).split(","):
-            part = part.strip()
-            if not part:
-                continue
-            if "=" not in part:
-                raise DataError(f"--columns: expected ROLE=NAME, got {part!r} (roles: {', '.join(ROLES)})")
-            role, _, name = part.partition("=")
-            items[role.strip()] = name.strip()
+    items = dict(text) if isinstance(text, Mapping) else parse_pairs(text, "--columns", f"roles: {', '.join(ROLES)}")
     for role, name in items.items():
         if role not in ROLES:
             raise DataError(f"--columns: unknown role {role!r} (roles: {', '.join(ROLES)})")

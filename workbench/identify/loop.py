@@ -106,19 +106,15 @@ def parse_loop(text: str | Mapping[str, Any] | None, gain: float = 1.0) -> Casca
     record's input gain unless ``gain=`` is given)."""
     if text is None:
         return None
+    from workbench.identify.data import parse_pairs
+
     items: dict[str, Any] = dict(text) if isinstance(text, Mapping) else {}
     if not isinstance(text, Mapping):
-        for part in str(text).split(","):
-            part = part.strip()
-            if not part:
-                continue
-            if "=" not in part:
-                raise DataError(f"--loop: expected NAME=VALUE, got {part!r} (names: kp, kv, delay, umax, kff, gain)")
-            k, _, v = part.partition("=")
+        for k, v in parse_pairs(text, "--loop", "names: kp, kv, delay, umax, kff, gain").items():
             try:
-                items[k.strip()] = float(v)
+                items[k] = float(v)
             except ValueError:
-                raise DataError(f"--loop {k.strip()}: {v.strip()!r} is not a number") from None
+                raise DataError(f"--loop {k}: {v!r} is not a number") from None
     unknown = sorted(set(items) - {"kp", "kv", "delay", "umax", "kff", "gain"})
     if unknown:
         raise DataError(f"--loop: unknown name {unknown[0]!r} (names: kp, kv, delay, umax, kff, gain)")
