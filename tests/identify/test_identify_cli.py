@@ -104,3 +104,19 @@ def test_experiment_writes_a_reference(tmp_path):
     assert max(arr["velocity"]) == pytest.approx(0.1) and min(arr["velocity"]) == pytest.approx(-0.1)
     bad = runner.invoke(app, ["experiment", "--speeds", "-1,2", "-o", str(tmp_path / "x.csv")])
     assert bad.exit_code == 2 and not (tmp_path / "x.csv").exists()
+
+
+def test_law_without_finite_sector_bound_says_what_to_do():
+    """A Stribeck law with delta < 1 has no finite lambda (SPEC §1): the result says so and how to fix it."""
+    from types import SimpleNamespace
+
+    from workbench.identify.core import Parameter, _design_note
+
+    vals = {"J": 1.0, "Fv": 0.1, "Fc": 1.0, "Fs": 1.5, "vs": 0.01, "delta": 0.6, "offset": 0.0}
+    params = {k: Parameter(k, v, v, v, "", True) for k, v in vals.items()}
+    note = _design_note(SimpleNamespace(law="stribeck-exp"), params)
+    assert note["finite"] is False and "delta" in note["reason"] and "--delta 1" in note["what_to_do"]
+    params["delta"] = Parameter("delta", 2.0, 2.0, 2.0, "", True)
+    note = _design_note(SimpleNamespace(law="stribeck-exp"), params)
+    # lambda = -rho(2) (Fs - Fc)/vs, rho(2) = sqrt(2) exp(-1/2) (SPEC §1)
+    assert note["finite"] and abs(note["lambda"] + 2 ** 0.5 * 2.718281828459045 ** -0.5 * 0.5 / 0.01) < 1e-9

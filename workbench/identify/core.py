@@ -367,6 +367,7 @@ def identify(record: Record, *, law: str = "auto", delta: float | None = None, c
         raise IdentificationError("no law could be fitted")
     params = _parameters(accepted, rotary, law, rejected)
     fit_info = _fit_info(accepted, der, u, used, v_min, vmin_source, record, fallbacks, speed)
+    fit_info["sector_bound"] = _design_note(accepted, params)
     sig = Signals(t=record.t, position=der.position, velocity=der.velocity, acceleration=der.acceleration,
                   force=u, used=used, predicted=accepted.predicted, residual=accepted.residual)
     return IdentificationResult(law=accepted.law, requested=law, delta_fixed=accepted.delta_fixed,
@@ -411,6 +412,27 @@ def _parameters(f: LawFit, rotary: bool, requested: str, rejected: Mapping[str, 
                                  "fixed, not estimated" + (f" ({rejected['drop']})" if "drop" in rejected else ""))
     order = ("J", "Fv", "Fc", "Fs", "vs", "delta", "offset", "Fc_pos", "Fc_neg")
     return {k: out[k] for k in order if k in out}
+
+
+def _design_note(f: LawFit, params: Mapping[str, Parameter]) -> dict[str, Any]:
+    """λ of [6.5] of the identified law, or why the design theory does not apply and what to do."""
+    from workbench.errors import NoFiniteSectorBound
+    from workbench.models.friction import law_from_spec
+
+    th = {k: p.value for k, p in params.items()}
+    try:
+        if f.law in STRIBECK_LAWS:
+            law = law_from_spec(f.law, Fc=th["Fc"], Fs=th["Fs"], vs=th["vs"], delta=th["delta"])
+        else:
+            law = law_from_spec("coulomb", Fc=max(float(th.get("Fc") or th.get("Fc_pos") or 0.0), 0.0))
+        return {"lambda": float(law.sector_bound(include_viscous=False)), "finite": True}
+    except NoFiniteSectorBound as exc:
+        return {"lambda": None, "finite": False, "reason": exc.reason,
+                "what_to_do": "the SPR design needs a finite sector bound (SPEC §1): refit with --delta 1 (or any "
+                              "delta >= 1), or measure the low-speed branch of the Stribeck curve "
+                              "(`workbench experiment --speeds LO:HI:N`) so that delta is determined"}
+    except (TypeError, ValueError) as exc:
+        return {"lambda": None, "finite": False, "reason": str(exc)}
 
 
 def _fit_info(f: LawFit, der: Derivatives, u: np.ndarray, used: np.ndarray, v_min: float, vmin_source: str,

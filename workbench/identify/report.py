@@ -108,6 +108,9 @@ def run_identify(data: str, *, out_dir: str | None = None, columns: str | None =
                  f"{f['residual_lag1_autocorrelation']:.3f}, HAC lags {f['hac_lags']}, cutoff {f['cutoff_hz']:.4g} Hz")
     for fb in f["fallbacks"]:
         lines.append(f"  fell back from {fb['law']}: {fb['reason']}")
+    sb = f.get("sector_bound") or {}
+    if sb and not sb.get("finite"):
+        lines.append(f"  no finite sector bound: {sb.get('reason')}; {sb.get('what_to_do', '')}")
     if summary is not None:
         lines.append(f"  replay: rms position error {summary['rms_position_error']:.4g}, velocity "
                      f"{summary['rms_velocity_error']:.4g}, force {summary['rms_force_error']:.4g}")
