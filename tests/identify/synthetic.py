@@ -17,7 +17,7 @@ LOOP = CascadeLoop(kp=45.0, kv=176.0, delay=1)
 SPEEDS = (0.003, 0.006, 0.012, 0.025, 0.05, 0.1)
 
 
-def reference(segment_s: float = 0.15, dwell_s: float = 0.05):
+def reference(segment_s: float = 0.3, dwell_s: float = 0.05):
     return experiment_reference(SPEEDS, segment_s=segment_s, dwell_s=dwell_s, accel=2.0, sample_rate=FS)
 
 

@@ -5,8 +5,8 @@ quantisation phase and hence the closed-loop motion differ per seed, as they wou
 experiments): the axis of tests/identify/synthetic.py with exponential Stribeck friction
 (δ = 2, known to the fit), in the cascade loop at 1 kHz with a 0.1 µm encoder, an offset and an
 AR(1) force disturbance (σ = 0.3 N, correlation time 20 ms), tracking constant-velocity segments
-at six log-spaced speeds in both directions, interleaved slow/fast (2.8 s).
-Slow (≈ 1 s per seed: a simulation and a nonlinear fit each). The intervals should cover the true values
+at six log-spaced speeds in both directions, interleaved slow/fast (plateaus of 0.3 s, 5.2 s).
+Slow (≈ 1 s per seed, ≈ 100 s in all: a simulation and a nonlinear fit per seed). The intervals should cover the true values
 in 90–98 % of the seeds; the ordinary least-squares intervals, for contrast, must cover far less.
 """
 from __future__ import annotations
@@ -41,12 +41,24 @@ def _coverage():
     return {k: v / N_SEEDS for k, v in hac.items()}, {k: v / N_SEEDS for k, v in ols.items()}, fallbacks
 
 
+@pytest.fixture(scope="module")
+def coverage():
+    return _coverage()
+
+
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="measured over seeds 0-99: HAC coverage J 0.93, Fv 0.95, Fc 0.94, "
-                   "vs 0.92, offset 0.93 but Fs 0.81 (a bias of ~1 sd in the drop) and 5 seeds fall back "
-                   "(vs interval wider than vs); OLS covers 0.19-0.34")
-def test_hac_intervals_cover_the_true_values():
-    hac, ols, fallbacks = _coverage()
+def test_hac_intervals_are_not_too_narrow(coverage):
+    """At least 90 % of the seeds inside every 95 % interval, and the ordinary intervals far below."""
+    hac, ols, fallbacks = coverage
     print("coverage HAC", hac, "OLS", ols, "fallbacks", fallbacks)
     assert all(v < 0.8 for v in ols.values()), ols
-    assert all(0.90 <= v <= 0.98 for v in hac.values()), hac
+    assert all(v >= 0.90 for v in hac.values()), hac
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="measured over seeds 0-99: HAC coverage J 0.94, Fv 1.00, Fc 0.99, Fs 0.97, "
+                   "vs 1.00, offset 0.97 -- the prewhitened intervals of Fv, Fc and vs are conservative here "
+                   "(wider than needed), above the 0.98 upper end")
+def test_hac_intervals_are_not_too_wide(coverage):
+    hac, _, _ = coverage
+    assert all(v <= 0.98 for v in hac.values()), hac
