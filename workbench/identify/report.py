@@ -63,6 +63,10 @@ def run_identify(data: str, *, out_dir: str | None = None, columns: str | None =
     for path, ext in ((scenario_out, ".toml"),):
         if path is not None and not str(path).lower().endswith(ext):
             raise DataError(f"--scenario-out: expected a file name ending in {ext}, got {path!r}")
+    from workbench.identify.fit import LAWS
+
+    if law != "auto" and law not in LAWS:       # before reading the file
+        raise DataError(f"--law: unknown law {law!r} (choose from auto, {', '.join(LAWS)})")
     d = parse_delta(delta)
     rec = load_record(data, columns, input_gain)
     lp = parse_loop(loop, rec.input_gain)
