@@ -14,12 +14,14 @@ base; here ``except WorkbenchError`` catches every error raised on purpose.)
     │   ├── CompensatorError                                (sample-rate settings, export)
     │   ├── SweepError, MapError                            (workbench.sweep, workbench.maps)
     │   ├── OutputError (also an OSError)                   (workbench.io: cannot write -o)
+    │   ├── DataError                                       (workbench.identify: a bad record)
     │   └── (raised directly by the CLI for bad options)
     └── NumericalError (RuntimeError)  a computation failed: reported as a verdict, or the CLI
         │                              prints the reason and exits 1
         ├── FlowError, ShootingError                        (periodic orbits)
         ├── ContinuationError                               (continuation, tuning)
         │   └── HybridBVPError                              (hybrid BVP, fold curves)
+        ├── IdentificationError                             (workbench.identify: no law fitted)
         └── SynthesisError (also a ValueError)              (no certified design; ``kind``)
 
 :class:`SynthesisError` is the one class whose branch depends on its ``kind``: ``"input"``
@@ -53,7 +55,7 @@ from typing import Any
 __all__ = [
     "WorkbenchError", "InputError", "NumericalError", "exit_code", "printable",
     "PlantError", "ScenarioError", "ExpressionError", "NoFiniteSectorBound", "GainSetError",
-    "CompensatorError",
+    "CompensatorError", "DataError", "IdentificationError",
     "SweepError", "MapError", "OutputError",
     "FlowError", "ShootingError", "ContinuationError", "HybridBVPError", "SynthesisError", "STATUS_BY_KIND",
 ]
@@ -172,6 +174,11 @@ class OutputError(InputError, OSError):
     """
 
 
+class DataError(InputError):
+    """A measured record cannot be used (missing column, NaN, time not increasing, too short, ...);
+    the message is one line naming the file, the column and the value."""
+
+
 class NoFiniteSectorBound(InputError):
     """No finite λ satisfies the incremental sector condition [6.5] for this law.
 
@@ -187,6 +194,10 @@ class NoFiniteSectorBound(InputError):
 
 
 # ------------------------------------------------------------------------ numerical failure
+class IdentificationError(NumericalError):
+    """An identification failed numerically (no law could be fitted to the record)."""
+
+
 class FlowError(NumericalError):
     """The flow could not be evaluated (integration failure, Zeno, repulsive sliding, ...)."""
 
