@@ -163,9 +163,7 @@ WALK = [
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(os.environ.get("WORKBENCH_QUICK", "") not in ("", "0", "false", "no"),
-                    reason="the full walk costs ~6 CPU-minutes (three diagrams); CI runs the CLI cases and "
-                           "the r ∈ [12, 19] diagram above, `make test` without WORKBENCH_QUICK runs this")
+@pytest.mark.full  # ~6 CPU-minutes (three diagrams); the quick tier runs the CLI cases and the r ∈ [12, 19] diagram above
 @pytest.mark.parametrize("walk", WALK, ids=[w[0] for w in WALK])
 def test_one_truth_across_commands(walk):
     """Issue 13 item 2: for every value inside ``bifurcate``'s ``cycle_param_intervals`` the
