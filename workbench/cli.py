@@ -18,6 +18,7 @@ import typer
 import typer.core
 
 from workbench.errors import InputError, WorkbenchError
+from workbench.synthesis.defaults import DEFAULT_OBJECTIVE
 
 EXIT_PASS, EXIT_FAIL, EXIT_INPUT = 0, 1, 2
 
@@ -241,8 +242,21 @@ def _load(scenario: str, params: Optional[list[str]]) -> tuple[Any, dict[str, fl
 
     sc = load_scenario(scenario)
     overrides = parse_param_overrides(params)
-    sc.resolve(overrides)  # validates the names and values before any work starts
+    sc.resolve(overrides, partial=True)  # validates the names and values before any work starts
     return sc, overrides
+
+
+MaxErrorOpt = typer.Option(None, "--max-error", help="Largest acceptable steady-state error (position units): "
+                                                     "the verdict fails when the error bound exceeds it "
+                                                     "(default: the scenario's max_error, else none).")
+
+
+def _max_error(value: Optional[float]) -> Optional[float]:
+    import math
+
+    if value is not None and not (math.isfinite(value) and value > 0):
+        raise InputError(f"--max-error: expected a positive number, got {value!r}")
+    return value
 
 
 ParamOpt = typer.Option(None, "--param", "-p", help="Override a design or plant parameter: NAME=VALUE (repeatable).")
@@ -334,7 +348,7 @@ def _describe_data(scenario: str, params: Optional[list[str]] = None) -> dict[st
     from workbench.models.structures import get_structure
 
     sc, overrides = _load(scenario, params)
-    res = sc.resolve(overrides)
+    res = sc.resolve(overrides, partial=True)
     plant = sc.plant.describe(**{k: v for k, v in overrides.items() if k in sc.plant.params and k not in sc.design})
     sector = plant["sector_bound"]
     return {
@@ -347,6 +361,7 @@ def _describe_data(scenario: str, params: Optional[list[str]] = None) -> dict[st
         "structure_title": get_structure(sc.structure).title,
         "design": dict(res.design),
         "gains": res.gains_dict(),
+        "synthesised": list(sc.synthesised_gains),
         "compensation": res.compensation.describe() if get_structure(sc.structure).compensated else None,
         "lambda": sector.get("lambda"),
         "lambda_plus": sector.get("lambda_plus"),
@@ -362,6 +377,9 @@ def _closed_loop_data(sc: Any, res: Any) -> dict[str, Any]:
     """Symbolic closed loop (one contact) or the numeric p-contact loop (issue 15)."""
     if res.plant.contacts > 1:
         from workbench.verify.simulation.assemble_multi import scenario_loop
+
+        if sc.synthesised_gains:       # the numeric loop needs every gain
+            return {"contacts": res.plant.contacts, "pending": list(sc.synthesised_gains)}
 
         return {"contacts": res.plant.contacts, **scenario_loop(res).describe()}
     from workbench.verify.simulation.assemble import symbolic_closed_loop
@@ -382,6 +400,8 @@ def describe(scenario: str = typer.Argument(..., help="Built-in scenario name or
     from rich.console import Console
     from rich.table import Table
 
+    from workbench.models.friction import law_in_words
+
     con = _console()
     p = data["plant"]
     con.print(f"[bold]{_esc(data['scenario'])}[/bold] — {_esc(data['description'])}  ({_esc(data['reference'])})")
@@ -389,7 +409,7 @@ def describe(scenario: str = typer.Argument(..., help="Built-in scenario name or
     con.print(f"plant {_esc(p['name'])}: {_esc(p['description'])}")
     for key in ("A", "B", "C", "E"):
         con.print(f"  {key} = {_esc(_fmt_matrix(p[key]))}")
-    con.print(f"  friction: {_esc(p['friction'].get('name', p['friction']))}")
+    con.print(f"  friction: {_esc(law_in_words(p['friction']))}")
     sb = p["sector_bound"]
     if sb["finite"]:
         con.print(f"  sector bound λ = {sb['lambda']:.4f} (λ⁺ = {sb['lambda_plus']:.4f}, "
@@ -398,9 +418,8 @@ def describe(scenario: str = typer.Argument(..., help="Built-in scenario name or
         con.print(f"  sector bound: none — {_esc(sb['reason'])}")
     for j, (law, sb_j) in enumerate(zip(p.get("frictions", ()), p.get("sector_bounds", ()))):
         lam_j = f"λ{j + 1} = {sb_j['lambda']:.4f}" if sb_j["finite"] else f"no λ{j + 1}: {sb_j['reason']}"
-        con.print(f"  contact {j + 1}: {_esc(law.get('law', ''))} {_esc(law.get('parameters', ''))}, "
-                  f"{_esc(lam_j)} [6.5]")
-    if p.get("contacts", 1) > 1:
+        con.print(f"  contact {j + 1}: {_esc(law_in_words(law))}, {_esc(lam_j)} [6.5]")
+    if p.get("contacts", 1) > 1 and "pending" not in data["closed_loop"]:
         cl = data["closed_loop"]
         con.print(f"  closed loop (p = {cl['p']} contacts, z = {_esc(', '.join(cl['state_names']))}):")
         for key in ("A", "B", "C", "D", "G", "H"):
@@ -414,6 +433,8 @@ def describe(scenario: str = typer.Argument(..., help="Built-in scenario name or
         _add_row(table, k, f"{v:g}")
     for k, v in data["gains"].items():
         _add_row(table, f"gain {k}", _fmt_matrix(v))
+    for k in data.get("synthesised", ()):
+        _add_row(table, f"gain {k}", "synthesised (synthesize-and-verify)")
     con.print(table)
     _flush(con)
 
@@ -640,7 +661,9 @@ def _write_trajectory(path: Any, tr: Any, names: Any) -> None:
 @app.command()
 @guarded
 def synthesize(scenario: str = typer.Argument(..., help="Built-in scenario name or TOML file (structure S5)."),
-               objective: str = typer.Option("feasible", "--objective", help="feasible | max-decay | min-gain"),
+               objective: str = typer.Option(DEFAULT_OBJECTIVE, "--objective",
+                                             help="min-gain | feasible | max-decay (min-gain: the smallest gains "
+                                                  "certifying --decay, default half the slowest controller rate)"),
                decay: Optional[float] = typer.Option(None, "--decay", help="Required observer decay rate ε [1/s]."),
                robust: Optional[float] = typer.Option(None, "--robust", help="Impose the LMI on a ±PCT % parameter box."),
                controller: str = typer.Option("scenario", "--controller", help="scenario | lqr | place | lmi"),
@@ -769,7 +792,8 @@ def _report_out(report: Any, out_dir: Optional[str], json_out: bool, quiet: bool
                          "plots": {"time_response": str(d / names[0]), "phase_portrait": str(d / names[1])}}
         title = f"{report.scenario}: {report.verdict}"
         outputs.add(d / names[0], lambda tmp: plot_time_response(
-            e["loop"], e["trajectories"], tmp, bound=report.steady_state_error_bound, title=title))
+            e["loop"], e["trajectories"], tmp, bound=report.steady_state_error_bound, title=title,
+            plant=getattr(e.get("resolved"), "plant", None)))
         outputs.add(d / names[1], lambda tmp: plot_phase_portrait(
             e["loop"], e["trajectories"], tmp, bound=report.steady_state_error_bound,
             cycles=e.get("cycle_objects", ()), title=title))
@@ -816,11 +840,13 @@ def _render_report(data: dict[str, Any]) -> Any:
               f"verdict [bold {colour}]{_esc(data['verdict'])}[/]")
     for r in data["reasons"]:
         con.print(f"  - {_esc(r)}")
+    synthesised = set((data.get("synthesis") or {}).get("synthesised") or ())
     t = Table(title="gains")
     t.add_column("gain")
     t.add_column("value")
+    t.add_column("from")
     for k, v in data["gains"].items():
-        _add_row(t, k, _fmt_matrix(v))
+        _add_row(t, k, _fmt_matrix(v), "synthesised" if k in synthesised else "scenario")
     con.print(t)
     cert = data.get("certificate")
     if cert:
@@ -888,7 +914,7 @@ def _render_report(data: dict[str, Any]) -> Any:
 def synthesize_and_verify(
         scenario: str = typer.Argument("thesis-6.5-rotating-arm", help="Built-in scenario name or TOML file."),
         param: Optional[list[str]] = ParamOpt,
-        objective: str = typer.Option("min-gain", "--objective",
+        objective: str = typer.Option(DEFAULT_OBJECTIVE, "--objective",
                                       help="feasible | max-decay | min-gain (default: smallest gains for a decay of "
                                            "half the slowest controller rate)"),
         decay: Optional[float] = typer.Option(None, "--decay", help="Required observer decay rate [1/s]."),
@@ -898,6 +924,7 @@ def synthesize_and_verify(
         solver: str = typer.Option("CLARABEL", "--solver", help="LMI solver: CLARABEL | SCS."),
         out_dir: Optional[str] = typer.Option(None, "-o", "--output-dir", help="Write gains.json, report.json, plots."),
         seed: int = typer.Option(0, "--seed", help="Seed of the limit-cycle search."),
+        max_error: Optional[float] = MaxErrorOpt,
         wall_time: float = WallOpt, json_out: bool = JsonOpt, quiet: bool = QuietOpt) -> None:
     """The main job: synthesise (S5) or take fixed gains, check the certificate, verify. Exit 0 pass, 1 fail, 2 bad input."""
     from workbench.pipeline import synthesize_and_verify as run
@@ -905,7 +932,8 @@ def synthesize_and_verify(
     sc, overrides = _load(scenario, param)
     report = run(sc, overrides, objective=objective, decay=decay, robust_pct=robust, controller=controller,
                  controller_options=_controller_options(controller, poles, lambda: sc.plant.numeric().n),
-                 solver=_solver(solver), seed=seed, progress=_progress_enabled(json_out, quiet))
+                 solver=_solver(solver), seed=seed, progress=_progress_enabled(json_out, quiet),
+                 max_error=_max_error(max_error))
     _report_out(report, out_dir, json_out, quiet)
 
 
@@ -916,6 +944,7 @@ def verify(scenario: str = typer.Argument(..., help="Built-in scenario name or T
            param: Optional[list[str]] = ParamOpt,
            out_dir: Optional[str] = typer.Option(None, "-o", "--output-dir", help="Write report.json, gains.json, plots."),
            seed: int = typer.Option(0, "--seed", help="Seed of the limit-cycle search."),
+           max_error: Optional[float] = MaxErrorOpt,
            wall_time: float = WallOpt, json_out: bool = JsonOpt, quiet: bool = QuietOpt) -> None:
     """Verify a stored gain set (the verification half of the main job). Exit 0 pass, 1 fail, 2 bad input."""
     from workbench.pipeline import run_verification
@@ -927,7 +956,8 @@ def verify(scenario: str = typer.Argument(..., help="Built-in scenario name or T
         overrides = design_from_gainset(gains, sc) | overrides   # --param wins over the file
     report = run_verification(sc, overrides, gains=_gains_from_file(gains, sc), seed=seed,
                               progress=_progress_enabled(json_out, quiet),
-                              synthesis={"source": f"gain set {gains}" if gains else "scenario's gains"})
+                              synthesis={"source": f"gain set {gains}" if gains else "scenario's gains"},
+                              max_error=_max_error(max_error))
     _report_out(report, out_dir, json_out, quiet)
 
 

@@ -18,6 +18,7 @@ conditions, tolerances and the (absence of) regularisation used.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import time
@@ -27,9 +28,11 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from workbench.errors import ScenarioError
 from workbench.models.structures import STRUCTURES, get_structure
 from workbench.report import (SIM_ATOL, SIM_RTOL, VerificationReport, certificate_check, check_dict,
                               finite_or_none, linear_checks, search_box)
+from workbench.synthesis.defaults import DEFAULT_OBJECTIVE, default_decay_rate
 from workbench.synthesis.plant_data import PlantData
 
 if TYPE_CHECKING:   # the scenario module imports sympy: loaded on first use (a warm CLI simulate has none)
@@ -350,7 +353,8 @@ def search_reasons(search: Any) -> list[str]:
 def run_verification(scenario: str | Scenario, overrides: Mapping[str, float] | None = None, *,
                      gains: Mapping[str, Any] | None = None, quick: bool | None = None, seed: int = 0,
                      progress: bool = False, t_end: float | None = None,
-                     n_search: int | None = None, synthesis: Mapping[str, Any] | None = None) -> VerificationReport:
+                     n_search: int | None = None, synthesis: Mapping[str, Any] | None = None,
+                     max_error: float | None = None) -> VerificationReport:
     """Verify a scenario's closed loop (its own gains, or ``gains`` replacing them).
 
     Parameters
@@ -360,7 +364,8 @@ def run_verification(scenario: str | Scenario, overrides: Mapping[str, float] | 
     overrides
         Design or plant parameter values.
     gains
-        Gains replacing the scenario's (e.g. ``GainSet.gains_for_scenario()``).
+        Gains replacing the scenario's, plain numbers or arrays by key (e.g. ``{"N": [-8, -0.9]}``,
+        or ``gains_from_gainset("gains.json", scenario)`` for a stored gain set).
     quick
         Coarser limit-cycle search (8 instead of 32 initial states); default from
         ``WORKBENCH_QUICK``.
@@ -368,10 +373,56 @@ def run_verification(scenario: str | Scenario, overrides: Mapping[str, float] | 
         Seed of the space-filling search.
     t_end
         Simulation horizon [s] (default: the scenario's).
+    max_error
+        Largest acceptable steady-state error (default: the scenario's ``max_error``; None: no
+        requirement); see :func:`error_requirement`.
     """
+    sc = _as_scenario(scenario)
+    limit = sc.max_error if max_error is None else max_error
+    report = _run_verification(sc, overrides, gains=gains, quick=quick, seed=seed, progress=progress, t_end=t_end,
+                               n_search=n_search, synthesis=synthesis)
+    return report if limit is None else error_requirement(report, limit)
+
+
+def error_requirement(report: VerificationReport, max_error: float) -> VerificationReport:
+    """The report with the steady-state error requirement |e| ≤ ``max_error`` in its verdict.
+
+    The requirement holds when the equilibrium-set bound (the largest rest error of the loop,
+    every contact for p contacts) and every trajectory's final error are within ``max_error``;
+    otherwise the verdict is ``fail`` with the reason naming both numbers. The outcome is in
+    ``checks["max_error"]``.
+
+    Examples
+    --------
+    A bound of 0.1 rad against a requirement of 0.05 rad fails, naming both.
+    """
+    if not (isinstance(max_error, (int, float)) and math.isfinite(max_error) and max_error > 0):
+        raise ScenarioError(f"max_error: expected a positive number, got {max_error!r}")
+    bounds = report.steady_state_error_bound
+    bound_values = [float(b) for b in np.ravel([bounds])] if bounds is not None else []
+    finals = [abs(float(e)) for tr in report.trajectories for e in np.ravel([tr.get("final_error", 0.0)])
+              if e is not None]
+    worst_bound = max(bound_values, default=float("nan"))
+    worst_final = max(finals, default=float("nan"))
+    reasons = []
+    if bound_values and not worst_bound <= max_error:
+        reasons.append(f"steady-state error bound {worst_bound:.4g} exceeds max_error {max_error:.4g} "
+                       f"(the equilibrium set allows rest errors up to the bound)")
+    if finals and not worst_final <= max_error:
+        reasons.append(f"final error {worst_final:.4g} exceeds max_error {max_error:.4g}")
+    check = {"passed": not reasons, "max_error": float(max_error),
+             "bound": worst_bound if bound_values else None, "final_error": worst_final if finals else None}
+    return dataclasses.replace(report, verdict="fail" if (reasons or report.verdict != "pass") else "pass",
+                               reasons=tuple(report.reasons) + tuple(reasons),
+                               checks={**dict(report.checks), "max_error": check})
+
+
+def _run_verification(sc: Scenario, overrides: Mapping[str, float] | None = None, *,
+                      gains: Mapping[str, Any] | None = None, quick: bool | None = None, seed: int = 0,
+                      progress: bool = False, t_end: float | None = None,
+                      n_search: int | None = None, synthesis: Mapping[str, Any] | None = None) -> VerificationReport:
     timings: dict[str, float] = {}
     t_start = time.perf_counter()
-    sc = _as_scenario(scenario)
     quick = quick_mode() if quick is None else quick
     overrides = dict(overrides or {})
     res = sc.resolve(overrides, gains=gains)
@@ -503,7 +554,7 @@ def synthesis_inputs(scenario: str | Scenario, overrides: Mapping[str, float] | 
     numbers at these overrides; robust mode needs the symbolic plant)."""
     sc = _as_scenario(scenario)
     overrides = dict(overrides or {})
-    res = sc.resolve(overrides)
+    res = sc.resolve(overrides, partial=True)
     plant_over = {k: v for k, v in overrides.items() if k in sc.plant.params and k not in sc.design}
     N = np.asarray(res.gains["N"], dtype=float) if "N" in res.gains else None
     return SynthesisInputs(sc.name, sc.structure, PlantData.of(sc.plant, plant_over) if frozen else sc.plant, N,
@@ -511,7 +562,7 @@ def synthesis_inputs(scenario: str | Scenario, overrides: Mapping[str, float] | 
 
 
 def synthesize_gains(scenario: str | Scenario | SynthesisInputs, overrides: Mapping[str, float] | None = None, *,
-                     objective: str = "feasible", decay: float | None = None, robust_pct: float | None = None,
+                     objective: str = DEFAULT_OBJECTIVE, decay: float | None = None, robust_pct: float | None = None,
                      controller: str = "scenario", controller_options: Mapping[str, Any] | None = None,
                      solver: str = "CLARABEL") -> dict[str, Any]:
     """Synthesise the S5 gains: (L, k) by the KYP LMI [6.18], N from the scenario or designed.
@@ -522,7 +573,9 @@ def synthesize_gains(scenario: str | Scenario | SynthesisInputs, overrides: Mapp
 
     ``controller="scenario"`` keeps the scenario's N (certainty equivalence, Remark 6.4.1: any
     Hurwitz A + BN combines with the observer design); ``"lqr"``, ``"place"`` or ``"lmi"`` design
-    it. Returns the gain set's JSON (``status``, ``N``, ``L``, ``k``, ``lambda``, ``decay_rate``,
+    it. The defaults are the CLI's (``workbench synthesize``, ``synthesize-and-verify``): the
+    ``min-gain`` objective at the decay of :func:`default_decay` when ``decay`` is None, the
+    scenario's N. Returns the gain set's JSON (``status``, ``N``, ``L``, ``k``, ``lambda``, ``decay_rate``,
     ``certificate``, ``solver``, ``solve_time_s``, ...) with the :class:`GainSet` under
     ``"gainset"`` (not JSON). Raises :class:`workbench.synthesis.errors.SynthesisError` naming
     the failed condition when no certified design exists.
@@ -554,35 +607,40 @@ def default_decay(scenario: str | Scenario, overrides: Mapping[str, float] | Non
     unbounded unless the gains are bounded, so a decay target plus gain minimisation is the
     well-posed form of "a good observer").
     """
-    sc = _as_scenario(scenario)
-    res = sc.resolve(dict(overrides or {}))
-    eig = np.linalg.eigvals(res.plant.A + res.plant.B @ np.asarray(res.gains["N"], dtype=float))
-    return float(0.5 * np.min(np.abs(eig.real)))
+    res = _as_scenario(scenario).resolve(dict(overrides or {}), partial=True)
+    return default_decay_rate(res.plant.A, res.plant.B, res.gains["N"])
 
 
 def synthesize_and_verify(scenario: str | Scenario, overrides: Mapping[str, float] | None = None, *,
-                          objective: str = "min-gain", decay: float | None = None,
+                          objective: str = DEFAULT_OBJECTIVE, decay: float | None = None,
                           robust_pct: float | None = None, controller: str = "scenario",
                           controller_options: Mapping[str, Any] | None = None, solver: str = "CLARABEL",
-                          quick: bool | None = None, seed: int = 0, progress: bool = False) -> VerificationReport:
-    """The main job: synthesise (S5) or take the scenario's fixed gains, then verify."""
+                          quick: bool | None = None, seed: int = 0, progress: bool = False,
+                          max_error: float | None = None) -> VerificationReport:
+    """The main job: synthesise (S5) or take the scenario's fixed gains, then verify
+    (``max_error``: as in :func:`run_verification`)."""
     sc = _as_scenario(scenario)
     synthesis = None
     gains = None
     if get_structure(sc.structure).designable:
         t0 = time.perf_counter()
-        if decay is None and objective == "min-gain":
-            decay = default_decay(sc, overrides)
         syn = synthesize_gains(sc, overrides, objective=objective, decay=decay, robust_pct=robust_pct,
                                controller=controller, controller_options=controller_options, solver=solver)
         gains = {"N": syn["N"], "L": syn["L"], "k": syn["k"]}
         synthesis = {k: v for k, v in syn.items() if k != "gainset"}
         synthesis["wall_time_s"] = time.perf_counter() - t0
         synthesis["source"] = "KYP LMI (Clarabel), certificate checked independently"
+        # which gains came from the synthesis (and which of the scenario's own they replaced)
+        synthesis["synthesised"] = ["L", "k"] + ([] if controller == "scenario" else ["N"])
+        given = [k for k in synthesis["synthesised"] if k in sc.gains]
+        if given:
+            synthesis["replaced"] = given
     else:
         synthesis = {"source": f"scenario's fixed gains (structure {sc.structure} has no synthesis)"}
     report = run_verification(sc, overrides, gains=gains, quick=quick, seed=seed, progress=progress,
-                              synthesis=synthesis)
+                              synthesis=synthesis, max_error=max_error)
+    if gains is not None:
+        report = dataclasses.replace(report, extras={**report.extras, "gain_set": syn["gainset"]})
     return report
 
 

@@ -8,6 +8,7 @@ simulator applied, not a re-evaluation of the law.
 from __future__ import annotations
 
 import pathlib
+import re
 from typing import Any, Sequence
 
 import numpy as np
@@ -15,7 +16,90 @@ import numpy as np
 from workbench import style
 
 __all__ = ["forces_along", "plot_time_response", "plot_phase_portrait", "unit_forces_along",
-           "plot_contacts"]
+           "plot_contacts", "axis_labels", "control_along"]
+
+#: Force unit of a velocity unit (a linear axis in N, a joint in N·m).
+_FORCE_UNITS = {"m/s": "N", "mm/s": "N", "µm/s": "N", "um/s": "N", "rad/s": "N·m", "deg/s": "N·m",
+                "°/s": "N·m", "rev/s": "N·m", "rpm": "N·m"}
+
+
+def _unit(name: str) -> str | None:
+    """The unit in brackets at the end of a state name (``"velocity [m/s]"`` → ``"m/s"``)."""
+    m = re.search(r"\[([^\[\]]+)\]\s*$", str(name))
+    return m.group(1).strip() if m else None
+
+
+def _strip_unit(name: str) -> str:
+    return re.sub(r"\s*\[[^\[\]]+\]\s*$", "", str(name))
+
+
+def _row_name(names: Sequence[str], row: Any) -> str | None:
+    """The state name a row selects (one non-zero entry equal to 1), else None."""
+    row = np.asarray(row, dtype=float).ravel()
+    nz = np.flatnonzero(row)
+    if len(nz) == 1 and row[nz[0]] == 1.0 and nz[0] < len(names):
+        return str(names[nz[0]])
+    return None
+
+
+def axis_labels(loop: Any) -> dict[str, str]:
+    """Axis labels with units from the loop's state names (the plant's ``states``).
+
+    ``position``: the name of the measured position state; ``velocity``: the contact velocity v
+    with the unit of the velocity state it reads; ``force`` and ``input``: in the force unit of
+    that velocity (m/s → N, rad/s → N·m). A name without a ``[unit]`` gives the label
+    "(units of the model)".
+
+    Examples
+    --------
+    >>> from types import SimpleNamespace
+    >>> loop = SimpleNamespace(state_names=("position [m]", "velocity [m/s]"), position_index=0,
+    ...                        c=[0.0, 1.0])
+    >>> axis_labels(loop)["force"], axis_labels(loop)["velocity"]
+    ('force [N]', 'contact velocity v [m/s]')
+    """
+    names = tuple(getattr(loop, "state_names", ()) or ())
+    c = np.asarray(loop.C[0] if hasattr(loop, "frictions") else loop.c, dtype=float)
+    pos = str(names[loop.position_index]) if loop.position_index < len(names) else "position"
+    vel_name = _row_name(names, c)
+    v_unit = _unit(vel_name) if vel_name else None
+    if v_unit is None:                       # a velocity that mixes states: the position's unit per s
+        p_unit = _unit(pos)
+        v_unit = f"{p_unit}/s" if p_unit else None
+    f_unit = _FORCE_UNITS.get(v_unit or "")
+    units = lambda u: f" [{u}]" if u else " (units of the model)"
+    return {"position": pos if _unit(pos) else pos + units(None),
+            "velocity": "contact velocity v" + units(v_unit),
+            "force": "force" + units(f_unit),
+            "input": "control input u" + units(f_unit),
+            "time": "time [s]"}
+
+
+def control_along(loop: Any, traj: Any, plant: Any) -> np.ndarray | None:
+    """The control input u(t) the loop applied [N or N·m], from the plant rows of the loop.
+
+    With ẋ = A_p x + B(u − F) [6.9] and the loop's ż = A z − b F + d s F̂ (b = [B; 0]), the plant
+    rows give B u = (A z)[:n] − A_p x + d[:n]·s F̂, exact in every mode (the friction F cancels).
+    ``plant`` is the numeric plant (``A``, ``B``); None when it has several inputs or is missing.
+    """
+    if plant is None:
+        return None
+    Ap, B = np.asarray(plant.A, dtype=float), np.asarray(plant.B, dtype=float).reshape(len(plant.A), -1)
+    n = Ap.shape[0]
+    if B.shape[1] != 1 or not np.any(B):
+        return None
+    z = np.asarray(traj.z, dtype=float)
+    _, comp = forces_along(loop, traj)
+    d = np.asarray(loop.d, float) if getattr(loop, "d", None) is not None else np.zeros(z.shape[1])
+    Bu = (z @ np.asarray(loop.A, float).T)[:, :n] - z[:, :n] @ Ap.T + np.outer(comp, d[:n])
+    return Bu @ B[:, 0] / float(B[:, 0] @ B[:, 0])
+
+
+def _legend(ax: Any, fontsize: int) -> None:
+    """A legend outside the axes, on the right (never over the data); none without labels."""
+    handles, labels = ax.get_legend_handles_labels()
+    if labels:
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=fontsize, borderaxespad=0.0)
 
 
 def forces_along(loop: Any, traj: Any) -> tuple[np.ndarray, np.ndarray]:
@@ -47,41 +131,55 @@ def forces_along(loop: Any, traj: Any) -> tuple[np.ndarray, np.ndarray]:
 
 
 def plot_time_response(loop: Any, trajectories: Sequence[Any], path: str | pathlib.Path, *,
-                       bound: float | None = None, title: str = "", position_label: str = "position [rad]",
-                       velocity_label: str = "velocity [rad/s]") -> pathlib.Path:
-    """Position, true and estimated velocity, friction and compensation force against time."""
+                       bound: float | None = None, title: str = "", position_label: str | None = None,
+                       velocity_label: str | None = None, plant: Any = None) -> pathlib.Path:
+    """Position, true and estimated velocity, friction and compensation force, and (given the
+    ``plant``) the control input u against time, labelled in the units of the state names
+    (:func:`axis_labels`; ``position_label`` / ``velocity_label`` override them)."""
     if hasattr(loop, "frictions"):   # p contacts (workbench.verify.simulation.multi.MultiClosedLoop)
         return plot_contacts(loop, trajectories, path, bound=bound, title=title)
-    fig, ax = style.new_figure(3, 1, sharex=True, height=7.0)
+    labels = axis_labels(loop)
+    us = [control_along(loop, tr, plant) for tr in trajectories]
+    rows = 4 if any(u is not None for u in us) else 3
+    fig, ax = style.new_figure(rows, 1, sharex=True, height=2.2 * rows + 0.6)
     ax = ax[:, 0]
     c = np.asarray(loop.c, float)
     g = np.asarray(loop.g, float) if loop.g is not None else np.zeros_like(c)
     has_est = not loop.merged and np.any(g)
+    several = len(trajectories) > 1
     for i, tr in enumerate(trajectories):
         col = style.COLORS[i % len(style.COLORS)]
+        dark = "k" if not several else col
         t = np.asarray(tr.t)
         z = np.asarray(tr.z)
-        ax[0].plot(t, z[:, loop.position_index], color=col, label=f"run {i + 1}", **style.STABLE)
+        ax[0].plot(t, z[:, loop.position_index], color=col, label=f"run {i + 1}" if several else None,
+                   **style.STABLE)
         ax[1].plot(t, z @ c, color=col, label="contact velocity v" if i == 0 else None, **style.STABLE)
-        if has_est:
-            ax[1].plot(t, z @ g, color=col, alpha=0.6, label="estimate w (compensation input)" if i == 0 else None,
-                       **style.UNSTABLE)
+        if has_est:   # drawn on top, dashed and darker: visible where it follows v
+            ax[1].plot(t, z @ g, color=dark, alpha=0.8, zorder=3,
+                       label="estimate w (compensation input)" if i == 0 else None, **style.UNSTABLE)
         F, comp = forces_along(loop, tr)
-        ax[2].plot(t, F, color=col, label="friction F" if i == 0 else None, **style.STABLE)
+        ax[2].plot(t, F, color=col, alpha=0.55, label="friction F" if i == 0 else None,
+                   **(style.STABLE | {"linewidth": 2.6}))
         if np.any(comp):
-            ax[2].plot(t, comp, color=col, alpha=0.6, label="compensation s·F̂" if i == 0 else None,
+            ax[2].plot(t, comp, color=dark, zorder=3, label="compensation s·F̂" if i == 0 else None,
                        **style.UNSTABLE)
+        if rows == 4 and us[i] is not None:
+            ax[3].plot(t, us[i], color=col, label=f"run {i + 1}" if several else None, **style.STABLE)
     if bound is not None and np.isfinite(bound) and bound > 0:
         style.shade_interval(ax[0], -bound, bound, label="steady-state error bound")
-    return _finish(fig, ax, (position_label, velocity_label, "force [N·m]"), title, path, 8)
+    ylabels = [position_label or labels["position"], velocity_label or labels["velocity"], labels["force"]]
+    if rows == 4:
+        ylabels.append(labels["input"])
+    return _finish(fig, ax, ylabels, title, path, 8)
 
 
 def _finish(fig: Any, ax: Any, ylabels: Sequence[str], title: str, path: str | pathlib.Path,
             fontsize: int) -> pathlib.Path:
-    """Labels, legends and title of a stacked time-response figure; saves it."""
+    """Labels, legends (outside the axes) and title of a stacked time-response figure; saves it."""
     for a, label in zip(ax, ylabels):
         a.set_ylabel(label)
-        a.legend(loc="upper right", fontsize=fontsize)
+        _legend(a, fontsize)
     ax[-1].set_xlabel("time [s]")
     if title:
         ax[0].set_title(title)
@@ -90,16 +188,21 @@ def _finish(fig: Any, ax: Any, ylabels: Sequence[str], title: str, path: str | p
 
 def plot_phase_portrait(loop: Any, trajectories: Sequence[Any], path: str | pathlib.Path, *,
                         bound: float | None = None, cycles: Sequence[Any] = (), title: str = "",
-                        position_label: str = "position [rad]",
-                        velocity_label: str = "velocity [rad/s]") -> pathlib.Path:
-    """Position against contact velocity, the equilibrium set on v = 0, found cycles dashed/solid."""
+                        position_label: str | None = None,
+                        velocity_label: str | None = None) -> pathlib.Path:
+    """Position against contact velocity, the equilibrium set on v = 0, found cycles dashed/solid;
+    axes in the units of the state names (:func:`axis_labels`)."""
+    labels = axis_labels(loop)
+    position_label = position_label or labels["position"]
+    velocity_label = velocity_label or labels["velocity"]
+    several = len(trajectories) > 1
     fig, ax = style.new_figure(1, 1, height=4.5)
     ax = ax[0, 0]
     c = np.asarray(loop.C[0] if hasattr(loop, "frictions") else loop.c, float)   # p contacts: contact 1
     for i, tr in enumerate(trajectories):
         z = np.asarray(tr.z)
         ax.plot(z[:, loop.position_index], z @ c, color=style.COLORS[i % len(style.COLORS)],
-                label=f"run {i + 1}", linewidth=1.0)
+                label=f"run {i + 1}" if several else "trajectory", linewidth=1.0)
         ax.plot(z[0, loop.position_index], z[0] @ c, "o", color=style.COLORS[i % len(style.COLORS)], markersize=4)
     for j, orbit in enumerate(cycles):
         pts = getattr(orbit, "samples", None)
@@ -113,7 +216,7 @@ def plot_phase_portrait(loop: Any, trajectories: Sequence[Any], path: str | path
         ax.plot([-bound, bound], [0, 0], color="tab:red", linewidth=4, alpha=0.6, label="equilibrium set")
     ax.set_xlabel(position_label)
     ax.set_ylabel(velocity_label)
-    ax.legend(loc="upper right", fontsize=8)
+    _legend(ax, 8)
     if title:
         ax.set_title(title)
     return style.save(fig, path)
@@ -151,4 +254,12 @@ def plot_contacts(loop: Any, trajectories: Sequence[Any], path: str | pathlib.Pa
                            **style.UNSTABLE)
     if bound is not None and np.isfinite(bound) and bound > 0:
         style.shade_interval(ax[0], -bound, bound, label="steady-state error bound")
-    return _finish(fig, ax, ("output", "contact velocity", "force"), title, path, 7)
+    names = tuple(getattr(loop, "state_names", ()) or ())
+    out_name = _row_name(names, loop.output_rows[0]) if loop.output_rows.shape[0] else None
+    vel_name = _row_name(names, loop.C[0])
+    v_unit = _unit(vel_name) if vel_name else None
+    f_unit = _FORCE_UNITS.get(v_unit or "")
+    unit = lambda u: f" [{u}]" if u else " (units of the model)"
+    ylabels = ("output" + unit(_unit(out_name) if out_name else None), "contact velocity" + unit(v_unit),
+               "force" + unit(f_unit))
+    return _finish(fig, ax, ylabels, title, path, 7)

@@ -47,6 +47,18 @@ class VerificationReport:
     def passed(self) -> bool:
         return self.verdict == "pass"
 
+    @property
+    def gain_set(self) -> Any:
+        """The synthesised :class:`workbench.synthesis.gainset.GainSet` (``None`` when the
+        gains were the scenario's own): ``report.gain_set.save("gains.json")``,
+        ``report.gain_set.closed_loop_ss(plant)``."""
+        gs = self.extras.get("gain_set")
+        if gs is None and self.synthesis and "format" in self.synthesis:
+            from workbench.synthesis.gainset import GainSet
+
+            gs = GainSet.from_dict(self.synthesis)
+        return gs
+
     def to_dict(self) -> dict[str, Any]:
         return {
             "schema": "workbench.report/1",

@@ -67,6 +67,7 @@ Examples
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 import numbers
 from dataclasses import MISSING, dataclass, fields
 from typing import Any, ClassVar, Protocol, runtime_checkable
@@ -77,6 +78,7 @@ from numpy.typing import ArrayLike, NDArray
 from workbench.errors import NoFiniteSectorBound
 
 __all__ = [
+    "law_in_words",
     # protocol, errors
     "FrictionLaw", "NoFiniteSectorBound",
     # static laws
@@ -567,7 +569,12 @@ class CoulombStatic(_CoulombBranch, _Elementary):
         if self.Fs > self.Fc:
             raise NoFiniteSectorBound(
                 f"coulomb-static with Fs={self.Fs!r} > Fc={self.Fc!r}: the force drops "
-                "discontinuously from Fs at rest to Fc in slip [2.5], no finite lambda exists")
+                "discontinuously from Fs at rest to Fc in slip [2.5], no finite lambda exists; to "
+                "synthesise, identify a Stribeck curve from measurements (workbench identify), or "
+                "state the Stribeck velocity vs (law stribeck-exp: lambda = -rho(delta)(Fs - Fc)/vs "
+                f"[6.6], e.g. vs = 0.01 gives {-(self.Fs - self.Fc) / 0.01:.4g} for delta = 1), or "
+                "design for the Coulomb level (law coulomb) and verify that design on this law "
+                "(docs/scenario-format.md)")
         return 0.0
 
 
@@ -1022,6 +1029,33 @@ LAW_KINDS: dict[str, type] = {
     "stribeck-rational": RationalStribeck,
     "stribeck-sqrt": SqrtStribeck,
 }
+
+
+_LAW_WORDS = {"viscous": "viscous", "coulomb": "Coulomb", "coulomb-static": "Coulomb + static",
+              "stribeck-exp": "exponential Stribeck", "stribeck-rational": "rational Stribeck",
+              "stribeck-sqrt": "square-root Stribeck", "asymmetric": "asymmetric"}
+_FIELD_WORDS = {"delta": "δ"}
+
+
+def law_in_words(desc: Mapping[str, Any]) -> str:
+    """One line for a law's ``describe()`` dict: its name in words and its parameters rounded
+    to 4 significant digits (a zero viscous term left out), as ``workbench describe`` prints it.
+
+    Examples
+    --------
+    >>> law_in_words(law_from_spec("stribeck-exp", Fc=3.0, Fs=3.6, vs=0.01, delta=2.0).describe())
+    'exponential Stribeck: Fc = 3, Fs = 3.6, vs = 0.01, δ = 2'
+    >>> law_in_words(law_from_spec("coulomb", Fc=0.4, Fv=0.0030000000000000027).describe())
+    'Coulomb: Fc = 0.4, Fv = 0.003'
+    """
+    law = str(desc.get("law", "?"))
+    params = desc.get("parameters", {}) or {}
+    if law == "asymmetric":
+        return (f"asymmetric: for v > 0 {law_in_words(params['positive'])}; "
+                f"for v < 0 {law_in_words(params['negative'])}")
+    items = [f"{_FIELD_WORDS.get(k, k)} = {float(v):.4g}" for k, v in params.items()
+             if not (k == "Fv" and float(v) == 0.0)]
+    return _LAW_WORDS.get(law, law) + (": " + ", ".join(items) if items else "")
 
 
 def law_from_spec(kind: str, **fields_: float) -> _StaticLaw:

@@ -52,7 +52,7 @@ __all__ = ["ScenarioError", "Scenario", "ResolvedScenario", "InitialCondition", 
 #: ``workbench.models.structures``; re-exported here for old imports).
 
 _TOP_KEYS = {"name", "description", "reference", "structure", "t_end", "plant", "compensation", "design",
-             "gains", "initial", "notes"}
+             "gains", "initial", "notes", "max_error"}
 _PLANT_KEYS = {"library", "params", "A", "B", "C", "E", "Bf", "friction", "states", "outputs", "positive",
                "name"}
 #: Structures with a p-contact form (workbench.verify.simulation.assemble_multi).
@@ -107,6 +107,10 @@ class Scenario:
         Simulation horizon [s].
     compensation
         Friction law used by the compensation F̂ (``None``: the plant's law).
+    max_error
+        Largest acceptable steady-state position error [units of the position state]: the
+        verdict fails when the equilibrium-set bound (or a final error) exceeds it
+        (``None``: no requirement).
     """
 
     name: str
@@ -122,6 +126,44 @@ class Scenario:
     source: str = "<memory>"
     notes: str = ""
     compensations: tuple[FrictionSpec, ...] = ()
+    max_error: float | None = None
+
+    def __post_init__(self) -> None:
+        # The Python route takes what a scenario file takes: plain numbers, strings of
+        # expressions, (nested) lists, placement tables and [x0] lists are normalised to the
+        # parsed forms (sympy expressions, tuples, GainRule, InitialCondition), the structure's
+        # default gains and design parameters filled in, as parse_scenario does for TOML.
+        if self.structure not in STRUCTURES:
+            raise _fail(f"structure: unknown structure {_short(self.structure)} (choose from {', '.join(STRUCTURES)})")
+        spec = get_structure(self.structure)
+        design = dict(spec.default_design)
+        for k, v in dict(self.design).items():
+            design[k] = _finite(v, f"design.{k}")
+        names = set(design) | set(self.plant.params)
+        gains = {}
+        for key, raw in (dict(spec.default_gains) | dict(self.gains)).items():
+            if key not in spec.gains:
+                raise _fail(f"gains.{key}: not a gain of structure {self.structure} (expected {', '.join(spec.gains)})")
+            gains[key] = raw if _is_parsed_gain(raw) else _parse_gain(key, _plain(raw), names)
+        xhat_len = spec.observer_size(self.plant.n)
+        initial = tuple(ic if isinstance(ic, InitialCondition) else _initial_condition(ic, i, xhat_len)
+                        for i, ic in enumerate(self.initial))
+        object.__setattr__(self, "design", MappingProxyType(design))
+        object.__setattr__(self, "gains", MappingProxyType(gains))
+        object.__setattr__(self, "initial", initial)
+        object.__setattr__(self, "t_end", _finite(self.t_end, "t_end"))
+        if self.max_error is not None:
+            e = _finite(self.max_error, "max_error")
+            if not e > 0:
+                raise _fail(f"max_error: expected a positive number, got {_short(self.max_error)}")
+            object.__setattr__(self, "max_error", e)
+
+    @property
+    def synthesised_gains(self) -> tuple[str, ...]:
+        """Gains the structure synthesises that this scenario leaves out (S5 without L, k): the
+        main job fills them in; :meth:`resolve` needs them given otherwise."""
+        spec = get_structure(self.structure)
+        return tuple(k for k in SYNTHESISED_GAINS if spec.designable and k in spec.gains and k not in self.gains)
 
     @property
     def contacts(self) -> int:
@@ -144,7 +186,7 @@ class Scenario:
         return set(self.design) | set(self.plant.params)
 
     def resolve(self, overrides: Mapping[str, float] | None = None,
-                gains: Mapping[str, Any] | None = None) -> "ResolvedScenario":
+                gains: Mapping[str, Any] | None = None, *, partial: bool = False) -> "ResolvedScenario":
         """Evaluate the scenario at design/plant parameter ``overrides``.
 
         Parameters
@@ -152,8 +194,12 @@ class Scenario:
         overrides
             Name → value for design parameters or plant parameters.
         gains
-            Gains that replace the scenario's own (e.g. from a synthesised gain set); shapes are
-            validated against the structure.
+            Gains that replace the scenario's own (e.g. from a synthesised gain set, or plain
+            numbers); shapes are validated against the structure.
+        partial
+            Allow the synthesised gains the scenario leaves out (:attr:`synthesised_gains`) to
+            stay missing (what synthesis needs: the plant and N); otherwise a missing gain is a
+            :class:`ScenarioError` naming it.
         """
         overrides = dict(overrides or {})
         unknown = sorted(set(overrides) - self.names())
@@ -179,6 +225,11 @@ class Scenario:
                     raise ScenarioError(f"gains.{key}: not a gain of structure {self.structure}")
                 evaluated[key] = _check_shape(key, np.asarray(value, dtype=float), STRUCTURES[self.structure].gains[key],
                                               num.n, num.C.shape[0], num.contacts)
+        missing = [k for k in STRUCTURES[self.structure].gains if k not in evaluated]
+        if missing and not partial:
+            raise ScenarioError(f"gains.{missing[0]}: not given; structure {self.structure} synthesises "
+                                f"{', '.join(missing)} (workbench synthesize-and-verify, or "
+                                f"workbench verify --gains gains.json), or give them in [gains]")
         law = num.friction
         try:
             comp = self.compensation.build(values) if self.compensation is not None else law
@@ -466,6 +517,50 @@ def _parse_plant(raw: Any) -> FrictionalPlant:
     return plant
 
 
+#: Gains a designable structure's synthesis computes (S5: the observer gains, KYP LMI [6.18]); a
+#: scenario may leave them out.
+SYNTHESISED_GAINS = ("L", "k")
+
+
+def _is_parsed_gain(x: Any) -> bool:
+    """True for the parsed form of a gain: a GainRule, a sympy expression, tuples of them."""
+    if isinstance(x, (GainRule, sp.Basic)):
+        return True
+    return isinstance(x, tuple) and bool(x) and all(_is_parsed_gain(y) for y in x)
+
+
+def _plain(x: Any) -> Any:
+    """A gain given in Python as the TOML parser would see it: arrays and tuples as lists,
+    NumPy scalars as floats."""
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    if isinstance(x, tuple):
+        return [_plain(y) for y in x]
+    if isinstance(x, list):
+        return [_plain(y) for y in x]
+    if isinstance(x, np.generic):
+        return x.item()
+    return x
+
+
+def _initial_condition(raw: Any, i: int, xhat_len: int) -> InitialCondition:
+    """An initial condition given as a list of numbers (x0; the observer starts at 0) or a dict
+    ``{"x0": [...], "xhat0": [...]}``."""
+    if isinstance(raw, Mapping):
+        extra = set(raw) - {"x0", "xhat0"}
+        if extra:
+            raise _fail(f"initial[{i}]: unknown key {_short(sorted(extra)[0])}")
+        x0, xh = raw.get("x0"), raw.get("xhat0", [0.0] * xhat_len)
+    else:
+        x0, xh = raw, [0.0] * xhat_len
+    try:
+        x0v = tuple(_finite(_plain(v), f"initial[{i}].x0") for v in np.asarray(x0, dtype=object).reshape(-1))
+        xhv = tuple(_finite(_plain(v), f"initial[{i}].xhat0") for v in np.asarray(xh, dtype=object).reshape(-1))
+    except (TypeError, ValueError):
+        raise _fail(f"initial[{i}]: expected x0 as a list of numbers, got {_short(raw)}") from None
+    return InitialCondition(x0v, xhv)
+
+
 def _parse_gain(key: str, raw: Any, names: set[str]) -> Any:
     path = f"gains.{key}"
     try:
@@ -560,9 +655,9 @@ def parse_scenario(data: Mapping[str, Any], *, source: str = "<memory>", evaluat
             raise _fail(f"gains.{key}: not a gain of structure {structure} (expected {', '.join(allowed)})")
     merged = dict(spec.default_gains) | dict(gains_raw)
     for key in allowed:
-        if key not in merged:
+        if key not in merged and not (spec.designable and key in SYNTHESISED_GAINS):
             raise _fail(f"gains.{key}: missing (structure {structure} needs {', '.join(allowed)})")
-    gains = {key: _parse_gain(key, merged[key], names) for key in allowed}
+    gains = {key: _parse_gain(key, merged[key], names) for key in allowed if key in merged}
     scale_key = spec.scale
     if scale_key is not None:
         scale_expr = gains[scale_key]
@@ -614,9 +709,10 @@ def parse_scenario(data: Mapping[str, Any], *, source: str = "<memory>", evaluat
     scenario = Scenario(name=name, plant=plant, structure=structure, gains=MappingProxyType(gains),
                         design=MappingProxyType(design), initial=tuple(initial), t_end=t_end,
                         description=str(data.get("description", "")), reference=str(data.get("reference", "")),
-                        compensation=comp, source=source, notes=str(data.get("notes", "")), compensations=comps)
+                        compensation=comp, source=source, notes=str(data.get("notes", "")), compensations=comps,
+                        max_error=data.get("max_error"))
     if evaluate:
-        scenario.resolve()  # evaluate every gain once at the defaults: errors surface at load time
+        scenario.resolve(partial=True)  # evaluate every gain once at the defaults: errors surface at load time
     return scenario
 
 

@@ -27,6 +27,7 @@ from .certificate import Certificate, frequency_margin, hurwitz_margin, verify_c
 from .controller import ControllerDesign, check_controller, design_controller
 from workbench.models.structures import S4, S5
 
+from .defaults import DEFAULT_OBJECTIVE, default_decay_rate
 from .errors import SynthesisError
 from .gainset import GainSet
 from .plant_data import plant_arrays
@@ -34,7 +35,7 @@ from .kyp import ObserverDesign, certify_observer, synthesize_observer
 from .reduced import design_reduced_order
 
 __all__ = ["synthesize", "synthesize_reduced_order", "certify_plant_gains", "box_vertices", "plant_arrays",
-           "MAX_ROBUST_PARAMS"]
+           "MAX_ROBUST_PARAMS", "DEFAULT_OBJECTIVE", "default_decay_rate"]
 
 #: at most 2**MAX_ROBUST_PARAMS vertices.
 MAX_ROBUST_PARAMS = 12
@@ -126,7 +127,7 @@ def _controller(method: Any, opts: Mapping[str, Any] | None, A: np.ndarray, B: n
     return des
 
 
-def synthesize(plant: Any, *, objective: str = "feasible", decay: float | None = None,
+def synthesize(plant: Any, *, objective: str = DEFAULT_OBJECTIVE, decay: float | None = None,
                robust_pct: float | None = None, robust_params: Sequence[str] | None = None,
                params: Mapping[str, float] | None = None, controller: Any = "lqr",
                controller_options: Mapping[str, Any] | None = None, k_bound: float | None = None,
@@ -139,7 +140,9 @@ def synthesize(plant: Any, *, objective: str = "feasible", decay: float | None =
     plant : object
         See the module docstring.
     objective, decay, k_bound, L_bound, solver
-        As in :func:`workbench.synthesis.kyp.synthesize_observer` (decay in 1/s).
+        As in :func:`workbench.synthesis.kyp.synthesize_observer` (decay in 1/s). Default:
+        :data:`DEFAULT_OBJECTIVE` (``min-gain``) with, when ``decay`` is None, the decay of
+        :func:`default_decay_rate` for the controller's N (the CLI's defaults).
     robust_pct : float, optional
         Half-width of the uncertainty box in percent of each nominal parameter.
     robust_params : sequence of str, optional
@@ -149,7 +152,8 @@ def synthesize(plant: Any, *, objective: str = "feasible", decay: float | None =
     controller : {"lqr", "place", "lmi"} or array
         Controller method (N = −K of python-control) or an explicit N; options in
         ``controller_options`` (``Q``, ``R`` / ``poles`` / ``decay``, ``min_damping``, ``N_bound``).
-        Default: LQR with Q = I, R = I.
+        Default: LQR with Q = I, R = I (a bare plant has no controller of its own; a
+        scenario's N is kept by ``workbench.pipeline.synthesize_gains``, or pass it here).
     n_samples, seed : int
         Robust mode: random interior points re-checked with the P-free certificate.
     plant_name : str, optional
@@ -195,11 +199,15 @@ def synthesize(plant: Any, *, objective: str = "feasible", decay: float | None =
             label = "sample " + ", ".join(f"{k}={v:.4g}" for k, v in sp_.items())
             sn = plant_arrays(_numeric(plant, {**dict(params or {}), **sp_}, label), label)
             samples.append({"label": label, **sn})
+    # the controller first (certainty equivalence, Remark 6.4.1): min-gain's default decay needs N
+    ctrl = _controller(controller, controller_options, A, B,
+                       vert_AB + [(s["A"], s["B"]) for s in samples])
+    decay_source = "given"
+    if decay is None and objective == "min-gain":
+        decay, decay_source = default_decay_rate(A, B, ctrl.N), "default: 0.5·min|Re λ(A + BN)|"
     des: ObserverDesign = synthesize_observer(A, Bf, C, Ef, lam, objective=objective, decay=decay, k_bound=k_bound,
                                               L_bound=L_bound, vertices=vertices, solver=solver, n_freq=n_freq)
     sample_summary = _check_samples(des, samples, C, Ef, n_freq, Bf) if samples else None
-    ctrl = _controller(controller, controller_options, A, B,
-                       vert_AB + [(s["A"], s["B"]) for s in samples])
     cert = des.certificate_summary()
     cert["checks"] = {**cert["checks"], **{c.name: c.to_dict() for c in ctrl.checks}}
     cert["controller"] = ctrl.to_dict()
@@ -207,7 +215,8 @@ def synthesize(plant: Any, *, objective: str = "feasible", decay: float | None =
         cert["samples"] = sample_summary
     cert["passed"] = bool(cert["passed"] and ctrl.passed)
     record: dict[str, Any] = {
-        "objective": objective, "decay": decay, "k_bound": k_bound, "L_bound": L_bound,
+        "objective": objective, "decay": decay, "decay_source": decay_source if decay is not None else None,
+        "k_bound": k_bound, "L_bound": L_bound,
         "robust_pct": robust_pct, "robust_params": names_used or None,
         "n_vertices": len(vparams) if vparams else 0, "n_samples": len(samples),
         "overrides": dict(params or {}), "plant_params": nom["params"], "bounds": des.bounds,

@@ -110,6 +110,11 @@ def _strict_json(x: Mapping[str, Any], name: str) -> dict[str, Any]:
         raise GainSetError(f"gain set field '{field_name}': {reason}") from None
 
 
+#: Fields a verification report adds to the gain set it embeds as ``synthesis`` (report.json,
+#: docs/cli.md); :meth:`GainSet.from_dict` accepts and ignores them.
+REPORT_FIELDS = frozenset({"controller", "scenario", "wall_time_s", "source", "synthesised", "replaced"})
+
+
 @dataclass(frozen=True)
 class GainSet:
     """Gains of one closed-loop structure with their design record.
@@ -298,7 +303,8 @@ class GainSet:
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> "GainSet":
-        """Validate and build from a parsed JSON object."""
+        """Validate and build from a parsed JSON object: a gain set file, or the ``synthesis``
+        object of a verification report (whose :data:`REPORT_FIELDS` are ignored)."""
         if not isinstance(d, Mapping):
             raise GainSetError("gain set: top level must be a JSON object")
         if d.get("format") != FORMAT:
@@ -312,7 +318,7 @@ class GainSet:
         known = {"format", "format_version", "structure", "plant", "n", "m", "p", "state_names", "N", "L", "k",
                  "lambda", "lambda_design", "decay_rate", "params", "certificate", "solver", "solver_status",
                  "solve_time_s", "package_version", "created", "status"}
-        extra = sorted(set(d) - known)
+        extra = sorted(set(d) - known - REPORT_FIELDS)
         if extra:
             raise GainSetError(f"gain set field '{extra[0]}': unknown field")
         n, m, p = d["n"], d["m"], d["p"]
