@@ -3,13 +3,17 @@
 Each module defines ``run() -> list[dict]``; every entry has ``name``, ``baseline``,
 ``time_s``, ``baseline_time_s``, ``ratio`` (baseline time / our time) and ``accuracy``
 (how the two results compare), all measured in the same run. The table is printed and
-written to ``benchmarks/results.json``.
+written to ``benchmarks/results.json`` and, as the page a reader opens, ``benchmarks/RESULTS.md``
+(with the machine it ran on: a time is only comparable with the baseline of the same run).
 """
 from __future__ import annotations
 
+import datetime
 import importlib
 import json
+import os
 import pathlib
+import platform
 import sys
 
 REQUIRED = ("name", "baseline", "time_s", "baseline_time_s", "ratio", "accuracy")
@@ -36,8 +40,34 @@ def main(argv: list[str] | None = None) -> int:
     tmp = out.with_suffix(".json.tmp")
     tmp.write_text(json.dumps(entries, indent=2, default=float))
     tmp.replace(out)
-    print(f"wrote {out}")
+    md = here / "RESULTS.md"
+    tmp = md.with_suffix(".md.tmp")
+    tmp.write_text(results_markdown(entries))
+    tmp.replace(md)
+    print(f"wrote {out} and {md}")
     return 0
+
+
+def results_markdown(entries: list[dict]) -> str:
+    """``benchmarks/RESULTS.md``: one row per entry, with when and where it was measured."""
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    lines = [
+        "# Benchmark results",
+        "",
+        "Written by `make bench` (`benchmarks/run.py`); do not edit. Each time is compared with a",
+        "baseline measured in the same run on the same machine; only the ratio carries over.",
+        "",
+        f"Measured {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC on "
+        f"{platform.machine()}, {os.cpu_count()} CPUs, load {load:.2f}, Python {platform.python_version()}.",
+        "",
+        "| benchmark | time [s] | baseline | baseline time [s] | ratio | accuracy |",
+        "|---|---:|---|---:|---:|---|",
+    ]
+    for e in entries:
+        cells = [str(e["name"]), f"{float(e['time_s']):.4g}", str(e["baseline"]),
+                 f"{float(e['baseline_time_s']):.4g}", f"{float(e['ratio']):.3g}×", str(e["accuracy"])]
+        lines.append("| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |")
+    return "\n".join(lines) + "\n"
 
 
 if __name__ == "__main__":

@@ -9,7 +9,8 @@ staged file                 from
 ``index.md``, ``api.md``,   ``docs/site/`` (the landing page includes ``README.md``)
 ``notebooks.md``
 ``README.md``               the repository's README
-``docs/*.md``               ``docs/ARCHITECTURE.md``, ``cli.md``, ``scenario-format.md``
+``docs/*.md``               ``docs/first-plant.md``, ``ARCHITECTURE.md``, ``cli.md``,
+                            ``scenario-format.md``, ``reliability.md``
 ``spec.md``                 ``SPEC.md`` when reachable (``$WORKBENCH_SPEC``, ``../shared/SPEC.md``
                             next to this checkout or next to the main checkout of its git
                             repository), else a page saying where it lives. Never copied into
@@ -41,7 +42,7 @@ import time
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 SITE = ROOT / "docs" / "site"
-MATHS = ("ARCHITECTURE.md", "cli.md", "scenario-format.md")
+MATHS = ("first-plant.md", "ARCHITECTURE.md", "cli.md", "scenario-format.md", "reliability.md")
 
 SPEC_FALLBACK = """# SPEC (technical reference)
 

@@ -42,6 +42,7 @@ NOTEBOOKS: dict[str, tuple[str, ...]] = {
     "7.5-inexact": ("7.5-inexact-undercompensated.json", "7.5-inexact-overcompensated-underdamped.json",
                     "7.5-inexact-overcompensated-overdamped.json"),
     "two-contact-stage": ("two-contact-stage.json",),   # p = 2 contacts (issue 15)
+    "first-plant": ("first-plant.json",),                # the user's linear axis (docs/first-plant.md)
 }
 CELL_TIMEOUT_S = 300          # per cell
 NOTEBOOK_BUDGET_S = 150       # per notebook in quick mode (CI: all seven well under 8 min on 2 cores)
@@ -136,7 +137,7 @@ def test_notebook_executes_in_quick_mode(name: str, tmp_path: pathlib.Path, quic
         path = tmp_path / "gainsets" / gs_name
         assert path.is_file(), f"{name} did not write gainsets/{gs_name}"
         gs = GainSet.load(path)
-        assert gs.params.get("scenario", "").startswith(("thesis-", "two-contact-stage"))
+        assert gs.params.get("scenario", "").startswith(("thesis-", "two-contact-stage", "example-"))
         assert gs.params.get("verdict_in_notebook") in ("pass", "fail")
     assert list((tmp_path / "figures").glob("*.png")), "no figure written"
     # the last code cell prints the computed conclusions as Markdown
