@@ -375,7 +375,7 @@ def run_verification(scenario: str | Scenario, overrides: Mapping[str, float] | 
         Simulation horizon [s] (default: the scenario's).
     max_error
         Largest acceptable steady-state error (default: the scenario's ``max_error``; None: no
-        requirement); see :func:`error_requirement`.
+        requirement); see :func:`workbench.pipeline.error_requirement`.
     """
     sc = _as_scenario(scenario)
     limit = sc.max_error if max_error is None else max_error

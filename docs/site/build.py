@@ -9,6 +9,7 @@ staged file                 from
 ``index.md``, ``api.md``,   ``docs/site/`` (the landing page includes ``README.md``)
 ``notebooks.md``
 ``README.md``               the repository's README
+``cli-reference.md``        generated from the typer app (``docs/site/cli_reference.py``)
 ``docs/*.md``               ``docs/first-plant.md``, ``ARCHITECTURE.md``, ``cli.md``,
                             ``scenario-format.md``, ``reliability.md``
 ``spec.md``                 ``SPEC.md`` when reachable (``$WORKBENCH_SPEC``, ``../shared/SPEC.md``
@@ -32,6 +33,7 @@ a docstring that does not parse) fails the build, after reporting all of them.
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
 import os
 import pathlib
@@ -97,6 +99,14 @@ def _executed_copy(source: pathlib.Path, folder: pathlib.Path | None) -> dict | 
     return done
 
 
+def _cli_reference() -> str:
+    """The CLI reference page from the typer app (docs/site/cli_reference.py)."""
+    spec = importlib.util.spec_from_file_location("_workbench_cli_reference", SITE / "cli_reference.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.markdown()
+
+
 def stage(src: pathlib.Path, executed: pathlib.Path | None) -> dict[str, object]:
     """Fill ``src`` from the repository; returns what was staged (for the summary line)."""
     if src.exists():
@@ -106,6 +116,7 @@ def stage(src: pathlib.Path, executed: pathlib.Path | None) -> dict[str, object]
     for name in ("index.md", "api.md", "notebooks.md"):
         shutil.copy(SITE / name, src / name)
     shutil.copy(ROOT / "README.md", src / "README.md")
+    (src / "cli-reference.md").write_text(_cli_reference(), encoding="utf-8")
     for name in MATHS:
         shutil.copy(ROOT / "docs" / name, src / "docs" / name)
     spec = _spec_path()

@@ -37,6 +37,9 @@ def _load_or_refuse(fn, *args) -> str:
             assert_one_line(exc)
             return "refused"
         try:
+            if sc.synthesised_gains:   # S5 leaving L, k to the synthesis: nothing to assemble yet
+                sc.resolve(partial=True)
+                return "loaded"
             res = sc.resolve()
             if res.plant.contacts > 1:   # p contacts assemble to a MultiClosedLoop (issue 15)
                 from workbench.verify.simulation.assemble_multi import scenario_loop

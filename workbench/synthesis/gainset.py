@@ -304,7 +304,7 @@ class GainSet:
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> "GainSet":
         """Validate and build from a parsed JSON object: a gain set file, or the ``synthesis``
-        object of a verification report (whose :data:`REPORT_FIELDS` are ignored)."""
+        object of a verification report (whose ``REPORT_FIELDS`` are ignored)."""
         if not isinstance(d, Mapping):
             raise GainSetError("gain set: top level must be a JSON object")
         if d.get("format") != FORMAT:

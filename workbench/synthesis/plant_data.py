@@ -88,7 +88,7 @@ def plant_arrays(num: Any, label: str = "nominal") -> dict[str, Any]:
         if len(laws) != Bf.shape[1]:
             raise SynthesisError(f"plant: {Bf.shape[1]} friction columns but {len(laws)} friction laws",
                                  kind="input")
-        lam = np.array([_sector(law, label, i) for i, law in enumerate(laws)])
+        lam = np.array([_sector(law, label, i + 1 if len(laws) > 1 else None) for i, law in enumerate(laws)])
     else:
         Bf = B
         Ef = np.atleast_2d(np.asarray(num.E, float))
