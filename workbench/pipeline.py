@@ -39,7 +39,7 @@ if TYPE_CHECKING:   # the scenario module imports sympy: loaded on first use (a 
     from workbench.models.scenario import ResolvedScenario, Scenario
 
 __all__ = ["VerificationReport", "run_verification", "synthesize_and_verify", "synthesize_gains",
-           "find_cycles", "default_decay", "SynthesisInputs", "synthesis_inputs", "gains_from_gainset", "design_from_gainset", "quick_mode", "bifurcate", "tune_parameter",
+           "find_cycles", "default_decay", "error_requirement", "SynthesisInputs", "synthesis_inputs", "gains_from_gainset", "design_from_gainset", "quick_mode", "bifurcate", "tune_parameter",
            "linear_stability_range", "search_box", "structure_checks"]
 
 REST_TOL = 1e-6          # final-state tolerance against the equilibrium set [state units]
