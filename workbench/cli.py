@@ -18,6 +18,7 @@ import typer
 import typer.core
 
 from workbench.errors import InputError, WorkbenchError, printable
+from workbench.synthesis.defaults import DEFAULT_OBJECTIVE
 
 EXIT_PASS, EXIT_FAIL, EXIT_INPUT = 0, 1, 2
 #: a result cut short by its wall-time budget (docs/cli.md): its JSON has status "incomplete"
@@ -306,8 +307,21 @@ def _load(scenario: str, params: Optional[list[str]]) -> tuple[Any, dict[str, fl
 
     sc = load_scenario(scenario)
     overrides = parse_param_overrides(params)
-    sc.resolve(overrides)  # validates the names and values before any work starts
+    sc.resolve(overrides, partial=True)  # validates the names and values before any work starts
     return sc, overrides
+
+
+MaxErrorOpt = typer.Option(None, "--max-error", help="Largest acceptable steady-state error (position units): "
+                                                     "the verdict fails when the error bound exceeds it "
+                                                     "(default: the scenario's max_error, else none).")
+
+
+def _max_error(value: Optional[float]) -> Optional[float]:
+    import math
+
+    if value is not None and not (math.isfinite(value) and value > 0):
+        raise InputError(f"--max-error: expected a positive number, got {value!r}")
+    return value
 
 
 ParamOpt = typer.Option(None, "--param", "-p", help="Override a design or plant parameter: NAME=VALUE (repeatable).")
@@ -399,7 +413,7 @@ def _describe_data(scenario: str, params: Optional[list[str]] = None) -> dict[st
     from workbench.models.structures import get_structure
 
     sc, overrides = _load(scenario, params)
-    res = sc.resolve(overrides)
+    res = sc.resolve(overrides, partial=True)
     plant = sc.plant.describe(**{k: v for k, v in overrides.items() if k in sc.plant.params and k not in sc.design})
     sector = plant["sector_bound"]
     return {
@@ -412,6 +426,7 @@ def _describe_data(scenario: str, params: Optional[list[str]] = None) -> dict[st
         "structure_title": get_structure(sc.structure).title,
         "design": dict(res.design),
         "gains": res.gains_dict(),
+        "synthesised": list(sc.synthesised_gains),
         "compensation": res.compensation.describe() if get_structure(sc.structure).compensated else None,
         "lambda": sector.get("lambda"),
         "lambda_plus": sector.get("lambda_plus"),
@@ -427,6 +442,9 @@ def _closed_loop_data(sc: Any, res: Any) -> dict[str, Any]:
     """Symbolic closed loop (one contact) or the numeric p-contact loop (issue 15)."""
     if res.plant.contacts > 1:
         from workbench.verify.simulation.assemble_multi import scenario_loop
+
+        if sc.synthesised_gains:       # the numeric loop needs every gain
+            return {"contacts": res.plant.contacts, "pending": list(sc.synthesised_gains)}
 
         return {"contacts": res.plant.contacts, **scenario_loop(res).describe()}
     from workbench.verify.simulation.assemble import symbolic_closed_loop
@@ -447,6 +465,8 @@ def describe(scenario: str = typer.Argument(..., help="Built-in scenario name or
     from rich.console import Console
     from rich.table import Table
 
+    from workbench.models.friction import law_in_words
+
     con = _console()
     p = data["plant"]
     con.print(f"[bold]{_esc(data['scenario'])}[/bold] — {_esc(data['description'])}  ({_esc(data['reference'])})")
@@ -454,7 +474,7 @@ def describe(scenario: str = typer.Argument(..., help="Built-in scenario name or
     con.print(f"plant {_esc(p['name'])}: {_esc(p['description'])}")
     for key in ("A", "B", "C", "E"):
         con.print(f"  {key} = {_esc(_fmt_matrix(p[key]))}")
-    con.print(f"  friction: {_esc(p['friction'].get('name', p['friction']))}")
+    con.print(f"  friction: {_esc(law_in_words(p['friction']))}")
     sb = p["sector_bound"]
     if sb["finite"]:
         con.print(f"  sector bound λ = {sb['lambda']:.4f} (λ⁺ = {sb['lambda_plus']:.4f}, "
@@ -463,9 +483,8 @@ def describe(scenario: str = typer.Argument(..., help="Built-in scenario name or
         con.print(f"  sector bound: none — {_esc(sb['reason'])}")
     for j, (law, sb_j) in enumerate(zip(p.get("frictions", ()), p.get("sector_bounds", ()))):
         lam_j = f"λ{j + 1} = {sb_j['lambda']:.4f}" if sb_j["finite"] else f"no λ{j + 1}: {sb_j['reason']}"
-        con.print(f"  contact {j + 1}: {_esc(law.get('law', ''))} {_esc(law.get('parameters', ''))}, "
-                  f"{_esc(lam_j)} [6.5]")
-    if p.get("contacts", 1) > 1:
+        con.print(f"  contact {j + 1}: {_esc(law_in_words(law))}, {_esc(lam_j)} [6.5]")
+    if p.get("contacts", 1) > 1 and "pending" not in data["closed_loop"]:
         cl = data["closed_loop"]
         con.print(f"  closed loop (p = {cl['p']} contacts, z = {_esc(', '.join(cl['state_names']))}):")
         for key in ("A", "B", "C", "D", "G", "H"):
@@ -479,6 +498,8 @@ def describe(scenario: str = typer.Argument(..., help="Built-in scenario name or
         _add_row(table, k, f"{v:g}")
     for k, v in data["gains"].items():
         _add_row(table, f"gain {k}", _fmt_matrix(v))
+    for k in data.get("synthesised", ()):
+        _add_row(table, f"gain {k}", "synthesised (synthesize-and-verify)")
     con.print(table)
     _flush(con)
 
@@ -698,7 +719,9 @@ def _write_trajectory(path: Any, tr: Any, names: Any) -> None:
 @app.command()
 @guarded
 def synthesize(scenario: str = typer.Argument(..., help="Built-in scenario name or TOML file (structure S5)."),
-               objective: str = typer.Option("feasible", "--objective", help="feasible | max-decay | min-gain | min-noise"),
+               objective: str = typer.Option(DEFAULT_OBJECTIVE, "--objective",
+                                             help="min-gain | feasible | max-decay | min-noise (min-gain: the smallest "
+                                                  "gains certifying --decay, default half the slowest controller rate)"),
                decay: Optional[float] = typer.Option(None, "--decay", help="Required observer decay rate ε [1/s]."),
                robust: Optional[float] = typer.Option(None, "--robust", help="Impose the LMI on a ±PCT % parameter box."),
                controller: str = typer.Option("scenario", "--controller", help="scenario | lqr | place | lmi"),
@@ -827,7 +850,8 @@ def _report_out(report: Any, out_dir: Optional[str], json_out: bool, quiet: bool
                          "plots": {"time_response": str(d / names[0]), "phase_portrait": str(d / names[1])}}
         title = f"{report.scenario}: {report.verdict}"
         outputs.add(d / names[0], lambda tmp: plot_time_response(
-            e["loop"], e["trajectories"], tmp, bound=report.steady_state_error_bound, title=title))
+            e["loop"], e["trajectories"], tmp, bound=report.steady_state_error_bound, title=title,
+            plant=getattr(e.get("resolved"), "plant", None)))
         outputs.add(d / names[1], lambda tmp: plot_phase_portrait(
             e["loop"], e["trajectories"], tmp, bound=report.steady_state_error_bound,
             cycles=e.get("cycle_objects", ()), title=title))
@@ -874,11 +898,13 @@ def _render_report(data: dict[str, Any]) -> Any:
               f"verdict [bold {colour}]{_esc(data['verdict'])}[/]")
     for r in data["reasons"]:
         con.print(f"  - {_esc(r)}")
+    synthesised = set((data.get("synthesis") or {}).get("synthesised") or ())
     t = Table(title="gains")
     t.add_column("gain")
     t.add_column("value")
+    t.add_column("from")
     for k, v in data["gains"].items():
-        _add_row(t, k, _fmt_matrix(v))
+        _add_row(t, k, _fmt_matrix(v), "synthesised" if k in synthesised else "scenario")
     con.print(t)
     cert = data.get("certificate")
     if cert:
@@ -980,7 +1006,7 @@ def _at_rate(rate: Optional[float], *options: Any) -> Optional[Callable[..., Any
 def synthesize_and_verify(
         scenario: str = typer.Argument("thesis-6.5-rotating-arm", help="Built-in scenario name or TOML file."),
         param: Optional[list[str]] = ParamOpt,
-        objective: str = typer.Option("min-gain", "--objective",
+        objective: str = typer.Option(DEFAULT_OBJECTIVE, "--objective",
                                       help="feasible | max-decay | min-gain | min-noise (default: smallest gains for a "
                                            "decay of half the slowest controller rate)"),
         decay: Optional[float] = typer.Option(None, "--decay", help="Required observer decay rate [1/s]."),
@@ -992,6 +1018,7 @@ def synthesize_and_verify(
         seed: int = typer.Option(0, "--seed", help="Seed of the limit-cycle search."),
         rate: Optional[float] = RateOpt, encoder_step: float = EncoderOpt, dac_step: float = DacOpt,
         saturation: Optional[float] = SatOpt, delay_samples: int = DelayOpt, discretization: str = DiscOpt,
+        max_error: Optional[float] = MaxErrorOpt,
         wall_time: float = WallOpt, json_out: bool = JsonOpt, quiet: bool = QuietOpt) -> None:
     """The main job: synthesise (S5) or take fixed gains, check the certificate, verify. Exit 0 pass, 1 fail, 2 bad input."""
     from workbench.pipeline import synthesize_and_verify as run
@@ -1000,7 +1027,8 @@ def synthesize_and_verify(
     at_rate = _at_rate(rate, encoder_step, dac_step, saturation, delay_samples, discretization)
     report = run(sc, overrides, objective=objective, decay=decay, robust_pct=robust, controller=controller,
                  controller_options=_controller_options(controller, poles, lambda: sc.plant.numeric().n),
-                 solver=_solver(solver), seed=seed, progress=_progress_enabled(json_out, quiet), verify=at_rate)
+                 solver=_solver(solver), seed=seed, progress=_progress_enabled(json_out, quiet), verify=at_rate,
+                 max_error=_max_error(max_error))
     _report_out(report, out_dir, json_out, quiet)
 
 
@@ -1013,6 +1041,7 @@ def verify(scenario: str = typer.Argument(..., help="Built-in scenario name or T
            seed: int = typer.Option(0, "--seed", help="Seed of the limit-cycle search."),
            rate: Optional[float] = RateOpt, encoder_step: float = EncoderOpt, dac_step: float = DacOpt,
            saturation: Optional[float] = SatOpt, delay_samples: int = DelayOpt, discretization: str = DiscOpt,
+           max_error: Optional[float] = MaxErrorOpt,
            wall_time: float = WallOpt, json_out: bool = JsonOpt, quiet: bool = QuietOpt) -> None:
     """Verify a stored gain set (the verification half of the main job). Exit 0 pass, 1 fail, 2 bad input."""
     from workbench.pipeline import run_verification
@@ -1027,7 +1056,8 @@ def verify(scenario: str = typer.Argument(..., help="Built-in scenario name or T
         overrides = design_from_gainset(gains, sc) | overrides   # --param wins over the file
     report = run_verification(sc, overrides, gains=_gains_from_file(gains, sc), seed=seed,
                               progress=_progress_enabled(json_out, quiet),
-                              synthesis={"source": f"gain set {gains}" if gains else "scenario's gains"})
+                              synthesis={"source": f"gain set {gains}" if gains else "scenario's gains"},
+                              max_error=_max_error(max_error))
     _report_out(report, out_dir, json_out, quiet)
 
 

@@ -203,13 +203,16 @@ def verify_sampled(scenario: Any, overrides: Mapping[str, float] | None = None, 
                    t_end: float | None = None, n_search: int | None = None,
                    synthesis: Mapping[str, Any] | None = None,
                    count_allowance: float = COUNT_ALLOWANCE, rec_tol: float = REC_TOL,
-                   controller: Any = None) -> Any:
+                   controller: Any = None, max_error: float | None = None) -> Any:
     """The verdict of the sampled-data loop (module docstring).
 
     Parameters
     ----------
     scenario, overrides, gains
         As :func:`workbench.pipeline.run_verification`.
+    max_error
+        As :func:`workbench.pipeline.run_verification` (the requirement joins the verdict through
+        :func:`workbench.pipeline.error_requirement`).
     sampling
         ``rate`` [Hz] and the other
         :meth:`~workbench.verify.simulation.sampled.DiscreteCompensator.from_system` options
@@ -315,14 +318,19 @@ def verify_sampled(scenario: Any, overrides: Mapping[str, float] | None = None, 
                               "rtol": 1e-10, "atol": 1e-12}}
     timings["total_s"] = time.perf_counter() - t_start
     eq_report = dict(eq_report) | {"bound_counts": b_counts, "encoder_step": q or None}
-    return VerificationReport(
+    report = VerificationReport(
         scenario=sc.name, structure=sc.structure, params=dict(res.design),
         verdict="pass" if not reasons else "fail", reasons=tuple(reasons), gains=res.gains_dict(),
         certificate=certificate, checks=checks, cycles=tuple(cycles), steady_state_error_bound=bound,
         equilibrium_set=eq_report, trajectories=tuple(entries), search=search, timings=timings,
         synthesis=synthesis, comparison=None,
-        extras={"trajectories": runs, "loop": loop, "resolved": res, "equilibrium_set": eq,
-                "cycle_objects": (), "compensator": comp})
+        loop=loop, resolved=res, equilibria=eq, runs=tuple(runs), compensator=comp)
+    limit = sc.max_error if max_error is None else max_error
+    if limit is None:
+        return report
+    from workbench.pipeline import error_requirement
+
+    return error_requirement(report, limit)
 
 
 def report_lines(data: Mapping[str, Any]) -> list[str]:

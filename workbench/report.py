@@ -50,7 +50,11 @@ class VerificationReport:
     ``MultiClosedLoop`` for p), ``resolved`` (the resolved scenario), ``trajectory_verdicts``
     (one :class:`workbench.pipeline.TrajectoryVerdict` per initial condition), ``equilibria``
     (the equilibrium set or box, None when it could not be computed) and ``orbits`` (the
-    :class:`~workbench.verify.orbits.shooting.PeriodicOrbit` of every cycle found).
+    :class:`~workbench.verify.orbits.shooting.PeriodicOrbit` of every cycle found); for the
+    verdict at a sample rate (:func:`workbench.rate.verify_sampled`) ``runs`` (the sampled-data
+    trajectories it judged) and ``compensator`` (the
+    :class:`~workbench.verify.simulation.sampled.DiscreteCompensator` run); after a synthesis
+    ``synthesised_gain_set`` (the :class:`~workbench.synthesis.gainset.GainSet`).
     """
 
     scenario: str
@@ -74,6 +78,9 @@ class VerificationReport:
     trajectory_verdicts: tuple[Any, ...] = field(default=())
     equilibria: Any = None
     orbits: tuple[Any, ...] = field(default=())
+    runs: tuple[Any, ...] = field(default=())
+    compensator: Any = None
+    synthesised_gain_set: Any = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "verdict", Verdict(self.verdict))
@@ -85,15 +92,28 @@ class VerificationReport:
     @property
     def simulated(self) -> tuple[Any, ...]:
         """The simulated :class:`~workbench.verify.simulation.trajectory.Trajectory` objects, one
-        per initial condition."""
-        return tuple(tv.trajectory for tv in self.trajectory_verdicts)
+        per initial condition (the sampled-data runs of a verdict at a sample rate)."""
+        return tuple(self.runs) or tuple(tv.trajectory for tv in self.trajectory_verdicts)
 
     @property
     def extras(self) -> dict[str, Any]:
         """The objects beside the JSON as one mapping (``trajectories``, ``loop``, ``resolved``,
         ``equilibrium_set``, ``cycle_objects``), for code written against that form."""
         return {"trajectories": list(self.simulated), "loop": self.loop, "resolved": self.resolved,
-                "equilibrium_set": self.equilibria, "cycle_objects": tuple(self.orbits)}
+                "equilibrium_set": self.equilibria, "cycle_objects": tuple(self.orbits),
+                "compensator": self.compensator, "gain_set": self.synthesised_gain_set}
+
+    @property
+    def gain_set(self) -> Any:
+        """The synthesised :class:`workbench.synthesis.gainset.GainSet` (``None`` when the
+        gains were the scenario's own): ``report.gain_set.save("gains.json")``,
+        ``report.gain_set.closed_loop_ss(plant)``."""
+        gs = self.synthesised_gain_set
+        if gs is None and self.synthesis and "format" in self.synthesis:
+            from workbench.synthesis.gainset import GainSet
+
+            gs = GainSet.from_dict(self.synthesis)
+        return gs
 
     def to_dict(self) -> dict[str, Any]:
         return {
