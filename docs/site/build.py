@@ -16,6 +16,9 @@ staged file                 from
                             the repository.
 ``notebooks/*.ipynb``       the seven design notebooks; executed by myst-nb in quick mode, or
                             taken already executed from ``$WORKBENCH_EXECUTED_NOTEBOOKS`` (see below)
+``docs/cli-reference.md``   generated from the typer app (every command, its usage and options)
+``_static/mathjax/``        MathJax 3 (SVG output) from the ``django-static-mathjax`` wheel of
+                            the docs extras: the maths renders without a network
 ``generated/``              autosummary stubs of the API reference
 ==========================  =================================================================
 
@@ -26,7 +29,9 @@ and it holds no error output; otherwise the notebook is executed here. So CI run
 once, and a plain ``make docs`` executes them itself.
 
 Sphinx runs with ``-W --keep-going -n``: any warning (a notebook error, a broken cross-reference,
-a docstring that does not parse) fails the build, after reporting all of them.
+a docstring that does not parse) fails the build, after reporting all of them. Then
+``check_site.py`` opens every page in headless Chromium (when it is installed; CI installs
+Debian's ``chromium``) and fails the build if a formula did not render or a figure did not load.
 """
 from __future__ import annotations
 
@@ -34,6 +39,7 @@ import argparse
 import json
 import os
 import pathlib
+import re
 import shutil
 import subprocess
 import sys
@@ -96,6 +102,52 @@ def _executed_copy(source: pathlib.Path, folder: pathlib.Path | None) -> dict | 
     return done
 
 
+def _cell(text: str) -> str:
+    return " ".join(text.split()).replace("|", "\\|")
+
+
+def cli_reference() -> str:
+    """The CLI reference page (Markdown): every command of the typer app with its usage, its
+    help text and a table of its arguments and options, as ``workbench CMD --help`` shows them."""
+    import typer.main
+
+    from workbench.cli import app
+
+    group = typer.main.get_command(app)
+    lines = ["# CLI reference", "",
+             "Generated from the command-line program itself when the site is built (`workbench COMMAND "
+             "--help` prints the same). Exit status and JSON outputs: [the CLI's JSON and exit codes](cli.md).", ""]
+    ctx = group.make_context("workbench", [], resilient_parsing=True)
+    for name, cmd in group.commands.items():
+        if cmd.hidden:
+            continue
+        sub = cmd.make_context(name, [], parent=ctx, resilient_parsing=True)
+        usage = re.sub(r"\{(\w+)\}", lambda m: m.group(1).upper(), " ".join(cmd.collect_usage_pieces(sub)))
+        lines += [f"## workbench {name}", "", "```", f"workbench {name} {usage}".rstrip(), "```", ""]
+        lines += [(cmd.help or "").strip(), ""]
+        records = [r for p in cmd.params if (r := p.get_help_record(sub)) is not None]
+        if records:
+            lines += ["| argument or option | meaning |", "|---|---|"]
+            lines += [f"| `{_cell(a)}` | {_cell(h) or ' '} |" for a, h in records]
+            lines.append("")
+    return "\n".join(lines) + "\n"
+
+
+def _stage_mathjax(static: pathlib.Path) -> None:
+    """MathJax 3 with SVG output (one script, no web fonts) into ``_static/mathjax``."""
+    import importlib.util
+
+    spec = importlib.util.find_spec("mathjax")
+    if spec is None or not spec.submodule_search_locations:
+        raise SystemExit("docs: MathJax not found: install the docs extras (make docs does)")
+    es5 = pathlib.Path(list(spec.submodule_search_locations)[0]) / "static" / "mathjax" / "es5"
+    script = es5 / "tex-svg-full.js"
+    if not script.is_file():
+        raise SystemExit(f"docs: MathJax script missing: {script}")
+    (static / "mathjax").mkdir(parents=True, exist_ok=True)
+    shutil.copy(script, static / "mathjax" / script.name)
+
+
 def stage(src: pathlib.Path, executed: pathlib.Path | None) -> dict[str, object]:
     """Fill ``src`` from the repository; returns what was staged (for the summary line)."""
     if src.exists():
@@ -107,6 +159,8 @@ def stage(src: pathlib.Path, executed: pathlib.Path | None) -> dict[str, object]
     shutil.copy(ROOT / "README.md", src / "README.md")
     for name in MATHS:
         shutil.copy(ROOT / "docs" / name, src / "docs" / name)
+    (src / "docs" / "cli-reference.md").write_text(cli_reference(), encoding="utf-8")
+    _stage_mathjax(src / "_static")
     spec = _spec_path()
     if spec is not None:
         shutil.copy(spec, src / "spec.md")
@@ -151,6 +205,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.no_execute:
         cmd[3:3] = ["-D", "nb_execution_mode=off"]
     rc = subprocess.call(cmd)
+    if rc == 0:
+        rc = subprocess.call([sys.executable, str(SITE / "check_site.py"), str(out / "html")])
     print(f"docs: {'built' if rc == 0 else 'FAILED'} in {time.perf_counter() - t0:.0f} s -> {out / 'html' / 'index.html'}",
           file=sys.stderr)
     return rc

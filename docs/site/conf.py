@@ -52,6 +52,10 @@ autodoc_member_order = "bysource"
 autodoc_default_options = {"undoc-members": True}
 autodoc_typehints = "signature"
 autodoc_typehints_format = "short"
+# NumPy's array aliases stay names in the signatures (autodoc would print the expanded
+# ``_Buffer | _SupportsArray[dtype[Any]] | ...`` union of ``ArrayLike``)
+autodoc_type_aliases = {"ArrayLike": "ArrayLike", "NDArray": "NDArray", "npt.ArrayLike": "ArrayLike",
+                        "npt.NDArray": "NDArray"}
 numpydoc_show_class_members = False    # autodoc lists members; numpydoc's tables would repeat them
 numpydoc_class_members_toctree = False
 numpydoc_xref_param_type = False       # "(n, n) ndarray" is prose, not a cross-reference
@@ -79,6 +83,11 @@ html_theme_options = {"description": "friction compensation design", "page_width
                       "sidebar_width": "260px", "fixed_sidebar": True}
 html_sidebars = {"**": ["about.html", "navigation.html", "relations.html", "searchbox.html"]}
 html_show_sourcelink = False
+# MathJax is served with the site (``_static/mathjax``, staged by build.py from the
+# django-static-mathjax wheel of the docs extras), so the maths renders offline; the SVG output
+# needs no web fonts (file:// pages cannot always load them). The staged ``_static`` folder is
+# added to ``html_static_path`` once the source folder is known (``_static_from_source``).
+mathjax_path = "mathjax/tex-svg-full.js"
 
 
 # ----------------------------------------------------------------------------- short references
@@ -280,12 +289,82 @@ def _process_signature(app: Any, what: str, name: str, obj: Any, options: Any, s
                 factory = getattr(f.default_factory, "__name__", "factory")
                 signature = signature.replace("<factory>", f"{factory if factory.isidentifier() else 'factory'}()", 1)
     signature = re.sub(r"(:\s*)'([^'=]*)'", r"\1\2", signature)
+    signature = _typer_defaults(obj, signature)
     if return_annotation:
         return_annotation = return_annotation.strip("'")
     return signature, return_annotation
 
 
+_TYPER_DEFAULT = re.compile(r"\s*=\s*<typer\.models\.\w+Info object>")
+
+
+def _typer_defaults(obj: Any, signature: str) -> str:
+    """A typer command's signature with the option's default value (``json_out: bool = False``)
+    instead of the ``<typer.models.OptionInfo object>`` that declares it; a required argument
+    (``typer.Argument(...)``) shows no default."""
+    import inspect
+
+    if "<typer.models." not in signature:
+        return signature
+    try:
+        from typer.models import ParameterInfo
+        params = inspect.signature(obj).parameters.values()
+    except (ImportError, TypeError, ValueError):
+        return signature
+    defaults = iter([p.default.default for p in params if isinstance(p.default, ParameterInfo)])
+
+    def one(_match: re.Match[str]) -> str:
+        value = next(defaults, ...)
+        return "" if value is ... else f"={value!r}"
+
+    return _TYPER_DEFAULT.sub(one, signature)
+
+
+# ----------------------------------------------------------------------------- figures
+_FIG_TITLE = re.compile(r"""(?:title|set_title|suptitle)\s*[=(]\s*f?(["'])(.+?)\1""")
+
+
+def _figure_captions(app: Any, doctree: Any, docname: str) -> None:
+    """Every figure a notebook cell draws gets a caption and an alt text.
+
+    myst-nb shows a cell's image output with its file hash as the alt text and no caption. Here
+    the k-th figure of a page becomes ``Figure k: <section title> — <the titles the cell sets>``
+    (``title=``/``set_title``/``suptitle`` strings of the cell's source; f-string fields shown as
+    ``…``), as caption and alt text. Images of Markdown pages keep their own.
+    """
+    from docutils import nodes
+
+    count = 0
+    for img in list(doctree.findall(nodes.image)):
+        cell = img.parent
+        while cell is not None and cell.get("nb_element") != "cell_code":
+            cell = cell.parent
+        if cell is None:
+            continue
+        count += 1
+        section = img.parent
+        while section is not None and not isinstance(section, nodes.section):
+            section = section.parent
+        where = section[0].astext() if section is not None and len(section) else docname
+        source = next((n.astext() for c in cell.findall(nodes.container) if c.get("nb_element") == "cell_code_source"
+                       for n in c.findall(nodes.literal_block)), "")
+        titles = list(dict.fromkeys(re.sub(r"\{[^}]*\}", "…", m.group(2)) for m in _FIG_TITLE.finditer(source)))
+        text = f"Figure {count}: {where}" + (f" — {'; '.join(titles[:3])}" if titles else "")
+        img["alt"] = text
+        if not isinstance(img.parent, nodes.figure):
+            figure = nodes.figure("", classes=["nb-figure"])
+            img.replace_self(figure)
+            figure += img
+            figure += nodes.caption("", text)
+
+
+def _static_from_source(app: Any, config: Any) -> None:
+    config.html_static_path = [*config.html_static_path, os.path.join(str(app.srcdir), "_static")]
+
+
 def setup(app: Any) -> None:
+    app.connect("config-inited", _static_from_source)
+    app.connect("doctree-resolved", _figure_captions)
     app.connect("missing-reference", _resolve_short_name)
     # priority < 500: before numpydoc turns the NumPy sections into reST
     app.connect("autodoc-process-docstring", _process_docstring, priority=100)

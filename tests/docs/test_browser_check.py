@@ -1,0 +1,92 @@
+"""The browser check of the documentation site (docs/site/check_site.py) in a real headless
+Chromium, on small pages made here: it must see typeset maths, loaded images with alt texts, and
+report each way a page can look broken to a reader (a formula left as TeX, an image that does
+not load or has a file name for alt text). ``make docs`` runs the same check on the whole site.
+
+Skipped where no Chromium is installed (CI installs Debian's ``chromium`` in ``.ci/run``).
+"""
+from __future__ import annotations
+
+import importlib.util
+import pathlib
+import shutil
+
+import pytest
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+SITE = ROOT / "docs" / "site"
+
+
+def _load(name: str):
+    spec = importlib.util.spec_from_file_location(f"_workbench_site_{name}", SITE / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+check = _load("check_site")
+build = _load("build")
+BROWSER = check.find_browser()
+needs_browser = pytest.mark.skipif(BROWSER is None, reason="no Chromium installed (apt-get install chromium)")
+
+# a 1×1 PNG (8-bit RGBA), written as bytes so the test needs no image library
+_PNG = bytes.fromhex("89504e470d0a1a0a0000000d4948445200000001000000010806000000"
+                     "1f15c4890000000d49444154789c6360000002000001e221bc330000000049454e44ae426082")
+
+
+def _page(folder: pathlib.Path, body: str) -> pathlib.Path:
+    static = folder / "_static"
+    build._stage_mathjax(static)
+    (folder / "dot.png").write_bytes(_PNG)
+    page = folder / "page.html"
+    page.write_text(f"""<!DOCTYPE html><html><head><meta charset="utf-8">
+<script defer src="_static/mathjax/tex-svg-full.js"></script></head>
+<body>{body}</body></html>""", encoding="utf-8")
+    return page
+
+
+@needs_browser
+def test_a_good_page_passes(tmp_path: pathlib.Path) -> None:
+    page = _page(tmp_path, r"""<p>Inline <span class="math notranslate nohighlight">\(T(s) = H(sI - M)^{-1}B\)</span>.</p>
+<div class="math notranslate nohighlight">\[\dot x = Ax + B\,u\]</div>
+<p><code>$not maths$</code></p>
+<img src="dot.png" alt="Figure 1: the phase portrait">""")
+    result = check.probe(page, BROWSER)
+    assert result["maths"] == 2 and result["images"] == 1
+    assert check.problems(result) == []
+    assert not list(tmp_path.glob(".wb-check-*")), "the probe's copy of the page is removed"
+
+
+@needs_browser
+def test_each_broken_thing_is_reported(tmp_path: pathlib.Path) -> None:
+    page = _page(tmp_path, r"""<p>Left as text: $T(s) = H(sI - M)^{-1}B$ here.</p>
+<div class="math notranslate nohighlight">\[\frac{1}{</div>
+<img src="missing.png" alt="Figure 2: gone">
+<img src="dot.png" alt="3f2a9c1b7d4e5f60a1b2c3d4e5f6a7b8">""")
+    found = check.problems(check.probe(page, BROWSER))
+    assert any(p.startswith("TeX shown as text") and "T(s)" in p for p in found), found
+    assert any(p.startswith("image did not load") and "missing.png" in p for p in found), found
+    assert any(p.startswith("image without a descriptive alt text") and "dot.png" in p for p in found), found
+    # an unbalanced formula: MathJax typesets an error box (or leaves it untypeset); either is reported
+    assert any(p.startswith(("MathJax error", "formula not typeset")) for p in found), found
+
+
+def test_no_browser_means_a_note_not_a_failure(tmp_path: pathlib.Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(shutil, "which", lambda name: None)
+    assert check.main([str(tmp_path)]) == 0
+
+
+def test_cli_reference_lists_every_command_with_its_options() -> None:
+    import typer.main
+
+    from workbench.cli import app
+
+    page = build.cli_reference()
+    group = typer.main.get_command(app)
+    for name, cmd in group.commands.items():
+        assert f"## workbench {name}\n" in page
+        for param in cmd.params:
+            for opt in getattr(param, "opts", []):
+                if opt.startswith("-"):
+                    assert f"{opt}" in page, (name, opt)
+    assert "OptionInfo" not in page
