@@ -295,11 +295,11 @@ def _process_signature(app: Any, what: str, name: str, obj: Any, options: Any, s
     return signature, return_annotation
 
 
-_TYPER_DEFAULT = re.compile(r"\s*=\s*<typer\.models\.\w+Info object>")
+_TYPER_DEFAULT = re.compile(r"(\w+)((?:\s*:\s*[^=,()]+)?)\s*=\s*<typer\.models\.\w+Info object>")
 
 
 def _typer_defaults(obj: Any, signature: str) -> str:
-    """A typer command's signature with the option's default value (``json_out: bool = False``)
+    """A typer command's signature with each option's default value (``json_out: bool = False``)
     instead of the ``<typer.models.OptionInfo object>`` that declares it; a required argument
     (``typer.Argument(...)``) shows no default."""
     import inspect
@@ -308,29 +308,40 @@ def _typer_defaults(obj: Any, signature: str) -> str:
         return signature
     try:
         from typer.models import ParameterInfo
-        params = inspect.signature(obj).parameters.values()
+        params = inspect.signature(obj).parameters
     except (ImportError, TypeError, ValueError):
         return signature
-    defaults = iter([p.default.default for p in params if isinstance(p.default, ParameterInfo)])
 
-    def one(_match: re.Match[str]) -> str:
-        value = next(defaults, ...)
-        return "" if value is ... else f"={value!r}"
+    def one(match: re.Match[str]) -> str:
+        name, annotation = match.group(1), match.group(2).rstrip()
+        info = params[name].default if name in params else None
+        if not isinstance(info, ParameterInfo) or info.default is ...:
+            return name + annotation
+        return f"{name}{annotation}={info.default!r}"
 
     return _TYPER_DEFAULT.sub(one, signature)
 
 
 # ----------------------------------------------------------------------------- figures
 _FIG_TITLE = re.compile(r"""(?:title|set_title|suptitle)\s*[=(]\s*f?(["'])(.+?)\1""")
+_TEX_WORDS = {"in": "∈", "le": "≤", "leq": "≤", "ge": "≥", "geq": "≥", "lambda": "λ", "omega": "ω",
+              "alpha": "α", "varepsilon": "ε", "epsilon": "ε", "tau": "τ", "dot": "", "hat": "", "mathrm": ""}
+
+
+def _plain(text: str) -> str:
+    """TeX of a heading as plain text for an alt text (``r \\in [0.98, 1.05]`` -> ``r ∈ [0.98, 1.05]``)."""
+    text = re.sub(r"\\([A-Za-z]+)", lambda m: _TEX_WORDS.get(m.group(1), m.group(1)), text)
+    return " ".join(re.sub(r"[{}$]|(?<=\w)_", "", text).split())
 
 
 def _figure_captions(app: Any, doctree: Any, docname: str) -> None:
     """Every figure a notebook cell draws gets a caption and an alt text.
 
     myst-nb shows a cell's image output with its file hash as the alt text and no caption. Here
-    the k-th figure of a page becomes ``Figure k: <section title> — <the titles the cell sets>``
-    (``title=``/``set_title``/``suptitle`` strings of the cell's source; f-string fields shown as
-    ``…``), as caption and alt text. Images of Markdown pages keep their own.
+    the k-th figure of a page gets ``Figure k: <the titles the cell sets>`` (``title=``,
+    ``set_title``, ``suptitle`` strings of the cell's source, f-string fields shown as ``…``), or
+    ``Figure k: <section title>`` when the cell sets none, as its caption and alt text. Images of
+    Markdown pages keep their own.
     """
     from docutils import nodes
 
@@ -346,13 +357,14 @@ def _figure_captions(app: Any, doctree: Any, docname: str) -> None:
         while section is not None and not isinstance(section, nodes.section):
             section = section.parent
         where = section[0].astext() if section is not None and len(section) else docname
+        where = re.sub(r"^\s*\d+(\.\d+)*\.?\s+", "", where)
         source = next((n.astext() for c in cell.findall(nodes.container) if c.get("nb_element") == "cell_code_source"
                        for n in c.findall(nodes.literal_block)), "")
         titles = list(dict.fromkeys(re.sub(r"\{[^}]*\}", "…", m.group(2)) for m in _FIG_TITLE.finditer(source)))
-        text = f"Figure {count}: {where}" + (f" — {'; '.join(titles[:3])}" if titles else "")
+        text = f"Figure {count}: " + _plain("; ".join(titles[:3]) if titles else where)
         img["alt"] = text
         if not isinstance(img.parent, nodes.figure):
-            figure = nodes.figure("", classes=["nb-figure"])
+            figure = nodes.figure("", classes=["nb-figure"], ids=[f"notebook-figure-{count}"])
             img.replace_self(figure)
             figure += img
             figure += nodes.caption("", text)

@@ -90,3 +90,44 @@ def test_cli_reference_lists_every_command_with_its_options() -> None:
                 if opt.startswith("-"):
                     assert f"{opt}" in page, (name, opt)
     assert "OptionInfo" not in page
+
+
+def test_notebook_figures_get_captions_and_alt_texts() -> None:
+    """A cell's image output (as myst-nb lays it out: cell_code → source / output containers)
+    becomes a numbered figure whose caption and alt text are the titles the cell sets, or the
+    section title where it sets none; an image outside a cell is left alone."""
+    from docutils import nodes
+    from docutils.frontend import get_default_settings
+    from docutils.parsers.rst import Parser
+    from docutils.utils import new_document
+
+    conf = _load("conf")
+    doc = new_document("page", get_default_settings(Parser))
+
+    def cell(source: str, uri: str) -> nodes.container:
+        c = nodes.container(nb_element="cell_code")
+        c += nodes.container("", nodes.literal_block(source, source), nb_element="cell_code_source")
+        c += nodes.container("", nodes.image(uri=uri, alt="446c26be59ce465247b36fd28dcb2725"), nb_element="cell_code_output")
+        return c
+
+    section = nodes.section()
+    section += nodes.title("", r"3. The loop at L = 40 < L_c: what exists?")
+    section += cell('ax.set_title("L = 40: grey → rest, red → oscillating")\nfig.suptitle(f"run {k}")', "a.png")
+    section += cell("plt.plot(t, x)", "b.png")
+    section += nodes.image(uri="diagram.png", alt="the layers")
+    doc += section
+    conf._figure_captions(None, doc, "page")
+    figures = list(doc.findall(nodes.figure))
+    assert [f.next_node(nodes.caption).astext() for f in figures] == [
+        "Figure 1: L = 40: grey → rest, red → oscillating; run …",
+        "Figure 2: The loop at L = 40 < Lc: what exists?"]
+    assert [f.next_node(nodes.image)["alt"] for f in figures] == [f.next_node(nodes.caption).astext() for f in figures]
+    assert [i["alt"] for i in doc.findall(nodes.image) if i["uri"] == "diagram.png"] == ["the layers"]
+
+
+def test_typer_defaults_replace_option_objects_in_signatures() -> None:
+    conf = _load("conf")
+    from workbench import cli
+
+    sig = "(scenario: str = <typer.models.ArgumentInfo object>, json_out: bool = <typer.models.OptionInfo object>)"
+    assert conf._typer_defaults(cli.describe, sig) == "(scenario: str, json_out: bool=False)"
