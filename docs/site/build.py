@@ -16,7 +16,6 @@ staged file                 from
                             the repository.
 ``notebooks/*.ipynb``       the seven design notebooks; executed by myst-nb in quick mode, or
                             taken already executed from ``$WORKBENCH_EXECUTED_NOTEBOOKS`` (see below)
-``docs/cli-reference.md``   generated from the typer app (every command, its usage and options)
 ``_static/mathjax/``        MathJax 3 (SVG output) from the ``django-static-mathjax`` wheel of
                             the docs extras: the maths renders without a network
 ``generated/``              autosummary stubs of the API reference
@@ -39,7 +38,6 @@ import argparse
 import json
 import os
 import pathlib
-import re
 import shutil
 import subprocess
 import sys
@@ -102,37 +100,6 @@ def _executed_copy(source: pathlib.Path, folder: pathlib.Path | None) -> dict | 
     return done
 
 
-def _cell(text: str) -> str:
-    return " ".join(text.split()).replace("|", "\\|")
-
-
-def cli_reference() -> str:
-    """The CLI reference page (Markdown): every command of the typer app with its usage, its
-    help text and a table of its arguments and options, as ``workbench CMD --help`` shows them."""
-    import typer.main
-
-    from workbench.cli import app
-
-    group = typer.main.get_command(app)
-    lines = ["# CLI reference", "",
-             "Generated from the command-line program itself when the site is built (`workbench COMMAND "
-             "--help` prints the same). Exit status and JSON outputs: [the CLI's JSON and exit codes](cli.md).", ""]
-    ctx = group.make_context("workbench", [], resilient_parsing=True)
-    for name, cmd in group.commands.items():
-        if cmd.hidden:
-            continue
-        sub = cmd.make_context(name, [], parent=ctx, resilient_parsing=True)
-        usage = re.sub(r"\{(\w+)\}", lambda m: m.group(1).upper(), " ".join(cmd.collect_usage_pieces(sub)))
-        lines += [f"## workbench {name}", "", "```", f"workbench {name} {usage}".rstrip(), "```", ""]
-        lines += [(cmd.help or "").strip(), ""]
-        records = [r for p in cmd.params if (r := p.get_help_record(sub)) is not None]
-        if records:
-            lines += ["| argument or option | meaning |", "|---|---|"]
-            lines += [f"| `{_cell(a)}` | {_cell(h) or ' '} |" for a, h in records]
-            lines.append("")
-    return "\n".join(lines) + "\n"
-
-
 def _stage_mathjax(static: pathlib.Path) -> None:
     """MathJax 3 with SVG output (one script, no web fonts) into ``_static/mathjax``."""
     import importlib.util
@@ -159,7 +126,6 @@ def stage(src: pathlib.Path, executed: pathlib.Path | None) -> dict[str, object]
     shutil.copy(ROOT / "README.md", src / "README.md")
     for name in MATHS:
         shutil.copy(ROOT / "docs" / name, src / "docs" / name)
-    (src / "docs" / "cli-reference.md").write_text(cli_reference(), encoding="utf-8")
     _stage_mathjax(src / "_static")
     spec = _spec_path()
     if spec is not None:

@@ -76,22 +76,6 @@ def test_no_browser_means_a_note_not_a_failure(tmp_path: pathlib.Path, monkeypat
     assert check.main([str(tmp_path)]) == 0
 
 
-def test_cli_reference_lists_every_command_with_its_options() -> None:
-    import typer.main
-
-    from workbench.cli import app
-
-    page = build.cli_reference()
-    group = typer.main.get_command(app)
-    for name, cmd in group.commands.items():
-        assert f"## workbench {name}\n" in page
-        for param in cmd.params:
-            for opt in getattr(param, "opts", []):
-                if opt.startswith("-"):
-                    assert f"{opt}" in page, (name, opt)
-    assert "OptionInfo" not in page
-
-
 def test_notebook_figures_get_captions_and_alt_texts() -> None:
     """A cell's image output (as myst-nb lays it out: cell_code → source / output containers)
     becomes a numbered figure whose caption and alt text are the titles the cell sets, or the
