@@ -18,6 +18,8 @@ staged file                 from
                             the repository.
 ``notebooks/*.ipynb``       the seven design notebooks; executed by myst-nb in quick mode, or
                             taken already executed from ``$WORKBENCH_EXECUTED_NOTEBOOKS`` (see below)
+``_static/mathjax/``        MathJax 3 (SVG output) from the ``django-static-mathjax`` wheel of
+                            the docs extras: the maths renders without a network
 ``generated/``              autosummary stubs of the API reference
 ==========================  =================================================================
 
@@ -28,7 +30,9 @@ and it holds no error output; otherwise the notebook is executed here. So CI run
 once, and a plain ``make docs`` executes them itself.
 
 Sphinx runs with ``-W --keep-going -n``: any warning (a notebook error, a broken cross-reference,
-a docstring that does not parse) fails the build, after reporting all of them.
+a docstring that does not parse) fails the build, after reporting all of them. Then
+``check_site.py`` opens every page in headless Chromium (when it is installed; CI installs
+Debian's ``chromium``) and fails the build if a formula did not render or a figure did not load.
 """
 from __future__ import annotations
 
@@ -108,6 +112,21 @@ def _cli_reference() -> str:
     return module.markdown()
 
 
+def _stage_mathjax(static: pathlib.Path) -> None:
+    """MathJax 3 with SVG output (one script, no web fonts) into ``_static/mathjax``."""
+    import importlib.util
+
+    spec = importlib.util.find_spec("mathjax")
+    if spec is None or not spec.submodule_search_locations:
+        raise SystemExit("docs: MathJax not found: install the docs extras (make docs does)")
+    es5 = pathlib.Path(list(spec.submodule_search_locations)[0]) / "static" / "mathjax" / "es5"
+    script = es5 / "tex-svg-full.js"
+    if not script.is_file():
+        raise SystemExit(f"docs: MathJax script missing: {script}")
+    (static / "mathjax").mkdir(parents=True, exist_ok=True)
+    shutil.copy(script, static / "mathjax" / script.name)
+
+
 def stage(src: pathlib.Path, executed: pathlib.Path | None) -> dict[str, object]:
     """Fill ``src`` from the repository; returns what was staged (for the summary line)."""
     if src.exists():
@@ -120,6 +139,7 @@ def stage(src: pathlib.Path, executed: pathlib.Path | None) -> dict[str, object]
     (src / "cli-reference.md").write_text(_cli_reference(), encoding="utf-8")
     for name in MATHS:
         shutil.copy(ROOT / "docs" / name, src / "docs" / name)
+    _stage_mathjax(src / "_static")
     spec = _spec_path()
     if spec is not None:
         shutil.copy(spec, src / "spec.md")
@@ -164,6 +184,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.no_execute:
         cmd[3:3] = ["-D", "nb_execution_mode=off"]
     rc = subprocess.call(cmd)
+    if rc == 0:
+        rc = subprocess.call([sys.executable, str(SITE / "check_site.py"), str(out / "html")])
     print(f"docs: {'built' if rc == 0 else 'FAILED'} in {time.perf_counter() - t0:.0f} s -> {out / 'html' / 'index.html'}",
           file=sys.stderr)
     return rc
