@@ -3,7 +3,8 @@ Chromium, on small pages made here: it must see typeset maths, loaded images wit
 report each way a page can look broken to a reader (a formula left as TeX, an image that does
 not load or has a file name for alt text). ``make docs`` runs the same check on the whole site.
 
-Skipped where no Chromium is installed (CI installs Debian's ``chromium`` in ``.ci/run``).
+Skipped where no Chromium or no docs tools are installed (CI installs both: Debian's ``chromium``
+and ``make install-docs`` in ``.ci/run``).
 """
 from __future__ import annotations
 
@@ -27,7 +28,10 @@ def _load(name: str):
 check = _load("check_site")
 build = _load("build")
 BROWSER = check.find_browser()
-needs_browser = pytest.mark.skipif(BROWSER is None, reason="no Chromium installed (apt-get install chromium)")
+_MATHJAX = importlib.util.find_spec("mathjax") is not None
+needs_browser = pytest.mark.skipif(
+    BROWSER is None or not _MATHJAX,
+    reason="needs Chromium (apt-get install chromium) and the docs tools' MathJax (make install-docs)")
 
 # a 1×1 PNG (8-bit RGBA), written as bytes so the test needs no image library
 _PNG = bytes.fromhex("89504e470d0a1a0a0000000d4948445200000001000000010806000000"
