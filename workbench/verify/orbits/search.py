@@ -203,8 +203,9 @@ def detect_recurrence(traj: Any, *, t_from: float, vi: int, rec_tol: float = 1e-
 
 #: default radii of the starts around the equilibrium set, as fractions of the box half-widths
 EQUILIBRIUM_RADII = tuple(float(x) for x in np.logspace(-3.0, 0.0, 7))
-#: default cap of the adaptive horizon, as a multiple of ``horizon``
-HORIZON_CAP_FACTOR = 8.0
+#: default cap of the adaptive horizon, as a multiple of ``horizon`` (one home with the verdict's
+#: horizon extension: :data:`workbench.verify.simulation.horizon.HORIZON_CAP_FACTOR`)
+from workbench.verify.simulation.horizon import HORIZON_CAP_FACTOR  # noqa: E402
 #: origins of the initial states, in search order
 ORIGINS = ("given", "perturbation", "equilibrium", "box")
 

@@ -6,7 +6,7 @@ that will reach rest is still moving at the scenario's ``t_end``. Judging it "no
 would report a converging loop as failing. :func:`extend_until_rest` re-simulates such a
 trajectory over a longer horizon — first the time the loop's decay rate needs to bring the
 remaining motion below the rest tolerance, then doubling — up to ``cap_factor`` × ``t_end``
-(the limit-cycle search's cap, :data:`workbench.verify.orbits.search.HORIZON_CAP_FACTOR`), and
+(the limit-cycle search's cap, :data:`HORIZON_CAP_FACTOR`, shared with the limit-cycle search), and
 says which horizon it needed. It never extends a trajectory that stopped early, that keeps
 oscillating, or that is already stationary (a loop stalled with a steady-state error fails at
 ``t_end`` as before, and keeps failing).
@@ -17,7 +17,12 @@ import math
 from dataclasses import dataclass
 from typing import Any, Callable
 
-__all__ = ["HorizonExtension", "extend_until_rest"]
+__all__ = ["HorizonExtension", "extend_until_rest", "HORIZON_CAP_FACTOR"]
+
+#: the longest horizon a trajectory is followed to, as a multiple of the scenario's ``t_end``: the
+#: verdict's extension here and the limit-cycle search's adaptive horizon
+#: (:mod:`workbench.verify.orbits.search`) share it
+HORIZON_CAP_FACTOR = 8.0
 
 
 @dataclass(frozen=True)
@@ -86,7 +91,7 @@ def extend_until_rest(simulate: Callable[[float], Any], judge: Callable[[Any], t
         The rest tolerance (state units).
     cap_factor : float, optional
         The longest horizon, × t_end (default: the limit-cycle search's
-        :data:`~workbench.verify.orbits.search.HORIZON_CAP_FACTOR`).
+        :data:`HORIZON_CAP_FACTOR`).
 
     Returns
     -------
@@ -102,7 +107,7 @@ def extend_until_rest(simulate: Callable[[float], Any], judge: Callable[[Any], t
     (True, 31.16, True)
     """
     if cap_factor is None:
-        from workbench.verify.orbits.search import HORIZON_CAP_FACTOR as cap_factor
+        cap_factor = HORIZON_CAP_FACTOR
     T0 = float(horizon)
     cap = float(cap_factor) * T0
     passed, moving, verdict = judge(first)
