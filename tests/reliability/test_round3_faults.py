@@ -462,3 +462,15 @@ def test_quiet_distributed_sweep_prints_nothing(tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert proc.stderr.strip() == "", proc.stderr[-1000:]
     assert (tmp_path / "q.parquet").is_file()
+
+
+def test_a_plant_error_is_prefixed_once(tmp_path):
+    """E·B = 0 (the friction does not oppose its velocity) read "plant: plant: ..."."""
+    from workbench.errors import ScenarioError
+    from workbench.models.scenario import load_scenario
+
+    f = tmp_path / "eb.toml"
+    f.write_text((_MASS % '"x"').replace("E = [0, 1]", "E = [1, 0]").replace("C = [[1, 0]]", "C = [[1, 0]]"))
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(f)
+    assert "E·B = 0" in str(info.value) and "plant: plant:" not in str(info.value), str(info.value)

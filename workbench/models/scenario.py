@@ -467,7 +467,7 @@ def _parse_plant(raw: Any) -> FrictionalPlant:
     try:
         plant.numeric()  # validates physical values (J > 0, Fs ≥ Fc, vs > 0, δ > 0, ...)
     except (PlantError, ValueError) as exc:
-        raise _fail(str(exc) if str(exc).startswith("plant.") else f"plant: {exc}") from None
+        raise _fail(str(exc) if str(exc).startswith(("plant.", "plant:")) else f"plant: {exc}") from None
     return plant
 
 
