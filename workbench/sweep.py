@@ -86,7 +86,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from workbench.errors import SweepError, printable
+from workbench.errors import NumericalError, SweepError, printable
 
 if TYPE_CHECKING:
     from workbench.models.scenario import Scenario
@@ -1020,17 +1020,22 @@ class _Progress:
 
 
 class _QuietLogs:
-    """While ``on``: the ``distributed`` loggers of this process print nothing below CRITICAL
-    (a worker lost or a task retried is reported in the rows and the info, not as log lines)."""
+    """While ``on``: the ``distributed`` loggers of this process (each one: distributed sets
+    levels per logger) print nothing below CRITICAL. A lost worker, a retried task or a lost
+    scheduler is reported in the rows, the info and :class:`ClusterLost`, not as log lines and
+    tracebacks on stderr."""
 
     def __init__(self, on: bool) -> None:
-        self.log = logging.getLogger("distributed")
-        self.level = self.log.level
-        if on:
-            self.log.setLevel(logging.CRITICAL)
+        import distributed  # noqa: F401 - its loggers exist once it is imported
+
+        names = ["distributed"] + [n for n in logging.root.manager.loggerDict if n.startswith("distributed.")]
+        self.saved = [(logging.getLogger(n), logging.getLogger(n).level) for n in names] if on else []
+        for log, _ in self.saved:
+            log.setLevel(logging.CRITICAL)
 
     def restore(self) -> None:
-        self.log.setLevel(self.level)
+        for log, level in self.saved:
+            log.setLevel(level)
 
 
 def _connect(scheduler: Any, workers: int | None, quiet: bool = False) -> tuple[Any, Any, str, float]:
@@ -1077,6 +1082,35 @@ def _batch_size(fixed: int | None, remaining: int, n_workers: int, point_times: 
     return max(1, min(size, cap, remaining, 1000))
 
 
+#: seconds a sweep waits for a cluster that has lost its scheduler connection or every worker
+#: before it stops with :class:`ClusterLost` (the rows finished so far are in the output file:
+#: ``--resume`` continues); ``WORKBENCH_CLUSTER_WAIT_S`` overrides it
+CLUSTER_WAIT_S = 60.0
+
+
+class ClusterLost(NumericalError):
+    """The Dask cluster went away during a sweep (scheduler unreachable, or no worker left for
+    :data:`CLUSTER_WAIT_S`): exit 1; the finished rows are kept for ``--resume``."""
+
+
+def _cluster_wait_s() -> float:
+    try:
+        v = float(os.environ.get("WORKBENCH_CLUSTER_WAIT_S", CLUSTER_WAIT_S))
+    except ValueError:
+        return CLUSTER_WAIT_S
+    return v if math.isfinite(v) and v > 0 else CLUSTER_WAIT_S
+
+
+def _cluster_alive(client: Any) -> bool:
+    """The client is connected and the scheduler has at least one worker (cached scheduler
+    information: no call that could block on a dead scheduler)."""
+    try:
+        return getattr(client, "status", "running") == "running" and \
+            bool(client.scheduler_info().get("workers"))
+    except Exception:  # noqa: BLE001 - a client that cannot even say: gone
+        return False
+
+
 def _run_distributed(client: Any, spec: tuple, task: str, task_fn: Any, todo: list, fixed: dict, seed: int,
                      quick: bool, options: dict, batch_size: int | None, on_rows: Callable[[list], None],
                      stats: dict[str, Any]) -> None:
@@ -1099,21 +1133,49 @@ def _run_distributed(client: Any, spec: tuple, task: str, task_fn: Any, todo: li
             else:
                 n = _batch_size(batch_size, len(pending), n_workers, times)
                 batch, single = [pending.popleft() for _ in range(n)], False
-            fut = client.submit(_run_batch, spec, task, task_fn, batch, fixed, seed, quick, options, pure=False)
+            fut = client.submit(_run_batch, spec, task, task_fn, batch, fixed, seed, quick, options, pure=False,
+                                retries=1)   # a batch on a worker that was lost runs again
             in_flight[fut] = (batch, single)
             sizes.append(len(batch))
             ac.add(fut)
 
+    wait_s, lost_since = _cluster_wait_s(), None
+
+    def finished() -> Iterator[Any]:
+        """The futures as they complete; a cluster without scheduler or workers for wait_s
+        raises ClusterLost (never a hang)."""
+        nonlocal lost_since
+        while in_flight:
+            done = ac.next_batch(block=False) if not ac.is_empty() else []
+            if done:
+                lost_since = None
+                yield from done
+                continue
+            if _cluster_alive(client):
+                lost_since = None
+            elif lost_since is None:
+                lost_since = time.monotonic()
+            elif time.monotonic() - lost_since > wait_s:
+                raise ClusterLost(f"scheduler: the Dask cluster is gone (no scheduler connection or no "
+                                  f"worker for {wait_s:g} s); the finished rows are kept: run again with "
+                                  f"--resume")
+            time.sleep(0.05)
+
     try:
         submit()
-        for fut in ac:
+        for fut in finished():
             batch, single = in_flight.pop(fut)
             if fut.status == "finished":
-                out = fut.result()
+                try:
+                    out = fut.result()
+                except (OSError, TimeoutError) as exc:   # the scheduler went away while sending it
+                    raise ClusterLost(f"scheduler: connection to the Dask cluster lost ({_one_line(exc)}); the "
+                                      "finished rows are kept: run again with --resume") from None
                 times.extend(r["wall_time_s"] for *_, r in out)
                 on_rows(out)
             elif fut.status == "cancelled":
-                raise RuntimeError("a sweep task was cancelled (the scheduler or its workers went away)")
+                raise ClusterLost("scheduler: a sweep task was cancelled (the scheduler or its workers went "
+                                  "away); the finished rows are kept: run again with --resume")
             else:
                 exc = fut.exception()
                 if len(batch) > 1 and not single:
@@ -1125,7 +1187,11 @@ def _run_distributed(client: Any, spec: tuple, task: str, task_fn: Any, todo: li
             submit()
     finally:
         if in_flight:
-            client.cancel(list(in_flight))
+            try:
+                if lost_since is None:
+                    client.cancel(list(in_flight))
+            except Exception:  # noqa: BLE001 - a lost scheduler cannot cancel: nothing runs anyway
+                pass
         stats["compute_s"] = time.perf_counter() - t_first
         stats["n_tasks"] = len(sizes)
         stats["batch_sizes"] = {"min": min(sizes) if sizes else 0, "max": max(sizes) if sizes else 0,
@@ -1290,7 +1356,7 @@ def sweep(scenario: "str | Scenario", *, grid: dict[str, tuple[float, float, int
                 stats["compute_s"] = time.perf_counter() - t_first
                 stats["n_tasks"] = stats["n_computed"]
         else:
-            quiet_logs = _QuietLogs(not progress)   # -q / --json: no distributed log lines on stderr
+            quiet_logs = _QuietLogs(True)   # the rows and ClusterLost say what the cluster did
             try:
                 client, cluster, sched_name, startup = _connect(scheduler, workers, quiet=not progress)
             except BaseException:

@@ -1,0 +1,82 @@
+"""A Dask cluster that goes away mid-sweep: a clear error after a bounded wait, the finished
+rows kept for ``--resume`` (never a hang, never exit 2/3 with a distributed traceback).
+
+An external scheduler and one worker without a nanny (``dask worker --no-nanny``: nothing
+restarts it) run as subprocesses; ``workbench sweep --scheduler tcp://...`` runs against them;
+the test kills the worker (or the scheduler) once the sweep has written its first rows.
+``WORKBENCH_CLUSTER_WAIT_S=5`` shortens the wait for a lost cluster (default 60 s).
+"""
+from __future__ import annotations
+
+import os
+import pathlib
+import signal
+import socket
+import subprocess
+import sys
+import time
+
+import pytest
+
+from .conftest import BIN, CLI_ENV
+
+DASK = pathlib.Path(sys.executable).with_name("dask")
+ARM = "thesis-6.5-rotating-arm"
+ENV = CLI_ENV | {"WORKBENCH_CLUSTER_WAIT_S": "5"}
+
+pytestmark = pytest.mark.skipif(not DASK.exists(), reason="the dask command is not installed")
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _start(*args: str, cwd: pathlib.Path) -> subprocess.Popen:
+    return subprocess.Popen([str(DASK), *args], cwd=cwd, env=ENV, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+
+
+def _wait_for_rows(path: pathlib.Path, proc: subprocess.Popen, timeout: float) -> None:
+    t0 = time.monotonic()
+    while not path.exists():
+        assert proc.poll() is None, "the sweep ended before the cluster was killed"
+        assert time.monotonic() - t0 < timeout, "no rows written"
+        time.sleep(0.2)
+
+
+@pytest.mark.parametrize("victim", ["worker", "scheduler"])
+def test_a_lost_cluster_stops_the_sweep_with_exit_1_and_keeps_the_rows(tmp_path, victim):
+    import pyarrow.parquet as pq
+
+    port = _free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    sched = _start("scheduler", "--port", str(port), "--no-dashboard", cwd=tmp_path)
+    worker = None
+    try:
+        time.sleep(2)
+        worker = _start("worker", address, "--no-nanny", "--nthreads", "1", "--no-dashboard", cwd=tmp_path)
+        out = tmp_path / "r.parquet"
+        sweep = subprocess.Popen([str(BIN), "sweep", ARM, "--grid", "k=90:100:30", "--task", "verify",
+                                  "--scheduler", address, "-o", str(out), "-q"], cwd=tmp_path, env=ENV,
+                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        _wait_for_rows(out, sweep, timeout=120)
+        (worker if victim == "worker" else sched).send_signal(signal.SIGKILL)
+        t_kill = time.monotonic()
+        try:
+            _, err = sweep.communicate(timeout=40)   # 5 s wait + client shutdown, never a hang
+        except subprocess.TimeoutExpired:
+            sweep.kill()
+            pytest.fail(f"sweep still running 40 s after the {victim} was killed (hang)")
+        assert sweep.returncode == 1, err[-2000:]
+        lines = err.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith("error: scheduler:") and "--resume" in lines[0], err[-2000:]
+        assert time.monotonic() - t_kill < 40
+        rows = pq.read_table(out).num_rows
+        assert 1 <= rows < 30                                    # the finished rows are kept
+    finally:
+        for p in (worker, sched):
+            if p is not None and p.poll() is None:
+                p.kill()
+                p.wait(10)
