@@ -1,9 +1,9 @@
 """Report of the hostile cases of the reliability suite: the classes tried and their counts.
 
 ``python -m tests.reliability.hostile_report`` collects ``tests/reliability`` (pytest
-``--collect-only``, nothing runs) and counts the collected test cases (a fuzz test counts once, whatever its number of examples)
-per class of fault, from the
-test names (the table :data:`CLASSES`); a case no class names is counted under its file.
+``--collect-only``, nothing runs) and counts the collected test cases per class of fault (a fuzz
+test counts once, whatever its number of examples), from the test names (the table
+:data:`CLASSES`); a case no class names is counted under its file.
 """
 from __future__ import annotations
 
