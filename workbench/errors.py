@@ -16,6 +16,7 @@ base class and two branches that say what the caller should do.
     └── NumericalError (RuntimeError)  a computation failed: reported as a verdict, or the CLI
         │                              prints the reason and exits 1
         ├── FlowError, ShootingError                        (periodic orbits)
+        ├── ClusterLost                                     (workbench.sweep: the Dask cluster went away)
         ├── ContinuationError                               (continuation, tuning)
         │   └── HybridBVPError                              (hybrid BVP, fold curves)
         └── SynthesisError (also a ValueError)              (no certified design; ``kind``)
@@ -52,7 +53,7 @@ __all__ = [
     "WorkbenchError", "InputError", "NumericalError", "exit_code", "printable",
     "PlantError", "ScenarioError", "ExpressionError", "NoFiniteSectorBound", "GainSetError",
     "SweepError", "MapError", "OutputError",
-    "FlowError", "ShootingError", "ContinuationError", "HybridBVPError", "SynthesisError", "STATUS_BY_KIND",
+    "FlowError", "ShootingError", "ClusterLost", "ContinuationError", "HybridBVPError", "SynthesisError", "STATUS_BY_KIND",
 ]
 
 #: CLI exit status per branch (0 pass and 1 fail are verdicts; 3 is a bug).
@@ -199,6 +200,12 @@ class ShootingError(NumericalError):
         self.iterations = iterations
         self.x = x
         self.T = T
+
+
+class ClusterLost(NumericalError):
+    """A Dask cluster went away during a sweep (scheduler unreachable, or no worker left for
+    ``workbench.sweep.CLUSTER_WAIT_S``): the CLI exits 1; the finished rows are kept for
+    ``--resume``."""
 
 
 class ContinuationError(NumericalError):

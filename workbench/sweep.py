@@ -86,7 +86,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from workbench.errors import NumericalError, SweepError, printable
+from workbench.errors import ClusterLost, SweepError, printable
 
 if TYPE_CHECKING:
     from workbench.models.scenario import Scenario
@@ -1086,11 +1086,6 @@ def _batch_size(fixed: int | None, remaining: int, n_workers: int, point_times: 
 #: before it stops with :class:`ClusterLost` (the rows finished so far are in the output file:
 #: ``--resume`` continues); ``WORKBENCH_CLUSTER_WAIT_S`` overrides it
 CLUSTER_WAIT_S = 60.0
-
-
-class ClusterLost(NumericalError):
-    """The Dask cluster went away during a sweep (scheduler unreachable, or no worker left for
-    :data:`CLUSTER_WAIT_S`): exit 1; the finished rows are kept for ``--resume``."""
 
 
 def _cluster_wait_s() -> float:
