@@ -19,6 +19,7 @@ base; here ``except WorkbenchError`` catches every error raised on purpose.)
     └── NumericalError (RuntimeError)  a computation failed: reported as a verdict, or the CLI
         │                              prints the reason and exits 1
         ├── FlowError, ShootingError                        (periodic orbits)
+        ├── ClusterLost                                     (workbench.sweep: the Dask cluster went away)
         ├── ContinuationError                               (continuation, tuning)
         │   └── HybridBVPError                              (hybrid BVP, fold curves)
         ├── IdentificationError                             (workbench.identify: no law fitted)
@@ -57,7 +58,7 @@ __all__ = [
     "PlantError", "ScenarioError", "ExpressionError", "NoFiniteSectorBound", "GainSetError",
     "CompensatorError", "DataError", "IdentificationError",
     "SweepError", "MapError", "OutputError",
-    "FlowError", "ShootingError", "ContinuationError", "HybridBVPError", "SynthesisError", "STATUS_BY_KIND",
+    "FlowError", "ShootingError", "ClusterLost", "ContinuationError", "HybridBVPError", "SynthesisError", "STATUS_BY_KIND",
 ]
 
 #: CLI exit status per branch (0 pass and 1 fail are verdicts; 3 is a bug).
@@ -218,6 +219,12 @@ class ShootingError(NumericalError):
         self.iterations = iterations
         self.x = x
         self.T = T
+
+
+class ClusterLost(NumericalError):
+    """A Dask cluster went away during a sweep (scheduler unreachable, or no worker left for
+    ``workbench.sweep.CLUSTER_WAIT_S``): the CLI exits 1; the finished rows are kept for
+    ``--resume``."""
 
 
 class ContinuationError(NumericalError):
