@@ -1194,7 +1194,8 @@ def identify(data: str = typer.Argument(..., help="Record: CSV with a header, or
              cutoff: Optional[float] = typer.Option(None, "--cutoff", help="Differentiation filter cutoff [Hz] (default: from the data)."),
              v_min: Optional[float] = typer.Option(None, "--v-min", help="Exclude |v| <= V_MIN (default: 5 sigma of the velocity noise)."),
              loop: Optional[str] = typer.Option(None, "--loop", help="Recorded loop for the replay: kp=,kv=[,delay=1,umax=,kff=]."),
-             method: str = typer.Option("idim-ls", "--method", help="idim-ls (default)."),
+             method: str = typer.Option("idim-ls", "--method",
+                                        help="idim-ls (default) | output-error (refine on the simulation error; needs --loop)."),
              rotary: bool = typer.Option(False, "--rotary", help="Units rad, N m, kg m^2 instead of m, N, kg."),
              scenario_out: Optional[str] = typer.Option(None, "--scenario-out", help="Write the identified scenario (TOML)."),
              json_out: bool = JsonOpt) -> None:

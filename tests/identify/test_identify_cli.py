@@ -120,3 +120,21 @@ def test_law_without_finite_sector_bound_says_what_to_do():
     note = _design_note(SimpleNamespace(law="stribeck-exp"), params)
     # lambda = -rho(2) (Fs - Fc)/vs, rho(2) = sqrt(2) exp(-1/2) (SPEC §1)
     assert note["finite"] and abs(note["lambda"] + 2 ** 0.5 * 2.718281828459045 ** -0.5 * 0.5 / 0.01) < 1e-9
+
+
+def test_output_error_refinement_does_not_worsen_the_simulation_error(coulomb_record):
+    """--method output-error starts from IDIM-LS and minimises the simulated position error in the
+    recorded loop: the final RMS error is at most the starting one (least squares from that start)."""
+    from workbench.identify import identify
+    from workbench.identify.output_error import refine_output_error
+
+    short = type(coulomb_record)(t=coulomb_record.t[:1500], position=coulomb_record.position[:1500],
+                                 force=coulomb_record.force[:1500], reference=coulomb_record.reference[:1500])
+    res = identify(short, law="coulomb")
+    oe = refine_output_error(res, S.LOOP, max_nfev=12)
+    assert oe.fit["rms_position_error"] <= oe.fit["rms_position_error_idim"] + 1e-15
+    assert oe.fit["method"].startswith("output error") and oe.law == "coulomb"
+    for k in ("J", "Fv", "Fc", "offset"):
+        p = oe.parameters[k]
+        assert p.low <= p.value <= p.high
+    assert abs(oe.value("J") / S.TRUE["J"] - 1) < 0.1 and abs(oe.value("Fc") / S.TRUE["Fc"] - 1) < 0.1

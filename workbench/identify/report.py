@@ -16,7 +16,7 @@ from workbench.io import OutputSet, json_default, write_json, write_text
 
 __all__ = ["run_identify", "run_experiment", "parse_speeds", "parse_delta"]
 
-METHODS = ("idim-ls",)
+METHODS = ("idim-ls", "output-error")
 
 
 def parse_delta(text: str | None) -> float | None:
@@ -72,7 +72,13 @@ def run_identify(data: str, *, out_dir: str | None = None, columns: str | None =
     lp = parse_loop(loop, rec.input_gain)
     if lp is not None and rec.reference is None:
         raise DataError("--loop: the replay needs the reference column (--columns ...,reference=NAME)")
+    if method == "output-error" and lp is None:
+        raise DataError("--method output-error: needs the recorded loop (--loop kp=...,kv=...) and a reference column")
     res = identify(rec, law=law, delta=d, cutoff_hz=cutoff, v_min=v_min, rotary=rotary)
+    if method == "output-error":
+        from workbench.identify.output_error import refine_output_error
+
+        res = refine_output_error(res, lp)
     run = summary = None
     if lp is not None:
         summary, run = O.replay(res, lp)
