@@ -276,7 +276,10 @@ def test_very_fast_controller_poles(p1):
     # comment) gives n1 = −J·p1·p2, n2 = Fv − J(p1 + p2); python-control's place is accurate to
     # ~1e-9 relative here (well-conditioned 2×2 problem)
     p2 = 2 * p1
-    gs = synthesize_or_explain(ARM, controller="place", controller_options={"poles": [-p1, -p2]})
+    # the placement's numerics are under test: the feasible observer objective (the default
+    # min-gain would ask the observer for half the controller rate, 5e5 1/s, which is infeasible)
+    gs = synthesize_or_explain(ARM, controller="place", controller_options={"poles": [-p1, -p2]},
+                               objective="feasible")
     assert not isinstance(gs, SynthesisError), gs
     J, Fv = BASE["J"], BASE["Fv"]
     assert gs.N[0] == pytest.approx([-J * p1 * p2, Fv - J * (p1 + p2)], rel=1e-9)

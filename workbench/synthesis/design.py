@@ -199,15 +199,25 @@ def synthesize(plant: Any, *, objective: str = DEFAULT_OBJECTIVE, decay: float |
             label = "sample " + ", ".join(f"{k}={v:.4g}" for k, v in sp_.items())
             sn = plant_arrays(_numeric(plant, {**dict(params or {}), **sp_}, label), label)
             samples.append({"label": label, **sn})
-    # the controller first (certainty equivalence, Remark 6.4.1): min-gain's default decay needs N
-    ctrl = _controller(controller, controller_options, A, B,
-                       vert_AB + [(s["A"], s["B"]) for s in samples])
+    design_ctrl = lambda: _controller(controller, controller_options, A, B,  # noqa: E731
+                                      vert_AB + [(s["A"], s["B"]) for s in samples])
+    ctrl = None
     decay_source = "given"
     if decay is None and objective == "min-gain":
-        decay, decay_source = default_decay_rate(A, B, ctrl.N), "default: 0.5·min|Re λ(A + BN)|"
+        # min-gain's default decay needs N (certainty equivalence, Remark 6.4.1: N does not
+        # depend on the observer); a given N is used as it is, so the observer's own refusals
+        # (unobservable modes, no sector bound) still come first
+        if isinstance(controller, str):
+            ctrl = design_ctrl()
+        N0 = ctrl.N if ctrl is not None else np.asarray(controller, dtype=float)
+        rate = default_decay_rate(A, B, N0)
+        if rate > 0:     # else A + BN is not Hurwitz: its own check refuses it below
+            decay, decay_source = rate, "default: 0.5·min|Re λ(A + BN)|"
     des: ObserverDesign = synthesize_observer(A, Bf, C, Ef, lam, objective=objective, decay=decay, k_bound=k_bound,
                                               L_bound=L_bound, vertices=vertices, solver=solver, n_freq=n_freq)
     sample_summary = _check_samples(des, samples, C, Ef, n_freq, Bf) if samples else None
+    if ctrl is None:
+        ctrl = design_ctrl()
     cert = des.certificate_summary()
     cert["checks"] = {**cert["checks"], **{c.name: c.to_dict() for c in ctrl.checks}}
     cert["controller"] = ctrl.to_dict()
