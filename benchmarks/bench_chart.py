@@ -1,4 +1,4 @@
-"""Benchmark: the (r, α) design chart of thesis-4.5 against the 30 × 30 sweep it replaces (issue 16).
+"""Benchmark: the (r, α) design chart of thesis-4.5 against the 30 × 30 sweep it replaces.
 
 Case: ``thesis-4.5-rotating-arm``, r ∈ [12, 19], α ∈ [1.05, 1.4] (S3 with controller poles at
 distance r and observer poles α times faster, SPEC §7.4).

@@ -1,4 +1,4 @@
-"""Benchmark: the p-contact simulator (issue 15) against the 1-contact simulator, events per second.
+"""Benchmark: the p-contact simulator against the 1-contact simulator, events per second.
 
 Baseline: the 1-contact kernel (``workbench.verify.simulation.simulator``) on the limit-cycling S3 arm of
 ``bench_simulate`` (Table 4.1, 100 s, rtol = 1e−10, atol = 1e−12), which agrees with nosnoc.

@@ -6,12 +6,12 @@ process: interpreter start, imports, numba cache loading and the work.
 1. Cold vs warm compile.  ``workbench synthesize-and-verify`` (what ``make demo`` runs) with
    ``NUMBA_CACHE_DIR`` set to an empty temporary directory — every simulator kernel it uses is
    compiled — against the same command again with that directory now filled (cache loads only).
-   The ratio is warm / cold (< 1: the cost of the one-time compilation).  Goal (issue 11): the
+   The ratio is warm / cold (< 1: the cost of the one-time compilation).  Goal: the
    cold run under 20 s on the 2-core development machine.
 2. Warm start-up of every single-run command (``plants``, ``scenarios``, ``describe``,
    ``simulate --json``, ``synthesize``, ``verify``, ``synthesize-and-verify``) against a named baseline measured in the
    same run: ``python -c "import numpy"`` (the interpreter plus the one library every command
-   needs).  Goal (issue 11): each under 1 s.
+   needs).  Goal: each under 1 s.
 
 Times are wall-clock seconds, best of ``REPEAT`` runs for the warm entries (one cold run: it is
 cold only once); the accuracy column also gives the CPU seconds (user + sys) of the child, which

@@ -1,4 +1,4 @@
-"""Benchmark: a 200-point sweep on 2 local Dask workers against the same sweep serial (issue 6).
+"""Benchmark: a 200-point sweep on 2 local Dask workers against the same sweep serial.
 
 Case: ``thesis-7.5-inexact`` (rotating arm, S6 PD + over-compensation alpha = 1.2) at 200 values of
 Kd in [0.02, 0.6], task ``simulate`` over a 300 s horizon (exact Filippov events, rtol 1e-10): a

@@ -1,4 +1,4 @@
-"""Synthesis benchmark (issue 8): fresh 1-DOF designs, DPP re-solves, and a scaling table.
+"""Synthesis benchmark: fresh 1-DOF designs, DPP re-solves, and a scaling table.
 
 Entries (see benchmarks/run.py for the common keys):
 

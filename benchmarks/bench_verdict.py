@@ -1,4 +1,4 @@
-"""Benchmark: the verdict's limit-cycle search (issue 13 item 6), warm.
+"""Benchmark: the verdict's limit-cycle search, warm.
 
 Cases: the default scenario of ``workbench synthesize-and-verify`` (``thesis-6.5-rotating-arm``,
 S5, synthesised gains) and Section 4.5 at r = 12 (``thesis-4.5-rotating-arm``, a small stable cycle
@@ -7,7 +7,7 @@ coexisting with an attracting rest point).
 Ours: :func:`workbench.pipeline.search_for` as the verdict runs it (full mode: 32 box starts, the
 scenario's own starts, the starts around the equilibrium set at 7 radii × 2 directions, the escaping
 perturbation starts, adaptive horizon up to 8×).
-Baseline: the box-only search (the search before issue 13) in the same box with the same 32 box
+Baseline: the box-only search in the same box with the same 32 box
 starts and horizon — :func:`workbench.verify.orbits.search.search_cycles` with ``equilibria=None,
 perturbation=None`` — measured in the same run. The ratio (baseline / ours, < 1 means ours costs
 more) is the price of the stronger search; the accuracy column says what each found and the warm
@@ -16,7 +16,7 @@ the load average is printed) against the goals (default ``synthesize-and-verify`
 ``verify`` < 10 s on 2 cores). Best of two runs each (shared machine); a first run of each (numba
 cache, imports) is excluded.
 
-Two entries split the default main job's work (issue 11 item 2), CPU seconds, best of two:
+Two entries split the default main job's work, CPU seconds, best of two:
 
 * the ``simulate`` calls the job makes (replayed: the same loops, initial states, horizons and
   options) against the compiled kernel alone (the time spent inside ``run_chunk_p`` during those

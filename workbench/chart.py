@@ -1,4 +1,4 @@
-"""Design charts: the curve in a plane of two design parameters where limit cycling ends (issue 16).
+"""Design charts: the curve in a plane of two design parameters where limit cycling ends.
 
 Pipeline level (uses ``workbench.verify`` and the scenario models; the CLI's ``workbench chart``
 is a thin wrapper around :func:`design_chart`). The maths is in

@@ -439,7 +439,7 @@ def _describe_data(scenario: str, params: Optional[list[str]] = None) -> dict[st
 
 
 def _closed_loop_data(sc: Any, res: Any) -> dict[str, Any]:
-    """Symbolic closed loop (one contact) or the numeric p-contact loop (issue 15)."""
+    """Symbolic closed loop (one contact) or the numeric p-contact loop."""
     if res.plant.contacts > 1:
         from workbench.verify.simulation.assemble_multi import scenario_loop
 

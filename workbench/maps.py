@@ -1,4 +1,4 @@
-"""Stability maps and robustness summaries of sweep results (issue 6; rows: :mod:`workbench.sweep`).
+"""Stability maps and robustness summaries of sweep results (rows: :mod:`workbench.sweep`).
 
 * :func:`plot_map` — a stability chart: a result column (e.g. the limit-cycle amplitude) over one
   or two swept parameters, e.g. over (r, alpha) for ``thesis-4.5-rotating-arm``. A full

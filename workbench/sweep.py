@@ -1,4 +1,4 @@
-"""Parameter sweeps on Dask: stability maps and robustness studies (issue 6, thesis §8.2).
+"""Parameter sweeps on Dask: stability maps and robustness studies (thesis §8.2).
 
 A sweep evaluates one analysis (``task``) at many parameter points of a scenario:
 

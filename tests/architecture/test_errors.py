@@ -1,4 +1,4 @@
-"""One error hierarchy (issue 12.5): every workbench exception derives from WorkbenchError through
+"""One error hierarchy: every workbench exception derives from WorkbenchError through
 one of two branches, the historical import paths still work, and the CLI exits by branch."""
 from __future__ import annotations
 

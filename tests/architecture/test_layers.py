@@ -1,4 +1,4 @@
-"""The layering of docs/ARCHITECTURE.md, checked from the imports (issue 12.7).
+"""The layering of docs/ARCHITECTURE.md, checked from the imports.
 
 Every ``import`` / ``from … import`` in workbench/ counts, including the lazy ones inside
 functions (a lazy import is still a dependency, only a later one). The picture:
@@ -193,7 +193,7 @@ def test_no_import_cycles_beyond_the_known_ones():
 
 
 def test_structure_ids_only_in_the_registry():
-    """No ``"S1"`` … ``"S6"`` string outside models/structures.py (issue 12.2): code asks the
+    """No ``"S1"`` … ``"S6"`` string outside models/structures.py: code asks the
     structure (``get_structure(id).designable`` ...). Docstrings may show them."""
     import re
 

@@ -1,4 +1,4 @@
-"""The public face (issue 12.6): curated, lazy ``__all__`` of the top level and of each package,
+"""The public face: curated, lazy ``__all__`` of the top level and of each package,
 every public name documented, and the entry points' Examples run as doctests here (in CI)."""
 from __future__ import annotations
 
@@ -53,7 +53,7 @@ def test_examples_run(module):
 
 
 def test_importing_the_packages_loads_nothing_heavy():
-    """The CLI's start-up budget (issue 11.2): the public faces are lazy."""
+    """The CLI's start-up budget: the public faces are lazy."""
     code = ("import sys, workbench, workbench.models, workbench.verify, workbench.synthesis; "
             f"print(sorted(m for m in {HEAVY!r} if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)

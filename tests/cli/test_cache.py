@@ -1,4 +1,4 @@
-"""The content-keyed cache (workbench/cache.py, issue 11 item 2): a hit gives exactly what a
+"""The content-keyed cache (workbench/cache.py): a hit gives exactly what a
 rebuild gives, a changed input or changed code misses, and a broken entry or folder only costs
 the rebuild. Every test uses its own temporary cache folder (never the user's)."""
 from __future__ import annotations

@@ -35,7 +35,7 @@ def test_chart_json_through_the_thesis_fold(tmp_path: pathlib.Path) -> None:
     (curve,) = data["curves"]
     P = np.array([q["params"] for q in curve["points"]])
     order = np.argsort(P[:, 1])
-    # thesis §4.5 (issue 16): the fold at α = 1.2 is at r = 17.736 (half a unit of the last digit)
+    # thesis §4.5: the fold at α = 1.2 is at r = 17.736 (half a unit of the last digit)
     assert abs(np.interp(1.2, P[order, 1], P[order, 0]) - 17.736) < 5e-4
     assert curve["cycle_side"][len(P) // 2][0] < 0          # cycles at smaller r
     assert data["search"]["seeds"] and data["search"]["what"]

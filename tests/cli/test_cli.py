@@ -1,4 +1,4 @@
-"""End-to-end CLI tests via subprocess: exit codes, JSON schema, files written (issue 5)."""
+"""End-to-end CLI tests via subprocess: exit codes, JSON schema, files written."""
 from __future__ import annotations
 
 import json
@@ -28,7 +28,7 @@ def test_main_job_default_scenario_passes_and_writes_files(tmp_path: pathlib.Pat
     assert report["scenario"] == "thesis-6.5-rotating-arm"
     assert report["verdict"] == "pass" and report["reasons"] == []
     assert report["certificate"]["passed"] is True
-    # SPEC §7.6: zero steady-state error — the design converges to the set-point (1e−6 rad, issue 3).
+    # SPEC §7.6: zero steady-state error — the design converges to the set-point (1e−6 rad).
     assert abs(report["trajectories"][0]["final_error"]) < 1e-6
     for name in ("gains.json", "report.json", "time_response.png", "phase_portrait.png"):
         assert (out / name).stat().st_size > 0

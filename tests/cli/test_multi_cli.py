@@ -1,4 +1,4 @@
-"""The main job on a plant with two friction contacts from the CLI (issue 15, test (e))."""
+"""The main job on a plant with two friction contacts from the CLI."""
 from __future__ import annotations
 
 import json

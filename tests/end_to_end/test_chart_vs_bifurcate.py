@@ -1,4 +1,4 @@
-"""The design chart's fold against the one-parameter `bifurcate` (issue 16), thesis-4.5.
+"""The design chart's fold against the one-parameter `bifurcate`, thesis-4.5.
 
 Slow (one shooting-based bifurcation diagram per α, minutes each): at three values of α other than
 the thesis's 1.2, the fold of the symmetric cycles located on the hybrid BVP (one-parameter BVP

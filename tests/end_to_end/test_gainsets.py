@@ -1,4 +1,4 @@
-"""Keep the notebooks' gain sets under test (issue 5: verification in users' CI).
+"""Keep the notebooks' gain sets under test.
 
 The gain sets in ``notebooks/gainsets/`` are written by the design notebooks. Each is verified
 twice: with the pytest helper :func:`workbench.testing.assert_verified` / ``verify_gainset`` (full

@@ -1,4 +1,4 @@
-"""Verdicts you can trust (issue 13): the CLI's verdict on the thesis's own cases, with exit codes.
+"""Verdicts you can trust: the CLI's verdict on the thesis's own cases, with exit codes.
 
 Each case runs ``workbench verify SCENARIO --param ... --json`` (the ``workbench`` next to
 ``sys.executable``) and checks the exit code (0 pass, 1 fail) and, for a fail, that the reasons
@@ -71,7 +71,7 @@ def test_cli_verdict(case):
     rep = json.loads(proc.stdout)
     assert rep["verdict"] == ("pass" if code == 0 else "fail")
     searched = rep["search"]
-    # the report says what was searched (issue 13 item 1)
+    # the report says what was searched
     for key in ("origins", "equilibrium_radii_of_box", "horizon", "horizon_cap", "seed", "tolerances"):
         assert key in searched, key
     if code == 1:
@@ -142,7 +142,7 @@ def test_stick_rule_shared_with_equilibrium_bound():
 def test_bifurcate_from_inside_the_branch_finds_the_fold_and_agrees_with_verify():
     """``bifurcate --from 12 --to 19`` starts inside the cycle branch: the seeds come from the
     strengthened search at several r, so the fold near r = 17.736 (our continuation of the
-    Fig. 4.8 branch over [2, 19], issue 13) is found; tolerance 0.02 covers the continuation's
+    Fig. 4.8 branch over [2, 19]) is found; tolerance 0.02 covers the continuation's
     step-size control. One truth: verify fails inside the interval (r = 17.5), passes beyond."""
     proc = run("bifurcate", "thesis-4.5-rotating-arm", "--param-name", "r", "--from", "12", "--to", "19", "--json")
     assert proc.returncode == 0, proc.stderr[-2000:]

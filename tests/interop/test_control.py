@@ -1,4 +1,4 @@
-"""python-control in and out (issue 11.4): plants from ``control.StateSpace``, T(s), observer and
+"""python-control in and out: plants from ``control.StateSpace``, T(s), observer and
 closed loop of a design as python-control systems, checked against the certificate and closed forms.
 
 Independent references: the certificate's own frequency data (computed by

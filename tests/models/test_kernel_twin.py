@@ -1,4 +1,4 @@
-"""The kernel encoding exists twice on purpose, and only twice (issue 12.1): the NumPy reference
+"""The kernel encoding exists twice on purpose, and only twice: the NumPy reference
 next to the laws (``workbench.models.friction.branch_force`` / ``branch_slope`` /
 ``kernel_force`` / ``kernel_rest_interval``) and its compiled twin in the simulator
 (``workbench.verify.simulation._kernels``). They must agree on every kind, both branches, both sides of

@@ -170,7 +170,7 @@ def test_example_files_load() -> None:
     assert structures == {"S1", "S2", "S3", "S4", "S5", "S6"}
 
 
-# ----------------------------------------------------------------------------- p contacts (issue 15)
+# ----------------------------------------------------------------------------- p contacts
 _TWO_ARMS = """
 name = "two-arms"
 structure = "S1"

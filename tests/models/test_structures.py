@@ -1,4 +1,4 @@
-"""The closed-loop structures as types (issue 12.2): one registry that says everything about a
+"""The closed-loop structures as types: one registry that says everything about a
 structure, checked against the thesis's closed loops (SPEC §3) and against its own consumers."""
 from __future__ import annotations
 

@@ -41,7 +41,7 @@ NOTEBOOKS: dict[str, tuple[str, ...]] = {
     "6.5-design": ("6.5-design.json", "6.5-nominal.json"),
     "7.5-inexact": ("7.5-inexact-undercompensated.json", "7.5-inexact-overcompensated-underdamped.json",
                     "7.5-inexact-overcompensated-overdamped.json"),
-    "two-contact-stage": ("two-contact-stage.json",),   # p = 2 contacts (issue 15)
+    "two-contact-stage": ("two-contact-stage.json",),   # p = 2 contacts
     "identification": ("identification.json",),          # record -> identified law -> robust design
     "first-plant": ("first-plant.json",),                # the user's linear axis (docs/first-plant.md)
 }

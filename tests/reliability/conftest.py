@@ -1,4 +1,4 @@
-"""Shared helpers of the reliability suite (issue 7).
+"""Shared helpers of the reliability suite.
 
 * ``time_limit(seconds)``: a hard per-example / per-test wall-clock bound (SIGALRM through
   ``signal.setitimer``), so a hang is a test failure with a message, never a stuck CI job.

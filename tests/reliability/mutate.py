@@ -18,7 +18,7 @@ NASTY_STRINGS = [
     "-J*r**2", "1/0", "0/0", "sqrt(-1)", "log(0)", "9**9**9", "((9**64)**64)**64", "1e999", "-1e999",
     "nan", "inf", "__import__('os').system('true')", "J.__class__", "lambda: 0", "a\nb", "\x00",
     "é", "\u202e", "x" * 600, "(" * 60 + "1" + ")" * 60, "2025-01-01T00:00:00+00:00",
-    # issue 14: rich markup, emoji codes, look-alike Unicode (NFKC folds these onto ASCII names)
+    # rich markup, emoji codes, look-alike Unicode (NFKC folds these onto ASCII names)
     "[/bold]", "[/]", "[bold]x[/bold]", "[red]", "[link=file:///etc/passwd]x[/link]", ":smile:",
     "\U0001d40ad", "\uff2a", "\uff53\uff51\uff52\uff54(J)", "J\u0301", "\u2212J", "K\u200bd",
 ]

@@ -160,7 +160,7 @@ def test_npz_trajectory_write_cleans_up_on_failure(tmp_path, monkeypatch):
     tr = simulate(loop, initial_state(r), 0.1)
     from workbench.io import OutputSet
 
-    out = OutputSet()   # the CLI writes every output through one OutputSet (issue 14, item 4)
+    out = OutputSet()   # the CLI writes every output through one OutputSet
     out.add(tmp_path / "t.npz", lambda tmp: _write_trajectory(tmp, tr, loop.state_names))
     monkeypatch.setattr(os, "replace", _fail_replace)
     with pytest.raises(OSError):

@@ -1,4 +1,4 @@
-"""Determinism (issue 7, fourth bullet): same inputs and seed → the same outputs, bit for bit.
+"""Determinism: same inputs and seed → the same outputs, bit for bit.
 
 Each computation runs twice in this process and once in a fresh interpreter (no cvxpy problem
 cache, no numba dispatch state, another hash seed); floats are compared through ``float.hex``,

@@ -1,4 +1,4 @@
-"""Input boundaries: the scenario loader (issue 7, first bullet; docs/scenario-format.md).
+"""Input boundaries: the scenario loader (docs/scenario-format.md).
 
 Contract under test: every input either loads, or raises a ``ValueError`` (``ScenarioError``
 for file-level problems) with a one-line message ``field: reason``; nothing else escapes,
@@ -41,7 +41,7 @@ def _load_or_refuse(fn, *args) -> str:
                 sc.resolve(partial=True)
                 return "loaded"
             res = sc.resolve()
-            if res.plant.contacts > 1:   # p contacts assemble to a MultiClosedLoop (issue 15)
+            if res.plant.contacts > 1:   # p contacts assemble to a MultiClosedLoop
                 from workbench.verify.simulation.assemble_multi import scenario_loop
                 scenario_loop(res)
             else:

@@ -1,4 +1,4 @@
-"""Numerical edge cases of synthesis (issue 7, second bullet; SPEC §1, §4).
+"""Numerical edge cases of synthesis (SPEC §1, §4).
 
 Every synthesis either returns a gain set whose certificate passed — re-verified here by two
 independent routes: ``certify_plant_gains`` (its own KYP solve + checks) and the polynomial SPR

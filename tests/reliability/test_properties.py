@@ -1,4 +1,4 @@
-"""Property-based tests across the stack (issue 7, fifth bullet).
+"""Property-based tests across the stack.
 
 * the incremental sector condition [6.5] across randomly generated laws of every kind, their
   asymmetric combinations and scalings (tests/models/test_friction.py checks a fixed list);

@@ -1,4 +1,4 @@
-"""Reliability round 2 (issue 14) at the command line: markup in names, usage errors,
+"""Reliability round 2 at the command line: markup in names, usage errors,
 all-or-nothing outputs, counts, look-alike names, messages that name the field.
 
 Every case runs the installed ``workbench`` entry point in a subprocess (WORKBENCH_QUICK=1) in

@@ -1,4 +1,4 @@
-"""Reliability round 2 (issue 14): one wall-time budget (item 2), stated limits on grids, stored
+"""Reliability round 2: one wall-time budget (item 2), stated limits on grids, stored
 points and output sizes (item 3), sweep resume by design point (item 5).
 
 The CLI cases run the installed entry point in subprocesses two at a time; the gain set with

@@ -1,4 +1,4 @@
-"""Zeno and chattering (issue 7, third bullet; ``workbench.verify.simulation.simulator`` docstring).
+"""Zeno and chattering (``workbench.verify.simulation.simulator`` docstring).
 
 Hand-built ``ClosedLoop``s (ż = A z − b F(c z) + d s F̂(g z), docs/ARCHITECTURE.md) that provoke
 event accumulation. Every simulation must stop in bounded wall time (``max_wall_s`` plus a hard

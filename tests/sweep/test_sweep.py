@@ -1,4 +1,4 @@
-"""Sweeps on Dask (issue 6): parsing, points, rows, Parquet + resume, local and external clusters,
+"""Sweeps on Dask: parsing, points, rows, Parquet + resume, local and external clusters,
 maps and the robustness summary.
 
 The stub tasks below are module-level functions (picklable); the counting ones run with

@@ -154,7 +154,7 @@ def test_two_mass_motor_position_certifies():
         hur, re, hf, _ = independent_spr(A, B, C, E, LAM61, d.L, d.k)
         assert hur and re > 0 and hf > 0
         if obj == "max-decay":
-            # the property (issue 13 item 5), not one machine's numbers: a certified design at
+            # the property, not one machine's numbers: a certified design at
             # or below the bisection's supremum, with the back-off reported
             sup = d.bounds["decay_sup"]
             assert 0.0 < d.decay_rate <= sup * (1 + 1e-6)

@@ -1,5 +1,5 @@
 """Random observable plants with one contact (n = 2…6): a certificate that passes an
-independent check, or a stated reason — never silent garbage (issue 8)."""
+independent check, or a stated reason — never silent garbage."""
 from __future__ import annotations
 
 import numpy as np

@@ -11,7 +11,7 @@ from workbench.verify.orbits.shooting import ClosedLoopFlow, ShootingError, shoo
 from workbench.verify.orbits.search import search_cycles
 
 SC45 = "thesis-4.5-rotating-arm"
-# SPEC §7.4 / thesis §4.5 (issue 16): at α = 1.2 the last fold of the cycles is at r = 17.736
+# SPEC §7.4 / thesis §4.5: at α = 1.2 the last fold of the cycles is at r = 17.736
 R_FOLD_12 = 17.736
 
 

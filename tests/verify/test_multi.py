@@ -1,4 +1,4 @@
-"""The p-contact closed loops and their exact Filippov simulator (issue 15, tests (a)–(c)).
+"""The p-contact closed loops and their exact Filippov simulator.
 
 References are independent of the p-contact kernel: the 1-contact simulator
 (``workbench.verify.simulation.simulator``, itself checked against nosnoc) for (a) and (b), and the switch

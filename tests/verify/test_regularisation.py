@@ -1,4 +1,4 @@
-"""The regularised laws exist once, in the simulator (issue 12.1): the switch model [2.13],
+"""The regularised laws exist once, in the simulator: the switch model [2.13],
 [4.3] (with κ = 0 the Karnopp band rule) and the arctan law [2.11], evaluated by the compiled
 ``_kernels.reg_forces`` that ``simulate(method="switch" | "arctan")`` integrates.
 

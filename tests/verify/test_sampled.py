@@ -1,5 +1,5 @@
 """Sampled-data simulation (workbench.verify.simulation.sampled): discrete controller, ZOH, quantisation,
-exact plant friction (SPEC §6 laboratory set-up; issue 3 "Sampled-data mode").
+exact plant friction (SPEC §6 laboratory set-up).
 
 Reference values are the exact continuous Filippov simulation of the same scenario
 (workbench.verify.simulation.simulator) and closed-form facts (a stuck body with |u| < Fs does not move).
@@ -123,12 +123,12 @@ def test_converges_to_continuous_exact_as_rate_increases(arm, arm_exact):
 
     Measured (10 s): max |Δangle| = 6.6e-3, 1.1e-3, 2.4e-4 rad, i.e. ≈ 5–7·T rad/s (first order
     in T as a zero-order hold should be).  Final errors: with the exact stick-leaving rule
-    (issue 13; before it, 1.2e-8 and 1.4e-9 rad were stuck inside the simulator's force band)
+    (before it, 1.2e-8 and 1.4e-9 rad were stuck inside the simulator's force band)
     the runs end at the set-point to 3e-12 rad (1 kHz, still creeping) and ≈ 1e-16 rad.  Asserted: strict decrease
     of Δ, first-order bound Δ ≤ 10·T, ratio per step ≤ 0.35 (O(T) predicts 0.2 for ×5 and 0.25
     for ×4), final errors decreasing or all below 1e-10 rad (creep and round-off, far below any
     steady-state bound), and the 20 kHz run within 1e-6 rad of the set-point like the
-    continuous loop (issue 3).
+    continuous loop.
     """
     r, z0 = arm
     tt = np.linspace(0.0, 10.0, 2001)

@@ -1,4 +1,4 @@
-"""Sampled-data simulation with p friction contacts (issue 15: "sampled-data mode too").
+"""Sampled-data simulation with p friction contacts.
 
 References are independent of the p-contact sampled code path: the one-contact sampled runs
 (``workbench.verify.simulation.sampled`` on the 1-contact kernel, itself checked against the

@@ -1,4 +1,4 @@
-"""One wall-time budget for a whole run (issue 14): every simulation, search and continuation
+"""One wall-time budget for a whole run: every simulation, search and continuation
 started inside :func:`wall_time_budget` stops when it is used up and reports ``wall_time``.
 
 The budget is a deadline on ``time.perf_counter`` held in a ``contextvars.ContextVar``

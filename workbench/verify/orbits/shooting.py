@@ -103,7 +103,7 @@ def reference_trajectory(t: Any, z: Any, events: Sequence[Any] = (), status: Any
     """The :class:`~workbench.verify.simulation.trajectory.Trajectory` of a reference flow (the smooth and
     switched ODE flows below, integrated with scipy): sample times ``t`` (k,), states ``z`` (k, n),
     events as ``(t, kind, z)`` tuples or :class:`Event` values, optional dense output. One
-    trajectory type for every flow (issue 12 item 4); modes are 0 (no friction modes)."""
+    trajectory type for every flow; modes are 0 (no friction modes)."""
     t = np.asarray(t, dtype=float)
     z = np.asarray(z, dtype=float)
     evs = [Event(float(e[0]), EventKind(e[1]), np.asarray(e[2], dtype=float), 0, 0) if isinstance(e, tuple)

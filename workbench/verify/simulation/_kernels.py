@@ -870,7 +870,7 @@ def rest_margins(F, lo, hi):
     """The exact rest inequality lo ≤ F ≤ hi as two margins ``(F − hi, lo − F)``: the contact
     can stay at rest iff both are ≤ 0. Scalars (the stick guards below) or arrays (the
     equilibrium-set bound, :func:`workbench.verify.equilibria.sets._inclusion_intervals`): one rule,
-    so the simulator and the bound never disagree about a rest point (issue 13)."""
+    so the simulator and the bound never disagree about a rest point."""
     return F - hi, lo - F
 
 

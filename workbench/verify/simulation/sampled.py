@@ -1,5 +1,5 @@
 """Sampled-data simulation: discrete controller/observer, ZOH input, encoder quantisation, exact
-friction (beyond the thesis; SPEC §6 laboratory set-up, issue 3 "Sampled-data mode").
+friction (beyond the thesis; SPEC §6 laboratory set-up).
 
 The laboratory rotating arm is controlled by a computer: the encoder (resolution 3.835e−5 rad)
 is read at 5 kHz, the controller/observer is evaluated once per sample and the torque command
@@ -61,7 +61,7 @@ time (T → 0, no quantisation, exact velocities) the form reduces to the closed
 assemble.py; :func:`continuous_equivalent` builds that limit and the tests compare it with
 :func:`workbench.verify.simulation.assemble.closed_loop` for every structure.
 
-**p friction contacts** (SPEC §2 beyond the thesis, issue 15; structures S1, S2, S3, S5): the
+**p friction contacts** (SPEC §2 beyond the thesis; structures S1, S2, S3, S5): the
 same form with q = p compensation rows, the equations of
 :mod:`workbench.verify.simulation.assemble_multi` in discrete time.  w_k and F̂_k have one entry
 per contact (F̂ⱼ(0) = clip(hⱼ·x̂), h = B_f⁺BN), u_k = N x̂_k + s·Γ·F̂_k with the allocation
