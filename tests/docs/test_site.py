@@ -5,7 +5,6 @@ tests pin the pieces that decide what the build sees, without running Sphinx.
 """
 from __future__ import annotations
 
-import importlib.util
 import json
 import pathlib
 import subprocess
@@ -18,11 +17,7 @@ ROOT = pathlib.Path(__file__).resolve().parents[2]
 SITE = ROOT / "docs" / "site"
 
 
-def _load(name: str):
-    spec = importlib.util.spec_from_file_location(f"_workbench_site_{name}", SITE / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+from tests.docs.site_modules import load as _load  # noqa: E402
 
 
 conf = _load("conf")
