@@ -264,8 +264,9 @@ def test_no_usable_numba_cache_folder_compiles_in_memory(tmp_path):
 def test_a_sampled_run_keeps_the_trajectory_point_cap_and_every_event(monkeypatch):
     """The sampled-data simulator stores a few points per sample (5 kHz): over a long horizon
     the record must be thinned like the exact simulator's (at most MAX_POINTS points, every
-    event kept, the same final state), not allocated per sample (``MemoryError`` at 1e5 s).
-    The cap is lowered to 2000 so that a 2 s run (10 000 samples) crosses it several times."""
+    event kept, the same final state). The cap is lowered to 2000 so that a 2 s run (10 000
+    samples) crosses it several times; the per-sample record (inputs, observer states) is bounded
+    by the sample cap instead (next test)."""
     from workbench.models.scenario import load_scenario
     from workbench.verify.simulation import sampled
     from workbench.verify.simulation.assemble import initial_state
@@ -276,7 +277,7 @@ def test_a_sampled_run_keeps_the_trajectory_point_cap_and_every_event(monkeypatc
     monkeypatch.setattr(sampled, "MAX_POINTS", 2000)
     got = sampled.simulate_sampled(res, z0, 2.0)
     assert len(ref.t) > 4 * 2000                                   # the cap really applies
-    assert len(got.t) <= 2000 + 2 and len(got.stats["u"]) <= 2000 + 1
+    assert len(got.t) <= 2000 + 2
     assert np.all(np.diff(got.t) >= 0) and got.t[0] == 0.0 and got.t[-1] == pytest.approx(2.0)
     assert [(e.t, e.kind) for e in got.events] == [(e.t, e.kind) for e in ref.events]
     np.testing.assert_array_equal(got.final_state, ref.final_state)   # same run, only fewer points stored
@@ -286,10 +287,16 @@ def test_a_sampled_run_keeps_the_trajectory_point_cap_and_every_event(monkeypatc
 
 def test_cli_sampled_long_horizon_does_not_run_out_of_memory():
     """``simulate thesis-7.5-inexact --method sampled --t-end 1e5`` (5·10^8 samples): was exit 3
-    ``MemoryError: Unable to allocate 3.73 GiB``; now a run bounded by its budget."""
+    ``MemoryError: Unable to allocate 3.73 GiB``; now refused at once with one line naming t_end,
+    the rate and the sample cap of a sampled run (exit 2, nothing allocated)."""
     proc = cli("simulate", INEXACT, "--method", "sampled", "--t-end", "1e5", "--wall-time", "3", "--json")
-    assert proc.returncode in (0, 1), proc.stderr
+    assert proc.returncode == 2, proc.stderr
     assert "MemoryError" not in proc.stderr and "internal error" not in proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "t_end" in lines[0] and "5e+08 samples" in lines[0], proc.stderr
+    # a run within the cap goes on as before
+    proc = cli("simulate", INEXACT, "--method", "sampled", "--t-end", "20", "--wall-time", "60", "--json")
+    assert proc.returncode in (0, 1), proc.stderr
     assert json.loads(proc.stdout)["status"] in ("wall_time", "completed")
 
 

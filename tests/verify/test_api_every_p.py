@@ -9,6 +9,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from workbench.errors import InputError
+
 import workbench as wb
 from workbench.verify.simulation.multi import MultiClosedLoop, MultiLoopFlow, simulate_multi
 
@@ -42,7 +44,7 @@ def test_simulate_dispatches_to_the_p_contact_kernel(stage):
     assert sw.method == "switch"
     with pytest.raises(ValueError, match="method must be one of"):
         wb.simulate(loop, z0, 0.5, method="arctan")
-    with pytest.raises(TypeError, match="ClosedLoop or a MultiClosedLoop"):
+    with pytest.raises(InputError, match="expected a ClosedLoop or MultiClosedLoop"):
         wb.simulate(object(), z0, 0.5)
 
 

@@ -121,6 +121,7 @@ from workbench.verify.simulation import _kernels as K
 from workbench.verify.simulation.assemble import state_names as _state_names
 from workbench.verify.simulation.loop import ClosedLoop
 from workbench.verify.simulation.trajectory import Event, EventKind, SimStatus, Trajectory
+from workbench.verify.simulation.simulator import MAX_POINTS
 
 __all__ = ["simulate_sampled", "plant_loop", "controller_form", "discretise", "ControllerForm",
            "DiscreteCompensator", "CompensatorRun",
@@ -130,6 +131,10 @@ __all__ = ["simulate_sampled", "plant_loop", "controller_form", "discretise", "C
 ENCODER_RESOLUTION = 3.835e-5
 """Encoder resolution of the laboratory arm [rad] (SPEC §6)."""
 LAB_SAMPLE_RATE = 5000.0
+#: the most samples one sampled-data run records: the input, observer state and mode of every
+#: sample are kept (8·(r + n_obs + 1) bytes per sample); a longer run is refused up front, naming
+#: ``t_end`` and the rate, instead of failing to allocate its record
+MAX_SAMPLES = 20_000_000
 """Control sample rate of the laboratory set-up [Hz] (SPEC §6)."""
 OBSERVER_METHODS = ("zoh", "tustin", "euler")
 
@@ -1178,6 +1183,8 @@ def _run_compiled(comp, ctrl, eng, ploop, system, prev, label, cm_hist, us, obs_
             Fl.append(PF[:npt].copy())
             Ml.append(PM[:npt].copy())
             Kl.append(PK[:npt].copy())
+            if sum(len(a) for a in Tl) > MAX_POINTS:
+                _thin_record((Tl, Zl, Fl, Ml, Kl))
         for e in range(nev):
             ks = int(EKS[e])
             if EAT[e] >= 0:   # compensation crossing at a sample instant
@@ -1197,6 +1204,20 @@ def _run_compiled(comp, ctrl, eng, ploop, system, prev, label, cm_hist, us, obs_
     k_done = int(counts[4]) + 1
     return (status, k_done, n_skipped + int(counts[2]), int(cm_hist[k_done - 1]),
             obs_hist[k_done - 1].copy(), eng.y[:n].copy())
+
+
+def _thin_record(lists: tuple[list, ...]) -> int:
+    """Every other stored point of the record so far (the last one kept), in place, as one chunk
+    per list; returns the number of points left. A sampled run stores a few points per sample, so
+    over a long horizon its record is thinned like the exact simulator's (at most
+    :data:`~workbench.verify.simulation.simulator.MAX_POINTS` points); the events are kept apart
+    and never thinned."""
+    whole = [np.concatenate(lst) for lst in lists]
+    k = len(whole[0])
+    idx = np.unique(np.r_[np.arange(0, k, 2), k - 1])
+    for lst, a in zip(lists, whole):
+        lst[:] = [a[idx].copy()]
+    return len(idx)
 
 
 def _check_args(sample_rate: Any, quantisation: Any, delay_samples: Any, observer: Any,
@@ -1359,6 +1380,11 @@ def simulate_sampled(resolved: ResolvedScenario | SampledSystem | DiscreteCompen
     x = z0[:n].copy()
     yk = comp.measure(x)
     ctrl.reset(yk, z0[n:])
+    if n_samples + 1 > MAX_SAMPLES:
+        from workbench.errors import CompensatorError
+
+        raise CompensatorError(f"t_end: {t_end:g} s at {fs:g} Hz is {n_samples + 1:.3g} samples, more than the "
+                               f"{MAX_SAMPLES:.3g} a sampled-data run records; shorten t_end or lower the rate")
     us = np.empty((n_samples + 1, r_in))
     obs_hist = np.empty((n_samples + 1, n_obs))
     cm_hist = np.zeros(n_samples + 1, dtype=np.int64)
@@ -1378,6 +1404,7 @@ def simulate_sampled(resolved: ResolvedScenario | SampledSystem | DiscreteCompen
     cm = 0
     k_done = 0                      # controller updates performed
     n_skipped = 0                   # samples over which the plant provably rested
+    n_stored = 0                    # points in Tl … Kl (thinned beyond MAX_POINTS)
     final_sample = n_samples > 0 and abs(n_samples / fs - t_end) <= 1e-12 * max(1.0, t_end)
     for k in range(n_samples + 1):
         t_k = k / fs
@@ -1450,6 +1477,9 @@ def simulate_sampled(resolved: ResolvedScenario | SampledSystem | DiscreteCompen
                 Fl.append(Ff)
                 Ml.append(Mm)
                 Kl.append(np.full(len(Tt), k))
+                n_stored += len(Tt)
+        if n_stored > MAX_POINTS:
+            n_stored = _thin_record((Tl, Zl, Fl, Ml, Kl))
         for (te, ke, ze, f0, f1, unit) in evs:
             ev_raw.append((te, ke, ze, f0, f1, k, False, unit, cm, cm))
         x = eng.y[:n].copy()
