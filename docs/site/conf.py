@@ -66,7 +66,8 @@ nitpicky = True
 _EXTERNAL = ("numpy", "np", "scipy", "sla", "sympy", "sp", "control", "cvxpy", "cp", "casadi", "ca", "numba",
              "pandas", "pd", "pyarrow", "pa", "dask", "distributed", "matplotlib", "mpl", "plt", "typer", "rich",
              "nbformat", "IPython", "pathlib", "os", "io", "typing", "collections", "types", "dataclasses",
-             "datetime", "json", "enum", "concurrent", "tomllib", "importlib", "numpy.typing", "npt", "ast")
+             "datetime", "json", "enum", "concurrent", "tomllib", "importlib", "numpy.typing", "npt", "ast",
+             "ctypes", "subprocess", "shutil", "tempfile", "signal", "csv", "math", "functools")
 nitpick_ignore_regex = [
     (r"py:.*", rf"({'|'.join(re.escape(m) for m in _EXTERNAL)})(\..*)?"),
     (r"py:.*", r"(ndarray|array_like|ArrayLike|NDArray|Path|PathLike|Figure|Axes|StateSpace|TransferFunction)"),
