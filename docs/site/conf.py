@@ -42,6 +42,9 @@ nb_execution_timeout = 300             # per cell, as tests/notebooks
 nb_execution_in_temp = True            # figures/ and gainsets/ the notebooks write stay out of the tree
 nb_execution_show_tb = True
 nb_merge_streams = True
+# Markdown that a cell displays (``display(Markdown("$T(s) = …$"))``) is parsed as MyST, with the
+# dollar maths of the pages, so its formulas are typeset too (CommonMark would leave them as text)
+nb_render_markdown_format = "myst"
 
 # ----------------------------------------------------------------------------- API reference
 autosummary_generate = True
