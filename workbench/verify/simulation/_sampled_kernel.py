@@ -19,14 +19,25 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
 from workbench.verify.simulation import _kernels as K
+
+njit = K.njit   # the kernels' njit: literal types widened, the on-disk cache best effort
 
 _JIT = dict(cache=True, error_model="numpy")
 
 I_FM, I_STARTED, STICK, ST_CONTINUE, ST_COMPLETED = K.I_FM, K.I_STARTED, K.STICK, K.ST_CONTINUE, K.ST_COMPLETED
 EV_COMP = K.EV_COMP_CROSSING
+
+
+@njit(**_JIT)
+def _matvec(M, x, out, rows, cols):
+    """out[:rows] = M[:rows, :cols] @ x[:cols], summed in index order (the per-sample products)."""
+    for i in range(rows):
+        acc = 0.0
+        for j in range(cols):
+            acc += M[i, j] * x[j]
+        out[i] = acc
 
 
 @njit(**_JIT)
@@ -76,11 +87,7 @@ def sampled_block(P, y, st, ist, ring, rtol, atol, max_events, zeno_dt, hmax,
             v[i] = xi[i]
         for i in range(m):
             v[nxi + i] = yk[i]
-        for i in range(nrow):
-            acc = 0.0
-            for j in range(nv):
-                acc += Mbig[i, j] * v[j]
-            out[i] = acc
+        _matvec(Mbig, v, out, nrow, nv)
         cm = 0
         dig = 1
         has_comp = False
@@ -151,11 +158,7 @@ def sampled_block(P, y, st, ist, ring, rtol, atol, max_events, zeno_dt, hmax,
         rests = False
         if ist[I_FM] == STICK:
             Ay = np.zeros(nz)
-            for i in range(nz):
-                acc = 0.0
-                for j in range(nz):
-                    acc += Ap[i, j] * y[j]
-                Ay[i] = acc
+            _matvec(Ap, y, Ay, nz, nz)
             Feq = 0.0
             for i in range(nz):
                 Feq += cpl[i] * Ay[i]
