@@ -48,14 +48,15 @@ install-docs: $(DOCS_STAMP)
 demo: $(STAMP)
 	$(BIN)/workbench synthesize-and-verify -o out/demo
 
-# The quick tier: what CI runs (tests/conftest.py: coarse searches, the full-tier tests skipped).
+# The quick tier: what CI runs (tests/conftest.py: coarse searches, the full-tier tests skipped),
+# one pytest-xdist worker per core, each test file kept on one worker (its module fixtures built once).
 test: $(DEV_STAMP)
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -n auto --dist loadfile
 
 # Everything, with full-size searches (the one-truth walk of tests/end_to_end/test_verdicts.py
 # alone is several CPU-minutes).
 test-all: $(DEV_STAMP)
-	$(BIN)/python -m pytest --all
+	$(BIN)/python -m pytest --all -n auto --dist loadfile
 
 # Times whole commands in fresh processes and writes benchmarks/RESULTS.md.
 bench: $(DEV_STAMP)

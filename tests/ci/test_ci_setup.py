@@ -45,6 +45,6 @@ def test_ci_runs_make_test_without_a_tier_switch() -> None:
     assert "make test" in commands
     assert not any("WORKBENCH_QUICK" in c or "PYTEST_ADDOPTS" in c for c in commands)
     make = (ROOT / "Makefile").read_text()
-    assert re.search(r"^test: .*\n\t\$\(BIN\)/python -m pytest\n", make, re.M)
-    assert re.search(r"^test-all: .*\n\t\$\(BIN\)/python -m pytest --all\n", make, re.M)
+    assert re.search(r"^test: .*\n\t\$\(BIN\)/python -m pytest -n auto --dist loadfile\n", make, re.M)
+    assert re.search(r"^test-all: .*\n\t\$\(BIN\)/python -m pytest --all -n auto --dist loadfile\n", make, re.M)
 
