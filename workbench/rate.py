@@ -28,9 +28,16 @@ A run that keeps moving by a count or more is searched for a **cycle of the samp
 recurrence: the closed-loop state at the sample instants (plant state and observer estimate)
 returning, for two whole periods, to within ``rec_tol`` (relative to each component's range in
 the window) of its value P samples earlier.  A cycle found is named in the reasons (period,
-amplitude in counts, the start it came from).  It is **not** confirmed by shooting: the sampled
-map is not smooth on these orbits (every period crosses encoder edges and stick/slip switches),
-so the smooth shooting of :mod:`workbench.verify.orbits` does not apply; the report says so.  A
+amplitude in counts, the start it came from) and handed to **shooting on the sampled map**
+(:func:`confirm_sampled_cycle`): Newton on the P-sample return map from the recurrence's state,
+with the Jacobian (whose eigenvalues are the cycle's multipliers) by central differences.  The
+map is piecewise smooth: encoder edges, stick/slip switches and the branch of F̂ at w = 0 cut it
+into pieces, and the shooting is done only where every perturbed run keeps the readings, modes
+and event count of the nominal one (the report says where it is not).  A quantised plant without
+position stiffness (the arm) has a multiplier 1: a shift of the position inside one encoder count
+is not seen by the controller; Newton leaves that direction alone, and a residual along it that
+will not go is reported as the drift per return (a near-cycle that creeps across counts, not a
+fixed point of the map).  A
 run that is still moving at the horizon (with or without a return) is run again up to
 ``HORIZON_CAP_FACTOR`` × the horizon and judged again on the last half of that run, so a start
 that creeps in by stick-slip steps (and may pass near an earlier state on the way) is not
@@ -62,7 +69,8 @@ import numpy as np
 
 from workbench.errors import CompensatorError
 
-__all__ = ["verify_sampled", "sampled_run_verdict", "sampled_recurrence", "rate_limit", "RateLimit",
+__all__ = ["verify_sampled", "sampled_run_verdict", "sampled_recurrence", "shoot_map", "confirm_sampled_cycle",
+           "rate_limit", "RateLimit",
            "plot_rate_limit", "rate_command", "report_lines", "COUNT_ALLOWANCE", "REC_TOL"]
 
 COUNT_ALLOWANCE = 2.0
@@ -118,8 +126,13 @@ def sampled_recurrence(states: np.ndarray, *, position_index: int = 0, min_motio
 
 def sampled_run_verdict(comp: Any, tr: Any, *, bound: float | None, position_index: int = 0,
                         label: str = "run", count_allowance: float = COUNT_ALLOWANCE,
-                        rec_tol: float = REC_TOL) -> tuple[list[str], dict[str, Any], dict[str, Any] | None]:
+                        rec_tol: float = REC_TOL, shoot: bool = True,
+                        controller: Any = None) -> tuple[list[str], dict[str, Any], dict[str, Any] | None]:
     """The verdict rule of one sampled run (module docstring, items 2–3).
+
+    With ``shoot`` a cycle found by recurrence is handed to :func:`confirm_sampled_cycle`
+    (shooting on its return map; ``controller`` as for :func:`simulate_sampled`) and the result
+    joins the cycle (``shooting``, ``confirmed_by_shooting``) and its reason.
 
     Returns
     -------
@@ -173,13 +186,21 @@ def sampled_run_verdict(comp: Any, tr: Any, *, bound: float | None, position_ind
                      "amplitude_counts": amp if q > 0 else None, "found_from": label,
                      "found_by": f"return of the sampled state within rel. tol {rec_tol:g} after moving "
                                  f"by more than {'one count' if q > 0 else 'the tolerance'}",
-                     "t_return": float(ts[late][k]) if late.any() else None,
-                     "confirmed_by_shooting": False,
-                     "shooting_note": "not done: the sampled map is not smooth on this orbit (encoder "
-                                      "edges and stick/slip switches every period)"}
+                     "t_return": float(ts[late][k]) if late.any() else None}
+            if shoot:
+                # start the return map where the plant slips fastest (a stuck state at a sample
+                # lies on the stick/slip boundary, where the map is not smooth); another phase of
+                # the same cycle has the same multipliers
+                i0 = j + int(np.argmax(np.abs(np.diff(Sl[j:k + 1, position_index]))))
+                sh = confirm_sampled_cycle(comp, Sl[i0], P, scale=np.ptp(Sl[j:k + 1], axis=0),
+                                           position_index=position_index, controller=controller)
+                sh["start_sample_phase"] = int(i0 - j)
+            else:
+                sh = {"done": False, "confirmed": False, "note": "not done (shoot=False)"}
+            cycle |= {"confirmed_by_shooting": bool(sh["confirmed"]), "shooting_note": sh["note"],
+                      "shooting": sh}
             reasons.append(f"limit cycle of the sampled map: return time {P * T:.4g} s ({P} samples), "
-                           f"amplitude {amp_txt}, found by recurrence from {label} (not confirmed by "
-                           "shooting: the sampled map is not smooth there)")
+                           f"amplitude {amp_txt}, found by recurrence from {label}; shooting: {sh['note']}")
         else:
             reasons.append(f"{label} undecided: keeps moving by {amp_txt} over the last half of "
                            f"{t_end:g} s without returning to an earlier sampled state (rel. tol {rec_tol:g})")
@@ -196,6 +217,180 @@ def sampled_run_verdict(comp: Any, tr: Any, *, bound: float | None, position_ind
     return reasons, entry, cycle
 
 
+# ============================================================================ shooting on the map
+def shoot_map(step: Any, z0: Any, *, scale: Any, rel_step: float = 1e-6, tol: float = 1e-9,
+              max_iter: int = 8, neutral_tol: float = 1e-3) -> dict[str, Any]:
+    """Newton's method on the fixed-point equation G(z) = F(z) − z of a return map F, with the
+    Jacobian (the multipliers) by central finite differences, checked for smoothness.
+
+    ``step(z)`` returns ``(F(z), signature)``: the image and a hashable description of the
+    discrete events on the way (for the sampled loop: the encoder reading and the plant's
+    friction mode at every sample, the number of friction events).  The map counts as smooth at
+    z when every perturbed image z ± hᵢeᵢ (hᵢ = ``rel_step``·scaleᵢ) has the signature of z: no
+    reading, mode or event changes within the perturbation, so F is a composition of flows of
+    fixed structure there and its Jacobian is the difference quotient.  Each Newton step solves
+    (J − I) Δz = −G(z) in the least-squares sense with singular values below ``neutral_tol``
+    (relative) dropped, so a neutral direction (a multiplier 1: e.g. the position inside one
+    encoder count of a plant without stiffness, which the controller cannot see) is left alone
+    instead of blowing the step up.
+
+    Parameters
+    ----------
+    step
+        The return map with its signature (above).
+    z0
+        Initial guess (the recurrence's state).
+    scale
+        Per-component scale (> 0) of the residual and of the difference steps (the orbit's range).
+    rel_step
+        Relative difference step.
+    tol
+        Convergence: max |G(z)ᵢ| / scaleᵢ ≤ ``tol``.
+    max_iter
+        Newton iterations at most; the iteration also stops when the residual no longer halves.
+    neutral_tol
+        Relative cut of the singular values of J − I, and |μ − 1| below which a multiplier is
+        called neutral.
+
+    Returns
+    -------
+    dict
+        ``smooth`` (every Jacobian seen was a clean difference quotient), ``converged``,
+        ``iterations``, ``residual_rel`` (max |G|/scale at the last point), ``residual`` (G
+        there), ``z`` (the last point), ``multipliers`` (eigenvalues of J, [re, im] pairs, by
+        decreasing modulus), ``n_neutral`` (multipliers within ``neutral_tol`` of 1),
+        ``residual_off_neutral_rel`` (max scaled residual outside the neutral directions: what
+        Newton can remove), ``residual_neutral`` (the residual along them: the shift per return
+        no step removes) and ``nonsmooth_component`` (index whose perturbation changed the
+        signature, or None).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> A = np.array([[0.5, 0.1], [0.0, -0.3]]); b = np.array([1.0, 2.0])
+    >>> out = shoot_map(lambda z: (A @ z + b, ()), np.zeros(2), scale=np.ones(2))
+    >>> out["converged"], np.allclose(out["z"], np.linalg.solve(np.eye(2) - A, b))
+    (True, True)
+    """
+    z = np.array(z0, dtype=float).reshape(-1)
+    sc = np.where(np.asarray(scale, dtype=float) > 0, np.asarray(scale, dtype=float), 1.0)
+    nz = len(z)
+    out: dict[str, Any] = {"smooth": True, "converged": False, "iterations": 0, "nonsmooth_component": None,
+                           "multipliers": None, "n_neutral": None}
+    prev_res = math.inf
+    for it in range(max_iter + 1):
+        Fz, sig = step(z)
+        r = np.asarray(Fz, dtype=float) - z
+        res = float(np.max(np.abs(r) / sc))
+        out.update(iterations=it, residual_rel=res, residual=[float(v) for v in r], z=[float(v) for v in z])
+        J = np.empty((nz, nz))
+        for i in range(nz):
+            h = rel_step * sc[i]
+            e = np.zeros(nz)
+            e[i] = h
+            Fp, sp = step(z + e)
+            Fm, sm = step(z - e)
+            if sp != sig or sm != sig:
+                out.update(smooth=False, nonsmooth_component=i)
+                return out
+            J[:, i] = (np.asarray(Fp, dtype=float) - np.asarray(Fm, dtype=float)) / (2 * h)
+        mu = np.linalg.eigvals(J)
+        mu = mu[np.argsort(-np.abs(mu))]
+        out["multipliers"] = [[float(m.real), float(m.imag)] for m in mu]
+        out["n_neutral"] = int(np.sum(np.abs(mu - 1.0) <= neutral_tol))
+        # Newton in scaled coordinates, neutral directions dropped: the part of the residual
+        # outside the range of J − I (along a neutral direction) is what no step can remove
+        Js = (J - np.eye(nz)) * sc[None, :] / sc[:, None]
+        U, sv, _ = np.linalg.svd(Js)
+        Un = U[:, sv <= neutral_tol * max(float(sv[0]), 1e-300)]
+        rs = r / sc
+        r_null = Un @ (Un.T @ rs)
+        res_off = float(np.max(np.abs(rs - r_null)))
+        out.update(residual_off_neutral_rel=res_off, residual_neutral=[float(v) for v in r_null * sc])
+        if res <= tol:
+            out["converged"] = True
+            return out
+        if res_off <= tol or it == max_iter or res_off > 0.5 * prev_res:
+            return out   # converged up to the neutral directions, out of iterations, or stalled
+        prev_res = res_off
+        dzs = np.linalg.lstsq(Js, -rs, rcond=neutral_tol)[0]
+        z = z + dzs * sc
+    return out
+
+
+def _return_map(comp: Any, n_samples: int, controller: Any, position_index: int) -> Any:
+    """The n-sample return map of the sampled loop on the closed-loop state at a sample instant
+    (after the update), with its signature (encoder reading and mode at every sample, number of
+    friction events), run at tight tolerances (rtol 1e-12, atol 1e-14) for the difference
+    quotients of :func:`shoot_map`."""
+    from workbench.verify.simulation.sampled import simulate_sampled
+
+    q = float(next((s for s in comp.encoder_step if s > 0), 0.0))
+    T = comp.T
+    engine = "compiled" if controller is None else "auto"
+
+    def step(z: np.ndarray) -> tuple[np.ndarray, tuple]:
+        tr = simulate_sampled(comp, z, n_samples * T, controller=controller, engine=engine,
+                              rtol=1e-12, atol=1e-14)
+        if not tr.completed:
+            return np.full(len(z), np.nan), ("stopped", str(tr.status))
+        ts, S = _sample_states(tr, T)
+        idx = np.clip(np.searchsorted(tr.t, ts + 1e-9 * T, side="right") - 1, 0, len(tr.t) - 1)
+        reads = tuple(np.floor(S[:, position_index] / q + 0.5).astype(np.int64)) if q > 0 else ()
+        return np.asarray(tr.final_state, dtype=float), (reads, tuple(np.asarray(tr.modes)[idx]),
+                                                          len(tr.events))
+    return step
+
+
+def confirm_sampled_cycle(comp: Any, z: Any, n_samples: int, *, scale: Any, position_index: int = 0,
+                          controller: Any = None) -> dict[str, Any]:
+    """Shooting on the ``n_samples``-sample return map of the sampled loop from a recurrence's
+    state (:func:`shoot_map`), JSON-ready, with a one-line ``note``.
+
+    The map's state is the closed-loop state at a sample instant (plant state and observer
+    estimate): a run restarted from it repeats the loop exactly when the command is applied at
+    once (no delay line) and no velocity is differenced (no previous reading); otherwise the
+    shooting is not done and the note says why.  ``confirmed`` is True when Newton converges to
+    a fixed point on a smooth piece of the map.  A neutral multiplier with a residual that will
+    not go (the orbit returns shifted along the neutral direction) is reported as the drift per
+    return, in counts for the position.
+    """
+    q = float(next((s for s in comp.encoder_step if s > 0), 0.0))
+    base = {"confirmed": False, "period_samples": int(n_samples)}
+    if comp.delay_samples or (comp.velocity_outputs == "difference" and np.any(comp.form.deriv_of >= 0)):
+        why = "a delay line" if comp.delay_samples else "the previous reading (differenced velocity)"
+        return base | {"done": False, "note": f"not done: the sampled map's state includes {why}, which a "
+                                              "restart from the closed-loop state does not carry"}
+    out = shoot_map(_return_map(comp, n_samples, controller, position_index), z, scale=scale)
+    mu = out["multipliers"]
+    mods = ", ".join(f"{math.hypot(*m):.3g}" for m in mu) if mu else None
+    res = base | {"done": True, "smooth": out["smooth"], "converged": out["converged"],
+                  "confirmed": bool(out["smooth"] and out["converged"]), "newton_iterations": out["iterations"],
+                  "residual_rel": out.get("residual_rel"), "state": out.get("z"),
+                  "residual_off_neutral_rel": out.get("residual_off_neutral_rel"), "multipliers": mu, "n_neutral": out["n_neutral"],
+                  "method": "Newton on the return map, Jacobian by central differences (rel. step 1e-6, "
+                            "rtol 1e-12), singular values of J - I below 1e-3 dropped"}
+    if not out["smooth"]:
+        res["note"] = (f"not confirmed: the map is not smooth on this orbit (a perturbation of component "
+                       f"{out['nonsmooth_component']} by 1e-6 of its range changes an encoder reading, a "
+                       "friction mode or an event count)")
+    elif out["converged"]:
+        res["note"] = (f"confirmed by shooting: fixed point of the {n_samples}-sample map, residual "
+                       f"{out['residual_rel']:.2g} (rel.), multipliers |mu| {mods}")
+    else:
+        drift = float(out["residual_neutral"][position_index]) if out.get("residual_neutral") \
+            else float(out["residual"][position_index])
+        res["drift_per_return"] = drift
+        res["drift_counts_per_return"] = drift / q if q > 0 else None
+        dtxt = f"{drift / q:.2g} counts" if q > 0 else f"{drift:.2g}"
+        res["note"] = (f"not confirmed: the map is smooth there (multipliers |mu| {mods}; "
+                       f"{out['n_neutral']} neutral) but Newton stalls at residual {out['residual_rel']:.2g} "
+                       f"(rel.; {out.get('residual_off_neutral_rel', math.nan):.2g} off the neutral "
+                       f"direction): the orbit returns shifted by {dtxt} in position per return, a near-cycle "
+                       "that drifts, not a fixed point of this map")
+    return res
+
+
 # ============================================================================ the verdict
 def verify_sampled(scenario: Any, overrides: Mapping[str, float] | None = None, *,
                    sampling: Mapping[str, Any], gains: Mapping[str, Any] | None = None,
@@ -203,7 +398,7 @@ def verify_sampled(scenario: Any, overrides: Mapping[str, float] | None = None, 
                    t_end: float | None = None, n_search: int | None = None,
                    synthesis: Mapping[str, Any] | None = None,
                    count_allowance: float = COUNT_ALLOWANCE, rec_tol: float = REC_TOL,
-                   controller: Any = None, max_error: float | None = None) -> Any:
+                   controller: Any = None, max_error: float | None = None, shoot: bool = True) -> Any:
     """The verdict of the sampled-data loop (module docstring).
 
     Parameters
@@ -225,6 +420,8 @@ def verify_sampled(scenario: Any, overrides: Mapping[str, float] | None = None, 
         Horizon of every run [s] (default: the scenario's).
     controller
         Passed to :func:`simulate_sampled` (e.g. the compiled C step).
+    shoot
+        Confirm every cycle found by shooting on its return map (:func:`confirm_sampled_cycle`).
 
     Returns
     -------
@@ -280,14 +477,15 @@ def verify_sampled(scenario: Any, overrides: Mapping[str, float] | None = None, 
     n_followed = 0
     for i, ((label, z0), tr) in enumerate(zip(starts, runs)):
         why, entry, cyc = sampled_run_verdict(comp, tr, bound=bound, position_index=pi, label=label,
-                                              count_allowance=count_allowance, rec_tol=rec_tol)
+                                              count_allowance=count_allowance, rec_tol=rec_tol, shoot=False)
         if entry["outcome"] in ("undecided", "cycle"):   # still moving: follow it longer (a return
             # seen once during a slow transient is not a cycle; a cycle persists over the cap)
             t0 = time.perf_counter()
             tr = runs[i] = simulate_sampled(comp, z0, cap, controller=controller, engine=engine)
             n_followed += 1
             why, entry, cyc = sampled_run_verdict(comp, tr, bound=bound, position_index=pi, label=label,
-                                                  count_allowance=count_allowance, rec_tol=rec_tol)
+                                                  count_allowance=count_allowance, rec_tol=rec_tol,
+                                                  shoot=shoot, controller=controller)
             entry["followed_up_to"] = cap
             timings["simulation_s"] += time.perf_counter() - t0
         reasons += why
@@ -312,8 +510,11 @@ def verify_sampled(scenario: Any, overrides: Mapping[str, float] | None = None, 
                            "(at most two adjacent readings) over the last half",
               "bound_counts": b_counts, "count_allowance": count_allowance,
               "continuous_bound": bound,
-              "shooting": "not done: the sampled map is not smooth on the orbits found (encoder edges, "
-                          "stick/slip)",
+              "shooting": ("every cycle found: Newton on its return map (P samples) from the recurrence's "
+                           "state, Jacobian and multipliers by central differences (rel. step 1e-6, rtol 1e-12), "
+                           "done where the map is smooth (no encoder reading, friction mode or event count "
+                           "changes under the perturbations); the cycle's 'shooting' entry has the result"
+                           if shoot else "not done (shoot=False)"),
               "integration": {"method": "exact Filippov events between samples (no regularisation)",
                               "rtol": 1e-10, "atol": 1e-12}}
     timings["total_s"] = time.perf_counter() - t_start
@@ -419,6 +620,8 @@ def rate_limit(scenario: Any, overrides: Mapping[str, float] | None = None, *,
     the smallest positive step tried) and the first failing step of ×4 increments.  Each
     evaluation is the full sampled verdict with ``n_search`` search starts (default 0: the
     scenario's starts; the search starts are the same points at every rate, one box).
+    The cycles found are not shot (``shoot=False``): only the pass/fail and the amplitude in
+    counts are used here; ``workbench verify --rate`` at a rate of interest confirms them.
 
     Returns
     -------
@@ -437,7 +640,7 @@ def rate_limit(scenario: Any, overrides: Mapping[str, float] | None = None, *,
     def run(rate: float, q: float) -> bool:
         if (rate, q) not in seen:
             rep = verify_sampled(scenario, overrides, gains=gains, t_end=t_end, n_search=n_search,
-                                 sampling={"rate": rate, "encoder_step": q, **sampling})
+                                 sampling={"rate": rate, "encoder_step": q, **sampling}, shoot=False)
             rows.append(_row(rate, rep, q))
             seen[(rate, q)] = rep.passed
         return seen[(rate, q)]

@@ -19,7 +19,8 @@ import sys
 import numpy as np
 import pytest
 
-from workbench.rate import rate_command, rate_limit, sampled_recurrence, verify_sampled
+from workbench.rate import (confirm_sampled_cycle, rate_command, rate_limit, sampled_recurrence, shoot_map,
+                            verify_sampled)
 
 ARM = "thesis-6.5-rotating-arm"
 Q = 3.835e-5
@@ -37,7 +38,7 @@ def test_arm_at_5khz_with_the_encoder_passes_with_the_bound_in_counts():
     assert t["at_rest_to_encoder_resolution"] and abs(t["final_error_counts"]) <= 2.0
     assert rep.search["sampling"]["sample_rate_hz"] == 5000.0
     assert rep.search["sampling"]["encoder_step"] == [Q]
-    assert "not done" in rep.search["shooting"]
+    assert rep.search["shooting"].startswith("every cycle found: Newton") and not rep.cycles
 
 
 def test_arm_at_70hz_hunts_and_the_verdict_names_the_cycle():
@@ -45,9 +46,25 @@ def test_arm_at_70hz_hunts_and_the_verdict_names_the_cycle():
     assert rep.verdict == "fail"
     assert any(r.startswith("limit cycle of the sampled map") for r in rep.reasons), rep.reasons
     c = rep.cycles[0]
-    assert c["amplitude_counts"] > 1.0 and not c["confirmed_by_shooting"]
+    assert c["amplitude_counts"] > 1.0
     # the return seen in the event sequence (stick-to-slip at the same positions every 2.571 s)
     assert c["period_samples"] == 180
+    # shooting on the 180-sample map: smooth there (the perturbed runs keep every reading and
+    # mode). The arm's plant has no position stiffness (A's position column is zero) and the
+    # controller sees counts only, so a shift of the position inside a count is carried through
+    # the period unchanged: one multiplier is exactly 1 (to the difference quotient's accuracy,
+    # ~1e-5 here; the neutral cut is 1e-3); the others are ≪ 1 (the stick phases forget the state).
+    sh = c["shooting"]
+    assert sh["done"] and sh["smooth"], sh["note"]
+    mods = sorted(np.hypot(*np.array(sh["multipliers"]).T))
+    assert sh["n_neutral"] == 1 and abs(mods[-1] - 1.0) < 1e-3 and mods[-2] < 1e-2
+    # Newton removes the residual off the neutral direction; along it the orbit returns shifted
+    # by ~1e-10 rad (3e-6 counts) per period — the same at rtol 1e-11 … 1e-13 (checked when this
+    # test was written), so a drift of the orbit, not integration noise: no exact fixed point, and
+    # the shooting says so instead of calling the near-cycle confirmed
+    assert sh["residual_off_neutral_rel"] < 1e-6
+    assert not c["confirmed_by_shooting"] and 0 < abs(sh["drift_counts_per_return"]) < 1e-3
+    assert "shooting: not confirmed: the map is smooth there" in rep.reasons[0]
 
 
 def test_cli_verify_at_a_rate_reports_the_cycle_and_exits_1(tmp_path):
@@ -110,3 +127,40 @@ def test_cli_rate_reports_the_bracket_and_writes_the_figure(tmp_path):
     bad = subprocess.run([str(BIN), "rate", ARM, "--rate-hi", "50", "--rate-lo", "100"],
                          capture_output=True, text=True, timeout=300, env=ENV)
     assert bad.returncode == 2 and bad.stderr.startswith("error: rate_lo:")
+
+
+def test_shoot_map_finds_the_fixed_point_and_multipliers_of_a_linear_map():
+    """F(z) = A z + b: fixed point (I − A)⁻¹ b and multipliers eig(A) (closed form); Newton on
+    an affine map converges in one step (difference quotients of an affine map are exact up to
+    round-off, hence the 1e-9 tolerances)."""
+    A = np.array([[0.5, 0.2, 0.0], [-0.1, 0.3, 0.0], [0.0, 0.0, -0.4]])
+    b = np.array([1.0, -2.0, 0.5])
+    out = shoot_map(lambda z: (A @ z + b, ()), np.zeros(3), scale=np.ones(3))
+    assert out["smooth"] and out["converged"] and out["iterations"] == 1
+    assert np.allclose(out["z"], np.linalg.solve(np.eye(3) - A, b), atol=1e-9)
+    mu = np.array([complex(*m) for m in out["multipliers"]])
+    assert np.allclose(np.sort_complex(mu), np.sort_complex(np.linalg.eigvals(A)), atol=1e-9)
+    assert out["n_neutral"] == 0
+
+
+def test_shoot_map_reports_a_neutral_drift_and_a_non_smooth_map():
+    """F(z) = (z₀ + d, z₁/2): multiplier 1 along z₀ with a shift d per return that no Newton
+    step removes (no fixed point), the other component converges; a map whose signature changes
+    inside the difference step is reported as not smooth."""
+    d = 1e-4
+    out = shoot_map(lambda z: (np.array([z[0] + d, 0.5 * z[1]]), ()), np.array([0.0, 1.0]), scale=np.ones(2))
+    assert out["smooth"] and not out["converged"] and out["n_neutral"] == 1
+    assert out["residual_neutral"][0] == pytest.approx(d, rel=1e-6)
+    assert out["residual_off_neutral_rel"] < 1e-9
+    kink = shoot_map(lambda z: (np.abs(z), bool(z[0] > 0)), np.array([0.0, 1.0]), scale=np.ones(2))
+    assert not kink["smooth"] and kink["nonsmooth_component"] == 0
+
+
+def test_shooting_is_not_done_with_a_delay_line():
+    """With a computation delay the map's state holds the delay line, which a restart from the
+    closed-loop state does not carry: the shooting says so instead of shooting another map."""
+    from workbench.verify.simulation.sampled import DiscreteCompensator
+
+    dc = DiscreteCompensator.from_design(ARM, rate=70.0, encoder_step=Q, delay_samples=1)
+    out = confirm_sampled_cycle(dc, np.zeros(4), 10, scale=np.ones(4))
+    assert not out["done"] and not out["confirmed"] and "delay line" in out["note"]
