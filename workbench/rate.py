@@ -444,9 +444,6 @@ def verify_sampled(scenario: Any, overrides: Mapping[str, float] | None = None, 
     quick = quick_mode() if quick is None else quick
     overrides = dict(overrides or {})
     res = sc.resolve(overrides, gains=gains)
-    if res.plant.contacts > 1:
-        raise CompensatorError(f"rate: the sampled-data verdict is for one friction contact; "
-                               f"{sc.name} has {res.plant.contacts}")
     comp = DiscreteCompensator.from_system(sampled_system(res), rate, **sampling)
     horizon = float(t_end or sc.t_end)
     timings: dict[str, float] = {}

@@ -164,3 +164,20 @@ def test_shooting_is_not_done_with_a_delay_line():
     dc = DiscreteCompensator.from_design(ARM, rate=70.0, encoder_step=Q, delay_samples=1)
     out = confirm_sampled_cycle(dc, np.zeros(4), 10, scale=np.ones(4))
     assert not out["done"] and not out["confirmed"] and "delay line" in out["note"]
+
+
+def test_two_contact_stage_gets_the_sampled_verdict():
+    """p = 2 contacts (two-contact-stage-scenario: both carriage positions measured, one
+    actuator): the sampled verdict runs on the p-contact sampled loop (MultiRun plant between
+    samples) instead of refusing. At 1 kHz with a 1e-5 m encoder the first start comes to rest
+    to the encoder's resolution inside the bound in counts (floor(b/q) + 2, b the continuous
+    equilibrium-set bound [6.13] of this design)."""
+    q = 1e-5
+    rep = verify_sampled("two-contact-stage-scenario", sampling={"rate": 1000.0, "encoder_step": q},
+                         n_search=0, t_end=5.0, shoot=False)
+    b = rep.steady_state_error_bound
+    assert b is not None and rep.search["bound_counts"] == np.floor(b / q) + 2.0
+    assert "2 contacts" in rep.trajectories[0]["regularisation"]["friction"]
+    t0 = rep.trajectories[0]
+    assert t0["outcome"] == "rest" and abs(t0["final_error_counts"]) <= rep.search["bound_counts"]
+    assert rep.search["sampling"]["sample_rate_hz"] == 1000.0

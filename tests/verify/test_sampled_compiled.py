@@ -81,3 +81,17 @@ def test_compiled_driver_runs_a_quantised_run_to_its_end(arm):
     tr = simulate_sampled(dc, z0, 2.0, engine="compiled")
     assert tr.completed and tr.stats["samples"] == 10001 and tr.stats["engine"] == "compiled"
     assert tr.t[-1] == pytest.approx(2.0, abs=1e-12)
+
+
+def test_auto_is_the_compiled_driver_where_it_applies(arm):
+    """The default engine runs the compiled driver for one contact and the Python controller,
+    with the commands of ``engine="compiled"`` bit for bit (the same code path), and the
+    Python-driven loop when a ``controller=`` is given."""
+    r, z0 = arm
+    dc = DiscreteCompensator.from_design(r, rate=5000.0, encoder_step=ENCODER_RESOLUTION)
+    a = simulate_sampled(dc, z0, 0.5)
+    c = simulate_sampled(dc, z0, 0.5, engine="compiled")
+    assert a.stats["engine"] == "compiled"
+    assert np.array_equal(np.asarray(a.stats["u"]), np.asarray(c.stats["u"]))
+    k = simulate_sampled(dc, z0, 0.5, controller=lambda comp: comp.runner())
+    assert k.stats["engine"] == "kernel"

@@ -1299,9 +1299,11 @@ def simulate_sampled(resolved: ResolvedScenario | SampledSystem | DiscreteCompen
         Python loop; results agree with ``"kernel"`` to round-off up to the first discontinuity
         a round-off difference decides — an encoder reading or the branch of F̂ at w ≈ 0);
         other loops run as ``"kernel"``.
-        ``"kernel"``: resume the compiled kernel directly (fast); ``"simulate"``: call the
+        ``"kernel"``: resume the compiled kernel directly from the Python loop (the per-sample
+        update in Python); ``"simulate"``: call the
         public simulate() per sample (the reference, ≈ 150 µs per sample); ``"auto"``
-        (default): the kernel, falling back to simulate() if the kernel's calling convention
+        (default): ``"compiled"`` where it applies (one contact, one input, ``controller=None``),
+        else the kernel, falling back to simulate() if the kernel's calling convention
         is not the one this module knows (``stats["engine_note"]`` says so).  For p > 1
         contacts the plant runs on a resumed :class:`~workbench.verify.simulation.multi.MultiRun`
         ("kernel" and "auto"; "simulate" is the one-contact reference only).  In every engine
@@ -1410,7 +1412,7 @@ def simulate_sampled(resolved: ResolvedScenario | SampledSystem | DiscreteCompen
         t_k = k / fs
         if k == n_samples and not (final_sample or n_samples == 0):
             break                   # t_end is not a sample instant: the last input stays held
-        if k == 1 and engine == "compiled" and isinstance(eng, _KernelEngine) and controller is None:
+        if k == 1 and engine in ("compiled", "auto") and isinstance(eng, _KernelEngine) and controller is None:
             # samples 1 … n in the compiled driver (the same steps as this loop)
             engine_note = "samples 1 … n in the compiled driver (_sampled_kernel.sampled_block)"
             status, k_done, n_skipped, cm, z_obs, x = _run_compiled(
