@@ -587,6 +587,13 @@ def simulate(scenario: str = typer.Argument(..., help="Built-in scenario name or
              method: str = typer.Option("exact", "--method", help="exact (Filippov events) | switch | arctan "
                                         "(regularisations) | sampled (5 kHz ZOH + encoder) | lugre (dynamic friction plant)"),
              eta: float = typer.Option(1e-5, "--eta", help="Switch-model band [velocity units] (method=switch)."),
+             rate: Optional[float] = typer.Option(None, "--rate", help="Sample rate [Hz] of --method sampled (5000)."),
+             encoder_step: Optional[float] = typer.Option(None, "--encoder-step", help="Encoder step [rad or m] of "
+                                                          "--method sampled (default 3.835e-5, the lab's; 0: none)."),
+             dac_step: float = typer.Option(0.0, "--dac-step", help="Command resolution (--method sampled)."),
+             saturation: Optional[float] = typer.Option(None, "--saturation", help="|u| <= U (--method sampled)."),
+             delay_samples: int = typer.Option(0, "--delay-samples", help="Delay [samples] (--method sampled)."),
+             discretization: str = typer.Option("zoh", "--discretization", help="zoh | tustin | euler (--method sampled)."),
              output: Optional[str] = typer.Option(None, "-o", "--output", help="Write the trajectory (.csv or .npz)."),
              plot: Optional[str] = typer.Option(None, "--plot", help="Write a time-response PNG."),
              wall_time: float = WallOpt, json_out: bool = JsonOpt) -> None:
@@ -620,6 +627,11 @@ def simulate(scenario: str = typer.Argument(..., help="Built-in scenario name or
         raise InputError(f"--method: {method} handles one contact; for {contacts} contacts use "
                          f"{', '.join(MULTI_METHODS)}")
     kw = {"eta": eta} if method in ("exact", "switch", "arctan") else {}
+    if method == "sampled":
+        kw = {"sampling": {"rate": rate, **_rate_options(encoder_step, dac_step, saturation, delay_samples,
+                                                         discretization)}}
+    elif rate is not None or encoder_step is not None:
+        raise InputError(f"--rate/--encoder-step: only with --method sampled, got --method {method}")
     tr = simulate_loop(res, loop, z0, horizon, method=method, rtol=SIM_RTOL, atol=SIM_ATOL, **kw)
     if contacts > 1:
         bound = setup.bound

@@ -489,11 +489,22 @@ def simulate_loop(res: ResolvedScenario | None, loop: Any, z0: Any, T: float, *,
     Filippov events or a regularisation (one contact:
     :func:`~workbench.verify.simulation.simulator.simulate`; p contacts ``exact``/``switch``:
     :func:`~workbench.verify.simulation.multi.simulate_multi`), or, from the resolved scenario
-    ``res``, the sampled-data loop or the LuGre plant (one contact)."""
+    ``res``, the sampled-data loop or the LuGre plant (one contact).  For ``sampled``,
+    ``sampling={"rate": HZ, ...}`` (the
+    :meth:`~workbench.verify.simulation.sampled.DiscreteCompensator.from_system` options; an
+    ``encoder_step`` of None is the laboratory encoder) sets the rate and quantisation; without
+    it, 5 kHz with the laboratory encoder (SPEC §6)."""
     if method == "sampled":
-        from workbench.verify.simulation.sampled import simulate_sampled
+        from workbench.verify.simulation.sampled import (ENCODER_RESOLUTION, LAB_SAMPLE_RATE, DiscreteCompensator,
+                                                         sampled_system, simulate_sampled)
 
-        return simulate_sampled(res, z0, T)
+        opts = dict(kw.get("sampling") or {})
+        rate = opts.pop("rate", None)
+        if opts.get("encoder_step", None) is None:
+            opts["encoder_step"] = ENCODER_RESOLUTION
+        comp = DiscreteCompensator.from_system(sampled_system(res), LAB_SAMPLE_RATE if rate is None else rate,
+                                               **opts)
+        return simulate_sampled(comp, z0, T)
     p = _contacts(loop)
     if p > 1:
         if method not in MULTI_METHODS:

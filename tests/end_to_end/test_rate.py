@@ -181,3 +181,21 @@ def test_two_contact_stage_gets_the_sampled_verdict():
     t0 = rep.trajectories[0]
     assert t0["outcome"] == "rest" and abs(t0["final_error_counts"]) <= rep.search["bound_counts"]
     assert rep.search["sampling"]["sample_rate_hz"] == 1000.0
+
+
+def test_cli_simulate_sampled_takes_the_rate_and_the_encoder():
+    """``simulate --method sampled`` at the rate and encoder given (default: 5 kHz and the lab
+    encoder); --rate without --method sampled, or a bad rate, is a one-line input error."""
+    proc = subprocess.run([str(BIN), "simulate", ARM, "--method", "sampled", "--rate", "2000",
+                           "--encoder-step", "1e-4", "--t-end", "1", "--json"],
+                          capture_output=True, text=True, timeout=600, env=ENV)
+    assert proc.returncode == 0, proc.stderr
+    reg = json.loads(proc.stdout)["regularisation"]
+    assert reg["sample_rate_hz"] == 2000.0 and reg["quantisation"] == [1e-4]
+    dflt = subprocess.run([str(BIN), "simulate", ARM, "--method", "sampled", "--t-end", "0.1", "--json"],
+                          capture_output=True, text=True, timeout=600, env=ENV)
+    reg = json.loads(dflt.stdout)["regularisation"]
+    assert reg["sample_rate_hz"] == 5000.0 and reg["quantisation"] == [Q]
+    for args in (["--rate", "100"], ["--method", "sampled", "--rate", "0"]):
+        bad = subprocess.run([str(BIN), "simulate", ARM, *args], capture_output=True, text=True, timeout=300, env=ENV)
+        assert bad.returncode == 2 and bad.stderr.startswith("error: ") and "Traceback" not in bad.stderr
