@@ -1518,7 +1518,7 @@ def simulate_sampled(resolved: ResolvedScenario | SampledSystem | DiscreteCompen
     events: list[Event] = []
     for (te, ke, ze, f0, f1, ks, at_sample, unit, c_old, c_new) in ev_raw:
         c_new = cm_hist[ks] if c_new is None else c_new
-        args = (float(te), EventKind.from_code(ke), np.r_[ze[:n], obs_hist[ks]],
+        args = (float(te), EventKind.from_code(ke), np.concatenate((ze[:n], obs_hist[ks])),
                 int(_plant_digits(f0, p)) + int(c_old), int(_plant_digits(f1, p)) + int(c_new))
         if p > 1:
             from workbench.verify.simulation.multi import ContactEvent
