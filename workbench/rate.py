@@ -37,7 +37,8 @@ and event count of the nominal one (the report says where it is not).  A quantis
 position stiffness (the arm) has a multiplier 1: a shift of the position inside one encoder count
 is not seen by the controller; Newton leaves that direction alone, and a residual along it that
 will not go is reported as the drift per return (a near-cycle that creeps across counts, not a
-fixed point of the map).  A
+fixed point of the map).  A cycle whose period is not a whole number of samples (the unquantised
+loop's kind) is no fixed point of any P-sample map either; its shooting stalls the same way.  A
 run that is still moving at the horizon (with or without a return) is run again up to
 ``HORIZON_CAP_FACTOR`` × the horizon and judged again on the last half of that run, so a start
 that creeps in by stick-slip steps (and may pass near an earlier state on the way) is not
@@ -230,7 +231,7 @@ def shoot_map(step: Any, z0: Any, *, scale: Any, rel_step: float = 1e-6, tol: fl
     reading, mode or event changes within the perturbation, so F is a composition of flows of
     fixed structure there and its Jacobian is the difference quotient.  Each Newton step solves
     (J − I) Δz = −G(z) in the least-squares sense with singular values below ``neutral_tol``
-    (relative) dropped, so a neutral direction (a multiplier 1: e.g. the position inside one
+    (of the scaled J − I) dropped, so a neutral direction (a multiplier 1: e.g. the position inside one
     encoder count of a plant without stiffness, which the controller cannot see) is left alone
     instead of blowing the step up.
 
@@ -249,7 +250,7 @@ def shoot_map(step: Any, z0: Any, *, scale: Any, rel_step: float = 1e-6, tol: fl
     max_iter
         Newton iterations at most; the iteration also stops when the residual no longer halves.
     neutral_tol
-        Relative cut of the singular values of J − I, and |μ − 1| below which a multiplier is
+        Cut of the singular values of the scaled J − I, and |μ − 1| below which a multiplier is
         called neutral.
 
     Returns
@@ -302,7 +303,7 @@ def shoot_map(step: Any, z0: Any, *, scale: Any, rel_step: float = 1e-6, tol: fl
         # outside the range of J − I (along a neutral direction) is what no step can remove
         Js = (J - np.eye(nz)) * sc[None, :] / sc[:, None]
         U, sv, _ = np.linalg.svd(Js)
-        Un = U[:, sv <= neutral_tol * max(float(sv[0]), 1e-300)]
+        Un = U[:, sv <= neutral_tol]
         rs = r / sc
         r_null = Un @ (Un.T @ rs)
         res_off = float(np.max(np.abs(rs - r_null)))
@@ -313,7 +314,9 @@ def shoot_map(step: Any, z0: Any, *, scale: Any, rel_step: float = 1e-6, tol: fl
         if res_off <= tol or it == max_iter or res_off > 0.5 * prev_res:
             return out   # converged up to the neutral directions, out of iterations, or stalled
         prev_res = res_off
-        dzs = np.linalg.lstsq(Js, -rs, rcond=neutral_tol)[0]
+        keep = sv > neutral_tol
+        _, _, Vt = np.linalg.svd(Js)
+        dzs = Vt[keep].T @ ((U[:, keep].T @ -rs) / sv[keep])
         z = z + dzs * sc
     return out
 
@@ -369,7 +372,7 @@ def confirm_sampled_cycle(comp: Any, z: Any, n_samples: int, *, scale: Any, posi
                   "residual_rel": out.get("residual_rel"), "state": out.get("z"),
                   "residual_off_neutral_rel": out.get("residual_off_neutral_rel"), "multipliers": mu, "n_neutral": out["n_neutral"],
                   "method": "Newton on the return map, Jacobian by central differences (rel. step 1e-6, "
-                            "rtol 1e-12), singular values of J - I below 1e-3 dropped"}
+                            "rtol 1e-12), singular values of the scaled J - I below 1e-3 dropped"}
     if not out["smooth"]:
         res["note"] = (f"not confirmed: the map is not smooth on this orbit (a perturbation of component "
                        f"{out['nonsmooth_component']} by 1e-6 of its range changes an encoder reading, a "
@@ -386,8 +389,9 @@ def confirm_sampled_cycle(comp: Any, z: Any, n_samples: int, *, scale: Any, posi
         res["note"] = (f"not confirmed: the map is smooth there (multipliers |mu| {mods}; "
                        f"{out['n_neutral']} neutral) but Newton stalls at residual {out['residual_rel']:.2g} "
                        f"(rel.; {out.get('residual_off_neutral_rel', math.nan):.2g} off the neutral "
-                       f"direction): the orbit returns shifted by {dtxt} in position per return, a near-cycle "
-                       "that drifts, not a fixed point of this map")
+                       f"directions): no fixed point of the {n_samples}-sample map near this return, the orbit "
+                       f"comes back shifted by {dtxt} in position (a near-cycle that creeps along a neutral "
+                       "direction, or a cycle whose period is not a whole number of samples)")
     return res
 
 

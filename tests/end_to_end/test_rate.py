@@ -141,6 +141,12 @@ def test_shoot_map_finds_the_fixed_point_and_multipliers_of_a_linear_map():
     mu = np.array([complex(*m) for m in out["multipliers"]])
     assert np.allclose(np.sort_complex(mu), np.sort_complex(np.linalg.eigvals(A)), atol=1e-9)
     assert out["n_neutral"] == 0
+    # a multiplier close to 1 (0.998: |μ − 1| = 2e-3, above the neutral cut 1e-3) next to a large
+    # one (−3) is still solved for: the cut is on the singular values themselves, not relative
+    # to the largest
+    A2 = np.diag([0.998, -3.0])
+    out2 = shoot_map(lambda z: (A2 @ z + np.array([1e-3, 1.0]), ()), np.zeros(2), scale=np.ones(2))
+    assert out2["converged"] and np.allclose(out2["z"], [0.5, 0.25], atol=1e-9)
 
 
 def test_shoot_map_reports_a_neutral_drift_and_a_non_smooth_map():
