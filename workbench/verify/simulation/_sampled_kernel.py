@@ -64,6 +64,7 @@ def sampled_block(P, y, st, ist, ring, rtol, atol, max_events, zeno_dt, hmax,
     yk = np.empty(m)
     Fh = np.empty(q)
     nz = y.shape[0]
+    Ay = np.empty(nz)
     capP = PT.shape[0]
     capE = ET.shape[0]
     k = k0
@@ -157,7 +158,6 @@ def sampled_block(P, y, st, ist, ring, rtol, atol, max_events, zeno_dt, hmax,
         y[nz - 1] = u_app
         rests = False
         if ist[I_FM] == STICK:
-            Ay = np.zeros(nz)
             _matvec(Ap, y, Ay, nz, nz)
             Feq = 0.0
             for i in range(nz):
