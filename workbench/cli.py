@@ -1214,27 +1214,48 @@ def _pair(opt: str, text: str, numeric: bool) -> list[Any]:
 @app.command()
 @guarded
 def chart(scenario: str = typer.Argument(..., help="Built-in scenario name or TOML file."),
-          params: str = typer.Option(..., "--params", help="Two design parameters NAME1,NAME2."),
-          p_from: str = typer.Option(..., "--from", help="Lower corner A1,A2 of the box."),
-          p_to: str = typer.Option(..., "--to", help="Upper corner B1,B2 of the box."),
+          params: Optional[str] = typer.Option(None, "--params", help="Two design parameters NAME1,NAME2."),
+          p_from: Optional[str] = typer.Option(None, "--from", help="Lower corner A1,A2 of the box."),
+          p_to: Optional[str] = typer.Option(None, "--to", help="Upper corner B1,B2 of the box."),
+          pareto: bool = typer.Option(False, "--pareto", help="The decay-noise front instead: certified min-noise "
+                                      "designs over the decay (S5; --decays, --rate)."),
+          decays: Optional[str] = typer.Option(None, "--decays", help="--pareto: decays E1,E2,... [1/s] (default: 7 around the main job's)."),
+          rate: Optional[float] = typer.Option(None, "--rate", help="--pareto: the noise's sample rate [Hz] (default: h = 0.02/ω_ref, the synthesis default)."),
           param: Optional[list[str]] = ParamOpt,
           sweep: Optional[str] = typer.Option(None, "--sweep", help="Parquet of `workbench sweep` to overlay and compare."),
           output: Optional[str] = typer.Option(None, "-o", "--output", help="Write the chart (JSON)."),
           plot: Optional[str] = typer.Option(None, "--plot", help="Write the chart (PNG)."),
           seed: int = typer.Option(0, "--seed"), wall_time: float = WallOpt, json_out: bool = JsonOpt, quiet: bool = QuietOpt,
           verbose: bool = typer.Option(False, "--verbose", help="Also print every note of the searches and seeds.")) -> None:
-    """Design chart: the fold curve of the limit cycles in two parameters (hybrid BVP continuation).
-    Exit 0 a curve traced, 1 no curve (one-line reason), 4 cut short by --wall-time."""
+    """Design chart: the fold curve of the limit cycles in two parameters (hybrid BVP continuation),
+    or with --pareto the decay-noise front. Exit 0 a curve (point) traced, 1 none (one-line
+    reason), 4 cut short by --wall-time."""
     import pathlib
 
     from workbench.chart import design_chart, plot_chart
 
     sc, overrides = _load(scenario, param)
-    names = _pair("--params", params, False)
-    lo, hi = _pair("--from", p_from, True), _pair("--to", p_to, True)
     for path, ext in ((output, ".json"), (plot, ".png")):
         if path is not None and not path.lower().endswith(ext):
             raise InputError(f"output file {path!r}: expected a name ending in {ext}")
+    from workbench.io import OutputSet, write_json
+
+    if pareto:   # the decay-noise front (workbench.pareto)
+        from workbench.pareto import decay_noise_chart, parse_decays, write_front
+
+        front = decay_noise_chart(sc, overrides, decays=parse_decays(decays), sample_rate=rate)
+        write_front(front, output, plot)
+        if json_out or not quiet:
+            _echo(_json_text(front.to_dict()) if json_out else front.summary())
+        if not front.points:
+            _echo(f"error: {_one_line(front.reason())}", err=True)
+            raise typer.Exit(EXIT_FAIL)
+        return
+    for opt, val in (("--params", params), ("--from", p_from), ("--to", p_to)):
+        if val is None:
+            raise InputError(f"{opt}: required (or --pareto for the decay-noise front)")
+    names = _pair("--params", params, False)
+    lo, hi = _pair("--from", p_from, True), _pair("--to", p_to, True)
     if sweep is not None:   # the overlay's file is checked before the (long) continuation
         from workbench.chart import check_sweep_file
 
@@ -1244,8 +1265,6 @@ def chart(scenario: str = typer.Argument(..., help="Built-in scenario name or TO
                           progress=(lambda m: _echo(m, err=True)) if show else None)
     data = result.to_dict()
     data["wall_time"] = _budget_info()
-    from workbench.io import OutputSet, write_json
-
     outputs = OutputSet()
     outputs.add(output, lambda tmp: write_json(tmp, data))
     outputs.add(plot, lambda tmp: plot_chart(result, tmp))

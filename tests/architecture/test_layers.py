@@ -5,7 +5,7 @@ functions (a lazy import is still a dependency, only a later one). The picture:
 
     cli                                            (6)
     maps, chart, testing  →  sweep                 (5, application: maps and chart read sweeps)
-    pipeline, report, plots, firmware, rate        (4)
+    pipeline, report, plots, firmware, rate, pareto (4)
     synthesis        verify                        (3, side by side: neither imports the other;
                      orbits → equilibria → simulation → budget inside verify)
     models                                         (2)
@@ -25,7 +25,7 @@ LAYERS = {
     "errors": 1, "io": 1, "style": 1, "_lazy": 1, "cache": 1,
     "models": 2,
     "synthesis": 3, "verify": 3,
-    "report": 4, "pipeline": 4, "plots": 4, "firmware": 4, "rate": 4, "identify": 4,
+    "report": 4, "pipeline": 4, "plots": 4, "firmware": 4, "rate": 4, "identify": 4, "pareto": 4,
     "sweep": 5, "maps": 5, "chart": 5, "testing": 5,
     "cli": 6,
     "__init__": 0,  # the package's lazy public face may name anything (module __getattr__)

@@ -1647,6 +1647,11 @@ class ParetoPoint:
         ``None`` otherwise — then ``noise_J_scaled`` is the unit-free value).
     noise_J_scaled : float
     L, k : ndarray
+    sample_time : float or None
+        The noise's sample time h the bound is for [s].
+    noise_J_check : float or None
+        J of the returned gains re-computed independently (Lyapunov equation of the noise
+        channel, :func:`~workbench.synthesis.certificate.noise_rms`; one output).
     """
 
     decay_requested: float
@@ -1655,11 +1660,14 @@ class ParetoPoint:
     noise_J_scaled: float
     L: np.ndarray
     k: np.ndarray
+    sample_time: float | None = None
+    noise_J_check: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
         return {"decay_requested": self.decay_requested, "decay_rate": self.decay_rate,
                 "noise_J": self.noise_J, "noise_rms_gain": None if self.noise_J is None else math.sqrt(self.noise_J),
-                "noise_J_scaled": self.noise_J_scaled, "L": self.L.tolist(), "k": self.k.tolist()}
+                "noise_J_check": self.noise_J_check, "noise_J_scaled": self.noise_J_scaled,
+                "sample_time": self.sample_time, "L": self.L.tolist(), "k": self.k.tolist()}
 
 
 def decay_noise_front(A: Any, B: Any, C: Any, E: Any, lam: Any, decays: Sequence[float], *,
@@ -1702,5 +1710,5 @@ def decay_noise_front(A: Any, B: Any, C: Any, E: Any, lam: Any, decays: Sequence
             continue
         b = dsg.bounds
         points.append(ParetoPoint(float(eps), float(dsg.decay_rate), b.get("noise_J"), float(b["noise_J_scaled"]),
-                                  dsg.L, dsg.k))
+                                  dsg.L, dsg.k, float(b["noise_sample_time"]), b.get("noise_J_check")))
     return points, refused
