@@ -23,7 +23,7 @@ import numpy as np
 from workbench.errors import InputError
 from workbench.models.validate import check_count, check_number
 
-__all__ = ["DecayNoiseFront", "decay_noise_chart", "plot_decay_noise", "write_front", "parse_decays",
+__all__ = ["DecayNoiseFront", "decay_noise_chart", "plot_decay_noise", "write_front", "parse_decays", "sampled_noise_rms",
            "PARETO_SCHEMA", "MAX_POINTS"]
 
 PARETO_SCHEMA = "workbench.pareto/1"
@@ -330,3 +330,80 @@ def write_front(front: DecayNoiseFront, json_path: Any = None, png_path: Any = N
     outputs.add(json_path, lambda tmp: write_json(tmp, front.to_dict()))
     outputs.add(png_path, lambda tmp: plot_decay_noise(front, tmp))
     outputs.commit()
+
+
+def sampled_noise_rms(scenario: Any, gains: Mapping[str, Any], *, sample_rate: float = 5000.0,
+                      quantisation: float = 3.835e-5, t_end: float = 10.0, t_skip: float = 0.5,
+                      moving: float = 1e-2) -> dict[str, Any]:
+    """What the encoder noise does to an S5 design on the rig: RMS errors of a sampled run.
+
+    The loop runs as the laboratory runs it (:func:`workbench.verify.simulation.sampled.simulate_sampled`:
+    ZOH at ``sample_rate``, encoder step ``quantisation``, exact Filippov plant; deterministic, no
+    random input) from the scenario's first initial condition for ``t_end`` seconds. From the
+    states at the sample instants after ``t_skip`` (the start-up transient left out), split into
+    moving (|w| > ``moving``) and at rest: the RMS of the velocity-estimate error E(x̂ − x), of the
+    compensation's velocity argument error ŵ − w (ŵ = E x̂ + k(y_q − C x̂), y_q the quantised
+    output), of the friction mismatch F̂ − F (F̂ = the compensation law at ŵ, held over the sample;
+    F the plant's friction at w, or while stuck the equivalent force that holds it,
+    (E A x + E B u)/(E B) with the held input u) and of the quantisation error y_q − y, and the
+    simulated noise gain RMS(ŵ − w)/RMS(y_q − y) while moving (the quantity √J bounds for a white
+    noise). One contact, one output.
+
+    Returns
+    -------
+    dict
+        ``vel_moving``, ``vel_rest`` [velocity unit], ``arg_moving``, ``arg_rest``, ``force_moving``,
+        ``force_rest`` [force unit], ``noise_moving`` [output unit], ``gain_moving`` (simulated
+        RMS ratio), ``n_moving``, ``n_rest`` (samples), ``status``, ``setup`` (what was run).
+
+    Examples
+    --------
+    >>> r = sampled_noise_rms("thesis-6.5-rotating-arm", {}, t_end=1.0)   # the scenario's own gains
+    >>> r["status"], r["n_moving"] + r["n_rest"]     # the samples at 0.5, 0.5002, ..., 1.0 s
+    ('completed', 2501)
+    """
+    from workbench.models.friction import kernel_force
+    from workbench.models.scenario import as_scenario
+    from workbench.verify.simulation.assemble import closed_loop, initial_state
+    from workbench.verify.simulation.sampled import simulate_sampled
+
+    sc = as_scenario(scenario)
+    res = sc.resolve({}, gains=dict(gains) or None)
+    plant = res.plant
+    A, B, C, E = (np.atleast_2d(np.asarray(M, float)) for M in (plant.A, plant.B, plant.C, plant.E))
+    n = A.shape[0]
+    if C.shape[0] != 1 or B.shape[1] != 1:
+        raise InputError(f"scenario: sampled_noise_rms measures one output and one contact; {sc.name} has "
+                         f"{C.shape[0]} outputs")
+    loop = closed_loop(res)
+    k = float(np.ravel(res.gains["k"])[0])
+    tr = simulate_sampled(res, initial_state(res, 0), float(t_end), sample_rate=float(sample_rate),
+                          quantisation=float(quantisation))
+    ts_all = np.asarray(tr.stats["sample_times"], float)
+    u_all = np.asarray(tr.stats["u"], float).reshape(len(ts_all), -1)
+    sel = (ts_all >= t_skip) & (ts_all <= float(tr.t[-1]))
+    ts, u = ts_all[sel], u_all[sel, 0]
+    z = tr.at(ts)
+    x, xh = z[:, :n], z[:, n:2 * n]
+    y = x @ C[0]
+    yq = quantisation * np.floor(y / quantisation + 0.5) if quantisation > 0 else y
+    w = x @ E[0]
+    w_hat = xh @ E[0] + k * (yq - xh @ C[0])
+    Fh = loop.comp_scale * np.asarray(kernel_force(np.asarray(loop.compensation), w_hat), float)
+    eb = float(E[0] @ B[:, 0])
+    F_eq = ((x @ A.T) @ E[0] + eb * u) / eb
+    F = np.where(w != 0.0, np.asarray(kernel_force(np.asarray(loop.friction), w), float), F_eq)
+    mov = np.abs(w) > moving
+
+    def rms(v: np.ndarray, m: np.ndarray) -> float | None:
+        return float(np.sqrt(np.mean(v[m] ** 2))) if np.any(m) else None
+
+    ev, ew, ef, nq = xh @ E[0] - w, w_hat - w, Fh - F, yq - y
+    arg_m, noise_m = rms(ew, mov), rms(nq, mov)
+    return {"vel_moving": rms(ev, mov), "vel_rest": rms(ev, ~mov), "arg_moving": arg_m, "arg_rest": rms(ew, ~mov),
+            "force_moving": rms(ef, mov), "force_rest": rms(ef, ~mov), "noise_moving": noise_m,
+            "gain_moving": None if not arg_m or not noise_m else arg_m / noise_m,
+            "n_moving": int(np.sum(mov)), "n_rest": int(np.sum(~mov)), "status": str(tr.status),
+            "setup": {"sample_rate_hz": float(sample_rate), "quantisation": float(quantisation), "t_end_s": float(t_end),
+                      "t_skip_s": float(t_skip), "moving_threshold": float(moving), "x0_index": 0,
+                      "random_seed": None}}
