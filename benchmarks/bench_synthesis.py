@@ -13,6 +13,12 @@ machine is shared; the best round is the least disturbed one).
 * ``synthesis: DPP re-solve n=2`` — median time of one LMI solve in a decay sweep (new
   parameter values, same compiled problem). Baseline: build + compile + solve a fresh
   problem. Target < 2 ms. cvxpy compile time and solver time are reported separately.
+* ``synthesis n=40: reduced LMI`` — one complete certified design (pre-checks, LMI, independent
+  certificate) of the n = 40 chain below with a fresh problem, solved as
+  :func:`~workbench.synthesis.kyp.synthesize_observer` solves it from
+  ``kyp.REDUCED_P_MIN_N`` states on (the KYP LMI without the separate cone P ⪰ P_min, checked
+  on the solution; Clarabel's ``faer`` factorisation). Baseline: the full formulation (the cone
+  kept, Clarabel's default factorisation), same run. Best of two. Target < 1 s.
 * ``synthesis scaling n=NN`` — mass–spring chains with friction on the driven mass, the
   driven position measured, n = 2 … 40: compile time (first solve), solver time, DPP
   re-solve, full design and verification times. Printed as a table; each entry carries
@@ -147,7 +153,33 @@ def run() -> list[dict]:
         "resolve_param_apply_s": r["resolve_compile"], "resolve_solver_s": r["resolve_solver"],
     })
 
-    # 3. scaling table
+    # 3. n = 40: the reduced LMI against the full formulation (fresh problems, same run)
+    A, B, C, E, lam = _chain(40)
+    times: dict[str, list[float]] = {"reduced": [], "full": []}
+    designs: dict[str, object] = {}
+    keep = kyp.REDUCED_P_MIN_N
+    try:
+        for _ in range(2):
+            for label, thr in (("full", 10**9), ("reduced", keep)):
+                kyp.REDUCED_P_MIN_N = thr
+                clear_cache()
+                t = time.perf_counter()
+                designs[label] = synthesize_observer(A, B, C, E, lam)
+                times[label].append(time.perf_counter() - t)
+    finally:
+        kyp.REDUCED_P_MIN_N = keep
+    t_r, t_f = min(times["reduced"]), min(times["full"])
+    dr, df = designs["reduced"], designs["full"]
+    entries.append({
+        "name": "synthesis n=40: reduced LMI (no separate P cone, faer)",
+        "baseline": "full LMI (P >= Pmin cone, default factorisation)", "time_s": t_r, "baseline_time_s": t_f,
+        "ratio": t_f / t_r, "target_s": 1.0, "meets_target": t_r < 1.0,
+        "accuracy": (f"both certified independently ({dr.certificate.passed}, {df.certificate.passed}); certified "
+                     f"decay {dr.decay_rate:.3g} vs {df.decay_rate:.3g} 1/s (another point of the full problem's "
+                     f"feasible set), k {float(dr.k[0, 0]):.4g} vs {float(df.k[0, 0]):.4g}"),
+    })
+
+    # 4. scaling table
     rows = []
     for n in (2, 4, 8, 16, 24, 32, 40):
         A, B, C, E, lam = _chain(n)

@@ -123,6 +123,13 @@ NOISE_RELAX = 1e-2
 NOISE_SAMPLE_REL = 0.02
 #: relative tolerance under which C·B, C·A·B are treated as structurally zero.
 STRUCT_ZERO_RTOL = 1e-10
+#: From this many states on, the LMI is first solved without its separate cone P_s ⪰ P_min (the
+#: KYP LMI alone; Clarabel's KKT system then has about half the rows, and its dense PSD blocks
+#: dominate the cost, which grows like n⁶) and with Clarabel's supernodal ``faer`` factorisation;
+#: a solution whose P_s satisfies P_s ⪰ P_min (checked by its eigenvalues) solves the full problem
+#: too — optimal when it is optimal for the relaxed one — otherwise the full problem is solved.
+#: Below it the full formulation is solved directly (small problems are fast either way).
+REDUCED_P_MIN_N = 16
 
 
 # ---------------------------------------------------------------------------------------
@@ -601,7 +608,7 @@ class _ObserverLMI:
     """
 
     def __init__(self, n: int, m: int, p: int, masks: tuple[tuple[bool, ...], ...], objective: str,
-                 k_bound: bool, L_bound: bool) -> None:
+                 k_bound: bool, L_bound: bool, p_cone: bool = True) -> None:
         cp = _cp()
         self.n, self.m, self.p = n, m, p
         self.P = cp.Variable((n, n), symmetric=True, name="P")
@@ -615,7 +622,8 @@ class _ObserverLMI:
         self.R = cp.Parameter((m, m), name="R") if L_bound else None
         self.kmax = cp.Parameter(nonneg=True, name="kmax") if k_bound else None
         self.Wk = cp.Parameter((p * m, p * m), name="Wk") if k_bound else None
-        cons = [self.P >> self.Pmin]
+        self.p_cone = p_cone    # False: P_s ⪰ P_min is left out (checked on the solution, REDUCED_P_MIN_N)
+        cons = [self.P >> self.Pmin] if p_cone else []
         if p == 1:
             self.K = cp.Variable((1, m), name="k")
             self.G = self.d = self.dmin = None
@@ -754,11 +762,11 @@ class _Runner:
         self.Wk_phys = np.kron(np.diag(1.0 / u.so), np.diag(u.nu))
         self.Wk_scaled = np.eye(p * m)
 
-    def structure(self, objective: str, k_bound: bool, L_bound: bool) -> _ObserverLMI:
-        key = ("obs", self.d.n, self.d.m, self.d.p, self.masks, objective, k_bound, L_bound, self.solver)
+    def structure(self, objective: str, k_bound: bool, L_bound: bool, p_cone: bool = True) -> _ObserverLMI:
+        key = ("obs", self.d.n, self.d.m, self.d.p, self.masks, objective, k_bound, L_bound, self.solver, p_cone)
         s = _CACHE.get(key)
         if s is None:
-            s = _ObserverLMI(self.d.n, self.d.m, self.d.p, self.masks, objective, k_bound, L_bound)
+            s = _ObserverLMI(self.d.n, self.d.m, self.d.p, self.masks, objective, k_bound, L_bound, p_cone)
             _CACHE[key] = s
             self.new_structures += 1
         return s
@@ -773,12 +781,31 @@ class _Runner:
             return float(kmax_s * self.u.nu[0] / self.u.so[0])
         return None
 
-    def solve(self, eps: float, *, objective: str = "feasible", kmax: float | None = None,
-              rho: float | None = None, strict: bool = False, tau: float | None = None,
-              tau_scaled_rel: float | None = None, rho_scaled: float | None = None,
-              kmax_scaled: float | None = None, gamma_max: float | None = None,
-              sample_time: float | None = None) -> _Sol | None:
-        """Solve at decay ε [1/s]; ``None`` when infeasible (``strict`` re-raises solver crashes).
+    def solve(self, eps: float, **kw: Any) -> _Sol | None:
+        """Solve at decay ε [1/s] (the keywords of :meth:`_solve`); ``None`` when infeasible.
+
+        From :data:`REDUCED_P_MIN_N` states on (SCS: never), first without the cone
+        P_s ⪰ P_min: reported infeasible there is infeasible for the full problem, a solution whose
+        P_s − P_min is positive semidefinite (eigenvalues, to 1e-9 ‖P_s‖) is a solution of the full
+        problem; otherwise (or a solver failure) the full problem is solved.
+        """
+        if self.d.n >= REDUCED_P_MIN_N and self.solver == "CLARABEL":
+            sol, Pmin = self._solve(eps, p_cone=False, **{**kw, "strict": False})
+            if sol is None and self.last_status == "infeasible":
+                return None      # the relaxed problem is infeasible: so is the full one
+            if sol is not None and sol.Ps is not None:
+                gap = np.linalg.eigvalsh(0.5 * ((sol.Ps - Pmin) + (sol.Ps - Pmin).T))[0]
+                if gap >= -1e-9 * float(np.linalg.norm(sol.Ps, 2)):
+                    return sol
+        return self._solve(eps, p_cone=True, **kw)[0]
+
+    def _solve(self, eps: float, *, objective: str = "feasible", kmax: float | None = None,
+               rho: float | None = None, strict: bool = False, tau: float | None = None,
+               tau_scaled_rel: float | None = None, rho_scaled: float | None = None,
+               kmax_scaled: float | None = None, gamma_max: float | None = None,
+               sample_time: float | None = None, p_cone: bool = True) -> tuple[_Sol | None, np.ndarray]:
+        """Solve at decay ε [1/s]: (solution or ``None`` when infeasible, the P_min used);
+        ``strict`` re-raises solver crashes; ``p_cone=False`` leaves P_s ⪰ P_min out.
 
         P margin: default P_s ⪰ τ_s I (10 × solver tolerance × ‖E_s‖/‖B_s‖); ``tau`` imposes
         P ⪰ τI in original coordinates, ``tau_scaled_rel`` P_s ⪰ r·(‖E_s‖/‖B_s‖)·I.
@@ -792,7 +819,7 @@ class _Runner:
             raise SynthesisError("k_bound: give a physical or a scaled bound, not both", kind="input")
         cp = _cp()
         kb = kmax if kmax is not None else kmax_scaled
-        s = self.structure(objective, kb is not None, rho is not None or rho_scaled is not None)
+        s = self.structure(objective, kb is not None, rho is not None or rho_scaled is not None, p_cone)
         d, t, w, u = self.d, self.t, self.w, self.u
         s.Bt.value = self.Bs.T
         s.E.value = self.Es
@@ -830,7 +857,8 @@ class _Runner:
         try:
             with warnings.catch_warnings():  # "inaccurate" statuses are handled below
                 warnings.simplefilter("ignore", UserWarning)
-                s.problem.solve(solver=self.solver_const, warm_start=False)
+                s.problem.solve(solver=self.solver_const, warm_start=False,
+                                **({} if p_cone else {"direct_solve_method": "faer", "max_threads": 1}))
         except cp.error.SolverError as exc:
             self.last_status = f"solver error: {exc}"
             if strict:
@@ -838,7 +866,7 @@ class _Runner:
                     f"solver {self.solver} failed to converge at decay ε = {eps:.4g} 1/s (numerical "
                     f"difficulty: the observer LMI is probably infeasible or badly scaled; try the SCS solver "
                     f"(solver='SCS', CLI --solver SCS) or a smaller decay (--decay))", kind="solver", details={"solver_message": str(exc)}) from None
-            return None
+            return None, np.asarray(s.Pmin.value, float)
         finally:
             self.n_solves += 1
             s.solves += 1
@@ -851,7 +879,7 @@ class _Runner:
         status = str(s.problem.status)
         self.last_status = status
         if status != "optimal" or s.P.value is None:
-            return None
+            return None, np.asarray(s.Pmin.value, float)
         Ps = np.asarray(s.P.value, float)
         Ps = 0.5 * (Ps + Ps.T)
         Ys = np.asarray(s.Y.value, float)
@@ -866,7 +894,7 @@ class _Runner:
         P, Y, dv = u.lyapunov(Ps, Ys, ds)
         K = u.gains(np.zeros((d.n, d.m)), Ks)[1]
         if not (np.all(np.isfinite(P)) and np.all(np.isfinite(Y)) and np.all(np.isfinite(K))):
-            return None
+            return None, np.asarray(s.Pmin.value, float)
         knb = None
         if s.Wk is not None:
             knb = float(np.linalg.norm(s.Wk.value @ KGs.ravel(order="F")))
@@ -882,7 +910,7 @@ class _Runner:
         return _Sol(float(eps), P, Y, K, dv, status, kmax if kmax is not None else kmax_scaled, rho,
                     None if s.qk is None else float(s.qk.value),
                     None if s.qL is None else float(s.qL.value), rho_scaled, Ps, Ys, knb, lr,
-                    None if s.gamma is None else float(s.gamma.value))
+                    None if s.gamma is None else float(s.gamma.value)), np.asarray(s.Pmin.value, float)
 
     def lyapunov_rate(self, sol: _Sol) -> float:
         """min over vertices of ½λmin(P⁻¹Q_v) (bisection bookkeeping), evaluated in the scaled
