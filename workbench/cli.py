@@ -836,6 +836,8 @@ def _report_out(report: Any, out_dir: Optional[str], json_out: bool, quiet: bool
 
     data = report.to_dict()
     data["wall_time"] = _budget_info()
+    from workbench.io import OutputSet, write_json
+
     outputs = OutputSet()
     if out_dir:
         from workbench.io import write_json
@@ -1238,8 +1240,6 @@ def chart(scenario: str = typer.Argument(..., help="Built-in scenario name or TO
     for path, ext in ((output, ".json"), (plot, ".png")):
         if path is not None and not path.lower().endswith(ext):
             raise InputError(f"output file {path!r}: expected a name ending in {ext}")
-    from workbench.io import OutputSet, write_json
-
     if pareto:   # the decay-noise front (workbench.pareto)
         from workbench.pareto import decay_noise_chart, parse_decays, write_front
 
@@ -1265,6 +1265,8 @@ def chart(scenario: str = typer.Argument(..., help="Built-in scenario name or TO
                           progress=(lambda m: _echo(m, err=True)) if show else None)
     data = result.to_dict()
     data["wall_time"] = _budget_info()
+    from workbench.io import OutputSet, write_json
+
     outputs = OutputSet()
     outputs.add(output, lambda tmp: write_json(tmp, data))
     outputs.add(plot, lambda tmp: plot_chart(result, tmp))
