@@ -11,8 +11,9 @@ Steps (the IDIM-LS method of the identification literature, Gautier; the EMPS be
    (⌈f_s/f_c⌉ samples) of such a sample: the filtered velocity there averages over a rest or a
    reversal; the filter's transients at both ends are dropped too;
 3. least squares of u = J·a + Fv·v + F(v) + offset (:mod:`workbench.identify.fit`);
-4. 95 % intervals θ̂ ± c·σ_HAC from the Newey–West covariance (:mod:`workbench.identify.hac`;
-   c the fixed-b critical value, 1.96 for a long record),
+4. 95 % intervals θ̂ ± 1.96·σ from the autocorrelation-consistent covariance of
+   :func:`workbench.identify.hac.ar_covariance` (an AR model of the residuals, corrected for the
+   fit's absorption of them; or the Newey–West kernel estimate with ``covariance="newey-west"``),
    never the ordinary LS covariance (with autocorrelated residuals it is many times too small;
    both are reported in ``fit``);
 5. identifiability: a Stribeck law is accepted only if its drop Fs − Fc, its vs (and a free δ)
@@ -263,7 +264,7 @@ def _label(law: str, delta: float | None) -> str:
 
 def identify(record: Record, *, law: str = "auto", delta: float | None = None, cutoff_hz: float | None = None,
              v_min: float | None = None, lags: int | None = None, rotary: bool = False,
-             filter_force: bool = False, prewhiten: bool = True) -> IdentificationResult:
+             filter_force: bool = False, prewhiten: bool = True, covariance: str = "ar") -> IdentificationResult:
     """Identify J, the friction law and the offset from ``record`` (module docstring).
 
     Parameters
@@ -287,7 +288,11 @@ def identify(record: Record, *, law: str = "auto", delta: float | None = None, c
         recorded, as in the EMPS reference method; filtering it alone, without filtering the
         sign(v) column, smears every velocity reversal into the residual).
     prewhiten
-        VAR(1) prewhitening in the HAC covariance (:func:`~workbench.identify.hac.newey_west`).
+        ``covariance="newey-west"`` only: VAR(1) prewhitening (:func:`~workbench.identify.hac.newey_west`).
+    covariance
+        ``"ar"`` (default): the covariance from an AR model of the residuals with the fit's bias
+        correction (:func:`~workbench.identify.hac.ar_covariance`, coverage-tested);
+        ``"newey-west"``: the kernel (HAC) estimate with the fixed-b critical value.
 
     Returns
     -------
@@ -297,6 +302,8 @@ def identify(record: Record, *, law: str = "auto", delta: float | None = None, c
     ------
     DataError, IdentificationError
     """
+    if covariance not in ("ar", "newey-west"):
+        raise DataError(f"covariance: expected 'ar' or 'newey-west', got {covariance!r}")
     if law != "auto" and law not in LAWS:
         raise DataError(f"--law: unknown law {law!r} (choose from auto, {', '.join(LAWS)})")
     if delta is not None and not (math.isfinite(delta) and delta > 0):
@@ -340,7 +347,8 @@ def identify(record: Record, *, law: str = "auto", delta: float | None = None, c
     i = 0
     while i < len(chain):
         name, d = chain[i]
-        f = fit_law(name, der.acceleration, der.velocity, u, used, delta=d, lags=lags, prewhiten=prewhiten)
+        f = fit_law(name, der.acceleration, der.velocity, u, used, delta=d, lags=lags, prewhiten=prewhiten,
+                     covariance=covariance)
         if name not in STRIBECK_LAWS:
             accepted = f
             break
@@ -350,7 +358,7 @@ def identify(record: Record, *, law: str = "auto", delta: float | None = None, c
             same = [j for j in range(i + 1, len(chain)) if chain[j][1] == d and chain[j][0] in STRIBECK_LAWS]
             if law == "auto" and same:
                 g = fit_law(chain[same[0]][0], der.acceleration, der.velocity, u, used, delta=d, lags=lags,
-                            prewhiten=prewhiten)
+                            prewhiten=prewhiten, covariance=covariance)
                 if not _stribeck_problems(g, speed, used, v_min) and g.sse < f.sse:
                     f = g
             accepted = f
@@ -452,7 +460,9 @@ def _fit_info(f: LawFit, der: Derivatives, u: np.ndarray, used: np.ndarray, v_mi
         "filter": f"Butterworth order 4, zero-phase (filtfilt), central differences",
         "rms_residual": rms, "r2": 1.0 - float(e @ e) / ss_tot if ss_tot > 0 else None,
         "residual_lag1_autocorrelation": autocorrelation(e),
-        "interval": "95 %, estimate +- c sigma_HAC (Newey-West; c the fixed-b critical value of Kiefer-Vogelsang)",
+        "interval": ("95 %, estimate +- c sigma, sigma from the AR model of the residuals (bias-corrected), c = 1.96"
+                     if f.hac.get("ar_order") is not None else
+                     "95 %, estimate +- c sigma_HAC (Newey-West; c the fixed-b critical value of Kiefer-Vogelsang)"),
         "critical_value": float(f.hac["critical_value"]),
         "hac_lags": int(f.hac["lags"]), "hac_rule": f.hac["rule"],
         "hac_over_ols_std": dict(zip(f.names, ratio)),

@@ -13,8 +13,8 @@ solved by variable projection (the linear parameters eliminated by a solve insid
 the constraint Fs ≥ Fc of the law is kept: where the unconstrained drop is negative the
 constrained optimum is the Coulomb fit)
 with :func:`scipy.optimize.least_squares` over (log vs, log δ), started from the best point of a
-grid. The covariance is the HAC sandwich of :mod:`workbench.identify.hac` with the full Jacobian
-at the optimum.
+grid. The covariance is the autocorrelation-consistent sandwich of :mod:`workbench.identify.hac`
+(:func:`~workbench.identify.hac.ar_covariance` by default) with the full Jacobian at the optimum.
 
 Examples
 --------
@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 
 from workbench.errors import IdentificationError
-from workbench.identify.hac import newey_west
+from workbench.identify.hac import ar_covariance, newey_west
 
 __all__ = ["LAWS", "STRIBECK_LAWS", "LawFit", "fit_law", "shape", "shape_derivatives"]
 
@@ -124,10 +124,16 @@ def _condition(Jm: np.ndarray) -> float:
 
 def _finish(law: str, delta_fixed: float | None, names: tuple[str, ...], theta: dict[str, float],
             Jfull: np.ndarray, u: np.ndarray, pred: np.ndarray, used: np.ndarray, lags: int | None,
-            T: np.ndarray | None = None, notes: tuple[str, ...] = (), prewhiten: bool = True) -> LawFit:
+            T: np.ndarray | None = None, notes: tuple[str, ...] = (), prewhiten: bool = True,
+            covariance: str = "ar") -> LawFit:
     e = np.where(used, u - pred, 0.0)
     Jm = np.where(used[:, None], Jfull, 0.0)
-    cov, info = newey_west(Jm, e, lags, prewhiten=prewhiten)
+    if covariance == "ar":
+        cov, info = ar_covariance(Jm, e)
+    elif covariance == "newey-west":
+        cov, info = newey_west(Jm, e, lags, prewhiten=prewhiten)
+    else:
+        raise ValueError(f"covariance: expected 'ar' or 'newey-west', got {covariance!r}")
     ols = info.pop("ols_cov")
     drop_var = float("nan")
     if T is not None:          # raw parameters → reported ones (Fs = Fc + drop)
@@ -139,7 +145,8 @@ def _finish(law: str, delta_fixed: float | None, names: tuple[str, ...], theta: 
 
 
 def fit_law(law: str, a: np.ndarray, v: np.ndarray, u: np.ndarray, used: np.ndarray, *,
-            delta: float | None = None, lags: int | None = None, prewhiten: bool = True) -> LawFit:
+            delta: float | None = None, lags: int | None = None, prewhiten: bool = True,
+            covariance: str = "ar") -> LawFit:
     """Fit ``law`` to u = J·a + Fv·v + F(v) + offset on the samples ``used`` (module docstring).
 
     Parameters
@@ -153,9 +160,12 @@ def fit_law(law: str, a: np.ndarray, v: np.ndarray, u: np.ndarray, used: np.ndar
     delta
         Stribeck laws: the fixed δ, or ``None`` to estimate it.
     lags
-        HAC bandwidth (``None``: the Andrews rule).
+        Newey–West bandwidth (``None``: the Andrews rule).
     prewhiten
-        VAR(1) prewhitening of the scores (:func:`~workbench.identify.hac.newey_west`).
+        Newey–West: VAR(1) prewhitening of the scores (:func:`~workbench.identify.hac.newey_west`).
+    covariance
+        ``"ar"`` (default): :func:`~workbench.identify.hac.ar_covariance`, the Toeplitz covariance
+        of an AR model of the residuals, bias-corrected; ``"newey-west"``: the kernel estimate.
     """
     if law not in LAWS:
         raise ValueError(f"--law: unknown law {law!r} (choose from auto, {', '.join(LAWS)})")
@@ -168,12 +178,13 @@ def fit_law(law: str, a: np.ndarray, v: np.ndarray, u: np.ndarray, used: np.ndar
         beta, *_ = np.linalg.lstsq(Xu, uu, rcond=None)
         theta = dict(zip(("J", "Fv", "Fc", "offset"), map(float, beta)))
         return _finish(law, None, ("J", "Fv", "Fc", "offset"), theta, X, u, X @ beta, used, lags,
-                       prewhiten=prewhiten)
-    return _fit_stribeck(law, X, v, u, used, delta, lags, prewhiten)
+                       prewhiten=prewhiten, covariance=covariance)
+    return _fit_stribeck(law, X, v, u, used, delta, lags, prewhiten, covariance)
 
 
 def _fit_stribeck(law: str, X: np.ndarray, v: np.ndarray, u: np.ndarray, used: np.ndarray,
-                  delta: float | None, lags: int | None, prewhiten: bool = True) -> LawFit:
+                  delta: float | None, lags: int | None, prewhiten: bool = True,
+                  covariance: str = "ar") -> LawFit:
     from scipy.optimize import least_squares
 
     s_all = np.abs(v)
@@ -252,4 +263,4 @@ def _fit_stribeck(law: str, X: np.ndarray, v: np.ndarray, u: np.ndarray, used: n
     if vs <= lo_s * 0.0101 or vs >= hi_s * 9.99:
         notes.append(f"vs at its search bound {vs:.3g}")
     return _finish(law, None if free else float(delta), names, theta, Jfull, u, pred, used, lags, T=T,
-                   notes=tuple(notes), prewhiten=prewhiten)
+                   notes=tuple(notes), prewhiten=prewhiten, covariance=covariance)

@@ -47,7 +47,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["newey_west", "andrews_bandwidth", "autocorrelation", "fixed_b_critical_value"]
+__all__ = ["newey_west", "ar_covariance", "andrews_bandwidth", "autocorrelation", "fixed_b_critical_value"]
 
 
 def autocorrelation(x: np.ndarray, lag: int = 1) -> float:
@@ -158,3 +158,141 @@ def fixed_b_critical_value(b: float) -> float:
     long-run variance is itself estimated from a finite record; this one does not."""
     b = min(max(float(b), 0.0), 1.0)
     return 1.959963984540054 + 2.9694 * b + 0.4160 * b ** 2 - 0.5324 * b ** 3
+
+
+def _xcorr(a: np.ndarray, b: np.ndarray, L: int) -> np.ndarray:
+    """c[l] = Σ_t a[t]·b[t − l] (rows dotted, columns summed) for l = 0..L, by FFT."""
+    n = a.shape[0]
+    nfft = 1 << int(math.ceil(math.log2(2 * n)))
+    Fa = np.fft.rfft(a, n=nfft, axis=0)
+    Fb = np.fft.rfft(b, n=nfft, axis=0)
+    return np.fft.irfft(np.sum(Fa * np.conj(Fb), axis=1), n=nfft)[: L + 1]
+
+
+def _ar_select(g: np.ndarray, n: int, max_order: int) -> tuple[int, np.ndarray, float]:
+    """AR(p) by Yule–Walker on the autocovariances ``g``, p ≤ ``max_order`` by BIC."""
+    from scipy.linalg import solve_toeplitz
+
+    best: tuple[float, int, np.ndarray, float] | None = None
+    for p in range(1, min(max_order, g.size - 1) + 1):
+        a = solve_toeplitz(g[:p], g[1: p + 1])
+        s2 = float(g[0] - a @ g[1: p + 1])
+        if not s2 > 0:
+            break
+        bic = n * math.log(s2) + p * math.log(n)
+        if best is None or bic < best[0]:
+            best = (bic, p, a, s2)
+    if best is None:
+        return 0, np.zeros(0), float(max(g[0], 0.0))
+    return best[1], best[2], best[3]
+
+
+def _ar_autocovariance(a: np.ndarray, s2: float, L: int) -> np.ndarray:
+    """γ_0..γ_L of the AR process e_t = Σ a_j e_{t−j} + η_t, Var η = s2 (from its impulse response)."""
+    from scipy.signal import lfilter
+
+    if a.size == 0:
+        return np.r_[s2, np.zeros(L)]
+    imp = np.zeros(4 * (L + 1) + 16 * a.size)
+    imp[0] = 1.0
+    psi = lfilter([1.0], np.r_[1.0, -a], imp)
+    nfft = 1 << int(math.ceil(math.log2(2 * psi.size)))
+    F = np.fft.rfft(psi, n=nfft)
+    return np.fft.irfft(F * np.conj(F), n=nfft)[: L + 1] * s2
+
+
+def ar_covariance(X: np.ndarray, e: np.ndarray, *, max_order: int = 40, iterations: int = 2,
+                  max_lags: int = 20000) -> tuple[np.ndarray, dict[str, Any]]:
+    r"""Autocorrelation-consistent covariance H⁻¹ X^T Σ X H⁻¹ with Σ the Toeplitz covariance of an
+    AR(p) model of the residuals, corrected for the fit's own absorption of the residuals.
+
+    The scores of an inverse-dynamic fit are h_t = x_t·e_t with one common, strongly correlated
+    residual e. Modelling e as a stationary AR(p) process independent of the regressors
+    (p by BIC, Yule–Walker on the autocovariances of the used samples, lags in time across the
+    unused ones) gives the long-run covariance of Σ h_t exactly at every lag,
+
+        S = γ₀ C₀ + Σ_{l ≥ 1} γ_l (C_l + C_lᵀ),   C_l = Σ_t x_t x_{t−l}ᵀ,
+
+    with no kernel truncation (the parametric, den Haan–Levin "VARHAC" idea with a common residual).
+    The sample autocovariances of the residual ê = M e (M = I − X H⁻¹ Xᵀ) are biased low, most at
+    the long lags and in the regressors' directions (the constant column absorbs the residual's
+    mean, the speed columns its slow part): E[Σ_t ê_t ê_{t−l}] = Σ_t (MΣM)_{t,t−l}. ``iterations``
+    corrections add the shortfall under the current model, γ̂ ← ĝ + (γ(Σ) − E_Σ[ĝ]), and refit the
+    AR model. Intervals are θ̂ ± 1.96 σ (the AR parameters are estimated from all samples, the
+    error of the long-run variance is O(p/n)).
+
+    Parameters
+    ----------
+    X
+        (n, k) regressors or Jacobian at the estimate; rows of unused samples zero.
+    e
+        (n,) residuals (zero at unused samples).
+    max_order
+        Largest AR order tried.
+    iterations
+        Bias-correction steps (0: the plain AR estimate).
+    max_lags
+        Cap on the lags summed (the AR autocovariance is summed until it falls below 1e-6 γ₀).
+
+    Returns
+    -------
+    cov : (k, k) ndarray
+    info : dict
+        ``rule``, ``ar_order``, ``lags`` (summed), ``ols_cov``, ``ratio`` (over ordinary standard
+        errors), ``critical_value`` (1.96).
+
+    Examples
+    --------
+    An AR(1) residual with ρ = 0.9 multiplies the variance of a mean by (1 + ρ)/(1 − ρ) = 19:
+
+    >>> import numpy as np
+    >>> from workbench.identify.hac import ar_covariance
+    >>> rng = np.random.default_rng(0)
+    >>> n = 40000; e = np.zeros(n); w = rng.standard_normal(n)
+    >>> for t in range(1, n): e[t] = 0.9 * e[t - 1] + w[t]
+    >>> cov, info = ar_covariance(np.ones((n, 1)), e - e.mean())
+    >>> bool(abs(cov[0, 0] * n / 100.0 - 1.0) < 0.15), info["ar_order"]
+    (True, 1)
+    """
+    X = np.asarray(X, dtype=float)
+    e = np.asarray(e, dtype=float)
+    n, k = X.shape
+    used = np.any(X != 0, axis=1)
+    nu = int(np.count_nonzero(used))
+    e = np.where(used, e, 0.0)
+    H = X.T @ X
+    Hinv = np.linalg.pinv(H)
+    pmax = int(min(max_order, max(nu // 20, 1)))
+    g0 = _xcorr(e[:, None], e[:, None], pmax) / nu
+    p, a, s2 = _ar_select(g0, nu, pmax)
+    gam = _ar_autocovariance(a, s2, min(n - 1, max_lags))
+    small = np.nonzero(np.abs(gam) < 1e-6 * gam[0])[0]
+    L = int(min(n - 1, max_lags, small[0] if small.size else n - 1))
+    L = max(L, pmax)
+    U = used.astype(float)[:, None]
+    cnt = np.round(_xcorr(U, U, L))
+    gobs = _xcorr(e[:, None], e[:, None], L)
+    Z = X @ Hinv
+    for _ in range(iterations):
+        gam = _ar_autocovariance(a, s2, L)
+        kern = np.r_[gam[:0:-1], gam]
+        from scipy.signal import fftconvolve
+
+        SX = np.column_stack([fftconvolve(X[:, j], kern, mode="same") for j in range(k)])
+        W = SX * U
+        expected = gam * cnt - _xcorr(Z, W, L) - _xcorr(W, Z, L) + _xcorr(Z @ (X.T @ SX), Z, L)
+        g = (gobs + gam * cnt - expected) / nu
+        p, a, s2 = _ar_select(g[: pmax + 1], nu, pmax)
+    gam = _ar_autocovariance(a, s2, L)
+    C = _lagged_products(X, L)
+    S = gam[0] * C[0] + np.einsum("l,lij->ij", gam[1:], C[1:] + np.transpose(C[1:], (0, 2, 1)))
+    cov = Hinv @ S @ Hinv
+    cov = 0.5 * (cov + cov.T)
+    s2e = float(e @ e) / max(nu - k, 1)
+    ols = s2e * Hinv
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ratio = np.sqrt(np.diag(cov)) / np.sqrt(np.diag(ols))
+    rule = (f"AR({p}) model of the residuals (BIC), Toeplitz long-run covariance over {L} lags, "
+            f"{iterations} bias corrections for the fit's absorption of the residuals")
+    return cov, {"rule": rule, "ar_order": p, "lags": L, "ols_cov": ols, "ratio": ratio,
+                 "critical_value": 1.959963984540054}
