@@ -6,8 +6,18 @@ experiments): the axis of tests/identify/synthetic.py with exponential Stribeck 
 (δ = 2, known to the fit), in the cascade loop at 1 kHz with a 0.1 µm encoder, an offset and an
 AR(1) force disturbance (σ = 0.3 N, correlation time 20 ms), tracking constant-velocity segments
 at six log-spaced speeds in both directions, interleaved slow/fast (plateaus of 0.3 s, 5.2 s).
-Slow (≈ 1 s per seed, ≈ 100 s in all: a simulation and a nonlinear fit per seed). The intervals should cover the true values
-in 90–98 % of the seeds; the ordinary least-squares intervals, for contrast, must cover far less.
+The record carries its reference, so the default fit instruments the acceleration by it (the
+disturbance moves the measured acceleration; plain least squares biases J by about half a
+standard error here). Slow (≈ 1 s per seed, ≈ 100 s in all: a simulation and a nonlinear fit per
+seed). The intervals should cover the true values in 90–98 % of the seeds; the ordinary
+least-squares intervals, for contrast, must cover far less.
+
+The band is wide enough for a calibrated method and narrow enough to catch a miscalibrated one:
+with exact 95 % intervals the count of 100 covering seeds is Binomial(100, 0.95), inside
+[90, 98] with probability ≈ 0.95 per parameter (P(X ≤ 89) ≈ 0.01, P(X ≥ 99) ≈ 0.04); intervals
+with standard errors 30 % too large (true coverage ≈ 0.989) fall above 98 with probability ≈ 0.7,
+ones 25 % too small (≈ 0.86) below 90 with probability ≈ 0.85. The seeds are fixed (0–99), so the
+test is deterministic.
 """
 from __future__ import annotations
 
@@ -47,9 +57,6 @@ def coverage():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="measured over seeds 0-99: J 0.88 -- IDIM-LS is biased in closed loop "
-                   "(the disturbance moves the acceleration regressor: mean J error -0.59 standard deviations, "
-                   "none without the disturbance); Fv 0.92, Fc 0.92, Fs 0.96, vs 0.98, offset 0.93")
 def test_hac_intervals_are_not_too_narrow(coverage):
     """At least 90 % of the seeds inside every 95 % interval, and the ordinary intervals far below."""
     hac, ols, fallbacks = coverage

@@ -10,7 +10,13 @@ Steps (the IDIM-LS method of the identification literature, Gautier; the EMPS be
    known from the data — or given — and so is every sample within one period of the cutoff
    (⌈f_s/f_c⌉ samples) of such a sample: the filtered velocity there averages over a rest or a
    reversal; the filter's transients at both ends are dropped too;
-3. least squares of u = J·a + Fv·v + F(v) + offset (:mod:`workbench.identify.fit`);
+3. least squares of u = J·a + Fv·v + F(v) + offset (:mod:`workbench.identify.fit`); when the
+   record has a reference, the acceleration column is instrumented by the reference's
+   acceleration (filtered the same way): in closed loop a force disturbance moves the measured
+   acceleration, a regressor, and biases J in least squares (by about half a standard error on
+   the coverage test's loop), while the reference does not depend on it — an instrumental-variable
+   estimate in the spirit of the literature's IDIM-IV (which uses simulated regressors);
+   ``instrument="none"`` gives plain IDIM-LS;
 4. 95 % intervals θ̂ ± 1.96·σ from the autocorrelation-consistent covariance of
    :func:`workbench.identify.hac.ar_covariance` (an AR model of the residuals, corrected for the
    fit's absorption of them; or the Newey–West kernel estimate with ``covariance="newey-west"``),
@@ -264,7 +270,8 @@ def _label(law: str, delta: float | None) -> str:
 
 def identify(record: Record, *, law: str = "auto", delta: float | None = None, cutoff_hz: float | None = None,
              v_min: float | None = None, lags: int | None = None, rotary: bool = False,
-             filter_force: bool = False, prewhiten: bool = True, covariance: str = "ar") -> IdentificationResult:
+             filter_force: bool = False, prewhiten: bool = True, covariance: str = "ar",
+             instrument: str = "auto") -> IdentificationResult:
     """Identify J, the friction law and the offset from ``record`` (module docstring).
 
     Parameters
@@ -293,6 +300,12 @@ def identify(record: Record, *, law: str = "auto", delta: float | None = None, c
         ``"ar"`` (default): the covariance from an AR model of the residuals with the fit's bias
         correction (:func:`~workbench.identify.hac.ar_covariance`, coverage-tested);
         ``"newey-west"``: the kernel (HAC) estimate with the fixed-b critical value.
+    instrument
+        ``"auto"`` (default): ``"reference"`` when the record has a reference column, else
+        ``"none"``. ``"none"``: least squares (IDIM-LS). ``"reference"``: the acceleration column is
+        instrumented by the reference's acceleration (filtered like the position): in closed loop
+        a disturbance moves the measured acceleration and biases J in least squares; the reference
+        is independent of it (needs a reference column).
 
     Returns
     -------
@@ -302,6 +315,12 @@ def identify(record: Record, *, law: str = "auto", delta: float | None = None, c
     ------
     DataError, IdentificationError
     """
+    if instrument not in ("auto", "none", "reference"):
+        raise DataError(f"instrument: expected auto, none or reference, got {instrument!r}")
+    if instrument == "auto":
+        instrument = "none" if record.reference is None else "reference"
+    if instrument == "reference" and record.reference is None:
+        raise DataError("instrument 'reference': the record has no reference column (--columns ...,reference=NAME)")
     if covariance not in ("ar", "newey-west"):
         raise DataError(f"covariance: expected 'ar' or 'newey-west', got {covariance!r}")
     if law != "auto" and law not in LAWS:
@@ -310,6 +329,7 @@ def identify(record: Record, *, law: str = "auto", delta: float | None = None, c
         raise DataError(f"--delta: expected a number > 0, got {delta!r}")
     fs = record.sample_rate
     der: Derivatives = differentiate(record.t, record.position, cutoff_hz)
+    za = None if instrument == "none" else differentiate(record.t, record.reference, der.cutoff_hz).acceleration
     u = lowpass(record.force, fs, der.cutoff_hz) if filter_force else np.asarray(record.force, dtype=float)
     speed = np.abs(der.velocity)
     inner = np.zeros(record.n, dtype=bool)
@@ -348,7 +368,7 @@ def identify(record: Record, *, law: str = "auto", delta: float | None = None, c
     while i < len(chain):
         name, d = chain[i]
         f = fit_law(name, der.acceleration, der.velocity, u, used, delta=d, lags=lags, prewhiten=prewhiten,
-                     covariance=covariance)
+                     covariance=covariance, za=za)
         if name not in STRIBECK_LAWS:
             accepted = f
             break
@@ -358,7 +378,7 @@ def identify(record: Record, *, law: str = "auto", delta: float | None = None, c
             same = [j for j in range(i + 1, len(chain)) if chain[j][1] == d and chain[j][0] in STRIBECK_LAWS]
             if law == "auto" and same:
                 g = fit_law(chain[same[0]][0], der.acceleration, der.velocity, u, used, delta=d, lags=lags,
-                            prewhiten=prewhiten, covariance=covariance)
+                            prewhiten=prewhiten, covariance=covariance, za=za)
                 if not _stribeck_problems(g, speed, used, v_min) and g.sse < f.sse:
                     f = g
             accepted = f
@@ -375,6 +395,10 @@ def identify(record: Record, *, law: str = "auto", delta: float | None = None, c
         raise IdentificationError("no law could be fitted")
     params = _parameters(accepted, rotary, law, rejected)
     fit_info = _fit_info(accepted, der, u, used, v_min, vmin_source, record, fallbacks, speed)
+    if instrument == "reference":
+        fit_info["method"] = ("IDIM-IV (inverse dynamic model; the acceleration instrumented by the reference's "
+                              "filtered acceleration, the other regressors their own instruments)")
+    fit_info["instrument"] = instrument
     fit_info["sector_bound"] = _design_note(accepted, params)
     sig = Signals(t=record.t, position=der.position, velocity=der.velocity, acceleration=der.acceleration,
                   force=u, used=used, predicted=accepted.predicted, residual=accepted.residual)

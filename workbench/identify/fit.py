@@ -125,12 +125,18 @@ def _condition(Jm: np.ndarray) -> float:
 def _finish(law: str, delta_fixed: float | None, names: tuple[str, ...], theta: dict[str, float],
             Jfull: np.ndarray, u: np.ndarray, pred: np.ndarray, used: np.ndarray, lags: int | None,
             T: np.ndarray | None = None, notes: tuple[str, ...] = (), prewhiten: bool = True,
-            covariance: str = "ar") -> LawFit:
+            covariance: str = "ar", za: np.ndarray | None = None) -> LawFit:
     e = np.where(used, u - pred, 0.0)
     Jm = np.where(used[:, None], Jfull, 0.0)
+    Zm = None
+    if za is not None:         # instruments: the Jacobian with the acceleration column replaced
+        Zm = Jm.copy()
+        Zm[:, 0] = np.where(used, za, 0.0)
     if covariance == "ar":
-        cov, info = ar_covariance(Jm, e)
+        cov, info = ar_covariance(Jm, e, Z=Zm)
     elif covariance == "newey-west":
+        if Zm is not None:
+            raise ValueError("covariance='newey-west' is for least squares (no instrument)")
         cov, info = newey_west(Jm, e, lags, prewhiten=prewhiten)
     else:
         raise ValueError(f"covariance: expected 'ar' or 'newey-west', got {covariance!r}")
@@ -146,7 +152,7 @@ def _finish(law: str, delta_fixed: float | None, names: tuple[str, ...], theta: 
 
 def fit_law(law: str, a: np.ndarray, v: np.ndarray, u: np.ndarray, used: np.ndarray, *,
             delta: float | None = None, lags: int | None = None, prewhiten: bool = True,
-            covariance: str = "ar") -> LawFit:
+            covariance: str = "ar", za: np.ndarray | None = None) -> LawFit:
     """Fit ``law`` to u = J·a + Fv·v + F(v) + offset on the samples ``used`` (module docstring).
 
     Parameters
@@ -166,6 +172,11 @@ def fit_law(law: str, a: np.ndarray, v: np.ndarray, u: np.ndarray, used: np.ndar
     covariance
         ``"ar"`` (default): :func:`~workbench.identify.hac.ar_covariance`, the Toeplitz covariance
         of an AR model of the residuals, bias-corrected; ``"newey-west"``: the kernel estimate.
+    za
+        Instrument for the acceleration column (e.g. the reference's filtered acceleration, which
+        the disturbance does not move): the linear parameters are then the instrumental-variable
+        solution of Zᵀ(u − Xθ) = 0 (Z = X with its acceleration column replaced by ``za``) instead of
+        least squares. ``None``: least squares.
     """
     if law not in LAWS:
         raise ValueError(f"--law: unknown law {law!r} (choose from auto, {', '.join(LAWS)})")
@@ -174,26 +185,31 @@ def fit_law(law: str, a: np.ndarray, v: np.ndarray, u: np.ndarray, used: np.ndar
     if Xu.shape[0] < 10 * X.shape[1]:
         raise IdentificationError(f"only {Xu.shape[0]} samples with |v| above the exclusion threshold; "
                                   "the record has too little motion to identify from")
+    Z = X.copy()
+    if za is not None:
+        Z[:, 0] = za
     if law in ("coulomb", "asymmetric"):
-        beta, *_ = np.linalg.lstsq(Xu, uu, rcond=None)
+        Zu = Z[used]
+        beta = np.linalg.solve(Zu.T @ Xu, Zu.T @ uu)
         theta = dict(zip(("J", "Fv", "Fc", "offset"), map(float, beta)))
         return _finish(law, None, ("J", "Fv", "Fc", "offset"), theta, X, u, X @ beta, used, lags,
-                       prewhiten=prewhiten, covariance=covariance)
-    return _fit_stribeck(law, X, v, u, used, delta, lags, prewhiten, covariance)
+                       prewhiten=prewhiten, covariance=covariance, za=za)
+    return _fit_stribeck(law, X, Z, v, u, used, delta, lags, prewhiten, covariance, za)
 
 
-def _fit_stribeck(law: str, X: np.ndarray, v: np.ndarray, u: np.ndarray, used: np.ndarray,
+def _fit_stribeck(law: str, X: np.ndarray, Z: np.ndarray, v: np.ndarray, u: np.ndarray, used: np.ndarray,
                   delta: float | None, lags: int | None, prewhiten: bool = True,
-                  covariance: str = "ar") -> LawFit:
+                  covariance: str = "ar", za: np.ndarray | None = None) -> LawFit:
     from scipy.optimize import least_squares
 
     s_all = np.abs(v)
-    su, Xu, uu, sg = s_all[used], X[used], u[used], np.sign(v[used])
+    su, Xu, Zu, uu, sg = s_all[used], X[used], Z[used], u[used], np.sign(v[used])
     free = delta is None
 
-    # Gram blocks of the fixed columns (a, v, sign v, 1): only the shape column changes
-    G0 = Xu.T @ Xu
-    b0 = Xu.T @ uu
+    # blocks of the normal (or instrumental) equations of the fixed columns (a, v, sign v, 1):
+    # only the shape column changes; the shape column is its own instrument
+    G0 = Zu.T @ Xu
+    b0 = Zu.T @ uu
     ls = np.log(np.maximum(su, 1e-300))
     b_c = np.linalg.solve(G0, b0)
     coulomb = np.array([b_c[0], b_c[1], b_c[2], 0.0, b_c[3]])
@@ -207,7 +223,8 @@ def _fit_stribeck(law: str, X: np.ndarray, v: np.ndarray, u: np.ndarray, used: n
         c = sg * g
         G = np.empty((5, 5))
         G[:4, :4] = G0
-        G[:4, 4] = G[4, :4] = Xu.T @ c
+        G[:4, 4] = Zu.T @ c
+        G[4, :4] = c @ Xu
         G[4, 4] = c @ c
         rhs = np.r_[b0, c @ uu]
         try:
@@ -263,4 +280,4 @@ def _fit_stribeck(law: str, X: np.ndarray, v: np.ndarray, u: np.ndarray, used: n
     if vs <= lo_s * 0.0101 or vs >= hi_s * 9.99:
         notes.append(f"vs at its search bound {vs:.3g}")
     return _finish(law, None if free else float(delta), names, theta, Jfull, u, pred, used, lags, T=T,
-                   notes=tuple(notes), prewhiten=prewhiten, covariance=covariance)
+                   notes=tuple(notes), prewhiten=prewhiten, covariance=covariance, za=za)

@@ -201,8 +201,8 @@ def _ar_autocovariance(a: np.ndarray, s2: float, L: int) -> np.ndarray:
     return np.fft.irfft(F * np.conj(F), n=nfft)[: L + 1] * s2
 
 
-def ar_covariance(X: np.ndarray, e: np.ndarray, *, max_order: int = 40, iterations: int = 2,
-                  max_lags: int = 20000) -> tuple[np.ndarray, dict[str, Any]]:
+def ar_covariance(X: np.ndarray, e: np.ndarray, *, Z: np.ndarray | None = None, max_order: int = 40,
+                  iterations: int = 2, max_lags: int = 20000) -> tuple[np.ndarray, dict[str, Any]]:
     r"""Autocorrelation-consistent covariance H⁻¹ X^T Σ X H⁻¹ with Σ the Toeplitz covariance of an
     AR(p) model of the residuals, corrected for the fit's own absorption of the residuals.
 
@@ -227,6 +227,10 @@ def ar_covariance(X: np.ndarray, e: np.ndarray, *, max_order: int = 40, iteratio
         (n, k) regressors or Jacobian at the estimate; rows of unused samples zero.
     e
         (n,) residuals (zero at unused samples).
+    Z
+        (n, k) instruments of an instrumental-variable estimate θ̂ = (ZᵀX)⁻¹Zᵀu (``None``: Z = X,
+        least squares); the sandwich is then (ZᵀX)⁻¹ ZᵀΣZ (XᵀZ)⁻¹ and the residual maker
+        I − X(ZᵀX)⁻¹Zᵀ.
     max_order
         Largest AR order tried.
     iterations
@@ -260,8 +264,8 @@ def ar_covariance(X: np.ndarray, e: np.ndarray, *, max_order: int = 40, iteratio
     used = np.any(X != 0, axis=1)
     nu = int(np.count_nonzero(used))
     e = np.where(used, e, 0.0)
-    H = X.T @ X
-    Hinv = np.linalg.pinv(H)
+    Zi = X if Z is None else np.where(used[:, None], np.asarray(Z, dtype=float), 0.0)
+    B = np.linalg.pinv(Zi.T @ X)              # θ̂ − θ ≈ B Zᵀ e
     pmax = int(min(max_order, max(nu // 20, 1)))
     g0 = _xcorr(e[:, None], e[:, None], pmax) / nu
     p, a, s2 = _ar_select(g0, nu, pmax)
@@ -272,24 +276,24 @@ def ar_covariance(X: np.ndarray, e: np.ndarray, *, max_order: int = 40, iteratio
     U = used.astype(float)[:, None]
     cnt = np.round(_xcorr(U, U, L))
     gobs = _xcorr(e[:, None], e[:, None], L)
-    Z = X @ Hinv
+    A = X @ B                                 # ê = (I − A Zᵀ) e
     for _ in range(iterations):
-        gam = _ar_autocovariance(a, s2, L)
-        kern = np.r_[gam[:0:-1], gam]
         from scipy.signal import fftconvolve
 
-        SX = np.column_stack([fftconvolve(X[:, j], kern, mode="same") for j in range(k)])
-        W = SX * U
-        expected = gam * cnt - _xcorr(Z, W, L) - _xcorr(W, Z, L) + _xcorr(Z @ (X.T @ SX), Z, L)
+        gam = _ar_autocovariance(a, s2, L)
+        kern = np.r_[gam[:0:-1], gam]
+        SZ = np.column_stack([fftconvolve(Zi[:, j], kern, mode="same") for j in range(k)])
+        W = SZ * U
+        expected = gam * cnt - _xcorr(A, W, L) - _xcorr(W, A, L) + _xcorr(A @ (Zi.T @ SZ), A, L)
         g = (gobs + gam * cnt - expected) / nu
         p, a, s2 = _ar_select(g[: pmax + 1], nu, pmax)
     gam = _ar_autocovariance(a, s2, L)
-    C = _lagged_products(X, L)
+    C = _lagged_products(Zi, L)
     S = gam[0] * C[0] + np.einsum("l,lij->ij", gam[1:], C[1:] + np.transpose(C[1:], (0, 2, 1)))
-    cov = Hinv @ S @ Hinv
+    cov = B @ S @ B.T
     cov = 0.5 * (cov + cov.T)
     s2e = float(e @ e) / max(nu - k, 1)
-    ols = s2e * Hinv
+    ols = s2e * (B @ (Zi.T @ Zi) @ B.T)
     with np.errstate(invalid="ignore", divide="ignore"):
         ratio = np.sqrt(np.diag(cov)) / np.sqrt(np.diag(ols))
     rule = (f"AR({p}) model of the residuals (BIC), Toeplitz long-run covariance over {L} lags, "
