@@ -8,7 +8,7 @@ Baseline: the reference method as the data README describes it — position filt
 of F = M·a + Fv·v + Fc·sign(v) + offset, no intervals — in plain NumPy/SciPy.
 
 Ours: ``workbench.identify.identify(record)`` with the defaults (cutoff from the data, exclusion
-window, Stribeck laws tried and rejected, VAR(1)-prewhitened HAC intervals), the record loaded
+window, Stribeck laws tried and rejected, the reference-instrumented fit, AR-model intervals), the record loaded
 once beforehand (loading is not timed in either). Best of three runs for both; the first call
 (imports) is excluded.
 
@@ -74,7 +74,7 @@ def run() -> list[dict]:
         base.append(time.perf_counter() - t0)
     mine = {k: res.value(k) for k in PUBLISHED}
     t_o, t_b = min(ours), min(base)
-    return [{"name": "identify EMPS (IDIM-LS + HAC + Stribeck tries)", "baseline": "EMPS reference IDIM-LS (no CI)",
+    return [{"name": "identify EMPS (IDIM-IV + AR intervals + Stribeck tries)", "baseline": "EMPS reference IDIM-LS (no CI)",
              "time_s": t_o, "baseline_time_s": t_b, "ratio": t_b / t_o,
              "accuracy": f"max rel. dev. from published: ours {_err(mine):.2%}, baseline {_err(bv):.2%}; "
                          f"law {res.law}, goal < 15 s"}]

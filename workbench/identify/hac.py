@@ -187,6 +187,11 @@ def _ar_select(g: np.ndarray, n: int, max_order: int) -> tuple[int, np.ndarray, 
     return best[1], best[2], best[3]
 
 
+def _stationary(a: np.ndarray) -> bool:
+    """Whether e_t = Σ a_j e_{t−j} + η_t is stationary (every root of z^p − Σ a_j z^{p−j} inside |z| < 1)."""
+    return a.size == 0 or bool(np.all(np.abs(np.roots(np.r_[1.0, -a])) < 1.0 - 1e-9))
+
+
 def _ar_autocovariance(a: np.ndarray, s2: float, L: int) -> np.ndarray:
     """γ_0..γ_L of the AR process e_t = Σ a_j e_{t−j} + η_t, Var η = s2 (from its impulse response)."""
     from scipy.signal import lfilter
@@ -268,7 +273,7 @@ def ar_covariance(X: np.ndarray, e: np.ndarray, *, Z: np.ndarray | None = None, 
     B = np.linalg.pinv(Zi.T @ X)              # θ̂ − θ ≈ B Zᵀ e
     pmax = int(min(max_order, max(nu // 20, 1)))
     g0 = _xcorr(e[:, None], e[:, None], pmax) / nu
-    p, a, s2 = _ar_select(g0, nu, pmax)
+    p, a, s2 = _ar_select(g0, nu, pmax)   # Yule–Walker on a positive-definite sequence: stationary
     gam = _ar_autocovariance(a, s2, min(n - 1, max_lags))
     small = np.nonzero(np.abs(gam) < 1e-6 * gam[0])[0]
     L = int(min(n - 1, max_lags, small[0] if small.size else n - 1))
@@ -286,7 +291,10 @@ def ar_covariance(X: np.ndarray, e: np.ndarray, *, Z: np.ndarray | None = None, 
         W = SZ * U
         expected = gam * cnt - _xcorr(A, W, L) - _xcorr(W, A, L) + _xcorr(A @ (Zi.T @ SZ), A, L)
         g = (gobs + gam * cnt - expected) / nu
-        p, a, s2 = _ar_select(g[: pmax + 1], nu, pmax)
+        step = _ar_select(g[: pmax + 1], nu, pmax)
+        if not _stationary(step[1]):
+            break                             # the corrected autocovariances are not a stationary AR model
+        p, a, s2 = step
     gam = _ar_autocovariance(a, s2, L)
     C = _lagged_products(Zi, L)
     S = gam[0] * C[0] + np.einsum("l,lij->ij", gam[1:], C[1:] + np.transpose(C[1:], (0, 2, 1)))
