@@ -138,3 +138,23 @@ def test_output_error_refinement_does_not_worsen_the_simulation_error(coulomb_re
         p = oe.parameters[k]
         assert p.low <= p.value <= p.high
     assert abs(oe.value("J") / S.TRUE["J"] - 1) < 0.1 and abs(oe.value("Fc") / S.TRUE["Fc"] - 1) < 0.1
+
+
+def test_reference_instrument_is_used_when_the_record_has_a_reference(coulomb_record):
+    """With a reference column the acceleration is instrumented by the reference's; without one the
+    fit is plain least squares; asking for the instrument without a reference is a one-line DataError."""
+    from workbench.errors import DataError
+    from workbench.identify import identify
+
+    with_ref = identify(coulomb_record, law="coulomb")
+    assert with_ref.fit["instrument"] == "reference" and with_ref.fit["method"].startswith("IDIM-IV")
+    bare = type(coulomb_record)(t=coulomb_record.t, position=coulomb_record.position, force=coulomb_record.force)
+    plain = identify(bare, law="coulomb")
+    assert plain.fit["instrument"] == "none" and plain.fit["method"].startswith("IDIM-LS")
+    # same data, different estimator: J differs (the instrument changes the solution), both near the truth
+    # (10 %: several standard errors of J on this 4.6 s record)
+    assert with_ref.value("J") != plain.value("J")
+    for r in (with_ref, plain):
+        assert abs(r.value("J") / S.TRUE["J"] - 1) < 0.1
+    with pytest.raises(DataError, match="no reference column"):
+        identify(bare, law="coulomb", instrument="reference")
