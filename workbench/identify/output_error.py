@@ -18,11 +18,13 @@ a smooth regularised friction law and a smooth quantiser, i.e. a different model
 being identified and verified. The price is a finite-difference Jacobian (one simulation per
 parameter per iteration).
 
-Intervals: the HAC sandwich (:func:`workbench.identify.hac.newey_west`) of the simulation-error
-residuals with the output Jacobian. These residuals are smooth in time, so the intervals rest
-on the prewhitened HAC; unlike the IDIM-LS intervals they are not checked by a coverage test,
-and on a synthetic record (Coulomb friction, tests/identify) they came out narrower than the
-IDIM-LS ones and missed the true Fc: treat them as optimistic. Cost: one simulation of the whole
+Intervals: the prewhitened Newey–West sandwich (:func:`workbench.identify.hac.newey_west`) of the
+simulation-error residuals with the output Jacobian. They are NOT calibrated: on twelve synthetic
+closed-loop records (tests/identify/test_output_error_coverage.py, full tier) they cover the true
+J, Fv, Fc, offset in 11, 8, 10, 8 of 12, because their standard errors are 0.65–0.97 of the
+spread of the estimates and the refined estimates keep the disturbance-driven errors of the
+inverse-model start (correlation 0.96 for Fv; mean Fv error +0.9 standard deviations). Treat
+them as optimistic and prefer the IDIM intervals for the design box. Cost: one simulation of the whole
 record per residual evaluation (``max_nfev``, default 40; a few seconds each for 25 000 samples).
 """
 from __future__ import annotations
@@ -119,9 +121,10 @@ def refine_output_error(result: IdentificationResult, loop: CascadeLoop, *, max_
     rms = lambda x: float(np.sqrt(np.mean(x[b: rec.n - b] ** 2)))  # noqa: E731
     fit = dict(result.fit)
     fit.update({"method": "output error (simulation error of the position in the recorded loop, exact simulator), "
-                          "started from IDIM-LS",
+                          "started from the inverse-model (IDIM) estimate",
                 "rms_position_error_idim": rms(e0), "rms_position_error": rms(e), "simulations": n_sims[0],
                 "solver_status": str(sol.message), "idim_estimates": th0,
-                "interval": "95 %, HAC sandwich of the simulation error (not coverage-tested)",
+                "interval": ("95 %, Newey-West sandwich of the simulation error (not calibrated: too narrow on "
+                             "synthetic closed-loop data)"),
                 "critical_value": z, "hac_lags": int(info["lags"])})
     return dataclasses.replace(result, parameters=MappingProxyType(params), fit=MappingProxyType(fit), law_fit=None)
