@@ -2,10 +2,11 @@
 
 Reference values: Janot, Gautier, Brunot, "Data set and reference models of EMPS" (2019), as
 quoted in ../shared/data/emps/README.md: M = 95.1089 kg, Fv = 203.5034 N s/m, Fc = 20.3935 N,
-offset = -3.1648 N. Tolerance 1 %: the benchmark filtered at 100 Hz and used every sample; the
-default method here chooses its cutoff from the data, filters the force too and excludes the
-samples below the velocity noise, and these pre-processing choices move the estimates by a few
-tenths of a percent (far less than the 95 % intervals, which are ~0.5 % for M and ~5 % for Fv).
+offset = -3.1648 N. Tolerance 1 %: the benchmark filtered at 100 Hz, used every sample and
+plain least squares; the default method here chooses its cutoff from the data, excludes the
+samples below the velocity noise and instruments the acceleration by the recorded reference, and
+these choices move the estimates by a few tenths of a percent (less than the 95 % intervals,
+which are ~0.5 % for M and ~3 % for Fv and Fc).
 """
 from __future__ import annotations
 
