@@ -1413,6 +1413,7 @@ def identify(data: str = typer.Argument(..., help="Record: CSV with a header, or
              method: str = typer.Option("idim-ls", "--method",
                                         help="idim-ls (default) | output-error (refine on the simulation error; needs --loop)."),
              rotary: bool = typer.Option(False, "--rotary", help="Units rad, N m, kg m^2 instead of m, N, kg."),
+             instrument: str = typer.Option("auto", "--instrument", help="auto (reference if recorded) | reference | none (plain LS)."),
              scenario_out: Optional[str] = typer.Option(None, "--scenario-out", help="Write the identified scenario (TOML)."),
              json_out: bool = JsonOpt) -> None:
     """Identify the axis and its friction law from measured data (IDIM-LS, 95 % HAC intervals)."""
@@ -1420,7 +1421,7 @@ def identify(data: str = typer.Argument(..., help="Record: CSV with a header, or
 
     text, outputs = run_identify(data, out_dir=out_dir, columns=columns, input_gain=input_gain, law=law, delta=delta,
                                  cutoff=cutoff, v_min=v_min, loop=loop, method=method, rotary=rotary,
-                                 scenario_out=scenario_out, json_out=json_out)
+                                 scenario_out=scenario_out, json_out=json_out, instrument=instrument)
     outputs.commit()
     typer.echo(text)
 

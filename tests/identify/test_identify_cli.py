@@ -156,5 +156,5 @@ def test_reference_instrument_is_used_when_the_record_has_a_reference(coulomb_re
     assert with_ref.value("J") != plain.value("J")
     for r in (with_ref, plain):
         assert abs(r.value("J") / S.TRUE["J"] - 1) < 0.1
-    with pytest.raises(DataError, match="no reference column"):
+    with pytest.raises(DataError, match="--instrument reference: the record has no reference column"):
         identify(bare, law="coulomb", instrument="reference")

@@ -316,11 +316,11 @@ def identify(record: Record, *, law: str = "auto", delta: float | None = None, c
     DataError, IdentificationError
     """
     if instrument not in ("auto", "none", "reference"):
-        raise DataError(f"instrument: expected auto, none or reference, got {instrument!r}")
+        raise DataError(f"--instrument: expected auto, none or reference, got {instrument!r}")
     if instrument == "auto":
         instrument = "none" if record.reference is None else "reference"
     if instrument == "reference" and record.reference is None:
-        raise DataError("instrument 'reference': the record has no reference column (--columns ...,reference=NAME)")
+        raise DataError("--instrument reference: the record has no reference column (--columns ...,reference=NAME)")
     if covariance not in ("ar", "newey-west"):
         raise DataError(f"covariance: expected 'ar' or 'newey-west', got {covariance!r}")
     if law != "auto" and law not in LAWS:

@@ -49,7 +49,8 @@ def parse_speeds(text: str) -> list[float]:
 def run_identify(data: str, *, out_dir: str | None = None, columns: str | None = None, input_gain: str = "1",
                  law: str = "auto", delta: str | None = None, cutoff: float | None = None, v_min: float | None = None,
                  loop: str | None = None, method: str = "idim-ls", rotary: bool = False,
-                 scenario_out: str | None = None, json_out: bool = False) -> tuple[str, OutputSet]:
+                 scenario_out: str | None = None, json_out: bool = False,
+                 instrument: str = "auto") -> tuple[str, OutputSet]:
     """Identify from the file ``data`` (see ``workbench identify --help``)."""
     import dataclasses
 
@@ -74,7 +75,7 @@ def run_identify(data: str, *, out_dir: str | None = None, columns: str | None =
         raise DataError("--loop: the replay needs the reference column (--columns ...,reference=NAME)")
     if method == "output-error" and lp is None:
         raise DataError("--method output-error: needs the recorded loop (--loop kp=...,kv=...) and a reference column")
-    res = identify(rec, law=law, delta=d, cutoff_hz=cutoff, v_min=v_min, rotary=rotary)
+    res = identify(rec, law=law, delta=d, cutoff_hz=cutoff, v_min=v_min, rotary=rotary, instrument=instrument)
     if method == "output-error":
         from workbench.identify.output_error import refine_output_error
 
