@@ -1416,7 +1416,7 @@ def identify(data: str = typer.Argument(..., help="Record: CSV with a header, or
              instrument: str = typer.Option("auto", "--instrument", help="auto (reference if recorded) | reference | none (plain LS)."),
              scenario_out: Optional[str] = typer.Option(None, "--scenario-out", help="Write the identified scenario (TOML)."),
              json_out: bool = JsonOpt) -> None:
-    """Identify the axis and its friction law from measured data (IDIM-LS, 95 % HAC intervals)."""
+    """Identify the axis and its friction law from measured data (IDIM-LS or reference-instrumented IDIM, 95 % autocorrelation-consistent intervals)."""
     from workbench.identify.report import run_identify
 
     text, outputs = run_identify(data, out_dir=out_dir, columns=columns, input_gain=input_gain, law=law, delta=delta,

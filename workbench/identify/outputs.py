@@ -86,7 +86,8 @@ def scenario_toml(result: IdentificationResult, *, name: str = "identified", loo
     span = float(np.ptp(result.record.position))
     x0 = 0.05 * span if span > 0 else 1e-3
     t_end = max(1.0, 60.0 / wc)
-    notes = ["Identified by `workbench identify` (IDIM-LS, 95 % HAC intervals):"]
+    how = "IDIM-IV, reference-instrumented" if result.fit.get("instrument") == "reference" else "IDIM-LS"
+    notes = [f"Identified by `workbench identify` ({how}, 95 % autocorrelation-consistent intervals):"]
     for p in result.parameters.values():
         if p.identifiable and p.low is not None and p.low != p.high:
             notes.append(f"  {p.name} = {p.value:.6g} [{p.low:.6g}, {p.high:.6g}] {p.unit}")
