@@ -10,9 +10,16 @@ Steps (the IDIM-LS method of the identification literature, Gautier; the EMPS be
    known from the data — or given — and so is every sample within one period of the cutoff
    (⌈f_s/f_c⌉ samples) of such a sample: the filtered velocity there averages over a rest or a
    reversal; the filter's transients at both ends are dropped too;
-3. least squares of u = J·a + Fv·v + F(v) + offset (:mod:`workbench.identify.fit`);
-4. 95 % intervals θ̂ ± c·σ_HAC from the Newey–West covariance (:mod:`workbench.identify.hac`;
-   c the fixed-b critical value, 1.96 for a long record),
+3. least squares of u = J·a + Fv·v + F(v) + offset (:mod:`workbench.identify.fit`); when the
+   record has a reference, the acceleration column is instrumented by the reference's
+   acceleration (filtered the same way): in closed loop a force disturbance moves the measured
+   acceleration, a regressor, and biases J in least squares (by about half a standard error on
+   the coverage test's loop), while the reference does not depend on it — an instrumental-variable
+   estimate in the spirit of the literature's IDIM-IV (which uses simulated regressors);
+   ``instrument="none"`` gives plain IDIM-LS;
+4. 95 % intervals θ̂ ± 1.96·σ from the autocorrelation-consistent covariance of
+   :func:`workbench.identify.hac.ar_covariance` (an AR model of the residuals, corrected for the
+   fit's absorption of them; or the Newey–West kernel estimate with ``covariance="newey-west"``),
    never the ordinary LS covariance (with autocorrelated residuals it is many times too small;
    both are reported in ``fit``);
 5. identifiability: a Stribeck law is accepted only if its drop Fs − Fc, its vs (and a free δ)
@@ -263,7 +270,8 @@ def _label(law: str, delta: float | None) -> str:
 
 def identify(record: Record, *, law: str = "auto", delta: float | None = None, cutoff_hz: float | None = None,
              v_min: float | None = None, lags: int | None = None, rotary: bool = False,
-             filter_force: bool = False, prewhiten: bool = True) -> IdentificationResult:
+             filter_force: bool = False, prewhiten: bool = True, covariance: str = "ar",
+             instrument: str = "auto") -> IdentificationResult:
     """Identify J, the friction law and the offset from ``record`` (module docstring).
 
     Parameters
@@ -287,7 +295,17 @@ def identify(record: Record, *, law: str = "auto", delta: float | None = None, c
         recorded, as in the EMPS reference method; filtering it alone, without filtering the
         sign(v) column, smears every velocity reversal into the residual).
     prewhiten
-        VAR(1) prewhitening in the HAC covariance (:func:`~workbench.identify.hac.newey_west`).
+        ``covariance="newey-west"`` only: VAR(1) prewhitening (:func:`~workbench.identify.hac.newey_west`).
+    covariance
+        ``"ar"`` (default): the covariance from an AR model of the residuals with the fit's bias
+        correction (:func:`~workbench.identify.hac.ar_covariance`, coverage-tested);
+        ``"newey-west"``: the kernel (HAC) estimate with the fixed-b critical value.
+    instrument
+        ``"auto"`` (default): ``"reference"`` when the record has a reference column, else
+        ``"none"``. ``"none"``: least squares (IDIM-LS). ``"reference"``: the acceleration column is
+        instrumented by the reference's acceleration (filtered like the position): in closed loop
+        a disturbance moves the measured acceleration and biases J in least squares; the reference
+        is independent of it (needs a reference column).
 
     Returns
     -------
@@ -297,12 +315,21 @@ def identify(record: Record, *, law: str = "auto", delta: float | None = None, c
     ------
     DataError, IdentificationError
     """
+    if instrument not in ("auto", "none", "reference"):
+        raise DataError(f"--instrument: expected auto, none or reference, got {instrument!r}")
+    if instrument == "auto":
+        instrument = "none" if record.reference is None else "reference"
+    if instrument == "reference" and record.reference is None:
+        raise DataError("--instrument reference: the record has no reference column (--columns ...,reference=NAME)")
+    if covariance not in ("ar", "newey-west"):
+        raise DataError(f"covariance: expected 'ar' or 'newey-west', got {covariance!r}")
     if law != "auto" and law not in LAWS:
         raise DataError(f"--law: unknown law {law!r} (choose from auto, {', '.join(LAWS)})")
     if delta is not None and not (math.isfinite(delta) and delta > 0):
         raise DataError(f"--delta: expected a number > 0, got {delta!r}")
     fs = record.sample_rate
     der: Derivatives = differentiate(record.t, record.position, cutoff_hz)
+    za = None if instrument == "none" else differentiate(record.t, record.reference, der.cutoff_hz).acceleration
     u = lowpass(record.force, fs, der.cutoff_hz) if filter_force else np.asarray(record.force, dtype=float)
     speed = np.abs(der.velocity)
     inner = np.zeros(record.n, dtype=bool)
@@ -340,7 +367,8 @@ def identify(record: Record, *, law: str = "auto", delta: float | None = None, c
     i = 0
     while i < len(chain):
         name, d = chain[i]
-        f = fit_law(name, der.acceleration, der.velocity, u, used, delta=d, lags=lags, prewhiten=prewhiten)
+        f = fit_law(name, der.acceleration, der.velocity, u, used, delta=d, lags=lags, prewhiten=prewhiten,
+                     covariance=covariance, za=za)
         if name not in STRIBECK_LAWS:
             accepted = f
             break
@@ -350,7 +378,7 @@ def identify(record: Record, *, law: str = "auto", delta: float | None = None, c
             same = [j for j in range(i + 1, len(chain)) if chain[j][1] == d and chain[j][0] in STRIBECK_LAWS]
             if law == "auto" and same:
                 g = fit_law(chain[same[0]][0], der.acceleration, der.velocity, u, used, delta=d, lags=lags,
-                            prewhiten=prewhiten)
+                            prewhiten=prewhiten, covariance=covariance, za=za)
                 if not _stribeck_problems(g, speed, used, v_min) and g.sse < f.sse:
                     f = g
             accepted = f
@@ -367,6 +395,10 @@ def identify(record: Record, *, law: str = "auto", delta: float | None = None, c
         raise IdentificationError("no law could be fitted")
     params = _parameters(accepted, rotary, law, rejected)
     fit_info = _fit_info(accepted, der, u, used, v_min, vmin_source, record, fallbacks, speed)
+    if instrument == "reference":
+        fit_info["method"] = ("IDIM-IV (inverse dynamic model; the acceleration instrumented by the reference's "
+                              "filtered acceleration, the other regressors their own instruments)")
+    fit_info["instrument"] = instrument
     fit_info["sector_bound"] = _design_note(accepted, params)
     sig = Signals(t=record.t, position=der.position, velocity=der.velocity, acceleration=der.acceleration,
                   force=u, used=used, predicted=accepted.predicted, residual=accepted.residual)
@@ -452,7 +484,9 @@ def _fit_info(f: LawFit, der: Derivatives, u: np.ndarray, used: np.ndarray, v_mi
         "filter": f"Butterworth order 4, zero-phase (filtfilt), central differences",
         "rms_residual": rms, "r2": 1.0 - float(e @ e) / ss_tot if ss_tot > 0 else None,
         "residual_lag1_autocorrelation": autocorrelation(e),
-        "interval": "95 %, estimate +- c sigma_HAC (Newey-West; c the fixed-b critical value of Kiefer-Vogelsang)",
+        "interval": ("95 %, estimate +- c sigma, sigma from the AR model of the residuals (bias-corrected), c = 1.96"
+                     if f.hac.get("ar_order") is not None else
+                     "95 %, estimate +- c sigma_HAC (Newey-West; c the fixed-b critical value of Kiefer-Vogelsang)"),
         "critical_value": float(f.hac["critical_value"]),
         "hac_lags": int(f.hac["lags"]), "hac_rule": f.hac["rule"],
         "hac_over_ols_std": dict(zip(f.names, ratio)),
