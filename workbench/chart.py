@@ -151,8 +151,11 @@ def design_chart(scenario: Any, params: Sequence[str], lo: Sequence[float], hi: 
 
     ``seeds``: values of the first parameter where cycles are sought first (then a few inside the
     box, the scenario's value and just outside the box). Raises ``ValueError`` (one line naming
-    the option) for bad names or ranges.
+    the option) for bad names or ranges, and an ``InputError`` for a scenario with p > 1
+    friction contacts: the fold continuation (:mod:`workbench.verify.orbits.hybrid_bvp`) is
+    written for the modes and guards of one contact; a grid sweep and its map cover p contacts.
     """
+    from workbench.errors import InputError
     from workbench.pipeline import _as_scenario, quick_mode
     from workbench.verify.simulation.assemble import one_contact_loop
     from workbench.verify.orbits.fold_curve import ChartSettings, fold_curve, seed_fold
@@ -174,6 +177,10 @@ def design_chart(scenario: Any, params: Sequence[str], lo: Sequence[float], hi: 
                              f"(design parameters: {', '.join(sorted(sc.design))})")
     if n1 == n2:
         raise ValueError(f"--params: the two parameters must differ, got {n1!r} twice")
+    if sc.contacts > 1:
+        raise InputError(f"scenario: {sc.name} has {sc.contacts} friction contacts; the chart's fold curve is "
+                         "the hybrid BVP of one contact's stick/slip modes (for p contacts: sweep --grid "
+                         "over both parameters, then map)")
     lo = tuple(float(v) for v in lo)
     hi = tuple(float(v) for v in hi)
     for j in range(2):

@@ -347,21 +347,35 @@ def trajectory_verdict(loop: Any, tr: Any, eq: Any, *, index: int = 0, label: st
     return TrajectoryVerdict(index, tr, rest, osc, err, tuple(reasons), entry)
 
 
+#: the rest tolerance of a p-contact trajectory: every contact velocity |C z| [state units/s]
+MULTI_REST_TOL = 1e-8
+
+
+def _multi_motion(loop: Any, tr: Any) -> tuple[float, float]:
+    """``(speed, stationarity)`` of a p-contact trajectory's final state: the largest contact
+    velocity max |C z| and the largest entry of the vector field there, max |ż| (state units/s)."""
+    from workbench.verify.simulation.multi import unit_modes
+
+    z = tr.final_state
+    f = loop.vector_field(z, unit_modes(tr.final_mode, loop))
+    return float(np.max(np.abs(loop.C @ z))), float(np.max(np.abs(f)))
+
+
 def _multi_trajectory_verdict(loop: Any, tr: Any, eq: Any, *, index: int, label: str | None, x0: Any,
-                              xhat0: Any, horizon: float | None, tol: float = 1e-8) -> TrajectoryVerdict:
+                              xhat0: Any, horizon: float | None, tol: float = MULTI_REST_TOL) -> TrajectoryVerdict:
     """:func:`trajectory_verdict` of a p-contact trajectory."""
     from workbench.verify.simulation.checks import detect_oscillation
-    from workbench.verify.simulation.multi import unit_modes
 
     bound = math.nan if eq is None else float(eq.bound if hasattr(eq, "bound") else eq)
     label = label or f"trajectory {index}" + (f" from x0={list(x0)}" if x0 is not None else "")
     rows = loop.output_rows
     z = tr.final_state
-    f = loop.vector_field(z, unit_modes(tr.final_mode, loop))
-    rest = bool(np.all(np.abs(loop.C @ z) <= tol) and np.max(np.abs(f)) <= 1e3 * tol)
+    speed, stationarity = _multi_motion(loop, tr)
+    rest = bool(speed <= tol and stationarity <= 1e3 * tol)
     err = [float(x) for x in rows @ z]
     within = bool(math.isfinite(bound) and max(abs(e) for e in err) <= bound * (1 + 1e-6) + 1e-9)
-    osc = tuple(detect_oscillation(tr, section=loop.C[j]) for j in range(loop.p))
+    osc = tuple(detect_oscillation(tr, section=loop.C[j], position_index=loop.position_index)
+                for j in range(loop.p))
     first = next((o for o in osc if o.oscillating), osc[0])
     oscillating = bool(first.oscillating)
     period = float(first.period) if oscillating else math.nan
@@ -410,7 +424,7 @@ def analyse_loop(scenario: str | Scenario, overrides: Mapping[str, float] | None
     method
         ``exact`` | ``switch`` | ``arctan`` (:func:`workbench.verify.simulation.simulator.simulate`),
         ``sampled`` or ``lugre`` (their simulators, from the resolved scenario); p contacts:
-        ``exact``, ``switch`` or ``sampled`` (:data:`MULTI_METHODS`).
+        ``exact``, ``switch``, ``sampled`` or ``lugre`` (:data:`MULTI_METHODS`).
     """
     from workbench.verify.simulation.assemble import initial_state
 
@@ -456,31 +470,41 @@ def _verdict_at_rest_horizon(simulate: Any, verdict: Any, loop: Any, T: float) -
     from workbench.verify.simulation.horizon import extend_until_rest
     from workbench.verify.simulation.trajectory import SimStatus
 
+    multi = _contacts(loop) > 1
+
     def judge(tr: Any) -> tuple[bool, bool, TrajectoryVerdict]:
         tv = verdict(tr)
-        r = tv.rest
-        moving = (r is not None and not r.converged and not r.at_rest and not tv.oscillation.oscillating
-                  and SimStatus.parse(tr.status).completed)
+        going = not tv.oscillation.oscillating and SimStatus.parse(tr.status).completed
+        if multi:    # p contacts: not yet at rest (a loop at rest outside the bound has stalled)
+            moving = going and not tv.entry["at_rest"]
+        else:
+            r = tv.rest
+            moving = going and r is not None and not r.converged and not r.at_rest
         return tv.passed, moving, tv
 
     first = simulate(T)
     passed, moving, tv0 = judge(first)
     if passed or not moving:
         return tv0
-    r = tv0.rest
-    motion = None if r is None else max(float(r.stationarity), abs(float(r.contact_velocity or 0.0)))
+    if multi:
+        motion: float | None = max(_multi_motion(loop, first))
+        tol = MULTI_REST_TOL
+    else:
+        r = tv0.rest
+        motion = None if r is None else max(float(r.stationarity), abs(float(r.contact_velocity or 0.0)))
+        tol = REST_TOL
     rate = -float(np.max(np.linalg.eigvals(np.asarray(loop.A, dtype=float)).real))
-    ext = extend_until_rest(simulate, judge, first, T, rate=rate, motion=motion, tol=REST_TOL)
+    ext = extend_until_rest(simulate, judge, first, T, rate=rate, motion=motion, tol=tol)
     if not ext.extended:
         return tv0
     tv = ext.judged
-    entry = dict(tv.entry) | {"horizon_extension": ext.to_dict()}
-    return TrajectoryVerdict(tv.index, tv.trajectory, tv.rest, tv.oscillation, tv.final_error, tv.reasons, entry)
+    return dataclasses.replace(tv, entry=dict(tv.entry) | {"horizon_extension": ext.to_dict()})
 
 
 #: methods of the p-contact simulations (``exact``/``switch``:
-#: :func:`~workbench.verify.simulation.multi.simulate_multi`; ``sampled``: the sampled-data loop)
-MULTI_METHODS = ("exact", "switch", "sampled")
+#: :func:`~workbench.verify.simulation.multi.simulate_multi`; ``sampled``: the sampled-data loop;
+#: ``lugre``: the LuGre plant, one bristle state per contact)
+MULTI_METHODS = ("exact", "switch", "sampled", "lugre")
 
 
 def simulate_loop(res: ResolvedScenario | None, loop: Any, z0: Any, T: float, *, method: str = "exact",
@@ -489,11 +513,15 @@ def simulate_loop(res: ResolvedScenario | None, loop: Any, z0: Any, T: float, *,
     Filippov events or a regularisation (one contact:
     :func:`~workbench.verify.simulation.simulator.simulate`; p contacts ``exact``/``switch``:
     :func:`~workbench.verify.simulation.multi.simulate_multi`), or, from the resolved scenario
-    ``res``, the sampled-data loop or the LuGre plant (one contact)."""
+    ``res``, the sampled-data loop or the LuGre plant (one bristle state per contact)."""
     if method == "sampled":
         from workbench.verify.simulation.sampled import simulate_sampled
 
         return simulate_sampled(res, z0, T)
+    if method == "lugre":
+        from workbench.verify.simulation.lugre import simulate_lugre
+
+        return simulate_lugre(res, z0, T)
     p = _contacts(loop)
     if p > 1:
         if method not in MULTI_METHODS:
@@ -503,10 +531,6 @@ def simulate_loop(res: ResolvedScenario | None, loop: Any, z0: Any, T: float, *,
 
         return simulate_multi(loop, z0, T, method=method, rtol=rtol, atol=atol,
                               **{k: v for k, v in kw.items() if k == "eta"})
-    if method == "lugre":
-        from workbench.verify.simulation.lugre import simulate_lugre
-
-        return simulate_lugre(res, z0, T)
     from workbench.verify.simulation.simulator import simulate
 
     return simulate(loop, z0, T, method=method, rtol=rtol, atol=atol, **kw)
@@ -1035,34 +1059,40 @@ def tune_parameter(scenario: str | Scenario, param_name: str, lo: float, hi: flo
         (``proposed``, ``verified``, ...), the last bifurcation diagram it was read from, and the
         linear-stability intervals of ``param_name`` in ``[lo, hi]``.
 
+    The steady-state bound along the range is the one of :func:`equilibria_of`: the position
+    error over the equilibrium set for one contact, and for p > 1 friction contacts the largest
+    measured-output error over the p-contact equilibrium box (the verdict's bound); the cycle
+    search and the diagram are those of :func:`find_cycles` and :func:`bifurcate` for that p.
+
     Raises
     ------
     ValueError
-        When the linear part is Hurwitz nowhere in ``[lo, hi]``, or the scenario has p > 1
-        friction contacts (the steady-state bound along the range is the one-contact set's).
+        When the linear part is Hurwitz nowhere in ``[lo, hi]``.
+
+    Examples
+    --------
+    >>> result, diagram, linear = tune_parameter("two-contact-stage-scenario", "comp_scale",
+    ...                                          0.5, 1.5, quick=True)   # doctest: +SKIP
     """
     from workbench.verify.simulation.assemble import loop_factory
     from workbench.verify.orbits.continuation import tune
-    from workbench.verify.equilibria.sets import steady_state_bound
-
-    from workbench.verify.simulation.assemble import one_contact_loop
 
     sc = _as_scenario(scenario)
     base = dict(overrides or {})
     (lo, hi), margin = check_range(param_name, lo, hi), check_number("margin", margin, lo=0.0, hi=0.5, open_hi=True)  # noqa: E501
-    one_contact_loop(sc.resolve(base), "tune")       # p contacts: refused up front, with the reason
     linear = linear_stability_range(sc, param_name, lo, hi, base)
     if not linear:
         raise InputError(f"tune: the linear part is not Hurwitz anywhere in {param_name} ∈ [{lo}, {hi}]")
     widest = max(linear, key=lambda iv: iv[1] - iv[0])
-    factory = loop_factory(sc, param_name, base)
+    factory = loop_factory(sc, param_name, base, contacts="any")
 
     def bound(p: float) -> float:
         try:
-            b = float(steady_state_bound(factory(p)))
+            b = equilibria_of(factory(p))[1]
         except (ValueError, RuntimeError):
             return math.inf
-        return math.inf if math.isnan(b) else b     # nan: no set computed (status unsupported)
+        # None or nan: no set computed (status unsupported, or an empty p-contact box)
+        return math.inf if b is None or math.isnan(b) else float(b)
 
     def check(p: float) -> dict[str, Any]:
         return find_cycles(sc, base | {param_name: p}, quick=quick, seed=seed + 1)

@@ -1280,9 +1280,6 @@ def sweep(scenario: "str | Scenario", *, grid: dict[str, tuple[float, float, int
             quick = False
     quick = bool(quick)
     sc = _as_scenario(scenario)
-    if sc.contacts > 1:   # every point would be an error row
-        raise SweepError(f"scenario: {printable(sc.name)!r} has {sc.contacts} friction contacts; sweep handles "
-                         "one-contact scenarios (p contacts: describe, simulate, orbits, verify, synthesize)")
     fixed = {k: float(v) for k, v in (fixed or {}).items()}
     for k, v in fixed.items():
         if not math.isfinite(v):

@@ -87,10 +87,16 @@ def test_simulate_two_contact_stage_sampled_and_refused_methods() -> None:
     assert "2 contacts" in data["regularisation"]["friction"]
     assert len(data["steady_state_error"]) == 2
     # methods of one contact: one line naming the field, the value and what works, exit 2
-    proc = run("simulate", "two-contact-stage-scenario", "--method", "lugre")
+    proc = run("simulate", "two-contact-stage-scenario", "--method", "arctan")
     assert proc.returncode == 2
-    assert proc.stderr.strip().count("\n") == 0 and "--method: lugre" in proc.stderr
-    assert "exact, switch, sampled" in proc.stderr
+    assert proc.stderr.strip().count("\n") == 0 and "--method: arctan" in proc.stderr
+    assert "exact, switch, sampled, lugre" in proc.stderr
+    # the LuGre plant: one bristle state per contact
+    proc = run("simulate", "two-contact-stage-scenario", "--method", "lugre", "--t-end", "0.2", "--json")
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads(proc.stdout)
+    assert data["method"] == "lugre" and len(data["regularisation"]["sigma0"]) == 2
+    assert len(data["steady_state_error"]) == 2
 
 
 def test_orbits_two_contact_stage_finds_the_overcompensated_cycle_with_trivial_multiplier() -> None:
@@ -110,3 +116,19 @@ def test_orbits_two_contact_stage_finds_the_overcompensated_cycle_with_trivial_m
     assert proc.returncode == 0, proc.stderr
     data = json.loads(proc.stdout)
     assert data["n_cycles"] == 0 and data["outcomes"]["rest"] == data["searched"]["n_initial"] + data["searched"]["extra_initial"]
+
+
+def test_chart_and_sweep_of_the_two_contact_stage(tmp_path) -> None:
+    # chart: one line naming why (exit 2); sweep: rows for p contacts (exit 0)
+    proc = run("chart", "two-contact-stage-scenario", "--params", "comp_scale,m1", "--from", "0.5,0.5",
+               "--to", "1.5,1.5")
+    assert proc.returncode == 2 and proc.stderr.strip().count("\n") == 0
+    assert "2 friction contacts" in proc.stderr
+    out = tmp_path / "stage.parquet"
+    proc = run("sweep", "two-contact-stage-scenario", "--grid", "comp_scale=0.9:1.0:2", "--task", "simulate",
+               "--scheduler", "serial", "-o", str(out), "-q")
+    assert proc.returncode == 0, proc.stderr
+    import pyarrow.parquet as pq
+
+    rows = pq.read_table(out).to_pylist()
+    assert [r["verdict"] for r in rows] == ["pass", "pass"] and not any(r["error"] for r in rows)

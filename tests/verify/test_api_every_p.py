@@ -2,8 +2,8 @@
 ``workbench.closed_loop`` gives its ``MultiClosedLoop``, ``workbench.simulate`` and
 ``workbench.verify.simulate`` run it through the p-contact kernel (the same numbers as
 ``simulate_multi``, which it calls), ``as_flow`` / ``search_cycles`` take the loop itself and
-``find_cycles`` the scenario; the analyses that handle one contact refuse it with a one-line
-error naming the plant and its p."""
+``find_cycles`` the scenario. sweep, tune, the horizon extension and LuGre on the stage:
+test_commands_every_p.py."""
 from __future__ import annotations
 
 import numpy as np
@@ -64,13 +64,6 @@ def test_find_cycles_of_the_stage():
     out = wb.find_cycles(STAGE, quick=True, n_search=2)
     assert out["contacts"] == 2 and out["n_cycles"] == 0 and out["scenario"] == STAGE
     assert out["outcomes"]["undecided"] == 0
-
-
-def test_one_contact_analyses_refuse_the_stage_with_its_p():
-    with pytest.raises(ValueError, match=r"has 2 friction contacts; tune handles one contact"):
-        wb.tune_parameter(STAGE, "comp_scale", 0.5, 1.5, quick=True)
-    with pytest.raises(ValueError, match="the LuGre plant handles one contact"):
-        wb.verify.simulate_lugre(wb.get_scenario(STAGE).resolve(), np.zeros(8), 0.1)
 
 
 @pytest.mark.slow

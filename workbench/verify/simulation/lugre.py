@@ -84,11 +84,15 @@ def law_from_kernel(params: np.ndarray) -> Any:
 def default_sigmas(loop: ClosedLoop, curve: Any) -> tuple[float, float]:
     """(σ0, σ1) defaults: σ0 = 1e4·max(Fs⁺, Fs⁻) [force per unit displacement], σ1 = 2√(σ0·m)
     with m = 1/(c·b) [force·s per unit displacement] (critically damped presliding)."""
+    return _default_sigmas(float(loop.c @ loop.b), curve)
+
+
+def _default_sigmas(cb: float, curve: Any) -> tuple[float, float]:
+    """:func:`default_sigmas` of a contact with c·b = ``cb`` (m = 1/cb)."""
     lo, hi = curve.rest_interval()
     fs = max(abs(lo), abs(hi))
     s0 = 1e4 * fs
-    m = 1.0 / float(loop.c @ loop.b)
-    return s0, 2.0 * math.sqrt(s0 * m)
+    return s0, 2.0 * math.sqrt(s0 / cb)
 
 
 def lugre_model(loop: ClosedLoop, curve: Any = None, *, sigma0: float | None = None,
@@ -96,10 +100,16 @@ def lugre_model(loop: ClosedLoop, curve: Any = None, *, sigma0: float | None = N
     """The :class:`LuGre` model of a loop's plant friction (curve = the plant law's branches)."""
     if curve is None:
         curve = law_from_kernel(loop.friction)
-    d0, d1 = default_sigmas(loop, curve)
+    return _contact_model(float(loop.c @ loop.b), curve, sigma0, sigma1, sigma2)
+
+
+def _contact_model(cb: float, curve: Any, sigma0: float | None, sigma1: float | None,
+                   sigma2: float) -> LuGre:
+    """The LuGre model of one contact with c·b = ``cb`` (:func:`lugre_model`)."""
+    d0, d1 = _default_sigmas(cb, curve)
     s0 = d0 if sigma0 is None else float(sigma0)
     if sigma1 is None:
-        s1 = 2.0 * math.sqrt(s0 / float(loop.c @ loop.b)) if s0 > 0 else d1
+        s1 = 2.0 * math.sqrt(s0 / cb) if s0 > 0 else d1
     else:
         s1 = float(sigma1)
     for name, val in (("sigma0", s0), ("sigma1", s1), ("sigma2", sigma2)):
@@ -117,31 +127,74 @@ def lugre_model(loop: ClosedLoop, curve: Any = None, *, sigma0: float | None = N
         raise ValueError(f"curve: {exc}") from None
 
 
+def _lugre_form(system: Any, curve: Any) -> tuple[Any, list[Any], dict[str, np.ndarray], bool]:
+    """``(loop, curves, rows, multi)``: the closed loop, one static curve per contact, the matrices
+    ``B`` (nz, p), ``C`` (p, nz), ``D`` (nz, q), ``G``, ``H`` (q, nz), ``comps`` (q, 2, 6) of the
+    compensation rows (one contact: q = 1, S6's merged loop as d = b, g = c, h = 0), and whether
+    the loop has p > 1 contacts."""
+    from workbench.models.scenario import ResolvedScenario
+    from workbench.verify.simulation.multi import MultiClosedLoop
+
+    if isinstance(system, ResolvedScenario):
+        from workbench.verify.simulation.assemble import closed_loop
+
+        loop = closed_loop(system)
+        if curve is None:
+            curve = system.plant.friction if system.plant.contacts == 1 else tuple(system.plant.frictions)
+    elif isinstance(system, (ClosedLoop, MultiClosedLoop)):
+        loop = system
+    else:
+        raise TypeError("simulate_lugre needs a ResolvedScenario, a ClosedLoop or a MultiClosedLoop")
+    if isinstance(loop, MultiClosedLoop):
+        p = loop.p
+        curves = [law_from_kernel(L) for L in loop.frictions] if curve is None else list(
+            curve if isinstance(curve, (list, tuple)) else (curve,) * p)
+        if len(curves) != p:
+            raise ValueError(f"curve: expected one curve per contact ({p}), got {len(curves)}")
+        rows = {"B": loop.B, "C": loop.C, "D": loop.D, "G": loop.G, "H": loop.H, "comps": loop.compensations}
+        return loop, curves, rows, True
+    nz = loop.nz
+    b, c = np.asarray(loop.b), np.asarray(loop.c)
+    if loop.merged:      # S6: F̂ at the true velocity, through d = b
+        d, g, h = b.copy(), c.copy(), np.zeros(nz)
+    else:
+        d, g, h = np.asarray(loop.d), np.asarray(loop.g), np.asarray(loop.h)
+    rows = {"B": b[:, None], "C": c[None, :], "D": d[:, None], "G": g[None, :], "H": h[None, :],
+            "comps": np.asarray(loop.compensation)[None]}
+    return loop, [law_from_kernel(loop.friction) if curve is None else curve], rows, False
+
+
 def simulate_lugre(system: Any, z0: Any, t_end: float, *, sigma0: float | None = None,
                    sigma1: float | None = None, sigma2: float = 0.0, curve: Any = None,
-                   bristle0: float = 0.0, method: str = "LSODA", rtol: float = 1e-8,
+                   bristle0: Any = 0.0, method: str = "LSODA", rtol: float = 1e-8,
                    atol: float = 1e-10, max_step: float | None = None, max_events: int = 20_000,
                    zeno_window: float = 1e-7, max_wall_s: float = 120.0) -> Trajectory:
     """Simulate a closed loop with the plant's static friction replaced by LuGre (module docstring).
+
+    For p friction contacts every contact i gets its own LuGre model (its own bristle state ζᵢ,
+    curve gᵢ = its static law, defaults of :func:`default_sigmas` from its own cᵢ·bᵢ), and the
+    compensation row j switches where wⱼ = Gⱼ z changes sign, each row by the rule of one
+    contact; the rows' rates must depend on their own estimate only (Gⱼ·Dₖ = 0 for j ≠ k, as
+    in S3 and S5), else a ``ValueError`` says so.
 
     Parameters
     ----------
     system
         A :class:`~workbench.models.scenario.ResolvedScenario` (its closed loop of assemble.py,
-        curve = the plant's friction law) or a :class:`ClosedLoop` (curve from its kernel
-        params unless ``curve`` is given).
+        curves = the plant's friction laws) or a :class:`ClosedLoop` / ``MultiClosedLoop``
+        (curves from its kernel params unless ``curve`` is given).
     z0
         Closed-loop initial state (layout of assemble.py).
     t_end
         End time [s], ≥ 0.
     sigma0, sigma1, sigma2
         Bristle stiffness [N·m/rad], bristle damping [N·m·s/rad], extra viscous coefficient
-        [N·m·s/rad]; defaults in :func:`default_sigmas` (σ2 = 0).
+        [N·m·s/rad], the same for every contact; defaults in :func:`default_sigmas` (σ2 = 0).
     curve
         Stribeck curve g(v) (a Coulomb/Stribeck law or an Asymmetric of them); default: the
-        plant law.
+        plant law. p contacts: a sequence of p curves (or one for all).
     bristle0
-        Initial bristle deflection ζ(0) [rad or m] (0: relaxed).
+        Initial bristle deflection ζ(0) [rad or m] (0: relaxed); p contacts: one or p values.
     method
         ``solve_ivp`` method for the stiff ODE: "LSODA" (default), "Radau" or "BDF".
     rtol, atol
@@ -159,19 +212,19 @@ def simulate_lugre(system: Any, z0: Any, t_end: float, *, sigma0: float | None =
     -------
     Trajectory
         ``method="lugre"``; ``regularisation`` states that no regularisation is used and gives
-        the LuGre parameters; ``stats["bristle"]`` holds ζ at the stored times.
-    """
-    from workbench.models.scenario import ResolvedScenario
+        the LuGre parameters; ``stats["bristle"]`` holds ζ at the stored times (p contacts: one
+        column per contact; ``sigma0`` … and ``bristle_final`` then per contact).
 
-    if isinstance(system, ResolvedScenario):
-        from workbench.verify.simulation.assemble import one_contact_loop
-        loop = one_contact_loop(system, "the LuGre plant")
-        if curve is None:
-            curve = system.plant.friction
-    elif isinstance(system, ClosedLoop):
-        loop = system
-    else:
-        raise TypeError("simulate_lugre needs a ResolvedScenario or a ClosedLoop")
+    Examples
+    --------
+    >>> from workbench.models.scenario import get_scenario
+    >>> from workbench.verify.simulation.assemble import initial_state
+    >>> res = get_scenario("two-contact-stage-scenario").resolve()
+    >>> tr = simulate_lugre(res, initial_state(res), 0.05)
+    >>> tr.method, tr.stats["bristle"].shape[1]
+    ('lugre', 2)
+    """
+    loop, curves, rows, multi = _lugre_form(system, curve)
     if method not in METHODS:
         raise ValueError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")
     if not (rtol > 0 and atol > 0):
@@ -179,171 +232,207 @@ def simulate_lugre(system: Any, z0: Any, t_end: float, *, sigma0: float | None =
     t_end = float(t_end)
     if not (math.isfinite(t_end) and t_end >= 0):
         raise ValueError(f"t_end: must be a finite number >= 0 [s], got {t_end!r}")
-    model = lugre_model(loop, curve, sigma0=sigma0, sigma1=sigma1, sigma2=sigma2)
-    nz = loop.nz
+    B, C, D, G, H, comps = (np.asarray(rows[k], dtype=float) for k in ("B", "C", "D", "G", "H", "comps"))
+    nz, p, q = loop.nz, B.shape[1], D.shape[1]
+    models = [_contact_model(float(C[i] @ B[:, i]), curves[i], sigma0, sigma1, sigma2) for i in range(p)]
     z0 = np.array(z0, dtype=float).reshape(-1)
     if z0.shape != (nz,):
         raise ValueError(f"z0: expected shape ({nz},), got {z0.shape}")
-    if not (np.all(np.isfinite(z0)) and math.isfinite(bristle0)):
+    zeta0 = np.array(bristle0, dtype=float).reshape(-1)
+    if zeta0.size == 1:
+        zeta0 = np.full(p, float(zeta0[0]))
+    if zeta0.shape != (p,):
+        raise ValueError(f"bristle0: expected one value or {p} (one per contact), got {zeta0.size}")
+    if not (np.all(np.isfinite(z0)) and np.all(np.isfinite(zeta0))):
         raise ValueError("z0: non-finite entries")
     wall0 = time.perf_counter()
     from workbench.verify.budget import remaining as _budget_left
 
     max_wall_s = min(float(max_wall_s), _budget_left())   # the run's one wall-time budget
 
-    s0, s1, s2 = model.sigma0, model.sigma1, model.sigma2
-    fr = np.ascontiguousarray(law_kernel(model.curve))
-    g0p = K.branch_g(fr, 0, 0.0)
+    s0 = np.array([m.sigma0 for m in models])
+    s1 = np.array([m.sigma1 for m in models])
+    s2 = np.array([m.sigma2 for m in models])
+    frs = [np.ascontiguousarray(law_kernel(m.curve)) for m in models]
+    g0p = [K.branch_g(fr, 0, 0.0) for fr in frs]
     A = np.asarray(loop.A)
-    b, c = np.asarray(loop.b), np.asarray(loop.c)
-    # the compensation term (S6: at the true velocity through d = b)
+    # the compensation rows (S6: at the true velocity through d = b); row j belongs to contact j
     s = float(loop.comp_scale)
-    if loop.merged:
-        d, gw, hw = b.copy(), c.copy(), np.zeros(nz)
-    else:
-        d, gw, hw = np.asarray(loop.d), np.asarray(loop.g), np.asarray(loop.h)
-    has_comp = s != 0.0 and bool(np.any(d != 0)) and bool(np.any(gw != 0))
-    cp = np.ascontiguousarray(loop.compensation)
-    cp_lo, cp_hi = -float(cp[1, K.FS]), float(cp[0, K.FS])
-    hull_lo = min(-cp[1, K.FS], -K.branch_g(cp, 1, 0.0))
-    hull_hi = max(cp[0, K.FS], K.branch_g(cp, 0, 0.0))
-    gd = float(gw @ d)
-    if abs(gd) <= 1e-12 * (np.linalg.norm(gw) * np.linalg.norm(d) + 1e-300):
-        gd = 0.0
-    gb = float(gw @ b)
-    gA = gw @ A
+    active = [s != 0.0 and bool(np.any(D[:, j] != 0)) and bool(np.any(G[j] != 0)) for j in range(q)]
+    has_comp = any(active)
+    cps = [np.ascontiguousarray(comps[j]) for j in range(q)]
+    cp_lo = [-float(cp[1, K.FS]) for cp in cps]
+    cp_hi = [float(cp[0, K.FS]) for cp in cps]
+    hull_lo = [min(-cp[1, K.FS], -K.branch_g(cp, 1, 0.0)) for cp in cps]
+    hull_hi = [max(cp[0, K.FS], K.branch_g(cp, 0, 0.0)) for cp in cps]
+    GD = G @ D
+    small = 1e-12 * (np.linalg.norm(G, axis=1)[:, None] * np.linalg.norm(D, axis=0)[None, :] + 1e-300)
+    GD = np.where(np.abs(GD) <= small, 0.0, GD)
+    coupled = [(j, k) for j in range(q) for k in range(q) if j != k and active[j] and active[k] and GD[j, k]]
+    if coupled:
+        j, k = coupled[0]
+        raise ValueError(f"system: the LuGre plant switches each compensation row by its own rate; row "
+                         f"{j + 1}'s rate depends on row {k + 1}'s estimate (G·D = {GD[j, k]:.3g} ≠ 0)")
+    gd = [float(GD[j, j]) for j in range(q)]
+    gB = G @ B
+    gA = G @ A
 
-    def gfun(v: float) -> float:
+    def gfun(i: int, v: float) -> float:
         if v > 0.0:
-            return K.branch_g(fr, 0, v)
+            return K.branch_g(frs[i], 0, v)
         if v < 0.0:
-            return K.branch_g(fr, 1, -v)
-        return g0p
+            return K.branch_g(frs[i], 1, -v)
+        return g0p[i]
 
-    def lugre_force(z: np.ndarray, zeta: float) -> tuple[float, float]:
-        v = float(c @ z)
-        zd = v - s0 * abs(v) * zeta / gfun(v)
+    def lugre_force(z: np.ndarray, zeta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        v = C @ z
+        zd = np.array([v[i] - s0[i] * abs(v[i]) * zeta[i] / gfun(i, float(v[i])) for i in range(p)])
         return s0 * zeta + s1 * zd + s2 * v, zd
 
-    def comp_force(z: np.ndarray, cm: int, F: float) -> float:
-        """s·F̂ in comp mode cm (1: w > 0 branch, 2: w < 0 branch, 3: w ≡ 0)."""
+    def comp_force(z: np.ndarray, j: int, cm: int, F: np.ndarray) -> float:
+        """s·F̂ⱼ in comp mode cm (1: w > 0 branch, 2: w < 0 branch, 3: w ≡ 0)."""
         if cm == 1:
-            return s * K.branch_g(cp, 0, float(gw @ z))
+            return s * K.branch_g(cps[j], 0, float(G[j] @ z))
         if cm == 2:
-            return -s * K.branch_g(cp, 1, -float(gw @ z))
+            return -s * K.branch_g(cps[j], 1, -float(G[j] @ z))
         if cm == 3:
-            if gd != 0.0:
-                return (gb * F - float(gA @ z)) / gd          # Filippov equivalent value
-            return s * min(max(float(hw @ z), cp_lo), cp_hi)
+            if gd[j] != 0.0:
+                return (float(gB[j] @ F) - float(gA[j] @ z)) / gd[j]        # Filippov equivalent value
+            return s * min(max(float(H[j] @ z), cp_lo[j]), cp_hi[j])
         return 0.0
 
-    def rhs_factory(cm: int):
+    def comp_term(z: np.ndarray, cms: tuple[int, ...], F: np.ndarray) -> np.ndarray:
+        out = np.zeros(nz)
+        for j in range(q):
+            if active[j]:
+                out += D[:, j] * comp_force(z, j, cms[j], F)
+        return out
+
+    def rhs_factory(cms: tuple[int, ...]):
         def rhs(t: float, Y: np.ndarray) -> np.ndarray:
             z = Y[:nz]
-            F, zd = lugre_force(z, Y[nz])
-            Fh = comp_force(z, cm, F) if has_comp else 0.0
-            out = np.empty(nz + 1)
-            out[:nz] = A @ z - b * F + d * Fh
-            out[nz] = zd
+            F, zd = lugre_force(z, Y[nz:])
+            out = np.empty(nz + p)
+            out[:nz] = A @ z - B @ F + comp_term(z, cms, F)
+            out[nz:] = zd
             return out
         return rhs
 
-    def comp_mode_at(z: np.ndarray, zeta: float, old: int) -> int:
-        w = float(gw @ z)
+    def one_sided(z: np.ndarray, j: int, cms: tuple[int, ...], F: np.ndarray) -> tuple[float, float]:
+        """ẇⱼ with row j on its + and − branch (the other rows as they are)."""
+        rest = A @ z - B @ F + comp_term(z, cms[:j] + (0,) + cms[j + 1:], F)
+        return (float(G[j] @ (rest + D[:, j] * comp_force(z, j, 1, F))),
+                float(G[j] @ (rest + D[:, j] * comp_force(z, j, 2, F))))
+
+    def comp_mode_at(z: np.ndarray, zeta: np.ndarray, j: int, cms: tuple[int, ...]) -> int:
+        w = float(G[j] @ z)
         if w > 0:
             return 1
         if w < 0:
             return 2
         F, _ = lugre_force(z, zeta)
-        wp = float(gw @ (A @ z - b * F + d * comp_force(z, 1, F)))
-        wm = float(gw @ (A @ z - b * F + d * comp_force(z, 2, F)))
+        wp, wm = one_sided(z, j, cms, F)
         if wp > 0 and wm > 0:
             return 1
         if wp < 0 and wm < 0:
             return 2
-        if gd != 0.0 and wp <= 0 <= wm:
+        if gd[j] != 0.0 and wp <= 0 <= wm:
             return 3                                          # attracting: slide on w = 0
-        if gd == 0.0:
+        if gd[j] == 0.0:
             if wp == 0.0:                                     # grazing / resting on w = 0
                 return 3
             return 1 if wp > 0 else 2
-        return {1: 2, 2: 1}.get(old, 1)                       # repulsive: leave to the other side
+        return 1                                              # repulsive: leave to one side
 
-    Y = np.r_[z0, float(bristle0)]
-    cm = comp_mode_at(z0, float(bristle0), 0) if has_comp else 0
+    Y = np.r_[z0, zeta0]
+    cms: tuple[int, ...] = (0,) * q
+    for j in range(q):
+        if active[j]:
+            cms = cms[:j] + (comp_mode_at(z0, zeta0, j, cms),) + cms[j + 1:]
     t = 0.0
-    Ts, Ys, modes = [np.array([0.0])], [Y.reshape(-1, 1)], [np.array([cm])]
+    Ts, Ys, modes = [np.array([0.0])], [Y.reshape(-1, 1)], [[cms]]
     events: list[Event] = []
     ring: list[float] = []
     status = SimStatus.COMPLETED
     nfev = 0
-    # ζ lives on the presliding scale Fs/σ0: its absolute tolerance is scaled to it
-    zeta_scale = max(abs(x) for x in model.curve.rest_interval()) / s0
-    atol_vec = np.r_[np.full(nz, atol), min(atol, 1e-6 * zeta_scale)]
+    # ζᵢ lives on the presliding scale Fsᵢ/σ0ᵢ: its absolute tolerance is scaled to it
+    zeta_scale = np.array([max(abs(x) for x in m.curve.rest_interval()) / m.sigma0 for m in models])
+    atol_vec = np.r_[np.full(nz, atol), np.minimum(atol, 1e-6 * zeta_scale)]
     kw: dict[str, Any] = {"rtol": rtol, "atol": atol_vec}
     if max_step is not None:
         kw["max_step"] = float(max_step)
+
+    def code(z: np.ndarray, cms_: tuple[int, ...], raw: bool = True) -> int:
+        v = C @ z
+        return sum(_code(float(v[i]), (cms_[i] if i < q and (raw or (active[i] and not loop_merged)) else 0))
+                   * 100 ** i for i in range(p))
+
+    loop_merged = bool(getattr(loop, "merged", False))
     while t < t_end:
         if time.perf_counter() - wall0 > max_wall_s:
             status = SimStatus.WALL_TIME
             break
-        evs = []
-        if has_comp:
+        evs, rows_of = [], []
+        for j in range(q):
+            if not active[j]:
+                continue
+            cm = cms[j]
             if cm in (1, 2):
-                def ev_w(tt, YY, _cm=cm):
-                    w = float(gw @ YY[:nz])
+                def ev_w(tt, YY, _cm=cm, _j=j):
+                    w = float(G[_j] @ YY[:nz])
                     return -w if _cm == 1 else w
                 ev_w.terminal, ev_w.direction = True, 1
                 evs.append(ev_w)
+                rows_of.append(j)
             elif cm == 3:
-                if gd != 0.0:
-                    def ev_hi(tt, YY):
-                        F, _ = lugre_force(YY[:nz], YY[nz])
-                        return comp_force(YY[:nz], 3, F) / s - hull_hi
-                    def ev_lo(tt, YY):
-                        F, _ = lugre_force(YY[:nz], YY[nz])
-                        return hull_lo - comp_force(YY[:nz], 3, F) / s
+                if gd[j] != 0.0:
+                    def ev_hi(tt, YY, _j=j):
+                        F, _ = lugre_force(YY[:nz], YY[nz:])
+                        return comp_force(YY[:nz], _j, 3, F) / s - hull_hi[_j]
+                    def ev_lo(tt, YY, _j=j):
+                        F, _ = lugre_force(YY[:nz], YY[nz:])
+                        return hull_lo[_j] - comp_force(YY[:nz], _j, 3, F) / s
                     for e in (ev_hi, ev_lo):
                         e.terminal, e.direction = True, 1
                         evs.append(e)
+                        rows_of.append(j)
                 else:
-                    def ev_off(tt, YY):
-                        return abs(float(gw @ YY[:nz])) - atol
+                    def ev_off(tt, YY, _j=j):
+                        return abs(float(G[_j] @ YY[:nz])) - atol
                     ev_off.terminal, ev_off.direction = True, 1
                     evs.append(ev_off)
-        sol = solve_ivp(rhs_factory(cm), (t, t_end), Y, method=method, events=evs or None, **kw)
+                    rows_of.append(j)
+        sol = solve_ivp(rhs_factory(cms), (t, t_end), Y, method=method, events=evs or None, **kw)
         nfev += int(sol.nfev)
-        if sol.status == -1:
-            status = SimStatus.STEP_SIZE_UNDERFLOW
-            Ts.append(sol.t[1:]); Ys.append(sol.y[:, 1:]); modes.append(np.full(len(sol.t) - 1, cm))
-            break
         Ts.append(sol.t[1:])
         Ys.append(sol.y[:, 1:])
-        modes.append(np.full(len(sol.t) - 1, cm))
+        modes.append([cms] * (len(sol.t) - 1))
+        if sol.status == -1:
+            status = SimStatus.STEP_SIZE_UNDERFLOW
+            break
         t = float(sol.t[-1])
         Y = sol.y[:, -1].copy()
         if sol.status != 1:
             break
-        # ---- a terminal event: switch the compensation branch -------------------------------
-        te = next(float(x[0]) for x in sol.t_events if len(x))
-        Ye = next(y[0] for y in sol.y_events if len(y))
-        t, Y = te, Ye.copy()
-        old = cm
+        # ---- a terminal event: switch that compensation row's branch ------------------------
+        k = min((i for i, x in enumerate(sol.t_events) if len(x)), key=lambda i: float(sol.t_events[i][0]))
+        j = rows_of[k]
+        t, Y = float(sol.t_events[k][0]), sol.y_events[k][0].copy()
+        old = cms[j]
         z = Y[:nz]
-        F, _ = lugre_force(z, Y[nz])
-        if gd == 0.0:
+        F, _ = lugre_force(z, Y[nz:])
+        if gd[j] == 0.0:
             # ẇ does not depend on F̂ (S3–S5): transversal crossing to the side ẇ points to;
             # leaving the rest on w = 0 goes to the side w has reached
             if old in (1, 2):
-                wd = float(gA @ z) - gb * F
+                wd = float(gA[j] @ z) - float(gB[j] @ F) + float(G[j] @ comp_term(z, cms[:j] + (0,) + cms[j + 1:], F))
                 new = 1 if wd > 0 else (2 if wd < 0 else 3)
             else:
-                new = 1 if float(gw @ z) > 0 else 2
+                new = 1 if float(G[j] @ z) > 0 else 2
         else:
             # one-sided ẇ with either branch of F̂ (Filippov): both > 0 / both < 0 → that side;
             # pointing towards w = 0 from both sides → slide with the equivalent value
-            wp = float(gw @ (A @ z - b * F + d * comp_force(z, 1, F)))
-            wm = float(gw @ (A @ z - b * F + d * comp_force(z, 2, F)))
+            wp, wm = one_sided(z, j, cms, F)
             if wp > 0 and wm > 0:
                 new = 1
             elif wp < 0 and wm < 0:
@@ -355,17 +444,17 @@ def simulate_lugre(system: Any, z0: Any, t_end: float, *, sigma0: float | None =
                 if wp > 0 > wm:
                     # both one-sided fields point away from w = 0: the solution is not unique
                     # (reported like the exact engine does); we continue on the side of the mean
-                    events.append(Event(t, EventKind.REPULSIVE, z.copy(), _code(c @ z, old),
-                                        _code(c @ z, old)))
+                    events.append(_event(multi, t, EventKind.REPULSIVE, z, code(z, cms), code(z, cms), j))
+        after = cms[:j] + (new,) + cms[j + 1:]
         if old in (1, 2):
             kind = EventKind.COMP_CROSSING if new in (1, 2) else EventKind.COMP_SLIDE
         else:
             kind = EventKind.COMP_RELEASE
-        events.append(Event(t, kind, z.copy(), _code(c @ z, old), _code(c @ z, new)))
+        events.append(_event(multi, t, kind, z, code(z, cms), code(z, after), j))
         Ts.append(np.array([t]))
         Ys.append(Y.reshape(-1, 1))
-        modes.append(np.array([new]))
-        cm = new
+        modes.append([after])
+        cms = after
         ring.append(t)
         if len(ring) > 64:
             ring.pop(0)
@@ -377,30 +466,47 @@ def simulate_lugre(system: Any, z0: Any, t_end: float, *, sigma0: float | None =
             break
     t_arr = np.concatenate(Ts)
     Yall = np.concatenate(Ys, axis=1).T
-    cms = np.concatenate(modes).astype(np.int64)
+    cm_rows = [c_ for block in modes for c_ in block]
     z_arr = np.ascontiguousarray(Yall[:, :nz])
-    zeta = Yall[:, nz].copy()
+    zeta = Yall[:, nz:].copy()
     f_arr = np.empty_like(z_arr)
     m_arr = np.empty(len(t_arr), dtype=np.int64)
     for i in range(len(t_arr)):
-        f_arr[i] = rhs_factory(int(cms[i]))(t_arr[i], Yall[i])[:nz]
-        m_arr[i] = _code(float(c @ z_arr[i]), int(cms[i]) if has_comp and not loop.merged else 0)
+        f_arr[i] = rhs_factory(cm_rows[i])(t_arr[i], Yall[i])[:nz]
+        m_arr[i] = code(z_arr[i], cm_rows[i], raw=False)
     final = z_arr[-1].copy()
+    if not multi:
+        zeta = zeta[:, 0].copy()
     for a in (t_arr, z_arr, f_arr, m_arr, final, zeta):
         a.setflags(write=False)
+
+    def per(x: np.ndarray) -> Any:
+        return [float(v) for v in x] if multi else float(x[0])
+
     reg = {"name": "none: LuGre dynamic friction plant (beyond the thesis, SPEC §1), "
-                   "not a regularisation",
-           "model": model.describe(), "sigma0": s0, "sigma1": s1, "sigma2": s2,
-           "presliding_scale": zeta_scale, "atol_bristle": float(atol_vec[-1]),
+                   "not a regularisation" + (f", one bristle state per contact ({p} contacts)" if multi else ""),
+           "model": [m.describe() for m in models] if multi else models[0].describe(),
+           "sigma0": per(s0), "sigma1": per(s1), "sigma2": per(s2),
+           "presliding_scale": per(zeta_scale), "atol_bristle": per(atol_vec[nz:]),
            "solver": f"scipy solve_ivp {method}", "rtol": rtol, "atol": atol,
            "compensation": "static law at the estimate; switchings located as events"}
+    stats = {"bristle": zeta, "bristle_final": per(Yall[-1, nz:]), "nfev": nfev,
+             "t_reached": float(t_arr[-1]), "sigma0": per(s0), "sigma1": per(s1), "sigma2": per(s2)}
+    if multi:
+        stats["contacts"] = p
     return Trajectory(t=t_arr, z=z_arr, modes=m_arr, events=events, final_state=final,
                       final_mode=int(m_arr[-1]), status=status, method="lugre",
                       regularisation=reg, monodromy=None,
-                      wall_time_s=time.perf_counter() - wall0, zdot=f_arr,
-                      stats={"bristle": zeta, "bristle_final": float(zeta[-1]), "nfev": nfev,
-                             "t_reached": float(t_arr[-1]), "sigma0": s0, "sigma1": s1,
-                             "sigma2": s2})
+                      wall_time_s=time.perf_counter() - wall0, zdot=f_arr, stats=stats)
+
+
+def _event(multi: bool, t: float, kind: EventKind, z: np.ndarray, before: int, after: int, row: int) -> Event:
+    """An event of compensation row ``row`` (p contacts: a ``ContactEvent`` naming its contact)."""
+    if multi:
+        from workbench.verify.simulation.multi import ContactEvent
+
+        return ContactEvent(t, kind, z.copy(), before, after, contact=row, compensation=True)
+    return Event(t, kind, z.copy(), before, after)
 
 
 def law_kernel(curve: Any) -> np.ndarray:
