@@ -148,7 +148,7 @@ def scenario_closed_loop(res: ResolvedScenario) -> Any:
     :class:`~workbench.verify.simulation.loop.ClosedLoop` of one contact
     (:func:`~workbench.verify.simulation.assemble.closed_loop`), or the
     :class:`~workbench.verify.simulation.multi.MultiClosedLoop` of p contacts
-    (:func:`~workbench.verify.simulation.assemble_multi.scenario_loop`: S1, S2, S3, S5)."""
+    (:func:`~workbench.verify.simulation.assemble.scenario_loop`: S1, S2, S3, S5)."""
     from workbench.verify.simulation.assemble import closed_loop
 
     return closed_loop(res)
@@ -193,7 +193,7 @@ def structure_checks(res: ResolvedScenario) -> tuple[dict[str, Any], dict[str, A
     if p > 1:
         checks["contacts"] = p
         if st.full_observer and st.compensated:
-            from workbench.verify.simulation.assemble_multi import allocation
+            from workbench.verify.simulation.assemble import allocation
 
             gam = allocation(plant.B, plant.Bf)
             checks["actuated_contacts"] = [bool(np.allclose(plant.B @ gam[:, [j]], plant.Bf[:, [j]]))

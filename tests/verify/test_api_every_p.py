@@ -26,8 +26,11 @@ def stage():
 def test_closed_loop_of_a_two_contact_scenario(stage):
     res, loop = stage
     assert isinstance(loop, MultiClosedLoop) and loop.p == 2 == res.plant.contacts
-    from workbench.verify.simulation.assemble_multi import scenario_loop
+    from workbench.verify.simulation import assemble, assemble_multi
+    from workbench.verify.simulation.assemble import scenario_loop
 
+    # one home for the assembly of every p: assemble_multi is a name for assemble's p-contact part
+    assert all(getattr(assemble_multi, n) is getattr(assemble, n) for n in assemble_multi.__all__)
     ref = scenario_loop(res)
     assert np.array_equal(loop.A, ref.A) and np.array_equal(loop.B, ref.B) and np.array_equal(loop.C, ref.C)
 

@@ -57,7 +57,7 @@ _TOP_KEYS = {"name", "description", "reference", "structure", "t_end", "plant", 
              "gains", "initial", "notes", "max_error"}
 _PLANT_KEYS = {"library", "params", "A", "B", "C", "E", "Bf", "friction", "states", "outputs", "positive",
                "name"}
-#: Structures with a p-contact form (workbench.verify.simulation.assemble_multi).
+#: Structures with a p-contact form (workbench.verify.simulation.assemble).
 MULTI_CONTACT_STRUCTURES = tuple(s.id for s in STRUCTURES.values() if s.multi_contact)
 _FRICTION_KINDS = frozenset(LAW_KIND_NAMES)   # the law kinds of models.friction (LAW_KINDS + asymmetric)
 

@@ -263,7 +263,7 @@ class Structure:
     designable : bool
         ``workbench synthesize`` designs its gains (the SPR structure).
     multi_contact : bool
-        The closed loop is also assembled for p friction contacts (``verify.assemble_multi``).
+        The closed loop is also assembled for p friction contacts (``verify.simulation.assemble.multi_closed_loop``).
     """
 
     id: str

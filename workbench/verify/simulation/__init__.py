@@ -1,5 +1,5 @@
 """The closed loop and its simulation: the one normal form ``ClosedLoop`` (``loop``),
-its assembly from a scenario (``assemble``, ``assemble_multi``), the compiled Filippov
+its assembly from a scenario for every number of contacts (``assemble``), the compiled Filippov
 simulator (``_kernels``, ``_kernels_multi``, ``simulator``), trajectories and their
 checks (``trajectory``, ``checks``), the loops' flow base (``flows``), p contacts (``multi``), sampled-data and LuGre
 runs (``sampled``, ``lugre``).
@@ -59,11 +59,11 @@ _EXPORTS = {
     'loop_factory': 'workbench.verify.simulation.assemble',
     'initial_state': 'workbench.verify.simulation.assemble',
     'state_names': 'workbench.verify.simulation.assemble',
-    'MULTI_STRUCTURES': 'workbench.verify.simulation.assemble_multi',
-    'multi_closed_loop': 'workbench.verify.simulation.assemble_multi',
-    'allocation': 'workbench.verify.simulation.assemble_multi',
-    'compensation_columns': 'workbench.verify.simulation.assemble_multi',
-    'scenario_loop': 'workbench.verify.simulation.assemble_multi',
+    'MULTI_STRUCTURES': 'workbench.verify.simulation.assemble',
+    'multi_closed_loop': 'workbench.verify.simulation.assemble',
+    'allocation': 'workbench.verify.simulation.assemble',
+    'compensation_columns': 'workbench.verify.simulation.assemble',
+    'scenario_loop': 'workbench.verify.simulation.assemble',
     'RestCheck': 'workbench.verify.simulation.checks',
     'OscillationResult': 'workbench.verify.simulation.checks',
     'trajectory_arrays': 'workbench.verify.simulation.checks',
