@@ -10,7 +10,6 @@ import json
 import os
 import sys
 from collections.abc import Callable
-from dataclasses import dataclass
 from functools import wraps
 from typing import Any, Optional
 
@@ -18,7 +17,7 @@ import typer
 import typer.core
 
 from workbench.errors import InputError, WorkbenchError, printable
-from workbench.synthesis.defaults import DEFAULT_OBJECTIVE
+from workbench.pipeline import DEFAULT_OBJECTIVE
 
 EXIT_PASS, EXIT_FAIL, EXIT_INPUT = 0, 1, 2
 #: a result cut short by its wall-time budget (docs/cli.md): its JSON has status "incomplete"
@@ -159,15 +158,10 @@ _JSON_WARNINGS: list[list[Any]] = []
 
 
 def _budget_info() -> Optional[dict[str, Any]]:
-    """The wall-time budget of the command: seconds, used, and whether it ran out (the work
-    then stopped early with status ``wall_time``)."""
-    from workbench.verify.budget import budget_s, elapsed, remaining
+    """The wall-time budget of the command (:func:`workbench.pipeline.budget_info`)."""
+    from workbench.pipeline import budget_info
 
-    total = budget_s()
-    if total is None:
-        return None
-    return {"budget_s": total, "elapsed_s": round(elapsed() or 0.0, 3),
-            "status": "wall_time" if remaining() <= 0 else "ok"}
+    return budget_info()
 
 
 def _exit_incomplete(reason: Optional[str]) -> None:
@@ -241,7 +235,7 @@ def guarded(fn: Callable[..., Any]) -> Callable[..., Any]:
 
         try:
             _check_limits(kwargs)
-            from workbench.verify.budget import wall_time_budget
+            from workbench.pipeline import wall_time_budget
 
             if kwargs.get("wall_time") is not None:
                 _preload(fn.__name__)
@@ -274,41 +268,17 @@ def guarded(fn: Callable[..., Any]) -> Callable[..., Any]:
 
 
 def _preload(command: str) -> None:
-    """Start-up before a command's wall-time budget starts: import what the budgeted work uses
-    and load the compiled simulator (a 1 µs run of a fixed PD loop of a unit mass with Coulomb
-    friction, built from numbers: no scenario is parsed for it; the kernels and their argument
-    types are those of every one-contact run), so that the budget measures work, not start-up
-    (README "Reliability")."""
-    import numpy as np
+    """Start-up before a command's wall-time budget starts (:func:`workbench.pipeline.preload`),
+    so that the budget measures work, not start-up (README "Reliability")."""
+    from workbench.pipeline import preload
 
-    import workbench.pipeline  # noqa: F401
-    from workbench.models.friction import law_from_spec
-    from workbench.verify.simulation.loop import ClosedLoop
-    from workbench.verify.simulation.simulator import simulate
-
-    if command != "simulate":
-        # (no scipy.stats: the search's Sobol points come from workbench.cache when warm)
-        import workbench.synthesis.certificate  # noqa: F401
-        import workbench.verify.equilibria.sets  # noqa: F401
-    if command == "synthesize_and_verify":   # it parses the scenario (sympy) and solves LMIs (cvxpy) in any case
-        import cvxpy  # noqa: F401  (the LMI's modelling layer: seconds of imports, not work)
-
-        import workbench.models.scenario  # noqa: F401
-
-        import workbench.synthesis.kyp  # noqa: F401
-    law = law_from_spec("coulomb", Fc=0.1).kernel_params()
-    loop = ClosedLoop(A=np.array([[0.0, 1.0], [-1.0, -1.0]]), b=np.array([0.0, 1.0]), c=np.array([0.0, 1.0]),
-                      friction=law, state_names=("x", "v"))
-    simulate(loop, np.array([1.0, 0.0]), 1e-6)
+    preload(command)
 
 
 def _load(scenario: str, params: Optional[list[str]]) -> tuple[Any, dict[str, float]]:
-    from workbench.models.scenario import load_scenario, parse_param_overrides
+    from workbench.pipeline import load
 
-    sc = load_scenario(scenario)
-    overrides = parse_param_overrides(params)
-    sc.resolve(overrides, partial=True)  # validates the names and values before any work starts
-    return sc, overrides
+    return load(scenario, params)
 
 
 MaxErrorOpt = typer.Option(None, "--max-error", help="Largest acceptable steady-state error (position units): "
@@ -339,7 +309,7 @@ PolesHelp = ("Controller poles for --controller place, comma-separated (complex 
 @guarded
 def plants(json_out: bool = JsonOpt) -> None:
     """List the library plants (SPEC §6)."""
-    from workbench.models.catalog import plant_listing
+    from workbench.pipeline import plant_listing
 
     rows = plant_listing()
     if json_out:
@@ -362,7 +332,7 @@ def plants(json_out: bool = JsonOpt) -> None:
 @guarded
 def scenarios(json_out: bool = JsonOpt) -> None:
     """List the built-in scenarios (SPEC §7)."""
-    from workbench.models.catalog import scenario_listing
+    from workbench.pipeline import scenario_listing
 
     rows = scenario_listing()
     if json_out:
@@ -382,74 +352,11 @@ def scenarios(json_out: bool = JsonOpt) -> None:
     _flush(con)
 
 
-def _scenario_part(scenario: str) -> Optional[list[str]]:
-    """What a scenario argument contributes to a cache key (:mod:`workbench.cache`): a built-in
-    name (its file is one of the package's sources), or the path as given with the SHA-256 of
-    the file's bytes; None when it is neither (no cache: the loader reports the problem)."""
-    from workbench.cache import file_part
-    from workbench.models.paths import builtin_scenario_paths
-
-    if scenario in builtin_scenario_paths():   # built-in names win over files, as in load_scenario
-        return ["builtin", scenario]
-    part = file_part(scenario)
-    return None if part is None else ["file", *part]
-
-
 def describe_data(scenario: str, params: Optional[list[str]] = None) -> dict[str, Any]:
-    """The JSON of ``workbench describe`` (schema in docs/cli.md).
+    """The JSON of ``workbench describe`` (:func:`workbench.pipeline.describe`)."""
+    from workbench.pipeline import describe as describe_scenario
 
-    Kept in the content-keyed cache of :mod:`workbench.cache` (key: the scenario's name or
-    file bytes and the ``--param`` items as given), so a warm ``describe`` imports no sympy."""
-    from workbench.cache import cached
-
-    part = _scenario_part(scenario)
-    if part is None:
-        return _describe_data(scenario, params)
-    return cached("describe", {"scenario": part, "params": list(params or [])},
-                  lambda: _describe_data(scenario, params))
-
-
-def _describe_data(scenario: str, params: Optional[list[str]] = None) -> dict[str, Any]:
-    from workbench.models.structures import get_structure
-
-    sc, overrides = _load(scenario, params)
-    res = sc.resolve(overrides, partial=True)
-    plant = sc.plant.describe(**{k: v for k, v in overrides.items() if k in sc.plant.params and k not in sc.design})
-    sector = plant["sector_bound"]
-    return {
-        "schema": "workbench.describe/1",
-        "scenario": sc.name,
-        "source": sc.source,
-        "description": sc.description,
-        "reference": sc.reference,
-        "structure": sc.structure,
-        "structure_title": get_structure(sc.structure).title,
-        "design": dict(res.design),
-        "gains": res.gains_dict(),
-        "synthesised": list(sc.synthesised_gains),
-        "compensation": res.compensation.describe() if get_structure(sc.structure).compensated else None,
-        "lambda": sector.get("lambda"),
-        "lambda_plus": sector.get("lambda_plus"),
-        "lambda_minus": sector.get("lambda_minus"),
-        "plant": plant,
-        "closed_loop": _closed_loop_data(sc, res),
-        "initial": [{"x0": list(ic.x0), "xhat0": list(ic.xhat0)} for ic in sc.initial],
-        "t_end": sc.t_end,
-    }
-
-
-def _closed_loop_data(sc: Any, res: Any) -> dict[str, Any]:
-    """Symbolic closed loop (one contact) or the numeric p-contact loop."""
-    if res.plant.contacts > 1:
-        from workbench.verify.simulation.assemble_multi import scenario_loop
-
-        if sc.synthesised_gains:       # the numeric loop needs every gain
-            return {"contacts": res.plant.contacts, "pending": list(sc.synthesised_gains)}
-
-        return {"contacts": res.plant.contacts, **scenario_loop(res).describe()}
-    from workbench.verify.simulation.assemble import symbolic_closed_loop
-
-    return symbolic_closed_loop(sc).as_dict()
+    return describe_scenario(scenario, params)
 
 
 @app.command()
@@ -465,7 +372,7 @@ def describe(scenario: str = typer.Argument(..., help="Built-in scenario name or
     from rich.console import Console
     from rich.table import Table
 
-    from workbench.models.friction import law_in_words
+    from workbench.pipeline import law_in_words
 
     con = _console()
     p = data["plant"]
@@ -523,59 +430,6 @@ def _progress_enabled(json_out: bool, quiet: bool) -> bool:
     return not (json_out or quiet) and sys.stderr.isatty()
 
 
-@dataclass(frozen=True)
-class _SimulateSetup:
-    """What ``workbench simulate`` takes from its scenario, as numbers (no sympy object): the
-    numeric closed loop, its default initial state and horizon and the labels it prints. Kept in
-    the content-keyed cache (:func:`_simulate_setup`), so that a warm ``simulate`` neither parses
-    the scenario nor imports sympy."""
-
-    name: str
-    structure: str
-    design: dict[str, float]
-    n: int                 # plant states
-    contacts: int          # friction contacts p
-    loop: Any              # ClosedLoop (p = 1) or MultiClosedLoop (p > 1, assemble_multi)
-    z0: Any                # closed-loop initial state of the scenario's first initial condition
-    t_end: float           # the scenario's horizon [s]
-    bound: Optional[float] = None   # p > 1: the equilibrium box's bound of the outputs (a function of
-    #                                 the loop alone; its LP needs scipy.optimize, ≈ 0.45 s of import)
-
-
-def _resolve(scenario: str, params: Optional[list[str]], gains: Optional[str]) -> tuple[Any, Any]:
-    """``(scenario, resolved scenario)`` with the ``--param`` overrides and the ``--gains`` file."""
-    sc, overrides = _load(scenario, params)
-    return sc, sc.resolve(overrides, gains=_gains_from_file(gains, sc))
-
-
-def _build_simulate_setup(scenario: str, params: Optional[list[str]], gains: Optional[str]) -> _SimulateSetup:
-    from workbench.verify.simulation.assemble import initial_state
-
-    sc, res = _resolve(scenario, params, gains)
-    from workbench.pipeline import equilibria_of, scenario_closed_loop
-
-    loop = scenario_closed_loop(res)
-    # p > 1: the equilibrium box's bound of the outputs (a function of the loop alone)
-    bound: Optional[float] = equilibria_of(loop)[1] if res.plant.contacts > 1 else None
-    return _SimulateSetup(sc.name, sc.structure, dict(res.design), res.plant.n, res.plant.contacts, loop,
-                          initial_state(res, 0), float(sc.t_end), bound)
-
-
-def _simulate_setup(scenario: str, params: Optional[list[str]], gains: Optional[str]) -> _SimulateSetup:
-    """The set-up of ``workbench simulate`` from the content-keyed cache (:mod:`workbench.cache`;
-    key: the scenario's name or file bytes, the ``--param`` items as given and the bytes of the
-    ``--gains`` file); built without the cache when a file cannot be keyed (the real code path
-    then reports the problem). Errors are never cached."""
-    from workbench.cache import cached, file_part
-
-    part = _scenario_part(scenario)
-    gains_part = None if gains is None else file_part(gains)
-    if part is None or (gains is not None and gains_part is None):
-        return _build_simulate_setup(scenario, params, gains)
-    return cached("simulate-setup", {"scenario": part, "params": list(params or []), "gains": gains_part},
-                  lambda: _build_simulate_setup(scenario, params, gains))
-
-
 @app.command()
 @guarded
 def simulate(scenario: str = typer.Argument(..., help="Built-in scenario name or TOML file."),
@@ -593,62 +447,21 @@ def simulate(scenario: str = typer.Argument(..., help="Built-in scenario name or
     """Simulate the closed loop (exact Filippov events by default) from one initial condition."""
     import numpy as np
 
-    setup = _simulate_setup(scenario, param, gains)
-    loop, contacts, n = setup.loop, setup.contacts, setup.n
-    z0 = np.array(setup.z0, dtype=float)
-    if x0 is not None:
-        z0[:n] = _vector("--x0", x0, n)
-    if xhat0 is not None:
-        m = len(z0) - n
-        if m == 0:
-            raise InputError(f"--xhat0: structure {setup.structure} has no observer")
-        z0[n:] = _vector("--xhat0", xhat0, m)
-    horizon = float(t_end if t_end is not None else setup.t_end)
-    if not (horizon > 0 and horizon <= 1e5):
-        raise InputError(f"--t-end: expected 0 < T <= 1e5 s, got {horizon!r}")
     for path, exts in ((output, (".csv", ".npz")), (plot, (".png",))):
         if path is not None and not path.lower().endswith(exts):
             raise InputError(f"output file {path!r}: expected a name ending in {' or '.join(exts)}")
-    if method not in ("exact", "switch", "arctan", "sampled", "lugre"):
-        raise InputError(f"--method: expected exact, switch, sampled, lugre or arctan, got {method!r}")
-    # the sampled-data and LuGre simulators take the resolved scenario (sympy: never cached)
-    res = _resolve(scenario, param, gains)[1] if method in ("sampled", "lugre") else None
-    from workbench.pipeline import MULTI_METHODS, equilibria_of, simulate_loop, trajectory_verdict
-    from workbench.report import SIM_ATOL, SIM_RTOL
+    from workbench.pipeline import simulate_scenario
 
-    if contacts > 1 and method not in MULTI_METHODS:
-        raise InputError(f"--method: {method} handles one contact; for {contacts} contacts use "
-                         f"{', '.join(MULTI_METHODS)}")
-    kw = {"eta": eta} if method in ("exact", "switch", "arctan") else {}
-    tr = simulate_loop(res, loop, z0, horizon, method=method, rtol=SIM_RTOL, atol=SIM_ATOL, **kw)
-    if contacts > 1:
-        bound = setup.bound
-        tv = trajectory_verdict(loop, tr, bound, horizon=horizon)
-        sse: Any = list(tv.final_outputs)
-    else:
-        eq, bound = equilibria_of(loop)[:2]
-        tv = trajectory_verdict(loop, tr, eq)
-        sse = float(tv.trajectory.final_state[loop.position_index])
-    tr, osc = tv.trajectory, tv.oscillation
-    data = {
-        "scenario": setup.name, "params": dict(setup.design), "x0": z0.tolist(), "t_end": horizon,
-        "final_state": [float(x) for x in tr.final_state],
-        "steady_state_error": sse,
-        "equilibrium_bound": bound, "events": tr.event_counts(), "oscillating": bool(osc.oscillating),
-        "oscillation_period": float(osc.period) if np.isfinite(osc.period) else None,
-        "status": str(tr.status), "method": tr.method, "regularisation": tr.regularisation,
-        "wall_time_s": float(tr.wall_time_s), "state_names": list(loop.state_names),
-        "wall_time": _budget_info(),
-    }
-    if contacts > 1:   # per contact where one contact has a scalar
-        data |= {k: tv.entry[k] for k in ("events_per_contact", "oscillating_per_contact", "final_outputs")}
-        data["contacts"] = contacts
+    result = simulate_scenario(scenario, param, gains, t_end=t_end, x0=x0, xhat0=xhat0, method=method, eta=eta)
+    setup, loop, contacts, horizon = result.setup, result.loop, result.setup.contacts, result.t_end
+    tr, osc, sse, bound = result.trajectory, result.oscillation, result.steady_state_error, result.bound
+    data = result.to_dict()
     from workbench.io import OutputSet
 
     outputs = OutputSet()
     if output:
-        _check_trajectory_size(output, tr)
-        outputs.add(output, lambda tmp: _write_trajectory(tmp, tr, loop.state_names))
+        tr.check_output_size(output)
+        outputs.add(output, lambda tmp: tr.save(tmp, loop.state_names))
         data["output"] = output
     if plot:
         from workbench.plots import plot_time_response
@@ -674,46 +487,17 @@ def simulate(scenario: str = typer.Argument(..., help="Built-in scenario name or
     _flush(con)
 
 
-def _vector(name: str, text: str, n: int) -> Any:
-    import numpy as np
-
-    try:
-        vals = [float(x) for x in text.replace(" ", "").split(",") if x]
-    except ValueError:
-        raise InputError(f"{name}: expected {n} comma-separated numbers, got {text!r}") from None
-    if len(vals) != n or not all(np.isfinite(vals)):
-        raise InputError(f"{name}: expected {n} finite comma-separated numbers, got {text!r}")
-    return np.array(vals)
-
-
-#: bytes per number in a trajectory CSV (an upper bound of "%.12g," with sign and exponent)
-_CSV_BYTES_PER_NUMBER = 20
-
-
 def _check_trajectory_size(path: str, tr: Any) -> None:
-    """Refuse a trajectory file above the output-size limit before anything is written."""
-    from workbench.io import MAX_OUTPUT_BYTES
+    """Refuse a trajectory file above the output-size limit before anything is written
+    (:func:`workbench.pipeline.check_trajectory_size`)."""
+    from workbench.pipeline import check_trajectory_size
 
-    n_rows, n_cols = len(tr.t), 2 + tr.z.shape[1]
-    est = n_rows * n_cols * (_CSV_BYTES_PER_NUMBER if path.lower().endswith(".csv") else 8)
-    if est > MAX_OUTPUT_BYTES:
-        raise InputError(f"-o {path}: the trajectory has {n_rows} points (~{est / 2**20:.0f} MB), above the "
-                         f"output-size limit of {MAX_OUTPUT_BYTES // 2**20} MB; use a shorter --t-end")
+    check_trajectory_size(path, tr)
 
 
 def _write_trajectory(path: Any, tr: Any, names: Any) -> None:
-    """Write the trajectory to ``path`` (.npz, or CSV otherwise: the caller's temp file of an
-    :class:`~workbench.io.OutputSet`)."""
-    import numpy as np
-
-    if str(path).lower().endswith(".npz"):
-        with open(path, "wb") as fh:
-            np.savez(fh, t=tr.t, z=tr.z, modes=tr.modes, state_names=np.array(list(names)))
-        return
-    with open(path, "w", encoding="utf-8") as fh:  # streamed: no copy of the whole text in memory
-        fh.write("t," + ",".join(str(n).replace(",", ";") for n in names) + ",mode\n")
-        for t, z, m in zip(tr.t, tr.z, tr.modes):
-            fh.write(f"{t:.12g}," + ",".join(f"{x:.12g}" for x in z) + f",{int(m)}\n")
+    """Write the trajectory to ``path`` (:meth:`~workbench.verify.simulation.trajectory.Trajectory.save`)."""
+    tr.save(path, names)
 
 
 @app.command()
@@ -763,13 +547,13 @@ def _synthesis_inputs(scenario: str, params: Optional[list[str]], frozen: bool) 
     key: the scenario's name or file bytes and the ``--param`` items as given), so that a warm
     ``synthesize`` imports no sympy. Errors are never cached."""
     from workbench.cache import cached
-    from workbench.pipeline import synthesis_inputs
+    from workbench.pipeline import scenario_cache_part, synthesis_inputs
 
     def build() -> Any:
         sc, overrides = _load(scenario, params)
         return synthesis_inputs(sc, overrides, frozen=frozen)
 
-    part = _scenario_part(scenario) if frozen else None
+    part = scenario_cache_part(scenario) if frozen else None
     if part is None:
         return build()
     return cached("synthesize-setup", {"scenario": part, "params": list(params or [])}, build)
@@ -855,7 +639,7 @@ def _report_out(report: Any, out_dir: Optional[str], json_out: bool, quiet: bool
         outputs.add(d / names[1], lambda tmp: plot_phase_portrait(
             e["loop"], e["trajectories"], tmp, bound=report.steady_state_error_bound,
             cycles=e.get("cycle_objects", ()), title=title))
-        gains_json = _gainset_json(report)
+        gains_json = report.verified_gain_set().to_dict()
         outputs.add(d / names[2], lambda tmp: write_json(tmp, gains_json))
         outputs.add(d / names[3], lambda tmp: write_json(tmp, data))
     text = _json_text(data) if json_out else None
@@ -866,27 +650,6 @@ def _report_out(report: Any, out_dir: Optional[str], json_out: bool, quiet: bool
     elif con is not None:
         _flush(con)
     raise typer.Exit(EXIT_PASS if report.passed else EXIT_FAIL)
-
-
-def _gainset_json(report: Any) -> dict[str, Any]:
-    """gains.json: the synthesised gain set, or a gain set of the scenario's fixed gains."""
-    import numpy as np
-
-    from workbench.synthesis.gainset import GainSet
-
-    e = report.extras
-    res = e["resolved"]
-    syn = report.synthesis or {}
-    g = {k: np.atleast_2d(np.asarray(v, dtype=float)) for k, v in res.gains.items() if k in ("N", "L", "k")}
-    gs = GainSet(structure=report.structure, n=res.plant.n, m=res.plant.C.shape[0], p=res.plant.contacts,
-                 N=g.get("N"), L=g.get("L"), k=g.get("k"),
-                 lam=tuple(np.ravel(syn.get("lambda", []))), decay_rate=syn.get("decay_rate"),
-                 params={"design": dict(res.design), "gains": res.gains_dict(), "scenario": report.scenario,
-                         "objective": syn.get("params", {}).get("objective") if isinstance(syn.get("params"), dict) else None},
-                 certificate=dict(report.certificate or {}), solver=str(syn.get("solver", "")),
-                 solver_status=str(syn.get("solver_status", "")), plant=res.plant.name,
-                 state_names=tuple(res.plant.state_names))
-    return gs.to_dict()
 
 
 def _render_report(data: dict[str, Any]) -> Any:
@@ -1175,7 +938,7 @@ def bifurcate(scenario: str = typer.Argument(..., help="Built-in scenario name o
               seed: int = typer.Option(0, "--seed"), wall_time: float = WallOpt, json_out: bool = JsonOpt, quiet: bool = QuietOpt) -> None:
     """Continue limit cycles in a design parameter; detect, classify and locate bifurcations."""
     from workbench.pipeline import bifurcate as run
-    from workbench.verify.orbits.bifurcation import plot_diagram
+    from workbench.plots import plot_diagram
 
     sc, overrides = _load(scenario, param)
     for path, ext in ((output, ".json"), (plot, ".png")):

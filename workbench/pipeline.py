@@ -44,7 +44,10 @@ __all__ = ["Verdict", "SearchOutcome", "VerificationReport", "TrajectoryVerdict"
            "scenario_closed_loop", "analyse_loop", "trajectory_verdict", "equilibria_of", "simulate_loop",
            "search_for", "search_reasons", "SEARCH_WALL_S", "MULTI_METHODS", "run_verification", "synthesize_and_verify", "synthesize_gains",
            "find_cycles", "default_decay", "error_requirement", "SynthesisInputs", "synthesis_inputs", "gains_from_gainset", "design_from_gainset", "quick_mode", "bifurcate", "tune_parameter",
-           "linear_stability_range", "search_box", "structure_checks"]
+           "linear_stability_range", "search_box", "structure_checks",
+           "load", "resolve", "describe", "law_in_words", "plant_listing", "scenario_listing", "SimulateSetup",
+           "simulate_setup", "SimulationResult", "SIMULATE_METHODS", "simulate_scenario", "check_trajectory_size", "budget_info",
+           "wall_time_budget", "preload"]
 
 def __getattr__(name: str) -> Any:
     if name == "SearchOutcome":   # the search's outcome counters, without importing the search up front
@@ -1078,3 +1081,358 @@ def tune_parameter(scenario: str | Scenario, param_name: str, lo: float, hi: flo
             break
         extra.append(float(result.proposed))
     return result, diagram, linear
+
+
+# ------------------------------------------------------------------ what the commands take
+def load(scenario: str | Scenario, params: Any = None) -> tuple[Scenario, dict[str, float]]:
+    """``(scenario, overrides)``: a built-in name, a TOML file or a
+    :class:`~workbench.models.scenario.Scenario`, and the ``NAME=VALUE`` items of ``params``
+    (the CLI's ``--param``) as numbers, validated against the scenario before any work starts.
+
+    Examples
+    --------
+    >>> sc, overrides = load("thesis-6.5-rotating-arm", ["comp_scale=0.8"])
+    >>> sc.name, overrides
+    ('thesis-6.5-rotating-arm', {'comp_scale': 0.8})
+    """
+    from workbench.models.scenario import load_scenario, parse_param_overrides
+
+    sc = scenario if not isinstance(scenario, str) else load_scenario(scenario)
+    overrides = parse_param_overrides(params)
+    sc.resolve(overrides, partial=True)  # validates the names and values before any work starts
+    return sc, overrides
+
+
+def scenario_cache_part(scenario: str) -> list[str] | None:
+    """What a scenario argument contributes to a cache key (:mod:`workbench.cache`): a built-in
+    name (its file is one of the package's sources), or the path as given with the SHA-256 of
+    the file's bytes; None when it is neither (no cache: the loader reports the problem)."""
+    from workbench.cache import file_part
+    from workbench.models.paths import builtin_scenario_paths
+
+    if scenario in builtin_scenario_paths():   # built-in names win over files, as in load_scenario
+        return ["builtin", scenario]
+    part = file_part(scenario)
+    return None if part is None else ["file", *part]
+
+
+def describe(scenario: str, params: Any = None) -> dict[str, Any]:
+    """The data of ``workbench describe`` (schema ``workbench.describe/1``, docs/cli.md): the
+    scenario's plant matrices, friction law(s), sector bounds λ [6.5], design parameters,
+    gains, controllability/observability and the closed loop.
+
+    Kept in the content-keyed cache of :mod:`workbench.cache` (key: the scenario's name or
+    file bytes and the ``params`` items as given), so a warm call imports no sympy.
+
+    Examples
+    --------
+    >>> d = describe("thesis-6.5-rotating-arm")
+    >>> d["schema"], d["structure"]
+    ('workbench.describe/1', 'S5')
+    """
+    from workbench.cache import cached
+
+    part = scenario_cache_part(scenario)
+    if part is None:
+        return _describe_data(scenario, params)
+    return cached("describe", {"scenario": part, "params": list(params or [])},
+                  lambda: _describe_data(scenario, params))
+
+
+def _describe_data(scenario: str, params: Any = None) -> dict[str, Any]:
+    sc, overrides = load(scenario, params)
+    res = sc.resolve(overrides, partial=True)
+    plant = sc.plant.describe(**{k: v for k, v in overrides.items() if k in sc.plant.params and k not in sc.design})
+    sector = plant["sector_bound"]
+    return {
+        "schema": "workbench.describe/1",
+        "scenario": sc.name,
+        "source": sc.source,
+        "description": sc.description,
+        "reference": sc.reference,
+        "structure": sc.structure,
+        "structure_title": get_structure(sc.structure).title,
+        "design": dict(res.design),
+        "gains": res.gains_dict(),
+        "synthesised": list(sc.synthesised_gains),
+        "compensation": res.compensation.describe() if get_structure(sc.structure).compensated else None,
+        "lambda": sector.get("lambda"),
+        "lambda_plus": sector.get("lambda_plus"),
+        "lambda_minus": sector.get("lambda_minus"),
+        "plant": plant,
+        "closed_loop": _closed_loop_data(sc, res),
+        "initial": [{"x0": list(ic.x0), "xhat0": list(ic.xhat0)} for ic in sc.initial],
+        "t_end": sc.t_end,
+    }
+
+
+def _closed_loop_data(sc: Scenario, res: ResolvedScenario) -> dict[str, Any]:
+    """Symbolic closed loop (one contact) or the numeric p-contact loop."""
+    if res.plant.contacts > 1:
+        from workbench.verify.simulation.assemble_multi import scenario_loop
+
+        if sc.synthesised_gains:       # the numeric loop needs every gain
+            return {"contacts": res.plant.contacts, "pending": list(sc.synthesised_gains)}
+
+        return {"contacts": res.plant.contacts, **scenario_loop(res).describe()}
+    from workbench.verify.simulation.assemble import symbolic_closed_loop
+
+    return symbolic_closed_loop(sc).as_dict()
+
+
+def law_in_words(desc: Mapping[str, Any]) -> str:
+    """A friction law's description in words (:func:`workbench.models.friction.law_in_words`)."""
+    from workbench.models.friction import law_in_words as words
+
+    return words(desc)
+
+
+def plant_listing() -> list[dict[str, Any]]:
+    """The library plants (:func:`workbench.models.catalog.plant_listing`)."""
+    from workbench.models.catalog import plant_listing as listing
+
+    return listing()
+
+
+def scenario_listing() -> list[dict[str, Any]]:
+    """The built-in scenarios (:func:`workbench.models.catalog.scenario_listing`)."""
+    from workbench.models.catalog import scenario_listing as listing
+
+    return listing()
+
+
+@dataclass(frozen=True)
+class SimulateSetup:
+    """What a simulation of a scenario takes from it, as numbers (no sympy object): the numeric
+    closed loop, its default initial state and horizon and the labels it prints. Kept in the
+    content-keyed cache (:func:`simulate_setup`), so that a warm ``workbench simulate`` neither
+    parses the scenario nor imports sympy."""
+
+    name: str
+    structure: str
+    design: dict[str, float]
+    n: int                 # plant states
+    contacts: int          # friction contacts p
+    loop: Any              # ClosedLoop (p = 1) or MultiClosedLoop (p > 1, assemble_multi)
+    z0: Any                # closed-loop initial state of the scenario's first initial condition
+    t_end: float           # the scenario's horizon [s]
+    bound: float | None = None   # p > 1: the equilibrium box's bound of the outputs (a function of
+    #                              the loop alone; its LP needs scipy.optimize, ≈ 0.45 s of import)
+
+
+def resolve(scenario: str, params: Any = None, gains: Any = None) -> tuple[Scenario, ResolvedScenario]:
+    """``(scenario, resolved scenario)`` with the ``params`` overrides and the gain-set file
+    ``gains`` (its gains replace the scenario's: :func:`gains_from_gainset`)."""
+    sc, overrides = load(scenario, params)
+    return sc, sc.resolve(overrides, gains=None if gains is None else gains_from_gainset(gains, sc))
+
+
+def _build_simulate_setup(scenario: str, params: Any, gains: Any) -> SimulateSetup:
+    from workbench.verify.simulation.assemble import initial_state
+
+    sc, res = resolve(scenario, params, gains)
+    loop = scenario_closed_loop(res)
+    # p > 1: the equilibrium box's bound of the outputs (a function of the loop alone)
+    bound: float | None = equilibria_of(loop)[1] if res.plant.contacts > 1 else None
+    return SimulateSetup(sc.name, sc.structure, dict(res.design), res.plant.n, res.plant.contacts, loop,
+                         initial_state(res, 0), float(sc.t_end), bound)
+
+
+def simulate_setup(scenario: str, params: Any = None, gains: Any = None) -> SimulateSetup:
+    """The :class:`SimulateSetup` of a scenario from the content-keyed cache
+    (:mod:`workbench.cache`; key: the scenario's name or file bytes, the ``params`` items as
+    given and the bytes of the ``gains`` file); built without the cache when a file cannot be
+    keyed (the real code path then reports the problem). Errors are never cached."""
+    from workbench.cache import cached, file_part
+
+    part = scenario_cache_part(scenario)
+    gains_part = None if gains is None else file_part(gains)
+    if part is None or (gains is not None and gains_part is None):
+        return _build_simulate_setup(scenario, params, gains)
+    return cached("simulate-setup", {"scenario": part, "params": list(params or []), "gains": gains_part},
+                  lambda: _build_simulate_setup(scenario, params, gains))
+
+
+#: the methods of :func:`simulate_scenario`
+SIMULATE_METHODS = ("exact", "switch", "arctan", "sampled", "lugre")
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """One simulation of a scenario (:func:`simulate_scenario`): the set-up, the initial state
+    ``z0``, the horizon ``t_end`` [s], the :class:`TrajectoryVerdict` (``trajectory``,
+    ``oscillation``, per-contact entries), the steady-state error (the final position error;
+    per output for p contacts), the equilibrium-set bound and the wall-time budget's state at
+    the end. ``to_dict()`` is the JSON of ``workbench simulate`` (docs/cli.md)."""
+
+    setup: SimulateSetup
+    z0: Any
+    t_end: float
+    verdict: TrajectoryVerdict
+    steady_state_error: Any
+    bound: float | None
+    budget: dict[str, Any] | None = None
+
+    @property
+    def trajectory(self) -> Any:
+        return self.verdict.trajectory
+
+    @property
+    def oscillation(self) -> Any:
+        return self.verdict.oscillation
+
+    @property
+    def loop(self) -> Any:
+        return self.setup.loop
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON of ``workbench simulate`` (without the ``output``/``plot`` file names)."""
+        tr, osc, contacts = self.trajectory, self.oscillation, self.setup.contacts
+        data = {
+            "scenario": self.setup.name, "params": dict(self.setup.design), "x0": np.asarray(self.z0).tolist(),
+            "t_end": self.t_end, "final_state": [float(x) for x in tr.final_state],
+            "steady_state_error": self.steady_state_error,
+            "equilibrium_bound": self.bound, "events": tr.event_counts(), "oscillating": bool(osc.oscillating),
+            "oscillation_period": float(osc.period) if np.isfinite(osc.period) else None,
+            "status": str(tr.status), "method": tr.method, "regularisation": tr.regularisation,
+            "wall_time_s": float(tr.wall_time_s), "state_names": list(self.loop.state_names),
+            "wall_time": self.budget,
+        }
+        if contacts > 1:   # per contact where one contact has a scalar
+            data |= {k: self.verdict.entry[k] for k in ("events_per_contact", "oscillating_per_contact",
+                                                        "final_outputs")}
+            data["contacts"] = contacts
+        return data
+
+
+def check_trajectory_size(path: Any, tr: Any) -> None:
+    """Refuse (InputError) a trajectory file ``path`` above the output-size limit before it is
+    written (:meth:`~workbench.verify.simulation.trajectory.Trajectory.check_output_size`; any
+    object with ``t`` and ``z`` arrays)."""
+    from workbench.verify.simulation.trajectory import Trajectory
+
+    Trajectory.check_output_size(tr, path)
+
+
+def budget_info() -> dict[str, Any] | None:
+    """The wall-time budget of the running command (:mod:`workbench.verify.budget`): seconds,
+    used, and whether it ran out (``status`` ``wall_time``: the work then stopped early); None
+    without a budget."""
+    from workbench.verify.budget import budget_s, elapsed, remaining
+
+    total = budget_s()
+    if total is None:
+        return None
+    return {"budget_s": total, "elapsed_s": round(elapsed() or 0.0, 3),
+            "status": "wall_time" if remaining() <= 0 else "ok"}
+
+
+def wall_time_budget(seconds: float | None) -> Any:
+    """The context of a wall-time budget of ``seconds`` [s] for every simulation, search and
+    continuation inside it (:func:`workbench.verify.budget.wall_time_budget`)."""
+    from workbench.verify.budget import wall_time_budget as budget
+
+    return budget(seconds)
+
+
+def _state_vector(name: str, value: Any, n: int) -> np.ndarray:
+    """``n`` finite numbers from comma-separated text or a sequence (InputError naming ``name``)."""
+    if isinstance(value, str):
+        try:
+            vals = [float(x) for x in value.replace(" ", "").split(",") if x]
+        except ValueError:
+            raise InputError(f"{name}: expected {n} comma-separated numbers, got {value!r}") from None
+    else:
+        vals = [float(x) for x in np.ravel(np.asarray(value, dtype=float))]
+    if len(vals) != n or not all(np.isfinite(vals)):
+        raise InputError(f"{name}: expected {n} finite comma-separated numbers, got {value!r}")
+    return np.array(vals)
+
+
+def simulate_scenario(scenario: str, params: Any = None, gains: Any = None, *, t_end: float | None = None,
+                      x0: Any = None, xhat0: Any = None, method: str = "exact", eta: float = 1e-5) -> SimulationResult:
+    """Simulate a scenario's closed loop from one initial condition (``workbench simulate``).
+
+    Parameters
+    ----------
+    scenario : str
+        Built-in scenario name or TOML file.
+    params : list of str, optional
+        ``NAME=VALUE`` overrides of design or plant parameters.
+    gains : path, optional
+        Gain-set JSON replacing the scenario's gains.
+    t_end : float, optional
+        Horizon [s], ``0 < t_end <= 1e5`` (default: the scenario's).
+    x0, xhat0 : str or sequence of float, optional
+        Plant and observer initial states (comma-separated text or numbers; default: the
+        scenario's first initial condition).
+    method : str
+        ``exact`` (Filippov events), ``switch`` or ``arctan`` (regularisations), ``sampled``
+        (ZOH controller + encoder) or ``lugre`` (dynamic friction plant); p contacts:
+        :data:`MULTI_METHODS`.
+    eta : float
+        Switch-model band [velocity units] of the regularisations.
+
+    Returns
+    -------
+    SimulationResult
+        Tolerances ``SIM_RTOL``/``SIM_ATOL``; the verdict of the trajectory against the
+        equilibrium set [6.13].
+
+    Examples
+    --------
+    >>> r = simulate_scenario("thesis-6.5-rotating-arm", t_end=1.0)     # doctest: +SKIP
+    >>> r.to_dict()["status"]                                             # doctest: +SKIP
+    'completed'
+    """
+    setup = simulate_setup(scenario, params, gains)
+    loop, contacts, n = setup.loop, setup.contacts, setup.n
+    z0 = np.array(setup.z0, dtype=float)
+    if x0 is not None:
+        z0[:n] = _state_vector("--x0", x0, n)
+    if xhat0 is not None:
+        m = len(z0) - n
+        if m == 0:
+            raise InputError(f"--xhat0: structure {setup.structure} has no observer")
+        z0[n:] = _state_vector("--xhat0", xhat0, m)
+    horizon = float(t_end if t_end is not None else setup.t_end)
+    if not (horizon > 0 and horizon <= 1e5):
+        raise InputError(f"--t-end: expected 0 < T <= 1e5 s, got {horizon!r}")
+    if method not in SIMULATE_METHODS:
+        raise InputError(f"--method: expected exact, switch, sampled, lugre or arctan, got {method!r}")
+    # the sampled-data and LuGre simulators take the resolved scenario (sympy: never cached)
+    res = resolve(scenario, params, gains)[1] if method in ("sampled", "lugre") else None
+    if contacts > 1 and method not in MULTI_METHODS:
+        raise InputError(f"--method: {method} handles one contact; for {contacts} contacts use "
+                         f"{', '.join(MULTI_METHODS)}")
+    kw = {"eta": eta} if method in ("exact", "switch", "arctan") else {}
+    tr = simulate_loop(res, loop, z0, horizon, method=method, rtol=SIM_RTOL, atol=SIM_ATOL, **kw)
+    if contacts > 1:
+        bound = setup.bound
+        tv = trajectory_verdict(loop, tr, bound, horizon=horizon)
+        sse: Any = list(tv.final_outputs)
+    else:
+        eq, bound = equilibria_of(loop)[:2]
+        tv = trajectory_verdict(loop, tr, eq)
+        sse = float(tv.trajectory.final_state[loop.position_index])
+    return SimulationResult(setup, z0, horizon, tv, sse, bound, budget_info())
+
+
+def preload(command: str) -> None:
+    """Start-up before a command's wall-time budget starts: import what the budgeted work of
+    ``command`` (the CLI's command function name) uses and load the compiled simulator
+    (:func:`workbench.verify.simulation.simulator.warm_up`), so that the budget measures work,
+    not start-up."""
+    from workbench.verify.simulation.simulator import warm_up
+
+    if command != "simulate":
+        # (no scipy.stats: the search's Sobol points come from workbench.cache when warm)
+        import workbench.synthesis.certificate  # noqa: F401
+        import workbench.verify.equilibria.sets  # noqa: F401
+    if command == "synthesize_and_verify":   # it parses the scenario (sympy) and solves LMIs (cvxpy) in any case
+        import cvxpy  # noqa: F401  (the LMI's modelling layer: seconds of imports, not work)
+
+        import workbench.models.scenario  # noqa: F401
+
+        import workbench.synthesis.kyp  # noqa: F401
+    warm_up()

@@ -16,7 +16,7 @@ import numpy as np
 from workbench import style
 
 __all__ = ["forces_along", "plot_time_response", "plot_phase_portrait", "unit_forces_along",
-           "plot_contacts", "axis_labels", "control_along"]
+           "plot_contacts", "axis_labels", "control_along", "plot_diagram"]
 
 #: Force unit of a velocity unit (a linear axis in N, a joint in N·m).
 _FORCE_UNITS = {"m/s": "N", "mm/s": "N", "µm/s": "N", "um/s": "N", "rad/s": "N·m", "deg/s": "N·m",
@@ -263,3 +263,12 @@ def plot_contacts(loop: Any, trajectories: Sequence[Any], path: str | pathlib.Pa
     ylabels = ("output" + unit(_unit(out_name) if out_name else None), "contact velocity" + unit(v_unit),
                "force" + unit(f_unit))
     return _finish(fig, ax, ylabels, title, path, 7)
+
+
+def plot_diagram(diagram: Any, path: str | pathlib.Path | None = None, **kw: Any) -> Any:
+    """The bifurcation diagram's figure
+    (:func:`workbench.verify.orbits.bifurcation.plot_diagram`: stable solid, unstable dashed,
+    bifurcations marked by type); writes ``path`` when given and returns the Figure."""
+    from workbench.verify.orbits.bifurcation import plot_diagram as plot
+
+    return plot(diagram, path, **kw)

@@ -105,15 +105,46 @@ class VerificationReport:
 
     @property
     def gain_set(self) -> Any:
-        """The synthesised :class:`workbench.synthesis.gainset.GainSet` (``None`` when the
-        gains were the scenario's own): ``report.gain_set.save("gains.json")``,
+        """The :class:`workbench.synthesis.gainset.GainSet` of the design: the synthesised one
+        after a synthesis, else the gains verified (:meth:`verified_gain_set`; ``None`` only
+        for a report without its resolved scenario): ``report.gain_set.save("gains.json")``,
         ``report.gain_set.closed_loop_ss(plant)``."""
         gs = self.synthesised_gain_set
         if gs is None and self.synthesis and "format" in self.synthesis:
             from workbench.synthesis.gainset import GainSet
 
             gs = GainSet.from_dict(self.synthesis)
-        return gs
+        return gs if gs is not None else self.verified_gain_set()
+
+    def verified_gain_set(self) -> Any:
+        """The gains this verdict was reached with as a
+        :class:`~workbench.synthesis.gainset.GainSet` (``gains.json`` of ``workbench verify``
+        and ``synthesize-and-verify``): the resolved scenario's N, L, k (synthesised or fixed)
+        with the synthesis record's λ, decay rate, solver and the certificate; ``None`` when
+        the report does not hold its resolved scenario.
+
+        Examples
+        --------
+        >>> from workbench.pipeline import run_verification          # doctest: +SKIP
+        >>> run_verification("thesis-6.5-rotating-arm").verified_gain_set().structure   # doctest: +SKIP
+        'S5'
+        """
+        res = self.resolved
+        if res is None:
+            return None
+        from workbench.synthesis.gainset import GainSet
+
+        syn = self.synthesis or {}
+        g = {k: np.atleast_2d(np.asarray(v, dtype=float)) for k, v in res.gains.items() if k in ("N", "L", "k")}
+        return GainSet(structure=self.structure, n=res.plant.n, m=res.plant.C.shape[0], p=res.plant.contacts,
+                       N=g.get("N"), L=g.get("L"), k=g.get("k"),
+                       lam=tuple(np.ravel(syn.get("lambda", []))), decay_rate=syn.get("decay_rate"),
+                       params={"design": dict(res.design), "gains": res.gains_dict(), "scenario": self.scenario,
+                               "objective": syn.get("params", {}).get("objective")
+                               if isinstance(syn.get("params"), dict) else None},
+                       certificate=dict(self.certificate or {}), solver=str(syn.get("solver", "")),
+                       solver_status=str(syn.get("solver_status", "")), plant=res.plant.name,
+                       state_names=tuple(res.plant.state_names))
 
     def to_dict(self) -> dict[str, Any]:
         return {

@@ -673,11 +673,11 @@ def _warm_up(spec: tuple, task: str) -> float:
     if task in ("verify", "orbits", "simulate"):
         try:
             from workbench.verify.simulation.assemble import closed_loop, initial_state
-            from workbench.verify.simulation.simulator import simulate
+            from workbench.verify.simulation.simulator import warm_up
 
             res = sc.resolve()
             loop = closed_loop(res)
-            simulate(loop, initial_state(res, 0), 1e-3)
+            warm_up(loop, initial_state(res, 0), 1e-3)
             from workbench.verify.equilibria.sets import compute_equilibria
 
             compute_equilibria(loop)

@@ -36,7 +36,7 @@ from workbench.models.validate import check_limits, check_type
 from workbench.verify.simulation.loop import ClosedLoop
 from workbench.verify.simulation.trajectory import EventLog, SimStatus, Trajectory, check_horizon
 
-__all__ = ["simulate", "flow", "METHODS", "CostEstimate", "estimate_cost", "DP45_STABILITY"]
+__all__ = ["simulate", "flow", "warm_up", "METHODS", "CostEstimate", "estimate_cost", "DP45_STABILITY"]
 
 METHODS = {"exact": K.METHOD_EXACT, "switch": K.METHOD_SWITCH, "arctan": K.METHOD_ARCTAN}
 
@@ -328,6 +328,30 @@ def _thin(Ts: list, Zs: list, Fs: list, Ms: list) -> tuple[list, list, list, lis
             dst.append(a[idx].copy())
         n += len(idx)
     return out[0], out[1], out[2], out[3], n
+
+
+def warm_up(loop: ClosedLoop | None = None, z0: Any = None, t_end: float = 1e-6) -> Trajectory:
+    """Load the compiled simulator (and compile it on the first call after an install) by one
+    short run, so that what is timed next measures work, not start-up.
+
+    Without ``loop``: a run of ``t_end`` [s] of a fixed PD loop of a unit mass with Coulomb
+    friction (``Fc = 0.1``), built from numbers (no scenario is parsed; the kernels and their
+    argument types are those of every one-contact run). With ``loop`` and its closed-loop state
+    ``z0``: a run of that loop (its own kernels, e.g. of a sweep's scenario).
+
+    Examples
+    --------
+    >>> warm_up().completed
+    True
+    """
+    if loop is None:
+        from workbench.models.friction import law_from_spec
+
+        law = law_from_spec("coulomb", Fc=0.1).kernel_params()
+        loop = ClosedLoop(A=np.array([[0.0, 1.0], [-1.0, -1.0]]), b=np.array([0.0, 1.0]), c=np.array([0.0, 1.0]),
+                          friction=law, state_names=("x", "v"))
+        z0 = np.array([1.0, 0.0])
+    return simulate(loop, z0, t_end)
 
 
 def flow(loop: ClosedLoop, z0, T: float, *, sensitivity: bool = True, **kwargs):

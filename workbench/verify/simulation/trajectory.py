@@ -250,6 +250,10 @@ def _same_event(a: Any, b: Any) -> bool:
             and a.to_mode == b.to_mode and np.array_equal(a.z, b.z))
 
 
+#: bytes per number in a trajectory CSV (an upper bound of "%.12g," with sign and exponent)
+_CSV_BYTES_PER_NUMBER = 20
+
+
 @dataclass(frozen=True, eq=False)
 class Trajectory:
     t: np.ndarray                 # (K,)
@@ -270,6 +274,52 @@ class Trajectory:
     @property
     def t_final(self) -> float:
         return float(self.t[-1])
+
+    def check_output_size(self, path: Any) -> None:
+        """Refuse (:class:`~workbench.errors.InputError`) a trajectory file ``path`` (.csv or
+        .npz) whose estimated size is above :data:`workbench.io.MAX_OUTPUT_BYTES`, before
+        anything is written.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> tr = Trajectory(np.zeros(3), np.zeros((3, 2)), np.zeros(3, int), [], np.zeros(2), 0,
+        ...                 SimStatus.COMPLETED, "exact", {}, None, 0.0)
+        >>> tr.check_output_size("t.csv")   # three rows: far below the limit
+        """
+        from workbench.errors import InputError
+        from workbench.io import MAX_OUTPUT_BYTES
+
+        n_rows, n_cols = len(self.t), 2 + self.z.shape[1]
+        est = n_rows * n_cols * (_CSV_BYTES_PER_NUMBER if str(path).lower().endswith(".csv") else 8)
+        if est > MAX_OUTPUT_BYTES:
+            raise InputError(f"-o {path}: the trajectory has {n_rows} points (~{est / 2**20:.0f} MB), above the "
+                             f"output-size limit of {MAX_OUTPUT_BYTES // 2**20} MB; use a shorter --t-end")
+
+    def save(self, path: Any, state_names: Sequence[str]) -> None:
+        """Write the trajectory to ``path``: ``.npz`` (arrays ``t`` [s], ``z``, ``modes`` and
+        ``state_names``), or CSV otherwise (a header ``t,<state names>,mode`` and one row per
+        stored point, 12 significant digits, streamed). ``path`` is written directly: to replace
+        a file atomically, call it from an :class:`~workbench.io.OutputSet` (as the CLI does).
+
+        Examples
+        --------
+        >>> import numpy as np, tempfile, os
+        >>> tr = Trajectory(np.array([0.0, 1.0]), np.zeros((2, 2)), np.zeros(2, int), [], np.zeros(2), 0,
+        ...                 SimStatus.COMPLETED, "exact", {}, None, 0.0)
+        >>> path = os.path.join(tempfile.mkdtemp(), "t.csv")
+        >>> tr.save(path, ("x", "v"))
+        >>> open(path).readline()
+        't,x,v,mode\n'
+        """
+        if str(path).lower().endswith(".npz"):
+            with open(path, "wb") as fh:
+                np.savez(fh, t=self.t, z=self.z, modes=self.modes, state_names=np.array(list(state_names)))
+            return
+        with open(path, "w", encoding="utf-8") as fh:  # streamed: no copy of the whole text in memory
+            fh.write("t," + ",".join(str(n).replace(",", ";") for n in state_names) + ",mode\n")
+            for t, z, m in zip(self.t, self.z, self.modes):
+                fh.write(f"{t:.12g}," + ",".join(f"{x:.12g}" for x in z) + f",{int(m)}\n")
 
     @property
     def completed(self) -> bool:
