@@ -1086,6 +1086,8 @@ def sweep_cmd(scenario: str = typer.Argument(..., help="Built-in scenario name o
               extend: bool = typer.Option(False, "--extend", help="With --resume: the grid or samples changed; "
                                           "keep the file's rows and add the new points."),
               seed: int = typer.Option(0, "--seed"), param: Optional[list[str]] = ParamOpt,
+              gains: Optional[str] = typer.Option(None, "--gains", help="Gain-set JSON replacing the scenario's "
+                                                  "gains at every point (e.g. of `workbench synthesize -o`)."),
               json_out: bool = JsonOpt, quiet: bool = QuietOpt) -> None:
     """Sweep a grid and/or random samples of uncertain parameters on Dask; one Parquet row per point."""
     from workbench.sweep import parse_grids, parse_uncertainties, sweep
@@ -1105,7 +1107,7 @@ def sweep_cmd(scenario: str = typer.Argument(..., help="Built-in scenario name o
     result = sweep(sc, grid=grids or None, samples=samples, uncertain=unc or None, seed=seed, task=task,
                    scheduler=scheduler, workers=workers, output=output, resume=resume, extend=extend,
                    progress=_progress_enabled(json_out, quiet) or (not json_out and not quiet),
-                   fixed=overrides or None)
+                   fixed=overrides or None, gains=gains)
     from workbench.maps import robustness_summary
 
     summary = robustness_summary(result)

@@ -558,6 +558,17 @@ def _scenario_spec(sc: "Scenario", given: Any) -> tuple:
     return ("pickle", hashlib.sha1(blob).hexdigest(), blob)
 
 
+def _with_gain_set(sc: "Scenario", gains: Any) -> tuple["Scenario", dict[str, Any], dict[str, float]]:
+    """``(scenario with the gain set's gains, those gains, the design parameters the set records)``."""
+    import dataclasses
+
+    from workbench.pipeline import design_from_gainset, gains_from_gainset
+
+    replaced = gains_from_gainset(gains, sc)      # refuses another structure or plant size
+    design = design_from_gainset(gains, sc)
+    return dataclasses.replace(sc, gains={**sc.gains, **replaced}), replaced, design
+
+
 def _scenario_from_spec(spec: tuple) -> "Scenario":
     key = (spec[0], spec[1])
     sc = _SCENARIO_CACHE.get(key)
@@ -877,7 +888,7 @@ def _load_for_resume(path: pathlib.Path, schema: pa.Schema, meta: Mapping[str, A
     table, info = read_results(path)
     if info.get("schema") != _SCHEMA_VERSION:
         raise SweepError(f"resume: {str(path)!r} was not written by workbench sweep")
-    for key in ("scenario", "task", "seed", "quick", "fixed", "options"):
+    for key in ("scenario", "task", "seed", "quick", "fixed", "options", "gains"):
         if info.get(key) != meta.get(key):
             raise SweepError(f"resume: {str(path)!r} was written with {key} = {info.get(key)!r}, this sweep has "
                              f"{meta.get(key)!r} (use a new output file or drop --resume)")
@@ -1192,7 +1203,7 @@ def sweep(scenario: "str | Scenario", *, grid: dict[str, tuple[float, float, int
           scheduler: Any = None, workers: int | None = None, output: str | os.PathLike[str] | None = None,
           resume: bool = False, extend: bool = False, progress: bool = True, batch_size: int | None = None,
           fixed: dict[str, float] | None = None, quick: bool | None = None, options: dict[str, Any] | None = None,
-          task_fn: Callable[..., dict[str, Any]] | None = None,
+          task_fn: Callable[..., dict[str, Any]] | None = None, gains: Any = None,
           _flush_interval_s: float | None = None) -> SweepResult:
     """Run ``task`` at every point of a grid and/or of an uncertainty sample; rows to Parquet.
 
@@ -1245,6 +1256,13 @@ def sweep(scenario: "str | Scenario", *, grid: dict[str, tuple[float, float, int
         Private hook (tests, benchmarks): a picklable ``fn(scenario, overrides, *, seed, quick,
         **options) -> dict`` with the keys of :data:`RESULT_FIELDS` (``verdict`` required) used
         instead of the named task.
+    gains
+        A gain-set JSON file (``workbench synthesize -o``, ``synthesize-and-verify -o``'s
+        ``gains.json``) or :class:`~workbench.synthesis.gainset.GainSet` whose gains replace the
+        scenario's at every point (:func:`workbench.pipeline.gains_from_gainset`: same structure
+        and plant size, refused otherwise); the design parameters it records are fixed at every
+        point unless swept or given in ``fixed``. The gains are part of the file's metadata, so
+        ``resume`` refuses a file swept with other gains.
 
     Returns
     -------
@@ -1280,6 +1298,13 @@ def sweep(scenario: "str | Scenario", *, grid: dict[str, tuple[float, float, int
             quick = False
     quick = bool(quick)
     sc = _as_scenario(scenario)
+    gains_meta = None
+    if gains is not None:
+        sc, replaced, design = _with_gain_set(sc, gains)
+        scenario = sc   # the workers rebuild this scenario (pickled), not the file's
+        swept = set(grid or {}) | set(uncertain or {})
+        fixed = {k: v for k, v in design.items() if k not in swept} | dict(fixed or {})
+        gains_meta = {k: np.asarray(v, dtype=float).tolist() for k, v in sorted(replaced.items())}
     if sc.contacts > 1:   # every point would be an error row
         raise SweepError(f"scenario: {printable(sc.name)!r} has {sc.contacts} friction contacts; sweep handles "
                          "one-contact scenarios (p contacts: describe, simulate, orbits, verify, synthesize)")
@@ -1303,7 +1328,7 @@ def sweep(scenario: "str | Scenario", *, grid: dict[str, tuple[float, float, int
     meta = {"schema": _SCHEMA_VERSION, "scenario": sc.name, "source": sc.source, "task": task, "seed": seed,
             "quick": bool(quick), "fixed": fixed, "options": json.loads(json.dumps(options, default=str)),
             "params": list(params), "grid": {k: list(v) for k, v in grid.items()}, "samples": int(samples),
-            "uncertain": uncertain, "custom_task": None if task_fn is None else
+            "uncertain": uncertain, **({} if gains_meta is None else {"gains": gains_meta}), "custom_task": None if task_fn is None else
             f"{getattr(task_fn, '__module__', '?')}.{getattr(task_fn, '__qualname__', '?')}"}
     schema = _schema(params, meta)
     old = _load_for_resume(path, schema, meta, extend) if (resume and path is not None) else None
