@@ -146,12 +146,15 @@ def _search_box(sc: Any, res: Any, loop: Any) -> tuple[list[float], list[float],
 def design_chart(scenario: Any, params: Sequence[str], lo: Sequence[float], hi: Sequence[float],
                  overrides: Mapping[str, float] | None = None, *, sweep: str | None = None,
                  quick: bool | None = None, seed: int = 0, seeds: Sequence[float] | None = None,
-                 progress: Callable[[str], None] | None = None, settings: Any = None) -> DesignChart:
+                 progress: Callable[[str], None] | None = None, settings: Any = None,
+                 gains: Any = None) -> DesignChart:
     """Trace the fold curves of the scenario's limit cycles in the (params[0], params[1]) box.
 
     ``seeds``: values of the first parameter where cycles are sought first (then a few inside the
-    box, the scenario's value and just outside the box). Raises ``ValueError`` (one line naming
-    the option) for bad names or ranges.
+    box, the scenario's value and just outside the box). ``gains``: a gain-set JSON file or
+    GainSet whose gains replace the scenario's (:func:`workbench.pipeline.with_gain_set`; its
+    recorded design parameters apply unless charted or overridden). Raises ``ValueError`` (one
+    line naming the option) for bad names or ranges.
     """
     from workbench.pipeline import _as_scenario, quick_mode
     from workbench.verify.simulation.assemble import one_contact_loop
@@ -165,6 +168,11 @@ def design_chart(scenario: Any, params: Sequence[str], lo: Sequence[float], hi: 
     sc = _as_scenario(scenario)
     quick = quick_mode() if quick is None else quick
     base = dict(overrides or {})
+    if gains is not None:
+        from workbench.pipeline import with_gain_set
+
+        sc, _, design = with_gain_set(sc, gains)
+        base = {k: v for k, v in design.items() if k not in params} | base
     if len(params) != 2 or len(lo) != 2 or len(hi) != 2:
         raise ValueError("--params/--from/--to: give exactly two comma-separated values each")
     n1, n2 = (str(p) for p in params)

@@ -982,6 +982,7 @@ def chart(scenario: str = typer.Argument(..., help="Built-in scenario name or TO
           p_to: str = typer.Option(..., "--to", help="Upper corner B1,B2 of the box."),
           param: Optional[list[str]] = ParamOpt,
           sweep: Optional[str] = typer.Option(None, "--sweep", help="Parquet of `workbench sweep` to overlay and compare."),
+          gains: Optional[str] = typer.Option(None, "--gains", help="Gain-set JSON replacing the scenario's gains."),
           output: Optional[str] = typer.Option(None, "-o", "--output", help="Write the chart (JSON)."),
           plot: Optional[str] = typer.Option(None, "--plot", help="Write the chart (PNG)."),
           seed: int = typer.Option(0, "--seed"), wall_time: float = WallOpt, json_out: bool = JsonOpt, quiet: bool = QuietOpt,
@@ -1003,7 +1004,7 @@ def chart(scenario: str = typer.Argument(..., help="Built-in scenario name or TO
 
         check_sweep_file(sweep, names)
     show = _progress_enabled(json_out, quiet)
-    result = design_chart(sc, names, lo, hi, overrides, sweep=sweep, seed=seed,
+    result = design_chart(sc, names, lo, hi, overrides, sweep=sweep, seed=seed, gains=gains,
                           progress=(lambda m: _echo(m, err=True)) if show else None)
     data = result.to_dict()
     data["wall_time"] = _budget_info()

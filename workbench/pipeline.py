@@ -46,7 +46,7 @@ __all__ = ["Verdict", "SearchOutcome", "VerificationReport", "TrajectoryVerdict"
            "find_cycles", "default_decay", "error_requirement", "SynthesisInputs", "synthesis_inputs", "gains_from_gainset", "design_from_gainset", "quick_mode", "bifurcate", "tune_parameter",
            "linear_stability_range", "search_box", "structure_checks",
            "load", "resolve", "describe", "law_in_words", "plant_listing", "scenario_listing", "SimulateSetup",
-           "simulate_setup", "SimulationResult", "SIMULATE_METHODS", "simulate_scenario", "check_trajectory_size", "budget_info",
+           "with_gain_set", "simulate_setup", "SimulationResult", "SIMULATE_METHODS", "simulate_scenario", "check_trajectory_size", "budget_info",
            "wall_time_budget", "preload"]
 
 def __getattr__(name: str) -> Any:
@@ -102,6 +102,25 @@ def gains_argument(gains: Any, scenario: Scenario) -> Mapping[str, Any] | None:
     """The ``gains`` argument of an entry point: a mapping as given, or the gains of a gain-set
     file path (:func:`gains_from_gainset`); anything else is an InputError."""
     return gains_from_gainset(gains, scenario) if isinstance(check_gains(gains), (str, os.PathLike)) else gains
+
+
+def with_gain_set(scenario: str | Scenario, gains: Any) -> tuple[Scenario, dict[str, Any], dict[str, float]]:
+    """``(scenario, gains, design)``: the scenario with the gains of a gain set (a JSON file or
+    a :class:`~workbench.synthesis.gainset.GainSet`: :func:`gains_from_gainset`, refused for
+    another structure or plant size) in place of its own, those gains, and the design
+    parameters the set records (:func:`design_from_gainset`), for the commands that take the
+    scenario itself (``sweep``, ``chart``).
+
+    Examples
+    --------
+    >>> sc, gains, design = with_gain_set("examples/s5-design.toml", "gains.json")   # doctest: +SKIP
+    >>> sc.synthesised_gains                                                          # doctest: +SKIP
+    ()
+    """
+    sc = _as_scenario(scenario)
+    replaced = gains_from_gainset(gains, sc)
+    design = design_from_gainset(gains, sc)
+    return dataclasses.replace(sc, gains={**sc.gains, **replaced}), replaced, design
 
 
 def design_from_gainset(path: Any, scenario: Scenario) -> dict[str, float]:

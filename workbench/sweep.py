@@ -558,17 +558,6 @@ def _scenario_spec(sc: "Scenario", given: Any) -> tuple:
     return ("pickle", hashlib.sha1(blob).hexdigest(), blob)
 
 
-def _with_gain_set(sc: "Scenario", gains: Any) -> tuple["Scenario", dict[str, Any], dict[str, float]]:
-    """``(scenario with the gain set's gains, those gains, the design parameters the set records)``."""
-    import dataclasses
-
-    from workbench.pipeline import design_from_gainset, gains_from_gainset
-
-    replaced = gains_from_gainset(gains, sc)      # refuses another structure or plant size
-    design = design_from_gainset(gains, sc)
-    return dataclasses.replace(sc, gains={**sc.gains, **replaced}), replaced, design
-
-
 def _scenario_from_spec(spec: tuple) -> "Scenario":
     key = (spec[0], spec[1])
     sc = _SCENARIO_CACHE.get(key)
@@ -1300,7 +1289,9 @@ def sweep(scenario: "str | Scenario", *, grid: dict[str, tuple[float, float, int
     sc = _as_scenario(scenario)
     gains_meta = None
     if gains is not None:
-        sc, replaced, design = _with_gain_set(sc, gains)
+        from workbench.pipeline import with_gain_set
+
+        sc, replaced, design = with_gain_set(sc, gains)
         scenario = sc   # the workers rebuild this scenario (pickled), not the file's
         swept = set(grid or {}) | set(uncertain or {})
         fixed = {k: v for k, v in design.items() if k not in swept} | dict(fixed or {})
