@@ -953,7 +953,8 @@ def bifurcate(scenario: str = typer.Argument(..., help="Built-in scenario name o
 
     outputs = OutputSet()
     outputs.add(output, lambda tmp: write_json(tmp, data))
-    outputs.add(plot, lambda tmp: plot_diagram(diagram, tmp, title=f"{sc.name}: limit cycles against {param_name}"))
+    outputs.add(plot, lambda tmp: plot_diagram(diagram, tmp, title=f"{sc.name}: limit cycles against {param_name}",
+                                               state_names=sc.plant.state_names))
     text = _json_text(data) if json_out else (None if quiet else diagram.summary())
     outputs.commit()
     if text is not None:

@@ -265,10 +265,26 @@ def plot_contacts(loop: Any, trajectories: Sequence[Any], path: str | pathlib.Pa
     return _finish(fig, ax, ylabels, title, path, 7)
 
 
-def plot_diagram(diagram: Any, path: str | pathlib.Path | None = None, **kw: Any) -> Any:
+def plot_diagram(diagram: Any, path: str | pathlib.Path | None = None, *, state_names: Sequence[str] = (),
+                 y: str | int = "max_x1", **kw: Any) -> Any:
     """The bifurcation diagram's figure
     (:func:`workbench.verify.orbits.bifurcation.plot_diagram`: stable solid, unstable dashed,
-    bifurcations marked by type); writes ``path`` when given and returns the Figure."""
+    bifurcations marked by type, one colour per branch, the legend outside the axes), its
+    ordinate named with the unit of the plotted state from ``state_names`` (the plant's
+    ``states``, e.g. ``"position [m]"``); writes ``path`` when given and returns the Figure.
+
+    Examples
+    --------
+    >>> from workbench.verify.orbits.bifurcation import BifurcationDiagram
+    >>> fig = plot_diagram(BifurcationDiagram("Fc", (1.0, 2.0), [], []), state_names=("position [m]", "v"))
+    >>> fig.axes[0].get_ylabel(), fig.axes[0].get_xlabel()
+    ('max position [m]', 'Fc (units of the model)')
+    """
     from workbench.verify.orbits.bifurcation import plot_diagram as plot
 
-    return plot(diagram, path, **kw)
+    index = 0 if y in ("max_x1", "amplitude", "period") else int(y)
+    names = tuple(state_names or ())
+    if "state_label" not in kw and index < len(names):
+        name = str(names[index])
+        kw["state_label"] = name if _unit(name) else f"{name} (units of the model)"
+    return plot(diagram, path, y=y, **kw)

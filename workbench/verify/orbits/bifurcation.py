@@ -268,16 +268,23 @@ _MARKERS = {"fold": ("o", "tab:red"), "period_doubling": ("s", "tab:purple"),
             "branch_point": ("v", "tab:olive"), "discontinuous": ("X", "black"),
             "stability_change": ("*", "tab:gray")}
 _COLORS = {"symmetric": "tab:blue", "asymmetric": "tab:orange", "periodic": "tab:blue"}
+#: branch colours: distinct from each other and from the bifurcation markers above
+_BRANCH_COLORS = ("tab:blue", "tab:orange", "tab:cyan", "tab:pink", "navy", "darkgoldenrod", "teal", "indigo")
 
 
 def plot_diagram(diagram: BifurcationDiagram, path: str | Path | None = None, *,
                  y: str | int = "max_x1", ax=None, title: str | None = None,
-                 state_label: str | None = None, dpi: int = 150, figsize=(7.0, 4.5)):
-    """Thesis-style plot: stable solid, unstable dashed, bifurcations marked by type.
+                 state_label: str | None = None, param_label: str | None = None, dpi: int = 150,
+                 figsize=(8.2, 4.5)):
+    """Thesis-style plot: stable solid, unstable dashed, bifurcations marked by type; every
+    branch in its own colour, named in the legend, which sits outside the axes (never over the
+    data).
 
     ``y``: 'max_x1' (max of the first state; the thesis's ordinate), 'amplitude' (max |x1|),
-    'period', or an int state index (max of that state). Uses the Agg canvas (no pyplot state),
-    so it works headless. Returns the matplotlib Figure; writes ``path`` when given.
+    'period' [s], or an int state index (max of that state). ``state_label`` names that state
+    with its unit (e.g. ``"position [m]"``), ``param_label`` the parameter with its unit; without
+    them the axes say "(units of the model)". Uses the Agg canvas (no pyplot state), so it works
+    headless. Returns the matplotlib Figure; writes ``path`` when given.
     """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
@@ -300,12 +307,13 @@ def plot_diagram(diagram: BifurcationDiagram, path: str | Path | None = None, *,
             return float(p.max_state[0])
         return float(p.max_state[int(y)])
 
-    for br in diagram.branches:
-        if not br.points:
-            continue
-        color = _COLORS.get(br.kind, "tab:blue")
-        if br.mirror_of is not None:
-            color = "tab:red" if br.kind == "asymmetric" else color
+    branch_handles = []
+    drawn = [br for br in diagram.branches if br.points]
+    for j, br in enumerate(drawn):
+        # one colour per branch (the marker colours of the bifurcation types are not reused)
+        color = _BRANCH_COLORS[j % len(_BRANCH_COLORS)] if len(drawn) > 1 else _COLORS.get(br.kind, "tab:blue")
+        branch_handles.append(Line2D([], [], color=color, lw=1.6, label=f"branch {br.id} ({br.kind}"
+                                     + ("" if br.mirror_of is None else f", mirror of {br.mirror_of}") + ")"))
         xs = np.array([p.param for p in br.points])
         ys = np.array([yval(p) for p in br.points])
         st = np.array([p.stable for p in br.points])
@@ -333,20 +341,21 @@ def plot_diagram(diagram: BifurcationDiagram, path: str | Path | None = None, *,
         except KeyError:
             yy = bp.amplitude
         ax.plot([bp.param], [yy], marker=m, color=c, ms=7, ls="none", mec="k", mew=0.6)
-    handles = [Line2D([], [], color="k", ls="-", label="stable"),
-               Line2D([], [], color="k", ls="--", label="unstable")]
+    handles = branch_handles + [Line2D([], [], color="k", ls="-", label="stable"),
+                                Line2D([], [], color="k", ls="--", label="unstable")]
     seen = sorted({bp.type for bp in diagram.bifurcations})
     for t in seen:
         m, c = _MARKERS.get(t, ("*", "k"))
         handles.append(Line2D([], [], marker=m, color=c, ls="none", mec="k", label=t.replace("_", " ")))
-    ax.legend(handles=handles, fontsize=8, loc="best")
-    ax.set_xlabel(diagram.param_name)
+    ax.legend(handles=handles, fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
+    ax.set_xlabel(param_label or f"{diagram.param_name} (units of the model)")
+    state = state_label or f"{'x1' if y in ('max_x1', 'amplitude', 'period') else f'x{int(y) + 1}'} (units of the model)"
     if y == "period":
-        ax.set_ylabel("period T")
+        ax.set_ylabel("period T [s]")
     elif y == "amplitude":
-        ax.set_ylabel(f"max |{state_label or 'x1'}|")
+        ax.set_ylabel(f"max |{state}|" if "[" not in state else f"max |{state.split(' [')[0]}| [{state.split(' [', 1)[1]}")
     else:
-        ax.set_ylabel(f"max {state_label or ('x1' if y == 'max_x1' else f'x{int(y) + 1}')}")
+        ax.set_ylabel(f"max {state}")
     ax.grid(True, alpha=0.3)
     if title:
         ax.set_title(title)

@@ -310,7 +310,7 @@ class Trajectory:
         >>> path = os.path.join(tempfile.mkdtemp(), "t.csv")
         >>> tr.save(path, ("x", "v"))
         >>> open(path).readline()
-        't,x,v,mode\n'
+        't,x,v,mode\\n'
         """
         if str(path).lower().endswith(".npz"):
             with open(path, "wb") as fh:
