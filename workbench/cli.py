@@ -17,7 +17,7 @@ import typer
 import typer.core
 
 from workbench.errors import InputError, WorkbenchError, printable
-from workbench.pipeline import DEFAULT_OBJECTIVE
+from workbench.synthesis.defaults import DEFAULT_OBJECTIVE
 
 EXIT_PASS, EXIT_FAIL, EXIT_INPUT = 0, 1, 2
 #: a result cut short by its wall-time budget (docs/cli.md): its JSON has status "incomplete"

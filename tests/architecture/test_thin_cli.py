@@ -1,8 +1,9 @@
 """The command line is thin: ``workbench/cli.py`` parses, calls one library function per
 command and prints. Its workbench imports (module level and lazy ones inside functions alike)
 are the pipeline, io, plots, errors and cache, plus the application modules that are each the
-library function of their command (rate, firmware, chart, sweep, maps, identify.report); never
-the layers below the pipeline (models, synthesis, verify) nor the report's internals."""
+library function of their command (rate, firmware, chart, sweep, maps, identify.report) and the
+shared option defaults (synthesis.defaults); never the rest of the layers below the pipeline
+(models, synthesis, verify) nor the report's internals."""
 from __future__ import annotations
 
 import ast
@@ -16,7 +17,10 @@ CLI = pathlib.Path(workbench.__file__).parent / "cli.py"
 ALLOWED = {"workbench.pipeline", "workbench.io", "workbench.plots", "workbench.errors", "workbench.cache",
            # one application module per command that is not the pipeline's
            "workbench.rate", "workbench.firmware", "workbench.chart", "workbench.sweep", "workbench.maps",
-           "workbench.identify.report"}
+           "workbench.identify.report",
+           # the option defaults shared with the Python API (NumPy only): read when the CLI is
+           # imported, so importing the pipeline there would slow every command's start-up
+           "workbench.synthesis.defaults"}
 
 
 def _cli_imports(source: str) -> set[str]:
