@@ -673,11 +673,11 @@ def _warm_up(spec: tuple, task: str) -> float:
     if task in ("verify", "orbits", "simulate"):
         try:
             from workbench.verify.simulation.assemble import closed_loop, initial_state
-            from workbench.verify.simulation.simulator import simulate
+            from workbench.verify.simulation.simulator import warm_up
 
             res = sc.resolve()
             loop = closed_loop(res)
-            simulate(loop, initial_state(res, 0), 1e-3)
+            warm_up(loop, initial_state(res, 0), 1e-3)
             from workbench.verify.equilibria.sets import compute_equilibria
 
             compute_equilibria(loop)
@@ -877,7 +877,7 @@ def _load_for_resume(path: pathlib.Path, schema: pa.Schema, meta: Mapping[str, A
     table, info = read_results(path)
     if info.get("schema") != _SCHEMA_VERSION:
         raise SweepError(f"resume: {str(path)!r} was not written by workbench sweep")
-    for key in ("scenario", "task", "seed", "quick", "fixed", "options"):
+    for key in ("scenario", "task", "seed", "quick", "fixed", "options", "gains"):
         if info.get(key) != meta.get(key):
             raise SweepError(f"resume: {str(path)!r} was written with {key} = {info.get(key)!r}, this sweep has "
                              f"{meta.get(key)!r} (use a new output file or drop --resume)")
@@ -1192,7 +1192,7 @@ def sweep(scenario: "str | Scenario", *, grid: dict[str, tuple[float, float, int
           scheduler: Any = None, workers: int | None = None, output: str | os.PathLike[str] | None = None,
           resume: bool = False, extend: bool = False, progress: bool = True, batch_size: int | None = None,
           fixed: dict[str, float] | None = None, quick: bool | None = None, options: dict[str, Any] | None = None,
-          task_fn: Callable[..., dict[str, Any]] | None = None,
+          task_fn: Callable[..., dict[str, Any]] | None = None, gains: Any = None,
           _flush_interval_s: float | None = None) -> SweepResult:
     """Run ``task`` at every point of a grid and/or of an uncertainty sample; rows to Parquet.
 
@@ -1245,6 +1245,13 @@ def sweep(scenario: "str | Scenario", *, grid: dict[str, tuple[float, float, int
         Private hook (tests, benchmarks): a picklable ``fn(scenario, overrides, *, seed, quick,
         **options) -> dict`` with the keys of :data:`RESULT_FIELDS` (``verdict`` required) used
         instead of the named task.
+    gains
+        A gain-set JSON file (``workbench synthesize -o``, ``synthesize-and-verify -o``'s
+        ``gains.json``) or :class:`~workbench.synthesis.gainset.GainSet` whose gains replace the
+        scenario's at every point (:func:`workbench.pipeline.gains_from_gainset`: same structure
+        and plant size, refused otherwise); the design parameters it records are fixed at every
+        point unless swept or given in ``fixed``. The gains are part of the file's metadata, so
+        ``resume`` refuses a file swept with other gains.
 
     Returns
     -------
@@ -1280,6 +1287,15 @@ def sweep(scenario: "str | Scenario", *, grid: dict[str, tuple[float, float, int
             quick = False
     quick = bool(quick)
     sc = _as_scenario(scenario)
+    gains_meta = None
+    if gains is not None:
+        from workbench.pipeline import with_gain_set
+
+        sc, replaced, design = with_gain_set(sc, gains)
+        scenario = sc   # the workers rebuild this scenario (pickled), not the file's
+        swept = set(grid or {}) | set(uncertain or {})
+        fixed = {k: v for k, v in design.items() if k not in swept} | dict(fixed or {})
+        gains_meta = {k: np.asarray(v, dtype=float).tolist() for k, v in sorted(replaced.items())}
     fixed = {k: float(v) for k, v in (fixed or {}).items()}
     for k, v in fixed.items():
         if not math.isfinite(v):
@@ -1300,7 +1316,7 @@ def sweep(scenario: "str | Scenario", *, grid: dict[str, tuple[float, float, int
     meta = {"schema": _SCHEMA_VERSION, "scenario": sc.name, "source": sc.source, "task": task, "seed": seed,
             "quick": bool(quick), "fixed": fixed, "options": json.loads(json.dumps(options, default=str)),
             "params": list(params), "grid": {k: list(v) for k, v in grid.items()}, "samples": int(samples),
-            "uncertain": uncertain, "custom_task": None if task_fn is None else
+            "uncertain": uncertain, **({} if gains_meta is None else {"gains": gains_meta}), "custom_task": None if task_fn is None else
             f"{getattr(task_fn, '__module__', '?')}.{getattr(task_fn, '__qualname__', '?')}"}
     schema = _schema(params, meta)
     old = _load_for_resume(path, schema, meta, extend) if (resume and path is not None) else None
