@@ -17,12 +17,13 @@ from typing import Any, Optional
 import typer
 import typer.core
 
-from workbench.errors import InputError, WorkbenchError, printable
+from workbench.errors import EXIT_INCOMPLETE, BudgetExhausted, InputError, WorkbenchError, printable
 from workbench.synthesis.defaults import DEFAULT_OBJECTIVE
 
 EXIT_PASS, EXIT_FAIL, EXIT_INPUT = 0, 1, 2
-#: a result cut short by its wall-time budget (docs/cli.md): its JSON has status "incomplete"
-EXIT_INCOMPLETE = 4
+#: when the command's wall-time budget starts (``time.perf_counter``): the process's start for a
+#: command line, so that imports and the simulator's compile count; None: when the command starts
+_STARTED: Optional[float] = None
 
 try:  # typer >= 0.20 vendors click as typer._click
     from typer._click import exceptions as _click_exc
@@ -41,6 +42,11 @@ class _Group(typer.core.TyperGroup):
             return super().main(args=args, prog_name=prog_name, complete_var=complete_var,
                                 standalone_mode=False, **extra)
         _on_signals(_interrupt)
+        if args is None:   # a real command line: its --wall-time counts from the process's start
+            global _STARTED
+            from workbench.verify.budget import process_started
+
+            _STARTED = process_started()
         try:
             rv = super().main(args=args, prog_name=prog_name, complete_var=complete_var,
                               standalone_mode=False, **extra)
@@ -161,13 +167,9 @@ _JSON_WARNINGS: list[list[Any]] = []
 def _budget_info() -> Optional[dict[str, Any]]:
     """The wall-time budget of the command: seconds, used, and whether it ran out (the work
     then stopped early with status ``wall_time``)."""
-    from workbench.verify.budget import budget_s, elapsed, remaining
+    from workbench.verify.budget import info
 
-    total = budget_s()
-    if total is None:
-        return None
-    return {"budget_s": total, "elapsed_s": round(elapsed() or 0.0, 3),
-            "status": "wall_time" if remaining() <= 0 else "ok"}
+    return info()
 
 
 def _exit_incomplete(reason: Optional[str]) -> None:
@@ -243,9 +245,12 @@ def guarded(fn: Callable[..., Any]) -> Callable[..., Any]:
             _check_limits(kwargs)
             from workbench.verify.budget import wall_time_budget
 
+            import time
+
+            started = time.perf_counter() if _STARTED is None else _STARTED
             if kwargs.get("wall_time") is not None:
-                _preload(fn.__name__)
-            with wall_time_budget(kwargs.get("wall_time")):
+                _preload(fn.__name__)   # inside the budget (started before it), never cut by it
+            with wall_time_budget(kwargs.get("wall_time"), started=started):
                 if not kwargs.get("json_out"):
                     return fn(*args, **kwargs)
                 with warnings.catch_warnings(record=True) as caught:  # filled while fn runs
@@ -257,6 +262,10 @@ def guarded(fn: Callable[..., Any]) -> Callable[..., Any]:
                         _JSON_WARNINGS.pop()
         except typer.Exit:
             raise
+        except BudgetExhausted as exc:
+            if kwargs.get("json_out"):
+                _print_json(exc.to_dict())
+            _exit_incomplete(str(exc))
         except WorkbenchError as exc:
             _echo(f"error: {_first_line(exc)}", err=True)
             raise typer.Exit(exc.exit_code) from None
@@ -274,11 +283,12 @@ def guarded(fn: Callable[..., Any]) -> Callable[..., Any]:
 
 
 def _preload(command: str) -> None:
-    """Start-up before a command's wall-time budget starts: import what the budgeted work uses
-    and load the compiled simulator (a 1 µs run of a fixed PD loop of a unit mass with Coulomb
+    """Start-up of a budgeted command: import what the budgeted work uses and load (or, once,
+    compile) the compiled simulator (a 1 µs run of a fixed PD loop of a unit mass with Coulomb
     friction, built from numbers: no scenario is parsed for it; the kernels and their argument
-    types are those of every one-contact run), so that the budget measures work, not start-up
-    (README "Reliability")."""
+    types are those of every one-contact run). It runs before the budget's deadline is set, so
+    that it is never cut, and counts against the budget, which starts before it: the budget's
+    elapsed time is the command's wall time (README "Reliability")."""
     import numpy as np
 
     import workbench.pipeline  # noqa: F401

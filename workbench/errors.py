@@ -7,6 +7,8 @@ base; here ``except WorkbenchError`` catches every error raised on purpose.)
 ::
 
     WorkbenchError
+    ├── BudgetExhausted                the --wall-time budget ran out before the work it was for
+    │                                  (start-up, synthesis): the CLI prints one line, exits 4
     ├── InputError (ValueError)        bad input: the CLI prints one line and exits 2
     │   ├── PlantError, ScenarioError, ExpressionError      (workbench.models)
     │   ├── NoFiniteSectorBound                             (a law without a finite λ [6.5])
@@ -54,7 +56,7 @@ import re
 from typing import Any
 
 __all__ = [
-    "WorkbenchError", "InputError", "NumericalError", "exit_code", "printable",
+    "WorkbenchError", "InputError", "NumericalError", "BudgetExhausted", "EXIT_INCOMPLETE", "exit_code", "printable",
     "PlantError", "ScenarioError", "ExpressionError", "NoFiniteSectorBound", "GainSetError",
     "CompensatorError", "DataError", "IdentificationError",
     "SweepError", "MapError", "OutputError",
@@ -63,6 +65,8 @@ __all__ = [
 
 #: CLI exit status per branch (0 pass and 1 fail are verdicts; 3 is a bug).
 EXIT_INPUT, EXIT_NUMERICAL, EXIT_INTERNAL = 2, 1, 3
+#: CLI exit status of a result cut short by its wall-time budget (docs/cli.md "incomplete")
+EXIT_INCOMPLETE = 4
 
 
 #: control characters that a terminal interprets (C0 but tab and newline, DEL, C1, and the
@@ -125,6 +129,33 @@ class NumericalError(WorkbenchError, RuntimeError):
     """
 
     exit_code = EXIT_NUMERICAL
+
+
+class BudgetExhausted(WorkbenchError):
+    """The wall-time budget was used up by an uninterruptible phase (the start-up: imports and
+    loading or compiling the simulator; the synthesis: the LMI solves) before the work the
+    phase was for: nothing is reported as a result. The CLI prints ``incomplete: <message>`` and
+    exits 4 (under ``--json`` an object with ``status: "incomplete"``, ``phase``, ``reason`` and
+    ``wall_time``).
+
+    Attributes
+    ----------
+    phase : str
+        The phase that ran out of time (``"start-up"``, ``"synthesis"``).
+    wall_time : dict
+        ``{budget_s, elapsed_s, status: "wall_time"}`` when the phase ended [s].
+    """
+
+    exit_code = EXIT_INCOMPLETE
+
+    def __init__(self, message: object, *, phase: str, wall_time: dict[str, Any] | None = None) -> None:
+        super().__init__(_one_line(message))
+        self.phase = phase
+        self.wall_time = dict(wall_time or {})
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dict: ``status, phase, reason, wall_time``."""
+        return {"status": "incomplete", "phase": self.phase, "reason": str(self), "wall_time": self.wall_time}
 
 
 def exit_code(exc: BaseException) -> int | None:

@@ -872,11 +872,16 @@ def synthesize_and_verify(scenario: str | Scenario, overrides: Mapping[str, floa
     """The main job: synthesise (S5) or take the scenario's fixed gains, then verify
     (``verify``: a function with :func:`run_verification`'s signature replacing it, e.g. the
     sampled-data verdict of ``workbench.rate.verify_sampled`` at a sample rate; ``max_error``: as
-    in :func:`run_verification`)."""
+    in :func:`run_verification`). Under a wall-time budget the uninterruptible phases (the
+    start-up before the call, the synthesis) end with a check: when they used the budget up,
+    :class:`workbench.errors.BudgetExhausted` names the phase and nothing is verified."""
+    from workbench.verify.budget import check_phase
+
     sc = _as_scenario(scenario)
     synthesis = None
     gains = None
     if get_structure(sc.structure).designable:
+        check_phase("start-up", "the synthesis")
         t0 = time.perf_counter()
         note = None
         if decay is None and objective in ("min-gain", "min-noise"):
@@ -898,8 +903,10 @@ def synthesize_and_verify(scenario: str | Scenario, overrides: Mapping[str, floa
         given = [k for k in synthesis["synthesised"] if k in sc.gains]
         if given:
             synthesis["replaced"] = given
+        check_phase("synthesis", "the verification")
     else:
         synthesis = {"source": f"scenario's fixed gains (structure {sc.structure} has no synthesis)"}
+        check_phase("start-up", "the verification")
     report = (verify or run_verification)(sc, overrides, gains=gains, quick=quick, seed=seed,
                                           progress=progress, synthesis=synthesis, max_error=max_error)
     if gains is not None:

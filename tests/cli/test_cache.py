@@ -257,7 +257,7 @@ def _timeless(text: str) -> str:
     runs, cache or not); everything else must match byte for byte."""
     import re
 
-    text = re.sub(r'"([a-z_]+_time_s|elapsed_s|created)": ("[^"]*"|[-0-9.e+]+)', r'"\1": T', text)
+    text = re.sub(r'"([a-z_]+_time_s|elapsed_s|start_up_s|created)": ("[^"]*"|[-0-9.e+]+)', r'"\1": T', text)
     text = re.sub(r"\(solver ([A-Z]+), [0-9.]+ ms\)", r"(solver \1, T ms)", text)
     return re.sub(r" in [0-9.]+ ms", " in T ms", text)
 

@@ -43,6 +43,18 @@ EXTREME_GAINS = {
 }
 
 
+#: the budget-cut part of the fuzz corpus: each budgeted command with --wall-time 0.1
+BUDGET_CUT = {
+    "synthesize-and-verify": ["synthesize-and-verify", ARM],
+    "verify": ["verify", ARM],
+    "simulate": ["simulate", ARM],
+    "orbits": ["orbits", ARM],
+    "bifurcate": ["bifurcate", INEXACT, "--param-name", "Kd", "--from", "0.1", "--to", "0.4"],
+    "tune": ["tune", INEXACT, "--param-name", "Kd", "--from", "0.1", "--to", "0.4"],
+    "chart": ["chart", "thesis-4.5-rotating-arm", "--params", "r,alpha", "--from", "12,1.17", "--to", "19,1.23"],
+}
+
+
 @pytest.fixture(scope="module")
 def runs(gainset_file, tmp_path_factory):
     root = tmp_path_factory.mktemp("limits")
@@ -64,6 +76,8 @@ def runs(gainset_file, tmp_path_factory):
         for cmd in ("simulate", "verify"):
             jobs[f"corpus-{gid}-{cmd}"] = [cmd, ARM, "--gains", f"{gid}.json", "--json", "--wall-time", "3"]
     jobs["corpus-1e300-orbits"] = ["orbits", ARM, "--gains", "1e300.json", "--n-initial", "2", "--wall-time", "3"]
+    for name, args in BUDGET_CUT.items():      # the smallest budget: every one of them is cut
+        jobs[f"budget-{name}"] = [*args, "--wall-time", "0.1", "--json"]
     with ThreadPoolExecutor(max_workers=2) as pool:
         futs = {k: pool.submit(run, a) for k, a in jobs.items()}
         return {k: f.result() for k, f in futs.items()} | {"root": root}
@@ -84,7 +98,10 @@ def test_one_wall_time_budget_for_the_whole_run(runs, cmd):
     data = json.loads(proc.stdout)
     info = data["wall_time"]
     assert info["budget_s"] == BUDGET
-    assert info["elapsed_s"] <= SLACK * BUDGET, info
+    # the budget counts from the process's start; the uninterruptible start-up (imports, loading
+    # the simulator: seconds on a loaded machine) is reported as start_up_s, and the work after it
+    # keeps the budget (tests/reliability/test_round3_budgets.py checks elapsed_s against the clock)
+    assert info["elapsed_s"] - info["start_up_s"] <= SLACK * BUDGET, info
     assert info["status"] == "wall_time", info
     if cmd == "simulate":
         assert data["status"] == "wall_time"
@@ -239,3 +256,22 @@ def test_extreme_gain_sets_never_crash(runs, case):
 def _not_compile_notice(stderr: str) -> list[str]:
     """stderr lines other than the one-off "compiling the simulator" notice of a cold cache."""
     return [ln for ln in stderr.splitlines() if not ln.startswith("compiling the simulator")]
+
+
+@pytest.mark.parametrize("name", sorted(BUDGET_CUT))
+def test_budget_cut_runs_never_crash_nor_read_as_clean(runs, name):
+    """The budget-cut corpus: a command whose 0.1 s budget is used up before its work never exits 3
+    and never gives a clean answer: exit 4 ``incomplete`` or a ``fail`` verdict naming the cut
+    (``simulate``: exit 0 with the trajectory's status ``wall_time``, its documented form)."""
+    proc, elapsed = runs[f"budget-{name}"]
+    assert "internal error" not in proc.stderr and "Traceback" not in proc.stderr, proc.stderr[-1500:]
+    data = json.loads(proc.stdout)
+    assert data["wall_time"]["status"] == "wall_time", data.get("wall_time")
+    if name == "simulate":
+        assert proc.returncode == 0 and data["status"] == "wall_time", (proc.returncode, data.get("status"))
+    elif proc.returncode == 1:
+        assert name in ("verify", "synthesize-and-verify") and data["verdict"] == "fail", proc.stderr[-800:]
+        assert any("wall_time" in r or "incomplete" in r for r in data["reasons"]), data["reasons"]
+    else:
+        assert proc.returncode == 4 and data["status"] == "incomplete", (proc.returncode, proc.stderr[-800:])
+        assert proc.stderr.strip().splitlines()[-1].startswith("incomplete: ")

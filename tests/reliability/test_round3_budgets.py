@@ -248,11 +248,88 @@ SLACK, EXTRA_S = 1.10, 1.5
     (("synthesize-and-verify", ARM), 3.0),
 ], ids=["chart", "bifurcate", "synthesize-and-verify"])
 def test_budget_is_kept(tmp_path, case, budget):
+    """The budget counts from the process's start (``start_up_s`` of it before the work began);
+    when the uninterruptible start-up alone uses it up (a busy machine: seconds of imports),
+    synthesize-and-verify stops right there, exit 4, naming the phase (the time it reports is
+    checked against the clock by the next test)."""
     proc = cli(*case, "--wall-time", f"{budget:g}", "--json", cwd=tmp_path, timeout=400)
     assert proc.returncode in (0, 1, 4), proc.stderr[-1500:]
-    info = json.loads(proc.stdout)["wall_time"]
+    data = json.loads(proc.stdout)
+    info = data["wall_time"]
     assert info["budget_s"] == budget
-    assert info["elapsed_s"] <= SLACK * budget + EXTRA_S, info
+    if data.get("phase") is not None:        # used up by an uninterruptible phase: nothing verified
+        assert case[0] == "synthesize-and-verify" and data["phase"] in ("start-up", "synthesis"), data
+        assert proc.returncode == EXIT_INCOMPLETE and data["status"] == "incomplete"
+    else:
+        # the work after the start-up keeps the budget; the start-up itself (imports, the
+        # simulator's load) is counted in elapsed_s and reported as start_up_s
+        assert 0.0 < info["start_up_s"] <= info["elapsed_s"], info
+        assert info["elapsed_s"] - info["start_up_s"] <= SLACK * budget + EXTRA_S, info
+
+
+def _run_until_json(args, cwd, timeout=400.0):
+    """Run the CLI; return (exit status, the JSON, seconds from the launch until the JSON was
+    complete on stdout: the command's wall time without the interpreter's shutdown)."""
+    import subprocess
+
+    from .conftest import BIN, CLI_ENV
+
+    t0 = time.perf_counter()
+    proc = subprocess.Popen([str(BIN), *args], cwd=cwd, env=CLI_ENV, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    lines = []
+    for line in proc.stdout:                 # the JSON ends with a line "}" (indent 2)
+        lines.append(line)
+        if line.rstrip("\n") == "}":
+            break
+    t_json = time.perf_counter() - t0
+    _out, err = proc.communicate(timeout=timeout)
+    assert lines, err[-1500:]
+    return proc.returncode, json.loads("".join(lines)), t_json, err
+
+
+def test_budget_counts_the_start_up_and_names_the_phase(tmp_path):
+    """``synthesize-and-verify --wall-time 1`` took 2-7 s while reporting ``elapsed_s`` 0.95: the
+    imports and the simulator's load (or cold compile) ran before the budget started. Now the
+    budget counts from the process's start: with the smallest budget (0.1 s, below any start-up:
+    importing cvxpy alone takes longer) the command stops after the start-up, exit 4, status
+    ``incomplete``, the phase named, and the elapsed time it reports is the time the JSON took
+    to arrive (1 s for the process launch and a loaded machine's scheduling)."""
+    rc, data, t_json, err = _run_until_json(["synthesize-and-verify", ARM, "--wall-time", "0.1", "--json"],
+                                            tmp_path)
+    assert rc == EXIT_INCOMPLETE, err[-1500:]
+    assert data["status"] == "incomplete" and data["phase"] == "start-up", data
+    assert "start-up" in data["reason"] and "nothing was done" in data["reason"]
+    assert data["wall_time"]["status"] == "wall_time" and data["wall_time"]["budget_s"] == 0.1
+    assert abs(t_json - data["wall_time"]["elapsed_s"]) <= 1.0, (t_json, data["wall_time"])
+    last = err.strip().splitlines()[-1]
+    assert last.startswith("incomplete: ") and "start-up" in last, err[-800:]
+    assert "Traceback" not in err
+
+
+def test_synthesis_that_uses_the_budget_up_verifies_nothing(monkeypatch):
+    """The LMI solve cannot be interrupted: the deadline is checked when it ends, and a synthesis
+    that used the budget up stops the main job with the phase named (it went on to a verification
+    whose every start was skipped). The solve is made slow by a wrapper sleeping past the budget."""
+    import workbench.pipeline as pipeline
+    from workbench.errors import BudgetExhausted
+    from workbench.verify.budget import wall_time_budget
+
+    real = pipeline.synthesize_gains
+
+    def slow(*args, **kwargs):
+        out = real(*args, **kwargs)
+        time.sleep(0.6)          # past the 0.5 s budget whatever the solve took
+        return out
+
+    monkeypatch.setattr(pipeline, "synthesize_gains", slow)
+    called = []
+    with wall_time_budget(0.5), pytest.raises(BudgetExhausted) as info:
+        pipeline.synthesize_and_verify(ARM, quick=True, verify=lambda *a, **k: called.append(1))
+    assert info.value.phase == "synthesis" and info.value.exit_code == EXIT_INCOMPLETE
+    assert "by the synthesis" in str(info.value) and "before the verification" in str(info.value)
+    assert info.value.wall_time["status"] == "wall_time" and info.value.wall_time["elapsed_s"] >= 0.5
+    assert called == []                       # nothing verified
 
 
 def test_p_contact_verification_cut_by_the_budget_does_not_pass():

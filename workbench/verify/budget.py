@@ -12,6 +12,12 @@ bounds the steps of each compiled chunk by the measured cost of a step and the t
 (:func:`chunk_steps`): a chunk never runs much past the deadline, and the check costs one
 clock read per chunk.
 
+The budget counts what cannot be interrupted as well: the command line starts its budget when
+the process started (:func:`process_started`), so the imports and the loading or compiling of
+the simulator are inside it, and the uninterruptible phases end with :func:`check_phase`, which
+stops the run with :class:`workbench.errors.BudgetExhausted` (naming the phase) when nothing is
+left for the work that follows.
+
 Hand-written: a deadline context is a few lines; no library offers one for plain functions.
 """
 from __future__ import annotations
@@ -19,35 +25,41 @@ from __future__ import annotations
 import contextlib
 import contextvars
 import math
+import os
+import sys
 import time
 from collections.abc import Iterator
 
-__all__ = ["wall_time_budget", "remaining", "expired", "budget_s", "elapsed", "chunk_steps", "used_up", "used_up_before"]
+__all__ = ["wall_time_budget", "process_started", "check_phase", "info", "remaining", "expired", "budget_s", "elapsed", "chunk_steps", "used_up", "used_up_before"]
 
 #: share of a budget given to the interruptible work (simulations, searches, continuations);
 #: the rest is for what follows it (analysing the trajectories, the report, the files)
 WORK_FRACTION = 0.9
 
-_DEADLINE: contextvars.ContextVar[tuple[float, float, float] | None] = contextvars.ContextVar("workbench_deadline",
+#: (deadline, budget [s], start, seconds between the start and the block's entry: the start-up)
+_DEADLINE: contextvars.ContextVar[tuple[float, float, float, float] | None] = contextvars.ContextVar("workbench_deadline",
                                                                                       default=None)
 
 
 @contextlib.contextmanager
-def wall_time_budget(seconds: float | None) -> Iterator[None]:
+def wall_time_budget(seconds: float | None, *, started: float | None = None) -> Iterator[None]:
     """Run the block within ``seconds`` of wall time (``None``: no budget): simulations,
     searches and continuations stop at ``WORK_FRACTION`` of it, leaving the rest for the
-    analysis and the report. A nested budget cannot extend an enclosing one."""
+    analysis and the report. A nested budget cannot extend an enclosing one. ``started``: the
+    ``time.perf_counter()`` reading the budget counts from (default: now; the command line
+    passes :func:`process_started`)."""
     if seconds is None:
         yield
         return
     seconds = float(seconds)
     if not (seconds > 0 and math.isfinite(seconds)):
         raise ValueError(f"wall-time budget: expected a finite number of seconds > 0, got {seconds!r}")
-    now = time.perf_counter()
+    now = time.perf_counter() if started is None else min(float(started), time.perf_counter())
     outer = _DEADLINE.get()
     work = WORK_FRACTION * seconds
     deadline = now + work if outer is None else min(outer[0], now + work)
-    token = _DEADLINE.set((deadline, seconds, now) if outer is None else (deadline, outer[1], outer[2]))
+    token = _DEADLINE.set((deadline, seconds, now, time.perf_counter() - now) if outer is None
+                          else (deadline, outer[1], outer[2], outer[3]))
     try:
         yield
     finally:
@@ -75,6 +87,68 @@ def elapsed() -> float | None:
     """Seconds since the outermost :func:`wall_time_budget` started (``None`` without one)."""
     d = _DEADLINE.get()
     return None if d is None else time.perf_counter() - d[2]
+
+
+def process_started() -> float:
+    """The ``time.perf_counter()`` reading at which this process started (the interpreter's
+    start-up and imports included), read from Linux's ``/proc/self/stat`` (start time in clock
+    ticks since boot) and ``/proc/uptime``; now where they are missing.
+
+    Examples
+    --------
+    >>> 0.0 <= time.perf_counter() - process_started() < 86400.0
+    True
+    """
+    now = time.perf_counter()
+    try:
+        with open("/proc/self/stat", encoding="ascii") as fh:
+            ticks = int(fh.read().rsplit(")", 1)[1].split()[19])   # field 22, after "pid (comm)"
+        with open("/proc/uptime", encoding="ascii") as fh:
+            uptime = float(fh.read().split()[0])
+        age = uptime - ticks / os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError, IndexError, AttributeError):
+        return now
+    return now - age if 0.0 <= age < 86400.0 else now
+
+
+def info() -> dict[str, float | str] | None:
+    """The budget as the JSON outputs report it: ``{budget_s, elapsed_s, start_up_s, status}``
+    (seconds; ``start_up_s`` is the part of ``elapsed_s`` before the budgeted block started: the
+    process's start, imports, loading or compiling the simulator; ``status`` ``wall_time`` when
+    the budget is used up, else ``ok``), ``None`` without a budget."""
+    d = _DEADLINE.get()
+    if d is None:
+        return None
+    return {"budget_s": d[1], "elapsed_s": round(elapsed() or 0.0, 3), "start_up_s": round(d[3], 3),
+            "status": "wall_time" if expired() else "ok"}
+
+
+def _compile_seconds() -> float:
+    """Seconds this process spent compiling the simulator's kernels (0 before the simulator's
+    kernels were imported)."""
+    kernels = sys.modules.get("workbench.verify.simulation._kernels")
+    return float(getattr(kernels, "compile_seconds", lambda: 0.0)())
+
+
+def check_phase(phase: str, before: str) -> None:
+    """End an uninterruptible ``phase`` (``"start-up"``, ``"synthesis"``): when the budget left
+    nothing for what comes next (``before``, e.g. ``"the verification"``), raise
+    :class:`workbench.errors.BudgetExhausted` naming the phase, the seconds used and the seconds
+    spent compiling the simulator; otherwise do nothing (also without a budget).
+
+    Examples
+    --------
+    >>> check_phase("start-up", "the synthesis")          # no budget: nothing to check
+    """
+    if budget_s() is None or not expired():
+        return
+    from workbench.errors import BudgetExhausted
+
+    compiled = _compile_seconds()
+    detail = f", {compiled:.1f} s of it compiling the simulator (once, cached for later runs)" if compiled >= 0.05 else ""
+    raise BudgetExhausted(used_up() + f"by the {phase} after {elapsed():.2f} s{detail}, before {before}: "
+                          f"nothing was {'verified' if 'verif' in before else 'done'}",
+                          phase=phase, wall_time=info())
 
 
 def chunk_steps(left_s: float, seconds_per_step: float, cap: int, floor: int = 256) -> int:

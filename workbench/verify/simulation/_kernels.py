@@ -283,6 +283,7 @@ class _CompileNotice(_nb_event.Listener):
         self.count = 0
         self.t0 = 0.0
         self.name = ""
+        self.total_s = 0.0   # seconds spent compiling workbench kernels in this process
 
     @staticmethod
     def _write(text: str) -> None:
@@ -313,13 +314,22 @@ class _CompileNotice(_nb_event.Listener):
         self.depth -= 1
         if self.depth == 0 and self.name:
             dt = _time.perf_counter() - self.t0
+            self.total_s += dt
             head = "\r" if getattr(_sys.stderr, "isatty", lambda: False)() else ""
             self._write(f"{head}compiling the simulator, once: {self.name} … done in {dt:.1f} s "
                         f"(cached for later runs)\n")
             self.name = ""
 
 
-_nb_event.register("numba:compile", _CompileNotice())
+_COMPILE_NOTICE = _CompileNotice()
+_nb_event.register("numba:compile", _COMPILE_NOTICE)
+
+
+def compile_seconds() -> float:
+    """Seconds this process has spent compiling the workbench's kernels (0.0 on warm runs,
+    which load numba's cache); the wall-time budget names them when they used it up
+    (:func:`workbench.verify.budget.check_phase`)."""
+    return _COMPILE_NOTICE.total_s
 
 
 @njit(**_JIT)
