@@ -142,10 +142,23 @@ class OutputSet:
     """The output files of one command, written all-or-nothing.
 
     :meth:`add` registers a target path and a function that writes the content to a given path;
-    :meth:`commit` checks every target, creates missing folders (the one rule for ``-o`` of every
-    command), has each writer write a temp file next to its target, and only when all of them
-    succeeded renames them into place. On any failure the temp files and the folders it created
-    are removed and :class:`OutputError` names the user's path.
+    :meth:`commit` checks every target, has each writer write a temp file and only when all of
+    them succeeded moves them into place. On any failure the temp files and the folders it
+    created are removed and :class:`OutputError` names the user's path.
+
+    How the set is moved into place (see :meth:`commit`):
+
+    * **into a new folder** (every target below one folder that does not exist yet, such as
+      ``-o results/run1`` on its first run): the files are written into a hidden staging folder
+      next to it (``.run1.XXXX.tmp``), which one ``rename`` makes the folder. The set appears
+      complete or not at all, whatever ends the process (also ``SIGKILL`` or a power cut, which
+      leave at most the hidden staging folder).
+    * **into existing folders** (a second run over an old set, or ``-o .``): one temp file next to
+      each target, then one ``rename`` per file with SIGINT, SIGTERM and SIGHUP held
+      (:func:`signals_held`): an interrupted command leaves the old set or the new one, never a
+      mix, and no temp file. A folder is not replaced as a whole there, because it may hold the
+      user's other files; so a ``SIGKILL`` or a power cut between two renames (microseconds) can
+      leave some files new and some old — each file is still whole.
     """
 
     def __init__(self) -> None:
@@ -158,36 +171,41 @@ class OutputSet:
     def __bool__(self) -> bool:
         return bool(self._items)
 
+    def _new_top(self) -> pathlib.Path | None:
+        """The one missing folder every target lies below (the topmost missing ancestor of each),
+        or ``None`` (some target's folder exists, or they start different new folders)."""
+        tops = set()
+        for path, _ in self._items:
+            missing = [d for d in path.parents if not d.exists()]
+            if not missing:
+                return None
+            tops.add(missing[-1])
+        return tops.pop() if len(tops) == 1 else None
+
     def commit(self) -> list[pathlib.Path]:
         """Write every file, then move them all into place (see the class docstring).
 
         The renames and the clean-up run with SIGINT and SIGTERM blocked (:func:`signals_held`):
-        a signal there is delivered when the set is complete, so an interrupted command leaves
-        the old set or the new one, never a mix, and no temp file. Tests pause a commit with the
+        a signal there is delivered when the set is in place. Tests pause a commit with the
         environment variable ``WORKBENCH_TEST_COMMIT_PAUSE=PHASE:MARKER`` (PHASE ``written``: all
-        temp files written, before the renames; ``renaming``: after the first rename; ``exit``: the
-        CLI's shutdown after the command): the commit creates the file MARKER and sleeps there (up to
-        60 s at ``written``, 2 s otherwise).
+        temp files written, before the renames; ``renaming``: after the first rename of files into
+        existing folders; ``exit``: the CLI's shutdown after the command): the commit creates the
+        file MARKER and sleeps there (up to 60 s at ``written``, 2 s otherwise).
         """
+        for path, _ in self._items:
+            _check_target(path)
+        top = self._new_top()
+        if top is not None:
+            return self._commit_new_folder(top)
         created: list[pathlib.Path] = []
         temps: list[tuple[pathlib.Path, pathlib.Path]] = []
         try:
-            for path, _ in self._items:
-                _check_target(path)
             for path, _ in self._items:
                 created += _make_parents(path)
             for path, write in self._items:
                 tmp = _temp_next_to(path)
                 temps.append((tmp, path))
-                try:
-                    write(tmp)
-                    os.chmod(tmp, file_mode())
-                    size = tmp.stat().st_size
-                except OSError as exc:
-                    raise OutputError(f"{path}: cannot write ({_reason(exc, tmp, path)})") from None
-                if size > MAX_OUTPUT_BYTES:
-                    raise OutputError(f"{path}: {size / 2**20:.0f} MB is above the output-size limit of "
-                                      f"{MAX_OUTPUT_BYTES // 2**20} MB (README \"Reliability\")")
+                _write_checked(write, tmp, path)
             _test_pause("written")
             with signals_held():
                 for k, (tmp, path) in enumerate(temps):
@@ -209,6 +227,55 @@ class OutputSet:
                         pass
             raise
         return [p for p, _ in self._items]
+
+    def _commit_new_folder(self, top: pathlib.Path) -> list[pathlib.Path]:
+        """Write the set into a staging folder next to the new folder ``top``, then rename it."""
+        import shutil
+
+        stage: pathlib.Path | None = None
+        try:
+            try:
+                stage = pathlib.Path(tempfile.mkdtemp(dir=top.parent, prefix=f".{top.name}.", suffix=".tmp"))
+                os.chmod(stage, _dir_mode())         # mkdtemp's 0o700 would become the folder's
+            except OSError as exc:
+                raise OutputError(f"{top}: cannot create the folder ({exc.strerror or exc})") from None
+            for path, write in self._items:
+                staged = stage / path.relative_to(top)
+                staged.parent.mkdir(parents=True, exist_ok=True)
+                _write_checked(write, staged, path)
+            _test_pause("written")
+            with signals_held():
+                try:
+                    os.rename(stage, top)
+                except OSError as exc:
+                    raise OutputError(f"{top}: cannot create the folder ({exc.strerror or exc})") from None
+                stage = None
+        except BaseException:
+            with signals_held():
+                if stage is not None:
+                    shutil.rmtree(stage, ignore_errors=True)
+            raise
+        return [p for p, _ in self._items]
+
+
+def _dir_mode() -> int:
+    """Mode of a newly created folder (0o777 minus the umask)."""
+    file_mode()   # reads the umask once
+    return 0o777 & ~int(_UMASK or 0)
+
+
+def _write_checked(write: Callable[[pathlib.Path], Any], tmp: pathlib.Path, path: pathlib.Path) -> None:
+    """Have ``write`` write ``tmp`` (for the target ``path``), with the mode of a new file, and
+    refuse an output above :data:`MAX_OUTPUT_BYTES`."""
+    try:
+        write(tmp)
+        os.chmod(tmp, file_mode())
+        size = tmp.stat().st_size
+    except OSError as exc:
+        raise OutputError(f"{path}: cannot write ({_reason(exc, tmp, path)})") from None
+    if size > MAX_OUTPUT_BYTES:
+        raise OutputError(f"{path}: {size / 2**20:.0f} MB is above the output-size limit of "
+                          f"{MAX_OUTPUT_BYTES // 2**20} MB (README \"Reliability\")")
 
 
 #: the signals held back while an output set is moved into place or cleaned up
@@ -245,7 +312,9 @@ def signals_held() -> Iterator[None]:
 
 
 def _test_pause(phase: str) -> None:
-    """The test hook of :meth:`OutputSet.commit` (``WORKBENCH_TEST_COMMIT_PAUSE=PHASE:MARKER``)."""
+    """The test hook of :meth:`OutputSet.commit` (``WORKBENCH_TEST_COMMIT_PAUSE=PHASE:MARKER``;
+    also PHASE ``sweep-flush``: a sweep's results file written to its temp file, before the
+    rename)."""
     spec = os.environ.get("WORKBENCH_TEST_COMMIT_PAUSE", "")
     want, _, marker = spec.partition(":")
     if want != phase or not marker:

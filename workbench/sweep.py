@@ -714,11 +714,54 @@ def read_results(path: str | os.PathLike[str]) -> tuple[pa.Table, dict[str, Any]
     return table, info
 
 
+def _temp_of(path: pathlib.Path, pid: int) -> pathlib.Path:
+    """The temp file a sweep of process ``pid`` writes ``path`` through (same folder, hidden)."""
+    return path.with_name(f".{path.name}.{pid}.tmp")
+
+
+def _remove_stale_temps(path: pathlib.Path) -> list[pathlib.Path]:
+    """Remove the temp files of ``path`` left by sweeps whose process is gone (killed by SIGKILL
+    or the machine's end: no handler ran); a temp file of a live process is kept. Only names of
+    :func:`_temp_of`'s pattern are touched. Returns the files removed."""
+    import re
+
+    pattern = re.compile(re.escape(f".{path.name}.") + r"([0-9]+)\.tmp")
+    removed = []
+    try:
+        entries = list(path.parent.iterdir()) if path.parent.is_dir() else []
+    except OSError:
+        return removed
+    for entry in entries:
+        m = pattern.fullmatch(entry.name)
+        if m is None or int(m.group(1)) == os.getpid():
+            continue
+        try:
+            os.kill(int(m.group(1)), 0)
+            continue                     # that sweep is still running
+        except ProcessLookupError:
+            pass
+        except (PermissionError, OverflowError, OSError):
+            continue                     # alive under another user, or not a pid: not ours to judge
+        try:
+            if entry.is_file() and not entry.is_symlink():
+                entry.unlink()
+                removed.append(entry)
+        except OSError:
+            pass
+    return removed
+
+
 class _Store:
-    """Rows collected so far (old file rows + new rows), written atomically."""
+    """Rows collected so far (old file rows + new rows), written atomically: each flush writes a
+    temp file and renames it over the file with SIGINT/SIGTERM/SIGHUP held
+    (:func:`workbench.io.signals_held`), so a signal at any point leaves the previous file or the
+    new one and no temp file; temp files of killed earlier sweeps of the same file are removed
+    when the store opens."""
 
     def __init__(self, path: pathlib.Path | None, schema: pa.Schema, old: pa.Table | None,
                  min_interval_s: float | None) -> None:
+        if path is not None:
+            _remove_stale_temps(path)
         self.path = path
         self.schema = schema
         self.old = old
@@ -763,21 +806,27 @@ class _Store:
         t0 = time.perf_counter()
         table = self.table()
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = self.path.with_name(f".{self.path.name}.{os.getpid()}.tmp")
-        try:
-            try:
-                pq.write_table(table, tmp)
-                os.replace(tmp, self.path)
-            except OSError as exc:   # name the user's path, never the temp file
-                from workbench.errors import OutputError
+        tmp = _temp_of(self.path, os.getpid())
+        from workbench.io import _test_pause, signals_held
 
-                why = (getattr(exc, "strerror", None) or str(exc)).replace(str(tmp), str(self.path))
-                raise OutputError(f"{self.path}: cannot write ({why})") from None
-        except BaseException:
-            if tmp.exists():
-                tmp.unlink()
-            raise
-        self.dirty = False
+        with signals_held():     # a signal is delivered after the rename (or the clean-up)
+            try:
+                try:
+                    pq.write_table(table, tmp)
+                    _test_pause("sweep-flush")
+                    os.replace(tmp, self.path)
+                except OSError as exc:   # name the user's path, never the temp file
+                    from workbench.errors import OutputError
+
+                    why = (getattr(exc, "strerror", None) or str(exc)).replace(str(tmp), str(self.path))
+                    raise OutputError(f"{self.path}: cannot write ({why})") from None
+            except BaseException:
+                try:
+                    tmp.unlink()
+                except OSError:
+                    pass
+                raise
+            self.dirty = False
         self.n_writes += 1
         self.last_write = time.perf_counter()
         self.write_cost = self.last_write - t0

@@ -22,6 +22,7 @@ ARM = "thesis-6.5-rotating-arm"
 
 
 def _run_and_signal(args, cwd: pathlib.Path, phase: str, sig: int, timeout: float = 240.0):
+    """Run the CLI with the pause at PHASE, send ``sig`` there; (exit status, stdout, stderr)."""
     marker = cwd / f".marker-{phase}"
     env = CLI_ENV | {"WORKBENCH_TEST_COMMIT_PAUSE": f"{phase}:{marker}"}
     proc = subprocess.Popen([str(BIN), *args], cwd=cwd, env=env, stdout=subprocess.PIPE,
@@ -91,3 +92,61 @@ def test_sigint_at_exit_is_quiet(tmp_path):
     assert rc == 130
     assert "Exception ignored" not in err and "KeyboardInterrupt" not in err and "Traceback" not in err, err
     assert out.strip().startswith("{") and out.strip().endswith("}")   # the output was complete
+
+
+SWEEP = ["sweep", "thesis-7.5-inexact", "--grid", "Kd=0.1:0.4:6", "--scheduler", "serial", "-q",
+         "-o", "r.parquet"]
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+def test_sweep_signalled_at_its_commit_point_leaves_no_temp(tmp_path, sig):
+    """``sweep`` left ``.r.parquet.PID.tmp`` files: signalled between writing its temp file and the
+    rename, it now finishes the rename (signals held there), keeps the rows, exits 130 and leaves
+    no temp file; ``--resume`` then completes the grid."""
+    import pyarrow.parquet as pq
+
+    rc, out, err = _run_and_signal(SWEEP, tmp_path, "sweep-flush", sig)
+    assert rc == 130, err[-1500:]
+    assert _temps(tmp_path) == []
+    kept = pq.read_table(tmp_path / "r.parquet").num_rows
+    assert 1 <= kept <= 6
+    done = subprocess.run([str(BIN), *SWEEP, "--resume"], cwd=tmp_path, env=CLI_ENV, capture_output=True,
+                          text=True, timeout=240)
+    assert done.returncode == 0, done.stderr[-1500:]
+    assert pq.read_table(tmp_path / "r.parquet").num_rows == 6 and _temps(tmp_path) == []
+
+
+def test_temp_file_of_a_killed_sweep_is_removed_by_the_next(tmp_path):
+    """SIGKILL runs no handler: the temp file of the killed sweep stays. The next sweep of the same
+    file removes it (its process is gone), and keeps a temp file of a live process and any file
+    not of its pattern."""
+    rc, out, err = _run_and_signal(SWEEP, tmp_path, "sweep-flush", signal.SIGKILL)
+    assert rc == -signal.SIGKILL
+    stale = [p for p in _temps(tmp_path) if p.startswith(".r.parquet.")]
+    assert len(stale) == 1, _temps(tmp_path)        # the harness reached the commit point
+    live = tmp_path / f".r.parquet.{os.getpid()}.tmp"  # this test's own process: alive
+    other = tmp_path / ".r.parquet.notes.tmp"          # a user's file
+    live.write_text("x")
+    other.write_text("y")
+    done = subprocess.run([str(BIN), *SWEEP, "--resume"], cwd=tmp_path, env=CLI_ENV, capture_output=True,
+                          text=True, timeout=240)
+    assert done.returncode == 0, done.stderr[-1500:]
+    assert sorted(_temps(tmp_path)) == sorted([live.name, other.name])
+
+
+def test_a_new_output_folder_appears_whole_or_not_at_all_even_on_sigkill(tmp_path):
+    """``-o new/dir`` is written into a hidden staging folder renamed into place in one step: a
+    SIGKILL (no handler runs) with every file written leaves no ``new`` folder — only the hidden
+    staging folder — where the file-by-file scheme left ``new/dir`` holding temp files. The next
+    run writes the complete set."""
+    rc, out, err = _run_and_signal(["synthesize-and-verify", ARM, "-q", "-o", "new/dir"], tmp_path,
+                                   "written", signal.SIGKILL)
+    assert rc == -signal.SIGKILL
+    assert not (tmp_path / "new").exists()
+    staged = [p.name for p in tmp_path.iterdir() if p.name.startswith(".new.")]
+    assert len(staged) == 1 and staged[0].endswith(".tmp"), sorted(p.name for p in tmp_path.iterdir())
+    done = subprocess.run([str(BIN), "synthesize-and-verify", ARM, "-q", "-o", "new/dir"], cwd=tmp_path,
+                          env=CLI_ENV, capture_output=True, text=True, timeout=240)
+    assert done.returncode == 0, done.stderr[-1500:]
+    assert sorted(p.name for p in (tmp_path / "new" / "dir").iterdir()) == [
+        "gains.json", "phase_portrait.png", "report.json", "time_response.png"]
