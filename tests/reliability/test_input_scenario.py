@@ -196,3 +196,40 @@ def test_every_builtin_and_example_loads():
     examples = pathlib.Path(__file__).resolve().parents[2] / "examples"
     for path in sorted(examples.glob("*.toml")):
         assert _load_or_refuse(load_scenario, str(path)) == "loaded", path.name
+
+
+EXAMPLES = pathlib.Path(__file__).resolve().parents[2] / "examples"
+
+
+@pytest.mark.parametrize("example,C,field,value", [
+    # S3, observer by pole placement: C = [[0, 0]] was reported as "gains.L: place failed (at least
+    # one of the requested pole is repeated more than rank(B) times)"
+    ("s3-custom-plant", [[0, 0]], "stage.C", "[[0, 0]]"),
+    ("s5-numeric-plant", [[0, 0]], "arm-numeric.C", "[[0, 0]]"),     # S5: an observable-mode refusal
+    ("s3-custom-plant", [[1, 0], [0, 0]], "stage.C", "[[1, 0], [0, 0]]"),   # one output of two
+])
+def test_a_zero_output_matrix_is_refused_naming_the_field_and_the_value(example, C, field, value):
+    doc = tomllib.loads((EXAMPLES / f"{example}.toml").read_text())
+    doc["plant"]["C"] = C
+    if len(C) > 1:
+        doc["plant"].pop("outputs", None)      # one name per output, or none
+    with pytest.raises(ValueError) as exc:
+        sc = parse_scenario(doc)
+        if sc.synthesised_gains:
+            sc.resolve(partial=True)
+        else:
+            closed_loop(sc.resolve())
+    msg = assert_one_line(exc.value)
+    assert msg.startswith(f"{field}: {value} has the zero row"), msg
+    assert "rank(B)" not in msg and "place failed" not in msg
+
+
+def test_an_unobservable_output_is_refused_as_such():
+    """C = [[0, 1]] (rate only) on the S3 stage: the position is invisible, so no observer gain
+    places the poles; the refusal says so instead of python-control's rank(B) message."""
+    doc = tomllib.loads((EXAMPLES / "s3-custom-plant.toml").read_text())
+    doc["plant"]["C"] = [[0, 1]]
+    with pytest.raises(ValueError) as exc:
+        closed_loop(parse_scenario(doc).resolve())
+    msg = assert_one_line(exc.value)
+    assert msg.startswith("gains.") and "not observable" in msg and "[[0.0, 1.0]]" in msg, msg

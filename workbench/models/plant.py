@@ -291,6 +291,11 @@ class FrictionalPlant:
                 raise PlantError(f"{self.name}.{key}: shape {getattr(self, key).shape}, expected {shape}")
         if self.C.shape[1] != n:
             raise PlantError(f"{self.name}.C: shape {self.C.shape}, expected (m, {n})")
+        for i in range(self.C.shape[0]):
+            if all(e.is_zero is True for e in self.C.row(i)):
+                which = f"output {i + 1} ({self.output_names[i]!r})" if i < len(self.output_names) else f"output {i + 1}"
+                raise PlantError(f"{self.name}.C: {self.C.tolist()} has the zero row {i + 1}: {which} measures "
+                                 f"nothing (the observer reads y = C x); give its measured states")
         if (self.Bf is None) != (self.Ef is None):
             raise PlantError(f"{self.name}: Bf and Ef must be given together")
         if self.Bf is not None:

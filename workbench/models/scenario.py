@@ -333,6 +333,9 @@ def _apply_rule(key: str, rule: GainRule, values: Mapping[str, float], plant: Nu
         if not 0 <= rule.output < C.shape[0]:
             raise ScenarioError(f"gains.{key}.output: {rule.output} is not a measured output index")
         C = C[rule.output:rule.output + 1, :]
+    if observer and np.linalg.matrix_rank(control.obsv(A, C)) < plant.n:
+        raise ScenarioError(f"gains.{key}: {rule.method} cannot set the observer: (C, A) is not observable "
+                            f"with C = {C.tolist()} (a mode of A is invisible in every output)")
     try:
         if rule.method in ("place", "acker"):
             if len(poles) != plant.n:
