@@ -20,7 +20,7 @@ UV_VERSION := 0.13.15
 UV_COMPILE = $(BIN)/uv pip compile pyproject.toml --quiet --python-version 3.11 \
 	--exclude-newer $(LOCK_DATE) --annotation-style line
 
-.PHONY: demo test test-all bench docs install install-dev install-docs lock clean
+.PHONY: demo test test-all bench hostile-report docs install install-dev install-docs lock clean
 
 $(STAMP): pyproject.toml requirements.lock
 	@test -x $(BIN)/python || { echo "== creating the virtual environment $(VENV) ($(PY) -m venv)"; \
@@ -60,6 +60,11 @@ test-all: $(DEV_STAMP)
 # Times whole commands in fresh processes and writes benchmarks/RESULTS.md.
 bench: $(DEV_STAMP)
 	$(BIN)/python -m benchmarks.run
+
+# The hostile cases of the reliability suite: the classes of fault tried and their counts
+# (collected, not run).
+hostile-report: $(DEV_STAMP)
+	$(BIN)/python -m tests.reliability.hostile_report
 
 # The documentation site (Sphinx + myst-nb + numpydoc) -> build/docs/html/index.html; the notebooks
 # run in quick mode. Any warning fails (a notebook error, a broken cross-reference).

@@ -17,9 +17,12 @@ ROOT = pathlib.Path(__file__).resolve().parents[2]
 
 #: class of hostile input or fault → pattern of the test names that try it
 CLASSES: dict[str, str] = {
+    "results cut by the wall-time budget (incomplete, kept, start-up and synthesis counted)":
+        r"budget|cut_by|incomplete|start_up|synthesis_that|stiff|horizon",
+    "zero or unobservable output matrices": r"zero_output|unobservable",
     "damaged or unusable numba cache (.nbi/.nbc, no folder, ulimit -f)": r"numba",
     "damaged or special cache entries (FIFO, /dev/zero, huge, user files)": r"special_or_huge|fifo_entry|pruning|cache",
-    "lost Dask workers and schedulers": r"lost_cluster",
+    "lost Dask workers and schedulers (retried, or a clear error)": r"lost_cluster|lost_worker",
     "sweep resume from partial or duplicated files": r"resume",
     "huge integers in gain sets and scenarios": r"digit|huge_integers",
     "terminal control sequences in user text": r"control_seq|markup",
@@ -28,7 +31,7 @@ CLASSES: dict[str, str] = {
     "gain-set fuzzing and malformed gain sets": r"gainset|gain_set",
     "scenario fuzzing and malformed scenarios": r"scenario|state_name|p_contact|prefixed",
     "expressions": r"expression",
-    "signals, atomic outputs, paths": r"atomic|interrupt|signal|path|output",
+    "signals, killed processes, atomic output sets, paths": r"atomic|interrupt|signal|sigkill|killed|path|output",
     "numerical extremes and determinism": r"numeric|determin|zeno|limit|json_values|propert",
     "comparison without compensation": r"without_compensation",
     "unclear messages": r"unclear|quiet",

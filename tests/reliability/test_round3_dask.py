@@ -80,3 +80,44 @@ def test_a_lost_cluster_stops_the_sweep_with_exit_1_and_keeps_the_rows(tmp_path,
             if p is not None and p.poll() is None:
                 p.kill()
                 p.wait(10)
+
+
+@pytest.mark.slow   # ~70 s on a loaded 2-core machine: a scheduler, two workers, 12 verifications
+def test_a_lost_worker_is_retried_and_the_sweep_completes(tmp_path):
+    """One of two workers killed (SIGKILL, no nanny to restart it) once the sweep has written its
+    first rows: the batches it held run again on the other worker, the sweep ends with exit 0 and
+    every point has its row, none an error (what the lost worker held is not lost)."""
+    import pyarrow.parquet as pq
+
+    port = _free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    sched = _start("scheduler", "--port", str(port), "--no-dashboard", cwd=tmp_path)
+    workers: list[subprocess.Popen] = []
+    try:
+        time.sleep(2)
+        workers = [_start("worker", address, "--no-nanny", "--nthreads", "1", "--no-dashboard", cwd=tmp_path)
+                   for _ in range(2)]
+        out = tmp_path / "r.parquet"
+        n = 12
+        sweep = subprocess.Popen([str(BIN), "sweep", ARM, "--grid", f"k=90:100:{n}", "--task", "verify",
+                                  "--scheduler", address, "-o", str(out), "-q"], cwd=tmp_path,
+                                 env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        _wait_for_rows(out, sweep, timeout=120)
+        rows_at_kill = pq.read_table(out).num_rows
+        workers[0].send_signal(signal.SIGKILL)
+        try:
+            _, err = sweep.communicate(timeout=180)
+        except subprocess.TimeoutExpired:
+            sweep.kill()
+            pytest.fail("sweep still running 180 s after one of its two workers was killed")
+        assert sweep.returncode == 0, err[-2000:]
+        table = pq.read_table(out)
+        assert rows_at_kill < n and table.num_rows == n, (rows_at_kill, table.num_rows)
+        verdicts = table.column("verdict").to_pylist()
+        assert "error" not in verdicts, [e for e in table.column("error").to_pylist() if e]
+        assert sorted(table.column("index").to_pylist()) == list(range(n))
+    finally:
+        for p in (*workers, sched):
+            if p is not None and p.poll() is None:
+                p.kill()
+                p.wait(10)
