@@ -243,9 +243,9 @@ def guarded(fn: Callable[..., Any]) -> Callable[..., Any]:
 
         try:
             _check_limits(kwargs)
-            from workbench.verify.budget import wall_time_budget
-
             import time
+
+            from workbench.verify.budget import wall_time_budget
 
             started = time.perf_counter() if _STARTED is None else _STARTED
             if kwargs.get("wall_time") is not None:
