@@ -16,12 +16,13 @@ from typing import Any, Optional
 import typer
 import typer.core
 
-from workbench.errors import InputError, WorkbenchError, printable
+from workbench.errors import EXIT_INCOMPLETE, BudgetExhausted, InputError, WorkbenchError, printable
 from workbench.synthesis.defaults import DEFAULT_OBJECTIVE
 
 EXIT_PASS, EXIT_FAIL, EXIT_INPUT = 0, 1, 2
-#: a result cut short by its wall-time budget (docs/cli.md): its JSON has status "incomplete"
-EXIT_INCOMPLETE = 4
+#: a real command line (set by the app's main): its wall-time budget starts at the process's start,
+#: so that imports and the simulator's compile count; otherwise when the command starts
+_COMMAND_LINE = False
 
 try:  # typer >= 0.20 vendors click as typer._click
     from typer._click import exceptions as _click_exc
@@ -40,6 +41,9 @@ class _Group(typer.core.TyperGroup):
             return super().main(args=args, prog_name=prog_name, complete_var=complete_var,
                                 standalone_mode=False, **extra)
         _on_signals(_interrupt)
+        if args is None:   # a real command line: its --wall-time counts from the process's start
+            global _COMMAND_LINE
+            _COMMAND_LINE = True
         try:
             rv = super().main(args=args, prog_name=prog_name, complete_var=complete_var,
                               standalone_mode=False, **extra)
@@ -235,11 +239,16 @@ def guarded(fn: Callable[..., Any]) -> Callable[..., Any]:
 
         try:
             _check_limits(kwargs)
+            import time
+
             from workbench.pipeline import wall_time_budget
 
+            from workbench.pipeline import process_started
+
+            started = process_started() if _COMMAND_LINE else time.perf_counter()
             if kwargs.get("wall_time") is not None:
-                _preload(fn.__name__)
-            with wall_time_budget(kwargs.get("wall_time")):
+                _preload(fn.__name__)   # inside the budget (started before it), never cut by it
+            with wall_time_budget(kwargs.get("wall_time"), started=started):
                 if not kwargs.get("json_out"):
                     return fn(*args, **kwargs)
                 with warnings.catch_warnings(record=True) as caught:  # filled while fn runs
@@ -251,6 +260,10 @@ def guarded(fn: Callable[..., Any]) -> Callable[..., Any]:
                         _JSON_WARNINGS.pop()
         except typer.Exit:
             raise
+        except BudgetExhausted as exc:
+            if kwargs.get("json_out"):
+                _print_json(exc.to_dict())
+            _exit_incomplete(str(exc))
         except WorkbenchError as exc:
             _echo(f"error: {_first_line(exc)}", err=True)
             raise typer.Exit(exc.exit_code) from None
@@ -268,8 +281,10 @@ def guarded(fn: Callable[..., Any]) -> Callable[..., Any]:
 
 
 def _preload(command: str) -> None:
-    """Start-up before a command's wall-time budget starts (:func:`workbench.pipeline.preload`),
-    so that the budget measures work, not start-up (README "Reliability")."""
+    """Start-up of a budgeted command (:func:`workbench.pipeline.preload`): imports and the
+    compiled simulator loaded (or, once, compiled). It runs before the budget's deadline is set, so
+    that it is never cut, and counts against the budget, which starts before it: the budget's
+    elapsed time is the command's wall time (README "Reliability")."""
     from workbench.pipeline import preload
 
     preload(command)

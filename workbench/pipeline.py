@@ -47,7 +47,7 @@ __all__ = ["Verdict", "SearchOutcome", "VerificationReport", "TrajectoryVerdict"
            "linear_stability_range", "search_box", "structure_checks",
            "load", "resolve", "describe", "law_in_words", "plant_listing", "scenario_listing", "SimulateSetup",
            "with_gain_set", "simulate_setup", "SimulationResult", "SIMULATE_METHODS", "simulate_scenario", "check_trajectory_size", "budget_info",
-           "wall_time_budget", "preload"]
+           "wall_time_budget", "process_started", "preload"]
 
 def __getattr__(name: str) -> Any:
     if name == "SearchOutcome":   # the search's outcome counters, without importing the search up front
@@ -929,11 +929,16 @@ def synthesize_and_verify(scenario: str | Scenario, overrides: Mapping[str, floa
     """The main job: synthesise (S5) or take the scenario's fixed gains, then verify
     (``verify``: a function with :func:`run_verification`'s signature replacing it, e.g. the
     sampled-data verdict of ``workbench.rate.verify_sampled`` at a sample rate; ``max_error``: as
-    in :func:`run_verification`)."""
+    in :func:`run_verification`). Under a wall-time budget the uninterruptible phases (the
+    start-up before the call, the synthesis) end with a check: when they used the budget up,
+    :class:`workbench.errors.BudgetExhausted` names the phase and nothing is verified."""
+    from workbench.verify.budget import check_phase
+
     sc = _as_scenario(scenario)
     synthesis = None
     gains = None
     if get_structure(sc.structure).designable:
+        check_phase("start-up", "the synthesis")
         t0 = time.perf_counter()
         note = None
         if decay is None and objective in ("min-gain", "min-noise"):
@@ -955,8 +960,10 @@ def synthesize_and_verify(scenario: str | Scenario, overrides: Mapping[str, floa
         given = [k for k in synthesis["synthesised"] if k in sc.gains]
         if given:
             synthesis["replaced"] = given
+        check_phase("synthesis", "the verification")
     else:
         synthesis = {"source": f"scenario's fixed gains (structure {sc.structure} has no synthesis)"}
+        check_phase("start-up", "the verification")
     report = (verify or run_verification)(sc, overrides, gains=gains, quick=quick, seed=seed,
                                           progress=progress, synthesis=synthesis, max_error=max_error)
     if gains is not None:
@@ -1375,24 +1382,29 @@ def check_trajectory_size(path: Any, tr: Any) -> None:
 
 
 def budget_info() -> dict[str, Any] | None:
-    """The wall-time budget of the running command (:mod:`workbench.verify.budget`): seconds,
-    used, and whether it ran out (``status`` ``wall_time``: the work then stopped early); None
-    without a budget."""
-    from workbench.verify.budget import budget_s, elapsed, remaining
+    """The wall-time budget of the running command as the JSON outputs report it
+    (:func:`workbench.verify.budget.info`: ``budget_s``, ``elapsed_s``, ``start_up_s``, ``status``
+    ``wall_time`` when the work stopped early); None without a budget."""
+    from workbench.verify.budget import info
 
-    total = budget_s()
-    if total is None:
-        return None
-    return {"budget_s": total, "elapsed_s": round(elapsed() or 0.0, 3),
-            "status": "wall_time" if remaining() <= 0 else "ok"}
+    return info()
 
 
-def wall_time_budget(seconds: float | None) -> Any:
+def process_started() -> float:
+    """The ``time.perf_counter()`` reading at which this process started
+    (:func:`workbench.verify.budget.process_started`), where a command line's budget starts."""
+    from workbench.verify.budget import process_started as started
+
+    return started()
+
+
+def wall_time_budget(seconds: float | None, *, started: float | None = None) -> Any:
     """The context of a wall-time budget of ``seconds`` [s] for every simulation, search and
-    continuation inside it (:func:`workbench.verify.budget.wall_time_budget`)."""
+    continuation inside it, counted from ``started`` (a ``time.perf_counter`` value; default:
+    now) (:func:`workbench.verify.budget.wall_time_budget`)."""
     from workbench.verify.budget import wall_time_budget as budget
 
-    return budget(seconds)
+    return budget(seconds, started=started)
 
 
 def _state_vector(name: str, value: Any, n: int) -> np.ndarray:
@@ -1488,10 +1500,10 @@ def simulate_scenario(scenario: str, params: Any = None, gains: Any = None, *, t
 
 
 def preload(command: str) -> None:
-    """Start-up before a command's wall-time budget starts: import what the budgeted work of
-    ``command`` (the CLI's command function name) uses and load the compiled simulator
-    (:func:`workbench.verify.simulation.simulator.warm_up`), so that the budget measures work,
-    not start-up."""
+    """Start-up of a budgeted command: import what the budgeted work of ``command`` (the CLI's
+    command function name) uses and load (or, once, compile) the compiled simulator
+    (:func:`workbench.verify.simulation.simulator.warm_up`). Run before the budget's deadline is
+    set, so that it is never cut; the budget counts it (``wall_time.start_up_s``)."""
     from workbench.verify.simulation.simulator import warm_up
 
     if command != "simulate":
