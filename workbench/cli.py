@@ -241,9 +241,7 @@ def guarded(fn: Callable[..., Any]) -> Callable[..., Any]:
             _check_limits(kwargs)
             import time
 
-            from workbench.pipeline import wall_time_budget
-
-            from workbench.pipeline import process_started
+            from workbench.pipeline import process_started, wall_time_budget
 
             started = process_started() if _COMMAND_LINE else time.perf_counter()
             if kwargs.get("wall_time") is not None:
