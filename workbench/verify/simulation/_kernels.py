@@ -1110,9 +1110,10 @@ def handle_event(gid, t, y, fm, cm, sens, P, E_t, E_kind, E_z, E_from, E_to, n_e
             nrm[i] = P[nz + VC, i]
         F, _ = forces(z, STICK, cm0, P)
         new = -1
-        if F > hi + tol:
+        side = rest_side(F, lo, hi, tol)
+        if side > 0:
             new = SLIP_POS
-        elif F < lo - tol:
+        elif side < 0:
             new = SLIP_NEG
         elif P[rs, SC_REPULSIVE] == 0.0:
             new = STICK
@@ -1156,14 +1157,9 @@ def handle_event(gid, t, y, fm, cm, sens, P, E_t, E_kind, E_z, E_from, E_to, n_e
                 tmp = np.empty(nz)
                 field(z, fm0, cm0, P, tmp)
                 wdot = 0.0
-                anorm = 1.0
                 for i in range(nz):
                     wdot += P[nz + VG, i] * tmp[i]
-                    row = 0.0
-                    for j in range(nz):
-                        row += abs(P[i, j])
-                    anorm = max(anorm, row)
-                if abs(wdot) <= P[rs, SC_WTOL] * anorm:
+                if rests_on_surface(wdot, P[rs, SC_WTOL], rest_scale(P, nz)):
                     new = COMP_ZERO
                 else:
                     new = COMP_NEG if cm0 == COMP_POS else COMP_POS
@@ -1200,9 +1196,10 @@ def handle_event(gid, t, y, fm, cm, sens, P, E_t, E_kind, E_z, E_from, E_to, n_e
                            E_from, E_to, n_ev)
         if cm != cm0 and (fm0 == STICK or fm0 == REST_REPULSIVE):
             F, _ = forces(z, fm0, cm, P)
-            if F > hi + tol or F < lo - tol:
+            side = rest_side(F, lo, hi, tol)
+            if side != 0:
                 code1 = 10 * fm0 + cm
-                fm = SLIP_POS if F > hi + tol else SLIP_NEG
+                fm = SLIP_POS if side > 0 else SLIP_NEG
                 n_ev = _record(t, EV_STICK_TO_SLIP, z, code1, 10 * fm + cm, E_t, E_kind, E_z,
                                E_from, E_to, n_ev)
     if sens is not None and sens and (fm != fm0 or cm != cm0):
@@ -1344,12 +1341,30 @@ def initial_step(y, k1, fm, cm, sens, P, W, rtol, atol, hmax, work, k2):
     return min(100.0 * h0, h1, hmax)
 
 
-@njit(**_JIT)
-def _locate(j, ta, tb, pc, fm, cm, P, gbuf):
-    """Root of guard j on the dense output in (ta, tb] (φ(ta) ≤ 0 < φ(tb)); Illinois method.
-    Returns θ at the root's right side (φ > 0, within ~1e-15 in θ)."""
-    fa = _guard1(j, pc, ta, fm, cm, P, gbuf)
-    fb = _guard1(j, pc, tb, fm, cm, P, gbuf)
+# =============================================================================================
+# rules of the event loop shared with the p-contact kernel (_kernels_multi): one home each
+# =============================================================================================
+@njit(**_JIT_INLINE)
+def illinois(g, args, ta, tb):
+    """Root of a guard on the dense output of one step: the θ in (ta, tb] where
+    φ(θ) = ``g(θ, args)`` turns positive, given φ(ta) ≤ 0 < φ(tb).
+
+    Regula falsi with the Illinois modification (the retained end's value is halved when the same
+    end moves twice), the trial point kept 1e−3 of the bracket inside it so that the bracket
+    shrinks on both sides; at most 200 iterations or until the bracket is 8.9e−16·max(1, |tb|)
+    wide.  Returns the end on the φ > 0 side, so the located state has left the old mode.
+    ``g`` is a compiled function of (θ, args) (``args`` a tuple); every guard of both kernels is
+    located by this one function.
+
+    Examples
+    --------
+    >>> from numba import njit
+    >>> g = njit(lambda th, a: th - a[0])
+    >>> abs(illinois(g, (0.3,), 0.0, 1.0) - 0.3) < 1e-15
+    True
+    """
+    fa = g(ta, args)
+    fb = g(tb, args)
     side = 0
     for _ in range(200):
         if tb - ta <= 8.9e-16 * max(1.0, abs(tb)):
@@ -1358,15 +1373,14 @@ def _locate(j, ta, tb, pc, fm, cm, P, gbuf):
             tm = tb - fb * (tb - ta) / (fb - fa)
         else:
             tm = 0.5 * (ta + tb)
+        w = tb - ta
         if not (ta < tm < tb):
             tm = 0.5 * (ta + tb)
-        # keep the bracket shrinking on both sides
-        w = tb - ta
         if tm - ta < 1e-3 * w:
             tm = ta + 1e-3 * w
         elif tb - tm < 1e-3 * w:
             tm = tb - 1e-3 * w
-        fmv = _guard1(j, pc, tm, fm, cm, P, gbuf)
+        fmv = g(tm, args)
         if fmv > 0.0:
             tb = tm
             fb = fmv
@@ -1380,6 +1394,119 @@ def _locate(j, ta, tb, pc, fm, cm, P, gbuf):
                 fb *= 0.5
             side = -1
     return tb
+
+
+@njit(**_JIT_INLINE)
+def first_hit(gv):
+    """Index of the first positive guard value (the guard that fires), −1 if none."""
+    for j in range(gv.shape[0]):
+        if gv[j] > 0.0:
+            return j
+    return -1
+
+
+# outcomes of :func:`step_control`
+STEP_ACCEPT, STEP_REJECT, STEP_NONFINITE = 0, 1, 2
+
+
+@njit(**_JIT_INLINE)
+def step_bounds(t, h, t_end):
+    """The step-size rule before a step from t: ``(h, last, hmin, status)``.
+
+    A NaN step size (from a non-finite field at the start) stops the run with ST_NONFINITE,
+    never a spin; the step is cut to end exactly at t_end (``last``); a step below
+    hmin = 32 ε·max(1, |t|) that is not the last one stops with ST_STEP_UNDERFLOW; otherwise the
+    status is ST_CONTINUE."""
+    hmin = 32.0 * 2.2e-16 * max(1.0, abs(t))
+    if h != h:
+        return h, False, hmin, ST_NONFINITE
+    last = False
+    if h >= t_end - t:
+        h = t_end - t
+        last = True
+    if h < hmin and not last:
+        return h, last, hmin, ST_STEP_UNDERFLOW
+    return h, last, hmin, ST_CONTINUE
+
+
+@njit(**_JIT_INLINE)
+def step_control(err, h, hmin, hmax):
+    """The step-size rule after a step of size h with error norm err: ``(outcome, h, hnew)``.
+
+    A non-finite error (a NaN/inf field in a stage) retries with h/4 (STEP_REJECT) until h falls
+    below hmin (STEP_NONFINITE: the run stops); err > 1 retries with h·max(0.2, 0.9 err^−1/5);
+    otherwise the step is accepted (STEP_ACCEPT) and hnew = min(h·min(10, max(0.2,
+    0.9 err^−1/5)), hmax) is the next proposal (10·h when err = 0)."""
+    if not np.isfinite(err):
+        h *= 0.25
+        if h < hmin:
+            return STEP_NONFINITE, h, h
+        return STEP_REJECT, h, h
+    if err > 1.0:
+        return STEP_REJECT, h * max(0.2, 0.9 * err ** -0.2), h
+    if err == 0.0:
+        fac = 10.0
+    else:
+        fac = min(10.0, max(0.2, 0.9 * err ** -0.2))
+    return STEP_ACCEPT, h, min(h * fac, hmax)
+
+
+@njit(**_JIT_INLINE)
+def step_after_event(hnew, h):
+    """The first step after an event inside a step of size h: at most that step (the growth hnew
+    was earned by the old mode's field; proposing it for the new one was rejected on ~95 % of
+    the first steps after an event), at least 1e−3·h."""
+    return max(min(hnew, h), 1e-3 * h)
+
+
+@njit(**_JIT_INLINE)
+def zeno_tick(ring, pos, t, zeno_dt):
+    """Enter the handled event number ``pos`` at time t into the ring of the last ZENO_RING event
+    times (``ring[:ZENO_RING]``); True when these ZENO_RING events all lie within zeno_dt of t:
+    an accumulation (Zeno / chattering)."""
+    ring[pos % ZENO_RING] = t
+    return pos + 1 >= ZENO_RING and t - ring[(pos + 1) % ZENO_RING] <= zeno_dt
+
+
+@njit(**_JIT_INLINE)
+def zeno_may_resolve(t, t_last, zeno_dt):
+    """One resolution per accumulation: a new accumulation within 1000 Zeno windows of the last
+    resolution (at t_last) stops the run instead."""
+    return t - t_last > 1e3 * zeno_dt
+
+
+@njit(**_JIT_INLINE)
+def rest_side(F, lo, hi, tol):
+    """Where an equivalent (holding) force F lies against the rest interval [lo, hi] widened by
+    tol: +1 above (F > hi + tol), −1 below (F < lo − tol), 0 within.  The arrival rule of both
+    kernels (a unit reaching its surface rests iff 0) and the Zeno resolution (tol = tolZ)."""
+    if F > hi + tol:
+        return 1
+    if F < lo - tol:
+        return -1
+    return 0
+
+
+@njit(**_JIT_INLINE)
+def rests_on_surface(rdot, band, scale):
+    """The rest rule on a surface r·z = 0 whose unit's value does not enter ṙ·z (a compensation
+    with g·d = 0): the state rests there to the integration accuracy when |ṙ·z| ≤ band·scale,
+    with band what one accepted step may err in r·z and scale = max(1, ‖A‖∞) (r·z would need
+    longer than the loop's fastest time scale 1/‖A‖∞ to leave the band); the value is then held
+    at clip(h·z) [6.11] instead of flipping on integration noise."""
+    return abs(rdot) <= band * scale
+
+
+@njit(**_JIT)
+def rest_scale(A, n):
+    """max(1, ‖A[:n, :n]‖∞): the scale of :func:`rests_on_surface`."""
+    anorm = 1.0
+    for i in range(n):
+        row = 0.0
+        for j in range(n):
+            row += abs(A[i, j])
+        anorm = max(anorm, row)
+    return anorm
 
 
 @njit(**_JIT_INLINE)
@@ -1388,42 +1515,29 @@ def _quart(c0, c1, c2, c3, c4, th):
     return c0 + th * (c1 + t1 * (c2 + th * (c3 + t1 * c4)))
 
 
+@njit(**_JIT)
+def _guard_lin(th, a):
+    """The linear guard sg·q(θ) − off of the scalar quartic q = (c0..c4): a = (c0, …, c4, sg, off)."""
+    return a[5] * _quart(a[0], a[1], a[2], a[3], a[4], th) - a[6]
+
+
+@njit(**_JIT)
+def _guard_pc(th, a):
+    """Guard j of mode (fm, cm) on the projected quartics pc: a = (j, pc, fm, cm, P, gbuf)."""
+    return _guard1(a[0], a[1], th, a[2], a[3], a[4], a[5])
+
+
+@njit(**_JIT_INLINE)
+def _locate(j, ta, tb, pc, fm, cm, P, gbuf):
+    """:func:`illinois` on guard j of mode (fm, cm) (φ(ta) ≤ 0 < φ(tb))."""
+    return illinois(_guard_pc, (j, pc, fm, cm, P, gbuf), ta, tb)
+
+
 @njit(**_JIT_INLINE)
 def _locate_lin(c0, c1, c2, c3, c4, sg, off, ta, tb):
-    """Root of the linear guard φ(θ) = sg·q(θ) − off (q the quartic c0..c4) in (ta, tb] with
-    φ(ta) ≤ 0 < φ(tb); Illinois iteration, returns θ on the φ > 0 side.  Scalar-only fast path
-    of :func:`_locate` for the guards G_V and G_W."""
-    fa = sg * _quart(c0, c1, c2, c3, c4, ta) - off
-    fb = sg * _quart(c0, c1, c2, c3, c4, tb) - off
-    side = 0
-    for _ in range(200):
-        if tb - ta <= 8.9e-16 * max(1.0, abs(tb)):
-            break
-        if fb != fa:
-            tm = tb - fb * (tb - ta) / (fb - fa)
-        else:
-            tm = 0.5 * (ta + tb)
-        w = tb - ta
-        if not (ta < tm < tb):
-            tm = 0.5 * (ta + tb)
-        if tm - ta < 1e-3 * w:
-            tm = ta + 1e-3 * w
-        elif tb - tm < 1e-3 * w:
-            tm = tb - 1e-3 * w
-        fmv = sg * _quart(c0, c1, c2, c3, c4, tm) - off
-        if fmv > 0.0:
-            tb = tm
-            fb = fmv
-            if side == 1:
-                fa *= 0.5
-            side = 1
-        else:
-            ta = tm
-            fa = fmv
-            if side == -1:
-                fb *= 0.5
-            side = -1
-    return tb
+    """:func:`illinois` on the linear guard φ(θ) = sg·q(θ) − off (q the quartic c0..c4): the
+    scalar fast path for the guards G_V and G_W."""
+    return illinois(_guard_lin, (c0, c1, c2, c3, c4, sg, off), ta, tb)
 
 
 # =============================================================================================
@@ -1515,44 +1629,22 @@ def run_chunk_p(P, y, st, ist, ring, t_end, rtol, atol, sens, store_every, max_s
             # start of a chunk): a zero-length event.  After an ordinary step the guards were
             # checked at its end (θ = 1).
             guards(y, fm, cm, P, gv)
-            for j in range(NG):
-                if gv[j] > 0.0:
-                    gid = j
-                    break
+            gid = first_hit(gv)
             check_start = False
         if gid < 0:
-            hmin = 32.0 * 2.2e-16 * max(1.0, abs(t))
-            if h != h:
-                # a NaN step size (from a non-finite field at the start): stop, never spin
-                status = ST_NONFINITE
-                break
-            last = False
-            if h >= t_end - t:
-                h = t_end - t
-                last = True
-            if h < hmin and not last:
-                status = ST_STEP_UNDERFLOW
+            h, last, hmin, status = step_bounds(t, h, t_end)
+            if status != ST_CONTINUE:
                 break
             dp_step(y, k1, h, fm, cm, sens, P, W, k2, k3, k4, k5, k6, k7, yt, yn, ev)
             steps += 1
             ist[I_NSTEP] += 1
-            err = _err_norm(y, yn, ev, h, rtol, atol)
-            if not np.isfinite(err):
+            outcome, h, hnew = step_control(_err_norm(y, yn, ev, h, rtol, atol), h, hmin, hmax)
+            if outcome != STEP_ACCEPT:
                 ist[I_NREJ] += 1
-                h *= 0.25
-                if h < hmin:
+                if outcome == STEP_NONFINITE:
                     status = ST_NONFINITE
                     break
                 continue
-            if err > 1.0:
-                ist[I_NREJ] += 1
-                h *= max(0.2, 0.9 * err ** -0.2)
-                continue
-            if err == 0.0:
-                fac = 10.0
-            else:
-                fac = min(10.0, max(0.2, 0.9 * err ** -0.2))
-            hnew = min(h * fac, hmax)
             if exact:
                 # event detection on the dense output (samples at θ = 1/4, 1/2, 3/4, 1 of the
                 # guards, evaluated from the scalar quartics of the projections)
@@ -1629,11 +1721,7 @@ def run_chunk_p(P, y, st, ist, ring, t_end, rtol, atol, sens, store_every, max_s
             t = t + theta_e * h
             if t > t_end:
                 t = t_end
-            # the next step starts in another mode: at most the step that reached the event (the
-            # growth hnew was earned by the old mode's field; proposing it for the new one was
-            # rejected on ~95 % of the first steps after an event, ~1.4 rejections per event in
-            # the default design's search)
-            h = max(min(hnew, h), 1e-3 * h)
+            h = step_after_event(hnew, h)
             rhs(y, fm, cm, sens, P, k1, W)
         # ---- handle the event gid at (t, y) -------------------------------------------
         code_old = 10 * fm + cm
@@ -1644,19 +1732,16 @@ def run_chunk_p(P, y, st, ist, ring, t_end, rtol, atol, sens, store_every, max_s
         ist[I_NEV] += n_e - n_before
         # Zeno / chattering guard: too many handled events within zeno_dt
         pos = ist[I_RING]
-        ring[pos % ZENO_RING] = t
         ist[I_RING] = pos + 1
-        if pos + 1 >= ZENO_RING and t - ring[(pos + 1) % ZENO_RING] <= zeno_dt:
+        if zeno_tick(ring, pos, t, zeno_dt):
             resolved = False
-            # one resolution per accumulation: a new accumulation right after a resolution
-            # (within 1000 zeno windows) stops the run
-            if ist[I_ZATT] == 0 or t - st[2] > 1e3 * zeno_dt:
+            if ist[I_ZATT] == 0 or zeno_may_resolve(t, st[2], zeno_dt):
                 ist[I_ZATT] = 1
                 st[2] = t
                 if gid == G_V or gid == G_FHI or gid == G_FLO:
                     _project(y, P, VB, VC, P[rs, SC_CB])
                     F, _ = forces(y, STICK, cm, P)
-                    if P[rs, SC_LO] - P[rs, SC_TOLZ] <= F <= P[rs, SC_HI] + P[rs, SC_TOLZ]:
+                    if F == F and rest_side(F, P[rs, SC_LO], P[rs, SC_HI], P[rs, SC_TOLZ]) == 0:
                         fm_new = STICK
                         if P[rs, SC_REPULSIVE] != 0.0 and P[rs, SC_LO] + P[rs, SC_TOLF] < F \
                                 < P[rs, SC_HI] - P[rs, SC_TOLF]:

@@ -69,7 +69,11 @@ step 5.6 → 2.1 µs on the S3 arm as a p = 1 loop, ``benchmarks/bench_multi.py`
 
 Reused from :mod:`workbench.verify.simulation._kernels` by import (one home per formula): the friction
 branches ``branch_g``/``branch_slope``, the Dormand–Prince coefficients, the dense output
-``dense_coeffs``/``dense_eval`` and the error norm.  Hand-written here (no library does it): the
+``dense_coeffs``/``dense_eval``, the error norm and the rules of the event loop both kernels
+share — the root finder ``illinois``, the step-size and NaN rule (``step_bounds``,
+``step_control``, ``step_after_event``), the Zeno ring (``zeno_tick``, ``zeno_may_resolve``), the
+arrival rule on a rest interval (``rest_side``) and the rest rule on a surface
+(``rests_on_surface``).  Hand-written here (no library does it): the
 unit field, the joint stick solve, the enumeration and the event loop.
 """
 from __future__ import annotations
@@ -622,8 +626,7 @@ def _consistent(z, trial, A, R, Bc, Hr, RA, RB, LW, UP, kset, k, W):
         u = kset[a]
         m = trial[u]
         if m == HELD:
-            tol = UP[u, UP_TOLF]
-            if phi[u] > UP[u, UP_HI] + tol or phi[u] < UP[u, UP_LO] - tol:
+            if K.rest_side(phi[u], UP[u, UP_LO], UP[u, UP_HI], UP[u, UP_TOLF]) != 0:
                 return False
         else:
             acc = 0.0
@@ -674,9 +677,10 @@ def decide(z, modes, kset, k, forbid, A, R, Bc, Hr, RA, RB, LW, UP, out, W):
     phi = W[0]
     for a in range(k):
         u = kset[a]
-        if phi[u] > UP[u, UP_HI] + UP[u, UP_TOLF]:
+        side = K.rest_side(phi[u], UP[u, UP_LO], UP[u, UP_HI], UP[u, UP_TOLF])
+        if side > 0:
             out[u] = POS
-        elif phi[u] < UP[u, UP_LO] - UP[u, UP_TOLF]:
+        elif side < 0:
             out[u] = NEG
         elif u == forbid:
             out[u] = POS if phi[u] >= 0.5 * (UP[u, UP_HI] + UP[u, UP_LO]) else NEG
@@ -780,28 +784,16 @@ def _guard_at(j, rc, th, modes, P, zt, gb, W, idx):
 
 
 @njit(**_JIT)
+def _guard_dense(th, a):
+    """Guard j of ``modes`` on the dense output rc at θ: a = (j, rc, modes, P, zt, gb, W, idx)."""
+    return _guard_at(a[0], a[1], th, a[2], a[3], a[4], a[5], a[6], a[7])
+
+
+@njit(**_JIT)
 def _root(j, ta, tb, rc, modes, P, zt, gb, W, idx):
     """θ of the first sign change of guard j in (ta, tb] (φ(ta) ≤ 0 < φ(tb)) on the dense output:
-    regula falsi with the Illinois modification, bracket kept shrinking; returns the φ > 0 end."""
-    fa = _guard_at(j, rc, ta, modes, P, zt, gb, W, idx)
-    fb = _guard_at(j, rc, tb, modes, P, zt, gb, W, idx)
-    last = 0
-    it = 0
-    while tb - ta > 8.9e-16 * max(1.0, abs(tb)) and it < 200:
-        it += 1
-        width = tb - ta
-        tm = 0.5 * (ta + tb) if fb == fa else tb - fb * width / (fb - fa)
-        tm = min(max(tm, ta + 1e-3 * width), tb - 1e-3 * width)
-        fm_ = _guard_at(j, rc, tm, modes, P, zt, gb, W, idx)
-        if fm_ > 0.0:
-            tb, fb = tm, fm_
-            fa = 0.5 * fa if last == 1 else fa
-            last = 1
-        else:
-            ta, fa = tm, fm_
-            fb = 0.5 * fb if last == -1 else fb
-            last = -1
-    return tb
+    the 1-contact kernel's root finder :func:`~._kernels.illinois`."""
+    return K.illinois(_guard_dense, (j, rc, modes, P, zt, gb, W, idx), ta, tb)
 
 
 @njit(**_JIT)
@@ -857,7 +849,7 @@ def handle(gid, t, y, modes, sens, A, R, Bc, Hr, RA, RB, LW, UP, GS, E_t, E_kind
         wdot = 0.0
         for i in range(nz):
             wdot += R[u, i] * zdot[i]
-        if abs(wdot) <= UP[u, UP_WTOL] * GS[GS_WREST]:
+        if K.rests_on_surface(wdot, UP[u, UP_WTOL], GS[GS_WREST]):
             new[u] = HELD
         else:
             new[u] = NEG if modes[u] == POS else POS
@@ -941,11 +933,6 @@ def handle(gid, t, y, modes, sens, A, R, Bc, Hr, RA, RB, LW, UP, GS, E_t, E_kind
 
 
 @njit(**_JIT)
-def _err(y0, y1, ev, h, rtol, atol):
-    return K._err_norm(y0, y1, ev, h, rtol, atol)
-
-
-@njit(**_JIT)
 def _detect(rc, modes, P, zt, gv, gb, W, idx):
     """(guard, θ) of the earliest event of the step on its dense output rc, or (−1, 0): the
     guards are sampled at θ = 1/4, 1/2, 3/4, 1 and every guard that turned positive in the first
@@ -956,7 +943,7 @@ def _detect(rc, modes, P, zt, gv, gb, W, idx):
         th = 0.25 * q
         K.dense_eval(rc, th, nz, zt)
         guards_p(zt, modes, P, gv, W, idx)
-        if _first_hit(gv) < 0:
+        if K.first_hit(gv) < 0:
             th_prev = th
             continue
         hits = gv.copy()
@@ -969,15 +956,6 @@ def _detect(rc, modes, P, zt, gv, gb, W, idx):
                     best, gid = thj, j
         return gid, best
     return -1, 0.0
-
-
-@njit(**_JIT)
-def _first_hit(gv):
-    """Index of the first positive guard value, −1 if none."""
-    for j in range(gv.shape[0]):
-        if gv[j] > 0.0:
-            return j
-    return -1
 
 
 @njit(**_JIT)
@@ -1048,36 +1026,22 @@ def run_chunk(P, y, modes, st, ist, ring, zt_last, t_end, rtol,
         if exact and check_start:
             # a guard violated at the start of the step (after an event): zero-length event
             guards_p(y, modes, P, gv, W, idx)
-            gid = _first_hit(gv)
+            gid = K.first_hit(gv)
             check_start = False
         if gid < 0:
-            if h != h:
-                # a NaN step size (from a non-finite field): stop, never spin
-                status = K.ST_NONFINITE
-                break
-            hmin = 32.0 * 2.2e-16 * max(1.0, abs(t))
-            last = h >= t_end - t
-            h = min(h, t_end - t)
-            if h < hmin and not last:
-                status = K.ST_STEP_UNDERFLOW
+            h, last, hmin, status = K.step_bounds(t, h, t_end)
+            if status != K.ST_CONTINUE:
                 break
             dp_stages(y, Kst, h, modes, sens, P, yt, yn, ev, W, idx)
             steps += 1
             ist[2] += 1
-            err = _err(y, yn, ev, h, rtol, atol)
-            if not np.isfinite(err):
+            outcome, h, hnew = K.step_control(K._err_norm(y, yn, ev, h, rtol, atol), h, hmin, hmax)
+            if outcome != K.STEP_ACCEPT:
                 ist[3] += 1
-                h *= 0.25
-                if h < hmin:
+                if outcome == K.STEP_NONFINITE:
                     status = K.ST_NONFINITE
                     break
                 continue
-            if err > 1.0:
-                ist[3] += 1
-                h *= max(0.2, 0.9 * err ** -0.2)
-                continue
-            fac = 10.0 if err == 0.0 else min(10.0, max(0.2, 0.9 * err ** -0.2))
-            hnew = min(h * fac, hmax)
             if exact:
                 K.dense_coeffs(y, yn, Kst[0], Kst[2], Kst[3], Kst[4], Kst[5], Kst[6], h, rc, nz)
                 gid, theta = _detect(rc, modes, P, zt, gv, gb, W, idx)
@@ -1102,9 +1066,7 @@ def run_chunk(P, y, modes, st, ist, ring, zt_last, t_end, rtol,
             for i in range(ny):
                 y[i] = yt[i]
             t = min(t + theta * h, t_end)
-            # the next step starts in another mode: at most the step that reached the event (the
-            # old mode's growth hnew, as in the 1-contact kernel, was mostly rejected)
-            h = max(min(hnew, h), 1e-3 * h)
+            h = K.step_after_event(hnew, h)
             rhs_p(y, modes, sens, P, Kst[0], W, idx)
         # ---- the event gid at (t, y) ----------------------------------------------------
         u = gid // 2
@@ -1115,11 +1077,10 @@ def run_chunk(P, y, modes, st, ist, ring, zt_last, t_end, rtol,
         ist[0] += n_e - n_before
         # per unit Zeno guard
         pos = int(ring[u, ZENO_RING])
-        ring[u, pos % ZENO_RING] = t
         ring[u, ZENO_RING] = pos + 1
-        if pos + 1 >= ZENO_RING and t - ring[u, (pos + 1) % ZENO_RING] <= zeno_dt:
+        if K.zeno_tick(ring[u], pos, t, zeno_dt):
             resolved = False
-            if t - zt_last[u] > 1e3 * zeno_dt:
+            if K.zeno_may_resolve(t, zt_last[u], zeno_dt):
                 zt_last[u] = t
                 trial = modes.copy()
                 trial[u] = HELD
@@ -1129,8 +1090,8 @@ def run_chunk(P, y, modes, st, ist, ring, zt_last, t_end, rtol,
                     project(ytry, held, R, Bc, RB)
                     _no_limits(W, U)
                     ok = _values_w(ytry, trial, A, R, Bc, Hr, RA, RB, LW, UP, W)
-                    ok = ok and (UP[u, UP_LO] - UP[u, UP_TOLZ] <= W[0, u]
-                                 <= UP[u, UP_HI] + UP[u, UP_TOLZ])
+                    ok = ok and W[0, u] == W[0, u] and K.rest_side(
+                        W[0, u], UP[u, UP_LO], UP[u, UP_HI], UP[u, UP_TOLZ]) == 0
                     if ok:
                         for i in range(nz):
                             y[i] = ytry[i]
