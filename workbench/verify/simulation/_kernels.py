@@ -17,6 +17,14 @@ the hot path — the field of the common modes (``rhs_slip``, ``rhs_reg``), 6 ti
 the detection of the linear guards on scalar quartics — is written flat with scalar helpers only.
 :func:`run_chunk` / :func:`initial_modes` take the unpacked arrays (they pack on every call).
 
+The rules of the event loop that do not depend on the number of contacts live here once and
+are used by the p-contact kernel (``_kernels_multi``) too: the event detection on the dense output
+(:func:`detect`) and its root finder (:func:`illinois`), the step-size and NaN rule
+(:func:`step_bounds`, :func:`step_control`, :func:`step_after_event`), the Zeno ring
+(:func:`zeno_tick`, :func:`zeno_may_resolve`), the arrival rule on a rest interval
+(:func:`rest_side`) and the rest rule on a surface whose value does not enter its own rate
+(:func:`rests_on_surface`).
+
 Tolerances of the event logic (all in the scalar table): ``tolF`` = max(100·rtol, 1e−12)·max|bound|
 for the arrival decisions (arrival within tolF of a bound is tangential: rest; leaving stick is
 decided by the exact inequality, :func:`rest_margins`), ``vtol`` (≈ 1e−3·atol)
@@ -1397,6 +1405,32 @@ def illinois(g, args, ta, tb):
 
 
 @njit(**_JIT_INLINE)
+def detect(gall, gone, args, gv):
+    """(guard, θ) of the earliest event on the dense output of one step, or (−1, 0.0).
+
+    The guards are sampled by ``gall(θ, args, gv)`` (all of them into gv) at θ = 1/4, 1/2, 3/4,
+    1; at the first sample where one is positive, every positive guard j is located by
+    :func:`illinois` on ``gone(θ, (j, args))`` in that quarter, and the earliest root wins.
+    Both kernels detect their events by this one function (their guard evaluations differ)."""
+    th_prev = 0.0
+    for q in range(1, 5):
+        th = 0.25 * q
+        gall(th, args, gv)
+        if first_hit(gv) >= 0:
+            best = 2.0
+            gid = -1
+            for j in range(gv.shape[0]):
+                if gv[j] > 0.0:
+                    thj = illinois(gone, (j, args), th_prev, th)
+                    if thj < best:
+                        best = thj
+                        gid = j
+            return gid, best
+        th_prev = th
+    return -1, 0.0
+
+
+@njit(**_JIT_INLINE)
 def first_hit(gv):
     """Index of the first positive guard value (the guard that fires), −1 if none."""
     for j in range(gv.shape[0]):
@@ -1522,15 +1556,17 @@ def _guard_lin(th, a):
 
 
 @njit(**_JIT)
+def _guards_pc(th, a, gv):
+    """All guards of mode (fm, cm) on the projected quartics pc into gv:
+    a = (pc, fm, cm, P, gbuf)."""
+    guards_at(a[0], th, a[1], a[2], a[3], gv)
+
+
+@njit(**_JIT)
 def _guard_pc(th, a):
-    """Guard j of mode (fm, cm) on the projected quartics pc: a = (j, pc, fm, cm, P, gbuf)."""
-    return _guard1(a[0], a[1], th, a[2], a[3], a[4], a[5])
-
-
-@njit(**_JIT_INLINE)
-def _locate(j, ta, tb, pc, fm, cm, P, gbuf):
-    """:func:`illinois` on guard j of mode (fm, cm) (φ(ta) ≤ 0 < φ(tb))."""
-    return illinois(_guard_pc, (j, pc, fm, cm, P, gbuf), ta, tb)
+    """Guard j of mode (fm, cm) on the projected quartics pc: a = (j, (pc, fm, cm, P, gbuf))."""
+    b = a[1]
+    return _guard1(a[0], b[0], th, b[1], b[2], b[3], b[4])
 
 
 @njit(**_JIT_INLINE)
@@ -1678,24 +1714,7 @@ def run_chunk_p(P, y, st, ist, ring, t_end, rtol, atol, sens, store_every, max_s
                             break
                         th_prev = th
                 else:
-                    for q in range(1, 5):
-                        th = 0.25 * q
-                        guards_at(pc, th, fm, cm, P, gv)
-                        hit = False
-                        for j in range(NG):
-                            if gv[j] > 0.0:
-                                hit = True
-                        if hit:
-                            best = 2.0
-                            for j in range(NG):
-                                if gv[j] > 0.0:
-                                    thj = _locate(j, th_prev, th, pc, fm, cm, P, gbuf)
-                                    if thj < best:
-                                        best = thj
-                                        gid = j
-                            theta_e = best
-                            break
-                        th_prev = th
+                    gid, theta_e = detect(_guards_pc, _guard_pc, (pc, fm, cm, P, gbuf), gv)
             if gid < 0:
                 t = t_end if last else t + h
                 for i in range(ny):

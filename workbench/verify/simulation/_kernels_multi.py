@@ -784,16 +784,19 @@ def _guard_at(j, rc, th, modes, P, zt, gb, W, idx):
 
 
 @njit(**_JIT)
-def _guard_dense(th, a):
-    """Guard j of ``modes`` on the dense output rc at θ: a = (j, rc, modes, P, zt, gb, W, idx)."""
-    return _guard_at(a[0], a[1], th, a[2], a[3], a[4], a[5], a[6], a[7])
+def _guards_dense(th, a, gv):
+    """All guards of ``modes`` on the dense output rc at θ into gv:
+    a = (rc, modes, P, zt, gb, W, idx)."""
+    nz = int(a[2][-1, NGS])
+    K.dense_eval(a[0], th, nz, a[3])
+    guards_p(a[3], a[1], a[2], gv, a[5], a[6])
 
 
 @njit(**_JIT)
-def _root(j, ta, tb, rc, modes, P, zt, gb, W, idx):
-    """θ of the first sign change of guard j in (ta, tb] (φ(ta) ≤ 0 < φ(tb)) on the dense output:
-    the 1-contact kernel's root finder :func:`~._kernels.illinois`."""
-    return K.illinois(_guard_dense, (j, rc, modes, P, zt, gb, W, idx), ta, tb)
+def _guard_dense(th, a):
+    """Guard j of ``modes`` on the dense output rc at θ: a = (j, (rc, modes, P, zt, gb, W, idx))."""
+    b = a[1]
+    return _guard_at(a[0], b[0], th, b[1], b[2], b[3], b[4], b[5], b[6])
 
 
 @njit(**_JIT)
@@ -935,27 +938,8 @@ def handle(gid, t, y, modes, sens, A, R, Bc, Hr, RA, RB, LW, UP, GS, E_t, E_kind
 @njit(**_JIT)
 def _detect(rc, modes, P, zt, gv, gb, W, idx):
     """(guard, θ) of the earliest event of the step on its dense output rc, or (−1, 0): the
-    guards are sampled at θ = 1/4, 1/2, 3/4, 1 and every guard that turned positive in the first
-    such interval is located by :func:`_root`."""
-    nz = int(P[-1, NGS])
-    th_prev = 0.0
-    for q in range(1, 5):
-        th = 0.25 * q
-        K.dense_eval(rc, th, nz, zt)
-        guards_p(zt, modes, P, gv, W, idx)
-        if K.first_hit(gv) < 0:
-            th_prev = th
-            continue
-        hits = gv.copy()
-        best = 2.0
-        gid = -1
-        for j in range(hits.shape[0]):
-            if hits[j] > 0.0:
-                thj = _root(j, th_prev, th, rc, modes, P, zt, gb, W, idx)
-                if thj < best:
-                    best, gid = thj, j
-        return gid, best
-    return -1, 0.0
+    1-contact kernel's detection :func:`~._kernels.detect` on the unit guards."""
+    return K.detect(_guards_dense, _guard_dense, (rc, modes, P, zt, gb, W, idx), gv)
 
 
 @njit(**_JIT)

@@ -892,13 +892,20 @@ def _kernel_args(loop: ClosedLoop, rtol: float, atol: float, z_scale: float) -> 
     return (loop.packed(method=K.METHOD_EXACT, rtol=rtol, atol=atol, z_scale=z_scale),)
 
 
+def _rest_band(lo: Any, hi: Any, rtol: float) -> Any:
+    """Margin inside a stick interval [lo, hi] (scalars or arrays) that a sticking force must
+    keep for the sample-rest tests: the kernels' force tolerance max(100·rtol, 1e−12) plus
+    1e−9, relative to max(|lo|, |hi|)."""
+    return (max(100.0 * rtol, 1e-12) + 1e-9) * np.maximum(np.maximum(np.abs(lo), np.abs(hi)),
+                                                           1e-300)
+
+
 def _rest_params(loop: ClosedLoop, rtol: float) -> tuple:
     """(A, b, c, c·b, lo, hi, tol) of the rest test :func:`_one_contact_rest_test`."""
     Ap, bp, cpl = loop.A, loop.b, loop.c
     cb = float(cpl @ bp)
     lo_st, hi_st = loop.stick_interval()[:2]
-    tol_st = (max(100.0 * rtol, 1e-12) + 1e-9) * max(abs(lo_st), abs(hi_st), 1e-300)
-    return Ap, bp, cpl, cb, float(lo_st), float(hi_st), float(tol_st)
+    return Ap, bp, cpl, cb, float(lo_st), float(hi_st), float(_rest_band(lo_st, hi_st, rtol))
 
 
 def _one_contact_rest_test(loop: ClosedLoop, rtol: float):
@@ -920,7 +927,39 @@ def _one_contact_rest_test(loop: ClosedLoop, rtol: float):
     return rests
 
 
-class _KernelEngine:
+class _ChunkEngine:
+    """What both compiled plant engines share: :meth:`advance` resumes the compiled event loop
+    chunk by chunk up to the next sample instant.  A subclass gives the loop's state arrays
+    (``_st``: time, step size; ``_started``: where the ist flag "segment start stored" lives) and
+    one chunk (:meth:`_chunk`)."""
+
+    _st: np.ndarray
+    _ist: np.ndarray
+    _started: int
+
+    @property
+    def t(self) -> float:
+        return float(self._st[0])
+
+    def _chunk(self, t1: float, pts: list, evs: list) -> int:   # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def advance(self, t1: float):
+        """Integrate to t1; returns (status, [(T, Z, F, M)], [(t, kind, z, from, to, contact)])."""
+        self._ist[self._started] = 0       # store the segment start (after the input update)
+        if self._st[1] < 1e-6 * (t1 - self._st[0]):
+            # a step that just reached the previous sample instant can leave a tiny carried
+            # step size; 0 makes the kernel re-estimate it
+            self._st[1] = 0.0
+        pts: list = []
+        evs: list = []
+        while True:
+            status = self._chunk(t1, pts, evs)
+            if status != K.ST_CONTINUE:
+                return int(status), pts, evs
+
+
+class _KernelEngine(_ChunkEngine):
     """Resumes the compiled kernel K.run_chunk_p between samples (the call simulate() makes, with
     preallocated buffers)."""
 
@@ -950,15 +989,12 @@ class _KernelEngine:
         self.E_z = np.empty((ce, nz))
         self.E_from = np.empty(ce, dtype=np.int64)
         self.E_to = np.empty(ce, dtype=np.int64)
+        self._st, self._ist, self._started = self.st, self.ist, K.I_STARTED
 
     @property
     def code(self) -> int:
         """Plant mode code 10·fm (no compensation digit)."""
         return 10 * int(self.ist[K.I_FM])
-
-    @property
-    def t(self) -> float:
-        return float(self.st[0])
 
     def set_input(self, u: np.ndarray) -> None:
         self.y[self.nz - 1] = u[0]
@@ -970,27 +1006,18 @@ class _KernelEngine:
         """The plant rests (checked by the caller): only time advances."""
         self.st[0] = t1
 
-    def advance(self, t1: float):
-        """Integrate to t1; returns (status, [(T, Z, F, M)], [(t, kind, z, from, to, contact)])."""
-        self.ist[K.I_STARTED] = 0          # store the segment start (after the input update)
-        if self.st[1] < 1e-6 * (t1 - self.st[0]):
-            # a step that just reached the previous sample instant can leave a tiny carried
-            # step size; 0 makes the kernel re-estimate it (initial_step)
-            self.st[1] = 0.0
-        pts, evs = [], []
-        while True:
-            status, n_p, n_e = K.run_chunk_p(
-                *self.args, self.y, self.st, self.ist, self.ring,
-                t1, self.rtol, self.atol, None, 1 << 40, 20_000, self.max_events,
-                self.zeno_dt, self.hmax, self.T_out, self.Z_out, self.F_out, self.M_out,
-                self.E_t, self.E_kind, self.E_z, self.E_from, self.E_to)
-            pts.append((self.T_out[:n_p].copy(), self.Z_out[:n_p].copy(),
-                        self.F_out[:n_p].copy(), self.M_out[:n_p].copy()))
-            for i in range(n_e):
-                evs.append((float(self.E_t[i]), int(self.E_kind[i]), self.E_z[i].copy(),
-                            int(self.E_from[i]), int(self.E_to[i]), 0))
-            if status != K.ST_CONTINUE:
-                return int(status), pts, evs
+    def _chunk(self, t1: float, pts: list, evs: list) -> int:
+        status, n_p, n_e = K.run_chunk_p(
+            *self.args, self.y, self.st, self.ist, self.ring,
+            t1, self.rtol, self.atol, None, 1 << 40, 20_000, self.max_events,
+            self.zeno_dt, self.hmax, self.T_out, self.Z_out, self.F_out, self.M_out,
+            self.E_t, self.E_kind, self.E_z, self.E_from, self.E_to)
+        pts.append((self.T_out[:n_p].copy(), self.Z_out[:n_p].copy(),
+                    self.F_out[:n_p].copy(), self.M_out[:n_p].copy()))
+        for i in range(n_e):
+            evs.append((float(self.E_t[i]), int(self.E_kind[i]), self.E_z[i].copy(),
+                        int(self.E_from[i]), int(self.E_to[i]), 0))
+        return status
 
 
 class _SimulateEngine:
@@ -1037,7 +1064,7 @@ class _SimulateEngine:
         return status, [(np.array(tr.t), np.array(tr.z), np.array(tr.zdot), np.array(tr.modes))], evs
 
 
-class _MultiEngine:
+class _MultiEngine(_ChunkEngine):
     """p contacts (or several held inputs): resumes a
     :class:`~workbench.verify.simulation.multi.MultiRun` of the plant loop between samples."""
 
@@ -1057,12 +1084,12 @@ class _MultiEngine:
         self._fil = np.flatnonzero(UP[:, KM.UP_TYPE] == KM.FIL)
         lo, hi = UP[:, KM.UP_LO], UP[:, KM.UP_HI]
         self._lo, self._hi = lo, hi
-        self._tol = (max(100.0 * rtol, 1e-12) + 1e-9) * np.maximum(np.maximum(np.abs(lo),
-                                                                              np.abs(hi)), 1e-300)
+        self._tol = _rest_band(lo, hi, rtol)
         U = UP.shape[0]
         self._W = np.zeros((U + 4, max(U, loop.nz, 1)))
         self._idx = np.empty(U, dtype=np.int64)
         self._f = np.empty(loop.nz)
+        self._st, self._ist, self._started = self.run.st, self.run.ist, 1
 
     @property
     def y(self) -> np.ndarray:
@@ -1095,19 +1122,12 @@ class _MultiEngine:
     def skip_to(self, t1: float) -> None:
         self.run.skip_to(t1)
 
-    def advance(self, t1: float):
-        run = self.run
-        run.ist[1] = 0                     # store the segment start (after the input update)
-        if run.st[1] < 1e-6 * (t1 - run.st[0]):
-            run.st[1] = 0.0                # re-estimate a tiny carried step (see _KernelEngine)
-        pts, evs = [], []
-        while True:
-            status, P, E = run.chunk(t1)
-            pts.append(P)
-            for et, ek, ez, ef, eto, eu in zip(*E):
-                evs.append((float(et), int(ek), ez, int(ef), int(eto), int(eu)))
-            if status != K.ST_CONTINUE:
-                return status, pts, evs
+    def _chunk(self, t1: float, pts: list, evs: list) -> int:
+        status, P, E = self.run.chunk(t1)
+        pts.append(P)
+        for et, ek, ez, ef, eto, eu in zip(*E):
+            evs.append((float(et), int(ek), ez, int(ef), int(eto), int(eu)))
+        return status
 
 
 def _plant_digits(code: Any, p: int) -> Any:
