@@ -784,15 +784,6 @@ def _guard_at(j, rc, th, modes, P, zt, gb, W, idx):
 
 
 @njit(**_JIT)
-def _guards_dense(th, a, gv):
-    """All guards of ``modes`` on the dense output rc at θ into gv:
-    a = (rc, modes, P, zt, gb, W, idx)."""
-    nz = int(a[2][-1, NGS])
-    K.dense_eval(a[0], th, nz, a[3])
-    guards_p(a[3], a[1], a[2], gv, a[5], a[6])
-
-
-@njit(**_JIT)
 def _guard_dense(th, a):
     """Guard j of ``modes`` on the dense output rc at θ: a = (j, (rc, modes, P, zt, gb, W, idx))."""
     b = a[1]
@@ -937,9 +928,28 @@ def handle(gid, t, y, modes, sens, A, R, Bc, Hr, RA, RB, LW, UP, GS, E_t, E_kind
 
 @njit(**_JIT)
 def _detect(rc, modes, P, zt, gv, gb, W, idx):
-    """(guard, θ) of the earliest event of the step on its dense output rc, or (−1, 0): the
-    1-contact kernel's detection :func:`~._kernels.detect` on the unit guards."""
-    return K.detect(_guards_dense, _guard_dense, (rc, modes, P, zt, gb, W, idx), gv)
+    """(guard, θ) of the earliest event of the step on its dense output rc, or (−1, 0): the rule
+    of :func:`~._kernels.detect` with the sampling of the unit guards written out (it runs at
+    every step, and passing the seven work arrays through a function argument four times per
+    step costs reference counting on each), the fired guards located by
+    :func:`~._kernels.illinois`."""
+    nz = int(P[-1, NGS])
+    th_prev = 0.0
+    for q in range(1, 5):
+        th = 0.25 * q
+        K.dense_eval(rc, th, nz, zt)
+        guards_p(zt, modes, P, gv, W, idx)
+        if K.first_hit(gv) >= 0:
+            best = 2.0
+            gid = -1
+            for j in range(gv.shape[0]):
+                if gv[j] > 0.0:
+                    thj = K.illinois(_guard_dense, (j, (rc, modes, P, zt, gb, W, idx)), th_prev, th)
+                    if thj < best:
+                        best, gid = thj, j
+            return gid, best
+        th_prev = th
+    return -1, 0.0
 
 
 @njit(**_JIT)
