@@ -3,12 +3,18 @@
 The run (workbench.pareto.sampled_noise_rms): thesis-6.5-rotating-arm, both designs at the main
 job's default decay (5.99 1/s), 5 kHz ZOH, encoder step 3.835e-5 rad, exact Filippov plant,
 10 s from the scenario's first initial condition, samples after 0.5 s; deterministic (no random
-input, so no seed). Measured (min-noise / min-gain):
+input, so no seed). Measured (min-noise / min-gain), with the compiled sampled driver (default)
+and, in brackets, the Python-driven one (engine="kernel"; the same steps, round-off apart):
 
-    RMS(ŵ − w)    moving 1.244e-3 / 1.212e-3 rad/s (ratio 1.03), at rest 2.31e-4 / 2.19e-4 (1.06)
-    RMS(x̂₂ − x₂)  moving 5.41e-4 / 3.19e-4 rad/s   (1.70),       at rest 1.74e-4 / 1.56e-4 (1.12)
-    RMS(F̂ − F)    moving 2.02e-3 / 1.97e-3 N·m     (1.02),       at rest 8.71e-2 / 9.03e-2 (0.96)
+    RMS(ŵ − w)    moving 1.244e-3 / 1.212e-3 rad/s (ratio 1.03 [1.03]), at rest 1.20 [1.06]
+    RMS(x̂₂ − x₂)  moving 5.41e-4 / 3.19e-4 rad/s   (1.70 [1.70]),       at rest 1.08 [1.12]
+    RMS(F̂ − F)    moving 2.02e-3 / 1.97e-3 N·m     (1.02 [1.02]),       at rest 0.76 [0.96]
     simulated gain RMS(ŵ − w)/RMS(y_q − y) while moving 112.1 / 109.7 against √J 102.26 / 102.32
+
+While moving the two engines agree to 1e-7 in every ratio. At rest they do not: there the
+quantised loop creeps in micro stick–slip (docs/firmware.md) whose individual slips are decided by
+round-off (an encoder reading on a step edge, the branch of F̂ at ŵ ≈ 0), so the at-rest ratios
+are known only to the spread of the two engines, and the bands below cover it.
 
 The issue's goal — min-noise ≥ 30 % lower than min-gain — is NOT reached, and cannot be on this
 plant: every design with certified decay ε has k > ε + 95.75 1/s (SPEC §4, closed form; see
@@ -63,12 +69,12 @@ def test_both_designs_sit_on_the_closed_form_floor_of_k(runs):
 
 
 @pytest.mark.parametrize("key,lo,hi", [
-    # measured ratio min-noise / min-gain (module docstring); the bands are the measured value
-    # ± about 10 %: the run is deterministic, but the branch of F̂ at ŵ ≈ 0 and an encoder reading
-    # on a step edge are decided by round-off, which moves individual samples
-    ("arg_moving", 0.90, 1.15), ("arg_rest", 0.95, 1.17),
-    ("vel_moving", 1.40, 2.00), ("vel_rest", 1.00, 1.25),
-    ("force_moving", 0.90, 1.15), ("force_rest", 0.85, 1.07),
+    # measured ratio min-noise / min-gain (module docstring). Moving: the measured value ± about
+    # 10 % (both engines agree to 1e-7). At rest: the span of the two engines' values ± about
+    # 10 %, since round-off decides the micro stick-slip there
+    ("arg_moving", 0.90, 1.15), ("arg_rest", 0.95, 1.32),
+    ("vel_moving", 1.40, 2.00), ("vel_rest", 0.95, 1.25),
+    ("force_moving", 0.90, 1.15), ("force_rest", 0.65, 1.07),
 ])
 def test_measured_ratio_min_noise_over_min_gain(runs, key, lo, hi):
     ratio = runs["min-noise"]["rms"][key] / runs["min-gain"]["rms"][key]

@@ -383,14 +383,18 @@ def test_a_state_name_with_a_control_character_is_refused(tmp_path, name):
     assert load_scenario(f).plant.state_names[0] == "x"           # a plain name still loads
 
 
-def test_sweep_refuses_a_p_contact_scenario_before_any_work(tmp_path):
-    """The README: ``sweep`` is a one-contact analysis and refuses a p-contact scenario. It wrote
-    all-error rows with exit 0; now one line naming the scenario, exit 2, no file."""
+def test_a_p_contact_sweep_writes_real_rows_not_error_rows(tmp_path):
+    """A p-contact sweep once wrote all-error rows with exit 0; sweep now handles p contacts
+    (tests/verify/test_commands_every_p.py checks the rows' values): every row is a verdict, none
+    an error."""
+    import pyarrow.parquet as pq
+
     proc = cli("sweep", "two-contact-stage-scenario", "--grid", "comp_scale=0:1:2", "--scheduler", "serial",
-               "-o", "r.parquet", cwd=tmp_path)
-    assert proc.returncode == 2, proc.stderr
-    assert "friction contacts" in proc.stderr and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
-    assert not (tmp_path / "r.parquet").exists()
+               "--task", "simulate", "-o", "r.parquet", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    rows = pq.read_table(tmp_path / "r.parquet").to_pylist()
+    assert len(rows) == 2 and not any(r["error"] for r in rows), rows
+    assert all(r["verdict"] in ("pass", "fail") for r in rows), rows
 
 
 # ------------------------------------------------------------------- sweep --resume keeps rows

@@ -1203,8 +1203,12 @@ def _run_compiled(comp, ctrl, eng, ploop, system, prev, label, cm_hist, us, obs_
             Fl.append(PF[:npt].copy())
             Ml.append(PM[:npt].copy())
             Kl.append(PK[:npt].copy())
-            if sum(len(a) for a in Tl) > MAX_POINTS:
-                _thin_record((Tl, Zl, Fl, Ml, Kl))
+            n_stored = sum(len(a) for a in Tl)
+            while n_stored > MAX_POINTS:   # a block adds thousands of samples' points at once
+                left = _thin_record((Tl, Zl, Fl, Ml, Kl))
+                if left >= n_stored:
+                    break
+                n_stored = left
         for e in range(nev):
             ks = int(EKS[e])
             if EAT[e] >= 0:   # compensation crossing at a sample instant
