@@ -1149,6 +1149,10 @@ def _cluster_alive(client: Any) -> bool:
         return False
 
 
+#: the states of a Dask future whose outcome is known (its result or exception returns at once)
+_FUTURE_DONE = ("finished", "error", "cancelled")
+
+
 def _run_distributed(client: Any, spec: tuple, task: str, task_fn: Any, todo: list, fixed: dict, seed: int,
                      quick: bool, options: dict, batch_size: int | None, on_rows: Callable[[list], None],
                      stats: dict[str, Any]) -> None:
@@ -1179,12 +1183,21 @@ def _run_distributed(client: Any, spec: tuple, task: str, task_fn: Any, todo: li
 
     wait_s, lost_since = _cluster_wait_s(), None
 
+    requeued: list[Any] = []    # futures as_completed gave back while not done (lost with their worker)
+
     def finished() -> Iterator[Any]:
-        """The futures as they complete; a cluster without scheduler or workers for wait_s
-        raises ClusterLost (never a hang)."""
+        """The futures as they complete (finished, error or cancelled); a future handed back
+        while its worker was lost (status ``lost`` or ``pending``: the scheduler runs it again
+        on another worker) is waited on again, never asked for its result (which would block
+        while no worker is left); a cluster without scheduler or workers for wait_s raises
+        ClusterLost (never a hang)."""
         nonlocal lost_since
         while in_flight:
-            done = ac.next_batch(block=False) if not ac.is_empty() else []
+            batch = ac.next_batch(block=False) if not ac.is_empty() else []
+            batch += [f for f in requeued if f.status in _FUTURE_DONE]
+            requeued[:] = [f for f in requeued if f.status not in _FUTURE_DONE]
+            done = [f for f in batch if f.status in _FUTURE_DONE]
+            requeued.extend(f for f in batch if f.status not in _FUTURE_DONE and f not in requeued)
             if done:
                 lost_since = None
                 yield from done
