@@ -488,9 +488,19 @@ def _fit_info(f: LawFit, der: Derivatives, u: np.ndarray, used: np.ndarray, v_mi
                      if f.hac.get("ar_order") is not None else
                      "95 %, estimate +- c sigma_HAC (Newey-West; c the fixed-b critical value of Kiefer-Vogelsang)"),
         "critical_value": float(f.hac["critical_value"]),
+        "covariance": "ar-model" if f.hac.get("ar_order") is not None else "newey-west",
         "hac_lags": int(f.hac["lags"]), "hac_rule": f.hac["rule"],
         "hac_over_ols_std": dict(zip(f.names, ratio)),
         "condition_number": f.condition,
         "fallbacks": fallbacks,
         "samples_below_5_vmin": int(np.count_nonzero(used & (speed < 5 * v_min))),
     }
+
+
+def covariance_lags_text(fit: dict[str, Any]) -> str:
+    """The residual lags the intervals' covariance sums, in words, from an
+    :class:`IdentificationResult`'s ``fit`` (``covariance`` ``ar-model``: the AR model of the
+    residuals summed over that many lags; ``newey-west``: the HAC bandwidth)."""
+    if fit.get("covariance") == "ar-model":
+        return f"AR-model covariance over {fit['hac_lags']} lags"
+    return f"HAC bandwidth {fit['hac_lags']} lags"

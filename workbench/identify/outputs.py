@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from workbench.identify.core import IdentificationResult
+from workbench.identify.core import IdentificationResult, covariance_lags_text
 from workbench.identify.loop import CascadeLoop, run_loop
 from workbench.identify.signals import quantisation_step
 
@@ -266,7 +266,7 @@ def plot_residuals(result: IdentificationResult, path: str | pathlib.Path) -> No
     r = s.residual[s.used]
     lags = np.unique(np.geomspace(1, max(2, min(r.size // 4, 2000)), 40).astype(int))
     a2.semilogx(lags, [autocorrelation(r, int(k)) for k in lags], "o-", ms=3)
-    a2.axvline(result.fit["hac_lags"], color="tab:red", ls="--", label=f"HAC bandwidth {result.fit['hac_lags']}")
+    a2.axvline(result.fit["hac_lags"], color="tab:red", ls="--", label=covariance_lags_text(result.fit))
     a2.set_xlabel("lag [samples]")
     a2.set_ylabel("autocorrelation")
     a2.legend(fontsize=8)

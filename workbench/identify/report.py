@@ -11,6 +11,7 @@ import math
 import pathlib
 from typing import Any
 
+from workbench.identify.core import covariance_lags_text
 from workbench.errors import DataError
 from workbench.io import OutputSet, json_default, write_json, write_text
 
@@ -116,7 +117,7 @@ def run_identify(data: str, *, out_dir: str | None = None, columns: str | None =
             lines.append(f"  {p.name:7s}   {p.reason}")
     f = res.fit
     lines.append(f"  fit: rms residual {f['rms_residual']:.4g}, lag-1 autocorrelation "
-                 f"{f['residual_lag1_autocorrelation']:.3f}, HAC lags {f['hac_lags']}, cutoff {f['cutoff_hz']:.4g} Hz")
+                 f"{f['residual_lag1_autocorrelation']:.3f}, {covariance_lags_text(f)}, cutoff {f['cutoff_hz']:.4g} Hz")
     for fb in f["fallbacks"]:
         lines.append(f"  fell back from {fb['law']}: {fb['reason']}")
     sb = f.get("sector_bound") or {}
