@@ -130,6 +130,14 @@ STRUCT_ZERO_RTOL = 1e-10
 #: too — optimal when it is optimal for the relaxed one — otherwise the full problem is solved.
 #: Below it the full formulation is solved directly (small problems are fast either way).
 REDUCED_P_MIN_N = 16
+#: Clarabel settings from REDUCED_P_MIN_N states on. cvxpy's DPP form stores every entry that a
+#: parameter *could* make non-zero, so the conic matrix handed to Clarabel carries the plant's
+#: structural zeros as explicit zeros (n = 40 chain: 66 500 stored entries, 4 022 non-zero);
+#: ``input_sparse_dropzeros`` lets Clarabel drop them before its fill-reducing ordering, so the
+#: KKT factorisation sees the true sparsity (the same problem, the same iterates up to rounding).
+#: ``faer`` is Clarabel's supernodal LDLᵀ (one thread: the cores are shared).
+LARGE_N_CLARABEL_OPTIONS: Mapping[str, Any] = {"direct_solve_method": "faer", "max_threads": 1,
+                                               "input_sparse_dropzeros": True}
 
 
 # ---------------------------------------------------------------------------------------
@@ -762,6 +770,13 @@ class _Runner:
         self.Wk_phys = np.kron(np.diag(1.0 / u.so), np.diag(u.nu))
         self.Wk_scaled = np.eye(p * m)
 
+    def solver_options(self) -> dict[str, Any]:
+        """Clarabel settings of a solve (:data:`LARGE_N_CLARABEL_OPTIONS` from
+        :data:`REDUCED_P_MIN_N` states on, Clarabel's defaults below)."""
+        if self.solver != "CLARABEL" or self.d.n < REDUCED_P_MIN_N:
+            return {}
+        return dict(LARGE_N_CLARABEL_OPTIONS)
+
     def structure(self, objective: str, k_bound: bool, L_bound: bool, p_cone: bool = True) -> _ObserverLMI:
         key = ("obs", self.d.n, self.d.m, self.d.p, self.masks, objective, k_bound, L_bound, self.solver, p_cone)
         s = _CACHE.get(key)
@@ -857,8 +872,7 @@ class _Runner:
         try:
             with warnings.catch_warnings():  # "inaccurate" statuses are handled below
                 warnings.simplefilter("ignore", UserWarning)
-                s.problem.solve(solver=self.solver_const, warm_start=False,
-                                **({} if p_cone else {"direct_solve_method": "faer", "max_threads": 1}))
+                s.problem.solve(solver=self.solver_const, warm_start=False, **self.solver_options())
         except cp.error.SolverError as exc:
             self.last_status = f"solver error: {exc}"
             if strict:
