@@ -13,12 +13,14 @@ machine is shared; the best round is the least disturbed one).
 * ``synthesis: DPP re-solve n=2`` — median time of one LMI solve in a decay sweep (new
   parameter values, same compiled problem). Baseline: build + compile + solve a fresh
   problem. Target < 2 ms. cvxpy compile time and solver time are reported separately.
-* ``synthesis n=40: reduced LMI`` — one complete certified design (pre-checks, LMI, independent
+* ``synthesis n=40: sparse KKT`` — one complete certified design (pre-checks, LMI, independent
   certificate) of the n = 40 chain below with a fresh problem, solved as
-  :func:`~workbench.synthesis.kyp.synthesize_observer` solves it from
-  ``kyp.REDUCED_P_MIN_N`` states on (the KYP LMI without the separate cone P ⪰ P_min, checked
-  on the solution; Clarabel's ``faer`` factorisation). Baseline: the full formulation (the cone
-  kept, Clarabel's default factorisation), same run. Best of two. Target < 1 s.
+  :func:`~workbench.synthesis.kyp.synthesize_observer` solves it from ``kyp.REDUCED_P_MIN_N``
+  states on (the KYP LMI without the separate cone P ⪰ P_min, checked on the solution, and
+  Clarabel with ``kyp.LARGE_N_CLARABEL_OPTIONS``: ``faer``, explicit zeros of cvxpy's DPP matrix
+  dropped). Baseline: the same reduced LMI with ``faer`` but the explicit zeros kept (the
+  Clarabel data as cvxpy hands them over), same run. Best of three; wall and CPU time of the process. A second entry compares with
+  the full formulation (the cone kept, Clarabel's default settings). Target < 1 s.
 * ``synthesis scaling n=NN`` — mass–spring chains with friction on the driven mass, the
   driven position measured, n = 2 … 40: compile time (first solve), solver time, DPP
   re-solve, full design and verification times. Printed as a table; each entry carries
@@ -153,30 +155,51 @@ def run() -> list[dict]:
         "resolve_param_apply_s": r["resolve_compile"], "resolve_solver_s": r["resolve_solver"],
     })
 
-    # 3. n = 40: the reduced LMI against the full formulation (fresh problems, same run)
+    # 3. n = 40: the shipped large-n path against (a) the same LMI with the explicit zeros kept
+    #    and (b) the full formulation with Clarabel's defaults (fresh problems, same run)
     A, B, C, E, lam = _chain(40)
-    times: dict[str, list[float]] = {"reduced": [], "full": []}
+    keep_n, keep_opts = kyp.REDUCED_P_MIN_N, dict(kyp.LARGE_N_CLARABEL_OPTIONS)
+    zeros_kept = {k: v for k, v in keep_opts.items() if k != "input_sparse_dropzeros"}
+    variants = {"sparse": (keep_n, keep_opts), "zeros-kept": (keep_n, zeros_kept), "full": (10**9, {})}
+    times: dict[str, list[float]] = {k: [] for k in variants}
+    cpu: dict[str, list[float]] = {k: [] for k in variants}
     designs: dict[str, object] = {}
-    keep = kyp.REDUCED_P_MIN_N
     try:
-        for _ in range(2):
-            for label, thr in (("full", 10**9), ("reduced", keep)):
-                kyp.REDUCED_P_MIN_N = thr
+        for rnd in range(3):
+            for label, (thr, opts) in variants.items():
+                if label == "full" and rnd == 2:
+                    continue    # the slowest variant: best of two
+                kyp.REDUCED_P_MIN_N, kyp.LARGE_N_CLARABEL_OPTIONS = thr, opts
                 clear_cache()
-                t = time.perf_counter()
+                t, c = time.perf_counter(), time.process_time()
                 designs[label] = synthesize_observer(A, B, C, E, lam)
                 times[label].append(time.perf_counter() - t)
+                cpu[label].append(time.process_time() - c)
     finally:
-        kyp.REDUCED_P_MIN_N = keep
-    t_r, t_f = min(times["reduced"]), min(times["full"])
-    dr, df = designs["reduced"], designs["full"]
+        kyp.REDUCED_P_MIN_N, kyp.LARGE_N_CLARABEL_OPTIONS = keep_n, keep_opts
+    t_s, t_z, t_f = min(times["sparse"]), min(times["zeros-kept"]), min(times["full"])
+    ds, dz, df = designs["sparse"], designs["zeros-kept"], designs["full"]
+    dL = float(np.linalg.norm(ds.L - dz.L) / np.linalg.norm(dz.L))
+    dk = float(np.linalg.norm(ds.k - dz.k) / np.linalg.norm(dz.k))
     entries.append({
-        "name": "synthesis n=40: reduced LMI (no separate P cone, faer)",
-        "baseline": "full LMI (P >= Pmin cone, default factorisation)", "time_s": t_r, "baseline_time_s": t_f,
-        "ratio": t_f / t_r, "target_s": 1.0, "meets_target": t_r < 1.0,
-        "accuracy": (f"both certified independently ({dr.certificate.passed}, {df.certificate.passed}); certified "
-                     f"decay {dr.decay_rate:.3g} vs {df.decay_rate:.3g} 1/s (another point of the full problem's "
-                     f"feasible set), k {float(dr.k[0, 0]):.4g} vs {float(df.k[0, 0]):.4g}"),
+        "name": "synthesis n=40: sparse KKT (explicit zeros dropped)",
+        "baseline": "same reduced LMI, explicit zeros kept", "time_s": t_s, "baseline_time_s": t_z,
+        "ratio": t_z / t_s, "target_s": 1.0, "meets_target": t_s < 1.0,
+        "accuracy": (f"same design: relative change of L {dL:.1e}, of k {dk:.1e}; both certified "
+                     f"independently ({ds.certificate.passed}, {dz.certificate.passed})"),
+        "solver_time_s": ds.timings["solver_time_s"], "compile_time_s": ds.timings["compile_time_s"],
+        # CPU time of this process (best round): on a loaded shared machine the wall time mostly
+        # measures the wait for a core
+        "cpu_time_s": min(cpu["sparse"]), "baseline_cpu_time_s": min(cpu["zeros-kept"]),
+    })
+    entries.append({
+        "name": "synthesis n=40: shipped path vs full LMI",
+        "baseline": "full LMI (P >= Pmin cone, Clarabel defaults)", "time_s": t_s, "baseline_time_s": t_f,
+        "ratio": t_f / t_s, "target_s": 1.0, "meets_target": t_s < 1.0,
+        "accuracy": (f"both certified independently ({ds.certificate.passed}, {df.certificate.passed}); certified "
+                     f"decay {ds.decay_rate:.3g} vs {df.decay_rate:.3g} 1/s (another point of the full problem's "
+                     f"feasible set), k {float(ds.k[0, 0]):.4g} vs {float(df.k[0, 0]):.4g}"),
+        "cpu_time_s": min(cpu["sparse"]), "baseline_cpu_time_s": min(cpu["full"]),
     })
 
     # 4. scaling table
