@@ -127,7 +127,7 @@ def test_time_units_do_not_change_the_verdict(tau):
 
 
 @pytest.mark.parametrize("tau", [30.0, 100.0, 1000.0])
-def test_time_units_xfail_certificate_not_scale_aware(tau):
+def test_thesis_design_in_slow_time_units_is_certified(tau):
     params = time_units(tau)
     L, k = time_gains(*THESIS, tau)
     assert independent(ARM, L, k, params)[1] > 0.14   # SPR, the same margin as at τ = 1
@@ -164,7 +164,7 @@ def test_output_units_do_not_change_the_verdict(eps):
 
 
 @pytest.mark.parametrize("eps", [1e-2, 1e-4])
-def test_output_units_xfail_certificate_not_scale_aware(eps):
+def test_thesis_design_in_fine_output_units_is_certified(eps):
     plant = _arm_with_position_unit(eps)
     L, k = np.array([[100.0], [80.0 / eps]]), 98.0 / eps
     assert independent(plant, L, k)[1] > 0.14
@@ -182,14 +182,14 @@ def test_near_unobservable_pairs_are_refused_with_the_mode():
     assert not isinstance(gs, SynthesisError)
 
 
-def test_near_unobservable_xfail_false_infeasible():
+def test_near_unobservable_plant_with_spr_gains_is_designed():
     plant = _arm_with_position_unit(1e-4)
     assert independent(plant, np.array([[100.0], [8e5]]), 9.8e5)[1] > 0.14
     gs = synthesize(plant, controller=np.array([[-8.0, -0.9]]), n_freq=N_FREQ)
     assert gs.certificate["passed"]
 
 
-def test_large_friction_xfail_false_infeasible():
+def test_stribeck_drop_times_1000_is_designed():
     params = {k: BASE[k] * 1000 for k in ("Fs_p", "Fc_p", "Fs_n", "Fc_n")}
     lam = ARM.numeric(**params).friction.sector_bound()
     k = 1.5 * -(lam + BASE["Fv"]) / BASE["J"]
