@@ -6,10 +6,13 @@ G_sp(s) = (E − kC)(sI − A + LC)⁻¹L, comes from an H2 LMI solved with the 
 is re-checked by the Lyapunov equation and a frequency sweep (certificate.noise_rms), and here
 once more by scipy.signal alone.
 
-A closed-form floor (SPEC §4): with Y free the certified decay obeys ε < k − (|λ| − Fv)/J, so
-every design with decay ε has k > ε + 95.75 and J > (ε + 95.75)² — the direct term k·n
-dominates J on this plant, and no design at the same decay can lower RMS(ŵ − w) by more than
-the observer's share h‖G_sp‖₂² (a few per cent of J here).
+A closed-form floor (SPEC §4): a certificate with decay ε (Q ⪰ 2εP, BᵀP = H) is a KYP
+certificate of M + εI, i.e. T(s − ε) is SPR, and the exact SPR set of T(s − ε) ([6.32] shifted,
+derived by sympy below) contains k > ε − (λ + Fv)/J = ε + 95.75. So every design with decay ε has
+k > ε + 95.75 and J > (ε + 95.75)², and the LMI minimising k at fixed decay reaches that floor
+(tested below against the closed form). The direct term k·n therefore dominates J on this
+plant: no design at the same decay can lower RMS(ŵ − w) by more than the observer's share
+h‖G_sp‖₂² (about 1 % of J here) — a proven bound, not a shortfall of the optimiser.
 """
 from __future__ import annotations
 
@@ -91,3 +94,66 @@ def test_decay_noise_front_is_monotone_and_names_unreachable_decays():
     pts2, bad2 = decay_noise_front(tm.A, tm.B, tm.C, tm.E, tm.friction.sector_bound(), [0.3, 0.9])
     assert [p.decay_requested for p in pts2] == [0.3]
     assert bad2[0]["decay"] == 0.9 and bad2[0]["kind"] == "input" and "out of reach" in bad2[0]["reason"]
+
+
+def test_k_floor_is_the_exact_spr_set_of_the_shifted_transfer_function():
+    # symbolic (sympy, rules.py's SPR conditions, no LMI): T(s − ε) from [6.32]; its exact SPR set
+    # bounds k below by ε − (λ + Fv)/J, the floor every design at decay ε must clear
+    import sympy as sp
+    from workbench.synthesis.rules import (_arm_matrices, arm_symbols, observer_transfer, solve_condition,
+                                           spr_conditions)
+
+    S = arm_symbols()
+    J, Fv, lam, k, l1, l2, s = (S[x] for x in ("J", "Fv", "lam", "k", "l1", "l2", "s"))
+    eps = sp.Symbol("epsilon", positive=True)
+    num, den = observer_transfer(*_arm_matrices(S), sp.Matrix([[l1], [l2]]), k, lam, s)
+    spr = spr_conditions(sp.expand(num.subs(s, s - eps)), sp.expand(den.subs(s, s - eps)), s, (l2, l1, k))
+    solved = {str(r.lhs): r for r in (solve_condition(e, (l2, l1, k)) for e in spr.conditions)}
+    assert isinstance(solved["k"], sp.StrictGreaterThan)
+    assert sp.simplify(solved["k"].rhs - (eps - (lam + Fv) / J)) == 0
+    assert sp.simplify(solved["l1"].rhs - (eps + k)) == 0      # the zero of T(s − ε) stays stable
+    # at ε = 0 this is SPEC §4's exact set (k > −(λ + Fv)/J = 95.75 for Table 6.1)
+    kb = float(solved["k"].rhs.subs({eps: 0, J: ARM.params["J"], Fv: ARM.params["Fv"], lam: LAM}))
+    assert kb == pytest.approx(KMIN, rel=1e-12) and KMIN == pytest.approx(95.75, abs=5e-3)
+
+
+@pytest.mark.parametrize("decay", [2.0, 6.0, 20.0, 60.0])
+def test_lmi_minimising_k_at_fixed_decay_reaches_the_closed_form_floor(decay):
+    # the workbench's KYP LMI (kyp.py's min-k problem, the one max-decay starts from) at a fixed
+    # decay: its smallest k is the closed form ε + 95.75 — the LMI neither certifies below the
+    # floor nor is it conservative above it. Tolerance 1e-6 relative: Clarabel's tolerance 1e-8
+    # and the margin P_s ⪰ 1e-7·(‖E_s‖/‖B_s‖)·I move k by ~1e-8 relative (≤ 8e-8 seen)
+    from workbench.synthesis import kyp
+
+    d = kyp._prepare(NUM.A, NUM.B, NUM.C, NUM.E, LAM)
+    run = kyp._Runner(d, kyp._prepare_vertices(d, None), "CLARABEL")
+    sol = run.solve(decay, objective="min-k", strict=True)
+    assert sol is not None
+    k = float(sol.K[0, 0])
+    rate = run.lyapunov_rate(sol)          # the decay the solution actually has
+    assert rate == pytest.approx(decay, rel=1e-6)
+    assert k == pytest.approx(decay + KMIN, rel=1e-6)
+    assert k >= (rate + KMIN) * (1 - 1e-6)
+
+
+def test_k_floor_leaves_min_noise_at_most_one_percent_below_min_gain_on_the_65_arm():
+    # the §6.5 arm (scenario thesis-6.5-rotating-arm, its main job's default decay ≈ 6 1/s, 5 kHz):
+    # J ≥ k² > (ε + 95.75)² for every design at decay ε, so the RMS of ŵ − w of *any* design is at
+    # least (ε + 95.75)/√J_min-gain = 0.994 of the min-gain design's (J by the Lyapunov equation
+    # and, independently, by scipy's impulse response): a 30 % lower RMS is impossible there
+    from workbench.models.scenario import get_scenario
+    from workbench.pipeline import default_decay
+
+    sc = get_scenario("thesis-6.5-rotating-arm")
+    p = sc.resolve().plant
+    assert np.allclose(p.A, NUM.A) and np.allclose(p.B, NUM.B) and np.allclose(p.C, NUM.C)
+    decay = default_decay(sc)
+    g = synthesize_observer(NUM.A, NUM.B, NUM.C, NUM.E, LAM, objective="min-gain", decay=decay, n_freq=800)
+    n = synthesize_observer(NUM.A, NUM.B, NUM.C, NUM.E, LAM, objective="min-noise", decay=decay,
+                            sample_time=H, n_freq=800)
+    Jg, Jn = _J_scipy(g.L, g.k), _J_scipy(n.L, n.k)
+    assert Jg == pytest.approx(noise_rms(NUM.A, NUM.C, NUM.E, g.L, g.k, H)["J"], rel=1e-4)
+    floor = (decay + KMIN) / math.sqrt(Jg)          # the best RMS ratio any design can reach
+    assert floor > 0.99
+    assert math.sqrt(Jn / Jg) >= floor * (1 - 1e-6)  # min-noise sits between the floor and min-gain
+    assert math.sqrt(Jn / Jg) <= 1 + 1e-3
