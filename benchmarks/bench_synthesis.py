@@ -13,14 +13,17 @@ machine is shared; the best round is the least disturbed one).
 * ``synthesis: DPP re-solve n=2`` — median time of one LMI solve in a decay sweep (new
   parameter values, same compiled problem). Baseline: build + compile + solve a fresh
   problem. Target < 2 ms. cvxpy compile time and solver time are reported separately.
-* ``synthesis n=40: sparse KKT`` — one complete certified design (pre-checks, LMI, independent
-  certificate) of the n = 40 chain below with a fresh problem, solved as
+* ``synthesis n=40: LMI assembled for Clarabel`` — one complete certified design (pre-checks,
+  LMI, independent certificate) of the n = 40 chain below with a fresh problem, solved as
   :func:`~workbench.synthesis.kyp.synthesize_observer` solves it from ``kyp.REDUCED_P_MIN_N``
-  states on (the KYP LMI without the separate cone P ⪰ P_min, checked on the solution, and
-  Clarabel with ``kyp.LARGE_N_CLARABEL_OPTIONS``: ``faer``, explicit zeros of cvxpy's DPP matrix
-  dropped). Baseline: the same reduced LMI with ``faer`` but the explicit zeros kept (the
-  Clarabel data as cvxpy hands them over), same run. Best of three; wall and CPU time of the process. A second entry compares with
-  the full formulation (the cone kept, Clarabel's default settings). Target < 1 s.
+  states on: the KYP LMI without the separate cone P ⪰ P_min (checked on the solution),
+  assembled as Clarabel's conic data directly (``kyp.DIRECT_FEASIBLE_LMI``: no cvxpy
+  canonicalisation, no explicit zeros, so the KKT factorisation sees the plant's sparsity) and
+  solved with ``kyp.LARGE_N_CLARABEL_OPTIONS``. Baseline: the same reduced LMI through cvxpy
+  with Clarabel's ``faer`` and the explicit zeros of cvxpy's DPP matrix kept (the formulation
+  before), same run; the two designs agree to the solver's rounding. Best of three; wall and CPU
+  time of the process. A second entry compares with the full formulation (the cone kept,
+  Clarabel's default settings). Target < 1 s.
 * ``synthesis scaling n=NN`` — mass–spring chains with friction on the driven mass, the
   driven position measured, n = 2 … 40: compile time (first solve), solver time, DPP
   re-solve, full design and verification times. Printed as a table; each entry carries
@@ -158,32 +161,33 @@ def run() -> list[dict]:
     # 3. n = 40: the shipped large-n path against (a) the same LMI with the explicit zeros kept
     #    and (b) the full formulation with Clarabel's defaults (fresh problems, same run)
     A, B, C, E, lam = _chain(40)
-    keep_n, keep_opts = kyp.REDUCED_P_MIN_N, dict(kyp.LARGE_N_CLARABEL_OPTIONS)
-    zeros_kept = {k: v for k, v in keep_opts.items() if k != "input_sparse_dropzeros"}
-    variants = {"sparse": (keep_n, keep_opts), "zeros-kept": (keep_n, zeros_kept), "full": (10**9, {})}
+    keep_n, keep_opts, keep_direct = kyp.REDUCED_P_MIN_N, dict(kyp.LARGE_N_CLARABEL_OPTIONS), kyp.DIRECT_FEASIBLE_LMI
+    before = {"direct_solve_method": "faer", "max_threads": 1}   # the reduced LMI's settings before
+    variants = {"sparse": (keep_n, keep_opts, True), "zeros-kept": (keep_n, before, False),
+                "full": (10**9, {}, False)}
     times: dict[str, list[float]] = {k: [] for k in variants}
     cpu: dict[str, list[float]] = {k: [] for k in variants}
     designs: dict[str, object] = {}
     try:
         for rnd in range(3):
-            for label, (thr, opts) in variants.items():
+            for label, (thr, opts, direct) in variants.items():
                 if label == "full" and rnd == 2:
                     continue    # the slowest variant: best of two
-                kyp.REDUCED_P_MIN_N, kyp.LARGE_N_CLARABEL_OPTIONS = thr, opts
+                kyp.REDUCED_P_MIN_N, kyp.LARGE_N_CLARABEL_OPTIONS, kyp.DIRECT_FEASIBLE_LMI = thr, opts, direct
                 clear_cache()
                 t, c = time.perf_counter(), time.process_time()
                 designs[label] = synthesize_observer(A, B, C, E, lam)
                 times[label].append(time.perf_counter() - t)
                 cpu[label].append(time.process_time() - c)
     finally:
-        kyp.REDUCED_P_MIN_N, kyp.LARGE_N_CLARABEL_OPTIONS = keep_n, keep_opts
+        kyp.REDUCED_P_MIN_N, kyp.LARGE_N_CLARABEL_OPTIONS, kyp.DIRECT_FEASIBLE_LMI = keep_n, keep_opts, keep_direct
     t_s, t_z, t_f = min(times["sparse"]), min(times["zeros-kept"]), min(times["full"])
     ds, dz, df = designs["sparse"], designs["zeros-kept"], designs["full"]
     dL = float(np.linalg.norm(ds.L - dz.L) / np.linalg.norm(dz.L))
     dk = float(np.linalg.norm(ds.k - dz.k) / np.linalg.norm(dz.k))
     entries.append({
-        "name": "synthesis n=40: sparse KKT (explicit zeros dropped)",
-        "baseline": "same reduced LMI, explicit zeros kept", "time_s": t_s, "baseline_time_s": t_z,
+        "name": "synthesis n=40: LMI assembled for Clarabel",
+        "baseline": "same reduced LMI through cvxpy, zeros kept", "time_s": t_s, "baseline_time_s": t_z,
         "ratio": t_z / t_s, "target_s": 1.0, "meets_target": t_s < 1.0,
         "accuracy": (f"same design: relative change of L {dL:.1e}, of k {dk:.1e}; both certified "
                      f"independently ({ds.certificate.passed}, {dz.certificate.passed})"),

@@ -8,7 +8,11 @@ What is hand-written and what is library code
   coordinate scaling (:class:`UnitScaling`), the robust vertex bookkeeping, the p-contact multiplier form, the
   polishing of P and the cache of compiled problems are ours.
 * cvxpy (DPP ``Parameter``s) builds and canonicalises the conic problem once per structure
-  ``(n, m, p, vertex pattern, options, solver)``; Clarabel (default) or SCS solves it. Solves
+  ``(n, m, p, vertex pattern, options, solver)``; Clarabel (default) or SCS solves it. From
+  ``REDUCED_P_MIN_N`` states on, the one-contact feasibility LMI (no gain bounds) is assembled
+  as Clarabel's conic data by :class:`_DirectFeasibleLMI` instead (the same problem; cvxpy's
+  canonicalisation would dominate a fresh design there), and Clarabel runs with
+  ``LARGE_N_CLARABEL_OPTIONS``. Solves
   use ``warm_start=False`` so that a design does not depend on what the cached solver object
   saw before (results are reproducible regardless of the cache state).
 * The solver's answer is never trusted: :func:`workbench.synthesis.certificate.verify_certificate`
@@ -135,9 +139,17 @@ REDUCED_P_MIN_N = 16
 #: structural zeros as explicit zeros (n = 40 chain: 66 500 stored entries, 4 022 non-zero);
 #: ``input_sparse_dropzeros`` lets Clarabel drop them before its fill-reducing ordering, so the
 #: KKT factorisation sees the true sparsity (the same problem, the same iterates up to rounding).
-#: ``faer`` is Clarabel's supernodal LDLᵀ (one thread: the cores are shared).
+#: ``faer`` is Clarabel's supernodal LDLᵀ (one thread: the cores are shared). Chordal
+#: decomposition stays off: with the zeros dropped Clarabel would otherwise split the LMI's PSD
+#: cone along its structural zeros (e.g. the −1/(2|λ|) corner), a reformulation whose central
+#: path ends at another interior point — the design would change with the data's storage.
+#: From REDUCED_P_MIN_N states on, the relaxed feasibility LMI (one contact, no gain bounds) is
+#: assembled as Clarabel's conic data directly (:class:`_DirectFeasibleLMI`, the same problem as
+#: cvxpy's, whose canonicalisation then dominates a fresh design); False: through cvxpy.
+DIRECT_FEASIBLE_LMI = True
 LARGE_N_CLARABEL_OPTIONS: Mapping[str, Any] = {"direct_solve_method": "faer", "max_threads": 1,
-                                               "input_sparse_dropzeros": True}
+                                               "input_sparse_dropzeros": True,
+                                               "chordal_decomposition_enable": False}
 
 
 # ---------------------------------------------------------------------------------------
@@ -709,6 +721,114 @@ class _ObserverLMI:
         self.solves = 0
 
 
+class _DirectFeasibleLMI:
+    """The one-contact feasibility LMI of :class:`_ObserverLMI` without the cone P_s ⪰ P_min
+    (``objective="feasible"``, no gain bounds), assembled as Clarabel's conic data directly —
+    the problem cvxpy would hand over, without its canonicalisation (which dominates a fresh
+    large problem) and without its explicit zeros.
+
+    Variables ``x = (P_s upper triangle by columns, vec Y_s, K_s)``; with ``Aε = A_v,s + ε_s I``
+    and ``G(x) = [P_s Aε − Y_s C_s, 0; −K_s C_s, 0]`` the LMI of vertex v reads
+    ``−(G + Gᵀ) − [0, E_sᵀ; E_s, −W_v] ⪰ 0`` (the Schur row only when λ_v < 0), i.e. Clarabel's
+    ``b − A x`` in its PSD triangle (upper triangle by columns, off-diagonals × √2), and the
+    equality ``B_sᵀP_s + K_s C_s = E_s`` is its zero cone.
+    """
+
+    def __init__(self, As: Sequence[np.ndarray], Bs: np.ndarray, Cs: np.ndarray, Es: np.ndarray,
+                 Ws: Sequence[np.ndarray | None], eps_s: float) -> None:
+        import scipy.sparse as sps
+        n, m = Cs.shape[1], Cs.shape[0]
+        self.n, self.m = n, m
+        nP = n * (n + 1) // 2
+        iu, ju = np.triu_indices(n)
+        order = np.lexsort((iu, ju))                     # upper triangle by columns
+        iu, ju = iu[order], ju[order]
+        pidx = np.empty((n, n), dtype=np.int64)
+        pidx[iu, ju] = np.arange(nP)
+        pidx[ju, iu] = np.arange(nP)
+        self.iu, self.ju, self.nP = iu, ju, nP
+        nx = nP + n * m + m
+        # duplication: vec(P) (column-major) = Dn p
+        Dn = sps.csr_matrix((np.ones(n * n), (np.arange(n * n), pidx.ravel(order="F"))), shape=(n * n, nP))
+        In = sps.identity(n, format="csr")
+        # zero cone: vec(B_sᵀ P_s) + C_sᵀ K_s = E_sᵀ   (n rows)
+        A_eq = sps.hstack([sps.kron(In, sps.csr_matrix(Bs.T)) @ Dn, sps.csr_matrix((n, n * m)),
+                           sps.csr_matrix(Cs.T)])
+        blocks, rhs, cones = [A_eq], [Es.ravel()], []
+        import clarabel
+        cones.append(clarabel.ZeroConeT(n))
+        for Av, Wv in zip(As, Ws):
+            schur = Wv is not None
+            N = n + 1 if schur else n
+            # vec(G) over the N×N matrix, column-major: rows (i, j) → i + N j
+            emb = (np.arange(n)[:, None] + N * np.arange(n)[None, :]).ravel(order="F")
+            Ae = Av + eps_s * np.eye(n)
+            GP = sps.kron(sps.csr_matrix(Ae.T), In) @ Dn                 # vec(P Aε)
+            GY = -sps.kron(sps.csr_matrix(Cs.T), In)                      # vec(−Y C)
+            rows = [sps.csr_matrix((np.ones(n * n), (emb, np.arange(n * n))), shape=(N * N, n * n))]
+            G = sps.hstack([rows[0] @ GP, rows[0] @ GY, sps.csr_matrix((N * N, m))]).tocsr()
+            if schur:
+                # row n of G: −(K C)_j at (n, j) → index n + N j
+                GK = sps.csr_matrix((-Cs.T.ravel(), (np.repeat(n + N * np.arange(n), m),
+                                                    np.tile(nP + n * m + np.arange(m), n))), shape=(N * N, nx))
+                G = G + GK
+            # svec of G + Gᵀ: entry (i ≤ j) = w_ij (G_ij + G_ji), w = 1 on the diagonal, √2 off it
+            ti, tj = np.triu_indices(N)
+            o = np.lexsort((ti, tj))
+            ti, tj = ti[o], tj[o]
+            wgt = np.where(ti == tj, 1.0, math.sqrt(2.0))
+            nt = ti.size
+            Sel = sps.csr_matrix((np.concatenate([wgt, wgt]),
+                                  (np.concatenate([np.arange(nt), np.arange(nt)]),
+                                   np.concatenate([ti + N * tj, tj + N * ti]))), shape=(nt, N * N))
+            blocks.append(Sel @ G)
+            Cm = np.zeros((N, N))
+            if schur:
+                Cm[n, :n] = Es.ravel()
+                Cm[:n, n] = Es.ravel()
+                Cm[n, n] = -float(np.ravel(Wv)[0])
+            rhs.append(-wgt * Cm[ti, tj])
+            cones.append(clarabel.PSDTriangleConeT(N))
+        A = sps.vstack(blocks).tocsc()
+        A.eliminate_zeros()
+        self.A, self.b, self.cones, self.nx = A, np.concatenate(rhs), cones, nx
+
+    @staticmethod
+    def applies(d: "_Data", kw: Mapping[str, Any]) -> bool:
+        """Whether a :meth:`_Runner.solve` call is this problem (one contact, feasibility, no bounds)."""
+        return (d.p == 1 and kw.get("objective", "feasible") == "feasible"
+                and all(kw.get(k) is None for k in ("kmax", "rho", "rho_scaled", "kmax_scaled", "gamma_max")))
+
+    def solve(self, options: Mapping[str, Any]) -> tuple[str, np.ndarray | None, float]:
+        """``(status, x, solver time)``; status in cvxpy's words (``optimal``, ``infeasible``, …)."""
+        import clarabel
+        import scipy.sparse as sps
+        st = clarabel.DefaultSettings()
+        st.verbose = False
+        for k, v in options.items():
+            setattr(st, k, v)
+        try:
+            solver = clarabel.DefaultSolver(sps.csc_matrix((self.nx, self.nx)), np.zeros(self.nx), self.A,
+                                            self.b, self.cones, st)
+            res = solver.solve()
+        except Exception as exc:  # a Clarabel failure is reported as a status, like cvxpy's
+            return f"solver error: {exc}", None, 0.0
+        status = {"Solved": "optimal", "AlmostSolved": "optimal_inaccurate", "PrimalInfeasible": "infeasible",
+                  "AlmostPrimalInfeasible": "infeasible_inaccurate", "DualInfeasible": "unbounded"}.get(
+            str(res.status), f"solver error: {res.status}")
+        return status, np.asarray(res.x, float), float(res.solve_time)
+
+    def unpack(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(P_s, Y_s, K_s)`` of a solution vector."""
+        n, m, nP = self.n, self.m, self.nP
+        P = np.zeros((n, n))
+        P[self.iu, self.ju] = x[:nP]
+        P[self.ju, self.iu] = x[:nP]
+        Y = x[nP:nP + n * m].reshape((n, m), order="F")
+        K = x[nP + n * m:].reshape(1, m)
+        return P, Y, K
+
+
 @dataclass
 class _Sol:
     eps: float
@@ -796,16 +916,33 @@ class _Runner:
             return float(kmax_s * self.u.nu[0] / self.u.so[0])
         return None
 
+    def p_min(self, tau: float | None = None, tau_scaled_rel: float | None = None) -> np.ndarray:
+        """The margin P_min of P_s ⪰ P_min (see :meth:`_solve`)."""
+        d, u = self.d, self.u
+        if tau is not None:
+            # P ⪰ τI ⇔ P_s ⪰ (τ/c) T², c = σν/ω (one contact) resp. the normalisation of D
+            r = self.w / (u.sigma * u.nu)
+            cc = d.p / float(np.sum(r))
+            return float(tau) / cc * np.diag(self.t ** 2)
+        if tau_scaled_rel is not None:
+            return float(tau_scaled_rel) * self.sP_s * np.eye(d.n)
+        return self.tau_s * np.eye(d.n)
+
     def solve(self, eps: float, **kw: Any) -> _Sol | None:
         """Solve at decay ε [1/s] (the keywords of :meth:`_solve`); ``None`` when infeasible.
 
         From :data:`REDUCED_P_MIN_N` states on (SCS: never), first without the cone
-        P_s ⪰ P_min: reported infeasible there is infeasible for the full problem, a solution whose
+        P_s ⪰ P_min (the feasibility LMI of one contact without gain bounds assembled for
+        Clarabel directly, :class:`_DirectFeasibleLMI`, when :data:`DIRECT_FEASIBLE_LMI`):
+        reported infeasible there is infeasible for the full problem, a solution whose
         P_s − P_min is positive semidefinite (eigenvalues, to 1e-9 ‖P_s‖) is a solution of the full
         problem; otherwise (or a solver failure) the full problem is solved.
         """
         if self.d.n >= REDUCED_P_MIN_N and self.solver == "CLARABEL":
-            sol, Pmin = self._solve(eps, p_cone=False, **{**kw, "strict": False})
+            if DIRECT_FEASIBLE_LMI and _DirectFeasibleLMI.applies(self.d, kw):
+                sol, Pmin = self._solve_direct(eps, kw.get("tau"), kw.get("tau_scaled_rel"))
+            else:
+                sol, Pmin = self._solve(eps, p_cone=False, **{**kw, "strict": False})
             if sol is None and self.last_status == "infeasible":
                 return None      # the relaxed problem is infeasible: so is the full one
             if sol is not None and sol.Ps is not None:
@@ -840,15 +977,7 @@ class _Runner:
         s.E.value = self.Es
         s.C.value = self.Cs
         s.eps.value = float(eps) / w
-        if tau is not None:
-            # P ⪰ τI ⇔ P_s ⪰ (τ/c) T², c = σν/ω (one contact) resp. the normalisation of D
-            r = w / (u.sigma * u.nu)
-            cc = d.p / float(np.sum(r))
-            s.Pmin.value = float(tau) / cc * np.diag(t ** 2)
-        elif tau_scaled_rel is not None:
-            s.Pmin.value = float(tau_scaled_rel) * self.sP_s * np.eye(d.n)
-        else:
-            s.Pmin.value = self.tau_s * np.eye(d.n)
+        s.Pmin.value = self.p_min(tau, tau_scaled_rel)
         if s.S2 is not None:
             if rho_scaled is not None:
                 s.S2.value = np.eye(d.n)
@@ -895,20 +1024,17 @@ class _Runner:
         if status != "optimal" or s.P.value is None:
             return None, np.asarray(s.Pmin.value, float)
         Ps = np.asarray(s.P.value, float)
-        Ps = 0.5 * (Ps + Ps.T)
         Ys = np.asarray(s.Y.value, float)
         if d.p == 1:
             KGs = np.asarray(s.K.value, float).reshape(1, d.m)
             ds = np.ones(1)
-            Ks = KGs
         else:
             ds = np.asarray(s.d.value, float).ravel()
             KGs = np.asarray(s.G.value, float)
-            Ks = KGs / ds[:, None]
-        P, Y, dv = u.lyapunov(Ps, Ys, ds)
-        K = u.gains(np.zeros((d.n, d.m)), Ks)[1]
-        if not (np.all(np.isfinite(P)) and np.all(np.isfinite(Y)) and np.all(np.isfinite(K))):
+        mapped = self._unscale(Ps, Ys, KGs, ds)
+        if mapped is None:
             return None, np.asarray(s.Pmin.value, float)
+        Ps, P, Y, K, dv = mapped
         knb = None
         if s.Wk is not None:
             knb = float(np.linalg.norm(s.Wk.value @ KGs.ravel(order="F")))
@@ -925,6 +1051,41 @@ class _Runner:
                     None if s.qk is None else float(s.qk.value),
                     None if s.qL is None else float(s.qL.value), rho_scaled, Ps, Ys, knb, lr,
                     None if s.gamma is None else float(s.gamma.value)), np.asarray(s.Pmin.value, float)
+
+    def _unscale(self, Ps: np.ndarray, Ys: np.ndarray, KGs: np.ndarray, ds: np.ndarray):
+        """Scaled solver output → ``(P_s, P, Y, K, D)`` in physical units (``None`` if not finite)."""
+        d, u = self.d, self.u
+        Ps = 0.5 * (Ps + Ps.T)
+        Ks = KGs if d.p == 1 else KGs / ds[:, None]
+        P, Y, dv = u.lyapunov(Ps, Ys, ds)
+        K = u.gains(np.zeros((d.n, d.m)), Ks)[1]
+        if not (np.all(np.isfinite(P)) and np.all(np.isfinite(Y)) and np.all(np.isfinite(K))):
+            return None
+        return Ps, P, Y, K, dv
+
+    def _solve_direct(self, eps: float, tau: float | None = None,
+                      tau_scaled_rel: float | None = None) -> tuple[_Sol | None, np.ndarray]:
+        """The feasibility LMI without the cone P_s ⪰ P_min, assembled for Clarabel directly
+        (:class:`_DirectFeasibleLMI`); never raises on a solver failure (``None``, as the relaxed
+        pass of :meth:`solve` expects)."""
+        Pmin = self.p_min(tau, tau_scaled_rel)
+        t0 = time.perf_counter()
+        lmi = _DirectFeasibleLMI(self.As, self.Bs, self.Cs, self.Es, self.Ws, float(eps) / self.w)
+        self.compile_time += time.perf_counter() - t0
+        self.new_structures += 1      # assembled afresh for every solve (no cache)
+        try:
+            status, x, solve_time = lmi.solve(self.solver_options())
+        finally:
+            self.n_solves += 1
+        self.solver_time += solve_time
+        self.last_status = status
+        if status != "optimal":
+            return None, Pmin
+        mapped = self._unscale(*lmi.unpack(x), np.ones(1))
+        if mapped is None:
+            return None, Pmin
+        Ps, P, Y, K, dv = mapped
+        return _Sol(float(eps), P, Y, K, dv, status, Ps=Ps, Ys=lmi.unpack(x)[1]), Pmin
 
     def lyapunov_rate(self, sol: _Sol) -> float:
         """min over vertices of ½λmin(P⁻¹Q_v) (bisection bookkeeping), evaluated in the scaled
