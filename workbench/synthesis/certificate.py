@@ -147,6 +147,50 @@ def _he_min(Z: np.ndarray) -> np.ndarray:
     return np.linalg.eigvalsh(Hm)[..., 0]
 
 
+#: From this many states on, the frequency test evaluates (jωI − M)⁻¹B_f through the Hessenberg
+#: form of M (:func:`_resolvent_hessenberg`, O(n²) per frequency instead of a dense O(n³) solve).
+HESSENBERG_MIN_N = 16
+
+
+def _resolvent_hessenberg(M: np.ndarray, Bf: np.ndarray, DH: np.ndarray, w: np.ndarray,
+                          chunk: int = 512) -> np.ndarray:
+    """``DH (jωI − M)⁻¹ B_f`` for every ω in ``w``, as a (len(w), p, p) complex array.
+
+    M = U Hh Uᵀ (Hessenberg reduction, orthogonal U: backward stable); each shifted system
+    (jωI − Hh) x = UᵀB_f is upper Hessenberg and is solved by Gaussian elimination with partial
+    pivoting between the two candidate rows of each column (the growth of GEPP on a Hessenberg
+    matrix is at most n), vectorised over the frequencies, then back substitution.
+    """
+    Hh, U = sla.hessenberg(M, calc_q=True)
+    n, p = Bf.shape
+    R0 = (U.T @ Bf).astype(complex)
+    C0 = DH @ U
+    out = np.empty((w.size, DH.shape[0], p), dtype=complex)
+    for a in range(0, w.size, chunk):
+        wv = w[a:a + chunk]
+        F = wv.size
+        T = np.broadcast_to(-Hh.astype(complex), (F, n, n)).copy()
+        T[:, np.arange(n), np.arange(n)] += 1j * wv[:, None]
+        R = np.broadcast_to(R0, (F, n, p)).copy()
+        for k in range(n - 1):
+            swap = np.abs(T[:, k + 1, k]) > np.abs(T[:, k, k])
+            if np.any(swap):
+                rk, rk1 = T[swap, k, k:].copy(), T[swap, k + 1, k:].copy()
+                T[swap, k, k:], T[swap, k + 1, k:] = rk1, rk
+                bk, bk1 = R[swap, k].copy(), R[swap, k + 1].copy()
+                R[swap, k], R[swap, k + 1] = bk1, bk
+            piv = T[:, k, k]
+            lk = np.divide(T[:, k + 1, k], piv, out=np.zeros(F, complex), where=piv != 0)
+            T[:, k + 1, k:] -= lk[:, None] * T[:, k, k:]
+            R[:, k + 1] -= lk[:, None] * R[:, k]
+        X = np.empty_like(R)
+        for i in range(n - 1, -1, -1):
+            acc = R[:, i] - np.einsum("fj,fjq->fq", T[:, i, i + 1:], X[:, i + 1:])
+            X[:, i] = acc / T[:, i, i][:, None]
+        out[a:a + F] = np.einsum("ij,fjq->fiq", C0, X)
+    return out
+
+
 def _grid(M: np.ndarray, n_freq: int) -> tuple[np.ndarray, float]:
     ev = np.linalg.eigvals(M)
     mags = np.abs(ev)
@@ -203,9 +247,12 @@ def frequency_margin(M: np.ndarray, Bf: np.ndarray, DH: np.ndarray, *, n_freq: i
     I = np.eye(n)
 
     def r_at(wv: np.ndarray) -> np.ndarray:
-        Ast = 1j * wv[:, None, None] * I[None] - M[None]
-        X = np.linalg.solve(Ast, np.broadcast_to(Bf.astype(complex), (wv.size, n, p)))
-        Z = DH[None] @ X
+        if n >= HESSENBERG_MIN_N and wv.size >= 32:
+            Z = _resolvent_hessenberg(M, Bf, DH, wv)
+        else:
+            Ast = 1j * wv[:, None, None] * I[None] - M[None]
+            X = np.linalg.solve(Ast, np.broadcast_to(Bf.astype(complex), (wv.size, n, p)))
+            Z = DH[None] @ X
         return _he_min(Z) * (wv ** 2 + wc ** 2) / (scale * wc)
 
     r = r_at(w)
