@@ -25,9 +25,11 @@ machine is shared; the best round is the least disturbed one).
   time of the process. A second entry compares with the full formulation (the cone kept,
   Clarabel's default settings). Target < 1 s.
 * ``synthesis scaling n=NN`` — mass–spring chains with friction on the driven mass, the
-  driven position measured, n = 2 … 40: compile time (first solve), solver time, DPP
-  re-solve, full design and verification times. Printed as a table; each entry carries
-  the row in extra keys.
+  driven position measured, n = 2 … 40: compile time (first solve), solver time, re-solve,
+  full design and verification times. Below ``kyp.REDUCED_P_MIN_N`` states a re-solve is a DPP
+  re-solve of the cached cvxpy problem; from it on, the feasibility LMI is assembled for
+  Clarabel directly at every solve (assembly reported as compile time), so a fresh problem
+  costs what a re-solve costs. Printed as a table; each entry carries the row in extra keys.
 """
 from __future__ import annotations
 
@@ -230,7 +232,9 @@ def run() -> list[dict]:
                "certified": certified, "decay_rate": decay}
         rows.append(row)
         entries.append({
-            "name": f"synthesis scaling n={n:02d}: DPP re-solve", "baseline": "build+compile+solve fresh problem",
+            "name": f"synthesis scaling n={n:02d}: " + ("DPP re-solve" if n < kyp.REDUCED_P_MIN_N else
+                                                         "re-solve (direct assembly)"),
+            "baseline": "build+compile+solve fresh problem",
             "time_s": r["resolve"], "baseline_time_s": r["first_wall"], "ratio": r["first_wall"] / r["resolve"],
             "accuracy": f"certified={certified}, decay={decay:.3g} 1/s", **row,
         })
