@@ -803,11 +803,11 @@ class _DirectFeasibleLMI:
         """``(status, x, solver time)``; status in cvxpy's words (``optimal``, ``infeasible``, …)."""
         import clarabel
         import scipy.sparse as sps
-        st = clarabel.DefaultSettings()
-        st.verbose = False
-        for k, v in options.items():
-            setattr(st, k, v)
         try:
+            st = clarabel.DefaultSettings()
+            st.verbose = False
+            for k, v in options.items():
+                setattr(st, k, v)
             solver = clarabel.DefaultSolver(sps.csc_matrix((self.nx, self.nx)), np.zeros(self.nx), self.A,
                                             self.b, self.cones, st)
             res = solver.solve()
