@@ -87,11 +87,11 @@ instant is stored twice (before and after the update), like an event.  Mode code
 3 = 0; 0 without compensation and for S6).  Events: the plant's friction events (exact times
 inside the samples) and one ``comp_crossing`` at every sample where w_k changes sign.
 
-Performance (measured on the 2-core development machine): between samples the compiled kernel
-:func:`workbench.verify.simulation._kernels.run_chunk_p` is resumed directly with preallocated buffers (the
-call :func:`~workbench.verify.simulation.simulator.simulate` makes: ≈ 6 µs per sample instead of ≈ 150 µs
-for a full ``simulate`` call) and the controller update is one stacked matrix product, ≈ 20 µs
-per sample in all, so 10 s of the arm at 5 kHz (50 000 samples) take ≈ 1–2 s.  A sample over
+Performance: between samples the compiled kernel
+is resumed directly with preallocated buffers (the call
+:func:`~workbench.verify.simulation.simulator.simulate` makes, without its per-call set-up), and the
+controller update is one stacked matrix product; ``benchmarks/bench_sampled.py`` measures the
+engines against each other.  A sample over
 which the stuck plant provably rests (F_eq strictly inside the stick interval, projected field
 zero) is not integrated at all — exact, not an approximation.  ``engine="simulate"`` calls the
 public ``simulate`` per sample instead (the reference the fast path is tested against);
@@ -1325,7 +1325,7 @@ def simulate_sampled(resolved: ResolvedScenario | SampledSystem | DiscreteCompen
         other loops run as ``"kernel"``.
         ``"kernel"``: resume the compiled kernel directly from the Python loop (the per-sample
         update in Python); ``"simulate"``: call the
-        public simulate() per sample (the reference, ≈ 150 µs per sample); ``"auto"``
+        public simulate() per sample (the reference, the slowest); ``"auto"``
         (default): ``"compiled"`` where it applies (one contact, one input, ``controller=None``),
         else the kernel, falling back to simulate() if the kernel's calling convention
         is not the one this module knows (``stats["engine_note"]`` says so).  For p > 1
