@@ -451,7 +451,7 @@ def design_chart(scenario: Any, params: Sequence[str], lo: Sequence[float], hi: 
         return _scan_chart(sc, base, (n1, n2), lo, hi, quick=quick, seed=seed, progress=progress,
                            grid=grid, bisections=bisections, n_search=n_search, sweep=sweep, t0=t0)
     if grid is not None or bisections is not None or n_search is not None:
-        raise InputError("grid/bisections/n_search: options of the p-contact chart (search-bisection); "
+        raise InputError("--grid (grid, bisections, n_search): options of the p-contact chart (search-bisection); "
                          f"{sc.name} has one friction contact and is charted by fold continuation")
 
     def loop_of(p: np.ndarray) -> Any:
@@ -556,7 +556,7 @@ def _scan_chart(sc: Any, base: dict, names: tuple[str, str], lo: tuple[float, fl
 
     g = tuple(grid) if grid is not None else ((5, 3) if quick else (9, 5))
     if len(g) != 2 or not all(isinstance(v, (int, np.integer)) and 2 <= v <= 101 for v in g):
-        raise InputError(f"grid: expected two integers in [2, 101] (values of each parameter), got {grid!r}")
+        raise InputError(f"--grid: expected two integers in [2, 101] (values of each parameter), got {grid!r}")
     nb = (3 if quick else 5) if bisections is None else bisections
     if not isinstance(nb, (int, np.integer)) or not 0 <= nb <= 30:
         raise InputError(f"bisections: expected an integer in [0, 30], got {bisections!r}")

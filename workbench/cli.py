@@ -1012,13 +1012,16 @@ def chart(scenario: str = typer.Argument(..., help="Built-in scenario name or TO
           param: Optional[list[str]] = ParamOpt,
           sweep: Optional[str] = typer.Option(None, "--sweep", help="Parquet of `workbench sweep` to overlay and compare."),
           gains: Optional[str] = typer.Option(None, "--gains", help="Gain-set JSON replacing the scenario's gains."),
+          grid: Optional[str] = typer.Option(None, "--grid", help="p > 1 contacts: values N1,N2 of each parameter "
+                                             "searched (default 5,3 with WORKBENCH_QUICK=1, else 9,5)."),
           output: Optional[str] = typer.Option(None, "-o", "--output", help="Write the chart (JSON)."),
           plot: Optional[str] = typer.Option(None, "--plot", help="Write the chart (PNG)."),
           seed: int = typer.Option(0, "--seed"), wall_time: float = WallOpt, json_out: bool = JsonOpt, quiet: bool = QuietOpt,
           verbose: bool = typer.Option(False, "--verbose", help="Also print every note of the searches and seeds.")) -> None:
-    """Design chart: the fold curve of the limit cycles in two parameters (hybrid BVP continuation),
-    or with --pareto the decay-noise front. Exit 0 a curve (point) traced, 1 none (one-line
-    reason), 4 cut short by --wall-time."""
+    """Design chart: the fold curve of the limit cycles in two parameters (hybrid BVP continuation;
+    for p > 1 contacts the bisected boundary of the limit-cycle search), or with --pareto the
+    decay-noise front. Exit 0 a curve (point) traced, 1 none (one-line reason), 4 cut short by
+    --wall-time."""
     import pathlib
 
     from workbench.chart import design_chart, plot_chart
@@ -1043,12 +1046,13 @@ def chart(scenario: str = typer.Argument(..., help="Built-in scenario name or TO
             raise InputError(f"{opt}: required (or --pareto for the decay-noise front)")
     names = _pair("--params", params, False)
     lo, hi = _pair("--from", p_from, True), _pair("--to", p_to, True)
+    n_grid = None if grid is None else [int(v) if float(v).is_integer() else v for v in _pair("--grid", grid, True)]
     if sweep is not None:   # the overlay's file is checked before the (long) continuation
         from workbench.chart import check_sweep_file
 
         check_sweep_file(sweep, names)
     show = _progress_enabled(json_out, quiet)
-    result = design_chart(sc, names, lo, hi, overrides, sweep=sweep, seed=seed, gains=gains,
+    result = design_chart(sc, names, lo, hi, overrides, sweep=sweep, seed=seed, gains=gains, grid=n_grid,
                           progress=(lambda m: _echo(m, err=True)) if show else None)
     data = result.to_dict()
     data["wall_time"] = _budget_info()
@@ -1063,7 +1067,7 @@ def chart(scenario: str = typer.Argument(..., help="Built-in scenario name or TO
         _echo(text)
     if result.incomplete:
         _exit_incomplete("; ".join(result.incomplete_reasons))
-    if not result.curves:
+    if not result.traced:
         _echo(f"error: {_one_line(result.reason())}", err=True)
         raise typer.Exit(EXIT_FAIL)
 

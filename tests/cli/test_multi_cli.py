@@ -119,11 +119,16 @@ def test_orbits_two_contact_stage_finds_the_overcompensated_cycle_with_trivial_m
 
 
 def test_chart_and_sweep_of_the_two_contact_stage(tmp_path) -> None:
-    # chart: one line naming why (exit 2); sweep: rows for p contacts (exit 0)
-    proc = run("chart", "two-contact-stage-scenario", "--params", "comp_scale,m1", "--from", "0.5,0.5",
-               "--to", "1.5,1.5")
-    assert proc.returncode == 2 and proc.stderr.strip().count("\n") == 0
-    assert "2 friction contacts" in proc.stderr
+    # chart: the p-contact scan (search-bisection), cut by a short budget: exit 4, the JSON
+    # written and saying so; a bad --grid: one line, exit 2; sweep: rows for p contacts (exit 0)
+    proc = run("chart", "two-contact-stage-scenario", "--params", "comp_scale,k", "--from", "0.9,150",
+               "--to", "1.2,250", "--grid", "3,2", "--wall-time", "2", "-o", str(tmp_path / "c.json"), "--json")
+    assert proc.returncode == 4, proc.stderr[-800:]
+    data = json.loads((tmp_path / "c.json").read_text())
+    assert data["method"] == "search-bisection" and data["status"] == "incomplete" and data["wall_time"]["budget_s"] == 2.0
+    proc = run("chart", "two-contact-stage-scenario", "--params", "comp_scale,k", "--from", "0.9,150",
+               "--to", "1.2,250", "--grid", "3")
+    assert proc.returncode == 2 and proc.stderr.strip().count("\n") == 0 and "--grid" in proc.stderr
     out = tmp_path / "stage.parquet"
     proc = run("sweep", "two-contact-stage-scenario", "--grid", "comp_scale=0.9:1.0:2", "--task", "simulate",
                "--scheduler", "serial", "-o", str(out), "-q")

@@ -1,6 +1,7 @@
 """The commands beyond simulate/orbits/verify on the two-contact stage (S5, p = 2): ``sweep``
 rows, ``tune`` on a p-contact loop, the verdict's horizon extension of a still-converging
-p-contact trajectory, and the LuGre plant with one bristle state per contact. The API basics
+p-contact trajectory, the LuGre plant with one bristle state per contact, and ``chart``'s
+p-contact boundary (search-bisection) against the simulated verdict. The API basics
 (``closed_loop``, ``simulate``, ``find_cycles``, ``bifurcate``) are in test_api_every_p.py."""
 from __future__ import annotations
 
@@ -116,12 +117,55 @@ def test_lugre_on_the_two_contact_stage_approaches_the_static_law_with_stiff_bri
         simulate_lugre(res, z0, 0.1, bristle0=[0.0, 0.0, 0.0])
 
 
-def test_chart_refuses_the_two_contact_stage_naming_why():
-    """The fold curve is the hybrid BVP of one contact's modes: a p-contact scenario is refused
-    up front with one line naming its p and the route that covers it (sweep + map)."""
+def test_chart_of_the_two_contact_stage_agrees_with_the_simulated_verdict(tmp_path):
+    """The p-contact chart (method search-bisection) in (comp_scale, k): at k = 150 and 250 N/m
+    the search says none at comp_scale 0.9 and cycles at 1.2; two bisections leave the bracket
+    [0.975, 1.05] (a quarter of the grid step 0.3). Independent check on either side, 0.03 outside
+    the bracket: the verdict of the scenario's own two trajectories (exact p-contact simulation
+    over 20 s, rest or not; no limit-cycle search) passes below and fails above, as the chart says."""
+    import json
+
+    from workbench.chart import design_chart, plot_chart
+
+    chart = design_chart(STAGE, ("comp_scale", "k"), (0.9, 150.0), (1.2, 250.0), quick=True,
+                         grid=(2, 2), bisections=2, n_search=4)
+    assert chart.method == "search-bisection" and chart.status == "traced" and not chart.incomplete
+    assert chart.units == ("comp_scale [1]", "k [N/m]")
+    crossings = chart.scan.crossings
+    assert [c[0] for c in crossings] == [150.0, 250.0] and all(c[3] == 1 for c in crossings)
+    for y, a, b, _ in crossings:
+        assert (a, b) == pytest.approx((0.975, 1.05), abs=1e-12)   # grid 0.9/1.2, midpoints 1.05, 0.975
+        for x, cycles in ((a - 0.03, False), (b + 0.03, True)):
+            an = analyse_loop(STAGE, {"comp_scale": x, "k": y})
+            assert all(tv.passed for tv in an.trajectories) is (not cycles), (x, y)
+            assert float(chart.side(x, y)) == (1.0 if cycles else -1.0)
+    d = json.loads(json.dumps(chart.to_dict()))
+    assert d["method"] == "search-bisection" and d["status"] == "traced" and d["search"]["contacts"] == 2
+    assert len(d["boundary"]["crossings"]) == 2 and d["boundary"]["settings"]["grid"] == [2, 2]
+    assert len(d["boundary"]["points"]) == 8 and d["axis_labels"] == ["comp_scale [1]", "k [N/m]"]
+    png = tmp_path / "chart.png"
+    plot_chart(chart, png)
+    assert png.stat().st_size > 0
+
+
+def test_chart_of_the_two_contact_stage_cut_by_the_budget_is_incomplete():
+    """A budget far below one search's time: the chart is incomplete (the CLI's exit 4) and
+    says what was left unsearched, instead of reporting 'no boundary'."""
+    from workbench.chart import design_chart
+    from workbench.verify.budget import wall_time_budget
+
+    with wall_time_budget(0.5):
+        chart = design_chart(STAGE, ("comp_scale", "k"), (0.9, 150.0), (1.2, 250.0), quick=True, grid=(3, 2))
+    assert chart.incomplete and chart.status == "incomplete"
+    assert chart.reason().startswith("chart incomplete: ") and "no boundary" not in chart.reason()
+    assert any("comp_scale" in r for r in chart.incomplete_reasons)
+
+
+def test_chart_options_of_the_p_contact_scan_are_checked():
     from workbench.chart import design_chart
     from workbench.errors import InputError
 
-    with pytest.raises(InputError, match=r"has 2 friction contacts; the chart's fold curve .* sweep --grid") as exc:
-        design_chart(STAGE, ("comp_scale", "m1"), (0.5, 0.5), (1.5, 1.5), quick=True)
-    assert "\n" not in str(exc.value)
+    with pytest.raises(InputError, match=r"--grid: expected two integers in \[2, 101\]"):
+        design_chart(STAGE, ("comp_scale", "k"), (0.9, 150.0), (1.2, 250.0), quick=True, grid=(1, 2))
+    with pytest.raises(InputError, match="options of the p-contact chart"):
+        design_chart("thesis-6.5-rotating-arm", ("comp_scale", "n1"), (0.9, -9.0), (1.2, -7.0), grid=(3, 3))
