@@ -169,3 +169,67 @@ def test_chart_options_of_the_p_contact_scan_are_checked():
         design_chart(STAGE, ("comp_scale", "k"), (0.9, 150.0), (1.2, 250.0), quick=True, grid=(1, 2))
     with pytest.raises(InputError, match="options of the p-contact chart"):
         design_chart("thesis-6.5-rotating-arm", ("comp_scale", "n1"), (0.9, -9.0), (1.2, -7.0), grid=(3, 3))
+
+
+def _regularised_lugre_reference(loop, z0, t_end, sigma0, sigma1, eps):
+    """The same LuGre closed loop written out independently and integrated by scipy Radau with
+    the compensation's sign regularised on |w| < eps (F̂ⱼ = s·ĝⱼ(|wⱼ|)·sign(wⱼ)·min(1, |wⱼ|/eps)):
+    as eps → 0 it tends to the Filippov solution (crossings and the slide on w = 0 with the
+    equivalent value), at first order in eps. Curves: the stage's exponential Stribeck laws
+    (models/library two_contact_stage: Fc, Fs, vs, δ = 1, 1.5, 0.01, 2 and 0.5, 0.7, 0.02, 1)."""
+    from scipy.integrate import solve_ivp
+
+    curves = [(1.0, 1.5, 0.01, 2.0), (0.5, 0.7, 0.02, 1.0)]
+
+    def g(i, v):
+        Fc, Fs, vs, de = curves[i]
+        return Fc + (Fs - Fc) * np.exp(-(abs(v) / vs) ** de)
+
+    A, B, C, D, G, s, nz = loop.A, loop.B, loop.C, loop.D, loop.G, loop.comp_scale, loop.nz
+
+    def f(t, Y):
+        z, zeta = Y[:nz], Y[nz:]
+        v = C @ z
+        zd = np.array([v[i] - sigma0 * abs(v[i]) * zeta[i] / g(i, v[i]) for i in range(2)])
+        w = G @ z
+        u = np.array([s * g(j, w[j]) * np.sign(w[j]) * min(1.0, abs(w[j]) / eps) for j in range(2)])
+        return np.r_[A @ z - B @ (sigma0 * zeta + sigma1 * zd) + D @ u, zd]
+
+    sol = solve_ivp(f, (0.0, t_end), np.r_[z0, 0.0, 0.0], method="Radau", rtol=1e-9, atol=1e-12,
+                    dense_output=True)
+    assert sol.status == 0
+    return sol.sol
+
+
+@pytest.mark.parametrize("entry", [(7, 0, 0.5), (6, 1, 0.3)], ids=["row2-on-row1", "row1-on-row2"])
+def test_lugre_with_coupled_compensation_rows_matches_an_independent_integration(entry):
+    """The stage (comp_scale 0.9) with one compensation fed into the other contact's observer
+    velocity too (D[7, 0] = 0.5: row 2's rate depends on row 1's estimate, G·D[1, 0] = 0.5; or
+    D[6, 1] = 0.3: G·D[0, 1] = 0.3), σ0 = 1e3, σ1 = 50 for both contacts, 1.5 s: both rows cross
+    and row 2 slides on w₂ = 0 (its equivalent value then includes the coupling). Against the
+    regularised reference above, the first four states deviate ∝ eps: measured max 5.6e-6 and
+    5.6e-7 (eps 1e-5, 1e-6) for the first case, 5.1e-6, 5.1e-7 for the second; asserted: a drop
+    ≥ 5× per decade and ≤ 1.5e-6 at eps 1e-6 (≈ 2.7× measured). The coupling matters: the
+    uncoupled loop's trajectory is farther than 20× that bound from the coupled one."""
+    import dataclasses
+
+    from workbench.verify.simulation.lugre import simulate_lugre
+
+    res = wb.get_scenario(STAGE).resolve({"comp_scale": 0.9})
+    loop0, z0 = wb.closed_loop(res), wb.initial_state(res)
+    D = loop0.D.copy()
+    D[entry[0], entry[1]] = entry[2]
+    loop = dataclasses.replace(loop0, D=D)
+    GD = loop.G @ loop.D
+    assert GD[1 - entry[1], entry[1]] != 0.0          # coupled: G·D not diagonal
+    t_end, s0, s1 = 1.5, 1e3, 50.0
+    tr = simulate_lugre(loop, z0, t_end, sigma0=s0, sigma1=s1, rtol=1e-10, atol=1e-12)
+    assert tr.completed
+    kinds = [(e.kind.name, e.contact) for e in tr.events]
+    assert ("COMP_SLIDE", 1) in kinds and ("COMP_CROSSING", 0) in kinds
+    tt = np.linspace(0.0, t_end, 301)
+    dev = [float(np.max(np.abs(_regularised_lugre_reference(loop, z0, t_end, s0, s1, eps)(tt)[:4].T
+                                - tr.at(tt)[:, :4]))) for eps in (1e-5, 1e-6)]
+    assert dev[1] < dev[0] / 5 and dev[1] <= 1.5e-6, dev
+    plain = simulate_lugre(loop0, z0, t_end, sigma0=s0, sigma1=s1, rtol=1e-10, atol=1e-12)
+    assert float(np.max(np.abs(plain.at(tt)[:, :4] - tr.at(tt)[:, :4]))) > 20 * 1.5e-6

@@ -44,6 +44,7 @@ from typing import Any
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from workbench.errors import NumericalError
 from workbench.models import friction as fr_mod
 from workbench.models.friction import LuGre
 
@@ -174,8 +175,13 @@ def simulate_lugre(system: Any, z0: Any, t_end: float, *, sigma0: float | None =
     For p friction contacts every contact i gets its own LuGre model (its own bristle state ζᵢ,
     curve gᵢ = its static law, defaults of :func:`default_sigmas` from its own cᵢ·bᵢ), and the
     compensation row j switches where wⱼ = Gⱼ z changes sign, each row by the rule of one
-    contact; the rows' rates must depend on their own estimate only (Gⱼ·Dₖ = 0 for j ≠ k, as
-    in S3 and S5), else a ``ValueError`` says so.
+    contact. Rows whose rates depend on each other's estimates (G·D not diagonal) are allowed:
+    a crossing of row j is decided by its one-sided rates with the other rows as they are, and
+    the rows sliding on their wⱼ = 0 at the same time take their equivalent values together
+    ((G·D)ₛₛ uₛ = Gₛ(B F − A z) − (G·D)ₛₙ uₙ; the Filippov hull of F̂ is a box, so this is
+    its sliding field). A :class:`~workbench.errors.NumericalError` is raised where that
+    sliding block is singular, or where a row with (G·D)ⱼⱼ = 0 would depend on its own estimate
+    only through a sliding row with one-sided rates of opposite sign (neither is unique).
 
     Parameters
     ----------
@@ -268,12 +274,17 @@ def simulate_lugre(system: Any, z0: Any, t_end: float, *, sigma0: float | None =
     GD = G @ D
     small = 1e-12 * (np.linalg.norm(G, axis=1)[:, None] * np.linalg.norm(D, axis=0)[None, :] + 1e-300)
     GD = np.where(np.abs(GD) <= small, 0.0, GD)
-    coupled = [(j, k) for j in range(q) for k in range(q) if j != k and active[j] and active[k] and GD[j, k]]
-    if coupled:
-        j, k = coupled[0]
-        raise ValueError(f"system: the LuGre plant switches each compensation row by its own rate; row "
-                         f"{j + 1}'s rate depends on row {k + 1}'s estimate (G·D = {GD[j, k]:.3g} ≠ 0)")
+    for j in range(q):          # an inactive row adds nothing: no coupling through it
+        if not active[j]:
+            GD[j, :] = 0.0
+            GD[:, j] = 0.0
     gd = [float(GD[j, j]) for j in range(q)]
+    # a row whose rate depends on its own F̂ (G·D diagonal ≠ 0) slides on w = 0 with Filippov's
+    # equivalent value (``fil``), the rows sliding at the same time solved together when G·D
+    # couples them; the other rows cross transversally or rest with [6.11]. A row is "coupled"
+    # when G·D has an entry off the diagonal in its row or column.
+    coupled = [bool(np.any(GD[j, np.arange(q) != j]) or np.any(GD[np.arange(q) != j, j])) for j in range(q)]
+    fil = [gd[j] != 0.0 for j in range(q)]
     gB = G @ B
     gA = G @ A
 
@@ -289,23 +300,45 @@ def simulate_lugre(system: Any, z0: Any, t_end: float, *, sigma0: float | None =
         zd = np.array([v[i] - s0[i] * abs(v[i]) * zeta[i] / gfun(i, float(v[i])) for i in range(p)])
         return s0 * zeta + s1 * zd + s2 * v, zd
 
-    def comp_force(z: np.ndarray, j: int, cm: int, F: np.ndarray) -> float:
-        """s·F̂ⱼ in comp mode cm (1: w > 0 branch, 2: w < 0 branch, 3: w ≡ 0)."""
-        if cm == 1:
-            return s * K.branch_g(cps[j], 0, float(G[j] @ z))
-        if cm == 2:
-            return -s * K.branch_g(cps[j], 1, -float(G[j] @ z))
-        if cm == 3:
-            if gd[j] != 0.0:
-                return (float(gB[j] @ F) - float(gA[j] @ z)) / gd[j]        # Filippov equivalent value
-            return s * min(max(float(H[j] @ z), cp_lo[j]), cp_hi[j])
-        return 0.0
+    def comp_values(z: np.ndarray, cms: tuple[int, ...], F: np.ndarray) -> np.ndarray:
+        """s·F̂ⱼ of every row in its comp mode (1: w > 0 branch, 2: w < 0 branch, 3: w ≡ 0, 0:
+        none). The rows sliding on w = 0 with Filippov's equivalent value (``fil``) solve
+        Gₛ ż = 0 together: (G·D)ₛₛ uₛ = Gₛ(B F − A z) − (G·D)ₛₙ uₙ, uₙ the other rows' values."""
+        u = np.zeros(q)
+        S = []
+        for j in range(q):
+            cm = cms[j]
+            if not active[j] or cm == 0:
+                continue
+            if cm == 1:
+                u[j] = s * K.branch_g(cps[j], 0, float(G[j] @ z))
+            elif cm == 2:
+                u[j] = -s * K.branch_g(cps[j], 1, -float(G[j] @ z))
+            elif fil[j]:
+                S.append(j)
+            else:
+                u[j] = s * min(max(float(H[j] @ z), cp_lo[j]), cp_hi[j])
+        for j in [j for j in S if not coupled[j]]:
+            u[j] = (float(gB[j] @ F) - float(gA[j] @ z)) / gd[j]        # Filippov equivalent value
+        S = [j for j in S if coupled[j]]
+        if S:
+            M = GD[np.ix_(S, S)]
+            r = gB[S] @ F - gA[S] @ z - GD[S] @ u
+            if not np.all(np.isfinite(M)) or np.linalg.cond(M) > 1e12:
+                raise NumericalError(
+                    f"system: compensation rows {', '.join(str(j + 1) for j in S)} slide on w = 0 together "
+                    f"and their block of G·D is singular: the equivalent values (Filippov) are not unique")
+            u[S] = np.linalg.solve(M, r)
+        return u
 
-    def comp_term(z: np.ndarray, cms: tuple[int, ...], F: np.ndarray) -> np.ndarray:
+    def comp_term(z: np.ndarray, cms: tuple[int, ...], F: np.ndarray, u: np.ndarray | None = None,
+                  skip: int = -1) -> np.ndarray:
+        """Σⱼ Dⱼ·uⱼ over the active rows (row ``skip`` left out)."""
+        u = comp_values(z, cms, F) if u is None else u
         out = np.zeros(nz)
         for j in range(q):
-            if active[j]:
-                out += D[:, j] * comp_force(z, j, cms[j], F)
+            if active[j] and j != skip and cms[j]:
+                out += D[:, j] * u[j]
         return out
 
     def rhs_factory(cms: tuple[int, ...]):
@@ -319,10 +352,15 @@ def simulate_lugre(system: Any, z0: Any, t_end: float, *, sigma0: float | None =
         return rhs
 
     def one_sided(z: np.ndarray, j: int, cms: tuple[int, ...], F: np.ndarray) -> tuple[float, float]:
-        """ẇⱼ with row j on its + and − branch (the other rows as they are)."""
-        rest = A @ z - B @ F + comp_term(z, cms[:j] + (0,) + cms[j + 1:], F)
-        return (float(G[j] @ (rest + D[:, j] * comp_force(z, j, 1, F))),
-                float(G[j] @ (rest + D[:, j] * comp_force(z, j, 2, F))))
+        """ẇⱼ with row j on its + and − branch (the other rows as they are; rows sliding on their
+        w = 0 keep their equivalent values against row j's branch)."""
+        out = []
+        for br in (1, 2):
+            c_ = cms[:j] + (br,) + cms[j + 1:]
+            u = comp_values(z, c_, F)
+            rest = A @ z - B @ F + comp_term(z, c_, F, u, skip=j)
+            out.append(float(G[j] @ (rest + D[:, j] * u[j])))
+        return out[0], out[1]
 
     def comp_mode_at(z: np.ndarray, zeta: np.ndarray, j: int, cms: tuple[int, ...]) -> int:
         w = float(G[j] @ z)
@@ -336,9 +374,9 @@ def simulate_lugre(system: Any, z0: Any, t_end: float, *, sigma0: float | None =
             return 1
         if wp < 0 and wm < 0:
             return 2
-        if gd[j] != 0.0 and wp <= 0 <= wm:
+        if fil[j] and wp <= 0 <= wm:
             return 3                                          # attracting: slide on w = 0
-        if gd[j] == 0.0:
+        if not fil[j]:
             if wp == 0.0:                                     # grazing / resting on w = 0
                 return 3
             return 1 if wp > 0 else 2
@@ -385,13 +423,13 @@ def simulate_lugre(system: Any, z0: Any, t_end: float, *, sigma0: float | None =
                 evs.append(ev_w)
                 rows_of.append(j)
             elif cm == 3:
-                if gd[j] != 0.0:
-                    def ev_hi(tt, YY, _j=j):
+                if fil[j]:
+                    def ev_hi(tt, YY, _j=j, _cms=cms):
                         F, _ = lugre_force(YY[:nz], YY[nz:])
-                        return comp_force(YY[:nz], _j, 3, F) / s - hull_hi[_j]
-                    def ev_lo(tt, YY, _j=j):
+                        return comp_values(YY[:nz], _cms, F)[_j] / s - hull_hi[_j]
+                    def ev_lo(tt, YY, _j=j, _cms=cms):
                         F, _ = lugre_force(YY[:nz], YY[nz:])
-                        return hull_lo[_j] - comp_force(YY[:nz], _j, 3, F) / s
+                        return hull_lo[_j] - comp_values(YY[:nz], _cms, F)[_j] / s
                     for e in (ev_hi, ev_lo):
                         e.terminal, e.direction = True, 1
                         evs.append(e)
@@ -421,10 +459,19 @@ def simulate_lugre(system: Any, z0: Any, t_end: float, *, sigma0: float | None =
         old = cms[j]
         z = Y[:nz]
         F, _ = lugre_force(z, Y[nz:])
-        if gd[j] == 0.0:
+        if not fil[j]:
             # ẇ does not depend on F̂ (S3–S5): transversal crossing to the side ẇ points to;
             # leaving the rest on w = 0 goes to the side w has reached
-            if old in (1, 2):
+            if old in (1, 2) and coupled[j]:
+                # ẇⱼ may still depend on F̂ⱼ through a sliding row's equivalent value
+                wp, wm = one_sided(z, j, cms, F)
+                if (wp > 0) != (wm > 0) or (wp < 0) != (wm < 0):
+                    raise NumericalError(
+                        f"system: compensation row {j + 1} at t = {t:.6g} s: its rate depends on its own "
+                        f"estimate only through another row sliding on w = 0 (G·D coupling), and the two "
+                        f"one-sided rates {wp:.3g}, {wm:.3g} differ in sign: not handled by the LuGre plant")
+                new = 1 if wp > 0 else (2 if wp < 0 else 3)
+            elif old in (1, 2):
                 wd = float(gA[j] @ z) - float(gB[j] @ F) + float(G[j] @ comp_term(z, cms[:j] + (0,) + cms[j + 1:], F))
                 new = 1 if wd > 0 else (2 if wd < 0 else 3)
             else:
