@@ -233,3 +233,21 @@ def test_lugre_with_coupled_compensation_rows_matches_an_independent_integration
     assert dev[1] < dev[0] / 5 and dev[1] <= 1.5e-6, dev
     plain = simulate_lugre(loop0, z0, t_end, sigma0=s0, sigma1=s1, rtol=1e-10, atol=1e-12)
     assert float(np.max(np.abs(plain.at(tt)[:, :4] - tr.at(tt)[:, :4]))) > 20 * 1.5e-6
+
+
+@pytest.mark.parametrize("structure", ["S4", "S6"])
+def test_one_dof_structures_on_the_two_contact_stage_are_refused_in_one_line(structure):
+    """S6's merged loop (F̂ at the true velocity, [7.9]) and S4's reduced observer are 1-DOF
+    structures: the stage (n = 4, p = 2) is refused when the scenario is read, one line naming the
+    structure, before any command runs."""
+    import tomllib
+
+    from workbench.errors import ScenarioError
+    from workbench.models.paths import builtin_scenario_paths
+    from workbench.models.scenario import parse_scenario
+
+    doc = tomllib.loads(builtin_scenario_paths()[STAGE].read_text())
+    doc["structure"] = structure
+    with pytest.raises(ScenarioError, match=rf"^structure: {structure} needs a 1-DOF plant") as exc:
+        parse_scenario(doc)
+    assert "\n" not in str(exc.value) and "two-contact-stage" in str(exc.value)
