@@ -208,7 +208,7 @@ def test_chart_without_a_curve_exits_1_with_one_line(monkeypatch, capsys, tmp_pa
 
     monkeypatch.setattr(workbench.chart, "design_chart", lambda *a, **k: _empty_chart())
     kw = dict(scenario="thesis-4.5-rotating-arm", params="r,alpha", p_from="12,1.17", p_to="19,1.23",
-              param=None, sweep=None, gains=None, pareto=False, decays=None, rate=None, output=None,
+              param=None, sweep=None, gains=None, grid=None, pareto=False, decays=None, rate=None, output=None,
               plot=str(tmp_path / "c.png"), seed=0, wall_time=600.0,
               json_out=False, quiet=False)
     for verbose in (False, True):
