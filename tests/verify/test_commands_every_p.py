@@ -143,6 +143,16 @@ def test_chart_of_the_two_contact_stage_agrees_with_the_simulated_verdict(tmp_pa
     assert d["method"] == "search-bisection" and d["status"] == "traced" and d["search"]["contacts"] == 2
     assert len(d["boundary"]["crossings"]) == 2 and d["boundary"]["settings"]["grid"] == [2, 2]
     assert len(d["boundary"]["points"]) == 8 and d["axis_labels"] == ["comp_scale [1]", "k [N/m]"]
+    # the overlay of a p-contact grid sweep (task simulate: the same trajectory verdict, no
+    # search) at comp_scale 0.9, 1.05, 1.2: no cell on the wrong side of the boundary
+    from workbench.chart import compare_with_sweep
+
+    path = tmp_path / "stage.parquet"
+    sweep(STAGE, grid={"comp_scale": (0.9, 1.2, 3), "k": (150.0, 250.0, 2)}, task="simulate",
+          scheduler="serial", output=path, progress=False, quick=True)
+    cmp = compare_with_sweep(chart, str(path))
+    assert cmp["n_cells"] == 6 and cmp["n_differ"] == 0, cmp["differ"]
+    assert cmp["cells"]["verdict"].count("fail") == 4
     png = tmp_path / "chart.png"
     plot_chart(chart, png)
     assert png.stat().st_size > 0
