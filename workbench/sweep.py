@@ -75,7 +75,9 @@ import logging
 import math
 import os
 import pathlib
+import signal
 import statistics
+import threading
 import time
 from collections import deque
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
@@ -1140,17 +1142,106 @@ def _cluster_wait_s() -> float:
 
 
 def _cluster_alive(client: Any) -> bool:
-    """The client is connected and the scheduler has at least one worker (cached scheduler
-    information: no call that could block on a dead scheduler)."""
+    """The client is connected and the scheduler has at least one worker (one request to the
+    scheduler: callers run it under :class:`_Watchdog`, which bounds it)."""
     try:
-        return getattr(client, "status", "running") == "running" and \
-            bool(client.scheduler_info().get("workers"))
+        if getattr(client, "status", "running") != "running":
+            return False
+        info = client.scheduler_info(n_workers=0)   # the totals only: no per-worker records
+        return bool(info.get("n_workers", len(info.get("workers") or ())))
+    except TypeError:    # a client without the n_workers argument
+        try:
+            return bool(client.scheduler_info().get("workers"))
+        except Exception:  # noqa: BLE001 - a client that cannot even say: gone
+            return False
     except Exception:  # noqa: BLE001 - a client that cannot even say: gone
         return False
 
 
 #: the states of a Dask future whose outcome is known (its result or exception returns at once)
 _FUTURE_DONE = ("finished", "error", "cancelled")
+
+#: seconds one fetch of a result (or an exception) from the cluster waits before the sweep looks
+#: at the future and the cluster again (a result whose worker was lost is never waited on forever)
+_FETCH_S = 1.0
+
+#: seconds beyond the cluster wait that one call into the cluster may stay blocked before the
+#: watchdog gives the cluster up
+_WATCHDOG_GRACE_S = 10.0
+
+_LOST_HINT = "the finished rows are kept: run again with --resume"
+
+
+class _Unanswered(BaseException):
+    """Raised in the main thread by :class:`_Watchdog`; turned into :class:`ClusterLost` where
+    the blocked call was made."""
+
+
+class _Watchdog:
+    """Bound every call of the sweep's main loop into the cluster, whatever it is blocked on.
+
+    Each call runs in ``with dog.call(what):``. A thread of the watchdog checks five times a
+    second; a call still blocked after ``limit_s`` raises :class:`ClusterLost` in the main thread
+    (through ``SIGUSR1`` sent to the main thread by :func:`signal.pthread_kill`, to a handler
+    installed for the sweep: a lock or an event wait is interrupted by it). Only armed when the sweep runs
+    in the main thread of a POSIX process whose ``SIGUSR1`` has its default action; elsewhere the
+    calls are bounded by their own timeouts only.
+    """
+
+    def __init__(self, limit_s: float) -> None:
+        self.limit_s = limit_s
+        self.what: str | None = None
+        self.since: float | None = None
+        self.fired = False
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._old: Any = None
+        sig = getattr(signal, "SIGUSR1", None)
+        if sig is None or not hasattr(signal, "pthread_kill") or threading.current_thread() is not threading.main_thread() \
+                or signal.getsignal(sig) != signal.SIG_DFL:
+            return
+        self._old = signal.signal(sig, self._on_signal)
+        self._thread = threading.Thread(target=self._watch, name="workbench-sweep-watchdog", daemon=True)
+        self._thread.start()
+
+    def _on_signal(self, signum: int, frame: Any) -> None:
+        if self.since is not None and self.fired:
+            self.since, self.fired = None, False
+            raise _Unanswered      # a BaseException: no ``except Exception`` on the way swallows it
+        self.fired = False    # the call returned meanwhile: nothing is blocked
+
+    def _watch(self) -> None:
+        main = threading.main_thread().ident
+        while not self._stop.wait(0.2):
+            since = self.since
+            if since is not None and not self.fired and time.monotonic() - since > self.limit_s:
+                self.fired = True
+                signal.pthread_kill(main, signal.SIGUSR1)
+
+    class _Call:
+        def __init__(self, dog: "_Watchdog", what: str) -> None:
+            self.dog, self.what = dog, what
+
+        def __enter__(self) -> None:
+            self.dog.what, self.dog.since = self.what, time.monotonic()
+
+        def __exit__(self, kind: Any, exc: Any, tb: Any) -> None:
+            self.dog.since = None
+            if kind is _Unanswered:
+                raise ClusterLost(f"scheduler: the Dask cluster does not answer ({self.what} blocked for "
+                                  f"{self.dog.limit_s:g} s); {_LOST_HINT}") from None
+
+    def call(self, what: str) -> "_Watchdog._Call":
+        """A context manager around one call into the cluster named ``what``."""
+        return _Watchdog._Call(self, what)
+
+    def close(self) -> None:
+        self.since = None
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(1.0)
+            signal.signal(signal.SIGUSR1, self._old)
+            self._thread = None
 
 
 def _run_distributed(client: Any, spec: tuple, task: str, task_fn: Any, todo: list, fixed: dict, seed: int,
@@ -1182,61 +1273,102 @@ def _run_distributed(client: Any, spec: tuple, task: str, task_fn: Any, todo: li
             ac.add(fut)
 
     wait_s, lost_since = _cluster_wait_s(), None
+    dog = _Watchdog(wait_s + _WATCHDOG_GRACE_S)
 
     requeued: list[Any] = []    # futures as_completed gave back while not done (lost with their worker)
 
-    def finished() -> Iterator[Any]:
-        """The futures as they complete (finished, error or cancelled); a future handed back
-        while its worker was lost (status ``lost`` or ``pending``: the scheduler runs it again
-        on another worker) is waited on again, never asked for its result (which would block
-        while no worker is left); a cluster without scheduler or workers for wait_s raises
+    def check_cluster() -> None:
+        """Note whether the cluster has a scheduler and a worker; ClusterLost once it has had
+        none for wait_s."""
+        nonlocal lost_since
+        with dog.call("asking the scheduler for its workers"):
+            alive = _cluster_alive(client)
+        if alive:
+            lost_since = None
+        elif lost_since is None:
+            lost_since = time.monotonic()
+        elif time.monotonic() - lost_since > wait_s:
+            raise ClusterLost(f"scheduler: the Dask cluster is gone (no scheduler connection or no "
+                              f"worker for {wait_s:g} s); {_LOST_HINT}")
+
+    def fetch(fut: Any) -> tuple[str, Any] | None:
+        """``(status, result or exception)`` of a done future; None when it went back to ``lost``
+        or ``pending`` meanwhile (its worker was lost with its result: the scheduler runs it
+        again): it is waited on again. A fetch waits _FETCH_S at most (twice as long each time,
+        up to wait_s), then the future and the cluster are looked at again."""
+        timeout = _FETCH_S
+        while True:
+            status = fut.status
+            if status not in _FUTURE_DONE:
+                return None
+            if status == "cancelled":
+                return status, None
+            try:
+                with dog.call("fetching a result"):
+                    value = fut.result(timeout=timeout) if status == "finished" else fut.exception(timeout=timeout)
+                return status, value
+            except TimeoutError:   # a slow transfer, or a result lost with its worker
+                if fut.status not in _FUTURE_DONE:
+                    return None
+                check_cluster()
+                timeout = min(2 * timeout, wait_s)
+            except OSError as exc:   # the scheduler went away while sending it
+                raise ClusterLost(f"scheduler: connection to the Dask cluster lost ({_one_line(exc)}); "
+                                  f"{_LOST_HINT}") from None
+
+    def finished() -> Iterator[tuple[Any, str, Any]]:
+        """``(future, status, result or exception)`` as the futures complete (finished, error or
+        cancelled); a future handed back while its worker was lost (status ``lost`` or
+        ``pending``: the scheduler runs it again on another worker) is waited on again, never
+        waited on for its result; a cluster without scheduler or workers for wait_s raises
         ClusterLost (never a hang)."""
         nonlocal lost_since
         while in_flight:
             batch = ac.next_batch(block=False) if not ac.is_empty() else []
             batch += [f for f in requeued if f.status in _FUTURE_DONE]
             requeued[:] = [f for f in requeued if f.status not in _FUTURE_DONE]
-            done = [f for f in batch if f.status in _FUTURE_DONE]
-            requeued.extend(f for f in batch if f.status not in _FUTURE_DONE and f not in requeued)
-            if done:
+            n_done = 0
+            for f in batch:
+                got = fetch(f) if f.status in _FUTURE_DONE else None
+                if got is None:
+                    if f not in requeued:
+                        requeued.append(f)
+                    continue
+                n_done += 1
                 lost_since = None
-                yield from done
-                continue
-            if _cluster_alive(client):
-                lost_since = None
-            elif lost_since is None:
-                lost_since = time.monotonic()
-            elif time.monotonic() - lost_since > wait_s:
-                raise ClusterLost(f"scheduler: the Dask cluster is gone (no scheduler connection or no "
-                                  f"worker for {wait_s:g} s); the finished rows are kept: run again with "
-                                  f"--resume")
-            time.sleep(0.05)
+                yield f, *got
+            if not n_done:
+                check_cluster()
+                time.sleep(0.05)
 
     try:
         submit()
-        for fut in finished():
+        for fut, status, value in finished():
             batch, single = in_flight.pop(fut)
-            if fut.status == "finished":
-                try:
-                    out = fut.result()
-                except (OSError, TimeoutError) as exc:   # the scheduler went away while sending it
-                    raise ClusterLost(f"scheduler: connection to the Dask cluster lost ({_one_line(exc)}); the "
-                                      "finished rows are kept: run again with --resume") from None
-                times.extend(r["wall_time_s"] for *_, r in out)
-                on_rows(out)
-            elif fut.status == "cancelled":
+            if status == "finished":
+                times.extend(r["wall_time_s"] for *_, r in value)
+                on_rows(value)
+            elif status == "cancelled":
                 raise ClusterLost("scheduler: a sweep task was cancelled (the scheduler or its workers went "
-                                  "away); the finished rows are kept: run again with --resume")
+                                  f"away); {_LOST_HINT}")
             else:
-                exc = fut.exception()
                 if len(batch) > 1 and not single:
                     singles.extend(batch)        # isolate the point that brings its worker down
                 else:
-                    msg = f"task failed on the cluster: {_one_line(exc)}"
+                    msg = f"task failed on the cluster: {_one_line(value)}"
                     on_rows([(i, pid, p, _error_row(msg) | {"wall_time_s": 0.0}) for i, pid, p in batch])
             fut.release()
-            submit()
+            with dog.call("submitting a task"):
+                submit()
+    except ClusterLost:
+        lost_since = lost_since if lost_since is not None else time.monotonic()   # nothing to cancel
+        raise
+    except _Unanswered:    # the watchdog's signal just as a blocked call returned
+        lost_since = time.monotonic()
+        raise ClusterLost(f"scheduler: the Dask cluster does not answer (blocked for {dog.limit_s:g} s); "
+                          f"{_LOST_HINT}") from None
     finally:
+        dog.close()
         if in_flight:
             try:
                 if lost_since is None:

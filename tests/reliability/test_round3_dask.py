@@ -14,11 +14,12 @@ import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
 
 import pytest
 
-from .conftest import BIN, CLI_ENV
+from .conftest import BIN, CLI_ENV, time_limit
 
 DASK = pathlib.Path(sys.executable).with_name("dask")
 ARM = "thesis-6.5-rotating-arm"
@@ -125,3 +126,102 @@ def test_a_lost_worker_is_retried_and_the_sweep_completes(tmp_path):
             if p is not None and p.poll() is None:
                 p.kill()
                 p.wait(10)
+
+
+# --- the sweep loop against a stand-in cluster: the blocking calls, deterministically ----------
+
+class _FakeFuture:
+    """A Dask future stand-in: ``finished`` at once; ``lose=True``: its worker dies while the
+    result is fetched (the fetch blocks, the status turns ``lost``, as distributed does)."""
+
+    def __init__(self, batch, lose):
+        self.status, self.batch, self.lose = "finished", batch, lose
+
+    def result(self, timeout=None):
+        if self.lose:
+            assert timeout is not None, "a result fetched without a bound (hangs while no worker is left)"
+            time.sleep(min(timeout, 0.05))
+            self.status = "lost"
+            raise TimeoutError(f"timed out after {timeout} s.")
+        return [(i, pid, p, {"verdict": "pass", "wall_time_s": 0.01}) for i, pid, p in self.batch]
+
+    def exception(self, timeout=None):
+        return None
+
+    def release(self):
+        pass
+
+
+class _FakeClient:
+    status = "running"
+
+    def __init__(self, block_info=False):
+        self.n_submitted, self.block_info, self.workers = 0, block_info, 1
+
+    def scheduler_info(self, n_workers=-1):
+        if self.block_info and self.n_submitted > 1:
+            threading.Event().wait()         # a request the scheduler never answers
+        return {"n_workers": self.workers, "workers": {}}
+
+    def submit(self, fn, spec, task, task_fn, batch, *args, **kwargs):
+        self.n_submitted += 1
+        lose = self.n_submitted > 1
+        if lose:
+            self.workers = 0                 # the only worker is gone with the second batch
+        return _FakeFuture(batch, lose)
+
+    def cancel(self, futures):
+        pass
+
+
+class _FakeAsCompleted:
+    def __init__(self):
+        self.futures = []
+
+    def add(self, fut):
+        self.futures.append(fut)
+
+    def is_empty(self):
+        return not self.futures
+
+    def next_batch(self, block=False):
+        out, self.futures = self.futures, []
+        return out
+
+
+def _run_fake(monkeypatch, client):
+    import distributed
+
+    from workbench import errors, sweep
+
+    monkeypatch.setattr(distributed, "as_completed", _FakeAsCompleted)
+    monkeypatch.setenv("WORKBENCH_CLUSTER_WAIT_S", "0.5")
+    rows = []
+    todo = [(i, f"p{i}", {"k": float(i)}) for i in range(6)]
+    t0 = time.monotonic()
+    with time_limit(30, "the sweep loop"), pytest.raises(errors.ClusterLost) as info:
+        sweep._run_distributed(client, None, "verify", None, todo, {}, 0, True, {}, 1, rows.extend, {})
+    return info.value, rows, time.monotonic() - t0
+
+
+def test_a_result_lost_with_its_worker_while_fetched_ends_as_cluster_lost(monkeypatch):
+    """The race seen under load: a future is ``finished`` when the loop looks, its worker is
+    killed before the result arrives; distributed then waits for a recomputation that no worker
+    can do. The fetch is bounded and the lost cluster is ClusterLost after the cluster wait."""
+    exc, rows, took = _run_fake(monkeypatch, _FakeClient())
+    assert str(exc).startswith("scheduler:") and "--resume" in str(exc)
+    assert [r[0] for r in rows] == [0]                   # the first batch's row was handed on
+    assert took < 5.0                                    # wait 0.5 s + a few polls of 0.05 s
+
+
+def test_a_cluster_call_that_never_returns_is_cut_by_the_watchdog(monkeypatch):
+    """Whatever the main loop is blocked on (here the scheduler never answers a request), the
+    watchdog raises ClusterLost after the cluster wait plus its grace."""
+    from workbench import sweep
+
+    monkeypatch.setattr(sweep, "_WATCHDOG_GRACE_S", 0.5)
+    exc, rows, took = _run_fake(monkeypatch, _FakeClient(block_info=True))
+    assert "does not answer" in str(exc) and "--resume" in str(exc)
+    assert 1.0 <= took < 5.0                              # limit 0.5 + 0.5 s, polled every 0.2 s
+    import signal as _signal
+    assert _signal.getsignal(_signal.SIGUSR1) == _signal.SIG_DFL   # the handler is removed again
