@@ -60,7 +60,7 @@ __all__ = [
     "PlantError", "ScenarioError", "ExpressionError", "NoFiniteSectorBound", "GainSetError",
     "CompensatorError", "DataError", "IdentificationError",
     "SweepError", "MapError", "OutputError",
-    "FlowError", "ShootingError", "ClusterLost", "ContinuationError", "HybridBVPError", "SynthesisError", "STATUS_BY_KIND",
+    "FlowError", "ShootingError", "ClusterLost", "SolverTimeLimit", "ContinuationError", "HybridBVPError", "SynthesisError", "STATUS_BY_KIND",
 ]
 
 #: CLI exit status per branch (0 pass and 1 fail are verdicts; 3 is a bug).
@@ -256,6 +256,15 @@ class ClusterLost(NumericalError):
     """A Dask cluster went away during a sweep (scheduler unreachable, or no worker left for
     ``workbench.sweep.CLUSTER_WAIT_S``): the CLI exits 1; the finished rows are kept for
     ``--resume``."""
+
+
+class SolverTimeLimit(WorkbenchError):
+    """The time limit given to the synthesis's convex solves
+    (:func:`workbench.synthesis.time_limit.solver_time_limit`) was used up: the synthesis has no
+    answer (neither a design nor a proof that none exists). :func:`workbench.pipeline.synthesize_and_verify`
+    turns it into :class:`BudgetExhausted` naming the phase ``synthesis``."""
+
+    exit_code = EXIT_INCOMPLETE
 
 
 class ContinuationError(NumericalError):

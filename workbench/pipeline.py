@@ -929,8 +929,9 @@ def synthesize_and_verify(scenario: str | Scenario, overrides: Mapping[str, floa
     """The main job: synthesise (S5) or take the scenario's fixed gains, then verify
     (``verify``: a function with :func:`run_verification`'s signature replacing it, e.g. the
     sampled-data verdict of ``workbench.rate.verify_sampled`` at a sample rate; ``max_error``: as
-    in :func:`run_verification`). Under a wall-time budget the uninterruptible phases (the
-    start-up before the call, the synthesis) end with a check: when they used the budget up,
+    in :func:`run_verification`). Under a wall-time budget the start-up before the call ends
+    with a check, and the synthesis's LMI solves get the time left as the solver's time limit
+    (:func:`workbench.synthesis.time_limit.solver_time_limit`): when either used the budget up,
     :class:`workbench.errors.BudgetExhausted` names the phase and nothing is verified."""
     from workbench.verify.budget import check_phase
 
@@ -947,8 +948,16 @@ def synthesize_and_verify(scenario: str | Scenario, overrides: Mapping[str, floa
             if decay >= 0.5 * fm.bound * (1 - 1e-12):
                 note = (f"default decay target backed off to {decay:.4g} 1/s, half the bound {fm.bound:.4g} 1/s "
                         f"set by the plant's fixed mode(s) {fm.describe()}")
-        syn = synthesize_gains(sc, overrides, objective=objective, decay=decay, robust_pct=robust_pct,
-                               controller=controller, controller_options=controller_options, solver=solver)
+        from workbench.errors import SolverTimeLimit
+        from workbench.synthesis.time_limit import solver_time_limit
+        from workbench.verify.budget import remaining
+
+        try:   # the solves stop at the budget's deadline: a cut synthesis is incomplete, never "infeasible"
+            with solver_time_limit(remaining()):
+                syn = synthesize_gains(sc, overrides, objective=objective, decay=decay, robust_pct=robust_pct,
+                                       controller=controller, controller_options=controller_options, solver=solver)
+        except SolverTimeLimit:
+            check_phase("synthesis", "the verification", cut=True)
         if note:
             syn["notes"] = list(syn.get("notes") or []) + [note]
         gains = {"N": syn["N"], "L": syn["L"], "k": syn["k"]}

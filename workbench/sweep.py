@@ -1149,9 +1149,13 @@ def _cluster_alive(client: Any) -> bool:
             return False
         info = client.scheduler_info(n_workers=0)   # the totals only: no per-worker records
         return bool(info.get("n_workers", len(info.get("workers") or ())))
+    except ClusterLost:   # the watchdog's: never taken for an answer
+        raise
     except TypeError:    # a client without the n_workers argument
         try:
             return bool(client.scheduler_info().get("workers"))
+        except ClusterLost:
+            raise
         except Exception:  # noqa: BLE001 - a client that cannot even say: gone
             return False
     except Exception:  # noqa: BLE001 - a client that cannot even say: gone
@@ -1170,11 +1174,6 @@ _FETCH_S = 1.0
 _WATCHDOG_GRACE_S = 10.0
 
 _LOST_HINT = "the finished rows are kept: run again with --resume"
-
-
-class _Unanswered(BaseException):
-    """Raised in the main thread by :class:`_Watchdog`; turned into :class:`ClusterLost` where
-    the blocked call was made."""
 
 
 class _Watchdog:
@@ -1206,8 +1205,9 @@ class _Watchdog:
 
     def _on_signal(self, signum: int, frame: Any) -> None:
         if self.since is not None and self.fired:
-            self.since, self.fired = None, False
-            raise _Unanswered      # a BaseException: no ``except Exception`` on the way swallows it
+            what, self.since, self.fired = self.what, None, False
+            raise ClusterLost(f"scheduler: the Dask cluster does not answer ({what} blocked for "
+                              f"{self.limit_s:g} s); {_LOST_HINT}")
         self.fired = False    # the call returned meanwhile: nothing is blocked
 
     def _watch(self) -> None:
@@ -1225,11 +1225,8 @@ class _Watchdog:
         def __enter__(self) -> None:
             self.dog.what, self.dog.since = self.what, time.monotonic()
 
-        def __exit__(self, kind: Any, exc: Any, tb: Any) -> None:
+        def __exit__(self, *exc: Any) -> None:
             self.dog.since = None
-            if kind is _Unanswered:
-                raise ClusterLost(f"scheduler: the Dask cluster does not answer ({self.what} blocked for "
-                                  f"{self.dog.limit_s:g} s); {_LOST_HINT}") from None
 
     def call(self, what: str) -> "_Watchdog._Call":
         """A context manager around one call into the cluster named ``what``."""
@@ -1363,10 +1360,6 @@ def _run_distributed(client: Any, spec: tuple, task: str, task_fn: Any, todo: li
     except ClusterLost:
         lost_since = lost_since if lost_since is not None else time.monotonic()   # nothing to cancel
         raise
-    except _Unanswered:    # the watchdog's signal just as a blocked call returned
-        lost_since = time.monotonic()
-        raise ClusterLost(f"scheduler: the Dask cluster does not answer (blocked for {dog.limit_s:g} s); "
-                          f"{_LOST_HINT}") from None
     finally:
         dog.close()
         if in_flight:

@@ -309,9 +309,9 @@ def test_budget_counts_the_start_up_and_names_the_phase(tmp_path):
 
 
 def test_synthesis_that_uses_the_budget_up_verifies_nothing(monkeypatch):
-    """The LMI solve cannot be interrupted: the deadline is checked when it ends, and a synthesis
-    that used the budget up stops the main job with the phase named (it went on to a verification
-    whose every start was skipped). The solve is made slow by a wrapper sleeping past the budget."""
+    """The deadline is checked when the synthesis ends, and a synthesis that used the budget up
+    stops the main job with the phase named (it went on to a verification whose every start was
+    skipped). The synthesis is made slow by a wrapper sleeping past the budget after it."""
     import workbench.pipeline as pipeline
     from workbench.errors import BudgetExhausted
     from workbench.verify.budget import wall_time_budget
@@ -331,6 +331,56 @@ def test_synthesis_that_uses_the_budget_up_verifies_nothing(monkeypatch):
     assert "by the synthesis" in str(info.value) and "before the verification" in str(info.value)
     assert info.value.wall_time["status"] == "wall_time" and info.value.wall_time["elapsed_s"] >= 0.5
     assert called == []                       # nothing verified
+
+
+def _gains_of(report):
+    import numpy as np
+
+    g = report.synthesised_gain_set
+    return [np.asarray(getattr(g, k, None) if not isinstance(g, dict) else g[k], float) for k in ("L", "k")]
+
+
+def test_lmi_solves_stop_at_the_budget_and_are_unchanged_without_it():
+    """The synthesis's LMI solves get the time left as Clarabel's ``time_limit``: a budget shorter
+    than the synthesis ends it as incomplete (phase ``synthesis``) within budget + 10 % (it ran to
+    its end before: 0.45 s here, over a 0.15 s budget), and a budget that is not hit changes
+    nothing (the same gains, bit for bit: a time limit that does not trigger leaves Clarabel's
+    iterations as they are)."""
+    import dataclasses
+
+    import numpy as np
+
+    import workbench.pipeline as pipeline
+    from workbench.errors import BudgetExhausted
+    from workbench.verify.budget import wall_time_budget
+
+    @dataclasses.dataclass(frozen=True)
+    class Done:
+        synthesised_gain_set: object = None
+
+    sc = "two-contact-stage-scenario"   # the slowest built-in synthesis (~0.45 s warm, ~20 solves)
+
+    def run():
+        return pipeline.synthesize_and_verify(sc, quick=True, verify=lambda *a, **k: Done())
+
+    free = run()                                   # warm: imports and cvxpy's compiled programs
+    t0 = time.perf_counter()
+    free = run()
+    t_free = time.perf_counter() - t0
+    with wall_time_budget(100.0):
+        kept = run()
+    for a, b in zip(_gains_of(free), _gains_of(kept)):
+        assert np.array_equal(a, b)
+    budget = 0.15
+    assert t_free > 2 * budget, t_free            # the cut below is the time limit's, not luck
+    t0 = time.perf_counter()
+    with wall_time_budget(budget), pytest.raises(BudgetExhausted) as info:
+        run()
+    took = time.perf_counter() - t0
+    assert info.value.phase == "synthesis" and "by the synthesis" in str(info.value), str(info.value)
+    # budget + 10 %, plus 50 ms for the loaded 2-core CI machine's scheduling of the one solve that
+    # ends at the limit (its unpacking by cvxpy after Clarabel stops)
+    assert took <= 1.10 * budget + 0.05, took
 
 
 def test_p_contact_verification_cut_by_the_budget_does_not_pass():

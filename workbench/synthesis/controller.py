@@ -30,6 +30,7 @@ import numpy as np
 
 from .certificate import balance_scaling as _balance
 from .errors import Check, SynthesisError
+from .time_limit import after_solve, solver_options
 
 __all__ = ["ControllerDesign", "place_controller", "lqr_controller", "lmi_controller",
            "check_controller", "design_controller", "CONTROLLER_METHODS"]
@@ -274,10 +275,12 @@ def lmi_controller(A: Any, B: Any, *, decay: float = 0.0, min_damping: float | N
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", UserWarning)
-            st["prob"].solve(solver=const, warm_start=False)
+            st["prob"].solve(solver=const, warm_start=False, **solver_options(solver))
     except cp.error.SolverError:
+        after_solve("solver_error")
         raise SynthesisError(f"controller LMI: solver {solver} failed to converge for {what}", kind="solver") from None
     status = str(st["prob"].status)
+    after_solve(status)
     if status not in ("optimal", "optimal_inaccurate") or st["X"].value is None:
         raise SynthesisError(f"controller LMI infeasible (status '{status}') for {what}", kind="infeasible")
     Xv = np.asarray(st["X"].value, float)

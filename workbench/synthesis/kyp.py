@@ -73,6 +73,7 @@ from .certificate import balance_scaling as _balance
 from .certificate import (DECAY_BACKOFF, TOLERANCES, Certificate, pbh_observability_margin,
                           polish_P, verify_certificate)
 from .errors import Check, SynthesisError
+from .time_limit import after_solve, solver_options
 
 __all__ = [
     "ObserverDesign",
@@ -857,9 +858,10 @@ class _Runner:
         try:
             with warnings.catch_warnings():  # "inaccurate" statuses are handled below
                 warnings.simplefilter("ignore", UserWarning)
-                s.problem.solve(solver=self.solver_const, warm_start=False,
+                s.problem.solve(solver=self.solver_const, warm_start=False, **solver_options(self.solver),
                                 **({} if p_cone else {"direct_solve_method": "faer", "max_threads": 1}))
         except cp.error.SolverError as exc:
+            after_solve("solver_error")
             self.last_status = f"solver error: {exc}"
             if strict:
                 raise SynthesisError(
@@ -877,6 +879,7 @@ class _Runner:
             except Exception:  # pragma: no cover - stats are best effort
                 pass
         status = str(s.problem.status)
+        after_solve(status)
         self.last_status = status
         if status != "optimal" or s.P.value is None:
             return None, np.asarray(s.Pmin.value, float)
@@ -1625,9 +1628,11 @@ def certify_observer(A: Any, B: Any, C: Any, E: Any, lam: Any, L: Any, k: Any, *
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", UserWarning)
-                s.problem.solve(solver=const, warm_start=False)
+                s.problem.solve(solver=const, warm_start=False, **solver_options(solver))
         except cp.error.SolverError:
+            after_solve("solver_error")
             return None
+        after_solve(s.problem.status)
         if s.problem.status != "optimal" or s.P.value is None:
             return None
         dv = np.ones(1) if s.d is None else np.asarray(s.d.value, float).ravel()

@@ -33,6 +33,7 @@ from typing import Any
 import numpy as np
 
 from .errors import SynthesisError
+from .time_limit import after_solve, solver_options
 
 __all__ = ["SPRResult", "is_spr", "SPR_MARGIN_REL"]
 
@@ -192,9 +193,11 @@ def is_spr(sys: Any, *, solver: str = "CLARABEL") -> SPRResult:
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", UserWarning)
-                prob.solve(solver=const, warm_start=False)
+                prob.solve(solver=const, warm_start=False, **solver_options(solver))
         except cp.error.SolverError:
+            after_solve("solver_error")
             return None
+        after_solve(prob.status)
         if prob.status != "optimal" or Pv.value is None:
             return None
         return np.asarray(Pv.value, float)

@@ -130,17 +130,19 @@ def _compile_seconds() -> float:
     return float(getattr(kernels, "compile_seconds", lambda: 0.0)())
 
 
-def check_phase(phase: str, before: str) -> None:
+def check_phase(phase: str, before: str, *, cut: bool = False) -> None:
     """End an uninterruptible ``phase`` (``"start-up"``, ``"synthesis"``): when the budget left
     nothing for what comes next (``before``, e.g. ``"the verification"``), raise
     :class:`workbench.errors.BudgetExhausted` naming the phase, the seconds used and the seconds
-    spent compiling the simulator; otherwise do nothing (also without a budget).
+    spent compiling the simulator; otherwise do nothing (also without a budget). ``cut``: the
+    phase was stopped at the budget's deadline (the synthesis's solves at their time limit):
+    raise whatever the clock says.
 
     Examples
     --------
     >>> check_phase("start-up", "the synthesis")          # no budget: nothing to check
     """
-    if budget_s() is None or not expired():
+    if budget_s() is None or not (cut or expired()):
         return
     from workbench.errors import BudgetExhausted
 

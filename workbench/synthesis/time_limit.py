@@ -1,0 +1,99 @@
+"""A time limit for the synthesis's convex solves (the LMI/KYP programs of S5).
+
+The caller that owns a wall-time budget (:func:`workbench.pipeline.synthesize_and_verify`) runs
+the synthesis inside :func:`solver_time_limit` with the seconds it may take; every solve of the
+synthesis then passes the seconds left to the solver (Clarabel's ``time_limit``, SCS's
+``time_limit_secs``, through cvxpy's solver options) and ends with :func:`after_solve`, which
+raises :class:`workbench.errors.SolverTimeLimit` when the solver stopped at the limit or the
+time is up. Without an enclosing :func:`solver_time_limit` nothing changes: no option is passed
+and the results are those of an unlimited solve.
+
+The deadline is a ``contextvars.ContextVar`` (private to a thread or task), like the budget of
+:mod:`workbench.verify.budget`; the synthesis does not import the verification layer, so the
+budget hands its remaining seconds over here.
+
+Hand-written: a deadline context is a few lines.
+"""
+from __future__ import annotations
+
+import contextlib
+import contextvars
+import math
+import time
+from collections.abc import Iterator
+from typing import Any
+
+from workbench.errors import SolverTimeLimit
+
+__all__ = ["solver_time_limit", "solver_options", "after_solve", "time_left"]
+
+#: the deadline on ``time.perf_counter`` of the synthesis's solves, None: no limit
+_DEADLINE: contextvars.ContextVar[float | None] = contextvars.ContextVar("workbench_solver_deadline", default=None)
+
+#: seconds below which a solve is not started (the solver could not finish any program)
+_MIN_SOLVE_S = 1e-3
+
+
+@contextlib.contextmanager
+def solver_time_limit(seconds: float | None) -> Iterator[None]:
+    """Run the block's solves within ``seconds`` of wall time from now (``None`` or ``inf``: no
+    limit). A nested limit cannot extend an enclosing one.
+
+    Examples
+    --------
+    >>> with solver_time_limit(30.0):
+    ...     0.0 < time_left() <= 30.0
+    True
+    >>> time_left()
+    inf
+    """
+    if seconds is None or not math.isfinite(float(seconds)):
+        yield
+        return
+    deadline = time.perf_counter() + max(0.0, float(seconds))
+    outer = _DEADLINE.get()
+    token = _DEADLINE.set(deadline if outer is None else min(outer, deadline))
+    try:
+        yield
+    finally:
+        _DEADLINE.reset(token)
+
+
+def time_left() -> float:
+    """Seconds left for the solves (``inf`` without a limit, never negative)."""
+    d = _DEADLINE.get()
+    return math.inf if d is None else max(0.0, d - time.perf_counter())
+
+
+def solver_options(solver: Any) -> dict[str, float]:
+    """The cvxpy solver options that bound the next solve by the time left: ``{"time_limit": s}``
+    for Clarabel, ``{"time_limit_secs": s}`` for SCS, ``{}`` without a limit. Raises
+    :class:`SolverTimeLimit` when no time is left to start a solve.
+
+    Examples
+    --------
+    >>> solver_options("CLARABEL")
+    {}
+    """
+    left = time_left()
+    if not math.isfinite(left):
+        return {}
+    if left < _MIN_SOLVE_S:
+        raise SolverTimeLimit("the synthesis's time limit was used up before its next LMI solve")
+    return {"time_limit_secs": left} if str(solver).upper() == "SCS" else {"time_limit": left}
+
+
+def after_solve(status: str | None) -> None:
+    """End a solve: raise :class:`SolverTimeLimit` when a limit is set and the solver stopped at
+    it (cvxpy status ``user_limit``) or the time is up (the outcome of a cut solve is no answer:
+    neither feasible nor infeasible). Without a limit: nothing.
+
+    Examples
+    --------
+    >>> after_solve("optimal")
+    """
+    if _DEADLINE.get() is None:
+        return
+    if str(status) == "user_limit" or time_left() <= 0.0:
+        raise SolverTimeLimit(f"the synthesis's time limit was used up during an LMI solve (solver status "
+                              f"{status})")
