@@ -66,7 +66,7 @@ def test_a_lost_cluster_stops_the_sweep_with_exit_1_and_keeps_the_rows(tmp_path,
         sweep = subprocess.Popen([str(BIN), "sweep", ARM, "--grid", "k=90:100:30", "--task", "verify",
                                   "--scheduler", address, "-o", str(out), "-q"], cwd=tmp_path, env=ENV,
                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        _wait_for_rows(out, sweep, timeout=120)
+        _wait_for_rows(out, sweep, timeout=300)   # the start-up on a loaded machine: not what is tested
         (worker if victim == "worker" else sched).send_signal(signal.SIGKILL)
         t_kill = time.monotonic()
         try:
