@@ -478,22 +478,26 @@ def simulate(scenario: str = typer.Argument(..., help="Built-in scenario name or
     setup, loop, contacts, horizon = result.setup, result.loop, result.setup.contacts, result.t_end
     tr, osc, sse, bound = result.trajectory, result.oscillation, result.steady_state_error, result.bound
     data = result.to_dict()
+    cut = result.incomplete_reason          # a run cut by the budget: written and printed as incomplete
     from workbench.io import OutputSet
 
     outputs = OutputSet()
     if output:
         tr.check_output_size(output)
-        outputs.add(output, lambda tmp: tr.save(tmp, loop.state_names))
+        outputs.add(output, lambda tmp: tr.save(tmp, loop.state_names, note=cut and f"incomplete: {cut}"))
         data["output"] = output
     if plot:
         from workbench.plots import plot_time_response
 
-        outputs.add(plot, lambda tmp: plot_time_response(loop, [tr], tmp, bound=bound, title=f"{setup.name} ({tr.method})"))
+        title = f"{setup.name} ({tr.method})" + (" INCOMPLETE: cut by the wall-time budget" if cut else "")
+        outputs.add(plot, lambda tmp: plot_time_response(loop, [tr], tmp, bound=bound, title=title))
         data["plot"] = plot
     if json_out:
         text = _json_text(data)
         outputs.commit()
         _echo(text)
+        if cut:
+            _exit_incomplete(cut)
         return
     con = _console()
     con.print(f"[bold]{_esc(setup.name)}[/bold]  method {tr.method}  ({_esc(tr.regularisation.get('name', ''))}); "
@@ -505,8 +509,12 @@ def simulate(scenario: str = typer.Argument(..., help="Built-in scenario name or
     con.print(_esc(f"  events {', '.join(f'{k}={v}' for k, v in data['events'].items() if v)}"
                    + (f" (per contact {data['events_per_contact']})" if contacts > 1 else "")))
     con.print(f"  oscillating: {data['oscillating']}" + (f" (period ≈ {osc.period:.4g} s)" if osc.oscillating else ""))
+    if cut:
+        con.print(_esc(f"  INCOMPLETE: {cut}"))
     outputs.commit()
     _flush(con)
+    if cut:
+        _exit_incomplete(cut)
 
 
 def _check_trajectory_size(path: str, tr: Any) -> None:

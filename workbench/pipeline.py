@@ -1361,8 +1361,24 @@ class SimulationResult:
     def loop(self) -> Any:
         return self.setup.loop
 
+    @property
+    def incomplete_reason(self) -> str | None:
+        """Why the trajectory stops short of the horizon because the wall-time budget (or the
+        simulator's own time limit) was used up: ``"wall_time: the run's budget (B s) used up at
+        t = X s of the T s horizon"``; None for a run that was not cut by time."""
+        tr = self.trajectory
+        if str(tr.status) != "wall_time":
+            return None
+        from workbench.verify.budget import used_up
+
+        reached = float(tr.t[-1]) if len(tr.t) else 0.0
+        return used_up() + f"at t = {reached:.6g} s of the {float(self.t_end):g} s horizon"
+
     def to_dict(self) -> dict[str, Any]:
-        """The JSON of ``workbench simulate`` (without the ``output``/``plot`` file names)."""
+        """The JSON of ``workbench simulate`` (without the ``output``/``plot`` file names): a run
+        cut by the budget has ``status`` ``incomplete`` (the trajectory's own status
+        ``wall_time`` is ``trajectory_status``) and says why in ``incomplete_reason`` (None when
+        the run was not cut)."""
         tr, osc, contacts = self.trajectory, self.oscillation, self.setup.contacts
         data = {
             "scenario": self.setup.name, "params": dict(self.setup.design), "x0": np.asarray(self.z0).tolist(),
@@ -1372,8 +1388,11 @@ class SimulationResult:
             "oscillation_period": float(osc.period) if np.isfinite(osc.period) else None,
             "status": str(tr.status), "method": tr.method, "regularisation": tr.regularisation,
             "wall_time_s": float(tr.wall_time_s), "state_names": list(self.loop.state_names),
-            "wall_time": self.budget,
+            "wall_time": self.budget, "trajectory_status": str(tr.status),
+            "incomplete_reason": self.incomplete_reason,
         }
+        if data["incomplete_reason"] is not None:
+            data["status"] = "incomplete"
         if contacts > 1:   # per contact where one contact has a scalar
             data |= {k: self.verdict.entry[k] for k in ("events_per_contact", "oscillating_per_contact",
                                                         "final_outputs")}

@@ -88,7 +88,7 @@ def test_one_wall_time_budget_for_the_whole_run(runs, cmd):
     """Item 2: the run stops within its budget + 10 % and says ``wall_time`` (verify ran past
     120 s: the loop without compensation had no budget and each simulation had its own)."""
     proc, elapsed = runs[cmd]
-    assert proc.returncode in (0, 1), proc.stderr[-1500:]
+    assert proc.returncode in ((0, 1) if cmd == "verify" else (4,)), proc.stderr[-1500:]   # 4: incomplete
     if cmd == "verify":
         # its cost is estimated before integrating: refused at once, naming the stiff mode
         # (tests/reliability/test_round3_budgets.py)
@@ -104,7 +104,7 @@ def test_one_wall_time_budget_for_the_whole_run(runs, cmd):
     assert info["elapsed_s"] - info["start_up_s"] <= SLACK * BUDGET, info
     assert info["status"] == "wall_time", info
     if cmd == "simulate":
-        assert data["status"] == "wall_time"
+        assert data["status"] == "incomplete" and data["trajectory_status"] == "wall_time"
     else:
         assert data["verdict"] != "pass"
         assert any("wall_time" in r for r in data["reasons"]), data["reasons"]
@@ -262,13 +262,14 @@ def _not_compile_notice(stderr: str) -> list[str]:
 def test_budget_cut_runs_never_crash_nor_read_as_clean(runs, name):
     """The budget-cut corpus: a command whose 0.1 s budget is used up before its work never exits 3
     and never gives a clean answer: exit 4 ``incomplete`` or a ``fail`` verdict naming the cut
-    (``simulate``: exit 0 with the trajectory's status ``wall_time``, its documented form)."""
+    (``simulate`` too: exit 4, status ``incomplete``, the trajectory's own status ``wall_time``)."""
     proc, elapsed = runs[f"budget-{name}"]
     assert "internal error" not in proc.stderr and "Traceback" not in proc.stderr, proc.stderr[-1500:]
     data = json.loads(proc.stdout)
     assert data["wall_time"]["status"] == "wall_time", data.get("wall_time")
     if name == "simulate":
-        assert proc.returncode == 0 and data["status"] == "wall_time", (proc.returncode, data.get("status"))
+        assert proc.returncode == 4 and data["status"] == "incomplete", (proc.returncode, data.get("status"))
+        assert data["trajectory_status"] == "wall_time" and "wall_time" in data["incomplete_reason"]
     elif proc.returncode == 1:
         assert name in ("verify", "synthesize-and-verify") and data["verdict"] == "fail", proc.stderr[-800:]
         assert any("wall_time" in r or "incomplete" in r for r in data["reasons"]), data["reasons"]

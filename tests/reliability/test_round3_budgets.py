@@ -333,6 +333,41 @@ def test_synthesis_that_uses_the_budget_up_verifies_nothing(monkeypatch):
     assert called == []                       # nothing verified
 
 
+@pytest.mark.parametrize("ext", [".csv", ".npz"])
+def test_simulate_cut_by_the_budget_is_incomplete(tmp_path, ext):
+    """``simulate --wall-time`` whose budget ends before the horizon (1e4 s of the arm's loop, a
+    0.1 s budget) was exit 0 with status ``wall_time``, as if the trajectory were a result: now
+    status ``incomplete`` with the reason (where it stopped), exit 4, one ``incomplete:`` line on
+    stderr, and the trajectory file written says it is incomplete."""
+    import numpy as np
+
+    out = tmp_path / f"t{ext}"
+    proc = cli("simulate", ARM, "--t-end", "1e4", "--wall-time", "0.1", "--json", "-o", str(out), cwd=tmp_path)
+    assert proc.returncode == EXIT_INCOMPLETE, proc.stderr[-1500:]
+    data = json.loads(proc.stdout)
+    assert data["status"] == "incomplete" and data["trajectory_status"] == "wall_time", data["status"]
+    assert data["incomplete_reason"].startswith("wall_time: the run's budget (0.1 s) used up at t = ")
+    assert "of the 10000 s horizon" in data["incomplete_reason"]
+    assert proc.stderr.strip().splitlines()[-1].startswith("incomplete: wall_time"), proc.stderr[-800:]
+    if ext == ".csv":
+        first = out.read_text().splitlines()[0]
+        assert first.startswith("# incomplete: wall_time: the run's budget"), first
+        assert np.loadtxt(out, delimiter=",", skiprows=2).ndim >= 1      # still readable data
+    else:
+        with np.load(out) as z:
+            assert str(z["note"]).startswith("incomplete: wall_time") and z["t"][-1] < 1e4
+
+
+def test_simulate_within_its_budget_is_unchanged(tmp_path):
+    """A run that is not cut: exit 0, its trajectory's status, no reason, the file as before."""
+    out = tmp_path / "t.csv"
+    proc = cli("simulate", ARM, "--wall-time", "120", "--json", "-o", str(out), cwd=tmp_path, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-1500:]
+    data = json.loads(proc.stdout)
+    assert data["status"] == data["trajectory_status"] == "completed" and data["incomplete_reason"] is None
+    assert out.read_text().splitlines()[0].startswith("t,")
+
+
 def _gains_of(report):
     import numpy as np
 

@@ -296,11 +296,14 @@ class Trajectory:
             raise InputError(f"-o {path}: the trajectory has {n_rows} points (~{est / 2**20:.0f} MB), above the "
                              f"output-size limit of {MAX_OUTPUT_BYTES // 2**20} MB; use a shorter --t-end")
 
-    def save(self, path: Any, state_names: Sequence[str]) -> None:
+    def save(self, path: Any, state_names: Sequence[str], *, note: str | None = None) -> None:
         """Write the trajectory to ``path``: ``.npz`` (arrays ``t`` [s], ``z``, ``modes`` and
         ``state_names``), or CSV otherwise (a header ``t,<state names>,mode`` and one row per
         stored point, 12 significant digits, streamed). ``path`` is written directly: to replace
         a file atomically, call it from an :class:`~workbench.io.OutputSet` (as the CLI does).
+        ``note`` (one line, e.g. ``"incomplete: ..."`` for a run cut short): the ``.npz`` gets it
+        as the string array ``note``, the CSV as a first line ``# <note>`` (skipped as a comment
+        by ``numpy.loadtxt``, ``pandas.read_csv(comment="#")``); without it the file is as above.
 
         Examples
         --------
@@ -312,11 +315,15 @@ class Trajectory:
         >>> open(path).readline()
         't,x,v,mode\\n'
         """
+        note = None if note is None else " ".join(str(note).split())
         if str(path).lower().endswith(".npz"):
+            extra = {} if note is None else {"note": np.array(note)}
             with open(path, "wb") as fh:
-                np.savez(fh, t=self.t, z=self.z, modes=self.modes, state_names=np.array(list(state_names)))
+                np.savez(fh, t=self.t, z=self.z, modes=self.modes, state_names=np.array(list(state_names)), **extra)
             return
         with open(path, "w", encoding="utf-8") as fh:  # streamed: no copy of the whole text in memory
+            if note is not None:
+                fh.write(f"# {note}\n")
             fh.write("t," + ",".join(str(n).replace(",", ";") for n in state_names) + ",mode\n")
             for t, z, m in zip(self.t, self.z, self.modes):
                 fh.write(f"{t:.12g}," + ",".join(f"{x:.12g}" for x in z) + f",{int(m)}\n")
