@@ -2,11 +2,13 @@
 from __future__ import annotations
 
 import contextlib
+import functools
 import json
 import math
 import os
 import pathlib
 import signal
+import sys
 import tempfile
 import threading
 import time
@@ -153,12 +155,24 @@ class OutputSet:
       next to it (``.run1.XXXX.tmp``), which one ``rename`` makes the folder. The set appears
       complete or not at all, whatever ends the process (also ``SIGKILL`` or a power cut, which
       leave at most the hidden staging folder).
-    * **into existing folders** (a second run over an old set, or ``-o .``): one temp file next to
-      each target, then one ``rename`` per file with SIGINT, SIGTERM and SIGHUP held
+    * **over an existing folder** (every target directly in one folder that exists, such as a
+      second ``-o results/run1``), on Linux: the new set is written into a hidden staging folder
+      next to it, the folder's other files (the user's, or the old set's that the new one does not
+      replace) are hard-linked into the staging folder, and one ``renameat2(RENAME_EXCHANGE)``
+      swaps the two folders atomically; the old one (now the staging folder) is then removed.
+      The folder holds the old set or the new one, never a mix, whatever ends the process (a
+      ``SIGKILL`` or a power cut after the swap leaves the old set in the hidden staging folder).
+      Not for the working directory (or a folder above it), a symbolic link, a folder holding
+      sub-folders or special files, or where the kernel, the C library or the file system does
+      not offer the exchange or hard links: there, as on other systems, the next way is taken.
+    * **into existing folders** otherwise (``-o .``, targets in several folders): one temp file
+      next to each target, then one ``rename`` per file with SIGINT, SIGTERM and SIGHUP held
       (:func:`signals_held`): an interrupted command leaves the old set or the new one, never a
-      mix, and no temp file. A folder is not replaced as a whole there, because it may hold the
-      user's other files; so a ``SIGKILL`` or a power cut between two renames (microseconds) can
+      mix, and no temp file; a ``SIGKILL`` or a power cut between two renames (microseconds) can
       leave some files new and some old — each file is still whole.
+
+    A file created in the folder by another process while the set is written there (between
+    the hard links and the swap) goes with the old folder.
     """
 
     def __init__(self) -> None:
@@ -197,6 +211,9 @@ class OutputSet:
         top = self._new_top()
         if top is not None:
             return self._commit_new_folder(top)
+        top = self._swappable_top()
+        if top is not None and self._commit_swap(top):
+            return [p for p, _ in self._items]
         created: list[pathlib.Path] = []
         temps: list[tuple[pathlib.Path, pathlib.Path]] = []
         try:
@@ -228,6 +245,79 @@ class OutputSet:
             raise
         return [p for p, _ in self._items]
 
+    def _swappable_top(self) -> pathlib.Path | None:
+        """The existing folder directly holding every target when the set may replace it by an
+        exchange (see the class docstring), else ``None``."""
+        if _renameat2() is None:
+            return None
+        parents = {p.parent for p, _ in self._items}
+        if len(parents) != 1:
+            return None
+        top = parents.pop()
+        try:
+            real, cwd = top.resolve(), pathlib.Path.cwd().resolve()
+            if top.is_symlink() or not top.is_dir() or real == real.parent or real == cwd or real in cwd.parents:
+                return None
+            names = {p.name for p, _ in self._items}
+            with os.scandir(top) as it:
+                for e in it:
+                    if e.is_dir(follow_symlinks=False) or (e.name not in names and not e.is_file(follow_symlinks=False)):
+                        return None
+        except OSError:
+            return None
+        return top
+
+    def _commit_swap(self, top: pathlib.Path) -> bool:
+        """Write the set into a staging folder next to the existing folder ``top``, hard-link
+        ``top``'s other files into it, and exchange the two folders (then remove the old one).
+        False (nothing written, nothing left) when a hard link is refused: the caller then takes
+        the per-file way. Where the exchange itself is refused, the staged files are moved into
+        ``top`` one by one (the per-file way, from the staging folder)."""
+        import errno
+        import shutil
+        import stat
+
+        stage: pathlib.Path | None = None
+        try:
+            try:
+                stage = pathlib.Path(tempfile.mkdtemp(dir=top.parent, prefix=f".{top.name}.", suffix=".tmp"))
+                os.chmod(stage, stat.S_IMODE(top.stat().st_mode))
+            except OSError as exc:
+                raise OutputError(f"{top}: cannot write ({exc.strerror or exc})") from None
+            names = {p.name for p, _ in self._items}
+            try:
+                with os.scandir(top) as it:
+                    for e in it:
+                        if e.name not in names:
+                            os.link(e.path, stage / e.name, follow_symlinks=False)
+            except OSError:        # no hard links here (or the folder changed): the per-file way
+                shutil.rmtree(stage, ignore_errors=True)
+                stage = None
+                return False
+            for path, write in self._items:
+                _write_checked(write, stage / path.name, path)
+            _test_pause("written")
+            with signals_held():
+                try:
+                    _exchange(stage, top)
+                except OSError as exc:
+                    if exc.errno not in (errno.EINVAL, errno.ENOSYS, errno.EOPNOTSUPP, errno.ENOTSUP, errno.EPERM):
+                        raise OutputError(f"{top}: cannot write ({exc.strerror or exc})") from None
+                    for k, (path, _) in enumerate(self._items):     # no exchange on this file system
+                        os.replace(stage / path.name, path)
+                        if k == 0:
+                            _test_pause("renaming")
+                else:
+                    _test_pause("renaming")      # swapped: the staging folder holds the old set
+                shutil.rmtree(stage, ignore_errors=True)
+                stage = None
+        except BaseException:
+            with signals_held():
+                if stage is not None:
+                    shutil.rmtree(stage, ignore_errors=True)
+            raise
+        return True
+
     def _commit_new_folder(self, top: pathlib.Path) -> list[pathlib.Path]:
         """Write the set into a staging folder next to the new folder ``top``, then rename it."""
         import shutil
@@ -256,6 +346,44 @@ class OutputSet:
                     shutil.rmtree(stage, ignore_errors=True)
             raise
         return [p for p, _ in self._items]
+
+
+#: ``renameat2``'s flag that swaps two paths atomically (linux/fs.h)
+_RENAME_EXCHANGE = 2
+_AT_FDCWD = -100
+
+
+@functools.lru_cache(maxsize=1)
+def _renameat2() -> Any:
+    """The C library's ``renameat2`` (Linux, glibc ≥ 2.28) through ctypes, or ``None``."""
+    if not sys.platform.startswith("linux"):
+        return None
+    try:
+        import ctypes
+
+        fn = ctypes.CDLL(None, use_errno=True).renameat2
+    except (OSError, AttributeError):
+        return None
+    import ctypes
+
+    fn.argtypes = [ctypes.c_int, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_uint]
+    fn.restype = ctypes.c_int
+    return fn
+
+
+def _exchange(a: pathlib.Path, b: pathlib.Path) -> None:
+    """Swap the paths ``a`` and ``b`` atomically (``renameat2(..., RENAME_EXCHANGE)``); OSError
+    with the C library's errno when refused."""
+    import ctypes
+
+    fn = _renameat2()
+    if fn is None:
+        import errno
+
+        raise OSError(errno.ENOSYS, "renameat2 is not available")
+    if fn(_AT_FDCWD, os.fsencode(a), _AT_FDCWD, os.fsencode(b), _RENAME_EXCHANGE) != 0:
+        err = ctypes.get_errno()
+        raise OSError(err, os.strerror(err))
 
 
 def _dir_mode() -> int:

@@ -162,10 +162,45 @@ def test_npz_trajectory_write_cleans_up_on_failure(tmp_path, monkeypatch):
 
     out = OutputSet()   # the CLI writes every output through one OutputSet
     out.add(tmp_path / "t.npz", lambda tmp: _write_trajectory(tmp, tr, loop.state_names))
-    monkeypatch.setattr(os, "replace", _fail_replace)
+    monkeypatch.setattr(os, "replace", _fail_replace)            # the per-file way
+    monkeypatch.setattr("workbench.io._exchange", _fail_replace)  # the folder swap (Linux)
     with pytest.raises(OSError):
         out.commit()
     assert _left_over(tmp_path, "t.npz") == []
+
+
+@pytest.mark.parametrize("how", ["swap", "exchange-refused", "no-renameat2"])
+def test_output_set_over_an_existing_folder(tmp_path, monkeypatch, how):
+    """Over an existing folder the set replaces its files and keeps the user's others, whether
+    the folders are swapped (renameat2 RENAME_EXCHANGE), the file system refuses the exchange
+    (EINVAL: the staged files are moved one by one) or the C library has no renameat2 (the
+    per-file way); nothing is left next to the folder."""
+    import errno
+
+    import workbench.io as wio
+
+    folder = tmp_path / "out"
+    folder.mkdir()
+    (folder / "a.json").write_text("old")
+    (folder / "mine.txt").write_text("mine")
+    inode = folder.stat().st_ino
+    if how == "exchange-refused":
+        def refuse(*a, **k):
+            raise OSError(errno.EINVAL, "Invalid argument (injected)")
+        monkeypatch.setattr(wio, "_exchange", refuse)
+    elif how == "no-renameat2":
+        monkeypatch.setattr(wio, "_renameat2", lambda: None)
+    out = wio.OutputSet()
+    out.add(folder / "a.json", lambda p: pathlib.Path(p).write_text("new"))
+    out.add(folder / "b.json", lambda p: pathlib.Path(p).write_text("new b"))
+    out.commit()
+    assert sorted(p.name for p in folder.iterdir()) == ["a.json", "b.json", "mine.txt"]
+    assert (folder / "a.json").read_text() == "new" and (folder / "mine.txt").read_text() == "mine"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
+    if how == "swap" and wio._renameat2() is not None:
+        assert folder.stat().st_ino != inode          # one folder swapped for the other
+    elif how != "swap":
+        assert folder.stat().st_ino == inode
 
 
 def test_report_outputs_are_all_or_nothing(tmp_path):

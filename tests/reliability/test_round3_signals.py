@@ -8,6 +8,7 @@ the test waits for MARKER and sends the signal there.
 """
 from __future__ import annotations
 
+import json
 import os
 import pathlib
 import signal
@@ -150,3 +151,40 @@ def test_a_new_output_folder_appears_whole_or_not_at_all_even_on_sigkill(tmp_pat
     assert done.returncode == 0, done.stderr[-1500:]
     assert sorted(p.name for p in (tmp_path / "new" / "dir").iterdir()) == [
         "gains.json", "phase_portrait.png", "report.json", "time_response.png"]
+
+
+@pytest.fixture(scope="module")
+def old_set(tmp_path_factory):
+    """A folder ``out`` holding one synthesize-and-verify output set (the old set of a re-run)."""
+    root = tmp_path_factory.mktemp("old-set")
+    first = subprocess.run([str(BIN), "synthesize-and-verify", ARM, "-q", "-o", "out"], cwd=root,
+                           env=CLI_ENV, capture_output=True, text=True, timeout=240)
+    assert first.returncode == 0, first.stderr[-1500:]
+    return root / "out"
+
+
+@pytest.mark.skipif(not __import__("sys").platform.startswith("linux"), reason="renameat2 is Linux's")
+@pytest.mark.parametrize("phase", ["written", "renaming"])
+def test_sigkill_at_the_swap_leaves_the_old_set_or_the_new_one(tmp_path, old_set, phase):
+    """A second synthesize-and-verify -o DIR over an old set, killed (SIGKILL: no handler runs)
+    with the new set staged (``written``) or just after the folder swap (``renaming``): DIR holds
+    the old set or the new one, whole, never a mix (file by file, a SIGKILL between two renames
+    left one file new and three old). The user's own file in DIR is kept either way."""
+    import shutil
+
+    shutil.copytree(old_set, tmp_path / "out", copy_function=shutil.copy2)   # old mtimes kept
+    (tmp_path / "out" / "notes.txt").write_text("mine")
+    old = {p.name: p.stat().st_mtime_ns for p in (tmp_path / "out").iterdir() if p.name != "notes.txt"}
+    assert len(old) == 4
+    time.sleep(0.05)
+    rc, out, err = _run_and_signal(["synthesize-and-verify", ARM, "-q", "-o", "out"], tmp_path, phase,
+                                   signal.SIGKILL)
+    assert rc == -signal.SIGKILL, err[-1500:]
+    now = {p.name: p.stat().st_mtime_ns for p in (tmp_path / "out").iterdir() if p.name != "notes.txt"}
+    assert now.keys() == old.keys()
+    assert (tmp_path / "out" / "notes.txt").read_text() == "mine"
+    new = {k for k in old if now[k] != old[k]}
+    assert new == (set() if phase == "written" else set(old)), (phase, sorted(new))   # one set, whole
+    json.loads((tmp_path / "out" / "report.json").read_text())                      # and readable
+    leftovers = [p.name for p in tmp_path.iterdir() if p.name.startswith(".out.")]
+    assert len(leftovers) <= 1          # at most the hidden staging folder (the old or the new set)
