@@ -270,20 +270,18 @@ class OutputSet:
     def _commit_swap(self, top: pathlib.Path) -> bool:
         """Write the set into a staging folder next to the existing folder ``top``, hard-link
         ``top``'s other files into it, and exchange the two folders (then remove the old one).
-        False (nothing written, nothing left) when a hard link is refused: the caller then takes
-        the per-file way. Where the exchange itself is refused, the staged files are moved into
-        ``top`` one by one (the per-file way, from the staging folder)."""
+        False (nothing written, nothing left) when the staging folder or a hard link is refused:
+        the caller then takes the per-file way. Where the exchange itself is refused, the staged
+        files are moved into ``top`` one by one (the per-file way, from the staging folder)."""
         import errno
         import shutil
         import stat
 
-        stage: pathlib.Path | None = None
+        try:   # e.g. a folder that may be written in a parent that may not: the per-file way
+            stage: pathlib.Path | None = _new_stage(top, lambda: stat.S_IMODE(top.stat().st_mode), "cannot write")
+        except OutputError:
+            return False
         try:
-            try:
-                stage = pathlib.Path(tempfile.mkdtemp(dir=top.parent, prefix=f".{top.name}.", suffix=".tmp"))
-                os.chmod(stage, stat.S_IMODE(top.stat().st_mode))
-            except OSError as exc:
-                raise OutputError(f"{top}: cannot write ({exc.strerror or exc})") from None
             names = {p.name for p, _ in self._items}
             try:
                 with os.scandir(top) as it:
@@ -312,23 +310,15 @@ class OutputSet:
                 shutil.rmtree(stage, ignore_errors=True)
                 stage = None
         except BaseException:
-            with signals_held():
-                if stage is not None:
-                    shutil.rmtree(stage, ignore_errors=True)
+            _discard(stage)
             raise
         return True
 
     def _commit_new_folder(self, top: pathlib.Path) -> list[pathlib.Path]:
         """Write the set into a staging folder next to the new folder ``top``, then rename it."""
-        import shutil
-
         stage: pathlib.Path | None = None
         try:
-            try:
-                stage = pathlib.Path(tempfile.mkdtemp(dir=top.parent, prefix=f".{top.name}.", suffix=".tmp"))
-                os.chmod(stage, _dir_mode())         # mkdtemp's 0o700 would become the folder's
-            except OSError as exc:
-                raise OutputError(f"{top}: cannot create the folder ({exc.strerror or exc})") from None
+            stage = _new_stage(top, _dir_mode, "cannot create the folder")
             for path, write in self._items:
                 staged = stage / path.relative_to(top)
                 staged.parent.mkdir(parents=True, exist_ok=True)
@@ -341,11 +331,29 @@ class OutputSet:
                     raise OutputError(f"{top}: cannot create the folder ({exc.strerror or exc})") from None
                 stage = None
         except BaseException:
-            with signals_held():
-                if stage is not None:
-                    shutil.rmtree(stage, ignore_errors=True)
+            _discard(stage)
             raise
         return [p for p, _ in self._items]
+
+
+def _new_stage(top: pathlib.Path, mode: Callable[[], int], failure: str) -> pathlib.Path:
+    """A hidden staging folder next to ``top`` (``.NAME.XXXX.tmp``) with the folder mode
+    ``mode()`` (mkdtemp's 0o700 would become the folder's); OutputError ``TOP: FAILURE (why)``."""
+    try:
+        stage = pathlib.Path(tempfile.mkdtemp(dir=top.parent, prefix=f".{top.name}.", suffix=".tmp"))
+        os.chmod(stage, mode())
+    except OSError as exc:
+        raise OutputError(f"{top}: {failure} ({exc.strerror or exc})") from None
+    return stage
+
+
+def _discard(stage: pathlib.Path | None) -> None:
+    """Remove a staging folder (and what it holds) with the signals held; None: nothing."""
+    import shutil
+
+    with signals_held():
+        if stage is not None:
+            shutil.rmtree(stage, ignore_errors=True)
 
 
 #: ``renameat2``'s flag that swaps two paths atomically (linux/fs.h)
