@@ -47,11 +47,11 @@ def _wait_for_rows(path: pathlib.Path, proc: subprocess.Popen, timeout: float) -
         time.sleep(0.2)
 
 
-# the "worker" case runs in the full tier only: with the quick tier's two test processes loading
-# both cores, the sweep still hung past 40 s after its only worker was killed in 2 of 3 CI runs
-# (an open bug: the cause found by hand, a lost future asked for its exception, is fixed, and 8 of 8
-# runs on a quiet machine stop after 5.5 s; what blocks under load is not yet known)
-@pytest.mark.parametrize("victim", [pytest.param("worker", marks=pytest.mark.full), "scheduler"])
+# the "worker" case once hung under load: a batch finished on the worker just before it was killed
+# was fetched without a bound, and distributed waits for a recomputation no worker can do (the
+# stand-in cluster tests below reproduce it); the fetches are bounded and a watchdog bounds any
+# call into the cluster
+@pytest.mark.parametrize("victim", ["worker", "scheduler"])
 def test_a_lost_cluster_stops_the_sweep_with_exit_1_and_keeps_the_rows(tmp_path, victim):
     import pyarrow.parquet as pq
 
