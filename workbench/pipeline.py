@@ -929,8 +929,9 @@ def synthesize_and_verify(scenario: str | Scenario, overrides: Mapping[str, floa
     """The main job: synthesise (S5) or take the scenario's fixed gains, then verify
     (``verify``: a function with :func:`run_verification`'s signature replacing it, e.g. the
     sampled-data verdict of ``workbench.rate.verify_sampled`` at a sample rate; ``max_error``: as
-    in :func:`run_verification`). Under a wall-time budget the uninterruptible phases (the
-    start-up before the call, the synthesis) end with a check: when they used the budget up,
+    in :func:`run_verification`). Under a wall-time budget the start-up before the call ends
+    with a check, and the synthesis's LMI solves get the time left as the solver's time limit
+    (:func:`workbench.synthesis.time_limit.solver_time_limit`): when either used the budget up,
     :class:`workbench.errors.BudgetExhausted` names the phase and nothing is verified."""
     from workbench.verify.budget import check_phase
 
@@ -947,8 +948,16 @@ def synthesize_and_verify(scenario: str | Scenario, overrides: Mapping[str, floa
             if decay >= 0.5 * fm.bound * (1 - 1e-12):
                 note = (f"default decay target backed off to {decay:.4g} 1/s, half the bound {fm.bound:.4g} 1/s "
                         f"set by the plant's fixed mode(s) {fm.describe()}")
-        syn = synthesize_gains(sc, overrides, objective=objective, decay=decay, robust_pct=robust_pct,
-                               controller=controller, controller_options=controller_options, solver=solver)
+        from workbench.errors import SolverTimeLimit
+        from workbench.synthesis.time_limit import solver_time_limit
+        from workbench.verify.budget import remaining
+
+        try:   # the solves stop at the budget's deadline: a cut synthesis is incomplete, never "infeasible"
+            with solver_time_limit(remaining()):
+                syn = synthesize_gains(sc, overrides, objective=objective, decay=decay, robust_pct=robust_pct,
+                                       controller=controller, controller_options=controller_options, solver=solver)
+        except SolverTimeLimit:
+            check_phase("synthesis", "the verification", cut=True)
         if note:
             syn["notes"] = list(syn.get("notes") or []) + [note]
         gains = {"N": syn["N"], "L": syn["L"], "k": syn["k"]}
@@ -1352,8 +1361,24 @@ class SimulationResult:
     def loop(self) -> Any:
         return self.setup.loop
 
+    @property
+    def incomplete_reason(self) -> str | None:
+        """Why the trajectory stops short of the horizon because the wall-time budget (or the
+        simulator's own time limit) was used up: ``"wall_time: the run's budget (B s) used up at
+        t = X s of the T s horizon"``; None for a run that was not cut by time."""
+        tr = self.trajectory
+        if str(tr.status) != "wall_time":
+            return None
+        from workbench.verify.budget import used_up
+
+        reached = float(tr.t[-1]) if len(tr.t) else 0.0
+        return used_up() + f"at t = {reached:.6g} s of the {float(self.t_end):g} s horizon"
+
     def to_dict(self) -> dict[str, Any]:
-        """The JSON of ``workbench simulate`` (without the ``output``/``plot`` file names)."""
+        """The JSON of ``workbench simulate`` (without the ``output``/``plot`` file names): a run
+        cut by the budget has ``status`` ``incomplete`` (the trajectory's own status
+        ``wall_time`` is ``trajectory_status``) and says why in ``incomplete_reason`` (None when
+        the run was not cut)."""
         tr, osc, contacts = self.trajectory, self.oscillation, self.setup.contacts
         data = {
             "scenario": self.setup.name, "params": dict(self.setup.design), "x0": np.asarray(self.z0).tolist(),
@@ -1363,8 +1388,11 @@ class SimulationResult:
             "oscillation_period": float(osc.period) if np.isfinite(osc.period) else None,
             "status": str(tr.status), "method": tr.method, "regularisation": tr.regularisation,
             "wall_time_s": float(tr.wall_time_s), "state_names": list(self.loop.state_names),
-            "wall_time": self.budget,
+            "wall_time": self.budget, "trajectory_status": str(tr.status),
+            "incomplete_reason": self.incomplete_reason,
         }
+        if data["incomplete_reason"] is not None:
+            data["status"] = "incomplete"
         if contacts > 1:   # per contact where one contact has a scalar
             data |= {k: self.verdict.entry[k] for k in ("events_per_contact", "oscillating_per_contact",
                                                         "final_outputs")}

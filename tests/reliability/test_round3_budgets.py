@@ -309,9 +309,9 @@ def test_budget_counts_the_start_up_and_names_the_phase(tmp_path):
 
 
 def test_synthesis_that_uses_the_budget_up_verifies_nothing(monkeypatch):
-    """The LMI solve cannot be interrupted: the deadline is checked when it ends, and a synthesis
-    that used the budget up stops the main job with the phase named (it went on to a verification
-    whose every start was skipped). The solve is made slow by a wrapper sleeping past the budget."""
+    """The deadline is checked when the synthesis ends, and a synthesis that used the budget up
+    stops the main job with the phase named (it went on to a verification whose every start was
+    skipped). The synthesis is made slow by a wrapper sleeping past the budget after it."""
     import workbench.pipeline as pipeline
     from workbench.errors import BudgetExhausted
     from workbench.verify.budget import wall_time_budget
@@ -331,6 +331,91 @@ def test_synthesis_that_uses_the_budget_up_verifies_nothing(monkeypatch):
     assert "by the synthesis" in str(info.value) and "before the verification" in str(info.value)
     assert info.value.wall_time["status"] == "wall_time" and info.value.wall_time["elapsed_s"] >= 0.5
     assert called == []                       # nothing verified
+
+
+@pytest.mark.parametrize("ext", [".csv", ".npz"])
+def test_simulate_cut_by_the_budget_is_incomplete(tmp_path, ext):
+    """``simulate --wall-time`` whose budget ends before the horizon (1e4 s of the arm's loop, a
+    0.1 s budget) was exit 0 with status ``wall_time``, as if the trajectory were a result: now
+    status ``incomplete`` with the reason (where it stopped), exit 4, one ``incomplete:`` line on
+    stderr, and the trajectory file written says it is incomplete."""
+    import numpy as np
+
+    out = tmp_path / f"t{ext}"
+    proc = cli("simulate", ARM, "--t-end", "1e4", "--wall-time", "0.1", "--json", "-o", str(out), cwd=tmp_path)
+    assert proc.returncode == EXIT_INCOMPLETE, proc.stderr[-1500:]
+    data = json.loads(proc.stdout)
+    assert data["status"] == "incomplete" and data["trajectory_status"] == "wall_time", data["status"]
+    assert data["incomplete_reason"].startswith("wall_time: the run's budget (0.1 s) used up at t = ")
+    assert "of the 10000 s horizon" in data["incomplete_reason"]
+    assert proc.stderr.strip().splitlines()[-1].startswith("incomplete: wall_time"), proc.stderr[-800:]
+    if ext == ".csv":
+        first = out.read_text().splitlines()[0]
+        assert first.startswith("# incomplete: wall_time: the run's budget"), first
+        assert np.loadtxt(out, delimiter=",", skiprows=2).ndim >= 1      # still readable data
+    else:
+        with np.load(out) as z:
+            assert str(z["note"]).startswith("incomplete: wall_time") and z["t"][-1] < 1e4
+
+
+def test_simulate_within_its_budget_is_unchanged(tmp_path):
+    """A run that is not cut: exit 0, its trajectory's status, no reason, the file as before."""
+    out = tmp_path / "t.csv"
+    proc = cli("simulate", ARM, "--wall-time", "120", "--json", "-o", str(out), cwd=tmp_path, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-1500:]
+    data = json.loads(proc.stdout)
+    assert data["status"] == data["trajectory_status"] == "completed" and data["incomplete_reason"] is None
+    assert out.read_text().splitlines()[0].startswith("t,")
+
+
+def _gains_of(report):
+    import numpy as np
+
+    g = report.synthesised_gain_set
+    return [np.asarray(getattr(g, k, None) if not isinstance(g, dict) else g[k], float) for k in ("L", "k")]
+
+
+def test_lmi_solves_stop_at_the_budget_and_are_unchanged_without_it():
+    """The synthesis's LMI solves get the time left as Clarabel's ``time_limit``: a budget shorter
+    than the synthesis ends it as incomplete (phase ``synthesis``) within budget + 10 % (it ran to
+    its end before: 0.45 s here, over a 0.15 s budget), and a budget that is not hit changes
+    nothing (the same gains, bit for bit: a time limit that does not trigger leaves Clarabel's
+    iterations as they are)."""
+    import dataclasses
+
+    import numpy as np
+
+    import workbench.pipeline as pipeline
+    from workbench.errors import BudgetExhausted
+    from workbench.verify.budget import wall_time_budget
+
+    @dataclasses.dataclass(frozen=True)
+    class Done:
+        synthesised_gain_set: object = None
+
+    sc = "two-contact-stage-scenario"   # the slowest built-in synthesis (~0.45 s warm, ~20 solves)
+
+    def run():
+        return pipeline.synthesize_and_verify(sc, quick=True, verify=lambda *a, **k: Done())
+
+    free = run()                                   # warm: imports and cvxpy's compiled programs
+    t0 = time.perf_counter()
+    free = run()
+    t_free = time.perf_counter() - t0
+    with wall_time_budget(100.0):
+        kept = run()
+    for a, b in zip(_gains_of(free), _gains_of(kept)):
+        assert np.array_equal(a, b)
+    budget = 0.15
+    assert t_free > 2 * budget, t_free            # the cut below is the time limit's, not luck
+    t0 = time.perf_counter()
+    with wall_time_budget(budget), pytest.raises(BudgetExhausted) as info:
+        run()
+    took = time.perf_counter() - t0
+    assert info.value.phase == "synthesis" and "by the synthesis" in str(info.value), str(info.value)
+    # budget + 10 %, plus 50 ms for the loaded 2-core CI machine's scheduling of the one solve that
+    # ends at the limit (its unpacking by cvxpy after Clarabel stops)
+    assert took <= 1.10 * budget + 0.05, took
 
 
 def test_p_contact_verification_cut_by_the_budget_does_not_pass():

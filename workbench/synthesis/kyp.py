@@ -77,6 +77,7 @@ from .certificate import balance_scaling as _balance
 from .certificate import (DECAY_BACKOFF, TOLERANCES, Certificate, pbh_observability_margin,
                           polish_P, verify_certificate)
 from .errors import Check, SynthesisError
+from .time_limit import after_solve, solver_options
 
 __all__ = [
     "ObserverDesign",
@@ -814,7 +815,8 @@ class _DirectFeasibleLMI:
         except Exception as exc:  # a Clarabel failure is reported as a status, like cvxpy's
             return f"solver error: {exc}", None, 0.0
         status = {"Solved": "optimal", "AlmostSolved": "optimal_inaccurate", "PrimalInfeasible": "infeasible",
-                  "AlmostPrimalInfeasible": "infeasible_inaccurate", "DualInfeasible": "unbounded"}.get(
+                  "AlmostPrimalInfeasible": "infeasible_inaccurate", "DualInfeasible": "unbounded",
+                  "MaxTime": "user_limit"}.get(
             str(res.status), f"solver error: {res.status}")
         return status, np.asarray(res.x, float), float(res.solve_time)
 
@@ -1001,8 +1003,10 @@ class _Runner:
         try:
             with warnings.catch_warnings():  # "inaccurate" statuses are handled below
                 warnings.simplefilter("ignore", UserWarning)
-                s.problem.solve(solver=self.solver_const, warm_start=False, **self.solver_options())
+                s.problem.solve(solver=self.solver_const, warm_start=False, **self.solver_options(),
+                                **solver_options(self.solver))
         except cp.error.SolverError as exc:
+            after_solve("solver_error")
             self.last_status = f"solver error: {exc}"
             if strict:
                 raise SynthesisError(
@@ -1020,6 +1024,7 @@ class _Runner:
             except Exception:  # pragma: no cover - stats are best effort
                 pass
         status = str(s.problem.status)
+        after_solve(status)
         self.last_status = status
         if status != "optimal" or s.P.value is None:
             return None, np.asarray(s.Pmin.value, float)
@@ -1074,11 +1079,12 @@ class _Runner:
         self.compile_time += time.perf_counter() - t0
         self.new_structures += 1      # assembled afresh for every solve (no cache)
         try:
-            status, x, solve_time = lmi.solve(self.solver_options())
+            status, x, solve_time = lmi.solve({**self.solver_options(), **solver_options(self.solver)})
         finally:
             self.n_solves += 1
         self.solver_time += solve_time
         self.last_status = status
+        after_solve(status)
         if status != "optimal":
             return None, Pmin
         mapped = self._unscale(*lmi.unpack(x), np.ones(1))
@@ -1800,9 +1806,11 @@ def certify_observer(A: Any, B: Any, C: Any, E: Any, lam: Any, L: Any, k: Any, *
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", UserWarning)
-                s.problem.solve(solver=const, warm_start=False)
+                s.problem.solve(solver=const, warm_start=False, **solver_options(solver))
         except cp.error.SolverError:
+            after_solve("solver_error")
             return None
+        after_solve(s.problem.status)
         if s.problem.status != "optimal" or s.P.value is None:
             return None
         dv = np.ones(1) if s.d is None else np.asarray(s.d.value, float).ravel()
