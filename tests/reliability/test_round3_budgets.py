@@ -406,8 +406,10 @@ def test_lmi_solves_stop_at_the_budget_and_are_unchanged_without_it():
         kept = run()
     for a, b in zip(_gains_of(free), _gains_of(kept)):
         assert np.array_equal(a, b)
-    budget = 0.15
-    assert t_free > 2 * budget, t_free            # the cut below is the time limit's, not luck
+    # a quarter of the uncut run's own time, measured just now: the cut below is the time limit's,
+    # not luck (the synthesis's speed depends on the machine and the plant's solve path)
+    budget = t_free / 4
+    assert budget > 0.005, t_free                 # long enough that the limit, not the clock's grain, decides
     t0 = time.perf_counter()
     with wall_time_budget(budget), pytest.raises(BudgetExhausted) as info:
         run()
