@@ -379,7 +379,7 @@ def _multi_motion(loop: Any, tr: Any) -> tuple[float, float]:
     from workbench.verify.simulation.multi import unit_modes
 
     z = tr.final_state
-    f = loop.vector_field(z, unit_modes(tr.final_mode, loop))
+    f = loop.vector_field_multi(z, unit_modes(tr.final_mode, loop))
     return float(np.max(np.abs(loop.C @ z))), float(np.max(np.abs(f)))
 
 

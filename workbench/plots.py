@@ -59,7 +59,7 @@ def axis_labels(loop: Any) -> dict[str, str]:
     ('force [N]', 'contact velocity v [m/s]')
     """
     names = tuple(getattr(loop, "state_names", ()) or ())
-    c = np.asarray(loop.C[0] if hasattr(loop, "frictions") else loop.c, dtype=float)
+    c = np.asarray(loop.c if hasattr(loop, "c") else loop.C[0], dtype=float)   # p contacts: contact 1
     pos = str(names[loop.position_index]) if loop.position_index < len(names) else "position"
     vel_name = _row_name(names, c)
     v_unit = _unit(vel_name) if vel_name else None
@@ -136,7 +136,7 @@ def plot_time_response(loop: Any, trajectories: Sequence[Any], path: str | pathl
     """Position, true and estimated velocity, friction and compensation force, and (given the
     ``plant``) the control input u against time, labelled in the units of the state names
     (:func:`axis_labels`; ``position_label`` / ``velocity_label`` override them)."""
-    if hasattr(loop, "frictions"):   # p contacts (workbench.verify.simulation.multi.MultiClosedLoop)
+    if getattr(loop, "p", 1) > 1:   # p contacts
         return plot_contacts(loop, trajectories, path, bound=bound, title=title)
     labels = axis_labels(loop)
     us = [control_along(loop, tr, plant) for tr in trajectories]
@@ -198,7 +198,7 @@ def plot_phase_portrait(loop: Any, trajectories: Sequence[Any], path: str | path
     several = len(trajectories) > 1
     fig, ax = style.new_figure(1, 1, height=4.5)
     ax = ax[0, 0]
-    c = np.asarray(loop.C[0] if hasattr(loop, "frictions") else loop.c, float)   # p contacts: contact 1
+    c = np.asarray(loop.c if hasattr(loop, "c") else loop.C[0], float)   # p contacts: contact 1
     for i, tr in enumerate(trajectories):
         z = np.asarray(tr.z)
         ax.plot(z[:, loop.position_index], z @ c, color=style.COLORS[i % len(style.COLORS)],
@@ -228,7 +228,7 @@ def unit_forces_along(loop: Any, traj: Any) -> np.ndarray:
     from workbench.verify.simulation.multi import unit_modes
 
     z = np.asarray(traj.z, dtype=float)
-    return np.array([loop.forces(zk, unit_modes(int(m), loop)) for zk, m in zip(z, traj.modes)])
+    return np.array([loop.unit_forces(zk, unit_modes(int(m), loop)) for zk, m in zip(z, traj.modes)])
 
 
 def plot_contacts(loop: Any, trajectories: Sequence[Any], path: str | pathlib.Path, *,

@@ -1,5 +1,5 @@
 """The Python API for every number of contacts, on the two-contact stage (S5, p = 2):
-``workbench.closed_loop`` gives its ``MultiClosedLoop``, ``workbench.simulate`` and
+``workbench.closed_loop`` gives its ``ClosedLoop`` with p = 2, ``workbench.simulate`` and
 ``workbench.verify.simulate`` run it through the p-contact kernel (the same numbers as
 ``simulate_multi``, which it calls), ``as_flow`` / ``search_cycles`` take the loop itself and
 ``find_cycles`` the scenario. sweep, tune, the horizon extension and LuGre on the stage:
@@ -12,7 +12,8 @@ import pytest
 from workbench.errors import InputError
 
 import workbench as wb
-from workbench.verify.simulation.multi import MultiClosedLoop, MultiLoopFlow, simulate_multi
+from workbench.verify.simulation.loop import ClosedLoop
+from workbench.verify.simulation.multi import MultiLoopFlow, simulate_multi
 
 STAGE = "two-contact-stage-scenario"
 
@@ -25,7 +26,7 @@ def stage():
 
 def test_closed_loop_of_a_two_contact_scenario(stage):
     res, loop = stage
-    assert isinstance(loop, MultiClosedLoop) and loop.p == 2 == res.plant.contacts
+    assert isinstance(loop, ClosedLoop) and loop.p == 2 == res.plant.contacts
     from workbench.verify.simulation import assemble, assemble_multi
     from workbench.verify.simulation.assemble import scenario_loop
 
@@ -47,7 +48,7 @@ def test_simulate_dispatches_to_the_p_contact_kernel(stage):
     assert sw.method == "switch"
     with pytest.raises(ValueError, match="method must be one of"):
         wb.simulate(loop, z0, 0.5, method="arctan")
-    with pytest.raises(InputError, match="expected a ClosedLoop or MultiClosedLoop"):
+    with pytest.raises(InputError, match="expected a ClosedLoop"):
         wb.simulate(object(), z0, 0.5)
 
 

@@ -77,21 +77,6 @@ def test_tune_proposes_a_cycle_free_value_on_the_two_contact_stage():
     assert any("2 friction contacts" in n for n in diagram.notes)
 
 
-def test_lugre_p_contact_form_reduces_to_the_one_contact_plant():
-    """The p-contact LuGre path on the 1-contact loop written as a p = 1 MultiClosedLoop
-    (thesis-6.5-rotating-arm, 1 s): the same arithmetic, so the same trajectory bit for bit."""
-    from workbench.verify.simulation.lugre import simulate_lugre
-    from workbench.verify.simulation.multi import MultiClosedLoop
-
-    arm = wb.get_scenario("thesis-6.5-rotating-arm").resolve()
-    z0, loop = wb.initial_state(arm), wb.closed_loop(arm)
-    one = simulate_lugre(loop, z0, 1.0)
-    p1 = simulate_lugre(MultiClosedLoop.from_closed_loop(loop), z0, 1.0)
-    assert np.array_equal(one.t, p1.t) and np.array_equal(one.final_state, p1.final_state)
-    assert np.array_equal(one.modes, p1.modes) and len(one.events) == len(p1.events)
-    assert p1.stats["bristle"].shape == (len(p1.t), 1) and one.stats["bristle"].shape == (len(one.t),)
-
-
 def test_lugre_on_the_two_contact_stage_approaches_the_static_law_with_stiff_bristles():
     """One bristle state per contact, σ0 = 1e4 and 1e5 × Fs of contact 1 (the same σ0 for
     both contacts, σ1 critically damped per contact). Over the first second the two positions

@@ -1,6 +1,6 @@
 """Equilibrium sets of closed loops with p frictional contacts and their steady-state error box.
 
-For the loop of :class:`~workbench.verify.simulation.multi.MultiClosedLoop`,
+For the loop of :class:`~workbench.verify.simulation.loop.ClosedLoop` (p contacts),
 
     ż = A z − B F + s D F̂,     C z = 0 (every contact at rest),
 
@@ -37,7 +37,7 @@ from scipy.optimize import linprog
 from workbench.models.friction import kernel_kind
 from workbench.verify.simulation import _kernels as K
 from workbench.verify.simulation import _kernels_multi as KM
-from workbench.verify.simulation.multi import MultiClosedLoop
+from workbench.verify.simulation.loop import ClosedLoop
 
 __all__ = ["MultiEquilibriumBox", "multi_equilibria", "branch_range"]
 
@@ -93,12 +93,12 @@ class MultiEquilibriumBox:
                 "notes": list(self.notes)}
 
 
-def multi_equilibria(loop: MultiClosedLoop, rows: np.ndarray | None = None) -> MultiEquilibriumBox:
+def multi_equilibria(loop: ClosedLoop, rows: np.ndarray | None = None) -> MultiEquilibriumBox:
     """The output box over the equilibrium set of ``loop`` (module docstring).
 
     Parameters
     ----------
-    loop : MultiClosedLoop
+    loop : ClosedLoop
     rows : (r, nz) array, optional
         Output rows (default: the unit row of ``loop.position_index``).
     """
@@ -106,7 +106,7 @@ def multi_equilibria(loop: MultiClosedLoop, rows: np.ndarray | None = None) -> M
     nz, p = loop.nz, loop.p
     O = (np.eye(nz)[[loop.position_index]] if rows is None
          else np.atleast_2d(np.asarray(rows, float)))
-    UP = loop.kernel_data()[7]
+    UP = loop.kernel_data_multi()[7]
     active = [j for j in range(loop.q) if UP[p + j, KM.UP_TYPE] != KM.OFF]
     q = len(active)
     s = loop.comp_scale

@@ -76,7 +76,7 @@ class ContinuationSettings:
         return asdict(self)
 
 
-_LOOP_ARRAYS = ("A", "b", "c", "d", "g", "h", "friction", "compensation")
+_LOOP_ARRAYS = ("A", "B", "C", "D", "G", "H", "frictions", "compensations")
 
 
 class ParametricFlow:

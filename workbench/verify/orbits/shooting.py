@@ -405,13 +405,14 @@ class ClosedLoopFlow(LoopFlow):
 
 
 def as_flow(obj: Any, **kw) -> Any:
-    """A :class:`Flow` from a flow, a ``ClosedLoop`` (anything with ``A, b, c, friction``) or a
-    p-contact ``MultiClosedLoop`` (its :class:`~workbench.verify.simulation.multi.MultiLoopFlow`)."""
+    """A :class:`Flow` from a flow, a 1-contact ``ClosedLoop`` (anything with ``A, b, c,
+    friction``) or a ``ClosedLoop`` of p > 1 contacts (its
+    :class:`~workbench.verify.simulation.multi.MultiLoopFlow`)."""
     if hasattr(obj, "vector_field") and callable(obj) and not hasattr(obj, "friction"):
         return obj
-    from workbench.verify.simulation.multi import MultiClosedLoop
+    from workbench.verify.simulation.loop import ClosedLoop
 
-    if isinstance(obj, MultiClosedLoop):
+    if isinstance(obj, ClosedLoop) and obj.p > 1:
         from workbench.verify.simulation.multi import MultiLoopFlow
 
         return MultiLoopFlow(obj, **kw)

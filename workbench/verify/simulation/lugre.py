@@ -133,7 +133,6 @@ def _lugre_form(system: Any, curve: Any) -> tuple[Any, list[Any], dict[str, np.n
     compensation rows (one contact: q = 1, S6's merged loop as d = b, g = c, h = 0), and whether
     the loop has p > 1 contacts."""
     from workbench.models.scenario import ResolvedScenario
-    from workbench.verify.simulation.multi import MultiClosedLoop
 
     if isinstance(system, ResolvedScenario):
         from workbench.verify.simulation.assemble import closed_loop
@@ -141,11 +140,11 @@ def _lugre_form(system: Any, curve: Any) -> tuple[Any, list[Any], dict[str, np.n
         loop = closed_loop(system)
         if curve is None:
             curve = system.plant.friction if system.plant.contacts == 1 else tuple(system.plant.frictions)
-    elif isinstance(system, (ClosedLoop, MultiClosedLoop)):
+    elif isinstance(system, ClosedLoop):
         loop = system
     else:
-        raise TypeError("simulate_lugre needs a ResolvedScenario, a ClosedLoop or a MultiClosedLoop")
-    if isinstance(loop, MultiClosedLoop):
+        raise TypeError("simulate_lugre needs a ResolvedScenario or a ClosedLoop")
+    if loop.p > 1:
         p = loop.p
         curves = [law_from_kernel(L) for L in loop.frictions] if curve is None else list(
             curve if isinstance(curve, (list, tuple)) else (curve,) * p)
@@ -181,7 +180,7 @@ def simulate_lugre(system: Any, z0: Any, t_end: float, *, sigma0: float | None =
     ----------
     system
         A :class:`~workbench.models.scenario.ResolvedScenario` (its closed loop of assemble.py,
-        curves = the plant's friction laws) or a :class:`ClosedLoop` / ``MultiClosedLoop``
+        curves = the plant's friction laws) or a :class:`ClosedLoop` (any p)
         (curves from its kernel params unless ``curve`` is given).
     z0
         Closed-loop initial state (layout of assemble.py).

@@ -154,7 +154,7 @@ def simulate(loop: ClosedLoop, z0, t_end: float, *, method: str = "exact",
              zeno_window: float | None = None, h_max: float | None = None) -> Trajectory:
     """Simulate ``loop`` from ``z0`` at ``t0`` to ``t_end``.
 
-    A :class:`~workbench.verify.simulation.multi.MultiClosedLoop` (p contacts) is simulated by
+    A loop of p > 1 contacts is simulated by
     :func:`~workbench.verify.simulation.multi.simulate_multi` with the same arguments (methods
     "exact" and "switch"; ``eps`` does not apply).
 
@@ -182,16 +182,14 @@ def simulate(loop: ClosedLoop, z0, t_end: float, *, method: str = "exact",
     h_max
         Largest step (default t_end − t0).
     """
-    if not isinstance(loop, ClosedLoop):
-        from workbench.verify.simulation.multi import MultiClosedLoop, simulate_multi
+    check_type("loop", loop, ClosedLoop, "a ClosedLoop (workbench.closed_loop(resolved))")
+    if loop.p > 1:   # p contacts: the p-contact kernel ("exact", "switch")
+        from workbench.verify.simulation.multi import simulate_multi
 
-        if isinstance(loop, MultiClosedLoop):   # p contacts: the p-contact kernel ("exact", "switch")
-            return simulate_multi(loop, z0, t_end, method=method, rtol=rtol, atol=atol, eta=eta,
-                                  max_events=max_events, max_wall_s=max_wall_s, sensitivity=sensitivity,
-                                  t0=t0, store_every=store_every, kappa=kappa, zeno_window=zeno_window,
-                                  h_max=h_max)
-        check_type("loop", loop, (ClosedLoop, MultiClosedLoop),
-                   "a ClosedLoop or MultiClosedLoop (workbench.closed_loop(resolved))")
+        return simulate_multi(loop, z0, t_end, method=method, rtol=rtol, atol=atol, eta=eta,
+                              max_events=max_events, max_wall_s=max_wall_s, sensitivity=sensitivity,
+                              t0=t0, store_every=store_every, kappa=kappa, zeno_window=zeno_window,
+                              h_max=h_max)
     check_limits(rtol=rtol, atol=atol)
     if method not in METHODS:
         raise ValueError(f"method must be one of {sorted(METHODS)}, got {method!r}")
