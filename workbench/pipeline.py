@@ -166,18 +166,16 @@ def _as_scenario(scenario: str | Scenario) -> Scenario:
 
 # ---------------------------------------------------------------------------------- the loop
 def scenario_closed_loop(res: ResolvedScenario) -> Any:
-    """The closed loop of a resolved scenario, for any number of friction contacts: the
-    :class:`~workbench.verify.simulation.loop.ClosedLoop` of one contact
-    (:func:`~workbench.verify.simulation.assemble.closed_loop`), or the
-    :class:`~workbench.verify.simulation.multi.MultiClosedLoop` of p contacts
-    (:func:`~workbench.verify.simulation.assemble.scenario_loop`: S1, S2, S3, S5)."""
+    """The :class:`~workbench.verify.simulation.loop.ClosedLoop` of a resolved scenario, for any
+    number of friction contacts (:func:`~workbench.verify.simulation.assemble.closed_loop`; p > 1:
+    :func:`~workbench.verify.simulation.assemble.scenario_loop`, S1, S2, S3, S5)."""
     from workbench.verify.simulation.assemble import closed_loop
 
     return closed_loop(res)
 
 
 def _contacts(loop: Any) -> int:
-    """Number of friction contacts of a loop (1 for a ``ClosedLoop``)."""
+    """Number of friction contacts of a loop (``ClosedLoop.p``; 1 for a loop-like object without it)."""
     return int(getattr(loop, "p", 1))
 
 
@@ -283,7 +281,7 @@ class LoopAnalysis:
     """resolve → closed loop → equilibria → simulate → trajectory verdicts (:func:`analyse_loop`)."""
 
     resolved: ResolvedScenario
-    loop: Any                      # ClosedLoop (one contact) or MultiClosedLoop (p contacts)
+    loop: Any                      # ClosedLoop (p ≥ 1 contacts)
     equilibrium_set: Any           # EquilibriumSet (status ok), MultiEquilibriumBox, or None
     bound: float | None
     equilibrium_report: Mapping[str, Any]
@@ -1280,7 +1278,7 @@ class SimulateSetup:
     design: dict[str, float]
     n: int                 # plant states
     contacts: int          # friction contacts p
-    loop: Any              # ClosedLoop (p = 1) or MultiClosedLoop (p > 1, assemble_multi)
+    loop: Any              # ClosedLoop (p ≥ 1 contacts)
     z0: Any                # closed-loop initial state of the scenario's first initial condition
     t_end: float           # the scenario's horizon [s]
     bound: float | None = None   # p > 1: the equilibrium box's bound of the outputs (a function of

@@ -46,8 +46,7 @@ class VerificationReport:
     """Everything a verdict rests on; ``to_dict()`` is ``report.json`` (docs/cli.md).
 
     The JSON fields are plain data; the objects they were computed from are kept beside them
-    (not in the JSON): ``loop`` (the closed loop simulated: a ``ClosedLoop`` for one contact, a
-    ``MultiClosedLoop`` for p), ``resolved`` (the resolved scenario), ``trajectory_verdicts``
+    (not in the JSON): ``loop`` (the ``ClosedLoop`` simulated, of p ≥ 1 contacts), ``resolved`` (the resolved scenario), ``trajectory_verdicts``
     (one :class:`workbench.pipeline.TrajectoryVerdict` per initial condition), ``equilibria``
     (the equilibrium set or box, None when it could not be computed) and ``orbits`` (the
     :class:`~workbench.verify.orbits.shooting.PeriodicOrbit` of every cycle found); for the

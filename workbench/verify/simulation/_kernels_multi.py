@@ -1,6 +1,6 @@
 """Compiled (numba) kernels of the exact Filippov simulator for p frictional contacts.
 
-The loop (``workbench.verify.simulation.multi.MultiClosedLoop``, SPEC §2 "beyond the thesis") is written as
+The loop (``workbench.verify.simulation.loop.ClosedLoop`` of p contacts, SPEC §2 "beyond the thesis") is written as
 U switching *units*
 
     ż = A z − Σᵤ βᵤ·φᵤ,      φᵤ = σᵤ·Fᵤ(rᵤ·z)   (set-valued at rᵤ·z = 0),

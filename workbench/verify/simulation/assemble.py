@@ -46,7 +46,6 @@ from workbench.models.validate import check_count, check_resolved
 
 if TYPE_CHECKING:
     from workbench.verify.simulation.loop import ClosedLoop
-    from workbench.verify.simulation.multi import MultiClosedLoop
 
 __all__ = ["SymbolicLoop", "symbolic_closed_loop", "closed_loop", "one_contact_loop", "loop_factory", "initial_state",
            "state_names", "MULTI_STRUCTURES", "multi_closed_loop", "allocation", "compensation_columns", "scenario_loop"]
@@ -107,7 +106,7 @@ def _lambdified(structure: str, A: sp.ImmutableMatrix, B: sp.ImmutableMatrix, C:
 def closed_loop(resolved: ResolvedScenario) -> Any:
     """The numeric closed loop of a resolved scenario, for any number of friction contacts: the
     :class:`~workbench.verify.simulation.loop.ClosedLoop` of one contact, or for p > 1 the
-    :class:`~workbench.verify.simulation.multi.MultiClosedLoop` of :func:`scenario_loop`
+    p-contact :class:`~workbench.verify.simulation.loop.ClosedLoop` of :func:`scenario_loop`
     (S1, S2, S3, S5).
 
     Examples
@@ -212,7 +211,7 @@ def loop_factory(scenario: Scenario, name: str, base: Mapping[str, float] | None
     """``p ↦ ClosedLoop`` with design (or plant) parameter ``name`` set to ``p`` (for continuation).
 
     ``contacts="one"`` refuses a p-contact scenario (:func:`one_contact_loop`, for the analyses
-    of one contact); ``"any"`` gives its ``MultiClosedLoop`` (:func:`closed_loop`)."""
+    of one contact); ``"any"`` gives its p-contact loop (:func:`closed_loop`)."""
     base = dict(base or {})
     if name not in scenario.names():
         raise ValueError(f"param-name: {name!r} is not a design or plant parameter of {scenario.name}")
@@ -266,15 +265,15 @@ def compensation_columns(B: np.ndarray, Bf: np.ndarray) -> tuple[np.ndarray, np.
 
 def multi_closed_loop(num: Any, structure: str, gains: Mapping[str, Any], *,
                       compensations: Sequence[np.ndarray] | None = None, scale: float = 1.0,
-                      state_names: Sequence[str] = ()) -> "MultiClosedLoop":
-    """The :class:`MultiClosedLoop` of ``structure`` for a numeric plant ``num`` (attributes
+                      state_names: Sequence[str] = ()) -> "ClosedLoop":
+    """The p-contact :class:`~workbench.verify.simulation.loop.ClosedLoop` of ``structure`` for a numeric plant ``num`` (attributes
     A, B, C, Bf, Ef, frictions as :class:`workbench.models.plant.NumericPlant`).
 
     gains: S1 ``Ky`` (1×m); S2 ``N`` (1×n), ``K`` (n×m); S3 ``N``, ``L``; S5 ``N``, ``L``,
     ``k`` (p×m).  ``compensations``: the p compensation laws' kernel params (default: the plant's
     laws); ``scale``: the compensation scale s.
     """
-    from workbench.verify.simulation.multi import MultiClosedLoop
+    from workbench.verify.simulation.loop import ClosedLoop
 
     A = np.asarray(num.A, float)
     B = np.asarray(num.B, float).reshape(A.shape[0], -1)
@@ -298,15 +297,15 @@ def multi_closed_loop(num: Any, structure: str, gains: Mapping[str, Any], *,
     st = get_structure(structure)
     if not st.full_observer:  # output feedback u = Ky y
         Ky = gain("Ky", (1, m))
-        return MultiClosedLoop(A=A + B @ Ky @ C, B=Bf, C=Ef, frictions=laws,
-                               state_names=tuple(state_names))
+        return ClosedLoop(A=A + B @ Ky @ C, B=Bf, C=Ef, frictions=laws,
+                          state_names=tuple(state_names))
     N = gain("N", (1, n))
     Lk = gain(st.observer_gain, (n, m))
     Acl = np.block([[A, B @ N], [Lk @ C, A + B @ N - Lk @ C]])
     Bz = np.vstack([Bf, np.zeros((n, p))])
     Cz = np.hstack([Ef, np.zeros((p, n))])
     if not st.compensated:
-        return MultiClosedLoop(A=Acl, B=Bz, C=Cz, frictions=laws, state_names=tuple(state_names))
+        return ClosedLoop(A=Acl, B=Bz, C=Cz, frictions=laws, state_names=tuple(state_names))
     _, plant_cols, observer_cols = compensation_columns(B, Bf)
     D = np.vstack([plant_cols, observer_cols])
     if st.compensation == "estimated":  # F̂ at the estimated velocity Ef x̂
@@ -317,12 +316,12 @@ def multi_closed_loop(num: Any, structure: str, gains: Mapping[str, Any], *,
         G = np.hstack([k @ C, Ef - k @ C])
         H = np.hstack([np.zeros((p, n)), rest_gain(B, Bf, N)])
     comps = laws if compensations is None else np.array(compensations, float).reshape(p, 2, 6)
-    return MultiClosedLoop(A=Acl, B=Bz, C=Cz, frictions=laws, D=D, G=G, H=H, compensations=comps,
-                           comp_scale=float(scale), state_names=tuple(state_names))
+    return ClosedLoop(A=Acl, B=Bz, C=Cz, frictions=laws, D=D, G=G, H=H, compensations=comps,
+                      comp_scale=float(scale), state_names=tuple(state_names))
 
 
-def scenario_loop(resolved: Any) -> "MultiClosedLoop":
-    """The :class:`MultiClosedLoop` of a resolved scenario (any number of contacts; structures
+def scenario_loop(resolved: Any) -> "ClosedLoop":
+    """The p-contact :class:`~workbench.verify.simulation.loop.ClosedLoop` of a resolved scenario (any number of contacts; structures
     S1, S2, S3, S5), with the compensation laws of ``resolved.compensations``."""
     sc = resolved.scenario
     comps = getattr(resolved, "compensations", ()) or (resolved.compensation,)

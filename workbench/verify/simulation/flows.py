@@ -5,7 +5,7 @@ here without importing the orbits layer).
 
 :class:`FlowSystem` is the base of every concrete flow (``flow(z0, T, sensitivity) -> (zT, Phi,
 info)``, the protocol ``workbench.verify.orbits.shooting.Flow``); :class:`LoopFlow` is what the
-flows of a ``ClosedLoop`` and a ``MultiClosedLoop`` share.
+flows of a 1-contact and a p-contact ``ClosedLoop`` share.
 """
 from __future__ import annotations
 

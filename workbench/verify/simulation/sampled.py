@@ -67,7 +67,7 @@ same form with q = p compensation rows, the equations of
 per contact (F̂ⱼ(0) = clip(hⱼ·x̂), h = B_f⁺BN), u_k = N x̂_k + s·Γ·F̂_k with the allocation
 Γ = B⁺B_f, and the observer x̂' = A x̂ + B u − s·B_f F̂ + L(y − C x̂) carries the part
 Gc = BΓ − B_f of the compensation the actuator cannot apply (zero for one contact).  Between
-samples the plant [x, u] is a :class:`~workbench.verify.simulation.multi.MultiClosedLoop`
+samples the plant [x, u] is a p-contact :class:`~workbench.verify.simulation.loop.ClosedLoop`
 resumed on its compiled kernel (:class:`~workbench.verify.simulation.multi.MultiRun`): exact
 Filippov friction with a mode per contact, the joint stick solve, events and Zeno guards per
 contact.  Events are :class:`~workbench.verify.simulation.multi.ContactEvent` (plant events of
@@ -179,9 +179,8 @@ def plant_loop(plant: Any) -> Any:
 
     Returns
     -------
-    ClosedLoop or MultiClosedLoop
-        A :class:`ClosedLoop` for one contact, a
-        :class:`~workbench.verify.simulation.multi.MultiClosedLoop` for p > 1 contacts.
+    ClosedLoop
+        Of one contact (its 1-contact spelling) or of p > 1 contacts.
     """
     A = np.asarray(plant.A, dtype=float)
     n = A.shape[0]
@@ -199,9 +198,7 @@ def plant_loop(plant: Any) -> Any:
 
 def _multi_plant_loop(Aa: np.ndarray, Ba: np.ndarray, Ea: np.ndarray, laws: np.ndarray,
                       names: tuple[str, ...]) -> Any:
-    from workbench.verify.simulation.multi import MultiClosedLoop
-
-    return MultiClosedLoop(A=Aa, B=Ba, C=Ea, frictions=laws, state_names=names)
+    return ClosedLoop(A=Aa, B=Ba, C=Ea, frictions=laws, state_names=names)
 
 
 # =============================================================================================
@@ -362,7 +359,7 @@ def continuous_equivalent(form: ControllerForm, plant: Any) -> dict[str, np.ndar
     """The continuous-time closed loop (T → 0, exact measurements) of a controller form.
 
     ż = A z − B·F(C z) + s·D·F̂(G z), F̂ⱼ(0) = clip(Hⱼ z): the layout of
-    :class:`~workbench.verify.simulation.multi.MultiClosedLoop` (``A``, ``B``, ``C``, ``D``,
+    the :class:`~workbench.verify.simulation.loop.ClosedLoop` (``A``, ``B``, ``C``, ``D``,
     ``G``, ``H``), for one contact also ``b``, ``c``, ``d``, ``g``, ``h`` of assemble.py (SPEC §3).
     Used to check that the discrete controller implements the same equations.
     """
