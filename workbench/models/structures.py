@@ -45,8 +45,8 @@ import numpy as np
 
 from workbench.errors import ScenarioError
 
-__all__ = ["Structure", "SymbolicParts", "STRUCTURES", "get_structure", "register_aspect",
-           "GAIN_SHAPES", "rest_gain"]
+__all__ = ["Structure", "SymbolicParts", "LoopMatrices", "STRUCTURES", "get_structure", "register_aspect",
+           "GAIN_SHAPES", "rest_gain", "allocation", "compensation_columns"]
 
 #: Shape codes of a gain: (rows, cols) as functions of the plant sizes n (states), m (outputs)
 #: and p (friction contacts).
@@ -181,6 +181,88 @@ def rest_gain(B: np.ndarray, Bf: np.ndarray | None, N: np.ndarray) -> np.ndarray
     return np.linalg.pinv(np.asarray(Bf, dtype=float)) @ np.asarray(B, dtype=float).reshape(-1, 1) @ N
 
 
+def allocation(B: np.ndarray, Bf: np.ndarray) -> np.ndarray:
+    """Γ = B⁺B_f (1×p for one input): the share of every contact's compensation the actuator
+    applies (:meth:`Structure.numeric_loop`)."""
+    G, *_ = np.linalg.lstsq(np.asarray(B, float), np.asarray(Bf, float), rcond=None)
+    G[np.abs(G) < 1e-12 * max(1.0, float(np.max(np.abs(G))))] = 0.0
+    return G
+
+
+def compensation_columns(B: np.ndarray, Bf: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(Γ, BΓ, BΓ − B_f): the allocation, the compensation the actuator applies to the plant and
+    the part it cannot apply, which the observer carries (:meth:`Structure.numeric_loop`; zero
+    for one contact)."""
+    B = np.asarray(B, float).reshape(np.shape(Bf)[0], -1)
+    Gam = allocation(B, Bf)
+    BG = B @ Gam
+    return Gam, BG, BG - np.asarray(Bf, float)
+
+
+class LoopMatrices(NamedTuple):
+    """The linear part of the closed loop ż = A z − B·F(C z) + s·D·F̂(G z), F̂ⱼ(0) = clip(Hⱼ z)
+    of a structure for a numeric plant (:meth:`Structure.numeric_loop`): ``A`` (nz, nz), ``B``
+    (nz, p), ``C`` (p, nz) and, for a compensated structure, ``D`` (nz, p), ``G``, ``H``
+    (p, nz) (None without compensation)."""
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray | None
+    G: np.ndarray | None
+    H: np.ndarray | None
+
+
+def _numeric_loop(st: "Structure", A: np.ndarray, B: np.ndarray, C: np.ndarray, Bf: np.ndarray,
+                  Ef: np.ndarray, gains: Mapping[str, Any]) -> LoopMatrices:
+    """:meth:`Structure.numeric_loop` (the p-contact closed loops S1, S2, S3, S5).
+
+    Plant ẋ = A x − B_f F(E_f x) + B u. The observer of S3/S5 carries the compensation through
+    the friction columns, so the observer error keeps the form [6.13] whatever the actuator can
+    reach: x̂' = A x̂ + B u − s·B_f F̂(ŵ) + L(y − C x̂), u = N x̂ + s·Γ F̂(ŵ), with the allocation
+    Γ = B⁺B_f (:func:`allocation`). Then z = [x, x̂] has the compensation columns
+    dⱼ = [BΓⱼ; BΓⱼ − B_f,ⱼ] (for p = 1, B_f = B: d = [B; 0]); ŵ = E_f x̂ (S3) or
+    E_f x̂ + k(y − C x̂) (S5), and hⱼ = [0, (B_f⁺ B N)ⱼ] (:func:`rest_gain`)."""
+    A = np.asarray(A, float)
+    B = np.asarray(B, float).reshape(A.shape[0], -1)
+    C = np.atleast_2d(np.asarray(C, float))
+    Bf = np.asarray(Bf, float).reshape(A.shape[0], -1)
+    Ef = np.atleast_2d(np.asarray(Ef, float))
+    n, m, p = A.shape[0], C.shape[0], Bf.shape[1]
+    if not st.multi_contact:
+        multi = ", ".join(s.id for s in STRUCTURES.values() if s.multi_contact)
+        raise ScenarioError(f"structure: {st.id} has no p-contact form (choose from {multi})")
+
+    def gain(key: str, shape: tuple[int, int]) -> np.ndarray:
+        if key not in gains:
+            raise ValueError(f"gains.{key}: missing (structure {st.id})")
+        g = np.asarray(gains[key], float)
+        if g.size != shape[0] * shape[1]:
+            raise ValueError(f"gains.{key}: shape {g.shape}, expected {shape}")
+        return g.reshape(shape)
+
+    if not st.full_observer:  # output feedback u = Ky y
+        Ky = gain("Ky", (1, m))
+        return LoopMatrices(A + B @ Ky @ C, Bf, Ef, None, None, None)
+    N = gain("N", (1, n))
+    Lk = gain(st.observer_gain, (n, m))
+    Acl = np.block([[A, B @ N], [Lk @ C, A + B @ N - Lk @ C]])
+    Bz = np.vstack([Bf, np.zeros((n, p))])
+    Cz = np.hstack([Ef, np.zeros((p, n))])
+    if not st.compensated:
+        return LoopMatrices(Acl, Bz, Cz, None, None, None)
+    _, plant_cols, observer_cols = compensation_columns(B, Bf)
+    D = np.vstack([plant_cols, observer_cols])
+    if st.compensation == "estimated":  # F̂ at the estimated velocity Ef x̂
+        G = np.hstack([np.zeros((p, n)), Ef])
+        H = np.zeros((p, 2 * n))
+    else:  # the SPR structure: F̂ at Ef x̂ + k(y − C x̂)
+        k = gain("k", (p, m))
+        G = np.hstack([k @ C, Ef - k @ C])
+        H = np.hstack([np.zeros((p, n)), rest_gain(B, Bf, N)])
+    return LoopMatrices(Acl, Bz, Cz, D, G, H)
+
+
 def _controller_pd_output(A, B, C, E, G, Bf=None):
     m = C.shape[0]
     q = np.atleast_2d(E).shape[0]
@@ -263,7 +345,8 @@ class Structure:
     designable : bool
         ``workbench synthesize`` designs its gains (the SPR structure).
     multi_contact : bool
-        The closed loop is also assembled for p friction contacts (``verify.simulation.assemble.multi_closed_loop``).
+        The closed loop is also assembled for p friction contacts (:meth:`numeric_loop`,
+        ``verify.simulation.assemble.multi_closed_loop``).
     """
 
     id: str
@@ -327,6 +410,23 @@ class Structure:
     def symbolic(self, A: Any, B: Any, C: Any, E: Any) -> SymbolicParts:
         """The symbolic closed loop for plant matrices A, B, C, E (sympy) [SPEC §3]."""
         return self.symbolic_fn(A, B, C, E)
+
+    def numeric_loop(self, A: Any, B: Any, C: Any, Bf: Any, Ef: Any,
+                     gains: Mapping[str, Any]) -> LoopMatrices:
+        """The linear part (A, B, C, D, G, H) of the closed loop of p ≥ 1 friction contacts for
+        the numeric plant ẋ = A x − B_f F(E_f x) + B u, y = C x (``Bf`` n×p, ``Ef`` p×n) and
+        numeric ``gains`` (S1 ``Ky``; S2 ``N``, ``K``; S3 ``N``, ``L``; S5 ``N``, ``L``, ``k``
+        (p×m)): the :attr:`multi_contact` structures (SPEC §2, §3).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> A, B, C = np.array([[0.0, 1.0], [0.0, -1.0]]), np.array([[0.0], [1.0]]), np.array([[1.0, 0.0]])
+        >>> M = get_structure("S1").numeric_loop(A, B, C, B, np.array([[0.0, 1.0]]), {"Ky": [[-2.0]]})
+        >>> M.A.tolist(), M.B.shape, M.D is None
+        ([[0.0, 1.0], [-2.0, -1.0]], (2, 1), True)
+        """
+        return _numeric_loop(self, A, B, C, Bf, Ef, gains)
 
     def controller(self, A: np.ndarray, B: np.ndarray, C: np.ndarray, E: np.ndarray,
                    gains: Mapping[str, Any], Bf: np.ndarray | None = None,

@@ -191,7 +191,11 @@ def closed_loop_ss(gains: GainSet, plant: Any, *, params: Mapping[str, float] | 
 
     ``ẋ = A x + B N x̂ + B w``, ``x̂' = L C x + (A + BN − LC) x̂`` with ``w = F̂ − F`` at the
     force port (``−F`` for S2); outputs ``y = C x``, the contact velocity ``v = E x`` and, for
-    S3/S5, ``v_hat = E x̂ + k (C x − C x̂)``. The friction loop closes ``w = F̂(v̂) − F(v)``.
+    S3/S5, the velocity at which F̂ is evaluated, ``v_hat = E x̂`` (S3) or
+    ``E x̂ + k (C x − C x̂)`` (S5). The friction loop closes ``w = F̂(v̂) − F(v)``. The matrices
+    are the structure's closed loop (:meth:`workbench.models.structures.Structure.numeric_loop`,
+    the linear part of the loop the verification simulates: its ``A``, ``B``, the rows ``C`` and
+    ``G``).
 
     Parameters
     ----------
@@ -214,15 +218,16 @@ def closed_loop_ss(gains: GainSet, plant: Any, *, params: Mapping[str, float] | 
                              kind="input")
     if N.shape[0] != 1:
         raise SynthesisError(f"closed_loop_ss: N has {N.shape[0]} rows, the plant has one input", kind="input")
-    Acl = np.block([[A, B @ N], [L @ C, A + B @ N - L @ C]])
-    Bcl = np.vstack([B, np.zeros((n, 1))])
-    rows = [np.hstack([C, np.zeros((m, n))]), np.hstack([Ef, np.zeros((1, n))])]
+    st = get_structure(gains.structure)
+    # the structure's own closed loop (the one the verification simulates), friction cut out
+    loop = st.numeric_loop(A, B, C, Bf, Ef, {"N": N, st.observer_gain: L, "k": k})
+    rows = [np.hstack([C, np.zeros((m, n))]), loop.C]
     outs = _names(d["num"], "output_names", m, "y") + ["v"]
-    if get_structure(gains.structure).compensated:  # F̂ at w = Ef x̂ + k(y − C x̂)
-        rows.append(np.hstack([k @ C, Ef - k @ C]))
+    if loop.G is not None:  # F̂ at w = G z: Ef x̂ (S3) or Ef x̂ + k(y − C x̂) (S5)
+        rows.append(loop.G)
         outs.append("v_hat")
     states = _names(d["num"], "state_names", n, "x")
     import control
 
-    return control.ss(Acl, Bcl, np.vstack(rows), np.zeros((len(outs), 1)), inputs=["w"], outputs=outs,
+    return control.ss(loop.A, loop.B, np.vstack(rows), np.zeros((len(outs), 1)), inputs=["w"], outputs=outs,
                       states=states + [f"hat {s}" for s in states], name="closed_loop")
