@@ -21,7 +21,8 @@ import time
 import numpy as np
 
 from benchmarks.bench_simulate import T_END, Z0, s3_loop
-from workbench.verify.simulation.multi import MultiClosedLoop, simulate_multi, stack_loops
+from workbench.verify.simulation.loop import ClosedLoop
+from workbench.verify.simulation.multi import simulate_multi, stack_loops
 from workbench.verify.simulation.simulator import simulate
 
 
@@ -40,7 +41,7 @@ def run() -> list[dict]:
     from workbench.verify.simulation.assemble_multi import scenario_loop
 
     loop = s3_loop()
-    one = MultiClosedLoop.from_closed_loop(loop)
+    one = ClosedLoop.from_closed_loop(loop)
     pair = stack_loops(one, one)
     z2 = np.r_[Z0, Z0]
     simulate(loop, Z0, 1.0)

@@ -249,6 +249,6 @@ def test_two_contact_stage_scenario_gains_have_p_rows() -> None:
     assert len(r.compensations) == 2
     from workbench.verify.simulation.assemble import closed_loop, one_contact_loop
 
-    assert closed_loop(r).p == 2          # the p-contact loop (MultiClosedLoop)
+    assert closed_loop(r).p == 2          # the p-contact ClosedLoop
     with pytest.raises(ValueError, match="has 2 friction contacts; chart handles one contact"):
         one_contact_loop(r, "chart")

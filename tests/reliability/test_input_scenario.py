@@ -41,7 +41,7 @@ def _load_or_refuse(fn, *args) -> str:
                 sc.resolve(partial=True)
                 return "loaded"
             res = sc.resolve()
-            if res.plant.contacts > 1:   # p contacts assemble to a MultiClosedLoop
+            if res.plant.contacts > 1:   # p contacts assemble to a p-contact ClosedLoop
                 from workbench.verify.simulation.assemble_multi import scenario_loop
                 scenario_loop(res)
             else:

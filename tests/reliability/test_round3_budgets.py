@@ -146,10 +146,11 @@ def test_non_finite_horizon_of_a_p_contact_simulation_is_refused():
     from workbench.errors import InputError
     from workbench.pipeline import run_verification
     from workbench.verify.simulation.assemble import closed_loop
-    from workbench.verify.simulation.multi import MultiClosedLoop, simulate_multi
+    from workbench.verify.simulation.loop import ClosedLoop
+    from workbench.verify.simulation.multi import simulate_multi
 
     res = __import__("workbench.models.scenario", fromlist=["x"]).load_scenario(ARM).resolve({})
-    loop = MultiClosedLoop.from_closed_loop(closed_loop(res))
+    loop = ClosedLoop.from_closed_loop(closed_loop(res))
     with pytest.raises(InputError, match="t_end"):
         simulate_multi(loop, [0.0] * loop.nz, math.inf)
     with pytest.raises(InputError, match="t_end"):

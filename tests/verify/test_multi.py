@@ -15,7 +15,8 @@ from workbench.models.library import get_plant
 from workbench.models.scenario import get_scenario
 from workbench.verify.simulation.assemble import closed_loop, initial_state
 from workbench.verify.simulation.assemble_multi import multi_closed_loop, scenario_loop
-from workbench.verify.simulation.multi import MultiClosedLoop, simulate_multi, stack_loops
+from workbench.verify.simulation.loop import ClosedLoop
+from workbench.verify.simulation.multi import simulate_multi, stack_loops
 from workbench.verify.simulation.simulator import simulate
 
 # Two solutions of the same ODE integrated with rtol = 1e-11 on different step sequences agree
@@ -37,7 +38,7 @@ def test_p1_loop_reproduces_the_one_contact_simulator():
     # the p-contact kernel on a p = 1 loop is the 1-contact simulator (S3 arm, Table 4.1)
     _, loop, z0 = _resolved("thesis-4.4-rotating-arm")
     ref = simulate(loop, z0, 10.0, rtol=RTOL)
-    got = simulate_multi(MultiClosedLoop.from_closed_loop(loop), z0, 10.0, rtol=RTOL)
+    got = simulate_multi(ClosedLoop.from_closed_loop(loop), z0, 10.0, rtol=RTOL)
     assert got.completed and [k for _, k in _events(got)] == [e.kind for e in ref.events]
     np.testing.assert_allclose(got.event_times(), ref.event_times(), atol=TOL)
     np.testing.assert_allclose(got.final_state, ref.final_state, atol=TOL)
@@ -51,7 +52,7 @@ def test_a_decoupled_pair_reproduces_two_one_contact_runs():
     _, servo, zs = _resolved("thesis-3.2-flexible-servo")
     T = 8.0
     refs = [simulate(arm, za, T, rtol=RTOL), simulate(servo, zs, T, rtol=RTOL)]
-    pair = stack_loops(MultiClosedLoop.from_closed_loop(arm), MultiClosedLoop.from_closed_loop(servo))
+    pair = stack_loops(ClosedLoop.from_closed_loop(arm), ClosedLoop.from_closed_loop(servo))
     assert pair.p == 2
     got = simulate_multi(pair, np.concatenate([za, zs]), T, rtol=RTOL)
     assert got.completed
@@ -93,7 +94,7 @@ def test_p1_assembly_matches_the_symbolic_closed_loop(name):
     r, loop, _ = _resolved(name)
     m = multi_closed_loop(r.plant, r.structure, r.gains, scale=r.gains.get("scale", 1.0),
                           compensations=[r.compensation.kernel_params()])
-    ref = MultiClosedLoop.from_closed_loop(loop)
+    ref = ClosedLoop.from_closed_loop(loop)
     for key in ("A", "B", "C", "D", "G", "H"):
         np.testing.assert_allclose(getattr(m, key), getattr(ref, key), atol=1e-12, err_msg=key)
 
@@ -165,8 +166,8 @@ def test_d_equilibrium_box_of_a_decoupled_pair_is_the_two_closed_forms():
     pf = rf.plant
     ref_f = observer_feedback_set(pf.A, pf.B, pf.C, rf.gains["N"], rf.gains["K"],
                                   pf.friction.rest_interval(), E=pf.E).bound
-    pair = stack_loops(MultiClosedLoop.from_closed_loop(servo),
-                       MultiClosedLoop.from_closed_loop(furuta))
+    pair = stack_loops(ClosedLoop.from_closed_loop(servo),
+                       ClosedLoop.from_closed_loop(furuta))
     rows = np.zeros((2, pair.nz))
     rows[0, 0] = 1.0               # servo link position
     rows[1, servo.nz] = 1.0        # Furuta arm angle
@@ -232,7 +233,7 @@ def test_zeno_guard_per_contact_on_two_twisting_relays():
     # sticks — the Filippov solution after T* is the origin, where both relays end
     from tests.reliability.test_zeno import twisting, twisting_times
 
-    relay = MultiClosedLoop.from_closed_loop(twisting())
+    relay = ClosedLoop.from_closed_loop(twisting())
     pair = stack_loops(relay, relay)
     (t1a, Ta), (t1b, Tb) = twisting_times(1.0, 2.0, 1.0), twisting_times(0.5, 2.0, 1.0)
     tr = simulate_multi(pair, [1.0, 0.0, 0.5, 0.0], 10.0, zeno_window=1e-5, max_wall_s=20.0)

@@ -42,7 +42,7 @@ def test_discrete_controller_is_the_assembled_loop_in_the_limit(name):
     contacts the loop of assemble_multi (A, B, C, D, G, H)."""
     r = _load(name)
     ce = continuous_equivalent(controller_form(r), r.plant)
-    if r.plant.contacts > 1:   # p contacts: the MultiClosedLoop of assemble_multi (its A … H)
+    if r.plant.contacts > 1:   # p contacts: the p-contact ClosedLoop of assemble (its A … H)
         loop = scenario_loop(r)
         keys = ["A", "B", "C", "D", "G", "H"]
     else:
