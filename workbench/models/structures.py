@@ -9,8 +9,11 @@ rest of the workbench needs to know about one way of closing the loop around a f
   and the scenario defaults for both;
 * the length of the observer state (``observer``: ``"n"``, 1 or 0) and the names of the
   closed-loop state;
-* its symbolic closed loop ``ż = A z − b F(c z) + d s F̂(g z)`` (:meth:`Structure.symbolic`),
-  which ``workbench.verify.simulation.assemble`` turns into the numeric ``ClosedLoop``;
+* its symbolic closed loop ``ż = A z − b F(c z) + d s F̂(g z)`` of one contact
+  (:meth:`Structure.symbolic`), which ``workbench.verify.simulation.assemble`` turns into the
+  numeric ``ClosedLoop``, and the numeric linear part ``(A, B, C, D, G, H)`` of the loop of p ≥ 1
+  contacts (:meth:`Structure.numeric_loop`, S1, S2, S3, S5; the p-contact ``ClosedLoop`` and
+  ``workbench.synthesis.lti.closed_loop_ss`` are built from it);
 * its controller in the generic sampled-data form of ``workbench.verify.simulation.sampled``
   (:meth:`Structure.controller`);
 * flags the analyses branch on (``compensated``, ``merged``, ``full_observer``,
