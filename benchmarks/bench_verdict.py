@@ -19,7 +19,7 @@ cache, imports) is excluded.
 Two entries split the default main job's work, CPU seconds, best of two:
 
 * the ``simulate`` calls the job makes (replayed: the same loops, initial states, horizons and
-  options) against the compiled kernel alone (the time spent inside ``run_chunk_p`` during those
+  options) against the compiled kernel alone (the time spent inside ``_event_loop.run_chunk`` during those
   calls): what is left is the Python around the kernel per call. For scale, the accuracy column
   also gives what building one ``Event`` object per event (what ``simulate`` did before its
   events became an ``EventLog``) costs on the same trajectories;
@@ -73,12 +73,12 @@ def _load() -> float:
 
 
 class _KernelClock:
-    """Wraps ``_kernels.run_chunk_p`` (as ``simulator`` calls it) to add up the CPU time inside it."""
+    """Wraps ``_event_loop.run_chunk`` (as ``simulator`` calls it) to add up the CPU time inside it."""
 
     def __init__(self) -> None:
-        from workbench.verify.simulation import _kernels as K
+        from workbench.verify.simulation import _event_loop as L
 
-        self.K, self.orig, self.cpu, self.chunks = K, K.run_chunk_p, 0.0, 0
+        self.K, self.orig, self.cpu, self.chunks = L, L.run_chunk, 0.0, 0
 
     def __enter__(self) -> "_KernelClock":
         orig = self.orig
@@ -90,11 +90,11 @@ class _KernelClock:
             self.chunks += 1
             return out
 
-        self.K.run_chunk_p = timed
+        self.K.run_chunk = timed
         return self
 
     def __exit__(self, *exc) -> None:
-        self.K.run_chunk_p = self.orig
+        self.K.run_chunk = self.orig
 
 
 def _main_job_split(default: str) -> list[dict]:

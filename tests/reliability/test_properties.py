@@ -179,7 +179,7 @@ def test_a_sliding_body_comes_to_rest_below_coulomb(J, law, frac, v0):
     assert tr.event_counts()["stick_to_slip"] == 0
 
 
-@pytest.mark.xfail(strict=True, reason="verify/simulation/_kernels.py run_chunk_p: when the arrival at v = 0 is due sooner "
+@pytest.mark.xfail(strict=True, reason="verify/simulation/_event_loop.py run_chunk: when the arrival at v = 0 is due sooner "
                                         "than the smallest step hmin = 32·eps·max(1, |t|) ≈ 7e-15 s after the "
                                         "start (|v0| ≲ 3e-15, or |v0|·J/F ≲ 7e-15), the run stops at once with "
                                         "status step_size_underflow (0 steps) instead of sticking (found by "

@@ -12,6 +12,7 @@ import pytest
 
 from workbench.models.friction import Coulomb
 from workbench.verify.simulation import _kernels as K
+from workbench.verify.simulation._event_loop import run_chunk
 from workbench.verify.simulation.loop import ClosedLoop
 from workbench.verify.simulation.simulator import simulate
 
@@ -55,15 +56,16 @@ def test_a_nan_field_stops_the_kernel_at_once() -> None:
     P[1, 0] = np.nan
     nz = 2
     y = np.array([1.0, 0.5])
-    st = np.array([0.0, 0.0, -np.inf])
+    st = np.array([0.0, 0.0])
     ist = np.zeros(K.NIST, dtype=np.int64)
-    ist[K.I_FM], ist[K.I_CM] = K.SLIP_POS, K.COMP_NONE
+    modes = np.array([K.SLIP_POS, K.COMP_NONE], dtype=np.int64)
     cap = 64
-    status, n_p, n_e = K.run_chunk_p(
-        P, y, st, ist, np.zeros(K.ZENO_RING), 1.0, 1e-10, 1e-12, None, 1, 100_000, 100, 1e-9, 1.0,
+    status, n_p, n_e = run_chunk(
+        P, y, modes, st, ist, np.zeros((1, K.ZENO_RING + 1)), np.full(1, -np.inf), 1.0, 1e-10,
+        1e-12, None, 1, 100_000, 100, 1e-9, 1.0,
         np.empty(cap), np.empty((cap, nz)), np.empty((cap, nz)), np.empty(cap, dtype=np.int64),
         np.empty(cap), np.empty(cap, dtype=np.int64), np.empty((cap, nz)),
-        np.empty(cap, dtype=np.int64), np.empty(cap, dtype=np.int64))
+        np.empty(cap, dtype=np.int64), np.empty(cap, dtype=np.int64), None)
     assert status == K.ST_NONFINITE
     assert ist[K.I_NSTEP] <= 1          # stopped before (or at) its first step, not 100 000 later
 

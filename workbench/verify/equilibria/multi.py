@@ -36,7 +36,7 @@ from scipy.optimize import linprog
 
 from workbench.models.friction import kernel_kind
 from workbench.verify.simulation import _kernels as K
-from workbench.verify.simulation import _kernels_multi as KM
+from workbench.verify.simulation import _units as KM
 from workbench.verify.simulation.multi import MultiClosedLoop
 
 __all__ = ["MultiEquilibriumBox", "multi_equilibria", "branch_range"]

@@ -1,6 +1,6 @@
 """The closed loop and its simulation: the one normal form ``ClosedLoop`` (``loop``),
 its assembly from a scenario for every number of contacts (``assemble``), the compiled Filippov
-simulator (``_kernels``, ``_kernels_multi``, ``simulator``), trajectories and their
+simulator (``_kernels``, ``_units``, ``_event_loop``, ``simulator``), trajectories and their
 checks (``trajectory``, ``checks``), the loops' flow base (``flows``), p contacts (``multi``), sampled-data and LuGre
 runs (``sampled``, ``lugre``).
 

@@ -168,9 +168,11 @@ ST_NONFINITE = 6
 STATUS_NAMES = ("running", "completed", "max_events", "wall_time", "zeno", "step_size_underflow",
                 "nonfinite")
 
-# integer state vector ist
-I_FM, I_CM, I_NEV, I_RING, I_ZATT, I_SINCE, I_NSTEP, I_NREJ, I_STARTED, I_LASTST = range(10)
-NIST = 10
+# integer state vector ist of the event loop (``_event_loop.run_chunk``, every p): handled events,
+# segment start stored, steps, rejected steps, steps since the last store, last point stored,
+# Zeno resolutions
+I_NEV, I_STARTED, I_NSTEP, I_NREJ, I_SINCE, I_LASTST, I_NZENO = range(7)
+NIST = 7
 
 # Dormand–Prince 5(4) coefficients (Dormand & Prince 1980; dense output of Hairer's DOPRI5)
 _A21 = 1.0 / 5.0
@@ -846,16 +848,6 @@ def rhs_slip(y, fm, cm, P, out):
         out[i] = acc - P[nz + VB, i] * F + P[nz + VD, i] * Fh
 
 
-@njit(**_JIT_INLINE)
-def _rhs_any(y, fm, cm, sens, lean, P, out, W):
-    if lean == 1:
-        rhs_slip(y, fm, cm, P, out)
-    elif sens is not None and lean == 2:
-        rhs_reg(y, P, out)
-    else:
-        rhs(y, fm, cm, sens, P, out, W)
-
-
 @njit(**_JIT)
 def rhs(y, fm, cm, sens, P, out, W):
     """out = f(y): the state field in mode (fm, cm) and, with sens, Φ' = Df·Φ (row-major).
@@ -1171,7 +1163,7 @@ def handle_event(gid, t, y, fm, cm, sens, P, E_t, E_kind, E_z, E_from, E_to, n_e
                 # state rests on w = 0 to the integration accuracy, |ẇ| ≤ wtol·max(1, ‖A‖∞)
                 # (w would take longer than the loop's fastest time scale to leave |w| ≤ wtol):
                 # then F̂ is held at clip(h·z) [6.11] instead of flipping on integration noise
-                # (the p-contact kernel's rule, _kernels_multi "rest on w = 0")
+                # (the unit encoding's rule, _units "rest on w = 0")
                 tmp = np.empty(nz)
                 field(z, fm0, cm0, P, tmp)
                 wdot = 0.0
@@ -1270,41 +1262,6 @@ def _err_norm(y0, y1, e, h, rtol, atol):
     return np.sqrt(acc / n)
 
 
-@njit(**_JIT_INLINE)
-def dp_step(y, k1, h, fm, cm, sens, P, W, k2, k3, k4, k5, k6, k7, yt, yn, ev):
-    """One DP45 step from y (k1 = f(y)); yn the 5th-order solution, k7 = f(yn), ev the error
-    combination (error = h·ev)."""
-    n = y.shape[0]
-    lean = 0
-    if sens is not None and P[P.shape[0] - 1, SC_METHOD] != METHOD_EXACT:
-        lean = 2
-    elif (sens is None or not sens) and (fm == SLIP_POS or fm == SLIP_NEG) and cm != COMP_ZERO:
-        lean = 1
-    for i in range(n):
-        yt[i] = y[i] + h * _A21 * k1[i]
-    _rhs_any(yt, fm, cm, sens, lean, P, k2, W)
-    for i in range(n):
-        yt[i] = y[i] + h * (_A31 * k1[i] + _A32 * k2[i])
-    _rhs_any(yt, fm, cm, sens, lean, P, k3, W)
-    for i in range(n):
-        yt[i] = y[i] + h * (_A41 * k1[i] + _A42 * k2[i] + _A43 * k3[i])
-    _rhs_any(yt, fm, cm, sens, lean, P, k4, W)
-    for i in range(n):
-        yt[i] = y[i] + h * (_A51 * k1[i] + _A52 * k2[i] + _A53 * k3[i] + _A54 * k4[i])
-    _rhs_any(yt, fm, cm, sens, lean, P, k5, W)
-    for i in range(n):
-        yt[i] = y[i] + h * (_A61 * k1[i] + _A62 * k2[i] + _A63 * k3[i] + _A64 * k4[i]
-                            + _A65 * k5[i])
-    _rhs_any(yt, fm, cm, sens, lean, P, k6, W)
-    for i in range(n):
-        yn[i] = y[i] + h * (_A71 * k1[i] + _A73 * k3[i] + _A74 * k4[i] + _A75 * k5[i]
-                            + _A76 * k6[i])
-    _rhs_any(yn, fm, cm, sens, lean, P, k7, W)
-    for i in range(n):
-        ev[i] = (_E1 * k1[i] + _E3 * k3[i] + _E4 * k4[i] + _E5 * k5[i] + _E6 * k6[i]
-                 + _E7 * k7[i])
-
-
 @njit(**_JIT)
 def dense_coeffs(y, yn, k1, k3, k4, k5, k6, k7, h, rc, m):
     """Coefficients of the 4th-order continuous extension for the first m components."""
@@ -1327,40 +1284,8 @@ def dense_eval(rc, theta, m, out):
                                                                           + t1 * rc[4, i])))
 
 
-@njit(**_JIT_INLINE)
-def initial_step(y, k1, fm, cm, sens, P, W, rtol, atol, hmax, work, k2):
-    """Hairer's starting step size heuristic (order 5)."""
-    n = y.shape[0]
-    d0 = 0.0
-    d1 = 0.0
-    for i in range(n):
-        sk = atol + rtol * abs(y[i])
-        d0 += (y[i] / sk) ** 2
-        d1 += (k1[i] / sk) ** 2
-    d0 = np.sqrt(d0 / n)
-    d1 = np.sqrt(d1 / n)
-    if d0 < 1e-5 or d1 < 1e-5:
-        h0 = 1e-6
-    else:
-        h0 = 0.01 * d0 / d1
-    h0 = min(h0, hmax)
-    for i in range(n):
-        work[i] = y[i] + h0 * k1[i]
-    rhs(work, fm, cm, sens, P, k2, W)
-    d2 = 0.0
-    for i in range(n):
-        sk = atol + rtol * abs(y[i])
-        d2 += ((k2[i] - k1[i]) / sk) ** 2
-    d2 = np.sqrt(d2 / n) / h0
-    if max(d1, d2) <= 1e-15:
-        h1 = max(1e-6, h0 * 1e-3)
-    else:
-        h1 = (0.01 / max(d1, d2)) ** 0.2
-    return min(100.0 * h0, h1, hmax)
-
-
 # =============================================================================================
-# rules of the event loop shared with the p-contact kernel (_kernels_multi): one home each
+# rules of the event loop shared by both encodings (one contact here, units in _units)
 # =============================================================================================
 @njit(**_JIT_INLINE)
 def illinois(g, args, ta, tb):
@@ -1607,226 +1532,80 @@ def _label(y, fm, cm, sens, P):
     return 10 * a + b
 
 
-@njit(**_JIT)
-def run_chunk_p(P, y, st, ist, ring, t_end, rtol, atol, sens, store_every, max_steps,
-                max_events, zeno_dt, hmax, T_out, Z_out, F_out, M_out, E_t, E_kind, E_z, E_from,
-                E_to):
-    """Integrate from (st[0], y) in mode (ist[I_FM], ist[I_CM]) towards t_end for at most
-    max_steps steps or until an output buffer is nearly full.
-
-    State carried between calls: st = [t, h, time of the last Zeno resolution], ist (modes,
-    counters), ring (times of the last ZENO_RING handled events).  Returns (status, n_points,
-    n_events) of this chunk."""
+# =============================================================================================
+# the one-contact fast path of the event loop (``_event_loop.run_chunk`` with E_unit None)
+# =============================================================================================
+@njit(**_JIT_INLINE)
+def locate_one(rc, pc, gv, gbuf, fm, cm, P):
+    """(guard, θ) of the earliest event of the step whose dense output (state part) is rc, or
+    (−1, 0.0): the guards sampled at θ = 1/4, 1/2, 3/4, 1 on the scalar quartics of the
+    projections (:func:`dense_proj`).  In the common modes (slip±, compensation none or ±) only
+    the linear guards −v, v (G_V) and −w, w (G_W) are active and are located by
+    :func:`_locate_lin`; otherwise :func:`detect` on every guard of the mode."""
     nz = P.shape[0] - N_EXTRA
     rs = P.shape[0] - 1
-    ny = y.shape[0]
-    exact = P[rs, SC_METHOD] == METHOD_EXACT
-    if sens is None and not exact:
-        raise ValueError("run_chunk_p: sens=None means the exact method; a regularised P needs a bool")
     vtol = P[rs, SC_VTOL]
-    cap_p = T_out.shape[0]
-    cap_e = E_t.shape[0]
-    k1 = np.empty(ny)
-    k2 = np.empty(ny)
-    k3 = np.empty(ny)
-    k4 = np.empty(ny)
-    k5 = np.empty(ny)
-    k6 = np.empty(ny)
-    k7 = np.empty(ny)
-    yt = np.empty(ny)
-    yn = np.empty(ny)
-    ev = np.empty(ny)
-    rc = np.empty((5, ny))
-    pc = np.empty((5, 5))
-    gbuf = np.empty(NG)
-    gv = np.empty(NG)
-    W = np.empty((nz + 2, nz))
-
-    t = st[0]
-    h = st[1]
-    fm = ist[I_FM]
-    cm = ist[I_CM]
-    n_p = 0
-    n_e = 0
-    rhs(y, fm, cm, sens, P, k1, W)
-    if ist[I_STARTED] == 0:
-        ist[I_STARTED] = 1
-        n_p = _store(t, y, k1, _label(y, fm, cm, sens, P), T_out, Z_out, F_out, M_out, n_p)
-        ist[I_LASTST] = 1
-        if h <= 0.0:
-            h = initial_step(y, k1, fm, cm, sens, P, W, rtol, atol, min(hmax, t_end - t), yt, k2)
-    status = ST_CONTINUE
-    steps = 0
-    check_start = True
-    while True:
-        if t >= t_end:
-            status = ST_COMPLETED
-            break
-        if steps >= max_steps or n_p + 8 > cap_p or n_e + 8 > cap_e:
-            status = ST_CONTINUE
-            break
-        if ist[I_NEV] >= max_events:
-            status = ST_MAX_EVENTS
-            break
-        gid = -1
-        theta_e = 0.0
-        if exact and check_start:
-            # a guard already violated at the start of the step (after an event, or at the
-            # start of a chunk): a zero-length event.  After an ordinary step the guards were
-            # checked at its end (θ = 1).
-            guards(y, fm, cm, P, gv)
-            gid = first_hit(gv)
-            check_start = False
-        if gid < 0:
-            h, last, hmin, status = step_bounds(t, h, t_end)
-            if status != ST_CONTINUE:
-                break
-            dp_step(y, k1, h, fm, cm, sens, P, W, k2, k3, k4, k5, k6, k7, yt, yn, ev)
-            steps += 1
-            ist[I_NSTEP] += 1
-            outcome, h, hnew = step_control(_err_norm(y, yn, ev, h, rtol, atol), h, hmin, hmax)
-            if outcome != STEP_ACCEPT:
-                ist[I_NREJ] += 1
-                if outcome == STEP_NONFINITE:
-                    status = ST_NONFINITE
-                    break
-                continue
-            if exact:
-                # event detection on the dense output (samples at θ = 1/4, 1/2, 3/4, 1 of the
-                # guards, evaluated from the scalar quartics of the projections)
-                dense_coeffs(y, yn, k1, k3, k4, k5, k6, k7, h, rc, nz)
-                dense_proj(rc, P, pc)
-                th_prev = 0.0
-                if (fm == SLIP_POS or fm == SLIP_NEG) and cm != COMP_ZERO:
-                    # fast path: only the linear guards −v, v (G_V) and −w, w (G_W)
-                    sv = -1.0 if fm == SLIP_POS else 1.0
-                    sw = -1.0 if cm == COMP_POS else 1.0
-                    cw = cm == COMP_POS or cm == COMP_NEG
-                    for q in range(1, 5):
-                        th = 0.25 * q
-                        hv = sv * _quart(pc[0, 0], pc[0, 1], pc[0, 2], pc[0, 3], pc[0, 4], th) \
-                            - vtol > 0.0
-                        hw = cw and (sw * _quart(pc[1, 0], pc[1, 1], pc[1, 2], pc[1, 3],
-                                                 pc[1, 4], th) - vtol > 0.0)
-                        if hv or hw:
-                            best = 2.0
-                            if hv:
-                                best = _locate_lin(pc[0, 0], pc[0, 1], pc[0, 2], pc[0, 3],
-                                                   pc[0, 4], sv, vtol, th_prev, th)
-                                gid = G_V
-                            if hw:
-                                thw = _locate_lin(pc[1, 0], pc[1, 1], pc[1, 2], pc[1, 3],
-                                                  pc[1, 4], sw, vtol, th_prev, th)
-                                if thw < best:
-                                    best = thw
-                                    gid = G_W
-                            theta_e = best
-                            break
-                        th_prev = th
-                else:
-                    gid, theta_e = detect(_guards_pc, _guard_pc, (pc, fm, cm, P, gbuf), gv)
-            if gid < 0:
-                t = t_end if last else t + h
-                for i in range(ny):
-                    y[i] = yn[i]
-                    k1[i] = k7[i]
-                if exact and (fm == STICK or fm == REST_REPULSIVE):
-                    _project(y, P, VB, VC, P[rs, SC_CB])
-                if exact and cm == COMP_ZERO and P[rs, SC_GD] != 0.0:
-                    _project(y, P, VD, VG, P[rs, SC_GD])
-                h = hnew
-                ist[I_SINCE] += 1
-                ist[I_LASTST] = 0
-                if ist[I_SINCE] >= store_every or t >= t_end:
-                    ist[I_SINCE] = 0
-                    n_p = _store(t, y, k1, _label(y, fm, cm, sens, P), T_out, Z_out, F_out, M_out, n_p)
-                    ist[I_LASTST] = 1
-                continue
-            # an event inside the step: move to it on the dense output
-            dense_coeffs(y, yn, k1, k3, k4, k5, k6, k7, h, rc, ny)
-            dense_eval(rc, theta_e, ny, yt)
-            for i in range(ny):
-                y[i] = yt[i]
-            t = t + theta_e * h
-            if t > t_end:
-                t = t_end
-            h = step_after_event(hnew, h)
-            rhs(y, fm, cm, sens, P, k1, W)
-        # ---- handle the event gid at (t, y) -------------------------------------------
-        code_old = 10 * fm + cm
-        n_p = _store(t, y, k1, code_old, T_out, Z_out, F_out, M_out, n_p)
-        n_before = n_e
-        fm, cm, n_e = handle_event(gid, t, y, fm, cm, sens, P, E_t, E_kind, E_z, E_from, E_to,
-                                   n_e)
-        ist[I_NEV] += n_e - n_before
-        # Zeno / chattering guard: too many handled events within zeno_dt
-        pos = ist[I_RING]
-        ist[I_RING] = pos + 1
-        if zeno_tick(ring, pos, t, zeno_dt):
-            resolved = False
-            if ist[I_ZATT] == 0 or zeno_may_resolve(t, st[2], zeno_dt):
-                ist[I_ZATT] = 1
-                st[2] = t
-                if gid == G_V or gid == G_FHI or gid == G_FLO:
-                    _project(y, P, VB, VC, P[rs, SC_CB])
-                    F, _ = forces(y, STICK, cm, P)
-                    if F == F and rest_side(F, P[rs, SC_LO], P[rs, SC_HI], P[rs, SC_TOLZ]) == 0:
-                        fm_new = STICK
-                        if P[rs, SC_REPULSIVE] != 0.0 and P[rs, SC_LO] + P[rs, SC_TOLF] < F \
-                                < P[rs, SC_HI] - P[rs, SC_TOLF]:
-                            fm_new = REST_REPULSIVE
-                        n_e = _record(t, EV_ZENO, y, 10 * fm + cm, 10 * fm_new + cm, E_t,
-                                      E_kind, E_z, E_from, E_to, n_e)
-                        fm = fm_new
-                        resolved = True
-                elif P[rs, SC_GD] != 0.0 or abs(_vd(P, VG, y)) <= P[rs, SC_WTOL]:
-                    # chattering on w = 0: slide on it (g·d ≠ 0), or rest on it with the
-                    # value clip(h·z) while |w| stays below atol (g·d = 0)
-                    if P[rs, SC_GD] != 0.0:
-                        _project(y, P, VD, VG, P[rs, SC_GD])
-                    n_e = _record(t, EV_ZENO, y, 10 * fm + cm, 10 * fm + COMP_ZERO, E_t,
-                                  E_kind, E_z, E_from, E_to, n_e)
-                    cm = COMP_ZERO
-                    resolved = True
-            if not resolved:
-                n_e = _record(t, EV_ZENO, y, 10 * fm + cm, 10 * fm + cm, E_t, E_kind, E_z,
-                              E_from, E_to, n_e)
-                ist[I_NEV] += 1
-                rhs(y, fm, cm, sens, P, k1, W)
-                n_p = _store(t, y, k1, 10 * fm + cm, T_out, Z_out, F_out, M_out, n_p)
-                ist[I_LASTST] = 1
-                status = ST_ZENO
-                break
-            ist[I_NEV] += 1
-            ist[I_RING] = 0
-        rhs(y, fm, cm, sens, P, k1, W)
-        n_p = _store(t, y, k1, 10 * fm + cm, T_out, Z_out, F_out, M_out, n_p)
-        ist[I_LASTST] = 1
-        check_start = True
-    if status != ST_CONTINUE and ist[I_LASTST] == 0:
-        n_p = _store(t, y, k1, _label(y, fm, cm, sens, P), T_out, Z_out, F_out, M_out, n_p)
-        ist[I_LASTST] = 1
-    st[0] = t
-    st[1] = h
-    ist[I_FM] = fm
-    ist[I_CM] = cm
-    return status, n_p, n_e
+    dense_proj(rc, P, pc)
+    if (fm == SLIP_POS or fm == SLIP_NEG) and cm != COMP_ZERO:
+        sv = -1.0 if fm == SLIP_POS else 1.0
+        sw = -1.0 if cm == COMP_POS else 1.0
+        cw = cm == COMP_POS or cm == COMP_NEG
+        th_prev = 0.0
+        for q in range(1, 5):
+            th = 0.25 * q
+            hv = sv * _quart(pc[0, 0], pc[0, 1], pc[0, 2], pc[0, 3], pc[0, 4], th) - vtol > 0.0
+            hw = cw and (sw * _quart(pc[1, 0], pc[1, 1], pc[1, 2], pc[1, 3], pc[1, 4], th)
+                         - vtol > 0.0)
+            if hv or hw:
+                gid = -1
+                best = 2.0
+                if hv:
+                    best = _locate_lin(pc[0, 0], pc[0, 1], pc[0, 2], pc[0, 3], pc[0, 4], sv, vtol,
+                                       th_prev, th)
+                    gid = G_V
+                if hw:
+                    thw = _locate_lin(pc[1, 0], pc[1, 1], pc[1, 2], pc[1, 3], pc[1, 4], sw, vtol,
+                                      th_prev, th)
+                    if thw < best:
+                        best = thw
+                        gid = G_W
+                return gid, best
+            th_prev = th
+        return -1, 0.0
+    return detect(_guards_pc, _guard_pc, (pc, fm, cm, P, gbuf), gv)
 
 
-# =============================================================================================
-# entry points with the separate arrays of ClosedLoop.kernel_data (A, V, fr, cp, sc)
-# =============================================================================================
-@njit(**_JIT)
-def initial_modes(z, A, V, fr, cp, sc):
-    """:func:`initial_modes_p` for the unpacked arrays."""
-    return initial_modes_p(z, pack(A, V, fr, cp, sc))
+@njit(**_JIT_INLINE)
+def project_rest(y, fm, cm, P):
+    """After an accepted step without event: the state back onto the surfaces it is held on
+    (v = 0 in stick, w = 0 when sliding on it with g·d ≠ 0), against the drift of the integration."""
+    rs = P.shape[0] - 1
+    if fm == STICK or fm == REST_REPULSIVE:
+        _project(y, P, VB, VC, P[rs, SC_CB])
+    if cm == COMP_ZERO and P[rs, SC_GD] != 0.0:
+        _project(y, P, VD, VG, P[rs, SC_GD])
 
 
 @njit(**_JIT)
-def run_chunk(A, V, fr, cp, sc, y, st, ist, ring, t_end, rtol, atol, sens, store_every,
-              max_steps, max_events, zeno_dt, hmax, T_out, Z_out, F_out, M_out, E_t, E_kind,
-              E_z, E_from, E_to):
-    """:func:`run_chunk_p` for the unpacked arrays (packs them on every call)."""
-    return run_chunk_p(pack(A, V, fr, cp, sc), y, st, ist, ring, t_end, rtol, atol, sens,
-                       store_every, max_steps, max_events, zeno_dt, hmax, T_out, Z_out, F_out,
-                       M_out, E_t, E_kind, E_z, E_from, E_to)
+def zeno_hold(gid, y, fm, cm, P):
+    """The Zeno resolution of the one contact after an accumulation of events of guard ``gid``:
+    ``(resolved, fm, cm)``.  On v = 0 (guards G_V, G_FHI, G_FLO; y is projected onto it) stick
+    when the equivalent force lies within tolZ of the stick interval (REST_REPULSIVE inside a
+    repulsive one); on w = 0 slide on it (g·d ≠ 0, y projected) or rest on it with the value
+    clip(h·z) [6.11] while |w| ≤ wtol (g·d = 0)."""
+    rs = P.shape[0] - 1
+    if gid == G_V or gid == G_FHI or gid == G_FLO:
+        _project(y, P, VB, VC, P[rs, SC_CB])
+        F, _ = forces(y, STICK, cm, P)
+        if F == F and rest_side(F, P[rs, SC_LO], P[rs, SC_HI], P[rs, SC_TOLZ]) == 0:
+            fm_new = STICK
+            if P[rs, SC_REPULSIVE] != 0.0 and P[rs, SC_LO] + P[rs, SC_TOLF] < F \
+                    < P[rs, SC_HI] - P[rs, SC_TOLF]:
+                fm_new = REST_REPULSIVE
+            return True, fm_new, cm
+        return False, fm, cm
+    if P[rs, SC_GD] != 0.0 or abs(_vd(P, VG, y)) <= P[rs, SC_WTOL]:
+        if P[rs, SC_GD] != 0.0:
+            _project(y, P, VD, VG, P[rs, SC_GD])
+        return True, fm, COMP_ZERO
+    return False, fm, cm

@@ -7,7 +7,7 @@ of :class:`~workbench.verify.simulation.sampled.CompensatorRun` (difference of t
 readings, the stacked linear map, F̂ at w or clip(h) at w = 0 [6.11], DAC, saturation, delay
 line, observer update), the comp-crossing record, the rest test of the stuck plant
 (``sampled._one_contact_rest_test``) and, unless the plant provably rests, the compiled kernel
-:func:`~workbench.verify.simulation._kernels.run_chunk_p` resumed to the next sample instant —
+:func:`~workbench.verify.simulation._event_loop.run_chunk` resumed to the next sample instant —
 the calls the Python loop makes, in the same order.  It returns to Python when its point or
 event buffers are nearly full, when the kernel stops, or at k1 (so the caller checks the wall
 time between blocks).  The matrix products are written as loops (the Python loop uses BLAS):
@@ -20,13 +20,14 @@ import math
 
 import numpy as np
 
+from workbench.verify.simulation import _event_loop as L
 from workbench.verify.simulation import _kernels as K
 
 njit = K.njit   # the kernels' njit: literal types widened, the on-disk cache best effort
 
 _JIT = dict(cache=True, error_model="numpy")
 
-I_FM, I_STARTED, STICK, ST_CONTINUE, ST_COMPLETED = K.I_FM, K.I_STARTED, K.STICK, K.ST_CONTINUE, K.ST_COMPLETED
+I_STARTED, STICK, ST_CONTINUE, ST_COMPLETED = K.I_STARTED, K.STICK, K.ST_CONTINUE, K.ST_COMPLETED
 EV_COMP = K.EV_COMP_CROSSING
 
 
@@ -41,7 +42,7 @@ def _matvec(M, x, out, rows, cols):
 
 
 @njit(**_JIT)
-def sampled_block(P, y, st, ist, ring, rtol, atol, max_events, zeno_dt, hmax,
+def sampled_block(P, y, modes, st, ist, ring, zt_last, rtol, atol, max_events, zeno_dt, hmax,
                   T_out, Z_out, F_out, M_out, E_t, E_kind, E_z, E_from, E_to,
                   Cm, qch, der_i, der_j, use_diff, T, fs, t_end, n_samples, k0, k1,
                   Mbig, nxi, n_obs, acts, cps, lo, hi, s, alloc, Gu, dac, sat,
@@ -112,8 +113,8 @@ def sampled_block(P, y, st, ist, ring, rtol, atol, max_events, zeno_dt, hmax,
                 for i in range(n):
                     EZ[e, i] = y[i]
                 EZ[e, n] = 0.0
-                EF0[e] = 10 * ist[I_FM]
-                EF1[e] = 10 * ist[I_FM]
+                EF0[e] = 10 * modes[0]
+                EF1[e] = 10 * modes[0]
                 EKS[e] = k
                 EAT[e] = j
                 ECold[e] = cm_prev[0]
@@ -157,7 +158,7 @@ def sampled_block(P, y, st, ist, ring, rtol, atol, max_events, zeno_dt, hmax,
         t_next = min((k + 1) / fs, t_end)
         y[nz - 1] = u_app
         rests = False
-        if ist[I_FM] == STICK:
+        if modes[0] == STICK:
             _matvec(Ap, y, Ay, nz, nz)
             Feq = 0.0
             for i in range(nz):
@@ -179,7 +180,7 @@ def sampled_block(P, y, st, ist, ring, rtol, atol, max_events, zeno_dt, hmax,
                 for i in range(nz):
                     PZ[p, i] = y[i]
                     PF[p, i] = 0.0
-                PM[p] = 10 * ist[I_FM]
+                PM[p] = 10 * modes[0]
                 PK[p] = k
                 p += 1
             counts[0] = p
@@ -189,9 +190,10 @@ def sampled_block(P, y, st, ist, ring, rtol, atol, max_events, zeno_dt, hmax,
             if st[1] < 1e-6 * (t_next - st[0]):
                 st[1] = 0.0
             while True:
-                status, n_p, n_e = K.run_chunk_p(
-                    P, y, st, ist, ring, t_next, rtol, atol, None, 1 << 40, 20_000, max_events,
-                    zeno_dt, hmax, T_out, Z_out, F_out, M_out, E_t, E_kind, E_z, E_from, E_to)
+                status, n_p, n_e = L.run_chunk(
+                    P, y, modes, st, ist, ring, zt_last, t_next, rtol, atol, None, 1 << 40, 20_000,
+                    max_events, zeno_dt, hmax, T_out, Z_out, F_out, M_out, E_t, E_kind, E_z,
+                    E_from, E_to, None)
                 p = counts[0]
                 for a in range(n_p):
                     PT[p] = T_out[a]

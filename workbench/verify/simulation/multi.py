@@ -8,7 +8,7 @@ Every structure that makes sense for p contacts reduces to
 with the columns ``B`` (nz×p) and rows ``C`` (p×nz) of the contacts and the columns ``D``
 (nz×q), rows ``G``, ``H`` (q×nz) of the compensation inputs (q = p or 0).  :class:`MultiClosedLoop`
 holds it; :func:`simulate_multi` integrates it event-driven with a mode per contact and per
-compensation input (``workbench.verify.simulation._kernels_multi``: the choice of the joint stick solve is
+compensation input (``workbench.verify.simulation._units``, run by the one event loop ``_event_loop.run_chunk``: the choice of the joint stick solve is
 explained there).  The result is the ordinary :class:`~workbench.verify.simulation.trajectory.Trajectory`;
 its mode codes are Σᵢ (10·fmᵢ + cmᵢ)·100ⁱ (for p = 1 the 1-contact code 10·fm + cm), its events
 are :class:`ContactEvent` (the 1-contact kinds plus the contact index).
@@ -25,7 +25,8 @@ from typing import Any
 import numpy as np
 
 from workbench.verify.simulation import _kernels as K
-from workbench.verify.simulation import _kernels_multi as KM
+from workbench.verify.simulation import _event_loop
+from workbench.verify.simulation import _units as KM
 from workbench.verify.simulation.flows import LoopFlow, _fd_jacobian
 from workbench.verify.simulation.loop import ClosedLoop
 from workbench.verify.simulation.trajectory import Event, EventKind, SimStatus, Trajectory, check_horizon
@@ -191,13 +192,13 @@ class MultiClosedLoop:
 
     # ------------------------------------------------------------------ kernel data
     def packed(self, **kwargs: Any) -> np.ndarray:
-        """``_kernels_multi.pack(*self.kernel_data(**kwargs))``: the one array the kernels take."""
+        """``_units.pack(*self.kernel_data(**kwargs))``: the one array the kernels take."""
         return KM.pack(*self.kernel_data(**kwargs))
 
     def kernel_data(self, *, method: int = KM.METHOD_EXACT, rtol: float = 1e-10,
                     atol: float = 1e-12, eta: float = 1e-5, z_scale: float = 1.0,
                     kappa: float | None = None):
-        """(A, R, Bc, Hr, RA, RB, LW, UP, GS): the unit tables of ``_kernels_multi``."""
+        """(A, R, Bc, Hr, RA, RB, LW, UP, GS): the unit tables of ``_units``."""
         nz, p, q = self.nz, self.p, self.q
         s = self.comp_scale
         U = p + q
@@ -470,7 +471,7 @@ class MultiRun:
     def chunk(self, t_end: float) -> tuple[int, tuple, tuple]:
         """One call of the kernel towards ``t_end``: ``(status, (t, z, ż, modes), (t, kind, z,
         from, to, unit))`` with copies of the filled parts of the buffers."""
-        status, n_p, n_e = KM.run_chunk(
+        status, n_p, n_e = _event_loop.run_chunk(
             self.P, self.y, self.modes, self.st, self.ist, self.ring, self.zt_last,
             float(t_end), self.rtol, self.atol, self.sensitivity, self.store_every,
             self.max_steps, self.max_events, self.zeno_dt, self.h_max, *self._pts, *self._evs)

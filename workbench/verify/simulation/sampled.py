@@ -88,7 +88,7 @@ instant is stored twice (before and after the update), like an event.  Mode code
 inside the samples) and one ``comp_crossing`` at every sample where w_k changes sign.
 
 Performance (measured on the 2-core development machine): between samples the compiled kernel
-:func:`workbench.verify.simulation._kernels.run_chunk_p` is resumed directly with preallocated buffers (the
+:func:`workbench.verify.simulation._event_loop.run_chunk` is resumed directly with preallocated buffers (the
 call :func:`~workbench.verify.simulation.simulator.simulate` makes: ≈ 6 µs per sample instead of ≈ 150 µs
 for a full ``simulate`` call) and the controller update is one stacked matrix product, ≈ 20 µs
 per sample in all, so 10 s of the arm at 5 kHz (50 000 samples) take ≈ 1–2 s.  A sample over
@@ -117,6 +117,7 @@ import scipy.linalg
 from workbench.models.scenario import ResolvedScenario
 from workbench.models.structures import get_structure
 
+from workbench.verify.simulation import _event_loop
 from workbench.verify.simulation import _kernels as K
 from workbench.verify.simulation.assemble import state_names as _state_names
 from workbench.verify.simulation.loop import ClosedLoop
@@ -960,7 +961,7 @@ class _ChunkEngine:
 
 
 class _KernelEngine(_ChunkEngine):
-    """Resumes the compiled kernel K.run_chunk_p between samples (the call simulate() makes, with
+    """Resumes the compiled event loop ``_event_loop.run_chunk`` between samples (the call simulate() makes, with
     preallocated buffers)."""
 
     name = "kernel"
@@ -972,11 +973,12 @@ class _KernelEngine(_ChunkEngine):
         self.args = _kernel_args(loop, rtol, atol, float(np.max(np.abs(y0))))
         self.rtol, self.atol = float(rtol), float(atol)
         self.y = np.array(y0, dtype=float)
-        self.st = np.array([float(t0), 0.0, -np.inf])
+        self.st = np.array([float(t0), 0.0])
         self.ist = np.zeros(K.NIST, dtype=np.int64)
         fm, cm = K.initial_modes_p(self.y, *self.args)[:2]
-        self.ist[K.I_FM], self.ist[K.I_CM] = int(fm), int(cm)
-        self.ring = np.zeros(K.ZENO_RING)
+        self.modes = np.array([fm, cm], dtype=np.int64)
+        self.ring = np.zeros((1, K.ZENO_RING + 1))
+        self.zt_last = np.full(1, -np.inf)
         self.max_events, self.zeno_dt, self.hmax = int(max_events), float(zeno_dt), float(hmax)
         self._rests = _one_contact_rest_test(loop, rtol)
         c, ce = self._CAP, 32
@@ -994,24 +996,24 @@ class _KernelEngine(_ChunkEngine):
     @property
     def code(self) -> int:
         """Plant mode code 10·fm (no compensation digit)."""
-        return 10 * int(self.ist[K.I_FM])
+        return 10 * int(self.modes[0])
 
     def set_input(self, u: np.ndarray) -> None:
         self.y[self.nz - 1] = u[0]
 
     def rests(self) -> bool:
-        return int(self.ist[K.I_FM]) == K.STICK and self._rests(self.y)
+        return int(self.modes[0]) == K.STICK and self._rests(self.y)
 
     def skip_to(self, t1: float) -> None:
         """The plant rests (checked by the caller): only time advances."""
         self.st[0] = t1
 
     def _chunk(self, t1: float, pts: list, evs: list) -> int:
-        status, n_p, n_e = K.run_chunk_p(
-            *self.args, self.y, self.st, self.ist, self.ring,
+        status, n_p, n_e = _event_loop.run_chunk(
+            *self.args, self.y, self.modes, self.st, self.ist, self.ring, self.zt_last,
             t1, self.rtol, self.atol, None, 1 << 40, 20_000, self.max_events,
             self.zeno_dt, self.hmax, self.T_out, self.Z_out, self.F_out, self.M_out,
-            self.E_t, self.E_kind, self.E_z, self.E_from, self.E_to)
+            self.E_t, self.E_kind, self.E_z, self.E_from, self.E_to, None)
         pts.append((self.T_out[:n_p].copy(), self.Z_out[:n_p].copy(),
                     self.F_out[:n_p].copy(), self.M_out[:n_p].copy()))
         for i in range(n_e):
@@ -1072,7 +1074,7 @@ class _MultiEngine(_ChunkEngine):
 
     def __init__(self, loop: Any, y0: np.ndarray, t0: float, rtol: float, atol: float,
                  max_events: int, zeno_dt: float, hmax: float) -> None:
-        from workbench.verify.simulation import _kernels_multi as KM
+        from workbench.verify.simulation import _units as KM
         from workbench.verify.simulation.multi import MultiRun
 
         self._KM = KM
@@ -1189,7 +1191,7 @@ def _run_compiled(comp, ctrl, eng, ploop, system, prev, label, cm_hist, us, obs_
         k1 = min(last + 1, k + 4096)
         counts[0] = counts[1] = 0
         k = int(sampled_block(
-            *eng.args, eng.y, eng.st, eng.ist, eng.ring, eng.rtol, eng.atol, eng.max_events, eng.zeno_dt,
+            *eng.args, eng.y, eng.modes, eng.st, eng.ist, eng.ring, eng.zt_last, eng.rtol, eng.atol, eng.max_events, eng.zeno_dt,
             eng.hmax, eng.T_out, eng.Z_out, eng.F_out, eng.M_out, eng.E_t, eng.E_kind, eng.E_z,
             eng.E_from, eng.E_to, *args_c, k, k1, *args_k, xi, y_prev, u_line, ctl,
             np.array(label, dtype=np.bool_), prev_a, cm_prev, Ap, bp, cpl, cb, lo_st, hi_st, tol_st,

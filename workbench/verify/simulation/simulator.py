@@ -17,7 +17,8 @@ What is hand-written and why: the event logic (mode classification at a surface 
 equivalent force / the one-sided derivatives, grazing, repulsive sliding, the rest at the ends of
 a repulsive set, the Zeno guard) is a decision table that must be readable and auditable; the
 saltation matrices S = I + (f⁺ − f⁻)∇φᵀ/(∇φᵀf⁻) (Leine et al. 1998, SPEC §5) follow from the
-same table.  Both are in ``_kernels.py`` and compiled with numba, so the whole integration loop
+same table.  Both are in ``_kernels.py`` (the one-contact encoding) and run by the one event
+loop of every p, ``_event_loop.run_chunk``, compiled with numba, so the whole integration loop
 — steps, event detection, location and transitions — runs without Python in the loop; Python
 only resumes the kernel in chunks to enforce the wall-clock budget.
 """
@@ -30,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from workbench.verify.simulation import _event_loop
 from workbench.verify.simulation import _kernels as K
 from workbench.verify import budget as _budget
 from workbench.models.validate import check_limits, check_type
@@ -240,11 +242,12 @@ def simulate(loop: ClosedLoop, z0, t_end: float, *, method: str = "exact",
     y[:nz] = z0
     if sensitivity:
         y[nz:] = np.eye(nz).reshape(-1)
-    st = np.array([t0, 0.0, -np.inf])
+    st = np.array([t0, 0.0])
+    modes = np.array([fm, cm], dtype=np.int64)
     ist = np.zeros(K.NIST, dtype=np.int64)
-    ist[K.I_FM], ist[K.I_CM] = fm, cm
     ist[K.I_NEV] = len(Et)
-    ring = np.zeros(K.ZENO_RING)
+    ring = np.zeros((1, K.ZENO_RING + 1))
+    zt_last = np.full(1, -np.inf)
     zdt = float(zeno_window) if zeno_window is not None else 1e-9 * max(1.0, t_end - t0)
     hmax = float(h_max) if h_max is not None else max(t_end - t0, 1e-300)
 
@@ -266,10 +269,10 @@ def simulate(loop: ClosedLoop, z0, t_end: float, *, method: str = "exact",
         E_from = np.empty(_CHUNK_EVENTS, dtype=np.int64)
         E_to = np.empty(_CHUNK_EVENTS, dtype=np.int64)
         chunk0, steps0 = time.perf_counter(), int(ist[K.I_NSTEP])
-        status, n_p, n_e = K.run_chunk_p(P, y, st, ist, ring, t_end, rtol, atol, sens,
-                                         store_every, steps_per_chunk, int(max_events), zdt, hmax,
-                                         T_out, Z_out, F_out, M_out, E_t, E_kind, E_z, E_from,
-                                         E_to)
+        status, n_p, n_e = _event_loop.run_chunk(P, y, modes, st, ist, ring, zt_last, t_end, rtol,
+                                                 atol, sens, store_every, steps_per_chunk,
+                                                 int(max_events), zdt, hmax, T_out, Z_out, F_out,
+                                                 M_out, E_t, E_kind, E_z, E_from, E_to, None)
         Ts.append(T_out[:n_p]); Zs.append(Z_out[:n_p]); Fs.append(F_out[:n_p])
         Ms.append(M_out[:n_p])
         Et.append(E_t[:n_e]); Ek.append(E_kind[:n_e]); Ez.append(E_z[:n_e])
@@ -298,7 +301,7 @@ def simulate(loop: ClosedLoop, z0, t_end: float, *, method: str = "exact",
         t_arr = np.append(t_arr, st[0])
         z_arr = np.vstack([z_arr, y[:nz]])
         f_arr = np.vstack([f_arr, f_arr[-1:] if len(f_arr) else np.zeros((1, nz))])
-        m_arr = np.append(m_arr, 10 * int(ist[K.I_FM]) + int(ist[K.I_CM]))
+        m_arr = np.append(m_arr, 10 * int(modes[0]) + int(modes[1]))
     events = EventLog(np.concatenate(Et), np.concatenate(Ek), np.concatenate(Ez),
                       np.concatenate(Ef), np.concatenate(Eto))
     wall = time.perf_counter() - wall0

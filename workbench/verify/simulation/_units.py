@@ -98,16 +98,6 @@ NGS = 6
 METHOD_EXACT, METHOD_SWITCH = 0, 1
 ZENO_RING = K.ZENO_RING
 
-# Butcher tableau of DP5(4) assembled from the coefficients of _kernels (row s: stage s + 1)
-_TAB = np.zeros((7, 6))
-_TAB[1, 0] = K._A21
-_TAB[2, :2] = (K._A31, K._A32)
-_TAB[3, :3] = (K._A41, K._A42, K._A43)
-_TAB[4, :4] = (K._A51, K._A52, K._A53, K._A54)
-_TAB[5, :5] = (K._A61, K._A62, K._A63, K._A64, K._A65)
-_TAB[6, :6] = (K._A71, 0.0, K._A73, K._A74, K._A75, K._A76)
-_ERR = np.array([K._E1, 0.0, K._E3, K._E4, K._E5, K._E6, K._E7])
-
 _JIT = dict(cache=True, error_model="numpy")
 
 
@@ -755,27 +745,6 @@ def classify(z, A, R, Bc, Hr, RA, RB, LW, UP, GS, out, W):
 # integration
 # =============================================================================================
 @njit(**_JIT)
-def dp_stages(y, Kst, h, modes, sens, P, yt, yn, ev, W, idx):
-    """One DP5(4) step by the tableau ``_TAB`` (Kst[0] = f(y) given; Kst[6] = f(yn))."""
-    n = y.shape[0]
-    for s in range(1, 7):
-        for i in range(n):
-            acc = 0.0
-            for j in range(s):
-                acc += _TAB[s, j] * Kst[j, i]
-            yt[i] = y[i] + h * acc
-        if s == 6:
-            for i in range(n):
-                yn[i] = yt[i]
-        rhs_p(yt, modes, sens, P, Kst[s], W, idx)
-    for i in range(n):
-        acc = 0.0
-        for s in range(7):
-            acc += _ERR[s] * Kst[s, i]
-        ev[i] = acc
-
-
-@njit(**_JIT)
 def _guard_at(j, rc, th, modes, P, zt, gb, W, idx):
     nz = int(P[-1, NGS])
     K.dense_eval(rc, th, nz, zt)
@@ -927,7 +896,7 @@ def handle(gid, t, y, modes, sens, A, R, Bc, Hr, RA, RB, LW, UP, GS, E_t, E_kind
 
 
 @njit(**_JIT)
-def _detect(rc, modes, P, zt, gv, gb, W, idx):
+def locate_units(rc, modes, P, zt, gv, gb, W, idx):
     """(guard, θ) of the earliest event of the step on its dense output rc, or (−1, 0): the rule
     of :func:`~._kernels.detect` with the sampling of the unit guards written out (it runs at
     every step, and passing the seven work arrays through a function argument four times per
@@ -952,191 +921,68 @@ def _detect(rc, modes, P, zt, gv, gb, W, idx):
     return -1, 0.0
 
 
+# =============================================================================================
+# the unit encoding's pieces of the event loop (``_event_loop.run_chunk`` with an E_unit array)
+# =============================================================================================
 @njit(**_JIT)
-def run_chunk(P, y, modes, st, ist, ring, zt_last, t_end, rtol,
-              atol, sens, store_every, max_steps, max_events, zeno_dt, hmax, T_out, Z_out,
-              F_out, M_out, E_t, E_kind, E_z, E_from, E_to, E_unit):
-    """Integrate from (st[0], y) in ``modes`` towards t_end for at most max_steps steps.
+def handle_p(gid, t, y, modes, sens, P, E_t, E_kind, E_z, E_from, E_to, E_unit, n_ev, W):
+    """:func:`handle` on the packed array."""
+    A, R, Bc, Hr, RA, RB, LW, UP, GS = unpack(P)
+    return handle(gid, t, y, modes, sens, A, R, Bc, Hr, RA, RB, LW, UP, GS, E_t, E_kind, E_z,
+                  E_from, E_to, E_unit, n_ev, W)
 
-    State carried between calls: st = [t, h]; ist = [events, started, steps, rejected, steps
-    since the last store, last point stored, Zeno resolutions]; ring (U, ZENO_RING + 1): the
-    times of every unit's last ZENO_RING events, its event counter in the last column; zt_last
-    (U,): time of every unit's last Zeno resolution.  ``P``: the packed data (:func:`pack`).
-    Returns (status, n_points, n_events)."""
+
+@njit(**_JIT)
+def project_held_p(y, modes, P, held):
+    """After an accepted step without event: the state back onto the surfaces of the held FIL
+    units (:func:`project`), against the drift of the integration."""
+    nz = int(P[-1, NGS])
+    U = int(P[-1, NGS + 1])
+    _fil_held(modes, P[nz + 7 * U:nz + 8 * U, :NUP], held)
+    project(y, held, P[nz:nz + U, :nz], P[nz + U:nz + 2 * U, :nz], P[nz + 4 * U:nz + 5 * U, :U])
+
+
+@njit(**_JIT)
+def zeno_hold_p(u, y, modes, P, W, held):
+    """The Zeno resolution of unit u after an accumulation of its events (module docstring):
+    hold it — a FIL unit when its equivalent force on the projected state lies within tolZ of
+    its interval (y is then projected), a CLIP unit when |r·z| ≤ wtolᵤ.  Returns True and the
+    new modes in ``modes`` when resolved; else leaves y and modes as they are."""
     A, R, Bc, Hr, RA, RB, LW, UP, GS = unpack(P)
     nz = A.shape[0]
     U = R.shape[0]
-    ny = y.shape[0]
-    p = int(GS[GS_P])
-    exact = GS[GS_METHOD] == METHOD_EXACT
-    cap_p = T_out.shape[0]
-    cap_e = E_t.shape[0]
-    Kst = np.empty((7, ny))
-    yt = np.empty(ny)
-    yn = np.empty(ny)
-    ev = np.empty(ny)
-    rc = np.empty((5, ny))
-    zt = np.empty(nz)
-    ng = 2 * U
-    gv = np.empty(ng)
-    gb = np.empty(ng)
-    W = np.zeros((U + 4, max(U, nz, 1)))
-    held = np.empty(U, dtype=np.int64)
-    idx = np.empty(U, dtype=np.int64)
-    t = st[0]
-    h = st[1]
-    n_p = 0
-    n_e = 0
-    rhs_p(y, modes, sens, P, Kst[0], W, idx)
-    if ist[1] == 0:
-        ist[1] = 1
-        n_p = _store(t, y, Kst[0], code_of(modes, UP, p), T_out, Z_out, F_out, M_out, n_p)
-        ist[5] = 1
-        if h <= 0.0:
-            d0 = 0.0
-            d1 = 0.0
-            for i in range(nz):
-                sk = atol + rtol * abs(y[i])
-                d0 += (y[i] / sk) ** 2
-                d1 += (Kst[0, i] / sk) ** 2
-            d0 = np.sqrt(d0 / nz)
-            d1 = np.sqrt(d1 / nz)
-            h = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
-            h = min(h, hmax, t_end - t)
-    status = K.ST_CONTINUE
-    steps = 0
-    check_start = True
-    while True:
-        if t >= t_end:
-            status = K.ST_COMPLETED
-            break
-        if steps >= max_steps or n_p + 8 > cap_p or n_e + 2 * U + 8 > cap_e:
-            break
-        if ist[0] >= max_events:
-            status = K.ST_MAX_EVENTS
-            break
-        gid = -1
-        theta = 0.0
-        if exact and check_start:
-            # a guard violated at the start of the step (after an event): zero-length event
-            guards_p(y, modes, P, gv, W, idx)
-            gid = K.first_hit(gv)
-            check_start = False
-        if gid < 0:
-            h, last, hmin, status = K.step_bounds(t, h, t_end)
-            if status != K.ST_CONTINUE:
-                break
-            dp_stages(y, Kst, h, modes, sens, P, yt, yn, ev, W, idx)
-            steps += 1
-            ist[2] += 1
-            outcome, h, hnew = K.step_control(K._err_norm(y, yn, ev, h, rtol, atol), h, hmin, hmax)
-            if outcome != K.STEP_ACCEPT:
-                ist[3] += 1
-                if outcome == K.STEP_NONFINITE:
-                    status = K.ST_NONFINITE
-                    break
-                continue
-            if exact:
-                K.dense_coeffs(y, yn, Kst[0], Kst[2], Kst[3], Kst[4], Kst[5], Kst[6], h, rc, nz)
-                gid, theta = _detect(rc, modes, P, zt, gv, gb, W, idx)
-            if gid < 0:
-                t = t_end if last else t + h
-                y[:] = yn
-                Kst[0, :] = Kst[6]
-                if exact:
-                    _fil_held(modes, UP, held)
-                    project(y, held, R, Bc, RB)
-                h = hnew
-                ist[4] += 1
-                ist[5] = 0
-                if ist[4] >= store_every or t >= t_end:
-                    ist[4] = 0
-                    n_p = _store(t, y, Kst[0], code_of(modes, UP, p), T_out, Z_out, F_out,
-                                 M_out, n_p)
-                    ist[5] = 1
-                continue
-            K.dense_coeffs(y, yn, Kst[0], Kst[2], Kst[3], Kst[4], Kst[5], Kst[6], h, rc, ny)
-            K.dense_eval(rc, theta, ny, yt)
-            for i in range(ny):
-                y[i] = yt[i]
-            t = min(t + theta * h, t_end)
-            h = K.step_after_event(hnew, h)
-            rhs_p(y, modes, sens, P, Kst[0], W, idx)
-        # ---- the event gid at (t, y) ----------------------------------------------------
-        u = gid // 2
-        n_p = _store(t, y, Kst[0], code_of(modes, UP, p), T_out, Z_out, F_out, M_out, n_p)
-        n_before = n_e
-        n_e = handle(gid, t, y, modes, sens, A, R, Bc, Hr, RA, RB, LW, UP, GS, E_t, E_kind,
-                     E_z, E_from, E_to, E_unit, n_e, W)
-        ist[0] += n_e - n_before
-        # per unit Zeno guard
-        pos = int(ring[u, ZENO_RING])
-        ring[u, ZENO_RING] = pos + 1
-        if K.zeno_tick(ring[u], pos, t, zeno_dt):
-            resolved = False
-            if K.zeno_may_resolve(t, zt_last[u], zeno_dt):
-                zt_last[u] = t
-                trial = modes.copy()
-                trial[u] = HELD
-                if UP[u, UP_TYPE] == FIL:
-                    _fil_held(trial, UP, held)
-                    ytry = y[:nz].copy()
-                    project(ytry, held, R, Bc, RB)
-                    _no_limits(W, U)
-                    ok = _values_w(ytry, trial, A, R, Bc, Hr, RA, RB, LW, UP, W)
-                    ok = ok and W[0, u] == W[0, u] and K.rest_side(
-                        W[0, u], UP[u, UP_LO], UP[u, UP_HI], UP[u, UP_TOLZ]) == 0
-                    if ok:
-                        for i in range(nz):
-                            y[i] = ytry[i]
-                        resolved = True
-                else:
-                    acc = 0.0
-                    for i in range(nz):
-                        acc += R[u, i] * y[i]
-                    resolved = abs(acc) <= UP[u, UP_WTOL]
-                if resolved:
-                    E_t[n_e] = t
-                    E_kind[n_e] = K.EV_ZENO
-                    for i in range(nz):
-                        E_z[n_e, i] = y[i]
-                    E_from[n_e] = code_of(modes, UP, p)
-                    E_to[n_e] = code_of(trial, UP, p)
-                    E_unit[n_e] = u
-                    n_e += 1
-                    ist[0] += 1
-                    ist[6] += 1
-                    for v in range(U):
-                        modes[v] = trial[v]
-                    ring[u, ZENO_RING] = 0.0
-            if not resolved:
-                E_t[n_e] = t
-                E_kind[n_e] = K.EV_ZENO
-                for i in range(nz):
-                    E_z[n_e, i] = y[i]
-                c = code_of(modes, UP, p)
-                E_from[n_e] = c
-                E_to[n_e] = c
-                E_unit[n_e] = u
-                n_e += 1
-                ist[0] += 1
-                rhs_p(y, modes, sens, P, Kst[0], W, idx)
-                n_p = _store(t, y, Kst[0], c, T_out, Z_out, F_out, M_out, n_p)
-                ist[5] = 1
-                status = K.ST_ZENO
-                break
-        rhs_p(y, modes, sens, P, Kst[0], W, idx)
-        n_p = _store(t, y, Kst[0], code_of(modes, UP, p), T_out, Z_out, F_out, M_out, n_p)
-        ist[5] = 1
-        check_start = True
-    if status != K.ST_CONTINUE and ist[5] == 0:
-        n_p = _store(t, y, Kst[0], code_of(modes, UP, p), T_out, Z_out, F_out, M_out, n_p)
-        ist[5] = 1
-    st[0] = t
-    st[1] = h
-    return status, n_p, n_e
+    trial = modes.copy()
+    trial[u] = HELD
+    if UP[u, UP_TYPE] == FIL:
+        _fil_held(trial, UP, held)
+        ytry = y[:nz].copy()
+        project(ytry, held, R, Bc, RB)
+        _no_limits(W, U)
+        ok = _values_w(ytry, trial, A, R, Bc, Hr, RA, RB, LW, UP, W)
+        ok = ok and W[0, u] == W[0, u] and K.rest_side(
+            W[0, u], UP[u, UP_LO], UP[u, UP_HI], UP[u, UP_TOLZ]) == 0
+        if not ok:
+            return False
+        for i in range(nz):
+            y[i] = ytry[i]
+    else:
+        acc = 0.0
+        for i in range(nz):
+            acc += R[u, i] * y[i]
+        if not abs(acc) <= UP[u, UP_WTOL]:
+            return False
+    for v in range(U):
+        modes[v] = trial[v]
+    return True
 
 
 @njit(**_JIT)
-def _store(t, y, f, code, T_out, Z_out, F_out, M_out, n):
-    return K._store(t, y, f, code, T_out, Z_out, F_out, M_out, n)
+def n_units(P):
+    """The number of units U of the packed array."""
+    return int(P[-1, NGS + 1])
+
+
+@njit(**_JIT)
+def is_exact(P):
+    """True when the packed array is set up for the exact method."""
+    return P[-1, GS_METHOD] == METHOD_EXACT
