@@ -210,7 +210,7 @@ def dp_step(y, k1, h, modes, sens, P, W, idx, k2, k3, k4, k5, k6, k7, yt, yn, ev
                  + K._E7 * k7[i])
 
 
-@njit(**_JIT_INLINE)
+@njit(**_JIT)
 def initial_step(y, k1, modes, sens, P, W, idx, rtol, atol, hmax, work, k2, E_unit):
     """Hairer's starting step size heuristic (order 5)."""
     n = y.shape[0]

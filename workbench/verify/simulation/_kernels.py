@@ -1,13 +1,18 @@
-"""Compiled (numba) kernels of the closed-loop simulator.
+"""Compiled (numba) kernels of the closed-loop simulator: the one-contact encoding and the rules
+of the event loop every encoding shares.
 
-Everything that runs per step is here and compiled with numba (``@njit(cache=True)``, numpy
-error model): the static friction branches (from the ``kernel_params`` rows of
-``docs/ARCHITECTURE.md``; the one compiled twin of the NumPy reference
-``workbench.models.friction.branch_force`` / ``branch_slope``), the force/field/Jacobian of
-every Filippov mode, the Dormand–Prince 5(4) integrator with its dense output, the switching (guard) functions, root finding on the dense
-output, and the event/transition logic.  The integration loop itself runs in numba; Python only
-calls :func:`run_chunk_p` repeatedly (every ``max_steps`` steps) to check the wall-clock budget
-and to collect the output buffers.
+Everything that runs per step is compiled with numba (``@njit(cache=True)``, numpy error model):
+the static friction branches (from the ``kernel_params`` rows of ``docs/ARCHITECTURE.md``; the one
+compiled twin of the NumPy reference ``workbench.models.friction.branch_force`` /
+``branch_slope``), the force/field/Jacobian of every Filippov mode of one contact, the dense output
+of the Dormand–Prince 5(4) pair, the switching (guard) functions, root finding on the dense output,
+and the event/transition logic of one contact.  The loop that runs them — for one contact and for
+p contacts alike — is :func:`workbench.verify.simulation._event_loop.run_chunk`; Python only calls
+it repeatedly (every ``max_steps`` steps) to check the wall-clock budget and to collect the output
+buffers.  Its one-contact fast path (``E_unit`` None) uses from here the scalar field of the common
+modes, the guards on scalar quartics (:func:`locate_one`), the decision table
+:func:`handle_event`, the rest projection (:func:`project_rest`) and the Zeno resolution
+(:func:`zeno_hold`).
 
 All loop data travel in one packed float64 array ``P`` (:func:`pack` of
 ``ClosedLoop.kernel_data()``, or ``ClosedLoop.packed()``): rows ``0..nz-1`` the matrix A, then the
@@ -15,11 +20,10 @@ All loop data travel in one packed float64 array ``P`` (:func:`pack` of
 table (``SC_*``) as the last row.  Calls between compiled functions cost per array argument, so
 the hot path — the field of the common modes (``rhs_slip``, ``rhs_reg``), 6 times per step, and
 the detection of the linear guards on scalar quartics — is written flat with scalar helpers only.
-:func:`run_chunk` / :func:`initial_modes` take the unpacked arrays (they pack on every call).
 
 The rules of the event loop that do not depend on the number of contacts live here once and
-are used by the p-contact kernel (``_kernels_multi``) too: the event detection on the dense output
-(:func:`detect`) and its root finder (:func:`illinois`), the step-size and NaN rule
+are used with the unit encoding of p contacts (``_units``) too: the event detection on the dense
+output (:func:`detect`) and its root finder (:func:`illinois`), the step-size and NaN rule
 (:func:`step_bounds`, :func:`step_control`, :func:`step_after_event`), the Zeno ring
 (:func:`zeno_tick`, :func:`zeno_may_resolve`), the arrival rule on a rest interval
 (:func:`rest_side`) and the rest rule on a surface whose value does not enter its own rate
@@ -30,7 +34,7 @@ for the arrival decisions (arrival within tolF of a bound is tangential: rest; l
 decided by the exact inequality, :func:`rest_margins`), ``vtol`` (≈ 1e−3·atol)
 the offset of the v and w guards (a state leaves a surface only by more than vtol, so round-off
 cannot re-trigger the surface just left), ``wtol`` = atol for the rest on w = 0 when g·d = 0.
-Zeno guard (in :func:`run_chunk_p`): ZENO_RING handled events within ``zeno_dt`` are an
+Zeno guard (in the event loop, :func:`zeno_hold`): ZENO_RING handled events within ``zeno_dt`` are an
 accumulation; it is resolved once by sticking (F_eq within 1e−6·max|bound| of the interval) or by
 sliding/resting on w = 0, else the run stops with status "zeno".
 
@@ -1504,7 +1508,7 @@ def _guard_pc(th, a):
     return _guard1(a[0], b[0], th, b[1], b[2], b[3], b[4])
 
 
-@njit(**_JIT_INLINE)
+@njit(**_JIT)
 def _locate_lin(c0, c1, c2, c3, c4, sg, off, ta, tb):
     """:func:`illinois` on the linear guard φ(θ) = sg·q(θ) − off (q the quartic c0..c4): the
     scalar fast path for the guards G_V and G_W."""
@@ -1572,6 +1576,13 @@ def locate_one(rc, pc, gv, gbuf, fm, cm, P):
                 return gid, best
             th_prev = th
         return -1, 0.0
+    return _detect_pc(pc, fm, cm, P, gbuf, gv)
+
+
+@njit(**_JIT)
+def _detect_pc(pc, fm, cm, P, gbuf, gv):
+    """:func:`detect` on every guard of mode (fm, cm), from the projected quartics pc (compiled
+    once, not inlined into the loop: the modes other than slip are the rarer steps)."""
     return detect(_guards_pc, _guard_pc, (pc, fm, cm, P, gbuf), gv)
 
 

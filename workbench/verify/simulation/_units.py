@@ -1,4 +1,6 @@
-"""Compiled (numba) kernels of the exact Filippov simulator for p frictional contacts.
+"""Compiled (numba) unit encoding of the exact Filippov simulator for p frictional contacts: the
+field, the guards, the joint stick solve and the transition rules that the one event loop
+(:func:`workbench.verify.simulation._event_loop.run_chunk`, with an ``E_unit`` array) runs.
 
 The loop (``workbench.verify.simulation.multi.MultiClosedLoop``, SPEC §2 "beyond the thesis") is written as
 U switching *units*
@@ -60,21 +62,18 @@ clamped at the violated bound and the rest re-solved (active set, at most U pass
 use clip(h·z) at exactly r·z = 0.  It is a numerical device for cross-checks, not the model.
 
 Data layout: the unit tables travel in one packed float64 array ``P`` (:func:`pack`, as the
-1-contact kernel's ``P``): the hot path — the field (:func:`rhs_p`, six times per step) and the
-guards (:func:`guards_p`, four times per step plus the root finding) — indexes it directly, the
-per-event logic works on the views of :func:`unpack` taken once per chunk.  Passing the nine
-tables separately cost ≈ 1 µs per field evaluation in reference counting (now ≈ 0.26 µs; per
-step 5.6 → 2.1 µs on the S3 arm as a p = 1 loop, ``benchmarks/bench_multi.py``).  Compiled with
-``_kernels.njit`` (one specialisation per argument types).
+1-contact encoding's ``P``): the hot path — the field (:func:`rhs_p`, six times per step) and the
+guards (:func:`guards_p`, four times per step plus the root finding) — indexes it directly (calls
+between compiled functions cost per array argument), the per-event logic works on the views of
+:func:`unpack`.  Compiled with ``_kernels.njit`` (one specialisation per argument types).
 
 Reused from :mod:`workbench.verify.simulation._kernels` by import (one home per formula): the friction
-branches ``branch_g``/``branch_slope``, the Dormand–Prince coefficients, the dense output
-``dense_coeffs``/``dense_eval``, the error norm and the rules of the event loop both kernels
-share — the root finder ``illinois``, the step-size and NaN rule (``step_bounds``,
-``step_control``, ``step_after_event``), the Zeno ring (``zeno_tick``, ``zeno_may_resolve``), the
-arrival rule on a rest interval (``rest_side``) and the rest rule on a surface
-(``rests_on_surface``).  Hand-written here (no library does it): the
-unit field, the joint stick solve, the enumeration and the event loop.
+branches ``branch_g``/``branch_slope``, the dense output ``dense_eval``, the saltation update and
+the rules of the event loop both encodings share — the root finder ``illinois``, the arrival rule
+on a rest interval (``rest_side``) and the rest rule on a surface (``rests_on_surface``); the
+stepping, the step-size and NaN rule and the Zeno ring are the event loop's.  Written by hand here
+(no library does it): the event logic of the units — the unit field, the joint stick solve, the
+enumeration of the next modes and the Zeno hold.
 """
 from __future__ import annotations
 
