@@ -77,11 +77,21 @@ def _stage(y, fm, cm, sens, lean, modes, P, out, W, idx, E_unit):
 
 
 @njit(**_JIT_INLINE)
-def _code(y, modes, sens, P, E_unit):
+def _unit_views(P, E_unit):
+    """(UP, R, Bc, RB, p): the unit tables the per-step logic of the unit encoding reads, as views
+    taken once per call (one contact: placeholders, and p = 1)."""
+    if E_unit is None:
+        d = P[0:1, 0:1]
+        return d, d, d, d, 1
+    return KU.held_views(P)
+
+
+@njit(**_JIT_INLINE)
+def _code(y, modes, sens, P, UP, p, E_unit):
     """The mode code stored with a point (one contact: 10·fm + cm, or the regularised label)."""
     if E_unit is None:
         return K._label(y, modes[0], modes[1], sens, P)
-    return KU.code_p(modes, P, int(P[-1, KU.GS_P]))
+    return KU.code_of(modes, UP, p)
 
 
 @njit(**_JIT_INLINE)
@@ -102,12 +112,13 @@ def _locate(rc, pc, gv, gbuf, zt, W, idx, modes, P, E_unit):
 
 
 @njit(**_JIT_INLINE)
-def _project_held(y, modes, P, held, E_unit):
+def _project_held(y, modes, P, held, UP, R, Bc, RB, E_unit):
     """The state back onto the surfaces it is held on, after a step without event."""
     if E_unit is None:
         K.project_rest(y, modes[0], modes[1], P)
     else:
-        KU.project_held_p(y, modes, P, held)
+        KU._fil_held(modes, UP, held)
+        KU.project(y, held, R, Bc, RB)
 
 
 @njit(**_JIT_INLINE)
@@ -314,6 +325,7 @@ def run_chunk(P, y, modes, st, ist, ring, zt_last, t_end, rtol, atol, sens, stor
     gbuf = np.empty(ng)
     idx = np.empty(nu, dtype=np.int64)
     held = np.empty(nu, dtype=np.int64)
+    UP, R, Bc, RB, p = _unit_views(P, E_unit)
 
     t = st[0]
     h = st[1]
@@ -322,7 +334,7 @@ def run_chunk(P, y, modes, st, ist, ring, zt_last, t_end, rtol, atol, sens, stor
     _field(y, modes, sens, P, k1, W, idx, E_unit)
     if ist[K.I_STARTED] == 0:
         ist[K.I_STARTED] = 1
-        n_p = K._store(t, y, k1, _code(y, modes, sens, P, E_unit), T_out, Z_out, F_out, M_out,
+        n_p = K._store(t, y, k1, _code(y, modes, sens, P, UP, p, E_unit), T_out, Z_out, F_out, M_out,
                        n_p)
         ist[K.I_LASTST] = 1
         if h <= 0.0:
@@ -376,13 +388,13 @@ def run_chunk(P, y, modes, st, ist, ring, zt_last, t_end, rtol, atol, sens, stor
                     y[i] = yn[i]
                     k1[i] = k7[i]
                 if exact:
-                    _project_held(y, modes, P, held, E_unit)
+                    _project_held(y, modes, P, held, UP, R, Bc, RB, E_unit)
                 h = hnew
                 ist[K.I_SINCE] += 1
                 ist[K.I_LASTST] = 0
                 if ist[K.I_SINCE] >= store_every or t >= t_end:
                     ist[K.I_SINCE] = 0
-                    n_p = K._store(t, y, k1, _code(y, modes, sens, P, E_unit), T_out, Z_out,
+                    n_p = K._store(t, y, k1, _code(y, modes, sens, P, UP, p, E_unit), T_out, Z_out,
                                    F_out, M_out, n_p)
                     ist[K.I_LASTST] = 1
                 continue
@@ -398,7 +410,7 @@ def run_chunk(P, y, modes, st, ist, ring, zt_last, t_end, rtol, atol, sens, stor
             _field(y, modes, sens, P, k1, W, idx, E_unit)
         # ---- handle the event gid at (t, y) -------------------------------------------
         u = _unit_of(gid, E_unit)
-        n_p = K._store(t, y, k1, _code(y, modes, sens, P, E_unit), T_out, Z_out, F_out, M_out,
+        n_p = K._store(t, y, k1, _code(y, modes, sens, P, UP, p, E_unit), T_out, Z_out, F_out, M_out,
                        n_p)
         n_before = n_e
         n_e = handle(gid, t, y, modes, sens, P, E_t, E_kind, E_z, E_from, E_to, E_unit, n_e, W)
@@ -407,7 +419,7 @@ def run_chunk(P, y, modes, st, ist, ring, zt_last, t_end, rtol, atol, sens, stor
         pos = int(ring[u, ZENO_RING])
         ring[u, ZENO_RING] = pos + 1
         if K.zeno_tick(ring[u], pos, t, zeno_dt):
-            code0 = _code(y, modes, sens, P, E_unit)
+            code0 = _code(y, modes, sens, P, UP, p, E_unit)
             resolved = False
             if K.zeno_may_resolve(t, zt_last[u], zeno_dt):
                 zt_last[u] = t
@@ -421,18 +433,18 @@ def run_chunk(P, y, modes, st, ist, ring, zt_last, t_end, rtol, atol, sens, stor
                 ist[K.I_LASTST] = 1
                 status = K.ST_ZENO
                 break
-            n_e = _record(t, K.EV_ZENO, y, code0, _code(y, modes, sens, P, E_unit), u, E_t,
+            n_e = _record(t, K.EV_ZENO, y, code0, _code(y, modes, sens, P, UP, p, E_unit), u, E_t,
                           E_kind, E_z, E_from, E_to, E_unit, n_e)
             ist[K.I_NEV] += 1
             ist[K.I_NZENO] += 1
             ring[u, ZENO_RING] = 0.0
         _field(y, modes, sens, P, k1, W, idx, E_unit)
-        n_p = K._store(t, y, k1, _code(y, modes, sens, P, E_unit), T_out, Z_out, F_out, M_out,
+        n_p = K._store(t, y, k1, _code(y, modes, sens, P, UP, p, E_unit), T_out, Z_out, F_out, M_out,
                        n_p)
         ist[K.I_LASTST] = 1
         check_start = True
     if status != K.ST_CONTINUE and ist[K.I_LASTST] == 0:
-        n_p = K._store(t, y, k1, _code(y, modes, sens, P, E_unit), T_out, Z_out, F_out, M_out,
+        n_p = K._store(t, y, k1, _code(y, modes, sens, P, UP, p, E_unit), T_out, Z_out, F_out, M_out,
                        n_p)
         ist[K.I_LASTST] = 1
     st[0] = t

@@ -932,13 +932,13 @@ def handle_p(gid, t, y, modes, sens, P, E_t, E_kind, E_z, E_from, E_to, E_unit, 
 
 
 @njit(**_JIT)
-def project_held_p(y, modes, P, held):
-    """After an accepted step without event: the state back onto the surfaces of the held FIL
-    units (:func:`project`), against the drift of the integration."""
+def held_views(P):
+    """(UP, R, Bc, RB, p): the views of the packed array the event loop reads at every step (the
+    mode code, :func:`code_of`, and the projection onto the held surfaces, :func:`project`)."""
     nz = int(P[-1, NGS])
     U = int(P[-1, NGS + 1])
-    _fil_held(modes, P[nz + 7 * U:nz + 8 * U, :NUP], held)
-    project(y, held, P[nz:nz + U, :nz], P[nz + U:nz + 2 * U, :nz], P[nz + 4 * U:nz + 5 * U, :U])
+    return (P[nz + 7 * U:nz + 8 * U, :NUP], P[nz:nz + U, :nz], P[nz + U:nz + 2 * U, :nz],
+            P[nz + 4 * U:nz + 5 * U, :U], int(P[-1, GS_P]))
 
 
 @njit(**_JIT)
