@@ -13,7 +13,7 @@ import workbench as wb
 from workbench.models import Coulomb
 from workbench.models.structures import get_structure
 from workbench.verify.simulation import _kernels as K
-from workbench.verify.simulation import _kernels_multi as KM
+from workbench.verify.simulation import _units as KM
 from workbench.verify.simulation.loop import ClosedLoop
 
 A2 = np.array([[0.0, 1.0], [-1.0, -0.5]])

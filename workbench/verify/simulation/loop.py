@@ -23,7 +23,7 @@ v < 0 with g(s) = FC + (FS − FC)·shape(s/VS) + FV·s (KIND 0 Coulomb, 1 expon
 
 Compiled kernels: a 1-contact loop (merged or not) runs on
 :mod:`workbench.verify.simulation._kernels` (:meth:`ClosedLoop.kernel_data`), a loop of p > 1
-contacts on :mod:`workbench.verify.simulation._kernels_multi` (:meth:`ClosedLoop.kernel_data_multi`,
+contacts on :mod:`workbench.verify.simulation._units` (:meth:`ClosedLoop.kernel_data_multi`,
 which also encodes a not merged 1-contact loop as p = 1 units, e.g. for
 :func:`~workbench.verify.simulation.multi.simulate_multi`).
 
@@ -40,7 +40,7 @@ import numpy as np
 
 from workbench.models.friction import kernel_kind
 from workbench.verify.simulation import _kernels as K
-from workbench.verify.simulation import _kernels_multi as KM
+from workbench.verify.simulation import _units as KM
 
 __all__ = ["ClosedLoop", "mode_code", "mode_name", "FRICTION_MODES", "COMP_MODES"]
 
@@ -584,14 +584,14 @@ class ClosedLoop:
 
     # ------------------------------------------------------------------ p-contact kernel data
     def packed_multi(self, **kwargs: Any) -> np.ndarray:
-        """``_kernels_multi.pack(*self.kernel_data_multi(**kwargs))``: the one array the p-contact
+        """``_units.pack(*self.kernel_data_multi(**kwargs))``: the one array the p-contact
         kernels take."""
         return KM.pack(*self.kernel_data_multi(**kwargs))
 
     def kernel_data_multi(self, *, method: int = KM.METHOD_EXACT, rtol: float = 1e-10,
                           atol: float = 1e-12, eta: float = 1e-5, z_scale: float = 1.0,
                           kappa: float | None = None):
-        """(A, R, Bc, Hr, RA, RB, LW, UP, GS): the unit tables of ``_kernels_multi`` (any p, not
+        """(A, R, Bc, Hr, RA, RB, LW, UP, GS): the unit tables of ``_units`` (any p, not
         merged; for p = 1 the loop as one contact unit and q compensation units)."""
         self._not_merged("kernel_data_multi")
         nz, p, q = self.nz, self.p, self.q
