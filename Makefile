@@ -20,7 +20,7 @@ UV_VERSION := 0.13.15
 UV_COMPILE = $(BIN)/uv pip compile pyproject.toml --quiet --python-version 3.11 \
 	--exclude-newer $(LOCK_DATE) --annotation-style line
 
-.PHONY: demo test test-all bench hostile-report docs install install-dev install-docs lock clean
+.PHONY: demo test test-all bench hostile-report docs install install-dev install-docs lock clean kernels
 
 $(STAMP): pyproject.toml requirements.lock
 	@test -x $(BIN)/python || { echo "== creating the virtual environment $(VENV) ($(PY) -m venv)"; \
@@ -29,6 +29,8 @@ $(STAMP): pyproject.toml requirements.lock
 	$(PIP) -r requirements.lock
 	@echo "== installing workbench itself into $(VENV) (editable, dependencies above)"
 	$(PIP) --no-deps -e .
+	@echo "== compiling the simulator's kernels once, ahead of time (a few minutes; if it fails the simulator uses numba's JIT)"
+	-$(BIN)/python -m workbench.verify.simulation.aot_build --if-missing
 	touch $@
 
 $(DEV_STAMP): $(STAMP) requirements-dev.lock
@@ -46,7 +48,13 @@ install-dev: $(DEV_STAMP)
 install-docs: $(DOCS_STAMP)
 
 demo: $(STAMP)
+	@-$(BIN)/python -m workbench.verify.simulation.aot_build --if-missing --quiet
 	$(BIN)/workbench synthesize-and-verify -o out/demo
+
+# The simulator's kernels compiled ahead of time (workbench/verify/simulation/aot_build.py): built
+# by the install, again by `make demo` after a change of the kernel sources; `make kernels` forces it.
+kernels: $(STAMP)
+	$(BIN)/python -m workbench.verify.simulation.aot_build
 
 # The quick tier: what CI runs (tests/conftest.py: coarse searches, the full-tier tests skipped),
 # one pytest-xdist worker per core, each test file kept on one worker (its module fixtures built once).

@@ -1,24 +1,29 @@
-"""Benchmark: the first run after an install (cold numba cache) and warm start-up of the CLI.
+"""Benchmark: the first run after an install and the warm start-up of the CLI, with the simulator's
+kernels compiled ahead of time (``verify.simulation.aot``) against numba's JIT kernels.
 
 Whole processes, measured from outside (``subprocess``), because what a user waits for is the
 process: interpreter start, imports, numba cache loading and the work.
 
-1. Cold vs warm compile.  ``workbench synthesize-and-verify`` (what ``make demo`` runs) with
-   ``NUMBA_CACHE_DIR`` set to an empty temporary directory — every simulator kernel it uses is
-   compiled — against the same command again with that directory now filled (cache loads only).
-   The ratio is warm / cold (< 1: the cost of the one-time compilation).  Goal: the
-   cold run under 20 s on the 2-core development machine.
-2. Warm start-up of every single-run command (``plants``, ``scenarios``, ``describe``,
-   ``simulate --json``, ``synthesize``, ``verify``, ``synthesize-and-verify``) against a named baseline measured in the
-   same run: ``python -c "import numpy"`` (the interpreter plus the one library every command
+1. First run after an install.  The install's step is run first (``python -m
+   workbench.verify.simulation.aot_build`` into a temporary folder, with an empty
+   ``NUMBA_CACHE_DIR``: its warm-up fills that cache for the kernels it calls, as ``make install``
+   does); then ``workbench synthesize-and-verify`` (what ``make demo`` runs) with that folder and
+   cache.  Baseline, in the same run: the same command on the JIT kernels (``WORKBENCH_AOT=0``)
+   with another empty ``NUMBA_CACHE_DIR`` (the first run of an install without the step).
+   Goal: under 20 s on the 2-core development machine.
+2. Warm ``workbench simulate thesis-7.5-inexact --json`` with the compiled kernels against the same
+   command on the JIT kernels with a warm numba cache (``WORKBENCH_AOT=0``), run in turn.
+   Goal: under 0.5 s.
+3. Warm start-up of every single-run command (``plants``, ``scenarios``, ``describe``,
+   ``simulate --json``, ``synthesize``, ``verify``, ``synthesize-and-verify``; compiled kernels)
+   against ``python -c "import numpy"`` (the interpreter plus the one library every command
    needs).  Goal: each under 1 s.
 
 Times are wall-clock seconds, best of ``REPEAT`` runs for the warm entries (one cold run: it is
 cold only once); the accuracy column also gives the CPU seconds (user + sys) of the child, which
 on a shared machine says more than the wall time, and the wall time of ``python -c pass``.
-All runs use the same temporary numba cache directory, never the user's ``__pycache__``, and a
-temporary ``WORKBENCH_CACHE_DIR`` (warm: filled by the first run of each command); outputs go to a
-temporary directory.
+All runs use temporary numba cache folders, never the user's ``__pycache__``, and temporary
+``WORKBENCH_CACHE_DIR`` folders (empty for the first runs); outputs go to a temporary directory.
 """
 from __future__ import annotations
 
@@ -75,27 +80,53 @@ def run() -> list[dict]:
 
 
 def _entries(tmp: pathlib.Path) -> list[dict]:
-    cache = tmp / "numba-cache"
-    cache.mkdir()
-    env = dict(os.environ, NUMBA_CACHE_DIR=str(cache), MPLBACKEND="Agg", WORKBENCH_CACHE_DIR=str(tmp / "wb-cache"))
-    env.pop("WORKBENCH_QUICK", None)
-    env.pop("WORKBENCH_CACHE", None)
+    base_env = {k: v for k, v in os.environ.items()
+                if k not in ("WORKBENCH_QUICK", "WORKBENCH_CACHE", "WORKBENCH_AOT", "WORKBENCH_AOT_DIR")}
+    base_env["MPLBACKEND"] = "Agg"
+    folders = {k: tmp / k for k in ("numba-aot", "numba-jit", "wb-aot", "wb-jit", "aot")}
+    for f in folders.values():
+        f.mkdir()
+    env = dict(base_env, NUMBA_CACHE_DIR=str(folders["numba-aot"]), WORKBENCH_CACHE_DIR=str(folders["wb-aot"]),
+               WORKBENCH_AOT_DIR=str(folders["aot"]), WORKBENCH_AOT="1")
+    jit_env = dict(base_env, NUMBA_CACHE_DIR=str(folders["numba-jit"]), WORKBENCH_CACHE_DIR=str(folders["wb-jit"]),
+                   WORKBENCH_AOT="0")
     cli = _cli()
+    build_wall, build_cpu, _ = _run([sys.executable, "-m", "workbench.verify.simulation.aot_build",
+                                     "--dir", str(folders["aot"])], env)
     demo = cli + ["synthesize-and-verify", "-o", str(tmp / "demo")]
     cold_wall, cold_cpu, proc = _run(demo, env)
-    notice = "compiling the simulator, once" in proc.stderr
-    warm_wall, warm_cpu = _best(demo, env)
-    _, _, again = _run(demo, env)
-    quiet = "compiling the simulator" not in again.stderr
+    aot_used = "the simulator uses numba's JIT" not in proc.stderr
+    jit_wall, jit_cpu, _ = _run(cli + ["synthesize-and-verify", "-o", str(tmp / "demo-jit")], jit_env)
     entries = [{
-        "name": "first run: synthesize-and-verify, empty NUMBA_CACHE_DIR",
-        "baseline": "the same command, warm numba cache",
-        "time_s": cold_wall, "baseline_time_s": warm_wall, "ratio": warm_wall / cold_wall,
-        "accuracy": (f"cold {cold_wall:.1f} s wall / {cold_cpu:.1f} s CPU (goal < 20 s), warm "
-                     f"{warm_wall:.2f} s wall / {warm_cpu:.2f} s CPU: compilation costs "
-                     f"{cold_cpu - warm_cpu:.1f} CPU-s once; compile notice on stderr: "
-                     f"{'yes' if notice else 'NO'} (cold), {'none' if quiet else 'PRINTED'} (warm)"),
+        "name": "first run after install: synthesize-and-verify",
+        "baseline": "the same, JIT kernels, empty numba cache",
+        "time_s": cold_wall, "baseline_time_s": jit_wall, "ratio": jit_wall / cold_wall,
+        "accuracy": (f"compiled kernels {cold_wall:.1f} s wall / {cold_cpu:.1f} s CPU (goal < 20 s; "
+                     f"{'loaded' if aot_used else 'NOT LOADED'}), after the install step "
+                     f"{build_wall:.0f} s wall / {build_cpu:.0f} s CPU; JIT {jit_wall:.1f} s wall / "
+                     f"{jit_cpu:.1f} s CPU"),
     }]
+
+    sim = ["simulate", "thesis-7.5-inexact", "--json"]
+    _run(cli + sim, env)
+    _run(cli + sim, jit_env)                   # both warm: the workbench cache and numba's filled
+    best = {"aot": (float("inf"), 0.0), "jit": (float("inf"), 0.0)}
+    outputs = {}
+    for _ in range(REPEAT):                    # in turn, so that a drift of the machine hits both
+        for label, e in (("aot", env), ("jit", jit_env)):
+            wall, cpu, p = _run(cli + sim, e)
+            outputs[label] = p.stdout
+            if wall < best[label][0]:
+                best[label] = (wall, cpu)
+    same = _same_summary(outputs["aot"], outputs["jit"])
+    entries.append({
+        "name": "warm: workbench simulate --json, compiled kernels",
+        "baseline": "the same, JIT kernels (warm numba cache)",
+        "time_s": best["aot"][0], "baseline_time_s": best["jit"][0], "ratio": best["jit"][0] / best["aot"][0],
+        "accuracy": (f"compiled {best['aot'][0]:.2f} s wall / {best['aot'][1]:.2f} s CPU (goal < 0.5 s), JIT "
+                     f"{best['jit'][0]:.2f} s wall / {best['jit'][1]:.2f} s CPU, best of {REPEAT}; "
+                     f"JSON outputs {same}"),
+    })
 
     base_wall, base_cpu = _best([sys.executable, "-c", "import numpy"], env)
     pass_wall, _ = _best([sys.executable, "-c", "pass"], env)
@@ -122,6 +153,23 @@ def _entries(tmp: pathlib.Path) -> list[dict]:
                          f"{pass_wall:.2f} s; warm numba cache, best of {REPEAT}"),
         })
     return entries
+
+
+def _same_summary(a: str, b: str) -> str:
+    """'identical' when the two JSON outputs agree in everything but their timings."""
+    import json
+
+    def strip(obj):
+        if isinstance(obj, dict):
+            return {k: strip(v) for k, v in obj.items() if "time" not in k and not k.endswith("_s")}
+        if isinstance(obj, list):
+            return [strip(v) for v in obj]
+        return obj
+
+    try:
+        return "identical (but timings)" if strip(json.loads(a)) == strip(json.loads(b)) else "DIFFER"
+    except ValueError:
+        return "not JSON"
 
 
 if __name__ == "__main__":

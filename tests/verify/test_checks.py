@@ -219,3 +219,14 @@ def test_s5_with_and_without_compensation():
     es0 = E.compute_equilibria(loop0)
     rc0 = C.converged_to_rest(tr0, es0, tol=1e-6)
     assert rc0.converged and 0 < abs(rc0.position_error) <= es0.bound
+
+
+def test_the_period_median_is_numpys():
+    """``checks._median`` (the median of the crossing periods without numpy.ma's import) equals
+    ``np.median`` exactly on finite arrays of odd and even length (the reference: NumPy)."""
+    from workbench.verify.simulation.checks import _median
+
+    rng = np.random.default_rng(7)
+    for n in range(1, 120):
+        x = rng.normal(size=n) * rng.uniform(0.01, 100.0)
+        assert _median(x) == float(np.median(x)), n

@@ -295,6 +295,21 @@ def _crossings(t: np.ndarray, s: np.ndarray, level: float, direction: int,
     return np.array(times), np.array(idx, dtype=int)
 
 
+def _median(x: np.ndarray) -> float:
+    """``np.median`` of a finite 1-D array, the same number: the middle of the sorted values, or
+    the mean of the two middle ones (without the import of ``numpy.ma`` that ``np.median``
+    makes for its NaN check).
+
+    Examples
+    --------
+    >>> _median(np.array([3.0, 1.0, 2.0, 10.0]))
+    2.5
+    """
+    s = np.sort(np.asarray(x, dtype=float))
+    k = s.size // 2
+    return float(s[k]) if s.size % 2 else float((s[k - 1] + s[k]) / 2.0)
+
+
 def detect_oscillation(traj: Any, *, section: int | Sequence[float] | None = None,
                        level: float = 0.0, direction: int = +1, tail: float = 0.5,
                        min_crossings: int = 4, amp_tol: float = 1e-6, decay_tol: float = 0.05,
@@ -386,7 +401,7 @@ def detect_oscillation(traj: Any, *, section: int | Sequence[float] | None = Non
         amps.append(float(np.ptp(seg) / 2))
         if position_index is not None:
             pamps.append(float(np.ptp(zw[max(a - 1, 0):b + 1, position_index]) / 2))
-    period = float(np.median(periods))
+    period = _median(periods)
     spread = float((periods.max() - periods.min()) / period) if period > 0 else nan
     decay = amps[-1] / amps[0] if amps[0] > 0 else nan
     since = float(win[1] - times[-1])

@@ -25,7 +25,9 @@ from typing import Any
 import numpy as np
 
 from workbench.models.friction import kernel_kind
-from workbench.verify.simulation import _kernels as K
+from workbench.verify.simulation.aot import kernels as _kernels
+
+K = _kernels()   # the compiled module of the kernels when built and fresh, else numba's JIT (aot.kernels)
 
 __all__ = ["ClosedLoop", "mode_code", "mode_name", "FRICTION_MODES", "COMP_MODES"]
 

@@ -30,11 +30,13 @@ from typing import Any
 
 import numpy as np
 
-from workbench.verify.simulation import _kernels as K
+from workbench.verify.simulation.aot import kernels as _kernels
 from workbench.verify import budget as _budget
 from workbench.models.validate import check_limits, check_type
 from workbench.verify.simulation.loop import ClosedLoop
 from workbench.verify.simulation.trajectory import EventLog, SimStatus, Trajectory, check_horizon
+
+K = _kernels()   # the compiled module of the kernels when built and fresh, else numba's JIT (aot.kernels)
 
 __all__ = ["simulate", "flow", "warm_up", "METHODS", "CostEstimate", "estimate_cost", "DP45_STABILITY"]
 

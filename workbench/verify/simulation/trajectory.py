@@ -17,8 +17,10 @@ from typing import Any
 
 import numpy as np
 
-from workbench.verify.simulation import _kernels as _K
-from workbench.verify.simulation._kernels import EVENT_NAMES
+from workbench.verify.simulation.aot import kernels as _kernels
+
+_K = _kernels()   # the compiled module of the kernels when built and fresh, else numba's JIT (aot.kernels)
+EVENT_NAMES = _K.EVENT_NAMES
 
 __all__ = ["Event", "EventLog", "Trajectory", "EVENT_KINDS", "SimStatus", "EventKind", "Mode", "check_horizon"]
 

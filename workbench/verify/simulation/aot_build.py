@@ -1,0 +1,281 @@
+"""Build the compiled (ahead-of-time) module of the simulator's kernels, once per install.
+
+``python -m workbench.verify.simulation.aot_build`` (run by ``make install`` and ``make demo``)
+writes the module that :func:`workbench.verify.simulation.aot.kernels` loads:
+
+1. it imports the JIT kernels (:mod:`workbench.verify.simulation._kernels`) and runs the warm-up
+   workload (:func:`warm_up_workload`: short runs of the simulator with and without the
+   sensitivity matrix, and the calls of ``ClosedLoop`` the simulate path makes), so that every
+   kernel the engines call has the argument types of a real run;
+2. it reads which kernels the engines call (every ``K.<name>(...)`` in the modules of
+   :data:`workbench.verify.simulation.aot.ENGINE_MODULES`, found in their source) and exports each
+   signature its JIT dispatcher compiled (``dispatcher.signatures``): nothing is written by hand,
+   so a kernel whose arguments change is exported with its new arguments at the next build;
+3. it compiles them with ``numba.pycc`` (the numpy error model of the JIT kernels), each
+   signature into a module ``wbk_<digest>_<symbol>`` of its own (in a process of its own, two at
+   a time), in :func:`workbench.verify.simulation.aot.build_dir`; then writes the manifest of the
+   exports and of the kernel module's constants (atomically, last) and removes the modules built
+   from older sources there.
+
+Examples
+--------
+>>> from workbench.verify.simulation.aot_build import build   # doctest: +SKIP
+>>> build()                                                  # doctest: +SKIP
+PosixPath('.../workbench/verify/simulation/__pycache__/aot/wbk_0fb60eabeaf5d86f3700.json')
+"""
+from __future__ import annotations
+
+import ast
+import importlib
+import importlib.machinery
+import json
+import os
+import pathlib
+import shutil
+import sys
+import tempfile
+import time
+from typing import Any
+
+import numpy as np
+
+from workbench.verify.simulation import aot
+
+__all__ = ["warm_up_workload", "engine_calls", "exports", "constants", "build", "main"]
+
+
+def _say(text: str) -> None:
+    sys.stderr.write(f"{text}\n")
+    sys.stderr.flush()
+
+
+def warm_up_workload() -> None:
+    """Run the simulate path once on the JIT kernels so that each dispatcher holds the argument
+    types of a real run: a run of the warm-up loop without and with the sensitivity matrix
+    (:func:`~workbench.verify.simulation.simulator.warm_up`,
+    :func:`~workbench.verify.simulation.simulator.flow`) and the ``ClosedLoop`` evaluations
+    (forces, field, Jacobian, mode, also on the read-only states of a trajectory) that the verdicts
+    call."""
+    from workbench.models.friction import law_from_spec
+    from workbench.verify.simulation import simulator
+    from workbench.verify.simulation.loop import ClosedLoop
+
+    traj = simulator.warm_up()
+    law = law_from_spec("coulomb", Fc=0.1).kernel_params()
+    loop = ClosedLoop(A=np.array([[0.0, 1.0], [-1.0, -1.0]]), b=np.array([0.0, 1.0]),
+                      c=np.array([0.0, 1.0]), friction=law, state_names=("x", "v"))
+    z = np.array([1.0, 0.0])
+    simulator.flow(loop, z, 1e-3, sensitivity=True)
+    loop.friction_force(np.array([-1.0, 0.0, 1.0]))
+    loop.equivalent_force(z)
+    loop.initial_mode(z)
+    loop.forces(z)
+    loop.forces_along(np.array([z, z]), [0, 0])
+    loop.forces_along(traj.z, traj.modes)          # the rows of a trajectory's read-only states
+    loop.vector_field(z)
+    loop.jacobian(z)
+
+
+def engine_calls() -> list[str]:
+    """The kernel names the engine modules call as ``K.<name>(...)`` (or ``_K.<name>(...)``),
+    read from their source."""
+    names: set[str] = set()
+    for mod in aot.ENGINE_MODULES:
+        spec = importlib.util.find_spec(mod)
+        if spec is None or spec.origin is None:
+            continue
+        tree = ast.parse(pathlib.Path(spec.origin).read_text())
+        for node in ast.walk(tree):
+            if (isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute)
+                    and isinstance(node.func.value, ast.Name) and node.func.value.id in ("K", "_K")):
+                names.add(node.func.attr)
+    return sorted(names)
+
+
+def _type_key(t: Any) -> Any:
+    """The manifest's form of a numba argument type (the form :func:`aot.arg_key` gives a value)."""
+    from numba.core import types
+
+    if isinstance(t, types.Array):
+        return [str(t.dtype), int(t.ndim), str(t.layout), not t.mutable]
+    if isinstance(t, (types.NoneType, types.Omitted)) or t == types.none:
+        return "none"
+    if isinstance(t, types.Boolean):
+        return "bool"
+    return str(t)
+
+
+def exports(kernels: Any) -> dict[str, list[tuple[str, tuple, list]]]:
+    """{kernel name: [(symbol, numba argument types, manifest key), ...]} for every engine call
+    whose dispatcher has compiled signatures."""
+    from numba.core.registry import CPUDispatcher
+
+    out: dict[str, list] = {}
+    for name in engine_calls():
+        disp = getattr(kernels, name, None)
+        if not isinstance(disp, CPUDispatcher) or not disp.signatures:
+            continue
+        out[name] = [(f"{name}__{i}", tuple(sig), [_type_key(t) for t in sig])
+                     for i, sig in enumerate(disp.signatures)]
+    return out
+
+
+def constants(kernels: Any) -> dict[str, str]:
+    """The module-level constants of the kernel module (ints, floats, strings, bools and tuples
+    of them) as ``repr`` text."""
+    ok = (int, float, str, bool)
+    out = {}
+    for name, value in vars(kernels).items():
+        if name.startswith("__"):
+            continue
+        if isinstance(value, ok) or (isinstance(value, tuple) and all(isinstance(v, ok) for v in value)):
+            out[name] = repr(value)
+    return out
+
+
+def _numpy_error_model_flags() -> None:
+    """Compile pycc's exports with the numpy error model, like the JIT kernels (``_JIT`` of
+    ``_kernels``): a division by zero gives inf/NaN, not an exception, in both."""
+    import numba.pycc.compiler as pycc_compiler
+    from numba.core.compiler import Flags
+
+    if getattr(pycc_compiler.Flags, "_workbench_numpy", False):
+        return
+
+    class NumpyErrorFlags(Flags):
+        _workbench_numpy = True
+
+        def __init__(self, *args):
+            super().__init__(*args)
+            if not args:
+                self.error_model = "numpy"
+
+    pycc_compiler.Flags = NumpyErrorFlags
+
+
+def build(out_dir: str | os.PathLike[str] | None = None, *, verbose: bool = True) -> pathlib.Path:
+    """Compile the engines' kernels into the modules ``wbk_<digest>_<symbol>`` in ``out_dir``
+    (default :func:`aot.build_dir`), one per exported signature, and return the path of their
+    manifest ``wbk_<digest>.json`` (written last: a build cut short leaves nothing loadable)."""
+    t0 = time.perf_counter()
+    digest = aot.source_digest()
+    name = aot.module_name(digest)
+    out = pathlib.Path(out_dir) if out_dir is not None else aot.build_dir()
+    out.mkdir(parents=True, exist_ok=True)
+    say = _say if verbose else (lambda text: None)
+    say(f"== compiling the simulator's kernels ahead of time into {out}/{name} "
+        f"(once per install: a few minutes)")
+    kernels = importlib.import_module("workbench.verify.simulation._kernels")
+    with aot.use(kernels):
+        warm_up_workload()
+    table = exports(kernels)
+    if not table:
+        raise RuntimeError("no kernel of the engines was called by the warm-up: nothing to export")
+    n_sig = sum(len(v) for v in table.values())
+    say(f"   exporting {n_sig} signatures of {len(table)} kernels: {', '.join(sorted(table))}")
+
+    with tempfile.TemporaryDirectory(prefix="wbk-build-", dir=out) as tmp:
+        symbols = [sym for variants in table.values() for sym, _, _ in variants]
+        say(f"   generating and compiling the machine code (numba.pycc, then gcc), one module per "
+            f"signature, {min(2, os.cpu_count() or 1)} at a time ...")
+        _compile_each(symbols, name, tmp, say)
+        if aot.source_digest() != digest:
+            raise RuntimeError("the kernel sources changed during the build: run it again")
+        suffix = importlib.machinery.EXTENSION_SUFFIXES[0]
+        manifest = {"digest": digest, "module": name, "built_s": round(time.perf_counter() - t0, 1),
+                    "exports": {k: [[s, key, f"{name}_{s}"] for s, _, key in v] for k, v in table.items()},
+                    "constants": constants(kernels)}
+        for sym in symbols:                                        # the modules first,
+            os.replace(pathlib.Path(tmp) / f"{name}_{sym}{suffix}", out / f"{name}_{sym}{suffix}")
+        (pathlib.Path(tmp) / "manifest.json").write_text(json.dumps(manifest, indent=1))
+        os.replace(pathlib.Path(tmp) / "manifest.json", out / f"{name}.json")   # then what finds them
+    for old in out.glob("wbk_*"):
+        if not old.name.startswith((name + ".", name + "_")) and old.is_file():
+            try:
+                old.unlink()
+            except OSError:
+                pass
+    say(f"   done in {time.perf_counter() - t0:.0f} s: {out / name}.json")
+    return out / f"{name}.json"
+
+
+def _compile_each(symbols: list[str], name: str, tmp: str, say) -> None:
+    """Compile every export symbol in a process of its own (numba.pycc types a function that is
+    exported twice in one process wrongly), two at a time on a multi-core machine."""
+    import subprocess
+
+    todo = list(symbols)
+    running: list[tuple[str, subprocess.Popen]] = []
+    width = max(1, min(2, os.cpu_count() or 1))
+    failed = []
+    while todo or running:
+        while todo and len(running) < width:
+            sym = todo.pop(0)
+            cmd = [sys.executable, "-m", "workbench.verify.simulation.aot_build", "--one", sym, "--name", name,
+                   "--dir", tmp]
+            running.append((sym, subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)))
+        sym, proc = running.pop(0)
+        _, err = proc.communicate()
+        if proc.returncode != 0:
+            text = err.decode(errors="replace").strip().splitlines()
+            failed.append(f"{sym}: {text[-1] if text else proc.returncode}")
+        else:
+            say(f"   compiled {sym}")
+    if failed:
+        raise RuntimeError("; ".join(failed))
+
+
+def _build_one(symbol: str, name: str, out_dir: str) -> None:
+    """Compile the one export ``symbol`` into the module ``<name>_<symbol>`` in ``out_dir``."""
+    from numba.pycc import CC
+
+    kernels = importlib.import_module("workbench.verify.simulation._kernels")
+    with aot.use(kernels):
+        warm_up_workload()
+    for kname, variants in exports(kernels).items():
+        for sym, argtypes, _ in variants:
+            if sym == symbol:
+                _numpy_error_model_flags()
+                cc = CC(f"{name}_{sym}", source_module=kernels)
+                cc.output_dir = out_dir
+                cc.verbose = False
+                cc.export(sym, argtypes)(getattr(kernels, kname).py_func)
+                cc.compile()
+                return
+    raise RuntimeError(f"no export {symbol} after the warm-up")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m workbench.verify.simulation.aot_build [--dir DIR] [--if-missing]``."""
+    import argparse
+
+    p = argparse.ArgumentParser(prog="python -m workbench.verify.simulation.aot_build",
+                                description=__doc__.splitlines()[0])
+    p.add_argument("--dir", default=None, help="output folder (default: the first writable search folder)")
+    p.add_argument("--one", default=None, help=argparse.SUPPRESS)
+    p.add_argument("--name", default=None, help=argparse.SUPPRESS)
+    p.add_argument("--if-missing", action="store_true", help="do nothing when a fresh module is present")
+    p.add_argument("--quiet", action="store_true", help="with --if-missing: say nothing when it is present")
+    a = p.parse_args(argv)
+    os.environ[aot.ENV_SWITCH] = "0"     # this process's engines run on the JIT kernels (the warm-up)
+    if a.one:
+        _build_one(a.one, a.name, a.dir)
+        return 0
+    if a.if_missing and a.dir is None:
+        found, _ = aot.load_compiled()
+        if found is not None:
+            if not a.quiet:
+                _say(f"== the simulator's kernels are compiled ahead of time already ({found.__file__})")
+            return 0
+    try:
+        build(a.dir)
+    except Exception as exc:  # noqa: BLE001 - the install goes on: the JIT kernels remain
+        _say(f"warning: the ahead-of-time build of the simulator's kernels failed "
+             f"({type(exc).__name__}: {str(exc).strip().splitlines()[0] if str(exc).strip() else ''}); "
+             f"the simulator uses numba's JIT kernels")
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
