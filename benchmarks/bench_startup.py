@@ -24,6 +24,8 @@ cold only once); the accuracy column also gives the CPU seconds (user + sys) of 
 on a shared machine says more than the wall time, and the wall time of ``python -c pass``.
 All runs use temporary numba cache folders, never the user's ``__pycache__``, and temporary
 ``WORKBENCH_CACHE_DIR`` folders (empty for the first runs); outputs go to a temporary directory.
+``PYTHONDONTWRITEBYTECODE`` is removed from the children's environment: an installed package has
+its bytecode, and the runs write it as an install would.
 """
 from __future__ import annotations
 
@@ -81,7 +83,8 @@ def run() -> list[dict]:
 
 def _entries(tmp: pathlib.Path) -> list[dict]:
     base_env = {k: v for k, v in os.environ.items()
-                if k not in ("WORKBENCH_QUICK", "WORKBENCH_CACHE", "WORKBENCH_AOT", "WORKBENCH_AOT_DIR")}
+                if k not in ("WORKBENCH_QUICK", "WORKBENCH_CACHE", "WORKBENCH_AOT", "WORKBENCH_AOT_DIR",
+                             "PYTHONDONTWRITEBYTECODE")}       # an install has its bytecode
     base_env["MPLBACKEND"] = "Agg"
     folders = {k: tmp / k for k in ("numba-aot", "numba-jit", "wb-aot", "wb-jit", "aot")}
     for f in folders.values():

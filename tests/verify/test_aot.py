@@ -149,7 +149,8 @@ def test_the_digest_follows_the_kernel_sources(tmp_path, monkeypatch):
 
 def test_the_fallback_is_the_jit_with_one_notice_line(tmp_path):
     """In a fresh process with a stale module in the folder: the engines get the JIT module and
-    stderr has exactly one warning line naming why; with WORKBENCH_AOT=0, no line at all."""
+    stderr has exactly one warning line naming why; with WORKBENCH_AOT=0, or with a folder where
+    nothing was built (and stderr not a terminal), no line at all."""
     _fake_module(tmp_path, "0" * 20)
     code = ("from workbench.verify.simulation import simulator, aot\n"
             "print(simulator.K.__name__, aot.status())\n")
@@ -160,6 +161,10 @@ def test_the_fallback_is_the_jit_with_one_notice_line(tmp_path):
     assert len(warnings) == 1 and "stale" in warnings[0] and "JIT" in warnings[0], proc.stderr
     proc = _fresh_process(code, {aot.ENV_DIR: str(tmp_path), aot.ENV_SWITCH: "0"})
     assert proc.returncode == 0 and "warning:" not in proc.stderr, proc.stderr
+    empty = tmp_path / "empty"       # never built: as before any build (a line on a terminal only)
+    empty.mkdir()
+    proc = _fresh_process(code, {aot.ENV_DIR: str(empty), aot.ENV_SWITCH: "1"})
+    assert proc.returncode == 0 and "not built" in proc.stdout and "warning:" not in proc.stderr, proc.stderr
 
 
 def test_a_fresh_module_keeps_numba_out_of_the_simulate_path(compiled):

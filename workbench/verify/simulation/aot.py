@@ -27,7 +27,9 @@ Off
     ``WORKBENCH_AOT=0`` (or ``false``, ``no``, ``off``): the JIT kernels, as without a build.
 Fallback
     A missing, stale or unloadable module: the JIT kernels, with one ``warning:`` line on stderr
-    saying why (:func:`workbench.cache.notice`). A call whose argument types match none of the
+    saying why (:func:`workbench.cache.notice`); for a module that was never built only when
+    stderr is a terminal (that is the state before any build, and a captured stderr stays as it
+    was). A call whose argument types match none of the
     exported signatures, and any kernel that was not exported, run on the JIT (that imports
     numba then); the results are the same, only the start-up is slower.
 """
@@ -63,6 +65,7 @@ _HERE = pathlib.Path(__file__).resolve().parent
 _JIT_MODULE = "workbench.verify.simulation._kernels"
 _KERNELS: Any = None
 _STATUS = "not loaded"
+_NOT_BUILT = "the compiled module is not built"
 
 
 def _sources() -> list[pathlib.Path]:
@@ -241,7 +244,7 @@ def load_compiled() -> tuple[Any, str]:
     older = [p for d in search_dirs() if d.is_dir() for p in d.glob("wbk_*.json")]
     if older:
         return None, "the compiled module was built from other sources (stale)"
-    return None, "the compiled module is not built"
+    return None, _NOT_BUILT
 
 
 def kernels() -> Any:
@@ -267,8 +270,10 @@ def kernels() -> Any:
         _STATUS = why
         from workbench.cache import notice
 
-        notice(f"{why}: the simulator uses numba's JIT kernels (to build the compiled module once: "
-               f"python -m workbench.verify.simulation.aot_build)", key="aot-kernels")
+        if why != _NOT_BUILT or getattr(sys.stderr, "isatty", lambda: False)():
+            # (never built: the JIT, as before any build; said on a terminal only)
+            notice(f"{why}: the simulator uses numba's JIT kernels (to build the compiled module once: "
+                   f"make kernels, or python -m workbench.verify.simulation.aot_build)", key="aot-kernels")
     import importlib
 
     _KERNELS = importlib.import_module(_JIT_MODULE)
