@@ -11,11 +11,12 @@ writes the module that :func:`workbench.verify.simulation.aot.kernels` loads:
    :data:`workbench.verify.simulation.aot.ENGINE_MODULES`, found in their source) and exports each
    signature its JIT dispatcher compiled (``dispatcher.signatures``): nothing is written by hand,
    so a kernel whose arguments change is exported with its new arguments at the next build;
-3. it compiles them with ``numba.pycc`` (the numpy error model of the JIT kernels), each
-   signature into a module ``wbk_<digest>_<symbol>`` of its own (in a process of its own, two at
-   a time), in :func:`workbench.verify.simulation.aot.build_dir`; then writes the manifest of the
-   exports and of the kernel module's constants (atomically, last) and removes the modules built
-   from older sources there.
+3. it compiles them with ``numba.pycc`` (the numpy error model of the JIT kernels) into a few
+   modules ``wbk_<digest>_<first symbol>`` (the k-th signature of every kernel together, each
+   signature of the event loop alone; each in a process of its own, two at a time), in
+   :func:`workbench.verify.simulation.aot.build_dir`; then writes the manifest of the exports and
+   of the kernel module's constants (atomically, last) and removes the modules built from older
+   sources there.
 
 Examples
 --------
@@ -155,7 +156,7 @@ def _numpy_error_model_flags() -> None:
 
 def build(out_dir: str | os.PathLike[str] | None = None, *, verbose: bool = True) -> pathlib.Path:
     """Compile the engines' kernels into the modules ``wbk_<digest>_<symbol>`` in ``out_dir``
-    (default :func:`aot.build_dir`), one per exported signature, and return the path of their
+    (default :func:`aot.build_dir`) and return the path of their
     manifest ``wbk_<digest>.json`` (written last: a build cut short leaves nothing loadable)."""
     t0 = time.perf_counter()
     digest = aot.source_digest()
@@ -175,18 +176,23 @@ def build(out_dir: str | os.PathLike[str] | None = None, *, verbose: bool = True
     say(f"   exporting {n_sig} signatures of {len(table)} kernels: {', '.join(sorted(table))}")
 
     with tempfile.TemporaryDirectory(prefix="wbk-build-", dir=out) as tmp:
-        symbols = [sym for variants in table.values() for sym, _, _ in variants]
-        say(f"   generating and compiling the machine code (numba.pycc, then gcc), one module per "
-            f"signature, {min(2, os.cpu_count() or 1)} at a time ...")
-        _compile_each(symbols, name, tmp, say)
+        # unit k: the k-th signature of every kernel (numba.pycc mis-types a function exported
+        # twice in one process), the event loop (most of the machine code) in units of its own
+        loop = "run_chunk_p"
+        depth = max(len(v) for v in table.values())
+        units = [[v[k][0] for n, v in table.items() if len(v) > k and n != loop] for k in range(depth)]
+        units = [u for u in units if u] + [[sym] for sym, _, _ in table.get(loop, [])]
+        say(f"   generating and compiling the machine code (numba.pycc, then gcc): {len(units)} modules, "
+            f"{min(2, os.cpu_count() or 1)} at a time ...")
+        where = _compile_units(units, name, tmp, say)
         if aot.source_digest() != digest:
             raise RuntimeError("the kernel sources changed during the build: run it again")
         suffix = importlib.machinery.EXTENSION_SUFFIXES[0]
         manifest = {"digest": digest, "module": name, "built_s": round(time.perf_counter() - t0, 1),
-                    "exports": {k: [[s, key, f"{name}_{s}"] for s, _, key in v] for k, v in table.items()},
+                    "exports": {k: [[s, key, where[s]] for s, _, key in v] for k, v in table.items()},
                     "constants": constants(kernels)}
-        for sym in symbols:                                        # the modules first,
-            os.replace(pathlib.Path(tmp) / f"{name}_{sym}{suffix}", out / f"{name}_{sym}{suffix}")
+        for module in sorted(set(where.values())):                 # the modules first,
+            os.replace(pathlib.Path(tmp) / f"{module}{suffix}", out / f"{module}{suffix}")
         (pathlib.Path(tmp) / "manifest.json").write_text(json.dumps(manifest, indent=1))
         os.replace(pathlib.Path(tmp) / "manifest.json", out / f"{name}.json")   # then what finds them
     for old in out.glob("wbk_*"):
@@ -199,50 +205,58 @@ def build(out_dir: str | os.PathLike[str] | None = None, *, verbose: bool = True
     return out / f"{name}.json"
 
 
-def _compile_each(symbols: list[str], name: str, tmp: str, say) -> None:
-    """Compile every export symbol in a process of its own (numba.pycc types a function that is
-    exported twice in one process wrongly), two at a time on a multi-core machine."""
+def _compile_units(units: list[list[str]], name: str, tmp: str, say) -> dict[str, str]:
+    """Compile each unit (a list of export symbols) into a module of its own, each in a process
+    of its own, two at a time on a multi-core machine; a unit of several symbols that fails is
+    compiled again one symbol per module. Returns {symbol: module name}."""
     import subprocess
 
-    todo = list(symbols)
-    running: list[tuple[str, subprocess.Popen]] = []
+    todo = [(f"{name}_{unit[0]}", unit) for unit in units]
+    running: list[tuple[str, list[str], subprocess.Popen]] = []
     width = max(1, min(2, os.cpu_count() or 1))
-    failed = []
+    failed, where = [], {}
     while todo or running:
         while todo and len(running) < width:
-            sym = todo.pop(0)
-            cmd = [sys.executable, "-m", "workbench.verify.simulation.aot_build", "--one", sym, "--name", name,
-                   "--dir", tmp]
-            running.append((sym, subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)))
-        sym, proc = running.pop(0)
+            module, unit = todo.pop(0)
+            cmd = [sys.executable, "-m", "workbench.verify.simulation.aot_build", "--one", ",".join(unit),
+                   "--name", module, "--dir", tmp]
+            running.append((module, unit, subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)))
+        module, unit, proc = running.pop(0)
         _, err = proc.communicate()
-        if proc.returncode != 0:
-            text = err.decode(errors="replace").strip().splitlines()
-            failed.append(f"{sym}: {text[-1] if text else proc.returncode}")
+        if proc.returncode == 0:
+            where.update({sym: module for sym in unit})
+            say(f"   compiled {', '.join(unit)}")
+        elif len(unit) > 1:
+            say(f"   {', '.join(unit)} do not compile together: one module each")
+            todo.extend((f"{name}_{sym}", [sym]) for sym in unit)
         else:
-            say(f"   compiled {sym}")
+            text = err.decode(errors="replace").strip().splitlines()
+            failed.append(f"{unit[0]}: {text[-1] if text else proc.returncode}")
     if failed:
         raise RuntimeError("; ".join(failed))
+    return where
 
 
-def _build_one(symbol: str, name: str, out_dir: str) -> None:
-    """Compile the one export ``symbol`` into the module ``<name>_<symbol>`` in ``out_dir``."""
+def _build_one(symbols: list[str], module: str, out_dir: str) -> None:
+    """Compile the exports ``symbols`` into the module ``module`` in ``out_dir``."""
     from numba.pycc import CC
 
     kernels = importlib.import_module("workbench.verify.simulation._kernels")
     with aot.use(kernels):
         warm_up_workload()
+    _numpy_error_model_flags()
+    cc = CC(module, source_module=kernels)
+    cc.output_dir = out_dir
+    cc.verbose = False
+    found = set()
     for kname, variants in exports(kernels).items():
         for sym, argtypes, _ in variants:
-            if sym == symbol:
-                _numpy_error_model_flags()
-                cc = CC(f"{name}_{sym}", source_module=kernels)
-                cc.output_dir = out_dir
-                cc.verbose = False
+            if sym in symbols:
                 cc.export(sym, argtypes)(getattr(kernels, kname).py_func)
-                cc.compile()
-                return
-    raise RuntimeError(f"no export {symbol} after the warm-up")
+                found.add(sym)
+    if found != set(symbols):
+        raise RuntimeError(f"no export {sorted(set(symbols) - found)} after the warm-up")
+    cc.compile()
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -259,7 +273,7 @@ def main(argv: list[str] | None = None) -> int:
     a = p.parse_args(argv)
     os.environ[aot.ENV_SWITCH] = "0"     # this process's engines run on the JIT kernels (the warm-up)
     if a.one:
-        _build_one(a.one, a.name, a.dir)
+        _build_one(a.one.split(","), a.name, a.dir)
         return 0
     if a.if_missing and a.dir is None:
         found, _ = aot.load_compiled()
