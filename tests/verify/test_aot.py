@@ -49,7 +49,7 @@ def compiled(tmp_path_factory, request):
 
 
 def _jit():
-    return importlib.import_module("workbench.verify.simulation._kernels")
+    return aot.jit_kernels()
 
 
 def _assert_same(a, b) -> None:
@@ -99,7 +99,7 @@ def test_the_compiled_kernels_are_those_the_engines_call(compiled):
     from workbench.verify.simulation.aot_build import engine_calls
 
     exported = {n for n in engine_calls() if callable(compiled.__dict__.get(n))}
-    assert {"run_chunk_p", "initial_modes_p", "pack"} <= exported
+    assert {"run_chunk", "initial_modes_p", "pack"} <= exported
     P = np.ascontiguousarray(np.zeros((2, 6)))
     P[0, 1] = P[1, 1] = 0.3          # column FC of a Coulomb law, both directions
     P.setflags(write=False)          # as the friction rows of a (frozen) ClosedLoop

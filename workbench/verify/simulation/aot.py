@@ -1,13 +1,14 @@
 """The simulator's kernels compiled ahead of time: load them without importing numba.
 
-The one-contact event loop and the kernels its engines call from Python
-(:mod:`workbench.verify.simulation.simulator`, ``loop``, ``trajectory``) are numba functions of
-:mod:`workbench.verify.simulation._kernels`. Importing numba and loading its cache of them costs
+The event loop (:func:`workbench.verify.simulation._event_loop.run_chunk`) and the kernels the
+one-contact engines call from Python (:mod:`workbench.verify.simulation.simulator`, ``loop``,
+``trajectory``) are numba functions of :mod:`workbench.verify.simulation._kernels` and
+``_event_loop`` (:class:`JITKernels` gives them under one name). Importing numba and loading its cache of them costs
 about as much as a short simulation itself, and the first run after an install compiles them.
 :mod:`workbench.verify.simulation.aot_build` (run by ``make install`` / ``make demo``, or
 ``python -m workbench.verify.simulation.aot_build``) compiles those entry points once, with
 ``numba.pycc``, into a CPython extension module; :func:`kernels` returns them from that module
-when it is present and fresh, and the ``_kernels`` module itself (numba's JIT) otherwise.
+when it is present and fresh, and the JIT functions themselves (:class:`JITKernels`) otherwise.
 
 What it holds
     A module ``wbk_<digest>`` (one ``.so``) and its manifest ``wbk_<digest>.json``: the exported
@@ -16,7 +17,8 @@ What it holds
     ``_kernels`` (``SC_*``, ``EVENT_NAMES``, ...), so that no constant is defined twice.
 Fresh
     ``<digest>`` is the SHA-256 (:func:`source_digest`) of the kernel sources
-    (``_kernel*.py``, ``_sampled_kernel.py``, ``models/friction.py`` and the builder),
+    (``_kernel*.py``, ``_sampled_kernel.py``, ``_event_loop.py``, ``_units.py``,
+    ``models/friction.py`` and the builder),
     the NumPy version and the Python version. The extension module's name contains it, so a module
     built from other sources is never found, and could not be imported under the current name.
 Where
@@ -50,7 +52,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-__all__ = ["ENV_DIR", "ENV_SWITCH", "ENGINE_MODULES", "kernels", "source_digest", "module_name",
+__all__ = ["ENV_DIR", "ENV_SWITCH", "ENGINE_MODULES", "JIT_MODULES", "kernels", "jit_kernels", "JITKernels", "source_digest", "module_name",
            "search_dirs", "build_dir", "arg_key", "AOTKernels", "status", "use", "load_compiled"]
 
 #: environment variable naming the folder of the compiled module
@@ -62,7 +64,10 @@ ENGINE_MODULES = ("workbench.verify.simulation.simulator", "workbench.verify.sim
                   "workbench.verify.simulation.trajectory")
 
 _HERE = pathlib.Path(__file__).resolve().parent
-_JIT_MODULE = "workbench.verify.simulation._kernels"
+#: the modules of the JIT kernels, in the order a name is looked up (:class:`JITKernels`)
+JIT_MODULES = ("workbench.verify.simulation._kernels", "workbench.verify.simulation._event_loop")
+_JIT_MODULE = JIT_MODULES[0]
+_JIT: Any = None
 _KERNELS: Any = None
 _STATUS = "not loaded"
 _NOT_BUILT = "the compiled module is not built"
@@ -71,6 +76,7 @@ _NOT_BUILT = "the compiled module is not built"
 def _sources() -> list[pathlib.Path]:
     pkg = _HERE.parent.parent
     files = sorted(_HERE.glob("_kernel*.py")) + sorted(_HERE.glob("_sampled_kernel*.py"))
+    files += [_HERE / "_event_loop.py", _HERE / "_units.py"]
     return files + [pkg / "models" / "friction.py", _HERE / "aot_build.py"]
 
 
@@ -160,11 +166,56 @@ def _to_key(obj: Any) -> Any:
     return tuple(obj) if isinstance(obj, list) else obj
 
 
+class JITKernels(ModuleType):
+    """numba's JIT kernels of the simulate path under one name: an attribute is the one of that
+    name in ``_kernels``, else in ``_event_loop`` (:data:`JIT_MODULES`; each imported on first
+    need). What :func:`kernels` gives without a fresh compiled module, and what the build
+    exports from.
+
+    Examples
+    --------
+    >>> J = jit_kernels()
+    >>> J.run_chunk.__module__, J.SC_TOLF == J.module().SC_TOLF
+    ('workbench.verify.simulation._event_loop', True)
+    """
+
+    def __init__(self) -> None:
+        super().__init__(_JIT_MODULE + " (JIT)")
+
+    @staticmethod
+    def module() -> ModuleType:
+        """The ``_kernels`` module (its constants, ``compile_seconds``)."""
+        import importlib
+
+        return importlib.import_module(_JIT_MODULE)
+
+    def __getattr__(self, name: str) -> Any:
+        if name.startswith("__"):
+            raise AttributeError(name)
+        import importlib
+
+        for modname in JIT_MODULES:
+            mod = importlib.import_module(modname)
+            if name in vars(mod):
+                value = vars(mod)[name]
+                setattr(self, name, value)
+                return value
+        raise AttributeError(f"no kernel {name!r} in {', '.join(JIT_MODULES)}")
+
+
+def jit_kernels() -> JITKernels:
+    """The one :class:`JITKernels` of the process."""
+    global _JIT
+    if _JIT is None:
+        _JIT = JITKernels()
+    return _JIT
+
+
 class AOTKernels(ModuleType):
-    """The kernels of the compiled module, in the shape of the ``_kernels`` module: its constants
-    as attributes, each exported function as a callable that picks the compiled signature of its
-    arguments' types. Anything else (a kernel that was not exported, a call with other argument
-    types) comes from the JIT module, imported on first need."""
+    """The kernels of the compiled module, in the shape of :class:`JITKernels`: the constants of
+    ``_kernels`` as attributes, each exported function as a callable that picks the compiled
+    signature of its arguments' types. Anything else (a kernel that was not exported, a call with
+    other argument types) comes from :func:`jit_kernels`, imported on first need."""
 
     def __init__(self, exts: dict[str, ModuleType], manifest: dict) -> None:
         super().__init__(_JIT_MODULE + " (compiled ahead of time)")
@@ -195,9 +246,7 @@ class AOTKernels(ModuleType):
 
     @staticmethod
     def _jit() -> ModuleType:
-        import importlib
-
-        return importlib.import_module(_JIT_MODULE)
+        return jit_kernels()
 
     def compile_seconds(self) -> float:
         """Seconds spent compiling JIT kernels in this process (0 while numba is not loaded)."""
@@ -249,7 +298,8 @@ def load_compiled() -> tuple[Any, str]:
 
 def kernels() -> Any:
     """The simulator's kernels: the compiled module when it is present and fresh, else the JIT
-    ``_kernels`` module (one warning line on stderr saying why). Loaded once per process.
+    kernels (:func:`jit_kernels`; one warning line on stderr saying why). Loaded once per
+    process.
 
     Examples
     --------
@@ -274,23 +324,20 @@ def kernels() -> Any:
             # (never built: the JIT, as before any build; said on a terminal only)
             notice(f"{why}: the simulator uses numba's JIT kernels (to build the compiled module once: "
                    f"make kernels, or python -m workbench.verify.simulation.aot_build)", key="aot-kernels")
-    import importlib
-
-    _KERNELS = importlib.import_module(_JIT_MODULE)
+    _KERNELS = jit_kernels()
     return _KERNELS
 
 
 @contextlib.contextmanager
 def use(kernels_module: Any) -> Iterator[None]:
     """Within the block, the engine modules (:data:`ENGINE_MODULES`) call ``kernels_module``
-    (e.g. the JIT ``_kernels`` module, or an :class:`AOTKernels`) instead of what
+    (e.g. :func:`jit_kernels`, or an :class:`AOTKernels`) instead of what
     :func:`kernels` gave them at import; restored on exit. For the build's warm-up and for
     comparing the two.
 
     Examples
     --------
-    >>> import importlib
-    >>> with use(importlib.import_module(_JIT_MODULE)):    # doctest: +SKIP
+    >>> with use(jit_kernels()):    # doctest: +SKIP
     ...     traj = simulate(loop, z0, 1.0)
     """
     import importlib

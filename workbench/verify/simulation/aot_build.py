@@ -3,7 +3,8 @@
 ``python -m workbench.verify.simulation.aot_build`` (run by ``make install`` and ``make demo``)
 writes the module that :func:`workbench.verify.simulation.aot.kernels` loads:
 
-1. it imports the JIT kernels (:mod:`workbench.verify.simulation._kernels`) and runs the warm-up
+1. it imports the JIT kernels (:func:`workbench.verify.simulation.aot.jit_kernels`: those of
+   :mod:`workbench.verify.simulation._kernels` and ``_event_loop``) and runs the warm-up
    workload (:func:`warm_up_workload`: short runs of the simulator with and without the
    sensitivity matrix, and the calls of ``ClosedLoop`` the simulate path makes), so that every
    kernel the engines call has the argument types of a real run;
@@ -13,7 +14,7 @@ writes the module that :func:`workbench.verify.simulation.aot.kernels` loads:
    so a kernel whose arguments change is exported with its new arguments at the next build;
 3. it compiles them with ``numba.pycc`` (the numpy error model of the JIT kernels) into a few
    modules ``wbk_<digest>_<first symbol>`` (the k-th signature of every kernel together, each
-   signature of the event loop alone; each in a process of its own, two at a time), in
+   signature of the event loop ``run_chunk`` alone; each in a process of its own, two at a time), in
    :func:`workbench.verify.simulation.aot.build_dir`; then writes the manifest of the exports and
    of the kernel module's constants (atomically, last) and removes the modules built from older
    sources there.
@@ -166,7 +167,7 @@ def build(out_dir: str | os.PathLike[str] | None = None, *, verbose: bool = True
     say = _say if verbose else (lambda text: None)
     say(f"== compiling the simulator's kernels ahead of time into {out}/{name} "
         f"(once per install: a few minutes)")
-    kernels = importlib.import_module("workbench.verify.simulation._kernels")
+    kernels = aot.jit_kernels()
     with aot.use(kernels):
         warm_up_workload()
     table = exports(kernels)
@@ -178,7 +179,7 @@ def build(out_dir: str | os.PathLike[str] | None = None, *, verbose: bool = True
     with tempfile.TemporaryDirectory(prefix="wbk-build-", dir=out) as tmp:
         # unit k: the k-th signature of every kernel (numba.pycc mis-types a function exported
         # twice in one process), the event loop (most of the machine code) in units of its own
-        loop = "run_chunk_p"
+        loop = "run_chunk"
         depth = max(len(v) for v in table.values())
         units = [[v[k][0] for n, v in table.items() if len(v) > k and n != loop] for k in range(depth)]
         units = [u for u in units if u] + [[sym] for sym, _, _ in table.get(loop, [])]
@@ -190,7 +191,7 @@ def build(out_dir: str | os.PathLike[str] | None = None, *, verbose: bool = True
         suffix = importlib.machinery.EXTENSION_SUFFIXES[0]
         manifest = {"digest": digest, "module": name, "built_s": round(time.perf_counter() - t0, 1),
                     "exports": {k: [[s, key, where[s]] for s, _, key in v] for k, v in table.items()},
-                    "constants": constants(kernels)}
+                    "constants": constants(kernels.module())}
         for module in sorted(set(where.values())):                 # the modules first,
             os.replace(pathlib.Path(tmp) / f"{module}{suffix}", out / f"{module}{suffix}")
         (pathlib.Path(tmp) / "manifest.json").write_text(json.dumps(manifest, indent=1))
@@ -241,11 +242,11 @@ def _build_one(symbols: list[str], module: str, out_dir: str) -> None:
     """Compile the exports ``symbols`` into the module ``module`` in ``out_dir``."""
     from numba.pycc import CC
 
-    kernels = importlib.import_module("workbench.verify.simulation._kernels")
+    kernels = aot.jit_kernels()
     with aot.use(kernels):
         warm_up_workload()
     _numpy_error_model_flags()
-    cc = CC(module, source_module=kernels)
+    cc = CC(module, source_module=kernels.module())
     cc.output_dir = out_dir
     cc.verbose = False
     found = set()

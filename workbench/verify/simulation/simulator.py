@@ -31,7 +31,6 @@ from typing import Any
 
 import numpy as np
 
-from workbench.verify.simulation import _event_loop
 from workbench.verify.simulation.aot import kernels as _kernels
 from workbench.verify import budget as _budget
 from workbench.models.validate import check_limits, check_type
@@ -269,10 +268,10 @@ def simulate(loop: ClosedLoop, z0, t_end: float, *, method: str = "exact",
         E_from = np.empty(_CHUNK_EVENTS, dtype=np.int64)
         E_to = np.empty(_CHUNK_EVENTS, dtype=np.int64)
         chunk0, steps0 = time.perf_counter(), int(ist[K.I_NSTEP])
-        status, n_p, n_e = _event_loop.run_chunk(P, y, modes, st, ist, ring, zt_last, t_end, rtol,
-                                                 atol, sens, store_every, steps_per_chunk,
-                                                 int(max_events), zdt, hmax, T_out, Z_out, F_out,
-                                                 M_out, E_t, E_kind, E_z, E_from, E_to, None)
+        status, n_p, n_e = K.run_chunk(P, y, modes, st, ist, ring, zt_last, t_end, rtol,
+                                       atol, sens, store_every, steps_per_chunk,
+                                       int(max_events), zdt, hmax, T_out, Z_out, F_out,
+                                       M_out, E_t, E_kind, E_z, E_from, E_to, None)
         Ts.append(T_out[:n_p]); Zs.append(Z_out[:n_p]); Fs.append(F_out[:n_p])
         Ms.append(M_out[:n_p])
         Et.append(E_t[:n_e]); Ek.append(E_kind[:n_e]); Ez.append(E_z[:n_e])
