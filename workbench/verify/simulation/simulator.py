@@ -31,12 +31,13 @@ from typing import Any
 
 import numpy as np
 
-from workbench.verify.simulation import _event_loop
-from workbench.verify.simulation import _kernels as K
+from workbench.verify.simulation.aot import kernels as _kernels
 from workbench.verify import budget as _budget
 from workbench.models.validate import check_limits, check_type
 from workbench.verify.simulation.loop import ClosedLoop
 from workbench.verify.simulation.trajectory import EventLog, SimStatus, Trajectory, check_horizon
+
+K = _kernels()   # the compiled module of the kernels when built and fresh, else numba's JIT (aot.kernels)
 
 __all__ = ["simulate", "flow", "warm_up", "METHODS", "CostEstimate", "estimate_cost", "DP45_STABILITY"]
 
@@ -267,10 +268,10 @@ def simulate(loop: ClosedLoop, z0, t_end: float, *, method: str = "exact",
         E_from = np.empty(_CHUNK_EVENTS, dtype=np.int64)
         E_to = np.empty(_CHUNK_EVENTS, dtype=np.int64)
         chunk0, steps0 = time.perf_counter(), int(ist[K.I_NSTEP])
-        status, n_p, n_e = _event_loop.run_chunk(P, y, modes, st, ist, ring, zt_last, t_end, rtol,
-                                                 atol, sens, store_every, steps_per_chunk,
-                                                 int(max_events), zdt, hmax, T_out, Z_out, F_out,
-                                                 M_out, E_t, E_kind, E_z, E_from, E_to, None)
+        status, n_p, n_e = K.run_chunk(P, y, modes, st, ist, ring, zt_last, t_end, rtol,
+                                       atol, sens, store_every, steps_per_chunk,
+                                       int(max_events), zdt, hmax, T_out, Z_out, F_out,
+                                       M_out, E_t, E_kind, E_z, E_from, E_to, None)
         Ts.append(T_out[:n_p]); Zs.append(Z_out[:n_p]); Fs.append(F_out[:n_p])
         Ms.append(M_out[:n_p])
         Et.append(E_t[:n_e]); Ek.append(E_kind[:n_e]); Ez.append(E_z[:n_e])
