@@ -59,7 +59,7 @@ class BoundaryScan:
         The values of the second parameter scanned [its units].
     points
         Every point searched: ``(p1, p2, state, n_cycles)`` with ``state`` one of
-        :data:`SCAN_STATES`.
+        ``SCAN_STATES`` (``"cycles"``, ``"none"``, ``"undecided"``, ``"error"``).
     crossings
         ``(p2, a, b, cycle_dir)``: at ``p2`` the search says ``cycles`` at one end of ``[a, b]``
         and ``none`` at the other (``cycle_dir`` +1: cycles at ``b``, −1: at ``a``); the
