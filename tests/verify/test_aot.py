@@ -19,7 +19,8 @@ import pytest
 
 from workbench.verify.simulation import aot
 
-ROOT = pathlib.Path(__file__).resolve().parents[2]
+#: the checkout whose workbench this process imports (put on the subprocesses' PYTHONPATH)
+ROOT = pathlib.Path(aot.__file__).resolve().parents[3]
 SUFFIX = importlib.machinery.EXTENSION_SUFFIXES[0]
 
 
