@@ -18,7 +18,7 @@ import pytest
 from workbench.pareto import _gain_unit, decay_noise_chart, parse_decays, plot_decay_noise
 
 from ..synthesis.test_min_noise import KMIN, NUM, _J_scipy
-from ..verify.test_horizon import TWO_MASS
+from ..verify.simulation.test_horizon import TWO_MASS
 from .test_cli import run
 
 ARM = "thesis-6.5-rotating-arm"

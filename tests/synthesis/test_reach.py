@@ -71,7 +71,7 @@ def test_cli_refuses_an_unreachable_decay_with_exit_2(tmp_path):
     import sys
     import pathlib
 
-    from tests.verify.test_horizon import TWO_MASS
+    from tests.verify.simulation.test_horizon import TWO_MASS
 
     toml = tmp_path / "two-mass.toml"
     toml.write_text(TWO_MASS)
