@@ -35,7 +35,7 @@ def test_two_contact_stage_main_job_passes_with_simulations_search_and_bound(tmp
 
 
 def test_overcompensated_stage_fails_with_a_limit_cycle() -> None:
-    # comp_scale = 1.3: the stick-slip cycle of tests/verify/test_multi.py; exit code 1
+    # comp_scale = 1.3: the stick-slip cycle of tests/verify/simulation/test_multi.py; exit code 1
     proc = run("verify", "two-contact-stage-scenario", "--param", "comp_scale=1.3", "--json")
     assert proc.returncode == 1, proc.stderr
     rep = json.loads(proc.stdout)
@@ -100,7 +100,7 @@ def test_simulate_two_contact_stage_sampled_and_refused_methods() -> None:
 
 
 def test_orbits_two_contact_stage_finds_the_overcompensated_cycle_with_trivial_multiplier() -> None:
-    # comp_scale = 1.3: the stick-slip cycle of tests/verify/test_multi.py (test (e)); the CLI
+    # comp_scale = 1.3: the stick-slip cycle of tests/verify/simulation/test_multi.py (test (e)); the CLI
     # search refines it by shooting with the saltation monodromy of both contacts: the trivial
     # Floquet multiplier is 1 (the flow direction) to the shooting tolerance 1e-8
     proc = run("orbits", "two-contact-stage-scenario", "--param", "comp_scale=1.3", "--json")

@@ -72,7 +72,7 @@ def test_find_cycles_of_the_stage():
 
 @pytest.mark.slow
 def test_bifurcate_continues_the_overcompensated_stage_cycle_that_orbits_finds():
-    """comp_scale = 1.3: the stick-slip cycle of tests/verify/test_multi.py (e). The diagram is
+    """comp_scale = 1.3: the stick-slip cycle of tests/verify/simulation/test_multi.py (e). The diagram is
     seeded by a search at 1.3 (n_seeds = 1 in [1.2, 1.4]) and continued through the p-contact
     flow; its point at 1.3 is the cycle ``find_cycles`` refines there: both are shooting
     solutions converged to 1e-8, so the periods agree to 1e-6 relative."""

@@ -16,7 +16,7 @@ STAGE = "two-contact-stage-scenario"
 
 
 def test_sweep_rows_of_the_two_contact_stage():
-    """comp_scale = 0.9 rests (pass), 1.3 is the stick-slip cycle of test_multi.py (e) (fail).
+    """comp_scale = 0.9 rests (pass), 1.3 is the stick-slip cycle of tests/verify/simulation/test_multi.py (e) (fail).
     The simulate task's amplitude is the one of the attracting cycle the trajectories reach, so
     it agrees with the shooting solution of ``find_cycles`` at 1.3 (both converged far below
     1e-4 relative: the simulation to rtol 1e-10 over 20 s ≫ the cycle's 2.5 s period, shooting
@@ -82,8 +82,8 @@ def test_lugre_on_the_two_contact_stage_approaches_the_static_law_with_stiff_bri
     """One bristle state per contact, σ0 = 1e4 and 1e5 × Fs of contact 1 (the same σ0 for
     both contacts, σ1 critically damped per contact). Over the first second the two positions
     approach the exact static-law trajectory as the bristles stiffen (as for one contact in
-    test_lugre.py, ∝ σ0^(−1/2)); measured max |Δx| = 3.8e-3 and 9.3e-4 m, asserted: a drop by
-    ≥ 2.5× per decade and ≤ 1.5e-3 m with the stiffer bristles (1.6× the measured value)."""
+    tests/verify/simulation/test_lugre.py, ∝ σ0^(−1/2)); measured max |Δx| = 3.8e-3 and
+    9.3e-4 m, asserted: a drop by ≥ 2.5× per decade and ≤ 1.5e-3 m with the stiffer bristles (1.6× the measured value)."""
     from workbench.verify.simulation.lugre import simulate_lugre
 
     res = wb.get_scenario(STAGE).resolve({"comp_scale": 0.9})

@@ -1,4 +1,4 @@
-"""Reliability round 3: a result cut short by its wall-time budget is ``incomplete`` (its own status,
+"""Wall-time budgets: a result cut short by its wall-time budget is ``incomplete`` (its own status,
 exit 4, never the words of a clean result), budgets that are kept, a stiff loop refused at once.
 
 The CLI cases run the installed entry point in subprocesses (``WORKBENCH_QUICK=1``); the library

@@ -1,4 +1,4 @@
-"""Reliability round 2 at the command line: markup in names, usage errors,
+"""The command line's messages and outputs: markup in names, usage errors,
 all-or-nothing outputs, counts, look-alike names, messages that name the field.
 
 Every case runs the installed ``workbench`` entry point in a subprocess (WORKBENCH_QUICK=1) in
@@ -147,7 +147,7 @@ def sweep_file(tmp_path_factory) -> pathlib.Path:
 
 @pytest.fixture(scope="module")
 def results(sweep_file, gainset_file, tmp_path_factory):
-    root = tmp_path_factory.mktemp("round2")
+    root = tmp_path_factory.mktemp("cli-messages")
     jobs = {}
     jobs[("json", "warnings")] = (["simulate", ARM, "--gains", "g-1e300.json", "--json"], None)
     for group, cases in (("markup", MARKUP), ("usage", USAGE), ("partial", PARTIAL), ("messages", MESSAGES),

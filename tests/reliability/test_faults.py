@@ -1,4 +1,4 @@
-"""Reliability round 3: answers that stay true under faults, and nothing lost.
+"""Answers that stay true under faults, and nothing lost.
 
 The comparison "without compensation" really runs at scale 0; the cache deletes only its own
 files and survives special files; a damaged or unusable numba cache costs a recompilation,
@@ -385,7 +385,7 @@ def test_a_state_name_with_a_control_character_is_refused(tmp_path, name):
 
 def test_a_p_contact_sweep_writes_real_rows_not_error_rows(tmp_path):
     """A p-contact sweep once wrote all-error rows with exit 0; sweep now handles p contacts
-    (tests/verify/test_commands_every_p.py checks the rows' values): every row is a verdict, none
+    (tests/end_to_end/test_commands_every_p.py checks the rows' values): every row is a verdict, none
     an error."""
     import pyarrow.parquet as pq
 

@@ -1,5 +1,5 @@
-"""Reliability round 2: one wall-time budget (item 2), stated limits on grids, stored
-points and output sizes (item 3), sweep resume by design point (item 5).
+"""Stated limits: one wall-time budget for a whole run, limits on grids, stored points and
+output sizes, sweep resume by design point, extreme gain sets that never crash.
 
 The CLI cases run the installed entry point in subprocesses two at a time; the gain set with
 L = k = 1e8 is the one of the issue (``verify`` on it ran past 120 s, ``simulate`` 22 s).
@@ -91,7 +91,7 @@ def test_one_wall_time_budget_for_the_whole_run(runs, cmd):
     assert proc.returncode in ((0, 1) if cmd == "verify" else (4,)), proc.stderr[-1500:]   # 4: incomplete
     if cmd == "verify":
         # its cost is estimated before integrating: refused at once, naming the stiff mode
-        # (tests/reliability/test_round3_budgets.py)
+        # (tests/reliability/test_budgets.py)
         assert "stiff loop" in proc.stderr and "fastest mode" in proc.stderr, proc.stderr[-1500:]
         assert elapsed < 60, elapsed
         return
@@ -100,7 +100,7 @@ def test_one_wall_time_budget_for_the_whole_run(runs, cmd):
     assert info["budget_s"] == BUDGET
     # the budget counts from the process's start; the uninterruptible start-up (imports, loading
     # the simulator: seconds on a loaded machine) is reported as start_up_s, and the work after it
-    # keeps the budget (tests/reliability/test_round3_budgets.py checks elapsed_s against the clock)
+    # keeps the budget (tests/reliability/test_budgets.py checks elapsed_s against the clock)
     assert info["elapsed_s"] - info["start_up_s"] <= SLACK * BUDGET, info
     assert info["status"] == "wall_time", info
     if cmd == "simulate":

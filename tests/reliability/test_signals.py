@@ -1,4 +1,4 @@
-"""Reliability round 3: SIGTERM/SIGINT while an output set is committed leave the old set or the
+"""Signals: SIGTERM/SIGINT while an output set is committed leave the old set or the
 new one (never a mix), no temp file and no new folder, and the command exits 130; a signal while
 the CLI shuts down does not print a KeyboardInterrupt from a finalizer.
 

@@ -31,7 +31,7 @@ full monodromy is its square (Φ_T = Φ_τ² for odd loops, orbits.py).
 
 Hand-written here (no library does it): the extraction of the mode sequence from a trajectory,
 the symbolic (CasADi) twin of the friction branch formula of ``_kernels._gs`` — tested against
-it in tests/verify/test_hybrid_bvp.py — and a damped Newton on scipy's sparse LU.
+it in tests/verify/orbits/test_hybrid_bvp.py — and a damped Newton on scipy's sparse LU.
 """
 from __future__ import annotations
 

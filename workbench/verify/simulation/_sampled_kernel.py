@@ -12,7 +12,7 @@ the calls the Python loop makes, in the same order.  It returns to Python when i
 event buffers are nearly full, when the kernel stops, or at k1 (so the caller checks the wall
 time between blocks).  The matrix products are written as loops (the Python loop uses BLAS):
 results agree with the Python-driven engine to round-off, which a quantised loop can amplify
-when a reading flips (tests/verify/test_sampled_compiled.py).
+when a reading flips (tests/verify/simulation/test_sampled_compiled.py).
 """
 from __future__ import annotations
 
