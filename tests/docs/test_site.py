@@ -11,7 +11,9 @@ import subprocess
 
 import pytest
 
-docutils_core = pytest.importorskip("docutils.core")
+#: docutils comes with the docs extra (requirements-docs.lock: make install-docs, which .ci/run runs);
+#: make test installs requirements-dev.lock only, so the two reST checks below skip without it
+DOCUTILS_MISSING = "docutils is not installed: it is in the docs extra (make install-docs), not in make test's lock"
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 SITE = ROOT / "docs" / "site"
@@ -26,6 +28,7 @@ build = _load("build")
 
 def _rst_problems(lines: list[str]) -> list[str]:
     """docutils system messages (level ≥ warning) for the reST text, with substitutions unknown."""
+    docutils_core = pytest.importorskip("docutils.core", reason=DOCUTILS_MISSING)
     doctree = docutils_core.publish_doctree("\n".join(lines), settings_overrides={
         "report_level": 5, "halt_level": 5, "warning_stream": False})
     return [m.astext() for m in doctree.findall(lambda n: n.tagname == "system_message") if m["level"] >= 2]
@@ -61,6 +64,7 @@ def test_bars_markdown_tables_and_simple_tables_become_valid_rest() -> None:
     assert r"g(\|v\|)" in text and "``abs(v) | 0``" in text and ":math:`|x|`" in text
     assert ".. list-table::" in text and "* - S1" in text
     assert "    x = |y|" in text and ">>> abs(-1) | 0" in text   # literal block and doctest untouched
+    docutils_core = pytest.importorskip("docutils.core", reason=DOCUTILS_MISSING)
     rendered = docutils_core.publish_string("\n".join(out), writer="html",
                                             settings_overrides={"report_level": 5}).decode()
     assert "g(|v|)" in rendered and "|v|·Fv" in rendered

@@ -82,7 +82,7 @@ def test_the_compiled_twin_gives_nan_for_an_unknown_kind_not_another_kind():
 
 
 def test_the_casadi_twin_refuses_an_unknown_kind():
-    ca = pytest.importorskip("casadi")
+    import casadi as ca
     from workbench.errors import HybridBVPError
     from workbench.verify.orbits.hybrid_bvp import _branch_expr
 
@@ -109,7 +109,7 @@ def test_a_dummy_kind_in_the_table_is_used_by_its_readers_and_refused_by_the_twi
     # the twins that do not evaluate it refuse it
     with pytest.raises(ValueError, match=r"KIND 9 \(dummy\) has no compiled twin"):
         ClosedLoop(A2, B2, B2, rows)
-    ca = pytest.importorskip("casadi")
+    import casadi as ca
     from workbench.errors import HybridBVPError
     from workbench.verify.orbits.hybrid_bvp import _branch_expr
 

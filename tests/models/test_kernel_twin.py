@@ -84,7 +84,7 @@ def test_casadi_twin_agrees_with_the_reference(row):
     """The CasADi twin of the BVPs (``hybrid_bvp._branch_expr``) on the same rows, s > 0 (its
     s ≤ 0 continuation is for round-off at segment ends only). Same formula in double
     precision through CasADi's SX evaluation: rtol 1e-13 as for the compiled twin."""
-    ca = pytest.importorskip("casadi")
+    import casadi as ca
     from workbench.verify.orbits.hybrid_bvp import _branch_expr
 
     s = ca.SX.sym("s")

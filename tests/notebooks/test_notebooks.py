@@ -22,11 +22,10 @@ import shutil
 import sys
 import time
 
+import ipykernel  # noqa: F401  (the kernel nbclient starts: the dev extra, as nbformat and nbclient)
+import nbclient
+import nbformat
 import pytest
-
-nbformat = pytest.importorskip("nbformat")
-nbclient = pytest.importorskip("nbclient")
-pytest.importorskip("ipykernel")
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 NB_DIR = ROOT / "notebooks"

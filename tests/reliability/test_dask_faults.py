@@ -21,11 +21,10 @@ import pytest
 
 from .conftest import BIN, CLI_ENV, time_limit
 
+#: the ``dask`` command of the dask package (a runtime dependency: every install has it)
 DASK = pathlib.Path(sys.executable).with_name("dask")
 ARM = "thesis-6.5-rotating-arm"
 ENV = CLI_ENV | {"WORKBENCH_CLUSTER_WAIT_S": "5"}
-
-pytestmark = pytest.mark.skipif(not DASK.exists(), reason="the dask command is not installed")
 
 
 def _free_port() -> int:
