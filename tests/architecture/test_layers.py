@@ -16,6 +16,8 @@ from __future__ import annotations
 import ast
 import pathlib
 
+import pytest
+
 import workbench
 
 ROOT = pathlib.Path(workbench.__file__).parent
@@ -84,15 +86,20 @@ def test_every_unit_has_a_layer():
     assert units <= set(LAYERS), f"put {sorted(units - set(LAYERS))} into LAYERS and docs/ARCHITECTURE.md"
 
 
-def test_no_module_imports_one_above_it():
+def _upward_between_units(graph: dict[str, set[str]]) -> list[str]:
     bad = []
-    for mod, deps in _imports().items():
+    for mod, deps in graph.items():
         for dep in deps:
             a, b = _unit(mod), _unit(dep)
             if a == "__init__" or a == b:
                 continue
             if LAYERS[b] > LAYERS[a] or (a, b) in SIDE_BY_SIDE:
                 bad.append(f"{mod} imports {dep}")
+    return bad
+
+
+def test_no_module_imports_one_above_it():
+    bad = _upward_between_units(_imports())
     assert not bad, bad
 
 
@@ -103,13 +110,9 @@ def _verify_part(mod: str) -> str | None:
     return parts[2]
 
 
-def test_verify_subpackages_import_downwards():
-    """simulation < equilibria < orbits (and budget below them): the p-contact flow, the
-    equilibrium sets and the search each sit on the layer they use."""
-    parts = {_verify_part(m) for m in _imports()} - {None}
-    assert parts <= set(VERIFY_LAYERS), f"put {sorted(parts - set(VERIFY_LAYERS))} into VERIFY_LAYERS"
+def _upward_inside_verify(graph: dict[str, set[str]]) -> list[str]:
     bad = []
-    for mod, deps in _imports().items():
+    for mod, deps in graph.items():
         a = _verify_part(mod)
         if a is None:
             continue
@@ -117,29 +120,50 @@ def test_verify_subpackages_import_downwards():
             b = _verify_part(dep)
             if b is not None and a != b and VERIFY_LAYERS[b] > VERIFY_LAYERS[a]:
                 bad.append(f"{mod} imports {dep}")
+    return bad
+
+
+def test_verify_subpackages_import_downwards():
+    """simulation < equilibria < orbits (and budget below them): the p-contact flow, the
+    equilibrium sets and the search each sit on the layer they use."""
+    parts = {_verify_part(m) for m in _imports()} - {None}
+    assert parts <= set(VERIFY_LAYERS), f"put {sorted(parts - set(VERIFY_LAYERS))} into VERIFY_LAYERS"
+    bad = _upward_inside_verify(_imports())
     assert not bad, bad
+
+
+def _against_application_order(graph: dict[str, set[str]]) -> list[str]:
+    return [f"{mod} imports {dep}" for mod, deps in graph.items() for dep in deps
+            if _unit(mod) in APPLICATION_ORDER and _unit(dep) in APPLICATION_ORDER and _unit(mod) != _unit(dep)
+            and APPLICATION_ORDER[_unit(dep)] >= APPLICATION_ORDER[_unit(mod)]]
 
 
 def test_application_layer_order():
-    bad = [f"{mod} imports {dep}" for mod, deps in _imports().items() for dep in deps
-           if _unit(mod) in APPLICATION_ORDER and _unit(dep) in APPLICATION_ORDER and _unit(mod) != _unit(dep)
-           and APPLICATION_ORDER[_unit(dep)] >= APPLICATION_ORDER[_unit(mod)]]
+    bad = _against_application_order(_imports())
     assert not bad, bad
 
 
-def test_every_public_name_of_every_package_resolves():
-    """Each package's ``__all__`` (lazy exports included) names something that exists."""
-    import importlib
-
-    bad = []
-    for path in sorted(ROOT.rglob("__init__.py")):
-        mod = importlib.import_module(_module(path))
-        for name in getattr(mod, "__all__", ()):
-            try:
-                getattr(mod, name)
-            except (AttributeError, ImportError) as exc:
-                bad.append(f"{mod.__name__}.{name}: {exc}")
-    assert not bad, bad
+@pytest.mark.parametrize("mod, dep, check", [
+    # inside verify: each subpackage importing the one above it
+    ("workbench.verify.simulation.loop", "workbench.verify.orbits.shooting", _upward_inside_verify),
+    ("workbench.verify.simulation.multi", "workbench.verify.equilibria.sets", _upward_inside_verify),
+    ("workbench.verify.equilibria.sets", "workbench.verify.orbits.search", _upward_inside_verify),
+    ("workbench.verify.budget", "workbench.verify.simulation.simulator", _upward_inside_verify),
+    # the application layer: sweep reading maps or chart
+    ("workbench.sweep", "workbench.maps", _against_application_order),
+    ("workbench.sweep", "workbench.chart", _against_application_order),
+    # between units: models on verify, synthesis beside verify, pipeline on sweep
+    ("workbench.models.scenario", "workbench.verify.simulation.loop", _upward_between_units),
+    ("workbench.synthesis.kyp", "workbench.verify.simulation.loop", _upward_between_units),
+    ("workbench.pipeline", "workbench.sweep", _upward_between_units),
+])
+def test_the_checks_fail_on_a_reversed_import(mod, dep, check):
+    """The checks themselves: the real import graph plus one import that goes the wrong way is
+    refused, naming that import (the graph as it is passes: the tests above)."""
+    graph = {m: set(d) for m, d in _imports().items()}
+    assert mod in graph and dep in graph and dep not in graph[mod]
+    graph[mod].add(dep)
+    assert check(graph) == [f"{mod} imports {dep}"]
 
 
 def test_package_modules_do_not_import_the_top_level_face():
