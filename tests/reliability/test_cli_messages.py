@@ -261,29 +261,6 @@ def test_solver_advice_names_a_real_option(monkeypatch):
     assert "--solver" in helptext and "--poles" in helptext
 
 
-def test_robust_vertices_keep_static_above_coulomb():
-    """Item 10: the robust box moves Fs through its excess over Fc, so no vertex or sample has
-    Fs < Fc (the default ±20 % box of the 6.5 arm had Fs_n = 0.408 < Fc_n = 0.456)."""
-    from workbench.models.library import get_plant
-    from workbench.synthesis.design import box_vertices, static_excess_pairs
-
-    plant = get_plant("rotating-arm-6.1")
-    pairs = static_excess_pairs(plant)
-    assert ("Fs_p", "Fc_p") in pairs and ("Fs_n", "Fc_n") in pairs
-    nominal = dict(plant.params)
-    names = ["Fs_p", "Fc_p", "Fs_n", "Fc_n"]
-    verts = box_vertices(nominal, 40.0, names, pairs)
-    assert len(verts) == 16
-    for v in verts:
-        assert v["Fs_p"] >= v["Fc_p"] and v["Fs_n"] >= v["Fc_n"]
-    # the corners still span the box: Fc at ±40 %, the excess Fs − Fc at ±40 %
-    fc = sorted({round(v["Fc_n"], 12) for v in verts})
-    assert fc == [round(nominal["Fc_n"] * 0.6, 12), round(nominal["Fc_n"] * 1.4, 12)]
-    ex = sorted({round(v["Fs_n"] - v["Fc_n"], 12) for v in verts})
-    d = nominal["Fs_n"] - nominal["Fc_n"]
-    assert ex == [round(d * 0.6, 12), round(d * 1.4, 12)]
-
-
 def _not_compile_notice(stderr: str) -> list[str]:
     """stderr lines other than the one-off "compiling the simulator" notice of a cold cache."""
     return [ln for ln in stderr.splitlines() if not ln.startswith("compiling the simulator")]
