@@ -20,6 +20,7 @@ from scipy.signal import place_poles
 
 from workbench.models.friction import branch_force
 from workbench.verify.equilibria import sets as E
+from workbench.verify.simulation.loop import ClosedLoop
 
 # --------------------------------------------------------------------------------------------
 # hand-built loops
@@ -35,20 +36,16 @@ T51_COMP = E.THESIS_5_5["compensation"]
 T61 = np.array([[1, 0.39, 0.57, 0.07, 1, 0.003], [1, 0.38, 0.51, 0.08, 1, 0.0]])
 
 
-try:  # the real value type when it exists; equilibria only duck-types the fields
-    from workbench.verify.simulation.loop import ClosedLoop as _LoopType
-except ImportError:  # pragma: no cover - before closed_loop.py landed
-    _LoopType = SimpleNamespace
 
 
 def make_loop(**kw):
-    """A ClosedLoop with the ARCHITECTURE fields (SimpleNamespace if closed_loop is absent)."""
+    """A ClosedLoop with the ARCHITECTURE fields (defaults: no compensation, position state 0)."""
     nz = np.asarray(kw["A"]).shape[0]
     base = dict(d=np.zeros(nz), g=np.zeros(nz), h=np.zeros(nz), compensation=ZERO_LAW,
                 comp_scale=0.0, merged=False, position_index=0,
                 state_names=tuple(f"z{i}" for i in range(nz)))
     base.update(kw)
-    return _LoopType(**base)
+    return ClosedLoop(**base)
 
 
 def servo_loop(Kc=5e-4, td=0.03):
@@ -545,15 +542,12 @@ def test_perturbation_bookkeeping_with_stand_in_simulator():
 
 def test_perturbation_with_simulator():
     """Undercompensated S6 (α = 0.8, Kp = Kd = 0.1): an attracting set (SPEC §7.7)."""
-    sim = pytest.importorskip("workbench.verify.simulation.simulator")
-    cl = pytest.importorskip("workbench.verify.simulation.loop")
-    try:
-        loop = cl.ClosedLoop(A=s6_loop(0.1, 0.1, 0.8).A, b=np.array([0, 1 / J41]),
-                             c=np.array([0, 1.0]), friction=T41, d=np.zeros(2), g=np.zeros(2),
-                             h=np.zeros(2), compensation=T41, comp_scale=0.8, merged=True,
-                             position_index=0, state_names=("x", "xdot"))
-    except TypeError as exc:  # constructor differs from the documented contract
-        pytest.skip(f"ClosedLoop constructor: {exc}")
+    from workbench.verify.simulation import simulator as sim
+    from workbench.verify.simulation import loop as cl
+    loop = cl.ClosedLoop(A=s6_loop(0.1, 0.1, 0.8).A, b=np.array([0, 1 / J41]),
+                         c=np.array([0, 1.0]), friction=T41, d=np.zeros(2), g=np.zeros(2),
+                         h=np.zeros(2), compensation=T41, comp_scale=0.8, merged=True,
+                         position_index=0, state_names=("x", "xdot"))
     st = E.perturbation_stability(loop, n_points=4, radius=0.05, t_end=60.0, tol=1e-6, seed=0,
                                   simulate_fn=sim.simulate)
     assert st.classification == "attracting", st.to_dict()
@@ -565,8 +559,8 @@ def test_perturbation_with_simulator():
 
 
 def _scenario_loop(name, **overrides):
-    scen = pytest.importorskip("workbench.models.scenario")
-    asm = pytest.importorskip("workbench.verify.simulation.assemble")
+    from workbench.models import scenario as scen
+    from workbench.verify.simulation import assemble as asm
     rs = scen.get_scenario(name).resolve(overrides)
     return rs, asm.closed_loop(rs)
 
@@ -694,8 +688,8 @@ def test_s3_no_limit_cycle_gains_have_a_small_cycle_at_the_origin():
                                position_index=0)
     assert ref.oscillating and ref.periodic, ref.reason
     assert ref.period == pytest.approx(0.61044, rel=1e-4)
-    sim = pytest.importorskip("workbench.verify.simulation.simulator")
-    loop = arm_observer_loop(N, L)  # a real ClosedLoop once simulate.py exists
+    from workbench.verify.simulation import simulator as sim
+    loop = arm_observer_loop(N, L)
     tr = sim.simulate(loop, Z0_CYCLE, 20.0)
     got = C.detect_oscillation(tr, section=loop.c, position_index=0)
     assert got.oscillating

@@ -261,7 +261,6 @@ def test_s6_cycle_branch_ends_before_the_underdamping_boundary():
 def test_thesis_45_symmetric_branch_fold_and_symmetry_breaking():
     """thesis-4.5-rotating-arm: the symmetric cycle continued from r = 8 in both directions
     (regression values, with the fold checked against natural-parameter shooting)."""
-    pytest.importorskip("workbench.verify.simulation.simulator")
     from workbench.models.scenario import get_scenario
     from workbench.verify.simulation.assemble import loop_factory
     from workbench.verify.orbits.shooting import ClosedLoopFlow

@@ -80,7 +80,7 @@ def test_mode_sequence_of_a_point_sitting_on_its_first_event(monkeypatch):
 
 
 def test_casadi_branch_twin_agrees_with_the_kernel():
-    ca = pytest.importorskip("casadi")
+    import casadi as ca
     s = ca.SX.sym("s")
     rows = [[0, 0.4, 0.5, 0.1, 1, 0.02], [1, 0.4195, 0.5005, 0.15, 2, 0.071], [2, 0.39, 0.57, 0.07, 1, 0.0],
             [1, 0.38, 0.51, 0.08, 1.0, 0.079], [2, 0.3, 0.5, 0.2, 2.0, 0.01]]

@@ -293,15 +293,14 @@ def test_detect_recurrence_on_samples():
 
 
 # ---------------------------------------------------------------------------------------------
-# the Filippov simulator's closed loops (thesis-7.5, S6): run once simulate.py exists
+# the Filippov simulator's closed loops (thesis-7.5, S6)
 # ---------------------------------------------------------------------------------------------
 
 J_ARM, FV, FC, FS, VS = 0.0260, 0.0710, 0.4195, 0.5005, 0.15
 
 
 def _s6_loop(alpha: float, Kp: float, Kd: float):
-    cl = pytest.importorskip("workbench.verify.simulation.loop")
-    pytest.importorskip("workbench.verify.simulation.simulator")
+    from workbench.verify.simulation import loop as cl
     A = np.array([[0.0, 1.0], [-Kp / J_ARM, -(Kd + FV) / J_ARM]])
     b = np.array([0.0, 1.0 / J_ARM])
     c = np.array([0.0, 1.0])

@@ -172,9 +172,9 @@ def test_without_set_only_rest_is_checked():
 
 
 def _simulated(name, z0=None, t_end=60.0, **overrides):
-    scen = pytest.importorskip("workbench.models.scenario")
-    asm = pytest.importorskip("workbench.verify.simulation.assemble")
-    sim = pytest.importorskip("workbench.verify.simulation.simulator")
+    from workbench.models import scenario as scen
+    from workbench.verify.simulation import assemble as asm
+    from workbench.verify.simulation import simulator as sim
     rs = scen.get_scenario(name).resolve(overrides)
     loop = asm.closed_loop(rs)
     z0 = asm.initial_state(rs) if z0 is None else np.asarray(z0, float)

@@ -28,19 +28,12 @@ Q = ENCODER_RESOLUTION
 
 
 # ------------------------------------------------------------------------------- equations
-def _load(name):
-    try:
-        return get_scenario(name).resolve()
-    except Exception as exc:  # another module's regression must not hide behind this test
-        pytest.skip(f"scenario {name} does not load here: {type(exc).__name__}")
-
-
 @pytest.mark.parametrize("name", builtin_scenarios())
 def test_discrete_controller_is_the_assembled_loop_in_the_limit(name):
     """T → 0 with exact measurements the generic controller form is assemble.py's closed loop
     (same A, b, c, d, g; h for S3–S5 — S6 is merged there and needs no value at v = 0); for p
     contacts the loop of assemble_multi (A, B, C, D, G, H)."""
-    r = _load(name)
+    r = get_scenario(name).resolve()
     ce = continuous_equivalent(controller_form(r), r.plant)
     if r.plant.contacts > 1:   # p contacts: the p-contact ClosedLoop of assemble (its A … H)
         loop = scenario_loop(r)
@@ -69,7 +62,7 @@ def test_discretisations_match_expm_to_their_order(arm):
 
 
 def test_velocity_output_of_flexible_servo_is_a_difference():
-    r = _load("thesis-3.2-flexible-servo")
+    r = get_scenario("thesis-3.2-flexible-servo").resolve()
     form = controller_form(r)
     assert list(form.deriv_of) == [-1, 0]          # link velocity = d/dt link position
     tr = simulate_sampled(r, initial_state(r), 0.2)
