@@ -12,8 +12,11 @@ process: interpreter start, imports, numba cache loading and the work.
    with another empty ``NUMBA_CACHE_DIR`` (the first run of an install without the step).
    Goal: under 20 s on the 2-core development machine.
 2. Warm ``workbench simulate thesis-7.5-inexact --json`` with the compiled kernels against the same
-   command on the JIT kernels with a warm numba cache (``WORKBENCH_AOT=0``), run in turn.
-   Goal: under 0.5 s.
+   command on the JIT kernels with a warm numba cache (``WORKBENCH_AOT=0``), run in turn, best of
+   ``SIM_REPEAT`` fresh processes each; the entry says whether the goal is met.  Goal: under
+   0.5 s wall.  With ``$WORKBENCH_BENCH_BEFORE`` naming the ``workbench`` of another install (the
+   same sources, other locked versions: the install before a dependency change), that one runs in
+   the same turns with the same compiled kernels and caches, and a second entry compares the two.
 3. Warm start-up of every single-run command (``plants``, ``scenarios``, ``describe``,
    ``simulate --json``, ``synthesize``, ``verify``, ``synthesize-and-verify``; compiled kernels)
    against ``python -c "import numpy"`` (the interpreter plus the one library every command
@@ -39,6 +42,11 @@ import tempfile
 import time
 
 REPEAT = 3
+SIM_REPEAT = 5
+#: the warm ``simulate --json`` goal [s wall]
+SIM_GOAL_S = 0.5
+#: environment variable naming the ``workbench`` executable of another install to compare with
+BEFORE_ENV = "WORKBENCH_BENCH_BEFORE"
 SCENARIO = "thesis-6.5-rotating-arm"
 
 
@@ -110,26 +118,7 @@ def _entries(tmp: pathlib.Path) -> list[dict]:
                      f"{jit_cpu:.1f} s CPU"),
     }]
 
-    sim = ["simulate", "thesis-7.5-inexact", "--json"]
-    _run(cli + sim, env)
-    _run(cli + sim, jit_env)                   # both warm: the workbench cache and numba's filled
-    best = {"aot": (float("inf"), 0.0), "jit": (float("inf"), 0.0)}
-    outputs = {}
-    for _ in range(REPEAT):                    # in turn, so that a drift of the machine hits both
-        for label, e in (("aot", env), ("jit", jit_env)):
-            wall, cpu, p = _run(cli + sim, e)
-            outputs[label] = p.stdout
-            if wall < best[label][0]:
-                best[label] = (wall, cpu)
-    same = _same_summary(outputs["aot"], outputs["jit"])
-    entries.append({
-        "name": "warm: workbench simulate --json, compiled kernels",
-        "baseline": "the same, JIT kernels (warm numba cache)",
-        "time_s": best["aot"][0], "baseline_time_s": best["jit"][0], "ratio": best["jit"][0] / best["aot"][0],
-        "accuracy": (f"compiled {best['aot'][0]:.2f} s wall / {best['aot'][1]:.2f} s CPU (goal < 0.5 s), JIT "
-                     f"{best['jit'][0]:.2f} s wall / {best['jit'][1]:.2f} s CPU, best of {REPEAT}; "
-                     f"JSON outputs {same}"),
-    })
+    entries += warm_simulate(cli, env, jit_env)
 
     base_wall, base_cpu = _best([sys.executable, "-c", "import numpy"], env)
     pass_wall, _ = _best([sys.executable, "-c", "pass"], env)
@@ -158,6 +147,47 @@ def _entries(tmp: pathlib.Path) -> list[dict]:
     return entries
 
 
+def warm_simulate(cli: list[str], env: dict[str, str], jit_env: dict[str, str]) -> list[dict]:
+    """Section 2: the warm ``simulate --json`` entries (compiled kernels in ``env``, JIT kernels
+    in ``jit_env``; the install of ``$WORKBENCH_BENCH_BEFORE`` too when it is set)."""
+    sim = ["simulate", "thesis-7.5-inexact", "--json"]
+    runs = {"aot": (cli, env), "jit": (cli, jit_env)}
+    before = os.environ.get(BEFORE_ENV)
+    if before:
+        runs["before"] = ([before], env)
+    for cmd, e in runs.values():
+        _run(cmd + sim, e)                     # all warm: the workbench cache and numba's filled
+    best = {label: (float("inf"), 0.0) for label in runs}
+    outputs = {}
+    for _ in range(SIM_REPEAT):                # in turn, so that a drift of the machine hits all
+        for label, (cmd, e) in runs.items():
+            wall, cpu, p = _run(cmd + sim, e)
+            outputs[label] = p.stdout
+            if wall < best[label][0]:
+                best[label] = (wall, cpu)
+    wall, cpu = best["aot"]
+    goal = f"goal < {SIM_GOAL_S} s wall: {'met' if wall < SIM_GOAL_S else 'NOT MET'}"
+    entries = [{
+        "name": "warm: workbench simulate --json, compiled kernels",
+        "baseline": "the same, JIT kernels (warm numba cache)",
+        "time_s": wall, "baseline_time_s": best["jit"][0], "ratio": best["jit"][0] / wall,
+        "accuracy": (f"compiled {wall:.3f} s wall / {cpu:.3f} s CPU ({goal}), JIT "
+                     f"{best['jit'][0]:.3f} s wall / {best['jit'][1]:.3f} s CPU, best of {SIM_REPEAT} "
+                     f"fresh processes each, in turn; JSON outputs {_same_summary(outputs['aot'], outputs['jit'])}"),
+    }]
+    if before:
+        bw, bc = best["before"]
+        entries.append({
+            "name": "warm: workbench simulate --json, this install",
+            "baseline": f"the same, the install of ${BEFORE_ENV}",
+            "time_s": wall, "baseline_time_s": bw, "ratio": bw / wall,
+            "accuracy": (f"this install {wall:.3f} s wall / {cpu:.3f} s CPU, {before} {bw:.3f} s wall / "
+                         f"{bc:.3f} s CPU; both compiled kernels, best of {SIM_REPEAT} in turn; JSON outputs "
+                         f"{_same_summary(outputs['aot'], outputs['before'])}"),
+        })
+    return entries
+
+
 def _same_summary(a: str, b: str) -> str:
     """'identical' when the two JSON outputs agree in everything but their timings."""
     import json
@@ -175,6 +205,23 @@ def _same_summary(a: str, b: str) -> str:
         return "not JSON"
 
 
+def run_warm() -> list[dict]:
+    """Section 2 alone, on the compiled module already built (``$WORKBENCH_AOT_DIR`` or the
+    package's own folder): ``python -m benchmarks.bench_startup --warm``. Fresh workbench caches
+    in a temporary folder; numba's own cache of the install (the JIT entry compiles the simulator
+    once if it is empty)."""
+    tmp = pathlib.Path(tempfile.mkdtemp(prefix="wb-bench-startup-"))
+    try:
+        base_env = {k: v for k, v in os.environ.items()
+                    if k not in ("WORKBENCH_QUICK", "WORKBENCH_CACHE", "WORKBENCH_AOT", "PYTHONDONTWRITEBYTECODE")}
+        base_env["MPLBACKEND"] = "Agg"
+        env = dict(base_env, WORKBENCH_CACHE_DIR=str(tmp / "wb-aot"), WORKBENCH_AOT="1")
+        jit_env = dict(base_env, WORKBENCH_CACHE_DIR=str(tmp / "wb-jit"), WORKBENCH_AOT="0")
+        return warm_simulate(_cli(), env, jit_env)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
 if __name__ == "__main__":
-    for e in run():
+    for e in (run_warm() if "--warm" in sys.argv[1:] else run()):
         print(e)
