@@ -171,7 +171,8 @@ def warm_simulate(cli: list[str], env: dict[str, str], jit_env: dict[str, str]) 
         "name": "warm: workbench simulate --json, compiled kernels",
         "baseline": "the same, JIT kernels (warm numba cache)",
         "time_s": wall, "baseline_time_s": best["jit"][0], "ratio": best["jit"][0] / wall,
-        "accuracy": (f"compiled {wall:.3f} s wall / {cpu:.3f} s CPU ({goal}), JIT "
+        "accuracy": (f"compiled {wall:.3f} s wall / {cpu:.3f} s CPU ({goal}; module "
+                     f"{env.get('WORKBENCH_AOT_DIR') or 'of the package folder'}), JIT "
                      f"{best['jit'][0]:.3f} s wall / {best['jit'][1]:.3f} s CPU, best of {SIM_REPEAT} "
                      f"fresh processes each, in turn; JSON outputs {_same_summary(outputs['aot'], outputs['jit'])}"),
     }]
@@ -207,7 +208,8 @@ def _same_summary(a: str, b: str) -> str:
 
 def run_warm() -> list[dict]:
     """Section 2 alone, on the compiled module already built (``$WORKBENCH_AOT_DIR`` or the
-    package's own folder): ``python -m benchmarks.bench_startup --warm``. Fresh workbench caches
+    package's own folder): ``python -m benchmarks.bench_startup --warm`` (which writes
+    ``benchmarks/RESULTS-warm-simulate.md``). Fresh workbench caches
     in a temporary folder; numba's own cache of the install (the JIT entry compiles the simulator
     once if it is empty)."""
     tmp = pathlib.Path(tempfile.mkdtemp(prefix="wb-bench-startup-"))
@@ -222,6 +224,19 @@ def run_warm() -> list[dict]:
         shutil.rmtree(tmp, ignore_errors=True)
 
 
+#: the page ``--warm`` writes (``make bench`` writes ``RESULTS.md``, with section 2 in it too)
+WARM_RESULTS = pathlib.Path(__file__).with_name("RESULTS-warm-simulate.md")
+
+
 if __name__ == "__main__":
-    for e in (run_warm() if "--warm" in sys.argv[1:] else run()):
+    warm = "--warm" in sys.argv[1:]
+    found = run_warm() if warm else run()
+    for e in found:
         print(e)
+    if warm:
+        from benchmarks.run import results_markdown
+
+        WARM_RESULTS.write_text(results_markdown(found).replace(
+            "Written by `make bench` (`benchmarks/run.py`)",
+            "Written by `python -m benchmarks.bench_startup --warm` (section 2 of `bench_startup.py`)"))
+        print(f"wrote {WARM_RESULTS}")
