@@ -18,11 +18,11 @@ import sys
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 
-#: never imported by ``simulate --json`` of a one-contact built-in scenario: the symbolic layer
-#: (sympy: the built-in scenarios are read from TOML and evaluated numerically), the LMI layer
+#: never imported by a warm ``simulate --json`` of a one-contact built-in scenario: the symbolic
+#: layer (sympy: the set-up comes from the cache, not from parsing the scenario), the LMI layer
 #: (cvxpy, casadi, control), plots and tables (matplotlib, pandas, pyarrow, rich: ``--json``
-#: renders no report), the sweep's scheduler (dask, distributed) and typer's optional
-#: validation layer (pydantic)
+#: renders no report), the sweep's scheduler (dask, distributed) and the option validation
+#: of typer 0.29 (pydantic)
 HEAVY = ("pydantic", "pydantic_core", "sympy", "cvxpy", "casadi", "control", "matplotlib", "pandas",
          "pyarrow", "rich", "dask", "distributed")
 
