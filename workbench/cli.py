@@ -107,6 +107,7 @@ def _one_line(text: str) -> str:
 
 
 app = typer.Typer(cls=_Group, add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
+                  rich_markup_mode=None,  # help texts are plain: "[s]" is a unit, not rich markup
                   help="Design and verify observer-based friction compensation (see README).")
 
 
