@@ -9,11 +9,12 @@ rest of the workbench needs to know about one way of closing the loop around a f
   and the scenario defaults for both;
 * the length of the observer state (``observer``: ``"n"``, 1 or 0) and the names of the
   closed-loop state;
-* its symbolic closed loop ``ż = A z − b F(c z) + d s F̂(g z)`` of one contact
-  (:meth:`Structure.symbolic`), which ``workbench.verify.simulation.assemble`` turns into the
-  numeric ``ClosedLoop``, and the numeric linear part ``(A, B, C, D, G, H)`` of the loop of p ≥ 1
-  contacts (:meth:`Structure.numeric_loop`, S1, S2, S3, S5; the p-contact ``ClosedLoop`` and
-  ``workbench.synthesis.lti.closed_loop_ss`` are built from it);
+* its closed loop ``ż = A z − B F(C z) + s D F̂(G z)``, F̂ⱼ(0) = clip(Hⱼ z), of p ≥ 1 friction
+  contacts (S1, S2, S3, S5; S4 and S6 one contact), built once (``_linear_loop``) and evaluated
+  two ways: symbolically (:meth:`Structure.symbolic`, whose p = 1 case is the 1-contact form
+  ``b, c, d, g, h`` that ``workbench.verify.simulation.assemble`` lambdifies into the numeric
+  ``ClosedLoop``) and numerically (:meth:`Structure.numeric_loop`, from which the p-contact
+  ``ClosedLoop`` and ``workbench.synthesis.lti.closed_loop_ss`` are built);
 * its controller in the generic sampled-data form of ``workbench.verify.simulation.sampled``
   (:meth:`Structure.controller`);
 * flags the analyses branch on (``compensated``, ``merged``, ``full_observer``,
@@ -63,9 +64,11 @@ GAIN_SHAPES: dict[str, Callable[[int, int, int], tuple[int, int]]] = {
 
 
 class SymbolicParts(NamedTuple):
-    """The symbolic closed loop of a structure: sympy matrices ``A`` (nz, nz), ``b``, ``d``
-    (nz, 1), ``c``, ``g``, ``h`` (1, nz), the gain symbols (key → sympy Matrix) and ``merged``
-    (F̂ evaluated at the true contact velocity, S6)."""
+    """The symbolic closed loop of a structure for p contacts: sympy matrices ``A`` (nz, nz),
+    ``b``, ``d`` (nz, p), ``c``, ``g``, ``h`` (p, nz) (the friction columns, the compensation
+    columns, the contact velocities, the estimate rows and the rest rows; one contact: p = 1),
+    the gain symbols (key → sympy Matrix) and ``merged`` (F̂ evaluated at the true contact
+    velocity, S6)."""
 
     A: Any
     b: Any
@@ -84,59 +87,9 @@ def _gsym(name: str, rows: int, cols: int) -> Any:
 
 
 # ------------------------------------------------------------------ symbolic closed loops [SPEC §3]
-def _symbolic_pd_output(A: Any, B: Any, C: Any, E: Any) -> SymbolicParts:
-    """S1: u = Ky·y, no compensation (§3.2)."""
-    import sympy as sp
-
-    n, m = A.shape[0], C.shape[0]
-    Ky = _gsym("Ky", 1, m)
-    return SymbolicParts(A + B * Ky * C, B, E, sp.zeros(n, 1), sp.zeros(1, n), sp.zeros(1, n),
-                         {"Ky": Ky}, False)
-
-
-def _observer_loop(A: Any, B: Any, C: Any, E: Any, gain: str) -> tuple[Any, Any, Any, Any, Any, dict]:
-    """The (x, x̂) loop of a full-order observer with gain ``gain`` and u = N x̂ (+ s F̂)."""
-    import sympy as sp
-
-    n, m = A.shape[0], C.shape[0]
-    N = _gsym("N", 1, n)
-    Lk = _gsym(gain, n, m)
-    Acl = sp.Matrix(sp.BlockMatrix([[A, B * N], [Lk * C, A + B * N - Lk * C]]))
-    b = sp.Matrix(sp.BlockMatrix([[B], [sp.zeros(n, 1)]]))
-    c = sp.Matrix(sp.BlockMatrix([[E, sp.zeros(1, n)]]))
-    return Acl, b, c, N, Lk, {"N": N, gain: Lk}
-
-
-def _symbolic_observer(A: Any, B: Any, C: Any, E: Any) -> SymbolicParts:
-    """S2: observer-based output feedback u = N x̂, no compensation (§3.3)."""
-    import sympy as sp
-
-    n = A.shape[0]
-    Acl, b, c, _, _, gains = _observer_loop(A, B, C, E, "K")
-    return SymbolicParts(Acl, b, c, sp.zeros(2 * n, 1), sp.zeros(1, 2 * n), sp.zeros(1, 2 * n), gains, False)
-
-
-def _symbolic_estimated_velocity(A: Any, B: Any, C: Any, E: Any) -> SymbolicParts:
-    """S3: full-order observer, F̂ at the estimated velocity E x̂ (§4.2.2)."""
-    import sympy as sp
-
-    n = A.shape[0]
-    Acl, b, c, _, _, gains = _observer_loop(A, B, C, E, "L")
-    g = sp.Matrix(sp.BlockMatrix([[sp.zeros(1, n), E]]))
-    return SymbolicParts(Acl, b, c, b, g, sp.zeros(1, 2 * n), gains, False)
-
-
-def _symbolic_spr(A: Any, B: Any, C: Any, E: Any) -> SymbolicParts:
-    """S5: F̂ at w = E x̂ + k(y − C x̂), F̂(0) = clip(N x̂) (§6.3)."""
-    import sympy as sp
-
-    n, m = A.shape[0], C.shape[0]
-    Acl, b, c, N, _, gains = _observer_loop(A, B, C, E, "L")
-    k = _gsym("k", 1, m)
-    gains["k"] = k
-    g = sp.Matrix(sp.BlockMatrix([[k * C, E - k * C]]))
-    h = sp.Matrix(sp.BlockMatrix([[sp.zeros(1, n), N]]))
-    return SymbolicParts(Acl, b, c, b, g, h, gains, False)
+def _one_contact(B: Any, E: Any, Bf: Any, Ef: Any) -> bool:
+    """True when (Bf, Ef) is the plant's own 1-contact port (absent, or equal to (B, E))."""
+    return Bf is None or (Bf.shape == B.shape and Ef.shape == E.shape and Bf == B and Ef == E)
 
 
 def _symbolic_reduced_order(A: Any, B: Any, C: Any, E: Any) -> SymbolicParts:
@@ -216,54 +169,142 @@ class LoopMatrices(NamedTuple):
     H: np.ndarray | None
 
 
+class _NumericAlgebra:
+    """Numeric evaluation of :func:`_linear_loop`: NumPy arrays, the gains read from a mapping."""
+
+    def __init__(self, st: "Structure", gains: Mapping[str, Any]) -> None:
+        self.st, self.values = st, gains
+
+    zeros = staticmethod(lambda r, c: np.zeros((r, c)))
+    block = staticmethod(np.block)
+
+    def gain(self, key: str, shape: tuple[int, int]) -> np.ndarray:
+        if key not in self.values:
+            raise ValueError(f"gains.{key}: missing (structure {self.st.id})")
+        g = np.asarray(self.values[key], float)
+        if g.size != shape[0] * shape[1]:
+            raise ValueError(f"gains.{key}: shape {g.shape}, expected {shape}")
+        return g.reshape(shape)
+
+    @staticmethod
+    def compensation(B: np.ndarray, Bf: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return compensation_columns(B, Bf)[1:]
+
+    rest = staticmethod(rest_gain)
+
+
+class _SymbolicAlgebra:
+    """Symbolic evaluation of :func:`_linear_loop`: sympy matrices, a fresh symbol matrix
+    ``key_i_j`` per gain (collected in :attr:`gains`, in the order the loop asks for them).
+
+    ``one`` marks the 1-contact port (B_f, E_f not given: B_f = B), where the allocation is
+    Γ = 1 and the rest rows are N; otherwise Γ = (BᵀB)⁻¹BᵀB_f and B_f⁺BN with sympy's
+    pseudo-inverse, each entry cancelled (exact, so an entry the numeric :func:`allocation`
+    rounds to zero is zero here, and B_f = B gives Γ = 1 again)."""
+
+    def __init__(self, one: bool) -> None:
+        self.one, self.gains = one, {}
+
+    @staticmethod
+    def zeros(r: int, c: int) -> Any:
+        import sympy as sp
+
+        return sp.zeros(r, c)
+
+    @staticmethod
+    def block(rows: list[list[Any]]) -> Any:
+        import sympy as sp
+
+        return sp.Matrix(sp.BlockMatrix(rows))
+
+    def gain(self, key: str, shape: tuple[int, int]) -> Any:
+        self.gains[key] = _gsym(key, *shape)
+        return self.gains[key]
+
+    def compensation(self, B: Any, Bf: Any) -> tuple[Any, Any]:
+        import sympy as sp
+
+        if self.one:
+            return B, sp.zeros(*B.shape)
+        gam = ((B.T * B).inv() * B.T * Bf).applyfunc(sp.cancel)
+        plant = (B * gam).applyfunc(sp.cancel)
+        return plant, (plant - Bf).applyfunc(sp.cancel)
+
+    def rest(self, B: Any, Bf: Any, N: Any) -> Any:
+        import sympy as sp
+
+        return N if self.one else (Bf.pinv() * B).applyfunc(sp.cancel) * N
+
+
+def _linear_loop(st: "Structure", alg: Any, A: Any, B: Any, C: Any, Bf: Any, Ef: Any) -> tuple[Any, ...]:
+    """The closed loop ż = A z − B_z F(C_z z) + s·D F̂(G z), F̂ⱼ(0) = clip(Hⱼ z) of the
+    :attr:`Structure.multi_contact` structures (S1 [3.3], S2 [3.10]–[3.12], S3 [4.7]–[4.11],
+    S5 [6.10]–[6.13], each with p contacts, SPEC §2, §3), in the matrix algebra ``alg``
+    (:class:`_SymbolicAlgebra` for :meth:`Structure.symbolic`, :class:`_NumericAlgebra` for
+    :meth:`Structure.numeric_loop`): one construction, evaluated either way.
+
+    Plant ẋ = A x − B_f F(E_f x) + B u, y = C x. The observer of S3/S5 carries the compensation
+    through the friction columns, so the observer error keeps the form [6.13] whatever the
+    actuator can reach: x̂' = A x̂ + B u − s·B_f F̂(ŵ) + L(y − C x̂), u = N x̂ + s·Γ F̂(ŵ), with the
+    allocation Γ = B⁺B_f (:func:`allocation`). Then z = [x, x̂] has the compensation columns
+    dⱼ = [BΓⱼ; BΓⱼ − B_f,ⱼ] (for p = 1, B_f = B: d = [B; 0]); ŵ = E_f x̂ (S3) or
+    E_f x̂ + k(y − C x̂) (S5), and hⱼ = [0, (B_f⁺ B N)ⱼ] (:func:`rest_gain`).
+
+    Returns ``(A_z, B_z, C_z, D, G, H)``, the last three None without compensation."""
+    n, m, p = A.shape[0], C.shape[0], Bf.shape[1]
+    if not st.full_observer:  # output feedback u = Ky y
+        Ky = alg.gain("Ky", (1, m))
+        return A + B @ Ky @ C, Bf, Ef, None, None, None
+    N = alg.gain("N", (1, n))
+    Lk = alg.gain(st.observer_gain, (n, m))
+    Acl = alg.block([[A, B @ N], [Lk @ C, A + B @ N - Lk @ C]])
+    Bz = alg.block([[Bf], [alg.zeros(n, p)]])
+    Cz = alg.block([[Ef, alg.zeros(p, n)]])
+    if not st.compensated:
+        return Acl, Bz, Cz, None, None, None
+    plant_cols, observer_cols = alg.compensation(B, Bf)
+    D = alg.block([[plant_cols], [observer_cols]])
+    if st.compensation == "estimated":  # F̂ at the estimated velocity Ef x̂
+        return Acl, Bz, Cz, D, alg.block([[alg.zeros(p, n), Ef]]), alg.zeros(p, 2 * n)
+    k = alg.gain("k", (p, m))  # the SPR structure: F̂ at Ef x̂ + k(y − C x̂)
+    return (Acl, Bz, Cz, D, alg.block([[k @ C, Ef - k @ C]]),
+            alg.block([[alg.zeros(p, n), alg.rest(B, Bf, N)]]))
+
+
+def _no_p_contact_form(st: "Structure") -> ScenarioError:
+    multi = ", ".join(s.id for s in STRUCTURES.values() if s.multi_contact)
+    return ScenarioError(f"structure: {st.id} has no p-contact form (choose from {multi})")
+
+
 def _numeric_loop(st: "Structure", A: np.ndarray, B: np.ndarray, C: np.ndarray, Bf: np.ndarray,
                   Ef: np.ndarray, gains: Mapping[str, Any]) -> LoopMatrices:
-    """:meth:`Structure.numeric_loop` (the p-contact closed loops S1, S2, S3, S5).
-
-    Plant ẋ = A x − B_f F(E_f x) + B u. The observer of S3/S5 carries the compensation through
-    the friction columns, so the observer error keeps the form [6.13] whatever the actuator can
-    reach: x̂' = A x̂ + B u − s·B_f F̂(ŵ) + L(y − C x̂), u = N x̂ + s·Γ F̂(ŵ), with the allocation
-    Γ = B⁺B_f (:func:`allocation`). Then z = [x, x̂] has the compensation columns
-    dⱼ = [BΓⱼ; BΓⱼ − B_f,ⱼ] (for p = 1, B_f = B: d = [B; 0]); ŵ = E_f x̂ (S3) or
-    E_f x̂ + k(y − C x̂) (S5), and hⱼ = [0, (B_f⁺ B N)ⱼ] (:func:`rest_gain`)."""
+    """:meth:`Structure.numeric_loop`: :func:`_linear_loop` evaluated in NumPy."""
     A = np.asarray(A, float)
     B = np.asarray(B, float).reshape(A.shape[0], -1)
     C = np.atleast_2d(np.asarray(C, float))
     Bf = np.asarray(Bf, float).reshape(A.shape[0], -1)
     Ef = np.atleast_2d(np.asarray(Ef, float))
-    n, m, p = A.shape[0], C.shape[0], Bf.shape[1]
     if not st.multi_contact:
-        multi = ", ".join(s.id for s in STRUCTURES.values() if s.multi_contact)
-        raise ScenarioError(f"structure: {st.id} has no p-contact form (choose from {multi})")
+        raise _no_p_contact_form(st)
+    return LoopMatrices(*_linear_loop(st, _NumericAlgebra(st, gains), A, B, C, Bf, Ef))
 
-    def gain(key: str, shape: tuple[int, int]) -> np.ndarray:
-        if key not in gains:
-            raise ValueError(f"gains.{key}: missing (structure {st.id})")
-        g = np.asarray(gains[key], float)
-        if g.size != shape[0] * shape[1]:
-            raise ValueError(f"gains.{key}: shape {g.shape}, expected {shape}")
-        return g.reshape(shape)
 
-    if not st.full_observer:  # output feedback u = Ky y
-        Ky = gain("Ky", (1, m))
-        return LoopMatrices(A + B @ Ky @ C, Bf, Ef, None, None, None)
-    N = gain("N", (1, n))
-    Lk = gain(st.observer_gain, (n, m))
-    Acl = np.block([[A, B @ N], [Lk @ C, A + B @ N - Lk @ C]])
-    Bz = np.vstack([Bf, np.zeros((n, p))])
-    Cz = np.hstack([Ef, np.zeros((p, n))])
-    if not st.compensated:
-        return LoopMatrices(Acl, Bz, Cz, None, None, None)
-    _, plant_cols, observer_cols = compensation_columns(B, Bf)
-    D = np.vstack([plant_cols, observer_cols])
-    if st.compensation == "estimated":  # F̂ at the estimated velocity Ef x̂
-        G = np.hstack([np.zeros((p, n)), Ef])
-        H = np.zeros((p, 2 * n))
-    else:  # the SPR structure: F̂ at Ef x̂ + k(y − C x̂)
-        k = gain("k", (p, m))
-        G = np.hstack([k @ C, Ef - k @ C])
-        H = np.hstack([np.zeros((p, n)), rest_gain(B, Bf, N)])
-    return LoopMatrices(Acl, Bz, Cz, D, G, H)
+def _symbolic_loop(st: "Structure", A: Any, B: Any, C: Any, E: Any, Bf: Any, Ef: Any) -> SymbolicParts:
+    """:meth:`Structure.symbolic`: :func:`_linear_loop` in sympy (absent parts as zeros), or the
+    1-contact builder of S4/S6."""
+    import sympy as sp
+
+    if not st.multi_contact:
+        if not _one_contact(B, E, Bf, Ef):
+            raise _no_p_contact_form(st)
+        return st.symbolic_fn(A, B, C, E)
+    alg = _SymbolicAlgebra(one=Bf is None)
+    Bf, Ef = (B, E) if Bf is None else (Bf, Ef)
+    Acl, Bz, Cz, D, G, H = _linear_loop(st, alg, A, B, C, Bf, Ef)
+    nz, p = Acl.shape[0], Bf.shape[1]
+    if D is None:
+        D, G, H = sp.zeros(nz, p), sp.zeros(p, nz), sp.zeros(p, nz)
+    return SymbolicParts(Acl, Bz, Cz, D, G, H, alg.gains, False)
 
 
 def _controller_pd_output(A, B, C, E, G, Bf=None):
@@ -348,8 +389,12 @@ class Structure:
     designable : bool
         ``workbench synthesize`` designs its gains (the SPR structure).
     multi_contact : bool
-        The closed loop is also assembled for p friction contacts (:meth:`numeric_loop`,
-        ``verify.simulation.assemble.multi_closed_loop``).
+        The closed loop is also assembled for p friction contacts (:meth:`symbolic`,
+        :meth:`numeric_loop`, ``verify.simulation.assemble.multi_closed_loop``).
+    symbolic_fn : callable or None
+        The symbolic 1-contact loop ``(A, B, C, E) -> SymbolicParts`` of a structure without a
+        p-contact form (S4, S6); None for the :attr:`multi_contact` structures, whose loop is the
+        one p-contact construction.
     """
 
     id: str
@@ -357,7 +402,7 @@ class Structure:
     gains: Mapping[str, str]
     scale: str | None
     observer: Any
-    symbolic_fn: Callable[..., SymbolicParts] = field(repr=False, compare=False)
+    symbolic_fn: Callable[..., SymbolicParts] | None = field(repr=False, compare=False)
     controller_fn: Callable[..., Any] = field(repr=False, compare=False)
     default_gains: Mapping[str, str] = field(default_factory=dict)
     default_design: Mapping[str, float] = field(default_factory=dict)
@@ -410,9 +455,26 @@ class Structure:
         return tuple(x)
 
     # ---------------------------------------------------------------- closed loop, controller
-    def symbolic(self, A: Any, B: Any, C: Any, E: Any) -> SymbolicParts:
-        """The symbolic closed loop for plant matrices A, B, C, E (sympy) [SPEC §3]."""
-        return self.symbolic_fn(A, B, C, E)
+    def symbolic(self, A: Any, B: Any, C: Any, E: Any, Bf: Any = None, Ef: Any = None) -> SymbolicParts:
+        """The symbolic closed loop for the plant ẋ = A x − B_f F(E_f x) + B u, y = C x (sympy
+        matrices; ``Bf`` n×p and ``Ef`` p×n, default the 1-contact port B_f = B, E_f = E)
+        [SPEC §2, §3].
+
+        One construction for every p (S1 [3.3], S2 [3.10]–[3.12], S3 [4.7]–[4.11], S5
+        [6.10]–[6.13]): the p = 1 case, with ``Bf``, ``Ef`` absent or equal to ``B``, ``E``, is
+        the 1-contact form; :meth:`numeric_loop` is the same construction evaluated in NumPy.
+        S4 and S6 have one contact only (a ``ScenarioError`` for p > 1).
+
+        Examples
+        --------
+        >>> import sympy as sp
+        >>> A, B = sp.Matrix([[0, 1], [0, -1]]), sp.Matrix([0, 1])
+        >>> Bf, Ef = sp.Matrix([[0, 0], [1, 1]]), sp.Matrix([[0, 1], [0, 1]])
+        >>> parts = get_structure("S3").symbolic(A, B, sp.Matrix([[1, 0]]), Ef[0, :], Bf, Ef)
+        >>> parts.b.shape, parts.g.shape, parts.d[:, 1].T
+        ((4, 2), (2, 4), Matrix([[0, 1, 0, 0]]))
+        """
+        return _symbolic_loop(self, A, B, C, E, Bf, Ef)
 
     def numeric_loop(self, A: Any, B: Any, C: Any, Bf: Any, Ef: Any,
                      gains: Mapping[str, Any]) -> LoopMatrices:
@@ -420,6 +482,9 @@ class Structure:
         the numeric plant ẋ = A x − B_f F(E_f x) + B u, y = C x (``Bf`` n×p, ``Ef`` p×n) and
         numeric ``gains`` (S1 ``Ky``; S2 ``N``, ``K``; S3 ``N``, ``L``; S5 ``N``, ``L``, ``k``
         (p×m)): the :attr:`multi_contact` structures (SPEC §2, §3).
+
+        It is :meth:`symbolic`'s construction evaluated in NumPy (one builder,
+        ``_linear_loop``; the allocation Γ = B⁺B_f by least squares, :func:`allocation`).
 
         Examples
         --------
@@ -466,14 +531,14 @@ def register_aspect(structure: str | Structure, name: str, value: Any) -> Any:
 
 _COMP = {"scale": "comp_scale"}
 S1 = Structure("S1", "PD output feedback, no compensation (§3.2)", {"Ky": "row_m"}, None, 0,
-               _symbolic_pd_output, _controller_pd_output, multi_contact=True)
+               None, _controller_pd_output, multi_contact=True)
 S2 = Structure("S2", "observer-based output feedback, no compensation (§3.3)",
-               {"N": "row_n", "K": "mat_nm"}, None, "n", _symbolic_observer,
+               {"N": "row_n", "K": "mat_nm"}, None, "n", None,
                functools.partial(_controller_observer, gain="K", comp="none"),
                observer_gain="K", multi_contact=True)
 S3 = Structure("S3", "full-order observer + compensation at the estimated velocity (§4.2.2)",
                {"N": "row_n", "L": "mat_nm", "scale": "scalar"}, "scale", "n",
-               _symbolic_estimated_velocity,
+               None,
                functools.partial(_controller_observer, gain="L", comp="estimated"),
                default_gains=_COMP, default_design={"comp_scale": 1.0}, observer_gain="L",
                compensation="estimated", multi_contact=True)
@@ -483,7 +548,7 @@ S4 = Structure("S4", "reduced-order velocity observer + scaled compensation (§5
                default_gains={"r": "r"}, compensation="reduced", one_dof=True)
 S5 = Structure("S5", "the SPR design structure (§6.3)",
                {"N": "row_n", "L": "mat_nm", "k": "mat_pm", "scale": "scalar"}, "scale", "n",
-               _symbolic_spr,
+               None,
                functools.partial(_controller_observer, gain="L", comp="spr"),
                default_gains=_COMP, default_design={"comp_scale": 1.0}, observer_gain="L",
                compensation="spr", designable=True, multi_contact=True)

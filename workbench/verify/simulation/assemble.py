@@ -22,9 +22,11 @@ their Jacobians follow from this form (A − b F'(v) c + d s F̂'(w) g in slip, 
 | S6 | x | u = −Kp x − Kd ẋ + α F̂(ẋ): merged law F − αF̂ convexified [7.9], [7.10] |
 
 For p friction contacts (structures S1, S2, S3, S5) the same loop has p contact columns and p
-compensation rows, ż = A z − B·F(C z) + s·D·F̂(G z) (:func:`multi_closed_loop`,
-:func:`scenario_loop`; the section "p frictional contacts" below); :func:`closed_loop` gives the
-one form or the other from the plant's number of contacts.
+compensation rows, ż = A z − B·F(C z) + s·D·F̂(G z): the structure's one construction, whose
+symbolic evaluation (:func:`symbolic_closed_loop`) has p columns ``b``, ``d`` and p rows ``c``,
+``g``, ``h`` and whose numeric evaluation (``Structure.numeric_loop``) the p-contact loop is built
+from (:func:`multi_closed_loop`, :func:`scenario_loop`; the section "p frictional contacts"
+below); :func:`closed_loop` gives the one form or the other from the plant's number of contacts.
 """
 from __future__ import annotations
 
@@ -76,16 +78,36 @@ def state_names(scenario: Scenario) -> tuple[str, ...]:
 
 
 def symbolic_closed_loop(scenario: Scenario) -> SymbolicLoop:
-    """Derive the closed loop of ``scenario`` symbolically (SPEC §3; table in the module docstring)."""
-    return _symbolic(scenario.structure, scenario.plant.A, scenario.plant.B, scenario.plant.C, scenario.plant.E,
-                     state_names(scenario))
+    """Derive the closed loop of ``scenario`` symbolically (SPEC §2, §3; table in the module
+    docstring): for a plant of p contacts ``b``, ``d`` have p columns and ``c``, ``g``, ``h`` p rows.
+
+    Examples
+    --------
+    >>> from workbench.models.scenario import get_scenario
+    >>> loop = symbolic_closed_loop(get_scenario("two-contact-stage-scenario"))
+    >>> loop.b.shape, loop.g.shape
+    ((8, 2), (2, 8))
+    """
+    pl = scenario.plant
+    return _symbolic(scenario.structure, pl.A, pl.B, pl.C, pl.E, state_names(scenario), *_friction_port(pl))
+
+
+def _friction_port(plant: Any) -> tuple[sp.ImmutableMatrix | None, sp.ImmutableMatrix | None]:
+    """The plant's friction columns and contact rows (B_f, E_f), or (None, None) for the
+    1-contact port B_f = B, E_f = E (the loop's default)."""
+    Bf, Ef = getattr(plant, "Bf", None), getattr(plant, "Ef", None)
+    if Bf is None or (Bf.shape == plant.B.shape and Bf == plant.B and Ef.shape == plant.E.shape and Ef == plant.E):
+        return None, None
+    return Bf, Ef
 
 
 @lru_cache(maxsize=64)
 def _symbolic(structure: str, A: sp.ImmutableMatrix, B: sp.ImmutableMatrix, C: sp.ImmutableMatrix,
-              E: sp.ImmutableMatrix, names: tuple[str, ...]) -> SymbolicLoop:
+              E: sp.ImmutableMatrix, names: tuple[str, ...], Bf: sp.ImmutableMatrix | None = None,
+              Ef: sp.ImmutableMatrix | None = None) -> SymbolicLoop:
     A, B, C, E = (sp.Matrix(M) for M in (A, B, C, E))
-    Acl, b, c, d, g, h, gains, merged = get_structure(structure).symbolic(A, B, C, E)
+    Bf, Ef = (None, None) if Bf is None else (sp.Matrix(Bf), sp.Matrix(Ef))
+    Acl, b, c, d, g, h, gains, merged = get_structure(structure).symbolic(A, B, C, E, Bf, Ef)
     im = sp.ImmutableMatrix
     return SymbolicLoop(structure=structure, A=im(Acl), b=im(b), c=im(c), d=im(d), g=im(g), h=im(h),
                         gain_symbols=gains, merged=merged, state_names=names)
@@ -93,8 +115,9 @@ def _symbolic(structure: str, A: sp.ImmutableMatrix, B: sp.ImmutableMatrix, C: s
 
 @lru_cache(maxsize=64)
 def _lambdified(structure: str, A: sp.ImmutableMatrix, B: sp.ImmutableMatrix, C: sp.ImmutableMatrix,
-                E: sp.ImmutableMatrix, names: tuple[str, ...], params: tuple[str, ...]) -> tuple[Callable, list[sp.Symbol]]:
-    loop = _symbolic(structure, A, B, C, E, names)
+                E: sp.ImmutableMatrix, names: tuple[str, ...], params: tuple[str, ...],
+                *port: sp.ImmutableMatrix | None) -> tuple[Callable, list[sp.Symbol]]:
+    loop = _symbolic(structure, A, B, C, E, names, *port)
     gain_syms = [s for M in loop.gain_symbols.values() for s in M]
     plant_syms = [sp.Symbol(p, real=True) for p in params]
     args = plant_syms + gain_syms
@@ -122,7 +145,7 @@ def closed_loop(resolved: ResolvedScenario) -> Any:
     plant = sc.plant
     params = tuple(plant.params)
     fn, gain_shapes, merged = _numeric_form(sc.structure, plant.A, plant.B, plant.C, plant.E, state_names(sc),
-                                            params)
+                                            params, *_friction_port(plant))
     values: list[float] = [resolved.plant.params[p] for p in params]
     for key, shape in gain_shapes:
         value = np.atleast_2d(np.asarray(resolved.gains[key], dtype=float))
@@ -140,22 +163,25 @@ def closed_loop(resolved: ResolvedScenario) -> Any:
 
 @lru_cache(maxsize=64)
 def _numeric_form(structure: str, A: sp.ImmutableMatrix, B: sp.ImmutableMatrix, C: sp.ImmutableMatrix,
-                  E: sp.ImmutableMatrix, names: tuple[str, ...],
-                  params: tuple[str, ...]) -> tuple[Callable, tuple[tuple[str, tuple[int, int]], ...], bool]:
+                  E: sp.ImmutableMatrix, names: tuple[str, ...], params: tuple[str, ...],
+                  *port: sp.ImmutableMatrix | None) -> tuple[Callable, tuple[tuple[str, tuple[int, int]], ...], bool]:
     """``(fn, gain_shapes, merged)``: the lambdified closed-loop matrices ``fn(*plant values, *gain
     entries)``, the gains in argument order with their shapes, and whether the loop is merged.
 
     The source code lambdify generates is kept in the content-keyed cache (workbench.cache; key:
-    the structure and the plant's symbolic matrices, state and parameter names), so a warm
+    the structure and the plant's symbolic matrices, state and parameter names; ``port``: the
+    friction columns and contact rows when they are not the 1-contact port B, E), so a warm
     process compiles that same code instead of deriving the loop and lambdifying it again; the
     function is the same code, so its numbers are the same bit for bit."""
     parts = {"structure": structure, "plant": [sp.srepr(M) for M in (A, B, C, E)], "names": list(names),
              "params": list(params)}
-    entry = cached("closed-loop", parts, lambda: _lambdified_source(structure, A, B, C, E, names, params)) \
+    if any(M is not None for M in port):
+        parts["port"] = [sp.srepr(M) for M in port]
+    entry = cached("closed-loop", parts, lambda: _lambdified_source(structure, A, B, C, E, names, params, *port)) \
         if cache_enabled() else None
     if entry is None:     # no cache, or code that needs more than numpy: lambdify's own function
-        fn, _ = _lambdified(structure, A, B, C, E, names, params)
-        loop = _symbolic(structure, A, B, C, E, names)
+        fn, _ = _lambdified(structure, A, B, C, E, names, params, *port)
+        loop = _symbolic(structure, A, B, C, E, names, *port)
         return fn, tuple((k, tuple(M.shape)) for k, M in loop.gain_symbols.items()), loop.merged
     source, gain_shapes, merged = entry
     return _compile_numpy_function(source), tuple((k, tuple(sh)) for k, sh in gain_shapes), merged
@@ -170,13 +196,14 @@ def _compile_numpy_function(source: str) -> Callable:
 
 
 def _lambdified_source(structure: str, A: sp.ImmutableMatrix, B: sp.ImmutableMatrix, C: sp.ImmutableMatrix,
-                       E: sp.ImmutableMatrix, names: tuple[str, ...], params: tuple[str, ...]) -> tuple[Any, ...] | None:
+                       E: sp.ImmutableMatrix, names: tuple[str, ...], params: tuple[str, ...],
+                       *port: sp.ImmutableMatrix | None) -> tuple[Any, ...] | None:
     """(lambdify's source of the loop matrices, [(gain, shape)], merged) for the cache; None when
     that code needs more than numpy's namespace and the builtins."""
     import builtins
     import inspect
 
-    fn, _ = _lambdified(structure, A, B, C, E, names, params)
+    fn, _ = _lambdified(structure, A, B, C, E, names, params, *port)
     source = inspect.getsource(fn)
     code = compile(source, "<workbench closed loop>", "exec")
     known = set(vars(np)) | set(vars(builtins))
@@ -184,7 +211,7 @@ def _lambdified_source(structure: str, A: sp.ImmutableMatrix, B: sp.ImmutableMat
     if fn.__name__ != "_lambdifygenerated" or set(code.co_names) != {fn.__name__} or len(bodies) != 1 \
             or any(inspect.iscode(c) for c in bodies[0].co_consts) or not set(bodies[0].co_names) <= known:
         return None
-    loop = _symbolic(structure, A, B, C, E, names)
+    loop = _symbolic(structure, A, B, C, E, names, *port)
     return source, [[k, list(M.shape)] for k, M in loop.gain_symbols.items()], bool(loop.merged)
 
 
@@ -230,9 +257,10 @@ def loop_factory(scenario: Scenario, name: str, base: Mapping[str, float] | None
 #
 # Plant ẋ = A x − B_f F(E_f x) + B u, y = C x (B: n×1 input, B_f: n×p, E_f: p×n). The linear
 # part of the loop (the observer carrying the compensation through the friction columns, the
-# allocation Γ = B⁺B_f, the rest rows h = B_f⁺BN) is the structure's own
-# (:meth:`workbench.models.structures.Structure.numeric_loop`, also used by
-# ``workbench.synthesis.lti.closed_loop_ss``); here the friction laws are attached. S4 and S6 are
+# allocation Γ = B⁺B_f, the rest rows h = B_f⁺BN) is the structure's own construction evaluated
+# in NumPy (:meth:`workbench.models.structures.Structure.numeric_loop`, the numeric value of
+# :func:`symbolic_closed_loop`; also used by ``workbench.synthesis.lti.closed_loop_ss``); here
+# the friction laws are attached. S4 and S6 are
 # 1-DOF structures (one contact by construction) and have no p-contact form.
 
 MULTI_STRUCTURES = tuple(s.id for s in STRUCTURES.values() if s.multi_contact)
