@@ -11,7 +11,10 @@ comp_scale bisected 5 times, so b − a = 0.3/2⁵ ≈ 0.0094.
   limit-cycle search, so the bracket holds the onset of cycling of the closed loop itself.
 * Full tier (one p-contact bifurcation diagram: many CPU-minutes): the cycle branch that
   ``bifurcate`` continues down from comp_scale = 1.1 ends where it shrinks onto the equilibrium
-  set, and that end (and its extrapolated collapse) lies in the chart's bracket.
+  set, and that end (and its extrapolated collapse) lies in the chart's bracket. Carriage 2
+  sticks through the whole cycle, so its cycles form a family shifted along its stuck position
+  (multipliers 1 besides the trivial one); the search seeds several members and every branch
+  is checked.
 """
 from __future__ import annotations
 
