@@ -12,7 +12,7 @@ given by ``Bf`` (n×p), ``Ef`` (p×n) and one friction spec per contact.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Any
@@ -443,7 +443,61 @@ class FrictionalPlant:
 
     def numeric(self, **overrides: float) -> NumericPlant:
         """NumPy matrices and the friction law at the (overridden) parameter values."""
-        values = self.values(**overrides)
+        return self._numeric_at(self.values(**overrides), None)
+
+    def numeric_each(self, overrides: Iterable[Mapping[str, float]]) -> Iterator[NumericPlant]:
+        """:meth:`numeric` at each of ``overrides`` in turn (e.g. the corners of a parameter box),
+        with the same numbers to the bit and the same errors, at the same item: the matrices are
+        evaluated (and checked) once per distinct value of the parameters they contain, and each
+        friction law is built once per distinct value of its own parameters. A generator, so the
+        caller may stop between two plants.
+
+        Examples
+        --------
+        >>> from workbench.models.library import get_plant
+        >>> arm = get_plant("rotating-arm-6.1")
+        >>> a, b = arm.numeric_each([{"J": 0.02}, {"J": 0.02, "Fs_p": 0.6}])
+        >>> bool((a.A == arm.numeric(J=0.02).A).all()) and a.A is not b.A
+        True
+        """
+        memo: tuple[dict[bytes, Any], dict[tuple[int, bytes], Any]] = ({}, {})
+        for o in overrides:
+            yield self._numeric_at(self.values(**dict(o)), memo)
+
+    def _numeric_at(self, values: Mapping[str, float],
+                    memo: tuple[dict[bytes, Any], dict[tuple[int, bytes], Any]] | None) -> NumericPlant:
+        """:meth:`numeric` at validated ``values``; ``memo``: the matrices and laws of earlier
+        calls of one :meth:`numeric_each` (keyed by the bits of the parameters they read)."""
+        if memo is None:
+            mats = self._checked_matrices(values)
+        else:
+            key = np.array([values[k] for k in self._matrix_parameters()], dtype=float).tobytes()
+            known = memo[0].get(key)
+            if known is None:
+                known = memo[0][key] = self._checked_matrices(values)
+            mats = [M.copy() for M in known]
+        A, B, C, E = mats[:4]
+        specs = self.frictions if self.Bf is not None else (self.friction,)
+        if memo is None:
+            laws = tuple(spec.build(values) for spec in specs)
+        else:
+            built = []
+            for i, spec in enumerate(specs):
+                lkey = (i, np.array([values[k] for k in sorted(spec.parameter_names())], dtype=float).tobytes())
+                law = memo[1].get(lkey)
+                if law is None:
+                    law = memo[1][lkey] = spec.build(values)
+                built.append(law)
+            laws = tuple(built)
+        Bf, Ef = (mats[4], mats[5]) if self.Bf is not None else (B.copy(), E.copy())
+        return NumericPlant(
+            name=self.name, A=A, B=B, C=C, E=E, friction=laws[0], params=MappingProxyType(dict(values)),
+            Bf=Bf, Ef=Ef, frictions=laws, state_names=self.state_names, output_names=self.output_names,
+        )
+
+    def _checked_matrices(self, values: Mapping[str, float]) -> list[np.ndarray]:
+        """The matrices at ``values``, refused when an entry is not finite or a contact's friction
+        does not oppose its velocity."""
         with np.errstate(all="ignore"):
             try:
                 mats = [np.array(M, dtype=float) for M in self._matrix_function()(*[values[k] for k in self.params])]
@@ -452,18 +506,20 @@ class FrictionalPlant:
         for M in mats:
             if not np.all(np.isfinite(M)):
                 raise PlantError(f"{self.name}: matrix has non-finite entries at these parameter values")
-        A, B, C, E = mats[:4]
         if self.Bf is not None:
-            Bf, Ef = mats[4], mats[5]
-            laws = tuple(spec.build(values) for spec in self.frictions)
+            self._check_friction_opposes(mats[4], mats[5], values)
         else:
-            Bf, Ef = B.copy(), E.copy()
-            laws = (self.friction.build(values),)
-        self._check_friction_opposes(Bf, Ef, values)
-        return NumericPlant(
-            name=self.name, A=A, B=B, C=C, E=E, friction=laws[0], params=MappingProxyType(values),
-            Bf=Bf, Ef=Ef, frictions=laws, state_names=self.state_names, output_names=self.output_names,
-        )
+            self._check_friction_opposes(mats[1], mats[3], values)
+        return mats
+
+    def _matrix_parameters(self) -> tuple[str, ...]:
+        """The parameters the matrices contain (in the order of ``params``; built once)."""
+        names = self.__dict__.get("_matrix_names")
+        if names is None:
+            free = {str(x) for M in self.matrices() for x in M.free_symbols}
+            names = tuple(k for k in self.params if k in free)
+            object.__setattr__(self, "_matrix_names", names)
+        return names
 
     def _check_friction_opposes(self, Bf: np.ndarray, Ef: np.ndarray, values: Mapping[str, float]) -> None:
         """Each contact's friction force must oppose its velocity: e_i·b_i > 0 (SPEC §2; a

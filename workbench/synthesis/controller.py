@@ -30,7 +30,7 @@ import numpy as np
 
 from .certificate import balance_scaling as _balance
 from .errors import Check, SynthesisError
-from .time_limit import after_solve, solver_options
+from .time_limit import after_solve, check_time, solver_options
 
 __all__ = ["ControllerDesign", "place_controller", "lqr_controller", "lmi_controller",
            "check_controller", "design_controller", "CONTROLLER_METHODS"]
@@ -122,8 +122,14 @@ def check_controller(A: Any, B: Any, N: Any, *, decay: float | None = None,
     checks: list[Check] = []
     rates, damps = [], []
     poles_nom = None
-    for label, Av, Bv in plants:
-        p = np.linalg.eigvals(Av + Bv @ N)
+    seen: dict[bytes, np.ndarray] = {}     # the poles of a closed loop met before (equal A + BN)
+    for i, (label, Av, Bv) in enumerate(plants):
+        check_time("checking the controller at the robust box's vertices", i, len(plants))
+        Acl = Av + Bv @ N
+        key = Acl.tobytes()
+        p = seen.get(key)
+        if p is None:
+            p = seen[key] = np.linalg.eigvals(Acl)
         if poles_nom is None:
             poles_nom = p
         rho = float(np.max(np.abs(p))) or 1.0
@@ -195,6 +201,18 @@ def lqr_controller(A: Any, B: Any, Q: Any = None, R: Any = None) -> ControllerDe
                             options={"Q": Qm.tolist(), "R": Rm.tolist()})
 
 
+def _distinct(plants: list[tuple[np.ndarray, np.ndarray]]) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The plants ``(A, B)`` without those equal (to the bit) to one before them, in order."""
+    seen: set[bytes] = set()
+    out = []
+    for Av, Bv in plants:
+        key = Av.tobytes() + b"|" + Bv.tobytes() + repr((Av.shape, Bv.shape)).encode()
+        if key not in seen:
+            seen.add(key)
+            out.append((Av, Bv))
+    return out
+
+
 def lmi_controller(A: Any, B: Any, *, decay: float = 0.0, min_damping: float | None = None,
                    N_bound: float | None = None, vertices: Sequence[tuple[Any, Any]] | None = None,
                    solver: str = "CLARABEL") -> ControllerDesign:
@@ -212,13 +230,16 @@ def lmi_controller(A: Any, B: Any, *, decay: float = 0.0, min_damping: float | N
     N_bound : float, optional
         Sufficient bound ‖N‖₂ ≤ N_bound (via ‖W‖₂ ≤ N_bound with X ⪰ I).
     vertices : sequence of (A_v, B_v), optional
-        Impose the LMIs at these plants too (common X, W).
+        Impose the LMIs at these plants too (common X, W). A plant equal to one before it (the
+        corners of a robust box that differ only in friction parameters have the same A, B) adds
+        the same constraint again and is left out of the program; the design is still checked
+        at every vertex (:func:`check_controller`).
     """
     import cvxpy as cp
 
     A, B = _mats(A, B)
     n, q = A.shape[0], B.shape[1]
-    verts = [(A, B)] + [_mats(a, b) for a, b in (vertices or [])]
+    verts = _distinct([(A, B)] + [_mats(a, b) for a, b in (vertices or [])])
     if decay < 0 or not math.isfinite(decay):
         raise SynthesisError("decay: must be ≥ 0", kind="input")
     if min_damping is not None and not (0.0 < min_damping < 1.0):
@@ -241,7 +262,8 @@ def lmi_controller(A: Any, B: Any, *, decay: float = 0.0, min_damping: float | N
         kap = cp.Parameter(nonneg=True) if N_bound is not None else None
         pars = []
         cons = [X >> np.eye(n)]
-        for _ in verts:
+        for i in range(len(verts)):
+            check_time("building the controller LMI at the robust box's vertices", i, len(verts))
             Ap, Bp = cp.Parameter((n, n)), cp.Parameter((n, q))
             S = Ap @ X + X @ Ap.T + Bp @ W + W.T @ Bp.T
             cons.append(0.5 * (S + S.T) + 2 * mu_p * X << 0)

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import itertools
 import time
-from typing import Any, Mapping, Sequence
+from typing import Any, Iterator, Mapping, Sequence
 
 import numpy as np
 
@@ -34,6 +34,7 @@ from .gainset import GainSet
 from .plant_data import plant_arrays
 from .kyp import ObserverDesign, certify_observer, synthesize_observer
 from .reduced import design_reduced_order
+from .time_limit import check_time
 
 __all__ = ["synthesize", "synthesize_reduced_order", "certify_plant_gains", "box_vertices", "plant_arrays",
            "MAX_ROBUST_PARAMS", "DEFAULT_OBJECTIVE", "default_decay_rate"]
@@ -53,6 +54,27 @@ def _numeric(plant: Any, overrides: Mapping[str, float] | None, label: str = "no
     if overrides:
         raise SynthesisError("params/robust mode need a plant with a numeric(**overrides) method", kind="input")
     return plant
+
+
+def _numeric_each(plant: Any, overrides: Sequence[Mapping[str, float]], labels: Sequence[str],
+                  doing: str) -> Iterator[Any]:
+    """:func:`_numeric` at each of ``overrides`` (labelled ``labels``) in turn, through the
+    plant's ``numeric_each`` where it has one (the matrices and laws built once per distinct
+    value of their parameters); the time limit is checked before each plant (``doing``: what for)."""
+    each = getattr(plant, "numeric_each", None)
+    it = iter(each(overrides)) if callable(each) else None
+    for i, (o, label) in enumerate(zip(overrides, labels)):
+        check_time(doing, i, len(overrides))
+        if it is None:
+            yield _numeric(plant, o, label)
+            continue
+        try:
+            num = next(it)
+        except SynthesisError:
+            raise
+        except (TypeError, KeyError, ValueError) as exc:
+            raise SynthesisError(f"plant.numeric failed at {label}: {exc}", kind="input") from None
+        yield num
 
 
 def static_excess_pairs(plant: Any) -> list[tuple[str, str]]:
@@ -187,15 +209,18 @@ def synthesize(plant: Any, *, objective: str = DEFAULT_OBJECTIVE, decay: float |
         vparams = box_vertices(base, float(robust_pct), robust_params, pairs)
         names_used = list(vparams[0].keys())
         vertices = []
-        for i, vp in enumerate(vparams):
-            label = "vertex " + ", ".join(f"{k}={v:.4g}" for k, v in vp.items())
-            vn = plant_arrays(_numeric(plant, {**dict(params or {}), **vp}, label), label)
+        labels = ["vertex " + ", ".join(f"{k}={v:.4g}" for k, v in vp.items()) for vp in vparams]
+        built = _numeric_each(plant, [{**dict(params or {}), **vp} for vp in vparams], labels,
+                              "building the robust box's vertices")
+        for label, vnum in zip(labels, built):
+            vn = plant_arrays(vnum, label)
             vertices.append({"A": vn["A"], "B": vn["Bf"], "lam": vn["lam"], "C": vn["C"], "E": vn["Ef"],
                              "label": label})
             vert_AB.append((vn["A"], vn["B"]))
         rng = np.random.default_rng(seed)
         f = float(robust_pct) / 100.0
-        for _ in range(max(0, int(n_samples))):
+        for i in range(max(0, int(n_samples))):
+            check_time("building the robust box's interior samples", i, int(n_samples))
             sp_ = perturbed(base, names_used, [f * rng.uniform(-1.0, 1.0) for _ in names_used],
                             [(fs, fc) for fs, fc in pairs if fs in base and fc in base])
             label = "sample " + ", ".join(f"{k}={v:.4g}" for k, v in sp_.items())
@@ -257,7 +282,8 @@ def _check_samples(des: ObserverDesign, samples: list[dict[str, Any]], C: np.nda
                    n_freq: int, Bnom: np.ndarray) -> dict[str, Any]:
     """P-free certificate (and the claimed decay via the shifted SPR test) at interior samples."""
     worst = np.inf
-    for s in samples:
+    for i, s in enumerate(samples):
+        check_time("checking the certificate at the robust box's interior samples", i, len(samples))
         Dv = des.D.copy()
         if des.D.size > 1:
             Dv = des.D * np.sum(Bnom * s["Bf"], axis=0) / np.sum(Bnom ** 2, axis=0)

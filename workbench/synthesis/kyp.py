@@ -77,7 +77,7 @@ from .certificate import balance_scaling as _balance
 from .certificate import (DECAY_BACKOFF, TOLERANCES, Certificate, pbh_observability_margin,
                           polish_P, verify_certificate)
 from .errors import Check, SynthesisError
-from .time_limit import after_solve, solver_options
+from .time_limit import after_solve, check_time, solver_options
 
 __all__ = [
     "ObserverDesign",
@@ -233,12 +233,21 @@ class _Vertex:
     label: str
 
 
+def _close(a: np.ndarray, b: np.ndarray) -> bool:
+    """``np.allclose(a, b, rtol=1e-12, atol=0)``, answered at once when the two are equal (the
+    measurement and contact rows of a robust box's vertices mostly are)."""
+    if a.shape == b.shape and bool((a == b).all()):
+        return True
+    return bool(np.allclose(a, b, rtol=1e-12, atol=0))
+
+
 def _prepare_vertices(d: _Data, vertices: Sequence[Any] | None) -> list[_Vertex]:
     out: list[_Vertex] = [_Vertex(d.A, d.Bf, np.ones(d.p), d.lam_d, "nominal")]
     if not vertices:
         return out
     nb2 = np.sum(d.Bf ** 2, axis=0)
     for i, v in enumerate(vertices):
+        check_time("preparing the robust box's vertices", i, len(vertices))
         if isinstance(v, Mapping):
             Av, Bv, lv = v["A"], v["B"], v["lam"]
             label = str(v.get("label", f"vertex {i}"))
@@ -250,7 +259,7 @@ def _prepare_vertices(d: _Data, vertices: Sequence[Any] | None) -> list[_Vertex]
         dv = _prepare(Av, Bv, d.C if Cv is None else Cv, d.Ef if Ev is None else Ev, lv)
         if dv.A.shape != d.A.shape or dv.Bf.shape != d.Bf.shape:
             raise SynthesisError(f"robust mode: {label} has different dimensions", kind="input")
-        if not (np.allclose(dv.C, d.C, rtol=1e-12, atol=0) and np.allclose(dv.Ef, d.Ef, rtol=1e-12, atol=0)):
+        if not (_close(dv.C, d.C) and _close(dv.Ef, d.Ef)):
             raise SynthesisError(f"robust mode: C or E changes at {label}; a common observer "
                                  "needs fixed measurement and contact-velocity rows", kind="input")
         s = np.sum(d.Bf * dv.Bf, axis=0) / nb2
@@ -1301,7 +1310,8 @@ def synthesize_observer(A: Any, B: Any, C: Any, E: Any, lam: Any, *, objective: 
     d = _prepare(A, B, C, E, lam)
     verts = _prepare_vertices(d, vertices)
     if precheck:
-        for v in verts:
+        for i, v in enumerate(verts):
+            check_time("checking the robust box's vertices", i, len(verts))
             _precheck(_Data(v.A, v.Bf, d.C, d.Ef, v.lam_d, v.lam_d), v.label)
     wref = _omega_ref(d)
     eps0 = DECAY_MARGIN_REL * wref
@@ -1428,7 +1438,8 @@ def _verify(d: _Data, verts: list[_Vertex], sol: _Sol, run: _Runner, objective: 
     except np.linalg.LinAlgError:
         raise SynthesisError("certificate: P returned by the solver is singular", kind="certificate") from None
     certs: list[Certificate] = []
-    for v in verts:
+    for i, v in enumerate(verts):
+        check_time("checking the certificate at the robust box's vertices", i, len(verts))
         c = verify_certificate(v.A, v.Bf, d.C, d.Ef, v.lam_d, L, sol.K, Pp, sol.d * v.s,
                                requested_decay=eps_req, n_freq=n_freq, label=v.label,
                                raw_residual=raw_res)

@@ -5,7 +5,9 @@ the synthesis inside :func:`solver_time_limit` with the seconds it may take; eve
 synthesis then passes the seconds left to the solver (Clarabel's ``time_limit``, SCS's
 ``time_limit_secs``, through cvxpy's solver options) and ends with :func:`after_solve`, which
 raises :class:`workbench.errors.SolverTimeLimit` when the solver stopped at the limit or the
-time is up. Without an enclosing :func:`solver_time_limit` nothing changes: no option is passed
+time is up. The work between the solves that grows with the problem (the plant builds and
+checks at the 2^q vertices of a robust box) calls :func:`check_time` at every step, so that it
+stops at the limit too. Without an enclosing :func:`solver_time_limit` nothing changes: no option is passed
 and the results are those of an unlimited solve.
 
 The deadline is a ``contextvars.ContextVar`` (private to a thread or task), like the budget of
@@ -25,7 +27,7 @@ from typing import Any
 
 from workbench.errors import SolverTimeLimit
 
-__all__ = ["solver_time_limit", "solver_options", "after_solve", "time_left"]
+__all__ = ["solver_time_limit", "solver_options", "after_solve", "time_left", "check_time"]
 
 #: the deadline on ``time.perf_counter`` of the synthesis's solves, None: no limit
 _DEADLINE: contextvars.ContextVar[float | None] = contextvars.ContextVar("workbench_solver_deadline", default=None)
@@ -97,3 +99,24 @@ def after_solve(status: str | None) -> None:
     if str(status) == "user_limit" or time_left() <= 0.0:
         raise SolverTimeLimit(f"the synthesis's time limit was used up during an LMI solve (solver status "
                               f"{status})")
+
+
+def check_time(doing: str, done: int | None = None, of: int | None = None) -> None:
+    """Between two steps of the synthesis that are not solves (a vertex's plant build or check):
+    raise :class:`SolverTimeLimit` when a limit is set and used up (``doing``: what was under way,
+    ``done`` of ``of`` steps finished, for the message). Without a limit: nothing (one
+    context-variable read).
+
+    Examples
+    --------
+    >>> check_time("building the robust box's vertices", 3, 8)
+    >>> with solver_time_limit(0.0):
+    ...     check_time("building the robust box's vertices", 3, 8)
+    Traceback (most recent call last):
+    ...
+    workbench.errors.SolverTimeLimit: the synthesis's time limit was used up while building the robust box's vertices (3 of 8 done)
+    """
+    d = _DEADLINE.get()
+    if d is not None and time.perf_counter() >= d:
+        count = f" ({done} of {of} done)" if done is not None and of is not None else ""
+        raise SolverTimeLimit(f"the synthesis's time limit was used up while {doing}{count}")
