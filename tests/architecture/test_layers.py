@@ -9,7 +9,7 @@ functions (a lazy import is still a dependency, only a later one). The picture:
     synthesis        verify                        (3, side by side: neither imports the other;
                      orbits → equilibria → simulation → budget inside verify)
     models                                         (2)
-    errors, io, style, _lazy, cache                (1, foundation)
+    errors, io, style, _lazy, cache, deadline      (1, foundation)
 """
 from __future__ import annotations
 
@@ -22,7 +22,7 @@ ROOT = pathlib.Path(workbench.__file__).parent
 
 #: Layer of each top-level unit (a package counts as one unit); higher may import lower.
 LAYERS = {
-    "errors": 1, "io": 1, "style": 1, "_lazy": 1, "cache": 1,
+    "errors": 1, "io": 1, "style": 1, "_lazy": 1, "cache": 1, "deadline": 1,
     "models": 2,
     "synthesis": 3, "verify": 3,
     "report": 4, "pipeline": 4, "plots": 4, "firmware": 4, "rate": 4, "identify": 4, "pareto": 4,

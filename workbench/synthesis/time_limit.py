@@ -1,36 +1,31 @@
-"""A time limit for the synthesis's convex solves (the LMI/KYP programs of S5).
+"""A time limit for the synthesis (the LMI/KYP programs of S5 and the work around them).
 
-The caller that owns a wall-time budget (:func:`workbench.pipeline.synthesize_and_verify`) runs
-the synthesis inside :func:`solver_time_limit` with the seconds it may take; every solve of the
-synthesis then passes the seconds left to the solver (Clarabel's ``time_limit``, SCS's
-``time_limit_secs``, through cvxpy's solver options) and ends with :func:`after_solve`, which
-raises :class:`workbench.errors.SolverTimeLimit` when the solver stopped at the limit or the
+Inside :func:`solver_time_limit` every solve of the synthesis passes the seconds left to the solver (Clarabel's ``time_limit``,
+SCS's ``time_limit_secs``, through cvxpy's solver options) and ends with :func:`after_solve`,
+which raises :class:`workbench.errors.SolverTimeLimit` when the solver stopped at the limit or the
 time is up. The work between the solves that grows with the problem (the plant builds and
 checks at the 2^q vertices of a robust box) calls :func:`check_time` at every step, so that it
-stops at the limit too. Without an enclosing :func:`solver_time_limit` nothing changes: no option is passed
-and the results are those of an unlimited solve.
+stops at the limit too. Without a deadline nothing changes: no option is passed and the results
+are those of an unlimited solve.
 
-The deadline is a ``contextvars.ContextVar`` (private to a thread or task), like the budget of
-:mod:`workbench.verify.budget`; the synthesis does not import the verification layer, so the
-budget hands its remaining seconds over here.
-
-Hand-written: a deadline context is a few lines.
+The limit is the run's deadline (:mod:`workbench.deadline`), the one the wall-time budget of
+:mod:`workbench.verify.budget` sets as well, marked as binding the synthesis: the main job
+(:func:`workbench.pipeline.synthesize_and_verify`) runs its synthesis inside
+``solver_time_limit(remaining budget)``, while the certificate checks of a verification under a
+budget alone run to their end. The synthesis does not import the verification layer; both use
+the deadline of the layer below.
 """
 from __future__ import annotations
 
 import contextlib
-import contextvars
 import math
-import time
 from collections.abc import Iterator
 from typing import Any
 
+from workbench import deadline as _deadline
 from workbench.errors import SolverTimeLimit
 
 __all__ = ["solver_time_limit", "solver_options", "after_solve", "time_left", "check_time"]
-
-#: the deadline on ``time.perf_counter`` of the synthesis's solves, None: no limit
-_DEADLINE: contextvars.ContextVar[float | None] = contextvars.ContextVar("workbench_solver_deadline", default=None)
 
 #: seconds below which a solve is not started (the solver could not finish any program)
 _MIN_SOLVE_S = 1e-3
@@ -52,19 +47,19 @@ def solver_time_limit(seconds: float | None) -> Iterator[None]:
     if seconds is None or not math.isfinite(float(seconds)):
         yield
         return
-    deadline = time.perf_counter() + max(0.0, float(seconds))
-    outer = _DEADLINE.get()
-    token = _DEADLINE.set(deadline if outer is None else min(outer, deadline))
-    try:
+    with _deadline.until(max(0.0, float(seconds)), synthesis=True):
         yield
-    finally:
-        _DEADLINE.reset(token)
+
+
+def _limit() -> _deadline.Deadline | None:
+    """The deadline in force when it binds the synthesis, else ``None``."""
+    d = _deadline.current()
+    return d if d is not None and d.synthesis else None
 
 
 def time_left() -> float:
     """Seconds left for the solves (``inf`` without a limit, never negative)."""
-    d = _DEADLINE.get()
-    return math.inf if d is None else max(0.0, d - time.perf_counter())
+    return _deadline.time_left() if _limit() is not None else math.inf
 
 
 def solver_options(solver: Any) -> dict[str, float]:
@@ -94,7 +89,7 @@ def after_solve(status: str | None) -> None:
     --------
     >>> after_solve("optimal")
     """
-    if _DEADLINE.get() is None:
+    if _limit() is None:
         return
     if str(status) == "user_limit" or time_left() <= 0.0:
         raise SolverTimeLimit(f"the synthesis's time limit was used up during an LMI solve (solver status "
@@ -116,7 +111,6 @@ def check_time(doing: str, done: int | None = None, of: int | None = None) -> No
     ...
     workbench.errors.SolverTimeLimit: the synthesis's time limit was used up while building the robust box's vertices (3 of 8 done)
     """
-    d = _DEADLINE.get()
-    if d is not None and time.perf_counter() >= d:
+    if _limit() is not None and _deadline.expired():
         count = f" ({done} of {of} done)" if done is not None and of is not None else ""
         raise SolverTimeLimit(f"the synthesis's time limit was used up while {doing}{count}")

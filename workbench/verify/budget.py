@@ -1,9 +1,8 @@
 """One wall-time budget for a whole run: every simulation, search and continuation
 started inside :func:`wall_time_budget` stops when it is used up and reports ``wall_time``.
 
-The budget is a deadline on ``time.perf_counter`` held in a ``contextvars.ContextVar``
-(the standard-library mechanism for per-run settings such as ``decimal`` contexts), so it
-needs no argument threaded through every layer and is private to a thread or task. Without an
+The budget is the run's deadline (:mod:`workbench.deadline`, the one home of the deadline that
+the synthesis's time limit reads too), set at ``WORK_FRACTION`` of the budget; without an
 enclosing :func:`wall_time_budget` there is no deadline (:func:`remaining` is ``inf``) and every
 function keeps its own ``max_wall_s``.
 
@@ -17,28 +16,23 @@ the process started (:func:`process_started`), so the imports and the loading or
 the simulator are inside it, and the uninterruptible phases end with :func:`check_phase`, which
 stops the run with :class:`workbench.errors.BudgetExhausted` (naming the phase) when nothing is
 left for the work that follows.
-
-Hand-written: a deadline context is a few lines; no library offers one for plain functions.
 """
 from __future__ import annotations
 
 import contextlib
-import contextvars
 import math
 import os
 import sys
 import time
 from collections.abc import Iterator
 
+from workbench import deadline as _deadline
+
 __all__ = ["wall_time_budget", "process_started", "check_phase", "info", "remaining", "expired", "budget_s", "elapsed", "chunk_steps", "used_up", "used_up_before"]
 
 #: share of a budget given to the interruptible work (simulations, searches, continuations);
 #: the rest is for what follows it (analysing the trajectories, the report, the files)
 WORK_FRACTION = 0.9
-
-#: (deadline, budget [s], start, seconds between the start and the block's entry: the start-up)
-_DEADLINE: contextvars.ContextVar[tuple[float, float, float, float] | None] = contextvars.ContextVar("workbench_deadline",
-                                                                                      default=None)
 
 
 @contextlib.contextmanager
@@ -54,39 +48,30 @@ def wall_time_budget(seconds: float | None, *, started: float | None = None) -> 
     seconds = float(seconds)
     if not (seconds > 0 and math.isfinite(seconds)):
         raise ValueError(f"wall-time budget: expected a finite number of seconds > 0, got {seconds!r}")
-    now = time.perf_counter() if started is None else min(float(started), time.perf_counter())
-    outer = _DEADLINE.get()
-    work = WORK_FRACTION * seconds
-    deadline = now + work if outer is None else min(outer[0], now + work)
-    token = _DEADLINE.set((deadline, seconds, now, time.perf_counter() - now) if outer is None
-                          else (deadline, outer[1], outer[2], outer[3]))
-    try:
+    with _deadline.until(seconds, started=started, share=WORK_FRACTION, budget=True):
         yield
-    finally:
-        _DEADLINE.reset(token)
 
 
 def remaining() -> float:
     """Seconds left in the current budget (``inf`` without one, never negative)."""
-    d = _DEADLINE.get()
-    return math.inf if d is None else max(0.0, d[0] - time.perf_counter())
+    return _deadline.time_left()
 
 
 def expired() -> bool:
     """Whether the current budget is used up."""
-    return remaining() <= 0.0
+    return _deadline.expired()
 
 
 def budget_s() -> float | None:
     """The budget of the outermost :func:`wall_time_budget` in seconds (``None`` without one)."""
-    d = _DEADLINE.get()
-    return None if d is None else d[1]
+    d = _deadline.current()
+    return None if d is None else d.budget_s
 
 
 def elapsed() -> float | None:
     """Seconds since the outermost :func:`wall_time_budget` started (``None`` without one)."""
-    d = _DEADLINE.get()
-    return None if d is None else time.perf_counter() - d[2]
+    d = _deadline.current()
+    return None if d is None or d.budget_s is None else time.perf_counter() - d.started
 
 
 def process_started() -> float:
@@ -116,10 +101,10 @@ def info() -> dict[str, float | str] | None:
     (seconds; ``start_up_s`` is the part of ``elapsed_s`` before the budgeted block started: the
     process's start, imports, loading or compiling the simulator; ``status`` ``wall_time`` when
     the budget is used up, else ``ok``), ``None`` without a budget."""
-    d = _DEADLINE.get()
-    if d is None:
+    d = _deadline.current()
+    if d is None or d.budget_s is None:
         return None
-    return {"budget_s": d[1], "elapsed_s": round(elapsed() or 0.0, 3), "start_up_s": round(d[3], 3),
+    return {"budget_s": d.budget_s, "elapsed_s": round(elapsed() or 0.0, 3), "start_up_s": round(d.start_up_s, 3),
             "status": "wall_time" if expired() else "ok"}
 
 
