@@ -21,7 +21,7 @@ from workbench.errors import OutputError
 
 __all__ = ["write_json", "write_text", "json_default", "to_jsonable", "complex_pairs",
            "from_complex_pairs", "file_mode", "OutputSet", "OutputError", "signals_held",
-           "MAX_OUTPUT_BYTES"]
+           "MAX_OUTPUT_BYTES", "process_gone", "remove_stale_stages"]
 
 #: Largest file a command writes (bytes); a bigger output is refused before anything is written
 #: (README "Reliability").
@@ -161,7 +161,8 @@ class OutputSet:
       replace) are hard-linked into the staging folder, and one ``renameat2(RENAME_EXCHANGE)``
       swaps the two folders atomically; the old one (now the staging folder) is then removed.
       The folder holds the old set or the new one, never a mix, whatever ends the process (a
-      ``SIGKILL`` or a power cut after the swap leaves the old set in the hidden staging folder).
+      ``SIGKILL`` or a power cut after the swap leaves the old set in the hidden staging folder,
+      which the next commit next to the folder removes: see below).
       Not for the working directory (or a folder above it), a symbolic link, a folder holding
       sub-folders or special files, or where the kernel, the C library or the file system does
       not offer the exchange or hard links: there, as on other systems, the next way is taken.
@@ -173,6 +174,12 @@ class OutputSet:
 
     A file created in the folder by another process while the set is written there (between
     the hard links and the swap) goes with the old folder.
+
+    A staging folder's name carries the process id of the command writing it
+    (``.NAME.PID.XXXX.tmp``), so is a temp file of the per-file way (``.FILE.PID.XXXX.tmp.EXT``):
+    what a ``SIGKILL`` or a power cut left behind (no handler ran) is removed by the next commit
+    of a set into (or next to) the same folder once that process is gone
+    (:func:`remove_stale_stages`); a live process's staging is never touched.
     """
 
     def __init__(self) -> None:
@@ -216,6 +223,8 @@ class OutputSet:
             return [p for p, _ in self._items]
         created: list[pathlib.Path] = []
         temps: list[tuple[pathlib.Path, pathlib.Path]] = []
+        for path, _ in self._items:
+            remove_stale_stages(path)
         try:
             for path, _ in self._items:
                 created += _make_parents(path)
@@ -277,6 +286,7 @@ class OutputSet:
         import shutil
         import stat
 
+        remove_stale_stages(top)
         try:   # e.g. a folder that may be written in a parent that may not: the per-file way
             stage: pathlib.Path | None = _new_stage(top, lambda: stat.S_IMODE(top.stat().st_mode), "cannot write")
         except OutputError:
@@ -317,6 +327,7 @@ class OutputSet:
     def _commit_new_folder(self, top: pathlib.Path) -> list[pathlib.Path]:
         """Write the set into a staging folder next to the new folder ``top``, then rename it."""
         stage: pathlib.Path | None = None
+        remove_stale_stages(top)
         try:
             stage = _new_stage(top, _dir_mode, "cannot create the folder")
             for path, write in self._items:
@@ -336,11 +347,81 @@ class OutputSet:
         return [p for p, _ in self._items]
 
 
+def process_gone(pid: int) -> bool:
+    """Whether no process ``pid`` exists (it was killed, or ended, without cleaning up after
+    itself): True only when the system says so. This process, a live process, one of another
+    user, or a number that is no process id: False (not ours to judge).
+
+    Examples
+    --------
+    >>> process_gone(os.getpid())
+    False
+    """
+    if pid == os.getpid() or pid <= 0:
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return True
+    except (PermissionError, OverflowError, OSError):
+        return False
+    return False
+
+
+def remove_stale_stages(path: str | os.PathLike[str]) -> list[pathlib.Path]:
+    """Remove what commits of ``path`` (a folder or a file) by processes that are gone left next
+    to it: hidden staging folders ``.NAME.PID.XXXX.tmp`` and the per-file way's temp files
+    ``.NAME.PID.XXXX.tmp.EXT`` (see :class:`OutputSet`). Only names of these patterns whose PID
+    is no running process (:func:`process_gone`) are touched; a symbolic link is never
+    followed. Returns what was removed (nothing where the folder cannot be read).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     mine = pathlib.Path(d, f".out.{os.getpid()}.abc123.tmp")
+    ...     mine.mkdir()
+    ...     remove_stale_stages(pathlib.Path(d, "out")), mine.exists()
+    ([], True)
+    """
+    import re
+    import shutil
+    import stat
+
+    path = pathlib.Path(path)
+    ext = f"(?:{re.escape(path.suffix)})?" if path.suffix else ""
+    pattern = re.compile(re.escape(f".{path.name}.") + r"([0-9]{1,10})\.[A-Za-z0-9_]{1,32}\.tmp" + ext)
+    folder = path.parent if str(path.parent) else pathlib.Path(".")
+    removed: list[pathlib.Path] = []
+    try:
+        with os.scandir(folder) as it:
+            entries = [e for e in it if pattern.fullmatch(e.name)]
+    except OSError:
+        return removed
+    for e in entries:
+        m = pattern.fullmatch(e.name)
+        if m is None or not process_gone(int(m.group(1))):
+            continue
+        try:
+            mode = os.lstat(e.path).st_mode
+            with signals_held():
+                if stat.S_ISDIR(mode):
+                    shutil.rmtree(e.path)
+                elif stat.S_ISREG(mode):
+                    os.unlink(e.path)
+                else:
+                    continue
+            removed.append(pathlib.Path(e.path))
+        except OSError:
+            pass
+    return removed
+
+
 def _new_stage(top: pathlib.Path, mode: Callable[[], int], failure: str) -> pathlib.Path:
-    """A hidden staging folder next to ``top`` (``.NAME.XXXX.tmp``) with the folder mode
+    """A hidden staging folder next to ``top`` (``.NAME.PID.XXXX.tmp``) with the folder mode
     ``mode()`` (mkdtemp's 0o700 would become the folder's); OutputError ``TOP: FAILURE (why)``."""
     try:
-        stage = pathlib.Path(tempfile.mkdtemp(dir=top.parent, prefix=f".{top.name}.", suffix=".tmp"))
+        stage = pathlib.Path(tempfile.mkdtemp(dir=top.parent, prefix=f".{top.name}.{os.getpid()}.", suffix=".tmp"))
         os.chmod(stage, mode())
     except OSError as exc:
         raise OutputError(f"{top}: {failure} ({exc.strerror or exc})") from None
@@ -494,8 +575,8 @@ def _temp_next_to(path: pathlib.Path) -> pathlib.Path:
     """An empty temp file in the target's folder with the target's suffix (writers such as
     matplotlib pick the format from it)."""
     try:
-        fd, tmp = tempfile.mkstemp(dir=path.parent if str(path.parent) else ".", prefix=f".{path.name}.",
-                                   suffix=path.suffix + ".tmp" + path.suffix)
+        fd, tmp = tempfile.mkstemp(dir=path.parent if str(path.parent) else ".",
+                                   prefix=f".{path.name}.{os.getpid()}.", suffix=".tmp" + path.suffix)
     except OSError as exc:
         raise OutputError(f"{path}: cannot write ({exc.strerror or exc})") from None
     os.close(fd)

@@ -727,6 +727,8 @@ def _remove_stale_temps(path: pathlib.Path) -> list[pathlib.Path]:
     :func:`_temp_of`'s pattern are touched. Returns the files removed."""
     import re
 
+    from workbench.io import process_gone
+
     pattern = re.compile(re.escape(f".{path.name}.") + r"([0-9]+)\.tmp")
     removed = []
     try:
@@ -735,15 +737,8 @@ def _remove_stale_temps(path: pathlib.Path) -> list[pathlib.Path]:
         return removed
     for entry in entries:
         m = pattern.fullmatch(entry.name)
-        if m is None or int(m.group(1)) == os.getpid():
-            continue
-        try:
-            os.kill(int(m.group(1)), 0)
-            continue                     # that sweep is still running
-        except ProcessLookupError:
-            pass
-        except (PermissionError, OverflowError, OSError):
-            continue                     # alive under another user, or not a pid: not ours to judge
+        if m is None or not process_gone(int(m.group(1))):
+            continue                     # running (or not ours to judge: see process_gone)
         try:
             if entry.is_file() and not entry.is_symlink():
                 entry.unlink()
