@@ -177,10 +177,14 @@ class _Problem:
 
 
 def _newton(fun: Callable, y0: np.ndarray, extra: Callable | None, tol: float, max_iter: int):
-    """Newton on [fun(y); extra(y)] = 0 (square after the extra rows). Returns (y, ok, its, ratios)."""
+    """Newton on [fun(y); extra(y)] = 0 (square after the extra rows). Returns (y, ok, its, ratios).
+    Under a wall-time budget that is used up it stops before the next evaluation, not converged
+    (the caller's own budget check names the cut)."""
     y = y0.copy()
     norms = []
     for it in range(max_iter):
+        if _budget_expired():   # an evaluation of the fold system takes a good part of a second
+            return y, False, it, norms
         F, J = fun(y)
         if extra is not None:
             e, Je = extra(y)
@@ -302,6 +306,8 @@ def locate_fold(prob: _Problem, X: np.ndarray, p: np.ndarray, free: int, setting
         return np.array([zz[2 * N + fixed] - p[fixed]]), r
     zn, ok, its, norms = _newton(lambda zz: prob.fold_system(zz, w0), z, extra, settings.newton_tol,
                                  2 * settings.newton_iter)
+    if not ok and _budget_expired():
+        raise HybridBVPError(_used_up() + "while locating the fold")
     if not ok:
         raise HybridBVPError(f"fold location did not converge (residuals {', '.join(f'{v:.1e}' for v in norms[-4:])})")
     return zn[:N], zn[N:2 * N], zn[2 * N:]
@@ -325,6 +331,8 @@ def seed_fold(loop_of: Callable[[np.ndarray], ClosedLoop], point: np.ndarray, pe
     y = np.concatenate([X, p0])
     prob0, y0, tried_back = prob, y.copy(), False
     for _restart in range(8):
+        if _budget_expired():
+            raise HybridBVPError(_used_up() + "before a fold was reached")
         N = prob.N
         sc = np.concatenate([_orbit_scale(prob.bvp, y[:N], prob.D(y[N:])), prob.width])
         F, J = prob.orbit_system(y, 1)
@@ -389,6 +397,8 @@ def _refine_turn(fun: Callable, ya: np.ndarray, ta: np.ndarray, yb: np.ndarray, 
     lo_s, hi_s = 0.0, float(ta @ ((yb - ya) / sc))
     best = yb
     for _ in range(n_bisect):
+        if _budget_expired():
+            raise HybridBVPError(_used_up() + "while refining the turning point")
         mid = 0.5 * (lo_s + hi_s)
         yp = ya + mid * ta * sc
 
@@ -450,6 +460,9 @@ def fold_curve(loop_of: Callable[[np.ndarray], ClosedLoop], seed: dict[str, Any]
         changes: list[dict] = []
         t_prev = None
         for _round in range(max_resegment + 1):
+            if _budget_expired():
+                reason = _used_up().rstrip()
+                break
             N = prob.N
             w0 = z[N:2 * N].copy()
             xs = _orbit_scale(prob.bvp, z[:N], prob.D(z[2 * N:]))
