@@ -31,7 +31,7 @@ CLASSES: dict[str, str] = {
     "gain-set fuzzing and malformed gain sets": r"gainset|gain_set",
     "scenario fuzzing and malformed scenarios": r"scenario|state_name|p_contact|prefixed",
     "expressions": r"expression",
-    "signals, killed processes, atomic output sets, paths": r"atomic|interrupt|signal|sigkill|killed|path|output",
+    "signals, killed processes, atomic output sets, paths": r"atomic|interrupt|signal|sigkill|killed|path|output|stag",
     "numerical extremes and determinism": r"numeric|determin|zeno|limit|json_values|propert",
     "comparison without compensation": r"without_compensation",
     "unclear messages": r"unclear|quiet",
