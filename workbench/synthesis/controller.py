@@ -31,6 +31,7 @@ import numpy as np
 from .certificate import balance_scaling as _balance
 from .errors import Check, SynthesisError
 from .time_limit import after_solve, check_time, solver_options
+from .solver_failures import panics_as_solver_errors
 
 __all__ = ["ControllerDesign", "place_controller", "lqr_controller", "lmi_controller",
            "check_controller", "design_controller", "CONTROLLER_METHODS"]
@@ -297,7 +298,8 @@ def lmi_controller(A: Any, B: Any, *, decay: float = 0.0, min_damping: float | N
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", UserWarning)
-            st["prob"].solve(solver=const, warm_start=False, **solver_options(solver))
+            with panics_as_solver_errors():
+                st["prob"].solve(solver=const, warm_start=False, **solver_options(solver))
     except cp.error.SolverError:
         after_solve("solver_error")
         raise SynthesisError(f"controller LMI: solver {solver} failed to converge for {what}", kind="solver") from None

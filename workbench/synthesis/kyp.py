@@ -78,6 +78,7 @@ from .certificate import (DECAY_BACKOFF, TOLERANCES, Certificate, pbh_observabil
                           polish_P, verify_certificate)
 from .errors import Check, SynthesisError
 from .time_limit import after_solve, check_time, solver_options
+from .solver_failures import is_solver_panic, panics_as_solver_errors
 
 __all__ = [
     "ObserverDesign",
@@ -821,7 +822,9 @@ class _DirectFeasibleLMI:
             solver = clarabel.DefaultSolver(sps.csc_matrix((self.nx, self.nx)), np.zeros(self.nx), self.A,
                                             self.b, self.cones, st)
             res = solver.solve()
-        except Exception as exc:  # a Clarabel failure is reported as a status, like cvxpy's
+        except BaseException as exc:  # a Clarabel failure (a panic too) is a status, like cvxpy's
+            if not (isinstance(exc, Exception) or is_solver_panic(exc)):
+                raise
             return f"solver error: {exc}", None, 0.0
         status = {"Solved": "optimal", "AlmostSolved": "optimal_inaccurate", "PrimalInfeasible": "infeasible",
                   "AlmostPrimalInfeasible": "infeasible_inaccurate", "DualInfeasible": "unbounded",
@@ -1012,8 +1015,9 @@ class _Runner:
         try:
             with warnings.catch_warnings():  # "inaccurate" statuses are handled below
                 warnings.simplefilter("ignore", UserWarning)
-                s.problem.solve(solver=self.solver_const, warm_start=False, **self.solver_options(),
-                                **solver_options(self.solver))
+                with panics_as_solver_errors():
+                    s.problem.solve(solver=self.solver_const, warm_start=False, **self.solver_options(),
+                                    **solver_options(self.solver))
         except cp.error.SolverError as exc:
             after_solve("solver_error")
             self.last_status = f"solver error: {exc}"
@@ -1817,7 +1821,8 @@ def certify_observer(A: Any, B: Any, C: Any, E: Any, lam: Any, L: Any, k: Any, *
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", UserWarning)
-                s.problem.solve(solver=const, warm_start=False, **solver_options(solver))
+                with panics_as_solver_errors():
+                    s.problem.solve(solver=const, warm_start=False, **solver_options(solver))
         except cp.error.SolverError:
             after_solve("solver_error")
             return None

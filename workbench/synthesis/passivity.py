@@ -34,6 +34,7 @@ import numpy as np
 
 from .errors import SynthesisError
 from .time_limit import after_solve, solver_options
+from .solver_failures import panics_as_solver_errors
 
 __all__ = ["SPRResult", "is_spr", "SPR_MARGIN_REL"]
 
@@ -193,7 +194,8 @@ def is_spr(sys: Any, *, solver: str = "CLARABEL") -> SPRResult:
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", UserWarning)
-                prob.solve(solver=const, warm_start=False, **solver_options(solver))
+                with panics_as_solver_errors():
+                    prob.solve(solver=const, warm_start=False, **solver_options(solver))
         except cp.error.SolverError:
             after_solve("solver_error")
             return None
