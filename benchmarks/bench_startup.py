@@ -5,11 +5,14 @@ Whole processes, measured from outside (``subprocess``), because what a user wai
 process: interpreter start, imports, numba cache loading and the work.
 
 1. First run after an install.  The install's step is run first (``python -m
-   workbench.verify.simulation.aot_build`` into a temporary folder, with an empty
-   ``NUMBA_CACHE_DIR``: its warm-up fills that cache for the kernels it calls, as ``make install``
-   does); then ``workbench synthesize-and-verify`` (what ``make demo`` runs) with that folder and
-   cache.  Baseline, in the same run: the same command on the JIT kernels (``WORKBENCH_AOT=0``)
-   with another empty ``NUMBA_CACHE_DIR`` (the first run of an install without the step).
+   workbench.verify.simulation.aot_build`` into a temporary folder, with a numba cache folder of
+   its own); then, each with another empty ``NUMBA_CACHE_DIR`` (the strict cold case: not even
+   the build's warm-up left a JIT kernel behind), ``workbench synthesize-and-verify`` (what
+   ``make demo`` runs) and ``workbench verify two-contact-stage-scenario`` (a p-contact command:
+   the event loop's p-contact specialisation) on the compiled module.  Baseline, in the same
+   run: the same commands on the JIT kernels (``WORKBENCH_AOT=0``) with empty numba caches (the
+   first run of an install without the step).  The accuracy column counts the kernels the run
+   compiled (the compile notices on stderr; 0 when the compiled module covers the command).
    Goal: under 20 s on the 2-core development machine.
 2. Warm ``workbench simulate thesis-7.5-inexact --json`` with the compiled kernels against the same
    command on the JIT kernels with a warm numba cache (``WORKBENCH_AOT=0``), run in turn.
@@ -40,6 +43,8 @@ import time
 
 REPEAT = 3
 SCENARIO = "thesis-6.5-rotating-arm"
+#: the line the kernels print on stderr when numba compiles one of them (one per kernel)
+COMPILING = "compiling the simulator, once:"
 
 
 def _cli() -> list[str]:
@@ -86,7 +91,7 @@ def _entries(tmp: pathlib.Path) -> list[dict]:
                 if k not in ("WORKBENCH_QUICK", "WORKBENCH_CACHE", "WORKBENCH_AOT", "WORKBENCH_AOT_DIR",
                              "PYTHONDONTWRITEBYTECODE")}       # an install has its bytecode
     base_env["MPLBACKEND"] = "Agg"
-    folders = {k: tmp / k for k in ("numba-aot", "numba-jit", "wb-aot", "wb-jit", "aot")}
+    folders = {k: tmp / k for k in ("numba-build", "numba-aot", "numba-jit", "wb-aot", "wb-jit", "aot")}
     for f in folders.values():
         f.mkdir()
     env = dict(base_env, NUMBA_CACHE_DIR=str(folders["numba-aot"]), WORKBENCH_CACHE_DIR=str(folders["wb-aot"]),
@@ -95,20 +100,29 @@ def _entries(tmp: pathlib.Path) -> list[dict]:
                    WORKBENCH_AOT="0")
     cli = _cli()
     build_wall, build_cpu, _ = _run([sys.executable, "-m", "workbench.verify.simulation.aot_build",
-                                     "--dir", str(folders["aot"])], env)
-    demo = cli + ["synthesize-and-verify", "-o", str(tmp / "demo")]
-    cold_wall, cold_cpu, proc = _run(demo, env)
-    aot_used = "the simulator uses numba's JIT" not in proc.stderr
-    jit_wall, jit_cpu, _ = _run(cli + ["synthesize-and-verify", "-o", str(tmp / "demo-jit")], jit_env)
-    entries = [{
-        "name": "first run after install: synthesize-and-verify",
-        "baseline": "the same, JIT kernels, empty numba cache",
-        "time_s": cold_wall, "baseline_time_s": jit_wall, "ratio": jit_wall / cold_wall,
-        "accuracy": (f"compiled kernels {cold_wall:.1f} s wall / {cold_cpu:.1f} s CPU (goal < 20 s; "
-                     f"{'loaded' if aot_used else 'NOT LOADED'}), after the install step "
-                     f"{build_wall:.0f} s wall / {build_cpu:.0f} s CPU; JIT {jit_wall:.1f} s wall / "
-                     f"{jit_cpu:.1f} s CPU"),
-    }]
+                                     "--dir", str(folders["aot"])], dict(env, NUMBA_CACHE_DIR=str(folders["numba-build"])))
+    entries = []
+    firsts = {"synthesize-and-verify": lambda kind: ["synthesize-and-verify", "-o", str(tmp / f"demo-{kind}")],
+              "verify two-contact-stage-scenario": lambda kind: ["verify", "two-contact-stage-scenario"]}
+    for label, args in firsts.items():
+        cold = {}
+        for kind, e in (("aot", env), ("jit", jit_env)):
+            if entries:        # the first command runs on env's numba caches (still empty), later ones on new ones
+                e = dict(e, NUMBA_CACHE_DIR=str(tmp / f"numba-cold-{kind}-{len(entries)}"),
+                         WORKBENCH_CACHE_DIR=str(tmp / f"wb-cold-{kind}-{len(entries)}"))
+                pathlib.Path(e["NUMBA_CACHE_DIR"]).mkdir()
+            wall, cpu, proc = _run(cli + args(kind), e)
+            cold[kind] = (wall, cpu, proc.stderr.count(COMPILING), "the simulator uses numba's JIT" not in proc.stderr)
+        (a_wall, a_cpu, a_n, aot_used), (j_wall, j_cpu, j_n, _) = cold["aot"], cold["jit"]
+        entries.append({
+            "name": f"first run after install: {label}",
+            "baseline": "the same, JIT kernels, empty numba cache",
+            "time_s": a_wall, "baseline_time_s": j_wall, "ratio": j_wall / a_wall,
+            "accuracy": (f"compiled kernels {a_wall:.1f} s wall / {a_cpu:.1f} s CPU, {a_n} kernels compiled "
+                         f"(goal < 20 s; module {'loaded' if aot_used else 'NOT LOADED'}; empty numba cache), "
+                         f"after the install step {build_wall:.0f} s wall / {build_cpu:.0f} s CPU; JIT "
+                         f"{j_wall:.1f} s wall / {j_cpu:.1f} s CPU, {j_n} kernels compiled"),
+        })
 
     sim = ["simulate", "thesis-7.5-inexact", "--json"]
     _run(cli + sim, env)

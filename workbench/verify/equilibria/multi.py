@@ -35,9 +35,11 @@ import numpy as np
 from scipy.optimize import linprog
 
 from workbench.models.friction import kernel_kind
-from workbench.verify.simulation import _kernels as K
-from workbench.verify.simulation import _units as KM
+from workbench.verify.simulation.aot import kernels as _kernels
 from workbench.verify.simulation.loop import ClosedLoop
+
+K = _kernels()          # the kernels' constants, from the compiled module when built (aot.kernels)
+KM = _kernels("units")  # the p-contact unit encoding's, the same way
 
 __all__ = ["MultiEquilibriumBox", "multi_equilibria", "branch_range"]
 

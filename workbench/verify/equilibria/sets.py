@@ -49,6 +49,7 @@ from workbench.io import to_jsonable
 from workbench.models.friction import (COL_FC as FC, COL_FS as FS, COL_FV as FV,
                                        COL_KIND as KIND, COL_VS as VS, branch_force, branch_slope, kernel_kind)
 from workbench.models.structures import S1, S2, S3, S4, S5, S6, register_aspect
+from workbench.verify.simulation.aot import kernels as _kernels
 
 __all__ = [
     "EquilibriaStatus",
@@ -220,12 +221,12 @@ def _inclusion_intervals(G: Callable[[np.ndarray], np.ndarray], lo: float, hi: f
     intervals, reached_W
         ``reached_W`` is True if the last grid point is inside (set may extend beyond W).
     """
-    from workbench.verify.simulation._kernels import rest_margins    # the simulator's stick rule: one rest test for both
+    K = _kernels()      # the simulator's stick rule (compiled ahead of time when built): one rest test for both
 
     u = _grid(W, n_grid)
     vals = np.asarray(G(u), dtype=float)
     u, vals = _refine_extrema(G, u, vals)
-    up, down = rest_margins(vals, float(lo), float(hi))
+    up, down = K.rest_margins(vals, float(lo), float(hi))
     inside = (up <= 0.0) & (down <= 0.0)
     g1 = lambda x: float(G(np.array([x]))[0])  # noqa: E731
     intervals: list[tuple[float, float]] = []

@@ -42,9 +42,11 @@ from typing import Any, Sequence
 import numpy as np
 
 from workbench.io import complex_pairs
-from workbench.verify.simulation import _kernels as K
+from workbench.verify.simulation.aot import kernels as _kernels
 from workbench.verify.simulation.loop import ClosedLoop, mode_name
 from workbench.errors import HybridBVPError
+
+K = _kernels()   # the one-contact field, compiled ahead of time when built (aot.kernels)
 
 __all__ = ["HybridBVPError", "Segment", "ModeSequence", "LoopStructure", "loop_data", "HybridBVP",
            "HybridOrbit", "mode_sequence", "hybrid_orbit", "mirror_mode"]

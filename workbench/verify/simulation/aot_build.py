@@ -51,15 +51,28 @@ def _say(text: str) -> None:
     sys.stderr.flush()
 
 
+#: the built-in scenarios of the warm-up's p-contact and sampled-data runs
+WARM_UP_STAGE = "two-contact-stage-scenario"
+WARM_UP_SAMPLED = ("thesis-6.5-rotating-arm", 5000.0)
+
+
 def warm_up_workload() -> None:
-    """Run the simulate path once on the JIT kernels so that each dispatcher holds the argument
-    types of a real run: a run of the warm-up loop without and with the sensitivity matrix
-    (:func:`~workbench.verify.simulation.simulator.warm_up`,
-    :func:`~workbench.verify.simulation.simulator.flow`) and the ``ClosedLoop`` evaluations
-    (forces, field, Jacobian, mode, also on the read-only states of a trajectory) that the verdicts
-    call."""
+    """Run the engines once on the JIT kernels so that each dispatcher holds the argument types
+    of a real run:
+
+    - one contact: a run of the warm-up loop without and with the sensitivity matrix
+      (:func:`~workbench.verify.simulation.simulator.warm_up`,
+      :func:`~workbench.verify.simulation.simulator.flow`) and the ``ClosedLoop`` evaluations
+      (forces, field, Jacobian, mode, also on the read-only states of a trajectory) that the
+      verdicts call, and the rest test that the equilibrium sets call;
+    - p contacts: a short run of the two-contact stage (:data:`WARM_UP_STAGE`) without and with
+      the sensitivity matrix (the event loop's p-contact specialisation, the unit modes);
+    - sampled data: a few samples of :data:`WARM_UP_SAMPLED` on the compiled sampled-data driver.
+    """
     from workbench.models.friction import law_from_spec
-    from workbench.verify.simulation import simulator
+    from workbench.models.scenario import get_scenario
+    from workbench.verify.simulation import multi, sampled, simulator
+    from workbench.verify.simulation.assemble import closed_loop, initial_state
     from workbench.verify.simulation.loop import ClosedLoop
 
     traj = simulator.warm_up()
@@ -76,20 +89,36 @@ def warm_up_workload() -> None:
     loop.forces_along(traj.z, traj.modes)          # the rows of a trajectory's read-only states
     loop.vector_field(z)
     loop.jacobian(z)
+    # the rest test of the equilibrium sets (verify.equilibria.sets, a layer above: its call,
+    # the margins of a grid of forces against the rest interval)
+    aot.jit_kernels().rest_margins(np.linspace(-1.0, 1.0, 5), -0.1, 0.1)
+
+    res = get_scenario(WARM_UP_STAGE).resolve()
+    stage = closed_loop(res)
+    z0 = initial_state(res, 0)
+    multi.simulate_multi(stage, z0, 1e-3)
+    multi.flow_multi(stage, z0, 1e-3, sensitivity=True)
+
+    name, rate = WARM_UP_SAMPLED
+    res = get_scenario(name).resolve()
+    sampled.simulate_sampled(res, initial_state(res, 0), 5.0 / rate, sample_rate=rate)
 
 
-def engine_calls() -> list[str]:
-    """The kernel names the engine modules call as ``K.<name>(...)`` (or ``_K.<name>(...)``),
-    read from their source."""
+def engine_calls(group: str = "kernels") -> list[str]:
+    """The kernel names of ``group`` (:data:`~workbench.verify.simulation.aot.GROUPS`) that the
+    engine modules (:func:`~workbench.verify.simulation.aot.engine_modules`) call as
+    ``<alias>.<name>(...)`` (``K.``/``_K.`` for ``kernels``, ``KM.`` for ``units``, ``SK.`` for
+    ``sampled``), read from their source."""
+    aliases = aot.ALIASES[group]
     names: set[str] = set()
-    for mod in aot.ENGINE_MODULES:
+    for mod in aot.engine_modules():
         spec = importlib.util.find_spec(mod)
         if spec is None or spec.origin is None:
             continue
         tree = ast.parse(pathlib.Path(spec.origin).read_text())
         for node in ast.walk(tree):
             if (isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute)
-                    and isinstance(node.func.value, ast.Name) and node.func.value.id in ("K", "_K")):
+                    and isinstance(node.func.value, ast.Name) and node.func.value.id in aliases):
                 names.add(node.func.attr)
     return sorted(names)
 
@@ -107,23 +136,28 @@ def _type_key(t: Any) -> Any:
     return str(t)
 
 
-def exports(kernels: Any) -> dict[str, list[tuple[str, tuple, list]]]:
+def _symbol(group: str, name: str, i: int) -> str:
+    return f"{name}__{i}" if group == "kernels" else f"{group}_{name}__{i}"
+
+
+def exports(kernels: Any, group: str = "kernels") -> dict[str, list[tuple[str, tuple, list]]]:
     """{kernel name: [(symbol, numba argument types, manifest key), ...]} for every engine call
-    whose dispatcher has compiled signatures."""
+    of ``group`` whose dispatcher in ``kernels`` (that group's :class:`aot.JITKernels`) has
+    compiled signatures."""
     from numba.core.registry import CPUDispatcher
 
     out: dict[str, list] = {}
-    for name in engine_calls():
+    for name in engine_calls(group):
         disp = getattr(kernels, name, None)
         if not isinstance(disp, CPUDispatcher) or not disp.signatures:
             continue
-        out[name] = [(f"{name}__{i}", tuple(sig), [_type_key(t) for t in sig])
+        out[name] = [(_symbol(group, name, i), tuple(sig), [_type_key(t) for t in sig])
                      for i, sig in enumerate(disp.signatures)]
     return out
 
 
 def constants(kernels: Any) -> dict[str, str]:
-    """The module-level constants of the kernel module (ints, floats, strings, bools and tuples
+    """The module-level constants of a kernel module (ints, floats, strings, bools and tuples
     of them) as ``repr`` text."""
     ok = (int, float, str, bool)
     out = {}
@@ -133,6 +167,22 @@ def constants(kernels: Any) -> dict[str, str]:
         if isinstance(value, ok) or (isinstance(value, tuple) and all(isinstance(v, ok) for v in value)):
             out[name] = repr(value)
     return out
+
+
+def _group_constants(group: str) -> dict[str, str]:
+    """The constants of every module of ``group``, the first module's winning a shared name."""
+    out: dict[str, str] = {}
+    for modname in reversed(aot.GROUPS[group]):
+        out.update(constants(importlib.import_module(modname)))
+    return out
+
+
+def _all_exports() -> dict[str, dict[str, list]]:
+    """{group: exports(...)} after the warm-up (run here on the JIT kernels)."""
+    kernels = aot.jit_kernels()
+    with aot.use(kernels):
+        warm_up_workload()
+    return {g: exports(aot.jit_kernels(g), g) for g in aot.GROUPS}
 
 
 def _numpy_error_model_flags() -> None:
@@ -167,31 +217,30 @@ def build(out_dir: str | os.PathLike[str] | None = None, *, verbose: bool = True
     say = _say if verbose else (lambda text: None)
     say(f"== compiling the simulator's kernels ahead of time into {out}/{name} "
         f"(once per install: a few minutes)")
-    kernels = aot.jit_kernels()
-    with aot.use(kernels):
-        warm_up_workload()
-    table = exports(kernels)
-    if not table:
+    tables = _all_exports()
+    if not tables["kernels"]:
         raise RuntimeError("no kernel of the engines was called by the warm-up: nothing to export")
-    n_sig = sum(len(v) for v in table.values())
-    say(f"   exporting {n_sig} signatures of {len(table)} kernels: {', '.join(sorted(table))}")
+    n_sig = sum(len(v) for t in tables.values() for v in t.values())
+    n_fun = sum(len(t) for t in tables.values())
+    say(f"   exporting {n_sig} signatures of {n_fun} kernels: "
+        f"{', '.join(sorted(n if g == 'kernels' else f'{g}.{n}' for g, t in tables.items() for n in t))}")
 
     with tempfile.TemporaryDirectory(prefix="wbk-build-", dir=out) as tmp:
-        # unit k: the k-th signature of every kernel (numba.pycc mis-types a function exported
-        # twice in one process), the event loop (most of the machine code) in units of its own
-        loop = "run_chunk"
-        depth = max(len(v) for v in table.values())
-        units = [[v[k][0] for n, v in table.items() if len(v) > k and n != loop] for k in range(depth)]
-        units = [u for u in units if u] + [[sym] for sym, _, _ in table.get(loop, [])]
+        units = _units_of(tables)
         say(f"   generating and compiling the machine code (numba.pycc, then gcc): {len(units)} modules, "
             f"{min(2, os.cpu_count() or 1)} at a time ...")
         where = _compile_units(units, name, tmp, say)
         if aot.source_digest() != digest:
             raise RuntimeError("the kernel sources changed during the build: run it again")
         suffix = importlib.machinery.EXTENSION_SUFFIXES[0]
+
+        def section(group: str) -> dict:
+            return {"exports": {k: [[s, key, where[s]] for s, _, key in v] for k, v in tables[group].items()},
+                    "constants": _group_constants(group)}
+
         manifest = {"digest": digest, "module": name, "built_s": round(time.perf_counter() - t0, 1),
-                    "exports": {k: [[s, key, where[s]] for s, _, key in v] for k, v in table.items()},
-                    "constants": constants(kernels.module())}
+                    **section("kernels"),
+                    "groups": {g: section(g) for g in aot.GROUPS if g != "kernels"}}
         for module in sorted(set(where.values())):                 # the modules first,
             os.replace(pathlib.Path(tmp) / f"{module}{suffix}", out / f"{module}{suffix}")
         (pathlib.Path(tmp) / "manifest.json").write_text(json.dumps(manifest, indent=1))
@@ -204,6 +253,22 @@ def build(out_dir: str | os.PathLike[str] | None = None, *, verbose: bool = True
                 pass
     say(f"   done in {time.perf_counter() - t0:.0f} s: {out / name}.json")
     return out / f"{name}.json"
+
+
+#: the kernels whose every signature is a module of its own (most of the machine code: the event
+#: loop and the drivers that contain it)
+LARGE = ("run_chunk", "sampled_block")
+
+
+def _units_of(tables: dict[str, dict[str, list]]) -> list[list[str]]:
+    """The modules to build, as lists of export symbols: the k-th signature of every small
+    kernel together (numba.pycc mis-types a function exported twice in one process), each
+    signature of a :data:`LARGE` kernel alone."""
+    small = {f"{g}.{n}": v for g, t in tables.items() for n, v in t.items() if n not in LARGE}
+    large = [sym for t in tables.values() for n, v in t.items() if n in LARGE for sym, _, _ in v]
+    depth = max((len(v) for v in small.values()), default=0)
+    units = [[v[k][0] for v in small.values() if len(v) > k] for k in range(depth)]
+    return [u for u in units if u] + [[sym] for sym in large]
 
 
 def _compile_units(units: list[list[str]], name: str, tmp: str, say) -> dict[str, str]:
@@ -238,23 +303,33 @@ def _compile_units(units: list[list[str]], name: str, tmp: str, say) -> dict[str
     return where
 
 
+def _forwarder(dispatcher: Any, nargs: int, name: str) -> Any:
+    """A function of ``nargs`` arguments that calls ``dispatcher`` with them: what the module
+    exports. numba.pycc compiles the forwarder and links the kernel the JIT compiled for the
+    warm-up (loaded from numba's cache, with its bitcode), so the kernel's machine code is
+    generated from the JIT's own compilation, flags and all, instead of being compiled again."""
+    args = ", ".join(f"a{i}" for i in range(nargs))
+    namespace = {"__name__": __name__, "_kernel": dispatcher}
+    exec(compile(f"def {name}({args}):\n    return _kernel({args})\n", f"<export {name}>", "exec"), namespace)
+    return namespace[name]
+
+
 def _build_one(symbols: list[str], module: str, out_dir: str) -> None:
     """Compile the exports ``symbols`` into the module ``module`` in ``out_dir``."""
     from numba.pycc import CC
 
-    kernels = aot.jit_kernels()
-    with aot.use(kernels):
-        warm_up_workload()
+    tables = _all_exports()
     _numpy_error_model_flags()
-    cc = CC(module, source_module=kernels.module())
+    cc = CC(module, source_module=aot.jit_kernels().module())
     cc.output_dir = out_dir
     cc.verbose = False
     found = set()
-    for kname, variants in exports(kernels).items():
-        for sym, argtypes, _ in variants:
-            if sym in symbols:
-                cc.export(sym, argtypes)(getattr(kernels, kname).py_func)
-                found.add(sym)
+    for group, table in tables.items():
+        for kname, variants in table.items():
+            for sym, argtypes, _ in variants:
+                if sym in symbols:
+                    cc.export(sym, argtypes)(_forwarder(getattr(aot.jit_kernels(group), kname), len(argtypes), sym))
+                    found.add(sym)
     if found != set(symbols):
         raise RuntimeError(f"no export {sorted(set(symbols) - found)} after the warm-up")
     cc.compile()

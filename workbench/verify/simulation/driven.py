@@ -37,8 +37,10 @@ from typing import Any
 import numpy as np
 
 from workbench.models.plant import NumericPlant
-from workbench.verify.simulation import _kernels as K
+from workbench.verify.simulation.aot import kernels as _kernels
 from workbench.verify.simulation.sampled import _KernelEngine, plant_loop
+
+K = _kernels()   # the kernels' constants, from the compiled module when built (aot.kernels)
 
 __all__ = ["DrivenRun", "simulate_driven", "one_dof_plant"]
 

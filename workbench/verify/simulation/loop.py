@@ -44,12 +44,7 @@ from workbench.verify.simulation.aot import kernels as _kernels
 K = _kernels()   # the compiled module of the kernels when built and fresh, else numba's JIT (aot.kernels)
 
 
-def _units():
-    """The p-contact unit encoding (``_units``, numba's JIT), imported on first use: the
-    one-contact path never loads it (nor numba, when the compiled module is fresh)."""
-    from workbench.verify.simulation import _units as KM
-
-    return KM
+KM = _kernels("units")   # the p-contact unit encoding (``_units``), the same way (aot.kernels)
 
 __all__ = ["ClosedLoop", "mode_code", "mode_name", "FRICTION_MODES", "COMP_MODES"]
 
@@ -595,7 +590,7 @@ class ClosedLoop:
     def packed_multi(self, **kwargs: Any) -> np.ndarray:
         """``_units.pack(*self.kernel_data_multi(**kwargs))``: the one array the p-contact
         kernels take."""
-        return _units().pack(*self.kernel_data_multi(**kwargs))
+        return KM.pack(*self.kernel_data_multi(**kwargs))
 
     def kernel_data_multi(self, *, method: int | None = None, rtol: float = 1e-10,
                           atol: float = 1e-12, eta: float = 1e-5, z_scale: float = 1.0,
@@ -604,7 +599,6 @@ class ClosedLoop:
         merged; for p = 1 the loop as one contact unit and q compensation units); ``method``
         one of ``_units.METHOD_*`` (default exact)."""
         self._not_merged("kernel_data_multi")
-        KM = _units()
         if method is None:
             method = KM.METHOD_EXACT
         nz, p, q = self.nz, self.p, self.q
@@ -673,7 +667,7 @@ class ClosedLoop:
         P = self.packed_multi()
         m = self.initial_modes(z) if modes is None else np.asarray(modes, dtype=np.int64)
         phi = np.zeros(self.p + self.q)
-        _units().values_p(z, m, P, phi)
+        KM.values_p(z, m, P, phi)
         return phi
 
     def vector_field_multi(self, z, modes=None) -> np.ndarray:
@@ -685,7 +679,7 @@ class ClosedLoop:
         m = self.initial_modes(z) if modes is None else np.asarray(modes, dtype=np.int64)
         out = np.empty(self.nz)
         W = np.zeros((U + 4, max(U, self.nz, 1)))
-        _units().rhs_p(z, m, False, P, out, W, np.empty(U, dtype=np.int64))
+        KM.rhs_p(z, m, False, P, out, W, np.empty(U, dtype=np.int64))
         return out
 
     def _describe_multi(self) -> dict[str, Any]:
@@ -702,6 +696,5 @@ def _initial_modes(loop: ClosedLoop, z0: np.ndarray, data: tuple) -> np.ndarray:
     U = data[1].shape[0]
     out = np.zeros(U, dtype=np.int64)
     W = np.zeros((U + 4, max(U, loop.nz, 1)))
-    KM = _units()
     KM.classify_p(z0, KM.pack(*data), out, W)
     return out

@@ -48,9 +48,11 @@ from workbench.errors import NumericalError
 from workbench.models import friction as fr_mod
 from workbench.models.friction import LuGre
 
-from workbench.verify.simulation import _kernels as K
+from workbench.verify.simulation.aot import kernels as _kernels
 from workbench.verify.simulation.loop import ClosedLoop
 from workbench.verify.simulation.trajectory import Event, EventKind, SimStatus, Trajectory
+
+K = _kernels()   # the friction branches and constants, compiled ahead of time when built (aot.kernels)
 
 __all__ = ["simulate_lugre", "lugre_model", "law_from_kernel", "default_sigmas", "METHODS"]
 

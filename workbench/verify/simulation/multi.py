@@ -26,12 +26,13 @@ from typing import Any
 
 import numpy as np
 
-from workbench.verify.simulation import _kernels as K
-from workbench.verify.simulation import _event_loop
-from workbench.verify.simulation import _units as KM
+from workbench.verify.simulation.aot import kernels as _kernels
 from workbench.verify.simulation.flows import LoopFlow, _fd_jacobian
 from workbench.verify.simulation.loop import ClosedLoop, _initial_modes
 from workbench.verify.simulation.trajectory import Event, EventKind, SimStatus, Trajectory, check_horizon
+
+K = _kernels()          # the one event loop run_chunk, compiled ahead of time when built (aot.kernels)
+KM = _kernels("units")  # the p-contact unit encoding (_units), the same way
 
 __all__ = ["MultiClosedLoop", "ContactEvent", "MultiRun", "simulate_multi", "flow_multi", "mode_names",
            "stack_loops", "MultiLoopFlow", "unit_modes"]
@@ -245,7 +246,7 @@ class MultiRun:
     def chunk(self, t_end: float) -> tuple[int, tuple, tuple]:
         """One call of the kernel towards ``t_end``: ``(status, (t, z, ż, modes), (t, kind, z,
         from, to, unit))`` with copies of the filled parts of the buffers."""
-        status, n_p, n_e = _event_loop.run_chunk(
+        status, n_p, n_e = K.run_chunk(
             self.P, self.y, self.modes, self.st, self.ist, self.ring, self.zt_last,
             float(t_end), self.rtol, self.atol, self.sensitivity, self.store_every,
             self.max_steps, self.max_events, self.zeno_dt, self.h_max, *self._pts, *self._evs)

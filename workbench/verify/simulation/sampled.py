@@ -117,12 +117,15 @@ import scipy.linalg
 from workbench.models.scenario import ResolvedScenario
 from workbench.models.structures import get_structure
 
-from workbench.verify.simulation import _event_loop
-from workbench.verify.simulation import _kernels as K
+from workbench.verify.simulation.aot import kernels as _kernels
 from workbench.verify.simulation.assemble import state_names as _state_names
 from workbench.verify.simulation.loop import ClosedLoop
 from workbench.verify.simulation.trajectory import Event, EventKind, SimStatus, Trajectory
 from workbench.verify.simulation.simulator import MAX_POINTS
+
+K = _kernels()            # the event loop and one-contact kernels, compiled ahead of time when built (aot.kernels)
+KM = _kernels("units")    # the p-contact unit encoding, the same way
+SK = _kernels("sampled")  # the compiled sampled-data driver, the same way
 
 __all__ = ["simulate_sampled", "plant_loop", "controller_form", "discretise", "ControllerForm",
            "DiscreteCompensator", "CompensatorRun",
@@ -1006,7 +1009,7 @@ class _KernelEngine(_ChunkEngine):
         self.st[0] = t1
 
     def _chunk(self, t1: float, pts: list, evs: list) -> int:
-        status, n_p, n_e = _event_loop.run_chunk(
+        status, n_p, n_e = K.run_chunk(
             *self.args, self.y, self.modes, self.st, self.ist, self.ring, self.zt_last,
             t1, self.rtol, self.atol, None, 1 << 40, 20_000, self.max_events,
             self.zeno_dt, self.hmax, self.T_out, self.Z_out, self.F_out, self.M_out,
@@ -1071,10 +1074,8 @@ class _MultiEngine(_ChunkEngine):
 
     def __init__(self, loop: Any, y0: np.ndarray, t0: float, rtol: float, atol: float,
                  max_events: int, zeno_dt: float, hmax: float) -> None:
-        from workbench.verify.simulation import _units as KM
         from workbench.verify.simulation.multi import MultiRun
 
-        self._KM = KM
         self.loop = loop
         self.run = MultiRun(loop, y0, t0=t0, rtol=rtol, atol=atol, max_events=max_events,
                             zeno_dt=zeno_dt, h_max=hmax, z_scale=float(np.max(np.abs(y0))),
@@ -1107,10 +1108,10 @@ class _MultiEngine(_ChunkEngine):
         intervals and the field of the stick mode zero: the plant is an equilibrium under the
         held input (the p-contact form of :func:`_one_contact_rest_test`)."""
         run = self.run
-        if self._fil.size == 0 or np.any(run.modes[self._fil] != self._KM.HELD):
+        if self._fil.size == 0 or np.any(run.modes[self._fil] != KM.HELD):
             return False
         y = run.y
-        self._KM.rhs_p(y, run.modes, False, run.P, self._f, self._W, self._idx)
+        KM.rhs_p(y, run.modes, False, run.P, self._f, self._W, self._idx)
         phi = self._W[0, :len(run.modes)]
         f = self._fil
         if not np.all((self._lo[f] + self._tol[f] < phi[f]) & (phi[f] < self._hi[f] - self._tol[f])):
@@ -1148,8 +1149,6 @@ def _run_compiled(comp, ctrl, eng, ploop, system, prev, label, cm_hist, us, obs_
     (:func:`workbench.verify.simulation._sampled_kernel.sampled_block`), in blocks; appends to
     the caller's point and event lists like the Python loop.  Returns (status, samples done,
     samples skipped at rest, last mode digit, last observer columns, plant state)."""
-    from workbench.verify.simulation._sampled_kernel import sampled_block
-
     f = comp.form
     n, m = system.n, f.m_ext
     nz = eng.nz
@@ -1187,7 +1186,7 @@ def _run_compiled(comp, ctrl, eng, ploop, system, prev, label, cm_hist, us, obs_
     while k <= last:
         k1 = min(last + 1, k + 4096)
         counts[0] = counts[1] = 0
-        k = int(sampled_block(
+        k = int(SK.sampled_block(
             *eng.args, eng.y, eng.modes, eng.st, eng.ist, eng.ring, eng.zt_last, eng.rtol, eng.atol, eng.max_events, eng.zeno_dt,
             eng.hmax, eng.T_out, eng.Z_out, eng.F_out, eng.M_out, eng.E_t, eng.E_kind, eng.E_z,
             eng.E_from, eng.E_to, *args_c, k, k1, *args_k, xi, y_prev, u_line, ctl,

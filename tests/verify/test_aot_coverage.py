@@ -1,0 +1,166 @@
+"""What the compiled (ahead-of-time) kernels cover beyond the one-contact simulate path: the
+p-contact event loop and unit encoding, the sampled-data driver, the kernels the equilibrium sets
+and the hybrid boundary-value problem call; the same results as the JIT kernels, bit for bit,
+and no kernel compiled by the main job or a p-contact command once the module is built.
+
+Like ``test_aot.py``: the tests that need the built module skip in the quick tier when it is
+not built (``make install`` builds it), and build it into a temporary folder in the full tier.
+"""
+from __future__ import annotations
+
+import os
+import pathlib
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from workbench.verify.simulation import aot
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+#: the notice the kernels print on stderr whenever numba compiles one of them (_kernels._CompileNotice)
+COMPILING = "compiling the simulator, once:"
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory, request):
+    """(the AOTKernels, the environment that finds the module) of the built module."""
+    found, why = aot.load_compiled()
+    if found is not None:
+        return found, {aot.ENV_DIR: os.environ[aot.ENV_DIR]} if os.environ.get(aot.ENV_DIR) else {}
+    if os.environ.get("WORKBENCH_QUICK", "1") != "0":
+        pytest.skip(f"{why}: make install builds it (the full tier, --all, builds it here)")
+    folder = tmp_path_factory.mktemp("aot")
+    proc = subprocess.run([sys.executable, "-m", "workbench.verify.simulation.aot_build", "--dir", str(folder)],
+                          capture_output=True, text=True, timeout=3600, env=os.environ | {"PYTHONPATH": str(ROOT)})
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    mp = pytest.MonkeyPatch()
+    mp.setenv(aot.ENV_DIR, str(folder))
+    request.addfinalizer(mp.undo)
+    found, why = aot.load_compiled()
+    assert found is not None, why
+    return found, {aot.ENV_DIR: str(folder)}
+
+
+def _same(a, b) -> None:
+    """Bit-identical trajectories (np.array_equal: no tolerance; the compiled module links the
+    machine code of the very kernels the JIT compiled, with the same numpy error model)."""
+    assert a.status == b.status
+    for name in ("t", "z", "modes", "final_state", "zdot"):
+        x, y = getattr(a, name), getattr(b, name)
+        assert x.shape == y.shape and np.array_equal(x, y), name
+    assert [(e.t, e.kind) for e in a.events] == [(e.t, e.kind) for e in b.events]
+    if a.monodromy is None:
+        assert b.monodromy is None
+    else:
+        assert np.array_equal(a.monodromy, b.monodromy)
+
+
+def _both(compiled, run):
+    """``run()`` on the compiled kernels (asserting that no call went to the JIT) and on the JIT."""
+    compiled.fallbacks.clear()
+    with aot.use(compiled):
+        a = run()
+    assert compiled.fallbacks == {}, f"calls of the compiled run went to the JIT kernels: {compiled.fallbacks}"
+    with aot.use(aot.jit_kernels()):
+        b = run()
+    return a, b
+
+
+def test_every_kernel_group_source_is_in_the_digest():
+    """The freshness rule covers every module whose kernels the build exports: a change of any
+    of them changes the digest, so the module's name."""
+    import importlib
+
+    sources = {p.resolve() for p in aot._sources()}
+    for group, modules in aot.GROUPS.items():
+        for name in modules:
+            path = pathlib.Path(importlib.util.find_spec(name).origin).resolve()
+            assert path in sources, f"{name} (group {group}) is not in the digest"
+
+
+def test_p_contact_runs_are_bit_identical(built):
+    """The two-contact stage simulated over 0.5 s without and with the sensitivity matrix (the
+    event loop's p-contact specialisation, the unit modes and codes): the same trajectory on
+    the compiled module as on the JIT, with no call falling back to the JIT."""
+    from workbench.models.scenario import get_scenario
+    from workbench.verify.simulation.assemble import closed_loop, initial_state
+    from workbench.verify.simulation.multi import flow_multi, simulate_multi
+
+    compiled, _ = built
+    res = get_scenario("two-contact-stage-scenario").resolve()
+    loop, z0 = closed_loop(res), initial_state(res, 0)
+    a, b = _both(compiled, lambda: (simulate_multi(loop, z0, 0.5), flow_multi(loop, z0, 0.2, sensitivity=True)[2]))
+    assert len(a[0].events) > 0, "the run has no event: a weak comparison"
+    _same(a[0], b[0])
+    _same(a[1], b[1])
+
+
+def test_sampled_driver_runs_are_bit_identical(built):
+    """Samples of the 6.5 loop at 5 kHz on the compiled sampled-data driver: the same trajectory
+    on the compiled module as on the JIT."""
+    from workbench.models.scenario import get_scenario
+    from workbench.verify.simulation.assemble import initial_state
+    from workbench.verify.simulation.sampled import simulate_sampled
+
+    compiled, _ = built
+    res = get_scenario("thesis-6.5-rotating-arm").resolve()
+    z0 = initial_state(res, 0)
+    a, b = _both(compiled, lambda: simulate_sampled(res, z0, 0.2, sample_rate=5000.0))
+    assert len(a.t) > 100
+    _same(a, b)
+
+
+def test_equilibrium_rest_test_and_hybrid_bvp_field_are_bit_identical(built):
+    """The rest test of the equilibrium sets (``rest_margins``) on a grid of forces, and the
+    RK4 of the hybrid boundary-value problem (``field``) on the 4.4 loop: the same numbers."""
+    from workbench.models.scenario import get_scenario
+    from workbench.verify.equilibria import sets
+    from workbench.verify.orbits import hybrid_bvp
+    from workbench.verify.simulation.assemble import closed_loop, initial_state
+
+    compiled, _ = built
+    res = get_scenario("thesis-4.4-rotating-arm").resolve()
+    loop, z0 = closed_loop(res), initial_state(res, 0)
+    P = loop.packed()
+    G = lambda u: 0.3 * np.sin(3.0 * np.asarray(u, dtype=float))   # noqa: E731 - crosses the band
+    a, b = _both(compiled, lambda: (sets._inclusion_intervals(G, -0.1, 0.1, 2.0, 64),
+                                    hybrid_bvp._rk4_end(P, z0, 10, 0.05, 40)))
+    assert a[0] == b[0] and len(a[0][0]) > 0
+    assert np.array_equal(a[1], b[1])
+
+
+def _fresh(args: list[str], env: dict[str, str], tmp: pathlib.Path, flags: tuple[str, ...] = ()) -> subprocess.CompletedProcess:
+    """``workbench ARGS`` in a fresh process with an empty numba cache (the first run after an
+    install that compiled no JIT kernel) and the compiled module of ``env``."""
+    cache = tmp / "numba-cache"
+    cache.mkdir(exist_ok=True)
+    return subprocess.run([sys.executable, *flags, "-m", "workbench.cli", *args], capture_output=True, text=True,
+                          timeout=900, cwd=tmp,
+                          env=os.environ | {"PYTHONPATH": str(ROOT), "NUMBA_CACHE_DIR": str(cache),
+                                            "WORKBENCH_CACHE_DIR": str(tmp / "wb-cache"), aot.ENV_SWITCH: "1",
+                                            "MPLBACKEND": "Agg"} | env)
+
+
+def test_the_main_job_compiles_no_kernel(built, tmp_path):
+    """``workbench synthesize-and-verify`` (what ``make demo`` runs) in a fresh process with the
+    built module and an empty numba cache: no kernel is compiled (the compile notice never
+    appears) and numba is not even imported (``python -X importtime``)."""
+    _, env = built
+    proc = _fresh(["synthesize-and-verify", "-o", str(tmp_path / "demo")], env, tmp_path, ("-X", "importtime"))
+    assert proc.returncode in (0, 1), proc.stderr[-2000:]
+    assert COMPILING not in proc.stderr, proc.stderr[-2000:]
+    imported = [ln.rsplit("|", 1)[-1].strip() for ln in proc.stderr.splitlines() if ln.startswith("import time:")]
+    assert "workbench.verify.simulation.simulator" in imported
+    assert not [m for m in imported if m.split(".")[0] in ("numba", "llvmlite")]
+
+
+def test_a_p_contact_simulate_compiles_no_kernel(built, tmp_path):
+    """``workbench simulate two-contact-stage-scenario --json`` in a fresh process with the
+    built module and an empty numba cache: the p-contact event loop comes compiled (no compile
+    notice on stderr)."""
+    _, env = built
+    proc = _fresh(["simulate", "two-contact-stage-scenario", "--json"], env, tmp_path)
+    assert proc.returncode in (0, 1), proc.stderr[-2000:]
+    assert COMPILING not in proc.stderr, proc.stderr[-2000:]
