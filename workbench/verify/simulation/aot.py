@@ -412,7 +412,8 @@ def engine_modules() -> list[str]:
 
 
 def _is_kernels(value: Any) -> bool:
-    return isinstance(value, (JITKernels, AOTKernels))
+    """A kernels namespace of a group (JIT, compiled, or the build's recorder)."""
+    return isinstance(value, ModuleType) and isinstance(getattr(value, "group_name", None), str)
 
 
 @contextlib.contextmanager

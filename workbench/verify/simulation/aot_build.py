@@ -3,21 +3,24 @@
 ``python -m workbench.verify.simulation.aot_build`` (run by ``make install`` and ``make demo``)
 writes the module that :func:`workbench.verify.simulation.aot.kernels` loads:
 
-1. it imports the JIT kernels (:func:`workbench.verify.simulation.aot.jit_kernels`: those of
-   :mod:`workbench.verify.simulation._kernels` and ``_event_loop``) and runs the warm-up
-   workload (:func:`warm_up_workload`: short runs of the simulator with and without the
-   sensitivity matrix, and the calls of ``ClosedLoop`` the simulate path makes), so that every
-   kernel the engines call has the argument types of a real run;
-2. it reads which kernels the engines call (every ``K.<name>(...)`` in the modules of
-   :data:`workbench.verify.simulation.aot.ENGINE_MODULES`, found in their source) and exports each
-   signature its JIT dispatcher compiled (``dispatcher.signatures``): nothing is written by hand,
-   so a kernel whose arguments change is exported with its new arguments at the next build;
-3. it compiles them with ``numba.pycc`` (the numpy error model of the JIT kernels) into a few
-   modules ``wbk_<digest>_<first symbol>`` (the k-th signature of every kernel together, each
-   signature of the event loop ``run_chunk`` alone; each in a process of its own, two at a time), in
-   :func:`workbench.verify.simulation.aot.build_dir`; then writes the manifest of the exports and
-   of the kernel module's constants (atomically, last) and removes the modules built from older
-   sources there.
+1. it runs the warm-up workload (:func:`warm_up_workload`: short runs of the one-contact
+   simulator with and without the sensitivity matrix, the calls of ``ClosedLoop`` the simulate
+   path makes, a short run of the two-contact stage, a few samples of the compiled sampled-data
+   driver) on the JIT kernels of every group (:data:`workbench.verify.simulation.aot.GROUPS`)
+   through a :class:`Recorder`, which notes the argument types of every call from Python;
+2. it reads which kernels the engines call (every ``K.<name>(...)``, ``KM.<name>(...)``,
+   ``SK.<name>(...)`` in the modules of :func:`workbench.verify.simulation.aot.engine_modules`,
+   found in their source) and exports each signature the warm-up called it with: nothing is
+   written by hand, so a kernel whose arguments change is exported with its new arguments at the
+   next build;
+3. it compiles them with ``numba.pycc`` into a few modules ``wbk_<digest>_<first symbol>`` (the
+   k-th signature of every small kernel together, each signature of the event loop
+   ``run_chunk`` and of the sampled driver alone; each in a process of its own, two at a time), in
+   :func:`workbench.verify.simulation.aot.build_dir`: each export is a forwarder to the JIT
+   dispatcher, so pycc links the machine code the JIT compiled for the warm-up (numba's cache
+   keeps its bitcode) instead of compiling the kernel again; then it writes the manifest of the
+   exports and of the kernel modules' constants (atomically, last) and removes the modules built
+   from older sources there.
 
 Examples
 --------
@@ -37,13 +40,14 @@ import shutil
 import sys
 import tempfile
 import time
+from types import ModuleType
 from typing import Any
 
 import numpy as np
 
 from workbench.verify.simulation import aot
 
-__all__ = ["warm_up_workload", "engine_calls", "exports", "constants", "build", "main"]
+__all__ = ["warm_up_workload", "engine_calls", "Recorder", "exports", "constants", "build", "main"]
 
 
 def _say(text: str) -> None:
@@ -66,7 +70,8 @@ def warm_up_workload() -> None:
       (forces, field, Jacobian, mode, also on the read-only states of a trajectory) that the
       verdicts call, and the rest test that the equilibrium sets call;
     - p contacts: a short run of the two-contact stage (:data:`WARM_UP_STAGE`) without and with
-      the sensitivity matrix (the event loop's p-contact specialisation, the unit modes);
+      the sensitivity matrix (the event loop's p-contact specialisation, the unit modes), and its
+      field and unit forces (the verdicts' and plots' calls);
     - sampled data: a few samples of :data:`WARM_UP_SAMPLED` on the compiled sampled-data driver.
     """
     from workbench.models.friction import law_from_spec
@@ -91,13 +96,15 @@ def warm_up_workload() -> None:
     loop.jacobian(z)
     # the rest test of the equilibrium sets (verify.equilibria.sets, a layer above: its call,
     # the margins of a grid of forces against the rest interval)
-    aot.jit_kernels().rest_margins(np.linspace(-1.0, 1.0, 5), -0.1, 0.1)
+    simulator.K.rest_margins(np.linspace(-1.0, 1.0, 5), -0.1, 0.1)
 
     res = get_scenario(WARM_UP_STAGE).resolve()
     stage = closed_loop(res)
     z0 = initial_state(res, 0)
     multi.simulate_multi(stage, z0, 1e-3)
     multi.flow_multi(stage, z0, 1e-3, sensitivity=True)
+    stage.vector_field(z0)                         # the p-contact field and unit values (verdicts, plots)
+    stage.forces(z0)
 
     name, rate = WARM_UP_SAMPLED
     res = get_scenario(name).resolve()
@@ -140,19 +147,56 @@ def _symbol(group: str, name: str, i: int) -> str:
     return f"{name}__{i}" if group == "kernels" else f"{group}_{name}__{i}"
 
 
-def exports(kernels: Any, group: str = "kernels") -> dict[str, list[tuple[str, tuple, list]]]:
-    """{kernel name: [(symbol, numba argument types, manifest key), ...]} for every engine call
-    of ``group`` whose dispatcher in ``kernels`` (that group's :class:`aot.JITKernels`) has
-    compiled signatures."""
-    from numba.core.registry import CPUDispatcher
+class Recorder(ModuleType):
+    """The JIT kernels of one group, recording the argument types of every call from Python:
+    what the build's warm-up runs on (through :func:`aot.use`), so that the exports are the
+    signatures of the engines' own calls, typed as the dispatcher types them
+    (``dispatcher.typeof_pyval``), in the order of their first call; signatures the JIT compiled
+    only for calls between compiled functions are not exported (they depend on which kernels
+    came from numba's cache)."""
 
+    def __init__(self, group: str = "kernels", calls: dict | None = None) -> None:
+        super().__init__(f"recorder of {group}")
+        self.group_name = group
+        #: {(group, kernel name): [numba argument types, ...]}
+        self.calls: dict[tuple[str, str], list[tuple]] = {} if calls is None else calls
+        self._groups = {group: self}
+
+    def group(self, name: str) -> "Recorder":
+        if name not in self._groups:
+            other = Recorder(name, self.calls)
+            other._groups = self._groups
+            self._groups[name] = other
+        return self._groups[name]
+
+    def __getattr__(self, name: str) -> Any:
+        if name.startswith("__"):
+            raise AttributeError(name)
+        from numba.core.registry import CPUDispatcher
+
+        value = getattr(aot.jit_kernels(self.group_name), name)
+        if isinstance(value, CPUDispatcher):
+            seen = self.calls.setdefault((self.group_name, name), [])
+            disp = value
+
+            def value(*args):
+                sig = tuple(disp.typeof_pyval(a) for a in args)
+                if sig not in seen:
+                    seen.append(sig)
+                return disp(*args)
+
+        setattr(self, name, value)
+        return value
+
+
+def exports(recorder: Recorder, group: str = "kernels") -> dict[str, list[tuple[str, tuple, list]]]:
+    """{kernel name: [(symbol, numba argument types, manifest key), ...]} for every engine call
+    of ``group`` that the warm-up made on ``recorder``."""
     out: dict[str, list] = {}
     for name in engine_calls(group):
-        disp = getattr(kernels, name, None)
-        if not isinstance(disp, CPUDispatcher) or not disp.signatures:
-            continue
-        out[name] = [(_symbol(group, name, i), tuple(sig), [_type_key(t) for t in sig])
-                     for i, sig in enumerate(disp.signatures)]
+        sigs = recorder.calls.get((group, name))
+        if sigs:
+            out[name] = [(_symbol(group, name, i), sig, [_type_key(t) for t in sig]) for i, sig in enumerate(sigs)]
     return out
 
 
@@ -178,11 +222,11 @@ def _group_constants(group: str) -> dict[str, str]:
 
 
 def _all_exports() -> dict[str, dict[str, list]]:
-    """{group: exports(...)} after the warm-up (run here on the JIT kernels)."""
-    kernels = aot.jit_kernels()
-    with aot.use(kernels):
+    """{group: exports(...)} after the warm-up (run here on the JIT kernels, recorded)."""
+    recorder = Recorder()
+    with aot.use(recorder):
         warm_up_workload()
-    return {g: exports(aot.jit_kernels(g), g) for g in aot.GROUPS}
+    return {g: exports(recorder, g) for g in aot.GROUPS}
 
 
 def _numpy_error_model_flags() -> None:
