@@ -22,7 +22,8 @@ when they are present and fresh, and the JIT functions themselves (:class:`JITKe
 otherwise.
 
 What it holds
-    Modules ``wbk_<digest>_<symbol>`` (one ``.so`` each) and their manifest ``wbk_<digest>.json``:
+    A module ``wbk_<digest>_<symbol>`` (a ``.so``; one per export if the build had to split it) and
+    its manifest ``wbk_<digest>.json``:
     the exported functions of each group, one symbol per argument-type signature the build's
     warm-up gave the JIT dispatcher (no signature is written by hand), and the module-level
     constants of each group's modules (``SC_*``, ``EVENT_NAMES``, ``UP_*``, ...), so that no

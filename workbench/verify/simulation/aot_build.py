@@ -13,9 +13,8 @@ writes the module that :func:`workbench.verify.simulation.aot.kernels` loads:
    found in their source) and exports each signature the warm-up called it with: nothing is
    written by hand, so a kernel whose arguments change is exported with its new arguments at the
    next build;
-3. it compiles them with ``numba.pycc`` into a few modules ``wbk_<digest>_<first symbol>`` (the
-   k-th signature of every small kernel together, each signature of the event loop
-   ``run_chunk`` and of the sampled driver alone; each in a process of its own, two at a time), in
+3. it compiles them with ``numba.pycc`` into one module ``wbk_<digest>_<first symbol>`` (in a
+   process of its own; should that fail, one module per export, two processes at a time), in
    :func:`workbench.verify.simulation.aot.build_dir`: each export is a forwarder to the JIT
    dispatcher, so pycc links the machine code the JIT compiled for the warm-up (numba's cache
    keeps its bitcode) instead of compiling the kernel again; then it writes the manifest of the
@@ -271,8 +270,7 @@ def build(out_dir: str | os.PathLike[str] | None = None, *, verbose: bool = True
 
     with tempfile.TemporaryDirectory(prefix="wbk-build-", dir=out) as tmp:
         units = _units_of(tables)
-        say(f"   generating and compiling the machine code (numba.pycc, then gcc): {len(units)} modules, "
-            f"{min(2, os.cpu_count() or 1)} at a time ...")
+        say(f"   generating and compiling the machine code (numba.pycc, then gcc): {len(units)} module(s) ...")
         where = _compile_units(units, name, tmp, say)
         if aot.source_digest() != digest:
             raise RuntimeError("the kernel sources changed during the build: run it again")
@@ -299,20 +297,13 @@ def build(out_dir: str | os.PathLike[str] | None = None, *, verbose: bool = True
     return out / f"{name}.json"
 
 
-#: the kernels whose every signature is a module of its own (most of the machine code: the event
-#: loop and the drivers that contain it)
-LARGE = ("run_chunk", "sampled_block")
-
-
 def _units_of(tables: dict[str, dict[str, list]]) -> list[list[str]]:
-    """The modules to build, as lists of export symbols: the k-th signature of every small
-    kernel together (numba.pycc mis-types a function exported twice in one process), each
-    signature of a :data:`LARGE` kernel alone."""
-    small = {f"{g}.{n}": v for g, t in tables.items() for n, v in t.items() if n not in LARGE}
-    large = [sym for t in tables.values() for n, v in t.items() if n in LARGE for sym, _, _ in v]
-    depth = max((len(v) for v in small.values()), default=0)
-    units = [[v[k][0] for v in small.values() if len(v) > k] for k in range(depth)]
-    return [u for u in units if u] + [[sym] for sym in large]
+    """The modules to build, as lists of export symbols: one module of every export. Each
+    export is a forwarder of its own (:func:`_forwarder`), so a kernel exported with several
+    signatures is several functions to pycc, and the kernels' shared code (the event loop's
+    helpers) is linked into the module once; a module that does not compile is built again one
+    symbol per module (:func:`_compile_units`)."""
+    return [[sym for t in tables.values() for v in t.values() for sym, _, _ in v]]
 
 
 def _compile_units(units: list[list[str]], name: str, tmp: str, say) -> dict[str, str]:
