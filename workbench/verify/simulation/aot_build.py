@@ -68,10 +68,10 @@ def warm_up_workload() -> None:
       :func:`~workbench.verify.simulation.simulator.flow`) and the ``ClosedLoop`` evaluations
       (forces, field, Jacobian, mode, also on the read-only states of a trajectory) that the
       verdicts call, and the rest test that the equilibrium sets call;
-    - p contacts: a short run of the two-contact stage (:data:`WARM_UP_STAGE`) without and with
+    - p contacts: a short run of the two-contact stage (``WARM_UP_STAGE``) without and with
       the sensitivity matrix (the event loop's p-contact specialisation, the unit modes), and its
       field and unit forces (the verdicts' and plots' calls);
-    - sampled data: a few samples of :data:`WARM_UP_SAMPLED` on the compiled sampled-data driver.
+    - sampled data: a few samples of ``WARM_UP_SAMPLED`` on the compiled sampled-data driver.
     """
     from workbench.models.friction import law_from_spec
     from workbench.models.scenario import get_scenario
