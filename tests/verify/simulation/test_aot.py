@@ -30,23 +30,9 @@ def _fresh_process(code: str, env: dict[str, str]) -> subprocess.CompletedProces
 
 
 @pytest.fixture(scope="module")
-def compiled(tmp_path_factory, request):
-    """The AOTKernels of the built module (built into a temporary folder in the full tier)."""
-    found, why = aot.load_compiled()
-    if found is not None:
-        return found
-    if os.environ.get("WORKBENCH_QUICK", "1") != "0":
-        pytest.skip(f"{why}: make install builds it (the full tier, --all, builds it here)")
-    folder = tmp_path_factory.mktemp("aot")
-    proc = subprocess.run([sys.executable, "-m", "workbench.verify.simulation.aot_build", "--dir", str(folder)],
-                          capture_output=True, text=True, timeout=1800, env=os.environ | {"PYTHONPATH": str(ROOT)})
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    mp = pytest.MonkeyPatch()
-    mp.setenv(aot.ENV_DIR, str(folder))
-    request.addfinalizer(mp.undo)
-    found, why = aot.load_compiled()
-    assert found is not None, why
-    return found
+def compiled(built):
+    """The AOTKernels of the built module (tests/verify/simulation/conftest.py)."""
+    return built[0]
 
 
 def _jit():

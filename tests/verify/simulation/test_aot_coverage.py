@@ -23,26 +23,6 @@ ROOT = pathlib.Path(aot.__file__).resolve().parents[3]  # the checkout of the im
 COMPILING = "compiling the simulator, once:"
 
 
-@pytest.fixture(scope="module")
-def built(tmp_path_factory, request):
-    """(the AOTKernels, the environment that finds the module) of the built module."""
-    found, why = aot.load_compiled()
-    if found is not None:
-        return found, {aot.ENV_DIR: os.environ[aot.ENV_DIR]} if os.environ.get(aot.ENV_DIR) else {}
-    if os.environ.get("WORKBENCH_QUICK", "1") != "0":
-        pytest.skip(f"{why}: make install builds it (the full tier, --all, builds it here)")
-    folder = tmp_path_factory.mktemp("aot")
-    proc = subprocess.run([sys.executable, "-m", "workbench.verify.simulation.aot_build", "--dir", str(folder)],
-                          capture_output=True, text=True, timeout=3600, env=os.environ | {"PYTHONPATH": str(ROOT)})
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    mp = pytest.MonkeyPatch()
-    mp.setenv(aot.ENV_DIR, str(folder))
-    request.addfinalizer(mp.undo)
-    found, why = aot.load_compiled()
-    assert found is not None, why
-    return found, {aot.ENV_DIR: str(folder)}
-
-
 def _same(a, b) -> None:
     """Bit-identical trajectories (np.array_equal: no tolerance; the compiled module links the
     machine code of the very kernels the JIT compiled, with the same numpy error model)."""
