@@ -1059,6 +1059,26 @@ class _Progress:
             self.bar = None
 
 
+class _ClusterShutdownFilter(logging.Filter):
+    """Drops asyncio's "Task exception was never retrieved" record for a task of the Dask client
+    that ended with :class:`distributed.client.AllExit`: the client closes with the cluster gone,
+    and its pending gathers end that way. The record is logged whenever the task is collected,
+    possibly after the sweep returned or at interpreter exit, so the filter stays installed;
+    every other asyncio record passes."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        exc = record.exc_info[1] if record.exc_info else None
+        return not (exc is not None and type(exc).__name__ == "AllExit"
+                    and type(exc).__module__.startswith("distributed"))
+
+
+def _drop_cluster_shutdown_tasks() -> None:
+    """Installs :class:`_ClusterShutdownFilter` on the ``asyncio`` logger once per process."""
+    log = logging.getLogger("asyncio")
+    if not any(isinstance(f, _ClusterShutdownFilter) for f in log.filters):
+        log.addFilter(_ClusterShutdownFilter())
+
+
 class _QuietLogs:
     """While ``on``: the ``distributed`` loggers of this process (each one: distributed sets
     levels per logger) print nothing below CRITICAL. A lost worker, a retried task or a lost
@@ -1068,6 +1088,8 @@ class _QuietLogs:
     def __init__(self, on: bool) -> None:
         import distributed  # noqa: F401 - its loggers exist once it is imported
 
+        if on:
+            _drop_cluster_shutdown_tasks()
         names = ["distributed"] + [n for n in logging.root.manager.loggerDict if n.startswith("distributed.")]
         self.saved = [(logging.getLogger(n), logging.getLogger(n).level) for n in names] if on else []
         for log, _ in self.saved:
