@@ -12,6 +12,8 @@ from workbench.verify.simulation import aot
 
 #: the checkout whose workbench this process imports (put on the subprocesses' PYTHONPATH)
 ROOT = pathlib.Path(aot.__file__).resolve().parents[3]
+#: the notice the kernels print on stderr whenever numba compiles one of them (_kernels._CompileNotice)
+COMPILING = "compiling the simulator, once:"
 
 
 @pytest.fixture(scope="session")
@@ -42,3 +44,23 @@ def built(aot_env, request):
     found, why = aot.load_compiled()
     assert found is not None, why
     return found, aot_env
+
+
+def fresh_command(args: list[str], env: dict[str, str], tmp: pathlib.Path,
+                  flags: tuple[str, ...] = ()) -> subprocess.CompletedProcess:
+    """``workbench ARGS`` in a fresh process with an empty numba cache (the first run after an
+    install that compiled no JIT kernel), the workbench cache of ``tmp`` (empty at the first call,
+    warm at the next) and the compiled module of ``env``; ``flags`` go to the interpreter (e.g.
+    ``("-X", "importtime")``)."""
+    cache = tmp / "numba-cache"
+    cache.mkdir(exist_ok=True)
+    return subprocess.run([sys.executable, *flags, "-m", "workbench.cli", *args], capture_output=True, text=True,
+                          timeout=900, cwd=tmp,
+                          env=os.environ | {"PYTHONPATH": str(ROOT), "NUMBA_CACHE_DIR": str(cache),
+                                            "WORKBENCH_CACHE_DIR": str(tmp / "wb-cache"), aot.ENV_SWITCH: "1",
+                                            "MPLBACKEND": "Agg"} | env)
+
+
+def imported_modules(proc: subprocess.CompletedProcess) -> list[str]:
+    """The modules a process run with ``-X importtime`` imported, in the order they finished."""
+    return [ln.rsplit("|", 1)[-1].strip() for ln in proc.stderr.splitlines() if ln.startswith("import time:")]

@@ -1,26 +1,22 @@
-"""What the compiled (ahead-of-time) kernels cover beyond the one-contact simulate path: the
-p-contact event loop and unit encoding, the sampled-data driver, the kernels the equilibrium sets
-and the hybrid boundary-value problem call; the same results as the JIT kernels, bit for bit,
-and no kernel compiled by the main job or a p-contact command once the module is built.
+"""What the compiled (ahead-of-time) kernels cover beyond the one-contact simulate path: every
+kernel the engines call from Python, the p-contact event loop and unit encoding, the sampled-data
+driver, the LuGre plant's friction branches, the kernels the equilibrium sets and the hybrid
+boundary-value problem call; the same results as the JIT kernels, bit for bit, and no kernel
+compiled by the main job once the module is built (the other commands:
+``test_aot_startup_imports.py``).
 
 Like ``test_aot.py``: the tests that need the built module skip in the quick tier when it is
 not built (``make install`` builds it), and build it into a temporary folder in the full tier.
 """
 from __future__ import annotations
 
-import os
 import pathlib
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 
+from tests.verify.simulation.conftest import COMPILING, fresh_command, imported_modules
 from workbench.verify.simulation import aot
-
-ROOT = pathlib.Path(aot.__file__).resolve().parents[3]  # the checkout of the imported package
-#: the notice the kernels print on stderr whenever numba compiles one of them (_kernels._CompileNotice)
-COMPILING = "compiling the simulator, once:"
 
 
 def _same(a, b) -> None:
@@ -58,6 +54,44 @@ def test_every_kernel_group_source_is_in_the_digest():
         for name in modules:
             path = pathlib.Path(importlib.util.find_spec(name).origin).resolve()
             assert path in sources, f"{name} (group {group}) is not in the digest"
+
+
+def test_every_kernel_the_engines_call_is_exported(built):
+    """Every ``K.<name>(...)``, ``KM.<name>(...)`` and ``SK.<name>(...)`` call of the engine
+    modules (read from their source, ``aot_build.engine_calls``) has a compiled signature in the
+    built module: a kernel the build's warm-up never calls would run on the JIT, so the command
+    using it would import numba and compile it on its first run (the LuGre plant's ``branch_g``
+    was one)."""
+    from workbench.verify.simulation.aot_build import engine_calls
+
+    compiled, _ = built
+    for group in aot.GROUPS:
+        calls = engine_calls(group)
+        kernels = compiled.group(group)
+        missing = [n for n in calls if not callable(kernels.__dict__.get(n))]
+        assert calls and missing == [], f"group {group}: {missing} not exported"
+    assert "branch_g" in engine_calls("kernels")      # the LuGre route is among the engines read
+
+
+def test_lugre_runs_are_bit_identical(built):
+    """The LuGre plant (its right-hand side calls the friction branches ``branch_g`` from Python
+    on the curves and on the read-only compensation rows) for one contact with compensation
+    (the 6.5 arm) and for the two-contact stage: the same trajectory on the compiled module as on
+    the JIT, with no call falling back to the JIT."""
+    from workbench.models.scenario import get_scenario
+    from workbench.verify.simulation.assemble import initial_state
+    from workbench.verify.simulation.lugre import simulate_lugre
+
+    compiled, _ = built
+    for name in ("thesis-6.5-rotating-arm", "two-contact-stage-scenario"):
+        res = get_scenario(name).resolve()
+        z0 = initial_state(res, 0)
+        a, b = _both(compiled, lambda: simulate_lugre(res, z0, 0.2))
+        assert len(a.t) > 20, name
+        assert a.status == b.status
+        for field in ("t", "z"):
+            assert np.array_equal(getattr(a, field), getattr(b, field)), (name, field)
+        assert np.array_equal(a.stats["bristle"], b.stats["bristle"]), name
 
 
 def test_p_contact_runs_are_bit_identical(built):
@@ -111,36 +145,14 @@ def test_equilibrium_rest_test_and_hybrid_bvp_field_are_bit_identical(built):
     assert np.array_equal(a[1], b[1])
 
 
-def _fresh(args: list[str], env: dict[str, str], tmp: pathlib.Path, flags: tuple[str, ...] = ()) -> subprocess.CompletedProcess:
-    """``workbench ARGS`` in a fresh process with an empty numba cache (the first run after an
-    install that compiled no JIT kernel) and the compiled module of ``env``."""
-    cache = tmp / "numba-cache"
-    cache.mkdir(exist_ok=True)
-    return subprocess.run([sys.executable, *flags, "-m", "workbench.cli", *args], capture_output=True, text=True,
-                          timeout=900, cwd=tmp,
-                          env=os.environ | {"PYTHONPATH": str(ROOT), "NUMBA_CACHE_DIR": str(cache),
-                                            "WORKBENCH_CACHE_DIR": str(tmp / "wb-cache"), aot.ENV_SWITCH: "1",
-                                            "MPLBACKEND": "Agg"} | env)
-
-
 def test_the_main_job_compiles_no_kernel(built, tmp_path):
     """``workbench synthesize-and-verify`` (what ``make demo`` runs) in a fresh process with the
     built module and an empty numba cache: no kernel is compiled (the compile notice never
     appears) and numba is not even imported (``python -X importtime``)."""
     _, env = built
-    proc = _fresh(["synthesize-and-verify", "-o", str(tmp_path / "demo")], env, tmp_path, ("-X", "importtime"))
+    proc = fresh_command(["synthesize-and-verify", "-o", str(tmp_path / "demo")], env, tmp_path, ("-X", "importtime"))
     assert proc.returncode in (0, 1), proc.stderr[-2000:]
     assert COMPILING not in proc.stderr, proc.stderr[-2000:]
-    imported = [ln.rsplit("|", 1)[-1].strip() for ln in proc.stderr.splitlines() if ln.startswith("import time:")]
+    imported = imported_modules(proc)
     assert "workbench.verify.simulation.simulator" in imported
     assert not [m for m in imported if m.split(".")[0] in ("numba", "llvmlite")]
-
-
-def test_a_p_contact_simulate_compiles_no_kernel(built, tmp_path):
-    """``workbench simulate two-contact-stage-scenario --json`` in a fresh process with the
-    built module and an empty numba cache: the p-contact event loop comes compiled (no compile
-    notice on stderr)."""
-    _, env = built
-    proc = _fresh(["simulate", "two-contact-stage-scenario", "--json"], env, tmp_path)
-    assert proc.returncode in (0, 1), proc.stderr[-2000:]
-    assert COMPILING not in proc.stderr, proc.stderr[-2000:]

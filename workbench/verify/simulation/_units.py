@@ -80,6 +80,7 @@ from __future__ import annotations
 import numpy as np
 
 from workbench.verify.simulation import _kernels as K
+from workbench.verify.simulation._unit_pack import pack  # noqa: F401 - the writer of P (plain NumPy)
 
 njit = K.njit   # one specialisation per argument types (literal arguments widened)
 
@@ -398,27 +399,7 @@ def rhs(y, modes, sens, A, R, Bc, Hr, RA, RB, LW, UP, GS, out, W):
 # =============================================================================================
 # the packed data array P and the hot path on it
 # =============================================================================================
-def pack(A, R, Bc, Hr, RA, RB, LW, UP, GS):
-    """Pack the unit tables into the one float64 array ``P`` every kernel entry point takes
-    (rows: A (nz), R, Bc, Hr, RA, RB (U each), the law rows LW (2U, the (U, 2, 6) laws row by
-    row), UP (U), then GS with nz and U appended).  Calls between compiled functions cost per
-    array argument (reference counts), so the hot path (field, guards) indexes P directly and
-    the per-event logic takes the views of :func:`unpack` once per chunk."""
-    A = np.asarray(A, dtype=np.float64)
-    nz = A.shape[0]
-    U = np.asarray(R).shape[0]
-    width = max(nz, U, 6, NUP, NGS + 2)
-    P = np.zeros((nz + 8 * U + 1, width))
-    P[:nz, :nz] = A
-    for k, X in enumerate((R, Bc, Hr, RA)):
-        P[nz + k * U:nz + (k + 1) * U, :nz] = np.asarray(X, dtype=np.float64).reshape(U, nz)
-    P[nz + 4 * U:nz + 5 * U, :U] = np.asarray(RB, dtype=np.float64).reshape(U, U)
-    P[nz + 5 * U:nz + 7 * U, :6] = np.asarray(LW, dtype=np.float64).reshape(2 * U, 6)
-    P[nz + 7 * U:nz + 8 * U, :NUP] = np.asarray(UP, dtype=np.float64).reshape(U, NUP)
-    P[-1, :NGS] = np.asarray(GS, dtype=np.float64).reshape(NGS)
-    P[-1, NGS] = nz
-    P[-1, NGS + 1] = U
-    return P
+# pack (the plain-NumPy writer of P, no numba) lives in _unit_pack
 
 
 @njit(**_JIT)

@@ -46,8 +46,9 @@ Fallback
     stderr is a terminal (that is the state before any build, and a captured stderr stays as it
     was). A call whose argument types match none of the
     exported signatures, and any kernel that was not exported (and any plain Python helper of a
-    kernel module, such as ``_units.pack``), run on the JIT module (that imports numba then); the
-    results are the same, only the start-up is slower.
+    kernel module), run on the JIT module (that imports numba then); the results are the same,
+    only the start-up is slower. The plain-NumPy helpers the engines call live outside the
+    kernel modules for that reason (``_unit_pack.pack``, the writer of the p-contact array).
 """
 from __future__ import annotations
 

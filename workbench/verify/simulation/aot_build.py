@@ -6,8 +6,9 @@ writes the module that :func:`workbench.verify.simulation.aot.kernels` loads:
 1. it runs the warm-up workload (:func:`warm_up_workload`: short runs of the one-contact
    simulator with and without the sensitivity matrix, the calls of ``ClosedLoop`` the simulate
    path makes, a short run of the two-contact stage, a few samples of the compiled sampled-data
-   driver) on the JIT kernels of every group (:data:`workbench.verify.simulation.aot.GROUPS`)
-   through a :class:`Recorder`, which notes the argument types of every call from Python;
+   driver, a short LuGre run of one contact and of the stage) on the JIT kernels of every group
+   (:data:`workbench.verify.simulation.aot.GROUPS`) through a :class:`Recorder`, which notes the
+   argument types of every call from Python;
 2. it reads which kernels the engines call (every ``K.<name>(...)``, ``KM.<name>(...)``,
    ``SK.<name>(...)`` in the modules of :func:`workbench.verify.simulation.aot.engine_modules`,
    found in their source) and exports each signature the warm-up called it with: nothing is
@@ -57,6 +58,8 @@ def _say(text: str) -> None:
 #: the built-in scenarios of the warm-up's p-contact and sampled-data runs
 WARM_UP_STAGE = "two-contact-stage-scenario"
 WARM_UP_SAMPLED = ("thesis-6.5-rotating-arm", 5000.0)
+#: the horizon [s] of the warm-up's LuGre runs (of the sampled-data scenario and the stage)
+WARM_UP_LUGRE_S = 0.01
 
 
 def warm_up_workload() -> None:
@@ -71,11 +74,14 @@ def warm_up_workload() -> None:
     - p contacts: a short run of the two-contact stage (``WARM_UP_STAGE``) without and with
       the sensitivity matrix (the event loop's p-contact specialisation, the unit modes), and its
       field and unit forces (the verdicts' and plots' calls);
-    - sampled data: a few samples of ``WARM_UP_SAMPLED`` on the compiled sampled-data driver.
+    - sampled data: a few samples of ``WARM_UP_SAMPLED`` on the compiled sampled-data driver;
+    - the LuGre plant: 0.01 s (``WARM_UP_LUGRE_S``) of the LuGre simulation of the scenarios of
+      ``WARM_UP_SAMPLED`` (one contact, with compensation) and ``WARM_UP_STAGE`` (p contacts),
+      whose right-hand side calls the friction branches ``branch_g`` from Python.
     """
     from workbench.models.friction import law_from_spec
     from workbench.models.scenario import get_scenario
-    from workbench.verify.simulation import multi, sampled, simulator
+    from workbench.verify.simulation import lugre, multi, sampled, simulator
     from workbench.verify.simulation.assemble import closed_loop, initial_state
     from workbench.verify.simulation.loop import ClosedLoop
 
@@ -108,6 +114,12 @@ def warm_up_workload() -> None:
     name, rate = WARM_UP_SAMPLED
     res = get_scenario(name).resolve()
     sampled.simulate_sampled(res, initial_state(res, 0), 5.0 / rate, sample_rate=rate)
+
+    # the LuGre plant: its friction branches, called from Python on the curves and on the
+    # (read-only) compensation rows of the loop, one contact and p contacts
+    for name in (WARM_UP_SAMPLED[0], WARM_UP_STAGE):
+        res = get_scenario(name).resolve()
+        lugre.simulate_lugre(res, initial_state(res, 0), WARM_UP_LUGRE_S)
 
 
 def engine_calls(group: str = "kernels") -> list[str]:

@@ -39,6 +39,7 @@ from typing import Any
 import numpy as np
 
 from workbench.models.friction import kernel_kind
+from workbench.verify.simulation._unit_pack import pack as _pack_units
 from workbench.verify.simulation.aot import kernels as _kernels
 
 K = _kernels()   # the compiled module of the kernels when built and fresh, else numba's JIT (aot.kernels)
@@ -588,9 +589,9 @@ class ClosedLoop:
 
     # ------------------------------------------------------------------ p-contact kernel data
     def packed_multi(self, **kwargs: Any) -> np.ndarray:
-        """``_units.pack(*self.kernel_data_multi(**kwargs))``: the one array the p-contact
+        """``_unit_pack.pack(*self.kernel_data_multi(**kwargs))``: the one array the p-contact
         kernels take."""
-        return KM.pack(*self.kernel_data_multi(**kwargs))
+        return _pack_units(*self.kernel_data_multi(**kwargs))
 
     def kernel_data_multi(self, *, method: int | None = None, rtol: float = 1e-10,
                           atol: float = 1e-12, eta: float = 1e-5, z_scale: float = 1.0,
@@ -696,5 +697,5 @@ def _initial_modes(loop: ClosedLoop, z0: np.ndarray, data: tuple) -> np.ndarray:
     U = data[1].shape[0]
     out = np.zeros(U, dtype=np.int64)
     W = np.zeros((U + 4, max(U, loop.nz, 1)))
-    KM.classify_p(z0, KM.pack(*data), out, W)
+    KM.classify_p(z0, _pack_units(*data), out, W)
     return out

@@ -26,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from workbench.verify.simulation._unit_pack import pack as _pack_units
 from workbench.verify.simulation.aot import kernels as _kernels
 from workbench.verify.simulation.flows import LoopFlow, _fd_jacobian
 from workbench.verify.simulation.loop import ClosedLoop, _initial_modes
@@ -196,7 +197,7 @@ class MultiRun:
         nz = self.nz = loop.nz
         self.data = loop.kernel_data_multi(method=METHODS[method], rtol=rtol, atol=atol, eta=eta,
                                      z_scale=z_scale, kappa=kappa)
-        self.P = KM.pack(*self.data)
+        self.P = _pack_units(*self.data)
         U = self.data[7].shape[0]
         z0 = np.asarray(z0, dtype=float).reshape(nz)
         self.modes = (_initial_modes(loop, z0, self.data) if method == "exact"
