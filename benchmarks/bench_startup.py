@@ -21,7 +21,8 @@ process: interpreter start, imports, numba cache loading and the work.
    same sources, other locked versions: the install before a dependency change), that one runs in
    the same turns with the same compiled kernels and caches, and a second entry compares the two.
 3. Warm start-up of every single-run command (``plants``, ``scenarios``, ``describe``,
-   ``simulate --json``, ``synthesize``, ``verify``, ``synthesize-and-verify``; compiled kernels)
+   ``simulate --json`` of one and of p contacts, ``synthesize``, ``verify``,
+   ``synthesize-and-verify``; compiled kernels)
    against ``python -c "import numpy"`` (the interpreter plus the one library every command
    needs).  Goal: each under 1 s.
 
@@ -143,6 +144,7 @@ def _entries(tmp: pathlib.Path) -> list[dict]:
         "scenarios": ["scenarios"],
         "describe": ["describe", SCENARIO, "--json"],
         "simulate --json": ["simulate", "thesis-7.5-inexact", "--json"],
+        "simulate --json, p contacts": ["simulate", "two-contact-stage-scenario", "--json"],
         "synthesize": ["synthesize", SCENARIO, "--json"],
         "verify": ["verify", SCENARIO, "--gains", str(gains), "--json"],
         "synthesize-and-verify": ["synthesize-and-verify", "-o", str(tmp / "demo2"), "--json"],
