@@ -157,6 +157,10 @@ def build_dir() -> pathlib.Path:
     return dirs[0]
 
 
+#: {dtype: its name}, for arg_key (every call of a compiled kernel types its arguments)
+_DTYPE_NAMES: dict[np.dtype, str] = {}
+
+
 def arg_key(value: Any) -> Any:
     """The numba type of an argument as a plain tuple or string, as :mod:`aot_build` writes it
     into the manifest from the dispatcher's signature: an array gives (dtype, ndim, layout,
@@ -171,7 +175,11 @@ def arg_key(value: Any) -> Any:
     if isinstance(value, np.ndarray):
         flags = value.flags
         layout = "C" if flags.c_contiguous else ("F" if flags.f_contiguous else "A")
-        return (value.dtype.name, value.ndim, layout, not flags.writeable)
+        dtype = value.dtype
+        name = _DTYPE_NAMES.get(dtype)
+        if name is None:         # dtype.name builds its string at every access: once per dtype
+            name = _DTYPE_NAMES[dtype] = dtype.name
+        return (name, value.ndim, layout, not flags.writeable)
     if value is None:
         return "none"
     kind = type(value)
