@@ -73,6 +73,30 @@ def test_every_kernel_the_engines_call_is_exported(built):
     assert "branch_g" in engine_calls("kernels")      # the LuGre route is among the engines read
 
 
+def test_every_name_the_engines_take_from_the_kernels_is_in_the_compiled_module(built):
+    """Every ``<alias>.<name>`` the engine modules read from a kernel namespace (calls,
+    constants, references; ``aot.ALIASES``) is in the built module's namespace of that group: a
+    name that is not (a plain Python helper of a kernel module, as ``_units.pack`` was, or a
+    kernel passed without a call) would be taken from the JIT module, importing numba."""
+    import ast
+    import importlib.util
+
+    compiled, _ = built
+    by_alias = {alias: group for group, aliases in aot.ALIASES.items() for alias in aliases}
+    own = {"group", "fallbacks", "compile_seconds", "group_name", "digest"}   # AOTKernels' own
+    missing, seen = [], 0
+    for mod in aot.engine_modules():
+        tree = ast.parse(pathlib.Path(importlib.util.find_spec(mod).origin).read_text())
+        for node in ast.walk(tree):
+            if (isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name)
+                    and node.value.id in by_alias and node.attr not in own):
+                seen += 1
+                if node.attr not in compiled.group(by_alias[node.value.id]).__dict__:
+                    missing.append(f"{mod}:{node.lineno} {node.value.id}.{node.attr}")
+    assert seen > 100, seen          # the engines were read (they use hundreds of such names)
+    assert missing == []
+
+
 def test_lugre_runs_are_bit_identical(built):
     """The LuGre plant (its right-hand side calls the friction branches ``branch_g`` from Python
     on the curves and on the read-only compensation rows) for one contact with compensation
