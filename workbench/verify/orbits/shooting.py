@@ -62,6 +62,7 @@ __all__ = [
     "orbit_from_point",
     "point_to_polyline_distance",
     "same_orbit",
+    "family_directions",
     "is_odd_flow",
     "pick_phase_point",
 ]
@@ -485,6 +486,25 @@ def floquet(Phi: np.ndarray, fx: np.ndarray | None = None):
 # Orbit geometry helpers
 # --------------------------------------------------------------------------------------------
 
+def _nearest_on_polyline(q: np.ndarray, P: np.ndarray, closed: bool = True) -> tuple[float, int, float]:
+    """(distance, k, t) of the point q to the polyline through the rows of P: the nearest point
+    is P[k] + t·(P[k+1] − P[k]) (indices modulo len(P) when ``closed``)."""
+    if closed:
+        P = np.vstack([P, P[:1]])
+    a = P[:-1]
+    b = P[1:]
+    if not a.shape[0]:
+        return float(np.linalg.norm(P[0] - q)), 0, 0.0
+    ab = b - a
+    L2 = np.einsum("ij,ij->i", ab, ab)
+    tt = np.where(L2 > 0, np.einsum("ij,ij->i", q - a, ab) / np.where(L2 > 0, L2, 1), 0.0)
+    tt = np.clip(tt, 0.0, 1.0)
+    proj = a + tt[:, None] * ab
+    d = np.linalg.norm(proj - q, axis=1)
+    k = int(np.argmin(d))
+    return float(d[k]), k, float(tt[k])
+
+
 def point_to_polyline_distance(p: np.ndarray, pts: np.ndarray, closed: bool = True,
                                scale: np.ndarray | None = None) -> float:
     """Euclidean distance of p to the polyline through pts (k, n), optionally scaled per state."""
@@ -493,17 +513,7 @@ def point_to_polyline_distance(p: np.ndarray, pts: np.ndarray, closed: bool = Tr
     if scale is not None:
         P = P / scale
         q = q / scale
-    if closed:
-        P = np.vstack([P, P[:1]])
-    a = P[:-1]
-    b = P[1:]
-    ab = b - a
-    L2 = np.einsum("ij,ij->i", ab, ab)
-    tt = np.where(L2 > 0, np.einsum("ij,ij->i", q - a, ab) / np.where(L2 > 0, L2, 1), 0.0)
-    tt = np.clip(tt, 0.0, 1.0)
-    proj = a + tt[:, None] * ab
-    d = np.linalg.norm(proj - q, axis=1)
-    return float(d.min()) if d.size else float(np.linalg.norm(P[0] - q))
+    return _nearest_on_polyline(q, P, closed)[0]
 
 
 # --------------------------------------------------------------------------------------------
@@ -542,6 +552,8 @@ class PeriodicOrbit:
     param: float | None = None
     state_names: tuple = ()
     warnings: tuple = ()
+    family_indices: tuple = ()
+    family_directions: np.ndarray | None = None
 
     @property
     def n(self) -> int:
@@ -565,8 +577,19 @@ class PeriodicOrbit:
         return np.delete(self.multipliers, self.trivial_index)
 
     @property
+    def isolated(self) -> bool:
+        """False when the orbit is a member of a family of cycles (:func:`family_directions`)."""
+        return not self.family_indices
+
+    @property
+    def transverse(self) -> np.ndarray:
+        """The multipliers that decide stability: all but the trivial one and the family's."""
+        return np.delete(self.multipliers, [self.trivial_index, *self.family_indices])
+
+    @property
     def spectral_radius(self) -> float:
-        nt = self.nontrivial
+        """Largest modulus of the :attr:`transverse` multipliers (< 1: stable)."""
+        nt = self.transverse
         return float(np.max(np.abs(nt))) if nt.size else 0.0
 
     def mirror(self) -> "PeriodicOrbit":
@@ -590,6 +613,7 @@ class PeriodicOrbit:
             "identity_error": float(self.identity_error),
             "stable": bool(self.stable),
             "spectral_radius": self.spectral_radius,
+            "isolated": self.isolated,
             "stick_phases": int(self.stick_phases),
             "symmetric": bool(self.symmetric),
             "residual": float(self.residual),
@@ -598,6 +622,10 @@ class PeriodicOrbit:
             "event_counts": {str(k): int(v) for k, v in self.event_counts.items()},
             "state_names": list(self.state_names),
         }
+        if not self.isolated:
+            d["family_dimension"] = len(self.family_indices)
+            d["family_multipliers"] = _cplx_pairs(self.multipliers[list(self.family_indices)])
+            d["family_directions"] = np.asarray(self.family_directions, dtype=float).T.tolist()
         if self.half_multipliers is not None:
             d["half_period_multipliers"] = _cplx_pairs(self.half_multipliers)
         if self.warnings:
@@ -608,8 +636,28 @@ class PeriodicOrbit:
 
 
 def same_orbit(a: PeriodicOrbit, b: PeriodicOrbit, tol: float = 1e-3) -> bool:
-    """Two orbits are the same iff their periods agree and a point of one is close to the other
-    (distance relative to the orbit's size per state)."""
+    """The one rule that says two refined cycles are the same, for every flow and every number
+    of contacts: their periods agree (within 10·tol relative) and
+
+    * a point of one lies on the other (distance relative to the orbits' size per state, below
+      tol·√n): the same closed curve, whatever the phase of the points; or
+    * they are members of one family of cycles: one orbit, as a whole, is a translate of the
+      other along the other's verified family directions (:func:`family_directions`; every
+      sample of the one, shifted back, lies on the other within the same distance).  In the
+      closed loops of this workbench (affine between switching surfaces, slip forces that depend
+      on velocities only) a translate Δ with C·Δ = G·Δ = 0 changes the held forces affinely, so
+      when both ends are cycles every translate in between is one: the family is connected.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from workbench.verify.orbits.shooting import ODEFlow, shoot, same_orbit
+    >>> osc = ODEFlow(lambda z: np.array([z[1] + z[0] * (1 - z @ z), -z[0] + z[1] * (1 - z @ z)]), 2)
+    >>> a = shoot(osc, [1.0, 0.0], 6.3)
+    >>> b = shoot(osc, [0.0, 1.0], 6.3)          # the same circle, another phase
+    >>> same_orbit(a, b)
+    True
+    """
     if abs(a.period - b.period) > 10 * tol * max(a.period, b.period):
         return False
     scale = np.maximum(np.maximum(a.max_abs, b.max_abs), 1e-12)
@@ -619,7 +667,31 @@ def same_orbit(a: PeriodicOrbit, b: PeriodicOrbit, tol: float = 1e-3) -> bool:
         d = point_to_polyline_distance(b.point, a.samples, scale=scale)
     else:
         d = float(np.linalg.norm((a.point - b.point) / scale))
-    return d < tol * math.sqrt(a.n)
+    if d < tol * math.sqrt(a.n):
+        return True
+    return _family_translate(a, b, tol) or _family_translate(b, a, tol)
+
+
+def _family_translate(a: PeriodicOrbit, b: PeriodicOrbit, tol: float) -> bool:
+    """Whether the orbit b is a translate of a along a's family directions (see
+    :func:`same_orbit`)."""
+    if a.family_directions is None or a.samples is None or b.samples is None:
+        return False
+    scale = _state_scale(np.maximum(a.max_abs, b.max_abs))
+    lim = tol * math.sqrt(a.n)
+    Q, _ = np.linalg.qr(np.asarray(a.family_directions, dtype=float) / scale[:, None])
+    Pp = np.eye(a.n) - Q @ Q.T
+    A = a.samples / scale
+    Bs = b.samples / scale
+    q = b.point / scale
+    # the point a(θ) of a whose coordinates across the family directions are b.point's
+    d, k, t = _nearest_on_polyline(Pp @ q, A @ Pp.T)
+    if d >= lim:
+        return False
+    pa = A[k] + t * (A[(k + 1) % A.shape[0]] - A[k])
+    delta = Q @ (Q.T @ (q - pa))
+    step = max(1, Bs.shape[0] // 200)
+    return all(_nearest_on_polyline(zb - delta, A)[0] < lim for zb in Bs[::step])
 
 
 # --------------------------------------------------------------------------------------------
@@ -682,26 +754,137 @@ def _best_phase_point(samples: np.ndarray, flow: Flow) -> np.ndarray:
     return samples[int(np.argmax(np.abs(samples[:, vi])))].copy()
 
 
+#: multipliers within this distance of 1, besides the trivial one, are tried as family directions
+#: (the distance ``shoot`` accepts for the trivial multiplier itself)
+FAMILY_TOL = 1e-3
+#: shift along a candidate family direction, as a fraction of the orbit's size per state
+FAMILY_SHIFT = 1e-2
+#: a shifted point is periodic when φ_T moves it by less than this fraction of the shift: a
+#: multiplier 1 without a family (a fold) moves it by O(shift²), i.e. by ~FAMILY_SHIFT of the shift
+FAMILY_RESIDUAL = 1e-4
+
+
+def _state_scale(max_abs: np.ndarray) -> np.ndarray:
+    """Per-state size of an orbit for relative distances: max |zᵢ|, floored at 10⁻⁶ of the largest
+    (a state that stays at 0, a stuck contact's velocity, would otherwise weigh 10¹² times more)."""
+    m = np.asarray(max_abs, dtype=float)
+    return np.maximum(m, max(1e-6 * float(np.max(m, initial=0.0)), 1e-12))
+
+
+def _time_mean(info: dict, T: float, n: int = 512) -> np.ndarray | None:
+    """The time average of the state over [0, T] on the flow's dense output (n equally spaced
+    times: for a periodic motion the rectangle rule, accurate to O((T/n)²) across the kinks of
+    the switching surfaces), or None without a dense output.  Phase-free: the average of a
+    translated orbit is the translated average."""
+    traj = info.get("trajectory")
+    if traj is None or not hasattr(traj, "at"):
+        return None
+    try:
+        return np.mean([np.asarray(traj.at(T * k / n), dtype=float) for k in range(n)], axis=0)
+    except Exception:  # pragma: no cover - a dense output that cannot be evaluated
+        return None
+
+
+def family_directions(flow: Flow, x: np.ndarray, T: float, multipliers: np.ndarray, eigvecs: np.ndarray,
+                      trivial_index: int, min_state: np.ndarray, max_state: np.ndarray, *,
+                      residual: float = 0.0, tol: float = FAMILY_TOL, shift: float = FAMILY_SHIFT,
+                      rel_residual: float = FAMILY_RESIDUAL) -> tuple[tuple[int, ...], np.ndarray | None]:
+    """The directions in which the periodic orbit through x is a member of a family of cycles, and
+    the indices of their multipliers: ``(indices, D)`` with D of shape (n, k), or ``((), None)``.
+
+    A cycle on which a contact sticks throughout (the two-contact stage: carriage 2 held while
+    carriage 1 slips) has a neighbour at every nearby stuck position: the cycles form a family,
+    and the monodromy has, besides the trivial multiplier 1 along f(x), one multiplier 1 per
+    family dimension (SPEC §5: "one multiplier is 1 for an autonomous system"; the family's are
+    not a bifurcation).  Candidates are the eigenvectors of the multipliers within ``tol`` of 1
+    other than the trivial one, with their component along f(x) removed (the eigen-solver mixes
+    the two in the double eigenvalue).  The flow decides: from y = x ± shift·u (u scaled to the
+    orbit's size per state) one period takes the motion onto the neighbouring orbit, y₁ = φ_T(y),
+    and y₁ is a family member when it is periodic, ‖φ_T(y₁) − y₁‖∞ ≤ rel_residual·‖shift·u‖∞ +
+    10·residual, and its orbit is not x's (it moved by at least a tenth of the shift).  A
+    multiplier 1 without a family (a fold) keeps drifting and is not confirmed; neither is a
+    family whose transverse multipliers do not contract (then the orbit stays "isolated").  The
+    direction returned is the translation between the two orbits (see :func:`same_orbit`), the
+    difference of their time averages over a period (phase-free), when the neighbour is that
+    translate of the orbit; else u.
+    """
+    w = np.asarray(multipliers)
+    cand = [k for k in range(w.size) if k != trivial_index and abs(w[k] - 1.0) < tol]
+    if not cand:
+        return (), None
+    x = np.asarray(x, dtype=float)
+    mn, mx = np.asarray(min_state, dtype=float), np.asarray(max_state, dtype=float)
+    scale = _state_scale(np.maximum(np.abs(mn), np.abs(mx)))
+    fs = np.asarray(flow.vector_field(x), dtype=float) / scale
+    Vc = np.real(np.asarray(eigvecs)[:, cand]) / scale[:, None]
+    if float(fs @ fs) > 0:
+        Vc = Vc - np.outer(fs, fs @ Vc) / float(fs @ fs)
+    Q, Rr = np.linalg.qr(Vc)
+    rk = np.abs(np.diag(Rr))
+    keep = rk > 1e-6 * max(float(rk.max(initial=0.0)), 1e-300)
+    try:
+        _, _, info0 = flow(x, T, False)
+    except FlowError:
+        return (), None
+    own = np.vstack([x[None, :], _traj_samples(info0, T, x)])
+    mean0 = _time_mean(info0, T)
+    found = []
+    for qv in Q[:, keep].T:
+        u = qv / float(np.max(np.abs(qv))) * scale
+        for sgn in (1.0, -1.0):
+            try:
+                y1, _, _ = flow(x + sgn * shift * u, T, False)
+                y2, _, info = flow(y1, T, False)
+            except FlowError:
+                continue
+            if not (float(np.max(np.abs(y2 - y1))) <= rel_residual * shift * float(np.max(np.abs(u)))
+                    + 10.0 * residual):
+                continue
+            if point_to_polyline_distance(y1, own, scale=scale) < 0.1 * shift:
+                continue                      # back on x's own orbit: no neighbour
+            mean1 = _time_mean(info, T)
+            if mean0 is not None and mean1 is not None:
+                delta = mean1 - mean0         # the translation, if the neighbour is a translate
+                size = float(np.max(np.abs(delta / scale)))
+                if size > 0 and point_to_polyline_distance(y1 - delta, own, scale=scale) < 1e-2 * size:
+                    found.append(sgn * delta / size)
+                    break
+            found.append(u)
+            break
+    if not found:
+        return (), None
+    order = sorted(cand, key=lambda k: abs(w[k] - 1.0))[:len(found)]
+    return tuple(sorted(order)), np.column_stack(found)
+
+
 def orbit_from_point(flow: Flow, x: np.ndarray, T: float, *, monodromy_method: str = "auto",
                      residual: float = 0.0, iterations: int = 0, half: bool = False,
                      half_Phi: np.ndarray | None = None, sym_tol: float = 1e-5,
                      stable_tol: float = 0.0, param: float | None = None) -> PeriodicOrbit:
-    """Evaluate everything about a (converged) periodic orbit through x with period T."""
+    """Evaluate everything about a (converged) periodic orbit through x with period T.
+
+    The stability rule (SPEC §5), the one home of it: the orbit is ``stable`` iff every multiplier
+    other than the trivial one and its family's (:func:`family_directions`) lies inside the unit
+    circle by ``stable_tol``.  For a member of a family of cycles that means the family attracts
+    its neighbourhood and the member is stable but not asymptotically so (a perturbation along
+    the family moves the motion onto the neighbouring member); ``isolated`` says which case it is.
+    """
     x = np.asarray(x, dtype=float)
     zT, Phi, info, used = monodromy(flow, x, T, method=monodromy_method)
     fx = flow.vector_field(x)
     fz = flow.vector_field(zT)
-    w, ti, _ = floquet(Phi, fx)
+    w, ti, V = floquet(Phi, fx)
     nf = float(np.linalg.norm(fx))
     ident = float(np.linalg.norm(Phi @ fx - fz) / nf) if nf > 0 else float("nan")
-    nontriv = np.delete(w, ti)
-    stable = bool(np.all(np.abs(nontriv) < 1.0 - stable_tol)) if nontriv.size else True
     samples = _traj_samples(info, T, x)
     samples = np.vstack([x[None, :], samples])
     mx = samples.max(axis=0)
     mn = samples.min(axis=0)
     max_abs = np.maximum(np.abs(mx), np.abs(mn))
-    scale = np.maximum(max_abs, 1e-12)
+    fam_idx, fam_dirs = family_directions(flow, x, T, w, V, ti, mn, mx, residual=residual)
+    transverse = np.delete(w, [ti, *fam_idx])
+    stable = bool(np.all(np.abs(transverse) < 1.0 - stable_tol)) if transverse.size else True
+    scale = _state_scale(max_abs)
     # symmetry: φ_{T/2}(x) = −x up to tolerance
     traj = info.get("trajectory")
     z_half = None
@@ -713,7 +896,9 @@ def orbit_from_point(flow: Flow, x: np.ndarray, T: float, *, monodromy_method: s
     if z_half is None:
         z_half = np.asarray(flow(x, T / 2, False)[0])
     sym_gap = float(np.max(np.abs((z_half + x) / scale)))
-    symmetric = bool(sym_gap < max(sym_tol, 100.0 * residual / float(scale.min())))
+    live = max_abs > 1e-6 * float(np.max(max_abs, initial=0.0))   # states that move (not a held 0)
+    smallest = float(scale[live].min()) if np.any(live) else float(scale.min())
+    symmetric = bool(sym_gap < max(sym_tol, 100.0 * residual / smallest))
     half_w = None
     if half_Phi is None and symmetric and is_odd_flow(flow):
         try:
@@ -734,7 +919,8 @@ def orbit_from_point(flow: Flow, x: np.ndarray, T: float, *, monodromy_method: s
         identity_error=ident, monodromy_method=used, iterations=iterations, half_multipliers=half_w,
         event_counts=dict(info.get("event_counts", {})), signature=tuple(info.get("signature", ())),
         samples=samples, param=param,
-        state_names=tuple(getattr(flow, "state_names", ()) or ()), warnings=tuple(warnings))
+        state_names=tuple(getattr(flow, "state_names", ()) or ()), warnings=tuple(warnings),
+        family_indices=fam_idx, family_directions=fam_dirs)
 
 
 def _newton_orbit(flow: Flow, x0, T0, *, half: bool, tol: float, max_iter: int, method: str,
