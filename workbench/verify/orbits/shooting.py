@@ -404,6 +404,11 @@ class ClosedLoopFlow(LoopFlow):
 
         return simmod.simulate(self.loop, z0, t_end, method=self.method, **kw)
 
+    def held_projection(self, code: int) -> np.ndarray | None:
+        from workbench.verify.simulation.multi import held_projection
+
+        return held_projection(self.loop, code)
+
 
 def as_flow(obj: Any, **kw) -> Any:
     """A :class:`Flow` from a flow, a 1-contact ``ClosedLoop`` (anything with ``A, b, c,

@@ -34,7 +34,7 @@ from workbench.verify.simulation.trajectory import Event, EventKind, SimStatus, 
 K = _kernels()          # the one event loop run_chunk, compiled ahead of time when built (aot.kernels)
 KM = _kernels("units")  # the p-contact unit encoding (_units), the same way
 
-__all__ = ["MultiClosedLoop", "ContactEvent", "MultiRun", "simulate_multi", "flow_multi", "mode_names",
+__all__ = ["MultiClosedLoop", "ContactEvent", "MultiRun", "simulate_multi", "flow_multi", "mode_names", "held_projection",
            "stack_loops", "MultiLoopFlow", "unit_modes"]
 
 _CHUNK_STEPS = 20_000
@@ -277,6 +277,61 @@ def unit_modes(code: int, loop: ClosedLoop) -> np.ndarray:
     return out
 
 
+def held_projection(loop: Any, code: int) -> np.ndarray | None:
+    """The projection onto the switching surfaces a state of mode ``code`` is held on, or None
+    when it is held on none.
+
+    A start z₀ on a sliding surface rᵤ·z = 0 (a stuck contact, v = c·z = 0; a compensation input
+    held on w = g·z = 0 whose own value enters ẇ, g·d ≠ 0) is not a point of a smooth flow in
+    every direction: a perturbation δ off the surfaces slips for a time O(‖δ‖) and arrives back
+    on them, and the arrival's saltation matrix (SPEC §5, Leine et al. 1998) maps it onto them.
+    For the held units S, with force directions B_S (the columns bᵢ, −s·dⱼ) and surface normals
+    R_S (the rows cᵢ, gⱼ), that matrix is the projection along the forces
+
+        Π = I − B_S (R_S B_S)⁻¹ R_S,
+
+    the same for both sides of every surface (f⁺ − f_S and f⁻ − f_S both lie in the span of B_S),
+    so ∂φ_T/∂z₀ = Φ_held·Π, where Φ_held is the transition matrix of the held field.  Π is
+    idempotent, so a monodromy that already carries it is unchanged by another factor Π.
+
+    ``code`` is the simulator's mode code (one contact: 10·fm + cm; p contacts: Σᵢ(10·fmᵢ + cmᵢ)·100ⁱ,
+    ARCHITECTURE.md).  A compensation input held at clip(h·z) with g·d = 0 (its value does not
+    enter ẇ: no sliding) and a rest in a repulsive set (fm = 3) add no surface.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from workbench.verify.simulation.loop import ClosedLoop
+        >>> from workbench.models.friction import Coulomb
+    >>> lp = ClosedLoop(A=np.array([[0.0, 1.0], [-1.0, -0.1]]), b=[0.0, 1.0], c=[0.0, 1.0],
+    ...                 friction=Coulomb(Fc=1.0).kernel_params())
+    >>> held_projection(lp, 0)          # stuck: the velocity perturbation is projected out
+    array([[1., 0.],
+           [0., 0.]])
+    >>> held_projection(lp, 10) is None     # slipping: held on nothing
+    True
+    """
+    nz = int(np.asarray(loop.A).shape[0])
+    pairs = [(int(code) // 100 ** i) % 100 for i in range(int(getattr(loop, "p", 1)))]
+    if all(pr // 10 != 0 and pr % 10 != 3 for pr in pairs):
+        return None                                  # nothing stuck, no input held
+    if getattr(loop, "merged", False):
+        if (int(code) % 100) // 10 != 0:
+            return None
+        dirs, rows = np.asarray(loop.B, float)[:, :1], np.asarray(loop.C, float)[:1]
+    else:
+        form = ClosedLoop.from_closed_loop(loop)
+        _, R, Bc, *_rest, UP, _gs = form.kernel_data_multi()
+        modes = unit_modes(int(code), form)
+        held = [u for u in range(R.shape[0])
+                if modes[u] == KM.HELD and UP[u, KM.UP_TYPE] == KM.FIL and (u >= form.p or pairs[u] // 10 == 0)]
+        if not held:
+            return None
+        dirs, rows = Bc[held].T, R[held]
+    M = rows @ dirs
+    return np.eye(nz) - dirs @ np.linalg.solve(M, rows)
+
+
 class MultiLoopFlow(LoopFlow):
     """A p-contact :class:`ClosedLoop` as a :class:`workbench.verify.orbits.shooting.Flow` (shooting, Floquet
     multipliers, the limit-cycle search work unchanged): the shared
@@ -309,3 +364,6 @@ class MultiLoopFlow(LoopFlow):
 
     def _run(self, z0, t_end, **kw):
         return simulate_multi(self.loop, z0, t_end, **kw)
+
+    def held_projection(self, code: int) -> np.ndarray | None:
+        return held_projection(self.loop, code)
