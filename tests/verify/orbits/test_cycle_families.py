@@ -172,3 +172,18 @@ def test_isolated_cycles_of_equal_period_are_not_merged():
     assert a.period == pytest.approx(b.period, rel=1e-9)
     assert a.isolated and b.isolated and a.stable and b.stable
     assert not same_orbit(a, b) and not same_orbit(b, a)
+
+
+def test_one_contact_search_keeps_two_different_cycles():
+    """thesis-4.5 (S3, one contact) has a mirror pair of asymmetric stick-slip cycles (period
+    ≈ 1.404 s, one stick phase each): two cycles of equal period that are no translates of each
+    other along a family (both are isolated), so the search reports both."""
+    an = P.analyse_loop("thesis-4.5-rotating-arm", {})
+    res = P.search_for(an, n_initial=2, seed=0, max_wall_s=P.SEARCH_WALL_S)
+    assert len(res.cycles) == 2, [(c.period, c.point.tolist()) for c in res.cycles]
+    a, b = res.cycles
+    assert a.period == pytest.approx(b.period, rel=1e-9) and a.period == pytest.approx(1.404, rel=1e-3)
+    assert a.isolated and b.isolated and a.stable and b.stable
+    assert not a.symmetric and a.stick_phases == 1
+    assert not same_orbit(a, b) and not same_orbit(b, a)
+    assert same_orbit(a.mirror(), b)
