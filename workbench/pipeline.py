@@ -588,8 +588,10 @@ def search_reasons(search: Any) -> list[str]:
         orig = ""
         if k < len(search.cycle_origins):
             orig = f", found from the '{search.cycle_origins[k]}' starts"
+        fam = "" if getattr(c, "isolated", True) else \
+            f", one of a {len(c.family_indices)}-parameter family of cycles ({search.hits[k]} start(s) on it)"
         out.append(f"limit cycle found: period {c.period:.4g} s, amplitude {c.amplitude:.4g}, "
-                   f"{'stable' if c.stable else 'unstable'}, {c.stick_phases} stick phase(s){orig}")
+                   f"{'stable' if c.stable else 'unstable'}, {c.stick_phases} stick phase(s){fam}{orig}")
     cls = search.equilibrium_classification
     st = search.equilibrium_stability
     if cls is not None and cls != "attracting":
