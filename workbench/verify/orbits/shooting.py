@@ -679,16 +679,23 @@ def same_orbit(a: PeriodicOrbit, b: PeriodicOrbit, tol: float = 1e-3) -> bool:
 
 def _family_translate(a: PeriodicOrbit, b: PeriodicOrbit, tol: float) -> bool:
     """Whether the orbit b is a translate of a along a's family directions (see
-    :func:`same_orbit`)."""
+    :func:`same_orbit`).  States that stay below tol times the largest state's size on both
+    orbits carry no shape and are left out (relative to their own size they would decide alone:
+    a member at the end of the family, where the held contact slips by 10⁻⁵ of the motion's
+    velocity once a period, against one that stays stuck, 0)."""
     if a.family_directions is None or a.samples is None or b.samples is None:
         return False
-    scale = _state_scale(np.maximum(a.max_abs, b.max_abs))
-    lim = tol * math.sqrt(a.n)
-    Q, _ = np.linalg.qr(np.asarray(a.family_directions, dtype=float) / scale[:, None])
-    Pp = np.eye(a.n) - Q @ Q.T
-    A = a.samples / scale
-    Bs = b.samples / scale
-    q = b.point / scale
+    size = np.maximum(a.max_abs, b.max_abs)
+    live = size >= tol * float(np.max(size, initial=0.0))
+    if not np.any(live):
+        return False
+    scale = _state_scale(size)[live]
+    lim = tol * math.sqrt(int(np.count_nonzero(live)))
+    Q, _ = np.linalg.qr(np.asarray(a.family_directions, dtype=float)[live] / scale[:, None])
+    Pp = np.eye(scale.size) - Q @ Q.T
+    A = a.samples[:, live] / scale
+    Bs = b.samples[:, live] / scale
+    q = b.point[live] / scale
     # the point a(θ) of a whose coordinates across the family directions are b.point's
     d, k, t = _nearest_on_polyline(Pp @ q, A @ Pp.T)
     if d >= lim:

@@ -38,6 +38,9 @@ __all__ = ["MultiClosedLoop", "ContactEvent", "MultiRun", "simulate_multi", "flo
            "stack_loops", "MultiLoopFlow", "unit_modes"]
 
 _CHUNK_STEPS = 20_000
+#: horizon [s] over which MultiLoopFlow.vector_field looks for the mode changes of a start
+#: (far below the loops' fastest time scales, 1/‖A‖∞ ≳ 1e-4 s for the plants in scope)
+_SETTLE_S = 1e-9
 _CHUNK_EVENTS = 2_048
 METHODS = {"exact": KM.METHOD_EXACT, "switch": KM.METHOD_SWITCH}
 
@@ -357,7 +360,16 @@ class MultiLoopFlow(LoopFlow):
         self.odd = bool(odd)
 
     def vector_field(self, z):
-        return self.loop.vector_field_multi(np.asarray(z, dtype=float))
+        """ż at z in the modes the motion from z takes: the simulator's initial modes, or, when
+        it changes modes at once (a start on a sliding surface that the initial classification
+        leaves free and the event loop then holds, ``comp_slide`` at t = 0), the modes after
+        those events — the field the flow map's derivative along the orbit sees (the phase
+        condition of the shooting, the trivial multiplier's eigenvector Φ·f = f)."""
+        z = np.asarray(z, dtype=float)
+        tr = simulate_multi(self.loop, z, _SETTLE_S, rtol=self.rtol, atol=self.atol)
+        if tr.events and SimStatus.parse(tr.status).completed:
+            return self.loop.vector_field_multi(z, unit_modes(int(tr.final_mode), self.loop))
+        return self.loop.vector_field_multi(z)
 
     def vf_jacobian(self, z):
         return _fd_jacobian(self.vector_field, np.asarray(z, dtype=float), 1e-8)
