@@ -187,3 +187,20 @@ def test_one_contact_search_keeps_two_different_cycles():
     assert not a.symmetric and a.stick_phases == 1
     assert not same_orbit(a, b) and not same_orbit(b, a)
     assert same_orbit(a.mirror(), b)
+
+
+@pytest.mark.parametrize("comp_scale", [1.1, 1.2])
+def test_stage_one_family_along_the_cycling_range(comp_scale):
+    """Further into the cycling range the starts from outside the family end on its end member
+    (carriage 2 slips by ≈ 2e-7 m/s once a period where its equivalent force touches the stick
+    bound) and, at 1.2, compensation 2 reaches w₂ = 0 at the start of the period (``comp_slide``
+    at t = 0): still one family, stable, and the orbit's identity Φ·f(x) = f(φ_T(x)) holds (it
+    fails, ≈ 1, when f(x) is taken in the mode before that slide)."""
+    an = P.analyse_loop(STAGE, {"comp_scale": comp_scale})
+    res = P.search_for(an, n_initial=8, seed=0, max_wall_s=P.SEARCH_WALL_S)
+    assert not res.incomplete
+    assert len(res.cycles) == 1, [(c.period, c.max_abs.tolist()) for c in res.cycles]
+    c = res.cycles[0]
+    assert not c.isolated and c.stable and c.spectral_radius < 1e-3
+    assert c.identity_error < 1e-6 and c.trivial_error < 1e-6
+    assert sum(res.hits) == res.outcomes["new_cycle"] + res.outcomes["duplicate"]
