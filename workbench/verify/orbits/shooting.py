@@ -819,6 +819,22 @@ def family_directions(flow: Flow, x: np.ndarray, T: float, multipliers: np.ndarr
     direction returned is the translation between the two orbits (see :func:`same_orbit`), the
     difference of their time averages over a period (phase-free), when the neighbour is that
     translate of the orbit; else u.
+
+    Examples
+    --------
+    A Hopf oscillator with a third state that does not move (ż₃ = 0): a cycle at every z₃, the
+    family of translates along e₃ (:func:`shoot` calls this through :func:`orbit_from_point`).
+
+    >>> import numpy as np
+    >>> from workbench.verify.orbits.shooting import ODEFlow, shoot
+    >>> def f(z):
+    ...     r2 = z[0] ** 2 + z[1] ** 2
+    ...     return np.array([0.3 * z[0] - 2 * z[1] - z[0] * r2, 2 * z[0] + 0.3 * z[1] - z[1] * r2, 0.0])
+    >>> orb = shoot(ODEFlow(f, 3), [0.55, 0.0, 0.2], np.pi)
+    >>> orb.isolated, orb.stable, len(orb.family_indices)
+    (False, True, 1)
+    >>> np.round(orb.family_directions[:, 0] / orb.family_directions[2, 0], 6) + 0.0
+    array([0., 0., 1.])
     """
     w = np.asarray(multipliers)
     cand = [k for k in range(w.size) if k != trivial_index and abs(w[k] - 1.0) < tol]
