@@ -151,6 +151,11 @@ def _esc(value: Any) -> str:
     return escape(printable(value))
 
 
+def _family_words(cycle: dict) -> str:
+    """The words "one of a k-parameter family of cycles, " for a cycle (JSON) that is not isolated."""
+    return "" if cycle.get("isolated", True) else f"one of a {cycle.get('family_dimension')}-parameter family of cycles, "
+
+
 def _add_row(table: Any, *cells: Any) -> None:
     """A table row of literal text (table cells are rich markup too)."""
     table.add_row(*(_esc(c) for c in cells))
@@ -750,7 +755,7 @@ def _render_report(data: dict[str, Any]) -> Any:
     for c in data["cycles"]:
         con.print(_esc(f"  cycle: period {c['period']:.4g} s, amplitude {c['amplitude']:.4g}, "
                        f"{'stable' if c['stable'] else 'unstable'}, stick phases {c.get('stick_phases')}, "
-                       f"|multipliers| {[round(abs(complex(*m)), 4) for m in c.get('floquet', [])]}"))
+                       f"{_family_words(c)}|multipliers| {[round(abs(complex(*m)), 4) for m in c.get('floquet', [])]}"))
     wc = data.get("without_compensation")
     if wc:
         con.print(_esc(f"without compensation ({wc['param']} = 0): final error {wc['final_error']:.4g}, "
@@ -947,7 +952,7 @@ def orbits(scenario: str = typer.Argument(..., help="Built-in scenario name or T
     for c in data["cycles"]:
         con.print(_esc(f"  period {c['period']:.5g} s, amplitude {c['amplitude']:.5g}, "
                        f"{'stable' if c['stable'] else 'unstable'}, stick phases {c['stick_phases']}, "
-                       f"symmetric {c['symmetric']}, multipliers "
+                       f"{_family_words(c)}symmetric {c['symmetric']}, multipliers "
                        f"{[f'{complex(*m):.4g}' for m in c['floquet']]}"))
     con.print(f"  note: {_esc(data['note'])}")
     if incomplete:
