@@ -52,6 +52,9 @@ def test_stage_search_reports_one_cycle_per_family(stage):
     assert res.outcomes["duplicate"] >= 1 and sum(res.hits) >= 2
     assert c.period == pytest.approx(1.321033, rel=1e-5)
     assert not c.isolated and len(c.family_indices) == 1
+    # not symmetric: φ_{T/2}(x) ≠ −x (p₂ is the same stuck value all along, not −p₂); a state that
+    # stays at 0 (v₂) must not make the test's tolerance infinite
+    assert not c.symmetric
     # carriage 2 stuck and compensation 2 held on w₂ = 0 throughout
     assert c.max_abs[3] == 0.0 and c.event_counts.get("slip_to_stick", 0) == 0
     # the family direction is a translation of the positions: no velocity, no estimated velocity

@@ -8,9 +8,12 @@ velocity; the simulator's v = 0 events when it reports them, else sign changes o
 after ``transient`` are compared with lags 1…max_lag: a repeated state marks a recurrence, whose
 lag gives the period guess. The guess (the point of largest |v| in the last period, away from
 the switching surfaces) is refined by :func:`~workbench.verify.orbits.shooting.shoot`. Two orbits are the
-same iff their periods agree and a point of one lies on the other
-(:func:`~workbench.verify.orbits.shooting.same_orbit`). For odd systems the mirror image of every
-asymmetric cycle is added (it exists by symmetry).
+same iff their periods agree and a point of one lies on the other, or both are members of one
+family of cycles (translates along a family direction the flow confirmed: the two-contact
+stage's cycles at every stuck position of carriage 2), the one rule of
+:func:`~workbench.verify.orbits.shooting.same_orbit`: a family is reported once, its other
+members count as ``duplicate`` and in its ``hits``. For odd systems the mirror image of every
+asymmetric cycle is added (it exists by symmetry) unless it is the same by that rule.
 
 Where the states start (every start is counted by origin in ``SearchResult.origins``):
 

@@ -10,8 +10,12 @@ for nonsmooth flows, the product of the smooth-segment transition matrices and t
 matrices of every switching event (Leine et al. 1998); a central finite difference of the flow is
 the fallback and a cross-check. The Floquet multipliers are the eigenvalues of Φ_T; one of them is
 1 for an autonomous system (reported as an accuracy measure, ``trivial_error``) and the orbit is
-stable iff all others lie inside the unit circle. The identity Φ_T·f(x) = f(φ_T(x)) is a second
-per-orbit check (``identity_error``).
+stable iff all others lie inside the unit circle — besides the multipliers 1 of a family of
+cycles (:func:`family_directions`: a cycle on which a contact stays stuck has a neighbour at every
+nearby stuck position), which are reported, not counted (``isolated``, ``transverse``). The
+identity Φ_T·f(x) = f(φ_T(x)) is a second per-orbit check (``identity_error``). A start held on
+sliding surfaces (a stuck contact, a sliding compensation input: every point of such an orbit)
+gets the projection onto them as the first factor of Φ_T (the loop flows' ``held_projection``).
 
 Symmetric orbits of odd systems (f(−z) = −f(z)) are refined with the half-period condition
 φ_τ(x) = −x, τ = T/2. Its Jacobian M = −Φ_τ has the trivial eigenvalue +1, and Φ_T = Φ_τ² = M², so
