@@ -20,10 +20,14 @@ Two encodings of the loop data ``P`` reach it, chosen once per call by the type 
   unit; every event names its unit in ``E_unit``.
 
 Written by hand: only the event logic (here the order of detection, handling and Zeno
-resolution; the rule tables in the two encodings).  The rules both encodings share are
-:mod:`._kernels`' ``detect``/``illinois`` (root finding on the dense output), ``step_bounds``/
-``step_control``/``step_after_event`` (step size and NaN), ``zeno_tick``/``zeno_may_resolve``
-(the Zeno ring), ``rest_side`` and ``rests_on_surface``.
+resolution; in the two encodings the bookkeeping of their modes).  The rules both encodings
+share are :mod:`._kernels`' ``detect``/``illinois`` (root finding on the dense output),
+``step_bounds``/``step_control``/``step_after_event`` (step size and NaN),
+``zeno_tick``/``zeno_may_resolve`` (the Zeno ring) and every Filippov decision at an event:
+``may_hold`` (stick / slide on arrival, the re-check after a neighbour changed), ``rest_margins``
+(the exact exit guard of a held value), ``rests_on_surface`` (the rest on w = 0 when g·d = 0) and
+``rest_side`` (its band, the Zeno hold), with the tolerances of ``loop._hold_tolerances``,
+``loop._surface_offset`` and ``loop._surface_band``.
 
 Entry point (plain function of arrays and scalars): :func:`run_chunk`.
 """
@@ -143,10 +147,11 @@ def handle(gid, t, y, modes, sens, P, E_t, E_kind, E_z, E_from, E_to, E_unit, n_
     modes into ``modes``, the events recorded from index n_ev; returns the new n_ev.  With sens
     the saltation matrix of the triggering guard multiplies Φ (SPEC §5).
 
-    One contact: the decision table of :func:`._kernels.handle_event` (sign of the equivalent
-    force against the stick interval, one-sided derivatives of w, repulsive sets, S6's extremal
-    equilibria [7.12]); p contacts: :func:`._units.handle` (the consistent mode combination of
-    the units on their surfaces, module docstring of ``_units``)."""
+    One contact: :func:`._kernels.handle_event` (the equivalent force against the stick
+    interval, one-sided derivatives of w, repulsive sets, S6's extremal equilibria [7.12]);
+    p contacts: :func:`._units.handle` (the consistent mode combination of the units on their
+    surfaces, module docstring of ``_units``).  Both decide by the same rule functions (module
+    docstring), so a 1-contact loop gives the same modes and events through either."""
     if E_unit is None:
         fm, cm, n_ev = K.handle_event(gid, t, y, modes[0], modes[1], sens, P, E_t, E_kind, E_z,
                                       E_from, E_to, n_ev)

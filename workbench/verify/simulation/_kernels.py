@@ -25,17 +25,30 @@ The rules of the event loop that do not depend on the number of contacts live he
 are used with the unit encoding of p contacts (``_units``) too: the event detection on the dense
 output (:func:`detect`) and its root finder (:func:`illinois`), the step-size and NaN rule
 (:func:`step_bounds`, :func:`step_control`, :func:`step_after_event`), the Zeno ring
-(:func:`zeno_tick`, :func:`zeno_may_resolve`), the arrival rule on a rest interval
-(:func:`rest_side`) and the rest rule on a surface whose value does not enter its own rate
-(:func:`rests_on_surface`).
+(:func:`zeno_tick`, :func:`zeno_may_resolve`) and the Filippov transition rules, each written
+once and called by both handlers (:func:`handle_event` here, ``_units.handle`` for units):
 
-Tolerances of the event logic (all in the scalar table): ``tolF`` = max(100·rtol, 1e−12)·max|bound|
-for the arrival decisions (arrival within tolF of a bound is tangential: rest; leaving stick is
-decided by the exact inequality, :func:`rest_margins`), ``vtol`` (≈ 1e−3·atol)
-the offset of the v and w guards (a state leaves a surface only by more than vtol, so round-off
-cannot re-trigger the surface just left), ``wtol`` = atol for the rest on w = 0 when g·d = 0.
+* the hold rule (stick on v = 0, sliding on w = 0, p contacts held together):
+  :func:`may_hold` — the equivalent value within the interval widened by tolF
+  (:func:`rest_side`, [2.5], [3.2], [6.11]) and a surface that attracts (m = r·β > 0;
+  repulsive sliding is not chosen, SPEC §2, [4.14]–[4.19]);
+* the exit rule of a held value: the exact inequality :func:`rest_margins` (no band), also the
+  rest test of the equilibrium-set bound;
+* the rest rule on a surface whose value does not enter its own rate (g·d = 0, S3, S5):
+  :func:`rests_on_surface`, with the band wtol and the scale max(1, ‖A‖∞) (:func:`rest_scale`);
+* the Zeno resolution: a hold when the value lies within tolZ of its interval (:func:`rest_side`).
+
+Tolerances of the event logic (all in the scalar table; defined once for both encodings in
+``loop._hold_tolerances``, ``loop._surface_offset``, ``loop._surface_band``): ``tolF`` =
+max(100·rtol, 1e−12)·max|bound| for the arrival decisions (arrival within tolF of a bound is
+tangential: rest; leaving is decided by the exact inequality, :func:`rest_margins`); ``tolZ`` =
+1e−6·max|bound| for the Zeno resolution (``SC_TOLF``/``SC_TOLZ`` for the stick interval,
+``SC_TOLFH``/``SC_TOLZH`` for the compensation law's own hull); ``vtol`` (≈ 1e−3·atol) the offset
+of the v and w guards (a state leaves a surface only by more than vtol, so round-off cannot
+re-trigger the surface just left); ``wtol`` = max(1, ‖g‖₁)·(atol + rtol·|z0|∞), what one accepted
+step may err in w, the band of the rest on w = 0 when g·d = 0.
 Zeno guard (in the event loop, :func:`zeno_hold`): ZENO_RING handled events within ``zeno_dt`` are an
-accumulation; it is resolved once by sticking (F_eq within 1e−6·max|bound| of the interval) or by
+accumulation; it is resolved once by sticking (F_eq within tolZ of the interval) or by
 sliding/resting on w = 0, else the run stops with status "zeno".
 
 The closed loop (ARCHITECTURE.md, SPEC §3) is
@@ -58,8 +71,7 @@ Modes (``mode code = 10*fm + cm``):
         3 COMP_ZERO       w ≡ 0: Filippov sliding on w = 0 (only possible when g·d ≠ 0, F̂ equivalent
                           value), or, when g·d = 0, the value clip(h·z) [6.11] while the state rests on
                           w = 0: entered when w = 0 is reached with |ẇ| ≤ wtol·max(1, ‖A‖∞) (or by
-                          the Zeno resolution), held while |w| ≤ wtol = ‖g‖₁·(atol + rtol·|z0|∞),
-                          what one accepted step may err in w
+                          the Zeno resolution), held while |w| ≤ wtol
 
 Within a mode the field is smooth; the friction branch is continued beyond its surface
 analytically (δ = 1, 2) or by its tangent at 0, so RK stages that overshoot the surface see a
@@ -74,8 +86,8 @@ Guards (``G_*``), all "mode valid while φ ≤ 0, event when φ becomes > 0":
     G_FHI  stick modes: F_eq − hi                  (leave stick upwards; exact, :func:`rest_margins`)
     G_FLO  stick modes: lo − F_eq                  (leave stick downwards; exact)
     G_W    comp±: −w − vtol (comp⁺), w − vtol (comp⁻)
-    G_HHI  COMP_ZERO: F̂_eq − ĥi − tolF  (g·d ≠ 0), or w − wtol (g·d = 0)
-    G_HLO  COMP_ZERO: l̂o − F̂_eq − tolF  (g·d ≠ 0), or −w − wtol (g·d = 0)
+    G_HHI  COMP_ZERO: F̂_eq − ĥi  (g·d ≠ 0; exact), or w − wtol (g·d = 0)
+    G_HLO  COMP_ZERO: l̂o − F̂_eq  (g·d ≠ 0; exact), or −w − wtol (g·d = 0)
 
 Hand-written on purpose (not generated): the Filippov transition rules of :func:`handle_event`
 (they are a decision table over signs of one-sided derivatives / the equivalent force, which no
@@ -157,7 +169,9 @@ SC_HASCOMP = 18
 SC_REPULSIVE = 19  # 1 when the stick interval is repulsive (one-sided fields point away)
 SC_METHOD = 20
 SC_TOLZ = 21    # force tolerance of the Zeno resolution
-NSC = 22
+SC_TOLFH = 22   # tolF of the compensation law's own interval (F̂ units; sliding on w = 0, g·d ≠ 0)
+SC_TOLZH = 23   # tolZ of the compensation law's own interval
+NSC = 24
 
 METHOD_EXACT, METHOD_SWITCH, METHOD_ARCTAN = 0, 1, 2
 
@@ -905,19 +919,18 @@ def guards_s(fm, cm, v, w, hz, cAz, gAz, P, out):
         out[G_W] = w - vtol
     if fm == STICK or fm == REST_REPULSIVE or cm == COMP_ZERO:
         F, Fh = forces_s(fm, cm, v, w, hz, cAz, gAz, P)
-        tol = P[rs, SC_TOLF]
+        # leaving a held value (stick; sliding on w = 0): the exact inequality, no band, so a
+        # held state whose equivalent value drifts just past a bound leaves as the inclusion
+        # says; the band tolF remains only in the arrival decision (:func:`may_hold`)
         if fm == STICK or fm == REST_REPULSIVE:
-            # leaving stick: the exact inequality (no band), so a stuck state whose equivalent
-            # force drifts just past a bound slips as the inclusion says; the band tolF remains
-            # only in the arrival decision of handle_event (tangential arrival: stick)
             up, down = rest_margins(F, P[rs, SC_LO], P[rs, SC_HI])
             out[G_FHI] = up
             out[G_FLO] = down
         if cm == COMP_ZERO:
             if P[rs, SC_GD] != 0.0:
-                fh = Fh / P[rs, SC_S]
-                out[G_HHI] = fh - P[rs, SC_CHHI] - tol
-                out[G_HLO] = P[rs, SC_CHLO] - fh - tol
+                up, down = rest_margins(Fh / P[rs, SC_S], P[rs, SC_CHLO], P[rs, SC_CHHI])
+                out[G_HHI] = up
+                out[G_HLO] = down
             else:
                 out[G_HHI] = w - P[rs, SC_WTOL]
                 out[G_HLO] = -w - P[rs, SC_WTOL]
@@ -1084,11 +1097,16 @@ def _normal_rows(z, fm, cm, sens, P, W):
 def handle_event(gid, t, y, fm, cm, sens, P, E_t, E_kind, E_z, E_from, E_to, n_ev):
     """Apply the Filippov transition rule for guard ``gid`` at the state y (on the surface).
 
-    Returns (fm, cm, n_ev).  Rules (lo, hi: stick interval, tol: force tolerance):
+    Returns (fm, cm, n_ev).  The one-contact form of the unit rules of ``_units.handle``: every
+    hold is decided by :func:`may_hold`, every exit by the guards' exact inequality
+    (:func:`rest_margins`), the rest on w = 0 by :func:`rests_on_surface`
+    (``tests/verify/test_one_handler.py`` runs both encodings side by side).  Rules (lo, hi:
+    stick interval, tol: force tolerance tolF):
 
     * v = 0 reached in slip±: project v = 0; with the equivalent force F_eq (force keeping v̇ = 0)
-      F_eq > hi + tol → slip⁺, F_eq < lo − tol → slip⁻ (a transversal crossing, or a graze if
-      it is the current side); otherwise attracting stick (slip_to_stick).  For a repulsive
+      attracting stick (slip_to_stick) when it may be held (:func:`may_hold`: within
+      [lo − tol, hi + tol]), else F_eq > hi + tol → slip⁺, F_eq < lo − tol → slip⁻ (a
+      transversal crossing, or a graze if it is the current side).  For a repulsive
       interval (both one-sided fields point away) a state inside cannot be reached
       transversally: it is a touch of the repulsive surface, reported as ``repulsive`` and
       continued on the arrival side, except at the end of the interval the trajectory comes
@@ -1096,11 +1114,13 @@ def handle_event(gid, t, y, fm, cm, sens, P, E_t, E_kind, E_z, E_from, E_to, n_e
       it comes to rest — the extremal equilibria of S6 [7.12].
     * F_eq leaves the stick interval: slip in the direction of the violated bound.
     * w = 0 reached in comp±: when g·d = 0 (S3, S5: F̂ does not enter ẇ) the field is continuous
-      across w = 0 and the arrival is a crossing (comp_crossing).  Otherwise, with ẇ± (the
-      one-sided derivatives with the comp⁺/comp⁻ values): both of one sign → that side
-      (comp_crossing, or a graze); ẇ⁺ ≤ 0 ≤ ẇ⁻ → sliding on w = 0 (comp_slide);
+      across w = 0 and the arrival is a crossing (comp_crossing) unless the state rests on
+      w = 0 (:func:`rests_on_surface`: comp_slide, F̂ held at clip(h·z) [6.11]).  Otherwise
+      sliding on w = 0 (comp_slide) when F̂_eq may be held (:func:`may_hold` against the hull
+      of the comp law's limits, m = −g·d), else with ẇ± (the one-sided derivatives with the
+      comp⁺/comp⁻ values): both of one sign → that side (comp_crossing, or a graze);
       ẇ⁺ > 0 > ẇ⁻ → repulsive, continued on the arrival side.  When F̂ jumps while stuck,
-      F_eq jumps too: stick is re-checked at once (stick_to_slip).
+      F_eq jumps too: stick is re-checked at once by :func:`may_hold` (stick_to_slip).
     * F̂_eq of the w = 0 sliding leaves the hull of the comp law's limits: comp_release.
 
     With sens the saltation matrix S = I + (f⁺ − f⁻)∇φᵀ/(∇φᵀf⁻) of the triggering guard φ
@@ -1125,12 +1145,12 @@ def handle_event(gid, t, y, fm, cm, sens, P, E_t, E_kind, E_z, E_from, E_to, n_e
         F, _ = forces(z, STICK, cm0, P)
         new = -1
         side = rest_side(F, lo, hi, tol)
-        if side > 0:
+        if P[rs, SC_REPULSIVE] == 0.0 and may_hold(F, lo, hi, tol, P[rs, SC_CB]):
+            new = STICK
+        elif side > 0:
             new = SLIP_POS
         elif side < 0:
             new = SLIP_NEG
-        elif P[rs, SC_REPULSIVE] == 0.0:
-            new = STICK
         else:
             if fm0 == SLIP_NEG and F >= hi - tol:
                 new = STICK
@@ -1178,9 +1198,16 @@ def handle_event(gid, t, y, fm, cm, sens, P, E_t, E_kind, E_z, E_from, E_to, n_e
                 else:
                     new = COMP_NEG if cm0 == COMP_POS else COMP_POS
             else:
+                # F̂ enters ẇ: slide on w = 0 when its equivalent value may be held there
+                # (:func:`may_hold` with m = −g·d, the unit rule of _units), else the side the
+                # one-sided derivatives ẇ± point to; both pointing away: repulsive
+                _, Fh = forces(z, fm0, COMP_ZERO, P)
                 tmp = np.empty(nz)
                 wp, wm = _wdot_pair(z, fm0, P, tmp)
-                if wp < 0.0 and wm < 0.0:
+                if may_hold(Fh / P[rs, SC_S], P[rs, SC_CHLO], P[rs, SC_CHHI], P[rs, SC_TOLFH],
+                            -gd):
+                    new = COMP_ZERO
+                elif wp < 0.0 and wm < 0.0:
                     new = COMP_NEG
                 elif wp > 0.0 and wm > 0.0:
                     new = COMP_POS
@@ -1211,7 +1238,7 @@ def handle_event(gid, t, y, fm, cm, sens, P, E_t, E_kind, E_z, E_from, E_to, n_e
         if cm != cm0 and (fm0 == STICK or fm0 == REST_REPULSIVE):
             F, _ = forces(z, fm0, cm, P)
             side = rest_side(F, lo, hi, tol)
-            if side != 0:
+            if not may_hold(F, lo, hi, tol, P[rs, SC_CB]):
                 code1 = 10 * fm0 + cm
                 fm = SLIP_POS if side > 0 else SLIP_NEG
                 n_ev = _record(t, EV_STICK_TO_SLIP, z, code1, 10 * fm + cm, E_t, E_kind, E_z,
@@ -1461,6 +1488,23 @@ def rest_side(F, lo, hi, tol):
 
 
 @njit(**_JIT_INLINE)
+def may_hold(F, lo, hi, tol, m):
+    """The rest (stick / sliding) rule of a unit that reaches its surface, or whose neighbour on
+    the surface changed: it can be held there iff its equivalent value F (the value that keeps
+    the surface's rate at 0, the thesis's Fex) lies in its interval widened by tol,
+    ``rest_side(F, lo, hi, tol) == 0`` ([2.5], [3.2]; [6.11] for a compensation), **and** its
+    own value pulls the state back onto the surface, m = r·β > 0 (m = c·b > 0 for a friction
+    contact; −g·d for a compensation whose value enters ẇ).  With m ≤ 0 the held value would push
+    the state off the surface: the one-sided fields point away from it (repulsive sliding,
+    SPEC §2 and [4.14]–[4.19]: a non-unique Filippov solution that the simulator does not
+    choose; the state continues on its side).  The band tol (tolF) makes a tangential arrival
+    rest; leaving the surface is decided by the exact inequality (:func:`rest_margins`).  Both
+    encodings decide every hold by this function (the one-contact :func:`handle_event` and
+    :func:`zeno_hold`, the unit enumeration ``_units._consistent`` and ``_units.decide``)."""
+    return m > 0.0 and rest_side(F, lo, hi, tol) == 0
+
+
+@njit(**_JIT_INLINE)
 def rests_on_surface(rdot, band, scale):
     """The rest rule on a surface r·z = 0 whose unit's value does not enter ṙ·z (a compensation
     with g·d = 0): the state rests there to the integration accuracy when |ṙ·z| ≤ band·scale,
@@ -1600,23 +1644,39 @@ def project_rest(y, fm, cm, P):
 @njit(**_JIT)
 def zeno_hold(gid, y, fm, cm, P):
     """The Zeno resolution of the one contact after an accumulation of events of guard ``gid``:
-    ``(resolved, fm, cm)``.  On v = 0 (guards G_V, G_FHI, G_FLO; y is projected onto it) stick
-    when the equivalent force lies within tolZ of the stick interval (REST_REPULSIVE inside a
-    repulsive one); on w = 0 slide on it (g·d ≠ 0, y projected) or rest on it with the value
-    clip(h·z) [6.11] while |w| ≤ wtol (g·d = 0)."""
+    ``(resolved, fm, cm)``.  The rule of the unit encoding's ``_units.zeno_hold_p``: hold the
+    surface of the accumulating guard when the held value, on the state projected onto it, lies
+    within tolZ of its interval — on v = 0 (guards G_V, G_FHI, G_FLO) stick (REST_REPULSIVE
+    inside a repulsive interval), on w = 0 with g·d ≠ 0 slide (F̂_eq against the hull of the
+    compensation law's limits) — and on w = 0 with g·d = 0 rest with the value clip(h·z)
+    [6.11] while |w| ≤ wtol.  y is projected only when resolved."""
     rs = P.shape[0] - 1
+    nz = P.shape[0] - N_EXTRA
+    gd = P[rs, SC_GD]
+    ytry = y[:nz].copy()
     if gid == G_V or gid == G_FHI or gid == G_FLO:
-        _project(y, P, VB, VC, P[rs, SC_CB])
-        F, _ = forces(y, STICK, cm, P)
-        if F == F and rest_side(F, P[rs, SC_LO], P[rs, SC_HI], P[rs, SC_TOLZ]) == 0:
-            fm_new = STICK
-            if P[rs, SC_REPULSIVE] != 0.0 and P[rs, SC_LO] + P[rs, SC_TOLF] < F \
-                    < P[rs, SC_HI] - P[rs, SC_TOLF]:
-                fm_new = REST_REPULSIVE
-            return True, fm_new, cm
+        _project(ytry, P, VB, VC, P[rs, SC_CB])
+        F, _ = forces(ytry, STICK, cm, P)
+        if not (F == F and rest_side(F, P[rs, SC_LO], P[rs, SC_HI], P[rs, SC_TOLZ]) == 0):
+            return False, fm, cm
+        fm_new = STICK
+        if P[rs, SC_REPULSIVE] != 0.0 and P[rs, SC_LO] + P[rs, SC_TOLF] < F \
+                < P[rs, SC_HI] - P[rs, SC_TOLF]:
+            fm_new = REST_REPULSIVE
+        cm_new = cm
+    elif gd != 0.0:
+        _project(ytry, P, VD, VG, gd)
+        _, Fh = forces(ytry, fm, COMP_ZERO, P)
+        fh = Fh / P[rs, SC_S]
+        if not (fh == fh and rest_side(fh, P[rs, SC_CHLO], P[rs, SC_CHHI], P[rs, SC_TOLZH]) == 0):
+            return False, fm, cm
+        fm_new = fm
+        cm_new = COMP_ZERO
+    elif abs(_vd(P, VG, y)) <= P[rs, SC_WTOL]:
+        fm_new = fm
+        cm_new = COMP_ZERO
+    else:
         return False, fm, cm
-    if P[rs, SC_GD] != 0.0 or abs(_vd(P, VG, y)) <= P[rs, SC_WTOL]:
-        if P[rs, SC_GD] != 0.0:
-            _project(y, P, VD, VG, P[rs, SC_GD])
-        return True, fm, COMP_ZERO
-    return False, fm, cm
+    for i in range(nz):
+        y[i] = ytry[i]
+    return True, fm_new, cm_new

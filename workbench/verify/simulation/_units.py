@@ -16,25 +16,30 @@ one unit per friction contact (β = b_i, r = c_i, σ = 1) and one per compensati
   *together* from the linear system M_SS·φ_S = R_S·A·z − Σ_{u∉S} (R_S·βᵤ)·φᵤ with M = R·Bᵀ
   (M_SS is C_f·B_f for the contacts: the inverse-inertia matrix seen by the contacts);
 * type CLIP (compensation inputs with r·β = 0, S3 and S5 of the arm): σ·clip(h·z) to the law's
-  rest interval [6.11], held while |r·z| ≤ wtolᵤ.  The band wtolᵤ = ‖rᵤ‖₁·(atol + rtol·|z|) is
-  what one accepted step may err in r·z (the 1-contact kernel uses atol).  A free CLIP unit that
+  rest interval [6.11], held while |r·z| ≤ wtolᵤ.  The band wtolᵤ = max(1, ‖rᵤ‖₁)·(atol +
+  rtol·|z0|∞) is what one accepted step may err in r·z (``loop._surface_band``, the 1-contact
+  kernel's wtol too).  A free CLIP unit that
   reaches r·z = 0 crosses (its value does not enter ṙ·z) unless the state *rests* on the
   surface, |ṙ·z| ≤ wtolᵤ·max(1, ‖A‖∞): r·z would need longer than the loop's fastest time scale
   1/‖A‖∞ to leave the band; then it is held.  Without this rule a loop at rest (the two-contact
   stage after ≈ 6 s: |w₁| ≲ 1e−12, below what the integration resolves in w₁ = g₁·z with
   ‖g₁‖₁ ≈ 100) crossed the surface on integration noise every few milliseconds (~30 events/s)
-  — not Filippov behaviour of the model, whose w₁ decays to 0; the 1-contact kernel reaches the
-  same hold only through its Zeno guard;
+  — not Filippov behaviour of the model, whose w₁ decays to 0 (the rule is
+  ``_kernels.rests_on_surface``, the 1-contact kernel's too);
 * type OFF (a contact without friction or an input without column): φ ≡ 0, no events.
 
 Which modes follow an event (simultaneous sticking).  When a unit reaches its surface, or a held
 unit's force leaves its interval, the units on their surfaces (the held FIL units and the one that
 arrived) form a set K of k units, and the next modes of K solve a small mixed complementarity
-problem: held units' forces inside their intervals [lo − tolF, hi + tolF], units set to ± moving
-off their surface in that direction (ṙ·z > 0 for +, < 0 for −, with the one-sided limit
+problem: held units' forces may be held (``_kernels.may_hold``, the one hold rule of both
+encodings: inside their intervals [lo − tolF, hi + tolF] and m = r·β > 0, so a compensation
+whose own value pushes w away is never held on arrival: repulsive sliding), units set to ±
+moving off their surface in that direction (ṙ·z > 0 for +, < 0 for −, with the one-sided limit
 φ = ±σ·g±(0)).  We solve it by **enumerating the 3ᵏ mode combinations**, those with more held
 units first (so that, as for one contact, rest wins over slip where both are consistent, e.g. the
-Coulomb + static law between Fc and Fs), each with one k×k solve.  Why enumeration and not a
+Coulomb + static law between Fc and Fs), and among the free modes the side the unit arrives
+from first (where both sides are consistent, a repulsive surface, the state stays on its side,
+as the 1-contact rule), each with one k×k solve.  Why enumeration and not a
 pivoting LCP solver (Lemke) or a projected Gauss–Seidel: for the plants in scope p ≤ 4 and k ≤ 2p,
 so at most a few hundred tiny solves per event (microseconds); it is exact (no iteration
 tolerance), it handles the asymmetric intervals and the ± limits of the Stribeck branches
@@ -47,7 +52,7 @@ one-contact rule with the others held (slip in the direction of the violated bou
 Guards (mode valid while φ ≤ 0), two per unit, index 2u and 2u + 1:
 
     free +:   −r·z − vtol            free −:   r·z − vtol
-    held FIL: φᵤ − hi − tolF, lo − φᵤ − tolF
+    held FIL: φᵤ − hi, lo − φᵤ   (exact: ``_kernels.rest_margins``, as the 1-contact guards)
     held CLIP: r·z − wtolᵤ, −r·z − wtolᵤ
 
 Per unit Zeno guard: ZENO_RING events of the same unit within ``zeno_dt`` are an accumulation;
@@ -92,8 +97,8 @@ UP_TYPE, UP_SCALE, UP_LO, UP_HI, UP_CLO, UP_CHI, UP_TOLF, UP_TOLZ, UP_KAPPA, UP_
 NUP = 11
 # UP_KIND: 0 friction contact, 1 compensation input
 # global scalars GS
-GS_VTOL, GS_WTOL, GS_ETA, GS_METHOD, GS_P, GS_WREST = range(6)
-NGS = 6
+GS_VTOL, GS_ETA, GS_METHOD, GS_P, GS_WREST = range(5)
+NGS = 5
 METHOD_EXACT, METHOD_SWITCH = 0, 1
 ZENO_RING = K.ZENO_RING
 
@@ -530,8 +535,10 @@ def guards_p(z, modes, P, out, W, idx):
             out[2 * u] = rz - P[oU + u, UP_WTOL]
             out[2 * u + 1] = -rz - P[oU + u, UP_WTOL]
         else:
-            out[2 * u] = W[0, u] - P[oU + u, UP_HI] - P[oU + u, UP_TOLF]
-            out[2 * u + 1] = P[oU + u, UP_LO] - W[0, u] - P[oU + u, UP_TOLF]
+            # leaving a held value: the exact inequality, as the one-contact guards
+            up, down = K.rest_margins(W[0, u], P[oU + u, UP_LO], P[oU + u, UP_HI])
+            out[2 * u] = up
+            out[2 * u + 1] = down
 
 
 @njit(**_JIT)
@@ -601,8 +608,10 @@ def _fil_held(modes, UP, out):
 
 
 @njit(**_JIT)
-def _consistent(z, trial, A, R, Bc, Hr, RA, RB, LW, UP, kset, k, W):
-    """Is the assignment ``trial`` consistent for the units kset[:k] on their surfaces?"""
+def _consistent(z, trial, A, R, Bc, Hr, RA, RB, LW, UP, kset, k, W, band):
+    """Is the assignment ``trial`` consistent for the units kset[:k] on their surfaces?  ``band``
+    1.0: the arrival band tolF of :func:`~._kernels.may_hold`; 0.0: the exact inequality (the
+    classification of a start, as the 1-contact ``classify_friction``)."""
     U = R.shape[0]
     nz = A.shape[0]
     _no_limits(W, U)
@@ -615,7 +624,8 @@ def _consistent(z, trial, A, R, Bc, Hr, RA, RB, LW, UP, kset, k, W):
         u = kset[a]
         m = trial[u]
         if m == HELD:
-            if K.rest_side(phi[u], UP[u, UP_LO], UP[u, UP_HI], UP[u, UP_TOLF]) != 0:
+            if not K.may_hold(phi[u], UP[u, UP_LO], UP[u, UP_HI], band * UP[u, UP_TOLF],
+                              RB[u, u]):
                 return False
         else:
             acc = 0.0
@@ -631,10 +641,11 @@ def _consistent(z, trial, A, R, Bc, Hr, RA, RB, LW, UP, kset, k, W):
 
 
 @njit(**_JIT)
-def decide(z, modes, kset, k, forbid, A, R, Bc, Hr, RA, RB, LW, UP, out, W):
+def decide(z, modes, kset, k, forbid, A, R, Bc, Hr, RA, RB, LW, UP, out, W, band):
     """Next modes (into ``out``) of the units kset[:k] on their surfaces: the first consistent of
     the 3ᵏ combinations, more held units first (module docstring); ``forbid`` (or −1) may not be
-    held.  Returns True if a consistent combination was found, else applies the fallback."""
+    held; ``band`` as in :func:`_consistent`.  Returns True if a consistent combination was
+    found, else applies the fallback."""
     U = R.shape[0]
     for u in range(U):
         out[u] = modes[u]
@@ -649,6 +660,8 @@ def decide(z, modes, kset, k, forbid, A, R, Bc, Hr, RA, RB, LW, UP, out, W):
             for a in range(k):
                 dgt = c % 3
                 c //= 3
+                if dgt != HELD and modes[kset[a]] == NEG:
+                    dgt = 3 - dgt   # the arrival side first (a repulsive surface: stay on it)
                 out[kset[a]] = dgt
                 if dgt == HELD:
                     cnt += 1
@@ -656,7 +669,7 @@ def decide(z, modes, kset, k, forbid, A, R, Bc, Hr, RA, RB, LW, UP, out, W):
                         bad = True
             if bad or cnt != nheld:
                 continue
-            if _consistent(z, out, A, R, Bc, Hr, RA, RB, LW, UP, kset, k, W):
+            if _consistent(z, out, A, R, Bc, Hr, RA, RB, LW, UP, kset, k, W, band):
                 return True
     # fallback: all of K held; each unit outside its interval slips towards the violated bound
     for a in range(k):
@@ -666,7 +679,7 @@ def decide(z, modes, kset, k, forbid, A, R, Bc, Hr, RA, RB, LW, UP, out, W):
     phi = W[0]
     for a in range(k):
         u = kset[a]
-        side = K.rest_side(phi[u], UP[u, UP_LO], UP[u, UP_HI], UP[u, UP_TOLF])
+        side = K.rest_side(phi[u], UP[u, UP_LO], UP[u, UP_HI], band * UP[u, UP_TOLF])
         if side > 0:
             out[u] = POS
         elif side < 0:
@@ -699,7 +712,8 @@ def code_of(modes, UP, p):
 @njit(**_JIT)
 def classify(z, A, R, Bc, Hr, RA, RB, LW, UP, GS, out, W):
     """Modes of an initial state: free units by the sign of r·z; units exactly on a surface by the
-    enumeration (CLIP units by the sign of ṙ·z, held if it is 0)."""
+    enumeration with the exact inequality (no arrival band; CLIP units by the sign of ṙ·z, held
+    if it is 0)."""
     U = R.shape[0]
     nz = A.shape[0]
     kset = np.empty(U, dtype=np.int64)
@@ -721,21 +735,26 @@ def classify(z, A, R, Bc, Hr, RA, RB, LW, UP, GS, out, W):
             if t == FIL:
                 kset[k] = u
                 k += 1
-    if k > 0:
-        decide(z, cur, kset, k, -1, A, R, Bc, Hr, RA, RB, LW, UP, out, W)
-        for u in range(U):
-            cur[u] = out[u]
+    on = cur.copy()   # HELD marks the units exactly on their surfaces
     tmp = np.empty(nz)
-    for u in range(U):
-        if UP[u, UP_TYPE] == CLIP and cur[u] == HELD:
-            rhs(z, cur, False, A, R, Bc, Hr, RA, RB, LW, UP, GS, tmp, W)
-            acc = 0.0
-            for i in range(nz):
-                acc += R[u, i] * tmp[i]
-            if acc > 0.0:
-                cur[u] = POS
-            elif acc < 0.0:
-                cur[u] = NEG
+    # two rounds, as the 1-contact ``initial_modes_p``: the held forces depend on the
+    # compensation's side and the compensation's rate on the contacts' modes
+    for _ in range(2):
+        if k > 0:
+            decide(z, cur, kset, k, -1, A, R, Bc, Hr, RA, RB, LW, UP, out, W, 0.0)
+            for u in range(U):
+                cur[u] = out[u]
+        for u in range(U):
+            if UP[u, UP_TYPE] == CLIP and on[u] == HELD:
+                cur[u] = HELD
+                rhs(z, cur, False, A, R, Bc, Hr, RA, RB, LW, UP, GS, tmp, W)
+                acc = 0.0
+                for i in range(nz):
+                    acc += R[u, i] * tmp[i]
+                if acc > 0.0:
+                    cur[u] = POS
+                elif acc < 0.0:
+                    cur[u] = NEG
     for u in range(U):
         out[u] = cur[u]
 
@@ -844,7 +863,7 @@ def handle(gid, t, y, modes, sens, A, R, Bc, Hr, RA, RB, LW, UP, GS, E_t, E_kind
                 kset[k] = v
                 k += 1
         out = np.empty(U, dtype=np.int64)
-        decide(y, modes, kset, k, forbid, A, R, Bc, Hr, RA, RB, LW, UP, out, W)
+        decide(y, modes, kset, k, forbid, A, R, Bc, Hr, RA, RB, LW, UP, out, W, 1.0)
         for v in range(U):
             new[v] = out[v]
     # a CLIP unit that changed makes the held forces jump: re-decide the held FIL units
@@ -857,7 +876,7 @@ def handle(gid, t, y, modes, sens, A, R, Bc, Hr, RA, RB, LW, UP, GS, E_t, E_kind
                 k += 1
         if k > 0:
             out = np.empty(U, dtype=np.int64)
-            decide(y, new, kset, k, -1, A, R, Bc, Hr, RA, RB, LW, UP, out, W)
+            decide(y, new, kset, k, -1, A, R, Bc, Hr, RA, RB, LW, UP, out, W, 1.0)
             for v in range(U):
                 new[v] = out[v]
     changed = False
@@ -866,9 +885,10 @@ def handle(gid, t, y, modes, sens, A, R, Bc, Hr, RA, RB, LW, UP, GS, E_t, E_kind
             changed = True
     if not changed:
         return n_ev
-    c0 = code_of(m0, UP, p)
-    c1 = code_of(new, UP, p)
-    # the trigger first, then the other units that changed with it
+    # the trigger first, then the other units that changed with it; every event records the
+    # code before and after its own unit's change (the 1-contact records: a compensation
+    # crossing while stuck, then the stick_to_slip it causes)
+    cur = m0.copy()
     order = np.empty(U, dtype=np.int64)
     order[0] = u
     q = 1
@@ -879,6 +899,9 @@ def handle(gid, t, y, modes, sens, A, R, Bc, Hr, RA, RB, LW, UP, GS, E_t, E_kind
     for a in range(U):
         v = order[a]
         if new[v] != m0[v] and n_ev < E_t.shape[0]:
+            c0 = code_of(cur, UP, p)
+            cur[v] = new[v]
+            c1 = code_of(cur, UP, p)
             E_t[n_ev] = t
             E_kind[n_ev] = _kind(v, m0[v], new[v], UP)
             for i in range(nz):

@@ -134,6 +134,35 @@ ONE_CONTACT_VIEWS = {"b": "B", "c": "C", "friction": "frictions", "d": "D", "g":
                      "compensation": "compensations"}
 
 
+def _hold_tolerances(lo: float, hi: float, rtol: float) -> tuple[float, float]:
+    """(tolF, tolZ) of a value held on its surface with interval [lo, hi], in the value's units:
+    tolF = max(100·rtol, 1e−12)·max(|lo|, |hi|) widens the interval for the arrival decision
+    (``_kernels.may_hold``: a tangential arrival rests), tolZ = 1e−6·max(|lo|, |hi|) for the
+    Zeno resolution.  Both encodings of the kernel take their tolerances from here (one contact:
+    the stick interval and the compensation law's hull; units: every unit's interval).
+
+    Examples
+    --------
+    >>> _hold_tolerances(-0.5, 0.5, 1e-10)
+    (5e-09, 5e-07)
+    """
+    fscale = max(abs(float(lo)), abs(float(hi)), 1e-300)
+    return max(100.0 * rtol, 1e-12) * fscale, 1e-6 * fscale
+
+
+def _surface_offset(atol: float, z_scale: float) -> float:
+    """vtol: the offset of the guards of a free surface r·z = 0 (a state leaves a surface only
+    by more than vtol, so round-off cannot re-trigger the surface just left)."""
+    return max(1e-3 * atol, 1e-15 * max(1.0, z_scale))
+
+
+def _surface_band(r, atol: float, rtol: float, z_scale: float) -> float:
+    """wtol = max(1, ‖r‖₁)·(atol + rtol·|z0|∞): what one accepted step may err in r·z, the band
+    of a compensation held on w = r·z = 0 whose value does not enter ẇ (``_kernels.
+    rests_on_surface``, the guards ±w − wtol), for both encodings."""
+    return max(1.0, float(np.sum(np.abs(np.asarray(r, dtype=float))))) * (atol + rtol * z_scale)
+
+
 def _one_contact_view(name: str) -> property:
     general = ONE_CONTACT_VIEWS[name]
 
@@ -456,13 +485,10 @@ class ClosedLoop:
         sc[K.SC_CPLO], sc[K.SC_CPHI] = self.comp_rest_interval()
         sc[K.SC_CHLO] = min(-cp[1, K.FS], -K.branch_g0(cp, 1))
         sc[K.SC_CHHI] = max(cp[0, K.FS], K.branch_g0(cp, 0))
-        fscale = max(abs(lo), abs(hi), 1e-300)
-        sc[K.SC_TOLF] = max(100.0 * rtol, 1e-12) * fscale
-        sc[K.SC_TOLZ] = 1e-6 * fscale
-        sc[K.SC_VTOL] = max(1e-3 * atol, 1e-15 * max(1.0, z_scale))
-        # what one accepted step may err in w = g·z: the band of a held F̂ (g·d = 0), as the
-        # p-contact kernel's wtolᵤ
-        sc[K.SC_WTOL] = max(1.0, float(np.sum(np.abs(V[K.VG])))) * (atol + rtol * z_scale)
+        sc[K.SC_TOLF], sc[K.SC_TOLZ] = _hold_tolerances(lo, hi, rtol)
+        sc[K.SC_TOLFH], sc[K.SC_TOLZH] = _hold_tolerances(sc[K.SC_CHLO], sc[K.SC_CHHI], rtol)
+        sc[K.SC_VTOL] = _surface_offset(atol, z_scale)
+        sc[K.SC_WTOL] = _surface_band(V[K.VG], atol, rtol, z_scale)
         sc[K.SC_ETA] = eta
         sc[K.SC_EPS] = eps
         if kappa is None:
@@ -609,7 +635,6 @@ class ClosedLoop:
         Hr = np.zeros((U, nz))
         LW = np.zeros((U, 2, 6))
         UP = np.zeros((U, KM.NUP))
-        ftol = max(100.0 * rtol, 1e-12)
         for i in range(p):
             R[i], Bc[i], LW[i] = self.C[i], self.B[:, i], self.frictions[i]
             lo, hi = _hull(self.frictions[i])
@@ -634,21 +659,18 @@ class ClosedLoop:
             lo, hi = _hull(cp)
             UP[u, KM.UP_LO], UP[u, KM.UP_HI] = sorted((s * lo, s * hi))
         for u in range(U):
-            fscale = max(abs(UP[u, KM.UP_LO]), abs(UP[u, KM.UP_HI]), 1e-300)
-            UP[u, KM.UP_TOLF] = ftol * fscale
-            UP[u, KM.UP_TOLZ] = 1e-6 * fscale
+            UP[u, KM.UP_TOLF], UP[u, KM.UP_TOLZ] = _hold_tolerances(UP[u, KM.UP_LO],
+                                                                    UP[u, KM.UP_HI], rtol)
             rb = float(R[u] @ Bc[u])
             kap = -float(R[u] @ self.A @ Bc[u]) / rb if rb > 0 else 0.0
             UP[u, KM.UP_KAPPA] = max(kap, 0.0) if kappa is None else float(kappa)
-            # what one accepted step may err in r·z (the band of a held CLIP unit)
-            UP[u, KM.UP_WTOL] = max(1.0, float(np.sum(np.abs(R[u])))) * (atol + rtol * z_scale)
+            UP[u, KM.UP_WTOL] = _surface_band(R[u], atol, rtol, z_scale)
         GS = np.zeros(KM.NGS)
-        GS[KM.GS_VTOL] = max(1e-3 * atol, 1e-15 * max(1.0, z_scale))
-        GS[KM.GS_WTOL] = atol
+        GS[KM.GS_VTOL] = _surface_offset(atol, z_scale)
         GS[KM.GS_ETA] = eta
         GS[KM.GS_METHOD] = method
         GS[KM.GS_P] = p
-        GS[KM.GS_WREST] = max(1.0, float(np.max(np.sum(np.abs(self.A), axis=1))))
+        GS[KM.GS_WREST] = K.rest_scale(np.ascontiguousarray(self.A), nz)
         RA = R @ self.A
         RB = R @ Bc.T
         c = np.ascontiguousarray
