@@ -10,8 +10,8 @@ events to a tight tolerance on stick-slip scenarios and at the stick threshold i
 
 The runs use loose integration tolerances (rtol = 1e−6, atol = 1e−8) on purpose: the arrival band
 tolF = 1e−4·max|bound| is then wide, so a band used by one encoding and not by the other on a stick
-exit (an equivalent force changing at O(1) N/s) would move that event by ~1e−4 s, four orders of
-magnitude above the tolerance of the comparison below.
+exit (an equivalent force of ~0.5 N changing at O(1) N/s) would move that event by ~5e−5 s, more
+than four orders of magnitude above the tolerance of the comparison below.
 """
 from __future__ import annotations
 
@@ -28,8 +28,8 @@ from workbench.verify.simulation.simulator import simulate
 RTOL, ATOL = 1e-6, 1e-8
 # Event times of the two encodings: the fields are the same arithmetic up to the order of a few
 # sums (round-off ~1e−16 relative), so the step sequences agree and the located event times differ
-# by the root finder's bracket (8.9e−16·t) plus that round-off; 1e−9 s leaves a margin of ~1e4
-# over what the runs show while being 1e5 below the shift a drifted band would cause (docstring).
+# by the root finder's bracket (8.9e−16·t) plus that round-off; 1e−9 s
+# leaves a wide margin over that while being ~5e4 below the shift a drifted band would cause.
 T_TOL = 1e-9
 # Final states after the same event sequence, same reasoning (states of order 1–10).
 Z_TOL = 1e-7

@@ -896,9 +896,13 @@ def rhs(y, fm, cm, sens, P, out, W):
 @njit(**_JIT)
 def rest_margins(F, lo, hi):
     """The exact rest inequality lo ≤ F ≤ hi as two margins ``(F − hi, lo − F)``: the contact
-    can stay at rest iff both are ≤ 0. Scalars (the stick guards below) or arrays (the
-    equilibrium-set bound, :func:`workbench.verify.equilibria.sets._inclusion_intervals`): one rule,
-    so the simulator and the bound never disagree about a rest point."""
+    can stay at rest iff both are ≤ 0. Scalars (the exit guards of every held value in both
+    encodings: stick on v = 0, sliding on w = 0, held units) or arrays (the equilibrium-set bound,
+    :func:`workbench.verify.equilibria.sets._inclusion_intervals`): one rule, so the simulator and
+    the bound never disagree about a rest point.  No band: the body sticks while |Fex| ≤ Fs
+    [2.5], [3.2], and a Filippov sliding value stays in the closed hull (SPEC §2, App. A.2);
+    a held value that drifts past its bound by any amount leaves (the band tolF belongs to the
+    arrival decision only, :func:`may_hold`)."""
     return F - hi, lo - F
 
 
