@@ -152,14 +152,26 @@ def _hold_tolerances(lo: float, hi: float, rtol: float) -> tuple[float, float]:
 
 def _surface_offset(atol: float, z_scale: float) -> float:
     """vtol: the offset of the guards of a free surface r·z = 0 (a state leaves a surface only
-    by more than vtol, so round-off cannot re-trigger the surface just left)."""
+    by more than vtol, so round-off cannot re-trigger the surface just left), for both encodings.
+
+    Examples
+    --------
+    >>> _surface_offset(1e-12, 1.0)   # the floor 1e−15·max(1, |z0|∞)
+    1e-15
+    """
     return max(1e-3 * atol, 1e-15 * max(1.0, z_scale))
 
 
 def _surface_band(r, atol: float, rtol: float, z_scale: float) -> float:
     """wtol = max(1, ‖r‖₁)·(atol + rtol·|z0|∞): what one accepted step may err in r·z, the band
     of a compensation held on w = r·z = 0 whose value does not enter ẇ (``_kernels.
-    rests_on_surface``, the guards ±w − wtol), for both encodings."""
+    rests_on_surface``, the guards ±w − wtol), for both encodings.
+
+    Examples
+    --------
+    >>> _surface_band([0.0, 0.0, 0.0, 1.0], 1e-12, 1e-10, 0.0)
+    1e-12
+    """
     return max(1.0, float(np.sum(np.abs(np.asarray(r, dtype=float))))) * (atol + rtol * z_scale)
 
 
