@@ -29,21 +29,23 @@ output (:func:`detect`) and its root finder (:func:`illinois`), the step-size an
 once and called by both handlers (:func:`handle_event` here, ``_units.handle`` for units):
 
 * the hold rule (stick on v = 0, sliding on w = 0, p contacts held together):
-  :func:`may_hold` — the equivalent value within the interval widened by tolF
-  (:func:`rest_side`, [2.5], [3.2], [6.11]) and a surface that attracts (m = r·β > 0;
+  :func:`may_hold` — the equivalent value passes :func:`hold_margins` (its interval widened by
+  the round-off band tolR, [2.5], [3.2], [6.11]) and the surface attracts (m = r·β > 0;
   repulsive sliding is not chosen, SPEC §2, [4.14]–[4.19]);
-* the exit rule of a held value: the exact inequality :func:`rest_margins` (no band), also the
-  rest test of the equilibrium-set bound;
+* the exit rule of a held value: the same margins :func:`hold_margins` as its guards, so a
+  value is held and released by one test (with tol = 0 they are :func:`rest_margins`, the rest
+  test of the equilibrium-set bound);
 * the rest rule on a surface whose value does not enter its own rate (g·d = 0, S3, S5):
   :func:`rests_on_surface`, with the band wtol and the scale max(1, ‖A‖∞) (:func:`rest_scale`);
 * the Zeno resolution: a hold when the value lies within tolZ of its interval (:func:`rest_side`).
 
 Tolerances of the event logic (all in the scalar table; defined once for both encodings in
-``loop._hold_tolerances``, ``loop._surface_offset``, ``loop._surface_band``): ``tolF`` =
-max(100·rtol, 1e−12)·max|bound| for the arrival decisions (arrival within tolF of a bound is
-tangential: rest; leaving is decided by the exact inequality, :func:`rest_margins`); ``tolZ`` =
-1e−6·max|bound| for the Zeno resolution (``SC_TOLF``/``SC_TOLZ`` for the stick interval,
-``SC_TOLFH``/``SC_TOLZH`` for the compensation law's own hull); ``vtol`` (≈ 1e−3·atol) the offset
+``loop._hold_tolerances``, ``loop._surface_offset``, ``loop._surface_band``): ``tolR`` =
+max(1e−12·max|bound|, ‖c·A‖₁/(c·b)·(atol + rtol·|z0|∞)) the band of the hold rule, for holding
+and for leaving alike (:func:`hold_margins` says why this size); ``tolF`` = max(100·rtol, 1e−12)·max|bound| for the
+decisions at a repulsive stick interval (S6's extremal equilibria [7.12]); ``tolZ`` =
+1e−6·max|bound| for the Zeno resolution (``SC_TOLR``/``SC_TOLF``/``SC_TOLZ`` for the stick
+interval, ``SC_TOLRH``/``SC_TOLZH`` for the compensation law's own hull); ``vtol`` (≈ 1e−3·atol) the offset
 of the v and w guards (a state leaves a surface only by more than vtol, so round-off cannot
 re-trigger the surface just left); ``wtol`` = max(1, ‖g‖₁)·(atol + rtol·|z0|∞), what one accepted
 step may err in w, the band of the rest on w = 0 when g·d = 0.
@@ -83,11 +85,11 @@ comp_slide, comp_release.
 Guards (``G_*``), all "mode valid while φ ≤ 0, event when φ becomes > 0":
 
     G_V    slip modes: −v − vtol (slip⁺), v − vtol (slip⁻)
-    G_FHI  stick modes: F_eq − hi                  (leave stick upwards; exact, :func:`rest_margins`)
-    G_FLO  stick modes: lo − F_eq                  (leave stick downwards; exact)
+    G_FHI  stick modes: F_eq − hi − tolR           (leave stick upwards; :func:`hold_margins`)
+    G_FLO  stick modes: lo − F_eq − tolR           (leave stick downwards)
     G_W    comp±: −w − vtol (comp⁺), w − vtol (comp⁻)
-    G_HHI  COMP_ZERO: F̂_eq − ĥi  (g·d ≠ 0; exact), or w − wtol (g·d = 0)
-    G_HLO  COMP_ZERO: l̂o − F̂_eq  (g·d ≠ 0; exact), or −w − wtol (g·d = 0)
+    G_HHI  COMP_ZERO: F̂_eq − ĥi − t̂olR  (g·d ≠ 0; :func:`hold_margins`), or w − wtol (g·d = 0)
+    G_HLO  COMP_ZERO: l̂o − F̂_eq − t̂olR  (g·d ≠ 0), or −w − wtol (g·d = 0)
 
 Hand-written on purpose (not generated): the Filippov transition rules of :func:`handle_event`
 (they are a decision table over signs of one-sided derivatives / the equivalent force, which no
@@ -169,9 +171,10 @@ SC_HASCOMP = 18
 SC_REPULSIVE = 19  # 1 when the stick interval is repulsive (one-sided fields point away)
 SC_METHOD = 20
 SC_TOLZ = 21    # force tolerance of the Zeno resolution
-SC_TOLFH = 22   # tolF of the compensation law's own interval (F̂ units; sliding on w = 0, g·d ≠ 0)
+SC_TOLRH = 22   # tolR of the compensation law's own interval (F̂ units; sliding on w = 0, g·d ≠ 0)
 SC_TOLZH = 23   # tolZ of the compensation law's own interval
-NSC = 24
+SC_TOLR = 24    # tolR of the stick interval: the hold rule and the exit guards (:func:`hold_margins`)
+NSC = 25
 
 METHOD_EXACT, METHOD_SWITCH, METHOD_ARCTAN = 0, 1, 2
 
@@ -896,13 +899,12 @@ def rhs(y, fm, cm, sens, P, out, W):
 @njit(**_JIT)
 def rest_margins(F, lo, hi):
     """The exact rest inequality lo ≤ F ≤ hi as two margins ``(F − hi, lo − F)``: the contact
-    can stay at rest iff both are ≤ 0. Scalars (the exit guards of every held value in both
-    encodings: stick on v = 0, sliding on w = 0, held units) or arrays (the equilibrium-set bound,
-    :func:`workbench.verify.equilibria.sets._inclusion_intervals`): one rule, so the simulator and
-    the bound never disagree about a rest point.  No band: the body sticks while |Fex| ≤ Fs
-    [2.5], [3.2], and a Filippov sliding value stays in the closed hull (SPEC §2, App. A.2);
-    a held value that drifts past its bound by any amount leaves (the band tolF belongs to the
-    arrival decision only, :func:`may_hold`)."""
+    can stay at rest iff both are ≤ 0 (the body sticks while |Fex| ≤ Fs [2.5], [3.2]; a Filippov
+    sliding value stays in the closed hull, SPEC §2, App. A.2).  Scalars or arrays (the
+    equilibrium-set bound, :func:`workbench.verify.equilibria.sets._inclusion_intervals`).  The
+    simulator's hold rule is the same inequality widened by the band tolR (:func:`hold_margins`:
+    what the integration resolves in F), so the simulator and the bound disagree about a rest
+    point only within that resolution."""
     return F - hi, lo - F
 
 
@@ -923,16 +925,16 @@ def guards_s(fm, cm, v, w, hz, cAz, gAz, P, out):
         out[G_W] = w - vtol
     if fm == STICK or fm == REST_REPULSIVE or cm == COMP_ZERO:
         F, Fh = forces_s(fm, cm, v, w, hz, cAz, gAz, P)
-        # leaving a held value (stick; sliding on w = 0): the exact inequality, no band, so a
-        # held state whose equivalent value drifts just past a bound leaves as the inclusion
-        # says; the band tolF remains only in the arrival decision (:func:`may_hold`)
+        # leaving a held value (stick; sliding on w = 0): the margins of the one hold rule
+        # (:func:`hold_margins`, the rest band tolR), the same test that let it be held
         if fm == STICK or fm == REST_REPULSIVE:
-            up, down = rest_margins(F, P[rs, SC_LO], P[rs, SC_HI])
+            up, down = hold_margins(F, P[rs, SC_LO], P[rs, SC_HI], P[rs, SC_TOLR])
             out[G_FHI] = up
             out[G_FLO] = down
         if cm == COMP_ZERO:
             if P[rs, SC_GD] != 0.0:
-                up, down = rest_margins(Fh / P[rs, SC_S], P[rs, SC_CHLO], P[rs, SC_CHHI])
+                up, down = hold_margins(Fh / P[rs, SC_S], P[rs, SC_CHLO], P[rs, SC_CHHI],
+                                        P[rs, SC_TOLRH])
                 out[G_HHI] = up
                 out[G_HLO] = down
             else:
@@ -1102,14 +1104,15 @@ def handle_event(gid, t, y, fm, cm, sens, P, E_t, E_kind, E_z, E_from, E_to, n_e
     """Apply the Filippov transition rule for guard ``gid`` at the state y (on the surface).
 
     Returns (fm, cm, n_ev).  The one-contact form of the unit rules of ``_units.handle``: every
-    hold is decided by :func:`may_hold`, every exit by the guards' exact inequality
-    (:func:`rest_margins`), the rest on w = 0 by :func:`rests_on_surface`
-    (``tests/verify/test_one_handler.py`` runs both encodings side by side).  Rules (lo, hi:
-    stick interval, tol: force tolerance tolF):
+    hold is decided by :func:`may_hold`, every exit by the guards' margins of the same test
+    (:func:`hold_margins`), the rest on w = 0 by :func:`rests_on_surface`
+    (``tests/verify/simulation/test_one_handler.py`` runs both encodings side by side).  Rules
+    (lo, hi: stick interval, tolR: its round-off band, tol: the force tolerance tolF of the
+    repulsive interval):
 
     * v = 0 reached in slip±: project v = 0; with the equivalent force F_eq (force keeping v̇ = 0)
       attracting stick (slip_to_stick) when it may be held (:func:`may_hold`: within
-      [lo − tol, hi + tol]), else F_eq > hi + tol → slip⁺, F_eq < lo − tol → slip⁻ (a
+      [lo − tolR, hi + tolR]), else F_eq > hi + tolR → slip⁺, F_eq < lo − tolR → slip⁻ (a
       transversal crossing, or a graze if it is the current side).  For a repulsive
       interval (both one-sided fields point away) a state inside cannot be reached
       transversally: it is a touch of the repulsive surface, reported as ``repulsive`` and
@@ -1139,6 +1142,7 @@ def handle_event(gid, t, y, fm, cm, sens, P, E_t, E_kind, E_z, E_from, E_to, n_e
     lo = P[rs, SC_LO]
     hi = P[rs, SC_HI]
     tol = P[rs, SC_TOLF]
+    tolr = P[rs, SC_TOLR]
     gd = P[rs, SC_GD]
     nrm = np.zeros(nz)
     W = np.empty((nz + 2, nz))
@@ -1148,15 +1152,23 @@ def handle_event(gid, t, y, fm, cm, sens, P, E_t, E_kind, E_z, E_from, E_to, n_e
             nrm[i] = P[nz + VC, i]
         F, _ = forces(z, STICK, cm0, P)
         new = -1
-        side = rest_side(F, lo, hi, tol)
-        if P[rs, SC_REPULSIVE] == 0.0 and may_hold(F, lo, hi, tol, P[rs, SC_CB]):
-            new = STICK
-        elif side > 0:
-            new = SLIP_POS
-        elif side < 0:
-            new = SLIP_NEG
+        if P[rs, SC_REPULSIVE] == 0.0:
+            # the one hold rule; not held: slip towards the violated bound (a crossing, or a
+            # graze when it is the side the state comes from)
+            up, _ = hold_margins(F, lo, hi, tolr)
+            if may_hold(F, lo, hi, tolr, P[rs, SC_CB]):
+                new = STICK
+            elif up > 0.0:
+                new = SLIP_POS
+            else:
+                new = SLIP_NEG
         else:
-            if fm0 == SLIP_NEG and F >= hi - tol:
+            side = rest_side(F, lo, hi, tol)
+            if side > 0:
+                new = SLIP_POS
+            elif side < 0:
+                new = SLIP_NEG
+            elif fm0 == SLIP_NEG and F >= hi - tol:
                 new = STICK
             elif fm0 == SLIP_POS and F <= lo + tol:
                 new = STICK
@@ -1208,7 +1220,7 @@ def handle_event(gid, t, y, fm, cm, sens, P, E_t, E_kind, E_z, E_from, E_to, n_e
                 _, Fh = forces(z, fm0, COMP_ZERO, P)
                 tmp = np.empty(nz)
                 wp, wm = _wdot_pair(z, fm0, P, tmp)
-                if may_hold(Fh / P[rs, SC_S], P[rs, SC_CHLO], P[rs, SC_CHHI], P[rs, SC_TOLFH],
+                if may_hold(Fh / P[rs, SC_S], P[rs, SC_CHLO], P[rs, SC_CHHI], P[rs, SC_TOLRH],
                             -gd):
                     new = COMP_ZERO
                 elif wp < 0.0 and wm < 0.0:
@@ -1241,10 +1253,10 @@ def handle_event(gid, t, y, fm, cm, sens, P, E_t, E_kind, E_z, E_from, E_to, n_e
                            E_from, E_to, n_ev)
         if cm != cm0 and (fm0 == STICK or fm0 == REST_REPULSIVE):
             F, _ = forces(z, fm0, cm, P)
-            side = rest_side(F, lo, hi, tol)
-            if not may_hold(F, lo, hi, tol, P[rs, SC_CB]):
+            if not may_hold(F, lo, hi, tolr, P[rs, SC_CB]):
+                up, _ = hold_margins(F, lo, hi, tolr)
                 code1 = 10 * fm0 + cm
-                fm = SLIP_POS if side > 0 else SLIP_NEG
+                fm = SLIP_POS if up > 0.0 else SLIP_NEG
                 n_ev = _record(t, EV_STICK_TO_SLIP, z, code1, 10 * fm + cm, E_t, E_kind, E_z,
                                E_from, E_to, n_ev)
     if sens is not None and sens and (fm != fm0 or cm != cm0):
@@ -1482,8 +1494,9 @@ def zeno_may_resolve(t, t_last, zeno_dt):
 @njit(**_JIT_INLINE)
 def rest_side(F, lo, hi, tol):
     """Where an equivalent (holding) force F lies against the rest interval [lo, hi] widened by
-    tol: +1 above (F > hi + tol), −1 below (F < lo − tol), 0 within.  The arrival rule of both
-    kernels (a unit reaching its surface rests iff 0) and the Zeno resolution (tol = tolZ)."""
+    tol: +1 above (F > hi + tol), −1 below (F < lo − tol), 0 within.  The Zeno resolution of
+    both encodings (tol = tolZ) and the decisions at a repulsive stick interval (tol = tolF); the
+    hold rule is :func:`may_hold`."""
     if F > hi + tol:
         return 1
     if F < lo - tol:
@@ -1492,20 +1505,55 @@ def rest_side(F, lo, hi, tol):
 
 
 @njit(**_JIT_INLINE)
+def hold_margins(F, lo, hi, tol):
+    """The one hold rule of a value on its surface, as two margins ``(F − hi − tol, lo − F −
+    tol)``: the value may stay held iff both are ≤ 0.  The exit guards of every held value (stick
+    on v = 0, sliding on w = 0, held units of both encodings) are these margins, and the hold
+    decision on arrival (:func:`may_hold`) is the same test, so a value that was just held is
+    never released at the same point (and released, never re-held there).
+
+    The band tol is tolR (``loop._hold_tolerances``): the larger of the round-off of the
+    inequality (1e−12·max(|lo|, |hi|)) and what one accepted step may err in the value,
+    ‖r·A‖₁/|r·β|·(atol + rtol·|z0|∞) (``loop._value_resolution``; for a friction contact
+    ‖c·A‖₁/(c·b)·…).  The sticking condition is the closed inequality |Fex| ≤ Fs [2.5], [3.2]
+    and a Filippov sliding value stays in the closed hull (SPEC §2, App. A.2); the simulator can
+    decide it only to the accuracy it knows F with.  Why a band at all: near a rest point on the
+    end of its interval (F = Fs; e.g. the two-contact stage below its onset of cycling, whose
+    held force creeps up by ~3e−11 N/s) the exact inequality releases the contact for a slip of
+    ~1e−15 m and re-sticks it at once, twenty times a second for ever, at a state frozen to the
+    integration accuracy; with the band the contact rests, as the integration can tell.  Why
+    no wider: a held force that exceeds its bound by more than the integration resolves must
+    slip as the inclusion says (a band of 100·rtol·Fs held the reduced-order loop of §5.5 at a
+    point where |u| exceeds Fs⁺ by 5.5e−9 N, off its equilibrium set, a final error of 2.4e−6
+    rad).  And why one band for holding and for releasing: a value held within a band that the
+    exit guard does not allow is released at the point it was held at, and re-held at the next
+    arrival (the stage chattered 40 times a second that way).  With tol = 0 it is the exact
+    inequality :func:`rest_margins` of the equilibrium-set bound."""
+    return F - hi - tol, lo - F - tol
+
+
+@njit(**_JIT_INLINE)
 def may_hold(F, lo, hi, tol, m):
-    """The rest (stick / sliding) rule of a unit that reaches its surface, or whose neighbour on
-    the surface changed: it can be held there iff its equivalent value F (the value that keeps
-    the surface's rate at 0, the thesis's Fex) lies in its interval widened by tol,
-    ``rest_side(F, lo, hi, tol) == 0`` ([2.5], [3.2]; [6.11] for a compensation), **and** its
-    own value pulls the state back onto the surface, m = r·β > 0 (m = c·b > 0 for a friction
-    contact; −g·d for a compensation whose value enters ẇ).  With m ≤ 0 the held value would push
-    the state off the surface: the one-sided fields point away from it (repulsive sliding,
-    SPEC §2 and [4.14]–[4.19]: a non-unique Filippov solution that the simulator does not
-    choose; the state continues on its side).  The band tol (tolF) makes a tangential arrival
-    rest; leaving the surface is decided by the exact inequality (:func:`rest_margins`).  Both
-    encodings decide every hold by this function (the one-contact :func:`handle_event` and
-    :func:`zeno_hold`, the unit enumeration ``_units._consistent`` and ``_units.decide``)."""
-    return m > 0.0 and rest_side(F, lo, hi, tol) == 0
+    """The hold (stick / sliding) decision of a unit that reaches its surface, or whose neighbour
+    on the surface changed: it is held there iff its equivalent value F (the value that keeps the
+    surface's rate at 0, the thesis's Fex) passes :func:`hold_margins` — the same margins as the
+    exit guards, so the hold and the exit never disagree at a point ([2.5], [3.2]; [6.11] for a
+    compensation) — **and** its own value pulls the state back onto the surface, m = r·β > 0
+    (m = c·b > 0 for a friction contact; −g·d for a compensation whose value enters ẇ).  With
+    m ≤ 0 the held value would push the state off the surface: the one-sided fields point away
+    from it (repulsive sliding, SPEC §2 and [4.14]–[4.19]: a non-unique Filippov solution that
+    the simulator does not choose; the state continues on its side).  A NaN value is held (the
+    run's NaN rule stops it at the next step).  Both encodings decide every hold by this
+    function (the one-contact :func:`handle_event`, the unit enumeration ``_units._consistent``
+    and ``_units.decide``).
+
+    Examples
+    --------
+    >>> may_hold(0.5, -0.5, 0.5, 5e-13, 1.0), may_hold(0.5 + 1e-12, -0.5, 0.5, 5e-13, 1.0)
+    (True, False)
+    """
+    up, down = hold_margins(F, lo, hi, tol)
+    return m > 0.0 and not (up > 0.0 or down > 0.0)
 
 
 @njit(**_JIT_INLINE)

@@ -32,7 +32,9 @@ Which modes follow an event (simultaneous sticking).  When a unit reaches its su
 unit's force leaves its interval, the units on their surfaces (the held FIL units and the one that
 arrived) form a set K of k units, and the next modes of K solve a small mixed complementarity
 problem: held units' forces may be held (``_kernels.may_hold``, the one hold rule of both
-encodings: inside their intervals [lo − tolF, hi + tolF] and m = r·β > 0, so a compensation
+encodings: inside their intervals [lo − tolR, hi + tolR] (tolR: what the integration resolves
+in the value, ``loop._hold_tolerances``), the same margins as the exit guards
+``_kernels.hold_margins``, and m = r·β > 0, so a compensation
 whose own value pushes w away is never held on arrival: repulsive sliding), units set to ±
 moving off their surface in that direction (ṙ·z > 0 for +, < 0 for −, with the one-sided limit
 φ = ±σ·g±(0)).  We solve it by **enumerating the 3ᵏ mode combinations**, those with more held
@@ -52,7 +54,7 @@ one-contact rule with the others held (slip in the direction of the violated bou
 Guards (mode valid while φ ≤ 0), two per unit, index 2u and 2u + 1:
 
     free +:   −r·z − vtol            free −:   r·z − vtol
-    held FIL: φᵤ − hi, lo − φᵤ   (exact: ``_kernels.rest_margins``, as the 1-contact guards)
+    held FIL: φᵤ − hi − tolR, lo − φᵤ − tolR   (``_kernels.hold_margins``, as the 1-contact guards)
     held CLIP: r·z − wtolᵤ, −r·z − wtolᵤ
 
 Per unit Zeno guard: ZENO_RING events of the same unit within ``zeno_dt`` are an accumulation;
@@ -93,7 +95,7 @@ FIL, CLIP, OFF = 0, 1, 2
 # unit modes (same codes as the 1-contact kernel: STICK = 0, SLIP_POS = 1, SLIP_NEG = 2)
 HELD, POS, NEG = 0, 1, 2
 # columns of the unit table UP
-UP_TYPE, UP_SCALE, UP_LO, UP_HI, UP_CLO, UP_CHI, UP_TOLF, UP_TOLZ, UP_KAPPA, UP_KIND, UP_WTOL = range(11)
+UP_TYPE, UP_SCALE, UP_LO, UP_HI, UP_CLO, UP_CHI, UP_TOLR, UP_TOLZ, UP_KAPPA, UP_KIND, UP_WTOL = range(11)
 NUP = 11
 # UP_KIND: 0 friction contact, 1 compensation input
 # global scalars GS
@@ -535,8 +537,9 @@ def guards_p(z, modes, P, out, W, idx):
             out[2 * u] = rz - P[oU + u, UP_WTOL]
             out[2 * u + 1] = -rz - P[oU + u, UP_WTOL]
         else:
-            # leaving a held value: the exact inequality, as the one-contact guards
-            up, down = K.rest_margins(W[0, u], P[oU + u, UP_LO], P[oU + u, UP_HI])
+            # leaving a held value: the margins of the one hold rule, as the one-contact guards
+            up, down = K.hold_margins(W[0, u], P[oU + u, UP_LO], P[oU + u, UP_HI],
+                                      P[oU + u, UP_TOLR])
             out[2 * u] = up
             out[2 * u + 1] = down
 
@@ -610,8 +613,9 @@ def _fil_held(modes, UP, out):
 @njit(**_JIT)
 def _consistent(z, trial, A, R, Bc, Hr, RA, RB, LW, UP, kset, k, W, band):
     """Is the assignment ``trial`` consistent for the units kset[:k] on their surfaces?  ``band``
-    1.0: the arrival band tolF of :func:`~._kernels.may_hold`; 0.0: the exact inequality (the
-    classification of a start, as the 1-contact ``classify_friction``)."""
+    1.0: the hold rule :func:`~._kernels.may_hold` with the round-off band tolR of the exit
+    guards; 0.0: the exact inequality (the classification of a start, as the 1-contact
+    ``classify_friction``)."""
     U = R.shape[0]
     nz = A.shape[0]
     _no_limits(W, U)
@@ -624,7 +628,7 @@ def _consistent(z, trial, A, R, Bc, Hr, RA, RB, LW, UP, kset, k, W, band):
         u = kset[a]
         m = trial[u]
         if m == HELD:
-            if not K.may_hold(phi[u], UP[u, UP_LO], UP[u, UP_HI], band * UP[u, UP_TOLF],
+            if not K.may_hold(phi[u], UP[u, UP_LO], UP[u, UP_HI], band * UP[u, UP_TOLR],
                               RB[u, u]):
                 return False
         else:
@@ -679,10 +683,10 @@ def decide(z, modes, kset, k, forbid, A, R, Bc, Hr, RA, RB, LW, UP, out, W, band
     phi = W[0]
     for a in range(k):
         u = kset[a]
-        side = K.rest_side(phi[u], UP[u, UP_LO], UP[u, UP_HI], band * UP[u, UP_TOLF])
-        if side > 0:
+        up, down = K.hold_margins(phi[u], UP[u, UP_LO], UP[u, UP_HI], band * UP[u, UP_TOLR])
+        if up > 0.0:
             out[u] = POS
-        elif side < 0:
+        elif down > 0.0:
             out[u] = NEG
         elif u == forbid:
             out[u] = POS if phi[u] >= 0.5 * (UP[u, UP_HI] + UP[u, UP_LO]) else NEG

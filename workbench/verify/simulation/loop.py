@@ -134,20 +134,40 @@ ONE_CONTACT_VIEWS = {"b": "B", "c": "C", "friction": "frictions", "d": "D", "g":
                      "compensation": "compensations"}
 
 
-def _hold_tolerances(lo: float, hi: float, rtol: float) -> tuple[float, float]:
-    """(tolF, tolZ) of a value held on its surface with interval [lo, hi], in the value's units:
-    tolF = max(100·rtol, 1e−12)·max(|lo|, |hi|) widens the interval for the arrival decision
-    (``_kernels.may_hold``: a tangential arrival rests), tolZ = 1e−6·max(|lo|, |hi|) for the
-    Zeno resolution.  Both encodings of the kernel take their tolerances from here (one contact:
-    the stick interval and the compensation law's hull; units: every unit's interval).
+def _hold_tolerances(lo: float, hi: float, rtol: float,
+                     resolution: float = 0.0) -> tuple[float, float, float]:
+    """(tolR, tolF, tolZ) of a value held on its surface with interval [lo, hi], in the value's
+    units.  tolR = max(1e−12·max(|lo|, |hi|), resolution): the band of the one hold rule, used
+    alike to hold a value and to release it, the larger of the round-off of the inequality and
+    what the integration resolves in the value (``resolution``, :func:`_value_resolution`;
+    ``_kernels.hold_margins`` says why this size); tolF =
+    max(100·rtol, 1e−12)·max(|lo|, |hi|): the decisions at a repulsive stick interval of one
+    contact (S6's extremal equilibria [7.12]); tolZ = 1e−6·max(|lo|, |hi|): the Zeno
+    resolution.  Both encodings of the kernel take their tolerances from here (one contact: the
+    stick interval and the compensation law's hull; units: every unit's interval).
 
     Examples
     --------
     >>> _hold_tolerances(-0.5, 0.5, 1e-10)
-    (5e-09, 5e-07)
+    (5e-13, 5e-09, 5e-07)
     """
     fscale = max(abs(float(lo)), abs(float(hi)), 1e-300)
-    return max(100.0 * rtol, 1e-12) * fscale, 1e-6 * fscale
+    return max(1e-12 * fscale, float(resolution)), max(100.0 * rtol, 1e-12) * fscale, 1e-6 * fscale
+
+
+def _value_resolution(ra, rb: float, atol: float, rtol: float, z_scale: float) -> float:
+    """What one accepted step may err in the equivalent value of a unit held on r·z = 0: its
+    linear part (r·A·z)/(r·β) with z known to atol + rtol·|z0|∞ per component, so
+    ‖r·A‖₁/|r·β|·(atol + rtol·|z0|∞) (the analogue for a held value of ``_surface_band`` for
+    r·z).  The hold rule's band tolR is at least this (``_hold_tolerances``): a held value that
+    exceeds its bound by less than the integration can resolve is not released.
+
+    Examples
+    --------
+    >>> _value_resolution([-200.0, 200.0, -2.0], 1.0, 1e-12, 1e-10, 0.0)   # 402·1e−12 N
+    4.02e-10
+    """
+    return float(np.sum(np.abs(np.asarray(ra, dtype=float)))) / abs(float(rb)) * (atol + rtol * z_scale)
 
 
 def _surface_offset(atol: float, z_scale: float) -> float:
@@ -497,8 +517,9 @@ class ClosedLoop:
         sc[K.SC_CPLO], sc[K.SC_CPHI] = self.comp_rest_interval()
         sc[K.SC_CHLO] = min(-cp[1, K.FS], -K.branch_g0(cp, 1))
         sc[K.SC_CHHI] = max(cp[0, K.FS], K.branch_g0(cp, 0))
-        sc[K.SC_TOLF], sc[K.SC_TOLZ] = _hold_tolerances(lo, hi, rtol)
-        sc[K.SC_TOLFH], sc[K.SC_TOLZH] = _hold_tolerances(sc[K.SC_CHLO], sc[K.SC_CHHI], rtol)
+        sc[K.SC_TOLR], sc[K.SC_TOLF], sc[K.SC_TOLZ] = _hold_tolerances(
+            lo, hi, rtol, _value_resolution(V[K.VCA], sc[K.SC_CB], atol, rtol, z_scale))
+        sc[K.SC_TOLRH], _, sc[K.SC_TOLZH] = _hold_tolerances(sc[K.SC_CHLO], sc[K.SC_CHHI], rtol)
         sc[K.SC_VTOL] = _surface_offset(atol, z_scale)
         sc[K.SC_WTOL] = _surface_band(V[K.VG], atol, rtol, z_scale)
         sc[K.SC_ETA] = eta
@@ -671,9 +692,12 @@ class ClosedLoop:
             lo, hi = _hull(cp)
             UP[u, KM.UP_LO], UP[u, KM.UP_HI] = sorted((s * lo, s * hi))
         for u in range(U):
-            UP[u, KM.UP_TOLF], UP[u, KM.UP_TOLZ] = _hold_tolerances(UP[u, KM.UP_LO],
-                                                                    UP[u, KM.UP_HI], rtol)
             rb = float(R[u] @ Bc[u])
+            # the value's resolution where it is an equivalent value (FIL: r·β ≠ 0)
+            res = _value_resolution(R[u] @ self.A, rb, atol, rtol, z_scale) \
+                if UP[u, KM.UP_TYPE] == KM.FIL else 0.0
+            UP[u, KM.UP_TOLR], _, UP[u, KM.UP_TOLZ] = _hold_tolerances(UP[u, KM.UP_LO],
+                                                                       UP[u, KM.UP_HI], rtol, res)
             kap = -float(R[u] @ self.A @ Bc[u]) / rb if rb > 0 else 0.0
             UP[u, KM.UP_KAPPA] = max(kap, 0.0) if kappa is None else float(kappa)
             UP[u, KM.UP_WTOL] = _surface_band(R[u], atol, rtol, z_scale)

@@ -159,7 +159,7 @@ def simulate_multi(loop: ClosedLoop, z0, t_end: float, *, method: str = "exact",
     reg: dict[str, Any]
     if method == "exact":
         reg = {"name": "none (exact Filippov events, p contacts)", "rtol": rtol, "atol": atol,
-               "stick_force_tolerance": [float(x) for x in UP[:, KM.UP_TOLF]],
+               "stick_force_tolerance": [float(x) for x in UP[:, KM.UP_TOLR]],
                "surface_offset": float(data[8][KM.GS_VTOL]),
                "stick_solve": "enumeration of the mode combinations (held first)"}
     else:

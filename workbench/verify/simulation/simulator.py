@@ -137,7 +137,7 @@ def _regularisation(method: str, loop: ClosedLoop, sc: np.ndarray, rtol: float, 
                     eta: float, eps: float, kappa: float) -> dict[str, Any]:
     if method == "exact":
         return {"name": "none (exact Filippov events)", "rtol": rtol, "atol": atol,
-                "stick_force_tolerance": float(sc[K.SC_TOLF]),
+                "stick_force_tolerance": float(sc[K.SC_TOLR]),
                 "surface_offset": float(sc[K.SC_VTOL])}
     if method == "switch":
         return {"name": "switch model [2.13], [4.3] (Leine et al. 1998)", "eta": eta,
