@@ -519,7 +519,11 @@ class ClosedLoop:
         sc[K.SC_CHHI] = max(cp[0, K.FS], K.branch_g0(cp, 0))
         sc[K.SC_TOLR], sc[K.SC_TOLF], sc[K.SC_TOLZ] = _hold_tolerances(
             lo, hi, rtol, _value_resolution(V[K.VCA], sc[K.SC_CB], atol, rtol, z_scale))
-        sc[K.SC_TOLRH], _, sc[K.SC_TOLZH] = _hold_tolerances(sc[K.SC_CHLO], sc[K.SC_CHHI], rtol)
+        # F̂ held on w = 0 (g·d ≠ 0): its equivalent value −(g·A·z − …)/(s·g·d), in the law's
+        # units (the unit encoding holds s·F̂ with r·β = −g·d: the same band, times |s|)
+        res_h = _value_resolution(V[K.VGA], s * gd, atol, rtol, z_scale) if gd * s != 0.0 else 0.0
+        sc[K.SC_TOLRH], _, sc[K.SC_TOLZH] = _hold_tolerances(sc[K.SC_CHLO], sc[K.SC_CHHI], rtol,
+                                                             res_h)
         sc[K.SC_VTOL] = _surface_offset(atol, z_scale)
         sc[K.SC_WTOL] = _surface_band(V[K.VG], atol, rtol, z_scale)
         sc[K.SC_ETA] = eta
