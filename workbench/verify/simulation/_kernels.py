@@ -1519,9 +1519,10 @@ def hold_margins(F, lo, hi, tol):
     and a Filippov sliding value stays in the closed hull (SPEC §2, App. A.2); the simulator can
     decide it only to the accuracy it knows F with.  Why a band at all: near a rest point on the
     end of its interval (F = Fs; e.g. the two-contact stage below its onset of cycling, whose
-    held force creeps up by ~3e−11 N/s) the exact inequality releases the contact for a slip of
-    ~1e−15 m and re-sticks it at once, twenty times a second for ever, at a state frozen to the
-    integration accuracy; with the band the contact rests, as the integration can tell.  Why
+    held force, evaluated on the integrated state, wanders by ~1e−10 N about Fs) the exact
+    inequality releases the contact for a slip of ~1e−15 m and re-sticks it at once, twenty
+    times a second for ever, at a state frozen to the integration accuracy; with the band the
+    contact rests, as far as the integration can tell.  Why
     no wider: a held force that exceeds its bound by more than the integration resolves must
     slip as the inclusion says (a band of 100·rtol·Fs held the reduced-order loop of §5.5 at a
     point where |u| exceeds Fs⁺ by 5.5e−9 N, off its equilibrium set, a final error of 2.4e−6
