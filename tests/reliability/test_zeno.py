@@ -86,15 +86,19 @@ def test_twisting_accumulation_is_detected_with_default_settings():
 
 
 def test_zeno_guard_fires_near_the_accumulation_time():
-    # With a window that fits the accumulation (64 events within 1e-5 s) the guard reports it
-    # at T* = 4.4614 s (analytic, above): within 1e-3 s, since the last 64 half-cycles before the
-    # guard fires take < 1e-5 s each and the geometric tail after them is shorter still
+    # With a window that fits the accumulation (64 events of a unit within 1e-5 s) the guard
+    # reports it at T* = 4.4614 s (analytic, above): within 1e-3 s, since the last 64 half-cycles
+    # before the guard fires take < 1e-5 s each and the geometric tail after them is shorter
+    # still.  One ring per unit (the contact's v = 0 and the compensation's x = 0 alternate):
+    # each accumulates and is resolved once, the compensation held on x = 0 and the contact
+    # stuck, so the run ends at rest at the origin, where the relay's solution is after T*.
     _, T = twisting_times(1.0, 2.0, 1.0)
     tr = run(twisting(), [1.0, 0.0], 10.0, zeno_window=1e-5)
-    assert tr.status == "zeno"
+    assert tr.status == "completed"
     zeno = tr.events_of("zeno")
-    assert len(zeno) == 1 and zeno[0].t == pytest.approx(T, abs=1e-3)
+    assert 1 <= len(zeno) <= 2 and all(e.t == pytest.approx(T, abs=1e-3) for e in zeno)
     assert len(tr.events) < 1000
+    assert tr.final_mode // 10 == 0 and np.max(np.abs(tr.final_state)) < 1e-9
 
 
 def test_sliding_on_w_zero_is_resolved():

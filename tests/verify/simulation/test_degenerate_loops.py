@@ -61,7 +61,8 @@ def test_a_nan_field_stops_the_kernel_at_once() -> None:
     modes = np.array([K.SLIP_POS, K.COMP_NONE], dtype=np.int64)
     cap = 64
     status, n_p, n_e = run_chunk(
-        P, y, modes, st, ist, np.zeros((1, K.ZENO_RING + 1)), np.full(1, -np.inf), 1.0, 1e-10,
+        P, y, modes, st, ist, np.zeros((K.ZENO_RINGS, K.ZENO_RING + 1)),
+        np.full(K.ZENO_RINGS, -np.inf), 1.0, 1e-10,
         1e-12, None, 1, 100_000, 100, 1e-9, 1.0,
         np.empty(cap), np.empty((cap, nz)), np.empty((cap, nz)), np.empty(cap, dtype=np.int64),
         np.empty(cap), np.empty(cap, dtype=np.int64), np.empty((cap, nz)),

@@ -13,11 +13,15 @@ Two encodings of the loop data ``P`` reach it, chosen once per call by the type 
 * ``E_unit`` None — the one-contact fast path: ``P`` is ``ClosedLoop.packed()``
   (:mod:`._kernels`: the scalar field of the common modes, the guards on scalar quartics, the
   Filippov decision table of :func:`._kernels.handle_event` [6.11], the S6 merged law, the
-  switch and arctan regularisations [4.3], [2.11]); ``modes`` = [fm, cm]; one Zeno ring;
+  switch and arctan regularisations [4.3], [2.11]); ``modes`` = [fm, cm]; a Zeno ring for
+  each of its two units (the contact, the compensation: ``_kernels.ZENO_RINGS``);
 * ``E_unit`` an int64 array — the unit encoding of p contacts: ``P`` is
   ``MultiClosedLoop.packed()`` (:mod:`._units`: the unit field, the joint stick solve, the
   enumeration of the next modes, the switch model); ``modes`` one per unit; one Zeno ring per
   unit; every event names its unit in ``E_unit``.
+
+The Zeno ring is one rule for every p: one ring per unit (an accumulation is one surface's), the
+event counted on the ring of the unit whose guard triggered it.
 
 Written by hand: only the event logic (here the order of detection, handling and Zeno
 resolution; in the two encodings the bookkeeping of their modes).  The rules both encodings
@@ -128,9 +132,10 @@ def _project_held(y, modes, P, held, UP, R, Bc, RB, E_unit):
 
 @njit(**_JIT_INLINE)
 def _unit_of(gid, E_unit):
-    """The unit (Zeno ring) of guard gid: the one contact's single ring, or unit gid // 2."""
+    """The unit (Zeno ring) of guard gid: gid // 3 for one contact (0 the contact, 1 the
+    compensation: ``_kernels.GUARDS_PER_UNIT``), gid // 2 for units."""
     if E_unit is None:
-        return 0
+        return gid // K.GUARDS_PER_UNIT
     return gid // 2
 
 
@@ -281,8 +286,9 @@ def run_chunk(P, y, modes, st, ist, ring, zt_last, t_end, rtol, atol, sens, stor
     st, ist, ring, zt_last
         State carried between calls: st = [t, h] (h ≤ 0: estimate the first step), ist the
         counters (``_kernels.I_*``), ring (R, ZENO_RING + 1) the times of the last ZENO_RING
-        events of every Zeno ring and its event counter in the last column (R = 1 for one
-        contact, U for units), zt_last (R,) the time of every ring's last Zeno resolution
+        events of every Zeno ring and its event counter in the last column (one per unit:
+        R = ``_kernels.ZENO_RINGS`` for one contact, U for units), zt_last (R,) the time of
+        every ring's last Zeno resolution
         (−inf at the start).
     t_end, rtol, atol, hmax
         Horizon [s], tolerances of the error norm, largest step [s].

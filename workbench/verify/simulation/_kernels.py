@@ -49,8 +49,10 @@ interval, ``SC_TOLRH``/``SC_TOLZH`` for the compensation law's own hull); ``vtol
 of the v and w guards (a state leaves a surface only by more than vtol, so round-off cannot
 re-trigger the surface just left); ``wtol`` = max(1, ‖g‖₁)·(atol + rtol·|z0|∞), what one accepted
 step may err in w, the band of the rest on w = 0 when g·d = 0.
-Zeno guard (in the event loop, :func:`zeno_hold`): ZENO_RING handled events within ``zeno_dt`` are an
-accumulation; it is resolved once by sticking (F_eq within tolZ of the interval) or by
+Zeno guard (in the event loop, :func:`zeno_hold`): one ring per unit, as for p contacts — the
+friction contact (guards G_V, G_FHI, G_FLO) and the compensation (G_W, G_HHI, G_HLO),
+``ZENO_RINGS`` rings; ZENO_RING handled events of a unit within ``zeno_dt`` are an
+accumulation; it is resolved once per unit by sticking (F_eq within tolZ of the interval) or by
 sliding/resting on w = 0, else the run stops with status "zeno".
 
 The closed loop (ARCHITECTURE.md, SPEC §3) is
@@ -211,6 +213,10 @@ _D4, _D5 = -10690763975.0 / 1880347072.0, 701980252875.0 / 199316789632.0
 _D6, _D7 = -1453857185.0 / 822651844.0, 69997945.0 / 29380423.0
 
 ZENO_RING = 64
+# one Zeno ring per unit, as the unit encoding (guard gid belongs to unit gid // GUARDS_PER_UNIT):
+# the friction contact (G_V, G_FHI, G_FLO) and the compensation (G_W, G_HHI, G_HLO)
+GUARDS_PER_UNIT = 3
+ZENO_RINGS = 2
 
 _JIT = dict(cache=True, error_model="numpy")
 _JIT_INLINE = dict(cache=True, error_model="numpy", inline="always")

@@ -977,8 +977,8 @@ class _KernelEngine(_ChunkEngine):
         self.ist = np.zeros(K.NIST, dtype=np.int64)
         fm, cm = K.initial_modes_p(self.y, *self.args)[:2]
         self.modes = np.array([fm, cm], dtype=np.int64)
-        self.ring = np.zeros((1, K.ZENO_RING + 1))
-        self.zt_last = np.full(1, -np.inf)
+        self.ring = np.zeros((K.ZENO_RINGS, K.ZENO_RING + 1))   # one Zeno ring per unit
+        self.zt_last = np.full(K.ZENO_RINGS, -np.inf)
         self.max_events, self.zeno_dt, self.hmax = int(max_events), float(zeno_dt), float(hmax)
         self._rests = _one_contact_rest_test(loop, rtol)
         c, ce = self._CAP, 32

@@ -245,8 +245,8 @@ def simulate(loop: ClosedLoop, z0, t_end: float, *, method: str = "exact",
     modes = np.array([fm, cm], dtype=np.int64)
     ist = np.zeros(K.NIST, dtype=np.int64)
     ist[K.I_NEV] = len(Et)
-    ring = np.zeros((1, K.ZENO_RING + 1))
-    zt_last = np.full(1, -np.inf)
+    ring = np.zeros((K.ZENO_RINGS, K.ZENO_RING + 1))   # one Zeno ring per unit
+    zt_last = np.full(K.ZENO_RINGS, -np.inf)
     zdt = float(zeno_window) if zeno_window is not None else 1e-9 * max(1.0, t_end - t0)
     hmax = float(h_max) if h_max is not None else max(t_end - t0, 1e-300)
 
