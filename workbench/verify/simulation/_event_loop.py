@@ -13,17 +13,26 @@ Two encodings of the loop data ``P`` reach it, chosen once per call by the type 
 * ``E_unit`` None — the one-contact fast path: ``P`` is ``ClosedLoop.packed()``
   (:mod:`._kernels`: the scalar field of the common modes, the guards on scalar quartics, the
   Filippov decision table of :func:`._kernels.handle_event` [6.11], the S6 merged law, the
-  switch and arctan regularisations [4.3], [2.11]); ``modes`` = [fm, cm]; one Zeno ring;
+  switch and arctan regularisations [4.3], [2.11]); ``modes`` = [fm, cm]; a Zeno ring for
+  each of its two units (the contact, the compensation: ``_kernels.ZENO_RINGS``);
 * ``E_unit`` an int64 array — the unit encoding of p contacts: ``P`` is
   ``MultiClosedLoop.packed()`` (:mod:`._units`: the unit field, the joint stick solve, the
   enumeration of the next modes, the switch model); ``modes`` one per unit; one Zeno ring per
   unit; every event names its unit in ``E_unit``.
 
+The Zeno ring is one rule for every p: one ring per unit (an accumulation is one surface's), the
+event counted on the ring of the unit whose guard triggered it.
+
 Written by hand: only the event logic (here the order of detection, handling and Zeno
-resolution; the rule tables in the two encodings).  The rules both encodings share are
-:mod:`._kernels`' ``detect``/``illinois`` (root finding on the dense output), ``step_bounds``/
-``step_control``/``step_after_event`` (step size and NaN), ``zeno_tick``/``zeno_may_resolve``
-(the Zeno ring), ``rest_side`` and ``rests_on_surface``.
+resolution; in the two encodings the bookkeeping of their modes).  The rules both encodings
+share are :mod:`._kernels`' ``detect``/``illinois`` (root finding on the dense output),
+``step_bounds``/``step_control``/``step_after_event`` (step size and NaN),
+``zeno_tick``/``zeno_may_resolve`` (the Zeno ring) and every Filippov decision at an event:
+``may_hold`` (stick / slide on arrival, the re-check after a neighbour changed) and
+``hold_margins`` (the exit guards of a held value: the same test, so no value is held and
+released at one point), ``rests_on_surface`` (the rest on w = 0 when g·d = 0) and
+``rest_side`` (the Zeno hold), with the tolerances of ``loop._hold_tolerances``,
+``loop._surface_offset`` and ``loop._surface_band``.
 
 Entry point (plain function of arrays and scalars): :func:`run_chunk`.
 """
@@ -123,9 +132,10 @@ def _project_held(y, modes, P, held, UP, R, Bc, RB, E_unit):
 
 @njit(**_JIT_INLINE)
 def _unit_of(gid, E_unit):
-    """The unit (Zeno ring) of guard gid: the one contact's single ring, or unit gid // 2."""
+    """The unit (Zeno ring) of guard gid: gid // 3 for one contact (0 the contact, 1 the
+    compensation: ``_kernels.GUARDS_PER_UNIT``), gid // 2 for units."""
     if E_unit is None:
-        return 0
+        return gid // K.GUARDS_PER_UNIT
     return gid // 2
 
 
@@ -143,10 +153,11 @@ def handle(gid, t, y, modes, sens, P, E_t, E_kind, E_z, E_from, E_to, E_unit, n_
     modes into ``modes``, the events recorded from index n_ev; returns the new n_ev.  With sens
     the saltation matrix of the triggering guard multiplies Φ (SPEC §5).
 
-    One contact: the decision table of :func:`._kernels.handle_event` (sign of the equivalent
-    force against the stick interval, one-sided derivatives of w, repulsive sets, S6's extremal
-    equilibria [7.12]); p contacts: :func:`._units.handle` (the consistent mode combination of
-    the units on their surfaces, module docstring of ``_units``)."""
+    One contact: :func:`._kernels.handle_event` (the equivalent force against the stick
+    interval, one-sided derivatives of w, repulsive sets, S6's extremal equilibria [7.12]);
+    p contacts: :func:`._units.handle` (the consistent mode combination of the units on their
+    surfaces, module docstring of ``_units``).  Both decide by the same rule functions (module
+    docstring), so a 1-contact loop gives the same modes and events through either."""
     if E_unit is None:
         fm, cm, n_ev = K.handle_event(gid, t, y, modes[0], modes[1], sens, P, E_t, E_kind, E_z,
                                       E_from, E_to, n_ev)
@@ -275,8 +286,9 @@ def run_chunk(P, y, modes, st, ist, ring, zt_last, t_end, rtol, atol, sens, stor
     st, ist, ring, zt_last
         State carried between calls: st = [t, h] (h ≤ 0: estimate the first step), ist the
         counters (``_kernels.I_*``), ring (R, ZENO_RING + 1) the times of the last ZENO_RING
-        events of every Zeno ring and its event counter in the last column (R = 1 for one
-        contact, U for units), zt_last (R,) the time of every ring's last Zeno resolution
+        events of every Zeno ring and its event counter in the last column (one per unit:
+        R = ``_kernels.ZENO_RINGS`` for one contact, U for units), zt_last (R,) the time of
+        every ring's last Zeno resolution
         (−inf at the start).
     t_end, rtol, atol, hmax
         Horizon [s], tolerances of the error norm, largest step [s].

@@ -25,17 +25,34 @@ The rules of the event loop that do not depend on the number of contacts live he
 are used with the unit encoding of p contacts (``_units``) too: the event detection on the dense
 output (:func:`detect`) and its root finder (:func:`illinois`), the step-size and NaN rule
 (:func:`step_bounds`, :func:`step_control`, :func:`step_after_event`), the Zeno ring
-(:func:`zeno_tick`, :func:`zeno_may_resolve`), the arrival rule on a rest interval
-(:func:`rest_side`) and the rest rule on a surface whose value does not enter its own rate
-(:func:`rests_on_surface`).
+(:func:`zeno_tick`, :func:`zeno_may_resolve`) and the Filippov transition rules, each written
+once and called by both handlers (:func:`handle_event` here, ``_units.handle`` for units):
 
-Tolerances of the event logic (all in the scalar table): ``tolF`` = max(100·rtol, 1e−12)·max|bound|
-for the arrival decisions (arrival within tolF of a bound is tangential: rest; leaving stick is
-decided by the exact inequality, :func:`rest_margins`), ``vtol`` (≈ 1e−3·atol)
-the offset of the v and w guards (a state leaves a surface only by more than vtol, so round-off
-cannot re-trigger the surface just left), ``wtol`` = atol for the rest on w = 0 when g·d = 0.
-Zeno guard (in the event loop, :func:`zeno_hold`): ZENO_RING handled events within ``zeno_dt`` are an
-accumulation; it is resolved once by sticking (F_eq within 1e−6·max|bound| of the interval) or by
+* the hold rule (stick on v = 0, sliding on w = 0, p contacts held together):
+  :func:`may_hold` — the equivalent value passes :func:`hold_margins` (its interval widened by
+  the round-off band tolR, [2.5], [3.2], [6.11]) and the surface attracts (m = r·β > 0;
+  repulsive sliding is not chosen, SPEC §2, [4.14]–[4.19]);
+* the exit rule of a held value: the same margins :func:`hold_margins` as its guards, so a
+  value is held and released by one test (with tol = 0 they are :func:`rest_margins`, the rest
+  test of the equilibrium-set bound);
+* the rest rule on a surface whose value does not enter its own rate (g·d = 0, S3, S5):
+  :func:`rests_on_surface`, with the band wtol and the scale max(1, ‖A‖∞) (:func:`rest_scale`);
+* the Zeno resolution: a hold when the value lies within tolZ of its interval (:func:`rest_side`).
+
+Tolerances of the event logic (all in the scalar table; defined once for both encodings in
+``loop._hold_tolerances``, ``loop._surface_offset``, ``loop._surface_band``): ``tolR`` =
+max(1e−12·max|bound|, ‖c·A‖₁/(c·b)·(atol + rtol·|z0|∞)) the band of the hold rule, for holding
+and for leaving alike (:func:`hold_margins` says why this size); ``tolF`` = max(100·rtol, 1e−12)·max|bound| for the
+decisions at a repulsive stick interval (S6's extremal equilibria [7.12]); ``tolZ`` =
+1e−6·max|bound| for the Zeno resolution (``SC_TOLR``/``SC_TOLF``/``SC_TOLZ`` for the stick
+interval, ``SC_TOLRH``/``SC_TOLZH`` for the compensation law's own hull); ``vtol`` (≈ 1e−3·atol) the offset
+of the v and w guards (a state leaves a surface only by more than vtol, so round-off cannot
+re-trigger the surface just left); ``wtol`` = max(1, ‖g‖₁)·(atol + rtol·|z0|∞), what one accepted
+step may err in w, the band of the rest on w = 0 when g·d = 0.
+Zeno guard (in the event loop, :func:`zeno_hold`): one ring per unit, as for p contacts — the
+friction contact (guards G_V, G_FHI, G_FLO) and the compensation (G_W, G_HHI, G_HLO),
+``ZENO_RINGS`` rings; ZENO_RING handled events of a unit within ``zeno_dt`` are an
+accumulation; it is resolved once per unit by sticking (F_eq within tolZ of the interval) or by
 sliding/resting on w = 0, else the run stops with status "zeno".
 
 The closed loop (ARCHITECTURE.md, SPEC §3) is
@@ -58,8 +75,7 @@ Modes (``mode code = 10*fm + cm``):
         3 COMP_ZERO       w ≡ 0: Filippov sliding on w = 0 (only possible when g·d ≠ 0, F̂ equivalent
                           value), or, when g·d = 0, the value clip(h·z) [6.11] while the state rests on
                           w = 0: entered when w = 0 is reached with |ẇ| ≤ wtol·max(1, ‖A‖∞) (or by
-                          the Zeno resolution), held while |w| ≤ wtol = ‖g‖₁·(atol + rtol·|z0|∞),
-                          what one accepted step may err in w
+                          the Zeno resolution), held while |w| ≤ wtol
 
 Within a mode the field is smooth; the friction branch is continued beyond its surface
 analytically (δ = 1, 2) or by its tangent at 0, so RK stages that overshoot the surface see a
@@ -71,11 +87,11 @@ comp_slide, comp_release.
 Guards (``G_*``), all "mode valid while φ ≤ 0, event when φ becomes > 0":
 
     G_V    slip modes: −v − vtol (slip⁺), v − vtol (slip⁻)
-    G_FHI  stick modes: F_eq − hi                  (leave stick upwards; exact, :func:`rest_margins`)
-    G_FLO  stick modes: lo − F_eq                  (leave stick downwards; exact)
+    G_FHI  stick modes: F_eq − hi − tolR           (leave stick upwards; :func:`hold_margins`)
+    G_FLO  stick modes: lo − F_eq − tolR           (leave stick downwards)
     G_W    comp±: −w − vtol (comp⁺), w − vtol (comp⁻)
-    G_HHI  COMP_ZERO: F̂_eq − ĥi − tolF  (g·d ≠ 0), or w − wtol (g·d = 0)
-    G_HLO  COMP_ZERO: l̂o − F̂_eq − tolF  (g·d ≠ 0), or −w − wtol (g·d = 0)
+    G_HHI  COMP_ZERO: F̂_eq − ĥi − t̂olR  (g·d ≠ 0; :func:`hold_margins`), or w − wtol (g·d = 0)
+    G_HLO  COMP_ZERO: l̂o − F̂_eq − t̂olR  (g·d ≠ 0), or −w − wtol (g·d = 0)
 
 Hand-written on purpose (not generated): the Filippov transition rules of :func:`handle_event`
 (they are a decision table over signs of one-sided derivatives / the equivalent force, which no
@@ -157,7 +173,10 @@ SC_HASCOMP = 18
 SC_REPULSIVE = 19  # 1 when the stick interval is repulsive (one-sided fields point away)
 SC_METHOD = 20
 SC_TOLZ = 21    # force tolerance of the Zeno resolution
-NSC = 22
+SC_TOLRH = 22   # tolR of the compensation law's own interval (F̂ units; sliding on w = 0, g·d ≠ 0)
+SC_TOLZH = 23   # tolZ of the compensation law's own interval
+SC_TOLR = 24    # tolR of the stick interval: the hold rule and the exit guards (:func:`hold_margins`)
+NSC = 25
 
 METHOD_EXACT, METHOD_SWITCH, METHOD_ARCTAN = 0, 1, 2
 
@@ -194,6 +213,10 @@ _D4, _D5 = -10690763975.0 / 1880347072.0, 701980252875.0 / 199316789632.0
 _D6, _D7 = -1453857185.0 / 822651844.0, 69997945.0 / 29380423.0
 
 ZENO_RING = 64
+# one Zeno ring per unit, as the unit encoding (guard gid belongs to unit gid // GUARDS_PER_UNIT):
+# the friction contact (G_V, G_FHI, G_FLO) and the compensation (G_W, G_HHI, G_HLO)
+GUARDS_PER_UNIT = 3
+ZENO_RINGS = 2
 
 _JIT = dict(cache=True, error_model="numpy")
 _JIT_INLINE = dict(cache=True, error_model="numpy", inline="always")
@@ -882,9 +905,12 @@ def rhs(y, fm, cm, sens, P, out, W):
 @njit(**_JIT)
 def rest_margins(F, lo, hi):
     """The exact rest inequality lo ≤ F ≤ hi as two margins ``(F − hi, lo − F)``: the contact
-    can stay at rest iff both are ≤ 0. Scalars (the stick guards below) or arrays (the
-    equilibrium-set bound, :func:`workbench.verify.equilibria.sets._inclusion_intervals`): one rule,
-    so the simulator and the bound never disagree about a rest point."""
+    can stay at rest iff both are ≤ 0 (the body sticks while |Fex| ≤ Fs [2.5], [3.2]; a Filippov
+    sliding value stays in the closed hull, SPEC §2, App. A.2).  Scalars or arrays (the
+    equilibrium-set bound, :func:`workbench.verify.equilibria.sets._inclusion_intervals`).  The
+    simulator's hold rule is the same inequality widened by the band tolR (:func:`hold_margins`:
+    what the integration resolves in F), so the simulator and the bound disagree about a rest
+    point only within that resolution."""
     return F - hi, lo - F
 
 
@@ -905,19 +931,18 @@ def guards_s(fm, cm, v, w, hz, cAz, gAz, P, out):
         out[G_W] = w - vtol
     if fm == STICK or fm == REST_REPULSIVE or cm == COMP_ZERO:
         F, Fh = forces_s(fm, cm, v, w, hz, cAz, gAz, P)
-        tol = P[rs, SC_TOLF]
+        # leaving a held value (stick; sliding on w = 0): the margins of the one hold rule
+        # (:func:`hold_margins`, the rest band tolR), the same test that let it be held
         if fm == STICK or fm == REST_REPULSIVE:
-            # leaving stick: the exact inequality (no band), so a stuck state whose equivalent
-            # force drifts just past a bound slips as the inclusion says; the band tolF remains
-            # only in the arrival decision of handle_event (tangential arrival: stick)
-            up, down = rest_margins(F, P[rs, SC_LO], P[rs, SC_HI])
+            up, down = hold_margins(F, P[rs, SC_LO], P[rs, SC_HI], P[rs, SC_TOLR])
             out[G_FHI] = up
             out[G_FLO] = down
         if cm == COMP_ZERO:
             if P[rs, SC_GD] != 0.0:
-                fh = Fh / P[rs, SC_S]
-                out[G_HHI] = fh - P[rs, SC_CHHI] - tol
-                out[G_HLO] = P[rs, SC_CHLO] - fh - tol
+                up, down = hold_margins(Fh / P[rs, SC_S], P[rs, SC_CHLO], P[rs, SC_CHHI],
+                                        P[rs, SC_TOLRH])
+                out[G_HHI] = up
+                out[G_HLO] = down
             else:
                 out[G_HHI] = w - P[rs, SC_WTOL]
                 out[G_HLO] = -w - P[rs, SC_WTOL]
@@ -1084,11 +1109,17 @@ def _normal_rows(z, fm, cm, sens, P, W):
 def handle_event(gid, t, y, fm, cm, sens, P, E_t, E_kind, E_z, E_from, E_to, n_ev):
     """Apply the Filippov transition rule for guard ``gid`` at the state y (on the surface).
 
-    Returns (fm, cm, n_ev).  Rules (lo, hi: stick interval, tol: force tolerance):
+    Returns (fm, cm, n_ev).  The one-contact form of the unit rules of ``_units.handle``: every
+    hold is decided by :func:`may_hold`, every exit by the guards' margins of the same test
+    (:func:`hold_margins`), the rest on w = 0 by :func:`rests_on_surface`
+    (``tests/verify/simulation/test_one_handler.py`` runs both encodings side by side).  Rules
+    (lo, hi: stick interval, tolR: its round-off band, tol: the force tolerance tolF of the
+    repulsive interval):
 
     * v = 0 reached in slip±: project v = 0; with the equivalent force F_eq (force keeping v̇ = 0)
-      F_eq > hi + tol → slip⁺, F_eq < lo − tol → slip⁻ (a transversal crossing, or a graze if
-      it is the current side); otherwise attracting stick (slip_to_stick).  For a repulsive
+      attracting stick (slip_to_stick) when it may be held (:func:`may_hold`: within
+      [lo − tolR, hi + tolR]), else F_eq > hi + tolR → slip⁺, F_eq < lo − tolR → slip⁻ (a
+      transversal crossing, or a graze if it is the current side).  For a repulsive
       interval (both one-sided fields point away) a state inside cannot be reached
       transversally: it is a touch of the repulsive surface, reported as ``repulsive`` and
       continued on the arrival side, except at the end of the interval the trajectory comes
@@ -1096,11 +1127,13 @@ def handle_event(gid, t, y, fm, cm, sens, P, E_t, E_kind, E_z, E_from, E_to, n_e
       it comes to rest — the extremal equilibria of S6 [7.12].
     * F_eq leaves the stick interval: slip in the direction of the violated bound.
     * w = 0 reached in comp±: when g·d = 0 (S3, S5: F̂ does not enter ẇ) the field is continuous
-      across w = 0 and the arrival is a crossing (comp_crossing).  Otherwise, with ẇ± (the
-      one-sided derivatives with the comp⁺/comp⁻ values): both of one sign → that side
-      (comp_crossing, or a graze); ẇ⁺ ≤ 0 ≤ ẇ⁻ → sliding on w = 0 (comp_slide);
+      across w = 0 and the arrival is a crossing (comp_crossing) unless the state rests on
+      w = 0 (:func:`rests_on_surface`: comp_slide, F̂ held at clip(h·z) [6.11]).  Otherwise
+      sliding on w = 0 (comp_slide) when F̂_eq may be held (:func:`may_hold` against the hull
+      of the comp law's limits, m = −g·d), else with ẇ± (the one-sided derivatives with the
+      comp⁺/comp⁻ values): both of one sign → that side (comp_crossing, or a graze);
       ẇ⁺ > 0 > ẇ⁻ → repulsive, continued on the arrival side.  When F̂ jumps while stuck,
-      F_eq jumps too: stick is re-checked at once (stick_to_slip).
+      F_eq jumps too: stick is re-checked at once by :func:`may_hold` (stick_to_slip).
     * F̂_eq of the w = 0 sliding leaves the hull of the comp law's limits: comp_release.
 
     With sens the saltation matrix S = I + (f⁺ − f⁻)∇φᵀ/(∇φᵀf⁻) of the triggering guard φ
@@ -1115,6 +1148,7 @@ def handle_event(gid, t, y, fm, cm, sens, P, E_t, E_kind, E_z, E_from, E_to, n_e
     lo = P[rs, SC_LO]
     hi = P[rs, SC_HI]
     tol = P[rs, SC_TOLF]
+    tolr = P[rs, SC_TOLR]
     gd = P[rs, SC_GD]
     nrm = np.zeros(nz)
     W = np.empty((nz + 2, nz))
@@ -1124,15 +1158,23 @@ def handle_event(gid, t, y, fm, cm, sens, P, E_t, E_kind, E_z, E_from, E_to, n_e
             nrm[i] = P[nz + VC, i]
         F, _ = forces(z, STICK, cm0, P)
         new = -1
-        side = rest_side(F, lo, hi, tol)
-        if side > 0:
-            new = SLIP_POS
-        elif side < 0:
-            new = SLIP_NEG
-        elif P[rs, SC_REPULSIVE] == 0.0:
-            new = STICK
+        if P[rs, SC_REPULSIVE] == 0.0:
+            # the one hold rule; not held: slip towards the violated bound (a crossing, or a
+            # graze when it is the side the state comes from)
+            up, _ = hold_margins(F, lo, hi, tolr)
+            if may_hold(F, lo, hi, tolr, P[rs, SC_CB]):
+                new = STICK
+            elif up > 0.0:
+                new = SLIP_POS
+            else:
+                new = SLIP_NEG
         else:
-            if fm0 == SLIP_NEG and F >= hi - tol:
+            side = rest_side(F, lo, hi, tol)
+            if side > 0:
+                new = SLIP_POS
+            elif side < 0:
+                new = SLIP_NEG
+            elif fm0 == SLIP_NEG and F >= hi - tol:
                 new = STICK
             elif fm0 == SLIP_POS and F <= lo + tol:
                 new = STICK
@@ -1178,9 +1220,16 @@ def handle_event(gid, t, y, fm, cm, sens, P, E_t, E_kind, E_z, E_from, E_to, n_e
                 else:
                     new = COMP_NEG if cm0 == COMP_POS else COMP_POS
             else:
+                # F̂ enters ẇ: slide on w = 0 when its equivalent value may be held there
+                # (:func:`may_hold` with m = −g·d, the unit rule of _units), else the side the
+                # one-sided derivatives ẇ± point to; both pointing away: repulsive
+                _, Fh = forces(z, fm0, COMP_ZERO, P)
                 tmp = np.empty(nz)
                 wp, wm = _wdot_pair(z, fm0, P, tmp)
-                if wp < 0.0 and wm < 0.0:
+                if may_hold(Fh / P[rs, SC_S], P[rs, SC_CHLO], P[rs, SC_CHHI], P[rs, SC_TOLRH],
+                            -gd):
+                    new = COMP_ZERO
+                elif wp < 0.0 and wm < 0.0:
                     new = COMP_NEG
                 elif wp > 0.0 and wm > 0.0:
                     new = COMP_POS
@@ -1210,10 +1259,10 @@ def handle_event(gid, t, y, fm, cm, sens, P, E_t, E_kind, E_z, E_from, E_to, n_e
                            E_from, E_to, n_ev)
         if cm != cm0 and (fm0 == STICK or fm0 == REST_REPULSIVE):
             F, _ = forces(z, fm0, cm, P)
-            side = rest_side(F, lo, hi, tol)
-            if side != 0:
+            if not may_hold(F, lo, hi, tolr, P[rs, SC_CB]):
+                up, _ = hold_margins(F, lo, hi, tolr)
                 code1 = 10 * fm0 + cm
-                fm = SLIP_POS if side > 0 else SLIP_NEG
+                fm = SLIP_POS if up > 0.0 else SLIP_NEG
                 n_ev = _record(t, EV_STICK_TO_SLIP, z, code1, 10 * fm + cm, E_t, E_kind, E_z,
                                E_from, E_to, n_ev)
     if sens is not None and sens and (fm != fm0 or cm != cm0):
@@ -1451,13 +1500,67 @@ def zeno_may_resolve(t, t_last, zeno_dt):
 @njit(**_JIT_INLINE)
 def rest_side(F, lo, hi, tol):
     """Where an equivalent (holding) force F lies against the rest interval [lo, hi] widened by
-    tol: +1 above (F > hi + tol), −1 below (F < lo − tol), 0 within.  The arrival rule of both
-    kernels (a unit reaching its surface rests iff 0) and the Zeno resolution (tol = tolZ)."""
+    tol: +1 above (F > hi + tol), −1 below (F < lo − tol), 0 within.  The Zeno resolution of
+    both encodings (tol = tolZ) and the decisions at a repulsive stick interval (tol = tolF); the
+    hold rule is :func:`may_hold`."""
     if F > hi + tol:
         return 1
     if F < lo - tol:
         return -1
     return 0
+
+
+@njit(**_JIT_INLINE)
+def hold_margins(F, lo, hi, tol):
+    """The one hold rule of a value on its surface, as two margins ``(F − hi − tol, lo − F −
+    tol)``: the value may stay held iff both are ≤ 0.  The exit guards of every held value (stick
+    on v = 0, sliding on w = 0, held units of both encodings) are these margins, and the hold
+    decision on arrival (:func:`may_hold`) is the same test, so a value that was just held is
+    never released at the same point (and released, never re-held there).
+
+    The band tol is tolR (``loop._hold_tolerances``): the larger of the round-off of the
+    inequality (1e−12·max(|lo|, |hi|)) and what one accepted step may err in the value,
+    ‖r·A‖₁/|r·β|·(atol + rtol·|z0|∞) (``loop._value_resolution``; for a friction contact
+    ‖c·A‖₁/(c·b)·…).  The sticking condition is the closed inequality |Fex| ≤ Fs [2.5], [3.2]
+    and a Filippov sliding value stays in the closed hull (SPEC §2, App. A.2); the simulator can
+    decide it only to the accuracy it knows F with.  Why a band at all: near a rest point on the
+    end of its interval (F = Fs; e.g. the two-contact stage below its onset of cycling, whose
+    held force, evaluated on the integrated state, wanders by ~1e−10 N about Fs) the exact
+    inequality releases the contact for a slip of ~1e−15 m and re-sticks it at once, twenty
+    times a second for ever, at a state frozen to the integration accuracy; with the band the
+    contact rests, as far as the integration can tell.  Why
+    no wider: a held force that exceeds its bound by more than the integration resolves must
+    slip as the inclusion says (a band of 100·rtol·Fs held the reduced-order loop of §5.5 at a
+    point where |u| exceeds Fs⁺ by 5.5e−9 N, off its equilibrium set, a final error of 2.4e−6
+    rad).  And why one band for holding and for releasing: a value held within a band that the
+    exit guard does not allow is released at the point it was held at, and re-held at the next
+    arrival (the stage chattered 40 times a second that way).  With tol = 0 it is the exact
+    inequality :func:`rest_margins` of the equilibrium-set bound."""
+    return F - hi - tol, lo - F - tol
+
+
+@njit(**_JIT_INLINE)
+def may_hold(F, lo, hi, tol, m):
+    """The hold (stick / sliding) decision of a unit that reaches its surface, or whose neighbour
+    on the surface changed: it is held there iff its equivalent value F (the value that keeps the
+    surface's rate at 0, the thesis's Fex) passes :func:`hold_margins` — the same margins as the
+    exit guards, so the hold and the exit never disagree at a point ([2.5], [3.2]; [6.11] for a
+    compensation) — **and** its own value pulls the state back onto the surface, m = r·β > 0
+    (m = c·b > 0 for a friction contact; −g·d for a compensation whose value enters ẇ).  With
+    m ≤ 0 the held value would push the state off the surface: the one-sided fields point away
+    from it (repulsive sliding, SPEC §2 and [4.14]–[4.19]: a non-unique Filippov solution that
+    the simulator does not choose; the state continues on its side).  A NaN value is held (the
+    run's NaN rule stops it at the next step).  Both encodings decide every hold by this
+    function (the one-contact :func:`handle_event`, the unit enumeration ``_units._consistent``
+    and ``_units.decide``).
+
+    Examples
+    --------
+    >>> may_hold(0.5, -0.5, 0.5, 5e-13, 1.0), may_hold(0.5 + 1e-12, -0.5, 0.5, 5e-13, 1.0)
+    (True, False)
+    """
+    up, down = hold_margins(F, lo, hi, tol)
+    return m > 0.0 and not (up > 0.0 or down > 0.0)
 
 
 @njit(**_JIT_INLINE)
@@ -1600,23 +1703,39 @@ def project_rest(y, fm, cm, P):
 @njit(**_JIT)
 def zeno_hold(gid, y, fm, cm, P):
     """The Zeno resolution of the one contact after an accumulation of events of guard ``gid``:
-    ``(resolved, fm, cm)``.  On v = 0 (guards G_V, G_FHI, G_FLO; y is projected onto it) stick
-    when the equivalent force lies within tolZ of the stick interval (REST_REPULSIVE inside a
-    repulsive one); on w = 0 slide on it (g·d ≠ 0, y projected) or rest on it with the value
-    clip(h·z) [6.11] while |w| ≤ wtol (g·d = 0)."""
+    ``(resolved, fm, cm)``.  The rule of the unit encoding's ``_units.zeno_hold_p``: hold the
+    surface of the accumulating guard when the held value, on the state projected onto it, lies
+    within tolZ of its interval — on v = 0 (guards G_V, G_FHI, G_FLO) stick (REST_REPULSIVE
+    inside a repulsive interval), on w = 0 with g·d ≠ 0 slide (F̂_eq against the hull of the
+    compensation law's limits) — and on w = 0 with g·d = 0 rest with the value clip(h·z)
+    [6.11] while |w| ≤ wtol.  y is projected only when resolved."""
     rs = P.shape[0] - 1
+    nz = P.shape[0] - N_EXTRA
+    gd = P[rs, SC_GD]
+    ytry = y[:nz].copy()
     if gid == G_V or gid == G_FHI or gid == G_FLO:
-        _project(y, P, VB, VC, P[rs, SC_CB])
-        F, _ = forces(y, STICK, cm, P)
-        if F == F and rest_side(F, P[rs, SC_LO], P[rs, SC_HI], P[rs, SC_TOLZ]) == 0:
-            fm_new = STICK
-            if P[rs, SC_REPULSIVE] != 0.0 and P[rs, SC_LO] + P[rs, SC_TOLF] < F \
-                    < P[rs, SC_HI] - P[rs, SC_TOLF]:
-                fm_new = REST_REPULSIVE
-            return True, fm_new, cm
+        _project(ytry, P, VB, VC, P[rs, SC_CB])
+        F, _ = forces(ytry, STICK, cm, P)
+        if not (F == F and rest_side(F, P[rs, SC_LO], P[rs, SC_HI], P[rs, SC_TOLZ]) == 0):
+            return False, fm, cm
+        fm_new = STICK
+        if P[rs, SC_REPULSIVE] != 0.0 and P[rs, SC_LO] + P[rs, SC_TOLF] < F \
+                < P[rs, SC_HI] - P[rs, SC_TOLF]:
+            fm_new = REST_REPULSIVE
+        cm_new = cm
+    elif gd != 0.0:
+        _project(ytry, P, VD, VG, gd)
+        _, Fh = forces(ytry, fm, COMP_ZERO, P)
+        fh = Fh / P[rs, SC_S]
+        if not (fh == fh and rest_side(fh, P[rs, SC_CHLO], P[rs, SC_CHHI], P[rs, SC_TOLZH]) == 0):
+            return False, fm, cm
+        fm_new = fm
+        cm_new = COMP_ZERO
+    elif abs(_vd(P, VG, y)) <= P[rs, SC_WTOL]:
+        fm_new = fm
+        cm_new = COMP_ZERO
+    else:
         return False, fm, cm
-    if P[rs, SC_GD] != 0.0 or abs(_vd(P, VG, y)) <= P[rs, SC_WTOL]:
-        if P[rs, SC_GD] != 0.0:
-            _project(y, P, VD, VG, P[rs, SC_GD])
-        return True, fm, COMP_ZERO
-    return False, fm, cm
+    for i in range(nz):
+        y[i] = ytry[i]
+    return True, fm_new, cm_new

@@ -135,6 +135,67 @@ ONE_CONTACT_VIEWS = {"b": "B", "c": "C", "friction": "frictions", "d": "D", "g":
                      "compensation": "compensations"}
 
 
+def _hold_tolerances(lo: float, hi: float, rtol: float,
+                     resolution: float = 0.0) -> tuple[float, float, float]:
+    """(tolR, tolF, tolZ) of a value held on its surface with interval [lo, hi], in the value's
+    units.  tolR = max(1e−12·max(|lo|, |hi|), resolution): the band of the one hold rule, used
+    alike to hold a value and to release it, the larger of the round-off of the inequality and
+    what the integration resolves in the value (``resolution``, :func:`_value_resolution`;
+    ``_kernels.hold_margins`` says why this size); tolF =
+    max(100·rtol, 1e−12)·max(|lo|, |hi|): the decisions at a repulsive stick interval of one
+    contact (S6's extremal equilibria [7.12]); tolZ = 1e−6·max(|lo|, |hi|): the Zeno
+    resolution.  Both encodings of the kernel take their tolerances from here (one contact: the
+    stick interval and the compensation law's hull; units: every unit's interval).
+
+    Examples
+    --------
+    >>> _hold_tolerances(-0.5, 0.5, 1e-10)
+    (5e-13, 5e-09, 5e-07)
+    """
+    fscale = max(abs(float(lo)), abs(float(hi)), 1e-300)
+    return max(1e-12 * fscale, float(resolution)), max(100.0 * rtol, 1e-12) * fscale, 1e-6 * fscale
+
+
+def _value_resolution(ra, rb: float, atol: float, rtol: float, z_scale: float) -> float:
+    """What one accepted step may err in the equivalent value of a unit held on r·z = 0: its
+    linear part (r·A·z)/(r·β) with z known to atol + rtol·|z0|∞ per component, so
+    ‖r·A‖₁/|r·β|·(atol + rtol·|z0|∞) (the analogue for a held value of ``_surface_band`` for
+    r·z).  The hold rule's band tolR is at least this (``_hold_tolerances``): a held value that
+    exceeds its bound by less than the integration can resolve is not released.
+
+    Examples
+    --------
+    >>> _value_resolution([-200.0, 200.0, -2.0], 1.0, 1e-12, 1e-10, 0.0)   # 402·1e−12 N
+    4.02e-10
+    """
+    return float(np.sum(np.abs(np.asarray(ra, dtype=float)))) / abs(float(rb)) * (atol + rtol * z_scale)
+
+
+def _surface_offset(atol: float, z_scale: float) -> float:
+    """vtol: the offset of the guards of a free surface r·z = 0 (a state leaves a surface only
+    by more than vtol, so round-off cannot re-trigger the surface just left), for both encodings.
+
+    Examples
+    --------
+    >>> _surface_offset(1e-12, 1.0)   # the floor 1e−15·max(1, |z0|∞)
+    1e-15
+    """
+    return max(1e-3 * atol, 1e-15 * max(1.0, z_scale))
+
+
+def _surface_band(r, atol: float, rtol: float, z_scale: float) -> float:
+    """wtol = max(1, ‖r‖₁)·(atol + rtol·|z0|∞): what one accepted step may err in r·z, the band
+    of a compensation held on w = r·z = 0 whose value does not enter ẇ (``_kernels.
+    rests_on_surface``, the guards ±w − wtol), for both encodings.
+
+    Examples
+    --------
+    >>> _surface_band([0.0, 0.0, 0.0, 1.0], 1e-12, 1e-10, 0.0)
+    1e-12
+    """
+    return max(1.0, float(np.sum(np.abs(np.asarray(r, dtype=float))))) * (atol + rtol * z_scale)
+
+
 def _one_contact_view(name: str) -> property:
     general = ONE_CONTACT_VIEWS[name]
 
@@ -457,13 +518,15 @@ class ClosedLoop:
         sc[K.SC_CPLO], sc[K.SC_CPHI] = self.comp_rest_interval()
         sc[K.SC_CHLO] = min(-cp[1, K.FS], -K.branch_g0(cp, 1))
         sc[K.SC_CHHI] = max(cp[0, K.FS], K.branch_g0(cp, 0))
-        fscale = max(abs(lo), abs(hi), 1e-300)
-        sc[K.SC_TOLF] = max(100.0 * rtol, 1e-12) * fscale
-        sc[K.SC_TOLZ] = 1e-6 * fscale
-        sc[K.SC_VTOL] = max(1e-3 * atol, 1e-15 * max(1.0, z_scale))
-        # what one accepted step may err in w = g·z: the band of a held F̂ (g·d = 0), as the
-        # p-contact kernel's wtolᵤ
-        sc[K.SC_WTOL] = max(1.0, float(np.sum(np.abs(V[K.VG])))) * (atol + rtol * z_scale)
+        sc[K.SC_TOLR], sc[K.SC_TOLF], sc[K.SC_TOLZ] = _hold_tolerances(
+            lo, hi, rtol, _value_resolution(V[K.VCA], sc[K.SC_CB], atol, rtol, z_scale))
+        # F̂ held on w = 0 (g·d ≠ 0): its equivalent value −(g·A·z − …)/(s·g·d), in the law's
+        # units (the unit encoding holds s·F̂ with r·β = −g·d: the same band, times |s|)
+        res_h = _value_resolution(V[K.VGA], s * gd, atol, rtol, z_scale) if gd * s != 0.0 else 0.0
+        sc[K.SC_TOLRH], _, sc[K.SC_TOLZH] = _hold_tolerances(sc[K.SC_CHLO], sc[K.SC_CHHI], rtol,
+                                                             res_h)
+        sc[K.SC_VTOL] = _surface_offset(atol, z_scale)
+        sc[K.SC_WTOL] = _surface_band(V[K.VG], atol, rtol, z_scale)
         sc[K.SC_ETA] = eta
         sc[K.SC_EPS] = eps
         if kappa is None:
@@ -610,7 +673,6 @@ class ClosedLoop:
         Hr = np.zeros((U, nz))
         LW = np.zeros((U, 2, 6))
         UP = np.zeros((U, KM.NUP))
-        ftol = max(100.0 * rtol, 1e-12)
         for i in range(p):
             R[i], Bc[i], LW[i] = self.C[i], self.B[:, i], self.frictions[i]
             lo, hi = _hull(self.frictions[i])
@@ -635,21 +697,21 @@ class ClosedLoop:
             lo, hi = _hull(cp)
             UP[u, KM.UP_LO], UP[u, KM.UP_HI] = sorted((s * lo, s * hi))
         for u in range(U):
-            fscale = max(abs(UP[u, KM.UP_LO]), abs(UP[u, KM.UP_HI]), 1e-300)
-            UP[u, KM.UP_TOLF] = ftol * fscale
-            UP[u, KM.UP_TOLZ] = 1e-6 * fscale
             rb = float(R[u] @ Bc[u])
+            # the value's resolution where it is an equivalent value (FIL: r·β ≠ 0)
+            res = _value_resolution(R[u] @ self.A, rb, atol, rtol, z_scale) \
+                if UP[u, KM.UP_TYPE] == KM.FIL else 0.0
+            UP[u, KM.UP_TOLR], _, UP[u, KM.UP_TOLZ] = _hold_tolerances(UP[u, KM.UP_LO],
+                                                                       UP[u, KM.UP_HI], rtol, res)
             kap = -float(R[u] @ self.A @ Bc[u]) / rb if rb > 0 else 0.0
             UP[u, KM.UP_KAPPA] = max(kap, 0.0) if kappa is None else float(kappa)
-            # what one accepted step may err in r·z (the band of a held CLIP unit)
-            UP[u, KM.UP_WTOL] = max(1.0, float(np.sum(np.abs(R[u])))) * (atol + rtol * z_scale)
+            UP[u, KM.UP_WTOL] = _surface_band(R[u], atol, rtol, z_scale)
         GS = np.zeros(KM.NGS)
-        GS[KM.GS_VTOL] = max(1e-3 * atol, 1e-15 * max(1.0, z_scale))
-        GS[KM.GS_WTOL] = atol
+        GS[KM.GS_VTOL] = _surface_offset(atol, z_scale)
         GS[KM.GS_ETA] = eta
         GS[KM.GS_METHOD] = method
         GS[KM.GS_P] = p
-        GS[KM.GS_WREST] = max(1.0, float(np.max(np.sum(np.abs(self.A), axis=1))))
+        GS[KM.GS_WREST] = K.rest_scale(np.ascontiguousarray(self.A), nz)
         RA = R @ self.A
         RB = R @ Bc.T
         c = np.ascontiguousarray
