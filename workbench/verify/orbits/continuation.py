@@ -35,7 +35,7 @@ from workbench.errors import ContinuationError
 from workbench.verify.budget import expired as _budget_expired, used_up as _used_up, used_up_before
 from workbench.verify.orbits.bifurcation import BifurcationDiagram, BifurcationPoint, Branch, BranchPoint
 from workbench.verify.orbits.shooting import (FlowError, PeriodicOrbit, ShootingError, as_flow, floquet, is_odd_flow,
-                     monodromy, point_to_polyline_distance, shoot)
+                                              is_stable, monodromy, point_to_polyline_distance, shoot)
 
 __all__ = ["ContinuationSettings", "ParametricFlow", "continue_orbit", "bifurcation_diagram",
            "TuningResult", "tune", "ContinuationError"]
@@ -465,8 +465,7 @@ class _Problem:
         n = self.n
         y = ev.y
         w, ti, hw, hti, V = self.eigen(ev)
-        nontriv = np.delete(w, ti)
-        stable = bool(np.all(np.abs(nontriv) < 1.0)) if nontriv.size else True
+        stable = is_stable(w, (ti,))
         Z = self.samples(ev)
         mx, mn = Z.max(axis=0), Z.min(axis=0)
         max_abs = np.maximum(np.abs(mx), np.abs(mn))

@@ -61,6 +61,7 @@ __all__ = [
     "fd_monodromy",
     "monodromy",
     "floquet",
+    "is_stable",
     "shoot",
     "PeriodicOrbit",
     "orbit_from_point",
@@ -889,6 +890,32 @@ def family_directions(flow: Flow, x: np.ndarray, T: float, multipliers: np.ndarr
     return tuple(sorted(order)), np.column_stack(found)
 
 
+def is_stable(multipliers: np.ndarray, neutral: Sequence[int] = (), *, tol: float = 0.0) -> bool:
+    """The stability rule for a periodic orbit (SPEC §5): every Floquet multiplier except the
+    ``neutral`` ones (the trivial multiplier 1 of an autonomous orbit, and those of its family of
+    cycles, :func:`family_directions`) lies inside the unit circle by ``tol``.
+
+    Parameters
+    ----------
+    multipliers : ndarray
+        The Floquet multipliers (eigenvalues of the monodromy Φ_T), dimensionless.
+    neutral : sequence of int
+        Indices left out of the test.
+    tol : float
+        Margin inside the unit circle (0: strictly inside).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> is_stable(np.array([1.0, 0.5, -0.2]), (0,))
+    True
+    >>> is_stable(np.array([1.0, 1.02]), (0,))
+    False
+    """
+    rest = np.delete(np.asarray(multipliers), list(neutral))
+    return bool(np.all(np.abs(rest) < 1.0 - tol)) if rest.size else True
+
+
 def orbit_from_point(flow: Flow, x: np.ndarray, T: float, *, monodromy_method: str = "auto",
                      residual: float = 0.0, iterations: int = 0, half: bool = False,
                      half_Phi: np.ndarray | None = None, sym_tol: float = 1e-5,
@@ -914,8 +941,7 @@ def orbit_from_point(flow: Flow, x: np.ndarray, T: float, *, monodromy_method: s
     mn = samples.min(axis=0)
     max_abs = np.maximum(np.abs(mx), np.abs(mn))
     fam_idx, fam_dirs = family_directions(flow, x, T, w, V, ti, mn, mx, residual=residual)
-    transverse = np.delete(w, [ti, *fam_idx])
-    stable = bool(np.all(np.abs(transverse) < 1.0 - stable_tol)) if transverse.size else True
+    stable = is_stable(w, (ti, *fam_idx), tol=stable_tol)
     scale = _state_scale(max_abs)
     # symmetry: φ_{T/2}(x) = −x up to tolerance
     traj = info.get("trajectory")

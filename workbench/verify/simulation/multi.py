@@ -306,7 +306,7 @@ def held_projection(loop: Any, code: int) -> np.ndarray | None:
     --------
     >>> import numpy as np
     >>> from workbench.verify.simulation.loop import ClosedLoop
-        >>> from workbench.models.friction import Coulomb
+    >>> from workbench.models.friction import Coulomb
     >>> lp = ClosedLoop(A=np.array([[0.0, 1.0], [-1.0, -0.1]]), b=[0.0, 1.0], c=[0.0, 1.0],
     ...                 friction=Coulomb(Fc=1.0).kernel_params())
     >>> held_projection(lp, 0)          # stuck: the velocity perturbation is projected out
