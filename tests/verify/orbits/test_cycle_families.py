@@ -6,8 +6,8 @@ stuck and compensation 2 stays held on w₂ = 0 for the whole period.  Two facts
 
 * every state of the orbit is *on* two sliding surfaces (v₂ = 0 and w₂ = 0), so no arrival event
   in the period carries their saltation matrix: the monodromy from such a start must include the
-  projection onto them (``flows.held_projection``).  The reference here is independent of it:
-  central finite differences of the exact flow map (``fd_monodromy``);
+  projection onto them (the simulator starts Φ at ``multi.held_projection``).  The reference
+  here is independent of it: central finite differences of the exact flow map (``fd_monodromy``);
 * a translation of the positions (p₁, p₂, p̂₁, p̂₂) along one direction keeps carriage 2 stuck and
   changes no velocity: the cycles form a one-parameter family (one multiplier 1 besides the
   trivial one), and the search meets several members of it.  They are one family of cycles,
@@ -136,10 +136,6 @@ def test_one_contact_stick_start_monodromy_matches_finite_differences():
     assert np.max(np.abs(Phi - Pfd)) < 2e-3 * np.max(np.abs(Pfd))
 
 
-@pytest.mark.xfail(strict=True, reason="the simulator's monodromy (Trajectory.monodromy, the kernels' "
-                   "sensitivity) omits the projection onto the surfaces the start is held on "
-                   "(a stuck contact, a sliding compensation input): it starts Φ at I instead of "
-                   "I − B_S (R_S B_S)⁻¹ R_S; the flows above the kernel (LoopFlow) apply it")
 @pytest.mark.parametrize("case", ["one contact", "two contacts"])
 def test_simulator_monodromy_from_a_held_start(case, stage):
     if case == "one contact":

@@ -15,7 +15,8 @@ cycles (:func:`family_directions`: a cycle on which a contact stays stuck has a 
 nearby stuck position), which are reported, not counted (``isolated``, ``transverse``). The
 identity Φ_T·f(x) = f(φ_T(x)) is a second per-orbit check (``identity_error``). A start held on
 sliding surfaces (a stuck contact, a sliding compensation input: every point of such an orbit)
-gets the projection onto them as the first factor of Φ_T (the loop flows' ``held_projection``).
+gets the projection onto them as the first factor of Φ_T: the simulator starts Φ there
+(:func:`workbench.verify.simulation.multi.held_projection`).
 
 Symmetric orbits of odd systems (f(−z) = −f(z)) are refined with the half-period condition
 φ_τ(x) = −x, τ = T/2. Its Jacobian M = −Φ_τ has the trivial eigenvalue +1, and Φ_T = Φ_τ² = M², so
@@ -408,11 +409,6 @@ class ClosedLoopFlow(LoopFlow):
         from workbench.verify.simulation import simulator as simmod
 
         return simmod.simulate(self.loop, z0, t_end, method=self.method, **kw)
-
-    def held_projection(self, code: int) -> np.ndarray | None:
-        from workbench.verify.simulation.multi import held_projection
-
-        return held_projection(self.loop, code)
 
 
 def as_flow(obj: Any, **kw) -> Any:

@@ -76,11 +76,11 @@ class LoopFlow(FlowSystem):
     :mod:`workbench.verify.simulation.multi`): the flow map through the loop's exact simulator
     with the saltation monodromy, its event counts and the long trajectories of the search.
     The monodromy of a start held on sliding surfaces (a stuck contact, a sliding compensation
-    input) carries the projection onto them
+    input) carries the projection onto them: the simulators start Φ at it
     (:func:`workbench.verify.simulation.multi.held_projection`, for every p).
     A subclass sets ``loop``, ``method``, ``rtol``, ``atol``, ``max_events``, ``max_wall_s``,
     ``n``, ``section_index``, ``state_names``, ``odd`` and implements :meth:`_run` (the
-    simulator call) and :meth:`held_projection`."""
+    simulator call)."""
 
     loop: Any = None
     method: str = "exact"
@@ -104,12 +104,7 @@ class LoopFlow(FlowSystem):
         return kw
 
     def _run(self, z0, t_end, **kw):  # pragma: no cover - abstract
-        """The simulator call (what a loop type provides, with :meth:`held_projection`)."""
-        raise NotImplementedError
-
-    def held_projection(self, code: int) -> np.ndarray | None:  # pragma: no cover - abstract
-        """The projection onto the surfaces a start of mode ``code`` is held on, or None
-        (:func:`workbench.verify.simulation.multi.held_projection` for the loop)."""
+        """The simulator call (what a loop type provides)."""
         raise NotImplementedError
 
     def _integrate(self, z0, T, sensitivity):
@@ -126,11 +121,6 @@ class LoopFlow(FlowSystem):
             if Phi is None:
                 raise FlowError("simulator returned no monodromy")
             Phi = np.asarray(Phi, dtype=float)
-            modes = getattr(traj, "modes", None)
-            if modes is not None and len(modes):
-                Pi = self.held_projection(int(modes[0]))
-                if Pi is not None:
-                    Phi = Phi @ Pi
         counts = dict(traj.event_counts()) if hasattr(traj, "event_counts") else {}
         events = getattr(traj, "events", None)
         kinds = events.kinds() if isinstance(events, EventLog) else tuple(_event_kind(e) for e in events or ())

@@ -208,9 +208,11 @@ class MultiRun:
         self.sensitivity = bool(sensitivity)
         self.y = np.zeros(nz + nz * nz if sensitivity else nz)
         self.y[:nz] = z0
-        if sensitivity:
-            self.y[nz:] = np.eye(nz).reshape(-1)
         self.st = np.array([float(t0), 0.0])
+        if sensitivity:
+            # Φ(t0): the projection onto the surfaces a held start is held on (held_projection)
+            Pi = held_projection(loop, self.code) if method == "exact" else None
+            self.y[nz:] = (np.eye(nz) if Pi is None else Pi).reshape(-1)
         self.ist = np.zeros(7, dtype=np.int64)
         self.ring = np.zeros((U, KM.ZENO_RING + 1))
         self.zt_last = np.full(U, -np.inf)
@@ -377,6 +379,3 @@ class MultiLoopFlow(LoopFlow):
 
     def _run(self, z0, t_end, **kw):
         return simulate_multi(self.loop, z0, t_end, **kw)
-
-    def held_projection(self, code: int) -> np.ndarray | None:
-        return held_projection(self.loop, code)

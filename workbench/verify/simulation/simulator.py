@@ -240,7 +240,11 @@ def simulate(loop: ClosedLoop, z0, t_end: float, *, method: str = "exact",
     y = np.zeros(ny)
     y[:nz] = z0
     if sensitivity:
-        y[nz:] = np.eye(nz).reshape(-1)
+        # Φ(t0): the projection onto the surfaces a held start is held on (multi.held_projection)
+        from workbench.verify.simulation.multi import held_projection
+
+        Pi = held_projection(loop, 10 * fm + cm) if method == "exact" else None
+        y[nz:] = (np.eye(nz) if Pi is None else Pi).reshape(-1)
     st = np.array([t0, 0.0])
     modes = np.array([fm, cm], dtype=np.int64)
     ist = np.zeros(K.NIST, dtype=np.int64)
