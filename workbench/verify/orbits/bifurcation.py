@@ -57,6 +57,7 @@ class BranchPoint:
     half_multipliers: np.ndarray | None = None
     signature: tuple = ()
     tangent_param: float = float("nan")
+    family_dimension: int = 0      # > 0: a member of a family of cycles (its multipliers 1 are not deciding)
 
     @property
     def amplitude(self) -> float:
@@ -66,7 +67,7 @@ class BranchPoint:
         return BranchPoint(self.param, self.period, -self.point, self.multipliers, self.stable,
                            self.max_abs, -self.max_state, -self.min_state, self.stick_phases,
                            self.symmetric, self.trivial_error, self.half_multipliers,
-                           self.signature, self.tangent_param)
+                           self.signature, self.tangent_param, self.family_dimension)
 
     def to_dict(self) -> dict:
         d = {
@@ -86,6 +87,8 @@ class BranchPoint:
         }
         if self.half_multipliers is not None:
             d["half_period_multipliers"] = complex_pairs(self.half_multipliers)
+        if self.family_dimension:
+            d["family_dimension"] = int(self.family_dimension)
         return d
 
     @classmethod
@@ -96,7 +99,8 @@ class BranchPoint:
                    np.asarray(d["max_abs"], float), np.asarray(d.get("min_state", [-v for v in d["max_abs"]]), float),
                    np.asarray(d.get("max_state", d["max_abs"]), float), int(d.get("stick_phases", 0)),
                    bool(d.get("symmetric", False)), float(d.get("trivial_error", float("nan"))),
-                   None if hm is None else from_complex_pairs(hm))
+                   None if hm is None else from_complex_pairs(hm),
+                   family_dimension=int(d.get("family_dimension", 0)))
 
 
 @dataclass
@@ -257,6 +261,10 @@ class BifurcationDiagram:
             lines.append(f"  branch {b.id} ({b.kind}{'' if b.mirror_of is None else f', mirror of {b.mirror_of}'}):"
                          f" {len(b.points)} points, {self.param_name} ∈ [{lo:.6g}, {hi:.6g}], {ns} stable;"
                          f" stops: {b.stop_reasons}")
+            fam = b.meta.get("family") or {}
+            if fam.get("dimension"):
+                lines.append(f"    a family of cycles (dimension {fam['dimension']}), continued by {fam['member']};"
+                             f" its multipliers 1 do not count for stability or bifurcations")
         for bp in self.bifurcations:
             lines.append(f"  {bp.type} at {self.param_name} = {bp.param:.8g} (branch {bp.branch},"
                          f" T = {bp.period:.6g}, amp = {bp.amplitude:.6g}, ±{bp.tolerance:.1e})")

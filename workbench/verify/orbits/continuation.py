@@ -24,6 +24,7 @@ asymmetric cycles along the critical eigenvector and adds its mirror image.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import asdict, dataclass, field
@@ -34,8 +35,9 @@ import numpy as np
 from workbench.errors import ContinuationError
 from workbench.verify.budget import expired as _budget_expired, used_up as _used_up, used_up_before
 from workbench.verify.orbits.bifurcation import BifurcationDiagram, BifurcationPoint, Branch, BranchPoint
-from workbench.verify.orbits.shooting import (FlowError, PeriodicOrbit, ShootingError, as_flow, floquet, is_odd_flow,
-                                              is_stable, monodromy, point_to_polyline_distance, shoot)
+from workbench.verify.orbits.shooting import (FlowError, PeriodicOrbit, ShootingError, _time_mean, as_flow,
+                                              family_directions, floquet, is_odd_flow, is_stable, monodromy,
+                                              point_to_polyline_distance, same_orbit, shoot)
 
 __all__ = ["ContinuationSettings", "ParametricFlow", "continue_orbit", "bifurcation_diagram",
            "TuningResult", "tune", "ContinuationError"]
@@ -241,6 +243,45 @@ class _Problem:
         self.width = float(p_range[1] - p_range[0])
         self.n_flows = 0
         self.ref_scale = self.scale[:n].copy()   # fixed: sizes are compared in these units
+        # a family of cycles (shooting.family_directions): its directions (n×k, unscaled) and k
+        self.fam_dirs: np.ndarray | None = None
+        self.fam_k = 0
+
+    def set_family(self, directions: np.ndarray | None) -> None:
+        """The branch continues one member of a family of cycles with these directions (n×k), or
+        an isolated orbit (None)."""
+        D = None if directions is None else np.asarray(directions, dtype=float).reshape(self.n, -1)
+        self.fam_dirs = D if D is not None and D.shape[1] else None
+        self.fam_k = 0 if self.fam_dirs is None else int(self.fam_dirs.shape[1])
+
+    def family_rows(self) -> np.ndarray:
+        """k×(n+2) rows, in scaled variables, that pick one member of a family of cycles: no
+        motion along the family's directions.  The full-period equations of a family member are
+        singular along them (Φ_T·d = d, the family's multipliers 1); these rows make the corrector
+        and the tangent regular.  None needed in the half-period form, where the symmetric
+        member is isolated (Φ_{T/2}·d = d, so φ_{T/2}(x) + x is regular along d)."""
+        n = self.n
+        if self.fam_dirs is None or self.half:
+            return np.zeros((0, n + 2))
+        Q, _ = np.linalg.qr(self.fam_dirs / self.scale[:n, None])
+        F = np.zeros((Q.shape[1], n + 2))
+        F[:, :n] = Q.T
+        return F
+
+    def family_indices(self, w: np.ndarray, ti: int, hw: np.ndarray | None,
+                       hti: int | None) -> tuple[tuple[int, ...], tuple[int, ...]]:
+        """Indices of the family's multipliers: the k closest to 1 besides the trivial one (full
+        period) and the k half-period multipliers closest to −1 (a translate of the symmetric
+        member maps to its mirror image, −d, in half a period)."""
+        k = self.fam_k
+        if not k:
+            return (), ()
+        fam = tuple(sorted(sorted((i for i in range(w.size) if i != ti), key=lambda i: abs(w[i] - 1.0))[:k]))
+        hfam: tuple[int, ...] = ()
+        if hw is not None:
+            hfam = tuple(sorted(sorted((i for i in range(hw.size) if i != hti),
+                                       key=lambda i: abs(hw[i] + 1.0))[:k]))
+        return fam, hfam
 
     def rescale(self, max_abs: np.ndarray, t: np.ndarray) -> np.ndarray:
         """Adapt the state scales to the current orbit size (when a scale is off by > 2×);
@@ -354,7 +395,7 @@ class _Problem:
     def tangent(self, ev: _Eval, t_prev: np.ndarray | None, direction: float = 1.0) -> np.ndarray:
         n = self.n
         row, _ = self.phase(ev.y)
-        K = self.K(ev, row)
+        K = np.vstack([self.K(ev, row), self.family_rows()])
         if t_prev is None:
             _, _, Vt = np.linalg.svd(K)
             t = Vt[-1]
@@ -362,9 +403,11 @@ class _Problem:
                 t = -t
             return t / np.linalg.norm(t)
         A = np.vstack([K, t_prev[None, :]])
-        b = np.zeros(n + 2)
+        b = np.zeros(A.shape[0])
         b[-1] = 1.0
         try:
+            if A.shape[0] != n + 2:
+                raise np.linalg.LinAlgError("bordered by the family rows: least squares")
             t = np.linalg.solve(A, b)
         except np.linalg.LinAlgError:
             t = np.linalg.lstsq(A, b, rcond=None)[0]
@@ -422,10 +465,19 @@ class _Problem:
             else:
                 last[n + 1] = 1.0
                 g_last = (y[n + 1] - fixed_p) / self.scale[n + 1]
-            A = np.vstack([K, last[None, :]])
-            G = np.concatenate([ev.r / sx, [self.phase_scaled(row, pval), g_last]])
+            F = self.family_rows()
+            A = np.vstack([K, F, last[None, :]])
+            G = np.concatenate([ev.r / sx, [self.phase_scaled(row, pval)], F @ (self.u_of(y) - u_pred),
+                                [g_last]])
             try:
-                du = np.linalg.solve(A, -G)
+                if F.shape[0]:
+                    # a family member: the rows F make the system overdetermined and consistent
+                    # (Gauss–Newton, quadratic like Newton when the family exists)
+                    du, _, rank, _ = np.linalg.lstsq(A, -G, rcond=None)
+                    if rank < n + 2:
+                        raise np.linalg.LinAlgError("rank deficient")
+                else:
+                    du = np.linalg.solve(A, -G)
             except np.linalg.LinAlgError:
                 raise ContinuationError("singular corrector matrix")
             if not np.all(np.isfinite(du)):
@@ -465,7 +517,8 @@ class _Problem:
         n = self.n
         y = ev.y
         w, ti, hw, hti, V = self.eigen(ev)
-        stable = is_stable(w, (ti,))
+        fam, hfam = self.family_indices(w, ti, hw, hti)
+        stable = is_stable(w, (ti, *fam))
         Z = self.samples(ev)
         mx, mn = Z.max(axis=0), Z.min(axis=0)
         max_abs = np.maximum(np.abs(mx), np.abs(mn))
@@ -481,8 +534,9 @@ class _Problem:
                          stable=stable, max_abs=max_abs, min_state=mn, max_state=mx, stick_phases=sticks,
                          symmetric=symmetric, trivial_error=float(abs(w[ti] - 1.0)),
                          half_multipliers=hw, signature=sig,
-                         tangent_param=float(t[n + 1]) if t is not None else float("nan"))
-        aux = {"w": w, "ti": ti, "hw": hw, "hti": hti, "V": V, "Z": Z}
+                         tangent_param=float(t[n + 1]) if t is not None else float("nan"),
+                         family_dimension=len(fam))
+        aux = {"w": w, "ti": ti, "hw": hw, "hti": hti, "V": V, "Z": Z, "fam": fam, "hfam": hfam}
         return bp, aux
 
     def asymmetry(self, ev: _Eval, Z: np.ndarray | None = None) -> float:
@@ -500,9 +554,16 @@ class _Problem:
 # --------------------------------------------------------------------------------------------
 
 def _nontrivial(aux: dict, half: bool) -> np.ndarray:
+    """The multipliers the test functions watch: all but the trivial one and a family's (full
+    period, or half period in the half-period form)."""
     if half:
-        return np.delete(aux["hw"], aux["hti"])
-    return np.delete(aux["w"], aux["ti"])
+        return np.delete(aux["hw"], [aux["hti"], *aux.get("hfam", ())])
+    return _deciding(aux)
+
+
+def _deciding(aux: dict) -> np.ndarray:
+    """The full-period multipliers that decide stability (shooting.is_stable's non-neutral ones)."""
+    return np.delete(aux["w"], [aux["ti"], *aux.get("fam", ())])
 
 
 def _psi(aux: dict, half: bool) -> dict[str, float]:
@@ -515,7 +576,7 @@ def _psi(aux: dict, half: bool) -> dict[str, float]:
             prod *= lam[i] * lam[j] - 1.0
     out["ns"] = float(np.real(prod))
     if not half:
-        wfull = np.delete(aux["w"], aux["ti"])
+        wfull = _deciding(aux)
         out["pd"] = float(np.real(np.prod(wfull + 1.0))) if wfull.size else 1.0
     else:
         # full multipliers μ = λ²: μ = −1 ⇔ λ = ±i
@@ -580,6 +641,7 @@ class _BranchRunner:
         self.asym_start = asym_start
         self.located: list[_Node] = []
         self.collapse_param = float("nan")
+        self.family_changes: list[dict] = []
 
     @property
     def n(self):
@@ -588,6 +650,29 @@ class _BranchRunner:
     def node(self, y, ev, t) -> _Node:
         bp, aux = self.prob.point_record(ev, t)
         return _Node(y, ev, t, bp, aux)
+
+    def refamily(self, nd: _Node) -> _Node:
+        """Decide again, with the flow (:func:`~workbench.verify.orbits.shooting.family_directions`),
+        whether the orbit at nd is a member of a family of cycles, after its event structure
+        changed (a contact that stuck all period now slips in it, or the reverse: where a family
+        begins or ends), and record nd again with the answer."""
+        prob, n = self.prob, self.n
+        if prob.half:
+            Pt = nd.ev.Jx - np.eye(n)          # Jx = Φ_{T/2} + I
+            Phi = Pt @ Pt
+        else:
+            Phi = nd.ev.Jx + np.eye(n)
+        w, ti, V = floquet(Phi, nd.ev.fx)
+        _, D = family_directions(prob.family(nd.bp.param), nd.y[:n], nd.bp.period, w, V, ti,
+                                 nd.bp.min_state, nd.bp.max_state,
+                                 residual=float(np.max(np.abs(nd.ev.r))))
+        before = prob.fam_k
+        prob.set_family(D)
+        if prob.fam_k == before:
+            return nd
+        self.family_changes.append({"param": float(nd.bp.param), "family_dimension": prob.fam_k,
+                                    "before": before})
+        return self.node(nd.y, nd.ev, prob.tangent(nd.ev, nd.t))
 
     # ---- re-anchoring: keep the point away from the switching surfaces ---------------------
     def maybe_reanchor(self, nd: _Node) -> _Node:
@@ -732,7 +817,7 @@ class _BranchRunner:
                 cpx = lam[np.abs(np.imag(lam)) > 1e-6 * np.maximum(1, np.abs(lam))]
                 if cpx.size == 0 or np.min(np.abs(np.abs(cpx) - 1.0)) > 0.05:
                     continue  # neutral saddle, not a bifurcation
-                wfull = np.delete(nd.aux["w"], nd.aux["ti"])
+                wfull = _deciding(nd.aux)
                 near = wfull[np.argmin(np.abs(np.abs(wfull) - 1.0))]
                 if half and abs(near + 1.0) < 0.05:
                     kind = "period_doubling"
@@ -755,8 +840,8 @@ class _BranchRunner:
                    "stick_phases_before_after": [nlo.bp.stick_phases, nhi.bp.stick_phases],
                    "stable_before_after": [nlo.bp.stable, nhi.bp.stable],
                    "spectral_radius_before_after": [
-                       float(np.max(np.abs(np.delete(nlo.bp.multipliers, nlo.aux["ti"])), initial=0)),
-                       float(np.max(np.abs(np.delete(nhi.bp.multipliers, nhi.aux["ti"])), initial=0))],
+                       float(np.max(np.abs(_deciding(nlo.aux)), initial=0)),
+                       float(np.max(np.abs(_deciding(nhi.aux)), initial=0))],
                    "multiplier_jump": bool(nlo.bp.stable != nhi.bp.stable)}
             nd = nhi
             self._record("discontinuous", nd, tol, det)
@@ -833,7 +918,12 @@ class _BranchRunner:
             except ContinuationError as exc:
                 h *= 0.5
                 if h < s.h_min:
-                    return nodes, f"step size below minimum (corrector failed: {exc}) at {self.pname} = {a.bp.param:.6g}"
+                    why = (f"step size below minimum (corrector failed: {exc}) at {self.pname} ="
+                           f" {a.bp.param:.6g}")
+                    if prob.fam_k and not prob.half:
+                        why += (f"; the member of the family of cycles continued (fixed along its"
+                                f" {prob.fam_k} direction(s)) may end there")
+                    return nodes, why
                 continue
             # leaving the parameter range: end exactly on the bound
             p_new = b.bp.param
@@ -864,6 +954,8 @@ class _BranchRunner:
             nb_before = len(self.located)
             self.detect(a, b, h, skip_plus=first_skip and len(nodes) == 1,
                         skip_fold=first_skip and len(nodes) == 1)
+            if a.bp.signature != b.bp.signature:
+                b = self.refamily(b)
             # an asymmetric branch that comes back to the symmetric cycles (the other end of a
             # pitchfork of cycles): p turns there and the continuation would go on along the
             # mirror image. Stop at the located turning point, or at the minimum of asymmetry.
@@ -971,6 +1063,41 @@ def _start_node(runner: _BranchRunner, orbit: PeriodicOrbit, p0: float, directio
     return runner.node(y, ev, t)
 
 
+def _symmetric_member(flow, orbit: PeriodicOrbit) -> PeriodicOrbit | None:
+    """The symmetric member of the family of cycles ``orbit`` belongs to, for an odd flow, or
+    None.  The mirror image −O of a member O is a member too; when the family is its own mirror
+    image, its centre is symmetric.  For a family of translates O + c·d the time average of
+    O + c·d is m + c·d with m = 0 at the symmetric member, so the member is found by moving
+    the point by −c·d with c from the average's components along the family directions; it is
+    accepted when the rest of the average is 0 and half a period maps the moved point to
+    about its negative, φ_{T/2}(x) ≈ −x (then the half-period form corrects it)."""
+    if orbit.family_directions is None:
+        return None
+    try:
+        _, _, info = flow(orbit.point, orbit.period, False)
+    except FlowError:
+        return None
+    m = _time_mean(info, orbit.period)
+    if m is None:
+        return None
+    size = np.maximum(orbit.max_abs, 1e-6 * max(float(np.max(orbit.max_abs)), 1e-300))
+    D = np.asarray(orbit.family_directions, dtype=float).reshape(orbit.n, -1)
+    c, *_ = np.linalg.lstsq(D / size[:, None], m / size, rcond=None)
+    shift = D @ c
+    if float(np.max(np.abs((m - shift) / size))) > 1e-2:
+        return None                       # the family is not its own mirror image
+    x = orbit.point - shift
+    try:
+        zh, _, _ = flow(x, orbit.period / 2, False)
+    except FlowError:
+        return None
+    if float(np.max(np.abs((np.asarray(zh, float) + x) / size))) > 5e-2:
+        return None
+    return dataclasses.replace(orbit, point=x, symmetric=True, min_state=orbit.min_state - shift,
+                               max_state=orbit.max_state - shift, samples=None if orbit.samples is None
+                               else orbit.samples - shift)
+
+
 def _merge(back: list[_Node], fwd: list[_Node]) -> list[_Node]:
     return list(reversed(back[1:])) + fwd
 
@@ -990,17 +1117,34 @@ def continue_orbit(family, orbit: PeriodicOrbit, p0: float, p_range: tuple[float
     fam = _as_family(family)
     fam.set_range(min(p_range), max(p_range))
     fl0 = fam(p0)
+    given = orbit
+    member = "isolated"
+    if not orbit.isolated:
+        member = "fixed along the family's directions"
+        if not orbit.symmetric and is_odd_flow(fl0) and s.symmetric in ("auto", True):
+            sym = _symmetric_member(fl0, orbit)
+            if sym is not None:
+                orbit, member = sym, "the symmetric member (the family's centre)"
     half = bool(orbit.symmetric and is_odd_flow(fl0) and s.symmetric in ("auto", True))
     n = orbit.point.size
     scale = _scales(orbit, half, p_range, s.scale_floor) if _scale is None else _scale
     if _scale is not None and half:
         scale = scale.copy()
     prob = _Problem(fam, n, half, s, scale, tuple(p_range))
+    prob.set_family(orbit.family_directions if not orbit.isolated else None)
     progress = _progress or _Progress(quiet, "continuation")
     runner = _BranchRunner(prob, s, branch_id, param_name, progress, stop_fn)
     try:
         start = _start_node(runner, orbit, p0, 1.0)
     except ContinuationError as exc:
+        if orbit is not given:
+            # the symmetric member did not correct: continue the member found, in full period
+            if _progress is None:
+                progress.close()
+            return continue_orbit(family, dataclasses.replace(given, symmetric=False), p0, p_range,
+                                  param_name=param_name, settings=s, directions=directions,
+                                  branch_id=branch_id, quiet=quiet, stop_fn=stop_fn,
+                                  _progress=_progress, _scale=_scale)
         if s.phase == "extremum":
             # no smooth velocity extremum (e.g. the maximum sits at a compensation switch):
             # fall back to the anchored orthogonal phase condition [2.22]
@@ -1018,8 +1162,10 @@ def continue_orbit(family, orbit: PeriodicOrbit, p0: float, p_range: tuple[float
     reasons: dict[str, str] = {}
     results: dict[int, list[_Node]] = {}
     scale0 = prob.scale.copy()
+    dirs0 = prob.fam_dirs
     for d in directions:
         prob.scale[:] = scale0          # the start tangent is expressed in these units
+        prob.set_family(dirs0)          # and the start's family
         st = start
         if d < 0:
             st = _Node(start.y, start.ev, -start.t, start.bp, start.aux)
@@ -1037,6 +1183,14 @@ def continue_orbit(family, orbit: PeriodicOrbit, p0: float, p_range: tuple[float
                                      ("asymmetric" if is_odd_flow(fl0) else "periodic"))
     br = Branch(branch_id, kind, [nd.bp for nd in nodes], reasons,
                 origin=f"start orbit at {param_name} = {p0:.6g} (T = {orbit.period:.6g})")
+    if not given.isolated:
+        br.meta["family"] = {"dimension": len(given.family_indices), "member": member,
+                             "directions": np.asarray(given.family_directions, float).T.tolist(),
+                             "changes": list(runner.family_changes),
+                             "note": "the family's multipliers 1 are left out of the stability and of the"
+                                     " bifurcation test functions"}
+    elif runner.family_changes:
+        br.meta["family"] = {"dimension": 0, "member": member, "changes": list(runner.family_changes)}
     runner.nodes = nodes
     return br, runner.bifs, runner
 
@@ -1098,7 +1252,13 @@ def _switch_at_sb(fam: ParametricFlow, rec: BifurcationPoint, nd: _Node, parent_
 
 
 def _on_branch(orbit: PeriodicOrbit, p: float, br: Branch, rel: float = 2e-2) -> bool:
-    """Is (p, orbit) on branch br? Interpolates period and max/min state between neighbours."""
+    """Is (p, orbit) on branch br? Interpolates period and max/min state between neighbours.
+    On a branch of members of a family of cycles (``br.meta['family']``) a translate along the
+    family's directions is on the branch: its max and min states differ from the branch's by
+    the same vector, which lies in the span of the directions."""
+    fam = br.meta.get("family") or {}
+    D = np.asarray(fam.get("directions") or [], dtype=float).T
+    Q = np.linalg.qr(D)[0] if D.size else None
     pts = br.points
     for a, b in zip(pts[:-1], pts[1:]):
         if min(a.param, b.param) - 1e-12 <= p <= max(a.param, b.param) + 1e-12:
@@ -1107,9 +1267,12 @@ def _on_branch(orbit: PeriodicOrbit, p: float, br: Branch, rel: float = 2e-2) ->
             mx = a.max_state + w * (b.max_state - a.max_state)
             mn = a.min_state + w * (b.min_state - a.min_state)
             sc = np.maximum(np.abs(mx), np.abs(mn)).max() + 1e-12
+            dmx, dmn = orbit.max_state - mx, orbit.min_state - mn
+            if Q is not None and Q.shape[0] == dmx.size and np.max(np.abs(dmx - dmn)) < rel * sc:
+                shift = Q @ (Q.T @ (0.5 * (dmx + dmn)))
+                dmx, dmn = dmx - shift, dmn - shift
             if (abs(T - orbit.period) < rel * max(T, orbit.period)
-                    and np.max(np.abs(mx - orbit.max_state)) < rel * sc
-                    and np.max(np.abs(mn - orbit.min_state)) < rel * sc):
+                    and np.max(np.abs(dmx)) < rel * sc and np.max(np.abs(dmn)) < rel * sc):
                 return True
     if len(pts) == 1:
         a = pts[0]
@@ -1187,7 +1350,9 @@ def bifurcation_diagram(family, p_range: tuple[float, float], *, param_name: str
             next_id += 1
             diagram.branches.append(br)
             diagram.bifurcations.extend(bifs)
-            if br.kind == "asymmetric" and is_odd_flow(fam(ps)):
+            if br.kind == "asymmetric" and is_odd_flow(fam(ps)) and not (
+                    not orb.isolated and same_orbit(orb, orb.mirror())):
+                # (a family of cycles that is its own mirror image has no mirror branch)
                 m = br.mirrored(next_id)
                 next_id += 1
                 diagram.branches.append(m)
