@@ -1,8 +1,9 @@
 """Benchmark: the compiled sampled-data driver against the Python-driven sampled engine.
 
-Case: the §6.5 rotating arm (Table 6.1 gains, ``thesis-6.5-rotating-arm``) at 5 kHz with the
-laboratory encoder (3.835e-5 rad, SPEC §6), 10 s from the scenario's initial condition: 50 001
-controller updates with the exact Filippov plant between samples.
+Cases: the §6.5 rotating arm (Table 6.1 gains, ``thesis-6.5-rotating-arm``) and the two-contact
+stage (``two-contact-stage-scenario``, p = 2 contacts, two inputs) at 5 kHz with the scenario's
+encoder (the laboratory's 3.835e-5 by default, SPEC §6), 10 s from the scenario's initial
+condition: 50 001 controller updates with the exact Filippov plant between samples.
 
 Baseline: ``simulate_sampled(engine="kernel")`` — the per-sample update in Python around the
 compiled plant kernel.  Ours: ``engine="compiled"`` — the per-sample update and the kernel calls
@@ -42,8 +43,15 @@ def _first_difference(a, b, tol=1e-9):
     return (float(d.max()) if i is None else float(d[:i].max())), i
 
 
+CASES = (("thesis-6.5-rotating-arm", "arm 6.5"), ("two-contact-stage-scenario", "two-contact stage"))
+
+
 def run() -> list[dict]:
-    r = get_scenario("thesis-6.5-rotating-arm").resolve()
+    return [row for name, label in CASES for row in _case(name, label)]
+
+
+def _case(name: str, label: str) -> list[dict]:
+    r = get_scenario(name).resolve()
     z0 = initial_state(r)
     enc = DiscreteCompensator.from_design(r, rate=5000.0, encoder_step=ENCODER_RESOLUTION)
     smooth = DiscreteCompensator.from_design(r, rate=5000.0, delay_samples=2)
@@ -57,11 +65,13 @@ def run() -> list[dict]:
     s_base = simulate_sampled(smooth, z0, T_END, engine="kernel")
     s_err, s_i = _first_difference(s_ours, s_base)
     return [{
-        "name": "simulate_sampled arm 6.5, 5 kHz, encoder 3.835e-5 rad, 10 s (compiled driver)",
+        "name": f"simulate_sampled {label}, 5 kHz, encoder {ENCODER_RESOLUTION:g}, 10 s (compiled driver)",
         "baseline": "simulate_sampled engine='kernel' (per-sample update in Python)",
         "time_s": t_c, "baseline_time_s": t_p, "ratio": t_p / t_c,
-        "accuracy": (f"with the encoder: commands agree to {before:.1e} relative up to sample {i} "
-                     f"(t = {i / 5000.0 if i is not None else T_END:g} s, where a reading flips); no encoder, "
+        "accuracy": (f"with the encoder: commands agree to {before:.1e} relative "
+                     + (f"over the {T_END:g} s" if i is None else
+                        f"up to sample {i} (t = {i / 5000.0:g} s, where a reading flips)")
+                     + "; no encoder, "
                      f"2-sample delay: {s_err:.1e} relative over {T_END:g} s"
                      + ("" if s_i is None else f" up to sample {s_i}")
                      + f", events {s_ours.event_counts() == s_base.event_counts() and 'identical' or 'differ'}"),

@@ -1,18 +1,22 @@
 """Compiled sampled-data driver: the per-sample update of a DiscreteCompensator and the exact
-plant kernel between samples in one numba loop (one contact, one input).
+plant kernel between samples in one numba loop, for every number of contacts and inputs.
 
 :func:`sampled_block` runs samples k0 … k1−1 of :func:`~workbench.verify.simulation.sampled.simulate_sampled`
 (``engine="compiled"``): per sample the sensor (Cm x, mid-tread quantiser), the controller update
 of :class:`~workbench.verify.simulation.sampled.CompensatorRun` (difference of the position
-readings, the stacked linear map, F̂ at w or clip(h) at w = 0 [6.11], DAC, saturation, delay
-line, observer update), the comp-crossing record, the rest test of the stuck plant
-(``sampled._one_contact_rest_test``) and, unless the plant provably rests, the compiled kernel
-:func:`~workbench.verify.simulation._event_loop.run_chunk` resumed to the next sample instant —
-the calls the Python loop makes, in the same order.  It returns to Python when its point or
-event buffers are nearly full, when the kernel stops, or at k1 (so the caller checks the wall
-time between blocks).  The matrix products are written as loops (the Python loop uses BLAS):
-results agree with the Python-driven engine to round-off, which a quantised loop can amplify
-when a reading flips (tests/verify/simulation/test_sampled_compiled.py).
+readings, the stacked linear map, F̂ at w or clip(h) at w = 0 [6.11], the allocation of s·F̂ to
+the r inputs, DAC, saturation, delay line, observer update with Γ_u and Γ_c), the comp-crossing
+record, the rest test of the stuck plant (one contact: ``sampled._one_contact_rest_test``; p
+contacts: ``sampled._MultiEngine.rests``) and, unless the plant provably rests, the compiled
+event loop :func:`~workbench.verify.simulation._event_loop.run_chunk` resumed to the next sample
+instant — the calls the Python loop makes, in the same order.  The loop data ``P`` comes in the
+event loop's two encodings, chosen by the type of ``E_unit`` (None: one contact,
+``ClosedLoop.packed()``; an int64 array: the unit encoding of p contacts, whose events name
+their contact in ``E_unit``); numba prunes the other encoding's branches.  It returns to Python
+when its point or event buffers are nearly full, when the kernel stops, or at k1 (so the caller
+checks the wall time between blocks).  The matrix products are written as loops (the Python
+loop uses BLAS): results agree with the Python-driven engine to round-off, which a quantised
+loop can amplify when a reading flips (tests/verify/simulation/test_sampled_compiled.py).
 """
 from __future__ import annotations
 
@@ -22,10 +26,12 @@ import numpy as np
 
 from workbench.verify.simulation import _event_loop as L
 from workbench.verify.simulation import _kernels as K
+from workbench.verify.simulation import _units as KU
 
 njit = K.njit   # the kernels' njit: literal types widened, the on-disk cache best effort
 
 _JIT = dict(cache=True, error_model="numpy")
+_JIT_INLINE = dict(cache=True, error_model="numpy", inline="always")
 
 I_STARTED, STICK, ST_CONTINUE, ST_COMPLETED = K.I_STARTED, K.STICK, K.ST_CONTINUE, K.ST_COMPLETED
 EV_COMP = K.EV_COMP_CROSSING
@@ -41,31 +47,94 @@ def _matvec(M, x, out, rows, cols):
         out[i] = acc
 
 
+@njit(**_JIT_INLINE)
+def _plant_code(modes, P, p, E_unit):
+    """The plant's mode code (one contact: 10·fm; p contacts: ``_units.code_p``)."""
+    if E_unit is None:
+        return 10 * modes[0]
+    return KU.code_p(modes, P, p)
+
+
+@njit(**_JIT_INLINE)
+def _rests(y, modes, P, Ap, bp, cpl, cb, lo_st, hi_st, tol_st, Ay, f, W, idx, E_unit):
+    """The stuck plant provably rests over the sample under the held input: every contact held,
+    its stick force (one contact: F_eq [3.2], [3.9]; p contacts: the joint stick solve) strictly
+    inside its stick interval by ``tol_st`` and the field of the stick mode zero."""
+    nz = y.shape[0]
+    _matvec(Ap, y, Ay, nz, nz)
+    amax = 0.0
+    for i in range(nz):
+        amax = max(amax, abs(Ay[i]))
+    if E_unit is None:
+        if modes[0] != STICK:
+            return False
+        Feq = 0.0
+        for i in range(nz):
+            Feq += cpl[i] * Ay[i]
+        Feq /= cb
+        if not (lo_st + tol_st < Feq < hi_st - tol_st):
+            return False
+        rmax = 0.0
+        for i in range(nz):
+            rmax = max(rmax, abs(Ay[i] - bp[i] * Feq))
+        return rmax <= 1e-12 * (amax + 1e-300)
+    UP = KU.unpack(P)[7]
+    U = modes.shape[0]
+    n_fil = 0
+    for u in range(U):
+        if UP[u, KU.UP_TYPE] == KU.FIL:
+            n_fil += 1
+            if modes[u] != KU.HELD:
+                return False
+    if n_fil == 0:
+        return False
+    KU.rhs_p(y, modes, False, P, f, W, idx)
+    for u in range(U):
+        if UP[u, KU.UP_TYPE] == KU.FIL:
+            phi = W[0, u]
+            if not (lo_st[u] + tol_st[u] < phi < hi_st[u] - tol_st[u]):
+                return False
+    fmax = 0.0
+    for i in range(nz):
+        fmax = max(fmax, abs(f[i]))
+    return fmax <= 1e-12 * (amax + 1e-300)
+
+
 @njit(**_JIT)
 def sampled_block(P, y, modes, st, ist, ring, zt_last, rtol, atol, max_events, zeno_dt, hmax,
-                  T_out, Z_out, F_out, M_out, E_t, E_kind, E_z, E_from, E_to,
+                  T_out, Z_out, F_out, M_out, E_t, E_kind, E_z, E_from, E_to, E_unit, p_contacts,
                   Cm, qch, der_i, der_j, use_diff, T, fs, t_end, n_samples, k0, k1,
-                  Mbig, nxi, n_obs, acts, cps, lo, hi, s, alloc, Gu, dac, sat,
+                  Mbig, nxi, n_obs, acts, cps, lo, hi, s, alloc, Gu, Gc, with_c, dac, sat,
                   xi, y_prev, u_line, ctl, label, prev, cm_prev,
                   Ap, bp, cpl, cb, lo_st, hi_st, tol_st,
                   us, obs_hist, cm_hist,
-                  PT, PZ, PF, PM, PK, ET, EK, EZ, EF0, EF1, EKS, EAT, ECold, counts):
+                  PT, PZ, PF, PM, PK, ET, EK, EZ, EF0, EF1, EKS, EAT, EU, ECold, counts):
     """Samples k0 … k1−1 (module docstring).  ``ctl`` = [delay head, samples done by the
-    controller]; ``counts`` = [points stored, events stored, samples skipped at rest, status,
-    last sample done, final-sample flag].  Returns the next sample index."""
-    n = y.shape[0] - 1
+    controller]; ``u_line`` (d, r) the delay line; ``counts`` = [points stored, events stored,
+    samples skipped at rest, status, last sample done, final-sample flag].  ``EAT`` is the
+    compensation row of a comp crossing at a sample (−1 for a plant event), ``EU`` the contact of
+    a plant event.  Returns the next sample index."""
+    r = alloc.shape[0]
+    nz = y.shape[0]
+    n = nz - r
     m = Cm.shape[0]
     nv = Mbig.shape[1]
     nrow = Mbig.shape[0]
     q = acts.shape[0]
     d = u_line.shape[0]
-    o = 2 * q + 1
+    o = 2 * q + r
     v = np.empty(nv)
     out = np.empty(nrow)
     yk = np.empty(m)
     Fh = np.empty(q)
-    nz = y.shape[0]
+    sF = np.empty(r)
+    u = np.empty(r)
+    u_app = np.empty(r)
     Ay = np.empty(nz)
+    f = np.empty(nz)
+    U = modes.shape[0]
+    W = np.zeros((U + 4, max(U, nz, 1)))
+    idx = np.empty(U, dtype=np.int64)
     capP = PT.shape[0]
     capE = ET.shape[0]
     k = k0
@@ -93,6 +162,7 @@ def sampled_block(P, y, modes, st, ist, ring, zt_last, rtol, atol, max_events, z
         cm = 0
         dig = 1
         has_comp = False
+        code = _plant_code(modes, P, p_contacts, E_unit)
         for j in range(q):
             w = out[j] if acts[j] else 0.0
             if acts[j]:
@@ -110,43 +180,54 @@ def sampled_block(P, y, modes, st, ist, ring, zt_last, rtol, atol, max_events, z
                 e = counts[1]
                 ET[e] = t_k
                 EK[e] = EV_COMP
-                for i in range(n):
-                    EZ[e, i] = y[i]
-                EZ[e, n] = 0.0
-                EF0[e] = 10 * modes[0]
-                EF1[e] = 10 * modes[0]
+                for i in range(nz):
+                    EZ[e, i] = y[i] if i < n else 0.0
+                EF0[e] = code
+                EF1[e] = code
                 EKS[e] = k
                 EAT[e] = j
+                EU[e] = j
                 ECold[e] = cm_prev[0]
                 counts[1] = e + 1
             prev[j] = sign
             cm += sign * dig
             dig *= 100
-        sF = 0.0
-        for j in range(q):
-            sF += alloc[0, j] * s * Fh[j]
-        u = out[2 * q] + (sF if has_comp else 0.0)
-        if dac > 0.0:
-            u = dac * math.floor(u / dac + 0.5)
-        if u > sat:
-            u = sat
-        if u < -sat:
-            u = -sat
+        for c in range(r):
+            acc = 0.0
+            for j in range(q):
+                acc += alloc[c, j] * s * Fh[j]
+            sF[c] = acc
+            uc = out[2 * q + c] + (acc if has_comp else 0.0)
+            if dac > 0.0:
+                uc = dac * math.floor(uc / dac + 0.5)
+            if uc > sat:
+                uc = sat
+            if uc < -sat:
+                uc = -sat
+            u[c] = uc
         if d > 0:
-            u_app = u_line[ctl[0]]
-            u_line[ctl[0]] = u
+            for c in range(r):
+                u_app[c] = u_line[ctl[0], c]
+                u_line[ctl[0], c] = u[c]
             ctl[0] = (ctl[0] + 1) % d
         else:
-            u_app = u
-        us[k, 0] = u_app
+            for c in range(r):
+                u_app[c] = u[c]
+        for c in range(r):
+            us[k, c] = u_app[c]
         for i in range(n_obs):
             obs_hist[k, i] = out[o + i]
         cm_hist[k] = cm
         cm_prev[0] = cm
         if nxi > 0:
-            vin = u_app - sF if has_comp else u_app
             for i in range(nxi):
-                xi[i] = out[o + n_obs + i] + Gu[i, 0] * vin
+                acc = 0.0
+                for c in range(r):
+                    acc += Gu[i, c] * (u_app[c] - sF[c] if has_comp else u_app[c])
+                if with_c:
+                    for j in range(q):
+                        acc += Gc[i, j] * (s * Fh[j])
+                xi[i] = out[o + n_obs + i] + acc
         for i in range(m):
             y_prev[i] = yk[i]
         ctl[1] += 1
@@ -156,31 +237,19 @@ def sampled_block(P, y, modes, st, ist, ring, zt_last, rtol, atol, max_events, z
             return k + 1
         # ---- plant to the next sample
         t_next = min((k + 1) / fs, t_end)
-        y[nz - 1] = u_app
-        rests = False
-        if modes[0] == STICK:
-            _matvec(Ap, y, Ay, nz, nz)
-            Feq = 0.0
-            for i in range(nz):
-                Feq += cpl[i] * Ay[i]
-            Feq /= cb
-            if lo_st + tol_st < Feq < hi_st - tol_st:
-                rmax = 0.0
-                amax = 0.0
-                for i in range(nz):
-                    rmax = max(rmax, abs(Ay[i] - bp[i] * Feq))
-                    amax = max(amax, abs(Ay[i]))
-                rests = rmax <= 1e-12 * (amax + 1e-300)
-        if rests:
+        for c in range(r):
+            y[n + c] = u_app[c]
+        if _rests(y, modes, P, Ap, bp, cpl, cb, lo_st, hi_st, tol_st, Ay, f, W, idx, E_unit):
             st[0] = t_next
             counts[2] += 1
             p = counts[0]
+            code = _plant_code(modes, P, p_contacts, E_unit)
             for r2 in range(2):
                 PT[p] = t_k if r2 == 0 else t_next
                 for i in range(nz):
                     PZ[p, i] = y[i]
                     PF[p, i] = 0.0
-                PM[p] = 10 * modes[0]
+                PM[p] = code
                 PK[p] = k
                 p += 1
             counts[0] = p
@@ -190,10 +259,16 @@ def sampled_block(P, y, modes, st, ist, ring, zt_last, rtol, atol, max_events, z
             if st[1] < 1e-6 * (t_next - st[0]):
                 st[1] = 0.0
             while True:
-                status, n_p, n_e = L.run_chunk(
-                    P, y, modes, st, ist, ring, zt_last, t_next, rtol, atol, None, 1 << 40, 20_000,
-                    max_events, zeno_dt, hmax, T_out, Z_out, F_out, M_out, E_t, E_kind, E_z,
-                    E_from, E_to, None)
+                if E_unit is None:
+                    status, n_p, n_e = L.run_chunk(
+                        P, y, modes, st, ist, ring, zt_last, t_next, rtol, atol, None, 1 << 40, 20_000,
+                        max_events, zeno_dt, hmax, T_out, Z_out, F_out, M_out, E_t, E_kind, E_z,
+                        E_from, E_to, None)
+                else:
+                    status, n_p, n_e = L.run_chunk(
+                        P, y, modes, st, ist, ring, zt_last, t_next, rtol, atol, False, 1 << 40, 20_000,
+                        max_events, zeno_dt, hmax, T_out, Z_out, F_out, M_out, E_t, E_kind, E_z,
+                        E_from, E_to, E_unit)
                 p = counts[0]
                 for a in range(n_p):
                     PT[p] = T_out[a]
@@ -214,6 +289,7 @@ def sampled_block(P, y, modes, st, ist, ring, zt_last, rtol, atol, max_events, z
                     EF1[e] = E_to[a]
                     EKS[e] = k
                     EAT[e] = -1            # a plant event (not at a sample)
+                    EU[e] = 0 if E_unit is None else E_unit[a]
                     ECold[e] = cm
                     e += 1
                 counts[1] = e

@@ -6,7 +6,7 @@ writes the module that :func:`workbench.verify.simulation.aot.kernels` loads:
 1. it runs the warm-up workload (:func:`warm_up_workload`: short runs of the one-contact
    simulator with and without the sensitivity matrix, the calls of ``ClosedLoop`` the simulate
    path makes, a short run of the two-contact stage, a few samples of the compiled sampled-data
-   driver, a short LuGre run of one contact and of the stage) on the JIT kernels of every group
+   driver for one and for p contacts, a short LuGre run of one contact and of the stage) on the JIT kernels of every group
    (:data:`workbench.verify.simulation.aot.GROUPS`) through a :class:`Recorder`, which notes the
    argument types of every call from Python;
 2. it reads which kernels the engines call (every ``K.<name>(...)``, ``KM.<name>(...)``,
@@ -74,7 +74,8 @@ def warm_up_workload() -> None:
     - p contacts: a short run of the two-contact stage (``WARM_UP_STAGE``) without and with
       the sensitivity matrix (the event loop's p-contact specialisation, the unit modes), and its
       field and unit forces (the verdicts' and plots' calls);
-    - sampled data: a few samples of ``WARM_UP_SAMPLED`` on the compiled sampled-data driver;
+    - sampled data: a few samples of ``WARM_UP_SAMPLED`` and of ``WARM_UP_STAGE`` on the compiled
+      sampled-data driver (its one-contact and its p-contact specialisation);
     - the LuGre plant: 0.01 s (``WARM_UP_LUGRE_S``) of the LuGre simulation of the scenarios of
       ``WARM_UP_SAMPLED`` (one contact, with compensation) and ``WARM_UP_STAGE`` (p contacts),
       whose right-hand side calls the friction branches ``branch_g`` from Python.
@@ -112,8 +113,9 @@ def warm_up_workload() -> None:
     stage.forces(z0)
 
     name, rate = WARM_UP_SAMPLED
-    res = get_scenario(name).resolve()
-    sampled.simulate_sampled(res, initial_state(res, 0), 5.0 / rate, sample_rate=rate)
+    for name in (name, WARM_UP_STAGE):            # the compiled driver for one and for p contacts
+        res = get_scenario(name).resolve()
+        sampled.simulate_sampled(res, initial_state(res, 0), 5.0 / rate, sample_rate=rate)
 
     # the LuGre plant: its friction branches, called from Python on the curves and on the
     # (read-only) compensation rows of the loop, one contact and p contacts

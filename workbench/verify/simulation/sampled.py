@@ -87,11 +87,13 @@ instant is stored twice (before and after the update), like an event.  Mode code
 3 = 0; 0 without compensation and for S6).  Events: the plant's friction events (exact times
 inside the samples) and one ``comp_crossing`` at every sample where w_k changes sign.
 
-Performance: between samples the compiled kernel
-is resumed directly with preallocated buffers (the call
-:func:`~workbench.verify.simulation.simulator.simulate` makes, without its per-call set-up), and the
-controller update is one stacked matrix product; ``benchmarks/bench_sampled.py`` measures the
-engines against each other.  A sample over
+Performance: by default (``engine="auto"``) samples 1 … n run in one compiled loop, the
+controller update and the plant's event loop between samples together, for one and for p
+contacts (:mod:`workbench.verify.simulation._sampled_kernel`); ``engine="kernel"`` runs the
+controller update in Python and resumes the compiled event loop with preallocated buffers
+between samples (the call :func:`~workbench.verify.simulation.simulator.simulate` makes,
+without its per-call set-up); ``benchmarks/bench_sampled.py`` measures the engines against each
+other.  A sample over
 which the stuck plant provably rests (F_eq strictly inside the stick interval, projected field
 zero) is not integrated at all — exact, not an approximation.  ``engine="simulate"`` calls the
 public ``simulate`` per sample instead (the reference the fast path is tested against);
@@ -1077,6 +1079,7 @@ class _MultiEngine(_ChunkEngine):
         from workbench.verify.simulation.multi import MultiRun
 
         self.loop = loop
+        self.nz = loop.nz
         self.run = MultiRun(loop, y0, t0=t0, rtol=rtol, atol=atol, max_events=max_events,
                             zeno_dt=zeno_dt, h_max=hmax, z_scale=float(np.max(np.abs(y0))),
                             cap_points=96, cap_events=32)
@@ -1150,23 +1153,32 @@ def _run_compiled(comp, ctrl, eng, ploop, system, prev, label, cm_hist, us, obs_
     the caller's point and event lists like the Python loop.  Returns (status, samples done,
     samples skipped at rest, last mode digit, last observer columns, plant state)."""
     f = comp.form
-    n, m = system.n, f.m_ext
+    n, m, r = system.n, f.m_ext, f.r
     nz = eng.nz
     der = [(i, int(f.deriv_of[i])) for i in range(m) if f.deriv_of[i] >= 0]
     der_i = np.array([a for a, _ in der], dtype=np.int64)
     der_j = np.array([b for _, b in der], dtype=np.int64)
     d = comp.delay_samples
-    u_line = np.array([float(u[0]) for u in ctrl.u_buf] if d else [0.0])
-    if not d:
-        u_line = np.zeros(0)
+    u_line = np.array([np.asarray(u, dtype=float).reshape(r) for u in ctrl.u_buf]).reshape(d, r)
     ctl = np.array([0, ctrl.k], dtype=np.int64)
-    Ap, bp, cpl, cb, lo_st, hi_st, tol_st = _rest_params(ploop, rtol)
-    Ap, bp, cpl = (np.ascontiguousarray(a, dtype=float) for a in (Ap, bp, cpl))
+    if isinstance(eng, _MultiEngine):
+        run = eng.run
+        lead = (run.P, run.y, run.modes, run.st, run.ist, run.ring, run.zt_last, run.rtol, run.atol,
+                run.max_events, run.zeno_dt, run.h_max, *run._pts, *run._evs, int(ploop.p))
+        Ap = np.ascontiguousarray(ploop.A, dtype=float)
+        bp, cpl, cb = np.zeros(nz), np.zeros(nz), 1.0
+        lo_st, hi_st, tol_st = (np.ascontiguousarray(a, dtype=float) for a in (eng._lo, eng._hi, eng._tol))
+    else:
+        lead = (*eng.args, eng.y, eng.modes, eng.st, eng.ist, eng.ring, eng.zt_last, eng.rtol, eng.atol,
+                eng.max_events, eng.zeno_dt, eng.hmax, eng.T_out, eng.Z_out, eng.F_out, eng.M_out,
+                eng.E_t, eng.E_kind, eng.E_z, eng.E_from, eng.E_to, None, 1)
+        Ap, bp, cpl, cb, lo_st, hi_st, tol_st = _rest_params(ploop, rtol)
+        Ap, bp, cpl = (np.ascontiguousarray(a, dtype=float) for a in (Ap, bp, cpl))
     capP, capE = 1 << 16, 1 << 13
     PT, PZ, PF = np.empty(capP), np.empty((capP, nz)), np.empty((capP, nz))
     PM, PK = np.empty(capP, dtype=np.int64), np.empty(capP, dtype=np.int64)
     ET, EK, EZ = np.empty(capE), np.empty(capE, dtype=np.int64), np.empty((capE, nz))
-    EF0, EF1, EKS = (np.empty(capE, dtype=np.int64) for _ in range(3))
+    EF0, EF1, EKS, EU = (np.empty(capE, dtype=np.int64) for _ in range(4))
     EAT, ECold = np.empty(capE, dtype=np.int64), np.empty(capE, dtype=np.int64)
     counts = np.zeros(6, dtype=np.int64)
     xi = np.array(ctrl.xi, dtype=float)
@@ -1180,6 +1192,7 @@ def _run_compiled(comp, ctrl, eng, ploop, system, prev, label, cm_hist, us, obs_
     args_k = (np.ascontiguousarray(ctrl.M), f.nxi, comp.n_obs, np.array(ctrl.acts, dtype=np.bool_),
               ctrl.cps, np.ascontiguousarray(lo), np.ascontiguousarray(hi), float(f.s),
               np.ascontiguousarray(f.alloc, dtype=float), np.ascontiguousarray(comp.Gamma_u, dtype=float),
+              np.ascontiguousarray(comp.Gamma_c, dtype=float), bool(np.any(comp.Gamma_c != 0)),
               float(comp.dac_step), float(comp.saturation))
     k, status = 1, K.ST_COMPLETED
     last = n_samples if final_sample or n_samples == 0 else n_samples - 1
@@ -1187,11 +1200,9 @@ def _run_compiled(comp, ctrl, eng, ploop, system, prev, label, cm_hist, us, obs_
         k1 = min(last + 1, k + 4096)
         counts[0] = counts[1] = 0
         k = int(SK.sampled_block(
-            *eng.args, eng.y, eng.modes, eng.st, eng.ist, eng.ring, eng.zt_last, eng.rtol, eng.atol, eng.max_events, eng.zeno_dt,
-            eng.hmax, eng.T_out, eng.Z_out, eng.F_out, eng.M_out, eng.E_t, eng.E_kind, eng.E_z,
-            eng.E_from, eng.E_to, *args_c, k, k1, *args_k, xi, y_prev, u_line, ctl,
+            *lead, *args_c, k, k1, *args_k, xi, y_prev, u_line, ctl,
             np.array(label, dtype=np.bool_), prev_a, cm_prev, Ap, bp, cpl, cb, lo_st, hi_st, tol_st,
-            us, obs_hist, cm_hist, PT, PZ, PF, PM, PK, ET, EK, EZ, EF0, EF1, EKS, EAT, ECold, counts))
+            us, obs_hist, cm_hist, PT, PZ, PF, PM, PK, ET, EK, EZ, EF0, EF1, EKS, EAT, EU, ECold, counts))
         npt, nev = int(counts[0]), int(counts[1])
         if counts[3] == -2:
             raise RuntimeError("compiled sampled driver: output buffers full inside one sample")
@@ -1213,8 +1224,8 @@ def _run_compiled(comp, ctrl, eng, ploop, system, prev, label, cm_hist, us, obs_
                 ev_raw.append((float(ET[e]), int(EK[e]), EZ[e].copy(), int(EF0[e]), int(EF1[e]), ks, True,
                                int(EAT[e]), int(ECold[e]), None))
             else:
-                ev_raw.append((float(ET[e]), int(EK[e]), EZ[e].copy(), int(EF0[e]), int(EF1[e]), ks, False, 0,
-                               int(ECold[e]), int(ECold[e])))
+                ev_raw.append((float(ET[e]), int(EK[e]), EZ[e].copy(), int(EF0[e]), int(EF1[e]), ks, False,
+                               int(EU[e]), int(ECold[e]), int(ECold[e])))
         if counts[3] > 0 and counts[3] != K.ST_COMPLETED:
             status = int(counts[3])
             break
@@ -1316,19 +1327,18 @@ def simulate_sampled(resolved: ResolvedScenario | SampledSystem | DiscreteCompen
     max_events
         Stop with status ``"max_events"`` after this many plant friction events.
     engine
-        ``"compiled"`` (one contact, one input, the Python controller): samples 1 … n in one
-        numba loop (:mod:`workbench.verify.simulation._sampled_kernel`: the same steps as the
-        Python loop; results agree with ``"kernel"`` to round-off up to the first discontinuity
-        a round-off difference decides — an encoder reading or the branch of F̂ at w ≈ 0);
-        other loops run as ``"kernel"``.
-        ``"kernel"``: resume the compiled kernel directly from the Python loop (the per-sample
-        update in Python); ``"simulate"``: call the
-        public simulate() per sample (the reference, the slowest); ``"auto"``
-        (default): ``"compiled"`` where it applies (one contact, one input, ``controller=None``),
-        else the kernel, falling back to simulate() if the kernel's calling convention
-        is not the one this module knows (``stats["engine_note"]`` says so).  For p > 1
-        contacts the plant runs on a resumed :class:`~workbench.verify.simulation.multi.MultiRun`
-        ("kernel" and "auto"; "simulate" is the one-contact reference only).  In every engine
+        ``"compiled"`` (the Python controller, any number of contacts and inputs): samples 1 … n
+        in one numba loop (:mod:`workbench.verify.simulation._sampled_kernel`: the same steps as
+        the Python loop; results agree with ``"kernel"`` to round-off up to the first
+        discontinuity a round-off difference decides — an encoder reading or the branch of F̂
+        at w ≈ 0); with a ``controller`` it runs as ``"kernel"``.
+        ``"kernel"``: resume the compiled event loop directly from the Python loop (the
+        per-sample update in Python; for p > 1 contacts on a resumed
+        :class:`~workbench.verify.simulation.multi.MultiRun`); ``"simulate"``: call the
+        public simulate() per sample (the one-contact reference, the slowest); ``"auto"``
+        (default): ``"compiled"`` where it applies (``controller=None``), else the kernel,
+        falling back to simulate() if the one-contact kernel's calling convention is not the
+        one this module knows (``stats["engine_note"]`` says so).  In every engine
         a sample over which the stuck plant provably rests (F_eq strictly inside the stick
         interval and a vanishing projected field) is not integrated: the state is kept, which
         is exact.
@@ -1434,7 +1444,8 @@ def simulate_sampled(resolved: ResolvedScenario | SampledSystem | DiscreteCompen
         t_k = k / fs
         if k == n_samples and not (final_sample or n_samples == 0):
             break                   # t_end is not a sample instant: the last input stays held
-        if k == 1 and engine in ("compiled", "auto") and isinstance(eng, _KernelEngine) and controller is None:
+        if (k == 1 and engine in ("compiled", "auto") and isinstance(eng, (_KernelEngine, _MultiEngine))
+                and controller is None):
             # samples 1 … n in the compiled driver (the same steps as this loop)
             engine_note = "samples 1 … n in the compiled driver (_sampled_kernel.sampled_block)"
             status, k_done, n_skipped, cm, z_obs, x = _run_compiled(
