@@ -105,3 +105,15 @@ def test_another_member_is_on_the_branch(family_diagram):
     # a cycle of another size at the same z₃ is not
     if odd:
         assert not _on_branch(other, 0.45, d.branches[0])
+
+
+def test_a_start_that_does_not_correct_fails_with_a_reason():
+    # neither the symmetric member nor the member found can be corrected without Newton steps:
+    # one ContinuationError that says so (each fallback is tried once)
+    from workbench.errors import ContinuationError
+    from workbench.verify.orbits.continuation import ContinuationSettings, continue_orbit
+
+    orb = shoot(hopf_family(0.3), [0.55, 0.0, 0.2], math.pi)
+    with pytest.raises(ContinuationError, match="could not correct the start orbit"):
+        continue_orbit(hopf_family, orb, 0.3, (0.1, 1.0), param_name="mu",
+                       settings=ContinuationSettings(max_newton=0))

@@ -1106,7 +1106,8 @@ def continue_orbit(family, orbit: PeriodicOrbit, p0: float, p_range: tuple[float
                    param_name: str = "p", settings: ContinuationSettings | None = None,
                    directions: Sequence[int] = (1, -1), branch_id: int = 0, quiet: bool = True,
                    stop_fn: Callable[[BranchPoint], str | None] | None = None,
-                   _progress: _Progress | None = None, _scale: np.ndarray | None = None):
+                   _progress: _Progress | None = None, _scale: np.ndarray | None = None,
+                   _as_found: bool = False):
     """Continue one periodic orbit in p over p_range, in both directions.
 
     ``family``: p ↦ Flow or ClosedLoop (a :class:`ParametricFlow` or a plain callable).
@@ -1121,7 +1122,7 @@ def continue_orbit(family, orbit: PeriodicOrbit, p0: float, p_range: tuple[float
     member = "isolated"
     if not orbit.isolated:
         member = "fixed along the family's directions"
-        if not orbit.symmetric and is_odd_flow(fl0) and s.symmetric in ("auto", True):
+        if not (_as_found or orbit.symmetric) and is_odd_flow(fl0) and s.symmetric in ("auto", True):
             sym = _symmetric_member(fl0, orbit)
             if sym is not None:
                 orbit, member = sym, "the symmetric member (the family's centre)"
@@ -1141,10 +1142,10 @@ def continue_orbit(family, orbit: PeriodicOrbit, p0: float, p_range: tuple[float
             # the symmetric member did not correct: continue the member found, in full period
             if _progress is None:
                 progress.close()
-            return continue_orbit(family, dataclasses.replace(given, symmetric=False), p0, p_range,
+            return continue_orbit(family, given, p0, p_range,
                                   param_name=param_name, settings=s, directions=directions,
                                   branch_id=branch_id, quiet=quiet, stop_fn=stop_fn,
-                                  _progress=_progress, _scale=_scale)
+                                  _progress=_progress, _scale=_scale, _as_found=True)
         if s.phase == "extremum":
             # no smooth velocity extremum (e.g. the maximum sits at a compensation switch):
             # fall back to the anchored orthogonal phase condition [2.22]
@@ -1155,7 +1156,7 @@ def continue_orbit(family, orbit: PeriodicOrbit, p0: float, p_range: tuple[float
             return continue_orbit(family, orbit, p0, p_range, param_name=param_name,
                                   settings=_replace(s, phase="orthogonal"), directions=directions,
                                   branch_id=branch_id, quiet=quiet, stop_fn=stop_fn,
-                                  _progress=_progress, _scale=_scale)
+                                  _progress=_progress, _scale=_scale, _as_found=_as_found)
         if _progress is None:
             progress.close()
         raise ContinuationError(f"could not correct the start orbit at {param_name} = {p0}: {exc}")
