@@ -597,16 +597,17 @@ def search_cycles(flow: Any, box: tuple[Sequence[float], Sequence[float]], *, n_
             traj, rec = oc.traj, oc.rec
             out["recurrent"] += 1
             # guess: the state of largest |v| in the last period
+            t = np.asarray(traj.t, dtype=float)
+            z = np.asarray(traj.z, dtype=float)
+            sel = (t >= rec.t_end - rec.period) & (t <= rec.t_end)
+            if not np.any(sel):
+                sel = t >= t[-1] - rec.period
+            last = z[sel]                    # the last period of the motion
             x0 = pick_phase_point(traj, rec.t_end - rec.period, rec.t_end, vi)
             if x0 is None:
-                t = np.asarray(traj.t, dtype=float)
-                z = np.asarray(traj.z, dtype=float)
-                sel = (t >= rec.t_end - rec.period) & (t <= rec.t_end)
-                if not np.any(sel):
-                    sel = t >= t[-1] - rec.period
-                zz = z[sel]
-                x0 = zz[int(np.argmax(np.abs(zz[:, vi])))]
-            known = _known_before_shooting(x0, rec.period, res.cycles, max(10 * dedup_tol, rec_tol * 10))
+                x0 = last[int(np.argmax(np.abs(last[:, vi])))]
+            known = _known_before_shooting(x0, rec.period, res.cycles, max(10 * dedup_tol, rec_tol * 10),
+                                           samples=last)
             if known is not None:
                 res.hits[known] += 1
                 out["duplicate"] += 1
@@ -651,15 +652,29 @@ def search_cycles(flow: Any, box: tuple[Sequence[float], Sequence[float]], *, n_
 
 
 def _known_before_shooting(x0: np.ndarray, period: float, cycles: Sequence[PeriodicOrbit],
-                           tol: float) -> int | None:
-    """Index of a known cycle the guess (x0, period) already lies on (period within 5 %, x0 within
-    ``tol`` of its samples, relative to its size per state), else None: saves the shooting."""
-    from workbench.verify.orbits.shooting import point_to_polyline_distance
+                           tol: float, *, samples: np.ndarray | None = None) -> int | None:
+    """Index of a known cycle the guess (x0, period) already lies on, else None: saves the
+    shooting.  The period must agree within 5 % and either x0 lies within ``tol`` of the cycle's
+    samples (relative to its size per state, times √n), or, for a member of a family of cycles,
+    the last period of the motion (``samples``, through x0) is a translate of the cycle along its
+    family directions within ``tol`` (the family half of the one rule of the same cycle,
+    :func:`~workbench.verify.orbits.shooting.on_family`): a start that ends on another member of
+    a known family is a hit of that family, not a new shooting."""
+    from workbench.verify.orbits.shooting import on_family, point_to_polyline_distance
 
+    x0 = np.asarray(x0, dtype=float)
     for k, c in enumerate(cycles):
         if c.samples is None or abs(c.period - period) > 0.05 * c.period:
             continue
         scale = np.maximum(np.asarray(c.max_abs, dtype=float), 1e-12)
-        if point_to_polyline_distance(np.asarray(x0, dtype=float), c.samples, scale=scale) < tol * math.sqrt(c.n):
+        if point_to_polyline_distance(x0, c.samples, scale=scale) < tol * math.sqrt(c.n):
+            return k
+    if samples is None:
+        return None
+    pts = np.vstack([x0[None, :], np.asarray(samples, dtype=float).reshape(-1, x0.size)])
+    for k, c in enumerate(cycles):
+        if c.isolated or abs(c.period - period) > 0.05 * c.period:
+            continue
+        if on_family(c, x0, pts, tol):
             return k
     return None

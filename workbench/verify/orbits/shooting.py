@@ -68,6 +68,7 @@ __all__ = [
     "orbit_from_point",
     "point_to_polyline_distance",
     "same_orbit",
+    "on_family",
     "family_directions",
     "is_odd_flow",
     "pick_phase_point",
@@ -680,13 +681,68 @@ def same_orbit(a: PeriodicOrbit, b: PeriodicOrbit, tol: float = 1e-3) -> bool:
 
 def _family_translate(a: PeriodicOrbit, b: PeriodicOrbit, tol: float) -> bool:
     """Whether the orbit b is a translate of a along a's family directions (see
-    :func:`same_orbit`).  States that stay below tol times the largest state's size on both
-    orbits carry no shape and are left out (relative to their own size they would decide alone:
-    a member at the end of the family, where the held contact slips by 10⁻⁵ of the motion's
-    velocity once a period, against one that stays stuck, 0)."""
-    if a.family_directions is None or a.samples is None or b.samples is None:
+    :func:`same_orbit` and :func:`on_family`)."""
+    if b.samples is None:
         return False
-    size = np.maximum(a.max_abs, b.max_abs)
+    return on_family(a, b.point, b.samples, tol, max_abs=b.max_abs)
+
+
+def on_family(a: PeriodicOrbit, point: np.ndarray, samples: np.ndarray, tol: float = 1e-3, *,
+              max_abs: np.ndarray | None = None) -> bool:
+    """Whether the closed curve through ``point`` sampled by ``samples`` (states along one period,
+    shape (k, n), in state units) is a translate of the orbit ``a`` along a's verified family
+    directions (:func:`family_directions`): the family half of :func:`same_orbit`'s rule, for a
+    refined orbit or for one period of a simulated motion that recurs (the search asks it before
+    shooting).
+
+    The translation Δ is the one that puts ``point``, seen across the family directions, onto a;
+    every sample shifted back by Δ must lie on a's closed polyline within tol·√m (m states compared,
+    each relative to the larger of the two curves' sizes, ``max_abs`` of the second, default the
+    largest |state| of ``samples`` and ``point``).  States that stay below tol times the largest
+    state's size on both curves carry no shape and are left out (relative to their own size they
+    would decide alone: a member at the end of the family, where the held contact slips by 10⁻⁵ of
+    the motion's velocity once a period, against one that stays stuck, 0).  An isolated orbit
+    (no family directions) has no translates: False.
+
+    Parameters
+    ----------
+    a : PeriodicOrbit
+        The refined orbit whose family is asked about.
+    point : ndarray
+        A state on the second curve, shape (n,), state units.
+    samples : ndarray
+        States along one period of the second curve, shape (k, n), state units.
+    tol : float
+        Relative distance (dimensionless), as in :func:`same_orbit`.
+    max_abs : ndarray, optional
+        Size of the second curve per state (default: from ``samples`` and ``point``).
+
+    Examples
+    --------
+    The Hopf oscillator with a third state that does not move (see :func:`family_directions`):
+    the cycle at z₃ = 0.5 is a translate of the one at z₃ = 0.2, a circle of another radius is not.
+
+    >>> import numpy as np
+    >>> from workbench.verify.orbits.shooting import ODEFlow, on_family, shoot
+    >>> def f(z):
+    ...     r2 = z[0] ** 2 + z[1] ** 2
+    ...     return np.array([0.3 * z[0] - 2 * z[1] - z[0] * r2, 2 * z[0] + 0.3 * z[1] - z[1] * r2, 0.0])
+    >>> orb = shoot(ODEFlow(f, 3), [0.55, 0.0, 0.2], np.pi)
+    >>> th = np.linspace(0.0, 2 * np.pi, 100, endpoint=False)
+    >>> r = np.sqrt(0.3)
+    >>> circle = np.column_stack([r * np.cos(th), r * np.sin(th), np.full(th.size, 0.5)])
+    >>> on_family(orb, circle[0], circle), on_family(orb, 0.8 * circle[0], 0.8 * circle)
+    (True, False)
+    """
+    if a.family_directions is None or a.samples is None:
+        return False
+    zs = np.asarray(samples, dtype=float)
+    zp = np.asarray(point, dtype=float)
+    if zs.ndim != 2 or zs.shape[0] == 0:
+        return False
+    mb = (np.maximum(np.abs(zs).max(axis=0), np.abs(zp)) if max_abs is None
+          else np.asarray(max_abs, dtype=float))
+    size = np.maximum(a.max_abs, mb)
     live = size >= tol * float(np.max(size, initial=0.0))
     if not np.any(live):
         return False
@@ -695,9 +751,9 @@ def _family_translate(a: PeriodicOrbit, b: PeriodicOrbit, tol: float) -> bool:
     Q, _ = np.linalg.qr(np.asarray(a.family_directions, dtype=float)[live] / scale[:, None])
     Pp = np.eye(scale.size) - Q @ Q.T
     A = a.samples[:, live] / scale
-    Bs = b.samples[:, live] / scale
-    q = b.point[live] / scale
-    # the point a(θ) of a whose coordinates across the family directions are b.point's
+    Bs = zs[:, live] / scale
+    q = zp[live] / scale
+    # the point a(θ) of a whose coordinates across the family directions are the point's
     d, k, t = _nearest_on_polyline(Pp @ q, A @ Pp.T)
     if d >= lim:
         return False

@@ -1,0 +1,93 @@
+"""The limit-cycle search and families of cycles: a start whose motion ends on another member of a
+family already found is a hit of that family before any shooting.
+
+Two flows:
+
+* a Hopf oscillator with a third state that does not move (ż₃ = 0): the circle r² = 0.3 at every
+  z₃, a family of translates along e₃ (closed form: r² = μ = 0.3, period 2π/ω = π);
+* the same with the radius depending on z₃ (r² = 0.3 + z₃): a curved family, whose members are
+  not translates of each other (each is shot and listed);
+* the two-contact stage (S5, p = 2) at comp_scale 1.03, k = 200 N/m, whose cycles (carriage 2
+  stuck all period, at any position of a range) form a one-parameter family of translates of the
+  positions.
+
+The shootings of a search are its ``refined`` plus ``shooting_failed`` outcomes.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import workbench.pipeline as P
+from workbench.verify.orbits.search import search_cycles
+from workbench.verify.orbits.shooting import ODEFlow, on_family, shoot
+
+
+def _hopf(curved: bool):
+    def f(z):
+        r2 = z[0] ** 2 + z[1] ** 2
+        mu = 0.3 + (z[2] if curved else 0.0)
+        return np.array([mu * z[0] - 2 * z[1] - z[0] * r2, 2 * z[0] + mu * z[1] - z[1] * r2, 0.0])
+    return ODEFlow(f, 3)
+
+
+def _shootings(res) -> int:
+    return int(res.outcomes["refined"]) + int(res.outcomes["shooting_failed"])
+
+
+def _search(flow, z3s):
+    starts = [[0.5, 0.0, z3] for z3 in z3s]
+    return search_cycles(flow, ([-1.0, -1.0, -1.0], [1.0, 1.0, 1.0]), n_initial=0, horizon=30.0,
+                         extra_initial=starts, equilibria=None, perturbation=None)
+
+
+def test_on_family_accepts_a_translate_and_refuses_another_circle():
+    orb = shoot(_hopf(False), [0.55, 0.0, 0.2], np.pi)
+    assert not orb.isolated
+    th = np.linspace(0.0, 2 * np.pi, 150, endpoint=False)
+    r = np.sqrt(0.3)                    # the closed-form radius of every member
+    member = np.column_stack([r * np.cos(th), r * np.sin(th), np.full(th.size, -0.4)])
+    assert on_family(orb, member[7], member)
+    # 2 % larger: 20 times the rule's distance tol·√3 = 1.7e-3 (relative to the radius)
+    assert not on_family(orb, 1.02 * member[7], 1.02 * member)
+    # an isolated orbit has no translates (the planar oscillator: no third state)
+    iso = shoot(ODEFlow(lambda z: np.array([0.3 * z[0] - 2 * z[1] - z[0] * (z @ z),
+                                            2 * z[0] + 0.3 * z[1] - z[1] * (z @ z)]), 2), [0.55, 0.0], np.pi)
+    assert iso.isolated and not on_family(iso, member[7, :2], member[:, :2])
+
+
+def test_search_shoots_one_member_of_a_family_of_translates():
+    res = _search(_hopf(False), (0.1, 0.3, 0.5, -0.2, 0.0))
+    assert res.outcomes["recurrent"] == 5
+    assert len(res.cycles) == 1 and not res.cycles[0].isolated
+    assert res.cycles[0].period == pytest.approx(np.pi, rel=1e-6)   # shooting tolerance 1e-8
+    # every start reached the family: one shot it, four were recognised before shooting
+    assert _shootings(res) == 1
+    assert res.hits == [5] and res.outcomes["duplicate"] == 4
+
+
+def test_search_still_shoots_members_of_a_curved_family():
+    """Members of another radius are not translates: the test before shooting refuses them, the
+    shooting refines each (r² = 0.4 and 0.6: different cycles, both listed)."""
+    res = _search(_hopf(True), (0.1, 0.3))
+    assert _shootings(res) == 2
+    assert len(res.cycles) == 2
+    radii = sorted(float(np.max(np.abs(c.samples[:, 0]))) for c in res.cycles)
+    assert radii == pytest.approx([np.sqrt(0.4), np.sqrt(0.6)], rel=1e-4)   # sampled maximum of the circle
+
+
+def test_stage_search_shoots_a_family_once():
+    """The stage in quick mode (8 box starts and the scenario's two starts): every start ends on
+    the family (its members at different stuck positions of carriage 2); the search shoots at
+    most two of them (a start that ends near the family's end, where carriage 2 still slips a
+    little each period, is not yet a translate and is shot) and reports the one family."""
+    an = P.analyse_loop("two-contact-stage-scenario", {"comp_scale": 1.03})
+    res = P.search_for(an, n_initial=8, seed=0, max_wall_s=P.SEARCH_WALL_S)
+    assert not res.incomplete
+    assert len(res.cycles) == 1 and not res.cycles[0].isolated and res.cycles[0].stable
+    n_rec = res.outcomes["recurrent"]
+    assert n_rec >= 5
+    assert _shootings(res) <= 2, res.outcomes
+    # what every start reached is still said: each recurrent start is the new cycle or a duplicate
+    assert res.outcomes["new_cycle"] + res.outcomes["duplicate"] == n_rec
+    assert sum(res.hits) == n_rec
