@@ -12,7 +12,10 @@ same iff their periods agree and a point of one lies on the other, or both are m
 family of cycles (translates along a family direction the flow confirmed: the two-contact
 stage's cycles at every stuck position of carriage 2), the one rule of
 :func:`~workbench.verify.orbits.shooting.same_orbit`: a family is reported once, its other
-members count as ``duplicate`` and in its ``hits``. For odd systems the mirror image of every
+members count as ``duplicate`` and in its ``hits``. Before shooting, a start whose last
+simulated period already lies on a known cycle, or is a translate of a known member along its
+family directions (:func:`~workbench.verify.orbits.shooting.on_family`), counts so without being
+shot (``refined`` counts the starts shot). For odd systems the mirror image of every
 asymmetric cycle is added (it exists by symmetry) unless it is the same by that rule.
 
 Where the states start (every start is counted by origin in ``SearchResult.origins``):
