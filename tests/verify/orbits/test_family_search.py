@@ -76,13 +76,20 @@ def test_search_still_shoots_members_of_a_curved_family():
     assert radii == pytest.approx([np.sqrt(0.4), np.sqrt(0.6)], rel=1e-4)   # sampled maximum of the circle
 
 
-def test_stage_search_shoots_a_family_once():
-    """The stage in quick mode (8 box starts and the scenario's two starts): every start ends on
-    the family (its members at different stuck positions of carriage 2); the search shoots at
-    most two of them (a start that ends near the family's end, where carriage 2 still slips a
-    little each period, is not yet a translate and is shot) and reports the one family."""
+@pytest.fixture(scope="module")
+def stage():
+    """The stage's loop and the search of ``workbench orbits`` in quick mode (8 box starts and the
+    scenario's two starts) at comp_scale 1.03."""
     an = P.analyse_loop("two-contact-stage-scenario", {"comp_scale": 1.03})
-    res = P.search_for(an, n_initial=8, seed=0, max_wall_s=P.SEARCH_WALL_S)
+    return an, P.search_for(an, n_initial=8, seed=0, max_wall_s=P.SEARCH_WALL_S)
+
+
+def test_stage_search_shoots_a_family_once(stage):
+    """Every start ends on the family (its members at different stuck positions of carriage 2);
+    the search shoots at most two of them (a start that ends near the family's end, where
+    carriage 2 still slips a little each period, is not yet a translate and is shot) and reports
+    the one family."""
+    _, res = stage
     assert not res.incomplete
     assert len(res.cycles) == 1 and not res.cycles[0].isolated and res.cycles[0].stable
     n_rec = res.outcomes["recurrent"]
@@ -91,3 +98,62 @@ def test_stage_search_shoots_a_family_once():
     # what every start reached is still said: each recurrent start is the new cycle or a duplicate
     assert res.outcomes["new_cycle"] + res.outcomes["duplicate"] == n_rec
     assert sum(res.hits) == n_rec
+
+
+def _translated_hopf():
+    """A Hopf oscillator in (x, y) and a position p with ṗ = x: p = p_c + y/2 on the circle
+    r² = 0.3, a family of translates along e_p that moves the first state (closed form: the
+    oscillation of p about its centre has amplitude r/2 = √0.3/2 for every p_c).  The section is
+    y (the phase point is then where ṗ = x = 0)."""
+    def f(z):
+        r2 = z[1] ** 2 + z[2] ** 2
+        return np.array([z[1], 0.3 * z[1] - 2 * z[2] - z[1] * r2, 2 * z[1] + 0.3 * z[2] - z[2] * r2])
+    return ODEFlow(f, 3, section_index=2)
+
+
+def test_amplitude_of_a_family_does_not_depend_on_the_member():
+    flow = _translated_hopf()
+    a = shoot(flow, [0.2, 0.55, 0.0], np.pi)
+    b = shoot(flow, [-0.5, 0.55, 0.0], np.pi)
+    assert not a.isolated and not b.isolated
+    # the members' own sizes differ (|p_c| + r/2) ...
+    assert abs(a.max_abs[0] - b.max_abs[0]) > 0.5
+    # ... their amplitude is r/2 (closed form; the samples' maximum of a sine over ≥ 400 points
+    # per period is within (2π/400)²/8 ≈ 3e-5 relative of it)
+    r = np.sqrt(0.3)
+    assert a.amplitude == pytest.approx(r / 2, rel=1e-4)
+    assert b.amplitude == pytest.approx(r / 2, rel=1e-4)
+    assert a.to_dict()["amplitude"] == a.amplitude and a.to_dict()["max_abs"][0] == a.max_abs[0]
+    # an isolated orbit keeps max |z₀|; a family that does not move z₀ (the Hopf oscillator with
+    # a still third state, translates along e₃) too
+    still = shoot(_hopf(False), [0.55, 0.0, 0.2], np.pi)
+    assert not still.isolated and still.amplitude == still.max_abs[0]
+    assert still.amplitude == pytest.approx(r, rel=1e-4)
+
+
+def test_stage_amplitude_and_extent_of_the_family(stage):
+    """Another member of the stage's family (shot from a start shifted along the family) has
+    other max |p₁| but the same amplitude; the search reports the part of the family it reached
+    (the positions at which carriage 2 was found stuck)."""
+    from workbench.verify.simulation.multi import MultiLoopFlow
+
+    an, res = stage
+    c = res.cycles[0]
+    d = c.family_directions[:, 0]
+    flow = MultiLoopFlow(an.loop, rtol=P.SIM_RTOL, atol=P.SIM_ATOL)
+    other = shoot(flow, c.point + 0.2 * d / float(np.max(np.abs(d))) * c.max_abs[1], c.period)
+    assert abs(other.max_abs[0] - c.max_abs[0]) > 0.1 * c.max_abs[0]
+    # the amplitude is half the peak-to-peak of p₁, which a translate keeps; both are shot to
+    # 1e-8 m (the shooting tolerance) on an orbit of size ≈ 1e-3 m
+    assert other.amplitude == pytest.approx(c.amplitude, rel=1e-4)
+    assert c.amplitude == pytest.approx(0.5 * (c.max_state[0] - c.min_state[0]), rel=1e-12)
+    out = res.to_dict()["cycles"][0]
+    assert out["amplitude"] == pytest.approx(c.amplitude) and out["max_abs"][0] == pytest.approx(c.max_abs[0])
+    ext = out["family_extent"]
+    lo, hi = np.array(ext["min_state"]), np.array(ext["max_state"])
+    # the reported member lies inside the part of the family reached, and the search's starts
+    # reached members at stuck positions of carriage 2 (p₂, index 1) more than 1 mm apart
+    assert np.all(lo <= c.min_state + 1e-15) and np.all(hi >= c.max_state - 1e-15)
+    assert hi[1] - lo[1] > 1e-3
+    # carriage 2 (v₂, index 3) stays stuck on every member reached
+    assert lo[3] == 0.0 and hi[3] == 0.0

@@ -242,6 +242,24 @@ class SearchResult:
     undecided: list[dict] = field(default_factory=list)
     cycle_origins: list[str] = field(default_factory=list)
     perturbation_followup: list[tuple[str, str]] = field(default_factory=list)
+    #: per cycle, (min, max) per state over every motion the search saw end on it (its members,
+    #: for a family of cycles: the part of the family found so far)
+    reached: list[tuple[np.ndarray, np.ndarray]] = field(default_factory=list)
+
+    def _add_cycle(self, orb: PeriodicOrbit, hits: int, mirror: bool, origin: str) -> None:
+        self.cycles.append(orb)
+        self.hits.append(hits)
+        self.mirror_added.append(mirror)
+        self.cycle_origins.append(origin)
+        self.reached.append((np.array(orb.min_state, dtype=float), np.array(orb.max_state, dtype=float)))
+
+    def _hit(self, k: int, states: np.ndarray | None) -> None:
+        """Count a start that ended on cycle k; ``states``: its motion over one period."""
+        self.hits[k] += 1
+        if states is not None and k < len(self.reached) and np.size(states):
+            zs = np.asarray(states, dtype=float).reshape(-1, self.cycles[k].n)
+            lo, hi = self.reached[k]
+            self.reached[k] = (np.minimum(lo, zs.min(axis=0)), np.maximum(hi, zs.max(axis=0)))
 
     @property
     def stable_cycles(self) -> list[PeriodicOrbit]:
@@ -312,6 +330,9 @@ class SearchResult:
             d["added_as_mirror_image"] = bool(m)
             if k < len(self.cycle_origins):
                 d["found_from"] = self.cycle_origins[k]
+            if not c.isolated and k < len(self.reached):
+                lo, hi = self.reached[k]
+                d["family_extent"] = {"min_state": [float(v) for v in lo], "max_state": [float(v) for v in hi]}
             cycles.append(d)
         st = self.equilibrium_stability
         return {"param": self.param, "status": self.status, "incomplete_reason": self.incomplete_reason,
@@ -612,7 +633,7 @@ def search_cycles(flow: Any, box: tuple[Sequence[float], Sequence[float]], *, n_
             known = _known_before_shooting(x0, rec.period, res.cycles, max(10 * dedup_tol, rec_tol * 10),
                                            samples=last)
             if known is not None:
-                res.hits[known] += 1
+                res._hit(known, last)
                 out["duplicate"] += 1
                 continue
             try:
@@ -631,21 +652,15 @@ def search_cycles(flow: Any, box: tuple[Sequence[float], Sequence[float]], *, n_
                     known = k
                     break
             if known is not None:
-                res.hits[known] += 1
+                res._hit(known, orb.samples)
                 out["duplicate"] += 1
                 continue
             out["new_cycle"] += 1
-            res.cycles.append(orb)
-            res.hits.append(1)
-            res.mirror_added.append(False)
-            res.cycle_origins.append(origin)
+            res._add_cycle(orb, 1, False, origin)
             if add_mirrors and is_odd_flow(flow) and not orb.symmetric:
                 mir = orb.mirror()
                 if not any(same_orbit(mir, c, dedup_tol) for c in res.cycles):
-                    res.cycles.append(mir)
-                    res.hits.append(0)
-                    res.mirror_added.append(True)
-                    res.cycle_origins.append(origin + " (mirror image)")
+                    res._add_cycle(mir, 0, True, origin + " (mirror image)")
     finally:
         if progress is not None:
             progress.stop()

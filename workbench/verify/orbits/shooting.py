@@ -568,7 +568,44 @@ class PeriodicOrbit:
 
     @property
     def amplitude(self) -> float:
-        """max |z₀| over the orbit (the first state, e.g. the position)."""
+        """The size of the first state's motion (e.g. the position), in its units: max |z₀| over
+        the orbit, or, for a member of a family of cycles whose directions move z₀, the part that
+        does not depend on the member.
+
+        The members of a family of translates (the two-contact stage's cycles at every stuck
+        position of carriage 2) carry the same oscillation about centres that move along the
+        family; max |z₀| of a member would depend on which member a run reached first.  The
+        amplitude is then the smallest max |z₀| over the translates z + D·α of the orbit along
+        its family directions D (:func:`family_directions`): half the peak-to-peak of z₀,
+        (max z₀ − min z₀)/2, the same for every member.  A direction moves z₀ when its z₀
+        component, relative to z₀'s size, exceeds :data:`FAMILY_TOL` of the direction's largest
+        relative component.  An isolated orbit, or a family along which z₀ does
+        not move, keeps max |z₀|.  ``max_abs``, ``min_state`` and ``max_state`` are always the
+        member's own.
+
+        Examples
+        --------
+        A member of a family of circles of radius 0.1 translated along the first state, built by
+        hand at the centre 0.3 (and the same samples as an isolated orbit):
+
+        >>> import numpy as np
+        >>> th = np.linspace(0.0, 2 * np.pi, 64, endpoint=False)
+        >>> S = np.column_stack([0.3 + 0.1 * np.cos(th), 0.1 * np.sin(th)])
+        >>> orb = PeriodicOrbit(point=S[0], period=2 * np.pi, multipliers=np.array([1.0, 1.0]),
+        ...                     trivial_index=0, stable=True, max_abs=np.abs(S).max(axis=0),
+        ...                     min_state=S.min(axis=0), max_state=S.max(axis=0), stick_phases=0,
+        ...                     symmetric=False, residual=0.0, identity_error=0.0, monodromy_method="fd",
+        ...                     samples=S, family_indices=(1,), family_directions=np.array([[1.0], [0.0]]))
+        >>> round(float(orb.max_abs[0]), 6), round(orb.amplitude, 6)
+        (0.4, 0.1)
+        >>> round(dataclasses.replace(orb, family_indices=(), family_directions=None).amplitude, 6)
+        0.4
+        """
+        if not self.isolated and self.family_directions is not None:
+            D = np.asarray(self.family_directions, dtype=float).reshape(self.n, -1)
+            Dr = np.abs(D) / _state_scale(self.max_abs)[:, None]     # relative to the size per state
+            if np.any(Dr[0] > FAMILY_TOL * Dr.max(axis=0)):
+                return 0.5 * float(self.max_state[0] - self.min_state[0])
         return float(self.max_abs[0])
 
     @property
