@@ -20,7 +20,7 @@ import pytest
 
 import workbench.pipeline as P
 from workbench.verify.orbits.search import search_cycles
-from workbench.verify.orbits.shooting import ODEFlow, on_family, shoot
+from workbench.verify.orbits.shooting import ODEFlow, family_directions, floquet, monodromy, on_family, shoot
 
 
 def _hopf(curved: bool):
@@ -100,15 +100,44 @@ def test_stage_search_shoots_a_family_once(stage):
     assert sum(res.hits) == n_rec
 
 
-def _translated_hopf():
+def _translated_hopf(section_index: int = 2):
     """A Hopf oscillator in (x, y) and a position p with ṗ = x: p = p_c + y/2 on the circle
     r² = 0.3, a family of translates along e_p that moves the first state (closed form: the
-    oscillation of p about its centre has amplitude r/2 = √0.3/2 for every p_c).  The section is
-    y (the phase point is then where ṗ = x = 0)."""
+    oscillation of p about its centre has amplitude r/2 = √0.3/2 for every p_c).  Section y: the
+    phase point is where ṗ = x = 0; section x: where |ṗ| is largest."""
     def f(z):
         r2 = z[1] ** 2 + z[2] ** 2
         return np.array([z[1], 0.3 * z[1] - 2 * z[2] - z[1] * r2, 2 * z[1] + 0.3 * z[2] - z[2] * r2])
-    return ODEFlow(f, 3, section_index=2)
+    return ODEFlow(f, 3, section_index=section_index)
+
+
+def test_family_confirmed_where_the_flow_moves_along_it():
+    """At the phase point of the x section the vector field has a component along the family
+    direction e_p; the candidate direction, with f's part removed, then moves the shifted start
+    along the curved orbit's tangent, off the neighbouring member by O(shift²).  That error decays
+    with the transverse multiplier (0.15 per period): the family is confirmed, and the orbit is
+    stable (its multipliers are 1, 1, 0.15)."""
+    orb = shoot(_translated_hopf(section_index=1), [0.2, 0.55, 0.0], np.pi)
+    assert not orb.isolated and orb.stable
+    d = orb.family_directions[:, 0]
+    # the confirmed direction is the translation e_p (the time averages' rounding: 1e-5)
+    assert np.max(np.abs(d[1:])) < 1e-5 * abs(d[0])
+
+
+def test_a_fold_of_cycles_is_not_a_family():
+    """ż = (−1 + 2r² − r⁴)·z + 2·Jz: the circle r = 1 is a semi-stable cycle (a fold: ṙ = −r(r² − 1)²)
+    whose second multiplier is 1 without a family; a start shifted off it keeps drifting by
+    O(shift²) every period, so no direction is confirmed."""
+    def f(z):
+        r2 = z @ z
+        g = -1.0 + 2 * r2 - r2 ** 2
+        return np.array([g * z[0] - 2 * z[1], 2 * z[0] + g * z[1]])
+    flow = ODEFlow(f, 2)
+    x, T = np.array([1.0, 0.0]), np.pi                     # the exact cycle: r = 1, period 2π/2
+    _, Phi, _, _ = monodromy(flow, x, T)
+    w, ti, V = floquet(Phi, flow.vector_field(x))
+    assert np.all(np.abs(w - 1.0) < 1e-6)                    # both multipliers at 1 (closed form)
+    assert family_directions(flow, x, T, w, V, ti, -np.ones(2), np.ones(2)) == ((), None)
 
 
 def test_amplitude_of_a_family_does_not_depend_on_the_member():

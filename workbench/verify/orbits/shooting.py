@@ -868,6 +868,9 @@ FAMILY_SHIFT = 1e-2
 #: a shifted point is periodic when φ_T moves it by less than this fraction of the shift: a
 #: multiplier 1 without a family (a fold) moves it by O(shift²), i.e. by ~FAMILY_SHIFT of the shift
 FAMILY_RESIDUAL = 1e-4
+#: periods a shifted point is followed until it is periodic (its error off the neighbouring
+#: member decays with the transverse multipliers)
+FAMILY_PERIODS = 8
 
 
 def _state_scale(max_abs: np.ndarray) -> np.ndarray:
@@ -894,7 +897,8 @@ def _time_mean(info: dict, T: float, n: int = 512) -> np.ndarray | None:
 def family_directions(flow: Flow, x: np.ndarray, T: float, multipliers: np.ndarray, eigvecs: np.ndarray,
                       trivial_index: int, min_state: np.ndarray, max_state: np.ndarray, *,
                       residual: float = 0.0, tol: float = FAMILY_TOL, shift: float = FAMILY_SHIFT,
-                      rel_residual: float = FAMILY_RESIDUAL) -> tuple[tuple[int, ...], np.ndarray | None]:
+                      rel_residual: float = FAMILY_RESIDUAL, periods: int = FAMILY_PERIODS
+                      ) -> tuple[tuple[int, ...], np.ndarray | None]:
     """The directions in which the periodic orbit through x is a member of a family of cycles, and
     the indices of their multipliers: ``(indices, D)`` with D of shape (n, k), or ``((), None)``.
 
@@ -907,9 +911,12 @@ def family_directions(flow: Flow, x: np.ndarray, T: float, multipliers: np.ndarr
     the two in the double eigenvalue).  The flow decides: from y = x ± shift·u (u scaled to the
     orbit's size per state) one period takes the motion onto the neighbouring orbit, y₁ = φ_T(y),
     and y₁ is a family member when it is periodic, ‖φ_T(y₁) − y₁‖∞ ≤ rel_residual·‖shift·u‖∞ +
-    10·residual, and its orbit is not x's (it moved by at least a tenth of the shift).  A
-    multiplier 1 without a family (a fold) keeps drifting and is not confirmed; neither is a
-    family whose transverse multipliers do not contract (then the orbit stays "isolated").  The
+    10·residual, and its orbit is not x's (it moved by at least a tenth of the shift).  The
+    removed f-part of u moves y along x's orbit's tangent, off a curved orbit by O(shift²): that
+    error decays with the transverse multipliers, so y₁ is followed for up to ``periods``
+    periods (y₁ ← φ_T(y₁)) until it is periodic.  A multiplier 1 without a family (a fold) keeps
+    drifting by O(shift²) every period and is not confirmed; neither is a family whose
+    transverse multipliers do not contract within ``periods`` (then the orbit stays "isolated").  The
     direction returned is the translation between the two orbits (see :func:`same_orbit`), the
     difference of their time averages over a period (phase-free), when the neighbour is that
     translate of the orbit; else u.
@@ -954,13 +961,17 @@ def family_directions(flow: Flow, x: np.ndarray, T: float, multipliers: np.ndarr
     for qv in Q[:, keep].T:
         u = qv / float(np.max(np.abs(qv))) * scale
         for sgn in (1.0, -1.0):
+            lim = rel_residual * shift * float(np.max(np.abs(u))) + 10.0 * residual
             try:
                 y1, _, _ = flow(x + sgn * shift * u, T, False)
-                y2, _, info = flow(y1, T, False)
+                for _ in range(periods):
+                    y2, _, info = flow(y1, T, False)
+                    if float(np.max(np.abs(y2 - y1))) <= lim:
+                        break
+                    y1 = y2
+                else:
+                    continue
             except FlowError:
-                continue
-            if not (float(np.max(np.abs(y2 - y1))) <= rel_residual * shift * float(np.max(np.abs(u)))
-                    + 10.0 * residual):
                 continue
             if point_to_polyline_distance(y1, own, scale=scale) < 0.1 * shift:
                 continue                      # back on x's own orbit: no neighbour
