@@ -12,7 +12,10 @@ same iff their periods agree and a point of one lies on the other, or both are m
 family of cycles (translates along a family direction the flow confirmed: the two-contact
 stage's cycles at every stuck position of carriage 2), the one rule of
 :func:`~workbench.verify.orbits.shooting.same_orbit`: a family is reported once, its other
-members count as ``duplicate`` and in its ``hits``. For odd systems the mirror image of every
+members count as ``duplicate`` and in its ``hits``. Before shooting, a start whose last
+simulated period already lies on a known cycle, or is a translate of a known member along its
+family directions (:func:`~workbench.verify.orbits.shooting.on_family`), counts so without being
+shot (``refined`` counts the starts shot). For odd systems the mirror image of every
 asymmetric cycle is added (it exists by symmetry) unless it is the same by that rule.
 
 Where the states start (every start is counted by origin in ``SearchResult.origins``):
@@ -239,6 +242,24 @@ class SearchResult:
     undecided: list[dict] = field(default_factory=list)
     cycle_origins: list[str] = field(default_factory=list)
     perturbation_followup: list[tuple[str, str]] = field(default_factory=list)
+    #: per cycle, (min, max) per state over every motion the search saw end on it (its members,
+    #: for a family of cycles: the part of the family found so far)
+    reached: list[tuple[np.ndarray, np.ndarray]] = field(default_factory=list)
+
+    def _add_cycle(self, orb: PeriodicOrbit, hits: int, mirror: bool, origin: str) -> None:
+        self.cycles.append(orb)
+        self.hits.append(hits)
+        self.mirror_added.append(mirror)
+        self.cycle_origins.append(origin)
+        self.reached.append((np.array(orb.min_state, dtype=float), np.array(orb.max_state, dtype=float)))
+
+    def _hit(self, k: int, states: np.ndarray | None) -> None:
+        """Count a start that ended on cycle k; ``states``: its motion over one period."""
+        self.hits[k] += 1
+        if states is not None and k < len(self.reached) and np.size(states):
+            zs = np.asarray(states, dtype=float).reshape(-1, self.cycles[k].n)
+            lo, hi = self.reached[k]
+            self.reached[k] = (np.minimum(lo, zs.min(axis=0)), np.maximum(hi, zs.max(axis=0)))
 
     @property
     def stable_cycles(self) -> list[PeriodicOrbit]:
@@ -309,6 +330,9 @@ class SearchResult:
             d["added_as_mirror_image"] = bool(m)
             if k < len(self.cycle_origins):
                 d["found_from"] = self.cycle_origins[k]
+            if not c.isolated and k < len(self.reached):
+                lo, hi = self.reached[k]
+                d["family_extent"] = {"min_state": [float(v) for v in lo], "max_state": [float(v) for v in hi]}
             cycles.append(d)
         st = self.equilibrium_stability
         return {"param": self.param, "status": self.status, "incomplete_reason": self.incomplete_reason,
@@ -597,18 +621,19 @@ def search_cycles(flow: Any, box: tuple[Sequence[float], Sequence[float]], *, n_
             traj, rec = oc.traj, oc.rec
             out["recurrent"] += 1
             # guess: the state of largest |v| in the last period
+            t = np.asarray(traj.t, dtype=float)
+            z = np.asarray(traj.z, dtype=float)
+            sel = (t >= rec.t_end - rec.period) & (t <= rec.t_end)
+            if not np.any(sel):
+                sel = t >= t[-1] - rec.period
+            last = z[sel]                    # the last period of the motion
             x0 = pick_phase_point(traj, rec.t_end - rec.period, rec.t_end, vi)
             if x0 is None:
-                t = np.asarray(traj.t, dtype=float)
-                z = np.asarray(traj.z, dtype=float)
-                sel = (t >= rec.t_end - rec.period) & (t <= rec.t_end)
-                if not np.any(sel):
-                    sel = t >= t[-1] - rec.period
-                zz = z[sel]
-                x0 = zz[int(np.argmax(np.abs(zz[:, vi])))]
-            known = _known_before_shooting(x0, rec.period, res.cycles, max(10 * dedup_tol, rec_tol * 10))
+                x0 = last[int(np.argmax(np.abs(last[:, vi])))]
+            known = _known_before_shooting(x0, rec.period, res.cycles, max(10 * dedup_tol, rec_tol * 10),
+                                           samples=last)
             if known is not None:
-                res.hits[known] += 1
+                res._hit(known, last)
                 out["duplicate"] += 1
                 continue
             try:
@@ -627,21 +652,15 @@ def search_cycles(flow: Any, box: tuple[Sequence[float], Sequence[float]], *, n_
                     known = k
                     break
             if known is not None:
-                res.hits[known] += 1
+                res._hit(known, orb.samples)
                 out["duplicate"] += 1
                 continue
             out["new_cycle"] += 1
-            res.cycles.append(orb)
-            res.hits.append(1)
-            res.mirror_added.append(False)
-            res.cycle_origins.append(origin)
+            res._add_cycle(orb, 1, False, origin)
             if add_mirrors and is_odd_flow(flow) and not orb.symmetric:
                 mir = orb.mirror()
                 if not any(same_orbit(mir, c, dedup_tol) for c in res.cycles):
-                    res.cycles.append(mir)
-                    res.hits.append(0)
-                    res.mirror_added.append(True)
-                    res.cycle_origins.append(origin + " (mirror image)")
+                    res._add_cycle(mir, 0, True, origin + " (mirror image)")
     finally:
         if progress is not None:
             progress.stop()
@@ -651,15 +670,29 @@ def search_cycles(flow: Any, box: tuple[Sequence[float], Sequence[float]], *, n_
 
 
 def _known_before_shooting(x0: np.ndarray, period: float, cycles: Sequence[PeriodicOrbit],
-                           tol: float) -> int | None:
-    """Index of a known cycle the guess (x0, period) already lies on (period within 5 %, x0 within
-    ``tol`` of its samples, relative to its size per state), else None: saves the shooting."""
-    from workbench.verify.orbits.shooting import point_to_polyline_distance
+                           tol: float, *, samples: np.ndarray | None = None) -> int | None:
+    """Index of a known cycle the guess (x0, period) already lies on, else None: saves the
+    shooting.  The period must agree within 5 % and either x0 lies within ``tol`` of the cycle's
+    samples (relative to its size per state, times √n), or, for a member of a family of cycles,
+    the last period of the motion (``samples``, through x0) is a translate of the cycle along its
+    family directions within ``tol`` (the family half of the one rule of the same cycle,
+    :func:`~workbench.verify.orbits.shooting.on_family`): a start that ends on another member of
+    a known family is a hit of that family, not a new shooting."""
+    from workbench.verify.orbits.shooting import on_family, point_to_polyline_distance
 
+    x0 = np.asarray(x0, dtype=float)
     for k, c in enumerate(cycles):
         if c.samples is None or abs(c.period - period) > 0.05 * c.period:
             continue
         scale = np.maximum(np.asarray(c.max_abs, dtype=float), 1e-12)
-        if point_to_polyline_distance(np.asarray(x0, dtype=float), c.samples, scale=scale) < tol * math.sqrt(c.n):
+        if point_to_polyline_distance(x0, c.samples, scale=scale) < tol * math.sqrt(c.n):
+            return k
+    if samples is None:
+        return None
+    pts = np.vstack([x0[None, :], np.asarray(samples, dtype=float).reshape(-1, x0.size)])
+    for k, c in enumerate(cycles):
+        if c.isolated or abs(c.period - period) > 0.05 * c.period:
+            continue
+        if on_family(c, x0, pts, tol):
             return k
     return None

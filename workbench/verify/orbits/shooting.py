@@ -68,6 +68,7 @@ __all__ = [
     "orbit_from_point",
     "point_to_polyline_distance",
     "same_orbit",
+    "on_family",
     "family_directions",
     "is_odd_flow",
     "pick_phase_point",
@@ -567,7 +568,44 @@ class PeriodicOrbit:
 
     @property
     def amplitude(self) -> float:
-        """max |z₀| over the orbit (the first state, e.g. the position)."""
+        """The size of the first state's motion (e.g. the position), in its units: max |z₀| over
+        the orbit, or, for a member of a family of cycles whose directions move z₀, the part that
+        does not depend on the member.
+
+        The members of a family of translates (the two-contact stage's cycles at every stuck
+        position of carriage 2) carry the same oscillation about centres that move along the
+        family; max |z₀| of a member would depend on which member a run reached first.  The
+        amplitude is then the smallest max |z₀| over the translates z + D·α of the orbit along
+        its family directions D (:func:`family_directions`): half the peak-to-peak of z₀,
+        (max z₀ − min z₀)/2, the same for every member.  A direction moves z₀ when its z₀
+        component, relative to z₀'s size, exceeds :data:`FAMILY_TOL` of the direction's largest
+        relative component.  An isolated orbit, or a family along which z₀ does
+        not move, keeps max |z₀|.  ``max_abs``, ``min_state`` and ``max_state`` are always the
+        member's own.
+
+        Examples
+        --------
+        A member of a family of circles of radius 0.1 translated along the first state, built by
+        hand at the centre 0.3 (and the same samples as an isolated orbit):
+
+        >>> import numpy as np
+        >>> th = np.linspace(0.0, 2 * np.pi, 64, endpoint=False)
+        >>> S = np.column_stack([0.3 + 0.1 * np.cos(th), 0.1 * np.sin(th)])
+        >>> orb = PeriodicOrbit(point=S[0], period=2 * np.pi, multipliers=np.array([1.0, 1.0]),
+        ...                     trivial_index=0, stable=True, max_abs=np.abs(S).max(axis=0),
+        ...                     min_state=S.min(axis=0), max_state=S.max(axis=0), stick_phases=0,
+        ...                     symmetric=False, residual=0.0, identity_error=0.0, monodromy_method="fd",
+        ...                     samples=S, family_indices=(1,), family_directions=np.array([[1.0], [0.0]]))
+        >>> round(float(orb.max_abs[0]), 6), round(orb.amplitude, 6)
+        (0.4, 0.1)
+        >>> round(dataclasses.replace(orb, family_indices=(), family_directions=None).amplitude, 6)
+        0.4
+        """
+        if not self.isolated and self.family_directions is not None:
+            D = np.asarray(self.family_directions, dtype=float).reshape(self.n, -1)
+            Dr = np.abs(D) / _state_scale(self.max_abs)[:, None]     # relative to the size per state
+            if np.any(Dr[0] > FAMILY_TOL * Dr.max(axis=0)):
+                return 0.5 * float(self.max_state[0] - self.min_state[0])
         return float(self.max_abs[0])
 
     @property
@@ -680,13 +718,68 @@ def same_orbit(a: PeriodicOrbit, b: PeriodicOrbit, tol: float = 1e-3) -> bool:
 
 def _family_translate(a: PeriodicOrbit, b: PeriodicOrbit, tol: float) -> bool:
     """Whether the orbit b is a translate of a along a's family directions (see
-    :func:`same_orbit`).  States that stay below tol times the largest state's size on both
-    orbits carry no shape and are left out (relative to their own size they would decide alone:
-    a member at the end of the family, where the held contact slips by 10⁻⁵ of the motion's
-    velocity once a period, against one that stays stuck, 0)."""
-    if a.family_directions is None or a.samples is None or b.samples is None:
+    :func:`same_orbit` and :func:`on_family`)."""
+    if b.samples is None:
         return False
-    size = np.maximum(a.max_abs, b.max_abs)
+    return on_family(a, b.point, b.samples, tol, max_abs=b.max_abs)
+
+
+def on_family(a: PeriodicOrbit, point: np.ndarray, samples: np.ndarray, tol: float = 1e-3, *,
+              max_abs: np.ndarray | None = None) -> bool:
+    """Whether the closed curve through ``point`` sampled by ``samples`` (states along one period,
+    shape (k, n), in state units) is a translate of the orbit ``a`` along a's verified family
+    directions (:func:`family_directions`): the family half of :func:`same_orbit`'s rule, for a
+    refined orbit or for one period of a simulated motion that recurs (the search asks it before
+    shooting).
+
+    The translation Δ is the one that puts ``point``, seen across the family directions, onto a;
+    every sample shifted back by Δ must lie on a's closed polyline within tol·√m (m states compared,
+    each relative to the larger of the two curves' sizes, ``max_abs`` of the second, default the
+    largest |state| of ``samples`` and ``point``).  States that stay below tol times the largest
+    state's size on both curves carry no shape and are left out (relative to their own size they
+    would decide alone: a member at the end of the family, where the held contact slips by 10⁻⁵ of
+    the motion's velocity once a period, against one that stays stuck, 0).  An isolated orbit
+    (no family directions) has no translates: False.
+
+    Parameters
+    ----------
+    a : PeriodicOrbit
+        The refined orbit whose family is asked about.
+    point : ndarray
+        A state on the second curve, shape (n,), state units.
+    samples : ndarray
+        States along one period of the second curve, shape (k, n), state units.
+    tol : float
+        Relative distance (dimensionless), as in :func:`same_orbit`.
+    max_abs : ndarray, optional
+        Size of the second curve per state (default: from ``samples`` and ``point``).
+
+    Examples
+    --------
+    The Hopf oscillator with a third state that does not move (see :func:`family_directions`):
+    the cycle at z₃ = 0.5 is a translate of the one at z₃ = 0.2, a circle of another radius is not.
+
+    >>> import numpy as np
+    >>> from workbench.verify.orbits.shooting import ODEFlow, on_family, shoot
+    >>> def f(z):
+    ...     r2 = z[0] ** 2 + z[1] ** 2
+    ...     return np.array([0.3 * z[0] - 2 * z[1] - z[0] * r2, 2 * z[0] + 0.3 * z[1] - z[1] * r2, 0.0])
+    >>> orb = shoot(ODEFlow(f, 3), [0.55, 0.0, 0.2], np.pi)
+    >>> th = np.linspace(0.0, 2 * np.pi, 100, endpoint=False)
+    >>> r = np.sqrt(0.3)
+    >>> circle = np.column_stack([r * np.cos(th), r * np.sin(th), np.full(th.size, 0.5)])
+    >>> on_family(orb, circle[0], circle), on_family(orb, 0.8 * circle[0], 0.8 * circle)
+    (True, False)
+    """
+    if a.family_directions is None or a.samples is None:
+        return False
+    zs = np.asarray(samples, dtype=float)
+    zp = np.asarray(point, dtype=float)
+    if zs.ndim != 2 or zs.shape[0] == 0:
+        return False
+    mb = (np.maximum(np.abs(zs).max(axis=0), np.abs(zp)) if max_abs is None
+          else np.asarray(max_abs, dtype=float))
+    size = np.maximum(a.max_abs, mb)
     live = size >= tol * float(np.max(size, initial=0.0))
     if not np.any(live):
         return False
@@ -695,9 +788,9 @@ def _family_translate(a: PeriodicOrbit, b: PeriodicOrbit, tol: float) -> bool:
     Q, _ = np.linalg.qr(np.asarray(a.family_directions, dtype=float)[live] / scale[:, None])
     Pp = np.eye(scale.size) - Q @ Q.T
     A = a.samples[:, live] / scale
-    Bs = b.samples[:, live] / scale
-    q = b.point[live] / scale
-    # the point a(θ) of a whose coordinates across the family directions are b.point's
+    Bs = zs[:, live] / scale
+    q = zp[live] / scale
+    # the point a(θ) of a whose coordinates across the family directions are the point's
     d, k, t = _nearest_on_polyline(Pp @ q, A @ Pp.T)
     if d >= lim:
         return False
@@ -775,6 +868,9 @@ FAMILY_SHIFT = 1e-2
 #: a shifted point is periodic when φ_T moves it by less than this fraction of the shift: a
 #: multiplier 1 without a family (a fold) moves it by O(shift²), i.e. by ~FAMILY_SHIFT of the shift
 FAMILY_RESIDUAL = 1e-4
+#: periods a shifted point is followed until it is periodic (its error off the neighbouring
+#: member decays with the transverse multipliers)
+FAMILY_PERIODS = 8
 
 
 def _state_scale(max_abs: np.ndarray) -> np.ndarray:
@@ -801,7 +897,8 @@ def _time_mean(info: dict, T: float, n: int = 512) -> np.ndarray | None:
 def family_directions(flow: Flow, x: np.ndarray, T: float, multipliers: np.ndarray, eigvecs: np.ndarray,
                       trivial_index: int, min_state: np.ndarray, max_state: np.ndarray, *,
                       residual: float = 0.0, tol: float = FAMILY_TOL, shift: float = FAMILY_SHIFT,
-                      rel_residual: float = FAMILY_RESIDUAL) -> tuple[tuple[int, ...], np.ndarray | None]:
+                      rel_residual: float = FAMILY_RESIDUAL, periods: int = FAMILY_PERIODS
+                      ) -> tuple[tuple[int, ...], np.ndarray | None]:
     """The directions in which the periodic orbit through x is a member of a family of cycles, and
     the indices of their multipliers: ``(indices, D)`` with D of shape (n, k), or ``((), None)``.
 
@@ -814,9 +911,12 @@ def family_directions(flow: Flow, x: np.ndarray, T: float, multipliers: np.ndarr
     the two in the double eigenvalue).  The flow decides: from y = x ± shift·u (u scaled to the
     orbit's size per state) one period takes the motion onto the neighbouring orbit, y₁ = φ_T(y),
     and y₁ is a family member when it is periodic, ‖φ_T(y₁) − y₁‖∞ ≤ rel_residual·‖shift·u‖∞ +
-    10·residual, and its orbit is not x's (it moved by at least a tenth of the shift).  A
-    multiplier 1 without a family (a fold) keeps drifting and is not confirmed; neither is a
-    family whose transverse multipliers do not contract (then the orbit stays "isolated").  The
+    10·residual, and its orbit is not x's (it moved by at least a tenth of the shift).  The
+    removed f-part of u moves y along x's orbit's tangent, off a curved orbit by O(shift²): that
+    error decays with the transverse multipliers, so y₁ is followed for up to ``periods``
+    periods (y₁ ← φ_T(y₁)) until it is periodic.  A multiplier 1 without a family (a fold) keeps
+    drifting by O(shift²) every period and is not confirmed; neither is a family whose
+    transverse multipliers do not contract within ``periods`` (then the orbit stays "isolated").  The
     direction returned is the translation between the two orbits (see :func:`same_orbit`), the
     difference of their time averages over a period (phase-free), when the neighbour is that
     translate of the orbit; else u.
@@ -861,13 +961,17 @@ def family_directions(flow: Flow, x: np.ndarray, T: float, multipliers: np.ndarr
     for qv in Q[:, keep].T:
         u = qv / float(np.max(np.abs(qv))) * scale
         for sgn in (1.0, -1.0):
+            lim = rel_residual * shift * float(np.max(np.abs(u))) + 10.0 * residual
             try:
                 y1, _, _ = flow(x + sgn * shift * u, T, False)
-                y2, _, info = flow(y1, T, False)
+                for _ in range(periods):
+                    y2, _, info = flow(y1, T, False)
+                    if float(np.max(np.abs(y2 - y1))) <= lim:
+                        break
+                    y1 = y2
+                else:
+                    continue
             except FlowError:
-                continue
-            if not (float(np.max(np.abs(y2 - y1))) <= rel_residual * shift * float(np.max(np.abs(u)))
-                    + 10.0 * residual):
                 continue
             if point_to_polyline_distance(y1, own, scale=scale) < 0.1 * shift:
                 continue                      # back on x's own orbit: no neighbour
