@@ -30,7 +30,8 @@ def arm():
 def _pair(dc, z0, t_end):
     a = simulate_sampled(dc, z0, t_end, engine="compiled")
     b = simulate_sampled(dc, z0, t_end, engine="kernel")
-    assert a.stats["engine"] == "compiled" and b.stats["engine"] == "kernel"
+    assert a.stats["engine"] == "compiled"
+    assert b.stats["engine"] in ("kernel", "kernel (p contacts)")
     return a, b
 
 

@@ -21,6 +21,8 @@ from workbench.verify.simulation.assemble import initial_state
 from workbench.verify.simulation.sampled import (DiscreteCompensator, sampled_system, simulate_sampled,
                                                  stack_sampled)
 
+from .test_sampled_compiled import _pair
+
 STAGE = "two-contact-stage-scenario"
 
 
@@ -28,14 +30,6 @@ STAGE = "two-contact-stage-scenario"
 def stage():
     r = get_scenario(STAGE).resolve()
     return r, initial_state(r)
-
-
-def _pair(dc, z0, t_end):
-    a = simulate_sampled(dc, z0, t_end, engine="compiled")
-    b = simulate_sampled(dc, z0, t_end, engine="kernel")
-    assert a.stats["engine"] == "compiled"
-    assert b.stats["engine"] == "kernel (p contacts)"
-    return a, b
 
 
 @pytest.mark.parametrize("kw", [dict(encoder_step=0.0),
