@@ -117,3 +117,20 @@ def test_a_start_that_does_not_correct_fails_with_a_reason():
     with pytest.raises(ContinuationError, match="could not correct the start orbit"):
         continue_orbit(hopf_family, orb, 0.3, (0.1, 1.0), param_name="mu",
                        settings=ContinuationSettings(max_newton=0))
+
+
+def test_the_branch_amplitude_does_not_depend_on_the_member(family_diagram):
+    # the member-independent size of shooting.family_amplitude: here the family moves z₃ only,
+    # so the amplitude is max |z₁| = √μ (closed form) whichever member is continued; and a member
+    # of a family along z₁ reports half the peak-to-peak of z₁
+    odd, _, d = family_diagram
+    for p in d.branches[0].points:
+        if odd:
+            # the maximum over the stored samples of a period (a few hundred points: the peak
+            # is missed by at most 1 − cos(π/400) ≈ 3e-5 relative)
+            assert p.amplitude == pytest.approx(math.sqrt(p.param), rel=1e-4)
+        assert p.amplitude == pytest.approx(float(p.max_abs[0]))
+    from workbench.verify.orbits.shooting import family_amplitude
+
+    assert family_amplitude(np.array([0.5, 0.1]), np.array([0.3, -0.1]), np.array([0.5, 0.1]),
+                            np.array([[1.0], [0.0]])) == pytest.approx(0.1)

@@ -58,16 +58,24 @@ class BranchPoint:
     signature: tuple = ()
     tangent_param: float = float("nan")
     family_dimension: int = 0      # > 0: a member of a family of cycles (its multipliers 1 are not deciding)
+    family_directions: np.ndarray | None = None
 
     @property
     def amplitude(self) -> float:
-        return float(self.max_abs[0])
+        """max |z₀| over the orbit; for a member of a family of cycles the member-independent size
+        (:func:`~workbench.verify.orbits.shooting.family_amplitude`)."""
+        if not self.family_dimension or self.family_directions is None:
+            return float(self.max_abs[0])
+        from workbench.verify.orbits.shooting import family_amplitude   # (the orbits' rule)
+
+        return family_amplitude(self.max_abs, self.min_state, self.max_state, self.family_directions)
 
     def mirrored(self) -> "BranchPoint":
         return BranchPoint(self.param, self.period, -self.point, self.multipliers, self.stable,
                            self.max_abs, -self.max_state, -self.min_state, self.stick_phases,
                            self.symmetric, self.trivial_error, self.half_multipliers,
-                           self.signature, self.tangent_param, self.family_dimension)
+                           self.signature, self.tangent_param, self.family_dimension,
+                           None if self.family_directions is None else -self.family_directions)
 
     def to_dict(self) -> dict:
         d = {

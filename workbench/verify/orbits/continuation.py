@@ -535,7 +535,8 @@ class _Problem:
                          symmetric=symmetric, trivial_error=float(abs(w[ti] - 1.0)),
                          half_multipliers=hw, signature=sig,
                          tangent_param=float(t[n + 1]) if t is not None else float("nan"),
-                         family_dimension=len(fam))
+                         family_dimension=len(fam),
+                         family_directions=None if not fam else self.fam_dirs)
         aux = {"w": w, "ti": ti, "hw": hw, "hti": hti, "V": V, "Z": Z, "fam": fam, "hfam": hfam}
         return bp, aux
 

@@ -601,12 +601,8 @@ class PeriodicOrbit:
         >>> round(dataclasses.replace(orb, family_indices=(), family_directions=None).amplitude, 6)
         0.4
         """
-        if not self.isolated and self.family_directions is not None:
-            D = np.asarray(self.family_directions, dtype=float).reshape(self.n, -1)
-            Dr = np.abs(D) / _state_scale(self.max_abs)[:, None]     # relative to the size per state
-            if np.any(Dr[0] > FAMILY_TOL * Dr.max(axis=0)):
-                return 0.5 * float(self.max_state[0] - self.min_state[0])
-        return float(self.max_abs[0])
+        return family_amplitude(self.max_abs, self.min_state, self.max_state,
+                                None if self.isolated else self.family_directions)
 
     @property
     def trivial_multiplier(self) -> complex:
@@ -677,6 +673,30 @@ class PeriodicOrbit:
         if include_samples and self.samples is not None:
             d["samples"] = self.samples.tolist()
         return d
+
+
+def family_amplitude(max_abs: np.ndarray, min_state: np.ndarray, max_state: np.ndarray,
+                     directions: np.ndarray | None) -> float:
+    """The size of the first state's motion on an orbit, member-independent for a family of
+    cycles (the rule of :attr:`PeriodicOrbit.amplitude`, also used for the points of a
+    continued branch): max |z₀|, or, when the family ``directions`` (n×k, or None for an
+    isolated orbit) move z₀, half its peak-to-peak (max z₀ − min z₀)/2 — the smallest max |z₀|
+    over the translates of the orbit along them.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> family_amplitude(np.array([0.4, 0.1]), np.array([0.2, -0.1]), np.array([0.4, 0.1]),
+    ...                  np.array([[1.0], [0.0]]))
+    0.1
+    """
+    if directions is not None:
+        n = int(np.size(max_abs))
+        D = np.asarray(directions, dtype=float).reshape(n, -1)
+        Dr = np.abs(D) / _state_scale(max_abs)[:, None]     # relative to the size per state
+        if np.any(Dr[0] > FAMILY_TOL * Dr.max(axis=0)):
+            return 0.5 * float(max_state[0] - min_state[0])
+    return float(max_abs[0])
 
 
 def same_orbit(a: PeriodicOrbit, b: PeriodicOrbit, tol: float = 1e-3) -> bool:
