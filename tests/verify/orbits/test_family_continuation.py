@@ -126,8 +126,8 @@ def test_the_branch_amplitude_does_not_depend_on_the_member(family_diagram):
     odd, _, d = family_diagram
     for p in d.branches[0].points:
         if odd:
-            # the maximum over the stored samples of a period (a few hundred points: the peak
-            # is missed by at most 1 − cos(π/400) ≈ 3e-5 relative)
+            # the maximum over the stored points of a period (the integrator's steps), which
+            # misses the peak by O(h²): measured at most 8e-6 relative, hence 1e-4
             assert p.amplitude == pytest.approx(math.sqrt(p.param), rel=1e-4)
         assert p.amplitude == pytest.approx(float(p.max_abs[0]))
     from workbench.verify.orbits.shooting import family_amplitude
