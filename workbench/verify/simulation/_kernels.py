@@ -1004,22 +1004,37 @@ def _guard1(j, pc, th, fm, cm, P, gbuf):
 # =============================================================================================
 @njit(**_JIT)
 def classify_friction(z, cm, P):
-    """Friction mode of a state: by the sign of v off the surface; on it by F_eq against the
-    stick interval (REST_REPULSIVE inside a repulsive interval)."""
+    """Friction mode of a state, by the rule of an arrival on v = 0 (:func:`handle_event`), so
+    that a start takes the mode the event loop would hold it in and no event happens at t = 0:
+    by the sign of v off the surface (|v| > vtol, the guard offset: the guards fire only past
+    it); on it (|v| ≤ vtol) stick when the equivalent force F_eq may be held (:func:`may_hold`,
+    the band tolR of the exit guards), else slip towards the violated bound.  A repulsive stick
+    interval (S6) decides on v = 0 exactly: REST_REPULSIVE inside it, the side of the violated
+    bound outside."""
     rs = P.shape[0] - 1
     v = _vd(P, VC, z)
-    if v > 0.0:
+    lo = P[rs, SC_LO]
+    hi = P[rs, SC_HI]
+    if P[rs, SC_REPULSIVE] != 0.0:
+        if v > 0.0:
+            return SLIP_POS
+        if v < 0.0:
+            return SLIP_NEG
+        F, _ = forces(z, STICK, cm, P)
+        if F > hi:
+            return SLIP_POS
+        if F < lo:
+            return SLIP_NEG
+        return REST_REPULSIVE
+    if v > P[rs, SC_VTOL]:
         return SLIP_POS
-    if v < 0.0:
+    if v < -P[rs, SC_VTOL]:
         return SLIP_NEG
     F, _ = forces(z, STICK, cm, P)
-    if F > P[rs, SC_HI]:
-        return SLIP_POS
-    if F < P[rs, SC_LO]:
-        return SLIP_NEG
-    if P[rs, SC_REPULSIVE] != 0.0:
-        return REST_REPULSIVE
-    return STICK
+    if may_hold(F, lo, hi, P[rs, SC_TOLR], P[rs, SC_CB]):
+        return STICK
+    up, _ = hold_margins(F, lo, hi, P[rs, SC_TOLR])
+    return SLIP_POS if up > 0.0 else SLIP_NEG
 
 
 @njit(**_JIT)
@@ -1034,24 +1049,37 @@ def _wdot_pair(z, fm, P, tmp):
 
 @njit(**_JIT)
 def classify_comp(z, fm, P):
-    """Compensation mode of a state; returns (cm, repulsive flag)."""
+    """Compensation mode of a state, by the rules of an arrival on w = 0 (:func:`handle_event`);
+    returns (cm, repulsive flag).  Off the surface (|w| > vtol) the side of w.  On it: with
+    g·d = 0 held (COMP_ZERO, F̂ = clip(h·z) [6.11]) when the state rests there
+    (:func:`rests_on_surface`), else the side ẇ points to; with g·d ≠ 0 sliding when the
+    equivalent value F̂_eq may be held (:func:`may_hold` against the hull of the law's limits,
+    m = −g·d), else the side both one-sided derivatives ẇ± point to; where they point away from
+    each other (a repulsive surface, flagged) the side w lies on (w = 0: the + side), as the
+    unit encoding's enumeration."""
     rs = P.shape[0] - 1
     nz = P.shape[0] - N_EXTRA
     if P[rs, SC_HASCOMP] == 0.0:
         return COMP_NONE, False
     w = _vd(P, VG, z)
-    if w > 0.0:
+    if w > P[rs, SC_VTOL]:
         return COMP_POS, False
-    if w < 0.0:
+    if w < -P[rs, SC_VTOL]:
         return COMP_NEG, False
     tmp = np.empty(nz)
     wp, wm = _wdot_pair(z, fm, P, tmp)
-    if P[rs, SC_GD] == 0.0:
+    gd = P[rs, SC_GD]
+    if gd == 0.0:
         wd = 0.5 * (wp + wm)
+        if rests_on_surface(wd, P[rs, SC_WTOL], rest_scale(P, nz)):
+            return COMP_ZERO, False
         if wd > 0.0:
             return COMP_POS, False
         if wd < 0.0:
             return COMP_NEG, False
+        return COMP_ZERO, False
+    _, Fh = forces(z, fm, COMP_ZERO, P)
+    if may_hold(Fh / P[rs, SC_S], P[rs, SC_CHLO], P[rs, SC_CHHI], P[rs, SC_TOLRH], -gd):
         return COMP_ZERO, False
     if wp > 0.0 and wm > 0.0:
         return COMP_POS, False
@@ -1059,14 +1087,17 @@ def classify_comp(z, fm, P):
         return COMP_NEG, False
     if wp <= 0.0 and wm >= 0.0:
         return COMP_ZERO, False
-    return COMP_ZERO, True   # repulsive on w = 0: stay (a valid Filippov solution), flagged
+    return (COMP_NEG if w < 0.0 else COMP_POS), True   # repulsive on w = 0: the side w lies on
 
 
 @njit(**_JIT)
 def initial_modes_p(z, P):
-    """(fm, cm, friction repulsive flag, comp repulsive flag) of an initial state (exact method)."""
+    """(fm, cm, friction repulsive flag, comp repulsive flag) of an initial state (exact method):
+    :func:`classify_friction` and :func:`classify_comp`, each with the other's mode, twice."""
+    rs = P.shape[0] - 1
     v = _vd(P, VC, z)
-    fm = SLIP_POS if v > 0.0 else (SLIP_NEG if v < 0.0 else STICK)
+    vtol = P[rs, SC_VTOL] if P[rs, SC_REPULSIVE] == 0.0 else 0.0
+    fm = SLIP_POS if v > vtol else (SLIP_NEG if v < -vtol else STICK)
     cm, crep = classify_comp(z, fm, P)
     fm = classify_friction(z, cm, P)
     cm, crep = classify_comp(z, fm, P)

@@ -592,11 +592,10 @@ def _fil_held(modes, UP, out):
 
 
 @njit(**_JIT)
-def _consistent(z, trial, A, R, Bc, Hr, RA, RB, LW, UP, kset, k, W, band):
-    """Is the assignment ``trial`` consistent for the units kset[:k] on their surfaces?  ``band``
-    1.0: the hold rule :func:`~._kernels.may_hold` with the round-off band tolR of the exit
-    guards; 0.0: the exact inequality (the classification of a start, as the 1-contact
-    ``classify_friction``)."""
+def _consistent(z, trial, A, R, Bc, Hr, RA, RB, LW, UP, kset, k, W):
+    """Is the assignment ``trial`` consistent for the units kset[:k] on their surfaces?  A held
+    unit by the one hold rule :func:`~._kernels.may_hold` (the band tolR of the exit guards), a
+    free unit by the sign of ṙ·z at its one-sided limit."""
     U = R.shape[0]
     nz = A.shape[0]
     _no_limits(W, U)
@@ -609,8 +608,7 @@ def _consistent(z, trial, A, R, Bc, Hr, RA, RB, LW, UP, kset, k, W, band):
         u = kset[a]
         m = trial[u]
         if m == HELD:
-            if not K.may_hold(phi[u], UP[u, UP_LO], UP[u, UP_HI], band * UP[u, UP_TOLR],
-                              RB[u, u]):
+            if not K.may_hold(phi[u], UP[u, UP_LO], UP[u, UP_HI], UP[u, UP_TOLR], RB[u, u]):
                 return False
         else:
             acc = 0.0
@@ -626,11 +624,12 @@ def _consistent(z, trial, A, R, Bc, Hr, RA, RB, LW, UP, kset, k, W, band):
 
 
 @njit(**_JIT)
-def decide(z, modes, kset, k, forbid, A, R, Bc, Hr, RA, RB, LW, UP, out, W, band):
+def decide(z, modes, kset, k, forbid, A, R, Bc, Hr, RA, RB, LW, UP, out, W):
     """Next modes (into ``out``) of the units kset[:k] on their surfaces: the first consistent of
     the 3ᵏ combinations, more held units first (module docstring); ``forbid`` (or −1) may not be
-    held; ``band`` as in :func:`_consistent`.  Returns True if a consistent combination was
-    found, else applies the fallback."""
+    held.  Returns True if a consistent combination was found, else applies the fallback.  The
+    arrivals (:func:`handle`) and the classification of a start (:func:`classify`) decide by it
+    alike."""
     U = R.shape[0]
     for u in range(U):
         out[u] = modes[u]
@@ -654,7 +653,7 @@ def decide(z, modes, kset, k, forbid, A, R, Bc, Hr, RA, RB, LW, UP, out, W, band
                         bad = True
             if bad or cnt != nheld:
                 continue
-            if _consistent(z, out, A, R, Bc, Hr, RA, RB, LW, UP, kset, k, W, band):
+            if _consistent(z, out, A, R, Bc, Hr, RA, RB, LW, UP, kset, k, W):
                 return True
     # fallback: all of K held; each unit outside its interval slips towards the violated bound
     for a in range(k):
@@ -664,7 +663,7 @@ def decide(z, modes, kset, k, forbid, A, R, Bc, Hr, RA, RB, LW, UP, out, W, band
     phi = W[0]
     for a in range(k):
         u = kset[a]
-        up, down = K.hold_margins(phi[u], UP[u, UP_LO], UP[u, UP_HI], band * UP[u, UP_TOLR])
+        up, down = K.hold_margins(phi[u], UP[u, UP_LO], UP[u, UP_HI], UP[u, UP_TOLR])
         if up > 0.0:
             out[u] = POS
         elif down > 0.0:
@@ -696,50 +695,76 @@ def code_of(modes, UP, p):
 
 @njit(**_JIT)
 def classify(z, A, R, Bc, Hr, RA, RB, LW, UP, GS, out, W):
-    """Modes of an initial state: free units by the sign of r·z; units exactly on a surface by the
-    enumeration with the exact inequality (no arrival band; CLIP units by the sign of ṙ·z, held
-    if it is 0)."""
+    """Modes of an initial state (into ``out``), by the rules of an arrival (:func:`handle`): a
+    start takes the mode the event loop would hold it in, so no event happens at t = 0.
+
+    * A unit off its surface by more than the guard offset vtol (|r·z| > vtol) is free on its
+      side.
+    * The FIL units on their surfaces (|r·z| ≤ vtol: the free guards fire only past vtol, so the
+      event loop cannot tell such a state from one on the surface; a start projected onto a
+      surface lies there to round-off) are decided together by :func:`decide`, the enumeration of
+      an arrival: held when :func:`~._kernels.may_hold` allows it (the band tolR of the exit
+      guards), else free, the side r·z lies on first where both sides are consistent (the
+      arrival side).
+    * A CLIP unit on its surface is held when the state rests there
+      (:func:`~._kernels.rests_on_surface`, the arrival rule of a compensation whose value does
+      not enter ṙ·z), else free on the side ṙ·z points to.
+
+    Two rounds, as the 1-contact ``_kernels.initial_modes_p`` (which decides a start by the same
+    rules): the held forces depend on the compensation's side and the compensation's rate on the
+    contacts' modes."""
     U = R.shape[0]
     nz = A.shape[0]
+    vtol = GS[GS_VTOL]
     kset = np.empty(U, dtype=np.int64)
     k = 0
     cur = np.empty(U, dtype=np.int64)
+    side = np.empty(U, dtype=np.int64)   # the side r·z lies on (HELD: exactly on the surface)
+    on = np.zeros(U, dtype=np.bool_)     # within vtol of the surface
     for u in range(U):
         acc = 0.0
         for i in range(nz):
             acc += R[u, i] * z[i]
         t = UP[u, UP_TYPE]
         if t == OFF:
-            cur[u] = POS
+            side[u] = POS
         elif acc > 0.0:
-            cur[u] = POS
+            side[u] = POS
         elif acc < 0.0:
-            cur[u] = NEG
+            side[u] = NEG
         else:
+            side[u] = HELD
+        cur[u] = side[u]
+        if t != OFF and abs(acc) <= vtol:
+            on[u] = True
             cur[u] = HELD
             if t == FIL:
                 kset[k] = u
                 k += 1
-    on = cur.copy()   # HELD marks the units exactly on their surfaces
     tmp = np.empty(nz)
-    # two rounds, as the 1-contact ``initial_modes_p``: the held forces depend on the
-    # compensation's side and the compensation's rate on the contacts' modes
+    trial = np.empty(U, dtype=np.int64)
     for _ in range(2):
         if k > 0:
-            decide(z, cur, kset, k, -1, A, R, Bc, Hr, RA, RB, LW, UP, out, W, 0.0)
+            # the units of K enter the enumeration with the side they lie on (the arrival side)
+            for u in range(U):
+                trial[u] = cur[u]
+            for a in range(k):
+                trial[kset[a]] = side[kset[a]]
+            decide(z, trial, kset, k, -1, A, R, Bc, Hr, RA, RB, LW, UP, out, W)
             for u in range(U):
                 cur[u] = out[u]
         for u in range(U):
-            if UP[u, UP_TYPE] == CLIP and on[u] == HELD:
+            if UP[u, UP_TYPE] == CLIP and on[u]:
                 cur[u] = HELD
                 rhs(z, cur, False, A, R, Bc, Hr, RA, RB, LW, UP, GS, tmp, W)
                 acc = 0.0
                 for i in range(nz):
                     acc += R[u, i] * tmp[i]
-                if acc > 0.0:
-                    cur[u] = POS
-                elif acc < 0.0:
-                    cur[u] = NEG
+                if not K.rests_on_surface(acc, UP[u, UP_WTOL], GS[GS_WREST]):
+                    if acc > 0.0:
+                        cur[u] = POS
+                    elif acc < 0.0:
+                        cur[u] = NEG
     for u in range(U):
         out[u] = cur[u]
 
@@ -848,7 +873,7 @@ def handle(gid, t, y, modes, sens, A, R, Bc, Hr, RA, RB, LW, UP, GS, E_t, E_kind
                 kset[k] = v
                 k += 1
         out = np.empty(U, dtype=np.int64)
-        decide(y, modes, kset, k, forbid, A, R, Bc, Hr, RA, RB, LW, UP, out, W, 1.0)
+        decide(y, modes, kset, k, forbid, A, R, Bc, Hr, RA, RB, LW, UP, out, W)
         for v in range(U):
             new[v] = out[v]
     # a CLIP unit that changed makes the held forces jump: re-decide the held FIL units
@@ -861,7 +886,7 @@ def handle(gid, t, y, modes, sens, A, R, Bc, Hr, RA, RB, LW, UP, GS, E_t, E_kind
                 k += 1
         if k > 0:
             out = np.empty(U, dtype=np.int64)
-            decide(y, new, kset, k, -1, A, R, Bc, Hr, RA, RB, LW, UP, out, W, 1.0)
+            decide(y, new, kset, k, -1, A, R, Bc, Hr, RA, RB, LW, UP, out, W)
             for v in range(U):
                 new[v] = out[v]
     changed = False

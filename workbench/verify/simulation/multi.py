@@ -39,9 +39,6 @@ __all__ = ["MultiClosedLoop", "ContactEvent", "MultiRun", "simulate_multi", "flo
            "stack_loops", "MultiLoopFlow", "unit_modes"]
 
 _CHUNK_STEPS = 20_000
-#: horizon [s] over which MultiLoopFlow.vector_field looks for the mode changes of a start
-#: (far below the loops' fastest time scales, 1/‖A‖∞ ≳ 1e-4 s for the plants in scope)
-_SETTLE_S = 1e-9
 _CHUNK_EVENTS = 2_048
 METHODS = {"exact": KM.METHOD_EXACT, "switch": KM.METHOD_SWITCH}
 
@@ -363,16 +360,14 @@ class MultiLoopFlow(LoopFlow):
         self.odd = bool(odd)
 
     def vector_field(self, z):
-        """ż at z in the modes the motion from z takes: the simulator's initial modes, or, when
-        it changes modes at once (a start on a sliding surface that the initial classification
-        leaves free and the event loop then holds, ``comp_slide`` at t = 0), the modes after
-        those events — the field the flow map's derivative along the orbit sees (the phase
-        condition of the shooting, the trivial multiplier's eigenvector Φ·f = f)."""
+        """ż at z in the modes the simulator starts z in (``_units.classify``: the modes the
+        event loop would hold z in, a start on a sliding surface held there when its value may
+        be) — the field the flow map's derivative along the orbit sees (the phase condition of
+        the shooting, the trivial multiplier's eigenvector Φ·f = f)."""
         z = np.asarray(z, dtype=float)
-        tr = simulate_multi(self.loop, z, _SETTLE_S, rtol=self.rtol, atol=self.atol)
-        if tr.events and SimStatus.parse(tr.status).completed:
-            return self.loop.vector_field_multi(z, unit_modes(int(tr.final_mode), self.loop))
-        return self.loop.vector_field_multi(z)
+        data = self.loop.kernel_data_multi(rtol=self.rtol, atol=self.atol,
+                                           z_scale=float(np.max(np.abs(z))))   # as simulate_multi
+        return self.loop.vector_field_multi(z, _initial_modes(self.loop, z, data))
 
     def vf_jacobian(self, z):
         return _fd_jacobian(self.vector_field, np.asarray(z, dtype=float), 1e-8)
