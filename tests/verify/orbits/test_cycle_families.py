@@ -192,9 +192,10 @@ def test_one_contact_search_keeps_two_different_cycles():
 def test_stage_one_family_along_the_cycling_range(comp_scale):
     """Further into the cycling range the starts from outside the family end on its end member
     (carriage 2 slips by ≈ 2e-7 m/s once a period where its equivalent force touches the stick
-    bound) and, at 1.2, compensation 2 reaches w₂ = 0 at the start of the period (``comp_slide``
-    at t = 0): still one family, stable, and the orbit's identity Φ·f(x) = f(φ_T(x)) holds (it
-    fails, ≈ 1, when f(x) is taken in the mode before that slide)."""
+    bound) and, at 1.2, the period starts with compensation 2 on w₂ = 0 to round-off (held
+    there from t = 0, the mode an arrival holds it in: test_start_classification): still one
+    family, stable, and the orbit's identity Φ·f(x) = f(φ_T(x)) holds (it fails, ≈ 1, when f(x)
+    is taken with compensation 2 free)."""
     an = P.analyse_loop(STAGE, {"comp_scale": comp_scale})
     res = P.search_for(an, n_initial=8, seed=0, max_wall_s=P.SEARCH_WALL_S)
     assert not res.incomplete

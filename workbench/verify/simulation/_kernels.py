@@ -37,7 +37,10 @@ once and called by both handlers (:func:`handle_event` here, ``_units.handle`` f
   test of the equilibrium-set bound);
 * the rest rule on a surface whose value does not enter its own rate (g·d = 0, S3, S5):
   :func:`rests_on_surface`, with the band wtol and the scale max(1, ‖A‖∞) (:func:`rest_scale`);
-* the Zeno resolution: a hold when the value lies within tolZ of its interval (:func:`rest_side`).
+* the Zeno resolution: a hold when the value lies within tolZ of its interval (:func:`rest_side`);
+* the modes of a start (:func:`initial_modes_p` here, ``_units.classify``): a start within the
+  guard offset vtol of a surface is on it and takes the mode an arrival would give it, by the
+  rules above, so no event happens at t = 0.
 
 Tolerances of the event logic (all in the scalar table; defined once for both encodings in
 ``loop._hold_tolerances``, ``loop._surface_offset``, ``loop._surface_band``): ``tolR`` =
