@@ -28,10 +28,10 @@ resolution; in the two encodings the bookkeeping of their modes).  The rules bot
 share are :mod:`._kernels`' ``detect``/``illinois`` (root finding on the dense output),
 ``step_bounds``/``step_control``/``step_after_event`` (step size and NaN),
 ``zeno_tick``/``zeno_may_resolve`` (the Zeno ring) and every Filippov decision at an event:
-``may_hold`` (stick / slide on arrival, the re-check after a neighbour changed) and
-``hold_margins`` (the exit guards of a held value: the same test, so no value is held and
-released at one point), ``rests_on_surface`` (the rest on w = 0 when g·d = 0) and
-``rest_side`` (the Zeno hold), with the tolerances of ``loop._hold_tolerances``,
+``may_hold`` (stick / slide on arrival, the re-check after a neighbour changed, the modes of
+a start and the Zeno hold) and ``hold_margins`` (the exit guards of a held value: the same
+test, so no value is held and released at one point) and ``rests_on_surface`` (the rest on
+w = 0 when g·d = 0), with the tolerances of ``loop._hold_tolerances``,
 ``loop._surface_offset`` and ``loop._surface_band``.
 
 Entry point (plain function of arrays and scalars): :func:`run_chunk`.

@@ -37,7 +37,8 @@ once and called by both handlers (:func:`handle_event` here, ``_units.handle`` f
   test of the equilibrium-set bound);
 * the rest rule on a surface whose value does not enter its own rate (g·d = 0, S3, S5):
   :func:`rests_on_surface`, with the band wtol and the scale max(1, ‖A‖∞) (:func:`rest_scale`);
-* the Zeno resolution: a hold when the value lies within tolZ of its interval (:func:`rest_side`);
+* the Zeno resolution: the hold rule :func:`may_hold` on the state projected onto the surface
+  (a value held by it passes its exit guards, so the resolution is not undone at once);
 * the modes of a start (:func:`initial_modes_p` here, ``_units.classify``): a start within the
   guard offset vtol of a surface is on it and takes the mode an arrival would give it, by the
   rules above, so no event happens at t = 0.
@@ -46,17 +47,16 @@ Tolerances of the event logic (all in the scalar table; defined once for both en
 ``loop._hold_tolerances``, ``loop._surface_offset``, ``loop._surface_band``): ``tolR`` =
 max(1e−12·max|bound|, ‖c·A‖₁/(c·b)·(atol + rtol·|z0|∞)) the band of the hold rule, for holding
 and for leaving alike (:func:`hold_margins` says why this size); ``tolF`` = max(100·rtol, 1e−12)·max|bound| for the
-decisions at a repulsive stick interval (S6's extremal equilibria [7.12]); ``tolZ`` =
-1e−6·max|bound| for the Zeno resolution (``SC_TOLR``/``SC_TOLF``/``SC_TOLZ`` for the stick
-interval, ``SC_TOLRH``/``SC_TOLZH`` for the compensation law's own hull); ``vtol`` (≈ 1e−3·atol) the offset
+decisions at a repulsive stick interval (S6's extremal equilibria [7.12]) (``SC_TOLR``/``SC_TOLF``
+for the stick interval, ``SC_TOLRH`` for the compensation law's own hull); ``vtol`` (≈ 1e−3·atol) the offset
 of the v and w guards (a state leaves a surface only by more than vtol, so round-off cannot
 re-trigger the surface just left); ``wtol`` = max(1, ‖g‖₁)·(atol + rtol·|z0|∞), what one accepted
 step may err in w, the band of the rest on w = 0 when g·d = 0.
 Zeno guard (in the event loop, :func:`zeno_hold`): one ring per unit, as for p contacts — the
 friction contact (guards G_V, G_FHI, G_FLO) and the compensation (G_W, G_HHI, G_HLO),
 ``ZENO_RINGS`` rings; ZENO_RING handled events of a unit within ``zeno_dt`` are an
-accumulation; it is resolved once per unit by sticking (F_eq within tolZ of the interval) or by
-sliding/resting on w = 0, else the run stops with status "zeno".
+accumulation; it is resolved once per unit by sticking (F_eq may be held: :func:`may_hold`, the
+band tolR) or by sliding/resting on w = 0, else the run stops with status "zeno".
 
 The closed loop (ARCHITECTURE.md, SPEC §3) is
 
@@ -175,11 +175,9 @@ SC_MERGED = 17
 SC_HASCOMP = 18
 SC_REPULSIVE = 19  # 1 when the stick interval is repulsive (one-sided fields point away)
 SC_METHOD = 20
-SC_TOLZ = 21    # force tolerance of the Zeno resolution
-SC_TOLRH = 22   # tolR of the compensation law's own interval (F̂ units; sliding on w = 0, g·d ≠ 0)
-SC_TOLZH = 23   # tolZ of the compensation law's own interval
-SC_TOLR = 24    # tolR of the stick interval: the hold rule and the exit guards (:func:`hold_margins`)
-NSC = 25
+SC_TOLRH = 21   # tolR of the compensation law's own interval (F̂ units; sliding on w = 0, g·d ≠ 0)
+SC_TOLR = 22    # tolR of the stick interval: the hold rule, the exit guards (:func:`hold_margins`)
+NSC = 23        # and the Zeno resolution
 
 METHOD_EXACT, METHOD_SWITCH, METHOD_ARCTAN = 0, 1, 2
 
@@ -1534,9 +1532,8 @@ def zeno_may_resolve(t, t_last, zeno_dt):
 @njit(**_JIT_INLINE)
 def rest_side(F, lo, hi, tol):
     """Where an equivalent (holding) force F lies against the rest interval [lo, hi] widened by
-    tol: +1 above (F > hi + tol), −1 below (F < lo − tol), 0 within.  The Zeno resolution of
-    both encodings (tol = tolZ) and the decisions at a repulsive stick interval (tol = tolF); the
-    hold rule is :func:`may_hold`."""
+    tol: +1 above (F > hi + tol), −1 below (F < lo − tol), 0 within.  The decisions at a
+    repulsive stick interval (tol = tolF); the hold rule is :func:`may_hold`."""
     if F > hi + tol:
         return 1
     if F < lo - tol:
@@ -1738,11 +1735,15 @@ def project_rest(y, fm, cm, P):
 def zeno_hold(gid, y, fm, cm, P):
     """The Zeno resolution of the one contact after an accumulation of events of guard ``gid``:
     ``(resolved, fm, cm)``.  The rule of the unit encoding's ``_units.zeno_hold_p``: hold the
-    surface of the accumulating guard when the held value, on the state projected onto it, lies
-    within tolZ of its interval — on v = 0 (guards G_V, G_FHI, G_FLO) stick (REST_REPULSIVE
-    inside a repulsive interval), on w = 0 with g·d ≠ 0 slide (F̂_eq against the hull of the
-    compensation law's limits) — and on w = 0 with g·d = 0 rest with the value clip(h·z)
-    [6.11] while |w| ≤ wtol.  y is projected only when resolved."""
+    surface of the accumulating guard when the held value, on the state projected onto it, may
+    be held by the one hold rule (:func:`may_hold`, the band tolR of the exit guards) — on v = 0
+    (guards G_V, G_FHI, G_FLO) stick (REST_REPULSIVE inside a repulsive interval), on w = 0
+    with g·d ≠ 0 slide (F̂_eq against the hull of the compensation law's limits) — and on w = 0
+    with g·d = 0 rest with the value clip(h·z) [6.11] while |w| ≤ wtol (the band of its exit
+    guards).  An accumulation of stick-slip becomes a stick only where the force lies in the
+    friction cone to what the integration resolves in it; further out the inclusion says the
+    contact slips, and its exit guard would release it at the point it was held at.  y is
+    projected only when resolved."""
     rs = P.shape[0] - 1
     nz = P.shape[0] - N_EXTRA
     gd = P[rs, SC_GD]
@@ -1750,7 +1751,7 @@ def zeno_hold(gid, y, fm, cm, P):
     if gid == G_V or gid == G_FHI or gid == G_FLO:
         _project(ytry, P, VB, VC, P[rs, SC_CB])
         F, _ = forces(ytry, STICK, cm, P)
-        if not (F == F and rest_side(F, P[rs, SC_LO], P[rs, SC_HI], P[rs, SC_TOLZ]) == 0):
+        if not (F == F and may_hold(F, P[rs, SC_LO], P[rs, SC_HI], P[rs, SC_TOLR], P[rs, SC_CB])):
             return False, fm, cm
         fm_new = STICK
         if P[rs, SC_REPULSIVE] != 0.0 and P[rs, SC_LO] + P[rs, SC_TOLF] < F \
@@ -1761,7 +1762,7 @@ def zeno_hold(gid, y, fm, cm, P):
         _project(ytry, P, VD, VG, gd)
         _, Fh = forces(ytry, fm, COMP_ZERO, P)
         fh = Fh / P[rs, SC_S]
-        if not (fh == fh and rest_side(fh, P[rs, SC_CHLO], P[rs, SC_CHHI], P[rs, SC_TOLZH]) == 0):
+        if not (fh == fh and may_hold(fh, P[rs, SC_CHLO], P[rs, SC_CHHI], P[rs, SC_TOLRH], -gd)):
             return False, fm, cm
         fm_new = fm
         cm_new = COMP_ZERO

@@ -47,9 +47,9 @@ def pack(A, R, Bc, Hr, RA, RB, LW, UP, GS):
     >>> import numpy as np
     >>> U, nz = 1, 2
     >>> P = pack(np.eye(nz), np.ones((U, nz)), np.ones((U, nz)), np.zeros((U, nz)), np.ones((U, nz)),
-    ...          np.ones((U, U)), np.zeros((U, 2, 6)), np.zeros((U, 11)), np.zeros(6))
+    ...          np.ones((U, U)), np.zeros((U, 2, 6)), np.zeros((U, 10)), np.zeros(6))
     >>> P.shape, P[-1, 6:8].tolist()
-    ((11, 11), [2.0, 1.0])
+    ((11, 10), [2.0, 1.0])
     """
     A = np.asarray(A, dtype=np.float64)
     nz = A.shape[0]

@@ -58,8 +58,9 @@ Guards (mode valid while φ ≤ 0), two per unit, index 2u and 2u + 1:
     held CLIP: r·z − wtolᵤ, −r·z − wtolᵤ
 
 Per unit Zeno guard: ZENO_RING events of the same unit within ``zeno_dt`` are an accumulation;
-it is resolved once per unit by holding it (FIL: its equivalent force within tolZ of the
-interval; CLIP: |r·z| ≤ wtolᵤ), else the run stops with status "zeno".  Saltation matrices
+it is resolved once per unit by holding it (FIL: when its equivalent force may be held,
+``_kernels.may_hold`` with the band tolR of its exit guards; CLIP: |r·z| ≤ wtolᵤ, the band of
+its guards), else the run stops with status "zeno".  Saltation matrices
 S = I + (f⁺ − f⁻)∇φᵀ/(∇φᵀf⁻) of the triggering guard multiply Φ at every mode change, so the
 monodromy matrix (SPEC §5) includes every switching surface of every contact.
 
@@ -76,8 +77,9 @@ between compiled functions cost per array argument), the per-event logic works o
 
 Reused from :mod:`workbench.verify.simulation._kernels` by import (one home per formula): the friction
 branches ``branch_g``/``branch_slope``, the dense output ``dense_eval``, the saltation update and
-the rules of the event loop both encodings share — the root finder ``illinois``, the arrival rule
-on a rest interval (``rest_side``) and the rest rule on a surface (``rests_on_surface``); the
+the rules of the event loop both encodings share — the root finder ``illinois``, the hold rule
+(``may_hold``, on arrival, at a start and in the Zeno hold) with its exit margins
+(``hold_margins``) and the rest rule on a surface (``rests_on_surface``); the
 stepping, the step-size and NaN rule and the Zeno ring are the event loop's.  Written by hand here
 (no library does it): the event logic of the units — the unit field, the joint stick solve, the
 enumeration of the next modes and the Zeno hold.
@@ -96,8 +98,8 @@ FIL, CLIP, OFF = 0, 1, 2
 # unit modes (same codes as the 1-contact kernel: STICK = 0, SLIP_POS = 1, SLIP_NEG = 2)
 HELD, POS, NEG = 0, 1, 2
 # columns of the unit table UP
-UP_TYPE, UP_SCALE, UP_LO, UP_HI, UP_CLO, UP_CHI, UP_TOLR, UP_TOLZ, UP_KAPPA, UP_KIND, UP_WTOL = range(11)
-NUP = 11
+UP_TYPE, UP_SCALE, UP_LO, UP_HI, UP_CLO, UP_CHI, UP_TOLR, UP_KAPPA, UP_KIND, UP_WTOL = range(10)
+NUP = 10
 # UP_KIND: 0 friction contact, 1 compensation input
 # global scalars GS
 GS_VTOL, GS_ETA, GS_METHOD, GS_P, GS_WREST = range(5)
@@ -977,8 +979,9 @@ def held_views(P):
 @njit(**_JIT)
 def zeno_hold_p(u, y, modes, P, W, held):
     """The Zeno resolution of unit u after an accumulation of its events (module docstring):
-    hold it — a FIL unit when its equivalent force on the projected state lies within tolZ of
-    its interval (y is then projected), a CLIP unit when |r·z| ≤ wtolᵤ.  Returns True and the
+    hold it — a FIL unit when its equivalent force on the projected state may be held
+    (:func:`~._kernels.may_hold`: the band tolR of its exit guards, so the hold is not released
+    at once; y is then projected), a CLIP unit when |r·z| ≤ wtolᵤ (the band of its guards).  Returns True and the
     new modes in ``modes`` when resolved; else leaves y and modes as they are."""
     A, R, Bc, Hr, RA, RB, LW, UP, GS = unpack(P)
     nz = A.shape[0]
@@ -991,8 +994,8 @@ def zeno_hold_p(u, y, modes, P, W, held):
         project(ytry, held, R, Bc, RB)
         _no_limits(W, U)
         ok = _values_w(ytry, trial, A, R, Bc, Hr, RA, RB, LW, UP, W)
-        ok = ok and W[0, u] == W[0, u] and K.rest_side(
-            W[0, u], UP[u, UP_LO], UP[u, UP_HI], UP[u, UP_TOLZ]) == 0
+        ok = ok and W[0, u] == W[0, u] and K.may_hold(
+            W[0, u], UP[u, UP_LO], UP[u, UP_HI], UP[u, UP_TOLR], RB[u, u])
         if not ok:
             return False
         for i in range(nz):

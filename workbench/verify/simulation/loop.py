@@ -136,24 +136,24 @@ ONE_CONTACT_VIEWS = {"b": "B", "c": "C", "friction": "frictions", "d": "D", "g":
 
 
 def _hold_tolerances(lo: float, hi: float, rtol: float,
-                     resolution: float = 0.0) -> tuple[float, float, float]:
-    """(tolR, tolF, tolZ) of a value held on its surface with interval [lo, hi], in the value's
-    units.  tolR = max(1e−12·max(|lo|, |hi|), resolution): the band of the one hold rule, used
-    alike to hold a value and to release it, the larger of the round-off of the inequality and
-    what the integration resolves in the value (``resolution``, :func:`_value_resolution`;
-    ``_kernels.hold_margins`` says why this size); tolF =
-    max(100·rtol, 1e−12)·max(|lo|, |hi|): the decisions at a repulsive stick interval of one
-    contact (S6's extremal equilibria [7.12]); tolZ = 1e−6·max(|lo|, |hi|): the Zeno
-    resolution.  Both encodings of the kernel take their tolerances from here (one contact: the
-    stick interval and the compensation law's hull; units: every unit's interval).
+                     resolution: float = 0.0) -> tuple[float, float]:
+    """(tolR, tolF) of a value held on its surface with interval [lo, hi], in the value's units.
+    tolR = max(1e−12·max(|lo|, |hi|), resolution): the band of the one hold rule, used alike to
+    hold a value (on arrival, at a start and in the Zeno resolution) and to release it, the
+    larger of the round-off of the inequality and what the integration resolves in the value
+    (``resolution``, :func:`_value_resolution`; ``_kernels.hold_margins`` says why this size);
+    tolF = max(100·rtol, 1e−12)·max(|lo|, |hi|): the decisions at a repulsive stick interval of
+    one contact (S6's extremal equilibria [7.12]).  Both encodings of the kernel take their
+    tolerances from here (one contact: the stick interval and the compensation law's hull;
+    units: every unit's interval).
 
     Examples
     --------
     >>> _hold_tolerances(-0.5, 0.5, 1e-10)
-    (5e-13, 5e-09, 5e-07)
+    (5e-13, 5e-09)
     """
     fscale = max(abs(float(lo)), abs(float(hi)), 1e-300)
-    return max(1e-12 * fscale, float(resolution)), max(100.0 * rtol, 1e-12) * fscale, 1e-6 * fscale
+    return max(1e-12 * fscale, float(resolution)), max(100.0 * rtol, 1e-12) * fscale
 
 
 def _value_resolution(ra, rb: float, atol: float, rtol: float, z_scale: float) -> float:
@@ -518,13 +518,12 @@ class ClosedLoop:
         sc[K.SC_CPLO], sc[K.SC_CPHI] = self.comp_rest_interval()
         sc[K.SC_CHLO] = min(-cp[1, K.FS], -K.branch_g0(cp, 1))
         sc[K.SC_CHHI] = max(cp[0, K.FS], K.branch_g0(cp, 0))
-        sc[K.SC_TOLR], sc[K.SC_TOLF], sc[K.SC_TOLZ] = _hold_tolerances(
+        sc[K.SC_TOLR], sc[K.SC_TOLF] = _hold_tolerances(
             lo, hi, rtol, _value_resolution(V[K.VCA], sc[K.SC_CB], atol, rtol, z_scale))
         # F̂ held on w = 0 (g·d ≠ 0): its equivalent value −(g·A·z − …)/(s·g·d), in the law's
         # units (the unit encoding holds s·F̂ with r·β = −g·d: the same band, times |s|)
         res_h = _value_resolution(V[K.VGA], s * gd, atol, rtol, z_scale) if gd * s != 0.0 else 0.0
-        sc[K.SC_TOLRH], _, sc[K.SC_TOLZH] = _hold_tolerances(sc[K.SC_CHLO], sc[K.SC_CHHI], rtol,
-                                                             res_h)
+        sc[K.SC_TOLRH], _ = _hold_tolerances(sc[K.SC_CHLO], sc[K.SC_CHHI], rtol, res_h)
         sc[K.SC_VTOL] = _surface_offset(atol, z_scale)
         sc[K.SC_WTOL] = _surface_band(V[K.VG], atol, rtol, z_scale)
         sc[K.SC_ETA] = eta
@@ -701,8 +700,7 @@ class ClosedLoop:
             # the value's resolution where it is an equivalent value (FIL: r·β ≠ 0)
             res = _value_resolution(R[u] @ self.A, rb, atol, rtol, z_scale) \
                 if UP[u, KM.UP_TYPE] == KM.FIL else 0.0
-            UP[u, KM.UP_TOLR], _, UP[u, KM.UP_TOLZ] = _hold_tolerances(UP[u, KM.UP_LO],
-                                                                       UP[u, KM.UP_HI], rtol, res)
+            UP[u, KM.UP_TOLR], _ = _hold_tolerances(UP[u, KM.UP_LO], UP[u, KM.UP_HI], rtol, res)
             kap = -float(R[u] @ self.A @ Bc[u]) / rb if rb > 0 else 0.0
             UP[u, KM.UP_KAPPA] = max(kap, 0.0) if kappa is None else float(kappa)
             UP[u, KM.UP_WTOL] = _surface_band(R[u], atol, rtol, z_scale)
