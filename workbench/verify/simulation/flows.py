@@ -91,8 +91,17 @@ class LoopFlow(FlowSystem):
 
     # -- vector field (for the phase condition) ------------------------------------------
     def vector_field(self, z):
-        """The Filippov vector field of the loop in the mode at z (the loop's ``vector_field``)."""
-        return np.asarray(self.loop.vector_field(np.asarray(z, dtype=float)), dtype=float)
+        """ż at z in the mode the flow's simulator starts z in (the start rule of the exact
+        method with the run's tolerances: rtol, atol and z_scale = max|z|; a start on a sliding
+        surface is held there when its value may be) — the field the flow map's derivative sees
+        along the orbit (the phase condition of the shooting, the trivial multiplier's
+        eigenvector Φ·f = f).  A regularised method: the loop's field in the mode at z."""
+        z = np.asarray(z, dtype=float)
+        if self.method != "exact":
+            return np.asarray(self.loop.vector_field(z), dtype=float)
+        tol = {"rtol": self.rtol, "atol": self.atol, "z_scale": float(np.max(np.abs(z)))}
+        mode = self.loop.initial_modes(z, **tol) if self.loop.p > 1 else self.loop.initial_mode(z, **tol)
+        return np.asarray(self.loop.vector_field(z, mode), dtype=float)
 
     # -- flow -------------------------------------------------------------------------------
     def _sim_kwargs(self):

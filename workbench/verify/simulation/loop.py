@@ -566,10 +566,13 @@ class ClosedLoop:
         F, _ = K.forces(z, K.STICK, int(comp_mode), P)
         return float(F)
 
-    def initial_mode(self, z) -> int:
-        """Mode code the exact simulator assigns to the state z."""
+    def initial_mode(self, z, *, rtol: float = 1e-10, atol: float = 1e-12,
+                     z_scale: float = 1.0) -> int:
+        """Mode code the exact simulator assigns to the state z (one contact) with the tolerances
+        of its run (``z_scale`` = max|z0|: with rtol and atol they set the bands of the start
+        rule, ``_kernels.initial_modes_p``)."""
         z = self._check_z(z)
-        fm, cm, _, _ = K.initial_modes_p(z, self.packed())
+        fm, cm, _, _ = K.initial_modes_p(z, self.packed(rtol=rtol, atol=atol, z_scale=z_scale))
         return mode_code(fm, cm)
 
     @staticmethod
@@ -716,11 +719,12 @@ class ClosedLoop:
         return tuple(c(x) for x in (self.A, R, Bc, Hr, RA, RB, LW, UP, GS))
 
     # ------------------------------------------------------------------ numpy conveniences
-    def initial_modes(self, z) -> np.ndarray:
+    def initial_modes(self, z, *, rtol: float = 1e-10, atol: float = 1e-12,
+                      z_scale: float = 1.0) -> np.ndarray:
         """Mode of every unit (contacts, then compensation inputs) the simulator assigns to z:
-        0 held, 1 positive, 2 negative."""
+        0 held, 1 positive, 2 negative (tolerances of the run as :meth:`initial_mode`)."""
         z = np.array(z, dtype=float).reshape(self.nz)
-        return _initial_modes(self, z, self.kernel_data_multi())
+        return _initial_modes(self, z, self.kernel_data_multi(rtol=rtol, atol=atol, z_scale=z_scale))
 
     def unit_forces(self, z, modes=None) -> np.ndarray:
         """Unit values φ (contact forces Fᵢ, then s·F̂ⱼ) at z in ``modes`` (default: initial)."""

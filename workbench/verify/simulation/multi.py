@@ -360,14 +360,12 @@ class MultiLoopFlow(LoopFlow):
         self.odd = bool(odd)
 
     def vector_field(self, z):
-        """ż at z in the modes the simulator starts z in (``_units.classify``: the modes the
-        event loop would hold z in, a start on a sliding surface held there when its value may
-        be) — the field the flow map's derivative along the orbit sees (the phase condition of
-        the shooting, the trivial multiplier's eigenvector Φ·f = f)."""
+        """ż at z in the unit modes :func:`simulate_multi` starts z in (the flow's tolerances,
+        z_scale = max|z|; a 1-contact loop too: this flow runs the unit encoding for every p)."""
         z = np.asarray(z, dtype=float)
-        data = self.loop.kernel_data_multi(rtol=self.rtol, atol=self.atol,
-                                           z_scale=float(np.max(np.abs(z))))   # as simulate_multi
-        return self.loop.vector_field_multi(z, _initial_modes(self.loop, z, data))
+        modes = self.loop.initial_modes(z, rtol=self.rtol, atol=self.atol,
+                                        z_scale=float(np.max(np.abs(z))))
+        return self.loop.vector_field_multi(z, modes)
 
     def vf_jacobian(self, z):
         return _fd_jacobian(self.vector_field, np.asarray(z, dtype=float), 1e-8)
