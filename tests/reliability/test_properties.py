@@ -179,21 +179,36 @@ def test_a_sliding_body_comes_to_rest_below_coulomb(J, law, frac, v0):
     assert tr.event_counts()["stick_to_slip"] == 0
 
 
-@pytest.mark.xfail(strict=True, reason="verify/simulation/_event_loop.py run_chunk: when the arrival at v = 0 is due sooner "
-                                        "than the smallest step hmin = 32·eps·max(1, |t|) ≈ 7e-15 s after the "
-                                        "start (|v0| ≲ 3e-15, or |v0|·J/F ≲ 7e-15), the run stops at once with "
-                                        "status step_size_underflow (0 steps) instead of sticking (found by "
-                                        "test_a_sliding_body_comes_to_rest_below_coulomb and the Lyapunov test)")
-@pytest.mark.parametrize("v0, J", [(1e-16, 1.0), (1e-15, 1.0), (-3e-15, 1.0), (-1e-11, 1e-3)])
-@pytest.mark.parametrize("loop", ["pushed-mass", "S6"])
-def test_tiny_initial_velocity_sticks(v0, J, loop):
+def _tiny_start(v0: float, J: float, loop: str):
     if loop == "S6":   # thesis-7.5 at the set-point with float noise in the velocity
         r = get_scenario("thesis-7.5-inexact").resolve({"alpha": 0.0, "J": J * 0.026})
         lp, z0 = closed_loop(r), [0.0, v0]
     else:
         rows = np.array([[1.0, 1.0, 2.0, 1.0, 1.0, 0.0]] * 2)   # Fc = 1, Fs = 2, exponential, δ = 1
         lp, z0 = pushed_mass(J, rows), [0.0, v0, 0.0]
-    tr = simulate(lp, z0, 1.0)
+    return simulate(lp, z0, 1.0)
+
+
+@pytest.mark.parametrize("v0", [1e-16, 1e-15, -1e-15])
+@pytest.mark.parametrize("loop", ["pushed-mass", "S6"])
+def test_initial_velocity_within_the_guard_offset_sticks(v0, loop):
+    # |v0| ≤ vtol = 1e-15 (loop._surface_offset at |z0|∞ ≤ 1): the guards cannot tell the start
+    # from one on v = 0, so it takes the mode an arrival gives it (_kernels.classify_friction):
+    # stuck from t = 0 (F_eq = 0 inside the stick interval), no event
+    tr = _tiny_start(v0, 1.0, loop)
+    assert tr.status == "completed" and tr.modes[0] // 10 == 0 and tr.final_mode // 10 == 0
+    assert len(tr.events) == 0
+
+
+@pytest.mark.xfail(strict=True, reason="verify/simulation/_event_loop.py run_chunk: when the arrival at v = 0 is due sooner "
+                                        "than the smallest step hmin = 32·eps·max(1, |t|) ≈ 7e-15 s after the "
+                                        "start (vtol < |v0| ≲ 3e-15, or |v0|·J/F ≲ 7e-15), the run stops at once with "
+                                        "status step_size_underflow (0 steps) instead of sticking (found by "
+                                        "test_a_sliding_body_comes_to_rest_below_coulomb and the Lyapunov test)")
+@pytest.mark.parametrize("v0, J", [(-3e-15, 1.0), (-1e-11, 1e-3)])
+@pytest.mark.parametrize("loop", ["pushed-mass", "S6"])
+def test_tiny_initial_velocity_sticks(v0, J, loop):
+    tr = _tiny_start(v0, J, loop)
     assert tr.status == "completed" and tr.final_mode // 10 == 0
 
 
