@@ -108,3 +108,47 @@ def test_unit_zeno_hold_is_the_exit_guards_rule(surface):
             assert list(modes) == list(trial)
         held.append(bool(ok))
     assert held == [True] * 6 + [False] * (len(held) - 6), held
+
+
+def _coupled() -> ClosedLoop:
+    """The loop of :func:`_loop` with the friction entering ẇ too (b = (0, 1, 1), g·b = 1):
+    ẋ = v, v̇ = −2x − 0.1v − F + F̂, ẇ = v − w − F − F̂.  At v = w = 0 with both held the
+    constraints v̇ = ẇ = 0 give F = −x and F̂ = x (by hand): the compensation's held value moves
+    with the contact's mode."""
+    return ClosedLoop(A=np.array([[0.0, 1.0, 0.0], [-2.0, -0.1, 0.0], [0.0, 1.0, -1.0]]),
+                      b=[0.0, 1.0, 1.0], c=[0.0, 1.0, 0.0],
+                      friction=CoulombStatic(0.3, 0.5).kernel_params(),
+                      d=[0.0, 1.0, -1.0], g=[0.0, 0.0, 1.0], h=[0.0, 0.0, 0.0],
+                      compensation=Coulomb(0.3).kernel_params(), comp_scale=1.0)
+
+
+# x = 0.2: F = −0.2 inside ±0.5 and F̂ = 0.2 inside ±0.3, both may be held; x = 0.4: F = −0.4
+# may be held but F̂ = 0.4 may not (0.1 past its bound, far beyond tolR ~ 1e−10)
+@pytest.mark.parametrize("x, resolved", [(0.2, True), (0.4, False)])
+@pytest.mark.parametrize("encoding", ["scalar", "units"])
+def test_zeno_hold_keeps_the_values_held_with_it_inside_their_bands(encoding, x, resolved):
+    """The contact accumulating at v = 0 (arriving from slip⁺) while the compensation slides on
+    w = 0: the hold is taken only when the compensation's value, which the stick changes, may
+    stay held too; else its exit guard would release it at the resolved state."""
+    lp = _coupled()
+    y = np.array([x, 1e-16, 0.0])
+    if encoding == "scalar":
+        P = lp.packed(rtol=RTOL, atol=ATOL, z_scale=Z_SCALE)
+        F, Fh = K.forces(y, K.STICK, K.COMP_ZERO, P)
+        ok, fm, cm = K.zeno_hold(K.G_V, y, K.SLIP_POS, K.COMP_ZERO, P)
+        g = np.empty(K.NG)
+        K.guards(y, K.STICK, K.COMP_ZERO, P, g)
+    else:
+        form = ClosedLoop.from_closed_loop(lp)
+        P = form.packed_multi(rtol=RTOL, atol=ATOL, z_scale=Z_SCALE)
+        U = KU.n_units(P)
+        F, Fh = form.unit_forces(y, np.array([0, 0]))
+        W = np.zeros((U + 4, max(U, form.nz, 1)))
+        modes = np.array([KU.POS, KU.HELD], dtype=np.int64)
+        ok = KU.zeno_hold_p(0, y, modes, P, W, np.empty(U, dtype=np.int64))
+        g = np.empty(2 * U)
+        KU.guards_p(y, np.array([KU.HELD, KU.HELD], dtype=np.int64), P, g, W,
+                    np.empty(U, dtype=np.int64))
+    assert F == pytest.approx(-x, abs=1e-12) and Fh == pytest.approx(x, abs=1e-12)   # by hand
+    assert bool(ok) is resolved
+    assert bool(np.max(g) <= 0.0) is resolved

@@ -1740,7 +1740,8 @@ def zeno_hold(gid, y, fm, cm, P):
     (guards G_V, G_FHI, G_FLO) stick (REST_REPULSIVE inside a repulsive interval), on w = 0
     with g·d ≠ 0 slide (F̂_eq against the hull of the compensation law's limits) — and on w = 0
     with g·d = 0 rest with the value clip(h·z) [6.11] while |w| ≤ wtol (the band of its exit
-    guards).  An accumulation of stick-slip becomes a stick only where the force lies in the
+    guards); a value held with it (the compensation sliding while the contact sticks, or the
+    contact stuck while the compensation slides) must pass the hold rule too.  An accumulation of stick-slip becomes a stick only where the force lies in the
     friction cone to what the integration resolves in it; further out the inclusion says the
     contact slips, and its exit guard would release it at the point it was held at.  y is
     projected only when resolved."""
@@ -1750,9 +1751,12 @@ def zeno_hold(gid, y, fm, cm, P):
     ytry = y[:nz].copy()
     if gid == G_V or gid == G_FHI or gid == G_FLO:
         _project(ytry, P, VB, VC, P[rs, SC_CB])
-        F, _ = forces(ytry, STICK, cm, P)
+        F, Fh = forces(ytry, STICK, cm, P)
         if not (F == F and may_hold(F, P[rs, SC_LO], P[rs, SC_HI], P[rs, SC_TOLR], P[rs, SC_CB])):
             return False, fm, cm
+        if cm == COMP_ZERO and gd != 0.0 and not may_hold(
+                Fh / P[rs, SC_S], P[rs, SC_CHLO], P[rs, SC_CHHI], P[rs, SC_TOLRH], -gd):
+            return False, fm, cm   # the compensation held with it would be released at once
         fm_new = STICK
         if P[rs, SC_REPULSIVE] != 0.0 and P[rs, SC_LO] + P[rs, SC_TOLF] < F \
                 < P[rs, SC_HI] - P[rs, SC_TOLF]:
@@ -1760,10 +1764,13 @@ def zeno_hold(gid, y, fm, cm, P):
         cm_new = cm
     elif gd != 0.0:
         _project(ytry, P, VD, VG, gd)
-        _, Fh = forces(ytry, fm, COMP_ZERO, P)
+        F, Fh = forces(ytry, fm, COMP_ZERO, P)
         fh = Fh / P[rs, SC_S]
         if not (fh == fh and may_hold(fh, P[rs, SC_CHLO], P[rs, SC_CHHI], P[rs, SC_TOLRH], -gd)):
             return False, fm, cm
+        if (fm == STICK or fm == REST_REPULSIVE) and not may_hold(
+                F, P[rs, SC_LO], P[rs, SC_HI], P[rs, SC_TOLR], P[rs, SC_CB]):
+            return False, fm, cm   # the contact stuck with it would slip at once
         fm_new = fm
         cm_new = COMP_ZERO
     elif abs(_vd(P, VG, y)) <= P[rs, SC_WTOL]:

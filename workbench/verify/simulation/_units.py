@@ -981,7 +981,8 @@ def zeno_hold_p(u, y, modes, P, W, held):
     """The Zeno resolution of unit u after an accumulation of its events (module docstring):
     hold it — a FIL unit when its equivalent force on the projected state may be held
     (:func:`~._kernels.may_hold`: the band tolR of its exit guards, so the hold is not released
-    at once; y is then projected), a CLIP unit when |r·z| ≤ wtolᵤ (the band of its guards).  Returns True and the
+    at once), and so may the values of the FIL units held with it (the joint solve changes
+    them); y is then projected — a CLIP unit when |r·z| ≤ wtolᵤ (the band of its guards).  Returns True and the
     new modes in ``modes`` when resolved; else leaves y and modes as they are."""
     A, R, Bc, Hr, RA, RB, LW, UP, GS = unpack(P)
     nz = A.shape[0]
@@ -994,8 +995,12 @@ def zeno_hold_p(u, y, modes, P, W, held):
         project(ytry, held, R, Bc, RB)
         _no_limits(W, U)
         ok = _values_w(ytry, trial, A, R, Bc, Hr, RA, RB, LW, UP, W)
-        ok = ok and W[0, u] == W[0, u] and K.may_hold(
-            W[0, u], UP[u, UP_LO], UP[u, UP_HI], UP[u, UP_TOLR], RB[u, u])
+        ok = ok and W[0, u] == W[0, u]
+        # every held FIL unit (u and those held with it, whose values the joint solve changes)
+        # passes the hold rule, so no exit guard releases one at the resolved state
+        for v in range(U):
+            if ok and held[v] == HELD:
+                ok = K.may_hold(W[0, v], UP[v, UP_LO], UP[v, UP_HI], UP[v, UP_TOLR], RB[v, v])
         if not ok:
             return False
         for i in range(nz):
