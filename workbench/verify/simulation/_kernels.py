@@ -37,23 +37,26 @@ once and called by both handlers (:func:`handle_event` here, ``_units.handle`` f
   test of the equilibrium-set bound);
 * the rest rule on a surface whose value does not enter its own rate (g·d = 0, S3, S5):
   :func:`rests_on_surface`, with the band wtol and the scale max(1, ‖A‖∞) (:func:`rest_scale`);
-* the Zeno resolution: a hold when the value lies within tolZ of its interval (:func:`rest_side`).
+* the Zeno resolution: the hold rule :func:`may_hold` on the state projected onto the surface
+  (a value held by it passes its exit guards, so the resolution is not undone at once);
+* the modes of a start (:func:`initial_modes_p` here, ``_units.classify``): a start within the
+  guard offset vtol of a surface is on it and takes the mode an arrival would give it, by the
+  rules above, so no event happens at t = 0.
 
 Tolerances of the event logic (all in the scalar table; defined once for both encodings in
 ``loop._hold_tolerances``, ``loop._surface_offset``, ``loop._surface_band``): ``tolR`` =
 max(1e−12·max|bound|, ‖c·A‖₁/(c·b)·(atol + rtol·|z0|∞)) the band of the hold rule, for holding
 and for leaving alike (:func:`hold_margins` says why this size); ``tolF`` = max(100·rtol, 1e−12)·max|bound| for the
-decisions at a repulsive stick interval (S6's extremal equilibria [7.12]); ``tolZ`` =
-1e−6·max|bound| for the Zeno resolution (``SC_TOLR``/``SC_TOLF``/``SC_TOLZ`` for the stick
-interval, ``SC_TOLRH``/``SC_TOLZH`` for the compensation law's own hull); ``vtol`` (≈ 1e−3·atol) the offset
+decisions at a repulsive stick interval (S6's extremal equilibria [7.12]) (``SC_TOLR``/``SC_TOLF``
+for the stick interval, ``SC_TOLRH`` for the compensation law's own hull); ``vtol`` (≈ 1e−3·atol) the offset
 of the v and w guards (a state leaves a surface only by more than vtol, so round-off cannot
 re-trigger the surface just left); ``wtol`` = max(1, ‖g‖₁)·(atol + rtol·|z0|∞), what one accepted
 step may err in w, the band of the rest on w = 0 when g·d = 0.
 Zeno guard (in the event loop, :func:`zeno_hold`): one ring per unit, as for p contacts — the
 friction contact (guards G_V, G_FHI, G_FLO) and the compensation (G_W, G_HHI, G_HLO),
 ``ZENO_RINGS`` rings; ZENO_RING handled events of a unit within ``zeno_dt`` are an
-accumulation; it is resolved once per unit by sticking (F_eq within tolZ of the interval) or by
-sliding/resting on w = 0, else the run stops with status "zeno".
+accumulation; it is resolved once per unit by sticking (F_eq may be held: :func:`may_hold`, the
+band tolR) or by sliding/resting on w = 0, else the run stops with status "zeno".
 
 The closed loop (ARCHITECTURE.md, SPEC §3) is
 
@@ -172,11 +175,9 @@ SC_MERGED = 17
 SC_HASCOMP = 18
 SC_REPULSIVE = 19  # 1 when the stick interval is repulsive (one-sided fields point away)
 SC_METHOD = 20
-SC_TOLZ = 21    # force tolerance of the Zeno resolution
-SC_TOLRH = 22   # tolR of the compensation law's own interval (F̂ units; sliding on w = 0, g·d ≠ 0)
-SC_TOLZH = 23   # tolZ of the compensation law's own interval
-SC_TOLR = 24    # tolR of the stick interval: the hold rule and the exit guards (:func:`hold_margins`)
-NSC = 25
+SC_TOLRH = 21   # tolR of the compensation law's own interval (F̂ units; sliding on w = 0, g·d ≠ 0)
+SC_TOLR = 22    # tolR of the stick interval: the hold rule, the exit guards (:func:`hold_margins`)
+NSC = 23        # and the Zeno resolution
 
 METHOD_EXACT, METHOD_SWITCH, METHOD_ARCTAN = 0, 1, 2
 
@@ -1004,22 +1005,37 @@ def _guard1(j, pc, th, fm, cm, P, gbuf):
 # =============================================================================================
 @njit(**_JIT)
 def classify_friction(z, cm, P):
-    """Friction mode of a state: by the sign of v off the surface; on it by F_eq against the
-    stick interval (REST_REPULSIVE inside a repulsive interval)."""
+    """Friction mode of a state, by the rule of an arrival on v = 0 (:func:`handle_event`), so
+    that a start takes the mode the event loop would hold it in and no event happens at t = 0:
+    by the sign of v off the surface (|v| > vtol, the guard offset: the guards fire only past
+    it); on it (|v| ≤ vtol) stick when the equivalent force F_eq may be held (:func:`may_hold`,
+    the band tolR of the exit guards), else slip towards the violated bound.  A repulsive stick
+    interval (S6) decides on v = 0 exactly: REST_REPULSIVE inside it, the side of the violated
+    bound outside."""
     rs = P.shape[0] - 1
     v = _vd(P, VC, z)
-    if v > 0.0:
+    lo = P[rs, SC_LO]
+    hi = P[rs, SC_HI]
+    if P[rs, SC_REPULSIVE] != 0.0:
+        if v > 0.0:
+            return SLIP_POS
+        if v < 0.0:
+            return SLIP_NEG
+        F, _ = forces(z, STICK, cm, P)
+        if F > hi:
+            return SLIP_POS
+        if F < lo:
+            return SLIP_NEG
+        return REST_REPULSIVE
+    if v > P[rs, SC_VTOL]:
         return SLIP_POS
-    if v < 0.0:
+    if v < -P[rs, SC_VTOL]:
         return SLIP_NEG
     F, _ = forces(z, STICK, cm, P)
-    if F > P[rs, SC_HI]:
-        return SLIP_POS
-    if F < P[rs, SC_LO]:
-        return SLIP_NEG
-    if P[rs, SC_REPULSIVE] != 0.0:
-        return REST_REPULSIVE
-    return STICK
+    if may_hold(F, lo, hi, P[rs, SC_TOLR], P[rs, SC_CB]):
+        return STICK
+    up, _ = hold_margins(F, lo, hi, P[rs, SC_TOLR])
+    return SLIP_POS if up > 0.0 else SLIP_NEG
 
 
 @njit(**_JIT)
@@ -1034,24 +1050,37 @@ def _wdot_pair(z, fm, P, tmp):
 
 @njit(**_JIT)
 def classify_comp(z, fm, P):
-    """Compensation mode of a state; returns (cm, repulsive flag)."""
+    """Compensation mode of a state, by the rules of an arrival on w = 0 (:func:`handle_event`);
+    returns (cm, repulsive flag).  Off the surface (|w| > vtol) the side of w.  On it: with
+    g·d = 0 held (COMP_ZERO, F̂ = clip(h·z) [6.11]) when the state rests there
+    (:func:`rests_on_surface`), else the side ẇ points to; with g·d ≠ 0 sliding when the
+    equivalent value F̂_eq may be held (:func:`may_hold` against the hull of the law's limits,
+    m = −g·d), else the side both one-sided derivatives ẇ± point to; where they point away from
+    each other (a repulsive surface, flagged) the side w lies on (w = 0: the + side), as the
+    unit encoding's enumeration."""
     rs = P.shape[0] - 1
     nz = P.shape[0] - N_EXTRA
     if P[rs, SC_HASCOMP] == 0.0:
         return COMP_NONE, False
     w = _vd(P, VG, z)
-    if w > 0.0:
+    if w > P[rs, SC_VTOL]:
         return COMP_POS, False
-    if w < 0.0:
+    if w < -P[rs, SC_VTOL]:
         return COMP_NEG, False
     tmp = np.empty(nz)
     wp, wm = _wdot_pair(z, fm, P, tmp)
-    if P[rs, SC_GD] == 0.0:
+    gd = P[rs, SC_GD]
+    if gd == 0.0:
         wd = 0.5 * (wp + wm)
+        if rests_on_surface(wd, P[rs, SC_WTOL], rest_scale(P, nz)):
+            return COMP_ZERO, False
         if wd > 0.0:
             return COMP_POS, False
         if wd < 0.0:
             return COMP_NEG, False
+        return COMP_ZERO, False
+    _, Fh = forces(z, fm, COMP_ZERO, P)
+    if may_hold(Fh / P[rs, SC_S], P[rs, SC_CHLO], P[rs, SC_CHHI], P[rs, SC_TOLRH], -gd):
         return COMP_ZERO, False
     if wp > 0.0 and wm > 0.0:
         return COMP_POS, False
@@ -1059,14 +1088,17 @@ def classify_comp(z, fm, P):
         return COMP_NEG, False
     if wp <= 0.0 and wm >= 0.0:
         return COMP_ZERO, False
-    return COMP_ZERO, True   # repulsive on w = 0: stay (a valid Filippov solution), flagged
+    return (COMP_NEG if w < 0.0 else COMP_POS), True   # repulsive on w = 0: the side w lies on
 
 
 @njit(**_JIT)
 def initial_modes_p(z, P):
-    """(fm, cm, friction repulsive flag, comp repulsive flag) of an initial state (exact method)."""
+    """(fm, cm, friction repulsive flag, comp repulsive flag) of an initial state (exact method):
+    :func:`classify_friction` and :func:`classify_comp`, each with the other's mode, twice."""
+    rs = P.shape[0] - 1
     v = _vd(P, VC, z)
-    fm = SLIP_POS if v > 0.0 else (SLIP_NEG if v < 0.0 else STICK)
+    vtol = P[rs, SC_VTOL] if P[rs, SC_REPULSIVE] == 0.0 else 0.0
+    fm = SLIP_POS if v > vtol else (SLIP_NEG if v < -vtol else STICK)
     cm, crep = classify_comp(z, fm, P)
     fm = classify_friction(z, cm, P)
     cm, crep = classify_comp(z, fm, P)
@@ -1500,9 +1532,8 @@ def zeno_may_resolve(t, t_last, zeno_dt):
 @njit(**_JIT_INLINE)
 def rest_side(F, lo, hi, tol):
     """Where an equivalent (holding) force F lies against the rest interval [lo, hi] widened by
-    tol: +1 above (F > hi + tol), −1 below (F < lo − tol), 0 within.  The Zeno resolution of
-    both encodings (tol = tolZ) and the decisions at a repulsive stick interval (tol = tolF); the
-    hold rule is :func:`may_hold`."""
+    tol: +1 above (F > hi + tol), −1 below (F < lo − tol), 0 within.  The decisions at a
+    repulsive stick interval (tol = tolF); the hold rule is :func:`may_hold`."""
     if F > hi + tol:
         return 1
     if F < lo - tol:
@@ -1704,20 +1735,28 @@ def project_rest(y, fm, cm, P):
 def zeno_hold(gid, y, fm, cm, P):
     """The Zeno resolution of the one contact after an accumulation of events of guard ``gid``:
     ``(resolved, fm, cm)``.  The rule of the unit encoding's ``_units.zeno_hold_p``: hold the
-    surface of the accumulating guard when the held value, on the state projected onto it, lies
-    within tolZ of its interval — on v = 0 (guards G_V, G_FHI, G_FLO) stick (REST_REPULSIVE
-    inside a repulsive interval), on w = 0 with g·d ≠ 0 slide (F̂_eq against the hull of the
-    compensation law's limits) — and on w = 0 with g·d = 0 rest with the value clip(h·z)
-    [6.11] while |w| ≤ wtol.  y is projected only when resolved."""
+    surface of the accumulating guard when the held value, on the state projected onto it, may
+    be held by the one hold rule (:func:`may_hold`, the band tolR of the exit guards) — on v = 0
+    (guards G_V, G_FHI, G_FLO) stick (REST_REPULSIVE inside a repulsive interval), on w = 0
+    with g·d ≠ 0 slide (F̂_eq against the hull of the compensation law's limits) — and on w = 0
+    with g·d = 0 rest with the value clip(h·z) [6.11] while |w| ≤ wtol (the band of its exit
+    guards); a value held with it (the compensation sliding while the contact sticks, or the
+    contact stuck while the compensation slides) must pass the hold rule too.  An accumulation of stick-slip becomes a stick only where the force lies in the
+    friction cone to what the integration resolves in it; further out the inclusion says the
+    contact slips, and its exit guard would release it at the point it was held at.  y is
+    projected only when resolved."""
     rs = P.shape[0] - 1
     nz = P.shape[0] - N_EXTRA
     gd = P[rs, SC_GD]
     ytry = y[:nz].copy()
     if gid == G_V or gid == G_FHI or gid == G_FLO:
         _project(ytry, P, VB, VC, P[rs, SC_CB])
-        F, _ = forces(ytry, STICK, cm, P)
-        if not (F == F and rest_side(F, P[rs, SC_LO], P[rs, SC_HI], P[rs, SC_TOLZ]) == 0):
+        F, Fh = forces(ytry, STICK, cm, P)
+        if not (F == F and may_hold(F, P[rs, SC_LO], P[rs, SC_HI], P[rs, SC_TOLR], P[rs, SC_CB])):
             return False, fm, cm
+        if cm == COMP_ZERO and gd != 0.0 and not may_hold(
+                Fh / P[rs, SC_S], P[rs, SC_CHLO], P[rs, SC_CHHI], P[rs, SC_TOLRH], -gd):
+            return False, fm, cm   # the compensation held with it would be released at once
         fm_new = STICK
         if P[rs, SC_REPULSIVE] != 0.0 and P[rs, SC_LO] + P[rs, SC_TOLF] < F \
                 < P[rs, SC_HI] - P[rs, SC_TOLF]:
@@ -1725,10 +1764,13 @@ def zeno_hold(gid, y, fm, cm, P):
         cm_new = cm
     elif gd != 0.0:
         _project(ytry, P, VD, VG, gd)
-        _, Fh = forces(ytry, fm, COMP_ZERO, P)
+        F, Fh = forces(ytry, fm, COMP_ZERO, P)
         fh = Fh / P[rs, SC_S]
-        if not (fh == fh and rest_side(fh, P[rs, SC_CHLO], P[rs, SC_CHHI], P[rs, SC_TOLZH]) == 0):
+        if not (fh == fh and may_hold(fh, P[rs, SC_CHLO], P[rs, SC_CHHI], P[rs, SC_TOLRH], -gd)):
             return False, fm, cm
+        if (fm == STICK or fm == REST_REPULSIVE) and not may_hold(
+                F, P[rs, SC_LO], P[rs, SC_HI], P[rs, SC_TOLR], P[rs, SC_CB]):
+            return False, fm, cm   # the contact stuck with it would slip at once
         fm_new = fm
         cm_new = COMP_ZERO
     elif abs(_vd(P, VG, y)) <= P[rs, SC_WTOL]:

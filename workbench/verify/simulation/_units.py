@@ -58,8 +58,9 @@ Guards (mode valid while φ ≤ 0), two per unit, index 2u and 2u + 1:
     held CLIP: r·z − wtolᵤ, −r·z − wtolᵤ
 
 Per unit Zeno guard: ZENO_RING events of the same unit within ``zeno_dt`` are an accumulation;
-it is resolved once per unit by holding it (FIL: its equivalent force within tolZ of the
-interval; CLIP: |r·z| ≤ wtolᵤ), else the run stops with status "zeno".  Saltation matrices
+it is resolved once per unit by holding it (FIL: when its equivalent force may be held,
+``_kernels.may_hold`` with the band tolR of its exit guards; CLIP: |r·z| ≤ wtolᵤ, the band of
+its guards), else the run stops with status "zeno".  Saltation matrices
 S = I + (f⁺ − f⁻)∇φᵀ/(∇φᵀf⁻) of the triggering guard multiply Φ at every mode change, so the
 monodromy matrix (SPEC §5) includes every switching surface of every contact.
 
@@ -76,8 +77,9 @@ between compiled functions cost per array argument), the per-event logic works o
 
 Reused from :mod:`workbench.verify.simulation._kernels` by import (one home per formula): the friction
 branches ``branch_g``/``branch_slope``, the dense output ``dense_eval``, the saltation update and
-the rules of the event loop both encodings share — the root finder ``illinois``, the arrival rule
-on a rest interval (``rest_side``) and the rest rule on a surface (``rests_on_surface``); the
+the rules of the event loop both encodings share — the root finder ``illinois``, the hold rule
+(``may_hold``, on arrival, at a start and in the Zeno hold) with its exit margins
+(``hold_margins``) and the rest rule on a surface (``rests_on_surface``); the
 stepping, the step-size and NaN rule and the Zeno ring are the event loop's.  Written by hand here
 (no library does it): the event logic of the units — the unit field, the joint stick solve, the
 enumeration of the next modes and the Zeno hold.
@@ -96,8 +98,8 @@ FIL, CLIP, OFF = 0, 1, 2
 # unit modes (same codes as the 1-contact kernel: STICK = 0, SLIP_POS = 1, SLIP_NEG = 2)
 HELD, POS, NEG = 0, 1, 2
 # columns of the unit table UP
-UP_TYPE, UP_SCALE, UP_LO, UP_HI, UP_CLO, UP_CHI, UP_TOLR, UP_TOLZ, UP_KAPPA, UP_KIND, UP_WTOL = range(11)
-NUP = 11
+UP_TYPE, UP_SCALE, UP_LO, UP_HI, UP_CLO, UP_CHI, UP_TOLR, UP_KAPPA, UP_KIND, UP_WTOL = range(10)
+NUP = 10
 # UP_KIND: 0 friction contact, 1 compensation input
 # global scalars GS
 GS_VTOL, GS_ETA, GS_METHOD, GS_P, GS_WREST = range(5)
@@ -592,11 +594,10 @@ def _fil_held(modes, UP, out):
 
 
 @njit(**_JIT)
-def _consistent(z, trial, A, R, Bc, Hr, RA, RB, LW, UP, kset, k, W, band):
-    """Is the assignment ``trial`` consistent for the units kset[:k] on their surfaces?  ``band``
-    1.0: the hold rule :func:`~._kernels.may_hold` with the round-off band tolR of the exit
-    guards; 0.0: the exact inequality (the classification of a start, as the 1-contact
-    ``classify_friction``)."""
+def _consistent(z, trial, A, R, Bc, Hr, RA, RB, LW, UP, kset, k, W):
+    """Is the assignment ``trial`` consistent for the units kset[:k] on their surfaces?  A held
+    unit by the one hold rule :func:`~._kernels.may_hold` (the band tolR of the exit guards), a
+    free unit by the sign of ṙ·z at its one-sided limit."""
     U = R.shape[0]
     nz = A.shape[0]
     _no_limits(W, U)
@@ -609,8 +610,7 @@ def _consistent(z, trial, A, R, Bc, Hr, RA, RB, LW, UP, kset, k, W, band):
         u = kset[a]
         m = trial[u]
         if m == HELD:
-            if not K.may_hold(phi[u], UP[u, UP_LO], UP[u, UP_HI], band * UP[u, UP_TOLR],
-                              RB[u, u]):
+            if not K.may_hold(phi[u], UP[u, UP_LO], UP[u, UP_HI], UP[u, UP_TOLR], RB[u, u]):
                 return False
         else:
             acc = 0.0
@@ -626,11 +626,12 @@ def _consistent(z, trial, A, R, Bc, Hr, RA, RB, LW, UP, kset, k, W, band):
 
 
 @njit(**_JIT)
-def decide(z, modes, kset, k, forbid, A, R, Bc, Hr, RA, RB, LW, UP, out, W, band):
+def decide(z, modes, kset, k, forbid, A, R, Bc, Hr, RA, RB, LW, UP, out, W):
     """Next modes (into ``out``) of the units kset[:k] on their surfaces: the first consistent of
     the 3ᵏ combinations, more held units first (module docstring); ``forbid`` (or −1) may not be
-    held; ``band`` as in :func:`_consistent`.  Returns True if a consistent combination was
-    found, else applies the fallback."""
+    held.  Returns True if a consistent combination was found, else applies the fallback.  The
+    arrivals (:func:`handle`) and the classification of a start (:func:`classify`) decide by it
+    alike."""
     U = R.shape[0]
     for u in range(U):
         out[u] = modes[u]
@@ -654,7 +655,7 @@ def decide(z, modes, kset, k, forbid, A, R, Bc, Hr, RA, RB, LW, UP, out, W, band
                         bad = True
             if bad or cnt != nheld:
                 continue
-            if _consistent(z, out, A, R, Bc, Hr, RA, RB, LW, UP, kset, k, W, band):
+            if _consistent(z, out, A, R, Bc, Hr, RA, RB, LW, UP, kset, k, W):
                 return True
     # fallback: all of K held; each unit outside its interval slips towards the violated bound
     for a in range(k):
@@ -664,7 +665,7 @@ def decide(z, modes, kset, k, forbid, A, R, Bc, Hr, RA, RB, LW, UP, out, W, band
     phi = W[0]
     for a in range(k):
         u = kset[a]
-        up, down = K.hold_margins(phi[u], UP[u, UP_LO], UP[u, UP_HI], band * UP[u, UP_TOLR])
+        up, down = K.hold_margins(phi[u], UP[u, UP_LO], UP[u, UP_HI], UP[u, UP_TOLR])
         if up > 0.0:
             out[u] = POS
         elif down > 0.0:
@@ -696,50 +697,76 @@ def code_of(modes, UP, p):
 
 @njit(**_JIT)
 def classify(z, A, R, Bc, Hr, RA, RB, LW, UP, GS, out, W):
-    """Modes of an initial state: free units by the sign of r·z; units exactly on a surface by the
-    enumeration with the exact inequality (no arrival band; CLIP units by the sign of ṙ·z, held
-    if it is 0)."""
+    """Modes of an initial state (into ``out``), by the rules of an arrival (:func:`handle`): a
+    start takes the mode the event loop would hold it in, so no event happens at t = 0.
+
+    * A unit off its surface by more than the guard offset vtol (|r·z| > vtol) is free on its
+      side.
+    * The FIL units on their surfaces (|r·z| ≤ vtol: the free guards fire only past vtol, so the
+      event loop cannot tell such a state from one on the surface; a start projected onto a
+      surface lies there to round-off) are decided together by :func:`decide`, the enumeration of
+      an arrival: held when :func:`~._kernels.may_hold` allows it (the band tolR of the exit
+      guards), else free, the side r·z lies on first where both sides are consistent (the
+      arrival side).
+    * A CLIP unit on its surface is held when the state rests there
+      (:func:`~._kernels.rests_on_surface`, the arrival rule of a compensation whose value does
+      not enter ṙ·z), else free on the side ṙ·z points to.
+
+    Two rounds, as the 1-contact ``_kernels.initial_modes_p`` (which decides a start by the same
+    rules): the held forces depend on the compensation's side and the compensation's rate on the
+    contacts' modes."""
     U = R.shape[0]
     nz = A.shape[0]
+    vtol = GS[GS_VTOL]
     kset = np.empty(U, dtype=np.int64)
     k = 0
     cur = np.empty(U, dtype=np.int64)
+    side = np.empty(U, dtype=np.int64)   # the side r·z lies on (HELD: exactly on the surface)
+    on = np.zeros(U, dtype=np.bool_)     # within vtol of the surface
     for u in range(U):
         acc = 0.0
         for i in range(nz):
             acc += R[u, i] * z[i]
         t = UP[u, UP_TYPE]
         if t == OFF:
-            cur[u] = POS
+            side[u] = POS
         elif acc > 0.0:
-            cur[u] = POS
+            side[u] = POS
         elif acc < 0.0:
-            cur[u] = NEG
+            side[u] = NEG
         else:
+            side[u] = HELD
+        cur[u] = side[u]
+        if t != OFF and abs(acc) <= vtol:
+            on[u] = True
             cur[u] = HELD
             if t == FIL:
                 kset[k] = u
                 k += 1
-    on = cur.copy()   # HELD marks the units exactly on their surfaces
     tmp = np.empty(nz)
-    # two rounds, as the 1-contact ``initial_modes_p``: the held forces depend on the
-    # compensation's side and the compensation's rate on the contacts' modes
+    trial = np.empty(U, dtype=np.int64)
     for _ in range(2):
         if k > 0:
-            decide(z, cur, kset, k, -1, A, R, Bc, Hr, RA, RB, LW, UP, out, W, 0.0)
+            # the units of K enter the enumeration with the side they lie on (the arrival side)
+            for u in range(U):
+                trial[u] = cur[u]
+            for a in range(k):
+                trial[kset[a]] = side[kset[a]]
+            decide(z, trial, kset, k, -1, A, R, Bc, Hr, RA, RB, LW, UP, out, W)
             for u in range(U):
                 cur[u] = out[u]
         for u in range(U):
-            if UP[u, UP_TYPE] == CLIP and on[u] == HELD:
+            if UP[u, UP_TYPE] == CLIP and on[u]:
                 cur[u] = HELD
                 rhs(z, cur, False, A, R, Bc, Hr, RA, RB, LW, UP, GS, tmp, W)
                 acc = 0.0
                 for i in range(nz):
                     acc += R[u, i] * tmp[i]
-                if acc > 0.0:
-                    cur[u] = POS
-                elif acc < 0.0:
-                    cur[u] = NEG
+                if not K.rests_on_surface(acc, UP[u, UP_WTOL], GS[GS_WREST]):
+                    if acc > 0.0:
+                        cur[u] = POS
+                    elif acc < 0.0:
+                        cur[u] = NEG
     for u in range(U):
         out[u] = cur[u]
 
@@ -848,7 +875,7 @@ def handle(gid, t, y, modes, sens, A, R, Bc, Hr, RA, RB, LW, UP, GS, E_t, E_kind
                 kset[k] = v
                 k += 1
         out = np.empty(U, dtype=np.int64)
-        decide(y, modes, kset, k, forbid, A, R, Bc, Hr, RA, RB, LW, UP, out, W, 1.0)
+        decide(y, modes, kset, k, forbid, A, R, Bc, Hr, RA, RB, LW, UP, out, W)
         for v in range(U):
             new[v] = out[v]
     # a CLIP unit that changed makes the held forces jump: re-decide the held FIL units
@@ -861,7 +888,7 @@ def handle(gid, t, y, modes, sens, A, R, Bc, Hr, RA, RB, LW, UP, GS, E_t, E_kind
                 k += 1
         if k > 0:
             out = np.empty(U, dtype=np.int64)
-            decide(y, new, kset, k, -1, A, R, Bc, Hr, RA, RB, LW, UP, out, W, 1.0)
+            decide(y, new, kset, k, -1, A, R, Bc, Hr, RA, RB, LW, UP, out, W)
             for v in range(U):
                 new[v] = out[v]
     changed = False
@@ -952,8 +979,10 @@ def held_views(P):
 @njit(**_JIT)
 def zeno_hold_p(u, y, modes, P, W, held):
     """The Zeno resolution of unit u after an accumulation of its events (module docstring):
-    hold it — a FIL unit when its equivalent force on the projected state lies within tolZ of
-    its interval (y is then projected), a CLIP unit when |r·z| ≤ wtolᵤ.  Returns True and the
+    hold it — a FIL unit when its equivalent force on the projected state may be held
+    (:func:`~._kernels.may_hold`: the band tolR of its exit guards, so the hold is not released
+    at once), and so may the values of the FIL units held with it (the joint solve changes
+    them); y is then projected — a CLIP unit when |r·z| ≤ wtolᵤ (the band of its guards).  Returns True and the
     new modes in ``modes`` when resolved; else leaves y and modes as they are."""
     A, R, Bc, Hr, RA, RB, LW, UP, GS = unpack(P)
     nz = A.shape[0]
@@ -966,8 +995,12 @@ def zeno_hold_p(u, y, modes, P, W, held):
         project(ytry, held, R, Bc, RB)
         _no_limits(W, U)
         ok = _values_w(ytry, trial, A, R, Bc, Hr, RA, RB, LW, UP, W)
-        ok = ok and W[0, u] == W[0, u] and K.rest_side(
-            W[0, u], UP[u, UP_LO], UP[u, UP_HI], UP[u, UP_TOLZ]) == 0
+        ok = ok and W[0, u] == W[0, u]
+        # every held FIL unit (u and those held with it, whose values the joint solve changes)
+        # passes the hold rule, so no exit guard releases one at the resolved state
+        for v in range(U):
+            if ok and held[v] == HELD:
+                ok = K.may_hold(W[0, v], UP[v, UP_LO], UP[v, UP_HI], UP[v, UP_TOLR], RB[v, v])
         if not ok:
             return False
         for i in range(nz):
