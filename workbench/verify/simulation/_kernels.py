@@ -271,8 +271,28 @@ def _cache_notice(reason: str, consequence: str = _IN_MEMORY) -> None:
     notice(f"{reason}: {consequence}", key="numba-cache")
 
 
+def _sources_digest() -> str:
+    """The digest of every kernel source (:func:`~workbench.verify.simulation.aot.source_digest`,
+    the key of the compiled module), computed once."""
+    global _SOURCES_DIGEST
+    if _SOURCES_DIGEST is None:
+        from workbench.verify.simulation.aot import source_digest
+
+        _SOURCES_DIGEST = source_digest()
+    return _SOURCES_DIGEST
+
+
+_SOURCES_DIGEST: str | None = None
+
+
 def _guard_cache(disp) -> None:
-    """Make numba's on-disk cache of ``disp`` (``cache=True``) best effort.
+    """Make numba's on-disk cache of ``disp`` (``cache=True``) fresh and best effort.
+
+    Fresh: numba keys a cached kernel by its own file's time stamp and size only, so a kernel
+    that calls into another file (``run_chunk`` inlines ``_kernels``' and ``_units``' rules)
+    would load its old machine code after that other file changed.  The key here also holds
+    the digest of every kernel source (:func:`_sources_digest`), so a change of any of them
+    compiles every kernel again.
 
     A cache index or data file that does not load (truncated, empty, garbage: numba raises
     ``UnpicklingError``, ``EOFError``, ...) is a miss: the kernel is compiled again and the
@@ -280,6 +300,9 @@ def _guard_cache(disp) -> None:
     fails (read-only or full folder, ``ulimit -f``: ``OSError``) keeps the compiled kernel in
     memory. Either way one warning line (:func:`_cache_notice`), never a failed command."""
     cache = getattr(disp, "_cache", None)
+    cfile = getattr(cache, "_cache_file", None)
+    if cfile is not None and hasattr(cfile, "_source_stamp"):
+        cfile._source_stamp = (cfile._source_stamp, _sources_digest())
     load, save = getattr(cache, "load_overload", None), getattr(cache, "save_overload", None)
     if load is None or save is None:
         return
