@@ -26,6 +26,7 @@ _EXPORTS = {
     'point_to_polyline_distance': 'workbench.verify.orbits.shooting',
     'same_orbit': 'workbench.verify.orbits.shooting',
     'on_family': 'workbench.verify.orbits.shooting',
+    'family_amplitude': 'workbench.verify.orbits.shooting',
     'is_odd_flow': 'workbench.verify.orbits.shooting',
     'pick_phase_point': 'workbench.verify.orbits.shooting',
     'SearchOutcome': 'workbench.verify.orbits.search',

@@ -70,6 +70,7 @@ __all__ = [
     "same_orbit",
     "on_family",
     "family_directions",
+    "family_amplitude",
     "is_odd_flow",
     "pick_phase_point",
 ]
@@ -578,7 +579,7 @@ class PeriodicOrbit:
         amplitude is then the smallest max |z₀| over the translates z + D·α of the orbit along
         its family directions D (:func:`family_directions`): half the peak-to-peak of z₀,
         (max z₀ − min z₀)/2, the same for every member.  A direction moves z₀ when its z₀
-        component, relative to z₀'s size, exceeds :data:`FAMILY_TOL` of the direction's largest
+        component, relative to z₀'s size, exceeds ``FAMILY_TOL`` of the direction's largest
         relative component.  An isolated orbit, or a family along which z₀ does
         not move, keeps max |z₀|.  ``max_abs``, ``min_state`` and ``max_state`` are always the
         member's own.
