@@ -443,8 +443,8 @@ def analyse_loop(scenario: str | Scenario, overrides: Mapping[str, float] | None
         Closed-loop initial states (rows); default every initial condition of the scenario.
     method
         ``exact`` | ``switch`` | ``arctan`` (:func:`workbench.verify.simulation.simulator.simulate`),
-        ``sampled`` or ``lugre`` (their simulators, from the resolved scenario); p contacts:
-        ``exact``, ``switch``, ``sampled`` or ``lugre`` (:data:`MULTI_METHODS`).
+        ``sampled`` or ``lugre`` (their simulators, from the resolved scenario); p contacts: every
+        method of :data:`MULTI_METHODS` (the regularisations per contact).
     """
     from workbench.verify.simulation.assemble import initial_state
 
@@ -524,7 +524,7 @@ def _verdict_at_rest_horizon(simulate: Any, verdict: Any, loop: Any, T: float) -
 #: methods of the p-contact simulations (``exact``/``switch``:
 #: :func:`~workbench.verify.simulation.multi.simulate_multi`; ``sampled``: the sampled-data loop;
 #: ``lugre``: the LuGre plant, one bristle state per contact)
-MULTI_METHODS = ("exact", "switch", "sampled", "lugre")
+MULTI_METHODS = ("exact", "switch", "arctan", "sampled", "lugre")
 
 
 def simulate_loop(res: ResolvedScenario | None, loop: Any, z0: Any, T: float, *, method: str = "exact",

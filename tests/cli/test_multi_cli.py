@@ -79,18 +79,19 @@ def test_simulate_two_contact_stage_per_contact_fields_and_plot(tmp_path: pathli
     assert plot.stat().st_size > 0
 
 
-def test_simulate_two_contact_stage_sampled_and_refused_methods() -> None:
+def test_simulate_two_contact_stage_sampled_arctan_and_lugre() -> None:
     proc = run("simulate", "two-contact-stage-scenario", "--method", "sampled", "--t-end", "0.5", "--json")
     assert proc.returncode == 0, proc.stderr
     data = json.loads(proc.stdout)
     assert data["method"] == "sampled" and data["regularisation"]["sample_rate_hz"] == 5000.0
     assert "2 contacts" in data["regularisation"]["friction"]
     assert len(data["steady_state_error"]) == 2
-    # methods of one contact: one line naming the field, the value and what works, exit 2
-    proc = run("simulate", "two-contact-stage-scenario", "--method", "arctan")
-    assert proc.returncode == 2
-    assert proc.stderr.strip().count("\n") == 0 and "--method: arctan" in proc.stderr
-    assert "exact, switch, sampled, lugre" in proc.stderr
+    # the arctan law per contact (a smooth ODE: no events)
+    proc = run("simulate", "two-contact-stage-scenario", "--method", "arctan", "--t-end", "0.5", "--json")
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads(proc.stdout)
+    assert data["method"] == "arctan" and "per contact" in data["regularisation"]["name"]
+    assert len(data["steady_state_error"]) == 2
     # the LuGre plant: one bristle state per contact
     proc = run("simulate", "two-contact-stage-scenario", "--method", "lugre", "--t-end", "0.2", "--json")
     assert proc.returncode == 0, proc.stderr

@@ -69,6 +69,11 @@ stuck with rᵤ·ż = −κᵤ·rᵤ·z, solved together; a stuck unit whose for
 clamped at the violated bound and the rest re-solved (active set, at most U passes); CLIP units
 use clip(h·z) at exactly r·z = 0.  It is a numerical device for cross-checks, not the model.
 
+``METHOD_ARCTAN``: the arctan law [2.11] per contact, φᵤ = g(x)·(2/π)·arctan(ε·x) at x = rᵤ·z
+(g the branch magnitude of the side x is on); the compensation units keep the discontinuous law
+(its sign at w, clip(h·z) at w = 0), as the one-contact arctan method does.  A smooth ODE: no
+events, a numerical device for cross-checks, not the model.
+
 Data layout: the unit tables travel in one packed float64 array ``P`` (:func:`pack`, as the
 1-contact encoding's ``P``): the hot path — the field (:func:`rhs_p`, six times per step) and the
 guards (:func:`guards_p`, four times per step plus the root finding) — indexes it directly (calls
@@ -102,9 +107,9 @@ UP_TYPE, UP_SCALE, UP_LO, UP_HI, UP_CLO, UP_CHI, UP_TOLR, UP_KAPPA, UP_KIND, UP_
 NUP = 10
 # UP_KIND: 0 friction contact, 1 compensation input
 # global scalars GS
-GS_VTOL, GS_ETA, GS_METHOD, GS_P, GS_WREST = range(5)
-NGS = 5
-METHOD_EXACT, METHOD_SWITCH = 0, 1
+GS_VTOL, GS_ETA, GS_METHOD, GS_P, GS_WREST, GS_EPS = range(6)
+NGS = 6
+METHOD_EXACT, METHOD_SWITCH, METHOD_ARCTAN = K.METHOD_EXACT, K.METHOD_SWITCH, K.METHOD_ARCTAN
 ZENO_RING = K.ZENO_RING
 
 _JIT = dict(cache=True, error_model="numpy")
@@ -373,6 +378,32 @@ def _switch_values(z, A, R, Bc, Hr, RA, RB, LW, UP, GS, phi, rz, M, rhsb, idx, c
 
 
 @njit(**_JIT)
+def _arctan_values(z, R, Hr, LW, UP, GS, phi, rz):
+    """φ of the arctan method (module docstring)."""
+    U = R.shape[0]
+    nz = R.shape[1]
+    eps = GS[GS_EPS]
+    _rows(R, z, rz)
+    for u in range(U):
+        t = UP[u, UP_TYPE]
+        x = rz[u]
+        if t == OFF:
+            phi[u] = 0.0
+        elif t == FIL:
+            G = _free_value(u, POS, x, LW, UP) if x >= 0.0 else -_free_value(u, NEG, x, LW, UP)
+            phi[u] = G * (2.0 / np.pi) * np.arctan(eps * x)
+        elif x > 0.0:
+            phi[u] = _free_value(u, POS, x, LW, UP)
+        elif x < 0.0:
+            phi[u] = _free_value(u, NEG, x, LW, UP)
+        else:
+            acc = 0.0
+            for i in range(nz):
+                acc += Hr[u, i] * z[i]
+            phi[u] = UP[u, UP_SCALE] * min(max(acc, UP[u, UP_CLO]), UP[u, UP_CHI])
+
+
+@njit(**_JIT)
 def rhs(y, modes, sens, A, R, Bc, Hr, RA, RB, LW, UP, GS, out, W):
     """out = f(y) in the mode assignment; with sens also Φ' = Df·Φ (row-major in y[nz:]).
     W: workspace (U + 4 + nz, max(U, nz))."""
@@ -382,6 +413,8 @@ def rhs(y, modes, sens, A, R, Bc, Hr, RA, RB, LW, UP, GS, out, W):
     if GS[GS_METHOD] == METHOD_SWITCH:
         _switch_values(y, A, R, Bc, Hr, RA, RB, LW, UP, GS, W[0], W[1], W[4:4 + U], W[2], idx,
                        W[3])
+    elif GS[GS_METHOD] == METHOD_ARCTAN:
+        _arctan_values(y, R, Hr, LW, UP, GS, W[0], W[1])
     else:
         _no_limits(W, U)
         _values_w(y, modes, A, R, Bc, Hr, RA, RB, LW, UP, W)

@@ -660,10 +660,11 @@ class ClosedLoop:
 
     def kernel_data_multi(self, *, method: int | None = None, rtol: float = 1e-10,
                           atol: float = 1e-12, eta: float = 1e-5, z_scale: float = 1.0,
-                          kappa: float | None = None):
+                          kappa: float | None = None, eps: float = 1e4):
         """(A, R, Bc, Hr, RA, RB, LW, UP, GS): the unit tables of ``_units`` (any p, not
         merged; for p = 1 the loop as one contact unit and q compensation units); ``method``
-        one of ``_units.METHOD_*`` (default exact)."""
+        one of ``_units.METHOD_*`` (default exact); ``eta`` the switch model's band, ``eps``
+        the arctan law's steepness [s/m or s/rad]."""
         self._not_merged("kernel_data_multi")
         if method is None:
             method = KM.METHOD_EXACT
@@ -713,6 +714,7 @@ class ClosedLoop:
         GS[KM.GS_METHOD] = method
         GS[KM.GS_P] = p
         GS[KM.GS_WREST] = K.rest_scale(np.ascontiguousarray(self.A), nz)
+        GS[KM.GS_EPS] = eps
         RA = R @ self.A
         RB = R @ Bc.T
         c = np.ascontiguousarray

@@ -40,7 +40,7 @@ __all__ = ["MultiClosedLoop", "ContactEvent", "MultiRun", "simulate_multi", "flo
 
 _CHUNK_STEPS = 20_000
 _CHUNK_EVENTS = 2_048
-METHODS = {"exact": KM.METHOD_EXACT, "switch": KM.METHOD_SWITCH}
+METHODS = {"exact": KM.METHOD_EXACT, "switch": KM.METHOD_SWITCH, "arctan": KM.METHOD_ARCTAN}
 
 
 @dataclass(frozen=True)
@@ -100,9 +100,10 @@ def simulate_multi(loop: ClosedLoop, z0, t_end: float, *, method: str = "exact",
                    max_events: int = 100_000, max_wall_s: float = 60.0,
                    sensitivity: bool = False, t0: float = 0.0, store_every: int = 1,
                    kappa: float | None = None, zeno_window: float | None = None,
-                   h_max: float | None = None) -> Trajectory:
+                   h_max: float | None = None, eps: float = 1e4) -> Trajectory:
     """Simulate the p-contact ``loop`` from ``z0`` (arguments as
-    :func:`workbench.verify.simulation.simulator.simulate`; ``method`` "exact" or "switch")."""
+    :func:`workbench.verify.simulation.simulator.simulate`; ``method`` "exact", "switch" or
+    "arctan": the arctan law [2.11] per contact, steepness ``eps``)."""
     if not isinstance(loop, ClosedLoop):
         raise TypeError("simulate_multi needs a ClosedLoop")
     if method not in METHODS:
@@ -115,7 +116,8 @@ def simulate_multi(loop: ClosedLoop, z0, t_end: float, *, method: str = "exact",
         raise ValueError(f"z0 must be finite with shape ({nz},), got {z0.shape}")
     t0, t_end = check_horizon(t0, t_end)
     for bad, message in ((not (rtol > 0 and atol > 0), "rtol and atol must be positive"),
-                         (method == "switch" and not eta > 0, "eta must be positive")):
+                         (method == "switch" and not eta > 0, "eta must be positive"),
+                         (method == "arctan" and not eps > 0, "eps must be positive")):
         if bad:
             raise ValueError(message)
     store_every = max(1, int(store_every))
@@ -123,7 +125,7 @@ def simulate_multi(loop: ClosedLoop, z0, t_end: float, *, method: str = "exact",
     from workbench.verify.budget import remaining as _budget_left
 
     max_wall_s = min(float(max_wall_s), _budget_left())   # the run's one wall-time budget
-    run = MultiRun(loop, z0, t0=t0, method=method, rtol=rtol, atol=atol, eta=eta, kappa=kappa,
+    run = MultiRun(loop, z0, t0=t0, method=method, rtol=rtol, atol=atol, eta=eta, eps=eps, kappa=kappa,
                    sensitivity=sensitivity, store_every=store_every, max_events=max_events,
                    zeno_dt=float(zeno_window) if zeno_window is not None
                    else 1e-9 * max(1.0, t_end - t0),
@@ -163,6 +165,9 @@ def simulate_multi(loop: ClosedLoop, z0, t_end: float, *, method: str = "exact",
                "stick_force_tolerance": [float(x) for x in UP[:, KM.UP_TOLR]],
                "surface_offset": float(data[8][KM.GS_VTOL]),
                "stick_solve": "enumeration of the mode combinations (held first)"}
+    elif method == "arctan":
+        reg = {"name": "arctan [2.11] per contact", "eps": eps, "rtol": rtol, "atol": atol,
+               "note": "numerical device, not the model: F_i = g_i(v_i)·(2/pi)·arctan(eps·v_i)"}
     else:
         reg = {"name": "switch model [2.13], [4.3] per contact (Leine et al. 1998)", "eta": eta,
                "kappa": [float(x) for x in UP[:, KM.UP_KAPPA]], "rtol": rtol, "atol": atol,
@@ -190,12 +195,13 @@ class MultiRun:
     def __init__(self, loop: ClosedLoop, z0: np.ndarray, *, t0: float = 0.0,
                  method: str = "exact", rtol: float = 1e-10, atol: float = 1e-12,
                  eta: float = 1e-5, kappa: float | None = None, sensitivity: bool = False,
+                 eps: float = 1e4,
                  store_every: int = 1, max_events: int = 100_000, zeno_dt: float = 1e-9,
                  h_max: float = 1e300, z_scale: float = 1.0, max_steps: int = _CHUNK_STEPS,
                  cap_points: int | None = None, cap_events: int = _CHUNK_EVENTS) -> None:
         self.loop = loop
         nz = self.nz = loop.nz
-        self.data = loop.kernel_data_multi(method=METHODS[method], rtol=rtol, atol=atol, eta=eta,
+        self.data = loop.kernel_data_multi(method=METHODS[method], rtol=rtol, atol=atol, eta=eta, eps=eps,
                                      z_scale=z_scale, kappa=kappa)
         self.P = _pack_units(*self.data)
         U = self.data[7].shape[0]

@@ -158,8 +158,8 @@ def simulate(loop: ClosedLoop, z0, t_end: float, *, method: str = "exact",
     """Simulate ``loop`` from ``z0`` at ``t0`` to ``t_end``.
 
     A loop of p > 1 contacts is simulated by
-    :func:`~workbench.verify.simulation.multi.simulate_multi` with the same arguments (methods
-    "exact" and "switch"; ``eps`` does not apply).
+    :func:`~workbench.verify.simulation.multi.simulate_multi` with the same arguments (every
+    method, the regularisations per contact).
 
     Parameters
     ----------
@@ -186,13 +186,13 @@ def simulate(loop: ClosedLoop, z0, t_end: float, *, method: str = "exact",
         Largest step (default t_end − t0).
     """
     check_type("loop", loop, ClosedLoop, "a ClosedLoop (workbench.closed_loop(resolved))")
-    if loop.p > 1:   # p contacts: the p-contact kernel ("exact", "switch")
+    if loop.p > 1:   # p contacts: the unit encoding of the event loop (every method)
         from workbench.verify.simulation.multi import simulate_multi
 
         return simulate_multi(loop, z0, t_end, method=method, rtol=rtol, atol=atol, eta=eta,
                               max_events=max_events, max_wall_s=max_wall_s, sensitivity=sensitivity,
                               t0=t0, store_every=store_every, kappa=kappa, zeno_window=zeno_window,
-                              h_max=h_max)
+                              h_max=h_max, eps=eps)
     check_limits(rtol=rtol, atol=atol)
     if method not in METHODS:
         raise ValueError(f"method must be one of {sorted(METHODS)}, got {method!r}")
