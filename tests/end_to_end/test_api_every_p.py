@@ -46,8 +46,10 @@ def test_simulate_dispatches_to_the_p_contact_kernel(stage):
     assert tr.stats["contacts"] == 2 and str(tr.status) == "completed"
     sw = wb.simulate(loop, z0, 0.5, method="switch", eta=1e-5)
     assert sw.method == "switch"
+    at = wb.simulate(loop, z0, 0.5, method="arctan", eps=1e3)   # the arctan law per contact
+    assert at.method == "arctan" and at.stats["contacts"] == 2
     with pytest.raises(ValueError, match="method must be one of"):
-        wb.simulate(loop, z0, 0.5, method="arctan")
+        wb.simulate(loop, z0, 0.5, method="karnopp")
     with pytest.raises(InputError, match="expected a ClosedLoop"):
         wb.simulate(object(), z0, 0.5)
 
