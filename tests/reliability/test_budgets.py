@@ -394,7 +394,12 @@ def test_lmi_solves_stop_at_the_budget_and_are_unchanged_without_it():
     class Done:
         synthesised_gain_set: object = None
 
-    sc = "two-contact-stage-scenario"   # the slowest built-in synthesis (~0.45 s warm, ~20 solves)
+    from workbench.models.scenario import get_scenario
+
+    # the slowest built-in synthesis (~20 solves), given as a Scenario: the start-up before the
+    # synthesis (loading a scenario by name) then takes microseconds, so a budget of a quarter
+    # of the run is spent in the synthesis, not in a start-up slowed by the machine's scheduling
+    sc = get_scenario("two-contact-stage-scenario")
 
     def run():
         return pipeline.synthesize_and_verify(sc, quick=True, verify=lambda *a, **k: Done())
