@@ -338,8 +338,15 @@ def _switch_values(z, A, R, Bc, Hr, RA, RB, LW, UP, GS, phi, rz, M, rhsb, idx, c
                 k += 1
             elif t == FIL and abs(x) <= eta:
                 phi[u] = UP[u, UP_HI] if clamp[u] > 0.0 else UP[u, UP_LO]
+            elif x > 0.0:
+                phi[u] = _free_value(u, POS, x, LW, UP)
+            elif x < 0.0:
+                phi[u] = _free_value(u, NEG, x, LW, UP)
             else:
-                phi[u] = _law_value(u, x, z, Hr, LW, UP)
+                acc = 0.0
+                for i in range(nz):
+                    acc += Hr[u, i] * z[i]
+                phi[u] = UP[u, UP_SCALE] * min(max(acc, UP[u, UP_CLO]), UP[u, UP_CHI])
         if k == 0:
             return
         for a in range(k):
@@ -371,24 +378,10 @@ def _switch_values(z, A, R, Bc, Hr, RA, RB, LW, UP, GS, phi, rz, M, rhsb, idx, c
 
 
 @njit(**_JIT)
-def _law_value(u, x, z, Hr, LW, UP):
-    """φ of unit u by its discontinuous law at x = r·z: the branch of the side x is on, clip(h·z)
-    at x = 0 (the compensation units of the regularised methods, and a free contact of the
-    switch model outside its band)."""
-    if x > 0.0:
-        return _free_value(u, POS, x, LW, UP)
-    if x < 0.0:
-        return _free_value(u, NEG, x, LW, UP)
-    acc = 0.0
-    for i in range(Hr.shape[1]):
-        acc += Hr[u, i] * z[i]
-    return UP[u, UP_SCALE] * min(max(acc, UP[u, UP_CLO]), UP[u, UP_CHI])
-
-
-@njit(**_JIT)
 def _arctan_values(z, R, Hr, LW, UP, GS, phi, rz):
     """φ of the arctan method (module docstring)."""
     U = R.shape[0]
+    nz = R.shape[1]
     eps = GS[GS_EPS]
     _rows(R, z, rz)
     for u in range(U):
@@ -399,8 +392,15 @@ def _arctan_values(z, R, Hr, LW, UP, GS, phi, rz):
         elif t == FIL:
             G = _free_value(u, POS, x, LW, UP) if x >= 0.0 else -_free_value(u, NEG, x, LW, UP)
             phi[u] = G * (2.0 / np.pi) * np.arctan(eps * x)
+        elif x > 0.0:
+            phi[u] = _free_value(u, POS, x, LW, UP)
+        elif x < 0.0:
+            phi[u] = _free_value(u, NEG, x, LW, UP)
         else:
-            phi[u] = _law_value(u, x, z, Hr, LW, UP)
+            acc = 0.0
+            for i in range(nz):
+                acc += Hr[u, i] * z[i]
+            phi[u] = UP[u, UP_SCALE] * min(max(acc, UP[u, UP_CLO]), UP[u, UP_CHI])
 
 
 @njit(**_JIT)
